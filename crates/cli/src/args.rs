@@ -1,0 +1,220 @@
+//! Command-line syntax.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "brickcast",
+    version,
+    about = "Render volumes that live on disk: bricked stores, overlapped I/O, exact images",
+    propagate_version = true
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Generate a head phantom, store it in a temporary directory, render it from disk.
+    Demo(DemoArgs),
+    /// Convert a raw, NRRD, NIfTI-1 or MetaImage volume into a brick store.
+    ///
+    /// Streams slab by slab: memory stays below (K + 2·halo) z-slices plus one brick, e.g.
+    /// about 66 × 2048 × 2048 × 2 B ≈ 530 MiB for a 2048² u16 volume with K = 64 (printed
+    /// before converting). The output appears only when complete.
+    Convert(ConvertArgs),
+    /// Print a store's header, brick count, file size and constant-brick fraction.
+    Info(InfoArgs),
+    /// Render a store (or a volume file, bricked in memory first) to PNG.
+    Render(Box<RenderArgs>),
+    /// Write a procedural head-phantom volume straight into a store, slab by slab.
+    Generate(GenerateArgs),
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+#[derive(Args, Debug, Clone, Default)]
+pub struct RawArgs {
+    /// Dimensions of a headerless raw input.
+    #[arg(long, value_name = "X,Y,Z")]
+    pub dims: Option<String>,
+    /// Voxel type of a headerless raw input.
+    #[arg(long, value_name = "u8|u16|i16|f32")]
+    pub dtype: Option<String>,
+    /// Voxel spacing of a headerless raw input (default 1,1,1).
+    #[arg(long, value_name = "SX,SY,SZ")]
+    pub spacing: Option<String>,
+    /// Byte order of a headerless raw input.
+    #[arg(long, value_name = "little|big", default_value = "little")]
+    pub byte_order: String,
+}
+
+#[derive(Args, Debug)]
+pub struct ConvertArgs {
+    /// Input volume: .raw (with --dims and --dtype), .nrrd/.nhdr, .nii/.nii.gz, .mhd/.mha.
+    pub input: PathBuf,
+    /// Output store file.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Brick size K (core voxels per axis, 4..=256).
+    #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK)]
+    pub brick: u32,
+    /// Halo width in voxels (1..=4).
+    #[arg(long, default_value_t = brickcast_store::DEFAULT_HALO)]
+    pub halo: u32,
+    #[command(flatten)]
+    pub raw: RawArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct InfoArgs {
+    pub store: PathBuf,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum, PartialEq, Eq)]
+pub enum CompositingArg {
+    /// Front-to-back emission–absorption.
+    Ea,
+    /// Maximum intensity projection.
+    Mip,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct ViewArgs {
+    /// View direction, from the camera into the volume.
+    #[arg(
+        long,
+        default_value = "0,0,1",
+        allow_hyphen_values = true,
+        value_name = "X,Y,Z"
+    )]
+    pub view: String,
+    /// Up hint.
+    #[arg(
+        long,
+        default_value = "0,1,0",
+        allow_hyphen_values = true,
+        value_name = "X,Y,Z"
+    )]
+    pub up: String,
+    /// Image size.
+    #[arg(long, default_value = "512x512", value_name = "WxH")]
+    pub size: String,
+    /// Sample distance as a multiple of the smallest voxel spacing.
+    #[arg(long, default_value_t = 1.0)]
+    pub step: f64,
+    /// Perspective camera with this field of view in degrees (default: orthographic).
+    #[arg(long, value_name = "FOV_DEGREES")]
+    pub perspective: Option<f64>,
+    /// Transfer function: linear, grey, hot, bone, viridis, coolwarm, or a file.
+    #[arg(long, default_value = "linear", value_name = "NAME|FILE")]
+    pub tf: String,
+    /// Value range mapped to [0,1] (default: [min(0, vmin), vmax]).
+    #[arg(long, allow_hyphen_values = true, value_name = "LO,HI")]
+    pub tf_range: Option<String>,
+    /// Compositing.
+    #[arg(long, value_enum, default_value_t = CompositingArg::Ea)]
+    pub compositing: CompositingArg,
+}
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// A store, or a volume file (bricked in memory first; raw needs --dims and --dtype).
+    pub input: PathBuf,
+    /// Output PNG.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    /// Render threads (default: every core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Execution mode.
+    #[arg(long, default_value = "conventional")]
+    pub mode: String,
+    /// Print a table of timings and counts.
+    #[arg(long)]
+    pub stats: bool,
+    /// Write the stats as one flat JSON object.
+    #[arg(long, value_name = "FILE")]
+    pub stats_json: Option<PathBuf>,
+    /// Also write the float image as NumPy .npy.
+    #[arg(long, value_name = "FILE")]
+    pub out_npy: Option<PathBuf>,
+    /// Brick size when bricking a volume file in memory.
+    #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK)]
+    pub brick: u32,
+    #[command(flatten)]
+    pub raw: RawArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct DemoArgs {
+    /// Phantom size (voxels per axis).
+    #[arg(long, default_value_t = 256)]
+    pub size: u64,
+    /// Directory for the store and image (default: <temp>/brickcast-demo).
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+    /// Render threads (default: every core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+#[derive(Args, Debug)]
+pub struct GenerateArgs {
+    /// Output store file.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Volume size.
+    #[arg(long, default_value = "256,256,256", value_name = "X,Y,Z")]
+    pub dims: String,
+    /// Voxel type.
+    #[arg(long, default_value = "u8")]
+    pub dtype: String,
+    /// Brick size K.
+    #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK)]
+    pub brick: u32,
+    /// Noise seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum BenchCommand {
+    /// Memory-resident kernel speed (samples per second per thread).
+    Kernel(BenchKernelArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct BenchKernelArgs {
+    /// Timed runs per case (after one warm-up).
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// Threads (default: 1 and every core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Image size.
+    #[arg(long, default_value_t = 512)]
+    pub size: u32,
+    /// Brick size.
+    #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK)]
+    pub brick: u32,
+    /// Comma-separated volume sizes of generated phantoms (the embryo is added when
+    /// ../shared/data is found).
+    #[arg(long, default_value = "128,256,512")]
+    pub phantoms: String,
+    /// Directory with volumes.json (default: ../shared/data if present).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Write the rows as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+}

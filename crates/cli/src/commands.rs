@@ -1,0 +1,508 @@
+//! Each subcommand: turn arguments into library calls and print the result.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{anyhow, bail, Context, Result};
+use brickcast_exec::bench::{bench_kernel, brick_in_memory, machine_description, KernelRow};
+use brickcast_exec::{open_any, render, Mode, RenderOptions};
+use brickcast_render::{
+    Camera, Compositing, Image, Projection, TransferFunction, ValueRange, NAMED_MAPS,
+};
+use brickcast_store::input::{self, RawOptions};
+use brickcast_store::{
+    memory_bound, write_store_file, Phantom, Store, VolumeSource, VoxelType, WriteError,
+    WriteOptions,
+};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::args::*;
+
+/// Marker error: the user interrupted the command (exit code 130).
+#[derive(Debug)]
+pub struct Interrupted;
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("interrupted; nothing was written")
+    }
+}
+impl std::error::Error for Interrupted {}
+
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Demo(a) => demo(a),
+        Command::Convert(a) => convert(a),
+        Command::Info(a) => info(a),
+        Command::Render(a) => render_cmd(*a),
+        Command::Generate(a) => generate(a),
+        Command::Bench(BenchCommand::Kernel(a)) => bench_kernel_cmd(a),
+    }
+}
+
+fn parse_list<const N: usize>(s: &str, what: &str) -> Result<[f64; N]> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != N {
+        bail!("{what} `{s}`: expected {N} comma-separated numbers");
+    }
+    let mut out = [0.0; N];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| anyhow!("{what} `{s}`: `{p}` is not a finite number"))?;
+    }
+    Ok(out)
+}
+
+fn parse_dims(s: &str, what: &str) -> Result<[u64; 3]> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        bail!("{what} `{s}`: expected X,Y,Z");
+    }
+    let mut out = [0u64; 3];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p
+            .parse::<u64>()
+            .ok()
+            .filter(|&v| v > 0)
+            .ok_or_else(|| anyhow!("{what} `{s}`: `{p}` is not a positive integer"))?;
+    }
+    Ok(out)
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| anyhow!("--size `{s}`: expected WxH, e.g. 512x512"))?;
+    let p = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|&n| n > 0)
+            .ok_or_else(|| anyhow!("--size `{s}`: `{v}` is not a positive integer"))
+    };
+    Ok((p(w)?, p(h)?))
+}
+
+fn raw_options(a: &RawArgs) -> Result<RawOptions> {
+    Ok(RawOptions {
+        dims: a
+            .dims
+            .as_deref()
+            .map(|d| parse_dims(d, "--dims"))
+            .transpose()?,
+        voxel_type: a
+            .dtype
+            .as_deref()
+            .map(|t| t.parse::<VoxelType>().map_err(|e| anyhow!("--dtype: {e}")))
+            .transpose()?,
+        spacing: a
+            .spacing
+            .as_deref()
+            .map(|s| {
+                let v = parse_list::<3>(s, "--spacing")?;
+                if v.iter().any(|x| *x <= 0.0) {
+                    bail!("--spacing `{s}`: every spacing must be positive");
+                }
+                Ok(v)
+            })
+            .transpose()?,
+        byte_order: a
+            .byte_order
+            .parse()
+            .map_err(|e| anyhow!("--byte-order: {e}"))?,
+    })
+}
+
+/// Builds the render options a set of view arguments asks for.
+fn render_options(v: &ViewArgs, threads: usize, mode: &str) -> Result<RenderOptions> {
+    let (width, height) = parse_size(&v.size)?;
+    let projection = match v.perspective {
+        None => Projection::Orthographic,
+        Some(f) => Projection::Perspective { fov_degrees: f },
+    };
+    let mut range = None;
+    let transfer = if let Some(tf) = TransferFunction::named(&v.tf) {
+        tf
+    } else if Path::new(&v.tf).exists() {
+        let (tf, r) = TransferFunction::from_file(Path::new(&v.tf))?;
+        range = r.map(|[lo, hi]| ValueRange { lo, hi });
+        tf
+    } else {
+        bail!(
+            "--tf `{}`: neither a named map ({}) nor an existing file",
+            v.tf,
+            NAMED_MAPS.join(", ")
+        );
+    };
+    if let Some(r) = &v.tf_range {
+        let [lo, hi] = parse_list::<2>(r, "--tf-range")?;
+        if hi <= lo {
+            bail!("--tf-range `{r}`: LO must be below HI");
+        }
+        range = Some(ValueRange { lo, hi });
+    }
+    Ok(RenderOptions {
+        camera: Camera {
+            projection,
+            view: parse_list::<3>(&v.view, "--view")?,
+            up: parse_list::<3>(&v.up, "--up")?,
+            width,
+            height,
+            step: v.step,
+        },
+        transfer,
+        range,
+        compositing: match v.compositing {
+            CompositingArg::Ea => Compositing::EmissionAbsorption,
+            CompositingArg::Mip => Compositing::Mip,
+        },
+        threads,
+        mode: mode.parse::<Mode>().map_err(|e| anyhow!("--mode: {e}"))?,
+    })
+}
+
+/// A progress bar on a terminal, nothing when stderr is piped.
+fn progress_bar(total: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::new(total);
+    pb.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} slices ({eta} left)")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb.set_message(what.to_string());
+    pb
+}
+
+/// Sets the returned flag on Ctrl-C (once per process; later calls share the flag).
+fn cancel_flag() -> Arc<AtomicBool> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let f = Arc::new(AtomicBool::new(false));
+        let g = f.clone();
+        let _ = ctrlc::set_handler(move || g.store(true, Ordering::SeqCst));
+        f
+    })
+    .clone()
+}
+
+fn write_with_progress(
+    output: &Path,
+    source: &mut dyn VolumeSource,
+    opts: WriteOptions,
+    what: &str,
+) -> Result<brickcast_store::WriteSummary> {
+    let nz = source.meta().dims[2];
+    let pb = progress_bar(nz, what);
+    let cancel = cancel_flag();
+    let r = write_store_file(
+        output,
+        source,
+        opts,
+        &mut |done, _| pb.set_position(done),
+        &cancel,
+    );
+    pb.finish_and_clear();
+    match r {
+        Err(WriteError::Interrupted) => Err(Interrupted.into()),
+        Err(e) => Err(e.into()),
+        Ok(s) => Ok(s),
+    }
+}
+
+fn convert(a: ConvertArgs) -> Result<()> {
+    let raw = raw_options(&a.raw)?;
+    let mut src = input::open(&a.input, &raw)?;
+    let opts = WriteOptions {
+        brick: a.brick,
+        halo: a.halo,
+    };
+    let m = src.meta().clone();
+    let bound = memory_bound(m.dims, m.voxel_type.size(), opts);
+    eprintln!(
+        "converting {} ({}x{}x{} {}, spacing {},{},{}) with {}³ bricks; memory bound {:.1} MiB",
+        a.input.display(),
+        m.dims[0],
+        m.dims[1],
+        m.dims[2],
+        m.voxel_type,
+        m.spacing[0],
+        m.spacing[1],
+        m.spacing[2],
+        a.brick,
+        bound as f64 / (1u64 << 20) as f64
+    );
+    let t = Instant::now();
+    let s = write_with_progress(&a.output, &mut src, opts, "converting")?;
+    println!(
+        "wrote {} ({} bricks, {} bytes) in {:.2} s",
+        a.output.display(),
+        s.header.brick_count,
+        s.file_bytes,
+        t.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn info(a: InfoArgs) -> Result<()> {
+    let store = Store::open(&a.store)?;
+    let h = store.header();
+    let g = store.grid();
+    let constant = store.constant_bricks();
+    let frac = constant as f64 / g.brick_count() as f64;
+    if a.json {
+        let v = serde_json::json!({
+            "path": a.store,
+            "format_version": h.version,
+            "dims": h.dims,
+            "voxel_type": h.voxel_type.name(),
+            "spacing": h.spacing,
+            "origin": h.origin,
+            "brick_size": h.brick,
+            "halo": h.halo,
+            "value_min": h.value_min,
+            "value_max": h.value_max,
+            "brick_grid": g.counts,
+            "brick_count": g.brick_count(),
+            "data_offset": h.data_offset,
+            "data_bytes": h.data_bytes,
+            "file_size": store.file_size(),
+            "constant_bricks": constant,
+            "constant_fraction": frac,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    let voxel_bytes = g.voxel_count() * h.voxel_type.size() as u64;
+    println!("store          {}", a.store.display());
+    println!("format         brickcast v{}", h.version);
+    println!(
+        "dims           {} x {} x {}",
+        h.dims[0], h.dims[1], h.dims[2]
+    );
+    println!("voxel type     {}", h.voxel_type);
+    println!(
+        "spacing        {}, {}, {}",
+        h.spacing[0], h.spacing[1], h.spacing[2]
+    );
+    println!(
+        "origin         {}, {}, {}",
+        h.origin[0], h.origin[1], h.origin[2]
+    );
+    println!("value range    [{}, {}]", h.value_min, h.value_max);
+    println!(
+        "brick size     {}³ core + halo {} ({}³ stored)",
+        h.brick,
+        h.halo,
+        h.brick + 2 * h.halo
+    );
+    println!(
+        "brick grid     {} x {} x {}",
+        g.counts[0], g.counts[1], g.counts[2]
+    );
+    println!("bricks         {}", g.brick_count());
+    println!("constant       {} ({:.1} %)", constant, 100.0 * frac);
+    println!(
+        "file size      {} bytes ({:.2}x the {} voxel bytes)",
+        store.file_size(),
+        store.file_size() as f64 / voxel_bytes as f64,
+        voxel_bytes
+    );
+    Ok(())
+}
+
+fn write_outputs(image: &Image, png: &Path, npy: Option<&PathBuf>) -> Result<()> {
+    image.write_png(png)?;
+    if let Some(p) = npy {
+        image.write_npy(p)?;
+    }
+    Ok(())
+}
+
+fn render_cmd(a: RenderArgs) -> Result<()> {
+    let opts = render_options(&a.view, a.threads, &a.mode)?;
+    let raw = raw_options(&a.raw)?;
+    let started = Instant::now();
+    let store = open_any(
+        &a.input,
+        &raw,
+        WriteOptions {
+            brick: a.brick,
+            ..WriteOptions::default()
+        },
+    )?;
+    let (image, stats) = render(&store, &opts, started)?;
+    write_outputs(&image, &a.output, a.out_npy.as_ref())?;
+    if a.stats {
+        print!("{}", stats.table());
+    }
+    if let Some(p) = &a.stats_json {
+        std::fs::write(p, stats.to_json() + "\n")
+            .with_context(|| format!("{}: cannot write stats", p.display()))?;
+    }
+    Ok(())
+}
+
+fn demo(a: DemoArgs) -> Result<()> {
+    if !(8..=1024).contains(&a.size) {
+        bail!(
+            "--size {}: the demo phantom must be 8..=1024 voxels per axis",
+            a.size
+        );
+    }
+    let dir = a
+        .dir
+        .unwrap_or_else(|| std::env::temp_dir().join("brickcast-demo"));
+    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let store_path = dir.join("phantom.bcs");
+    let png = dir.join("phantom.png");
+    let n = a.size;
+    println!("generating a {n}³ u8 Shepp–Logan head phantom with noise ...");
+    let t = Instant::now();
+    let mut src = Phantom::new([n; 3], VoxelType::U8, 1);
+    let s = write_with_progress(&store_path, &mut src, WriteOptions::default(), "generating")?;
+    println!(
+        "wrote store {} ({} bricks, {:.1} MiB) in {:.2} s",
+        store_path.display(),
+        s.header.brick_count,
+        s.file_bytes as f64 / (1u64 << 20) as f64,
+        t.elapsed().as_secs_f64()
+    );
+    let mut opts = RenderOptions {
+        threads: a.threads,
+        ..RenderOptions::default()
+    };
+    opts.camera.view = [1.0, 0.6, 0.8];
+    // A soft window so that the skull is translucent and the interior shows.
+    opts.transfer = TransferFunction::named("bone").expect("named map");
+    opts.range = Some(ValueRange {
+        lo: 20.0,
+        hi: 700.0,
+    });
+    let started = Instant::now();
+    let store = Store::open(&store_path)?;
+    let (image, stats) = render(&store, &opts, started)?;
+    image.write_png(&png)?;
+    println!("rendered from disk (view 1,0.6,0.8, bone colour map):");
+    print!("{}", stats.table());
+    println!("image: {}", png.display());
+    Ok(())
+}
+
+fn generate(a: GenerateArgs) -> Result<()> {
+    let dims = parse_dims(&a.dims, "--dims")?;
+    let ty: VoxelType = a.dtype.parse().map_err(|e| anyhow!("--dtype: {e}"))?;
+    let mut src = Phantom::new(dims, ty, a.seed);
+    let opts = WriteOptions {
+        brick: a.brick,
+        ..WriteOptions::default()
+    };
+    let t = Instant::now();
+    let s = write_with_progress(&a.output, &mut src, opts, "generating")?;
+    println!(
+        "wrote {} ({} bricks, {} bytes) in {:.2} s",
+        a.output.display(),
+        s.header.brick_count,
+        s.file_bytes,
+        t.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn shared_data_dir(explicit: Option<PathBuf>) -> Option<PathBuf> {
+    if let Some(d) = explicit {
+        return Some(d);
+    }
+    ["../shared/data", "../../shared/data"]
+        .iter()
+        .map(PathBuf::from)
+        .find(|p| p.join("volumes.json").exists())
+}
+
+fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let thread_counts = match a.threads {
+        Some(t) => vec![t],
+        None if cores > 1 => vec![1, cores],
+        None => vec![1],
+    };
+    println!("machine: {}", machine_description());
+    println!(
+        "command: brickcast bench kernel --runs {} --size {} --brick {}",
+        a.runs, a.size, a.brick
+    );
+    println!(
+        "memory-resident render time only; median and min–max over {} runs after 1 warm-up",
+        a.runs
+    );
+    let opts = WriteOptions {
+        brick: a.brick,
+        ..WriteOptions::default()
+    };
+    let mut volumes: Vec<(String, Box<dyn VolumeSource>)> = Vec::new();
+    for n in a.phantoms.split(',').filter(|s| !s.trim().is_empty()) {
+        let n: u64 = n
+            .trim()
+            .parse()
+            .map_err(|_| anyhow!("--phantoms: `{n}` is not a size"))?;
+        volumes.push((
+            format!("phantom{n}"),
+            Box::new(Phantom::new([n; 3], VoxelType::U8, 1)),
+        ));
+    }
+    match shared_data_dir(a.data) {
+        Some(d) => {
+            let raw = RawOptions {
+                dims: Some([256, 256, 256]),
+                voxel_type: Some(VoxelType::U8),
+                ..RawOptions::default()
+            };
+            let src = input::open_raw(&d.join("raw/embryo_256x256x256_uint8.raw"), &raw)?;
+            volumes.insert(1.min(volumes.len()), ("embryo".into(), Box::new(src)));
+        }
+        None => println!("(../shared/data not found: the embryo volume is skipped)"),
+    }
+    let views = [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0]];
+    let mut rows: Vec<KernelRow> = Vec::new();
+    println!(
+        "{:<12} {:>13} {:>6} {:>9} {:>7} {:>12} {:>22}",
+        "volume", "dims", "brick", "view", "threads", "render s", "Msamples/s/thread"
+    );
+    for (name, mut src) in volumes {
+        let store = brick_in_memory(&name, &mut src, opts)?;
+        for &t in &thread_counts {
+            for r in bench_kernel(
+                &name,
+                &store,
+                &views,
+                a.size,
+                t,
+                a.runs,
+                &RenderOptions::default(),
+            )? {
+                let d = r.dims;
+                println!(
+                    "{:<12} {:>13} {:>6} {:>9} {:>7} {:>12.4} {:>8.1} ({:.1}–{:.1})",
+                    r.volume,
+                    format!("{}x{}x{}", d[0], d[1], d[2]),
+                    r.brick,
+                    format!("{},{},{}", r.view[0], r.view[1], r.view[2]),
+                    r.threads,
+                    r.seconds.median,
+                    r.msamples_per_s_per_thread.median,
+                    r.msamples_per_s_per_thread.min,
+                    r.msamples_per_s_per_thread.max
+                );
+                rows.push(r);
+            }
+        }
+    }
+    if let Some(p) = a.json {
+        std::fs::write(&p, serde_json::to_string_pretty(&rows)? + "\n")
+            .with_context(|| format!("{}: cannot write", p.display()))?;
+    }
+    Ok(())
+}

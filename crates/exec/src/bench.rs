@@ -1,0 +1,172 @@
+//! Benchmarks that measure, repeat and summarise (medians and min–max), for `brickcast bench`.
+
+use std::io::Cursor;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use brickcast_render::{render_resident, Camera};
+use brickcast_store::{write_store, MemStorage, Store, VolumeSource, WriteOptions};
+
+use crate::conventional::load_all;
+use crate::error::ExecError;
+use crate::options::RenderOptions;
+
+/// Median, minimum and maximum of a set of measurements.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Summary {
+    pub median: f64,
+    pub min: f64,
+    pub max: f64,
+    pub runs: usize,
+}
+
+impl Summary {
+    pub fn of(values: &[f64]) -> Summary {
+        let mut v = values.to_vec();
+        v.sort_by(|a, b| a.total_cmp(b));
+        let n = v.len();
+        let median = if n == 0 {
+            f64::NAN
+        } else if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        };
+        Summary {
+            median,
+            min: v.first().copied().unwrap_or(f64::NAN),
+            max: v.last().copied().unwrap_or(f64::NAN),
+            runs: n,
+        }
+    }
+}
+
+/// One row of the kernel benchmark.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct KernelRow {
+    pub volume: String,
+    pub dims: [u64; 3],
+    pub voxel_type: String,
+    pub brick: u32,
+    pub view: [f64; 3],
+    pub width: u32,
+    pub height: u32,
+    pub threads: usize,
+    pub samples: u64,
+    /// Render seconds per run.
+    pub seconds: Summary,
+    /// Samples per second per thread (from each run's time).
+    pub msamples_per_s_per_thread: Summary,
+}
+
+/// Bricks `source` in memory with `opts`.
+pub fn brick_in_memory(
+    name: &str,
+    source: &mut dyn VolumeSource,
+    opts: WriteOptions,
+) -> Result<Store<MemStorage>, ExecError> {
+    let mut out = Cursor::new(Vec::new());
+    write_store(
+        &mut out,
+        name.as_ref(),
+        source,
+        opts,
+        &mut |_, _| {},
+        &AtomicBool::new(false),
+    )?;
+    Ok(Store::from_storage(MemStorage::new(
+        name,
+        out.into_inner(),
+    ))?)
+}
+
+/// Memory-resident kernel speed: renders `store` `runs` times per view after one warm-up,
+/// on a pool of `threads` threads, timing only the ray casting.
+pub fn bench_kernel(
+    name: &str,
+    store: &Store<MemStorage>,
+    views: &[[f64; 3]],
+    size: u32,
+    threads: usize,
+    runs: usize,
+    base: &RenderOptions,
+) -> Result<Vec<KernelRow>, ExecError> {
+    let h = store.header();
+    let (bricks, _) = load_all(store)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| ExecError::Threads {
+            threads,
+            what: e.to_string(),
+        })?;
+    let shader = base.shader_for(h)?;
+    let mut rows = Vec::new();
+    for &v in views {
+        let camera = Camera {
+            view: v,
+            width: size,
+            height: size,
+            ..base.camera.clone()
+        };
+        let view = camera.view(h.dims, h.spacing)?;
+        let mut secs = Vec::new();
+        let mut samples = 0;
+        for run in 0..=runs {
+            let t = Instant::now();
+            let (_, counters, missing) =
+                pool.install(|| render_resident(&view, store.grid(), &bricks, &shader));
+            let dt = t.elapsed().as_secs_f64();
+            if !missing.is_empty() {
+                return Err(ExecError::Incomplete(missing));
+            }
+            samples = counters.samples;
+            if run > 0 {
+                secs.push(dt);
+            }
+        }
+        let rates: Vec<f64> = secs
+            .iter()
+            .map(|s| samples as f64 / s / threads as f64 / 1e6)
+            .collect();
+        rows.push(KernelRow {
+            volume: name.into(),
+            dims: h.dims,
+            voxel_type: h.voxel_type.to_string(),
+            brick: h.brick,
+            view: v,
+            width: size,
+            height: size,
+            threads,
+            samples,
+            seconds: Summary::of(&secs),
+            msamples_per_s_per_thread: Summary::of(&rates),
+        });
+    }
+    Ok(rows)
+}
+
+/// A one-line description of this machine: CPU model, cores, memory.
+pub fn machine_description() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mem = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("MemTotal"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|kb| kb.parse::<f64>().ok())
+        })
+        .map(|kb| format!("{:.1} GiB", kb / (1024.0 * 1024.0)))
+        .unwrap_or_else(|| "unknown memory".into());
+    format!("{cpu}, {cores} cores, {mem}")
+}

@@ -1,0 +1,89 @@
+//! The conventional mode: load the whole store with large sequential reads, then render.
+
+use std::time::Instant;
+
+use brickcast_render::{render_resident, Image};
+use brickcast_store::{Brick, Storage, Store, StoreError};
+
+use crate::error::ExecError;
+use crate::options::RenderOptions;
+use crate::stats::RenderStats;
+
+/// Bytes per sequential read when loading a whole store.
+pub const LOAD_CHUNK: u64 = 8 << 20;
+
+/// Reads and decodes every brick in file order, in reads of about [`LOAD_CHUNK`] bytes.
+/// Returns the bricks and the bytes read.
+pub fn load_all<S: Storage>(store: &Store<S>) -> Result<(Vec<Option<Brick>>, u64), StoreError> {
+    let index = store.index();
+    let mut bricks = Vec::with_capacity(index.len());
+    let mut buf = Vec::new();
+    let mut bytes = 0u64;
+    let mut i = 0usize;
+    while i < index.len() {
+        let start = index[i].offset;
+        let mut j = i;
+        let mut end = start;
+        while j < index.len() && (j == i || end - start + index[j].length <= LOAD_CHUNK) {
+            end = index[j].offset + index[j].length;
+            j += 1;
+        }
+        buf.resize((end - start) as usize, 0);
+        store
+            .storage()
+            .read_exact_at(start, &mut buf)
+            .map_err(|source| StoreError::BrickRead {
+                path: store.path().to_path_buf(),
+                brick: i as u64,
+                offset: start,
+                source,
+            })?;
+        bytes += end - start;
+        for (b, e) in index.iter().enumerate().take(j).skip(i) {
+            let o = (e.offset - start) as usize;
+            let brick = store.decode_brick(b as u64, &buf[o..o + e.length as usize])?;
+            bricks.push(Some(brick));
+        }
+        i = j;
+    }
+    Ok((bricks, bytes))
+}
+
+/// Renders with the conventional mode inside the caller's thread pool.
+pub(crate) fn render<S: Storage>(
+    store: &Store<S>,
+    opts: &RenderOptions,
+    started: Instant,
+) -> Result<(Image, RenderStats), ExecError> {
+    let h = store.header();
+    let view = opts.camera.view(h.dims, h.spacing)?;
+    let shader = opts.shader_for(h)?;
+    let (bricks, bytes_read) = load_all(store)?;
+    let load_s = started.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let (image, counters, missing) = render_resident(&view, store.grid(), &bricks, &shader);
+    let render_s = t.elapsed().as_secs_f64();
+    if !missing.is_empty() {
+        return Err(ExecError::Incomplete(missing));
+    }
+    let peak: u64 = bricks.iter().flatten().map(|b| b.data.bytes() as u64).sum();
+    Ok((
+        image,
+        RenderStats {
+            mode: opts.mode.name().into(),
+            threads: opts.thread_count(),
+            width: view.width,
+            height: view.height,
+            total_s: started.elapsed().as_secs_f64(),
+            load_s,
+            render_s,
+            rays: counters.rays,
+            samples: counters.samples,
+            samples_per_s: counters.samples as f64 / render_s.max(1e-9),
+            bricks: store.grid().brick_count(),
+            bricks_read: bricks.len() as u64,
+            bytes_read,
+            peak_brick_bytes: peak,
+        },
+    ))
+}

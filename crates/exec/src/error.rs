@@ -1,0 +1,20 @@
+//! Errors of a render job.
+
+/// Why a render could not complete.
+#[derive(Debug, thiserror::Error)]
+pub enum ExecError {
+    #[error(transparent)]
+    Store(#[from] brickcast_store::StoreError),
+    #[error(transparent)]
+    Input(#[from] brickcast_store::InputError),
+    #[error(transparent)]
+    Write(#[from] brickcast_store::WriteError),
+    #[error(transparent)]
+    Render(#[from] brickcast_render::RenderError),
+    #[error("{0}")]
+    Invalid(String),
+    #[error("could not start {threads} render threads: {what}")]
+    Threads { threads: usize, what: String },
+    #[error("internal error: bricks {0:?} were needed but never loaded")]
+    Incomplete(Vec<u64>),
+}

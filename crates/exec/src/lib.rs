@@ -1,0 +1,41 @@
+//! brickcast execution: how bricks get from storage to the kernel.
+//!
+//! Roles:
+//!
+//! * **jobs** — [`open_any`] opens a store, or bricks an input volume in memory; [`render`]
+//!   runs a [`RenderOptions`] request and returns the image and [`RenderStats`];
+//! * **modes** — [`Mode::Conventional`] loads every brick with large sequential reads and then
+//!   renders (the paper's load-and-render baseline; [`load_all`]).
+//!
+//! The library holds no global state: thread pools are built per job.
+//!
+//! ```
+//! use std::time::Instant;
+//! use std::sync::atomic::AtomicBool;
+//! use brickcast_store::*;
+//! use brickcast_exec::{render, RenderOptions};
+//!
+//! let mut out = std::io::Cursor::new(Vec::new());
+//! write_store(&mut out, "phantom".as_ref(), &mut Phantom::new([32; 3], VoxelType::U8, 1),
+//!             WriteOptions::default(), &mut |_, _| {}, &AtomicBool::new(false)).unwrap();
+//! let store = Store::from_storage(MemStorage::new("phantom", out.into_inner())).unwrap();
+//! let mut opts = RenderOptions::default();
+//! opts.camera.width = 64;
+//! opts.camera.height = 64;
+//! let (image, stats) = render(&store, &opts, Instant::now()).unwrap();
+//! assert_eq!(image.data.len(), 64 * 64);
+//! assert_eq!(stats.bricks_read, stats.bricks);
+//! ```
+
+pub mod bench;
+mod conventional;
+mod error;
+mod job;
+mod options;
+mod stats;
+
+pub use conventional::{load_all, LOAD_CHUNK};
+pub use error::ExecError;
+pub use job::{is_volume_input, open_any, render, AnyStore};
+pub use options::{Mode, RenderOptions};
+pub use stats::RenderStats;

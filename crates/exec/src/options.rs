@@ -1,0 +1,84 @@
+//! What to render and how: plain data, so the CLI and later the Python bindings fill it alike.
+
+use brickcast_render::{Camera, Compositing, RenderError, Shader, TransferFunction, ValueRange};
+use brickcast_store::Header;
+
+/// The closed set of execution modes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Mode {
+    /// Load every brick with large sequential reads, then render (the paper's baseline).
+    #[default]
+    Conventional,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Conventional => "conventional",
+        }
+    }
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "conventional" => Ok(Mode::Conventional),
+            o => Err(format!("unknown mode `{o}` (expected conventional)")),
+        }
+    }
+}
+
+/// A render request.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderOptions {
+    pub camera: Camera,
+    pub transfer: TransferFunction,
+    /// Value range mapped to s ∈ [0,1]; `None` gives `[min(0, vmin), vmax]` from the header.
+    pub range: Option<ValueRange>,
+    pub compositing: Compositing,
+    /// Render threads; 0 uses every core.
+    pub threads: usize,
+    pub mode: Mode,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            camera: Camera::default(),
+            transfer: TransferFunction::Linear,
+            range: None,
+            compositing: Compositing::EmissionAbsorption,
+            threads: 0,
+            mode: Mode::Conventional,
+        }
+    }
+}
+
+impl RenderOptions {
+    /// The value range for a store with this header.
+    pub fn range_for(&self, h: &Header) -> ValueRange {
+        self.range
+            .unwrap_or_else(|| ValueRange::default_for(h.value_min, h.value_max))
+    }
+
+    /// The kernel's shader for a store with this header.
+    pub fn shader_for(&self, h: &Header) -> Result<Shader, RenderError> {
+        Shader::new(
+            &self.transfer,
+            self.range_for(h),
+            self.compositing,
+            self.camera.step,
+            h.voxel_type,
+        )
+    }
+
+    /// Threads to use: `threads`, or every available core for 0.
+    pub fn thread_count(&self) -> usize {
+        if self.threads > 0 {
+            self.threads
+        } else {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        }
+    }
+}

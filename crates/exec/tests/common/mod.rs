@@ -1,0 +1,6 @@
+//! Helpers shared by the integration tests: the float64 reference renderer, volume loading,
+//! in-memory stores and image comparison.
+
+#![allow(dead_code)]
+
+pub mod reference;

@@ -1,0 +1,554 @@
+//! A float64 reference renderer, written from `docs/rendering.md` alone (not from the kernel):
+//! every quantity of the rendering model is computed in f64, exactly as the page states it —
+//! no fixed point, no tables, no per-brick logic. It is deliberately slow and short.
+//!
+//! Also: dense volumes (from files, sources or values), in-memory stores built from them with
+//! `write_store` + `MemStorage`, and the image comparison the accuracy tests report.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use brickcast_exec::RenderOptions;
+use brickcast_render::{Camera, Compositing, Image, Projection, TransferFunction, ValueRange};
+use brickcast_store::{
+    write_store, MemSource, MemStorage, Store, VolumeMeta, VolumeSource, VoxelType, WriteOptions,
+};
+
+// ---------------------------------------------------------------------------------------------
+// Dense volumes
+// ---------------------------------------------------------------------------------------------
+
+/// A dense volume: voxel (i, j, k) is `values[(k·ny + j)·nx + i]`.
+#[derive(Clone, Debug)]
+pub struct Volume {
+    pub dims: [usize; 3],
+    pub spacing: [f64; 3],
+    pub voxel_type: VoxelType,
+    /// Voxel values as f64 (each exactly representable in `voxel_type`).
+    pub values: Vec<f64>,
+}
+
+impl Volume {
+    /// From little-endian voxel bytes.
+    pub fn from_bytes(dims: [usize; 3], ty: VoxelType, spacing: [f64; 3], bytes: &[u8]) -> Volume {
+        let n = dims[0] * dims[1] * dims[2];
+        assert_eq!(
+            bytes.len(),
+            n * ty.size(),
+            "byte count does not match dims {dims:?} {ty}"
+        );
+        let values = (0..n).map(|i| ty.value_at(bytes, i)).collect();
+        Volume {
+            dims,
+            spacing,
+            voxel_type: ty,
+            values,
+        }
+    }
+
+    /// Reads every slice of a source (e.g. a `Phantom`).
+    pub fn from_source(src: &mut dyn VolumeSource) -> Volume {
+        let meta = src.meta().clone();
+        let mut bytes = vec![0u8; meta.slice_bytes() * meta.dims[2] as usize];
+        for slice in bytes.chunks_exact_mut(meta.slice_bytes()) {
+            src.read_slice(slice).expect("read slice");
+        }
+        let dims = meta.dims.map(|d| d as usize);
+        Volume::from_bytes(dims, meta.voxel_type, meta.spacing, &bytes)
+    }
+
+    /// The voxels as little-endian bytes of `voxel_type`.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.values.len() * self.voxel_type.size());
+        for &v in &self.values {
+            match self.voxel_type {
+                VoxelType::U8 => out.push(v as u8),
+                VoxelType::U16 => out.extend_from_slice(&(v as u16).to_le_bytes()),
+                VoxelType::I16 => out.extend_from_slice(&(v as i16).to_le_bytes()),
+                VoxelType::F32 => out.extend_from_slice(&(v as f32).to_le_bytes()),
+            }
+        }
+        out
+    }
+
+    pub fn voxel(&self, i: usize, j: usize, k: usize) -> f64 {
+        self.values[(k * self.dims[1] + j) * self.dims[0] + i]
+    }
+
+    /// Smallest and largest non-NaN voxel values.
+    pub fn min_max(&self) -> (f64, f64) {
+        self.values
+            .iter()
+            .filter(|v| !v.is_nan())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            })
+    }
+
+    /// The default range of the model: `[min(0, vmin), vmax]`.
+    pub fn default_range(&self) -> ValueRange {
+        let (lo, hi) = self.min_max();
+        ValueRange {
+            lo: lo.min(0.0),
+            hi,
+        }
+    }
+
+    /// Bricks the volume into an in-memory store.
+    pub fn store(&self, brick: u32, halo: u32) -> Store<MemStorage> {
+        let meta = VolumeMeta {
+            dims: self.dims.map(|d| d as u64),
+            voxel_type: self.voxel_type,
+            spacing: self.spacing,
+            origin: [0.0; 3],
+        };
+        let mut src = MemSource::new(meta, self.to_bytes());
+        let mut out = std::io::Cursor::new(Vec::new());
+        write_store(
+            &mut out,
+            "test-volume".as_ref(),
+            &mut src,
+            WriteOptions { brick, halo },
+            &mut |_, _| {},
+            &AtomicBool::new(false),
+        )
+        .expect("write_store");
+        Store::from_storage(MemStorage::new("test-volume", out.into_inner())).expect("open store")
+    }
+}
+
+/// Renders a store with brickcast.
+pub fn render_store(store: &Store<MemStorage>, opts: &RenderOptions) -> Image {
+    brickcast_exec::render(store, opts, Instant::now())
+        .expect("brickcast render")
+        .0
+}
+
+// ---------------------------------------------------------------------------------------------
+// Shared data sets (`../shared/data/volumes.json`)
+// ---------------------------------------------------------------------------------------------
+
+/// One entry of `volumes.json`.
+#[derive(Clone, Debug)]
+pub struct Dataset {
+    pub name: String,
+    pub file: PathBuf,
+    pub dims: [usize; 3],
+    pub voxel_type: VoxelType,
+    pub spacing: [f64; 3],
+}
+
+/// The shared data directory, if present.
+pub fn shared_data_dir() -> Option<PathBuf> {
+    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"));
+    dir.join("volumes.json")
+        .is_file()
+        .then(|| dir.to_path_buf())
+}
+
+/// The data sets listed in `volumes.json`, or why there are none.
+pub fn shared_datasets() -> Result<Vec<Dataset>, String> {
+    let dir = shared_data_dir().ok_or("no ../shared/data/volumes.json next to the workspace")?;
+    let text = std::fs::read_to_string(dir.join("volumes.json")).map_err(|e| e.to_string())?;
+    let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| e.to_string())?;
+    let entries = json.as_array().ok_or("volumes.json is not an array")?;
+    let mut out = Vec::new();
+    for e in entries {
+        let file = e["file"].as_str().ok_or("entry without file")?;
+        let arr3 = |key: &str| -> Result<[f64; 3], String> {
+            let a = e[key].as_array().ok_or(format!("{file}: no {key}"))?;
+            let v: Vec<f64> = a.iter().filter_map(|x| x.as_f64()).collect();
+            v.try_into()
+                .map_err(|_| format!("{file}: {key} needs three numbers"))
+        };
+        let dims = arr3("dims")?.map(|d| d as usize);
+        let spacing = arr3("spacing")?;
+        let voxel_type: VoxelType = e["dtype"].as_str().ok_or("no dtype")?.parse()?;
+        if e["byteorder"].as_str().is_some_and(|b| b != "little") {
+            return Err(format!(
+                "{file}: only little-endian raw files are supported"
+            ));
+        }
+        let name = Path::new(file)
+            .file_stem()
+            .map(|s| {
+                s.to_string_lossy()
+                    .split('_')
+                    .next()
+                    .unwrap_or("")
+                    .to_string()
+            })
+            .unwrap_or_default();
+        out.push(Dataset {
+            name,
+            file: dir.join(file),
+            dims,
+            voxel_type,
+            spacing,
+        });
+    }
+    Ok(out)
+}
+
+impl Dataset {
+    pub fn load(&self) -> Volume {
+        let bytes = std::fs::read(&self.file)
+            .unwrap_or_else(|e| panic!("reading {}: {e}", self.file.display()));
+        Volume::from_bytes(self.dims, self.voxel_type, self.spacing, &bytes)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The reference renderer
+// ---------------------------------------------------------------------------------------------
+
+type V3 = [f64; 3];
+
+fn dot(a: V3, b: V3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn cross(a: V3, b: V3) -> V3 {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+fn normalize(a: V3) -> V3 {
+    let l = dot(a, a).sqrt();
+    [a[0] / l, a[1] / l, a[2] / l]
+}
+
+/// A float image: grey (C, or max s for MIP) or RGBA premultiplied `[C_r, C_g, C_b, A]`.
+#[derive(Clone, Debug)]
+pub struct RefImage {
+    pub width: u32,
+    pub height: u32,
+    pub channels: usize,
+    pub data: Vec<f64>,
+}
+
+/// What to render, as in `RenderOptions` but with an explicit range.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub camera: Camera,
+    pub tf: TransferFunction,
+    pub range: ValueRange,
+    pub compositing: Compositing,
+}
+
+impl Scene {
+    /// The default scene (linear TF, default range, emission–absorption) for `camera`.
+    pub fn new(vol: &Volume, camera: Camera) -> Scene {
+        Scene {
+            camera,
+            tf: TransferFunction::Linear,
+            range: vol.default_range(),
+            compositing: Compositing::EmissionAbsorption,
+        }
+    }
+
+    /// The same request for brickcast.
+    pub fn options(&self, threads: usize) -> RenderOptions {
+        RenderOptions {
+            camera: self.camera.clone(),
+            transfer: self.tf.clone(),
+            range: Some(self.range),
+            compositing: self.compositing,
+            threads,
+            ..RenderOptions::default()
+        }
+    }
+}
+
+/// The rays of an image (the Camera section of the model).
+struct Rays {
+    /// Perspective eye, or `None` for orthographic.
+    eye: Option<V3>,
+    centre: V3,
+    radius: f64,
+    d: V3,
+    r: V3,
+    u: V3,
+    /// Pixel size h (orthographic) or tangent step t (perspective).
+    pixel: f64,
+    /// Sample distance Δ and the largest sample index floor(L/Δ).
+    delta: f64,
+    k_max: u64,
+    width: u32,
+    height: u32,
+}
+
+impl Rays {
+    fn new(vol: &Volume, cam: &Camera) -> Rays {
+        let s = vol.spacing;
+        let n = vol.dims;
+        let d = normalize(cam.view);
+        let mut up = normalize(cam.up);
+        if dot(d, up).abs() > 0.999 {
+            up = [0.0, 0.0, 1.0];
+            if dot(d, up).abs() > 0.999 {
+                up = [0.0, 1.0, 0.0];
+            }
+        }
+        let r = normalize(cross(d, up));
+        let u = cross(r, d);
+        let extent = [0, 1, 2].map(|a| (n[a] - 1) as f64 * s[a]);
+        let centre = extent.map(|e| e / 2.0);
+        let min_s = s[0].min(s[1]).min(s[2]);
+        let radius = if n == [1, 1, 1] {
+            min_s / 2.0
+        } else {
+            dot(extent, extent).sqrt() / 2.0
+        };
+        let side = cam.width.max(cam.height) as f64;
+        let delta = cam.step * min_s;
+        let (eye, pixel, length) = match cam.projection {
+            Projection::Orthographic => (None, 2.0 * radius / side, 2.0 * radius),
+            Projection::Perspective { fov_degrees } => {
+                let half = fov_degrees.to_radians() / 2.0;
+                let dist = radius / half.sin();
+                let eye = [0, 1, 2].map(|a| centre[a] - dist * d[a]);
+                (Some(eye), 2.0 * half.tan() / side, dist + radius)
+            }
+        };
+        Rays {
+            eye,
+            centre,
+            radius,
+            d,
+            r,
+            u,
+            pixel,
+            delta,
+            k_max: (length / delta).floor() as u64,
+            width: cam.width,
+            height: cam.height,
+        }
+    }
+
+    /// World origin and unit direction of pixel (px, py).
+    fn ray(&self, px: u32, py: u32) -> (V3, V3) {
+        let a = (px as f64 + 0.5) - self.width as f64 / 2.0;
+        let b = self.height as f64 / 2.0 - (py as f64 + 0.5);
+        let (h, r, u, d) = (self.pixel, self.r, self.u, self.d);
+        match self.eye {
+            None => {
+                let o = [0, 1, 2]
+                    .map(|i| self.centre[i] + a * h * r[i] + b * h * u[i] - self.radius * d[i]);
+                (o, d)
+            }
+            Some(e) => (
+                e,
+                normalize([0, 1, 2].map(|i| d[i] + a * h * r[i] + b * h * u[i])),
+            ),
+        }
+    }
+}
+
+/// Trilinear interpolation at voxel-space position `q` (inside the closed box).
+fn trilinear(vol: &Volume, q: V3) -> f64 {
+    let n = vol.dims;
+    let b = q.map(|x| x.floor());
+    let f = [q[0] - b[0], q[1] - b[1], q[2] - b[2]];
+    let b = b.map(|x| x as usize);
+    let mut v = 0.0;
+    for corner in 0..8usize {
+        let c = [corner & 1, (corner >> 1) & 1, (corner >> 2) & 1];
+        let mut w = 1.0;
+        let mut idx = [0usize; 3];
+        for a in 0..3 {
+            w *= if c[a] == 1 { f[a] } else { 1.0 - f[a] };
+            // Out-of-volume corners (zero weight, on the upper faces) read the nearest voxel.
+            idx[a] = (b[a] + c[a]).min(n[a] - 1);
+        }
+        v += vol.voxel(idx[0], idx[1], idx[2]) * w;
+    }
+    v
+}
+
+/// Renders one pixel: grey `[C]`/`[max s]` or `[C_r, C_g, C_b, A]`.
+fn pixel(vol: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut [f64]) {
+    let (o, w) = rays.ray(px, py);
+    let s = vol.spacing;
+    let n = vol.dims;
+    let min_s = s[0].min(s[1]).min(s[2]);
+    let exponent = rays.delta / min_s;
+    let grey = out.len() == 1;
+    let (mut c, mut a, mut max_s) = ([0.0f64; 3], 0.0f64, 0.0f64);
+    for k in 0..=rays.k_max {
+        let t = k as f64 * rays.delta;
+        let q = [0, 1, 2].map(|i| (o[i] + t * w[i]) / s[i]);
+        if !(0..3).all(|i| q[i] >= 0.0 && q[i] <= (n[i] - 1) as f64) {
+            continue;
+        }
+        let v = trilinear(vol, q);
+        let sv = if v.is_nan() {
+            0.0
+        } else {
+            scene.range.normalise(v)
+        };
+        match scene.compositing {
+            Compositing::Mip => max_s = max_s.max(sv),
+            Compositing::EmissionAbsorption => {
+                let (alpha, colour) = scene.tf.eval(sv);
+                let alpha = 1.0 - (1.0 - alpha).powf(exponent);
+                for ch in 0..3 {
+                    c[ch] += (1.0 - a) * alpha * colour[ch];
+                }
+                a += (1.0 - a) * alpha;
+                if a > 1.0 - 1.0 / 512.0 {
+                    break;
+                }
+            }
+        }
+    }
+    match (scene.compositing, grey) {
+        (Compositing::Mip, _) => out[0] = max_s,
+        (_, true) => out[0] = c[0],
+        (_, false) => out.copy_from_slice(&[c[0], c[1], c[2], a]),
+    }
+}
+
+/// The reference image of `vol` under `scene`, rows in parallel on every core.
+pub fn render_reference(vol: &Volume, scene: &Scene) -> RefImage {
+    let rays = Rays::new(vol, &scene.camera);
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let channels = if scene.compositing == Compositing::Mip || scene.tf.is_grey() {
+        1
+    } else {
+        4
+    };
+    let mut data = vec![0.0; w as usize * h as usize * channels];
+    let row_len = w as usize * channels;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let rows_per = (h as usize).div_ceil(threads).max(1);
+    std::thread::scope(|sc| {
+        for (chunk_i, chunk) in data.chunks_mut(rows_per * row_len).enumerate() {
+            let rays = &rays;
+            sc.spawn(move || {
+                for (r, row) in chunk.chunks_mut(row_len).enumerate() {
+                    let py = (chunk_i * rows_per + r) as u32;
+                    for (px, out) in row.chunks_mut(channels).enumerate() {
+                        pixel(vol, scene, rays, px as u32, py, out);
+                    }
+                }
+            });
+        }
+    });
+    RefImage {
+        width: w,
+        height: h,
+        channels,
+        data,
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Comparison
+// ---------------------------------------------------------------------------------------------
+
+/// The 8-bit level of a float channel: `round(255·x)`, x clamped to [0,1].
+pub fn level(x: f64) -> i32 {
+    (x.clamp(0.0, 1.0) * 255.0).round() as i32
+}
+
+/// How a brickcast image differs from the reference, in 8-bit levels over every channel.
+#[derive(Clone, Debug)]
+pub struct Comparison {
+    pub values: usize,
+    pub max_diff: i32,
+    pub within1: f64,
+    pub within2: f64,
+    pub mean_abs: f64,
+    pub mean_signed: f64,
+    /// Worst value: (x, y, channel), brickcast's value, the reference's.
+    pub worst: (u32, u32, usize),
+    pub worst_values: (f32, f64),
+}
+
+pub fn compare(image: &Image, reference: &RefImage) -> Comparison {
+    assert_eq!(
+        (image.width, image.height, image.channels),
+        (reference.width, reference.height, reference.channels),
+        "image shapes differ"
+    );
+    let ch = image.channels;
+    let (mut max_diff, mut w1, mut w2, mut sum, mut signed) = (0, 0usize, 0usize, 0i64, 0i64);
+    let mut worst = (0, 0, 0);
+    let mut worst_values = (0.0, 0.0);
+    for (i, (&a, &b)) in image.data.iter().zip(&reference.data).enumerate() {
+        let d = level(a as f64) - level(b);
+        let ad = d.abs();
+        if ad > max_diff {
+            max_diff = ad;
+            let p = i / ch;
+            worst = (
+                (p % image.width as usize) as u32,
+                (p / image.width as usize) as u32,
+                i % ch,
+            );
+            worst_values = (a, b);
+        }
+        w1 += (ad <= 1) as usize;
+        w2 += (ad <= 2) as usize;
+        sum += ad as i64;
+        signed += d as i64;
+    }
+    let n = image.data.len().max(1) as f64;
+    Comparison {
+        values: image.data.len(),
+        max_diff,
+        within1: w1 as f64 / n,
+        within2: w2 as f64 / n,
+        mean_abs: sum as f64 / n,
+        mean_signed: signed as f64 / n,
+        worst,
+        worst_values,
+    }
+}
+
+impl Comparison {
+    /// One table line: `label | max | % ±1 | % ±2 | mean |err| | mean signed`.
+    pub fn line(&self, label: &str) -> String {
+        format!(
+            "| {label:<52} | {:>3} | {:>8.4} | {:>8.4} | {:.4} | {:+.4} |",
+            self.max_diff,
+            100.0 * self.within1,
+            100.0 * self.within2,
+            self.mean_abs,
+            self.mean_signed
+        )
+    }
+
+    /// Checks the accuracy contract: `|diff| ≤ 2` on at least `min_within2` of the values and
+    /// `|diff| ≤ max` everywhere.
+    pub fn check(&self, label: &str, min_within2: f64, max: i32) -> Result<(), String> {
+        if self.within2 >= min_within2 && self.max_diff <= max {
+            return Ok(());
+        }
+        let (x, y, c) = self.worst;
+        Err(format!(
+            "{label}: accuracy contract broken: {:.4}% of {} values within ±2 levels (need \
+             {:.4}%), max error {} levels (allowed {max}); worst at pixel (x={x}, y={y}) \
+             channel {c}: brickcast {} (level {}), reference {} (level {}); mean |err| {:.4}",
+            100.0 * self.within2,
+            self.values,
+            100.0 * min_within2,
+            self.max_diff,
+            self.worst_values.0,
+            level(self.worst_values.0 as f64),
+            self.worst_values.1,
+            level(self.worst_values.1),
+            self.mean_abs,
+        ))
+    }
+
+    /// The contract for an image of `pixels` pixels: ±2 on 99.9 % and ±6 everywhere; images of
+    /// under 1000 pixels (where 99.9 % would mean every pixel) need ±2 on 99 %.
+    pub fn check_contract(&self, label: &str, pixels: usize) -> Result<(), String> {
+        let frac = if pixels < 1000 { 0.99 } else { 0.999 };
+        self.check(label, frac, 6)
+    }
+}

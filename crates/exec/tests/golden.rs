@@ -1,0 +1,269 @@
+//! Golden accuracy tests: brickcast (`Mode::Conventional`) against the float64 reference
+//! renderer of `common/reference.rs`, on the shared data sets and on generated phantoms.
+//!
+//! The contract (`docs/rendering.md`): within ±2 grey levels on ≥ 99.9 % of pixel values and
+//! within ±6 everywhere. Every comparison prints one table line (run with `--nocapture`):
+//!
+//! `| case | max err | % within ±1 | % within ±2 | mean |err| | mean signed err |` (levels).
+
+mod common;
+
+use brickcast_exec::Mode;
+use brickcast_render::{Camera, Compositing, Projection, TransferFunction, ValueRange};
+use brickcast_store::{Phantom, VoxelType, DEFAULT_BRICK, DEFAULT_HALO};
+use common::reference::{compare, render_reference, render_store, shared_datasets, Scene, Volume};
+
+const SIZE: u32 = 256;
+const VIEWS: [[f64; 3]; 3] = [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 0.3, -0.8]];
+
+fn camera(view: [f64; 3]) -> Camera {
+    Camera {
+        view,
+        width: SIZE,
+        height: SIZE,
+        ..Camera::default()
+    }
+}
+
+fn view_name(v: [f64; 3]) -> String {
+    format!("{},{},{}", v[0], v[1], v[2])
+}
+
+/// Renders `scene` both ways, prints the table line and returns the contract check.
+fn check(label: &str, vol: &Volume, scene: &Scene) -> Result<(), String> {
+    let store = vol.store(DEFAULT_BRICK, DEFAULT_HALO);
+    check_store(label, &store, vol, scene)
+}
+
+fn check_store(
+    label: &str,
+    store: &brickcast_store::Store<brickcast_store::MemStorage>,
+    vol: &Volume,
+    scene: &Scene,
+) -> Result<(), String> {
+    let mut opts = scene.options(0);
+    opts.mode = Mode::Conventional;
+    let image = render_store(store, &opts);
+    let reference = render_reference(vol, scene);
+    let cmp = compare(&image, &reference);
+    eprintln!("{}", cmp.line(label));
+    cmp.check(label, 0.999, 6)
+}
+
+fn finish(failures: Vec<String>) {
+    assert!(
+        failures.is_empty(),
+        "{} case(s) failed:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
+
+/// Loads the shared data sets, or explains why there are none (the test then passes).
+fn datasets() -> Option<Vec<(common::reference::Dataset, Volume)>> {
+    match shared_datasets() {
+        Ok(list) => Some(
+            list.into_iter()
+                .map(|d| {
+                    let v = d.load();
+                    (d, v)
+                })
+                .collect(),
+        ),
+        Err(why) => {
+            eprintln!("skipping: shared data sets unavailable ({why})");
+            None
+        }
+    }
+}
+
+fn datasets_named(names: &[&str]) -> Option<Vec<(common::reference::Dataset, Volume)>> {
+    match shared_datasets() {
+        Ok(list) => Some(
+            list.into_iter()
+                .filter(|d| names.contains(&d.name.as_str()))
+                .map(|d| {
+                    let v = d.load();
+                    (d, v)
+                })
+                .collect(),
+        ),
+        Err(why) => {
+            eprintln!("skipping: shared data sets unavailable ({why})");
+            None
+        }
+    }
+}
+
+/// Every shared data set × the three contract views, default linear TF and range.
+#[test]
+fn shared_datasets_three_views() {
+    let Some(sets) = datasets() else { return };
+    let mut failures = Vec::new();
+    for (d, vol) in &sets {
+        let store = vol.store(DEFAULT_BRICK, DEFAULT_HALO);
+        for view in VIEWS {
+            let label = format!("{} {} view {}", d.name, d.voxel_type, view_name(view));
+            let scene = Scene::new(vol, camera(view));
+            failures.extend(check_store(&label, &store, vol, &scene).err());
+        }
+    }
+    finish(failures);
+}
+
+/// Perspective projection (field of view 30°).
+#[test]
+fn shared_perspective() {
+    let Some(sets) = datasets_named(&["bucky", "headsq", "neghip"]) else {
+        return;
+    };
+    let mut failures = Vec::new();
+    for (d, vol) in &sets {
+        for view in [VIEWS[1], VIEWS[2]] {
+            let label = format!("{} persp30 view {}", d.name, view_name(view));
+            let cam = Camera {
+                projection: Projection::Perspective { fov_degrees: 30.0 },
+                ..camera(view)
+            };
+            failures.extend(check(&label, vol, &Scene::new(vol, cam)).err());
+        }
+    }
+    finish(failures);
+}
+
+/// Colour transfer functions (RGBA, premultiplied: every channel compared).
+#[test]
+fn shared_colour_tf() {
+    let Some(sets) = datasets_named(&["neghip", "headmr", "headsq"]) else {
+        return;
+    };
+    let mut failures = Vec::new();
+    for (d, vol) in &sets {
+        for name in ["viridis", "hot", "grey"] {
+            let label = format!("{} tf {name} view 1,1,1", d.name);
+            let mut scene = Scene::new(vol, camera(VIEWS[1]));
+            scene.tf = TransferFunction::named(name).unwrap();
+            failures.extend(check(&label, vol, &scene).err());
+        }
+    }
+    finish(failures);
+}
+
+/// A sample step of 0.5 (opacity correction) and 1.7, linear and colour.
+#[test]
+fn shared_steps() {
+    let Some(sets) = datasets_named(&["bucky", "headsq"]) else {
+        return;
+    };
+    let mut failures = Vec::new();
+    for (d, vol) in &sets {
+        for (step, tf) in [(0.5, "linear"), (0.5, "bone"), (1.7, "viridis")] {
+            let label = format!("{} step {step} tf {tf} view 1,0.3,-0.8", d.name);
+            let mut scene = Scene::new(
+                vol,
+                Camera {
+                    step,
+                    ..camera(VIEWS[2])
+                },
+            );
+            scene.tf = TransferFunction::named(tf).unwrap();
+            failures.extend(check(&label, vol, &scene).err());
+        }
+    }
+    finish(failures);
+}
+
+/// Maximum intensity projection.
+#[test]
+fn shared_mip() {
+    let Some(sets) = datasets_named(&["neghip", "headsq", "cthead"]) else {
+        return;
+    };
+    let mut failures = Vec::new();
+    for (d, vol) in &sets {
+        for view in [VIEWS[0], VIEWS[2]] {
+            let label = format!("{} mip view {}", d.name, view_name(view));
+            let mut scene = Scene::new(vol, camera(view));
+            scene.compositing = Compositing::Mip;
+            failures.extend(check(&label, vol, &scene).err());
+        }
+    }
+    finish(failures);
+}
+
+/// A user range (a CT bone window) on cthead (spacing 1,1,2) and headsq (3.2,3.2,1.5).
+#[test]
+fn shared_tf_range() {
+    let Some(sets) = datasets_named(&["cthead", "headsq"]) else {
+        return;
+    };
+    let mut failures = Vec::new();
+    for (d, vol) in &sets {
+        let label = format!("{} range 1000,2600 view 1,1,1", d.name);
+        let mut scene = Scene::new(vol, camera(VIEWS[1]));
+        scene.range = ValueRange {
+            lo: 1000.0,
+            hi: 2600.0,
+        };
+        failures.extend(check(&label, vol, &scene).err());
+    }
+    finish(failures);
+}
+
+/// Generated phantoms in every voxel type (u16/i16/f32 are the only such volumes: every shared
+/// data set is u8 or u16), isotropic and anisotropic.
+#[test]
+fn phantoms_every_voxel_type() {
+    let mut failures = Vec::new();
+    for (ty, seed) in [
+        (VoxelType::U8, 3),
+        (VoxelType::U16, 7),
+        (VoxelType::I16, 11),
+        (VoxelType::F32, 13),
+    ] {
+        let vol = Volume::from_source(&mut Phantom::new([64; 3], ty, seed));
+        let store = vol.store(DEFAULT_BRICK, DEFAULT_HALO);
+        for view in VIEWS {
+            let label = format!("phantom64 {ty} view {}", view_name(view));
+            failures
+                .extend(check_store(&label, &store, &vol, &Scene::new(&vol, camera(view))).err());
+        }
+        // Colour and MIP on the same store.
+        let mut scene = Scene::new(&vol, camera(VIEWS[1]));
+        scene.tf = TransferFunction::named("coolwarm").unwrap();
+        failures.extend(
+            check_store(
+                &format!("phantom64 {ty} tf coolwarm view 1,1,1"),
+                &store,
+                &vol,
+                &scene,
+            )
+            .err(),
+        );
+        let mut scene = Scene::new(&vol, camera(VIEWS[2]));
+        scene.compositing = Compositing::Mip;
+        failures.extend(
+            check_store(
+                &format!("phantom64 {ty} mip view 1,0.3,-0.8"),
+                &store,
+                &vol,
+                &scene,
+            )
+            .err(),
+        );
+
+        // Anisotropic spacing, non-cubic dims, odd brick size.
+        let mut vol = Volume::from_source(&mut Phantom::new([48, 40, 30], ty, seed + 1));
+        vol.spacing = [0.8, 1.3, 2.1];
+        for view in [VIEWS[1], VIEWS[2]] {
+            let label = format!(
+                "phantom48x40x30 {ty} sp 0.8,1.3,2.1 view {}",
+                view_name(view)
+            );
+            let store = vol.store(13, 2);
+            failures
+                .extend(check_store(&label, &store, &vol, &Scene::new(&vol, camera(view))).err());
+        }
+    }
+    finish(failures);
+}

@@ -1,0 +1,676 @@
+//! Property tests: over random small volumes, cameras and decompositions, brickcast's image is
+//! bit-identical across brick sizes, halos and thread counts, and within the accuracy contract
+//! of the float64 reference renderer (`common/reference.rs`). Plus edge cases as plain tests.
+//!
+//! Tolerance: the contract is ±2 levels on ≥ 99.9 % of values and ±6 everywhere. For images of
+//! under 1000 pixels 99.9 % would mean "every pixel", so those need ±2 on ≥ 99 % (and still ±6
+//! everywhere) — see `Comparison::check_contract`.
+
+mod common;
+
+use brickcast_render::{Camera, Compositing, Image, Projection, TransferFunction, ValueRange};
+use brickcast_store::VoxelType;
+use common::reference::{compare, level, render_reference, render_store, RefImage, Scene, Volume};
+use proptest::prelude::*;
+
+// ---------------------------------------------------------------------------------------------
+// Random volumes
+// ---------------------------------------------------------------------------------------------
+
+/// splitmix64: a tiny deterministic generator, so a case is reproducible from its seed.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// How a random volume's voxels are filled.
+#[derive(Clone, Copy, Debug)]
+enum Content {
+    /// Independent uniform values over the type's whole range (the steepest gradients).
+    Noise,
+    /// Zero, with ~5 % of voxels set to random values (most bricks constant).
+    Sparse,
+    /// A smooth radial blob plus a little noise.
+    Blob,
+    /// Piecewise constant in 5³ blocks (constant bricks, sharp steps).
+    Blocks,
+    /// A ramp along one axis over a narrow range (e.g. 12-bit CT in u16).
+    Ramp,
+}
+
+/// The value range a voxel type is drawn from.
+fn type_range(ty: VoxelType) -> (f64, f64) {
+    match ty {
+        VoxelType::U8 => (0.0, 255.0),
+        VoxelType::U16 => (0.0, 65535.0),
+        VoxelType::I16 => (-32768.0, 32767.0),
+        VoxelType::F32 => (-1000.0, 1000.0),
+    }
+}
+
+/// A value at fraction `t` ∈ [0,1] of the type's range, representable in the type.
+fn quantise(ty: VoxelType, t: f64, lo: f64, hi: f64) -> f64 {
+    let v = lo + t.clamp(0.0, 1.0) * (hi - lo);
+    match ty {
+        VoxelType::F32 => v as f32 as f64,
+        _ => v.round().clamp(lo, hi),
+    }
+}
+
+fn random_volume(
+    dims: [usize; 3],
+    ty: VoxelType,
+    spacing: [f64; 3],
+    content: Content,
+    seed: u64,
+) -> Volume {
+    let mut rng = Rng(seed);
+    let (lo, hi) = type_range(ty);
+    let n = dims[0] * dims[1] * dims[2];
+    let axis = (seed % 3) as usize;
+    let mut values = Vec::with_capacity(n);
+    let block_vals: Vec<f64> = (0..512).map(|_| rng.unit()).collect();
+    let zero = quantise(ty, (0.0 - lo) / (hi - lo), lo, hi).max(lo);
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                let p = [i, j, k];
+                let v = match content {
+                    Content::Noise => quantise(ty, rng.unit(), lo, hi),
+                    Content::Sparse => {
+                        if rng.unit() < 0.05 {
+                            quantise(ty, rng.unit(), lo, hi)
+                        } else {
+                            zero
+                        }
+                    }
+                    Content::Blob => {
+                        let r2: f64 = (0..3)
+                            .map(|a| {
+                                let c = (dims[a] as f64 - 1.0) / 2.0;
+                                let x = (p[a] as f64 - c) / (dims[a] as f64 / 2.0).max(1.0);
+                                x * x
+                            })
+                            .sum();
+                        let t = (1.0 - r2.sqrt()).max(0.0) * (0.9 + 0.1 * rng.unit());
+                        quantise(ty, t, lo, hi)
+                    }
+                    Content::Blocks => {
+                        let b = (i / 5) + 8 * (j / 5) + 64 * (k / 5);
+                        quantise(ty, block_vals[b % 512], lo, hi)
+                    }
+                    Content::Ramp => {
+                        let t = p[axis] as f64 / (dims[axis] as f64 - 1.0).max(1.0);
+                        // A narrow sub-range (like 12-bit data in a 16-bit type).
+                        let lo2 = lo.max(0.0);
+                        let hi2 = lo2 + (hi - lo2).min(4095.0);
+                        quantise(ty, t, lo2, hi2)
+                    }
+                };
+                values.push(v);
+            }
+        }
+    }
+    Volume {
+        dims,
+        spacing,
+        voxel_type: ty,
+        values,
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Strategies
+// ---------------------------------------------------------------------------------------------
+
+fn voxel_type() -> impl Strategy<Value = VoxelType> {
+    prop_oneof![
+        Just(VoxelType::U8),
+        Just(VoxelType::U16),
+        Just(VoxelType::I16),
+        Just(VoxelType::F32)
+    ]
+}
+
+fn content() -> impl Strategy<Value = Content> {
+    prop_oneof![
+        Just(Content::Noise),
+        Just(Content::Sparse),
+        Just(Content::Blob),
+        Just(Content::Blocks),
+        Just(Content::Ramp)
+    ]
+}
+
+/// View directions: axis-aligned (either sign), face-diagonal, or arbitrary.
+fn direction() -> impl Strategy<Value = [f64; 3]> {
+    let axis = (0..3usize, prop::bool::ANY).prop_map(|(a, neg)| {
+        let mut v = [0.0; 3];
+        v[a] = if neg { -1.0 } else { 1.0 };
+        v
+    });
+    let small = prop::array::uniform3(-1i32..=1).prop_map(|v| v.map(|x| x as f64));
+    let any = prop::array::uniform3(-1.0f64..1.0);
+    prop_oneof![axis, small, any]
+        .prop_filter("non-zero direction", |v| v.iter().any(|x| x.abs() > 1e-3))
+}
+
+fn projection() -> impl Strategy<Value = Projection> {
+    prop_oneof![
+        2 => Just(Projection::Orthographic),
+        1 => (5.0f64..150.0).prop_map(|fov_degrees| Projection::Perspective { fov_degrees }),
+    ]
+}
+
+fn spacing() -> impl Strategy<Value = [f64; 3]> {
+    prop_oneof![
+        2 => Just([1.0; 3]),
+        1 => prop::array::uniform3(0.3f64..3.0),
+    ]
+}
+
+fn step() -> impl Strategy<Value = f64> {
+    prop_oneof![3 => Just(1.0), 1 => Just(0.5), 1 => 0.3f64..2.5]
+}
+
+fn transfer() -> impl Strategy<Value = (TransferFunction, Compositing)> {
+    prop_oneof![
+        3 => Just((TransferFunction::Linear, Compositing::EmissionAbsorption)),
+        1 => Just((TransferFunction::named("viridis").unwrap(), Compositing::EmissionAbsorption)),
+        1 => Just((TransferFunction::named("grey").unwrap(), Compositing::EmissionAbsorption)),
+        1 => Just((TransferFunction::Linear, Compositing::Mip)),
+    ]
+}
+
+/// A decomposition: brick size, halo, threads.
+fn split() -> impl Strategy<Value = (u32, u32, usize)> {
+    (4u32..=17, 1u32..=2, 1usize..=4)
+}
+
+#[derive(Clone, Debug)]
+struct Case {
+    dims: [usize; 3],
+    ty: VoxelType,
+    spacing: [f64; 3],
+    content: Content,
+    seed: u64,
+    view: [f64; 3],
+    up: Option<[f64; 3]>,
+    projection: Projection,
+    size: (u32, u32),
+    step: f64,
+    tf: TransferFunction,
+    compositing: Compositing,
+    /// A user range as fractions of the data range (`None`: the default range).
+    range: Option<(f64, f64)>,
+    a: (u32, u32, usize),
+    b: (u32, u32, usize),
+}
+
+fn case() -> impl Strategy<Value = Case> {
+    let vol = (
+        prop::array::uniform3(1usize..40),
+        voxel_type(),
+        spacing(),
+        content(),
+        any::<u64>(),
+    );
+    let cam = (
+        direction(),
+        prop::option::weighted(0.2, direction()),
+        projection(),
+        (1u32..=48, 1u32..=48),
+        step(),
+    );
+    let shade = (
+        transfer(),
+        prop::option::weighted(0.25, (-0.2f64..0.6, 0.3f64..1.2)),
+    );
+    (vol, cam, shade, split(), split()).prop_map(
+        |(
+            (dims, ty, spacing, content, seed),
+            (view, up, projection, size, step),
+            ((tf, compositing), range),
+            a,
+            b,
+        )| Case {
+            dims,
+            ty,
+            spacing,
+            content,
+            seed,
+            view,
+            up,
+            projection,
+            size,
+            step,
+            tf,
+            compositing,
+            range,
+            a,
+            b,
+        },
+    )
+}
+
+// ---------------------------------------------------------------------------------------------
+// Checks
+// ---------------------------------------------------------------------------------------------
+
+/// Indices of values whose f32 bit patterns differ.
+fn bit_diffs(x: &Image, y: &Image) -> Vec<usize> {
+    assert_eq!(x.data.len(), y.data.len());
+    (0..x.data.len())
+        .filter(|&i| x.data[i].to_bits() != y.data[i].to_bits())
+        .collect()
+}
+
+fn run_case(c: &Case) -> Result<(), TestCaseError> {
+    let vol = random_volume(c.dims, c.ty, c.spacing, c.content, c.seed);
+    let mut camera = Camera {
+        projection: c.projection,
+        view: c.view,
+        width: c.size.0,
+        height: c.size.1,
+        step: c.step,
+        ..Camera::default()
+    };
+    if let Some(up) = c.up {
+        camera.up = up;
+    }
+    let mut scene = Scene::new(&vol, camera);
+    scene.tf = c.tf.clone();
+    scene.compositing = c.compositing;
+    if let Some((lo, width)) = c.range {
+        let d = vol.default_range();
+        let span = (d.hi - d.lo).max(1.0);
+        scene.range = ValueRange {
+            lo: d.lo + lo * span,
+            hi: d.lo + (lo + width) * span,
+        };
+    }
+
+    let img_a = render_store(&vol.store(c.a.0, c.a.1), &scene.options(c.a.2));
+    let img_b = render_store(&vol.store(c.b.0, c.b.1), &scene.options(c.b.2));
+    let diffs = bit_diffs(&img_a, &img_b);
+    prop_assert!(
+        diffs.is_empty(),
+        "images differ between (brick, halo, threads) {:?} and {:?} in {} values; first at \
+         value {}: {} vs {}",
+        c.a,
+        c.b,
+        diffs.len(),
+        diffs[0],
+        img_a.data[diffs[0]],
+        img_b.data[diffs[0]]
+    );
+    prop_assert!(
+        img_a.data.iter().all(|v| v.is_finite()),
+        "non-finite value in image"
+    );
+
+    let reference = render_reference(&vol, &scene);
+    let cmp = compare(&img_a, &reference);
+    let pixels = (c.size.0 * c.size.1) as usize;
+    if let Err(e) = cmp.check_contract("random case", pixels) {
+        return Err(TestCaseError::fail(e));
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, max_shrink_iters: 200, ..ProptestConfig::default() })]
+
+    #[test]
+    fn decomposition_invariant_and_matches_reference(c in case()) {
+        run_case(&c)?;
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Edge cases
+// ---------------------------------------------------------------------------------------------
+
+fn render_both(vol: &Volume, scene: &Scene, brick: u32, halo: u32) -> (Image, RefImage) {
+    let img = render_store(&vol.store(brick, halo), &scene.options(2));
+    (img, render_reference(vol, scene))
+}
+
+fn assert_contract(label: &str, vol: &Volume, scene: &Scene) -> (Image, RefImage) {
+    let (img, reference) = render_both(vol, scene, 4, 1);
+    let cmp = compare(&img, &reference);
+    let pixels = (img.width * img.height) as usize;
+    cmp.check_contract(label, pixels).unwrap();
+    (img, reference)
+}
+
+fn cam(view: [f64; 3], w: u32, h: u32) -> Camera {
+    Camera {
+        view,
+        width: w,
+        height: h,
+        ..Camera::default()
+    }
+}
+
+#[test]
+fn single_voxel() {
+    for ty in [
+        VoxelType::U8,
+        VoxelType::U16,
+        VoxelType::I16,
+        VoxelType::F32,
+    ] {
+        let (lo, hi) = type_range(ty);
+        let v = quantise(ty, 0.8, lo, hi);
+        let vol = Volume {
+            dims: [1, 1, 1],
+            spacing: [1.0; 3],
+            voxel_type: ty,
+            values: vec![v],
+        };
+        for view in [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [-1.0, 0.0, 0.0]] {
+            for step in [1.0, 0.5, 0.25] {
+                for (w, h) in [(1, 1), (3, 3), (5, 4)] {
+                    let scene = Scene::new(
+                        &vol,
+                        Camera {
+                            step,
+                            ..cam(view, w, h)
+                        },
+                    );
+                    assert_contract(
+                        &format!("1x1x1 {ty} view {view:?} step {step} {w}x{h}"),
+                        &vol,
+                        &scene,
+                    );
+                }
+            }
+        }
+        // The centre ray of an odd image along an axis meets the voxel at step 0.5 (R = 0.5):
+        // the image must not be black there.
+        let scene = Scene::new(
+            &vol,
+            Camera {
+                step: 0.5,
+                ..cam([0.0, 0.0, 1.0], 3, 3)
+            },
+        );
+        let (img, reference) = assert_contract("1x1x1 centre", &vol, &scene);
+        assert!(
+            reference.data[4] > 0.5,
+            "reference misses the voxel: {:?}",
+            reference.data
+        );
+        assert!(
+            img.data[4] > 0.5,
+            "{ty}: brickcast misses the single voxel: {:?}",
+            img.data
+        );
+    }
+}
+
+/// A volume one voxel thick: only rays in its plane see it.
+#[test]
+fn one_voxel_thick() {
+    for (dims, views) in [
+        (
+            [9usize, 7, 1],
+            [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]],
+        ),
+        (
+            [1, 8, 6],
+            [[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]],
+        ),
+        (
+            [5, 1, 11],
+            [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]],
+        ),
+    ] {
+        for ty in [VoxelType::U8, VoxelType::F32] {
+            let vol = random_volume(dims, ty, [1.0; 3], Content::Blob, 5);
+            for view in views {
+                for (w, h) in [(9, 9), (15, 11)] {
+                    for step in [1.0, 0.5] {
+                        let scene = Scene::new(
+                            &vol,
+                            Camera {
+                                step,
+                                ..cam(view, w, h)
+                            },
+                        );
+                        let label = format!("{dims:?} {ty} view {view:?} {w}x{h} step {step}");
+                        let (img, reference) = assert_contract(&label, &vol, &scene);
+                        let lit_ref = reference.data.iter().filter(|&&v| level(v) > 0).count();
+                        let lit = img.data.iter().filter(|&&v| level(v as f64) > 0).count();
+                        assert_eq!(lit, lit_ref, "{label}: lit pixels differ");
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Rays that run exactly along the box faces, with samples exactly on faces: dims 3×4×7 have
+/// R = 3.5 (extent 2,3,6), so a 7×7 image along z has pixel size 1 and its columns run at
+/// x = 4, 3, 2, 1, 0, −1, −2 (for +z, x grows to the left): x = 2 and x = 0 are the faces.
+/// At step 0.5, samples fall exactly on z = 0 and z = 6.
+#[test]
+fn rays_along_box_faces() {
+    for ty in [
+        VoxelType::U8,
+        VoxelType::U16,
+        VoxelType::I16,
+        VoxelType::F32,
+    ] {
+        let vol = random_volume([3, 4, 7], ty, [1.0; 3], Content::Noise, 17);
+        for view in [
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+            [1.0, 0.0, 0.0],
+            [0.0, -1.0, 0.0],
+        ] {
+            for step in [1.0, 0.5] {
+                for tf in [
+                    TransferFunction::Linear,
+                    TransferFunction::named("hot").unwrap(),
+                ] {
+                    let mut scene = Scene::new(
+                        &vol,
+                        Camera {
+                            step,
+                            ..cam(view, 7, 7)
+                        },
+                    );
+                    scene.tf = tf;
+                    let label = format!("3x4x7 {ty} view {view:?} step {step}");
+                    let (img, reference) = render_both(&vol, &scene, 4, 1);
+                    let cmp = compare(&img, &reference);
+                    // Every sample is on the voxel grid or half way: no approximation beyond
+                    // f32 rounding, so ±2 everywhere.
+                    cmp.check(&label, 1.0, 2).unwrap();
+                    // Which pixels see the volume at all must agree exactly.
+                    for (i, (&a, &b)) in img.data.iter().zip(&reference.data).enumerate() {
+                        assert_eq!(
+                            a == 0.0,
+                            b == 0.0,
+                            "{label}: value {i}: brickcast {a}, reference {b}"
+                        );
+                    }
+                }
+            }
+        }
+        // Along +z: columns 0, 1 (x = 4, 3) and 5, 6 (x = −1, −2) miss; 2..=4 hit.
+        let scene = Scene::new(
+            &vol,
+            Camera {
+                step: 0.5,
+                ..cam([0.0, 0.0, 1.0], 7, 7)
+            },
+        );
+        let (img, _) = render_both(&vol, &scene, 4, 1);
+        for py in 0..7 {
+            for px in 0..7 {
+                let v = img.data[py * 7 + px];
+                if [0, 1, 5, 6].contains(&px) {
+                    assert_eq!(v, 0.0, "{ty}: pixel ({px},{py}) outside the box is {v}");
+                }
+            }
+        }
+        let hit_face = (0..7).any(|py| img.data[py * 7 + 2] > 0.0)
+            && (0..7).any(|py| img.data[py * 7 + 4] > 0.0);
+        assert!(hit_face, "{ty}: the face columns x = 2 and x = 0 are black");
+    }
+}
+
+#[test]
+fn constant_zero_volume_is_black() {
+    for ty in [
+        VoxelType::U8,
+        VoxelType::U16,
+        VoxelType::I16,
+        VoxelType::F32,
+    ] {
+        let vol = Volume {
+            dims: [20, 13, 9],
+            spacing: [1.0; 3],
+            voxel_type: ty,
+            values: vec![0.0; 20 * 13 * 9],
+        };
+        for (tf, comp) in [
+            (TransferFunction::Linear, Compositing::EmissionAbsorption),
+            (
+                TransferFunction::named("viridis").unwrap(),
+                Compositing::EmissionAbsorption,
+            ),
+            (TransferFunction::Linear, Compositing::Mip),
+        ] {
+            for projection in [
+                Projection::Orthographic,
+                Projection::Perspective { fov_degrees: 40.0 },
+            ] {
+                let camera = Camera {
+                    projection,
+                    ..cam([1.0, 0.3, -0.8], 24, 17)
+                };
+                let mut opts = Scene::new(&vol, camera).options(3);
+                opts.transfer = tf.clone();
+                opts.compositing = comp;
+                opts.range = None; // the default range: [0, 0], degenerate
+                let img = render_store(&vol.store(8, 1), &opts);
+                assert!(
+                    img.data.iter().all(|&v| v == 0.0),
+                    "{ty} {tf:?} {comp:?}: not black"
+                );
+            }
+        }
+    }
+}
+
+/// `--tf-range` with hi ≤ lo maps everything to s = 0: a black (and transparent) image.
+#[test]
+fn degenerate_tf_range_is_black() {
+    let vol = random_volume(
+        [17, 23, 11],
+        VoxelType::U16,
+        [1.0, 1.5, 0.7],
+        Content::Noise,
+        3,
+    );
+    for (lo, hi) in [(100.0, 100.0), (2000.0, 1000.0), (0.0, -1.0)] {
+        for (tf, comp) in [
+            (TransferFunction::Linear, Compositing::EmissionAbsorption),
+            (
+                TransferFunction::named("hot").unwrap(),
+                Compositing::EmissionAbsorption,
+            ),
+            (TransferFunction::Linear, Compositing::Mip),
+        ] {
+            let mut scene = Scene::new(&vol, cam([1.0, 1.0, 1.0], 20, 20));
+            scene.range = ValueRange { lo, hi };
+            scene.tf = tf.clone();
+            scene.compositing = comp;
+            let img = render_store(&vol.store(6, 1), &scene.options(2));
+            assert!(
+                img.data.iter().all(|&v| v == 0.0),
+                "range {lo},{hi} {tf:?} {comp:?}: not black"
+            );
+            let reference = render_reference(&vol, &scene);
+            assert!(reference.data.iter().all(|&v| v == 0.0));
+        }
+    }
+}
+
+/// The orientation stated in the model: with the defaults (view +z, up +y), +x runs to the left
+/// of the image and +y to the top (checked against brickcast directly, not the reference).
+#[test]
+fn default_orientation() {
+    let n = 16usize;
+    let ramp = |axis: usize| {
+        let mut values = Vec::new();
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    values.push(([i, j, k][axis] * 255 / (n - 1)) as f64);
+                }
+            }
+        }
+        Volume {
+            dims: [n; 3],
+            spacing: [1.0; 3],
+            voxel_type: VoxelType::U8,
+            values,
+        }
+    };
+    let (w, h) = (32u32, 32u32);
+    let mut scene_x = Scene::new(&ramp(0), cam([0.0, 0.0, 1.0], w, h));
+    scene_x.compositing = Compositing::Mip;
+    let img = render_store(&ramp(0).store(8, 1), &scene_x.options(1));
+    let row = 16 * w as usize;
+    assert!(
+        img.data[row + 10] > img.data[row + 21],
+        "+x should run to the left"
+    );
+    let img = render_store(&ramp(1).store(8, 1), &scene_x.options(1));
+    assert!(
+        img.data[10 * w as usize + 16] > img.data[21 * w as usize + 16],
+        "+y should run to the top"
+    );
+}
+
+/// An f32 volume with NaN voxels: NaN interpolates to s = 0; the image stays finite and close
+/// to the reference.
+#[test]
+fn f32_nan_voxels() {
+    let mut vol = random_volume([21, 18, 15], VoxelType::F32, [1.0; 3], Content::Blob, 9);
+    let mut rng = Rng(99);
+    for v in vol.values.iter_mut() {
+        if rng.unit() < 0.01 {
+            *v = f64::NAN;
+        }
+    }
+    for view in [[0.3, 0.5, 1.0], [1.0, 1.0, 1.0], [-1.0, 0.2, 0.1]] {
+        for comp in [Compositing::EmissionAbsorption, Compositing::Mip] {
+            let mut scene = Scene::new(&vol, cam(view, 40, 40));
+            scene.compositing = comp;
+            let (img, reference) = render_both(&vol, &scene, 5, 1);
+            assert!(
+                img.data.iter().all(|v| v.is_finite()),
+                "NaN leaked into the image"
+            );
+            compare(&img, &reference)
+                .check_contract(&format!("nan view {view:?} {comp:?}"), 1600)
+                .unwrap();
+        }
+    }
+}

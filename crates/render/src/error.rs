@@ -1,0 +1,22 @@
+//! Errors of the renderer.
+
+use std::path::PathBuf;
+
+/// An error setting up or writing a render.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("camera: {0}")]
+    Camera(String),
+    #[error("transfer function: {0}")]
+    Transfer(String),
+    #[error("{path}: transfer function file: {what}")]
+    TransferFile { path: PathBuf, what: String },
+    #[error("{path}: {source}")]
+    Output {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: PNG encoding failed: {what}")]
+    Png { path: PathBuf, what: String },
+}

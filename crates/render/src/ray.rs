@@ -1,0 +1,157 @@
+//! Rays in voxel space, and the one function that places their samples.
+//!
+//! Sample k of a ray sits at voxel-space position `p = o + k·d`, evaluated in f32 exactly as
+//! written (no fused multiply-add, no accumulation), then rounded to 24.8 fixed point:
+//! `P = trunc(p·256 + 0.5)`. The base voxel is `P >> 8` and the interpolation weight
+//! `P & 255`. Every execution mode calls [`Ray::fixed`], so sample positions depend on the ray
+//! alone, never on bricks, threads or arrival order.
+
+/// Fractional bits of a fixed-point sample position.
+pub const POS_BITS: u32 = 8;
+/// One voxel in fixed point.
+pub const POS_ONE: i32 = 1 << POS_BITS;
+
+/// A ray in voxel space: origin `o` (voxels), per-sample step `d` (voxels), and the contiguous
+/// range `k_begin..k_end` of sample indices inside the volume box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    pub o: [f32; 3],
+    pub d: [f32; 3],
+    pub k_begin: u32,
+    pub k_end: u32,
+}
+
+impl Ray {
+    /// Builds the ray from world origin `o`, unit direction `dir`, sample distance `delta`
+    /// (world units); samples k = 0..=k_max, of which those inside the box count.
+    pub fn new(
+        o: [f64; 3],
+        dir: [f64; 3],
+        delta: f64,
+        spacing: [f64; 3],
+        dims: [u64; 3],
+        k_max: u32,
+    ) -> Ray {
+        let ov: [f64; 3] = std::array::from_fn(|a| o[a] / spacing[a]);
+        let dv: [f64; 3] = std::array::from_fn(|a| delta * dir[a] / spacing[a]);
+        let mut ray = Ray {
+            o: ov.map(|v| v as f32),
+            d: dv.map(|v| v as f32),
+            k_begin: 0,
+            k_end: 0,
+        };
+        let hi: [f64; 3] = std::array::from_fn(|a| (dims[a] - 1) as f64);
+        // Slab intersection in f64 gives an estimate; the exact f32 predicate decides.
+        let mut t0 = 0.0f64;
+        let mut t1 = k_max as f64;
+        #[allow(clippy::needless_range_loop)]
+        for a in 0..3 {
+            let (o32, d32) = (ray.o[a] as f64, ray.d[a] as f64);
+            if d32 == 0.0 {
+                if !(o32 >= 0.0 && o32 <= hi[a]) {
+                    return ray;
+                }
+            } else {
+                let ta = (0.0 - o32) / d32;
+                let tb = (hi[a] - o32) / d32;
+                t0 = t0.max(ta.min(tb));
+                t1 = t1.min(ta.max(tb));
+            }
+        }
+        if t0 > t1 + 2.0 {
+            return ray;
+        }
+        let lo_est = (t0.floor() as i64 - 2).max(0) as u32;
+        let hi_est = ((t1.ceil() as i64 + 2).min(k_max as i64)).max(0) as u32;
+        let mut first = lo_est;
+        while first <= hi_est && !ray.inside(first, dims) {
+            first += 1;
+        }
+        if first > hi_est {
+            return ray;
+        }
+        // Walk back in case the estimate started inside (cannot happen by more than rounding).
+        while first > 0 && ray.inside(first - 1, dims) {
+            first -= 1;
+        }
+        let mut last = hi_est;
+        while last > first && !ray.inside(last, dims) {
+            last -= 1;
+        }
+        while last < k_max && ray.inside(last + 1, dims) {
+            last += 1;
+        }
+        ray.k_begin = first;
+        ray.k_end = last + 1;
+        ray
+    }
+
+    /// Voxel-space position of sample k (f32, exactly `o + k·d` per component).
+    #[inline(always)]
+    pub fn position(&self, k: u32) -> [f32; 3] {
+        let kf = k as f32;
+        [
+            self.o[0] + kf * self.d[0],
+            self.o[1] + kf * self.d[1],
+            self.o[2] + kf * self.d[2],
+        ]
+    }
+
+    /// Whether sample k lies in the box `0 ≤ p ≤ n−1` on every axis.
+    #[inline]
+    pub fn inside(&self, k: u32, dims: [u64; 3]) -> bool {
+        let p = self.position(k);
+        (0..3).all(|a| p[a] >= 0.0 && p[a] <= (dims[a] - 1) as f32)
+    }
+
+    /// 24.8 fixed-point position of sample k (valid for samples inside the box).
+    #[inline(always)]
+    pub fn fixed(&self, k: u32) -> [i32; 3] {
+        let p = self.position(k);
+        [to_fixed(p[0]), to_fixed(p[1]), to_fixed(p[2])]
+    }
+
+    /// Number of samples inside the box.
+    pub fn sample_count(&self) -> u32 {
+        self.k_end - self.k_begin
+    }
+}
+
+#[inline(always)]
+fn to_fixed(p: f32) -> i32 {
+    (p * POS_ONE as f32 + 0.5) as i32
+}
+
+/// Opacity above which a ray stops: 1 − 1/512.
+pub const TERMINATION_ALPHA: f32 = 1.0 - 1.0 / 512.0;
+
+/// Where a ray has got to: the next sample index and what it has accumulated.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayState {
+    /// Next sample to take; `k == ray.k_end` when finished.
+    pub k: u32,
+    /// Accumulated (premultiplied) colour; grey uses `c[0]`.
+    pub c: [f32; 3],
+    /// Accumulated opacity.
+    pub a: f32,
+    /// Largest classified value seen (MIP).
+    pub max: f32,
+    /// Samples taken.
+    pub samples: u32,
+}
+
+impl RayState {
+    pub fn new(ray: &Ray) -> RayState {
+        RayState {
+            k: ray.k_begin,
+            c: [0.0; 3],
+            a: 0.0,
+            max: 0.0,
+            samples: 0,
+        }
+    }
+
+    pub fn finished(&self, ray: &Ray) -> bool {
+        self.k >= ray.k_end
+    }
+}

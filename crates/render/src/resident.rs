@@ -1,0 +1,150 @@
+//! Rendering when the bricks a ray needs are resident: rays traced to completion, in tiles,
+//! spread over the threads of the current rayon pool.
+
+use brickcast_store::{Brick, BrickGrid};
+use rayon::prelude::*;
+
+use crate::camera::View;
+use crate::image::Image;
+use crate::kernel::{march, Exit};
+use crate::ray::{Ray, RayState};
+use crate::shader::Shader;
+
+/// Side of a square tile of rays handed to one thread at a time.
+pub const TILE: u32 = 16;
+
+/// Resident bricks, by linear brick index.
+pub trait BrickSet: Sync {
+    fn brick(&self, index: u64) -> Option<&Brick>;
+}
+
+impl BrickSet for [Option<Brick>] {
+    fn brick(&self, index: u64) -> Option<&Brick> {
+        self.get(index as usize).and_then(|b| b.as_ref())
+    }
+}
+
+impl BrickSet for Vec<Option<Brick>> {
+    fn brick(&self, index: u64) -> Option<&Brick> {
+        self.as_slice().brick(index)
+    }
+}
+
+/// Counters of one render.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RenderCounters {
+    pub rays: u64,
+    pub samples: u64,
+}
+
+/// Brick index owning base voxel `b` (which lies inside the volume).
+#[inline]
+pub fn owner_index(grid: &BrickGrid, b: [i32; 3]) -> u64 {
+    grid.index(grid.owner([b[0] as u64, b[1] as u64, b[2] as u64]))
+}
+
+/// Advances a ray through resident bricks until it finishes or needs a brick that is not
+/// resident; returns that brick's index.
+pub fn advance(
+    ray: &Ray,
+    st: &mut RayState,
+    grid: &BrickGrid,
+    bricks: &(impl BrickSet + ?Sized),
+    shader: &Shader,
+) -> Option<u64> {
+    if st.finished(ray) {
+        return None;
+    }
+    let mut next = {
+        let p = ray.fixed(st.k);
+        owner_index(grid, [p[0] >> 8, p[1] >> 8, p[2] >> 8])
+    };
+    loop {
+        let Some(b) = bricks.brick(next) else {
+            return Some(next);
+        };
+        match march(ray, st, b, shader) {
+            Exit::Finished => return None,
+            Exit::Leave(v) => next = owner_index(grid, v),
+        }
+    }
+}
+
+/// Writes a finished ray's pixel.
+#[inline]
+pub fn store_pixel(out: &mut [f32], st: &RayState, shader: &Shader) {
+    match (&shader.shade, out.len()) {
+        (crate::shader::Shade::Mip, _) => out[0] = st.max,
+        (_, 1) => out[0] = st.c[0],
+        _ => {
+            out[0] = st.c[0];
+            out[1] = st.c[1];
+            out[2] = st.c[2];
+            out[3] = st.a;
+        }
+    }
+}
+
+/// Renders an image from resident bricks. Every brick a ray reaches must be resident; a missing
+/// brick leaves that ray where it stopped (its pixel holds what it had accumulated) and is
+/// counted in the returned list of missing brick indices (empty for a complete render).
+pub fn render_resident(
+    view: &View,
+    grid: &BrickGrid,
+    bricks: &(impl BrickSet + ?Sized),
+    shader: &Shader,
+) -> (Image, RenderCounters, Vec<u64>) {
+    let ch = shader.channels();
+    let (w, h) = (view.width, view.height);
+    let tiles_x = w.div_ceil(TILE);
+    let tiles_y = h.div_ceil(TILE);
+    let tiles: Vec<(u32, u32)> = (0..tiles_y)
+        .flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty)))
+        .collect();
+    let results: Vec<(Vec<f32>, RenderCounters, Vec<u64>)> = tiles
+        .par_iter()
+        .map(|&(tx, ty)| {
+            let x0 = tx * TILE;
+            let y0 = ty * TILE;
+            let tw = TILE.min(w - x0);
+            let th = TILE.min(h - y0);
+            let mut buf = vec![0.0f32; (tw * th) as usize * ch];
+            let mut counters = RenderCounters::default();
+            let mut missing = Vec::new();
+            for py in 0..th {
+                for px in 0..tw {
+                    let ray = view.ray(x0 + px, y0 + py);
+                    let mut st = RayState::new(&ray);
+                    if let Some(m) = advance(&ray, &mut st, grid, bricks, shader) {
+                        missing.push(m);
+                    }
+                    counters.rays += 1;
+                    counters.samples += st.samples as u64;
+                    let o = (py * tw + px) as usize * ch;
+                    store_pixel(&mut buf[o..o + ch], &st, shader);
+                }
+            }
+            (buf, counters, missing)
+        })
+        .collect();
+    let mut image = Image::new(w, h, ch);
+    let mut total = RenderCounters::default();
+    let mut missing = Vec::new();
+    for (&(tx, ty), (buf, c, m)) in tiles.iter().zip(results) {
+        let x0 = tx * TILE;
+        let y0 = ty * TILE;
+        let tw = TILE.min(w - x0);
+        let th = TILE.min(h - y0);
+        for py in 0..th {
+            let src = &buf[(py * tw) as usize * ch..((py + 1) * tw) as usize * ch];
+            let dst = ((y0 + py) * w + x0) as usize * ch;
+            image.data[dst..dst + src.len()].copy_from_slice(src);
+        }
+        total.rays += c.rays;
+        total.samples += c.samples;
+        missing.extend(m);
+    }
+    missing.sort_unstable();
+    missing.dedup();
+    (image, total, missing)
+}

@@ -1,0 +1,191 @@
+//! The per-sample work after interpolation, prepared for the kernel: value → s, then
+//! classification and compositing as a closed set of cases.
+
+use brickcast_store::VoxelType;
+
+use crate::error::RenderError;
+use crate::kernel::value_shift;
+use crate::ray::{RayState, TERMINATION_ALPHA};
+use crate::transfer::{Compositing, TransferFunction, ValueRange};
+
+/// Table resolution: entries at s = i / LUT_SIZE for i = 0..=LUT_SIZE.
+pub const LUT_SIZE: usize = 4096;
+
+/// Step-corrected opacity and premultiplied colour, tabulated over s and interpolated linearly.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Lut {
+    /// `[α', α'·r, α'·g, α'·b]` per entry.
+    pub entries: Vec<[f32; 4]>,
+}
+
+impl Lut {
+    pub fn new(tf: &TransferFunction, exponent: f64) -> Lut {
+        let entries = (0..=LUT_SIZE)
+            .map(|i| {
+                let s = i as f64 / LUT_SIZE as f64;
+                let (alpha, rgb) = tf.eval(s);
+                let a = corrected_opacity(alpha, exponent);
+                [
+                    a as f32,
+                    (a * rgb[0]) as f32,
+                    (a * rgb[1]) as f32,
+                    (a * rgb[2]) as f32,
+                ]
+            })
+            .collect();
+        Lut { entries }
+    }
+
+    #[inline(always)]
+    pub fn lookup(&self, s: f32) -> [f32; 4] {
+        let t = s * LUT_SIZE as f32;
+        let i = (t as usize).min(LUT_SIZE - 1);
+        let f = t - i as f32;
+        let a = self.entries[i];
+        let b = self.entries[i + 1];
+        [
+            a[0] + (b[0] - a[0]) * f,
+            a[1] + (b[1] - a[1]) * f,
+            a[2] + (b[2] - a[2]) * f,
+            a[3] + (b[3] - a[3]) * f,
+        ]
+    }
+}
+
+/// `α' = 1 − (1 − α)^e`, with e = Δ / min spacing.
+pub fn corrected_opacity(alpha: f64, exponent: f64) -> f64 {
+    if exponent == 1.0 {
+        alpha
+    } else {
+        1.0 - (1.0 - alpha).powf(exponent)
+    }
+}
+
+/// The closed set of classification-and-compositing cases the kernel specialises on.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Shade {
+    /// α' = s, g = s: the paper's linear grey ramp at unit step (no table).
+    LinearGrey,
+    /// Grey through a table.
+    TableGrey(Lut),
+    /// Colour through a table.
+    TableRgb(Lut),
+    /// Maximum of s.
+    Mip,
+}
+
+/// Everything the kernel needs after interpolation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Shader {
+    pub shade: Shade,
+    /// `s = clamp(q·scale + bias, 0, 1)` where q is the interpolated value in the kernel's
+    /// fixed-point units (`v · 2^shift` for integer voxels, v for f32).
+    pub scale: f32,
+    pub bias: f32,
+    /// The range and function this shader was built from (for reference and reporting).
+    pub range: ValueRange,
+    pub grey: bool,
+}
+
+impl Shader {
+    /// Prepares a shader for voxels of `ty`; `exponent` is Δ / min spacing (the step factor).
+    pub fn new(
+        tf: &TransferFunction,
+        range: ValueRange,
+        compositing: Compositing,
+        exponent: f64,
+        ty: VoxelType,
+    ) -> Result<Shader, RenderError> {
+        if !(range.lo.is_finite() && range.hi.is_finite()) {
+            return Err(RenderError::Transfer(format!(
+                "value range [{}, {}] must be finite",
+                range.lo, range.hi
+            )));
+        }
+        let unit = (1u64 << value_shift(ty)) as f64;
+        let (scale, bias) = if range.hi > range.lo {
+            let w = range.hi - range.lo;
+            (1.0 / (w * unit), -range.lo / w)
+        } else {
+            (0.0, 0.0)
+        };
+        let shade = match compositing {
+            Compositing::Mip => Shade::Mip,
+            Compositing::EmissionAbsorption => match tf {
+                TransferFunction::Linear if exponent == 1.0 => Shade::LinearGrey,
+                tf if tf.is_grey() => Shade::TableGrey(Lut::new(tf, exponent)),
+                tf => Shade::TableRgb(Lut::new(tf, exponent)),
+            },
+        };
+        let grey = !matches!(shade, Shade::TableRgb(_));
+        Ok(Shader {
+            shade,
+            scale: scale as f32,
+            bias: bias as f32,
+            range,
+            grey,
+        })
+    }
+
+    /// Channels of the image this shader produces: 1 (grey, MIP) or 4 (RGBA).
+    pub fn channels(&self) -> usize {
+        if self.grey {
+            1
+        } else {
+            4
+        }
+    }
+}
+
+/// One case of compositing, monomorphised into the kernel's inner loop.
+pub(crate) trait Composite {
+    /// Adds a sample with normalised value `s`; returns true when the ray is done (opaque).
+    fn add(&self, st: &mut RayState, s: f32) -> bool;
+}
+
+pub(crate) struct LinearGreyOp;
+pub(crate) struct TableGreyOp<'a>(pub &'a Lut);
+pub(crate) struct TableRgbOp<'a>(pub &'a Lut);
+pub(crate) struct MipOp;
+
+impl Composite for LinearGreyOp {
+    #[inline(always)]
+    fn add(&self, st: &mut RayState, s: f32) -> bool {
+        let t = (1.0 - st.a) * s;
+        st.c[0] += t * s;
+        st.a += t;
+        st.a > TERMINATION_ALPHA
+    }
+}
+
+impl Composite for TableGreyOp<'_> {
+    #[inline(always)]
+    fn add(&self, st: &mut RayState, s: f32) -> bool {
+        let e = self.0.lookup(s);
+        let t = 1.0 - st.a;
+        st.c[0] += t * e[1];
+        st.a += t * e[0];
+        st.a > TERMINATION_ALPHA
+    }
+}
+
+impl Composite for TableRgbOp<'_> {
+    #[inline(always)]
+    fn add(&self, st: &mut RayState, s: f32) -> bool {
+        let e = self.0.lookup(s);
+        let t = 1.0 - st.a;
+        st.c[0] += t * e[1];
+        st.c[1] += t * e[2];
+        st.c[2] += t * e[3];
+        st.a += t * e[0];
+        st.a > TERMINATION_ALPHA
+    }
+}
+
+impl Composite for MipOp {
+    #[inline(always)]
+    fn add(&self, st: &mut RayState, s: f32) -> bool {
+        st.max = st.max.max(s);
+        false
+    }
+}

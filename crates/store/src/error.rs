@@ -1,0 +1,130 @@
+//! Errors of the store, one enum per concern.
+//!
+//! Every variant carries the file (or storage name) it concerns, and brick errors carry the
+//! brick index and byte offset, so that the `Display` form is a complete one-line diagnosis.
+
+use std::io;
+use std::path::PathBuf;
+
+/// An error reading or validating a brick store.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{path}: not a brickcast store (bad magic)")]
+    NotAStore { path: PathBuf },
+    #[error("{path}: store format version {found} is not supported (this build reads version {supported})")]
+    Version {
+        path: PathBuf,
+        found: u32,
+        supported: u32,
+    },
+    #[error("{path}: truncated: {what} needs {needed} bytes but the file has {actual}")]
+    Truncated {
+        path: PathBuf,
+        what: &'static str,
+        needed: u64,
+        actual: u64,
+    },
+    #[error("{path}: header checksum mismatch (header is corrupt)")]
+    HeaderChecksum { path: PathBuf },
+    #[error("{path}: index checksum mismatch (brick index is corrupt)")]
+    IndexChecksum { path: PathBuf },
+    #[error("{path}: invalid header: {what}")]
+    BadHeader { path: PathBuf, what: String },
+    #[error("{path}: brick {brick}: index entry points outside the file (offset {offset}, length {length}, file size {file_size})")]
+    IndexOutOfBounds {
+        path: PathBuf,
+        brick: u64,
+        offset: u64,
+        length: u64,
+        file_size: u64,
+    },
+    #[error("{path}: brick {brick}: invalid index entry: {what}")]
+    BadIndexEntry {
+        path: PathBuf,
+        brick: u64,
+        what: String,
+    },
+    #[error("{path}: brick {brick} at offset {offset}: checksum mismatch (stored {stored:08x}, computed {computed:08x})")]
+    BrickChecksum {
+        path: PathBuf,
+        brick: u64,
+        offset: u64,
+        stored: u32,
+        computed: u32,
+    },
+    #[error("{path}: brick {brick} at offset {offset}: read failed: {source}")]
+    BrickRead {
+        path: PathBuf,
+        brick: u64,
+        offset: u64,
+        #[source]
+        source: io::Error,
+    },
+}
+
+/// An error in the geometry of a volume (dimensions, brick size, halo).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GeometryError {
+    #[error("dimensions {0}x{1}x{2}: every dimension must be at least 1")]
+    ZeroDim(u64, u64, u64),
+    #[error("dimensions {0}x{1}x{2}: voxel count overflows")]
+    Overflow(u64, u64, u64),
+    #[error("dimension {0} exceeds the supported maximum of {max}", max = crate::MAX_DIM)]
+    TooLarge(u64),
+    #[error("brick size {0} is outside {min}..={max}", min = crate::MIN_BRICK, max = crate::MAX_BRICK)]
+    BrickSize(u32),
+    #[error("halo {0} is outside 1..={max}", max = crate::MAX_HALO)]
+    Halo(u32),
+    #[error("spacing {0},{1},{2}: every spacing must be finite and positive")]
+    Spacing(f64, f64, f64),
+}
+
+/// An error reading an input volume (raw, NRRD, NIfTI, MetaImage) for conversion.
+#[derive(Debug, thiserror::Error)]
+pub enum InputError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{path}: {what}")]
+    Format { path: PathBuf, what: String },
+    #[error("{path}: unsupported: {what}")]
+    Unsupported { path: PathBuf, what: String },
+    #[error("{path}: truncated: expected {expected} bytes of voxel data, found {found}")]
+    Truncated {
+        path: PathBuf,
+        expected: u64,
+        found: u64,
+    },
+    #[error("{path}: {source}")]
+    Geometry {
+        path: PathBuf,
+        #[source]
+        source: GeometryError,
+    },
+}
+
+/// An error writing a store.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    #[error(transparent)]
+    Input(#[from] InputError),
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{0}")]
+    Geometry(#[from] GeometryError),
+    #[error("interrupted")]
+    Interrupted,
+}

@@ -1,0 +1,238 @@
+//! The fixed 256-byte store header (layout in `docs/format.md`).
+
+use crate::grid::BrickGrid;
+use crate::voxel::VoxelType;
+
+/// File magic, bytes 0..8.
+pub const MAGIC: [u8; 8] = *b"BRICKCST";
+/// The format version this build writes and reads.
+pub const FORMAT_VERSION: u32 = 1;
+/// Size of the header in bytes.
+pub const HEADER_BYTES: usize = 256;
+/// Size of one index entry in bytes.
+pub const INDEX_ENTRY_BYTES: usize = 40;
+/// Brick data starts at a multiple of this (for aligned and direct reads).
+pub const DATA_ALIGN: u64 = 4096;
+/// Brick order code: bricks numbered `(bz·nby + by)·nbx + bx`, stored in that order.
+pub const ORDER_ZYX: u32 = 0;
+
+/// Everything the header says about a store.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Header {
+    pub version: u32,
+    pub dims: [u64; 3],
+    pub voxel_type: VoxelType,
+    pub halo: u32,
+    pub brick: u32,
+    pub spacing: [f64; 3],
+    /// World position of voxel (0,0,0) as given by the input (informational: the rendering model
+    /// places voxel 0 at the world origin).
+    pub origin: [f64; 3],
+    pub value_min: f64,
+    pub value_max: f64,
+    pub brick_count: u64,
+    pub index_offset: u64,
+    pub data_offset: u64,
+    pub data_bytes: u64,
+    pub index_crc: u32,
+    pub order: u32,
+}
+
+/// Why a header could not be decoded (the caller adds the path).
+#[derive(Debug, PartialEq)]
+pub enum HeaderProblem {
+    Magic,
+    Version(u32),
+    Checksum,
+    Field(String),
+}
+
+fn u32_at(b: &[u8], o: usize) -> u32 {
+    u32::from_le_bytes(b[o..o + 4].try_into().expect("4 bytes"))
+}
+fn u64_at(b: &[u8], o: usize) -> u64 {
+    u64::from_le_bytes(b[o..o + 8].try_into().expect("8 bytes"))
+}
+fn f64_at(b: &[u8], o: usize) -> f64 {
+    f64::from_le_bytes(b[o..o + 8].try_into().expect("8 bytes"))
+}
+
+impl Header {
+    /// The brick grid the header describes.
+    pub fn grid(&self) -> Result<BrickGrid, crate::GeometryError> {
+        BrickGrid::new(self.dims, self.brick, self.halo)
+    }
+
+    /// Total file size implied by the header.
+    pub fn file_size(&self) -> u64 {
+        self.data_offset + self.data_bytes
+    }
+
+    /// Offset of brick data for a store with `brick_count` bricks.
+    pub fn data_offset_for(brick_count: u64) -> u64 {
+        let end = HEADER_BYTES as u64 + brick_count * INDEX_ENTRY_BYTES as u64;
+        end.div_ceil(DATA_ALIGN) * DATA_ALIGN
+    }
+
+    pub fn encode(&self) -> [u8; HEADER_BYTES] {
+        let mut b = [0u8; HEADER_BYTES];
+        b[0..8].copy_from_slice(&MAGIC);
+        b[8..12].copy_from_slice(&self.version.to_le_bytes());
+        b[12..16].copy_from_slice(&(HEADER_BYTES as u32).to_le_bytes());
+        for a in 0..3 {
+            b[16 + 8 * a..24 + 8 * a].copy_from_slice(&self.dims[a].to_le_bytes());
+        }
+        b[40] = self.voxel_type.code();
+        b[41] = self.halo as u8;
+        b[44..48].copy_from_slice(&self.brick.to_le_bytes());
+        for a in 0..3 {
+            b[48 + 8 * a..56 + 8 * a].copy_from_slice(&self.spacing[a].to_le_bytes());
+            b[72 + 8 * a..80 + 8 * a].copy_from_slice(&self.origin[a].to_le_bytes());
+        }
+        b[96..104].copy_from_slice(&self.value_min.to_le_bytes());
+        b[104..112].copy_from_slice(&self.value_max.to_le_bytes());
+        b[112..120].copy_from_slice(&self.brick_count.to_le_bytes());
+        b[120..128].copy_from_slice(&self.index_offset.to_le_bytes());
+        b[128..136].copy_from_slice(&self.data_offset.to_le_bytes());
+        b[136..144].copy_from_slice(&self.data_bytes.to_le_bytes());
+        b[144..148].copy_from_slice(&self.index_crc.to_le_bytes());
+        b[148..152].copy_from_slice(&self.order.to_le_bytes());
+        let crc = crc32fast::hash(&b[..252]);
+        b[252..256].copy_from_slice(&crc.to_le_bytes());
+        b
+    }
+
+    /// Decodes and checks a header. Checks magic, version, checksum and that every field is in
+    /// range; does not check it against the file size (the reader does).
+    pub fn decode(b: &[u8; HEADER_BYTES]) -> Result<Header, HeaderProblem> {
+        if b[0..8] != MAGIC {
+            return Err(HeaderProblem::Magic);
+        }
+        let version = u32_at(b, 8);
+        if version != FORMAT_VERSION {
+            return Err(HeaderProblem::Version(version));
+        }
+        if crc32fast::hash(&b[..252]) != u32_at(b, 252) {
+            return Err(HeaderProblem::Checksum);
+        }
+        let field = |s: String| Err(HeaderProblem::Field(s));
+        let header_bytes = u32_at(b, 12);
+        if header_bytes as usize != HEADER_BYTES {
+            return field(format!(
+                "header size {header_bytes}, expected {HEADER_BYTES}"
+            ));
+        }
+        let voxel_type = match VoxelType::from_code(b[40]) {
+            Some(t) => t,
+            None => return field(format!("unknown voxel type code {}", b[40])),
+        };
+        let dims = [u64_at(b, 16), u64_at(b, 24), u64_at(b, 32)];
+        let spacing = [f64_at(b, 48), f64_at(b, 56), f64_at(b, 64)];
+        let h = Header {
+            version,
+            dims,
+            voxel_type,
+            halo: b[41] as u32,
+            brick: u32_at(b, 44),
+            spacing,
+            origin: [f64_at(b, 72), f64_at(b, 80), f64_at(b, 88)],
+            value_min: f64_at(b, 96),
+            value_max: f64_at(b, 104),
+            brick_count: u64_at(b, 112),
+            index_offset: u64_at(b, 120),
+            data_offset: u64_at(b, 128),
+            data_bytes: u64_at(b, 136),
+            index_crc: u32_at(b, 144),
+            order: u32_at(b, 148),
+        };
+        let grid = match h.grid() {
+            Ok(g) => g,
+            Err(e) => return field(e.to_string()),
+        };
+        if spacing.iter().any(|s| !s.is_finite() || *s <= 0.0) {
+            return field(format!(
+                "spacing {},{},{} must be finite and positive",
+                spacing[0], spacing[1], spacing[2]
+            ));
+        }
+        if h.order != ORDER_ZYX {
+            return field(format!("unknown brick order {}", h.order));
+        }
+        if h.brick_count != grid.brick_count() {
+            return field(format!(
+                "brick count {} does not match dims and brick size ({} expected)",
+                h.brick_count,
+                grid.brick_count()
+            ));
+        }
+        if h.index_offset != HEADER_BYTES as u64 {
+            return field(format!(
+                "index offset {} (expected {HEADER_BYTES})",
+                h.index_offset
+            ));
+        }
+        if h.data_offset != Header::data_offset_for(h.brick_count) {
+            return field(format!(
+                "data offset {} (expected {})",
+                h.data_offset,
+                Header::data_offset_for(h.brick_count)
+            ));
+        }
+        if h.data_offset.checked_add(h.data_bytes).is_none() {
+            return field(format!(
+                "data size {} overflows the file size",
+                h.data_bytes
+            ));
+        }
+        if h.value_min.is_nan() || h.value_max.is_nan() {
+            return field("value range is NaN".into());
+        }
+        Ok(h)
+    }
+}
+
+/// One brick's entry in the index.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IndexEntry {
+    /// Absolute file offset of the brick's first byte.
+    pub offset: u64,
+    /// Length in bytes.
+    pub length: u64,
+    /// Minimum voxel value over the stored box (core and halo).
+    pub min: f64,
+    /// Maximum voxel value over the stored box (core and halo).
+    pub max: f64,
+    /// CRC-32 (IEEE) of the brick's bytes.
+    pub crc: u32,
+    /// Bit 0: every stored voxel has the same value.
+    pub flags: u32,
+}
+
+/// Flag bit: the brick is constant.
+pub const FLAG_CONSTANT: u32 = 1;
+
+impl IndexEntry {
+    pub fn is_constant(&self) -> bool {
+        self.flags & FLAG_CONSTANT != 0
+    }
+
+    pub fn encode(&self, out: &mut [u8]) {
+        out[0..8].copy_from_slice(&self.offset.to_le_bytes());
+        out[8..16].copy_from_slice(&self.length.to_le_bytes());
+        out[16..24].copy_from_slice(&self.min.to_le_bytes());
+        out[24..32].copy_from_slice(&self.max.to_le_bytes());
+        out[32..36].copy_from_slice(&self.crc.to_le_bytes());
+        out[36..40].copy_from_slice(&self.flags.to_le_bytes());
+    }
+
+    pub fn decode(b: &[u8]) -> IndexEntry {
+        IndexEntry {
+            offset: u64_at(b, 0),
+            length: u64_at(b, 8),
+            min: f64_at(b, 16),
+            max: f64_at(b, 24),
+            crc: u32_at(b, 32),
+            flags: u32_at(b, 36),
+        }
+    }
+}

@@ -1,0 +1,59 @@
+//! The brickcast brick store.
+//!
+//! A store is one file holding a volume cut into bricks of `K³` voxels, each stored with a halo
+//! of voxels duplicated from its neighbours, so that a brick alone suffices to interpolate every
+//! sample inside it. This crate has four roles:
+//!
+//! * **format** — [`Header`], [`IndexEntry`] and [`BrickGrid`] describe the file byte for byte
+//!   (`docs/format.md`);
+//! * **writing** — [`write_store`] / [`write_store_file`] stream any [`VolumeSource`] into a
+//!   store slab by slab, in bounded memory, and only rename a complete file into place;
+//! * **reading** — [`Store`] checks header, index and per-brick checksums over any
+//!   [`Storage`] (a file, memory, or a test double that fails on purpose);
+//! * **inputs** — [`input`] reads raw, NRRD, NIfTI-1 and MetaImage volumes; [`Phantom`]
+//!   generates a head phantom.
+//!
+//! ```
+//! use std::sync::atomic::AtomicBool;
+//! use brickcast_store::{write_store, MemSource, MemStorage, Store, VolumeMeta, VoxelType, WriteOptions};
+//!
+//! // A 5×4×3 u8 ramp, bricked with K = 4 into memory, then read back.
+//! let meta = VolumeMeta { dims: [5, 4, 3], voxel_type: VoxelType::U8, spacing: [1.0; 3], origin: [0.0; 3] };
+//! let voxels: Vec<u8> = (0..60).collect();
+//! let mut out = std::io::Cursor::new(Vec::new());
+//! write_store(&mut out, "ramp".as_ref(), &mut MemSource::new(meta, voxels),
+//!             WriteOptions { brick: 4, halo: 1 }, &mut |_, _| {}, &AtomicBool::new(false)).unwrap();
+//! let store = Store::from_storage(MemStorage::new("ramp", out.into_inner())).unwrap();
+//! assert_eq!(store.grid().brick_count(), 2);
+//! let b = store.read_brick(1).unwrap();
+//! assert_eq!(b.voxel([4, 3, 2]), Some(59.0));
+//! ```
+
+mod brick;
+mod error;
+mod grid;
+mod header;
+pub mod input;
+mod phantom;
+mod reader;
+mod source;
+mod storage;
+mod voxel;
+mod writer;
+
+pub use brick::{Brick, BrickData};
+pub use error::{GeometryError, InputError, StoreError, WriteError};
+pub use grid::{BrickBox, BrickGrid, MAX_BRICK, MAX_DIM, MAX_HALO, MIN_BRICK};
+pub use header::{
+    Header, IndexEntry, DATA_ALIGN, FLAG_CONSTANT, FORMAT_VERSION, HEADER_BYTES, INDEX_ENTRY_BYTES,
+    MAGIC,
+};
+pub use phantom::Phantom;
+pub use reader::Store;
+pub use source::{MemSource, VolumeMeta, VolumeSource};
+pub use storage::{FileStorage, MemStorage, Storage};
+pub use voxel::VoxelType;
+pub use writer::{
+    memory_bound, write_store, write_store_file, WriteOptions, WriteSummary, DEFAULT_BRICK,
+    DEFAULT_HALO,
+};

@@ -1,0 +1,144 @@
+//! The closed set of voxel types a store can hold.
+
+use std::fmt;
+use std::str::FromStr;
+
+/// Scalar type of every voxel in a volume. Stored on disk as one byte (see `docs/format.md`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum VoxelType {
+    U8,
+    U16,
+    I16,
+    F32,
+}
+
+impl VoxelType {
+    /// Bytes per voxel.
+    pub const fn size(self) -> usize {
+        match self {
+            VoxelType::U8 => 1,
+            VoxelType::U16 | VoxelType::I16 => 2,
+            VoxelType::F32 => 4,
+        }
+    }
+
+    /// The on-disk code (header byte 40).
+    pub const fn code(self) -> u8 {
+        match self {
+            VoxelType::U8 => 1,
+            VoxelType::U16 => 2,
+            VoxelType::I16 => 3,
+            VoxelType::F32 => 4,
+        }
+    }
+
+    pub const fn from_code(code: u8) -> Option<VoxelType> {
+        match code {
+            1 => Some(VoxelType::U8),
+            2 => Some(VoxelType::U16),
+            3 => Some(VoxelType::I16),
+            4 => Some(VoxelType::F32),
+            _ => None,
+        }
+    }
+
+    pub const fn name(self) -> &'static str {
+        match self {
+            VoxelType::U8 => "u8",
+            VoxelType::U16 => "u16",
+            VoxelType::I16 => "i16",
+            VoxelType::F32 => "f32",
+        }
+    }
+
+    /// Decodes little-endian voxel `i` of `bytes` as f64.
+    #[inline]
+    pub fn value_at(self, bytes: &[u8], i: usize) -> f64 {
+        let s = self.size();
+        let b = &bytes[i * s..i * s + s];
+        match self {
+            VoxelType::U8 => b[0] as f64,
+            VoxelType::U16 => u16::from_le_bytes([b[0], b[1]]) as f64,
+            VoxelType::I16 => i16::from_le_bytes([b[0], b[1]]) as f64,
+            VoxelType::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+        }
+    }
+
+    /// Minimum and maximum of the little-endian voxels in `bytes`. NaN voxels (f32) are ignored;
+    /// an all-NaN or empty input gives `(+inf, -inf)`.
+    pub fn min_max(self, bytes: &[u8]) -> (f64, f64) {
+        fn fold<const N: usize, T: Copy + PartialOrd>(
+            bytes: &[u8],
+            dec: impl Fn([u8; N]) -> T,
+            init: (T, T),
+        ) -> (T, T) {
+            let mut lo = init.0;
+            let mut hi = init.1;
+            for c in bytes.chunks_exact(N) {
+                let v = dec(c.try_into().expect("chunk of N"));
+                if v < lo {
+                    lo = v;
+                }
+                if v > hi {
+                    hi = v;
+                }
+            }
+            (lo, hi)
+        }
+        match self {
+            VoxelType::U8 => {
+                let (lo, hi) = fold::<1, u8>(bytes, |b| b[0], (u8::MAX, u8::MIN));
+                if bytes.is_empty() {
+                    (f64::INFINITY, f64::NEG_INFINITY)
+                } else {
+                    (lo as f64, hi as f64)
+                }
+            }
+            VoxelType::U16 => {
+                let (lo, hi) = fold::<2, u16>(bytes, u16::from_le_bytes, (u16::MAX, u16::MIN));
+                if bytes.is_empty() {
+                    (f64::INFINITY, f64::NEG_INFINITY)
+                } else {
+                    (lo as f64, hi as f64)
+                }
+            }
+            VoxelType::I16 => {
+                let (lo, hi) = fold::<2, i16>(bytes, i16::from_le_bytes, (i16::MAX, i16::MIN));
+                if bytes.is_empty() {
+                    (f64::INFINITY, f64::NEG_INFINITY)
+                } else {
+                    (lo as f64, hi as f64)
+                }
+            }
+            VoxelType::F32 => {
+                let (lo, hi) = fold::<4, f32>(
+                    bytes,
+                    f32::from_le_bytes,
+                    (f32::INFINITY, f32::NEG_INFINITY),
+                );
+                (lo as f64, hi as f64)
+            }
+        }
+    }
+}
+
+impl fmt::Display for VoxelType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for VoxelType {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "u8" | "uint8" | "uchar" => Ok(VoxelType::U8),
+            "u16" | "uint16" | "ushort" => Ok(VoxelType::U16),
+            "i16" | "int16" | "short" => Ok(VoxelType::I16),
+            "f32" | "float32" | "float" => Ok(VoxelType::F32),
+            other => Err(format!(
+                "unknown voxel type `{other}` (expected u8, u16, i16 or f32)"
+            )),
+        }
+    }
+}

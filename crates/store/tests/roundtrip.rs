@@ -1,0 +1,412 @@
+//! Store round trips in memory: write a volume with `write_store`, read it back with
+//! `Store::from_storage`, and check every stored voxel (core and halo), the index ranges and
+//! constant flags, and the header.
+
+use std::io::Cursor;
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+
+use brickcast_store::{
+    write_store, MemSource, MemStorage, Store, VolumeMeta, VoxelType, WriteOptions,
+};
+use proptest::prelude::*;
+
+/// A small deterministic generator (splitmix64).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+}
+
+/// How the voxel values are chosen.
+#[derive(Clone, Copy, Debug)]
+enum Fill {
+    /// Random over the type's whole range; the first voxels are the extremes.
+    Random,
+    /// One value everywhere.
+    Constant,
+    /// Constant for z < nz/2, random above (some constant bricks, some not).
+    HalfConstant,
+}
+
+/// `n` voxels of `ty` as f64 (exactly representable in the type).
+fn values(ty: VoxelType, n: usize, seed: u64, fill: Fill, nx_ny: usize) -> Vec<f64> {
+    let mut rng = Rng(seed);
+    let extremes: &[f64] = match ty {
+        VoxelType::U8 => &[0.0, 255.0],
+        VoxelType::U16 => &[0.0, 65535.0],
+        VoxelType::I16 => &[-32768.0, 32767.0, -1.0, 0.0],
+        VoxelType::F32 => &[-3.4e38, 3.4e38, -1.0e-30, 0.0, 1.5e-45],
+    };
+    let mut random = |i: usize| -> f64 {
+        if i < extremes.len() {
+            // Through the type, so the value is exactly what is stored (f32 rounding).
+            return if ty == VoxelType::F32 {
+                extremes[i] as f32 as f64
+            } else {
+                extremes[i]
+            };
+        }
+        let r = rng.next();
+        match ty {
+            VoxelType::U8 => (r & 0xff) as f64,
+            VoxelType::U16 => (r & 0xffff) as f64,
+            VoxelType::I16 => (r as u16 as i16) as f64,
+            VoxelType::F32 => {
+                // Random finite f32 of any magnitude and sign (never NaN or infinite).
+                let mut bits = r as u32;
+                if (bits >> 23) & 0xff == 0xff {
+                    bits &= !(1 << 30);
+                }
+                f32::from_bits(bits) as f64
+            }
+        }
+    };
+    let constant = match ty {
+        VoxelType::I16 => -1234.0,
+        VoxelType::F32 => -0.125,
+        _ => 77.0,
+    };
+    (0..n)
+        .map(|i| match fill {
+            Fill::Random => random(i),
+            Fill::Constant => constant,
+            Fill::HalfConstant => {
+                let z = i / nx_ny;
+                let nz = n / nx_ny;
+                if z < nz / 2 {
+                    constant
+                } else {
+                    random(i)
+                }
+            }
+        })
+        .collect()
+}
+
+fn to_le_bytes(ty: VoxelType, vals: &[f64]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(vals.len() * ty.size());
+    for &v in vals {
+        match ty {
+            VoxelType::U8 => out.push(v as u8),
+            VoxelType::U16 => out.extend((v as u16).to_le_bytes()),
+            VoxelType::I16 => out.extend((v as i16).to_le_bytes()),
+            VoxelType::F32 => out.extend((v as f32).to_le_bytes()),
+        }
+    }
+    out
+}
+
+#[derive(Clone, Debug)]
+struct Case {
+    ty: VoxelType,
+    dims: [u64; 3],
+    spacing: [f64; 3],
+    brick: u32,
+    halo: u32,
+    fill: Fill,
+    seed: u64,
+}
+
+fn store_of(c: &Case, vals: &[f64]) -> Store<MemStorage> {
+    let meta = VolumeMeta {
+        dims: c.dims,
+        voxel_type: c.ty,
+        spacing: c.spacing,
+        origin: [1.0, -2.0, 3.5],
+    };
+    let mut out = Cursor::new(Vec::new());
+    let mut last_progress = (0, 0);
+    let summary = write_store(
+        &mut out,
+        Path::new("roundtrip.bcs"),
+        &mut MemSource::new(meta, to_le_bytes(c.ty, vals)),
+        WriteOptions {
+            brick: c.brick,
+            halo: c.halo,
+        },
+        &mut |done, total| last_progress = (done, total),
+        &AtomicBool::new(false),
+    )
+    .unwrap_or_else(|e| panic!("{c:?}: write failed: {e}"));
+    assert_eq!(last_progress, (c.dims[2], c.dims[2]), "{c:?}: progress");
+    let bytes = out.into_inner();
+    assert_eq!(
+        summary.file_bytes,
+        bytes.len() as u64,
+        "{c:?}: summary file size"
+    );
+    let store = Store::from_storage(MemStorage::new("roundtrip.bcs", bytes))
+        .unwrap_or_else(|e| panic!("{c:?}: open failed: {e}"));
+    assert_eq!(
+        summary.constant_bricks,
+        store.constant_bricks(),
+        "{c:?}: constant count"
+    );
+    assert_eq!(&summary.header, store.header(), "{c:?}: header");
+    store
+}
+
+/// Writes and reads back `c`, checking everything; returns the number of constant bricks.
+fn check(c: &Case) -> u64 {
+    let [nx, ny, nz] = c.dims;
+    let n = (nx * ny * nz) as usize;
+    let vals = values(c.ty, n, c.seed, c.fill, (nx * ny) as usize);
+    let store = store_of(c, &vals);
+    let h = store.header();
+    assert_eq!(h.dims, c.dims, "{c:?}");
+    assert_eq!(h.voxel_type, c.ty, "{c:?}");
+    assert_eq!(h.spacing, c.spacing, "{c:?}");
+    assert_eq!(h.origin, [1.0, -2.0, 3.5], "{c:?}");
+    assert_eq!((h.brick, h.halo), (c.brick, c.halo), "{c:?}");
+    let lo = vals.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(
+        (h.value_min, h.value_max),
+        (lo, hi),
+        "{c:?}: header value range"
+    );
+
+    let grid = store.grid().clone();
+    let k = c.brick as u64;
+    assert_eq!(
+        grid.counts,
+        [nx.div_ceil(k), ny.div_ceil(k), nz.div_ceil(k)],
+        "{c:?}"
+    );
+    let at = |x: i64, y: i64, z: i64| -> f64 {
+        let cl = |v: i64, n: u64| v.clamp(0, n as i64 - 1) as u64;
+        vals[((cl(z, nz) * ny + cl(y, ny)) * nx + cl(x, nx)) as usize]
+    };
+    let h = c.halo as i64;
+    let mut covered = vec![0u8; n];
+    let mut constant = 0;
+    for i in 0..grid.brick_count() {
+        let b = store
+            .read_brick(i)
+            .unwrap_or_else(|e| panic!("{c:?}: brick {i}: {e}"));
+        assert_eq!(b.index, i);
+        assert_eq!(b.halo, c.halo);
+        let bb = b.bbox;
+        assert_eq!(bb, grid.brick_box(i), "{c:?}: brick {i} box");
+        assert_eq!(
+            b.data.len() as u64,
+            bb.voxel_count(),
+            "{c:?}: brick {i} voxel count"
+        );
+        let o = bb.core_origin.map(|v| v as i64);
+        let p = bb.padded.map(|v| v as i64);
+        let (mut bmin, mut bmax) = (f64::INFINITY, f64::NEG_INFINITY);
+        for lz in 0..p[2] {
+            for ly in 0..p[1] {
+                for lx in 0..p[0] {
+                    let v = [o[0] - h + lx, o[1] - h + ly, o[2] - h + lz];
+                    let want = at(v[0], v[1], v[2]);
+                    let got = b.voxel(v);
+                    assert_eq!(
+                        got,
+                        Some(want),
+                        "{c:?}: brick {i} voxel {v:?} (core origin {o:?})"
+                    );
+                    bmin = bmin.min(want);
+                    bmax = bmax.max(want);
+                    let l = [lx, ly, lz];
+                    let core = (0..3).all(|a| l[a] >= h && l[a] - h < bb.core[a] as i64);
+                    if core {
+                        let idx = ((v[2] as u64 * ny + v[1] as u64) * nx + v[0] as u64) as usize;
+                        covered[idx] += 1;
+                    }
+                }
+            }
+        }
+        // Just outside the stored box.
+        assert_eq!(b.voxel([o[0] - h - 1, o[1], o[2]]), None);
+        assert_eq!(b.voxel([o[0] + p[0] - h, o[1], o[2]]), None);
+        assert_eq!(b.voxel([o[0], o[1], o[2] + p[2] - h]), None);
+        let e = store.entry(i);
+        assert_eq!((e.min, e.max), (bmin, bmax), "{c:?}: brick {i} index range");
+        assert_eq!(
+            e.is_constant(),
+            bmin == bmax,
+            "{c:?}: brick {i} constant flag"
+        );
+        constant += e.is_constant() as u64;
+    }
+    assert!(
+        covered.iter().all(|&c| c == 1),
+        "{c:?}: every voxel is in exactly one brick core"
+    );
+    assert_eq!(store.constant_bricks(), constant);
+    constant
+}
+
+const TYPES: [VoxelType; 4] = [
+    VoxelType::U8,
+    VoxelType::U16,
+    VoxelType::I16,
+    VoxelType::F32,
+];
+
+#[test]
+fn every_type_and_shape() {
+    let dims_list: [[u64; 3]; 9] = [
+        [1, 1, 1],
+        [1, 7, 1],
+        [3, 2, 2],
+        [4, 4, 4],
+        [5, 1, 9],
+        [9, 6, 5],
+        [16, 16, 16],
+        [17, 3, 33],
+        [2, 31, 7],
+    ];
+    let mut runs = 0;
+    for ty in TYPES {
+        for dims in dims_list {
+            for brick in [4u32, 5, 7, 16] {
+                for halo in [1u32, 2] {
+                    check(&Case {
+                        ty,
+                        dims,
+                        spacing: [0.5, 1.25, 3.0],
+                        brick,
+                        halo,
+                        fill: Fill::Random,
+                        seed: runs,
+                    });
+                    runs += 1;
+                }
+            }
+        }
+    }
+    assert_eq!(runs, 4 * 9 * 4 * 2);
+}
+
+#[test]
+fn largest_halo() {
+    for ty in TYPES {
+        for dims in [[1, 1, 1], [10, 9, 11]] {
+            check(&Case {
+                ty,
+                dims,
+                spacing: [1.0; 3],
+                brick: 4,
+                halo: 4,
+                fill: Fill::Random,
+                seed: 9,
+            });
+        }
+    }
+}
+
+#[test]
+fn constant_flags() {
+    for ty in TYPES {
+        // Everything constant: every brick is.
+        let c = Case {
+            ty,
+            dims: [9, 10, 11],
+            spacing: [1.0; 3],
+            brick: 4,
+            halo: 1,
+            fill: Fill::Constant,
+            seed: 1,
+        };
+        assert_eq!(check(&c), 3 * 3 * 3, "{ty}: all bricks constant");
+        // The lower half constant: bz = 0 (z in -1..5 clamped, all < 8) is constant, the rest not.
+        let c = Case {
+            ty,
+            dims: [9, 10, 16],
+            spacing: [1.0; 3],
+            brick: 4,
+            halo: 1,
+            fill: Fill::HalfConstant,
+            seed: 2,
+        };
+        assert_eq!(check(&c), 3 * 3, "{ty}: one layer of constant bricks");
+    }
+}
+
+#[test]
+fn f32_nan_and_infinity() {
+    // NaN voxels are ignored by the ranges; an all-NaN brick must still give a store that opens.
+    let dims = [8u64, 4, 4];
+    let mut vals = vec![f32::NAN; 128];
+    for (i, v) in vals.iter_mut().enumerate() {
+        let x = i % 8;
+        if x >= 6 {
+            *v = if i % 2 == 0 { f32::INFINITY } else { -2.5 };
+        }
+    }
+    let bytes: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let meta = VolumeMeta {
+        dims,
+        voxel_type: VoxelType::F32,
+        spacing: [1.0; 3],
+        origin: [0.0; 3],
+    };
+    let mut out = Cursor::new(Vec::new());
+    write_store(
+        &mut out,
+        Path::new("nan.bcs"),
+        &mut MemSource::new(meta, bytes),
+        WriteOptions { brick: 4, halo: 1 },
+        &mut |_, _| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let store = Store::from_storage(MemStorage::new("nan.bcs", out.into_inner()))
+        .expect("store with NaN voxels opens");
+    assert_eq!(
+        (store.header().value_min, store.header().value_max),
+        (-2.5, f64::INFINITY)
+    );
+    // Brick 0 (x in -1..5) is all NaN; brick 1 (x in 3..9) sees -2.5 and +inf.
+    let b0 = store.read_brick(0).unwrap();
+    assert!(b0.voxel([0, 0, 0]).unwrap().is_nan());
+    assert!(
+        !store.entry(0).is_constant(),
+        "an all-NaN brick is not flagged constant"
+    );
+    let e1 = store.entry(1);
+    assert_eq!((e1.min, e1.max), (-2.5, f64::INFINITY));
+}
+
+fn voxel_type() -> impl Strategy<Value = VoxelType> {
+    prop_oneof![
+        Just(VoxelType::U8),
+        Just(VoxelType::U16),
+        Just(VoxelType::I16),
+        Just(VoxelType::F32)
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
+
+    #[test]
+    fn random_small_volumes(
+        ty in voxel_type(),
+        nx in 1u64..=20, ny in 1u64..=20, nz in 1u64..=20,
+        brick in 4u32..=9,
+        halo in 1u32..=4,
+        constant in prop::bool::weighted(0.15),
+        seed in any::<u64>(),
+        sx in 0.1f64..10.0, sz in 0.1f64..10.0,
+    ) {
+        check(&Case {
+            ty,
+            dims: [nx, ny, nz],
+            spacing: [sx, 1.0, sz],
+            brick,
+            halo,
+            fill: if constant { Fill::HalfConstant } else { Fill::Random },
+            seed,
+        });
+    }
+}
