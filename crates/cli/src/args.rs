@@ -136,9 +136,24 @@ pub struct RenderArgs {
     /// Render threads (default: every core).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
-    /// Execution mode.
-    #[arg(long, default_value = "conventional")]
+    /// Execution mode: data (data-driven, overlapped I/O), program (program-driven), or
+    /// conventional (load everything, then render).
+    #[arg(long, default_value = "data")]
     pub mode: String,
+    /// Prefetch order of the data and program modes: front-to-back or rays.
+    #[arg(long, default_value = "front-to-back")]
+    pub prefetch: String,
+    /// Split the image into N×N ray groups rendered one after another.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub group: u32,
+    /// Memory budget for bricks, e.g. 64MiB or 1GiB (default: unbounded).
+    #[arg(long, value_name = "SIZE")]
+    pub memory: Option<String>,
+    /// Prefetcher reader threads.
+    #[arg(long, default_value_t = brickcast_exec::DEFAULT_READERS)]
+    pub readers: usize,
+    #[command(flatten)]
+    pub io: IoArgs,
     /// Print a table of timings and counts.
     #[arg(long)]
     pub stats: bool,
@@ -153,6 +168,23 @@ pub struct RenderArgs {
     pub brick: u32,
     #[command(flatten)]
     pub raw: RawArgs,
+}
+
+#[derive(Args, Debug, Clone, Default)]
+pub struct IoArgs {
+    /// Evict the store from the page cache first (fsync + fadvise DONTNEED, checked with
+    /// mincore), so reads reach the device.
+    #[arg(long)]
+    pub cold: bool,
+    /// Read with O_DIRECT.
+    #[arg(long)]
+    pub direct: bool,
+    /// Emulate a slower device: at most this many bytes per second (e.g. 100MB).
+    #[arg(long, value_name = "BYTES_PER_SECOND")]
+    pub io_throttle: Option<String>,
+    /// Emulate network storage: add this latency to every read (e.g. 2ms).
+    #[arg(long, value_name = "DURATION")]
+    pub io_latency: Option<String>,
 }
 
 #[derive(Args, Debug)]

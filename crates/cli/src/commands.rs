@@ -7,7 +7,9 @@ use std::time::Instant;
 
 use anyhow::{anyhow, bail, Context, Result};
 use brickcast_exec::bench::{bench_kernel, brick_in_memory, machine_description, KernelRow};
-use brickcast_exec::{open_any, render, Mode, RenderOptions};
+use brickcast_exec::{
+    open_with, render, render_cancellable, ExecError, IoOptions, Mode, PrefetchOrder, RenderOptions,
+};
 use brickcast_render::{
     Camera, Compositing, Image, Projection, TransferFunction, ValueRange, NAMED_MAPS,
 };
@@ -118,6 +120,75 @@ fn raw_options(a: &RawArgs) -> Result<RawOptions> {
 }
 
 /// Builds the render options a set of view arguments asks for.
+/// Parses `64MiB`, `1GiB`, `100MB`, `4096` into bytes.
+pub fn parse_bytes(s: &str, what: &str) -> Result<u64> {
+    let t = s.trim();
+    let split = t
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap_or(t.len());
+    let (num, unit) = t.split_at(split);
+    let v: f64 = num
+        .parse()
+        .map_err(|_| anyhow!("{what} `{s}`: expected a size such as 64MiB, 1GiB or 100MB"))?;
+    let mult = match unit.trim().to_ascii_lowercase().as_str() {
+        "" | "b" => 1.0,
+        "k" | "kb" => 1e3,
+        "kib" => 1024.0,
+        "m" | "mb" => 1e6,
+        "mib" => 1048576.0,
+        "g" | "gb" => 1e9,
+        "gib" => 1073741824.0,
+        "t" | "tb" => 1e12,
+        "tib" => 1099511627776.0,
+        u => bail!("{what} `{s}`: unknown unit `{u}` (use B, KB, KiB, MB, MiB, GB, GiB)"),
+    };
+    let b = v * mult;
+    if !(b.is_finite() && b >= 1.0) {
+        bail!("{what} `{s}`: must be at least one byte");
+    }
+    Ok(b as u64)
+}
+
+/// Parses `2ms`, `500us`, `0.01s`, `1.5` (seconds).
+pub fn parse_duration(s: &str, what: &str) -> Result<std::time::Duration> {
+    let t = s.trim();
+    let split = t
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap_or(t.len());
+    let (num, unit) = t.split_at(split);
+    let v: f64 = num
+        .parse()
+        .map_err(|_| anyhow!("{what} `{s}`: expected a duration such as 2ms, 500us or 0.01s"))?;
+    let secs = match unit.trim() {
+        "" | "s" => v,
+        "ms" => v * 1e-3,
+        "us" | "µs" => v * 1e-6,
+        "ns" => v * 1e-9,
+        u => bail!("{what} `{s}`: unknown unit `{u}` (use s, ms, us, ns)"),
+    };
+    if !secs.is_finite() || secs < 0.0 {
+        bail!("{what} `{s}`: must be a non-negative duration");
+    }
+    Ok(std::time::Duration::from_secs_f64(secs))
+}
+
+fn io_options(a: &IoArgs) -> Result<IoOptions> {
+    Ok(IoOptions {
+        cold: a.cold,
+        direct: a.direct,
+        throttle: a
+            .io_throttle
+            .as_deref()
+            .map(|t| parse_bytes(t, "--io-throttle"))
+            .transpose()?,
+        latency: a
+            .io_latency
+            .as_deref()
+            .map(|t| parse_duration(t, "--io-latency"))
+            .transpose()?,
+    })
+}
+
 fn render_options(v: &ViewArgs, threads: usize, mode: &str) -> Result<RenderOptions> {
     let (width, height) = parse_size(&v.size)?;
     let projection = match v.perspective {
@@ -162,6 +233,7 @@ fn render_options(v: &ViewArgs, threads: usize, mode: &str) -> Result<RenderOpti
         },
         threads,
         mode: mode.parse::<Mode>().map_err(|e| anyhow!("--mode: {e}"))?,
+        ..RenderOptions::default()
     })
 }
 
@@ -323,18 +395,44 @@ fn write_outputs(image: &Image, png: &Path, npy: Option<&PathBuf>) -> Result<()>
 }
 
 fn render_cmd(a: RenderArgs) -> Result<()> {
-    let opts = render_options(&a.view, a.threads, &a.mode)?;
+    let mut opts = render_options(&a.view, a.threads, &a.mode)?;
+    opts.prefetch = a
+        .prefetch
+        .parse::<PrefetchOrder>()
+        .map_err(|e| anyhow!("--prefetch: {e}"))?;
+    opts.group = a.group;
+    opts.memory = a
+        .memory
+        .as_deref()
+        .map(|m| parse_bytes(m, "--memory"))
+        .transpose()?;
+    if a.readers == 0 {
+        bail!("--readers must be at least 1");
+    }
+    opts.readers = a.readers;
+    let io = io_options(&a.io)?;
     let raw = raw_options(&a.raw)?;
+    let cancel = cancel_flag();
     let started = Instant::now();
-    let store = open_any(
+    let (store, residency) = open_with(
         &a.input,
         &raw,
         WriteOptions {
             brick: a.brick,
             ..WriteOptions::default()
         },
+        &io,
     )?;
-    let (image, stats) = render(&store, &opts, started)?;
+    if let Some(r) = residency {
+        eprintln!("cold: page cache for {}: {r}", a.input.display());
+    }
+    let (image, stats) = match render_cancellable(&store, &opts, started, &cancel) {
+        Err(ExecError::Interrupted) => return Err(Interrupted.into()),
+        r => r?,
+    };
+    if cancel.load(Ordering::SeqCst) {
+        return Err(Interrupted.into());
+    }
     write_outputs(&image, &a.output, a.out_npy.as_ref())?;
     if a.stats {
         print!("{}", stats.table());

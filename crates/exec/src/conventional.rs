@@ -1,5 +1,6 @@
 //! The conventional mode: load the whole store with large sequential reads, then render.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use brickcast_render::{render_resident, Image};
@@ -15,12 +16,27 @@ pub const LOAD_CHUNK: u64 = 8 << 20;
 /// Reads and decodes every brick in file order, in reads of about [`LOAD_CHUNK`] bytes.
 /// Returns the bricks and the bytes read.
 pub fn load_all<S: Storage>(store: &Store<S>) -> Result<(Vec<Option<Brick>>, u64), StoreError> {
+    load_all_timed(store, None, &AtomicBool::new(false)).map_err(|e| match e {
+        ExecError::Store(s) => s,
+        _ => unreachable!("only cancellation gives another error, and nothing cancels"),
+    })
+}
+
+/// [`load_all`], noting in `first` when the first brick was decoded.
+pub fn load_all_timed<S: Storage>(
+    store: &Store<S>,
+    mut first: Option<(&Instant, &mut Option<f64>)>,
+    cancel: &AtomicBool,
+) -> Result<(Vec<Option<Brick>>, u64), ExecError> {
     let index = store.index();
     let mut bricks = Vec::with_capacity(index.len());
     let mut buf = Vec::new();
     let mut bytes = 0u64;
     let mut i = 0usize;
     while i < index.len() {
+        if cancel.load(Ordering::Relaxed) {
+            return Err(ExecError::Interrupted);
+        }
         let start = index[i].offset;
         let mut j = i;
         let mut end = start;
@@ -43,6 +59,9 @@ pub fn load_all<S: Storage>(store: &Store<S>) -> Result<(Vec<Option<Brick>>, u64
             let o = (e.offset - start) as usize;
             let brick = store.decode_brick(b as u64, &buf[o..o + e.length as usize])?;
             bricks.push(Some(brick));
+            if let Some((t0, f)) = first.as_mut() {
+                f.get_or_insert_with(|| t0.elapsed().as_secs_f64());
+            }
         }
         i = j;
     }
@@ -54,12 +73,15 @@ pub(crate) fn render<S: Storage>(
     store: &Store<S>,
     opts: &RenderOptions,
     started: Instant,
+    cancel: &AtomicBool,
 ) -> Result<(Image, RenderStats), ExecError> {
     let h = store.header();
     let view = opts.camera.view(h.dims, h.spacing)?;
     let shader = opts.shader_for(h)?;
-    let (bricks, bytes_read) = load_all(store)?;
+    let mut first = None;
+    let (bricks, bytes_read) = load_all_timed(store, Some((&started, &mut first)), cancel)?;
     let load_s = started.elapsed().as_secs_f64();
+    let first_brick_s = first.unwrap_or(load_s);
     let t = Instant::now();
     let (image, counters, missing) = render_resident(&view, store.grid(), &bricks, &shader);
     let render_s = t.elapsed().as_secs_f64();
@@ -84,6 +106,16 @@ pub(crate) fn render<S: Storage>(
             bricks_read: bricks.len() as u64,
             bytes_read,
             peak_brick_bytes: peak,
+            first_brick_s,
+            io_busy_s: load_s,
+            render_busy_s: render_s,
+            stall_s: 0.0,
+            first_read_s: first_brick_s,
+            bound_s: first_brick_s + render_s.max(load_s - first_brick_s),
+            bricks_reread: 0,
+            prefetch: "sequential".into(),
+            group: 1,
+            memory_budget: 0,
         },
     ))
 }

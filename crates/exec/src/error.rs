@@ -15,6 +15,10 @@ pub enum ExecError {
     Invalid(String),
     #[error("could not start {threads} render threads: {what}")]
     Threads { threads: usize, what: String },
+    #[error("interrupted")]
+    Interrupted,
+    #[error("internal error: the brick readers stopped before the render finished")]
+    ReadersStopped,
     #[error("internal error: bricks {0:?} were needed but never loaded")]
     Incomplete(Vec<u64>),
 }

@@ -7,12 +7,15 @@ use std::time::Instant;
 
 use brickcast_render::Image;
 use brickcast_store::input::{self, InputFormat, RawOptions};
-use brickcast_store::{write_store, MemStorage, Storage, Store, StoreError, WriteOptions, MAGIC};
+use brickcast_store::{
+    pagecache, write_store, CacheResidency, DirectFileStorage, FileStorage, MemStorage, Storage,
+    Store, StoreError, ThrottledStorage, WriteOptions, MAGIC,
+};
 
-use crate::conventional;
 use crate::error::ExecError;
 use crate::options::{Mode, RenderOptions};
 use crate::stats::RenderStats;
+use crate::{conventional, data_driven, program_driven};
 
 /// A store over any storage: a file, or a volume bricked in memory.
 pub type AnyStore = Store<Box<dyn Storage>>;
@@ -28,9 +31,43 @@ pub fn is_volume_input(path: &Path, raw: &RawOptions) -> bool {
     !has_magic && (InputFormat::from_path(path) != InputFormat::Raw || raw.dims.is_some())
 }
 
+/// How to read a store file.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct IoOptions {
+    /// Evict the file from the page cache before rendering (fsync + `POSIX_FADV_DONTNEED`,
+    /// checked with `mincore`).
+    pub cold: bool,
+    /// Read with `O_DIRECT`.
+    pub direct: bool,
+    /// Emulate a device of this many bytes per second.
+    pub throttle: Option<u64>,
+    /// Emulate this much latency per request.
+    pub latency: Option<std::time::Duration>,
+}
+
 /// Opens a store file, or reads a volume file and bricks it in memory with `write`.
 pub fn open_any(path: &Path, raw: &RawOptions, write: WriteOptions) -> Result<AnyStore, ExecError> {
-    if is_volume_input(path, raw) {
+    open_with(path, raw, write, &IoOptions::default()).map(|(s, _)| s)
+}
+
+/// [`open_any`] with I/O options; returns the page-cache residency when `io.cold` evicted it.
+pub fn open_with(
+    path: &Path,
+    raw: &RawOptions,
+    write: WriteOptions,
+    io: &IoOptions,
+) -> Result<(AnyStore, Option<CacheResidency>), ExecError> {
+    let io_err = |e: std::io::Error| StoreError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    };
+    let (storage, residency): (Box<dyn Storage>, _) = if is_volume_input(path, raw) {
+        if io.cold || io.direct {
+            return Err(ExecError::Invalid(format!(
+                "{}: --cold and --direct apply to store files; convert the volume first",
+                path.display()
+            )));
+        }
         let mut src = input::open(path, raw)?;
         let mut out = Cursor::new(Vec::new());
         write_store(
@@ -41,16 +78,26 @@ pub fn open_any(path: &Path, raw: &RawOptions, write: WriteOptions) -> Result<An
             &mut |_, _| {},
             &AtomicBool::new(false),
         )?;
-        let storage: Box<dyn Storage> = Box::new(MemStorage::new(path, out.into_inner()));
-        Ok(Store::from_storage(storage)?)
+        (Box::new(MemStorage::new(path, out.into_inner())), None)
     } else {
-        let file = brickcast_store::FileStorage::open(path).map_err(|e| StoreError::Io {
-            path: path.to_path_buf(),
-            source: e,
-        })?;
-        let storage: Box<dyn Storage> = Box::new(file);
-        Ok(Store::from_storage(storage)?)
-    }
+        let residency = if io.cold {
+            Some(pagecache::evict(path).map_err(io_err)?)
+        } else {
+            None
+        };
+        let file: Box<dyn Storage> = if io.direct {
+            Box::new(DirectFileStorage::open(path).map_err(io_err)?)
+        } else {
+            Box::new(FileStorage::open(path).map_err(io_err)?)
+        };
+        (file, residency)
+    };
+    let storage: Box<dyn Storage> = if io.throttle.is_some() || io.latency.is_some() {
+        Box::new(ThrottledStorage::new(storage).with_params(io.throttle, io.latency))
+    } else {
+        storage
+    };
+    Ok((Store::from_storage(storage)?, residency))
 }
 
 /// Renders an open store as `opts` asks, on `opts.threads` threads. `started` is when the job
@@ -59,6 +106,16 @@ pub fn render<S: Storage>(
     store: &Store<S>,
     opts: &RenderOptions,
     started: Instant,
+) -> Result<(Image, RenderStats), ExecError> {
+    render_cancellable(store, opts, started, &AtomicBool::new(false))
+}
+
+/// [`render`] that stops with [`ExecError::Interrupted`] soon after `cancel` is set.
+pub fn render_cancellable<S: Storage>(
+    store: &Store<S>,
+    opts: &RenderOptions,
+    started: Instant,
+    cancel: &AtomicBool,
 ) -> Result<(Image, RenderStats), ExecError> {
     let threads = opts.thread_count();
     let pool = rayon::ThreadPoolBuilder::new()
@@ -70,6 +127,8 @@ pub fn render<S: Storage>(
             what: e.to_string(),
         })?;
     pool.install(|| match opts.mode {
-        Mode::Conventional => conventional::render(store, opts, started),
+        Mode::Conventional => conventional::render(store, opts, started, cancel),
+        Mode::Data => data_driven::render(store, opts, started, cancel),
+        Mode::Program => program_driven::render(store, opts, started, cancel),
     })
 }

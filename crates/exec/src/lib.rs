@@ -29,13 +29,23 @@
 
 pub mod bench;
 mod conventional;
+mod data_driven;
 mod error;
+mod fetcher;
 mod job;
 mod options;
+pub mod order;
+mod overlapped;
+mod program_driven;
+mod residency;
 mod stats;
 
 pub use conventional::{load_all, LOAD_CHUNK};
 pub use error::ExecError;
-pub use job::{is_volume_input, open_any, render, AnyStore};
-pub use options::{Mode, RenderOptions};
+pub use job::{
+    is_volume_input, open_any, open_with, render, render_cancellable, AnyStore, IoOptions,
+};
+pub use options::{Mode, RenderOptions, DEFAULT_READERS};
+pub use order::{prefetch_order, PrefetchOrder};
+pub use overlapped::{human_bytes, minimum_budget, ray_groups};
 pub use stats::RenderStats;

@@ -3,18 +3,28 @@
 use brickcast_render::{Camera, Compositing, RenderError, Shader, TransferFunction, ValueRange};
 use brickcast_store::Header;
 
+use crate::order::PrefetchOrder;
+
 /// The closed set of execution modes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Mode {
     /// Load every brick with large sequential reads, then render (the paper's baseline).
-    #[default]
     Conventional,
+    /// Data-driven: rays wait on the brick they need next and are advanced when it arrives,
+    /// while the prefetcher reads ahead (paper §3.2, the default).
+    #[default]
+    Data,
+    /// Program-driven: the renderer sweeps its rays, advancing those whose next brick is
+    /// resident, and waits when a whole sweep makes no progress (paper §3.2, for comparison).
+    Program,
 }
 
 impl Mode {
     pub fn name(self) -> &'static str {
         match self {
             Mode::Conventional => "conventional",
+            Mode::Data => "data",
+            Mode::Program => "program",
         }
     }
 }
@@ -24,7 +34,11 @@ impl std::str::FromStr for Mode {
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
             "conventional" => Ok(Mode::Conventional),
-            o => Err(format!("unknown mode `{o}` (expected conventional)")),
+            "data" => Ok(Mode::Data),
+            "program" => Ok(Mode::Program),
+            o => Err(format!(
+                "unknown mode `{o}` (expected data, program or conventional)"
+            )),
         }
     }
 }
@@ -40,7 +54,19 @@ pub struct RenderOptions {
     /// Render threads; 0 uses every core.
     pub threads: usize,
     pub mode: Mode,
+    /// Prefetch order of the data- and program-driven modes.
+    pub prefetch: PrefetchOrder,
+    /// Ray groups: the image is split into `group × group` tiles rendered one after another
+    /// (1 = the whole image is one group).
+    pub group: u32,
+    /// Bytes that resident bricks may occupy (`None`: unbounded).
+    pub memory: Option<u64>,
+    /// Reader threads of the prefetcher.
+    pub readers: usize,
 }
+
+/// Reader threads used when none are given: enough to keep a few reads in flight.
+pub const DEFAULT_READERS: usize = 4;
 
 impl Default for RenderOptions {
     fn default() -> Self {
@@ -50,7 +76,11 @@ impl Default for RenderOptions {
             range: None,
             compositing: Compositing::EmissionAbsorption,
             threads: 0,
-            mode: Mode::Conventional,
+            mode: Mode::Data,
+            prefetch: PrefetchOrder::FrontToBack,
+            group: 1,
+            memory: None,
+            readers: DEFAULT_READERS,
         }
     }
 }

@@ -21,8 +21,29 @@ pub struct RenderStats {
     pub bricks: u64,
     pub bricks_read: u64,
     pub bytes_read: u64,
-    /// Bytes held by decoded bricks at the peak.
+    /// Bytes held by bricks (resident or being read) at the peak.
     pub peak_brick_bytes: u64,
+    /// Start of the job to the arrival of the first brick.
+    pub first_brick_s: f64,
+    /// How long the first brick's read took (the start-up overhead of the paper's bound).
+    pub first_read_s: f64,
+    /// Time during which at least one read was in flight.
+    pub io_busy_s: f64,
+    /// Time the renderer spent advancing rays.
+    pub render_busy_s: f64,
+    /// Time the renderer waited for bricks with rays unfinished.
+    pub stall_s: f64,
+    /// The paper's optimal bound from the measured parts:
+    /// `first_read_s + max(render_busy_s, io_busy_s − first_read_s)`.
+    pub bound_s: f64,
+    /// Bricks read more than once (released, then needed again).
+    pub bricks_reread: u64,
+    /// Prefetch order (overlapped modes).
+    pub prefetch: String,
+    /// Ray groups per image side.
+    pub group: u32,
+    /// Memory budget in bytes (0: unbounded).
+    pub memory_budget: u64,
 }
 
 impl RenderStats {

@@ -13,14 +13,20 @@ use brickcast_render::{Camera, Compositing, Projection, TransferFunction, ValueR
 use brickcast_store::{Phantom, VoxelType, DEFAULT_BRICK, DEFAULT_HALO};
 use common::reference::{compare, render_reference, render_store, shared_datasets, Scene, Volume};
 
-const SIZE: u32 = 256;
+/// Image side: 256 keeps CI time modest; `BRICKCAST_GOLDEN_SIZE=512` renders the CLI default.
+fn size() -> u32 {
+    std::env::var("BRICKCAST_GOLDEN_SIZE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(256)
+}
 const VIEWS: [[f64; 3]; 3] = [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 0.3, -0.8]];
 
 fn camera(view: [f64; 3]) -> Camera {
     Camera {
         view,
-        width: SIZE,
-        height: SIZE,
+        width: size(),
+        height: size(),
         ..Camera::default()
     }
 }
@@ -45,6 +51,10 @@ fn check_store(
     opts.mode = Mode::Conventional;
     let image = render_store(store, &opts);
     let reference = render_reference(vol, scene);
+    assert!(
+        reference.data.iter().any(|&v| v > 0.05),
+        "{label}: the reference image is black (nothing to compare)"
+    );
     let cmp = compare(&image, &reference);
     eprintln!("{}", cmp.line(label));
     cmp.check(label, 0.999, 6)
@@ -206,6 +216,29 @@ fn shared_tf_range() {
             hi: 2600.0,
         };
         failures.extend(check(&label, vol, &scene).err());
+    }
+    finish(failures);
+}
+
+/// The opaque bone window of `docs/rendering.md` (a TF file with a `range` line) on cthead:
+/// steep opacity (0 → 0.9 over Δs = 0.1), so position and value errors are amplified.
+#[test]
+fn shared_tf_file_bone_window() {
+    let Some(sets) = datasets_named(&["cthead"]) else {
+        return;
+    };
+    let text = "range 0 3272\n0.00 0.0  0 0 0\n0.35 0.0  0.9 0.8 0.7\n0.45 0.9  1 1 0.95\n1.00 1.0  1 1 1\n";
+    let (tf, range) = TransferFunction::parse(text).unwrap();
+    let [lo, hi] = range.unwrap();
+    let mut failures = Vec::new();
+    for (d, vol) in &sets {
+        for view in VIEWS {
+            let label = format!("{} tf bone-window file view {}", d.name, view_name(view));
+            let mut scene = Scene::new(vol, camera(view));
+            scene.tf = tf.clone();
+            scene.range = ValueRange { lo, hi };
+            failures.extend(check(&label, vol, &scene).err());
+        }
     }
     finish(failures);
 }

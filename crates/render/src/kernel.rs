@@ -38,8 +38,9 @@ pub enum Exit {
 #[derive(Clone, Copy, Debug)]
 struct Geo {
     lo: [i32; 3],
-    hi: [i32; 3],
-    origin: [i32; 3],
+    core: [u32; 3],
+    /// Address of the first core voxel: `halo·(1 + sy + sz)`.
+    base: usize,
     sy: usize,
     sz: usize,
     len: usize,
@@ -47,18 +48,14 @@ struct Geo {
 
 impl Geo {
     fn of(b: &Brick) -> Geo {
-        let h = b.halo as i32;
-        let lo = b.bbox.core_origin.map(|v| v as i32);
+        let sy = b.bbox.padded[0] as usize;
+        let sz = (b.bbox.padded[0] * b.bbox.padded[1]) as usize;
         Geo {
-            lo,
-            hi: [
-                lo[0] + b.bbox.core[0] as i32,
-                lo[1] + b.bbox.core[1] as i32,
-                lo[2] + b.bbox.core[2] as i32,
-            ],
-            origin: [lo[0] - h, lo[1] - h, lo[2] - h],
-            sy: b.bbox.padded[0] as usize,
-            sz: (b.bbox.padded[0] * b.bbox.padded[1]) as usize,
+            lo: b.bbox.core_origin.map(|v| v as i32),
+            core: b.bbox.core.map(|v| v as u32),
+            base: b.halo as usize * (1 + sy + sz),
+            sy,
+            sz,
             len: b.bbox.voxel_count() as usize,
         }
     }
@@ -93,12 +90,21 @@ fn lerp(a: i32, b: i32, w: i32) -> i32 {
     a + (((b - a) * w) >> POS_BITS)
 }
 
+/// `lerp(a << F, b << F, w)` computed without shifting the inputs first: since
+/// `((b−a)·w << F) >> 8 = ((b−a)·w) >> (8−F)` exactly, this is bit-identical and cheaper.
 #[inline(always)]
-fn tri_fixed(v: [i32; 8], w: [i32; 3]) -> i32 {
-    let c00 = lerp(v[0], v[1], w[0]);
-    let c10 = lerp(v[2], v[3], w[0]);
-    let c01 = lerp(v[4], v[5], w[0]);
-    let c11 = lerp(v[6], v[7], w[0]);
+fn lerp_shifted<const F: u32>(a: i32, b: i32, w: i32) -> i32 {
+    (a << F) + (((b - a) * w) >> (POS_BITS - F))
+}
+
+/// Trilinear interpolation of raw voxel values `v` in fixed point: the result is the value
+/// times `2^F`.
+#[inline(always)]
+fn tri_fixed<const F: u32>(v: [i32; 8], w: [i32; 3]) -> i32 {
+    let c00 = lerp_shifted::<F>(v[0], v[1], w[0]);
+    let c10 = lerp_shifted::<F>(v[2], v[3], w[0]);
+    let c01 = lerp_shifted::<F>(v[4], v[5], w[0]);
+    let c11 = lerp_shifted::<F>(v[6], v[7], w[0]);
     let c0 = lerp(c00, c10, w[1]);
     let c1 = lerp(c01, c11, w[1]);
     lerp(c0, c1, w[2])
@@ -145,7 +151,7 @@ macro_rules! interp_int {
             unsafe fn at(d: &[$t], i: usize, sy: usize, sz: usize, w: [i32; 3]) -> f32 {
                 // SAFETY: forwarded from the caller.
                 let n = unsafe { neighbours(d, i, sy, sz) };
-                tri_fixed(n.map(|v| (v as i32) << $shift), w) as f32
+                tri_fixed::<$shift>(n.map(|v| v as i32), w) as f32
             }
         }
     };
@@ -192,19 +198,17 @@ fn run<I: Interp, C: Composite>(
     while k < ray.k_end {
         let p = ray.fixed(k);
         let b = [p[0] >> POS_BITS, p[1] >> POS_BITS, p[2] >> POS_BITS];
-        if b[0] < g.lo[0]
-            || b[0] >= g.hi[0]
-            || b[1] < g.lo[1]
-            || b[1] >= g.hi[1]
-            || b[2] < g.lo[2]
-            || b[2] >= g.hi[2]
-        {
+        // Core-relative coordinates; one unsigned compare per axis tests lo ≤ b < hi.
+        let r = [
+            b[0].wrapping_sub(g.lo[0]) as u32,
+            b[1].wrapping_sub(g.lo[1]) as u32,
+            b[2].wrapping_sub(g.lo[2]) as u32,
+        ];
+        if r[0] >= g.core[0] || r[1] >= g.core[1] || r[2] >= g.core[2] {
             exit = Exit::Leave(b);
             break;
         }
-        let i = (b[0] - g.origin[0]) as usize
-            + (b[1] - g.origin[1]) as usize * g.sy
-            + (b[2] - g.origin[2]) as usize * g.sz;
+        let i = r[0] as usize + r[1] as usize * g.sy + r[2] as usize * g.sz + g.base;
         // SAFETY: b lies in the core, so each local coordinate is at most halo + core − 1 and
         // i + sz + sy + 1 ≤ (px−1) + (py−1)·px + (pz−1)·px·py < px·py·pz ≤ data.len().
         let q = unsafe { I::at(data, i, g.sy, g.sz, [p[0] & MASK, p[1] & MASK, p[2] & MASK]) };

@@ -104,11 +104,35 @@ impl Ray {
         (0..3).all(|a| p[a] >= 0.0 && p[a] <= (dims[a] - 1) as f32)
     }
 
-    /// 24.8 fixed-point position of sample k (valid for samples inside the box).
+    /// 24.8 fixed-point position of sample k: `trunc(p·256 + 0.5)` per axis, evaluated in f32
+    /// exactly as [`Ray::position`] and then scaled (meaningful for samples inside the box;
+    /// outside it the value is unspecified but never undefined behaviour).
     #[inline(always)]
     pub fn fixed(&self, k: u32) -> [i32; 3] {
-        let p = self.position(k);
-        [to_fixed(p[0]), to_fixed(p[1]), to_fixed(p[2])]
+        #[cfg(target_arch = "x86_64")]
+        {
+            // The same IEEE operations per lane as the scalar form (SSE2 is baseline on x86_64,
+            // and vector mul/add round exactly like scalar ones); the truncating conversion
+            // needs no saturation checks, which in scalar Rust cost more than the arithmetic.
+            use std::arch::x86_64::*;
+            let mut out = [0i32; 4];
+            // SAFETY: SSE2 is part of the x86_64 baseline, so these intrinsics are available on
+            // every x86_64 CPU; `out` is 16 bytes and the store is unaligned.
+            unsafe {
+                let kf = _mm_set1_ps(k as f32);
+                let o = _mm_setr_ps(self.o[0], self.o[1], self.o[2], 0.0);
+                let d = _mm_setr_ps(self.d[0], self.d[1], self.d[2], 0.0);
+                let p = _mm_add_ps(o, _mm_mul_ps(kf, d));
+                let q = _mm_add_ps(_mm_mul_ps(p, _mm_set1_ps(POS_ONE as f32)), _mm_set1_ps(0.5));
+                _mm_storeu_si128(out.as_mut_ptr().cast(), _mm_cvttps_epi32(q));
+            }
+            [out[0], out[1], out[2]]
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let p = self.position(k);
+            [to_fixed(p[0]), to_fixed(p[1]), to_fixed(p[2])]
+        }
     }
 
     /// Number of samples inside the box.
@@ -117,6 +141,7 @@ impl Ray {
     }
 }
 
+#[cfg(not(target_arch = "x86_64"))]
 #[inline(always)]
 fn to_fixed(p: f32) -> i32 {
     (p * POS_ONE as f32 + 0.5) as i32

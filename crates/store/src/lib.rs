@@ -30,28 +30,36 @@
 //! ```
 
 mod brick;
+mod direct;
 mod error;
+mod faulty;
 mod grid;
 mod header;
 pub mod input;
+pub mod pagecache;
 mod phantom;
 mod reader;
 mod source;
 mod storage;
+mod throttle;
 mod voxel;
 mod writer;
 
 pub use brick::{Brick, BrickData};
+pub use direct::{AlignedBuf, DirectFileStorage, DIRECT_ALIGN, MAX_DIRECT_REQUEST};
 pub use error::{GeometryError, InputError, StoreError, WriteError};
+pub use faulty::FaultyStorage;
 pub use grid::{BrickBox, BrickGrid, MAX_BRICK, MAX_DIM, MAX_HALO, MIN_BRICK};
 pub use header::{
     Header, IndexEntry, DATA_ALIGN, FLAG_CONSTANT, FORMAT_VERSION, HEADER_BYTES, INDEX_ENTRY_BYTES,
     MAGIC,
 };
+pub use pagecache::CacheResidency;
 pub use phantom::Phantom;
 pub use reader::Store;
 pub use source::{MemSource, VolumeMeta, VolumeSource};
 pub use storage::{FileStorage, MemStorage, Storage};
+pub use throttle::{ThrottleStats, ThrottledStorage};
 pub use voxel::VoxelType;
 pub use writer::{
     memory_bound, write_store, write_store_file, WriteOptions, WriteSummary, DEFAULT_BRICK,

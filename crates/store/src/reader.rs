@@ -237,18 +237,23 @@ impl<S: Storage> Store<S> {
         })
     }
 
-    /// Reads, verifies and decodes brick `i`.
-    pub fn read_brick(&self, brick: u64) -> Result<Brick, StoreError> {
+    /// Reads brick `i` into `buf` (reused between calls), verifies it once and decodes it.
+    pub fn read_brick_buffered(&self, brick: u64, buf: &mut Vec<u8>) -> Result<Brick, StoreError> {
         let e = *self.entry(brick);
-        let mut buf = vec![0u8; e.length as usize];
+        buf.resize(e.length as usize, 0);
         self.storage
-            .read_exact_at(e.offset, &mut buf)
+            .read_exact_at(e.offset, buf)
             .map_err(|source| StoreError::BrickRead {
                 path: self.path().to_path_buf(),
                 brick,
                 offset: e.offset,
                 source,
             })?;
-        self.decode_brick(brick, &buf)
+        self.decode_brick(brick, buf)
+    }
+
+    /// Reads, verifies and decodes brick `i`.
+    pub fn read_brick(&self, brick: u64) -> Result<Brick, StoreError> {
+        self.read_brick_buffered(brick, &mut Vec::new())
     }
 }

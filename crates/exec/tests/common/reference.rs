@@ -1,6 +1,9 @@
 //! A float64 reference renderer, written from `docs/rendering.md` alone (not from the kernel):
 //! every quantity of the rendering model is computed in f64, exactly as the page states it —
 //! no fixed point, no tables, no per-brick logic. It is deliberately slow and short.
+//! One diagnostic switch, `Scene::kernel_positions`, takes sample positions as the page says
+//! the kernel computes them (f32 ray, 1/256 rounding), to tell those documented
+//! approximations apart from bugs.
 //!
 //! Also: dense volumes (from files, sources or values), in-memory stores built from them with
 //! `write_store` + `MemStorage`, and the image comparison the accuracy tests report.
@@ -236,6 +239,13 @@ pub struct Scene {
     pub tf: TransferFunction,
     pub range: ValueRange,
     pub compositing: Compositing,
+    /// Off (the model): exact f64 sample positions. On: sample positions as the kernel's
+    /// documented approximation computes them (`docs/rendering.md`, "How the kernel computes
+    /// this", steps 1–2): an f32 voxel-space ray `p'_k = o' + k·w'`, the inside-box test on
+    /// `p'_k` in f32, and each coordinate rounded to the nearest 1/256 — interpolation,
+    /// classification and compositing stay f64. Used only to tell those approximations apart
+    /// from bugs (steep data, NaN voxels, samples within f32 rounding of a face).
+    pub kernel_positions: bool,
 }
 
 impl Scene {
@@ -246,6 +256,7 @@ impl Scene {
             tf: TransferFunction::Linear,
             range: vol.default_range(),
             compositing: Compositing::EmissionAbsorption,
+            kernel_positions: false,
         }
     }
 
@@ -378,11 +389,23 @@ fn pixel(vol: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut [
     let grey = out.len() == 1;
     let (mut c, mut a, mut max_s) = ([0.0f64; 3], 0.0f64, 0.0f64);
     for k in 0..=rays.k_max {
-        let t = k as f64 * rays.delta;
-        let q = [0, 1, 2].map(|i| (o[i] + t * w[i]) / s[i]);
-        if !(0..3).all(|i| q[i] >= 0.0 && q[i] <= (n[i] - 1) as f64) {
-            continue;
-        }
+        let q = if scene.kernel_positions {
+            let p = [0, 1, 2].map(|i| {
+                let (o32, w32) = ((o[i] / s[i]) as f32, (rays.delta * w[i] / s[i]) as f32);
+                o32 + k as f32 * w32
+            });
+            if !(0..3).all(|i| p[i] >= 0.0 && p[i] <= (n[i] - 1) as f32) {
+                continue;
+            }
+            p.map(|x| (x * 256.0 + 0.5) as i32 as f64 / 256.0)
+        } else {
+            let t = k as f64 * rays.delta;
+            let q = [0, 1, 2].map(|i| (o[i] + t * w[i]) / s[i]);
+            if !(0..3).all(|i| q[i] >= 0.0 && q[i] <= (n[i] - 1) as f64) {
+                continue;
+            }
+            q
+        };
         let v = trilinear(vol, q);
         let sv = if v.is_nan() {
             0.0

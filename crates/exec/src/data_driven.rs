@@ -1,0 +1,191 @@
+//! The data-driven mode (paper §3.2): every ray waits on the queue of the brick it needs next;
+//! when bricks arrive, the rays waiting on them are advanced — in parallel on all render
+//! threads — as far as resident bricks allow, then join the queue of the next missing brick
+//! or finish.
+//!
+//! Images are bit-identical to the other modes: a ray's samples, and the order in which they
+//! are composited, depend on the ray alone; scheduling only decides *when* each ray advances.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use brickcast_render::{advance, Image, Ray, RayState};
+use brickcast_store::{Storage, Store};
+use crossbeam_channel::Receiver;
+use rayon::prelude::*;
+
+use crate::error::ExecError;
+use crate::fetcher::{FetchHandle, Msg};
+use crate::options::{Mode, RenderOptions};
+use crate::overlapped::{finish_pixel, stopped, Plan, SchedulerTimes};
+use crate::residency::Residency;
+use crate::stats::RenderStats;
+
+/// A ray in flight, carried from queue to queue with its state.
+struct Waiting {
+    pixel: u32,
+    ray: Ray,
+    st: RayState,
+    /// After advancing: the brick it waits on, or `None` when finished.
+    next: Option<u64>,
+}
+
+pub(crate) fn render<S: Storage>(
+    store: &Store<S>,
+    opts: &RenderOptions,
+    started: Instant,
+    cancel: &AtomicBool,
+) -> Result<(Image, RenderStats), ExecError> {
+    let plan = Plan::new(store, opts, started)?;
+    plan.run(Mode::Data, opts, cancel, |h, rx, image, times| {
+        schedule(&plan, h, rx, image, times, cancel)
+    })
+}
+
+fn schedule<S: Storage>(
+    plan: &Plan<'_, S>,
+    h: &FetchHandle<'_>,
+    rx: &Receiver<Msg>,
+    image: &mut Image,
+    times: &mut SchedulerTimes,
+    cancel: &AtomicBool,
+) -> Result<(), ExecError> {
+    let grid = plan.store.grid();
+    let n = grid.brick_count() as usize;
+    let mut res = plan.residency();
+    let mut queues: Vec<Vec<Waiting>> = (0..n).map(|_| Vec::new()).collect();
+    let mut work: Vec<Waiting> = Vec::new();
+    let mut newly_waited: Vec<u64> = Vec::new();
+    let mut batch = 0u64;
+
+    for group in &plan.groups {
+        let t = Instant::now();
+        work.clear();
+        work.extend(group.iter().map(|&pixel| {
+            let ray = plan.ray(pixel);
+            let st = RayState::new(&ray);
+            Waiting {
+                pixel,
+                ray,
+                st,
+                next: None,
+            }
+        }));
+        times.rays += work.len() as u64;
+        let mut remaining = work.len();
+        remaining -= step(
+            plan,
+            &res,
+            &mut work,
+            &mut queues,
+            image,
+            times,
+            &mut newly_waited,
+        );
+        times.render_busy += t.elapsed();
+        sync(h, &mut res, &mut newly_waited, false);
+
+        while remaining > 0 {
+            if cancel.load(Ordering::Relaxed) {
+                return Err(ExecError::Interrupted);
+            }
+            // Wait for bricks (or pressure); take everything that has arrived.
+            let t = Instant::now();
+            let first = rx.recv().map_err(|_| stopped(cancel))?;
+            times.stall += t.elapsed();
+            let t = Instant::now();
+            batch += 1;
+            let mut pressure = false;
+            let mut arrived = Vec::new();
+            for msg in std::iter::once(first).chain(rx.try_iter()) {
+                match msg {
+                    Msg::Brick(b) => {
+                        arrived.push(b.index);
+                        res.insert(b, batch);
+                    }
+                    Msg::Error(e) => return Err(e.into()),
+                    Msg::Pressure => pressure = true,
+                }
+            }
+            {
+                let mut st = h.lock();
+                for &b in &arrived {
+                    h.arrived(&mut st, b);
+                }
+            }
+            work.clear();
+            for &b in &arrived {
+                work.append(&mut queues[b as usize]);
+            }
+            remaining -= step(
+                plan,
+                &res,
+                &mut work,
+                &mut queues,
+                image,
+                times,
+                &mut newly_waited,
+            );
+            times.render_busy += t.elapsed();
+            sync(h, &mut res, &mut newly_waited, pressure);
+        }
+    }
+    Ok(())
+}
+
+/// Advances every ray of `work` (in parallel), then routes each to its next queue or finishes
+/// it. Returns how many finished.
+fn step<S: Storage>(
+    plan: &Plan<'_, S>,
+    res: &Residency,
+    work: &mut Vec<Waiting>,
+    queues: &mut [Vec<Waiting>],
+    image: &mut Image,
+    times: &mut SchedulerTimes,
+    newly_waited: &mut Vec<u64>,
+) -> usize {
+    let grid = plan.store.grid();
+    let shader = &plan.shader;
+    work.par_iter_mut().with_min_len(64).for_each(|w| {
+        w.next = advance(&w.ray, &mut w.st, grid, res, shader);
+    });
+    let mut finished = 0;
+    for w in work.drain(..) {
+        match w.next {
+            None => {
+                finished += 1;
+                times.samples += w.st.samples as u64;
+                finish_pixel(image, w.pixel, &w.st, shader);
+            }
+            Some(b) => {
+                let q = &mut queues[b as usize];
+                if q.is_empty() {
+                    newly_waited.push(b);
+                }
+                q.push(w);
+            }
+        }
+    }
+    debug_assert!(newly_waited
+        .iter()
+        .all(|&b| !res.is_resident(b) && b < grid.brick_count()));
+    finished
+}
+
+/// Between batches: FIFO release, release under pressure, and demand requests for bricks that
+/// rays now wait on but that were released earlier.
+fn sync(h: &FetchHandle<'_>, res: &mut Residency, newly_waited: &mut Vec<u64>, pressure: bool) {
+    {
+        let mut st = h.lock();
+        res.release_fifo(h, &mut st);
+        for b in newly_waited.drain(..) {
+            h.request(&mut st, b);
+        }
+        let need = h.pressure(&st);
+        if need > 0 || pressure {
+            // Every resident brick is idle here: rays never wait on a resident brick.
+            res.release_lru(h, &mut st, need, |_| false);
+        }
+    }
+    h.notify();
+}

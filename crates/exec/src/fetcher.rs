@@ -1,0 +1,377 @@
+//! The prefetcher: a small pool of reader threads that read bricks from storage in a given
+//! order (and on demand), within a memory budget, and hand decoded bricks to the scheduler.
+//!
+//! # Concurrency protocol
+//!
+//! Participants: one **scheduler** (the render loop of the data- or program-driven mode, on the
+//! calling thread) and `R` **reader** threads. They share [`FetchState`] under one mutex with
+//! one condition variable, and a channel carries [`Msg`]s from readers to the scheduler.
+//!
+//! Brick states (in `FetchState::status`): `Absent → InFlight → Resident → Absent …`.
+//! - A reader moves a brick `Absent → InFlight` under the lock, reserving its bytes in `used`
+//!   (only if `used + bytes ≤ budget`), reads and decodes it without the lock, then sends
+//!   `Msg::Brick` and, under the lock, decrements `in_flight`.
+//! - The scheduler marks a brick `Resident` when it takes the brick from the channel, and
+//!   `Absent` when it releases it ([`FetchHandle::release`]), returning its bytes to `used`.
+//! - Which brick a reader takes: the oldest **demand** request (bricks rays wait on that are
+//!   `Absent`), else the next brick of the **order** not fetched before; a brick in the order
+//!   that was already fetched (by demand) is skipped, so the order is read at most once and
+//!   later needs are met by demand.
+//!
+//! Who blocks, and on what:
+//! - The scheduler blocks only in `recv` on the channel.
+//! - A reader blocks on the condition variable when it has nothing to read, or when the brick
+//!   it should read does not fit the budget. In the second case, if no read is in flight (so
+//!   no arrival can free memory by itself), it sends one `Msg::Pressure` per episode; the
+//!   scheduler answers by releasing idle bricks (resident, no ray waiting) until the waiting
+//!   read fits ([`FetchHandle::pressure`] says how much).
+//! - Every change that can unblock a reader (release, demand, shutdown, a finished read) is
+//!   followed by `notify_all`.
+//!
+//! Why it cannot deadlock: a reader waits for budget only while `used + want > budget`. If a
+//! read is in flight, its arrival wakes the scheduler. If none is, the reader has sent
+//! `Pressure`, which wakes the scheduler; every resident brick is then idle (the scheduler
+//! processes a brick's waiting rays as soon as it arrives, and after processing no ray waits on
+//! a resident brick), so releasing idle bricks brings `used` down to zero if needed, and
+//! `want ≤ budget` holds because the budget is at least the largest brick (checked up front).
+//! The scheduler waits in `recv` only while some ray is unfinished; every unfinished ray waits
+//! on a brick that is `InFlight`, or `Absent` and requested (demand or order), so some reader
+//! has work and the wait ends. Readers exit when `shutdown` is set (after the render, on error,
+//! or when cancelled) or when the scheduler's receiver is gone.
+//!
+//! Shutdown: the scheduler sets `shutdown` and notifies; readers finish their current read (at
+//! most one brick each) and exit; the readers are scoped threads, joined before the render
+//! returns, so no thread outlives it.
+
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+use brickcast_store::{Brick, Storage, Store, StoreError};
+use crossbeam_channel::{Receiver, Sender};
+
+/// What a reader tells the scheduler.
+pub(crate) enum Msg {
+    /// A decoded brick, and when its read finished.
+    Brick(Arc<Brick>),
+    /// A read failed: the render must stop.
+    Error(StoreError),
+    /// A reader cannot proceed until bricks are released.
+    Pressure,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Status {
+    Absent,
+    InFlight,
+    Resident,
+}
+
+/// The shared state (see the protocol above).
+pub(crate) struct FetchState {
+    pub status: Vec<Status>,
+    /// Set once a brick has been read (by order or demand): the order skips it afterwards.
+    fetched: Vec<bool>,
+    order: Vec<u64>,
+    cursor: usize,
+    demand: VecDeque<u64>,
+    pub used: u64,
+    pub peak: u64,
+    budget: u64,
+    in_flight: usize,
+    /// Bytes the blocked reader needs (0: nobody blocked on budget).
+    want: u64,
+    pressure_sent: bool,
+    shutdown: bool,
+    // I/O accounting: busy while at least one read is in flight.
+    busy_since: Option<Instant>,
+    pub io_busy: Duration,
+    pub bricks_read: u64,
+    pub bytes_read: u64,
+    pub rereads: u64,
+    /// When the first read completed, and how long that read took.
+    first_done: Option<Instant>,
+    first_read: Duration,
+}
+
+/// Shared between the scheduler and the readers.
+pub(crate) struct Shared {
+    state: Mutex<FetchState>,
+    cond: Condvar,
+}
+
+/// What the scheduler uses to talk to the readers.
+pub(crate) struct FetchHandle<'a> {
+    shared: &'a Shared,
+    sizes: &'a [u64],
+}
+
+/// Settings of one prefetcher.
+#[derive(Clone, Debug)]
+pub(crate) struct FetchConfig {
+    pub readers: usize,
+    pub budget: u64,
+    pub order: Vec<u64>,
+}
+
+impl Shared {
+    pub fn new(brick_count: usize, cfg: &FetchConfig) -> Shared {
+        Shared {
+            state: Mutex::new(FetchState {
+                status: vec![Status::Absent; brick_count],
+                fetched: vec![false; brick_count],
+                order: cfg.order.clone(),
+                cursor: 0,
+                demand: VecDeque::new(),
+                used: 0,
+                peak: 0,
+                budget: cfg.budget,
+                in_flight: 0,
+                want: 0,
+                pressure_sent: false,
+                shutdown: false,
+                busy_since: None,
+                io_busy: Duration::ZERO,
+                bricks_read: 0,
+                bytes_read: 0,
+                rereads: 0,
+                first_done: None,
+                first_read: Duration::ZERO,
+            }),
+            cond: Condvar::new(),
+        }
+    }
+
+    fn lock(&self) -> MutexGuard<'_, FetchState> {
+        // A reader that panicked cannot leave the state half-updated in a way that matters
+        // more than the panic itself, which the scope re-raises; keep going to shut down.
+        self.state.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+impl FetchState {
+    /// The next brick a reader should read, without taking it.
+    fn candidate(&mut self) -> Option<(u64, bool)> {
+        while let Some(&b) = self.demand.front() {
+            if self.status[b as usize] == Status::Absent {
+                return Some((b, true));
+            }
+            self.demand.pop_front();
+        }
+        while self.cursor < self.order.len() {
+            let b = self.order[self.cursor];
+            if !self.fetched[b as usize] && self.status[b as usize] == Status::Absent {
+                return Some((b, false));
+            }
+            self.cursor += 1;
+        }
+        None
+    }
+}
+
+impl<'a> FetchHandle<'a> {
+    pub fn new(shared: &'a Shared, sizes: &'a [u64]) -> FetchHandle<'a> {
+        FetchHandle { shared, sizes }
+    }
+
+    /// Locks the state for a batch of updates.
+    pub fn lock(&self) -> MutexGuard<'a, FetchState> {
+        self.shared.lock()
+    }
+
+    /// Wakes readers after the caller changed the state.
+    pub fn notify(&self) {
+        self.shared.cond.notify_all();
+    }
+
+    /// Marks an arrived brick resident.
+    pub fn arrived(&self, st: &mut FetchState, brick: u64) {
+        st.status[brick as usize] = Status::Resident;
+    }
+
+    /// Asks for `brick` to be read again as soon as possible, if it was read and released
+    /// before (bricks the order has not reached yet will come through the order).
+    pub fn request(&self, st: &mut FetchState, brick: u64) {
+        if st.fetched[brick as usize] && st.status[brick as usize] == Status::Absent {
+            st.demand.push_back(brick);
+        }
+    }
+
+    /// Releases a resident brick's memory.
+    pub fn release(&self, st: &mut FetchState, brick: u64) {
+        debug_assert_eq!(st.status[brick as usize], Status::Resident);
+        st.status[brick as usize] = Status::Absent;
+        st.used -= self.sizes[brick as usize];
+    }
+
+    /// Bytes that must be released for the blocked reader to proceed (0 if none is blocked or
+    /// it already fits).
+    pub fn pressure(&self, st: &FetchState) -> u64 {
+        if st.want == 0 {
+            return 0;
+        }
+        (st.used + st.want).saturating_sub(st.budget)
+    }
+
+    /// Stops the readers.
+    pub fn shutdown(&self) {
+        self.lock().shutdown = true;
+        self.notify();
+    }
+}
+
+/// Runs `scheduler` with `cfg.readers` reader threads feeding it. The scheduler receives
+/// messages on the receiver and talks back through the handle; when it returns, the readers
+/// are shut down and joined.
+pub(crate) fn with_readers<S: Storage, T>(
+    store: &Store<S>,
+    cfg: &FetchConfig,
+    cancel: &AtomicBool,
+    scheduler: impl FnOnce(&FetchHandle<'_>, &Receiver<Msg>) -> T,
+) -> (T, FetchSummary) {
+    let n = store.grid().brick_count() as usize;
+    let sizes: Vec<u64> = store.index().iter().map(|e| e.length).collect();
+    let shared = Shared::new(n, cfg);
+    let (tx, rx) = crossbeam_channel::unbounded::<Msg>();
+    let result = std::thread::scope(|scope| {
+        for i in 0..cfg.readers.max(1) {
+            let tx = tx.clone();
+            let shared = &shared;
+            let sizes = &sizes;
+            std::thread::Builder::new()
+                .name(format!("brickcast-reader-{i}"))
+                .spawn_scoped(scope, move || reader(store, shared, sizes, tx, cancel))
+                .expect("spawn reader thread");
+        }
+        drop(tx);
+        let handle = FetchHandle::new(&shared, &sizes);
+        let out = scheduler(&handle, &rx);
+        handle.shutdown();
+        drop(rx);
+        out
+    });
+    let st = shared.lock();
+    let summary = FetchSummary {
+        first_done: st.first_done,
+        first_read: st.first_read,
+        io_busy: st.io_busy,
+        bricks_read: st.bricks_read,
+        bytes_read: st.bytes_read,
+        rereads: st.rereads,
+        peak_bytes: st.peak,
+    };
+    (result, summary)
+}
+
+/// What the readers did.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct FetchSummary {
+    pub first_done: Option<Instant>,
+    pub first_read: Duration,
+    pub io_busy: Duration,
+    pub bricks_read: u64,
+    pub bytes_read: u64,
+    pub rereads: u64,
+    pub peak_bytes: u64,
+}
+
+fn reader<S: Storage>(
+    store: &Store<S>,
+    shared: &Shared,
+    sizes: &[u64],
+    tx: Sender<Msg>,
+    cancel: &AtomicBool,
+) {
+    let mut buf: Vec<u8> = Vec::new();
+    loop {
+        // Take a brick under the lock.
+        let brick = {
+            let mut st = shared.lock();
+            loop {
+                if st.shutdown || cancel.load(Ordering::Relaxed) {
+                    return;
+                }
+                match st.candidate() {
+                    None => {
+                        st = shared.cond.wait(st).unwrap_or_else(|p| p.into_inner());
+                    }
+                    Some((b, from_demand)) => {
+                        let size = sizes[b as usize];
+                        if st.used + size <= st.budget {
+                            if from_demand {
+                                st.demand.pop_front();
+                            } else {
+                                st.cursor += 1;
+                            }
+                            if st.fetched[b as usize] {
+                                st.rereads += 1;
+                            }
+                            st.fetched[b as usize] = true;
+                            st.status[b as usize] = Status::InFlight;
+                            st.used += size;
+                            st.peak = st.peak.max(st.used);
+                            if st.want != 0 {
+                                st.want = 0;
+                                st.pressure_sent = false;
+                            }
+                            if st.in_flight == 0 {
+                                st.busy_since = Some(Instant::now());
+                            }
+                            st.in_flight += 1;
+                            break b;
+                        }
+                        st.want = size;
+                        if st.in_flight == 0 && !st.pressure_sent {
+                            st.pressure_sent = true;
+                            if tx.send(Msg::Pressure).is_err() {
+                                return;
+                            }
+                        }
+                        st = shared
+                            .cond
+                            .wait_timeout(st, Duration::from_millis(50))
+                            .unwrap_or_else(|p| p.into_inner())
+                            .0;
+                        // Re-send pressure after a timeout if still stuck (belt and braces).
+                        st.pressure_sent = false;
+                    }
+                }
+            }
+        };
+        // Read and decode without the lock.
+        let t = Instant::now();
+        let result = store.read_brick_buffered(brick, &mut buf);
+        let ok = result.is_ok();
+        {
+            let mut st = shared.lock();
+            if ok && st.first_done.is_none() {
+                st.first_done = Some(Instant::now());
+                st.first_read = t.elapsed();
+            }
+            st.in_flight -= 1;
+            if st.in_flight == 0 {
+                if let Some(t) = st.busy_since.take() {
+                    st.io_busy += t.elapsed();
+                }
+            }
+            if ok {
+                st.bricks_read += 1;
+                st.bytes_read += sizes[brick as usize];
+            }
+        }
+        shared.cond.notify_all();
+        let msg = match result {
+            Ok(b) => Msg::Brick(Arc::new(b)),
+            Err(e) => {
+                shared.lock().shutdown = true;
+                shared.cond.notify_all();
+                let _ = tx.send(Msg::Error(e));
+                return;
+            }
+        };
+        if tx.send(msg).is_err() {
+            return;
+        }
+    }
+}

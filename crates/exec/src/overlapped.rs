@@ -1,0 +1,212 @@
+//! What the data- and program-driven modes share: setup (view, shader, prefetch order, budget,
+//! ray groups), the reader pool, and the stats of an overlapped render.
+
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+use brickcast_render::{store_pixel, Image, Ray, RayState, Shader, View};
+use brickcast_store::{Storage, Store};
+
+use crate::error::ExecError;
+use crate::fetcher::{with_readers, FetchConfig, FetchHandle, Msg};
+use crate::options::{Mode, RenderOptions};
+use crate::order::{prefetch_order, PrefetchOrder};
+use crate::residency::Residency;
+use crate::stats::RenderStats;
+use crossbeam_channel::Receiver;
+
+/// Everything a scheduler needs, fixed before the first read.
+pub(crate) struct Plan<'a, S: Storage> {
+    pub store: &'a Store<S>,
+    pub view: View,
+    pub shader: Shader,
+    /// Ray groups, each a list of pixel indices (`py·W + px`).
+    pub groups: Vec<Vec<u32>>,
+    pub fifo: bool,
+    pub order: Vec<u64>,
+    pub cfg: FetchConfig,
+    pub started: Instant,
+}
+
+/// Measurements a scheduler takes.
+#[derive(Default)]
+pub(crate) struct SchedulerTimes {
+    pub render_busy: Duration,
+    pub stall: Duration,
+    pub samples: u64,
+    pub rays: u64,
+    /// Program-driven: sweeps over the ray group, and ray advances they made.
+    pub sweeps: u64,
+    pub advanced: u64,
+}
+
+/// The smallest memory budget that guarantees progress: the largest brick.
+pub fn minimum_budget<S: Storage>(store: &Store<S>) -> u64 {
+    store.index().iter().map(|e| e.length).max().unwrap_or(0)
+}
+
+impl<'a, S: Storage> Plan<'a, S> {
+    pub fn new(
+        store: &'a Store<S>,
+        opts: &RenderOptions,
+        started: Instant,
+    ) -> Result<Plan<'a, S>, ExecError> {
+        let h = store.header();
+        let view = opts.camera.view(h.dims, h.spacing)?;
+        let shader = opts.shader_for(h)?;
+        let min = minimum_budget(store);
+        let budget = opts.memory.unwrap_or(u64::MAX);
+        if budget < min {
+            return Err(ExecError::Invalid(format!(
+                "{}: memory budget {} bytes is below the minimum of {} bytes (the largest brick); \
+                 use --memory {} or more, or a smaller brick size",
+                store.path().display(),
+                budget,
+                min,
+                human_bytes(min)
+            )));
+        }
+        if opts.group == 0 {
+            return Err(ExecError::Invalid(
+                "ray groups: --group must be at least 1".into(),
+            ));
+        }
+        let order = prefetch_order(opts.prefetch, store.grid(), &view);
+        let groups = ray_groups(view.width, view.height, opts.group);
+        let fifo = opts.prefetch == PrefetchOrder::FrontToBack && groups.len() == 1;
+        Ok(Plan {
+            store,
+            view,
+            shader,
+            groups,
+            fifo,
+            cfg: FetchConfig {
+                readers: opts.readers.max(1),
+                budget,
+                order: order.clone(),
+            },
+            order,
+            started,
+        })
+    }
+
+    pub fn residency(&self) -> Residency {
+        let n = self.store.grid().brick_count() as usize;
+        Residency::new(n, self.fifo.then_some(self.order.as_slice()))
+    }
+
+    /// The ray of pixel `p`.
+    pub fn ray(&self, p: u32) -> Ray {
+        self.view.ray(p % self.view.width, p / self.view.width)
+    }
+
+    /// Runs a scheduler with the reader pool and assembles the stats.
+    pub fn run(
+        &self,
+        mode: Mode,
+        opts: &RenderOptions,
+        cancel: &AtomicBool,
+        scheduler: impl FnOnce(
+            &FetchHandle<'_>,
+            &Receiver<Msg>,
+            &mut Image,
+            &mut SchedulerTimes,
+        ) -> Result<(), ExecError>,
+    ) -> Result<(Image, RenderStats), ExecError> {
+        let mut image = Image::new(self.view.width, self.view.height, self.shader.channels());
+        let mut times = SchedulerTimes::default();
+        let (result, fetch) = with_readers(self.store, &self.cfg, cancel, |h, rx| {
+            scheduler(h, rx, &mut image, &mut times)
+        });
+        result?;
+        let total = self.started.elapsed().as_secs_f64();
+        let first = fetch
+            .first_done
+            .map_or(0.0, |t| t.duration_since(self.started).as_secs_f64());
+        let first_read = fetch.first_read.as_secs_f64();
+        let render_busy = times.render_busy.as_secs_f64();
+        let io_busy = fetch.io_busy.as_secs_f64();
+        Ok((
+            image,
+            RenderStats {
+                mode: mode.name().into(),
+                threads: opts.thread_count(),
+                width: self.view.width,
+                height: self.view.height,
+                total_s: total,
+                load_s: io_busy,
+                render_s: render_busy,
+                rays: times.rays,
+                samples: times.samples,
+                samples_per_s: times.samples as f64 / render_busy.max(1e-9),
+                bricks: self.store.grid().brick_count(),
+                bricks_read: fetch.bricks_read,
+                bytes_read: fetch.bytes_read,
+                peak_brick_bytes: fetch.peak_bytes,
+                first_brick_s: first,
+                io_busy_s: io_busy,
+                render_busy_s: render_busy,
+                stall_s: times.stall.as_secs_f64(),
+                first_read_s: first_read,
+                bound_s: first_read + render_busy.max(io_busy - first_read),
+                bricks_reread: fetch.rereads,
+                prefetch: opts.prefetch.name().into(),
+                group: opts.group,
+                memory_budget: opts.memory.unwrap_or(0),
+            },
+        ))
+    }
+}
+
+/// Splits a `w × h` image into `n × n` groups of pixels (row-major tiles of near-equal size).
+pub fn ray_groups(w: u32, h: u32, n: u32) -> Vec<Vec<u32>> {
+    let n = n.max(1);
+    let (gx, gy) = (n.min(w), n.min(h));
+    let mut groups = Vec::with_capacity((gx * gy) as usize);
+    for j in 0..gy {
+        let (y0, y1) = (j * h / gy, (j + 1) * h / gy);
+        for i in 0..gx {
+            let (x0, x1) = (i * w / gx, (i + 1) * w / gx);
+            let mut g = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    g.push(y * w + x);
+                }
+            }
+            groups.push(g);
+        }
+    }
+    groups
+}
+
+/// Writes a finished ray's pixel into the image.
+pub(crate) fn finish_pixel(image: &mut Image, pixel: u32, st: &RayState, shader: &Shader) {
+    let ch = image.channels;
+    let o = pixel as usize * ch;
+    store_pixel(&mut image.data[o..o + ch], st, shader);
+}
+
+/// `12.0MiB`-style sizes for messages.
+pub fn human_bytes(b: u64) -> String {
+    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut v = b as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < UNITS.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    if u == 0 {
+        format!("{b}B")
+    } else {
+        format!("{:.1}{}", (v * 10.0).ceil() / 10.0, UNITS[u])
+    }
+}
+
+/// The error for a reader pool that went away: interrupted if cancelled, else a bug.
+pub(crate) fn stopped(cancel: &AtomicBool) -> ExecError {
+    if cancel.load(std::sync::atomic::Ordering::Relaxed) {
+        ExecError::Interrupted
+    } else {
+        ExecError::ReadersStopped
+    }
+}

@@ -1,0 +1,161 @@
+//! The program-driven mode (paper §3.2), for comparison: the renderer repeatedly sweeps all its
+//! rays, advancing those whose next brick is resident; when a whole sweep makes no progress it
+//! waits for the next brick. Same kernel, same images; only the control flow differs.
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Instant;
+
+use brickcast_render::{advance, owner_index, Image, Ray, RayState};
+use brickcast_store::{Storage, Store};
+use crossbeam_channel::Receiver;
+use rayon::prelude::*;
+
+use crate::error::ExecError;
+use crate::fetcher::{FetchHandle, Msg};
+use crate::options::{Mode, RenderOptions};
+use crate::overlapped::{finish_pixel, stopped, Plan, SchedulerTimes};
+use crate::residency::Residency;
+use crate::stats::RenderStats;
+
+pub(crate) fn render<S: Storage>(
+    store: &Store<S>,
+    opts: &RenderOptions,
+    started: Instant,
+    cancel: &AtomicBool,
+) -> Result<(Image, RenderStats), ExecError> {
+    let plan = Plan::new(store, opts, started)?;
+    plan.run(Mode::Program, opts, cancel, |h, rx, image, times| {
+        schedule(&plan, h, rx, image, times, cancel)
+    })
+}
+
+/// One ray and where it stands.
+struct Slot {
+    pixel: u32,
+    ray: Ray,
+    st: RayState,
+    /// The brick it needs next; `None` once finished.
+    next: Option<u64>,
+    done: bool,
+}
+
+fn schedule<S: Storage>(
+    plan: &Plan<'_, S>,
+    h: &FetchHandle<'_>,
+    rx: &Receiver<Msg>,
+    image: &mut Image,
+    times: &mut SchedulerTimes,
+    cancel: &AtomicBool,
+) -> Result<(), ExecError> {
+    let grid = plan.store.grid();
+    let shader = &plan.shader;
+    let mut res = plan.residency();
+    let mut batch = 0u64;
+    for group in &plan.groups {
+        let mut slots: Vec<Slot> = group
+            .iter()
+            .map(|&pixel| {
+                let ray = plan.ray(pixel);
+                let st = RayState::new(&ray);
+                let next = (!st.finished(&ray)).then(|| {
+                    let p = ray.fixed(st.k);
+                    owner_index(grid, [p[0] >> 8, p[1] >> 8, p[2] >> 8])
+                });
+                Slot {
+                    pixel,
+                    ray,
+                    st,
+                    next,
+                    done: false,
+                }
+            })
+            .collect();
+        times.rays += slots.len() as u64;
+        let mut remaining = slots.len();
+        loop {
+            // Sweep: advance every ray whose next brick is resident.
+            let t = Instant::now();
+            let progressed = AtomicUsize::new(0);
+            times.sweeps += 1;
+            slots.par_iter_mut().with_min_len(256).for_each(|s| {
+                if let Some(b) = s.next {
+                    if res.is_resident(b) {
+                        s.next = advance(&s.ray, &mut s.st, grid, &res, shader);
+                        progressed.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+            });
+            times.advanced += progressed.load(Ordering::Relaxed) as u64;
+            for s in slots.iter_mut().filter(|s| s.next.is_none() && !s.done) {
+                s.done = true;
+                remaining -= 1;
+                times.samples += s.st.samples as u64;
+                finish_pixel(image, s.pixel, &s.st, shader);
+            }
+            times.render_busy += t.elapsed();
+            if remaining == 0 {
+                break;
+            }
+            if cancel.load(Ordering::Relaxed) {
+                return Err(ExecError::Interrupted);
+            }
+            let waiting: Vec<u64> = slots.iter().filter_map(|s| s.next).collect();
+            sync(h, &mut res, &waiting, false);
+            // A sweep advances every ray as far as resident bricks allow, so another sweep can
+            // only progress once a brick arrives: take arrivals, waiting if there are none.
+            let t = Instant::now();
+            let first = rx.recv().map_err(|_| stopped(cancel))?;
+            times.stall += t.elapsed();
+            batch += 1;
+            let mut pressure = false;
+            let mut arrived = Vec::new();
+            for msg in std::iter::once(first).chain(rx.try_iter()) {
+                match msg {
+                    Msg::Brick(b) => {
+                        arrived.push(b.index);
+                        res.insert(b, batch);
+                    }
+                    Msg::Error(e) => return Err(e.into()),
+                    Msg::Pressure => pressure = true,
+                }
+            }
+            let mut st = h.lock();
+            for &b in &arrived {
+                h.arrived(&mut st, b);
+            }
+            drop(st);
+            if pressure {
+                sync(h, &mut res, &waiting, true);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// FIFO release, demand requests for every brick a ray waits on, and release under pressure
+/// of resident bricks no ray waits on.
+fn sync(h: &FetchHandle<'_>, res: &mut Residency, waiting: &[u64], pressure: bool) {
+    {
+        let mut st = h.lock();
+        // FIFO release is sound only once no ray waits on a prefix brick; in this mode a ray
+        // may wait on a resident brick until the next sweep, so keep those.
+        let mut needed: Vec<bool> = Vec::new();
+        for &b in waiting {
+            if !res.is_resident(b) {
+                h.request(&mut st, b);
+            }
+        }
+        let need = h.pressure(&st);
+        if need > 0 || pressure {
+            needed.resize(st.status.len(), false);
+            for &b in waiting {
+                needed[b as usize] = true;
+            }
+            res.release_lru(h, &mut st, need, |b| needed[b as usize]);
+        }
+        if waiting.iter().all(|&b| !res.is_resident(b)) {
+            res.release_fifo(h, &mut st);
+        }
+    }
+    h.notify();
+}

@@ -1,0 +1,129 @@
+//! The scheduler's side of brick memory: which bricks are resident, and when to release them.
+//!
+//! Owned by the scheduler thread alone (readers never touch it), so the kernel can read
+//! resident bricks during a batch without locks; every insert and release happens between
+//! batches, mirrored into the fetcher's shared state.
+
+use std::sync::Arc;
+
+use brickcast_render::BrickSet;
+use brickcast_store::Brick;
+
+use crate::fetcher::{FetchHandle, FetchState};
+
+/// Resident bricks and their bookkeeping.
+pub(crate) struct Residency {
+    bricks: Vec<Option<Arc<Brick>>>,
+    /// Batch number of the last use (arrival or processing), for least-recently-used release.
+    last_use: Vec<u64>,
+    /// FIFO release: with a visibility order and the whole image as one ray group, a brick no
+    /// ray can need again is released once every brick before it in the order has arrived.
+    fifo: Option<Fifo>,
+    resident_count: usize,
+}
+
+struct Fifo {
+    order: Vec<u64>,
+    arrived: Vec<bool>,
+    prefix: usize,
+}
+
+impl BrickSet for Residency {
+    #[inline]
+    fn brick(&self, index: u64) -> Option<&Brick> {
+        self.bricks[index as usize].as_deref()
+    }
+}
+
+impl Residency {
+    /// `fifo_order`: the visibility order, when FIFO release applies.
+    pub fn new(brick_count: usize, fifo_order: Option<&[u64]>) -> Residency {
+        Residency {
+            bricks: vec![None; brick_count],
+            last_use: vec![0; brick_count],
+            fifo: fifo_order.map(|o| Fifo {
+                order: o.to_vec(),
+                arrived: vec![false; brick_count],
+                prefix: 0,
+            }),
+            resident_count: 0,
+        }
+    }
+
+    pub fn is_resident(&self, b: u64) -> bool {
+        self.bricks[b as usize].is_some()
+    }
+
+    pub fn insert(&mut self, brick: Arc<Brick>, batch: u64) {
+        let i = brick.index as usize;
+        self.last_use[i] = batch;
+        if self.bricks[i].is_none() {
+            self.resident_count += 1;
+        }
+        if let Some(f) = &mut self.fifo {
+            f.arrived[i] = true;
+        }
+        self.bricks[i] = Some(brick);
+    }
+
+    fn drop_brick(&mut self, h: &FetchHandle<'_>, st: &mut FetchState, b: u64) {
+        if self.bricks[b as usize].take().is_some() {
+            self.resident_count -= 1;
+            h.release(st, b);
+        }
+    }
+
+    /// FIFO release (after a batch whose waiting rays have all been advanced): releases every
+    /// resident brick in the order's arrived prefix. Sound because rays visit bricks in
+    /// increasing order position and wait on the first non-resident one, so no ray waits on or
+    /// will enter a brick in a prefix that has fully arrived and been processed.
+    pub fn release_fifo(&mut self, h: &FetchHandle<'_>, st: &mut FetchState) -> usize {
+        let Some(mut f) = self.fifo.take() else {
+            return 0;
+        };
+        let mut released = 0;
+        while f.prefix < f.order.len() && f.arrived[f.order[f.prefix] as usize] {
+            let b = f.order[f.prefix];
+            if self.bricks[b as usize].is_some() {
+                self.drop_brick(h, st, b);
+                released += 1;
+            }
+            f.prefix += 1;
+        }
+        self.fifo = Some(f);
+        released
+    }
+
+    /// Releases resident bricks, least recently used first, skipping those `keep` says are
+    /// needed, until at least `need` bytes are free. Returns the bytes released.
+    pub fn release_lru(
+        &mut self,
+        h: &FetchHandle<'_>,
+        st: &mut FetchState,
+        need: u64,
+        keep: impl Fn(u64) -> bool,
+    ) -> u64 {
+        if need == 0 || self.resident_count == 0 {
+            return 0;
+        }
+        let mut candidates: Vec<(u64, u64)> = self
+            .bricks
+            .iter()
+            .enumerate()
+            .filter(|(i, b)| b.is_some() && !keep(*i as u64))
+            .map(|(i, _)| (self.last_use[i], i as u64))
+            .collect();
+        candidates.sort_unstable();
+        let mut freed = 0;
+        for (_, b) in candidates {
+            if freed >= need {
+                break;
+            }
+            freed += self.bricks[b as usize]
+                .as_ref()
+                .map_or(0, |x| x.data.bytes() as u64);
+            self.drop_brick(h, st, b);
+        }
+        freed
+    }
+}
