@@ -444,6 +444,19 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
     Ok(())
 }
 
+/// The demo's transfer function (the file format of `--tf FILE`).
+const DEMO_TF: &str = "range 0 255
+0.00 0.00  0
+0.12 0.00  0.2
+0.20 0.012 0.45
+0.26 0.015 0.5
+0.30 0.35  1.0
+0.36 0.35  1.0
+0.45 0.00  0.8
+0.85 0.00  0.8
+1.00 0.05  0.9
+";
+
 fn demo(a: DemoArgs) -> Result<()> {
     if !(8..=1024).contains(&a.size) {
         bail!(
@@ -474,17 +487,15 @@ fn demo(a: DemoArgs) -> Result<()> {
         ..RenderOptions::default()
     };
     opts.camera.view = [1.0, 0.6, 0.8];
-    // A soft window so that the skull is translucent and the interior shows.
-    opts.transfer = TransferFunction::named("bone").expect("named map");
-    opts.range = Some(ValueRange {
-        lo: 20.0,
-        hi: 700.0,
-    });
+    // A faint skull and brain, with the denser internal features opaque.
+    let (tf, range) = TransferFunction::parse(DEMO_TF).expect("the demo transfer function parses");
+    opts.transfer = tf;
+    opts.range = range.map(|[lo, hi]| ValueRange { lo, hi });
     let started = Instant::now();
     let store = Store::open(&store_path)?;
     let (image, stats) = render(&store, &opts, started)?;
     image.write_png(&png)?;
-    println!("rendered from disk (view 1,0.6,0.8, bone colour map):");
+    println!("rendered from disk (view 1,0.6,0.8, data-driven, grey transfer function):");
     print!("{}", stats.table());
     println!("image: {}", png.display());
     Ok(())

@@ -332,82 +332,104 @@ fn world_ray_at(view: &View, x: f64, y: f64) -> ([f64; 3], [f64; 3]) {
 ///
 /// Guarantee: the result lists exactly the bricks that some sample `k_begin..k_end` of some ray
 /// falls in (by `owner_index(grid, ray.fixed(k) >> 8)`), each once, ordered by the first step
-/// `k` at which any ray reaches it (ties: order of `rays`).
+/// `k` at which any ray reaches it, ties by the position in `rays` of the first ray to reach it
+/// at that step. That is exactly the order in which the sample-by-sample lockstep loop records
+/// them.
 ///
-/// Cost: proportional to the bricks entered summed over the rays (not to the samples): a ray
-/// jumps from one brick boundary to the next, finding the exact sample at which its brick
-/// coordinate on an axis changes by a guess and a short monotone search (the coordinate is
-/// monotone in `k`, see the module documentation), and waits in a bucket for that step.
+/// How: the lockstep loop records brick `b` at its smallest `(k, ray)` pair, so it suffices to
+/// find that pair for every brick and sort by it — which can be done ray by ray, each ray's
+/// walk staying in registers. A ray jumps from one brick boundary to the next: on each axis its
+/// brick coordinate is monotone in `k` (see the module documentation), so the sample at which
+/// it next changes is found exactly by a guess from the line equation and a short monotone
+/// search on the fixed-point positions. Cost: proportional to the bricks entered, summed over
+/// the rays (not to the samples), plus a sort of the bricks touched.
 pub fn first_touch(grid: &BrickGrid, rays: &[Ray]) -> Vec<u64> {
     let kb = grid.brick;
-    let live: Vec<u32> = (0..rays.len() as u32)
-        .filter(|&i| rays[i as usize].k_begin < rays[i as usize].k_end)
-        .collect();
-    let Some(k_lo) = live.iter().map(|&i| rays[i as usize].k_begin).min() else {
-        return Vec::new();
-    };
-    let k_hi = live.iter().map(|&i| rays[i as usize].k_end).max().unwrap();
-    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); (k_hi - k_lo) as usize];
-    for &i in &live {
-        buckets[(rays[i as usize].k_begin - k_lo) as usize].push(i);
-    }
-    // Per ray: current brick coordinates and the next sample at which each axis changes.
-    let mut coord = vec![[u32::MAX; 3]; rays.len()];
-    let mut next = vec![[u32::MAX; 3]; rays.len()];
-    let mut seen = vec![false; grid.brick_count() as usize];
-    let mut order = Vec::new();
-    for k in k_lo..k_hi {
-        let list = std::mem::take(&mut buckets[(k - k_lo) as usize]);
-        for &i in &list {
-            let ray = &rays[i as usize];
+    let n = grid.brick_count() as usize;
+    assert!(rays.len() < u32::MAX as usize, "too many rays");
+    // Per brick: (step << 32) | ray of its first touch, u64::MAX if none.
+    let mut first = vec![u64::MAX; n];
+    let t0 = std::time::Instant::now(); let mut events = 0u64; let mut crossings = 0u64;
+    for (i, ray) in rays.iter().enumerate() {
+        if ray.k_begin >= ray.k_end {
+            continue;
+        }
+        let mut k = ray.k_begin;
+        let p = ray.fixed(k);
+        let mut c = [0u32; 3];
+        let mut next = [u32::MAX; 3];
+        for a in 0..3 {
+            c[a] = (p[a] >> 8) as u32 / kb;
+            next[a] = next_change(ray, a, k, c[a], kb);
+        }
+        loop {
+            let idx = grid.index(c.map(|v| v as u64)) as usize;
+            let key = (k as u64) << 32 | i as u64;
+            events += 1;
+            if key < first[idx] {
+                first[idx] = key;
+            }
+            k = next[0].min(next[1]).min(next[2]);
+            if k >= ray.k_end {
+                break;
+            }
             let p = ray.fixed(k);
-            let c = [0, 1, 2].map(|a| (p[a] >> 8) as u32 / kb);
-            let idx = grid.index(c.map(|v| v as u64));
-            if !seen[idx as usize] {
-                seen[idx as usize] = true;
-                order.push(idx);
-            }
-            let (ci, ni) = (&mut coord[i as usize], &mut next[i as usize]);
             for a in 0..3 {
-                if ci[a] != c[a] {
-                    ni[a] = next_change(ray, a, k, c[a], kb);
+                if next[a] == k {
+                    crossings += 1;
+                    c[a] = (p[a] >> 8) as u32 / kb;
+                    next[a] = next_change(ray, a, k, c[a], kb);
                 }
-            }
-            *ci = c;
-            let kn = ni[0].min(ni[1]).min(ni[2]);
-            if kn < ray.k_end {
-                buckets[(kn - k_lo) as usize].push(i);
             }
         }
     }
-    order
+    let t1 = t0.elapsed();
+    let mut touched: Vec<(u64, u64)> = first
+        .iter()
+        .enumerate()
+        .filter(|(_, &key)| key != u64::MAX)
+        .map(|(b, &key)| (key, b as u64))
+        .collect();
+    touched.sort_unstable();
+    eprintln!("walk {:?} events {events} crossings {crossings} sort {:?}", t1, t0.elapsed()-t1);
+    touched.into_iter().map(|(_, b)| b).collect()
 }
 
 /// The smallest sample `j` in `k+1..ray.k_end` whose brick coordinate on axis `a` differs from
 /// `c` (the coordinate at sample `k`), or `u32::MAX` if there is none.
+#[inline]
 fn next_change(ray: &Ray, a: usize, k: u32, c: u32, kb: u32) -> u32 {
     let d = ray.d[a];
     if d == 0.0 || k + 1 >= ray.k_end {
         return u32::MAX;
     }
-    let changed = |j: u32| ((ray.fixed(j)[a] >> 8) as u32 / kb) != c;
-    // Position at which the fixed-point value crosses into the next brick (P = 256·p + 0.5).
-    let bound = if d > 0.0 {
-        ((c + 1) * kb) as f64 - 0.5 / 256.0
+    // Samples inside the box have P ≥ 0, and their brick coordinate is c exactly while
+    // 256·K·c ≤ P < 256·K·(c+1); P is monotone in the sample, so only one bound matters.
+    let j = if d > 0.0 {
+        let t = 256 * kb as i64 * (c as i64 + 1);
+        let g = guess_sample(ray, a, ((c + 1) * kb) as f64 - 0.5 / 256.0, k);
+        first_true(k, ray.k_end, g, |j| ray.fixed(j)[a] as i64 >= t)
     } else {
-        (c * kb) as f64 - 0.5 / 256.0
+        let t = 256 * kb as i64 * c as i64;
+        let g = guess_sample(ray, a, (c * kb) as f64 - 0.5 / 256.0, k);
+        first_true(k, ray.k_end, g, |j| (ray.fixed(j)[a] as i64) < t)
     };
-    let guess = ((bound - ray.o[a] as f64) / d as f64).ceil();
-    let guess = if guess.is_finite() {
-        guess.clamp((k + 1) as f64, ray.k_end as f64) as u32
-    } else {
-        ray.k_end
-    };
-    let j = first_true(k, ray.k_end, guess, changed);
     if j >= ray.k_end {
         u32::MAX
     } else {
         j
+    }
+}
+
+/// The sample at which `o + j·d` reaches `bound` on axis `a`, estimated in f64 and clamped
+/// to `k+1..=k_end`.
+#[inline]
+fn guess_sample(ray: &Ray, a: usize, bound: f64, k: u32) -> u32 {
+    let g = ((bound - ray.o[a] as f64) / ray.d[a] as f64).ceil();
+    if g.is_finite() {
+        g.clamp((k + 1) as f64, ray.k_end as f64) as u32
+    } else {
+        ray.k_end
     }
 }
 

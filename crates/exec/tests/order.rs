@@ -463,7 +463,8 @@ fn sparse_rays_are_the_views_rays_at_their_positions() {
 
 #[test]
 fn rays_order_starts_at_the_front_near_the_image_centre() {
-    let dims = [48u64, 40, 56];
+    // A cube, so that the nearest corner of the diagonal views is at the image centre too.
+    let dims = [44u64, 44, 44];
     for k in [4u32, 8] {
         let grid = BrickGrid::new(dims, k, 1).unwrap();
         for fov in [None, Some(30.0), Some(90.0)] {
@@ -603,7 +604,33 @@ proptest! {
 // Timing
 // ---------------------------------------------------------------------------------------------
 
-/// 2048³ voxels in bricks of 32³: 262144 bricks. Prints, does not assert, the times.
+/// CPU time of the calling thread (from /proc/thread-self/schedstat, in ns), if available:
+/// the shared test machine is often oversubscribed, so wall times alone mislead.
+fn thread_cpu_ns() -> Option<u64> {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// Runs `f`, returning its result, wall milliseconds and thread-CPU milliseconds (NaN if
+/// unknown).
+fn timed<T>(f: impl FnOnce() -> T) -> (T, f64, f64) {
+    let c0 = thread_cpu_ns();
+    let t = Instant::now();
+    let r = f();
+    let wall = t.elapsed().as_secs_f64() * 1e3;
+    let cpu = match (c0, thread_cpu_ns()) {
+        (Some(a), Some(b)) => (b - a) as f64 / 1e6,
+        _ => f64::NAN,
+    };
+    (r, wall, cpu)
+}
+
+/// 2048³ voxels in bricks of 32³: 262144 bricks. Prints, does not assert, the times (wall
+/// and CPU of this thread).
 #[test]
 fn timing_2048_cubed() {
     let dims = [2048u64; 3];
@@ -612,27 +639,18 @@ fn timing_2048_cubed() {
     for fov in [None, Some(30.0), Some(90.0)] {
         for dir in [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [-1.0, 0.3, -0.8]] {
             let view = view_of(dims, [1.0; 3], dir, fov, 512, 512);
-            let t = Instant::now();
-            let f2b = front_to_back(&grid, &view);
-            let t_f2b = t.elapsed();
-            let t = Instant::now();
+            let (f2b, f2b_wall, f2b_cpu) = timed(|| front_to_back(&grid, &view));
+            let (rays, rays_wall, rays_cpu) = timed(|| rays_order(&grid, &view));
             let sparse = sparse_rays(&grid, &view);
             let touched = first_touch(&grid, &sparse.rays).len();
-            let t_touch = t.elapsed();
-            let t = Instant::now();
-            let rays = rays_order(&grid, &view);
-            let t_rays = t.elapsed();
             assert_eq!(f2b.len(), 262144);
             assert_eq!(rays.len(), 262144);
             println!(
-                "2048³ K=32 512² fov {fov:?} view {dir:?}: front-to-back {:.1} ms; rays {:.1} ms \
-                 ({} sparse rays, B = {:.2} px, {} bricks touched, traversal {:.1} ms)",
-                t_f2b.as_secs_f64() * 1e3,
-                t_rays.as_secs_f64() * 1e3,
+                "2048³ K=32 512² fov {fov:?} view {dir:?}: front-to-back {f2b_wall:.1} ms \
+                 (cpu {f2b_cpu:.1}); rays {rays_wall:.1} ms (cpu {rays_cpu:.1}; {} sparse rays, \
+                 B = {:.2} px, {touched} bricks touched)",
                 sparse.rays.len(),
                 sparse.brick_pixels,
-                touched,
-                t_touch.as_secs_f64() * 1e3
             );
         }
     }

@@ -274,7 +274,7 @@ impl DirectFileStorage {
                     done += n;
                     // A short read not at a block boundary means EOF; the next aligned request
                     // would be misaligned, so stop here.
-                    if done % DIRECT_ALIGN != 0 {
+                    if !done.is_multiple_of(DIRECT_ALIGN) {
                         break;
                     }
                 }
@@ -352,9 +352,9 @@ impl Storage for DirectFileStorage {
             return Ok(());
         }
         let end = self.check_range(offset, buf.len())?;
-        let aligned = offset % DIRECT_ALIGN as u64 == 0
-            && buf.len() % DIRECT_ALIGN == 0
-            && buf.as_ptr() as usize % DIRECT_ALIGN == 0;
+        let aligned = offset.is_multiple_of(DIRECT_ALIGN as u64)
+            && buf.len().is_multiple_of(DIRECT_ALIGN)
+            && (buf.as_ptr() as usize).is_multiple_of(DIRECT_ALIGN);
         if aligned {
             // Straight into the caller's buffer, in requests of at most MAX_DIRECT_REQUEST.
             for (i, chunk) in buf.chunks_mut(MAX_DIRECT_REQUEST).enumerate() {

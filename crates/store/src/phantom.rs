@@ -10,8 +10,33 @@ struct Ellipsoid {
     value: f64,
     radii: [f64; 3],
     centre: [f64; 3],
-    /// Rotation about z, degrees.
-    phi: f64,
+    /// Rotation about z: cosine and sine.
+    cos: f64,
+    sin: f64,
+}
+
+impl Ellipsoid {
+    /// The interval of normalised x where the row at normalised (y, z) lies inside.
+    fn row_interval(&self, y: f64, z: f64) -> Option<(f64, f64)> {
+        // With dx = x − cx, dy = y − cy: x' = c·dx + s·dy, y' = −s·dx + c·dy, and the row is
+        // inside where (x'/a)² + (y'/b)² + (dz/r)² ≤ 1, a quadratic A·dx² + B·dx + C ≤ 0.
+        let (c, s) = (self.cos, self.sin);
+        let (a2, b2) = (self.radii[0].powi(2), self.radii[1].powi(2));
+        let dy = y - self.centre[1];
+        let dz = z - self.centre[2];
+        let qa = c * c / a2 + s * s / b2;
+        let qb = 2.0 * c * s * dy * (1.0 / a2 - 1.0 / b2);
+        let qc = dy * dy * (s * s / a2 + c * c / b2) + (dz / self.radii[2]).powi(2) - 1.0;
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc < 0.0 {
+            return None;
+        }
+        let r = disc.sqrt();
+        Some((
+            self.centre[0] + (-qb - r) / (2.0 * qa),
+            self.centre[0] + (-qb + r) / (2.0 * qa),
+        ))
+    }
 }
 
 /// Kak & Slaney's 3D Shepp–Logan head, with the "modified" (higher-contrast) intensities.
@@ -35,6 +60,8 @@ pub struct Phantom {
     ellipsoids: Vec<Ellipsoid>,
     seed: u64,
     row: Vec<f64>,
+    noise: Vec<f64>,
+    line: Vec<f64>,
 }
 
 impl Phantom {
@@ -55,63 +82,59 @@ impl Phantom {
                     value,
                     radii,
                     centre,
-                    phi,
+                    cos: phi.to_radians().cos(),
+                    sin: phi.to_radians().sin(),
                 })
                 .collect(),
             seed,
             row: Vec::new(),
+            noise: Vec::new(),
+            line: Vec::new(),
         }
-    }
-
-    /// Density in [0, 1] at normalised position `p` ∈ [-1,1]³.
-    fn density(&self, p: [f64; 3], noise: f64) -> f64 {
-        let mut v = 0.0;
-        for e in &self.ellipsoids {
-            let (s, c) = e.phi.to_radians().sin_cos();
-            let dx = p[0] - e.centre[0];
-            let dy = p[1] - e.centre[1];
-            let dz = p[2] - e.centre[2];
-            let x = c * dx + s * dy;
-            let y = -s * dx + c * dy;
-            let q = (x / e.radii[0]).powi(2) + (y / e.radii[1]).powi(2) + (dz / e.radii[2]).powi(2);
-            if q <= 1.0 {
-                v += e.value;
-            }
-        }
-        if v <= 0.0 {
-            return 0.0;
-        }
-        (v * (1.0 + 0.25 * (noise - 0.5))).clamp(0.0, 1.0)
     }
 }
 
-/// Smooth value noise in [0,1): trilinear interpolation of hashed lattice values, lattice
-/// spacing 6 voxels.
-fn value_noise(seed: u64, x: f64, y: f64, z: f64) -> f64 {
-    const CELL: f64 = 6.0;
-    let (x, y, z) = (x / CELL, y / CELL, z / CELL);
-    let (ix, iy, iz) = (x.floor(), y.floor(), z.floor());
-    let (fx, fy, fz) = (x - ix, y - iy, z - iz);
-    let h = |a: f64, b: f64, c: f64| -> f64 {
-        let mut k = seed
-            ^ (a as i64 as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            ^ (b as i64 as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
-            ^ (c as i64 as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
-        k ^= k >> 33;
-        k = k.wrapping_mul(0xFF51_AFD7_ED55_8CCD);
-        k ^= k >> 33;
-        (k >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let l = |a: f64, b: f64, t: f64| a + (b - a) * t;
-    let c00 = l(h(ix, iy, iz), h(ix + 1.0, iy, iz), fx);
-    let c10 = l(h(ix, iy + 1.0, iz), h(ix + 1.0, iy + 1.0, iz), fx);
-    let c01 = l(h(ix, iy, iz + 1.0), h(ix + 1.0, iy, iz + 1.0), fx);
-    let c11 = l(
-        h(ix, iy + 1.0, iz + 1.0),
-        h(ix + 1.0, iy + 1.0, iz + 1.0),
-        fx,
-    );
-    l(l(c00, c10, fy), l(c01, c11, fy), fz)
+/// Lattice spacing of the value noise, in voxels.
+const NOISE_CELL: u64 = 6;
+
+/// A hashed lattice value in [0,1).
+fn lattice(seed: u64, a: u64, b: u64, c: u64) -> f64 {
+    let mut k = seed
+        ^ a.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ b.wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+        ^ c.wrapping_mul(0x1656_67B1_9E37_79F9);
+    k ^= k >> 33;
+    k = k.wrapping_mul(0xFF51_AFD7_ED55_8CCD);
+    k ^= k >> 33;
+    (k >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// Smooth value noise along one row (y, z): trilinear interpolation of lattice values, computed
+/// as one line of lattice values (bilinear in y, z) interpolated along x.
+fn noise_row(seed: u64, y: u64, z: u64, out: &mut [f64], line: &mut Vec<f64>) {
+    let (iy, iz) = (y / NOISE_CELL, z / NOISE_CELL);
+    let fy = (y % NOISE_CELL) as f64 / NOISE_CELL as f64;
+    let fz = (z % NOISE_CELL) as f64 / NOISE_CELL as f64;
+    let cells = out.len() as u64 / NOISE_CELL + 2;
+    line.clear();
+    line.extend((0..cells).map(|ix| {
+        let l = |a: f64, b: f64, t: f64| a + (b - a) * t;
+        let v0 = l(lattice(seed, ix, iy, iz), lattice(seed, ix, iy + 1, iz), fy);
+        let v1 = l(
+            lattice(seed, ix, iy, iz + 1),
+            lattice(seed, ix, iy + 1, iz + 1),
+            fy,
+        );
+        l(v0, v1, fz)
+    }));
+    for (x, o) in out.iter_mut().enumerate() {
+        let x = x as u64;
+        let (ix, fx) = (
+            (x / NOISE_CELL) as usize,
+            (x % NOISE_CELL) as f64 / NOISE_CELL as f64,
+        );
+        *o = line[ix] + (line[ix + 1] - line[ix]) * fx;
+    }
 }
 
 impl VolumeSource for Phantom {
@@ -132,16 +155,38 @@ impl VolumeSource for Phantom {
         };
         let ty = self.meta.voxel_type;
         let s = ty.size();
-        self.row.resize(nx as usize, 0.0);
+        let nxu = nx as usize;
+        self.row.resize(nxu, 0.0);
+        self.noise.resize(nxu, 0.0);
+        let zn = norm(z, nz);
+        let x_of = |t: f64| (t + 1.0) * (nx.max(2) - 1) as f64 / 2.0;
         for y in 0..ny {
-            for x in 0..nx {
-                // The phantom's y axis points up: flip it so row 0 of the image is the top.
-                let p = [norm(x, nx), -norm(y, ny), norm(z, nz)];
-                let n = value_noise(self.seed, x as f64, y as f64, z as f64);
-                self.row[x as usize] = self.density(p, n);
+            // The phantom's y axis points up: flip it so row 0 of the image is the top.
+            let yn = -norm(y, ny);
+            self.row.iter_mut().for_each(|v| *v = 0.0);
+            let mut any = false;
+            for e in &self.ellipsoids {
+                if let Some((lo, hi)) = e.row_interval(yn, zn) {
+                    let a = x_of(lo).ceil().max(0.0);
+                    let b = x_of(hi).floor().min((nx - 1) as f64);
+                    if a <= b {
+                        any = true;
+                        for v in &mut self.row[a as usize..=b as usize] {
+                            *v += e.value;
+                        }
+                    }
+                }
+            }
+            if any {
+                noise_row(self.seed, y, z, &mut self.noise, &mut self.line);
             }
             let base = (y * nx) as usize * s;
-            for (i, &d) in self.row.iter().enumerate() {
+            for (i, &v) in self.row.iter().enumerate() {
+                let d = if v <= 1e-9 {
+                    0.0
+                } else {
+                    (v * (1.0 + 0.25 * (self.noise[i] - 0.5))).clamp(0.0, 1.0)
+                };
                 let o = base + i * s;
                 match ty {
                     VoxelType::U8 => buf[o] = (d * 255.0).round() as u8,

@@ -1,0 +1,488 @@
+//! Helpers for the end-to-end tests of the `brickcast` binary: running it with readable
+//! failures, checking the error contract, editing stores byte by byte, writing small input
+//! volumes in every supported format, and decoding the outputs (PNG, .npy).
+
+#![allow(dead_code)]
+
+use std::collections::BTreeSet;
+use std::fmt;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitStatus};
+
+/// The binary under test.
+pub fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_brickcast")
+}
+
+/// A path as a command-line argument (the temporary directories are plain UTF-8).
+pub fn s(p: &Path) -> String {
+    p.to_str().expect("UTF-8 path").to_string()
+}
+
+/// What one run of the binary did.
+pub struct Out {
+    pub args: Vec<String>,
+    pub status: ExitStatus,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+impl fmt::Display for Out {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let quoted: Vec<String> = self
+            .args
+            .iter()
+            .map(|a| {
+                if a.is_empty() || a.contains([' ', '\'', '"']) {
+                    format!("'{a}'")
+                } else {
+                    a.clone()
+                }
+            })
+            .collect();
+        writeln!(f, "command: brickcast {}", quoted.join(" "))?;
+        writeln!(f, "exit:    {:?} ({})", self.status.code(), self.status)?;
+        writeln!(f, "stdout:\n{}", indent(&self.stdout))?;
+        write!(f, "stderr:\n{}", indent(&self.stderr))
+    }
+}
+
+fn indent(text: &str) -> String {
+    if text.is_empty() {
+        return "    (empty)".into();
+    }
+    text.lines()
+        .map(|l| format!("    | {}", l.escape_debug()))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Runs `brickcast ARGS` with stdout and stderr piped.
+pub fn run<S: AsRef<str>>(args: &[S]) -> Out {
+    let args: Vec<String> = args.iter().map(|a| a.as_ref().to_string()).collect();
+    let out = Command::new(bin())
+        .args(&args)
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {}: {e}", bin()));
+    Out {
+        args,
+        status: out.status,
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
+/// Runs and requires success (exit 0, nothing that looks like a panic).
+pub fn run_ok<S: AsRef<str>>(args: &[S]) -> Out {
+    let out = run(args);
+    assert!(
+        out.status.success() && !out.stderr.contains("panicked"),
+        "expected success\n{out}"
+    );
+    out
+}
+
+/// Lines a failing command may print on stderr before its error line: the informational
+/// summary `convert` prints once the input header has been read.
+const INFO_PREFIXES: &[&str] = &["converting "];
+
+/// Checks the error contract of a failing command and returns its error line: a non-zero exit
+/// that is not a panic (101) or a signal, no "panicked" anywhere, exactly one line starting
+/// with `brickcast: error:` which is the last line of stderr, nothing else on stderr except the
+/// informational lines of [`INFO_PREFIXES`], and the error line contains every one of `want`
+/// (ASCII case-insensitively).
+pub fn check_failure(out: &Out, want: &[&str]) -> Result<String, String> {
+    let fail = |why: String| Err(format!("{why}\n{out}"));
+    match out.status.code() {
+        Some(0) => return fail("expected a failure, got exit 0".into()),
+        Some(101) => return fail("exit code 101 (a panic)".into()),
+        None => return fail("killed by a signal".into()),
+        Some(_) => {}
+    }
+    if out.stderr.contains("panicked") {
+        return fail("stderr mentions a panic".into());
+    }
+    let lines: Vec<&str> = out.stderr.lines().collect();
+    let errors: Vec<&&str> = lines
+        .iter()
+        .filter(|l| l.starts_with("brickcast: error:"))
+        .collect();
+    if errors.len() != 1 {
+        return fail(format!(
+            "expected exactly one `brickcast: error:` line on stderr, found {}",
+            errors.len()
+        ));
+    }
+    let line = lines.last().copied().unwrap_or_default();
+    if !line.starts_with("brickcast: error:") {
+        return fail("the error line is not the last line of stderr".into());
+    }
+    if !out.stderr.ends_with('\n') || out.stderr.ends_with("\n\n") {
+        return fail("stderr must end with the error line and one newline".into());
+    }
+    for other in &lines[..lines.len() - 1] {
+        if !INFO_PREFIXES.iter().any(|p| other.starts_with(p)) {
+            return fail(format!(
+                "unexpected stderr line besides the error: {other:?}"
+            ));
+        }
+    }
+    let lower = line.to_ascii_lowercase();
+    for w in want {
+        if !lower.contains(&w.to_ascii_lowercase()) {
+            return fail(format!("the error line does not mention {w:?}"));
+        }
+    }
+    Ok(line.to_string())
+}
+
+/// Every entry of `dir`, recursively, as relative paths (hidden files included).
+pub fn entries(dir: &Path) -> BTreeSet<String> {
+    fn walk(root: &Path, dir: &Path, out: &mut BTreeSet<String>) {
+        let Ok(rd) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for e in rd.flatten() {
+            let p = e.path();
+            out.insert(s(p.strip_prefix(root).expect("below root")));
+            if p.is_dir() {
+                walk(root, &p, out);
+            }
+        }
+    }
+    let mut out = BTreeSet::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+/// Collects failures of a data-driven test and panics once with all of them.
+#[derive(Default)]
+pub struct Failures(Vec<String>);
+
+impl Failures {
+    pub fn check(&mut self, case: &str, r: Result<(), String>) {
+        if let Err(e) = r {
+            self.0.push(format!("--- case `{case}`:\n{e}"));
+        }
+    }
+    pub fn finish(self, cases: usize) {
+        if !self.0.is_empty() {
+            panic!(
+                "{} of {cases} cases failed:\n\n{}",
+                self.0.len(),
+                self.0.join("\n\n")
+            );
+        }
+    }
+}
+
+// ---- stores ----
+
+pub const HEADER: usize = 256;
+pub const ENTRY: usize = 40;
+
+pub fn u64_at(b: &[u8], o: usize) -> u64 {
+    u64::from_le_bytes(b[o..o + 8].try_into().unwrap())
+}
+pub fn u32_at(b: &[u8], o: usize) -> u32 {
+    u32::from_le_bytes(b[o..o + 4].try_into().unwrap())
+}
+pub fn put_u64(b: &mut [u8], o: usize, v: u64) {
+    b[o..o + 8].copy_from_slice(&v.to_le_bytes());
+}
+pub fn put_u32(b: &mut [u8], o: usize, v: u32) {
+    b[o..o + 4].copy_from_slice(&v.to_le_bytes());
+}
+
+/// Brick count recorded in a store header.
+pub fn brick_count(b: &[u8]) -> usize {
+    u64_at(b, 112) as usize
+}
+
+/// Byte offset of brick `i`'s index entry.
+pub fn entry_at(i: usize) -> usize {
+    HEADER + i * ENTRY
+}
+
+/// Recomputes the index CRC (header bytes 144..148) and then the header CRC (252..256).
+pub fn reseal(b: &mut [u8]) {
+    let n = brick_count(b);
+    let crc = crc32fast::hash(&b[HEADER..HEADER + n * ENTRY]);
+    put_u32(b, 144, crc);
+    reseal_header(b);
+}
+
+/// Recomputes only the header CRC (bytes 252..256, over 0..252).
+pub fn reseal_header(b: &mut [u8]) {
+    let crc = crc32fast::hash(&b[..252]);
+    put_u32(b, 252, crc);
+}
+
+/// `generate`s a phantom store.
+pub fn generate(path: &Path, dims: [u64; 3], brick: u32) {
+    run_ok(&[
+        "generate",
+        "-o",
+        &s(path),
+        "--dims",
+        &format!("{},{},{}", dims[0], dims[1], dims[2]),
+        "--brick",
+        &brick.to_string(),
+    ]);
+}
+
+/// `info --json` as a JSON value.
+pub fn info_json(path: &Path) -> serde_json::Value {
+    let out = run_ok(&["info", "--json", &s(path)]);
+    serde_json::from_str(&out.stdout)
+        .unwrap_or_else(|e| panic!("info --json is not JSON: {e}\n{out}"))
+}
+
+// ---- input volumes ----
+
+/// A small u16 volume: a smooth blob plus a ramp, so that renders are not trivial.
+pub struct Volume {
+    pub dims: [usize; 3],
+    pub spacing: [f64; 3],
+    pub values: Vec<u16>,
+}
+
+impl Volume {
+    pub fn blob(dims: [usize; 3], spacing: [f64; 3]) -> Volume {
+        let mut values = Vec::with_capacity(dims.iter().product());
+        let c = dims.map(|d| (d as f64 - 1.0) / 2.0);
+        for z in 0..dims[2] {
+            for y in 0..dims[1] {
+                for x in 0..dims[0] {
+                    let p = [x as f64, y as f64, z as f64];
+                    let r2: f64 = (0..3)
+                        .map(|a| ((p[a] - c[a]) / (c[a] + 1.0)).powi(2))
+                        .sum();
+                    let blob = (3000.0 * (1.0 - r2)).max(0.0);
+                    let ramp = ((x * 13 + y * 7 + z * 29) % 300) as f64;
+                    values.push((blob + ramp) as u16);
+                }
+            }
+        }
+        Volume {
+            dims,
+            spacing,
+            values,
+        }
+    }
+
+    pub fn dims_arg(&self) -> String {
+        format!("{},{},{}", self.dims[0], self.dims[1], self.dims[2])
+    }
+    pub fn spacing_arg(&self) -> String {
+        format!("{},{},{}", self.spacing[0], self.spacing[1], self.spacing[2])
+    }
+    fn dims_ws(&self) -> String {
+        format!("{} {} {}", self.dims[0], self.dims[1], self.dims[2])
+    }
+    fn spacing_ws(&self) -> String {
+        format!("{} {} {}", self.spacing[0], self.spacing[1], self.spacing[2])
+    }
+
+    pub fn bytes_le(&self) -> Vec<u8> {
+        self.values.iter().flat_map(|v| v.to_le_bytes()).collect()
+    }
+    pub fn bytes_be(&self) -> Vec<u8> {
+        self.values.iter().flat_map(|v| v.to_be_bytes()).collect()
+    }
+
+    /// Attached-header NRRD; `gzip` compresses the data; `big` writes big-endian voxels.
+    pub fn nrrd(&self, gzip: bool, big: bool) -> Vec<u8> {
+        let mut out = format!(
+            "NRRD0004\n# written by the brickcast CLI tests\ntype: ushort\ndimension: 3\n\
+             sizes: {}\nspacings: {}\nendian: {}\nencoding: {}\n\n",
+            self.dims_ws(),
+            self.spacing_ws(),
+            if big { "big" } else { "little" },
+            if gzip { "gzip" } else { "raw" }
+        )
+        .into_bytes();
+        let data = if big { self.bytes_be() } else { self.bytes_le() };
+        if gzip {
+            out.extend(gzip_bytes(&data));
+        } else {
+            out.extend(data);
+        }
+        out
+    }
+
+    /// Detached NRRD header naming `data_file` (little-endian raw).
+    pub fn nhdr(&self, data_file: &str) -> String {
+        format!(
+            "NRRD0004\ntype: ushort\ndimension: 3\nsizes: {}\nspacings: {}\n\
+             endian: little\nencoding: raw\ndata file: {data_file}\n",
+            self.dims_ws(),
+            self.spacing_ws()
+        )
+    }
+
+    /// MetaImage header: `.mhd` naming `data_file`, or `.mha` with the data attached (`None`).
+    pub fn metaimage(&self, data_file: Option<&str>) -> Vec<u8> {
+        let mut out = format!(
+            "ObjectType = Image\nNDims = 3\nDimSize = {}\nElementSpacing = {}\n\
+             ElementType = MET_USHORT\nElementByteOrderMSB = False\nElementDataFile = {}\n",
+            self.dims_ws(),
+            self.spacing_ws(),
+            data_file.unwrap_or("LOCAL")
+        )
+        .into_bytes();
+        if data_file.is_none() {
+            out.extend(self.bytes_le());
+        }
+        out
+    }
+
+    /// Single-file NIfTI-1 (`.nii`), little-endian uint16, no scaling, no qform/sform.
+    pub fn nifti(&self) -> Vec<u8> {
+        let mut h = nifti_header(self.dims, 512, 16, self.spacing);
+        h.extend(self.bytes_le());
+        h
+    }
+}
+
+/// A 352-byte NIfTI-1 header plus empty extension for `dims` of `datatype` (`bitpix` bits).
+pub fn nifti_header(dims: [usize; 3], datatype: i16, bitpix: i16, spacing: [f64; 3]) -> Vec<u8> {
+    let mut h = vec![0u8; 352];
+    h[0..4].copy_from_slice(&348i32.to_le_bytes());
+    let dim: [i16; 8] = [3, dims[0] as i16, dims[1] as i16, dims[2] as i16, 1, 1, 1, 1];
+    for (i, d) in dim.iter().enumerate() {
+        h[40 + 2 * i..42 + 2 * i].copy_from_slice(&d.to_le_bytes());
+    }
+    h[70..72].copy_from_slice(&datatype.to_le_bytes());
+    h[72..74].copy_from_slice(&bitpix.to_le_bytes());
+    let pixdim: [f32; 8] = [
+        1.0,
+        spacing[0] as f32,
+        spacing[1] as f32,
+        spacing[2] as f32,
+        1.0,
+        1.0,
+        1.0,
+        1.0,
+    ];
+    for (i, p) in pixdim.iter().enumerate() {
+        h[76 + 4 * i..80 + 4 * i].copy_from_slice(&p.to_le_bytes());
+    }
+    h[108..112].copy_from_slice(&352f32.to_le_bytes()); // vox_offset
+    h[112..116].copy_from_slice(&1f32.to_le_bytes()); // scl_slope
+    h[123] = 10; // xyzt_units: mm, s
+    h[344..348].copy_from_slice(b"n+1\0");
+    h
+}
+
+pub fn gzip_bytes(data: &[u8]) -> Vec<u8> {
+    let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    enc.write_all(data).unwrap();
+    enc.finish().unwrap()
+}
+
+/// Writes `bytes` to `dir/name` and returns the path.
+pub fn write(dir: &Path, name: &str, bytes: impl AsRef<[u8]>) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    p
+}
+
+/// Deterministic pseudo-random bytes (xorshift), for "not a store" inputs.
+pub fn noise(n: usize, seed: u64) -> Vec<u8> {
+    let mut x = seed | 1;
+    (0..n)
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 24) as u8
+        })
+        .collect()
+}
+
+// ---- outputs ----
+
+/// A decoded 8-bit PNG.
+pub struct Png {
+    pub width: u32,
+    pub height: u32,
+    pub color: png::ColorType,
+    pub pixels: Vec<u8>,
+}
+
+pub fn read_png(path: &Path) -> Png {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let decoder = png::Decoder::new(std::io::BufReader::new(file));
+    let mut reader = decoder
+        .read_info()
+        .unwrap_or_else(|e| panic!("{}: not a PNG: {e}", path.display()));
+    let mut buf = vec![0; reader.output_buffer_size().expect("buffer size")];
+    let info = reader
+        .next_frame(&mut buf)
+        .unwrap_or_else(|e| panic!("{}: PNG does not decode: {e}", path.display()));
+    assert_eq!(
+        info.bit_depth,
+        png::BitDepth::Eight,
+        "{}: bit depth",
+        path.display()
+    );
+    buf.truncate(info.buffer_size());
+    Png {
+        width: info.width,
+        height: info.height,
+        color: info.color_type,
+        pixels: buf,
+    }
+}
+
+/// A parsed `.npy` file: `<f4` data of `shape`.
+pub struct Npy {
+    pub shape: Vec<usize>,
+    pub data: Vec<f32>,
+}
+
+/// Parses a version-1 `.npy` file, checking magic, header alignment, dtype, order and that the
+/// data length matches the shape exactly.
+pub fn read_npy(path: &Path) -> Npy {
+    let b = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let what = path.display();
+    assert!(b.len() >= 10, "{what}: too short for .npy");
+    assert_eq!(&b[..6], b"\x93NUMPY", "{what}: magic");
+    assert_eq!(b[6], 1, "{what}: major version");
+    let hlen = u16::from_le_bytes([b[8], b[9]]) as usize;
+    let start = 10 + hlen;
+    assert!(b.len() >= start, "{what}: header longer than the file");
+    assert_eq!(start % 64, 0, "{what}: data not 64-byte aligned");
+    let header = std::str::from_utf8(&b[10..start]).expect("ASCII header");
+    assert!(header.ends_with('\n'), "{what}: header must end in a newline");
+    assert!(
+        header.contains("'descr': '<f4'"),
+        "{what}: dtype in {header:?}"
+    );
+    assert!(
+        header.contains("'fortran_order': False"),
+        "{what}: order in {header:?}"
+    );
+    let shape_at = header.find("'shape': (").expect("shape") + "'shape': (".len();
+    let shape_end = shape_at + header[shape_at..].find(')').expect("shape end");
+    let shape: Vec<usize> = header[shape_at..shape_end]
+        .split(',')
+        .map(str::trim)
+        .filter(|t| !t.is_empty())
+        .map(|t| t.parse().expect("shape number"))
+        .collect();
+    let count: usize = shape.iter().product();
+    assert_eq!(
+        b.len() - start,
+        count * 4,
+        "{what}: data length for shape {shape:?}"
+    );
+    let data = b[start..]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    Npy { shape, data }
+}
