@@ -108,10 +108,10 @@ pub struct ViewArgs {
     #[arg(long, default_value = "512x512", value_name = "WxH")]
     pub size: String,
     /// Sample distance as a multiple of the smallest voxel spacing.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub step: f64,
     /// Perspective camera with this field of view in degrees (default: orthographic).
-    #[arg(long, value_name = "FOV_DEGREES")]
+    #[arg(long, value_name = "FOV_DEGREES", allow_negative_numbers = true)]
     pub perspective: Option<f64>,
     /// Transfer function: linear, grey, hot, bone, viridis, coolwarm, or a file.
     #[arg(long, default_value = "linear", value_name = "NAME|FILE")]
@@ -223,6 +223,36 @@ pub struct GenerateArgs {
 pub enum BenchCommand {
     /// Memory-resident kernel speed (samples per second per thread).
     Kernel(BenchKernelArgs),
+    /// End-to-end time from a cold store: conventional vs program vs data vs the bound.
+    E2e(BenchE2eArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct BenchE2eArgs {
+    /// Rounds per configuration (each round runs every mode once, cold).
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Directory for the benchmark stores (created; stores are reused between runs).
+    #[arg(long, default_value = "target/bench")]
+    pub dir: PathBuf,
+    /// Volumes: cthead, embryo (from ../shared/data) and phantomN (generated N³ u8).
+    #[arg(long, default_value = "cthead,embryo,phantom1024")]
+    pub volumes: String,
+    /// Views, separated by `;`.
+    #[arg(long, default_value = "0,0,1;1,1,1", allow_hyphen_values = true)]
+    pub views: String,
+    /// Emulated slow device for the second set of runs (`none` to skip).
+    #[arg(long, default_value = "100MB")]
+    pub throttle: String,
+    /// Image size.
+    #[arg(long, default_value_t = 512)]
+    pub size: u32,
+    /// Directory with volumes.json (default: ../shared/data if present).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Write the rows as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]

@@ -40,6 +40,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Render(a) => render_cmd(*a),
         Command::Generate(a) => generate(a),
         Command::Bench(BenchCommand::Kernel(a)) => bench_kernel_cmd(a),
+        Command::Bench(BenchCommand::E2e(a)) => bench_e2e_cmd(a),
     }
 }
 
@@ -189,7 +190,14 @@ fn io_options(a: &IoArgs) -> Result<IoOptions> {
     })
 }
 
+/// Most threads a command may ask for (render threads, readers).
+const MAX_THREADS: usize = 1024;
+
+/// Builds the render options a set of view arguments asks for.
 fn render_options(v: &ViewArgs, threads: usize, mode: &str) -> Result<RenderOptions> {
+    if threads > MAX_THREADS {
+        bail!("--threads {threads}: at most {MAX_THREADS} (0 uses every core)");
+    }
     let (width, height) = parse_size(&v.size)?;
     let projection = match v.perspective {
         None => Projection::Orthographic,
@@ -386,15 +394,66 @@ fn info(a: InfoArgs) -> Result<()> {
     Ok(())
 }
 
-fn write_outputs(image: &Image, png: &Path, npy: Option<&PathBuf>) -> Result<()> {
-    image.write_png(png)?;
-    if let Some(p) = npy {
-        image.write_npy(p)?;
+/// Checks, before any work, that an output's directory exists.
+fn check_output_dir(path: &Path, what: &str) -> Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        bail!(
+            "{}: cannot write the {what}: directory {} does not exist (os error 2)",
+            path.display(),
+            dir.display()
+        );
+    }
+    if path.is_dir() {
+        bail!(
+            "{}: cannot write the {what}: it is a directory",
+            path.display()
+        );
     }
     Ok(())
 }
 
+/// Writes the optional outputs, then the image; if any fails, removes those already written,
+/// so a failed render leaves nothing behind.
+fn write_outputs(
+    image: &Image,
+    png: &Path,
+    npy: Option<&PathBuf>,
+    stats_json: Option<(&PathBuf, String)>,
+) -> Result<()> {
+    let mut written: Vec<PathBuf> = Vec::new();
+    let result = (|| -> Result<()> {
+        if let Some(p) = npy {
+            image.write_npy(p)?;
+            written.push(p.clone());
+        }
+        if let Some((p, json)) = &stats_json {
+            std::fs::write(p, json.as_bytes())
+                .map_err(|e| anyhow!("{}: cannot write stats: {e}", p.display()))?;
+            written.push(p.to_path_buf());
+        }
+        image.write_png(png)?;
+        Ok(())
+    })();
+    if result.is_err() {
+        for p in written {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+    result
+}
+
 fn render_cmd(a: RenderArgs) -> Result<()> {
+    check_output_dir(&a.output, "image")?;
+    if let Some(p) = &a.out_npy {
+        check_output_dir(p, ".npy image")?;
+    }
+    if let Some(p) = &a.stats_json {
+        check_output_dir(p, "stats")?;
+    }
     let mut opts = render_options(&a.view, a.threads, &a.mode)?;
     opts.prefetch = a
         .prefetch
@@ -406,8 +465,11 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
         .as_deref()
         .map(|m| parse_bytes(m, "--memory"))
         .transpose()?;
-    if a.readers == 0 {
-        bail!("--readers must be at least 1");
+    if !(1..=MAX_THREADS).contains(&a.readers) {
+        bail!(
+            "--readers {}: must be between 1 and {MAX_THREADS}",
+            a.readers
+        );
     }
     opts.readers = a.readers;
     let io = io_options(&a.io)?;
@@ -433,13 +495,10 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
     if cancel.load(Ordering::SeqCst) {
         return Err(Interrupted.into());
     }
-    write_outputs(&image, &a.output, a.out_npy.as_ref())?;
+    let json = a.stats_json.as_ref().map(|p| (p, stats.to_json() + "\n"));
+    write_outputs(&image, &a.output, a.out_npy.as_ref(), json)?;
     if a.stats {
         print!("{}", stats.table());
-    }
-    if let Some(p) = &a.stats_json {
-        std::fs::write(p, stats.to_json() + "\n")
-            .with_context(|| format!("{}: cannot write stats", p.display()))?;
     }
     Ok(())
 }
@@ -604,6 +663,141 @@ fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
                     r.msamples_per_s_per_thread.median,
                     r.msamples_per_s_per_thread.min,
                     r.msamples_per_s_per_thread.max
+                );
+                rows.push(r);
+            }
+        }
+    }
+    if let Some(p) = a.json {
+        std::fs::write(&p, serde_json::to_string_pretty(&rows)? + "\n")
+            .with_context(|| format!("{}: cannot write", p.display()))?;
+    }
+    Ok(())
+}
+
+/// Makes (or reuses) the store for a benchmark volume name.
+fn bench_store(name: &str, dir: &Path, data: Option<&Path>) -> Result<PathBuf> {
+    let path = dir.join(format!("{name}.bcs"));
+    if Store::open(&path).is_ok() {
+        return Ok(path);
+    }
+    let shared = |file: &str,
+                  dims: [u64; 3],
+                  ty: VoxelType,
+                  spacing: [f64; 3]|
+     -> Result<Box<dyn VolumeSource>> {
+        let d = data.ok_or_else(|| anyhow!("{name}: ../shared/data not found (give --data)"))?;
+        let raw = RawOptions {
+            dims: Some(dims),
+            voxel_type: Some(ty),
+            spacing: Some(spacing),
+            ..RawOptions::default()
+        };
+        Ok(Box::new(input::open_raw(&d.join("raw").join(file), &raw)?))
+    };
+    let mut src: Box<dyn VolumeSource> = match name {
+        "cthead" => shared(
+            "cthead_256x256x113_uint16.raw",
+            [256, 256, 113],
+            VoxelType::U16,
+            [1.0, 1.0, 2.0],
+        )?,
+        "embryo" => shared(
+            "embryo_256x256x256_uint8.raw",
+            [256; 3],
+            VoxelType::U8,
+            [1.0; 3],
+        )?,
+        n if n.starts_with("phantom") => {
+            let size: u64 = n["phantom".len()..]
+                .parse()
+                .map_err(|_| anyhow!("volume `{n}`: expected phantomN, e.g. phantom1024"))?;
+            Box::new(Phantom::new([size; 3], VoxelType::U8, 1))
+        }
+        n => bail!("unknown benchmark volume `{n}` (cthead, embryo, phantomN)"),
+    };
+    eprintln!("preparing {}", path.display());
+    write_with_progress(&path, &mut src, WriteOptions::default(), name)?;
+    Ok(path)
+}
+
+fn bench_e2e_cmd(a: BenchE2eArgs) -> Result<()> {
+    std::fs::create_dir_all(&a.dir)
+        .with_context(|| format!("{}: cannot create", a.dir.display()))?;
+    let data = shared_data_dir(a.data.clone());
+    let views: Vec<[f64; 3]> = a
+        .views
+        .split(';')
+        .map(|v| parse_list::<3>(v, "--views"))
+        .collect::<Result<_>>()?;
+    let mut devices = vec![("local".to_string(), IoOptions::default())];
+    if a.throttle != "none" {
+        let bps = parse_bytes(&a.throttle, "--throttle")?;
+        devices.push((
+            format!("throttle {}/s", a.throttle),
+            IoOptions {
+                throttle: Some(bps),
+                ..IoOptions::default()
+            },
+        ));
+    }
+    println!("machine: {}", machine_description());
+    println!(
+        "command: brickcast bench e2e --runs {} --volumes {} --views '{}' --throttle {} --size {}",
+        a.runs, a.volumes, a.views, a.throttle, a.size
+    );
+    println!(
+        "cold: before every render the store is fsynced and evicted from the page cache \
+         (posix_fadvise DONTNEED, checked with mincore); stores live in {} ({})",
+        a.dir.display(),
+        "the local disk; fresh files are also cached by the host, so local reads run near memory speed"
+    );
+    println!(
+        "times: median (min–max) seconds over {} rounds; ratios are medians of per-round ratios",
+        a.runs
+    );
+    let mut base = RenderOptions::default();
+    base.camera.width = a.size;
+    base.camera.height = a.size;
+    let mut rows = Vec::new();
+    println!(
+        "{:<12} {:>9} {:>20} {:>22} {:>22} {:>22} {:>22} {:>8} {:>8} {:>8}",
+        "volume",
+        "view",
+        "device",
+        "conventional",
+        "program",
+        "data",
+        "bound",
+        "data/bnd",
+        "data/cnv",
+        "prog/dat"
+    );
+    for name in a
+        .volumes
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+    {
+        let path = bench_store(name, &a.dir, data.as_deref())?;
+        for &v in &views {
+            for (dev, io) in &devices {
+                let r = brickcast_exec::bench::bench_e2e(name, &path, v, dev, io, a.runs, &base)?;
+                let f = |s: &brickcast_exec::bench::Summary| {
+                    format!("{:.3} ({:.3}–{:.3})", s.median, s.min, s.max)
+                };
+                println!(
+                    "{:<12} {:>9} {:>20} {:>22} {:>22} {:>22} {:>22} {:>8.3} {:>8.3} {:>8.3}",
+                    name,
+                    format!("{},{},{}", v[0], v[1], v[2]),
+                    dev,
+                    f(&r.conventional_s),
+                    f(&r.program_s),
+                    f(&r.data_s),
+                    f(&r.bound_s),
+                    r.data_over_bound,
+                    r.data_over_conventional,
+                    r.program_over_data
                 );
                 rows.push(r);
             }

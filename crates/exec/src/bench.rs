@@ -170,3 +170,108 @@ pub fn machine_description() -> String {
         .unwrap_or_else(|| "unknown memory".into());
     format!("{cpu}, {cores} cores, {mem}")
 }
+
+/// One measured configuration of the end-to-end benchmark.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct E2eRow {
+    pub volume: String,
+    pub view: [f64; 3],
+    /// `local` or e.g. `throttle 100MB/s`.
+    pub device: String,
+    pub runs: usize,
+    pub conventional_s: Summary,
+    pub program_s: Summary,
+    pub data_s: Summary,
+    /// The paper's optimal bound per run: data's first-brick read time plus the larger of the
+    /// memory-resident render time and the time to load the remaining bricks (both from the
+    /// conventional run of the same round).
+    pub bound_s: Summary,
+    /// Medians of per-run ratios.
+    pub data_over_bound: f64,
+    pub data_over_conventional: f64,
+    pub program_over_data: f64,
+    /// Medians of the conventional run's parts.
+    pub load_s: f64,
+    pub render_s: f64,
+    pub first_read_s: f64,
+    pub bytes: u64,
+}
+
+/// Renders `path` cold with each mode, `runs` rounds (modes interleaved within a round), and
+/// summarises. `io` gives the device emulation (its `cold` is forced on).
+pub fn bench_e2e(
+    name: &str,
+    path: &std::path::Path,
+    view: [f64; 3],
+    device: &str,
+    io: &crate::job::IoOptions,
+    runs: usize,
+    base: &RenderOptions,
+) -> Result<E2eRow, ExecError> {
+    use crate::job::{open_with, render};
+    use crate::options::Mode;
+    let io = crate::job::IoOptions {
+        cold: true,
+        ..io.clone()
+    };
+    let mut conv = Vec::new();
+    let mut prog = Vec::new();
+    let mut data = Vec::new();
+    let mut bound = Vec::new();
+    let (mut r_do_b, mut r_do_c, mut r_po_d) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut loads, mut renders, mut firsts) = (Vec::new(), Vec::new(), Vec::new());
+    let mut bytes = 0;
+    let raw = brickcast_store::input::RawOptions::default();
+    for round in 0..runs {
+        let mut stats = Vec::new();
+        // Rotate the mode order per round so drift does not favour one mode.
+        let mut modes = [Mode::Conventional, Mode::Program, Mode::Data];
+        modes.rotate_left(round % 3);
+        for mode in modes {
+            let mut opts = base.clone();
+            opts.mode = mode;
+            opts.camera.view = view;
+            let started = Instant::now();
+            let (store, _) = open_with(path, &raw, WriteOptions::default(), &io)?;
+            let (_, s) = render(&store, &opts, started)?;
+            bytes = s.bytes_read;
+            stats.push((mode, s));
+        }
+        let get = |m: Mode| {
+            stats
+                .iter()
+                .find(|(x, _)| *x == m)
+                .map(|(_, s)| s.clone())
+                .expect("mode ran")
+        };
+        let (c, p, d) = (get(Mode::Conventional), get(Mode::Program), get(Mode::Data));
+        let b = d.first_read_s + c.render_s.max(c.load_s - c.first_brick_s);
+        conv.push(c.total_s);
+        prog.push(p.total_s);
+        data.push(d.total_s);
+        bound.push(b);
+        r_do_b.push(d.total_s / b);
+        r_do_c.push(d.total_s / c.total_s);
+        r_po_d.push(p.total_s / d.total_s);
+        loads.push(c.load_s);
+        renders.push(c.render_s);
+        firsts.push(d.first_read_s);
+    }
+    Ok(E2eRow {
+        volume: name.into(),
+        view,
+        device: device.into(),
+        runs,
+        conventional_s: Summary::of(&conv),
+        program_s: Summary::of(&prog),
+        data_s: Summary::of(&data),
+        bound_s: Summary::of(&bound),
+        data_over_bound: Summary::of(&r_do_b).median,
+        data_over_conventional: Summary::of(&r_do_c).median,
+        program_over_data: Summary::of(&r_po_d).median,
+        load_s: Summary::of(&loads).median,
+        render_s: Summary::of(&renders).median,
+        first_read_s: Summary::of(&firsts).median,
+        bytes,
+    })
+}

@@ -13,6 +13,7 @@ use brickcast_render::{advance, Image, Ray, RayState};
 use brickcast_store::{Storage, Store};
 use crossbeam_channel::Receiver;
 use rayon::prelude::*;
+use std::cell::UnsafeCell;
 
 use crate::error::ExecError;
 use crate::fetcher::{FetchHandle, Msg};
@@ -21,13 +22,29 @@ use crate::overlapped::{finish_pixel, stopped, Plan, SchedulerTimes};
 use crate::residency::Residency;
 use crate::stats::RenderStats;
 
-/// A ray in flight, carried from queue to queue with its state.
-struct Waiting {
+/// One ray of the current group and where it stands. Queues hold indices into the group's
+/// slots, so moving a ray between queues copies four bytes.
+struct Slot {
     pixel: u32,
     ray: Ray,
     st: RayState,
-    /// After advancing: the brick it waits on, or `None` when finished.
-    next: Option<u64>,
+}
+
+/// The group's slots, advanced in parallel by disjoint index.
+struct Slots(Vec<UnsafeCell<Slot>>);
+
+// SAFETY: threads only reach slots through `Slots::get_mut`, whose callers pass distinct
+// indices at any one time (see `advance_batch`).
+unsafe impl Sync for Slots {}
+
+impl Slots {
+    /// # Safety
+    /// No other reference to slot `i` may exist while the returned one lives.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn get_mut(&self, i: u32) -> &mut Slot {
+        // SAFETY: forwarded to the caller.
+        unsafe { &mut *self.0[i as usize].get() }
+    }
 }
 
 pub(crate) fn render<S: Storage>(
@@ -50,32 +67,33 @@ fn schedule<S: Storage>(
     times: &mut SchedulerTimes,
     cancel: &AtomicBool,
 ) -> Result<(), ExecError> {
-    let grid = plan.store.grid();
-    let n = grid.brick_count() as usize;
+    let n = plan.store.grid().brick_count() as usize;
     let mut res = plan.residency();
-    let mut queues: Vec<Vec<Waiting>> = (0..n).map(|_| Vec::new()).collect();
-    let mut work: Vec<Waiting> = Vec::new();
+    let mut queues: Vec<Vec<u32>> = (0..n).map(|_| Vec::new()).collect();
+    let mut work: Vec<u32> = Vec::new();
     let mut newly_waited: Vec<u64> = Vec::new();
     let mut batch = 0u64;
 
     for group in &plan.groups {
         let t = Instant::now();
+        let slots = Slots(
+            group
+                .par_iter()
+                .map(|&pixel| {
+                    let ray = plan.ray(pixel);
+                    let st = RayState::new(&ray);
+                    UnsafeCell::new(Slot { pixel, ray, st })
+                })
+                .collect(),
+        );
+        times.rays += group.len() as u64;
+        let mut remaining = group.len();
         work.clear();
-        work.extend(group.iter().map(|&pixel| {
-            let ray = plan.ray(pixel);
-            let st = RayState::new(&ray);
-            Waiting {
-                pixel,
-                ray,
-                st,
-                next: None,
-            }
-        }));
-        times.rays += work.len() as u64;
-        let mut remaining = work.len();
+        work.extend(0..group.len() as u32);
         remaining -= step(
             plan,
             &res,
+            &slots,
             &mut work,
             &mut queues,
             image,
@@ -120,6 +138,7 @@ fn schedule<S: Storage>(
             remaining -= step(
                 plan,
                 &res,
+                &slots,
                 &mut work,
                 &mut queues,
                 image,
@@ -133,45 +152,54 @@ fn schedule<S: Storage>(
     Ok(())
 }
 
-/// Advances every ray of `work` (in parallel), then routes each to its next queue or finishes
-/// it. Returns how many finished.
+/// Advances the rays in `work` (in parallel), then routes each to the queue of the brick it
+/// now waits on, or finishes it. Returns how many finished.
+#[allow(clippy::too_many_arguments)]
 fn step<S: Storage>(
     plan: &Plan<'_, S>,
     res: &Residency,
-    work: &mut Vec<Waiting>,
-    queues: &mut [Vec<Waiting>],
+    slots: &Slots,
+    work: &mut Vec<u32>,
+    queues: &mut [Vec<u32>],
     image: &mut Image,
     times: &mut SchedulerTimes,
     newly_waited: &mut Vec<u64>,
 ) -> usize {
     let grid = plan.store.grid();
     let shader = &plan.shader;
-    work.par_iter_mut().with_min_len(64).for_each(|w| {
-        w.next = advance(&w.ray, &mut w.st, grid, res, shader);
-    });
+    // A ray sits in exactly one queue (or the initial work list) at a time, so the indices of
+    // one batch are distinct.
+    let next: Vec<Option<u64>> = work
+        .par_iter()
+        .with_min_len(64)
+        .map(|&i| {
+            // SAFETY: `work` holds distinct indices, so each slot is borrowed by one thread.
+            let s = unsafe { slots.get_mut(i) };
+            advance(&s.ray, &mut s.st, grid, res, shader)
+        })
+        .collect();
     let mut finished = 0;
-    for w in work.drain(..) {
-        match w.next {
+    for (&i, next) in work.iter().zip(next) {
+        match next {
             None => {
                 finished += 1;
-                times.samples += w.st.samples as u64;
-                finish_pixel(image, w.pixel, &w.st, shader);
+                // SAFETY: the parallel borrows above have ended.
+                let s = unsafe { slots.get_mut(i) };
+                times.samples += s.st.samples as u64;
+                finish_pixel(image, s.pixel, &s.st, shader);
             }
             Some(b) => {
                 let q = &mut queues[b as usize];
                 if q.is_empty() {
                     newly_waited.push(b);
                 }
-                q.push(w);
+                q.push(i);
             }
         }
     }
-    debug_assert!(newly_waited
-        .iter()
-        .all(|&b| !res.is_resident(b) && b < grid.brick_count()));
+    work.clear();
     finished
 }
-
 /// Between batches: FIFO release, release under pressure, and demand requests for bricks that
 /// rays now wait on but that were released earlier.
 fn sync(h: &FetchHandle<'_>, res: &mut Residency, newly_waited: &mut Vec<u64>, pressure: bool) {

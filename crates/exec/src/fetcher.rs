@@ -73,6 +73,8 @@ pub(crate) struct FetchState {
     pub status: Vec<Status>,
     /// Set once a brick has been read (by order or demand): the order skips it afterwards.
     fetched: Vec<bool>,
+    /// Set while a brick is in the demand queue (so it is queued once).
+    queued: Vec<bool>,
     order: Vec<u64>,
     cursor: usize,
     demand: VecDeque<u64>,
@@ -121,6 +123,7 @@ impl Shared {
             state: Mutex::new(FetchState {
                 status: vec![Status::Absent; brick_count],
                 fetched: vec![false; brick_count],
+                queued: vec![false; brick_count],
                 order: cfg.order.clone(),
                 cursor: 0,
                 demand: VecDeque::new(),
@@ -158,6 +161,7 @@ impl FetchState {
                 return Some((b, true));
             }
             self.demand.pop_front();
+            self.queued[b as usize] = false;
         }
         while self.cursor < self.order.len() {
             let b = self.order[self.cursor];
@@ -193,7 +197,9 @@ impl<'a> FetchHandle<'a> {
     /// Asks for `brick` to be read again as soon as possible, if it was read and released
     /// before (bricks the order has not reached yet will come through the order).
     pub fn request(&self, st: &mut FetchState, brick: u64) {
-        if st.fetched[brick as usize] && st.status[brick as usize] == Status::Absent {
+        let i = brick as usize;
+        if st.fetched[i] && st.status[i] == Status::Absent && !st.queued[i] {
+            st.queued[i] = true;
             st.demand.push_back(brick);
         }
     }
@@ -301,6 +307,7 @@ fn reader<S: Storage>(
                         if st.used + size <= st.budget {
                             if from_demand {
                                 st.demand.pop_front();
+                                st.queued[b as usize] = false;
                             } else {
                                 st.cursor += 1;
                             }

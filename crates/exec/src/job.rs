@@ -28,7 +28,10 @@ pub fn is_volume_input(path: &Path, raw: &RawOptions) -> bool {
         .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut magic))
         .is_ok()
         && magic == MAGIC;
-    !has_magic && (InputFormat::from_path(path) != InputFormat::Raw || raw.dims.is_some())
+    !has_magic
+        && (InputFormat::from_path(path) != InputFormat::Raw
+            || raw.dims.is_some()
+            || raw.voxel_type.is_some())
 }
 
 /// How to read a store file.

@@ -7,7 +7,11 @@
 //! * [`PrefetchOrder::Rays`] — the paper's prefetch traversal (§3.2): sparse rays, at most half
 //!   a brick apart on the image plane, are marched in lockstep at unit steps and every brick is
 //!   recorded when a sparse ray first enters it ([`first_touch`] over [`sparse_rays`]); bricks
-//!   no sparse ray reaches follow in front-to-back order.
+//!   no sparse ray reaches follow in front-to-back order. (Computed ray by ray from brick
+//!   boundary to brick boundary, with exactly the lockstep loop's result; see [`first_touch`].)
+//!
+//! Costs (2048³ voxels, K = 32, 262144 bricks, 512² image, test profile, one thread): about
+//! 5–25 ms for front-to-back, 35–75 ms for rays (`tests/order.rs`, `timing_2048_cubed`).
 //!
 //! Both return every brick index of the grid exactly once.
 //!
@@ -48,7 +52,7 @@
 
 use std::str::FromStr;
 
-use brickcast_render::{Ray, View};
+use brickcast_render::{Ray, View, POS_ONE};
 use brickcast_store::BrickGrid;
 
 /// The order in which the prefetcher reads bricks.
@@ -277,12 +281,17 @@ pub fn sparse_rays(grid: &BrickGrid, view: &View) -> SparseRays {
     let mut positions: Vec<[f64; 2]> = (0..rows)
         .flat_map(|j| (0..columns).map(move |i| [(i as f64 + 0.5) * cw, (j as f64 + 0.5) * ch]))
         .collect();
-    // Nearest the image centre first (stable, so ties keep row-major order).
-    positions.sort_by(|p, q| {
-        let dp = (p[0] - w / 2.0).powi(2) + (p[1] - h / 2.0).powi(2);
-        let dq = (q[0] - w / 2.0).powi(2) + (q[1] - h / 2.0).powi(2);
-        dp.total_cmp(&dq)
-    });
+    // Nearest the image centre first; ties in row-major order.
+    let mut by_centre: Vec<(u64, usize)> = positions
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let d = (p[0] - w / 2.0).powi(2) + (p[1] - h / 2.0).powi(2);
+            (d.to_bits(), i)
+        })
+        .collect();
+    by_centre.sort_unstable();
+    positions = by_centre.into_iter().map(|(_, i)| positions[i]).collect();
     let rays = positions
         .iter()
         .map(|&[x, y]| {
@@ -349,95 +358,216 @@ pub fn first_touch(grid: &BrickGrid, rays: &[Ray]) -> Vec<u64> {
     assert!(rays.len() < u32::MAX as usize, "too many rays");
     // Per brick: (step << 32) | ray of its first touch, u64::MAX if none.
     let mut first = vec![u64::MAX; n];
-    let t0 = std::time::Instant::now(); let mut events = 0u64; let mut crossings = 0u64;
-    for (i, ray) in rays.iter().enumerate() {
-        if ray.k_begin >= ray.k_end {
-            continue;
+    let mut record = |w: &Walker| {
+        let idx = grid.index(w.c.map(|v| v as u64)) as usize;
+        let key = (w.k as u64) << 32 | w.id as u64;
+        if key < first[idx] {
+            first[idx] = key;
         }
-        let mut k = ray.k_begin;
-        let p = ray.fixed(k);
-        let mut c = [0u32; 3];
-        let mut next = [u32::MAX; 3];
-        for a in 0..3 {
-            c[a] = (p[a] >> 8) as u32 / kb;
-            next[a] = next_change(ray, a, k, c[a], kb);
-        }
-        loop {
-            let idx = grid.index(c.map(|v| v as u64)) as usize;
-            let key = (k as u64) << 32 | i as u64;
-            events += 1;
-            if key < first[idx] {
-                first[idx] = key;
-            }
-            k = next[0].min(next[1]).min(next[2]);
-            if k >= ray.k_end {
-                break;
-            }
-            let p = ray.fixed(k);
-            for a in 0..3 {
-                if next[a] == k {
-                    crossings += 1;
-                    c[a] = (p[a] >> 8) as u32 / kb;
-                    next[a] = next_change(ray, a, k, c[a], kb);
-                }
+    };
+    // A few rays walk side by side: each walk is one long chain of dependent operations, and
+    // interleaving independent chains lets the processor overlap them.
+    const LANES: usize = 4;
+    let mut pending = rays
+        .iter()
+        .enumerate()
+        .filter_map(|(i, r)| Walker::new(r, i as u32, kb));
+    let mut lanes: Vec<Walker> = pending.by_ref().take(LANES).collect();
+    while !lanes.is_empty() {
+        let mut j = 0;
+        while j < lanes.len() {
+            record(&lanes[j]);
+            if lanes[j].advance() {
+                j += 1;
+            } else if let Some(w) = pending.next() {
+                lanes[j] = w;
+                j += 1;
+            } else {
+                lanes.swap_remove(j);
             }
         }
     }
-    let t1 = t0.elapsed();
-    let mut touched: Vec<(u64, u64)> = first
+    // Sort the touched bricks by key: counting sort on the step, then by ray within a step.
+    let steps = first
         .iter()
-        .enumerate()
-        .filter(|(_, &key)| key != u64::MAX)
-        .map(|(b, &key)| (key, b as u64))
-        .collect();
-    touched.sort_unstable();
-    eprintln!("walk {:?} events {events} crossings {crossings} sort {:?}", t1, t0.elapsed()-t1);
+        .filter(|&&key| key != u64::MAX)
+        .map(|&key| (key >> 32) as usize + 1)
+        .max()
+        .unwrap_or(0);
+    let mut start = vec![0usize; steps + 1];
+    for &key in &first {
+        if key != u64::MAX {
+            start[(key >> 32) as usize + 1] += 1;
+        }
+    }
+    for s in 1..start.len() {
+        start[s] += start[s - 1];
+    }
+    let mut fill = start.clone();
+    let mut touched = vec![(0u32, 0u64); start[steps]];
+    for (b, &key) in first.iter().enumerate() {
+        if key != u64::MAX {
+            let s = (key >> 32) as usize;
+            touched[fill[s]] = (key as u32, b as u64);
+            fill[s] += 1;
+        }
+    }
+    for s in 0..steps {
+        touched[start[s]..start[s + 1]].sort_unstable();
+    }
     touched.into_iter().map(|(_, b)| b).collect()
 }
 
-/// The smallest sample `j` in `k+1..ray.k_end` whose brick coordinate on axis `a` differs from
-/// `c` (the coordinate at sample `k`), or `u32::MAX` if there is none.
-#[inline]
-fn next_change(ray: &Ray, a: usize, k: u32, c: u32, kb: u32) -> u32 {
-    let d = ray.d[a];
-    if d == 0.0 || k + 1 >= ray.k_end {
-        return u32::MAX;
+/// A ray walking from brick to brick: its samples `k_begin..k_end`, by the first sample in
+/// each brick entered.
+struct Walker<'r> {
+    ray: &'r Ray,
+    /// The ray's position in the list (ties in [`first_touch`]).
+    id: u32,
+    kb: u32,
+    /// `ceil(2^40 / K)`: division by K as a multiply, exact for every voxel coordinate below
+    /// 2^20 (MAX_DIM) because the error `v·(m·K − 2^40)/(2^40·K) < 2^-20` is below `1/K`.
+    m: u64,
+    axes: [Axis; 3],
+    /// The current sample (the first in the current brick) and its brick coordinates.
+    k: u32,
+    c: [u32; 3],
+    /// Per axis, the next sample at which the brick coordinate changes (`u32::MAX`: none).
+    next: [u32; 3],
+}
+
+impl<'r> Walker<'r> {
+    /// At the ray's first sample inside the volume; `None` if it has none.
+    fn new(ray: &'r Ray, id: u32, kb: u32) -> Option<Walker<'r>> {
+        if ray.k_begin >= ray.k_end {
+            return None;
+        }
+        let m = (1u64 << 40).div_ceil(kb as u64);
+        let axes: [Axis; 3] = std::array::from_fn(|a| Axis::new(ray, a, kb));
+        let k = ray.k_begin;
+        let p = ray.fixed(k);
+        let c: [u32; 3] = std::array::from_fn(|a| Self::brick_of(p[a], m));
+        let next = std::array::from_fn(|a| axes[a].next_change(ray, a, k, c[a], kb));
+        Some(Walker {
+            ray,
+            id,
+            kb,
+            m,
+            axes,
+            k,
+            c,
+            next,
+        })
     }
-    // Samples inside the box have P ≥ 0, and their brick coordinate is c exactly while
-    // 256·K·c ≤ P < 256·K·(c+1); P is monotone in the sample, so only one bound matters.
-    let j = if d > 0.0 {
-        let t = 256 * kb as i64 * (c as i64 + 1);
-        let g = guess_sample(ray, a, ((c + 1) * kb) as f64 - 0.5 / 256.0, k);
-        first_true(k, ray.k_end, g, |j| ray.fixed(j)[a] as i64 >= t)
-    } else {
-        let t = 256 * kb as i64 * c as i64;
-        let g = guess_sample(ray, a, (c * kb) as f64 - 0.5 / 256.0, k);
-        first_true(k, ray.k_end, g, |j| (ray.fixed(j)[a] as i64) < t)
-    };
-    if j >= ray.k_end {
-        u32::MAX
-    } else {
-        j
+
+    #[inline(always)]
+    fn brick_of(p: i32, m: u64) -> u32 {
+        (((p >> 8) as u64 * m) >> 40) as u32
+    }
+
+    /// Moves to the next brick; false when the ray has left the volume.
+    #[inline]
+    fn advance(&mut self) -> bool {
+        let k = self.next[0].min(self.next[1]).min(self.next[2]);
+        if k >= self.ray.k_end {
+            return false;
+        }
+        self.k = k;
+        for a in 0..3 {
+            if self.next[a] == k {
+                self.c[a] = if self.axes[a].unit {
+                    // A step moves less than a brick, so the coordinate moves by one.
+                    self.c[a].wrapping_add(self.axes[a].sigma as u32)
+                } else {
+                    Self::brick_of(self.ray.fixed(k)[a], self.m)
+                };
+                self.next[a] = self.axes[a].next_change(self.ray, a, k, self.c[a], self.kb);
+            }
+        }
+        true
     }
 }
 
-/// The sample at which `o + j·d` reaches `bound` on axis `a`, estimated in f64 and clamped
-/// to `k+1..=k_end`.
-#[inline]
-fn guess_sample(ray: &Ray, a: usize, bound: f64, k: u32) -> u32 {
-    let g = ((bound - ray.o[a] as f64) / ray.d[a] as f64).ceil();
-    if g.is_finite() {
-        g.clamp((k + 1) as f64, ray.k_end as f64) as u32
-    } else {
-        ray.k_end
+/// One axis of a ray, for [`Walker`].
+struct Axis {
+    /// Sign of the ray's step on this axis.
+    sigma: i32,
+    /// `1 / d`, for guesses.
+    inv: f64,
+    /// Whether one step moves the position by less than a brick, so that the brick
+    /// coordinate changes by at most one per step: `|d| ≤ K/2 − 1` voxels, and f32 rounding
+    /// adds less than half a voxel per step below 2^20 voxels (a few ulps of at most 1/8), so
+    /// the fixed-point step stays below `256·K`.
+    unit: bool,
+}
+
+impl Axis {
+    fn new(ray: &Ray, a: usize, kb: u32) -> Axis {
+        let d = ray.d[a];
+        Axis {
+            sigma: if d > 0.0 {
+                1
+            } else if d < 0.0 {
+                -1
+            } else {
+                0
+            },
+            inv: 1.0 / d as f64,
+            unit: (d.abs() as f64) <= kb as f64 / 2.0 - 1.0,
+        }
     }
+
+    /// The smallest sample `j` in `k+1..ray.k_end` whose brick coordinate on axis `a` differs
+    /// from `c` (the coordinate at sample `k`), or `u32::MAX` if there is none.
+    #[inline]
+    fn next_change(&self, ray: &Ray, a: usize, k: u32, c: u32, kb: u32) -> u32 {
+        if self.sigma == 0 || k + 1 >= ray.k_end {
+            return u32::MAX;
+        }
+        // Samples inside the box have P ≥ 0, and their brick coordinate is c exactly while
+        // 256·K·c ≤ P < 256·K·(c+1); P is monotone in the sample, so one bound matters. The
+        // guess solves o + j·d = bound with P = 256·p + 0.5 at the bound.
+        let (t, bound) = if self.sigma > 0 {
+            ((c as i64 + 1) * kb as i64, ((c + 1) * kb) as f64)
+        } else {
+            (c as i64 * kb as i64, (c * kb) as f64)
+        };
+        // (A saturating conversion; the guess need not be exact, the search is.)
+        let g = ((bound - 0.5 / 256.0 - ray.o[a] as f64) * self.inv) as i64 + 1;
+        let g = g.clamp(k as i64 + 1, ray.k_end as i64) as u32;
+        let t = 256 * t;
+        let j = if self.sigma > 0 {
+            first_true(k, ray.k_end, g, |j| fixed_axis(ray, a, j) as i64 >= t)
+        } else {
+            first_true(k, ray.k_end, g, |j| (fixed_axis(ray, a, j) as i64) < t)
+        };
+        if j >= ray.k_end {
+            u32::MAX
+        } else {
+            j
+        }
+    }
+}
+
+/// `ray.fixed(j)[a]`, one axis alone: the same f32 operations (`o + j·d`, `·256`, `+ 0.5`,
+/// truncation), so the same value for samples inside the volume (unit test
+/// `fixed_axis_is_ray_fixed`).
+#[inline(always)]
+fn fixed_axis(ray: &Ray, a: usize, j: u32) -> i32 {
+    let p = ray.o[a] + j as f32 * ray.d[a];
+    (p * POS_ONE as f32 + 0.5) as i32
 }
 
 /// The smallest `j` in `lo+1..hi` with `pred(j)`, or `hi` if none, for `pred` monotone
 /// (false, then true) on that range; starts from `guess` and gallops, then bisects.
+#[inline(always)]
 fn first_true(lo: u32, hi: u32, guess: u32, pred: impl Fn(u32) -> bool) -> u32 {
     let test = |j: u32| j >= hi || pred(j);
     let g = guess.clamp(lo + 1, hi);
+    // The usual case: the guess is right.
+    if test(g) && (g == lo + 1 || !test(g - 1)) {
+        return g;
+    }
     // f: known false (or lo); t: known true (or hi).
     let (mut f, mut t);
     if test(g) {
@@ -539,6 +669,37 @@ mod tests {
                     for g in 0..hi + 3 {
                         assert_eq!(first_true(lo, hi, g, |j| j >= b), b, "{lo} {hi} {b} {g}");
                     }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fixed_axis_is_ray_fixed() {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut r = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..2000 {
+            let dims = [
+                1 + (r() * 3000.0) as u64,
+                1 + (r() * 3000.0) as u64,
+                1 + (r() * 3000.0) as u64,
+            ];
+            let o = [
+                r() * 4000.0 - 500.0,
+                r() * 4000.0 - 500.0,
+                r() * 4000.0 - 500.0,
+            ];
+            let dir = [r() - 0.5, r() - 0.5, r() - 0.5];
+            let s = [0.3 + r(), 0.3 + r(), 0.3 + r()];
+            let ray = Ray::new(o, dir, 0.5 + r(), s, dims, 20000);
+            for k in (ray.k_begin..ray.k_end).step_by(7) {
+                for a in 0..3 {
+                    assert_eq!(fixed_axis(&ray, a, k), ray.fixed(k)[a]);
                 }
             }
         }

@@ -83,6 +83,23 @@ impl RenderStats {
                 "peak brick memory",
                 format!("{:.1} MiB", mib(self.peak_brick_bytes)),
             ),
+            (
+                "time to first brick",
+                format!("{:.4} s", self.first_brick_s),
+            ),
+            ("first brick read", format!("{:.4} s", self.first_read_s)),
+            ("I/O busy", format!("{:.4} s", self.io_busy_s)),
+            ("render busy", format!("{:.4} s", self.render_busy_s)),
+            ("render stalled", format!("{:.4} s", self.stall_s)),
+            (
+                "optimal bound",
+                format!(
+                    "{:.4} s (total is {:.2}x the bound)",
+                    self.bound_s,
+                    self.total_s / self.bound_s.max(1e-9)
+                ),
+            ),
+            ("bricks re-read", self.bricks_reread.to_string()),
         ];
         let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
         rows.iter()

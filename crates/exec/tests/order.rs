@@ -207,8 +207,11 @@ const PROJECTIONS: [Option<f64>; 6] = [
     Some(120.0),
 ];
 
-/// (dims, spacing, K, width, height) combinations, cycled through.
-fn volumes() -> Vec<([u64; 3], [f64; 3], u32, u32, u32)> {
+/// Dims, spacing, K, width, height.
+type Volume = ([u64; 3], [f64; 3], u32, u32, u32);
+
+/// Volume and image combinations, cycled through.
+fn volumes() -> Vec<Volume> {
     vec![
         ([37, 29, 45], [1.0, 1.0, 1.0], 8, 40, 32),
         ([32, 32, 32], [1.0, 1.0, 1.0], 4, 24, 24),
@@ -615,40 +618,47 @@ fn thread_cpu_ns() -> Option<u64> {
         .ok()
 }
 
-/// Runs `f`, returning its result, wall milliseconds and thread-CPU milliseconds (NaN if
-/// unknown).
-fn timed<T>(f: impl FnOnce() -> T) -> (T, f64, f64) {
-    let c0 = thread_cpu_ns();
-    let t = Instant::now();
-    let r = f();
-    let wall = t.elapsed().as_secs_f64() * 1e3;
-    let cpu = match (c0, thread_cpu_ns()) {
-        (Some(a), Some(b)) => (b - a) as f64 / 1e6,
-        _ => f64::NAN,
-    };
-    (r, wall, cpu)
+/// Runs `f` `runs` times, returning its last result and the smallest wall and thread-CPU
+/// milliseconds (CPU NaN if unknown; it may be counted in scheduler ticks).
+fn timed<T>(runs: usize, mut f: impl FnMut() -> T) -> (T, f64, f64) {
+    let (mut best_wall, mut best_cpu) = (f64::INFINITY, f64::INFINITY);
+    let mut out = None;
+    for _ in 0..runs {
+        let c0 = thread_cpu_ns();
+        let t = Instant::now();
+        out = Some(f());
+        best_wall = best_wall.min(t.elapsed().as_secs_f64() * 1e3);
+        best_cpu = match (c0, thread_cpu_ns()) {
+            (Some(a), Some(b)) => best_cpu.min((b - a) as f64 / 1e6),
+            _ => f64::NAN,
+        };
+    }
+    (out.unwrap(), best_wall, best_cpu)
 }
 
-/// 2048³ voxels in bricks of 32³: 262144 bricks. Prints, does not assert, the times (wall
-/// and CPU of this thread).
+/// 2048³ voxels in bricks of 32³: 262144 bricks. Prints, does not assert, the times (the
+/// best of a few runs, wall and CPU of this thread).
 #[test]
 fn timing_2048_cubed() {
+    const RUNS: usize = 3;
     let dims = [2048u64; 3];
     let grid = BrickGrid::new(dims, 32, 1).unwrap();
     assert_eq!(grid.brick_count(), 262144);
     for fov in [None, Some(30.0), Some(90.0)] {
         for dir in [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [-1.0, 0.3, -0.8]] {
             let view = view_of(dims, [1.0; 3], dir, fov, 512, 512);
-            let (f2b, f2b_wall, f2b_cpu) = timed(|| front_to_back(&grid, &view));
-            let (rays, rays_wall, rays_cpu) = timed(|| rays_order(&grid, &view));
-            let sparse = sparse_rays(&grid, &view);
-            let touched = first_touch(&grid, &sparse.rays).len();
+            let (f2b, f2b_wall, f2b_cpu) = timed(RUNS, || front_to_back(&grid, &view));
+            let (rays, rays_wall, rays_cpu) = timed(RUNS, || rays_order(&grid, &view));
+            let (sparse, sparse_wall, sparse_cpu) = timed(RUNS, || sparse_rays(&grid, &view));
+            let (touched, touch_wall, touch_cpu) =
+                timed(RUNS, || first_touch(&grid, &sparse.rays).len());
             assert_eq!(f2b.len(), 262144);
             assert_eq!(rays.len(), 262144);
             println!(
                 "2048³ K=32 512² fov {fov:?} view {dir:?}: front-to-back {f2b_wall:.1} ms \
                  (cpu {f2b_cpu:.1}); rays {rays_wall:.1} ms (cpu {rays_cpu:.1}; {} sparse rays, \
-                 B = {:.2} px, {touched} bricks touched)",
+                 B = {:.2} px, {touched} bricks touched; making them {sparse_wall:.1} ms (cpu \
+                 {sparse_cpu:.1}), first touch {touch_wall:.1} ms (cpu {touch_cpu:.1}))",
                 sparse.rays.len(),
                 sparse.brick_pixels,
             );

@@ -168,6 +168,16 @@ impl TransferFunction {
                     ))
                 }
             };
+            let ok = |x: f64| x.is_finite() && (0.0..=1.0).contains(&x);
+            if !ok(p.s) || !ok(p.opacity) || !p.rgb.iter().all(|&c| ok(c)) {
+                return Err(format!("line {}: every number must be in [0, 1]", n + 1));
+            }
+            if points.last().is_some_and(|q: &ControlPoint| p.s < q.s) {
+                return Err(format!(
+                    "line {}: control points must be sorted by position",
+                    n + 1
+                ));
+            }
             points.push(p);
         }
         let tf = Self::from_points(points)?;

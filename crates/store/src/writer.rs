@@ -259,6 +259,14 @@ pub fn write_store_file(
         s
     };
     tmp.as_file().sync_all().map_err(io_err)?;
+    // Temporary files are created 0600; a finished store is an ordinary file.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        tmp.as_file()
+            .set_permissions(fs::Permissions::from_mode(0o644))
+            .map_err(io_err)?;
+    }
     tmp.persist(path).map_err(|e| io_err(e.error))?;
     if let Ok(d) = fs::File::open(&dir) {
         let _ = d.sync_all();

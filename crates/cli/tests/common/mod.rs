@@ -257,9 +257,7 @@ impl Volume {
             for y in 0..dims[1] {
                 for x in 0..dims[0] {
                     let p = [x as f64, y as f64, z as f64];
-                    let r2: f64 = (0..3)
-                        .map(|a| ((p[a] - c[a]) / (c[a] + 1.0)).powi(2))
-                        .sum();
+                    let r2: f64 = (0..3).map(|a| ((p[a] - c[a]) / (c[a] + 1.0)).powi(2)).sum();
                     let blob = (3000.0 * (1.0 - r2)).max(0.0);
                     let ramp = ((x * 13 + y * 7 + z * 29) % 300) as f64;
                     values.push((blob + ramp) as u16);
@@ -277,13 +275,19 @@ impl Volume {
         format!("{},{},{}", self.dims[0], self.dims[1], self.dims[2])
     }
     pub fn spacing_arg(&self) -> String {
-        format!("{},{},{}", self.spacing[0], self.spacing[1], self.spacing[2])
+        format!(
+            "{},{},{}",
+            self.spacing[0], self.spacing[1], self.spacing[2]
+        )
     }
     fn dims_ws(&self) -> String {
         format!("{} {} {}", self.dims[0], self.dims[1], self.dims[2])
     }
     fn spacing_ws(&self) -> String {
-        format!("{} {} {}", self.spacing[0], self.spacing[1], self.spacing[2])
+        format!(
+            "{} {} {}",
+            self.spacing[0], self.spacing[1], self.spacing[2]
+        )
     }
 
     pub fn bytes_le(&self) -> Vec<u8> {
@@ -304,7 +308,11 @@ impl Volume {
             if gzip { "gzip" } else { "raw" }
         )
         .into_bytes();
-        let data = if big { self.bytes_be() } else { self.bytes_le() };
+        let data = if big {
+            self.bytes_be()
+        } else {
+            self.bytes_le()
+        };
         if gzip {
             out.extend(gzip_bytes(&data));
         } else {
@@ -351,7 +359,16 @@ impl Volume {
 pub fn nifti_header(dims: [usize; 3], datatype: i16, bitpix: i16, spacing: [f64; 3]) -> Vec<u8> {
     let mut h = vec![0u8; 352];
     h[0..4].copy_from_slice(&348i32.to_le_bytes());
-    let dim: [i16; 8] = [3, dims[0] as i16, dims[1] as i16, dims[2] as i16, 1, 1, 1, 1];
+    let dim: [i16; 8] = [
+        3,
+        dims[0] as i16,
+        dims[1] as i16,
+        dims[2] as i16,
+        1,
+        1,
+        1,
+        1,
+    ];
     for (i, d) in dim.iter().enumerate() {
         h[40 + 2 * i..42 + 2 * i].copy_from_slice(&d.to_le_bytes());
     }
@@ -457,7 +474,10 @@ pub fn read_npy(path: &Path) -> Npy {
     assert!(b.len() >= start, "{what}: header longer than the file");
     assert_eq!(start % 64, 0, "{what}: data not 64-byte aligned");
     let header = std::str::from_utf8(&b[10..start]).expect("ASCII header");
-    assert!(header.ends_with('\n'), "{what}: header must end in a newline");
+    assert!(
+        header.ends_with('\n'),
+        "{what}: header must end in a newline"
+    );
     assert!(
         header.contains("'descr': '<f4'"),
         "{what}: dtype in {header:?}"

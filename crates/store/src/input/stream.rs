@@ -149,6 +149,24 @@ impl VolumeSource for StreamSource {
                 }
                 Ok(n) => filled += n,
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::UnexpectedEof
+                            | io::ErrorKind::InvalidInput
+                            | io::ErrorKind::InvalidData
+                    ) =>
+                {
+                    // Decompressors report a cut or damaged stream this way.
+                    return Err(InputError::Format {
+                        path: self.path.clone(),
+                        what: format!(
+                            "voxel data truncated or corrupt after {} of {} bytes ({e})",
+                            self.consumed + filled as u64,
+                            self.expected
+                        ),
+                    });
+                }
                 Err(e) => {
                     return Err(InputError::Io {
                         path: self.path.clone(),

@@ -1,0 +1,601 @@
+//! The execution modes agree: over random small volumes, views and scheduling settings the
+//! data-driven, program-driven and conventional modes give bit-identical images, also when
+//! reads arrive out of order; their statistics respect the memory budget and the FIFO release
+//! of the front-to-back order; and the overlapped modes always finish, even at the smallest
+//! allowed budget with one render thread (every render runs on a watchdog thread, so a hang
+//! fails a test instead of hanging the suite).
+
+mod modes_common;
+
+use std::time::Duration;
+
+use brickcast_exec::{minimum_budget, ExecError, Mode, PrefetchOrder, RenderOptions};
+use brickcast_render::{Camera, Compositing, Image, Projection, TransferFunction};
+use brickcast_store::{FaultyStorage, MemStorage, VoxelType};
+use modes_common::*;
+use proptest::prelude::*;
+use proptest::test_runner::Config;
+
+/// Longest any single render of these tests may take before it counts as a hang.
+const WATCHDOG: Duration = Duration::from_secs(20);
+
+// ---------------------------------------------------------------------------------------------
+// Cases
+// ---------------------------------------------------------------------------------------------
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Budget {
+    Unbounded,
+    Minimum,
+    /// This many times the minimum.
+    Times(u64),
+}
+
+#[derive(Clone, Debug)]
+struct Case {
+    dims: [u64; 3],
+    ty: VoxelType,
+    spacing: [f64; 3],
+    content: Content,
+    seed: u64,
+    view: [f64; 3],
+    up: Option<[f64; 3]>,
+    projection: Projection,
+    size: (u32, u32),
+    step: f64,
+    shading: (TransferFunction, Compositing),
+    brick: u32,
+    halo: u32,
+    group: u32,
+    budget: Budget,
+    prefetch: PrefetchOrder,
+    readers: usize,
+    threads: usize,
+    /// Seed of random read delays on some bricks (`None`: plain memory only).
+    delays: Option<u64>,
+}
+
+fn direction() -> impl Strategy<Value = [f64; 3]> {
+    let axis = (0..3usize, any::<bool>()).prop_map(|(a, neg)| {
+        let mut v = [0.0; 3];
+        v[a] = if neg { -1.0 } else { 1.0 };
+        v
+    });
+    let small = prop::array::uniform3(-1i32..=1).prop_map(|v| v.map(|x| x as f64));
+    let free = prop::array::uniform3(-1.0f64..1.0);
+    prop_oneof![2 => axis, 1 => small, 2 => free]
+        .prop_filter("non-zero direction", |v| v.iter().any(|x| x.abs() > 1e-3))
+}
+
+fn case() -> impl Strategy<Value = Case> {
+    let volume = (
+        prop::array::uniform3(1u64..=48),
+        prop::sample::select(VOXEL_TYPES.to_vec()),
+        prop_oneof![3 => Just([1.0; 3]), 1 => prop::array::uniform3(0.4f64..2.5)],
+        prop::sample::select(CONTENTS.to_vec()),
+        any::<u64>(),
+    );
+    let camera = (
+        direction(),
+        prop::option::weighted(0.2, direction()),
+        prop_oneof![
+            2 => Just(Projection::Orthographic),
+            1 => (10.0f64..140.0).prop_map(|fov_degrees| Projection::Perspective { fov_degrees }),
+        ],
+        (1u32..=40, 1u32..=40),
+        prop_oneof![3 => Just(1.0), 1 => 0.4f64..2.0],
+        prop_oneof![
+            4 => Just((TransferFunction::Linear, Compositing::EmissionAbsorption)),
+            1 => Just((TransferFunction::named("viridis").unwrap(), Compositing::EmissionAbsorption)),
+            1 => Just((TransferFunction::Linear, Compositing::Mip)),
+        ],
+    );
+    let schedule = (
+        (4u32..=16, 1u32..=2, 1u32..=4),
+        prop_oneof![
+            Just(Budget::Unbounded),
+            Just(Budget::Minimum),
+            (2u64..=5).prop_map(Budget::Times),
+        ],
+        prop::sample::select(PrefetchOrder::ALL.to_vec()),
+        (1usize..=4, 1usize..=3),
+        prop::option::weighted(0.4, any::<u64>()),
+    );
+    (volume, camera, schedule).prop_map(
+        |(
+            (dims, ty, spacing, content, seed),
+            (view, up, projection, size, step, shading),
+            ((brick, halo, group), budget, prefetch, (readers, threads), delays),
+        )| Case {
+            dims,
+            ty,
+            spacing,
+            content,
+            seed,
+            view,
+            up,
+            projection,
+            size,
+            step,
+            shading,
+            brick,
+            halo,
+            group,
+            budget,
+            prefetch,
+            readers,
+            threads,
+            delays,
+        },
+    )
+}
+
+fn options(c: &Case, min: u64) -> RenderOptions {
+    let mut camera = Camera {
+        projection: c.projection,
+        view: c.view,
+        width: c.size.0,
+        height: c.size.1,
+        step: c.step,
+        ..Camera::default()
+    };
+    if let Some(up) = c.up {
+        camera.up = up;
+    }
+    RenderOptions {
+        camera,
+        transfer: c.shading.0.clone(),
+        compositing: c.shading.1,
+        threads: c.threads,
+        mode: Mode::Conventional,
+        prefetch: c.prefetch,
+        group: c.group,
+        memory: match c.budget {
+            Budget::Unbounded => None,
+            Budget::Minimum => Some(min),
+            Budget::Times(k) => Some(k * min),
+        },
+        readers: c.readers,
+        ..RenderOptions::default()
+    }
+}
+
+/// A `FaultyStorage` over the store bytes that delays reads of a few random bricks by up to
+/// 3 ms (and by 0.2 ms elsewhere, for bricks in a random stripe), so bricks arrive out of order.
+fn delayed_store(name: &str, bytes: &[u8], seed: u64) -> std::sync::Arc<brickcast_exec::AnyStore> {
+    let plain = mem_store(name, bytes);
+    let index = plain.index().to_vec();
+    let mut rng = Rng(seed);
+    let mut s = FaultyStorage::new(MemStorage::new(name, bytes.to_vec()));
+    let n = index.len() as u64;
+    for _ in 0..(1 + rng.below(6)).min(n) {
+        let e = index[rng.below(n) as usize];
+        let d = Duration::from_micros(200 + rng.below(2800));
+        s = s.delay_range(e.offset..e.offset + e.length, d);
+    }
+    // A stripe of consecutive bricks, each a little slow.
+    let a = rng.below(n);
+    let b = (a + 1 + rng.below(8)).min(n);
+    for e in &index[a as usize..b as usize] {
+        s = s.delay_range(e.offset..e.offset + e.length, Duration::from_micros(200));
+    }
+    open(s)
+}
+
+/// Renders `opts` in `mode`, or says why not (error, hang, panic).
+fn run_mode(
+    store: &std::sync::Arc<brickcast_exec::AnyStore>,
+    opts: &RenderOptions,
+    mode: Mode,
+) -> Result<(Image, brickcast_exec::RenderStats), String> {
+    let o = RenderOptions {
+        mode,
+        ..opts.clone()
+    };
+    match render_with_timeout(store, &o, None, WATCHDOG)? {
+        (Ok(r), _) => Ok(r),
+        (Err(e), _) => Err(format!("render failed: {e}\n  ({})", describe(store, &o))),
+    }
+}
+
+/// Every check of one case; `Err` says which failed and on what.
+fn check_case(c: &Case) -> Result<(), String> {
+    let vol = random_volume(c.dims, c.ty, c.spacing, c.content, c.seed);
+    let bytes = store_bytes(&vol, c.brick, c.halo);
+    let store = mem_store("mem-store", &bytes);
+    let min = minimum_budget(&*store);
+    let opts = options(c, min);
+    let (reference, conv_stats) = run_mode(&store, &opts, Mode::Conventional)?;
+    if !reference.data.iter().all(|v| v.is_finite()) {
+        return Err("non-finite value in the conventional image".into());
+    }
+    if conv_stats.bricks_read != store.grid().brick_count() {
+        return Err(format!(
+            "conventional read {} of {} bricks",
+            conv_stats.bricks_read,
+            store.grid().brick_count()
+        ));
+    }
+    let needed = needed_bricks(&store, &opts).len() as u64;
+    let mut stores = vec![("memory", store.clone())];
+    if let Some(seed) = c.delays {
+        stores.push(("delayed", delayed_store("delayed-store", &bytes, seed)));
+    }
+    for (what, s) in &stores {
+        for mode in [Mode::Data, Mode::Program] {
+            let o = RenderOptions {
+                mode,
+                ..opts.clone()
+            };
+            let ctx = || format!("{} storage: {}", what, describe(s, &o));
+            let (image, stats) = run_mode(s, &opts, mode)?;
+            if let Some(d) = bit_difference(&image, &reference) {
+                return Err(format!("{mode:?} vs Conventional: {d}\n  ({})", ctx()));
+            }
+            if stats.bricks_read < needed {
+                return Err(format!(
+                    "{mode:?}: bricks_read {} < {} distinct bricks needed\n  ({})",
+                    stats.bricks_read,
+                    needed,
+                    ctx()
+                ));
+            }
+            if let Some(budget) = opts.memory {
+                if stats.peak_brick_bytes > budget {
+                    return Err(format!(
+                        "{mode:?}: peak brick bytes {} > budget {budget}\n  ({})",
+                        stats.peak_brick_bytes,
+                        ctx()
+                    ));
+                }
+            }
+            if c.prefetch == PrefetchOrder::FrontToBack
+                && c.group == 1
+                && opts.memory.is_none()
+                && stats.bricks_reread != 0
+            {
+                return Err(format!(
+                    "{mode:?}: {} bricks re-read with front-to-back order, one ray group and no \
+                     budget (FIFO release must never release a brick that is needed again)\n  ({})",
+                    stats.bricks_reread,
+                    ctx()
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn config(cases: u32) -> Config {
+    Config {
+        cases,
+        // No regression files next to the sources; a failure prints the case instead.
+        failure_persistence: None,
+        max_shrink_iters: 200,
+        max_shrink_time: 60_000,
+        ..Config::default()
+    }
+}
+
+proptest! {
+    #![proptest_config(config(40))]
+
+    /// Data-driven, program-driven and conventional images are bit-identical, and the stats
+    /// of the overlapped modes are consistent with the budget and the order.
+    #[test]
+    fn modes_give_bit_identical_images(c in case()) {
+        check_case(&c).map_err(|e| TestCaseError::fail(format!("{e}\ncase: {c:?}")))?;
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// FIFO release with a small budget
+// ---------------------------------------------------------------------------------------------
+
+/// With the front-to-back order and one ray group, a budget of `(readers + 1)` of the largest
+/// brick lets every read in flight and the brick being rendered fit, so FIFO release alone
+/// should suffice and no brick should ever be read twice.
+fn check_fifo_case(c: &Case, slack: u64) -> Result<(), String> {
+    let vol = random_volume(c.dims, c.ty, c.spacing, c.content, c.seed);
+    let bytes = store_bytes(&vol, c.brick, c.halo);
+    let mut stores = vec![("memory", mem_store("mem-store", &bytes))];
+    if let Some(seed) = c.delays {
+        stores.push(("delayed", delayed_store("delayed-store", &bytes, seed)));
+    }
+    let min = minimum_budget(&*stores[0].1);
+    let mut opts = options(c, min);
+    opts.prefetch = PrefetchOrder::FrontToBack;
+    opts.group = 1;
+    opts.memory = Some((c.readers as u64 + 1) * min + slack);
+    for (what, s) in &stores {
+        for mode in [Mode::Data, Mode::Program] {
+            let o = RenderOptions {
+                mode,
+                ..opts.clone()
+            };
+            let (_, stats) = run_mode(s, &opts, mode)?;
+            if stats.bricks_reread != 0 {
+                return Err(format!(
+                    "{mode:?}: {} of {} bricks re-read ({} reads) with front-to-back order, one \
+                     ray group and a budget of (readers + 1) × the largest brick\n  ({} storage: {})",
+                    stats.bricks_reread,
+                    stats.bricks,
+                    stats.bricks_read,
+                    what,
+                    describe(s, &o)
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(config(24))]
+
+    #[test]
+    fn front_to_back_with_readers_plus_one_bricks_of_budget_rereads_nothing(
+        c in case(), slack in 0u64..64
+    ) {
+        check_fifo_case(&c, slack).map_err(|e| TestCaseError::fail(format!("{e}\ncase: {c:?}")))?;
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Liveness at the smallest budget
+// ---------------------------------------------------------------------------------------------
+
+fn stress_volumes() -> Vec<(&'static str, Vol)> {
+    vec![
+        (
+            "shapes-u8-24",
+            random_volume([24, 24, 24], VoxelType::U8, [1.0; 3], Content::Shapes, 7),
+        ),
+        (
+            "halfspace-i16-40x33x27",
+            random_volume(
+                [40, 33, 27],
+                VoxelType::I16,
+                [1.0; 3],
+                Content::HalfSpace,
+                11,
+            ),
+        ),
+        (
+            "noise-f32-32",
+            random_volume(
+                [32, 32, 32],
+                VoxelType::F32,
+                [1.0, 0.8, 1.3],
+                Content::Blocks,
+                5,
+            ),
+        ),
+    ]
+}
+
+fn stress_views() -> Vec<Camera> {
+    let cam = |projection, view: [f64; 3]| Camera {
+        projection,
+        view,
+        width: 32,
+        height: 24,
+        ..Camera::default()
+    };
+    vec![
+        cam(Projection::Orthographic, [0.0, 0.0, 1.0]),
+        cam(Projection::Orthographic, [-1.0, 0.5, -0.3]),
+        cam(
+            Projection::Perspective { fov_degrees: 60.0 },
+            [1.0, 1.0, 1.0],
+        ),
+        cam(
+            Projection::Perspective { fov_degrees: 100.0 },
+            [0.0, -1.0, 0.0],
+        ),
+    ]
+}
+
+/// Runs the stress grid for one mode; returns the failures.
+fn stress(mode: Mode) -> Vec<String> {
+    let mut failures = Vec::new();
+    for (name, vol) in stress_volumes() {
+        let bytes = store_bytes(&vol, 4, 1);
+        let store = mem_store(name, &bytes);
+        let min = minimum_budget(&*store);
+        for camera in stress_views() {
+            let base = RenderOptions {
+                camera: camera.clone(),
+                threads: 1,
+                ..RenderOptions::default()
+            };
+            let reference = match run_mode(&store, &base, Mode::Conventional) {
+                Ok((img, _)) => img,
+                Err(e) => {
+                    failures.push(format!("conventional: {e}"));
+                    continue;
+                }
+            };
+            for prefetch in PrefetchOrder::ALL {
+                for readers in [1, 3] {
+                    for group in [1, 3] {
+                        let opts = RenderOptions {
+                            prefetch,
+                            readers,
+                            group,
+                            memory: Some(min),
+                            ..base.clone()
+                        };
+                        let o = RenderOptions {
+                            mode,
+                            ..opts.clone()
+                        };
+                        match render_with_timeout(&store, &o, None, WATCHDOG) {
+                            Err(e) => failures.push(e),
+                            Ok((Err(e), _)) => failures
+                                .push(format!("render failed: {e}\n  ({})", describe(&store, &o))),
+                            Ok((Ok((img, stats)), took)) => {
+                                if let Some(d) = bit_difference(&img, &reference) {
+                                    failures.push(format!(
+                                        "{mode:?} vs Conventional: {d}\n  ({})",
+                                        describe(&store, &o)
+                                    ));
+                                }
+                                if stats.peak_brick_bytes > min {
+                                    failures.push(format!(
+                                        "peak brick bytes {} above the budget {min}\n  ({})",
+                                        stats.peak_brick_bytes,
+                                        describe(&store, &o)
+                                    ));
+                                }
+                                if std::env::var_os("BRICKCAST_TEST_VERBOSE").is_some() {
+                                    eprintln!(
+                                        "{took:>10.3?} {} reads {} rereads: {}",
+                                        stats.bricks_read,
+                                        stats.bricks_reread,
+                                        describe(&store, &o)
+                                    );
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    failures
+}
+
+fn report(failures: Vec<String>) {
+    assert!(
+        failures.is_empty(),
+        "{} failure(s):\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
+
+#[test]
+fn data_driven_finishes_at_the_minimum_budget() {
+    report(stress(Mode::Data));
+}
+
+#[test]
+fn program_driven_finishes_at_the_minimum_budget() {
+    report(stress(Mode::Program));
+}
+
+#[test]
+fn a_budget_below_the_minimum_is_one_line_naming_the_store_and_the_minimum() {
+    let vol = random_volume([20, 17, 9], VoxelType::U16, [1.0; 3], Content::Shapes, 3);
+    let store = mem_store("tiny-budget-store", &store_bytes(&vol, 8, 2));
+    let min = minimum_budget(&*store);
+    assert!(min > 0);
+    for mode in [Mode::Data, Mode::Program] {
+        for budget in [1, min - 1] {
+            let opts = RenderOptions {
+                mode,
+                memory: Some(budget),
+                camera: Camera {
+                    width: 8,
+                    height: 8,
+                    ..Camera::default()
+                },
+                ..RenderOptions::default()
+            };
+            let r = render_with_timeout(&store, &opts, None, WATCHDOG)
+                .unwrap_or_else(|e| panic!("{e}"));
+            match r.0 {
+                Err(ExecError::Invalid(msg)) => {
+                    assert!(
+                        !msg.contains('\n'),
+                        "{mode:?}: message is not one line: {msg:?}"
+                    );
+                    assert!(
+                        msg.contains("tiny-budget-store"),
+                        "{mode:?}: message does not name the store: {msg}"
+                    );
+                    assert!(
+                        msg.contains(&min.to_string()),
+                        "{mode:?}: message does not give the minimum ({min} bytes): {msg}"
+                    );
+                    let shown = ExecError::Invalid(msg.clone()).to_string();
+                    assert_eq!(shown, msg);
+                }
+                Err(e) => {
+                    panic!("{mode:?} with budget {budget} < {min}: expected Invalid, got {e:?}")
+                }
+                Ok(_) => panic!("{mode:?} with budget {budget} < {min}: rendered anyway"),
+            }
+        }
+        // Exactly the minimum is allowed.
+        let opts = RenderOptions {
+            mode,
+            memory: Some(min),
+            camera: Camera {
+                width: 8,
+                height: 8,
+                ..Camera::default()
+            },
+            ..RenderOptions::default()
+        };
+        let r =
+            render_with_timeout(&store, &opts, None, WATCHDOG).unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            r.0.is_ok(),
+            "{mode:?} at exactly the minimum budget: {:?}",
+            r.0.err()
+        );
+    }
+}
+
+#[test]
+#[ignore]
+fn zz_repro() {
+    let c = Case {
+        dims: [17, 4, 39],
+        ty: VoxelType::F32,
+        spacing: [1.0, 1.0, 1.0],
+        content: Content::Shapes,
+        seed: 10186030055419622523,
+        view: [-1.0, 1.0, 0.0],
+        up: None,
+        projection: Projection::Perspective {
+            fov_degrees: 37.64680652147456,
+        },
+        size: (34, 24),
+        step: 1.0,
+        shading: (TransferFunction::Linear, Compositing::EmissionAbsorption),
+        brick: 4,
+        halo: 1,
+        group: 3,
+        budget: Budget::Minimum,
+        prefetch: PrefetchOrder::Rays,
+        readers: 2,
+        threads: 3,
+        delays: None,
+    };
+    let vol = random_volume(c.dims, c.ty, c.spacing, c.content, c.seed);
+    let bytes = store_bytes(&vol, c.brick, c.halo);
+    let store = mem_store("mem-store", &bytes);
+    let min = minimum_budget(&*store);
+    let opts = options(&c, min);
+    let n: usize = std::env::var("REPRO_N")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(20);
+    let mut bad = 0;
+    for i in 0..n {
+        match run_mode(&store, &opts, Mode::Program) {
+            Ok((_, s)) => eprintln!(
+                "{i}: ok reads {} rereads {}",
+                s.bricks_read, s.bricks_reread
+            ),
+            Err(e) => {
+                bad += 1;
+                eprintln!("{i}: {e}");
+            }
+        }
+    }
+    assert_eq!(bad, 0);
+}
