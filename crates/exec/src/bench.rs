@@ -183,8 +183,8 @@ pub struct E2eRow {
     pub program_s: Summary,
     pub data_s: Summary,
     /// The paper's optimal bound per run: data's first-brick read time plus the larger of the
-    /// memory-resident render time and the time to load the remaining bricks (both from the
-    /// conventional run of the same round).
+    /// memory-resident render time and the time to load the remaining bricks (the conventional
+    /// run's render time, and its load time less that first brick, from the same round).
     pub bound_s: Summary,
     /// Medians of per-run ratios.
     pub data_over_bound: f64,
@@ -245,7 +245,8 @@ pub fn bench_e2e(
                 .expect("mode ran")
         };
         let (c, p, d) = (get(Mode::Conventional), get(Mode::Program), get(Mode::Data));
-        let b = d.first_read_s + c.render_s.max(c.load_s - c.first_brick_s);
+        // Remaining load: the conventional (large sequential reads) load time less one brick.
+        let b = d.first_read_s + c.render_s.max(c.load_s - d.first_read_s);
         conv.push(c.total_s);
         prog.push(p.total_s);
         data.push(d.total_s);

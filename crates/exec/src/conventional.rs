@@ -3,15 +3,16 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use brickcast_render::{render_resident, Image};
+use brickcast_render::{render_resident_cancellable, Image};
 use brickcast_store::{Brick, Storage, Store, StoreError};
 
 use crate::error::ExecError;
 use crate::options::RenderOptions;
 use crate::stats::RenderStats;
 
-/// Bytes per sequential read when loading a whole store.
-pub const LOAD_CHUNK: u64 = 8 << 20;
+/// Bytes per sequential read when loading a whole store: 1 MiB requests already reach the
+/// device's sequential bandwidth here (larger ones were no faster), and keep Ctrl-C prompt.
+pub const LOAD_CHUNK: u64 = 1 << 20;
 
 /// Reads and decodes every brick in file order, in reads of about [`LOAD_CHUNK`] bytes.
 /// Returns the bricks and the bytes read.
@@ -83,7 +84,11 @@ pub(crate) fn render<S: Storage>(
     let load_s = started.elapsed().as_secs_f64();
     let first_brick_s = first.unwrap_or(load_s);
     let t = Instant::now();
-    let (image, counters, missing) = render_resident(&view, store.grid(), &bricks, &shader);
+    let (image, counters, missing) =
+        render_resident_cancellable(&view, store.grid(), &bricks, &shader, cancel);
+    if cancel.load(Ordering::Relaxed) {
+        return Err(ExecError::Interrupted);
+    }
     let render_s = t.elapsed().as_secs_f64();
     if !missing.is_empty() {
         return Err(ExecError::Incomplete(missing));

@@ -28,6 +28,8 @@ struct Slot {
     pixel: u32,
     ray: Ray,
     st: RayState,
+    /// After advancing: the brick it waits on, or `None` when finished.
+    next: Option<u64>,
 }
 
 /// The group's slots, advanced in parallel by disjoint index.
@@ -82,7 +84,12 @@ fn schedule<S: Storage>(
                 .map(|&pixel| {
                     let ray = plan.ray(pixel);
                     let st = RayState::new(&ray);
-                    UnsafeCell::new(Slot { pixel, ray, st })
+                    UnsafeCell::new(Slot {
+                        pixel,
+                        ray,
+                        st,
+                        next: None,
+                    })
                 })
                 .collect(),
         );
@@ -101,7 +108,7 @@ fn schedule<S: Storage>(
             &mut newly_waited,
         );
         times.render_busy += t.elapsed();
-        sync(h, &mut res, &mut newly_waited, false);
+        sync(h, &mut res, &mut newly_waited);
 
         while remaining > 0 {
             if cancel.load(Ordering::Relaxed) {
@@ -113,7 +120,6 @@ fn schedule<S: Storage>(
             times.stall += t.elapsed();
             let t = Instant::now();
             batch += 1;
-            let mut pressure = false;
             let mut arrived = Vec::new();
             for msg in std::iter::once(first).chain(rx.try_iter()) {
                 match msg {
@@ -122,7 +128,8 @@ fn schedule<S: Storage>(
                         res.insert(b, batch);
                     }
                     Msg::Error(e) => return Err(e.into()),
-                    Msg::Pressure => pressure = true,
+                    // Answered by `sync` below from the shared state.
+                    Msg::Pressure => {}
                 }
             }
             {
@@ -146,7 +153,7 @@ fn schedule<S: Storage>(
                 &mut newly_waited,
             );
             times.render_busy += t.elapsed();
-            sync(h, &mut res, &mut newly_waited, pressure);
+            sync(h, &mut res, &mut newly_waited);
         }
     }
     Ok(())
@@ -169,22 +176,18 @@ fn step<S: Storage>(
     let shader = &plan.shader;
     // A ray sits in exactly one queue (or the initial work list) at a time, so the indices of
     // one batch are distinct.
-    let next: Vec<Option<u64>> = work
-        .par_iter()
-        .with_min_len(64)
-        .map(|&i| {
-            // SAFETY: `work` holds distinct indices, so each slot is borrowed by one thread.
-            let s = unsafe { slots.get_mut(i) };
-            advance(&s.ray, &mut s.st, grid, res, shader)
-        })
-        .collect();
+    work.par_iter().with_min_len(64).for_each(|&i| {
+        // SAFETY: `work` holds distinct indices, so each slot is borrowed by one thread.
+        let s = unsafe { slots.get_mut(i) };
+        s.next = advance(&s.ray, &mut s.st, grid, res, shader);
+    });
     let mut finished = 0;
-    for (&i, next) in work.iter().zip(next) {
-        match next {
+    for &i in work.iter() {
+        // SAFETY: the parallel borrows above have ended; one slot at a time here.
+        let s = unsafe { slots.get_mut(i) };
+        match s.next {
             None => {
                 finished += 1;
-                // SAFETY: the parallel borrows above have ended.
-                let s = unsafe { slots.get_mut(i) };
                 times.samples += s.st.samples as u64;
                 finish_pixel(image, s.pixel, &s.st, shader);
             }
@@ -202,7 +205,7 @@ fn step<S: Storage>(
 }
 /// Between batches: FIFO release, release under pressure, and demand requests for bricks that
 /// rays now wait on but that were released earlier.
-fn sync(h: &FetchHandle<'_>, res: &mut Residency, newly_waited: &mut Vec<u64>, pressure: bool) {
+fn sync(h: &FetchHandle<'_>, res: &mut Residency, newly_waited: &mut Vec<u64>) {
     {
         let mut st = h.lock();
         res.release_fifo(h, &mut st);
@@ -210,9 +213,9 @@ fn sync(h: &FetchHandle<'_>, res: &mut Residency, newly_waited: &mut Vec<u64>, p
             h.request(&mut st, b);
         }
         let need = h.pressure(&st);
-        if need > 0 || pressure {
+        if need > 0 {
             // Every resident brick is idle here: rays never wait on a resident brick.
-            res.release_lru(h, &mut st, need, |_| false);
+            res.release_for(h, &mut st, need, |_| false);
         }
     }
     h.notify();

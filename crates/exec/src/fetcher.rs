@@ -21,15 +21,16 @@
 //! Who blocks, and on what:
 //! - The scheduler blocks only in `recv` on the channel.
 //! - A reader blocks on the condition variable when it has nothing to read, or when the brick
-//!   it should read does not fit the budget. In the second case, if no read is in flight (so
-//!   no arrival can free memory by itself), it sends one `Msg::Pressure` per episode; the
+//!   it should read does not fit the budget. In the second case, if no read is undelivered
+//!   (in flight, or sent but not yet taken by the scheduler — so no arrival can free memory by
+//!   itself through FIFO release), it sends one `Msg::Pressure` per episode; the
 //!   scheduler answers by releasing idle bricks (resident, no ray waiting) until the waiting
 //!   read fits ([`FetchHandle::pressure`] says how much).
 //! - Every change that can unblock a reader (release, demand, shutdown, a finished read) is
 //!   followed by `notify_all`.
 //!
 //! Why it cannot deadlock: a reader waits for budget only while `used + want > budget`. If a
-//! read is in flight, its arrival wakes the scheduler. If none is, the reader has sent
+//! read is undelivered, its arrival wakes the scheduler. If none is, the reader has sent
 //! `Pressure`, which wakes the scheduler; every resident brick is then idle (the scheduler
 //! processes a brick's waiting rays as soon as it arrives, and after processing no ray waits on
 //! a resident brick), so releasing idle bricks brings `used` down to zero if needed, and
@@ -82,6 +83,10 @@ pub(crate) struct FetchState {
     pub peak: u64,
     budget: u64,
     in_flight: usize,
+    /// Reads started whose brick the scheduler has not yet taken from the channel. Memory is
+    /// released under pressure only when this is zero: a delivered-but-unseen brick may be the
+    /// one that lets FIFO release free memory.
+    undelivered: usize,
     /// Bytes the blocked reader needs (0: nobody blocked on budget).
     want: u64,
     pressure_sent: bool,
@@ -131,6 +136,7 @@ impl Shared {
                 peak: 0,
                 budget: cfg.budget,
                 in_flight: 0,
+                undelivered: 0,
                 want: 0,
                 pressure_sent: false,
                 shutdown: false,
@@ -192,6 +198,7 @@ impl<'a> FetchHandle<'a> {
     /// Marks an arrived brick resident.
     pub fn arrived(&self, st: &mut FetchState, brick: u64) {
         st.status[brick as usize] = Status::Resident;
+        st.undelivered -= 1;
     }
 
     /// Asks for `brick` to be read again as soon as possible, if it was read and released
@@ -211,10 +218,11 @@ impl<'a> FetchHandle<'a> {
         st.used -= self.sizes[brick as usize];
     }
 
-    /// Bytes that must be released for the blocked reader to proceed (0 if none is blocked or
-    /// it already fits).
+    /// Bytes that must be released for a blocked reader to proceed: non-zero only when a reader
+    /// is blocked on the budget and no read is in flight (an arrival would otherwise free
+    /// memory by itself, through FIFO release, without evicting read-ahead bricks).
     pub fn pressure(&self, st: &FetchState) -> u64 {
-        if st.want == 0 {
+        if st.want == 0 || st.undelivered > 0 {
             return 0;
         }
         (st.used + st.want).saturating_sub(st.budget)
@@ -326,10 +334,11 @@ fn reader<S: Storage>(
                                 st.busy_since = Some(Instant::now());
                             }
                             st.in_flight += 1;
+                            st.undelivered += 1;
                             break b;
                         }
                         st.want = size;
-                        if st.in_flight == 0 && !st.pressure_sent {
+                        if st.undelivered == 0 && !st.pressure_sent {
                             st.pressure_sent = true;
                             if tx.send(Msg::Pressure).is_err() {
                                 return;

@@ -92,7 +92,7 @@ impl<'a, S: Storage> Plan<'a, S> {
 
     pub fn residency(&self) -> Residency {
         let n = self.store.grid().brick_count() as usize;
-        Residency::new(n, self.fifo.then_some(self.order.as_slice()))
+        Residency::new(n, &self.order, self.fifo)
     }
 
     /// The ray of pixel `p`.
@@ -158,8 +158,12 @@ impl<'a, S: Storage> Plan<'a, S> {
     }
 }
 
-/// Splits a `w × h` image into `n × n` groups of pixels (row-major tiles of near-equal size).
+/// Splits a `w × h` image into `n × n` groups of pixels (near-equal rectangles, row-major).
+/// Within a group, pixels are listed tile by tile ([`brickcast_render::TILE`]² tiles, each
+/// row-major), so that rays next to each other in a queue are close on the image and share
+/// bricks and cache lines.
 pub fn ray_groups(w: u32, h: u32, n: u32) -> Vec<Vec<u32>> {
+    const T: u32 = brickcast_render::TILE;
     let n = n.max(1);
     let (gx, gy) = (n.min(w), n.min(h));
     let mut groups = Vec::with_capacity((gx * gy) as usize);
@@ -168,9 +172,13 @@ pub fn ray_groups(w: u32, h: u32, n: u32) -> Vec<Vec<u32>> {
         for i in 0..gx {
             let (x0, x1) = (i * w / gx, (i + 1) * w / gx);
             let mut g = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
-            for y in y0..y1 {
-                for x in x0..x1 {
-                    g.push(y * w + x);
+            for ty in (y0..y1).step_by(T as usize) {
+                for tx in (x0..x1).step_by(T as usize) {
+                    for y in ty..(ty + T).min(y1) {
+                        for x in tx..(tx + T).min(x1) {
+                            g.push(y * w + x);
+                        }
+                    }
                 }
             }
             groups.push(g);

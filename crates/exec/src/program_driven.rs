@@ -100,14 +100,13 @@ fn schedule<S: Storage>(
                 return Err(ExecError::Interrupted);
             }
             let waiting: Vec<u64> = slots.iter().filter_map(|s| s.next).collect();
-            sync(h, &mut res, &waiting, false);
+            sync(h, &mut res, &waiting);
             // A sweep advances every ray as far as resident bricks allow, so another sweep can
             // only progress once a brick arrives: take arrivals, waiting if there are none.
             let t = Instant::now();
             let first = rx.recv().map_err(|_| stopped(cancel))?;
             times.stall += t.elapsed();
             batch += 1;
-            let mut pressure = false;
             let mut arrived = Vec::new();
             for msg in std::iter::once(first).chain(rx.try_iter()) {
                 match msg {
@@ -116,7 +115,9 @@ fn schedule<S: Storage>(
                         res.insert(b, batch);
                     }
                     Msg::Error(e) => return Err(e.into()),
-                    Msg::Pressure => pressure = true,
+                    // Answered by the sync after the next sweep, once the arrivals have been
+                    // used and FIFO release has freed what it can.
+                    Msg::Pressure => {}
                 }
             }
             let mut st = h.lock();
@@ -124,37 +125,33 @@ fn schedule<S: Storage>(
                 h.arrived(&mut st, b);
             }
             drop(st);
-            if pressure {
-                sync(h, &mut res, &waiting, true);
-            }
         }
     }
     Ok(())
 }
 
-/// FIFO release, demand requests for every brick a ray waits on, and release under pressure
-/// of resident bricks no ray waits on.
-fn sync(h: &FetchHandle<'_>, res: &mut Residency, waiting: &[u64], pressure: bool) {
+/// FIFO release, demand requests for every brick a ray waits on, and — only if a reader is
+/// still stuck after that — release of resident bricks no ray waits on.
+fn sync(h: &FetchHandle<'_>, res: &mut Residency, waiting: &[u64]) {
     {
         let mut st = h.lock();
-        // FIFO release is sound only once no ray waits on a prefix brick; in this mode a ray
-        // may wait on a resident brick until the next sweep, so keep those.
-        let mut needed: Vec<bool> = Vec::new();
+        // After a sweep every ray waits on a brick that is not resident (a sweep advances rays
+        // through every resident brick), which is what makes FIFO release sound here.
+        if waiting.iter().all(|&b| !res.is_resident(b)) {
+            res.release_fifo(h, &mut st);
+        }
         for &b in waiting {
             if !res.is_resident(b) {
                 h.request(&mut st, b);
             }
         }
         let need = h.pressure(&st);
-        if need > 0 || pressure {
-            needed.resize(st.status.len(), false);
+        if need > 0 {
+            let mut needed = vec![false; st.status.len()];
             for &b in waiting {
                 needed[b as usize] = true;
             }
-            res.release_lru(h, &mut st, need, |b| needed[b as usize]);
-        }
-        if waiting.iter().all(|&b| !res.is_resident(b)) {
-            res.release_fifo(h, &mut st);
+            res.release_for(h, &mut st, need, |b| needed[b as usize]);
         }
     }
     h.notify();

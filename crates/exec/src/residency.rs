@@ -19,6 +19,8 @@ pub(crate) struct Residency {
     /// FIFO release: with a visibility order and the whole image as one ray group, a brick no
     /// ray can need again is released once every brick before it in the order has arrived.
     fifo: Option<Fifo>,
+    /// Position of each brick in the prefetch order (victims under pressure: furthest first).
+    order_pos: Vec<u32>,
     resident_count: usize,
 }
 
@@ -36,9 +38,16 @@ impl BrickSet for Residency {
 }
 
 impl Residency {
-    /// `fifo_order`: the visibility order, when FIFO release applies.
-    pub fn new(brick_count: usize, fifo_order: Option<&[u64]>) -> Residency {
+    /// `order`: the prefetch order; `fifo`: whether it is a visibility order for which FIFO
+    /// release applies.
+    pub fn new(brick_count: usize, order: &[u64], fifo: bool) -> Residency {
+        let mut order_pos = vec![0u32; brick_count];
+        for (i, &b) in order.iter().enumerate() {
+            order_pos[b as usize] = i as u32;
+        }
+        let fifo_order = fifo.then_some(order);
         Residency {
+            order_pos,
             bricks: vec![None; brick_count],
             last_use: vec![0; brick_count],
             fifo: fifo_order.map(|o| Fifo {
@@ -94,9 +103,10 @@ impl Residency {
         released
     }
 
-    /// Releases resident bricks, least recently used first, skipping those `keep` says are
-    /// needed, until at least `need` bytes are free. Returns the bytes released.
-    pub fn release_lru(
+    /// Releases resident bricks until at least `need` bytes are free, skipping those `keep`
+    /// says are needed. Victims go furthest-in-the-order first (they are needed last, if at
+    /// all), least recently used among equals. Returns the bytes released.
+    pub fn release_for(
         &mut self,
         h: &FetchHandle<'_>,
         st: &mut FetchState,
@@ -106,16 +116,22 @@ impl Residency {
         if need == 0 || self.resident_count == 0 {
             return 0;
         }
-        let mut candidates: Vec<(u64, u64)> = self
+        let mut candidates: Vec<(std::cmp::Reverse<u32>, u64, u64)> = self
             .bricks
             .iter()
             .enumerate()
             .filter(|(i, b)| b.is_some() && !keep(*i as u64))
-            .map(|(i, _)| (self.last_use[i], i as u64))
+            .map(|(i, _)| {
+                (
+                    std::cmp::Reverse(self.order_pos[i]),
+                    self.last_use[i],
+                    i as u64,
+                )
+            })
             .collect();
         candidates.sort_unstable();
         let mut freed = 0;
-        for (_, b) in candidates {
+        for (_, _, b) in candidates {
             if freed >= need {
                 break;
             }

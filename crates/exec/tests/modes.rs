@@ -266,7 +266,12 @@ fn check_case(c: &Case) -> Result<(), String> {
     Ok(())
 }
 
+/// `cases`, or `MODES_CASES` from the environment for longer sweeps.
 fn config(cases: u32) -> Config {
+    let cases = std::env::var("MODES_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(cases);
     Config {
         cases,
         // No regression files next to the sources; a failure prints the case instead.
@@ -278,7 +283,7 @@ fn config(cases: u32) -> Config {
 }
 
 proptest! {
-    #![proptest_config(config(40))]
+    #![proptest_config(config(64))]
 
     /// Data-driven, program-driven and conventional images are bit-identical, and the stats
     /// of the overlapped modes are consistent with the budget and the order.
@@ -549,53 +554,53 @@ fn a_budget_below_the_minimum_is_one_line_naming_the_store_and_the_minimum() {
     }
 }
 
+/// The smallest reproduction of the re-reads above: the first brick of the front-to-back order
+/// is slow (30 ms); two readers and a budget of three bricks. The other reader reads ahead
+/// until the budget is full; the blocked reader's need then makes the scheduler release
+/// resident bricks least recently used first, among them a brick behind the slow one (idle,
+/// since its rays still wait on the slow brick) — to read a brick that comes later still. The
+/// released brick must be read again: 1 of 64 bricks re-read, in both modes, every run.
 #[test]
-#[ignore]
-fn zz_repro() {
-    let c = Case {
-        dims: [17, 4, 39],
-        ty: VoxelType::F32,
-        spacing: [1.0, 1.0, 1.0],
-        content: Content::Shapes,
-        seed: 10186030055419622523,
-        view: [-1.0, 1.0, 0.0],
-        up: None,
-        projection: Projection::Perspective {
-            fov_degrees: 37.64680652147456,
+fn a_slow_first_brick_does_not_make_fifo_release_reread() {
+    let vol = random_volume([32, 32, 32], VoxelType::U8, [1.0; 3], Content::Noise, 1);
+    let bytes = store_bytes(&vol, 8, 1);
+    let plain = mem_store("slow-first-brick", &bytes);
+    let min = minimum_budget(&*plain);
+    let opts = RenderOptions {
+        camera: Camera {
+            width: 32,
+            height: 32,
+            ..Camera::default()
         },
-        size: (34, 24),
-        step: 1.0,
-        shading: (TransferFunction::Linear, Compositing::EmissionAbsorption),
-        brick: 4,
-        halo: 1,
-        group: 3,
-        budget: Budget::Minimum,
-        prefetch: PrefetchOrder::Rays,
+        prefetch: PrefetchOrder::FrontToBack,
+        group: 1,
         readers: 2,
-        threads: 3,
-        delays: None,
+        threads: 1,
+        memory: Some(3 * min),
+        ..RenderOptions::default()
     };
-    let vol = random_volume(c.dims, c.ty, c.spacing, c.content, c.seed);
-    let bytes = store_bytes(&vol, c.brick, c.halo);
-    let store = mem_store("mem-store", &bytes);
-    let min = minimum_budget(&*store);
-    let opts = options(&c, min);
-    let n: usize = std::env::var("REPRO_N")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(20);
-    let mut bad = 0;
-    for i in 0..n {
-        match run_mode(&store, &opts, Mode::Program) {
-            Ok((_, s)) => eprintln!(
-                "{i}: ok reads {} rereads {}",
-                s.bricks_read, s.bricks_reread
-            ),
-            Err(e) => {
-                bad += 1;
-                eprintln!("{i}: {e}");
-            }
+    let h = plain.header();
+    let view = opts.camera.view(h.dims, h.spacing).unwrap();
+    let first = brickcast_exec::prefetch_order(PrefetchOrder::FrontToBack, plain.grid(), &view)[0];
+    let e = plain.index()[first as usize];
+    let store = open(
+        FaultyStorage::new(MemStorage::new("slow-first-brick", bytes.clone()))
+            .delay_range(e.offset..e.offset + e.length, Duration::from_millis(30)),
+    );
+    let mut failures = Vec::new();
+    for mode in [Mode::Data, Mode::Program] {
+        let (_, stats) = run_mode(&store, &opts, mode).unwrap_or_else(|e| panic!("{e}"));
+        if stats.bricks_reread != 0 {
+            failures.push(format!(
+                "{mode:?}: {} of {} bricks re-read ({} reads)",
+                stats.bricks_reread, stats.bricks, stats.bricks_read
+            ));
         }
     }
-    assert_eq!(bad, 0);
+    assert!(
+        failures.is_empty(),
+        "{}\n  ({})",
+        failures.join("\n"),
+        describe(&store, &opts)
+    );
 }

@@ -56,7 +56,8 @@ pub use image::{to_u8, Image};
 pub use kernel::{march, value_shift, Exit};
 pub use ray::{Ray, RayState, POS_BITS, POS_ONE, TERMINATION_ALPHA};
 pub use resident::{
-    advance, owner_index, render_resident, store_pixel, BrickSet, RenderCounters, TILE,
+    advance, owner_index, render_resident, render_resident_cancellable, store_pixel, BrickSet,
+    RenderCounters, TILE,
 };
 pub use shader::{corrected_opacity, Lut, Shade, Shader, LUT_SIZE};
 pub use transfer::{Compositing, ControlPoint, TransferFunction, ValueRange, NAMED_MAPS};

@@ -1,6 +1,8 @@
 //! Rendering when the bricks a ray needs are resident: rays traced to completion, in tiles,
 //! spread over the threads of the current rayon pool.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use brickcast_store::{Brick, BrickGrid};
 use rayon::prelude::*;
 
@@ -94,6 +96,18 @@ pub fn render_resident(
     bricks: &(impl BrickSet + ?Sized),
     shader: &Shader,
 ) -> (Image, RenderCounters, Vec<u64>) {
+    render_resident_cancellable(view, grid, bricks, shader, &AtomicBool::new(false))
+}
+
+/// [`render_resident`] that skips the remaining tiles once `cancel` is set (the image is then
+/// incomplete and must be discarded by the caller).
+pub fn render_resident_cancellable(
+    view: &View,
+    grid: &BrickGrid,
+    bricks: &(impl BrickSet + ?Sized),
+    shader: &Shader,
+    cancel: &AtomicBool,
+) -> (Image, RenderCounters, Vec<u64>) {
     let ch = shader.channels();
     let (w, h) = (view.width, view.height);
     let tiles_x = w.div_ceil(TILE);
@@ -111,6 +125,9 @@ pub fn render_resident(
             let mut buf = vec![0.0f32; (tw * th) as usize * ch];
             let mut counters = RenderCounters::default();
             let mut missing = Vec::new();
+            if cancel.load(Ordering::Relaxed) {
+                return (buf, counters, missing);
+            }
             for py in 0..th {
                 for px in 0..tw {
                     let ray = view.ray(x0 + px, y0 + py);

@@ -276,17 +276,30 @@ pub fn render_with_timeout(
         Ok(r) => Ok((r, t0.elapsed())),
         Err(mpsc::RecvTimeoutError::Timeout) => {
             dump_threads();
-            Err(format!(
-                "render did not finish within {:?} (hang or deadlock?): {}",
-                timeout,
-                describe(store, opts)
-            ))
+            // Tell a hang from a machine too loaded to finish in time: wait a while longer
+            // (this only delays a failing test).
+            let verdict = match rx.recv_timeout(GRACE) {
+                Ok(_) => format!(
+                    "render took {:?}, over the {timeout:?} limit (but finished: an overloaded \
+                     machine, or a livelock that resolved)",
+                    t0.elapsed()
+                ),
+                Err(_) => format!(
+                    "render did not finish within {:?} (hang or deadlock; set BRICKCAST_HANG_DUMP=1 \
+                     for the threads' stacks)",
+                    t0.elapsed()
+                ),
+            };
+            Err(format!("{verdict}: {}", describe(store, opts)))
         }
         Err(mpsc::RecvTimeoutError::Disconnected) => {
             Err(format!("render thread panicked: {}", describe(store, opts)))
         }
     }
 }
+
+/// How much longer a render that overran its limit is given, to diagnose it.
+pub const GRACE: Duration = Duration::from_secs(40);
 
 /// With `BRICKCAST_HANG_DUMP` set, prints every thread's stack (via gdb) to diagnose a hang.
 pub fn dump_threads() {
