@@ -225,6 +225,8 @@ pub enum BenchCommand {
     Kernel(BenchKernelArgs),
     /// End-to-end time from a cold store: conventional vs program vs data vs the bound.
     E2e(BenchE2eArgs),
+    /// Regenerate the paper's Tables 1–6 on this machine and write docs/reproduction.md.
+    Paper(crate::paper::BenchPaperArgs),
 }
 
 #[derive(Args, Debug)]

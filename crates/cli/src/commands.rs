@@ -41,6 +41,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Generate(a) => generate(a),
         Command::Bench(BenchCommand::Kernel(a)) => bench_kernel_cmd(a),
         Command::Bench(BenchCommand::E2e(a)) => bench_e2e_cmd(a),
+        Command::Bench(BenchCommand::Paper(a)) => crate::paper::run(a),
     }
 }
 

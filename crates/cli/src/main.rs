@@ -2,6 +2,7 @@
 
 mod args;
 mod commands;
+mod paper;
 
 use clap::Parser;
 

@@ -36,6 +36,7 @@ mod job;
 mod options;
 pub mod order;
 mod overlapped;
+pub mod paper;
 mod program_driven;
 mod residency;
 mod stats;

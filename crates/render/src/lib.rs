@@ -36,9 +36,10 @@
 //! let (image, counters, missing) = render_resident(&view, store.grid(), &bricks, &shader);
 //! assert!(missing.is_empty());
 //! assert!(counters.samples > 0);
-//! // Brighter towards +x (the right of the image for the default view).
+//! // Brighter towards +x, which runs to the left of the image for the default view
+//! // (looking along +z with +y up; see docs/rendering.md).
 //! let row = &image.data[16 * 32..17 * 32];
-//! assert!(row[28] > row[4]);
+//! assert!(row[10] > row[22] && row[22] > 0.0);
 //! ```
 
 mod camera;
@@ -53,7 +54,10 @@ mod transfer;
 pub use camera::{Camera, Projection, View};
 pub use error::RenderError;
 pub use image::{to_u8, Image};
-pub use kernel::{march, value_shift, Exit};
+pub use kernel::{
+    advance_variant, march, march_variant, render_resident_variant, value_shift, Exit,
+    KernelVariant,
+};
 pub use ray::{Ray, RayState, POS_BITS, POS_ONE, TERMINATION_ALPHA};
 pub use resident::{
     advance, owner_index, render_resident, render_resident_cancellable, store_pixel, BrickSet,

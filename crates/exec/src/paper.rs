@@ -1,0 +1,231 @@
+//! Measurements for `brickcast bench paper`: the experiments of the paper's Tables 1–6 that
+//! the other benchmarks do not already cover (kernel ablations, brick-size load passes, cold
+//! renders with one option changed). Every function measures; printing and reporting are the
+//! CLI's business.
+
+use std::path::Path;
+use std::time::Instant;
+
+use brickcast_render::{render_resident, render_resident_variant, Camera, KernelVariant};
+use brickcast_store::input::RawOptions;
+use brickcast_store::{pagecache, MemStorage, Store, WriteOptions};
+
+use crate::bench::Summary;
+use crate::conventional::load_all;
+use crate::error::ExecError;
+use crate::job::{open_with, render, IoOptions};
+use crate::options::RenderOptions;
+use crate::order::{prefetch_order, PrefetchOrder};
+
+use crate::stats::RenderStats;
+
+/// One case of the Table 1 kernel ablation, against the default kernel of the same run.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct VariantCase {
+    /// `default`, `float interpolation`, `generic addressing` or `ray-at-a-time (rows)`.
+    pub name: String,
+    pub seconds: Summary,
+    /// Per run: this case's time over the default kernel's time in the same run.
+    pub over_default: Summary,
+}
+
+/// One volume and view of the Table 1 ablation.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct VariantRow {
+    pub volume: String,
+    pub dims: [u64; 3],
+    pub voxel_type: String,
+    pub brick: u32,
+    pub view: [f64; 3],
+    pub size: u32,
+    pub threads: usize,
+    pub samples: u64,
+    pub cases: Vec<VariantCase>,
+}
+
+/// The Table 1 cases: the default kernel (through [`render_resident`] itself) and the variants.
+pub fn table1_cases() -> Vec<(&'static str, Option<KernelVariant>)> {
+    vec![
+        ("default (fixed point, fixed offsets, 16x16 tiles)", None),
+        (
+            "float interpolation",
+            Some(KernelVariant {
+                float_interp: true,
+                ..KernelVariant::default()
+            }),
+        ),
+        (
+            "generic addressing",
+            Some(KernelVariant {
+                generic_addressing: true,
+                ..KernelVariant::default()
+            }),
+        ),
+        (
+            "ray-at-a-time (row order, no tiles)",
+            Some(KernelVariant {
+                row_order: true,
+                ..KernelVariant::default()
+            }),
+        ),
+    ]
+}
+
+/// Memory-resident render time of each [`table1_cases`] case, interleaved within each run
+/// (order rotated per run), after one warm-up round; `threads` render threads.
+pub fn bench_variants(
+    name: &str,
+    store: &Store<MemStorage>,
+    views: &[[f64; 3]],
+    size: u32,
+    threads: usize,
+    runs: usize,
+    base: &RenderOptions,
+) -> Result<Vec<VariantRow>, ExecError> {
+    let h = store.header();
+    let (bricks, _) = load_all(store)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| ExecError::Threads {
+            threads,
+            what: e.to_string(),
+        })?;
+    let shader = base.shader_for(h)?;
+    let cases = table1_cases();
+    let mut rows = Vec::new();
+    for &v in views {
+        let camera = Camera {
+            view: v,
+            width: size,
+            height: size,
+            ..base.camera.clone()
+        };
+        let view = camera.view(h.dims, h.spacing)?;
+        let mut secs = vec![Vec::new(); cases.len()];
+        let mut samples = 0;
+        for run in 0..=runs {
+            let mut order: Vec<usize> = (0..cases.len()).collect();
+            order.rotate_left(run % cases.len());
+            for &c in &order {
+                let t = Instant::now();
+                let (_, counters, missing) = pool.install(|| match cases[c].1 {
+                    None => render_resident(&view, store.grid(), &bricks, &shader),
+                    Some(var) => {
+                        render_resident_variant(&view, store.grid(), &bricks, &shader, var)
+                    }
+                });
+                let dt = t.elapsed().as_secs_f64();
+                if !missing.is_empty() {
+                    return Err(ExecError::Incomplete(missing));
+                }
+                samples = counters.samples;
+                if run > 0 {
+                    secs[c].push(dt);
+                }
+            }
+        }
+        let out = cases
+            .iter()
+            .zip(&secs)
+            .map(|((n, _), s)| {
+                let ratios: Vec<f64> = s.iter().zip(&secs[0]).map(|(a, b)| a / b).collect();
+                VariantCase {
+                    name: n.to_string(),
+                    seconds: Summary::of(s),
+                    over_default: Summary::of(&ratios),
+                }
+            })
+            .collect();
+        rows.push(VariantRow {
+            volume: name.into(),
+            dims: h.dims,
+            voxel_type: h.voxel_type.to_string(),
+            brick: h.brick,
+            view: v,
+            size,
+            threads,
+            samples,
+            cases: out,
+        });
+    }
+    Ok(rows)
+}
+
+/// One cold load pass (Table 2).
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct LoadPass {
+    /// Open the store, then read, verify and decode every brick.
+    pub total_s: f64,
+    /// Open the store and read the first brick of the order (the start-up overhead).
+    pub first_s: f64,
+    pub bytes: u64,
+    pub reads: u64,
+    /// Page-cache residency of the store file after eviction, in percent.
+    pub resident_after_percent: f64,
+}
+
+/// Evicts `path` from the page cache, then opens it (with `io`'s throttle and latency) and
+/// reads every brick, one at a time on this thread, in the prefetch order `order` for
+/// `camera` — the prefetcher's reads with no rendering. The order is computed before the
+/// clock starts.
+pub fn load_pass(
+    path: &Path,
+    camera: &Camera,
+    order: PrefetchOrder,
+    io: &IoOptions,
+) -> Result<LoadPass, ExecError> {
+    let raw = RawOptions::default();
+    let ids = {
+        let store = Store::open(path)?;
+        let h = store.header();
+        let view = camera.view(h.dims, h.spacing)?;
+        prefetch_order(order, store.grid(), &view)
+    };
+    let io_err = |e: std::io::Error| brickcast_store::StoreError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    };
+    let residency = pagecache::evict(path).map_err(io_err)?;
+    let io = IoOptions {
+        cold: false,
+        ..io.clone()
+    };
+    let t = Instant::now();
+    let (store, _) = open_with(path, &raw, WriteOptions::default(), &io)?;
+    let mut buf = Vec::new();
+    let mut first_s = None;
+    let mut bytes = 0;
+    for &i in &ids {
+        let b = store.read_brick_buffered(i, &mut buf)?;
+        std::hint::black_box(&b);
+        bytes += buf.len() as u64;
+        if first_s.is_none() {
+            first_s = Some(t.elapsed().as_secs_f64());
+        }
+    }
+    Ok(LoadPass {
+        total_s: t.elapsed().as_secs_f64(),
+        first_s: first_s.unwrap_or(0.0),
+        bytes,
+        reads: ids.len() as u64,
+        resident_after_percent: residency.after_percent(),
+    })
+}
+
+/// Evicts `path`, opens it with `io` (throttle, latency) and renders it with `opts`; the
+/// clock starts before opening, as in `brickcast render --cold`.
+pub fn cold_render(
+    path: &Path,
+    opts: &RenderOptions,
+    io: &IoOptions,
+) -> Result<RenderStats, ExecError> {
+    let io = IoOptions {
+        cold: true,
+        ..io.clone()
+    };
+    let started = Instant::now();
+    let (store, _) = open_with(path, &RawOptions::default(), WriteOptions::default(), &io)?;
+    let (_, stats) = render(&store, opts, started)?;
+    Ok(stats)
+}
