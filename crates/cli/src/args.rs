@@ -152,6 +152,9 @@ pub struct RenderArgs {
     /// Prefetcher reader threads.
     #[arg(long, default_value_t = brickcast_exec::DEFAULT_READERS)]
     pub readers: usize,
+    /// Do not skip fully transparent bricks (skipping is exact; this is for comparisons).
+    #[arg(long)]
+    pub no_skip: bool,
     #[command(flatten)]
     pub io: IoArgs,
     /// Print a table of timings and counts.

@@ -473,6 +473,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
         );
     }
     opts.readers = a.readers;
+    opts.skip_empty = !a.no_skip;
     let io = io_options(&a.io)?;
     let raw = raw_options(&a.raw)?;
     let cancel = cancel_flag();

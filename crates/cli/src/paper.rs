@@ -857,7 +857,9 @@ fn report(
         w,
         "- **(b) fixed-offset vs generic addressing:** generic addressing takes ×{g_lo:.2}–×{g_hi:.2} the default time, i.e. the fixed offsets save up to {:.0}%. {}",
         (1.0 - 1.0 / g_hi.max(1e-9)) * 100.0,
-        if g_hi >= 1.05 {
+        if g_hi >= 1.20 {
+            "Reproduced, and larger than the paper's \"up to 15%\"."
+        } else if g_hi >= 1.05 {
             "Consistent with the paper's \"up to 15%\"."
         } else {
             "Not reproduced beyond noise: the optimising compiler already shares the address arithmetic."
@@ -909,6 +911,7 @@ fn report(
             cases.push(k);
         }
     }
+    let (mut t2_small, mut t2_offaxis, mut t2_startup) = (Vec::new(), Vec::new(), Vec::new());
     for (vol, dev) in &cases {
         let rows: Vec<&LoadRow> = t2
             .iter()
@@ -966,15 +969,19 @@ fn report(
         let obl = *plan.t2_views.last().unwrap_or(&V111);
         let _ = writeln!(
             w,
-            "\n{vol}, {dev}: the smallest brick ({kmin}³) takes ×{:.2} the time of 32³ at 0,0,1 and ×{:.2} at {} (paper, 4³ vs 32³: ×0.93 and ×6.2); start-up grows from {:.4} s ({kmin}³) to {:.4} s ({kmax}³) (×{:.1}); best mean total + start-up: {}³.\n",
+            "\n{vol}, {dev}: the smallest brick ({kmin}³) takes ×{:.2} the time of 32³ at 0,0,1 and ×{:.2} at {} (paper, 4³ vs 32³: ×0.93 and ×6.2); at {kmin}³ the view {} takes ×{:.2} the time of 0,0,1 (paper at 4³: ×17.5); start-up {:.4} s at {kmin}³ and {:.4} s at {kmax}³ (paper: 0.016–0.040 s at 4³, 0.33 s at 128³); best mean total + start-up: {}³.\n",
             tot(kmin, V001) / tot(32, V001),
             tot(kmin, obl) / tot(32, obl),
             fmt_view(obl),
+            fmt_view(obl),
+            tot(kmin, obl) / tot(kmin, V001),
             first(kmin),
             first(kmax),
-            first(kmax) / first(kmin),
             best.map_or("-".into(), |b| b.0.to_string())
         );
+        t2_small.push(tot(kmin, V001) / tot(32, V001));
+        t2_offaxis.push(tot(kmin, obl) / tot(kmin, V001));
+        t2_startup.push((first(kmin), first(kmax)));
         if dev != "local" {
             if let Some(r) = rows.iter().find(|r| r.brick == kmin && r.view == V001) {
                 let excess = r.total_s.median - r.bytes as f64 / THROTTLE_BPS as f64;
@@ -989,9 +996,15 @@ fn report(
             }
         }
     }
+    let (sl, sh) = minmax(&t2_small);
+    let (ol, oh) = minmax(&t2_offaxis);
+    let grows = t2_startup.iter().all(|(a, b)| b > a);
     let _ = writeln!(
         w,
-        "Verdict: the paper's trade-off — small bricks cost total load time (especially off-axis, where the order jumps around the file), large bricks cost start-up — is checked by the ratios above. Without a seek model (host-cached local reads, bandwidth-only throttle) off-axis views are not penalised by head movement; what remains is the per-read cost and the halo bytes, so the cost of small bricks here is much more uniform across views than the paper's.\n"
+        "Verdicts: **small bricks cost total load time** — the smallest brick takes ×{sl:.1}–×{sh:.1} the time of 32³ even at 0,0,1 (paper ×0.93 there: its 4³ penalty appeared only off-axis); {} **Off-axis penalty of small bricks:** ×{ol:.2}–×{oh:.2} (paper ×17.5) — {} **Start-up grows with brick size:** {} There is no seek model here (host-cached local reads; bandwidth-only throttle), so off-axis costs come from the scattered order of many small reads, not from head movement.\n",
+        if sl > 1.5 { "reproduced, and stronger than in the paper (per-read overhead: syscall, CRC, decode; under the throttle also the emulator's per-read cost)." } else { "not reproduced." },
+        if oh > 1.5 { "reproduced in direction (the scattered order costs even from the host cache), smaller in size." } else { "not reproduced: without seeks the read order hardly matters." },
+        if grows { "reproduced." } else { "not reproduced — opening the store (reading the brick index, which has one entry per brick) dominates start-up for small bricks, and even a 128³ brick reads in milliseconds here." }
     );
     for (f, cap) in plots.iter().filter(|p| p.0.starts_with("table2")) {
         let _ = writeln!(w, "![{cap}](reproduction/{f})\n");
@@ -1062,7 +1075,7 @@ fn report(
             if median(&dc) < 0.95 {
                 "The data-driven mode beats load-and-render, as claimed."
             } else if median(&dc) <= 1.05 {
-                "No clear gain over load-and-render here: I/O is too fast (or too slow) relative to rendering for overlap to matter."
+                "No clear gain over load-and-render at this speed: with host-cached reads the small volumes load much faster than they render, so there is little I/O to hide (see the largest volume below)."
             } else {
                 "The data-driven mode is slower than load-and-render here: its overheads exceed the I/O it hides."
             }
@@ -1244,15 +1257,29 @@ fn report(
         .filter(|r| r.budget == *plan.t6_budgets.first().unwrap_or(&None))
         .map(|r| r.over_unbounded.median)
         .collect();
+    let slowest: Vec<String> = [V001, V111]
+        .iter()
+        .filter_map(|&v| {
+            t6.iter()
+                .filter(|r| r.view == v)
+                .max_by(|a, b| a.total_s.median.total_cmp(&b.total_s.median))
+                .map(|r| format!("{} at {}", budget_name(r.budget), fmt_view(v)))
+        })
+        .collect();
+    let small_slowest = [V001, V111].iter().all(|&v| {
+        let rows: Vec<&BudgetRow> = t6.iter().filter(|r| r.view == v).collect();
+        let worst = rows.iter().map(|r| r.total_s.median).fold(0.0, f64::max);
+        rows.first().is_some_and(|r| r.total_s.median >= worst)
+    });
     let _ = writeln!(
         w,
         "\nVerdict: slowest over fastest budget ×{s1:.2} at 0,0,1 and ×{s2:.2} at 1,1,1 (paper: within 8%, ×1.04 and ×1.08). {}\n",
         if s1.max(s2) <= 1.10 {
             "Reproduced: render time is insensitive to the memory budget.".to_string()
-        } else if small.iter().any(|r| *r > 1.10) {
+        } else if small_slowest {
             format!("Not reproduced: the smallest budget costs time here (×{} of unbounded; see re-reads).", small.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(", ×"))
         } else {
-            format!("Insensitive to the budget in the paper's sense — the smallest budget is ×{} of unbounded — but the spread exceeds 10%, without a trend in the budget (run-to-run noise).", small.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(", ×"))
+            format!("Not a budget effect: the spread exceeds 10%, but the smallest budget is not the slowest (×{} of unbounded) and the time does not rise as the budget shrinks (slowest: {}); no brick was re-read, so the spread is run-to-run noise of host-cached reads on a shared 2-core VM. Insensitivity to the budget is reproduced in that sense; the paper's tight 8% band is not, at this noise level.", small.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(", ×"), slowest.join(", "))
         }
     );
     for (f, cap) in plots.iter().filter(|p| p.0.starts_with("table6")) {

@@ -3,7 +3,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use brickcast_render::{render_resident_cancellable, Image};
+use brickcast_render::{render_resident_cancellable, Image, Skipping};
 use brickcast_store::{Brick, Storage, Store, StoreError};
 
 use crate::error::ExecError;
@@ -84,8 +84,13 @@ pub(crate) fn render<S: Storage>(
     let load_s = started.elapsed().as_secs_f64();
     let first_brick_s = first.unwrap_or(load_s);
     let t = Instant::now();
+    let transparent = opts.transparent_bricks(store, &shader);
+    let set = Skipping {
+        bricks: &bricks,
+        transparent: &transparent,
+    };
     let (image, counters, missing) =
-        render_resident_cancellable(&view, store.grid(), &bricks, &shader, cancel);
+        render_resident_cancellable(&view, store.grid(), &set, &shader, cancel);
     if cancel.load(Ordering::Relaxed) {
         return Err(ExecError::Interrupted);
     }
@@ -118,6 +123,7 @@ pub(crate) fn render<S: Storage>(
             first_read_s: first_brick_s,
             bound_s: first_brick_s + render_s.max(load_s - first_brick_s),
             bricks_reread: 0,
+            bricks_skipped: transparent.iter().filter(|&&t| t).count() as u64,
             prefetch: "sequential".into(),
             group: 1,
             memory_budget: 0,

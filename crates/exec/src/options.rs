@@ -63,6 +63,10 @@ pub struct RenderOptions {
     pub memory: Option<u64>,
     /// Reader threads of the prefetcher.
     pub readers: usize,
+    /// Skip bricks whose every sample is fully transparent (from the index's min/max): rays
+    /// move past them and the overlapped modes never read them. Exact: images are identical
+    /// with and without.
+    pub skip_empty: bool,
 }
 
 /// Reader threads used when none are given: enough to keep a few reads in flight.
@@ -81,6 +85,7 @@ impl Default for RenderOptions {
             group: 1,
             memory: None,
             readers: DEFAULT_READERS,
+            skip_empty: true,
         }
     }
 }
@@ -101,6 +106,21 @@ impl RenderOptions {
             self.camera.step,
             h.voxel_type,
         )
+    }
+
+    /// Per brick: whether it is transparent under this request's shader (all false when
+    /// skipping is off).
+    pub fn transparent_bricks<S: brickcast_store::Storage>(
+        &self,
+        store: &brickcast_store::Store<S>,
+        shader: &Shader,
+    ) -> Vec<bool> {
+        let ty = store.header().voxel_type;
+        store
+            .index()
+            .iter()
+            .map(|e| self.skip_empty && shader.transparent(e.min, e.max, ty))
+            .collect()
     }
 
     /// Threads to use: `threads`, or every available core for 0.

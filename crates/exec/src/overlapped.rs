@@ -24,6 +24,8 @@ pub(crate) struct Plan<'a, S: Storage> {
     pub groups: Vec<Vec<u32>>,
     pub fifo: bool,
     pub order: Vec<u64>,
+    /// Bricks rays skip (and that are never read).
+    pub transparent: Vec<bool>,
     pub cfg: FetchConfig,
     pub started: Instant,
 }
@@ -71,7 +73,12 @@ impl<'a, S: Storage> Plan<'a, S> {
                 "ray groups: --group must be at least 1".into(),
             ));
         }
-        let order = prefetch_order(opts.prefetch, store.grid(), &view);
+        let transparent = opts.transparent_bricks(store, &shader);
+        // Transparent bricks are never read: rays move past them.
+        let order: Vec<u64> = prefetch_order(opts.prefetch, store.grid(), &view)
+            .into_iter()
+            .filter(|&b| !transparent[b as usize])
+            .collect();
         let groups = ray_groups(view.width, view.height, opts.group);
         let fifo = opts.prefetch == PrefetchOrder::FrontToBack && groups.len() == 1;
         Ok(Plan {
@@ -86,13 +93,14 @@ impl<'a, S: Storage> Plan<'a, S> {
                 order: order.clone(),
             },
             order,
+            transparent,
             started,
         })
     }
 
     pub fn residency(&self) -> Residency {
         let n = self.store.grid().brick_count() as usize;
-        Residency::new(n, &self.order, self.fifo)
+        Residency::new(n, &self.order, self.fifo, self.transparent.clone())
     }
 
     /// The ray of pixel `p`.
@@ -150,6 +158,7 @@ impl<'a, S: Storage> Plan<'a, S> {
                 first_read_s: first_read,
                 bound_s: first_read + render_busy.max(io_busy - first_read),
                 bricks_reread: fetch.rereads,
+                bricks_skipped: self.transparent.iter().filter(|&&t| t).count() as u64,
                 prefetch: opts.prefetch.name().into(),
                 group: opts.group,
                 memory_budget: opts.memory.unwrap_or(0),

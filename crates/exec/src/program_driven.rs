@@ -5,7 +5,7 @@
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
-use brickcast_render::{advance, owner_index, Image, Ray, RayState};
+use brickcast_render::{advance, owner_index, BrickSet, Image, Ray, RayState};
 use brickcast_store::{Storage, Store};
 use crossbeam_channel::Receiver;
 use rayon::prelude::*;
@@ -79,7 +79,8 @@ fn schedule<S: Storage>(
             times.sweeps += 1;
             slots.par_iter_mut().with_min_len(256).for_each(|s| {
                 if let Some(b) = s.next {
-                    if res.is_resident(b) {
+                    // A ray's first brick may be transparent (never read): advancing skips it.
+                    if res.is_resident(b) || res.transparent(b) {
                         s.next = advance(&s.ray, &mut s.st, grid, &res, shader);
                         progressed.fetch_add(1, Ordering::Relaxed);
                     }

@@ -21,6 +21,7 @@ pub(crate) struct Residency {
     fifo: Option<Fifo>,
     /// Position of each brick in the prefetch order (victims under pressure: furthest first).
     order_pos: Vec<u32>,
+    transparent: Vec<bool>,
     resident_count: usize,
 }
 
@@ -35,12 +36,16 @@ impl BrickSet for Residency {
     fn brick(&self, index: u64) -> Option<&Brick> {
         self.bricks[index as usize].as_deref()
     }
+    #[inline]
+    fn transparent(&self, index: u64) -> bool {
+        self.transparent[index as usize]
+    }
 }
 
 impl Residency {
     /// `order`: the prefetch order; `fifo`: whether it is a visibility order for which FIFO
     /// release applies.
-    pub fn new(brick_count: usize, order: &[u64], fifo: bool) -> Residency {
+    pub fn new(brick_count: usize, order: &[u64], fifo: bool, transparent: Vec<bool>) -> Residency {
         let mut order_pos = vec![0u32; brick_count];
         for (i, &b) in order.iter().enumerate() {
             order_pos[b as usize] = i as u32;
@@ -48,6 +53,7 @@ impl Residency {
         let fifo_order = fifo.then_some(order);
         Residency {
             order_pos,
+            transparent,
             bricks: vec![None; brick_count],
             last_use: vec![0; brick_count],
             fifo: fifo_order.map(|o| Fifo {

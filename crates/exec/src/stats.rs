@@ -38,6 +38,8 @@ pub struct RenderStats {
     pub bound_s: f64,
     /// Bricks read more than once (released, then needed again).
     pub bricks_reread: u64,
+    /// Bricks skipped as fully transparent (never read by the overlapped modes).
+    pub bricks_skipped: u64,
     /// Prefetch order (overlapped modes).
     pub prefetch: String,
     /// Ray groups per image side.
@@ -100,6 +102,10 @@ impl RenderStats {
                 ),
             ),
             ("bricks re-read", self.bricks_reread.to_string()),
+            (
+                "bricks skipped",
+                format!("{} (transparent)", self.bricks_skipped),
+            ),
         ];
         let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
         rows.iter()

@@ -604,3 +604,79 @@ fn a_slow_first_brick_does_not_make_fifo_release_reread() {
         describe(&store, &opts)
     );
 }
+
+/// Skipping transparent bricks is exact: for random volumes with empty regions, random value
+/// ranges and every mode, images are bit-identical with skipping on and off, and skipping never
+/// reads more bricks.
+#[test]
+fn skipping_transparent_bricks_is_exact() {
+    use brickcast_exec::Mode;
+    let mut rng = Rng(0x5151_2026);
+    let mut skipped = 0;
+    for case in 0..40 {
+        let dims = [4 + rng.below(36), 4 + rng.below(36), 1 + rng.below(30)];
+        let ty = [
+            VoxelType::U8,
+            VoxelType::U16,
+            VoxelType::I16,
+            VoxelType::F32,
+        ][case % 4];
+        let content = CONTENTS[1 + case % (CONTENTS.len() - 1)];
+        let vol = random_volume(dims, ty, [1.0; 3], content, rng.next());
+        let brick = 4 + rng.below(9) as u32;
+        let store = mem_store("skip", &store_bytes(&vol, brick, 1));
+        let h = store.header();
+        let mut opts = RenderOptions::default();
+        opts.camera.width = 8 + rng.below(24) as u32;
+        opts.camera.height = 8 + rng.below(24) as u32;
+        opts.camera.view = [
+            rng.unit() * 2.0 - 1.0,
+            rng.unit() * 2.0 - 1.0,
+            rng.unit() + 0.1,
+        ];
+        // A range whose lower end sits inside the data, so that dim bricks become transparent.
+        let lo = h.value_min + (h.value_max - h.value_min) * rng.unit() * 0.6;
+        opts.range = Some(brickcast_render::ValueRange {
+            lo,
+            hi: h.value_max.max(lo + 1.0),
+        });
+        if case % 3 == 1 {
+            opts.transfer = brickcast_render::TransferFunction::named("viridis").unwrap();
+        }
+        if case % 5 == 2 {
+            opts.compositing = brickcast_render::Compositing::Mip;
+        }
+        for mode in [Mode::Conventional, Mode::Data, Mode::Program] {
+            opts.mode = mode;
+            let run = |skip: bool| {
+                let mut o = opts.clone();
+                o.skip_empty = skip;
+                match render_with_timeout(&store, &o, None, std::time::Duration::from_secs(20)) {
+                    Ok((Ok((image, stats)), _)) => (image, stats),
+                    other => panic!("case {case} {mode:?} skip={skip}: {other:?}"),
+                }
+            };
+            let (with, s_with) = run(true);
+            let (without, s_without) = run(false);
+            if let Some(d) = bit_difference(&with, &without) {
+                panic!("case {case} {mode:?}: skipping changed the image: {d}");
+            }
+            skipped += s_with.bricks_skipped;
+            if mode != Mode::Conventional {
+                // A transparent brick is never read (budget unbounded: no re-reads). How many
+                // of the others are read depends on timing (read-ahead vs early finish).
+                let _ = &s_without;
+                assert!(
+                    s_with.bricks_read <= s_with.bricks - s_with.bricks_skipped,
+                    "case {case} {mode:?}: read {} bricks but only {} are not transparent",
+                    s_with.bricks_read,
+                    s_with.bricks - s_with.bricks_skipped
+                );
+            }
+        }
+    }
+    assert!(
+        skipped > 0,
+        "no case had a transparent brick: the test checks nothing"
+    );
+}

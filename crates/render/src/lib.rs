@@ -60,8 +60,8 @@ pub use kernel::{
 };
 pub use ray::{Ray, RayState, POS_BITS, POS_ONE, TERMINATION_ALPHA};
 pub use resident::{
-    advance, owner_index, render_resident, render_resident_cancellable, store_pixel, BrickSet,
-    RenderCounters, TILE,
+    advance, owner_index, render_resident, render_resident_cancellable, skip_brick, store_pixel,
+    BrickSet, RenderCounters, Skipping, TILE,
 };
 pub use shader::{corrected_opacity, Lut, Shade, Shader, LUT_SIZE};
 pub use transfer::{Compositing, ControlPoint, TransferFunction, ValueRange, NAMED_MAPS};

@@ -18,6 +18,52 @@ pub const TILE: u32 = 16;
 /// Resident bricks, by linear brick index.
 pub trait BrickSet: Sync {
     fn brick(&self, index: u64) -> Option<&Brick>;
+    /// Whether every sample in brick `index` is fully transparent under the current shader
+    /// ([`Shader::transparent`]): rays then move past it without reading it.
+    fn transparent(&self, _index: u64) -> bool {
+        false
+    }
+}
+
+/// Resident bricks plus the set of transparent ones to skip.
+pub struct Skipping<'a, B: BrickSet + ?Sized> {
+    pub bricks: &'a B,
+    pub transparent: &'a [bool],
+}
+
+impl<B: BrickSet + ?Sized> BrickSet for Skipping<'_, B> {
+    #[inline]
+    fn brick(&self, index: u64) -> Option<&Brick> {
+        self.bricks.brick(index)
+    }
+    #[inline]
+    fn transparent(&self, index: u64) -> bool {
+        self.transparent[index as usize]
+    }
+}
+
+/// Moves `st` past the samples whose base voxel lies in brick `index`, without taking them
+/// (exact when the brick is transparent: such samples add exactly zero). Returns the brick the
+/// ray needs next, or `None` if it has no samples left.
+pub fn skip_brick(ray: &Ray, st: &mut RayState, grid: &BrickGrid, index: u64) -> Option<u64> {
+    let bb = grid.brick_box(index);
+    let lo = bb.core_origin.map(|v| v as i32);
+    let core = bb.core.map(|v| v as u32);
+    let mut k = st.k;
+    while k < ray.k_end {
+        let p = ray.fixed(k);
+        let b = [p[0] >> 8, p[1] >> 8, p[2] >> 8];
+        if (b[0].wrapping_sub(lo[0]) as u32) >= core[0]
+            || (b[1].wrapping_sub(lo[1]) as u32) >= core[1]
+            || (b[2].wrapping_sub(lo[2]) as u32) >= core[2]
+        {
+            st.k = k;
+            return Some(owner_index(grid, b));
+        }
+        k += 1;
+    }
+    st.k = k;
+    None
 }
 
 impl BrickSet for [Option<Brick>] {
@@ -62,6 +108,10 @@ pub fn advance(
         owner_index(grid, [p[0] >> 8, p[1] >> 8, p[2] >> 8])
     };
     loop {
+        if bricks.transparent(next) {
+            next = skip_brick(ray, st, grid, next)?;
+            continue;
+        }
         let Some(b) = bricks.brick(next) else {
             return Some(next);
         };

@@ -127,6 +127,40 @@ impl Shader {
         })
     }
 
+    /// Whether every sample interpolated from voxels in `[vmin, vmax]` is fully transparent,
+    /// exactly as the kernel computes it (so skipping such samples leaves every image bit
+    /// unchanged): `s` is evaluated with the kernel's own f32 arithmetic at the extremes
+    /// (interpolation never leaves the corners' range; for f32 voxels the range is widened by
+    /// a few ulps to cover rounding), and the opacity — and for MIP, `s` itself — must be
+    /// exactly zero over that range.
+    pub fn transparent(&self, vmin: f64, vmax: f64, ty: VoxelType) -> bool {
+        if !(vmin.is_finite() && vmax.is_finite()) {
+            return false;
+        }
+        let unit = (1u64 << value_shift(ty)) as f64;
+        let (lo, hi) = if ty == VoxelType::F32 {
+            let pad = |v: f64| 4.0 * f32::EPSILON as f64 * v.abs().max(f32::MIN_POSITIVE as f64);
+            (vmin - pad(vmin), vmax + pad(vmax))
+        } else {
+            (vmin, vmax)
+        };
+        #[allow(clippy::manual_clamp)]
+        let s = |v: f64| {
+            ((v * unit) as f32 * self.scale + self.bias)
+                .max(0.0)
+                .min(1.0)
+        };
+        let (s0, s1) = (s(lo), s(hi));
+        match &self.shade {
+            Shade::LinearGrey | Shade::Mip => s1 == 0.0,
+            Shade::TableGrey(l) | Shade::TableRgb(l) => {
+                let i0 = ((s0 * LUT_SIZE as f32) as usize).min(LUT_SIZE);
+                let i1 = ((s1 * LUT_SIZE as f32) as usize + 1).min(LUT_SIZE);
+                l.entries[i0..=i1].iter().all(|e| *e == [0.0; 4])
+            }
+        }
+    }
+
     /// Channels of the image this shader produces: 1 (grey, MIP) or 4 (RGBA).
     pub fn channels(&self) -> usize {
         if self.grey {

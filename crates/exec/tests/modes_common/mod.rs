@@ -375,14 +375,20 @@ pub fn needed_bricks(store: &AnyStore, opts: &RenderOptions) -> Vec<u64> {
         .map(|i| store.read_brick(i).expect("read brick"))
         .collect();
     let mut shown = vec![false; all.len()];
+    // Bricks the request skips as transparent are never needed.
+    let transparent = opts.transparent_bricks(store, &shader);
     for py in 0..view.height {
         for px in 0..view.width {
             let ray = view.ray(px, py);
             let mut st = RayState::new(&ray);
             loop {
-                let set = Revealed {
+                let revealed = Revealed {
                     all: &all,
                     shown: &shown,
+                };
+                let set = brickcast_render::Skipping {
+                    bricks: &revealed,
+                    transparent: &transparent,
                 };
                 match advance(&ray, &mut st, grid, &set, &shader) {
                     None => break,
