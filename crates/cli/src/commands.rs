@@ -750,9 +750,8 @@ fn bench_e2e_cmd(a: BenchE2eArgs) -> Result<()> {
     );
     println!(
         "cold: before every render the store is fsynced and evicted from the page cache \
-         (posix_fadvise DONTNEED, checked with mincore); stores live in {} ({})",
-        a.dir.display(),
-        "the local disk; fresh files are also cached by the host, so local reads run near memory speed"
+         (posix_fadvise DONTNEED, checked with mincore); stores live in {} (the local disk; fresh files are also cached by the host, so local reads run near memory speed)",
+        a.dir.display()
     );
     println!(
         "times: median (min–max) seconds over {} rounds; ratios are medians of per-round ratios",

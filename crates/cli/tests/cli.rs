@@ -1245,7 +1245,7 @@ fn generate_info_and_render_a_small_store() {
     );
     assert!(png.pixels.iter().any(|&p| p > 0), "the image is all black");
     assert!(
-        png.pixels.iter().any(|&p| p == 0),
+        png.pixels.contains(&0),
         "the background should be black"
     );
     let npy = read_npy(&npy_path);

@@ -59,7 +59,7 @@ fn is_tmpfs(p: &Path) -> bool {
     let mut st: libc::statfs = unsafe { std::mem::zeroed() };
     // SAFETY: as above.
     let rc = unsafe { libc::statfs(c.as_ptr(), &mut st) };
-    rc == 0 && st.f_type as i64 == libc::TMPFS_MAGIC as i64
+    rc == 0 && st.f_type as i64 == libc::TMPFS_MAGIC
 }
 
 #[cfg(not(target_os = "linux"))]
