@@ -1244,10 +1244,7 @@ fn generate_info_and_render_a_small_store() {
         "the linear map gives grey"
     );
     assert!(png.pixels.iter().any(|&p| p > 0), "the image is all black");
-    assert!(
-        png.pixels.contains(&0),
-        "the background should be black"
-    );
+    assert!(png.pixels.contains(&0), "the background should be black");
     let npy = read_npy(&npy_path);
     check_png_matches_npy(&png, &npy);
 

@@ -233,8 +233,21 @@ fn a_flipped_brick_byte_fails_every_mode_naming_file_brick_and_offset() {
     let bytes = std::fs::read(&good).unwrap();
     let n = brick_count(&bytes);
     let mut failures = Vec::new();
-    // A brick in the middle of the volume, and the last one.
-    for b in [n / 2 + 3, n - 1] {
+    // A brick in the middle of the volume, and the last one that holds data: an all-zero brick
+    // is transparent under the default transfer function, so the overlapped modes never read
+    // it (and rightly do not fail on it).
+    let max = |b: usize| {
+        f64::from_le_bytes(
+            bytes[256 + 40 * b + 24..256 + 40 * b + 32]
+                .try_into()
+                .unwrap(),
+        )
+    };
+    let last = (0..n)
+        .rev()
+        .find(|&b| max(b) > 0.0)
+        .expect("a brick with data");
+    for b in [n / 2 + 3, last] {
         let (offset, length) = entry(&bytes, b);
         let mut bad = bytes.clone();
         bad[(offset + length / 2) as usize] ^= 0x5a;

@@ -18,7 +18,7 @@ use std::cell::UnsafeCell;
 use crate::error::ExecError;
 use crate::fetcher::{FetchHandle, Msg};
 use crate::options::{Mode, RenderOptions};
-use crate::overlapped::{finish_pixel, stopped, Plan, SchedulerTimes};
+use crate::overlapped::{finish_pixel, take_arrivals, Plan, SchedulerTimes};
 use crate::residency::Residency;
 use crate::stats::RenderStats;
 
@@ -77,7 +77,7 @@ fn schedule<S: Storage>(
     let mut batch = 0u64;
 
     for group in &plan.groups {
-        let t = Instant::now();
+        let mut t = Instant::now();
         let slots = Slots(
             group
                 .par_iter()
@@ -97,51 +97,7 @@ fn schedule<S: Storage>(
         let mut remaining = group.len();
         work.clear();
         work.extend(0..group.len() as u32);
-        remaining -= step(
-            plan,
-            &res,
-            &slots,
-            &mut work,
-            &mut queues,
-            image,
-            times,
-            &mut newly_waited,
-        );
-        times.render_busy += t.elapsed();
-        sync(h, &mut res, &mut newly_waited);
-
-        while remaining > 0 {
-            if cancel.load(Ordering::Relaxed) {
-                return Err(ExecError::Interrupted);
-            }
-            // Wait for bricks (or pressure); take everything that has arrived.
-            let t = Instant::now();
-            let first = rx.recv().map_err(|_| stopped(cancel))?;
-            times.stall += t.elapsed();
-            let t = Instant::now();
-            batch += 1;
-            let mut arrived = Vec::new();
-            for msg in std::iter::once(first).chain(rx.try_iter()) {
-                match msg {
-                    Msg::Brick(b) => {
-                        arrived.push(b.index);
-                        res.insert(b, batch);
-                    }
-                    Msg::Error(e) => return Err(e.into()),
-                    // Answered by `sync` below from the shared state.
-                    Msg::Pressure => {}
-                }
-            }
-            {
-                let mut st = h.lock();
-                for &b in &arrived {
-                    h.arrived(&mut st, b);
-                }
-            }
-            work.clear();
-            for &b in &arrived {
-                work.append(&mut queues[b as usize]);
-            }
+        loop {
             remaining -= step(
                 plan,
                 &res,
@@ -154,6 +110,20 @@ fn schedule<S: Storage>(
             );
             times.render_busy += t.elapsed();
             sync(h, &mut res, &mut newly_waited);
+            if remaining == 0 {
+                break;
+            }
+            if cancel.load(Ordering::Relaxed) {
+                return Err(ExecError::Interrupted);
+            }
+            // Wait for bricks; take everything that has arrived, and the rays waiting on it.
+            batch += 1;
+            let arrived = take_arrivals(rx, h, &mut res, batch, times, cancel)?;
+            t = Instant::now();
+            work.clear();
+            for &b in &arrived {
+                work.append(&mut queues[b as usize]);
+            }
         }
     }
     Ok(())

@@ -227,3 +227,36 @@ pub(crate) fn stopped(cancel: &AtomicBool) -> ExecError {
         ExecError::ReadersStopped
     }
 }
+
+/// Waits for the next message, then takes every message already queued: inserts arrived bricks
+/// into `res` (noting them arrived in the shared state) and returns their indices. Pressure
+/// messages need no action here: the scheduler's next `sync` reads the shared state. The time
+/// spent waiting is added to `times.stall`.
+pub(crate) fn take_arrivals(
+    rx: &Receiver<Msg>,
+    h: &FetchHandle<'_>,
+    res: &mut Residency,
+    batch: u64,
+    times: &mut SchedulerTimes,
+    cancel: &AtomicBool,
+) -> Result<Vec<u64>, ExecError> {
+    let t = Instant::now();
+    let first = rx.recv().map_err(|_| stopped(cancel))?;
+    times.stall += t.elapsed();
+    let mut arrived = Vec::new();
+    for msg in std::iter::once(first).chain(rx.try_iter()) {
+        match msg {
+            Msg::Brick(b) => {
+                arrived.push(b.index);
+                res.insert(b, batch);
+            }
+            Msg::Error(e) => return Err(e.into()),
+            Msg::Pressure => {}
+        }
+    }
+    let mut st = h.lock();
+    for &b in &arrived {
+        h.arrived(&mut st, b);
+    }
+    Ok(arrived)
+}

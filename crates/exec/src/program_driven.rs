@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use crate::error::ExecError;
 use crate::fetcher::{FetchHandle, Msg};
 use crate::options::{Mode, RenderOptions};
-use crate::overlapped::{finish_pixel, stopped, Plan, SchedulerTimes};
+use crate::overlapped::{finish_pixel, take_arrivals, Plan, SchedulerTimes};
 use crate::residency::Residency;
 use crate::stats::RenderStats;
 
@@ -104,28 +104,8 @@ fn schedule<S: Storage>(
             sync(h, &mut res, &waiting);
             // A sweep advances every ray as far as resident bricks allow, so another sweep can
             // only progress once a brick arrives: take arrivals, waiting if there are none.
-            let t = Instant::now();
-            let first = rx.recv().map_err(|_| stopped(cancel))?;
-            times.stall += t.elapsed();
             batch += 1;
-            let mut arrived = Vec::new();
-            for msg in std::iter::once(first).chain(rx.try_iter()) {
-                match msg {
-                    Msg::Brick(b) => {
-                        arrived.push(b.index);
-                        res.insert(b, batch);
-                    }
-                    Msg::Error(e) => return Err(e.into()),
-                    // Answered by the sync after the next sweep, once the arrivals have been
-                    // used and FIFO release has freed what it can.
-                    Msg::Pressure => {}
-                }
-            }
-            let mut st = h.lock();
-            for &b in &arrived {
-                h.arrived(&mut st, b);
-            }
-            drop(st);
+            take_arrivals(rx, h, &mut res, batch, times, cancel)?;
         }
     }
     Ok(())
