@@ -440,8 +440,10 @@ pub fn run(a: BenchPaperArgs) -> Result<()> {
                 let mut order: Vec<usize> = (0..plan.t5_groups.len()).collect();
                 order.rotate_left(round % plan.t5_groups.len());
                 for &gi in &order {
-                    let mut opts = RenderOptions::default();
-                    opts.mode = Mode::Data;
+                    let mut opts = RenderOptions {
+                        mode: Mode::Data,
+                        ..RenderOptions::default()
+                    };
                     opts.camera.view = v;
                     opts.camera.width = plan.e2e_size;
                     opts.camera.height = plan.e2e_size;
@@ -501,9 +503,11 @@ pub fn run(a: BenchPaperArgs) -> Result<()> {
             let mut order: Vec<usize> = (0..n).collect();
             order.rotate_left(round % n);
             for &bi in &order {
-                let mut opts = RenderOptions::default();
-                opts.mode = Mode::Data;
-                opts.prefetch = PrefetchOrder::FrontToBack;
+                let mut opts = RenderOptions {
+                    mode: Mode::Data,
+                    prefetch: PrefetchOrder::FrontToBack,
+                    ..RenderOptions::default()
+                };
                 opts.camera.view = v;
                 opts.camera.width = plan.e2e_size;
                 opts.camera.height = plan.e2e_size;
@@ -1022,6 +1026,15 @@ fn report(
         plan.e2e_size,
         plan.e2e_size / 2
     );
+    if let Some(r) = t6.iter().find(|r| r.budget.is_none()) {
+        let _ = writeln!(
+            w,
+            "**Transparent bricks:** the overlapped modes (data, program) never read bricks that are fully transparent under the transfer function (`RenderOptions.skip_empty`, on by default), while the conventional mode — and so the bound's load term — reads the whole store. On {} the data-driven mode read {:.0} of {:.0} MiB (Table 6, unbounded, 0,0,1 or 1,1,1), so where data/bound is well below 1 the gain is from not reading, not from overlap beating the bound.\n",
+            r.volume,
+            mib(r.bytes_read),
+            mib(t6_bytes)
+        );
+    }
     let _ = writeln!(
         w,
         "| Volume | Pixels | View | Device | Conventional | Bound | Data-driven | data/conv | data/bound | load s | render s |"
@@ -1266,20 +1279,30 @@ fn report(
                 .map(|r| format!("{} at {}", budget_name(r.budget), fmt_view(v)))
         })
         .collect();
-    let small_slowest = [V001, V111].iter().all(|&v| {
-        let rows: Vec<&BudgetRow> = t6.iter().filter(|r| r.view == v).collect();
-        let worst = rows.iter().map(|r| r.total_s.median).fold(0.0, f64::max);
-        rows.first().is_some_and(|r| r.total_s.median >= worst)
-    });
+    // The smaller half of the budgets, per view: their median ratio to the reference.
+    let half = plan.t6_budgets.len() / 2;
+    let small_half: Vec<f64> = [V001, V111]
+        .iter()
+        .map(|&v| {
+            median(
+                &t6.iter()
+                    .filter(|r| r.view == v)
+                    .take(half.max(1))
+                    .map(|r| r.over_unbounded.median)
+                    .collect::<Vec<_>>(),
+            )
+        })
+        .collect();
+    let small_slowest = small_half.iter().all(|r| *r > 1.10);
     let _ = writeln!(
         w,
         "\nVerdict: slowest over fastest budget ×{s1:.2} at 0,0,1 and ×{s2:.2} at 1,1,1 (paper: within 8%, ×1.04 and ×1.08). {}\n",
         if s1.max(s2) <= 1.10 {
             "Reproduced: render time is insensitive to the memory budget.".to_string()
         } else if small_slowest {
-            format!("Not reproduced: the smallest budget costs time here (×{} of unbounded; see re-reads).", small.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(", ×"))
+            format!("Not reproduced: small budgets cost time here — the smaller half of the budgets (up to {}) takes a median ×{} of the time of {} (0,0,1 and 1,1,1), the smallest ×{}. No brick is re-read (FIFO order holds); the cost is the prefetcher being held to the budget, so fewer reads are in flight ahead of the rays (peak memory equals the budget).", budget_name(plan.t6_budgets[half.max(1) - 1]), small_half.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(", ×"), budget_name(*plan.t6_budgets.last().unwrap_or(&None)), small.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(", ×"))
         } else {
-            format!("Not a budget effect: the spread exceeds 10%, but the smallest budget is not the slowest (×{} of unbounded) and the time does not rise as the budget shrinks (slowest: {}); no brick was re-read, so the spread is run-to-run noise of host-cached reads on a shared 2-core VM. Insensitivity to the budget is reproduced in that sense; the paper's tight 8% band is not, at this noise level.", small.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(", ×"), slowest.join(", "))
+            format!("Not a budget effect: the spread exceeds 10%, but the smaller budgets are not systematically slower (smallest ×{} of unbounded; slowest: {}); no brick was re-read, so the spread is run-to-run noise of host-cached reads on a shared 2-core VM. Insensitivity to the budget is reproduced in that sense; the paper's tight 8% band is not, at this noise level.", small.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(", ×"), slowest.join(", "))
         }
     );
     for (f, cap) in plots.iter().filter(|p| p.0.starts_with("table6")) {

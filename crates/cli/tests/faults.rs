@@ -380,7 +380,7 @@ fn check_interrupted(a: &[String], out: &Output, after: Duration, dir: &Path, ou
     // `convert` announces what it converts before it starts; nothing else may precede the error.
     let lines: Vec<&str> = stderr
         .lines()
-        .filter(|l| !l.trim().is_empty() && !(a[0] == "convert" && l.starts_with("converting ")))
+        .filter(|l| !(l.trim().is_empty() || a[0] == "convert" && l.starts_with("converting ")))
         .collect();
     assert_eq!(lines.len(), 1, "expected one line on stderr\n{ctx}");
     assert!(lines[0].contains("interrupted"), "message\n{ctx}");

@@ -198,7 +198,7 @@ fn brick_faults(fault: Fault) {
                 let r = brick_of(&e, &store).and_then(|(brick, offset)| {
                     // The conventional mode reads many bricks at once: a failed read names the
                     // first brick of that read; every other error names the faulty brick.
-                    let exact = !(o.mode == Mode::Conventional && !matches!(fault, Fault::Flip));
+                    let exact = o.mode != Mode::Conventional || matches!(fault, Fault::Flip);
                     if exact && brick != b as u64 {
                         return Err(format!(
                             "error names brick {brick}, the fault is in brick {b}"

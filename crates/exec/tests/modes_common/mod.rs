@@ -125,6 +125,7 @@ pub fn random_volume(
     let n = (nx * ny * nz) as usize;
     let mut out = Vec::with_capacity(n * ty.size());
     // Shapes: (centre, half-size, ball?, value, noisy?)
+    #[allow(clippy::type_complexity)]
     let shapes: Vec<([f64; 3], [f64; 3], bool, f64, bool)> = (0..1 + rng.below(4))
         .map(|_| {
             let c = [
