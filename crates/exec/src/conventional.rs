@@ -124,6 +124,7 @@ pub(crate) fn render<S: Storage>(
             bound_s: first_brick_s + render_s.max(load_s - first_brick_s),
             bricks_reread: 0,
             bricks_skipped: transparent.iter().filter(|&&t| t).count() as u64,
+            batches: 0,
             prefetch: "sequential".into(),
             group: 1,
             memory_budget: 0,

@@ -118,6 +118,7 @@ fn schedule<S: Storage>(
             }
             // Wait for bricks; take everything that has arrived, and the rays waiting on it.
             batch += 1;
+            times.batches += 1;
             let arrived = take_arrivals(rx, h, &mut res, batch, times, cancel)?;
             t = Instant::now();
             work.clear();

@@ -37,9 +37,8 @@ pub(crate) struct SchedulerTimes {
     pub stall: Duration,
     pub samples: u64,
     pub rays: u64,
-    /// Program-driven: sweeps over the ray group, and ray advances they made.
-    pub sweeps: u64,
-    pub advanced: u64,
+    /// Scheduling steps: batches of arrivals (data-driven) or sweeps (program-driven).
+    pub batches: u64,
 }
 
 /// The smallest memory budget that guarantees progress: the largest brick.
@@ -159,6 +158,7 @@ impl<'a, S: Storage> Plan<'a, S> {
                 bound_s: first_read + render_busy.max(io_busy - first_read),
                 bricks_reread: fetch.rereads,
                 bricks_skipped: self.transparent.iter().filter(|&&t| t).count() as u64,
+                batches: times.batches,
                 prefetch: opts.prefetch.name().into(),
                 group: opts.group,
                 memory_budget: opts.memory.unwrap_or(0),

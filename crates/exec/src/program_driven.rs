@@ -2,7 +2,7 @@
 //! rays, advancing those whose next brick is resident; when a whole sweep makes no progress it
 //! waits for the next brick. Same kernel, same images; only the control flow differs.
 
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use brickcast_render::{advance, owner_index, BrickSet, Image, Ray, RayState};
@@ -75,18 +75,15 @@ fn schedule<S: Storage>(
         loop {
             // Sweep: advance every ray whose next brick is resident.
             let t = Instant::now();
-            let progressed = AtomicUsize::new(0);
-            times.sweeps += 1;
+            times.batches += 1;
             slots.par_iter_mut().with_min_len(256).for_each(|s| {
                 if let Some(b) = s.next {
                     // A ray's first brick may be transparent (never read): advancing skips it.
                     if res.is_resident(b) || res.transparent(b) {
                         s.next = advance(&s.ray, &mut s.st, grid, &res, shader);
-                        progressed.fetch_add(1, Ordering::Relaxed);
                     }
                 }
             });
-            times.advanced += progressed.load(Ordering::Relaxed) as u64;
             for s in slots.iter_mut().filter(|s| s.next.is_none() && !s.done) {
                 s.done = true;
                 remaining -= 1;

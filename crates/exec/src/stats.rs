@@ -11,7 +11,8 @@ pub struct RenderStats {
     pub height: u32,
     /// Open to image in memory (excludes writing the image file).
     pub total_s: f64,
-    /// Opening the store and reading bricks.
+    /// Opening the store and reading bricks (conventional); the I/O busy time in the
+    /// overlapped modes, where loading and rendering overlap.
     pub load_s: f64,
     /// Ray casting.
     pub render_s: f64,
@@ -40,6 +41,9 @@ pub struct RenderStats {
     pub bricks_reread: u64,
     /// Bricks skipped as fully transparent (never read by the overlapped modes).
     pub bricks_skipped: u64,
+    /// Scheduling steps: batches of arrivals (data), sweeps over the rays (program), 0 for
+    /// conventional.
+    pub batches: u64,
     /// Prefetch order (overlapped modes).
     pub prefetch: String,
     /// Ray groups per image side.
@@ -106,6 +110,7 @@ impl RenderStats {
                 "bricks skipped",
                 format!("{} (transparent)", self.bricks_skipped),
             ),
+            ("scheduling steps", self.batches.to_string()),
         ];
         let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
         rows.iter()
