@@ -93,13 +93,7 @@ pub fn bench_kernel(
 ) -> Result<Vec<KernelRow>, ExecError> {
     let h = store.header();
     let (bricks, _) = load_all(store)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| ExecError::Threads {
-            threads,
-            what: e.to_string(),
-        })?;
+    let pool = crate::job::thread_pool(threads)?;
     let shader = base.shader_for(h)?;
     let mut rows = Vec::new();
     for &v in views {

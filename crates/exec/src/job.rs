@@ -120,18 +120,22 @@ pub fn render_cancellable<S: Storage>(
     started: Instant,
     cancel: &AtomicBool,
 ) -> Result<(Image, RenderStats), ExecError> {
-    let threads = opts.thread_count();
-    let pool = rayon::ThreadPoolBuilder::new()
+    let pool = thread_pool(opts.thread_count())?;
+    pool.install(|| match opts.mode {
+        Mode::Conventional => conventional::render(store, opts, started, cancel),
+        Mode::Data => data_driven::render(store, opts, started, cancel),
+        Mode::Program => program_driven::render(store, opts, started, cancel),
+    })
+}
+
+/// A rayon pool of `threads` render threads, built per job (the library holds no global pool).
+pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, ExecError> {
+    rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .thread_name(|i| format!("brickcast-render-{i}"))
         .build()
         .map_err(|e| ExecError::Threads {
             threads,
             what: e.to_string(),
-        })?;
-    pool.install(|| match opts.mode {
-        Mode::Conventional => conventional::render(store, opts, started, cancel),
-        Mode::Data => data_driven::render(store, opts, started, cancel),
-        Mode::Program => program_driven::render(store, opts, started, cancel),
-    })
+        })
 }

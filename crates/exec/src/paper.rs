@@ -84,13 +84,7 @@ pub fn bench_variants(
 ) -> Result<Vec<VariantRow>, ExecError> {
     let h = store.header();
     let (bricks, _) = load_all(store)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| ExecError::Threads {
-            threads,
-            what: e.to_string(),
-        })?;
+    let pool = crate::job::thread_pool(threads)?;
     let shader = base.shader_for(h)?;
     let cases = table1_cases();
     let mut rows = Vec::new();

@@ -176,6 +176,9 @@ pub fn write_store<W: Write + Seek>(
             }
         }
     }
+    if cancel.load(Ordering::Relaxed) {
+        return Err(WriteError::Interrupted);
+    }
     if !vmin.is_finite() {
         // All voxels NaN: record an empty range at 0 so the header stays valid.
         vmin = 0.0;
@@ -259,6 +262,10 @@ pub fn write_store_file(
         s
     };
     tmp.as_file().sync_all().map_err(io_err)?;
+    // Last chance to stop: after the rename the store exists.
+    if cancel.load(Ordering::Relaxed) {
+        return Err(WriteError::Interrupted);
+    }
     // Temporary files are created 0600; a finished store is an ordinary file.
     #[cfg(unix)]
     {
