@@ -1,7 +1,8 @@
 //! Storage as a small trait: where a store's bytes come from.
 //!
 //! The reader only ever asks for "these bytes at this offset", so tests can substitute storage
-//! that fails on chosen ranges, and later the prefetcher can wrap it with throttling.
+//! that fails on chosen ranges ([`crate::FaultyStorage`]), and the job can wrap it with slow-device
+//! emulation ([`crate::ThrottledStorage`]).
 
 use std::fs::File;
 use std::io;
