@@ -135,11 +135,20 @@ unsafe fn neighbours<T: Copy>(d: &[T], i: usize, sy: usize, sz: usize) -> [T; 8]
 /// Interpolation for one voxel type: the closed set u8, u16, i16 (fixed point) and f32.
 trait Interp {
     type T: Copy;
-    /// Interpolated value at base address `i` with weights `w` (in 1/256).
+    /// Interpolated value at base address `i` with weights `w` (in 1/256), or `None` when all
+    /// eight corners are at most `zero_max` — the sample is then exactly transparent
+    /// ([`Shader::zero_max`]) and need not be interpolated.
     ///
     /// # Safety
     /// `i + sz + sy + 1 < d.len()`.
-    unsafe fn at(d: &[Self::T], i: usize, sy: usize, sz: usize, w: [i32; 3]) -> f32;
+    unsafe fn at(
+        d: &[Self::T],
+        i: usize,
+        sy: usize,
+        sz: usize,
+        w: [i32; 3],
+        zero_max: i32,
+    ) -> Option<f32>;
 }
 
 macro_rules! interp_int {
@@ -148,10 +157,25 @@ macro_rules! interp_int {
         impl Interp for $name {
             type T = $t;
             #[inline(always)]
-            unsafe fn at(d: &[$t], i: usize, sy: usize, sz: usize, w: [i32; 3]) -> f32 {
+            unsafe fn at(
+                d: &[$t],
+                i: usize,
+                sy: usize,
+                sz: usize,
+                w: [i32; 3],
+                zero_max: i32,
+            ) -> Option<f32> {
                 // SAFETY: forwarded from the caller.
-                let n = unsafe { neighbours(d, i, sy, sz) };
-                tri_fixed::<$shift>(n.map(|v| v as i32), w) as f32
+                let n = unsafe { neighbours(d, i, sy, sz) }.map(|v| v as i32);
+                let m = n[0]
+                    .max(n[1])
+                    .max(n[2])
+                    .max(n[3])
+                    .max(n[4].max(n[5]).max(n[6].max(n[7])));
+                if m <= zero_max {
+                    return None;
+                }
+                Some(tri_fixed::<$shift>(n, w) as f32)
             }
         }
     };
@@ -164,7 +188,14 @@ struct InterpF32;
 impl Interp for InterpF32 {
     type T = f32;
     #[inline(always)]
-    unsafe fn at(d: &[f32], i: usize, sy: usize, sz: usize, w: [i32; 3]) -> f32 {
+    unsafe fn at(
+        d: &[f32],
+        i: usize,
+        sy: usize,
+        sz: usize,
+        w: [i32; 3],
+        _zero_max: i32,
+    ) -> Option<f32> {
         // SAFETY: forwarded from the caller.
         let n = unsafe { neighbours(d, i, sy, sz) };
         let inv = 1.0 / (1 << POS_BITS) as f32;
@@ -172,7 +203,7 @@ impl Interp for InterpF32 {
         let l = |a: f32, b: f32, t: f32| a + (b - a) * t;
         let c0 = l(l(n[0], n[1], wx), l(n[2], n[3], wx), wy);
         let c1 = l(l(n[4], n[5], wx), l(n[6], n[7], wx), wy);
-        l(c0, c1, wz)
+        Some(l(c0, c1, wz))
     }
 }
 
@@ -191,7 +222,7 @@ fn run<I: Interp, C: Composite>(
         "brick data shorter than its padded box"
     );
     const MASK: i32 = (1 << POS_BITS) - 1;
-    let (scale, bias) = (shader.scale, shader.bias);
+    let (scale, bias, zero_max) = (shader.scale, shader.bias, shader.zero_max);
     let mut local = *st;
     let mut k = local.k;
     let mut exit = Exit::Finished;
@@ -211,11 +242,17 @@ fn run<I: Interp, C: Composite>(
         let i = r[0] as usize + r[1] as usize * g.sy + r[2] as usize * g.sz + g.base;
         // SAFETY: b lies in the core, so each local coordinate is at most halo + core − 1 and
         // i + sz + sy + 1 ≤ (px−1) + (py−1)·px + (pz−1)·px·py < px·py·pz ≤ data.len().
-        let q = unsafe { I::at(data, i, g.sy, g.sz, [p[0] & MASK, p[1] & MASK, p[2] & MASK]) };
+        let w = [p[0] & MASK, p[1] & MASK, p[2] & MASK];
+        // Counts every sample visited, interpolated or skipped.
+        local.samples += 1;
+        let Some(q) = (unsafe { I::at(data, i, g.sy, g.sz, w, zero_max) }) else {
+            // Exactly transparent: adding it would change no bit of the ray's state.
+            k += 1;
+            continue;
+        };
         // max/min rather than clamp: a NaN value (f32 volumes) must become 0, not NaN.
         #[allow(clippy::manual_clamp)]
         let s = (q * scale + bias).max(0.0).min(1.0);
-        local.samples += 1;
         k += 1;
         if op.add(&mut local, s) {
             k = ray.k_end;
@@ -423,7 +460,6 @@ fn run_v<I: VariantInterp, C: Composite, const FL: bool, const GA: bool>(
         let q = if FL { I::float(n, w) } else { I::fixed(n, w) };
         #[allow(clippy::manual_clamp)]
         let s = (q * scale + bias).max(0.0).min(1.0);
-        local.samples += 1;
         k += 1;
         if op.add(&mut local, s) {
             k = ray.k_end;

@@ -85,6 +85,11 @@ pub struct Shader {
     /// The range and function this shader was built from (for reference and reporting).
     pub range: ValueRange,
     pub grey: bool,
+    /// Integer voxels: the largest raw value `v` such that every sample whose eight corners
+    /// are all at most `v` is exactly transparent ([`Shader::transparent`] over
+    /// `[type minimum, v]`); the kernel skips such samples without interpolating them.
+    /// `i32::MIN` when no value qualifies (and for f32 voxels).
+    pub zero_max: i32,
 }
 
 impl Shader {
@@ -118,13 +123,16 @@ impl Shader {
             },
         };
         let grey = !matches!(shade, Shade::TableRgb(_));
-        Ok(Shader {
+        let mut shader = Shader {
             shade,
             scale: scale as f32,
             bias: bias as f32,
             range,
             grey,
-        })
+            zero_max: i32::MIN,
+        };
+        shader.zero_max = shader.find_zero_max(ty);
+        Ok(shader)
     }
 
     /// Whether every sample interpolated from voxels in `[vmin, vmax]` is fully transparent,
@@ -159,6 +167,34 @@ impl Shader {
                 l.entries[i0..=i1].iter().all(|e| *e == [0.0; 4])
             }
         }
+    }
+
+    /// Binary search for [`Shader::zero_max`]: transparency of `[type min, v]` is monotone in
+    /// `v` (a larger range is a superset).
+    fn find_zero_max(&self, ty: VoxelType) -> i32 {
+        let (lo, hi) = match ty {
+            VoxelType::U8 => (0i32, 255i32),
+            VoxelType::U16 => (0, 65535),
+            VoxelType::I16 => (-32768, 32767),
+            VoxelType::F32 => return i32::MIN,
+        };
+        let ok = |v: i32| self.transparent(lo as f64, v as f64, ty);
+        if !ok(lo) {
+            return i32::MIN;
+        }
+        let (mut good, mut bad) = (lo, hi + 1);
+        if ok(hi) {
+            return hi;
+        }
+        while bad - good > 1 {
+            let mid = good + (bad - good) / 2;
+            if ok(mid) {
+                good = mid;
+            } else {
+                bad = mid;
+            }
+        }
+        good
     }
 
     /// Channels of the image this shader produces: 1 (grey, MIP) or 4 (RGBA).
