@@ -295,7 +295,7 @@ pub fn sparse_rays(grid: &BrickGrid, view: &View) -> SparseRays {
     let rays = positions
         .iter()
         .map(|&[x, y]| {
-            let (o, dir) = world_ray_at(view, x, y);
+            let (o, dir) = view.world_ray_at(x, y);
             Ray::new(o, dir, delta, view.spacing, view.dims, k_max)
         })
         .collect();
@@ -306,31 +306,6 @@ pub fn sparse_rays(grid: &BrickGrid, view: &View) -> SparseRays {
         rows,
         positions,
         rays,
-    }
-}
-
-/// `View::world_ray` at image-plane position `(x, y)` in pixel coordinates (pixel centres at
-/// `px + 0.5`): the same expressions, evaluated in the same order.
-fn world_ray_at(view: &View, x: f64, y: f64) -> ([f64; 3], [f64; 3]) {
-    let w = view.width as f64;
-    let h = view.height as f64;
-    let a = x - w / 2.0;
-    let b = h / 2.0 - y;
-    match view.eye {
-        None => {
-            let o = add(
-                add(view.centre, scale(view.r, a * view.pixel)),
-                sub(scale(view.u, b * view.pixel), scale(view.d, view.radius)),
-            );
-            (o, view.d)
-        }
-        Some(eye) => {
-            let dir = normalize(add(
-                view.d,
-                add(scale(view.r, a * view.pixel), scale(view.u, b * view.pixel)),
-            ));
-            (eye, dir)
-        }
     }
 }
 
@@ -636,17 +611,8 @@ type V3 = [f64; 3];
 fn sub(a: V3, b: V3) -> V3 {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
-fn add(a: V3, b: V3) -> V3 {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-fn scale(a: V3, s: f64) -> V3 {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
 fn norm(a: V3) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
-fn normalize(a: V3) -> V3 {
-    scale(a, 1.0 / norm(a))
 }
 
 #[cfg(test)]

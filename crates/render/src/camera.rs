@@ -192,10 +192,17 @@ impl Camera {
 impl View {
     /// World-space origin and unit direction of pixel (px, py)'s ray.
     pub fn world_ray(&self, px: u32, py: u32) -> (V3, V3) {
+        self.world_ray_at(px as f64 + 0.5, py as f64 + 0.5)
+    }
+
+    /// World-space ray through image-plane position `(x, y)` in pixel units (pixel centres at
+    /// `px + 0.5`), so sparse rays between pixels (the prefetch traversal) use exactly the
+    /// camera's expressions.
+    pub fn world_ray_at(&self, x: f64, y: f64) -> (V3, V3) {
         let w = self.width as f64;
         let h = self.height as f64;
-        let a = (px as f64 + 0.5) - w / 2.0;
-        let b = h / 2.0 - (py as f64 + 0.5);
+        let a = x - w / 2.0;
+        let b = h / 2.0 - y;
         match self.eye {
             None => {
                 let o = add(
