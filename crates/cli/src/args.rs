@@ -122,6 +122,10 @@ pub struct ViewArgs {
     /// Compositing.
     #[arg(long, value_enum, default_value_t = CompositingArg::Ea)]
     pub compositing: CompositingArg,
+    /// Ray-marching kernel: auto (the widest SIMD this CPU has), scalar, avx2 (8 rays per
+    /// packet) or avx512 (16). Images are bit-identical whichever runs.
+    #[arg(long, default_value = "auto", value_name = "auto|scalar|avx2|avx512")]
+    pub kernel: String,
 }
 
 #[derive(Args, Debug)]
@@ -274,10 +278,17 @@ pub struct BenchKernelArgs {
     /// Brick size.
     #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK)]
     pub brick: u32,
-    /// Comma-separated volume sizes of generated phantoms (the embryo is added when
-    /// ../shared/data is found).
+    /// Comma-separated volume sizes of generated phantoms (the embryo and CThead are added
+    /// when ../shared/data is found).
     #[arg(long, default_value = "128,256,512")]
     pub phantoms: String,
+    /// Voxel types of the generated phantoms, comma-separated (u8, u16, i16).
+    #[arg(long, default_value = "u8")]
+    pub types: String,
+    /// Kernels to compare, comma-separated: scalar, avx2, avx512, auto (those this CPU cannot
+    /// run are skipped with a note).
+    #[arg(long, default_value = "scalar,avx2,avx512")]
+    pub kernels: String,
     /// Directory with volumes.json (default: ../shared/data if present).
     #[arg(long)]
     pub data: Option<PathBuf>,

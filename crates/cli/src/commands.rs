@@ -11,7 +11,7 @@ use brickcast_exec::{
     open_with, render, render_cancellable, ExecError, IoOptions, Mode, PrefetchOrder, RenderOptions,
 };
 use brickcast_render::{
-    Camera, Compositing, Image, Projection, TransferFunction, ValueRange, NAMED_MAPS,
+    Camera, Compositing, Image, Projection, Simd, TransferFunction, ValueRange, NAMED_MAPS,
 };
 use brickcast_store::input::{self, RawOptions};
 use brickcast_store::{
@@ -242,8 +242,18 @@ fn render_options(v: &ViewArgs, threads: usize, mode: &str) -> Result<RenderOpti
         },
         threads,
         mode: mode.parse::<Mode>().map_err(|e| anyhow!("--mode: {e}"))?,
+        simd: parse_kernel(&v.kernel)?,
         ..RenderOptions::default()
     })
+}
+
+/// A `--kernel` value the CPU can run.
+fn parse_kernel(s: &str) -> Result<Simd> {
+    let k = s.parse::<Simd>().map_err(|e| anyhow!("--kernel: {e}"))?;
+    if !k.available() {
+        bail!("--kernel {s}: this CPU does not support it (try auto or scalar)");
+    }
+    Ok(k)
 }
 
 /// A progress bar on a terminal, nothing when stderr is piped.
@@ -601,9 +611,35 @@ fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
     };
     println!("machine: {}", machine_description());
     println!(
-        "command: brickcast bench kernel --runs {} --size {} --brick {}",
-        a.runs, a.size, a.brick
+        "command: brickcast bench kernel --runs {} --size {} --brick {} --phantoms {} --types {} --kernels {}",
+        a.runs, a.size, a.brick, a.phantoms, a.types, a.kernels
     );
+    let mut kernels = Vec::new();
+    for k in a.kernels.split(',').filter(|s| !s.trim().is_empty()) {
+        let k = k
+            .trim()
+            .parse::<Simd>()
+            .map_err(|e| anyhow!("--kernels: {e}"))?;
+        if k.available() {
+            kernels.push(k);
+        } else {
+            println!(
+                "(kernel {} is not supported by this CPU: skipped)",
+                k.name()
+            );
+        }
+    }
+    if kernels.is_empty() {
+        bail!("--kernels {}: none of them runs on this CPU", a.kernels);
+    }
+    let mut types = Vec::new();
+    for t in a.types.split(',').filter(|s| !s.trim().is_empty()) {
+        types.push(
+            t.trim()
+                .parse::<VoxelType>()
+                .map_err(|e| anyhow!("--types: {e}"))?,
+        );
+    }
     println!(
         "memory-resident render time only; median and min–max over {} runs after 1 warm-up",
         a.runs
@@ -618,10 +654,14 @@ fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
             .trim()
             .parse()
             .map_err(|_| anyhow!("--phantoms: `{n}` is not a size"))?;
-        volumes.push((
-            format!("phantom{n}"),
-            Box::new(Phantom::new([n; 3], VoxelType::U8, 1)),
-        ));
+        for &ty in &types {
+            let name = if ty == VoxelType::U8 {
+                format!("phantom{n}")
+            } else {
+                format!("phantom{n}-{ty}")
+            };
+            volumes.push((name, Box::new(Phantom::new([n; 3], ty, 1))));
+        }
     }
     match shared_data_dir(a.data) {
         Some(d) => {
@@ -632,34 +672,42 @@ fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
             };
             let src = input::open_raw(&d.join("raw/embryo_256x256x256_uint8.raw"), &raw)?;
             volumes.insert(1.min(volumes.len()), ("embryo".into(), Box::new(src)));
+            let raw = RawOptions {
+                dims: Some([256, 256, 113]),
+                voxel_type: Some(VoxelType::U16),
+                spacing: Some([1.0, 1.0, 2.0]),
+                ..RawOptions::default()
+            };
+            let src = input::open_raw(&d.join("raw/cthead_256x256x113_uint16.raw"), &raw)?;
+            volumes.insert(2.min(volumes.len()), ("cthead".into(), Box::new(src)));
         }
         None => println!("(../shared/data not found: the embryo volume is skipped)"),
     }
     let views = [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0]];
     let mut rows: Vec<KernelRow> = Vec::new();
     println!(
-        "{:<12} {:>13} {:>6} {:>9} {:>7} {:>12} {:>22}",
-        "volume", "dims", "brick", "view", "threads", "render s", "Msamples/s/thread"
+        "{:<14} {:>13} {:>6} {:>9} {:>7} {:>7} {:>12} {:>22}",
+        "volume", "dims", "brick", "view", "kernel", "threads", "render s", "Msamples/s/thread"
     );
     for (name, mut src) in volumes {
         let store = brick_in_memory(&name, &mut src, opts)?;
-        for &t in &thread_counts {
-            for r in bench_kernel(
-                &name,
-                &store,
-                &views,
-                a.size,
-                t,
-                a.runs,
-                &RenderOptions::default(),
-            )? {
+        for (&t, &k) in thread_counts
+            .iter()
+            .flat_map(|t| kernels.iter().map(move |k| (t, k)))
+        {
+            let base = RenderOptions {
+                simd: k,
+                ..RenderOptions::default()
+            };
+            for r in bench_kernel(&name, &store, &views, a.size, t, a.runs, &base)? {
                 let d = r.dims;
                 println!(
-                    "{:<12} {:>13} {:>6} {:>9} {:>7} {:>12.4} {:>8.1} ({:.1}–{:.1})",
+                    "{:<14} {:>13} {:>6} {:>9} {:>7} {:>7} {:>12.4} {:>8.1} ({:.1}–{:.1})",
                     r.volume,
                     format!("{}x{}x{}", d[0], d[1], d[2]),
                     r.brick,
                     format!("{},{},{}", r.view[0], r.view[1], r.view[2]),
+                    r.kernel,
                     r.threads,
                     r.seconds.median,
                     r.msamples_per_s_per_thread.median,

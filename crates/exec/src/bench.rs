@@ -52,6 +52,8 @@ pub struct KernelRow {
     pub width: u32,
     pub height: u32,
     pub threads: usize,
+    /// The kernel that ran (`scalar`, `avx2`, `avx512`).
+    pub kernel: String,
     pub samples: u64,
     /// Render seconds per run.
     pub seconds: Summary,
@@ -132,6 +134,7 @@ pub fn bench_kernel(
             width: size,
             height: size,
             threads,
+            kernel: shader.simd.resolve().name().into(),
             samples,
             seconds: Summary::of(&secs),
             msamples_per_s_per_thread: Summary::of(&rates),

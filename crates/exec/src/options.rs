@@ -1,6 +1,8 @@
 //! What to render and how: plain data, so the CLI and later the Python bindings fill it alike.
 
-use brickcast_render::{Camera, Compositing, RenderError, Shader, TransferFunction, ValueRange};
+use brickcast_render::{
+    Camera, Compositing, RenderError, Shader, Simd, TransferFunction, ValueRange,
+};
 use brickcast_store::Header;
 
 use crate::order::PrefetchOrder;
@@ -67,6 +69,9 @@ pub struct RenderOptions {
     /// move past them and the overlapped modes never read them. Exact: images are identical
     /// with and without.
     pub skip_empty: bool,
+    /// Which kernel marches rays: scalar, or SIMD packets of 8 (AVX2) or 16 (AVX-512) rays.
+    /// Images are bit-identical whichever runs; `Auto` picks the widest the CPU supports.
+    pub simd: Simd,
 }
 
 /// Reader threads used when none are given: enough to keep a few reads in flight.
@@ -86,6 +91,7 @@ impl Default for RenderOptions {
             memory: None,
             readers: DEFAULT_READERS,
             skip_empty: true,
+            simd: Simd::Auto,
         }
     }
 }
@@ -99,13 +105,15 @@ impl RenderOptions {
 
     /// The kernel's shader for a store with this header.
     pub fn shader_for(&self, h: &Header) -> Result<Shader, RenderError> {
-        Shader::new(
+        let mut shader = Shader::new(
             &self.transfer,
             self.range_for(h),
             self.compositing,
             self.camera.step,
             h.voxel_type,
-        )
+        )?;
+        shader.simd = self.simd;
+        Ok(shader)
     }
 
     /// Per brick: whether it is transparent under this request's shader (all false when

@@ -36,18 +36,18 @@ pub enum Exit {
 
 /// Brick geometry in the kernel's terms.
 #[derive(Clone, Copy, Debug)]
-struct Geo {
-    lo: [i32; 3],
-    core: [u32; 3],
+pub(crate) struct Geo {
+    pub(crate) lo: [i32; 3],
+    pub(crate) core: [u32; 3],
     /// Address of the first core voxel: `halo·(1 + sy + sz)`.
-    base: usize,
-    sy: usize,
-    sz: usize,
-    len: usize,
+    pub(crate) base: usize,
+    pub(crate) sy: usize,
+    pub(crate) sz: usize,
+    pub(crate) len: usize,
 }
 
 impl Geo {
-    fn of(b: &Brick) -> Geo {
+    pub(crate) fn of(b: &Brick) -> Geo {
         let sy = b.bbox.padded[0] as usize;
         let sz = (b.bbox.padded[0] * b.bbox.padded[1]) as usize;
         Geo {

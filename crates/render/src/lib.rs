@@ -46,6 +46,7 @@ mod camera;
 mod error;
 mod image;
 mod kernel;
+mod packet;
 mod ray;
 mod resident;
 mod shader;
@@ -58,6 +59,7 @@ pub use kernel::{
     advance_variant, march, march_variant, render_resident_variant, value_shift, Exit,
     KernelVariant,
 };
+pub use packet::{advance_all, march_group, Scratch, Simd, Tracked};
 pub use ray::{Ray, RayState, POS_BITS, POS_ONE, TERMINATION_ALPHA};
 pub use resident::{
     advance, owner_index, render_resident, render_resident_cancellable, skip_brick, store_pixel,

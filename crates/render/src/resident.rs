@@ -9,6 +9,7 @@ use rayon::prelude::*;
 use crate::camera::View;
 use crate::image::Image;
 use crate::kernel::{march, Exit};
+use crate::packet::{advance_all, Scratch, Tracked};
 use crate::ray::{Ray, RayState};
 use crate::shader::Shader;
 
@@ -178,18 +179,16 @@ pub fn render_resident_cancellable(
             if cancel.load(Ordering::Relaxed) {
                 return (buf, counters, missing);
             }
-            for py in 0..th {
-                for px in 0..tw {
-                    let ray = view.ray(x0 + px, y0 + py);
-                    let mut st = RayState::new(&ray);
-                    if let Some(m) = advance(&ray, &mut st, grid, bricks, shader) {
-                        missing.push(m);
-                    }
-                    counters.rays += 1;
-                    counters.samples += st.samples as u64;
-                    let o = (py * tw + px) as usize * ch;
-                    store_pixel(&mut buf[o..o + ch], &st, shader);
-                }
+            let mut items: Vec<Tracked> = (0..th)
+                .flat_map(|py| (0..tw).map(move |px| (px, py)))
+                .map(|(px, py)| Tracked::new(view.ray(x0 + px, y0 + py)))
+                .collect();
+            advance_all(&mut items, grid, bricks, shader, &mut Scratch::default());
+            for (o, t) in items.iter().enumerate() {
+                missing.extend(t.next);
+                counters.rays += 1;
+                counters.samples += t.st.samples as u64;
+                store_pixel(&mut buf[o * ch..(o + 1) * ch], &t.st, shader);
             }
             (buf, counters, missing)
         })

@@ -5,6 +5,7 @@ use brickcast_store::VoxelType;
 
 use crate::error::RenderError;
 use crate::kernel::value_shift;
+use crate::packet::Simd;
 use crate::ray::{RayState, TERMINATION_ALPHA};
 use crate::transfer::{Compositing, TransferFunction, ValueRange};
 
@@ -90,6 +91,8 @@ pub struct Shader {
     /// `[type minimum, v]`); the kernel skips such samples without interpolating them.
     /// `i32::MIN` when no value qualifies (and for f32 voxels).
     pub zero_max: i32,
+    /// Which kernel marches rays (bit-identical images whichever runs).
+    pub simd: Simd,
 }
 
 impl Shader {
@@ -130,6 +133,7 @@ impl Shader {
             range,
             grey,
             zero_max: i32::MIN,
+            simd: Simd::Auto,
         };
         shader.zero_max = shader.find_zero_max(ty);
         Ok(shader)

@@ -1,0 +1,746 @@
+//! The SIMD packet kernel: many rays through one brick at once, one ray per vector lane.
+//!
+//! A brick is marched by a packet of 8 (AVX2) or 16 (AVX-512) lanes. Each lane holds its own
+//! ray and its own sample index, so lanes never need to stay in lockstep: when a lane's ray
+//! leaves the brick, finishes or becomes opaque, the lane is written back and refilled with the
+//! next ray waiting on the brick. Rays therefore travel brick by brick ([`advance_all`]), which
+//! is how the data-driven mode already schedules them.
+//!
+//! **Exactness.** Every lane performs, in order, the same IEEE-754 single-precision and 32-bit
+//! integer operations as the scalar kernel ([`crate::march`]): the position `o + k·d` (no fused
+//! multiply-add), the 24.8 conversion, the fixed-point trilinear interpolation, `s`, the table
+//! lookup and the compositing step. Vector `add/mul/max/min` round exactly like scalar ones, so
+//! images are bit-identical to the scalar kernel. Lanes whose eight corners are all at most
+//! [`Shader::zero_max`] are composited anyway when other lanes need the packet: such a sample
+//! adds exactly zero (that is what `zero_max` means), so the state is unchanged bit for bit.
+//!
+//! **Loads.** Neighbours come from 32-bit gathers that fetch two x-adjacent voxels at once: for
+//! 16-bit voxels the four bytes at voxel `i` hold `v[i]` and `v[i+1]`; for 8-bit voxels the
+//! gather starts two bytes early (`i − 2`, so it never reads past the brick's last voxel) and
+//! `v[i]`, `v[i+1]` are its upper two bytes. Four gathers give the eight corners. Bricks without
+//! a halo (`i − 2` could precede the data) and `f32` volumes use the scalar kernel.
+
+use brickcast_store::{Brick, BrickData, BrickGrid};
+
+use crate::kernel::{march, Exit, Geo};
+use crate::ray::{Ray, RayState};
+use crate::resident::{owner_index, skip_brick, BrickSet};
+use crate::shader::{Shade, Shader};
+
+/// Which kernel marches rays: the closed set of instruction sets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Simd {
+    /// The best this CPU supports.
+    #[default]
+    Auto,
+    /// One ray at a time ([`crate::march`]); the reference for the others.
+    Scalar,
+    /// Packets of 8 rays (x86-64 AVX2).
+    Avx2,
+    /// Packets of 16 rays (x86-64 AVX-512F).
+    Avx512,
+}
+
+impl Simd {
+    /// Whether this CPU can run the kernel.
+    pub fn available(self) -> bool {
+        match self {
+            Simd::Auto | Simd::Scalar => true,
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The kernel that actually runs: `Auto` becomes the widest available one; an explicit
+    /// choice this CPU cannot run falls back to `Scalar` (never to undefined behaviour).
+    pub fn resolve(self) -> Simd {
+        match self {
+            Simd::Auto => [Simd::Avx512, Simd::Avx2]
+                .into_iter()
+                .find(|s| s.available())
+                .unwrap_or(Simd::Scalar),
+            s if s.available() => s,
+            _ => Simd::Scalar,
+        }
+    }
+
+    /// Rays per packet.
+    pub fn lanes(self) -> usize {
+        match self.resolve() {
+            Simd::Avx512 => 16,
+            Simd::Avx2 => 8,
+            _ => 1,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Simd::Auto => "auto",
+            Simd::Scalar => "scalar",
+            Simd::Avx2 => "avx2",
+            Simd::Avx512 => "avx512",
+        }
+    }
+}
+
+impl std::str::FromStr for Simd {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Simd::Auto),
+            "scalar" => Ok(Simd::Scalar),
+            "avx2" => Ok(Simd::Avx2),
+            "avx512" => Ok(Simd::Avx512),
+            o => Err(format!(
+                "unknown kernel `{o}` (expected auto, scalar, avx2 or avx512)"
+            )),
+        }
+    }
+}
+
+/// A ray being advanced by [`advance_all`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tracked {
+    pub ray: Ray,
+    pub st: RayState,
+    /// After [`advance_all`]: the non-resident brick the ray needs next, or `None` when it has
+    /// finished.
+    pub next: Option<u64>,
+}
+
+impl Tracked {
+    pub fn new(ray: Ray) -> Tracked {
+        Tracked {
+            st: RayState::new(&ray),
+            ray,
+            next: None,
+        }
+    }
+}
+
+/// Reusable buffers of [`advance_all`] (so a hot loop allocates nothing).
+#[derive(Debug, Default)]
+pub struct Scratch {
+    pending: Vec<u32>,
+    rest: Vec<u32>,
+    group: Vec<u32>,
+    exits: Vec<(u32, Exit)>,
+}
+
+/// The brick a ray needs from brick `b` on, moving it past transparent bricks; `None` when it
+/// has no samples left.
+fn resolve(
+    t: &mut Tracked,
+    grid: &BrickGrid,
+    bricks: &(impl BrickSet + ?Sized),
+    mut b: u64,
+) -> Option<u64> {
+    while bricks.transparent(b) {
+        b = skip_brick(&t.ray, &mut t.st, grid, b)?;
+    }
+    Some(b)
+}
+
+/// Advances every ray in `items` through resident bricks until it finishes or needs a brick
+/// that is not resident, like [`crate::advance`] on each ray (and with bit-identical results),
+/// but brick by brick so that each brick is marched by packets of rays.
+pub fn advance_all(
+    items: &mut [Tracked],
+    grid: &BrickGrid,
+    bricks: &(impl BrickSet + ?Sized),
+    shader: &Shader,
+    scratch: &mut Scratch,
+) {
+    let Scratch {
+        pending,
+        rest,
+        group,
+        exits,
+    } = scratch;
+    pending.clear();
+    for (i, t) in items.iter_mut().enumerate() {
+        t.next = if t.st.finished(&t.ray) {
+            None
+        } else {
+            let p = t.ray.fixed(t.st.k);
+            let b = owner_index(grid, [p[0] >> 8, p[1] >> 8, p[2] >> 8]);
+            resolve(t, grid, bricks, b)
+        };
+        if let Some(b) = t.next {
+            if bricks.brick(b).is_some() {
+                pending.push(i as u32);
+            }
+        }
+    }
+    while let Some(&first) = pending.first() {
+        let Some(b) = items[first as usize].next else {
+            unreachable!("pending rays need a brick")
+        };
+        group.clear();
+        rest.clear();
+        for &i in pending.iter() {
+            if items[i as usize].next == Some(b) {
+                group.push(i);
+            } else {
+                rest.push(i);
+            }
+        }
+        let Some(brick) = bricks.brick(b) else {
+            unreachable!("pending rays need a resident brick")
+        };
+        exits.clear();
+        march_group(items, group, brick, shader, exits);
+        for &(i, e) in exits.iter() {
+            let t = &mut items[i as usize];
+            t.next = match e {
+                Exit::Finished => None,
+                Exit::Leave(v) => resolve(t, grid, bricks, owner_index(grid, v)),
+            };
+            if let Some(nb) = t.next {
+                if bricks.brick(nb).is_some() {
+                    rest.push(i);
+                }
+            }
+        }
+        std::mem::swap(pending, rest);
+    }
+}
+
+/// Marches the rays `ids` through brick `b`, pushing `(id, exit)` for each as it leaves.
+pub fn march_group(
+    items: &mut [Tracked],
+    ids: &[u32],
+    b: &Brick,
+    shader: &Shader,
+    exits: &mut Vec<(u32, Exit)>,
+) {
+    let simd = shader.simd.resolve();
+    // The 8-bit gather reads from two bytes before the base voxel, which a halo provides.
+    let packet = simd != Simd::Scalar && b.halo >= 1 && ids.len() > 1;
+    #[cfg(target_arch = "x86_64")]
+    if packet {
+        if let Some(()) = x86::march(simd, items, ids, b, shader, exits) {
+            return;
+        }
+    }
+    let _ = packet;
+    for &i in ids {
+        let t = &mut items[i as usize];
+        let e = march(&t.ray, &mut t.st, b, shader);
+        exits.push((i, e));
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::*;
+
+    /// Voxel type codes of the packet kernels' const parameter.
+    const U8: u8 = 0;
+    const U16: u8 = 1;
+    const I16: u8 = 2;
+    /// Shade codes.
+    const LINEAR: u8 = 0;
+    const TGREY: u8 = 1;
+    const TRGB: u8 = 2;
+    const MIP: u8 = 3;
+
+    /// Runs the packet kernel for `simd` (which the CPU supports); `None` when the brick's
+    /// voxel type has no packet kernel.
+    pub(super) fn march(
+        simd: Simd,
+        items: &mut [Tracked],
+        ids: &[u32],
+        b: &Brick,
+        shader: &Shader,
+        exits: &mut Vec<(u32, Exit)>,
+    ) -> Option<()> {
+        let g = Geo::of(b);
+        let (ptr, len, ty) = match &b.data {
+            BrickData::U8(d) => (d.as_ptr(), d.len(), U8),
+            BrickData::U16(d) => (d.as_ptr().cast::<u8>(), d.len(), U16),
+            BrickData::I16(d) => (d.as_ptr().cast::<u8>(), d.len(), I16),
+            BrickData::F32(_) => return None,
+        };
+        // The addressing stays inside the padded box only if the data fills it.
+        assert!(len >= g.len, "brick data shorter than its padded box");
+        let (sh, lut) = match &shader.shade {
+            Shade::LinearGrey => (LINEAR, std::ptr::null()),
+            Shade::TableGrey(l) => (TGREY, l.entries.as_ptr().cast::<f32>()),
+            Shade::TableRgb(l) => (TRGB, l.entries.as_ptr().cast::<f32>()),
+            Shade::Mip => (MIP, std::ptr::null()),
+        };
+        let k = Kernel {
+            data: ptr,
+            g,
+            scale: shader.scale,
+            bias: shader.bias,
+            zero_max: shader.zero_max,
+            lut,
+        };
+        macro_rules! go {
+            ($m:ident) => {
+                match (ty, sh) {
+                    (U8, LINEAR) => $m::run::<U8, LINEAR>(&k, items, ids, exits),
+                    (U8, TGREY) => $m::run::<U8, TGREY>(&k, items, ids, exits),
+                    (U8, TRGB) => $m::run::<U8, TRGB>(&k, items, ids, exits),
+                    (U8, _) => $m::run::<U8, MIP>(&k, items, ids, exits),
+                    (U16, LINEAR) => $m::run::<U16, LINEAR>(&k, items, ids, exits),
+                    (U16, TGREY) => $m::run::<U16, TGREY>(&k, items, ids, exits),
+                    (U16, TRGB) => $m::run::<U16, TRGB>(&k, items, ids, exits),
+                    (U16, _) => $m::run::<U16, MIP>(&k, items, ids, exits),
+                    (_, LINEAR) => $m::run::<I16, LINEAR>(&k, items, ids, exits),
+                    (_, TGREY) => $m::run::<I16, TGREY>(&k, items, ids, exits),
+                    (_, TRGB) => $m::run::<I16, TRGB>(&k, items, ids, exits),
+                    (_, _) => $m::run::<I16, MIP>(&k, items, ids, exits),
+                }
+            };
+        }
+        // SAFETY: `simd` was resolved against the running CPU (Simd::resolve), so the target
+        // features the kernels are compiled for are present; `k` describes a brick whose data
+        // fills its padded box (asserted above) and whose halo is at least 1 (checked by the
+        // caller), and `lut` points at the shader's table (LUT_SIZE + 1 entries) when a table
+        // shade is used.
+        unsafe {
+            match simd {
+                Simd::Avx512 => go!(avx512),
+                _ => go!(avx2),
+            }
+        }
+        Some(())
+    }
+
+    /// What the packet kernels need from the brick and the shader.
+    pub(super) struct Kernel {
+        pub data: *const u8,
+        pub g: Geo,
+        pub scale: f32,
+        pub bias: f32,
+        pub zero_max: i32,
+        pub lut: *const f32,
+    }
+
+    /// The packet kernel, written once over a small set of lane primitives (`F` f32 lanes, `I`
+    /// i32 lanes, `M` lane masks) that each instruction-set module defines.
+    macro_rules! packet_kernel {
+        ($feat:literal) => {
+            /// # Safety
+            /// The CPU supports the module's target features; `k.data` holds the brick's padded
+            /// box (at least `k.g.len` voxels) and the brick has a halo ≥ 1; `k.lut` points at
+            /// `LUT_SIZE + 1` entries of four f32 for the table shades.
+            #[target_feature(enable = $feat)]
+            pub(super) unsafe fn run<const TY: u8, const SH: u8>(
+                k: &Kernel,
+                items: &mut [Tracked],
+                ids: &[u32],
+                exits: &mut Vec<(u32, Exit)>,
+            ) {
+                use crate::ray::TERMINATION_ALPHA;
+                use crate::shader::LUT_SIZE;
+                let g = &k.g;
+                // Lane state between runs of the inner loop.
+                let mut ox = [0f32; N];
+                let mut oy = [0f32; N];
+                let mut oz = [0f32; N];
+                let mut dx = [0f32; N];
+                let mut dy = [0f32; N];
+                let mut dz = [0f32; N];
+                let mut kk = [0i32; N];
+                let mut ke = [0i32; N];
+                let mut k0 = [0i32; N];
+                let mut c0 = [0f32; N];
+                let mut c1 = [0f32; N];
+                let mut c2 = [0f32; N];
+                let mut al = [0f32; N];
+                let mut mx = [0f32; N];
+                let mut bx = [0i32; N];
+                let mut by = [0i32; N];
+                let mut bz = [0i32; N];
+                let mut id = [0u32; N];
+                let mut valid: u32 = 0;
+                let mut next = 0usize;
+                macro_rules! fill {
+                    ($j:expr) => {
+                        let j = $j;
+                        if next < ids.len() {
+                            let t = &items[ids[next] as usize];
+                            id[j] = ids[next];
+                            next += 1;
+                            ox[j] = t.ray.o[0];
+                            oy[j] = t.ray.o[1];
+                            oz[j] = t.ray.o[2];
+                            dx[j] = t.ray.d[0];
+                            dy[j] = t.ray.d[1];
+                            dz[j] = t.ray.d[2];
+                            kk[j] = t.st.k as i32;
+                            ke[j] = t.ray.k_end as i32;
+                            k0[j] = t.st.k as i32;
+                            c0[j] = t.st.c[0];
+                            c1[j] = t.st.c[1];
+                            c2[j] = t.st.c[2];
+                            al[j] = t.st.a;
+                            mx[j] = t.st.max;
+                            valid |= 1 << j;
+                        } else {
+                            kk[j] = 0;
+                            ke[j] = 0;
+                            valid &= !(1u32 << j);
+                        }
+                    };
+                }
+                for j in 0..N {
+                    fill!(j);
+                }
+                let lo = [isplat(g.lo[0]), isplat(g.lo[1]), isplat(g.lo[2])];
+                let core = [
+                    isplat(g.core[0] as i32),
+                    isplat(g.core[1] as i32),
+                    isplat(g.core[2] as i32),
+                ];
+                let (sy, sz) = (isplat(g.sy as i32), isplat(g.sz as i32));
+                let base = isplat(g.base as i32);
+                // Gather offsets of the rows (y, z) = 00, 10, 01, 11, in elements of the gather
+                // scale: bytes for u8 (starting two bytes early), voxels for 16-bit types.
+                let early = if TY == U8 { -2 } else { 0 };
+                let off = [
+                    isplat(early),
+                    isplat(g.sy as i32 + early),
+                    isplat(g.sz as i32 + early),
+                    isplat((g.sy + g.sz) as i32 + early),
+                ];
+                let f256 = fsplat(256.0);
+                let half = fsplat(0.5);
+                let wmask = isplat(255);
+                let scale = fsplat(k.scale);
+                let bias = fsplat(k.bias);
+                let zero = fsplat(0.0);
+                let one = fsplat(1.0);
+                let ta = fsplat(TERMINATION_ALPHA);
+                let one_i = isplat(1);
+                let zmax = isplat(k.zero_max);
+                let lut_n = fsplat(LUT_SIZE as f32);
+                let lut_last = isplat(LUT_SIZE as i32 - 1);
+                let data = k.data;
+                while valid != 0 {
+                    let (vox, voy, voz) = (fload(&ox), fload(&oy), fload(&oz));
+                    let (vdx, vdy, vdz) = (fload(&dx), fload(&dy), fload(&dz));
+                    let mut vk = iload(&kk);
+                    let vke = iload(&ke);
+                    let (mut v0, mut v1, mut v2) = (fload(&c0), fload(&c1), fload(&c2));
+                    let (mut va, mut vmx) = (fload(&al), fload(&mx));
+                    let vm = mfrom(valid);
+                    let events;
+                    let term_bits;
+                    loop {
+                        let kf = cvt(vk);
+                        let qx = cvtt(fadd(fmul(fadd(vox, fmul(kf, vdx)), f256), half));
+                        let qy = cvtt(fadd(fmul(fadd(voy, fmul(kf, vdy)), f256), half));
+                        let qz = cvtt(fadd(fmul(fadd(voz, fmul(kf, vdz)), f256), half));
+                        let (ex, ey, ez) = (srai8(qx), srai8(qy), srai8(qz));
+                        let rx = isub(ex, lo[0]);
+                        let ry = isub(ey, lo[1]);
+                        let rz = isub(ez, lo[2]);
+                        let inside =
+                            mand(mand(ltu(rx, core[0]), ltu(ry, core[1])), ltu(rz, core[2]));
+                        let live = mand(mand(inside, lti(vk, vke)), vm);
+                        let lb = mbits(live);
+                        let mut term = 0u32;
+                        if lb != 0 {
+                            let i = iadd(iadd(rx, imul(ry, sy)), iadd(imul(rz, sz), base));
+                            // Lanes without a sample read the brick's first core voxel.
+                            let i = iblend(live, base, i);
+                            let (wx, wy, wz) = (iand(qx, wmask), iand(qy, wmask), iand(qz, wmask));
+                            let g0 = gather::<TY>(data, iadd(i, off[0]));
+                            let g1 = gather::<TY>(data, iadd(i, off[1]));
+                            let g2 = gather::<TY>(data, iadd(i, off[2]));
+                            let g3 = gather::<TY>(data, iadd(i, off[3]));
+                            let (n0, n1) = split::<TY>(g0);
+                            let (n2, n3) = split::<TY>(g1);
+                            let (n4, n5) = split::<TY>(g2);
+                            let (n6, n7) = split::<TY>(g3);
+                            let m = imax(
+                                imax(imax(n0, n1), imax(n2, n3)),
+                                imax(imax(n4, n5), imax(n6, n7)),
+                            );
+                            // Only when some lane's sample can contribute (see the module doc).
+                            if mbits(mand(live, igt(m, zmax))) != 0 {
+                                let (c00, c10, c01, c11) = if TY == U8 {
+                                    (
+                                        iadd(slli8(n0), imul(isub(n1, n0), wx)),
+                                        iadd(slli8(n2), imul(isub(n3, n2), wx)),
+                                        iadd(slli8(n4), imul(isub(n5, n4), wx)),
+                                        iadd(slli8(n6), imul(isub(n7, n6), wx)),
+                                    )
+                                } else {
+                                    (
+                                        iadd(slli6(n0), srai2(imul(isub(n1, n0), wx))),
+                                        iadd(slli6(n2), srai2(imul(isub(n3, n2), wx))),
+                                        iadd(slli6(n4), srai2(imul(isub(n5, n4), wx))),
+                                        iadd(slli6(n6), srai2(imul(isub(n7, n6), wx))),
+                                    )
+                                };
+                                let cy0 = iadd(c00, srai8(imul(isub(c10, c00), wy)));
+                                let cy1 = iadd(c01, srai8(imul(isub(c11, c01), wy)));
+                                let q = iadd(cy0, srai8(imul(isub(cy1, cy0), wz)));
+                                let s = fmin(fmax(fadd(fmul(cvt(q), scale), bias), zero), one);
+                                if SH == MIP {
+                                    vmx = fblend(live, vmx, fmax(vmx, s));
+                                } else if SH == LINEAR {
+                                    let t = fmul(fsub(one, va), s);
+                                    v0 = fblend(live, v0, fadd(v0, fmul(t, s)));
+                                    va = fblend(live, va, fadd(va, t));
+                                } else {
+                                    let t = fmul(s, lut_n);
+                                    let li = imin(cvtt(t), lut_last);
+                                    let f = fsub(t, cvt(li));
+                                    let e4 = iadd(iadd(li, li), iadd(li, li));
+                                    let lut = k.lut;
+                                    macro_rules! entry {
+                                        ($c:expr) => {{
+                                            let a = fgather(lut.add($c), e4);
+                                            let b = fgather(lut.add(4 + $c), e4);
+                                            fadd(a, fmul(fsub(b, a), f))
+                                        }};
+                                    }
+                                    let t = fsub(one, va);
+                                    let e0 = entry!(0);
+                                    v0 = fblend(live, v0, fadd(v0, fmul(t, entry!(1))));
+                                    if SH == TRGB {
+                                        v1 = fblend(live, v1, fadd(v1, fmul(t, entry!(2))));
+                                        v2 = fblend(live, v2, fadd(v2, fmul(t, entry!(3))));
+                                    }
+                                    va = fblend(live, va, fadd(va, fmul(t, e0)));
+                                }
+                                if SH != MIP {
+                                    term = mbits(mand(live, fgt(va, ta)));
+                                }
+                            }
+                            vk = iblend(live, vk, iadd(vk, one_i));
+                        }
+                        let ev = (valid & !lb) | term;
+                        if ev != 0 {
+                            events = ev;
+                            term_bits = term;
+                            istore(&mut bx, ex);
+                            istore(&mut by, ey);
+                            istore(&mut bz, ez);
+                            break;
+                        }
+                    }
+                    istore(&mut kk, vk);
+                    fstore(&mut c0, v0);
+                    fstore(&mut c1, v1);
+                    fstore(&mut c2, v2);
+                    fstore(&mut al, va);
+                    fstore(&mut mx, vmx);
+                    let mut ev = events;
+                    while ev != 0 {
+                        let j = ev.trailing_zeros() as usize;
+                        ev &= ev - 1;
+                        let t = &mut items[id[j] as usize];
+                        let k_now = kk[j] as u32;
+                        t.st.samples += k_now - k0[j] as u32;
+                        t.st.c = [c0[j], c1[j], c2[j]];
+                        t.st.a = al[j];
+                        t.st.max = mx[j];
+                        let e = if term_bits & (1 << j) != 0 {
+                            t.st.k = t.ray.k_end;
+                            Exit::Finished
+                        } else {
+                            t.st.k = k_now;
+                            if k_now >= t.ray.k_end {
+                                Exit::Finished
+                            } else {
+                                Exit::Leave([bx[j], by[j], bz[j]])
+                            }
+                        };
+                        exits.push((id[j], e));
+                        fill!(j);
+                    }
+                }
+            }
+
+            /// Four bytes at element `i` of the gather's scale (bytes for u8, voxels otherwise).
+            #[inline]
+            #[target_feature(enable = $feat)]
+            unsafe fn gather<const TY: u8>(data: *const u8, i: I) -> I {
+                if TY == U8 {
+                    gather1(data, i)
+                } else {
+                    gather2(data, i)
+                }
+            }
+
+            /// The two x-adjacent voxels of a gathered word, as i32.
+            #[inline]
+            #[target_feature(enable = $feat)]
+            unsafe fn split<const TY: u8>(w: I) -> (I, I) {
+                match TY {
+                    U8 => (iand(srli16(w), isplat(0xff)), srli24(w)),
+                    U16 => (iand(w, isplat(0xffff)), srli16(w)),
+                    _ => (srai16(slli16(w)), srai16(w)),
+                }
+            }
+        };
+    }
+
+    /// AVX2: 8 lanes; masks are all-ones lanes.
+    pub(super) mod avx2 {
+        use super::*;
+        use std::arch::x86_64::*;
+
+        const N: usize = 8;
+        type F = __m256;
+        type I = __m256i;
+        type M = __m256i;
+
+        // SAFETY (every primitive): pure register operations, or unaligned loads/stores of
+        // exactly N lanes from arrays of N elements; gathers read where the kernel's caller
+        // guarantees the data is (see `run`).
+        macro_rules! prim {
+            ($($name:ident($($a:ident: $t:ty),*) -> $r:ty $body:block)*) => {$(
+                #[inline]
+                #[target_feature(enable = "avx2")]
+                unsafe fn $name($($a: $t),*) -> $r $body
+            )*};
+        }
+        prim! {
+            fsplat(x: f32) -> F { _mm256_set1_ps(x) }
+            isplat(x: i32) -> I { _mm256_set1_epi32(x) }
+            fload(p: &[f32; N]) -> F { _mm256_loadu_ps(p.as_ptr()) }
+            iload(p: &[i32; N]) -> I { _mm256_loadu_si256(p.as_ptr().cast()) }
+            fadd(a: F, b: F) -> F { _mm256_add_ps(a, b) }
+            fsub(a: F, b: F) -> F { _mm256_sub_ps(a, b) }
+            fmul(a: F, b: F) -> F { _mm256_mul_ps(a, b) }
+            fmax(a: F, b: F) -> F { _mm256_max_ps(a, b) }
+            fmin(a: F, b: F) -> F { _mm256_min_ps(a, b) }
+            cvtt(a: F) -> I { _mm256_cvttps_epi32(a) }
+            cvt(a: I) -> F { _mm256_cvtepi32_ps(a) }
+            iadd(a: I, b: I) -> I { _mm256_add_epi32(a, b) }
+            isub(a: I, b: I) -> I { _mm256_sub_epi32(a, b) }
+            imul(a: I, b: I) -> I { _mm256_mullo_epi32(a, b) }
+            iand(a: I, b: I) -> I { _mm256_and_si256(a, b) }
+            imax(a: I, b: I) -> I { _mm256_max_epi32(a, b) }
+            imin(a: I, b: I) -> I { _mm256_min_epi32(a, b) }
+            srai2(a: I) -> I { _mm256_srai_epi32::<2>(a) }
+            srai8(a: I) -> I { _mm256_srai_epi32::<8>(a) }
+            srai16(a: I) -> I { _mm256_srai_epi32::<16>(a) }
+            slli6(a: I) -> I { _mm256_slli_epi32::<6>(a) }
+            slli8(a: I) -> I { _mm256_slli_epi32::<8>(a) }
+            slli16(a: I) -> I { _mm256_slli_epi32::<16>(a) }
+            srli16(a: I) -> I { _mm256_srli_epi32::<16>(a) }
+            srli24(a: I) -> I { _mm256_srli_epi32::<24>(a) }
+            ltu(a: I, b: I) -> M {
+                let s = _mm256_set1_epi32(i32::MIN);
+                _mm256_cmpgt_epi32(_mm256_xor_si256(b, s), _mm256_xor_si256(a, s))
+            }
+            lti(a: I, b: I) -> M { _mm256_cmpgt_epi32(b, a) }
+            igt(a: I, b: I) -> M { _mm256_cmpgt_epi32(a, b) }
+            fgt(a: F, b: F) -> M { _mm256_castps_si256(_mm256_cmp_ps::<_CMP_GT_OQ>(a, b)) }
+            mand(a: M, b: M) -> M { _mm256_and_si256(a, b) }
+            mbits(m: M) -> u32 { _mm256_movemask_ps(_mm256_castsi256_ps(m)) as u32 }
+            mfrom(bits: u32) -> M {
+                let lanes = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+                _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(bits as i32), lanes), lanes)
+            }
+            iblend(m: M, a: I, b: I) -> I {
+                _mm256_castps_si256(_mm256_blendv_ps(
+                    _mm256_castsi256_ps(a),
+                    _mm256_castsi256_ps(b),
+                    _mm256_castsi256_ps(m),
+                ))
+            }
+            fblend(m: M, a: F, b: F) -> F { _mm256_blendv_ps(a, b, _mm256_castsi256_ps(m)) }
+            gather1(p: *const u8, i: I) -> I { _mm256_i32gather_epi32::<1>(p.cast(), i) }
+            gather2(p: *const u8, i: I) -> I { _mm256_i32gather_epi32::<2>(p.cast(), i) }
+            fgather(p: *const f32, i: I) -> F { _mm256_i32gather_ps::<4>(p, i) }
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn fstore(p: &mut [f32; N], v: F) {
+            _mm256_storeu_ps(p.as_mut_ptr(), v)
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn istore(p: &mut [i32; N], v: I) {
+            _mm256_storeu_si256(p.as_mut_ptr().cast(), v)
+        }
+
+        packet_kernel!("avx2");
+    }
+
+    /// AVX-512F: 16 lanes; masks are `__mmask16`.
+    pub(super) mod avx512 {
+        use super::*;
+        use std::arch::x86_64::*;
+
+        const N: usize = 16;
+        type F = __m512;
+        type I = __m512i;
+        type M = __mmask16;
+
+        // SAFETY (every primitive): as for AVX2.
+        macro_rules! prim {
+            ($($name:ident($($a:ident: $t:ty),*) -> $r:ty $body:block)*) => {$(
+                #[inline]
+                #[target_feature(enable = "avx512f")]
+                unsafe fn $name($($a: $t),*) -> $r $body
+            )*};
+        }
+        prim! {
+            fsplat(x: f32) -> F { _mm512_set1_ps(x) }
+            isplat(x: i32) -> I { _mm512_set1_epi32(x) }
+            fload(p: &[f32; N]) -> F { _mm512_loadu_ps(p.as_ptr()) }
+            iload(p: &[i32; N]) -> I { _mm512_loadu_si512(p.as_ptr().cast()) }
+            fadd(a: F, b: F) -> F { _mm512_add_ps(a, b) }
+            fsub(a: F, b: F) -> F { _mm512_sub_ps(a, b) }
+            fmul(a: F, b: F) -> F { _mm512_mul_ps(a, b) }
+            fmax(a: F, b: F) -> F { _mm512_max_ps(a, b) }
+            fmin(a: F, b: F) -> F { _mm512_min_ps(a, b) }
+            cvtt(a: F) -> I { _mm512_cvttps_epi32(a) }
+            cvt(a: I) -> F { _mm512_cvtepi32_ps(a) }
+            iadd(a: I, b: I) -> I { _mm512_add_epi32(a, b) }
+            isub(a: I, b: I) -> I { _mm512_sub_epi32(a, b) }
+            imul(a: I, b: I) -> I { _mm512_mullo_epi32(a, b) }
+            iand(a: I, b: I) -> I { _mm512_and_si512(a, b) }
+            imax(a: I, b: I) -> I { _mm512_max_epi32(a, b) }
+            imin(a: I, b: I) -> I { _mm512_min_epi32(a, b) }
+            srai2(a: I) -> I { _mm512_srai_epi32::<2>(a) }
+            srai8(a: I) -> I { _mm512_srai_epi32::<8>(a) }
+            srai16(a: I) -> I { _mm512_srai_epi32::<16>(a) }
+            slli6(a: I) -> I { _mm512_slli_epi32::<6>(a) }
+            slli8(a: I) -> I { _mm512_slli_epi32::<8>(a) }
+            slli16(a: I) -> I { _mm512_slli_epi32::<16>(a) }
+            srli16(a: I) -> I { _mm512_srli_epi32::<16>(a) }
+            srli24(a: I) -> I { _mm512_srli_epi32::<24>(a) }
+            ltu(a: I, b: I) -> M { _mm512_cmplt_epu32_mask(a, b) }
+            lti(a: I, b: I) -> M { _mm512_cmplt_epi32_mask(a, b) }
+            igt(a: I, b: I) -> M { _mm512_cmpgt_epi32_mask(a, b) }
+            fgt(a: F, b: F) -> M { _mm512_cmp_ps_mask::<_CMP_GT_OQ>(a, b) }
+            mand(a: M, b: M) -> M { a & b }
+            mbits(m: M) -> u32 { m as u32 }
+            mfrom(bits: u32) -> M { bits as M }
+            iblend(m: M, a: I, b: I) -> I { _mm512_mask_blend_epi32(m, a, b) }
+            fblend(m: M, a: F, b: F) -> F { _mm512_mask_blend_ps(m, a, b) }
+            gather1(p: *const u8, i: I) -> I { _mm512_i32gather_epi32::<1>(i, p.cast()) }
+            gather2(p: *const u8, i: I) -> I { _mm512_i32gather_epi32::<2>(i, p.cast()) }
+            fgather(p: *const f32, i: I) -> F { _mm512_i32gather_ps::<4>(i, p) }
+        }
+        #[inline]
+        #[target_feature(enable = "avx512f")]
+        unsafe fn fstore(p: &mut [f32; N], v: F) {
+            _mm512_storeu_ps(p.as_mut_ptr(), v)
+        }
+        #[inline]
+        #[target_feature(enable = "avx512f")]
+        unsafe fn istore(p: &mut [i32; N], v: I) {
+            _mm512_storeu_si512(p.as_mut_ptr().cast(), v)
+        }
+
+        packet_kernel!("avx512f");
+    }
+}

@@ -1,0 +1,221 @@
+//! The SIMD packet kernels give images bit-identical to the scalar kernel: random volumes of
+//! every packet voxel type, brick sizes, halos, views, projections, steps, transfer functions,
+//! value ranges and compositing modes; every value's f32 bits and the sample counts compared.
+//! Kernels this CPU cannot run are reported and skipped (the scalar path is then all there is).
+
+use std::sync::atomic::AtomicBool;
+
+use brickcast_render::*;
+use brickcast_store::*;
+
+/// splitmix64, so a failing case is reproducible from its number.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// A random volume: smooth blob, noise, or mostly zero with sparse values.
+fn volume(rng: &mut Rng, ty: VoxelType) -> (VolumeMeta, Vec<u8>) {
+    let dims = [8 + rng.below(40), 8 + rng.below(40), 8 + rng.below(40)];
+    let kind = rng.below(3);
+    let (lo, hi) = match ty {
+        VoxelType::U8 => (0.0, 255.0),
+        VoxelType::U16 => (0.0, 65535.0),
+        _ => (-32768.0, 32767.0),
+    };
+    let n = (dims[0] * dims[1] * dims[2]) as usize;
+    let mut bytes = Vec::with_capacity(n * ty.size());
+    for i in 0..n {
+        let p = [
+            (i as u64 % dims[0]) as f64,
+            (i as u64 / dims[0] % dims[1]) as f64,
+            (i as u64 / (dims[0] * dims[1])) as f64,
+        ];
+        let t = match kind {
+            0 => {
+                let r2: f64 = (0..3)
+                    .map(|a| {
+                        let x = (p[a] - dims[a] as f64 / 2.0) / (dims[a] as f64 / 2.0);
+                        x * x
+                    })
+                    .sum();
+                (1.0 - r2.sqrt()).max(0.0) * (0.8 + 0.2 * rng.unit())
+            }
+            1 => rng.unit(),
+            _ => {
+                if rng.unit() < 0.08 {
+                    rng.unit()
+                } else {
+                    0.0
+                }
+            }
+        };
+        let v = (lo + t * (hi - lo)).round();
+        match ty {
+            VoxelType::U8 => bytes.push(v as u8),
+            VoxelType::U16 => bytes.extend((v as u16).to_le_bytes()),
+            _ => bytes.extend((v as i16).to_le_bytes()),
+        }
+    }
+    let meta = VolumeMeta {
+        dims,
+        voxel_type: ty,
+        spacing: [1.0, 1.0 + rng.unit(), 0.5 + rng.unit()],
+        origin: [0.0; 3],
+    };
+    (meta, bytes)
+}
+
+fn store(meta: VolumeMeta, bytes: Vec<u8>, brick: u32, halo: u32) -> Store<MemStorage> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    write_store(
+        &mut out,
+        "random".as_ref(),
+        &mut MemSource::new(meta, bytes),
+        WriteOptions { brick, halo },
+        &mut |_, _| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    Store::from_storage(MemStorage::new("random", out.into_inner())).unwrap()
+}
+
+fn unit_dir(rng: &mut Rng) -> [f64; 3] {
+    loop {
+        let d = [
+            rng.unit() * 2.0 - 1.0,
+            rng.unit() * 2.0 - 1.0,
+            rng.unit() * 2.0 - 1.0,
+        ];
+        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        if n > 0.2 {
+            // Axis-aligned views exercise exact grid coincidences.
+            return match rng.below(4) {
+                0 => [0.0, 0.0, if d[2] < 0.0 { -1.0 } else { 1.0 }],
+                1 => [1.0, 1.0, 1.0],
+                _ => d,
+            };
+        }
+    }
+}
+
+#[test]
+fn packet_kernels_match_scalar_bit_for_bit() {
+    let kernels: Vec<Simd> = [Simd::Avx2, Simd::Avx512]
+        .into_iter()
+        .filter(|k| {
+            let ok = k.available();
+            if !ok {
+                eprintln!(
+                    "skipping the {} kernel: not supported by this CPU",
+                    k.name()
+                );
+            }
+            ok
+        })
+        .collect();
+    let cases = std::env::var("BRICKCAST_PACKET_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(60u64);
+    let mut compared = 0;
+    for case in 0..cases {
+        let mut rng = Rng(case);
+        let ty = [VoxelType::U8, VoxelType::U16, VoxelType::I16][rng.below(3) as usize];
+        let (meta, bytes) = volume(&mut rng, ty);
+        let brick = 4 + rng.below(17) as u32;
+        let halo = 1 + rng.below(2) as u32;
+        let s = store(meta, bytes, brick, halo);
+        let h = s.header();
+        let bricks: Vec<Option<Brick>> = (0..s.grid().brick_count())
+            .map(|i| Some(s.read_brick(i).unwrap()))
+            .collect();
+        let camera = Camera {
+            projection: if rng.below(3) == 0 {
+                Projection::Perspective {
+                    fov_degrees: 20.0 + 40.0 * rng.unit(),
+                }
+            } else {
+                Projection::Orthographic
+            },
+            view: unit_dir(&mut rng),
+            width: 8 + rng.below(40) as u32,
+            height: 8 + rng.below(40) as u32,
+            step: [1.0, 0.5, 0.3 + 2.0 * rng.unit()][rng.below(3) as usize],
+            ..Camera::default()
+        };
+        let Ok(view) = camera.view(h.dims, h.spacing) else {
+            continue;
+        };
+        let (tf, comp) = match rng.below(5) {
+            0 | 1 => (TransferFunction::Linear, Compositing::EmissionAbsorption),
+            2 => (
+                TransferFunction::named("grey").unwrap(),
+                Compositing::EmissionAbsorption,
+            ),
+            3 => (
+                TransferFunction::named("viridis").unwrap(),
+                Compositing::EmissionAbsorption,
+            ),
+            _ => (TransferFunction::Linear, Compositing::Mip),
+        };
+        let full = ValueRange::default_for(h.value_min, h.value_max);
+        let range = if rng.below(3) == 0 {
+            // A window inside the data range: zero_max > minimum, so samples are skipped.
+            let w = full.hi - full.lo;
+            ValueRange {
+                lo: full.lo + w * 0.3 * rng.unit(),
+                hi: full.lo + w * (0.4 + 0.6 * rng.unit()),
+            }
+        } else {
+            full
+        };
+        let mut shader = Shader::new(&tf, range, comp, camera.step, h.voxel_type).unwrap();
+        shader.simd = Simd::Scalar;
+        let (want, wc, wm) = render_resident(&view, s.grid(), &bricks, &shader);
+        assert!(wm.is_empty());
+        for &k in &kernels {
+            shader.simd = k;
+            let (got, gc, gm) = render_resident(&view, s.grid(), &bricks, &shader);
+            assert!(gm.is_empty());
+            let diff: Vec<usize> = (0..want.data.len())
+                .filter(|&i| want.data[i].to_bits() != got.data[i].to_bits())
+                .collect();
+            assert!(
+                diff.is_empty(),
+                "case {case}: {} kernel differs from scalar in {} of {} values (first at {}: \
+                 {} vs {}); {ty} {:?} K={brick} halo={halo} {:?} {tf:?} {comp:?} range {range:?}",
+                k.name(),
+                diff.len(),
+                want.data.len(),
+                diff[0],
+                got.data[diff[0]],
+                want.data[diff[0]],
+                h.dims,
+                camera,
+            );
+            assert_eq!(
+                wc,
+                gc,
+                "case {case}: {} kernel sample counts differ",
+                k.name()
+            );
+            compared += 1;
+        }
+    }
+    if !kernels.is_empty() {
+        assert!(compared > 0, "no case was compared");
+    }
+}
