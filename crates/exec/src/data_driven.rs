@@ -9,7 +9,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use brickcast_render::{advance, Image, Ray, RayState};
+use brickcast_render::{advance_all, Image, Ray, RayState, Scratch, Tracked};
 use brickcast_store::{Storage, Store};
 use crossbeam_channel::Receiver;
 use rayon::prelude::*;
@@ -146,11 +146,30 @@ fn step<S: Storage>(
     let grid = plan.store.grid();
     let shader = &plan.shader;
     // A ray sits in exactly one queue (or the initial work list) at a time, so the indices of
-    // one batch are distinct.
-    work.par_iter().with_min_len(64).for_each(|&i| {
-        // SAFETY: `work` holds distinct indices, so each slot is borrowed by one thread.
-        let s = unsafe { slots.get_mut(i) };
-        s.next = advance(&s.ray, &mut s.st, grid, res, shader);
+    // one batch are distinct. The work list holds each arrived brick's queue contiguously, so
+    // chunks are runs of rays that share bricks: what the packet kernel wants.
+    let chunk = (work.len() / (rayon::current_num_threads() * 4)).clamp(64, 1024);
+    work.par_chunks(chunk).for_each(|ids| {
+        let mut items: Vec<Tracked> = ids
+            .iter()
+            .map(|&i| {
+                // SAFETY: `work` holds distinct indices and chunks are disjoint, so each slot
+                // is borrowed by one thread, and only for this copy.
+                let s = unsafe { slots.get_mut(i) };
+                Tracked {
+                    ray: s.ray,
+                    st: s.st,
+                    next: None,
+                }
+            })
+            .collect();
+        advance_all(&mut items, grid, res, shader, &mut Scratch::default());
+        for (&i, t) in ids.iter().zip(&items) {
+            // SAFETY: as above.
+            let s = unsafe { slots.get_mut(i) };
+            s.st = t.st;
+            s.next = t.next;
+        }
     });
     let mut finished = 0;
     for &i in work.iter() {

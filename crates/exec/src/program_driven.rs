@@ -5,7 +5,9 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use brickcast_render::{advance, owner_index, BrickSet, Image, Ray, RayState};
+use brickcast_render::{
+    advance_all, owner_index, BrickSet, Image, Ray, RayState, Scratch, Tracked,
+};
 use brickcast_store::{Storage, Store};
 use crossbeam_channel::Receiver;
 use rayon::prelude::*;
@@ -76,12 +78,25 @@ fn schedule<S: Storage>(
             // Sweep: advance every ray whose next brick is resident.
             let t = Instant::now();
             times.batches += 1;
-            slots.par_iter_mut().with_min_len(256).for_each(|s| {
-                if let Some(b) = s.next {
-                    // A ray's first brick may be transparent (never read): advancing skips it.
-                    if res.is_resident(b) || res.transparent(b) {
-                        s.next = advance(&s.ray, &mut s.st, grid, &res, shader);
-                    }
+            slots.par_chunks_mut(256).for_each(|chunk| {
+                // A ray's first brick may be transparent (never read): advancing skips it.
+                let ready = |s: &Slot| {
+                    s.next
+                        .is_some_and(|b| res.is_resident(b) || res.transparent(b))
+                };
+                let mut items: Vec<Tracked> = chunk
+                    .iter()
+                    .filter(|s| ready(s))
+                    .map(|s| Tracked {
+                        ray: s.ray,
+                        st: s.st,
+                        next: None,
+                    })
+                    .collect();
+                advance_all(&mut items, grid, &res, shader, &mut Scratch::default());
+                for (s, t) in chunk.iter_mut().filter(|s| ready(s)).zip(&items) {
+                    s.st = t.st;
+                    s.next = t.next;
                 }
             });
             for s in slots.iter_mut().filter(|s| s.next.is_none() && !s.done) {

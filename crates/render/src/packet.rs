@@ -360,6 +360,7 @@ mod x86 {
                 let mut bx = [0i32; N];
                 let mut by = [0i32; N];
                 let mut bz = [0i32; N];
+                let mut kt = [0i32; N];
                 let mut id = [0u32; N];
                 let mut valid: u32 = 0;
                 let mut next = 0usize;
@@ -425,6 +426,7 @@ mod x86 {
                 let lut_n = fsplat(LUT_SIZE as f32);
                 let lut_last = isplat(LUT_SIZE as i32 - 1);
                 let data = k.data;
+                const REFILL_AT: usize = N / 2;
                 while valid != 0 {
                     let (vox, voy, voz) = (fload(&ox), fload(&oy), fload(&oz));
                     let (vdx, vdy, vdz) = (fload(&dx), fload(&dy), fload(&dz));
@@ -432,10 +434,21 @@ mod x86 {
                     let vke = iload(&ke);
                     let (mut v0, mut v1, mut v2) = (fload(&c0), fload(&c1), fload(&c2));
                     let (mut va, mut vmx) = (fload(&al), fload(&mx));
-                    let vm = mfrom(valid);
-                    let events;
-                    let term_bits;
+                    // Lanes still inside the brick; lanes that became opaque, and the sample
+                    // index after their last sample; where leaving lanes left. Opacity never
+                    // feeds `act`: the next iteration's positions and loads then depend on the
+                    // sample index alone, not on this iteration's loads and compositing, so
+                    // iterations overlap in the CPU. An opaque lane composites nothing more
+                    // and is retired at the next refill.
+                    let mut act = valid;
+                    let mut term_bits = 0u32;
+                    let mut vkt = vk;
+                    let (mut vbx, mut vby, mut vbz) = (isplat(0), isplat(0), isplat(0));
+                    // Refilling costs a round trip through memory, so while rays are waiting
+                    // the packet runs on until REFILL_AT of its lanes have stopped.
+                    let waiting = next < ids.len();
                     loop {
+                        let vm = mfrom(act);
                         let kf = cvt(vk);
                         let qx = cvtt(fadd(fmul(fadd(vox, fmul(kf, vdx)), f256), half));
                         let qy = cvtt(fadd(fmul(fadd(voy, fmul(kf, vdy)), f256), half));
@@ -468,6 +481,13 @@ mod x86 {
                             );
                             // Only when some lane's sample can contribute (see the module doc).
                             if mbits(mand(live, igt(m, zmax))) != 0 {
+                                // Lanes that take this sample: live and not yet opaque (MIP
+                                // lanes never become opaque).
+                                let comp = if SH == MIP {
+                                    live
+                                } else {
+                                    mandn(live, fgt(va, ta))
+                                };
                                 let (c00, c10, c01, c11) = if TY == U8 {
                                     (
                                         iadd(slli8(n0), imul(isub(n1, n0), wx)),
@@ -488,11 +508,11 @@ mod x86 {
                                 let q = iadd(cy0, srai8(imul(isub(cy1, cy0), wz)));
                                 let s = fmin(fmax(fadd(fmul(cvt(q), scale), bias), zero), one);
                                 if SH == MIP {
-                                    vmx = fblend(live, vmx, fmax(vmx, s));
+                                    vmx = fblend(comp, vmx, fmax(vmx, s));
                                 } else if SH == LINEAR {
                                     let t = fmul(fsub(one, va), s);
-                                    v0 = fblend(live, v0, fadd(v0, fmul(t, s)));
-                                    va = fblend(live, va, fadd(va, t));
+                                    v0 = fblend(comp, v0, fadd(v0, fmul(t, s)));
+                                    va = fblend(comp, va, fadd(va, t));
                                 } else {
                                     let t = fmul(s, lut_n);
                                     let li = imin(cvtt(t), lut_last);
@@ -508,46 +528,58 @@ mod x86 {
                                     }
                                     let t = fsub(one, va);
                                     let e0 = entry!(0);
-                                    v0 = fblend(live, v0, fadd(v0, fmul(t, entry!(1))));
+                                    v0 = fblend(comp, v0, fadd(v0, fmul(t, entry!(1))));
                                     if SH == TRGB {
-                                        v1 = fblend(live, v1, fadd(v1, fmul(t, entry!(2))));
-                                        v2 = fblend(live, v2, fadd(v2, fmul(t, entry!(3))));
+                                        v1 = fblend(comp, v1, fadd(v1, fmul(t, entry!(2))));
+                                        v2 = fblend(comp, v2, fadd(v2, fmul(t, entry!(3))));
                                     }
-                                    va = fblend(live, va, fadd(va, fmul(t, e0)));
+                                    va = fblend(comp, va, fadd(va, fmul(t, e0)));
                                 }
                                 if SH != MIP {
-                                    term = mbits(mand(live, fgt(va, ta)));
+                                    let newly = mand(comp, fgt(va, ta));
+                                    vkt = iblend(newly, vkt, iadd(vk, one_i));
+                                    term = mbits(newly);
                                 }
                             }
                             vk = iblend(live, vk, iadd(vk, one_i));
                         }
-                        let ev = (valid & !lb) | term;
-                        if ev != 0 {
-                            events = ev;
-                            term_bits = term;
-                            istore(&mut bx, ex);
-                            istore(&mut by, ey);
-                            istore(&mut bz, ez);
+                        let left = mfrom(act & !lb);
+                        vbx = iblend(left, vbx, ex);
+                        vby = iblend(left, vby, ey);
+                        vbz = iblend(left, vbz, ez);
+                        term_bits |= term;
+                        act &= lb;
+                        let stopped = (valid & !act) | term_bits;
+                        if stopped == valid
+                            || (waiting && stopped.count_ones() as usize >= REFILL_AT)
+                        {
                             break;
                         }
                     }
+                    istore(&mut kt, vkt);
+                    istore(&mut bx, vbx);
+                    istore(&mut by, vby);
+                    istore(&mut bz, vbz);
+                    let events = (valid & !act) | term_bits;
                     istore(&mut kk, vk);
                     fstore(&mut c0, v0);
                     fstore(&mut c1, v1);
                     fstore(&mut c2, v2);
                     fstore(&mut al, va);
                     fstore(&mut mx, vmx);
+                    // Lanes still marching keep their place: their state is reloaded as stored.
                     let mut ev = events;
                     while ev != 0 {
                         let j = ev.trailing_zeros() as usize;
                         ev &= ev - 1;
                         let t = &mut items[id[j] as usize];
-                        let k_now = kk[j] as u32;
+                        let opaque = term_bits & (1 << j) != 0;
+                        let k_now = if opaque { kt[j] } else { kk[j] } as u32;
                         t.st.samples += k_now - k0[j] as u32;
                         t.st.c = [c0[j], c1[j], c2[j]];
                         t.st.a = al[j];
                         t.st.max = mx[j];
-                        let e = if term_bits & (1 << j) != 0 {
+                        let e = if opaque {
                             t.st.k = t.ray.k_end;
                             Exit::Finished
                         } else {
@@ -642,6 +674,7 @@ mod x86 {
             igt(a: I, b: I) -> M { _mm256_cmpgt_epi32(a, b) }
             fgt(a: F, b: F) -> M { _mm256_castps_si256(_mm256_cmp_ps::<_CMP_GT_OQ>(a, b)) }
             mand(a: M, b: M) -> M { _mm256_and_si256(a, b) }
+            mandn(a: M, b: M) -> M { _mm256_andnot_si256(b, a) }
             mbits(m: M) -> u32 { _mm256_movemask_ps(_mm256_castsi256_ps(m)) as u32 }
             mfrom(bits: u32) -> M {
                 let lanes = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
@@ -722,6 +755,7 @@ mod x86 {
             igt(a: I, b: I) -> M { _mm512_cmpgt_epi32_mask(a, b) }
             fgt(a: F, b: F) -> M { _mm512_cmp_ps_mask::<_CMP_GT_OQ>(a, b) }
             mand(a: M, b: M) -> M { a & b }
+            mandn(a: M, b: M) -> M { a & !b }
             mbits(m: M) -> u32 { m as u32 }
             mfrom(bits: u32) -> M { bits as M }
             iblend(m: M, a: I, b: I) -> I { _mm512_mask_blend_epi32(m, a, b) }

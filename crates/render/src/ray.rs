@@ -135,6 +135,50 @@ impl Ray {
         }
     }
 
+    /// Whether sample k's base voxel (`fixed(k) >> 8`) lies in the voxel box `lo ≤ b < hi`.
+    #[inline]
+    pub fn base_in(&self, k: u32, lo: [i32; 3], hi: [i32; 3]) -> bool {
+        let p = self.fixed(k);
+        (0..3).all(|a| {
+            let b = p[a] >> POS_BITS;
+            b >= lo[a] && b < hi[a]
+        })
+    }
+
+    /// The first sample after `k` whose base voxel leaves the box `lo ≤ b < hi` (or `k_end`),
+    /// given that sample k's base voxel is inside it. Exact: every coordinate of `fixed(k)` is
+    /// monotone in k (each operation of [`Ray::fixed`] is monotone), so the samples with base
+    /// voxels in a box form one contiguous run; an f64 estimate of where the run ends is
+    /// corrected with exact evaluations on both sides.
+    pub fn leave_box(&self, k: u32, lo: [i32; 3], hi: [i32; 3]) -> u32 {
+        let mut est = self.k_end as f64;
+        for a in 0..3 {
+            let d = self.d[a] as f64;
+            // Base voxel b ≥ hi ⇔ p·256 + 0.5 ≥ 256·hi; b < lo ⇔ p·256 + 0.5 < 256·lo.
+            let bound = if d > 0.0 {
+                hi[a] as f64 - 0.5 / POS_ONE as f64
+            } else if d < 0.0 {
+                lo[a] as f64 - 0.5 / POS_ONE as f64
+            } else {
+                continue;
+            };
+            est = est.min((bound - self.o[a] as f64) / d);
+        }
+        let first = k + 1;
+        let mut j = if est.is_finite() {
+            (est.ceil().max(first as f64).min(self.k_end as f64)) as u32
+        } else {
+            first
+        };
+        while j > first && !self.base_in(j - 1, lo, hi) {
+            j -= 1;
+        }
+        while j < self.k_end && self.base_in(j, lo, hi) {
+            j += 1;
+        }
+        j
+    }
+
     /// Number of samples inside the box.
     pub fn sample_count(&self) -> u32 {
         self.k_end - self.k_begin

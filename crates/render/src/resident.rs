@@ -49,22 +49,16 @@ impl<B: BrickSet + ?Sized> BrickSet for Skipping<'_, B> {
 pub fn skip_brick(ray: &Ray, st: &mut RayState, grid: &BrickGrid, index: u64) -> Option<u64> {
     let bb = grid.brick_box(index);
     let lo = bb.core_origin.map(|v| v as i32);
-    let core = bb.core.map(|v| v as u32);
-    let mut k = st.k;
-    while k < ray.k_end {
-        let p = ray.fixed(k);
-        let b = [p[0] >> 8, p[1] >> 8, p[2] >> 8];
-        if (b[0].wrapping_sub(lo[0]) as u32) >= core[0]
-            || (b[1].wrapping_sub(lo[1]) as u32) >= core[1]
-            || (b[2].wrapping_sub(lo[2]) as u32) >= core[2]
-        {
-            st.k = k;
-            return Some(owner_index(grid, b));
-        }
-        k += 1;
+    let hi: [i32; 3] = std::array::from_fn(|a| (bb.core_origin[a] + bb.core[a]) as i32);
+    if st.k >= ray.k_end {
+        return None;
     }
+    let k = ray.leave_box(st.k, lo, hi);
     st.k = k;
-    None
+    (k < ray.k_end).then(|| {
+        let p = ray.fixed(k);
+        owner_index(grid, [p[0] >> 8, p[1] >> 8, p[2] >> 8])
+    })
 }
 
 impl BrickSet for [Option<Brick>] {

@@ -1,0 +1,167 @@
+//! Dense exactness: on every shared data set, for seeded random views, transfer functions,
+//! value ranges and compositing modes, every execution mode × transparent-brick skipping on/off
+//! × every kernel this CPU runs (scalar, AVX2, AVX-512) gives the same image, bit for bit, as
+//! the conventional mode with the scalar kernel and no skipping.
+//!
+//! Skips with a printed reason when `../shared/data` is absent; the random-volume tests in
+//! `modes.rs`, `properties.rs` and `crates/render/tests/packet.rs` cover the same switches
+//! without it. `BRICKCAST_EXACT_VIEWS=N` renders N views per data set (default 3).
+
+mod common;
+
+use std::time::Instant;
+
+use brickcast_exec::{render, Mode, RenderOptions};
+use brickcast_render::{Compositing, Image, Projection, Simd, TransferFunction, ValueRange};
+use common::reference::shared_datasets;
+
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+fn first_difference(a: &Image, b: &Image) -> Option<String> {
+    if a.data.len() != b.data.len() {
+        return Some(format!("{} vs {} values", a.data.len(), b.data.len()));
+    }
+    let diff: Vec<usize> = (0..a.data.len())
+        .filter(|&i| a.data[i].to_bits() != b.data[i].to_bits())
+        .collect();
+    diff.first().map(|&i| {
+        format!(
+            "{} of {} values differ, first at {i}: {} vs {}",
+            diff.len(),
+            a.data.len(),
+            a.data[i],
+            b.data[i]
+        )
+    })
+}
+
+#[test]
+fn every_mode_kernel_and_skip_setting_agrees_on_shared_data() {
+    let datasets = match shared_datasets() {
+        Ok(d) => d,
+        Err(why) => {
+            eprintln!("skipping: shared data sets unavailable ({why})");
+            return;
+        }
+    };
+    let views: u64 = std::env::var("BRICKCAST_EXACT_VIEWS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3);
+    let kernels: Vec<Simd> = [Simd::Scalar, Simd::Avx2, Simd::Avx512]
+        .into_iter()
+        .filter(|k| {
+            let ok = k.available();
+            if !ok {
+                eprintln!(
+                    "the {} kernel is not supported by this CPU: not compared",
+                    k.name()
+                );
+            }
+            ok
+        })
+        .collect();
+    let mut compared = 0;
+    let mut skipped_bricks = 0;
+    for (n, d) in datasets.iter().enumerate() {
+        let vol = d.load();
+        let mut rng = Rng(0xE8AC7 + n as u64);
+        let brick = [16, 32][n % 2];
+        let store = vol.store(brick, 1);
+        let h = store.header();
+        for v in 0..views {
+            let mut o = RenderOptions::default();
+            o.camera.width = 64 + (rng.next() % 64) as u32;
+            o.camera.height = 64 + (rng.next() % 64) as u32;
+            o.camera.view = if v == 0 {
+                [0.0, 0.0, 1.0]
+            } else {
+                [
+                    rng.unit() * 2.0 - 1.0,
+                    rng.unit() * 2.0 - 1.0,
+                    rng.unit() * 2.0 - 1.0 + 1e-3,
+                ]
+            };
+            if rng.next() % 3 == 0 {
+                o.camera.projection = Projection::Perspective {
+                    fov_degrees: 20.0 + 30.0 * rng.unit(),
+                };
+            }
+            o.camera.step = [1.0, 0.5, 1.7][(rng.next() % 3) as usize];
+            match rng.next() % 4 {
+                0 => {}
+                1 => o.transfer = TransferFunction::named("bone").unwrap(),
+                2 => o.transfer = TransferFunction::named("viridis").unwrap(),
+                _ => o.compositing = Compositing::Mip,
+            }
+            if rng.next() % 2 == 0 {
+                // A window inside the data: dim bricks become transparent and are skipped.
+                let w = h.value_max - h.value_min;
+                let lo = h.value_min + w * (0.1 + 0.4 * rng.unit());
+                o.range = Some(ValueRange {
+                    lo,
+                    hi: lo + w * (0.2 + 0.5 * rng.unit()),
+                });
+            }
+            let label = format!(
+                "{} view {:?} {}x{} {:?} step {} {:?} {:?} range {:?}",
+                d.name,
+                o.camera.view,
+                o.camera.width,
+                o.camera.height,
+                o.camera.projection,
+                o.camera.step,
+                o.transfer,
+                o.compositing,
+                o.range
+            );
+            let run = |mode: Mode, skip: bool, simd: Simd| {
+                let mut o = o.clone();
+                o.mode = mode;
+                o.skip_empty = skip;
+                o.simd = simd;
+                render(&store, &o, Instant::now())
+                    .unwrap_or_else(|e| panic!("{label}: {mode:?} skip={skip} {simd:?}: {e}"))
+            };
+            let (want, _) = run(Mode::Conventional, false, Simd::Scalar);
+            assert!(
+                want.data.iter().all(|x| x.is_finite()),
+                "{label}: non-finite value"
+            );
+            for mode in [Mode::Conventional, Mode::Data, Mode::Program] {
+                for skip in [false, true] {
+                    for &simd in &kernels {
+                        let (got, stats) = run(mode, skip, simd);
+                        if let Some(diff) = first_difference(&want, &got) {
+                            panic!(
+                                "{label}: {mode:?} skip={skip} kernel {} differs from \
+                                 conventional/scalar/no-skip: {diff}",
+                                simd.name()
+                            );
+                        }
+                        skipped_bricks += stats.bricks_skipped;
+                        compared += 1;
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("{compared} renders compared bit for bit; {skipped_bricks} bricks skipped in all");
+    assert!(compared > 0);
+    assert!(
+        skipped_bricks > 0,
+        "no render skipped a brick: the skip-on/off comparison checked nothing"
+    );
+}
