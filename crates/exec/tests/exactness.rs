@@ -94,7 +94,7 @@ fn every_mode_kernel_and_skip_setting_agrees_on_shared_data() {
                     rng.unit() * 2.0 - 1.0 + 1e-3,
                 ]
             };
-            if rng.next() % 3 == 0 {
+            if rng.next().is_multiple_of(3) {
                 o.camera.projection = Projection::Perspective {
                     fov_degrees: 20.0 + 30.0 * rng.unit(),
                 };
@@ -106,7 +106,7 @@ fn every_mode_kernel_and_skip_setting_agrees_on_shared_data() {
                 2 => o.transfer = TransferFunction::named("viridis").unwrap(),
                 _ => o.compositing = Compositing::Mip,
             }
-            if rng.next() % 2 == 0 {
+            if rng.next().is_multiple_of(2) {
                 // A window inside the data: dim bricks become transparent and are skipped.
                 let w = h.value_max - h.value_min;
                 let lo = h.value_min + w * (0.1 + 0.4 * rng.unit());
