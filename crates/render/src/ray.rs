@@ -61,25 +61,41 @@ impl Ray {
         if t0 > t1 + 2.0 {
             return ray;
         }
+        // The samples inside the box are one contiguous run (each coordinate is monotone in
+        // k), and the f64 estimate is within a sample of its ends: start there and correct
+        // with the exact f32 predicate.
         let lo_est = (t0.floor() as i64 - 2).max(0) as u32;
         let hi_est = ((t1.ceil() as i64 + 2).min(k_max as i64)).max(0) as u32;
-        let mut first = lo_est;
-        while first <= hi_est && !ray.inside(first, dims) {
-            first += 1;
+        let guess = (t0.ceil().max(lo_est as f64) as u32).min(hi_est);
+        let mut first = guess;
+        if ray.inside(first, dims) {
+            while first > 0 && ray.inside(first - 1, dims) {
+                first -= 1;
+            }
+        } else {
+            // Not inside at the guess: the run starts later, or (rounding) ended just before.
+            while first <= hi_est && !ray.inside(first, dims) {
+                first += 1;
+            }
+            if first > hi_est {
+                let Some(k) = (lo_est..guess).rev().find(|&k| ray.inside(k, dims)) else {
+                    return ray;
+                };
+                first = k;
+                while first > 0 && ray.inside(first - 1, dims) {
+                    first -= 1;
+                }
+            }
         }
-        if first > hi_est {
-            return ray;
-        }
-        // Walk back in case the estimate started inside (cannot happen by more than rounding).
-        while first > 0 && ray.inside(first - 1, dims) {
-            first -= 1;
-        }
-        let mut last = hi_est;
-        while last > first && !ray.inside(last, dims) {
-            last -= 1;
-        }
-        while last < k_max && ray.inside(last + 1, dims) {
-            last += 1;
+        let mut last = (t1.floor().max(first as f64) as u32).min(k_max);
+        if ray.inside(last, dims) {
+            while last < k_max && ray.inside(last + 1, dims) {
+                last += 1;
+            }
+        } else {
+            while last > first && !ray.inside(last, dims) {
+                last -= 1;
+            }
         }
         ray.k_begin = first;
         ray.k_end = last + 1;
@@ -222,5 +238,80 @@ impl RayState {
 
     pub fn finished(&self, ray: &Ray) -> bool {
         self.k >= ray.k_end
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `Ray::new`'s sample range is exactly the run of samples inside the box, found here by
+    /// testing every k (with its f32 predicate); and `leave_box` matches stepping sample by
+    /// sample. Random origins and directions, including axis-parallel and grazing rays.
+    #[test]
+    fn ray_range_and_box_exit_match_brute_force() {
+        let mut x = 0x1234_5678_9abc_def0u64;
+        let mut rnd = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for case in 0..20000 {
+            let dims = [
+                1 + (rnd() * 40.0) as u64,
+                1 + (rnd() * 40.0) as u64,
+                1 + (rnd() * 40.0) as u64,
+            ];
+            let spacing = [0.5 + rnd(), 0.5 + rnd(), 0.5 + rnd()];
+            let mut dir = [rnd() - 0.5, rnd() - 0.5, rnd() - 0.5];
+            if case % 7 == 0 {
+                dir[case % 3] = 0.0;
+            }
+            if case % 11 == 0 {
+                dir = [0.0, 0.0, 0.0];
+                dir[case % 3] = if rnd() < 0.5 { -1.0 } else { 1.0 };
+            }
+            let n = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
+            if n == 0.0 {
+                continue;
+            }
+            let dir = dir.map(|v| v / n);
+            let o: [f64; 3] =
+                std::array::from_fn(|a| (rnd() * 1.6 - 0.3) * dims[a] as f64 * spacing[a]);
+            // Start the ray well outside, like a camera does.
+            let o: [f64; 3] = std::array::from_fn(|a| o[a] - dir[a] * 60.0);
+            let delta = [1.0, 0.5, 0.37 + rnd()][case % 3];
+            let k_max = 400;
+            let ray = Ray::new(o, dir, delta, spacing, dims, k_max);
+            let inside: Vec<u32> = (0..=k_max).filter(|&k| ray.inside(k, dims)).collect();
+            let (b, e) = match (inside.first(), inside.last()) {
+                (Some(&f), Some(&l)) => (f, l + 1),
+                _ => (0, 0),
+            };
+            assert_eq!(
+                (ray.k_begin, ray.k_end),
+                (b, e),
+                "case {case}: {ray:?} dims {dims:?}"
+            );
+            assert_eq!(
+                inside.len() as u32,
+                e - b,
+                "case {case}: run not contiguous"
+            );
+            if e > b {
+                let p = ray.fixed(b);
+                let base = [p[0] >> 8, p[1] >> 8, p[2] >> 8];
+                let lo = base.map(|v| v - (case % 3) as i32);
+                let hi = base.map(|v| v + 1 + (case % 5) as i32);
+                let mut k = b;
+                while k < e && ray.base_in(k, lo, hi) {
+                    k += 1;
+                }
+                let mut ray2 = ray;
+                ray2.k_end = e;
+                assert_eq!(ray2.leave_box(b, lo, hi), k, "case {case}: leave_box");
+            }
+        }
     }
 }
