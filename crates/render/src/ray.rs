@@ -64,9 +64,9 @@ impl Ray {
         // The samples inside the box are one contiguous run (each coordinate is monotone in
         // k), and the f64 estimate is within a sample of its ends: start there and correct
         // with the exact f32 predicate.
-        let lo_est = (t0.floor() as i64 - 2).max(0) as u32;
-        let hi_est = ((t1.ceil() as i64 + 2).min(k_max as i64)).max(0) as u32;
-        let guess = (t0.ceil().max(lo_est as f64) as u32).min(hi_est);
+        let lo_est = (floor(t0) as i64 - 2).max(0) as u32;
+        let hi_est = ((ceil(t1) as i64 + 2).min(k_max as i64)).max(0) as u32;
+        let guess = (ceil(t0).max(lo_est as f64) as u32).min(hi_est);
         let mut first = guess;
         if ray.inside(first, dims) {
             while first > 0 && ray.inside(first - 1, dims) {
@@ -87,7 +87,7 @@ impl Ray {
                 }
             }
         }
-        let mut last = (t1.floor().max(first as f64) as u32).min(k_max);
+        let mut last = (floor(t1).max(first as f64) as u32).min(k_max);
         if ray.inside(last, dims) {
             while last < k_max && ray.inside(last + 1, dims) {
                 last += 1;
@@ -182,7 +182,7 @@ impl Ray {
         }
         let first = k + 1;
         let mut j = if est.is_finite() {
-            (est.ceil().max(first as f64).min(self.k_end as f64)) as u32
+            (ceil(est).max(first as f64).min(self.k_end as f64)) as u32
         } else {
             first
         };
@@ -205,6 +205,23 @@ impl Ray {
 #[inline(always)]
 fn to_fixed(p: f32) -> i32 {
     (p * POS_ONE as f32 + 0.5) as i32
+}
+
+/// `x.floor()` for the estimates above without a libm call (baseline x86-64 has no rounding
+/// instruction); values beyond ±2^62 saturate, which the callers clamp anyway.
+#[inline]
+fn floor(x: f64) -> f64 {
+    let i = x as i64 as f64;
+    if i > x {
+        i - 1.0
+    } else {
+        i
+    }
+}
+
+#[inline]
+fn ceil(x: f64) -> f64 {
+    -floor(-x)
 }
 
 /// Opacity above which a ray stops: 1 − 1/512.
