@@ -66,8 +66,8 @@ pub struct RenderOptions {
     /// Reader threads of the prefetcher.
     pub readers: usize,
     /// Skip bricks whose every sample is fully transparent (from the index's min/max): rays
-    /// move past them and the overlapped modes never read them. Exact: images are identical
-    /// with and without.
+    /// move past them and the overlapped modes never read them; and inside resident bricks,
+    /// rays leap over empty 8³ cells. Exact: images are identical with and without.
     pub skip_empty: bool,
     /// Which kernel marches rays: scalar, or SIMD packets of 8 (AVX2) or 16 (AVX-512) rays.
     /// Images are bit-identical whichever runs; `Auto` picks the widest the CPU supports.
@@ -113,6 +113,7 @@ impl RenderOptions {
             h.voxel_type,
         )?;
         shader.simd = self.simd;
+        shader.skip_cells = self.skip_empty;
         Ok(shader)
     }
 

@@ -20,10 +20,10 @@
 //! `v[i]`, `v[i+1]` are its upper two bytes. Four gathers give the eight corners. Bricks without
 //! a halo (`i − 2` could precede the data) and `f32` volumes use the scalar kernel.
 
-use brickcast_store::{Brick, BrickData, BrickGrid};
+use brickcast_store::{Brick, BrickData, BrickGrid, CELL};
 
 use crate::kernel::{march, Exit, Geo};
-use crate::ray::{Ray, RayState};
+use crate::ray::{Ray, RayState, POS_BITS};
 use crate::resident::{owner_index, skip_brick, BrickSet};
 use crate::shader::{Shade, Shader};
 
@@ -145,6 +145,77 @@ fn resolve(
     Some(b)
 }
 
+/// Moves a ray that is at a sample in brick `b` past the brick's empty cells (cells whose
+/// every sample is exactly transparent: [`Brick::cell_max`] at most [`Shader::zero_max`]),
+/// leaping from cell to cell with [`Ray::leave_box`]. Returns the brick the ray is in
+/// afterwards (`b` itself when it stopped at a sample that may contribute), or `None` when it
+/// has no samples left. Only bricks entered at an exactly transparent sample compute their
+/// cell maxima, so bricks rays enter inside the object cost nothing extra.
+fn leap_cells(t: &mut Tracked, grid: &BrickGrid, b: &Brick, zero_max: i32) -> Option<u64> {
+    let lo = b.bbox.core_origin.map(|v| v as i32);
+    let hi: [i32; 3] = std::array::from_fn(|a| (b.bbox.core_origin[a] + b.bbox.core[a]) as i32);
+    let n = b.cell_counts();
+    let mut entry_checked = false;
+    loop {
+        if t.st.k >= t.ray.k_end {
+            return None;
+        }
+        let p = t.ray.fixed(t.st.k);
+        let v = [p[0] >> POS_BITS, p[1] >> POS_BITS, p[2] >> POS_BITS];
+        if (0..3).any(|a| v[a] < lo[a] || v[a] >= hi[a]) {
+            return Some(owner_index(grid, v));
+        }
+        let r: [u64; 3] = std::array::from_fn(|a| (v[a] - lo[a]) as u64);
+        if !entry_checked {
+            let h = b.halo as u64;
+            let pd = b.bbox.padded;
+            let at = |x: u64, y: u64, z: u64| {
+                b.data
+                    .get((((r[2] + h + z) * pd[1] + r[1] + h + y) * pd[0] + r[0] + h + x) as usize)
+            };
+            let m = (0..8u64).fold(f64::MIN, |m, d| m.max(at(d & 1, d >> 1 & 1, d >> 2)));
+            if m > zero_max as f64 {
+                return Some(b.index);
+            }
+            entry_checked = true;
+        }
+        let cells = b.cell_max();
+        let c = r.map(|x| x / CELL);
+        match cells.get(((c[2] * n[1] + c[1]) * n[0] + c[0]) as usize) {
+            Some(&m) if m <= zero_max => {}
+            _ => return Some(b.index),
+        }
+        let clo: [i32; 3] = std::array::from_fn(|a| lo[a] + (c[a] * CELL) as i32);
+        let chi: [i32; 3] = std::array::from_fn(|a| (clo[a] + CELL as i32).min(hi[a]));
+        t.st.k = t.ray.leave_box(t.st.k, clo, chi);
+    }
+}
+
+/// The brick a ray needs from brick `b` on: past transparent bricks and, in resident bricks,
+/// past empty cells; `None` when it has no samples left.
+fn route(
+    t: &mut Tracked,
+    grid: &BrickGrid,
+    bricks: &(impl BrickSet + ?Sized),
+    shader: &Shader,
+    mut b: u64,
+) -> Option<u64> {
+    loop {
+        b = resolve(t, grid, bricks, b)?;
+        let Some(brick) = bricks.brick(b) else {
+            return Some(b);
+        };
+        if !shader.skip_cells || shader.zero_max == i32::MIN {
+            return Some(b);
+        }
+        let nb = leap_cells(t, grid, brick, shader.zero_max)?;
+        if nb == b {
+            return Some(b);
+        }
+        b = nb;
+    }
+}
+
 /// Advances every ray in `items` through resident bricks until it finishes or needs a brick
 /// that is not resident, like [`crate::advance`] on each ray (and with bit-identical results),
 /// but brick by brick so that each brick is marched by packets of rays.
@@ -168,7 +239,7 @@ pub fn advance_all(
         } else {
             let p = t.ray.fixed(t.st.k);
             let b = owner_index(grid, [p[0] >> 8, p[1] >> 8, p[2] >> 8]);
-            resolve(t, grid, bricks, b)
+            route(t, grid, bricks, shader, b)
         };
         if let Some(b) = t.next {
             if bricks.brick(b).is_some() {
@@ -198,7 +269,7 @@ pub fn advance_all(
             let t = &mut items[i as usize];
             t.next = match e {
                 Exit::Finished => None,
-                Exit::Leave(v) => resolve(t, grid, bricks, owner_index(grid, v)),
+                Exit::Leave(v) => route(t, grid, bricks, shader, owner_index(grid, v)),
             };
             if let Some(nb) = t.next {
                 if bricks.brick(nb).is_some() {

@@ -93,6 +93,8 @@ pub struct Shader {
     pub zero_max: i32,
     /// Which kernel marches rays (bit-identical images whichever runs).
     pub simd: Simd,
+    /// Leap over the empty cells of resident bricks ([`crate::advance_all`]; exact).
+    pub skip_cells: bool,
 }
 
 impl Shader {
@@ -134,6 +136,7 @@ impl Shader {
             grey,
             zero_max: i32::MIN,
             simd: Simd::Auto,
+            skip_cells: true,
         };
         shader.zero_max = shader.find_zero_max(ty);
         Ok(shader)

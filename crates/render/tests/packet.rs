@@ -1,6 +1,7 @@
 //! The SIMD packet kernels give images bit-identical to the scalar kernel: random volumes of
 //! every packet voxel type, brick sizes, halos, views, projections, steps, transfer functions,
 //! value ranges and compositing modes; every value's f32 bits and the sample counts compared.
+//! Leaping over empty cells is compared with marching through them the same way.
 //! Kernels this CPU cannot run are reported and skipped (the scalar path is then all there is).
 
 use std::sync::atomic::AtomicBool;
@@ -131,6 +132,7 @@ fn packet_kernels_match_scalar_bit_for_bit() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(60u64);
     let mut compared = 0;
+    let mut leapt = 0;
     for case in 0..cases {
         let mut rng = Rng(case);
         let ty = [VoxelType::U8, VoxelType::U16, VoxelType::I16][rng.below(3) as usize];
@@ -186,6 +188,18 @@ fn packet_kernels_match_scalar_bit_for_bit() {
         shader.simd = Simd::Scalar;
         let (want, wc, wm) = render_resident(&view, s.grid(), &bricks, &shader);
         assert!(wm.is_empty());
+        // Leaping over empty cells is exact too.
+        shader.skip_cells = false;
+        let (plain, pc, _) = render_resident(&view, s.grid(), &bricks, &shader);
+        shader.skip_cells = true;
+        let leaps = (0..want.data.len())
+            .filter(|&i| want.data[i].to_bits() != plain.data[i].to_bits())
+            .count();
+        assert_eq!(
+            leaps, 0,
+            "case {case}: leaping over empty cells changed {leaps} values"
+        );
+        leapt += pc.samples - wc.samples;
         for &k in &kernels {
             shader.simd = k;
             let (got, gc, gm) = render_resident(&view, s.grid(), &bricks, &shader);
@@ -218,4 +232,8 @@ fn packet_kernels_match_scalar_bit_for_bit() {
     if !kernels.is_empty() {
         assert!(compared > 0, "no case was compared");
     }
+    assert!(
+        leapt > 0,
+        "no sample was leapt over: the cell comparison checked nothing"
+    );
 }

@@ -76,6 +76,9 @@ impl BrickData {
     }
 }
 
+/// Side of the cells of [`Brick::cell_max`], in core voxels.
+pub const CELL: u64 = 8;
+
 /// One decoded brick.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Brick {
@@ -84,9 +87,76 @@ pub struct Brick {
     pub bbox: BrickBox,
     pub halo: u32,
     pub data: BrickData,
+    /// Per-cell maxima, computed on first use ([`Brick::cell_max`]).
+    pub cells: std::sync::OnceLock<Vec<i32>>,
 }
 
 impl Brick {
+    /// A brick from its parts.
+    pub fn new(index: u64, bbox: BrickBox, halo: u32, data: BrickData) -> Brick {
+        Brick {
+            index,
+            bbox,
+            halo,
+            data,
+            cells: std::sync::OnceLock::new(),
+        }
+    }
+
+    /// Cells per axis: the core split into cubes of [`CELL`] voxels (the last ones smaller).
+    pub fn cell_counts(&self) -> [u64; 3] {
+        self.bbox.core.map(|c| c.div_ceil(CELL))
+    }
+
+    /// For integer voxels, per cell (x fastest): the largest voxel value any sample whose base
+    /// voxel lies in the cell can read — the cell's voxels plus one more layer on the high
+    /// side of each axis (the trilinear neighbours), clipped to the stored box. Empty for
+    /// `f32` voxels. Computed once, on first use, by whichever thread asks first.
+    pub fn cell_max(&self) -> &[i32] {
+        self.cells.get_or_init(|| self.compute_cell_max())
+    }
+
+    fn compute_cell_max(&self) -> Vec<i32> {
+        let at: &dyn Fn(usize) -> i32 = match &self.data {
+            BrickData::U8(v) => &|i| v[i] as i32,
+            BrickData::U16(v) => &|i| v[i] as i32,
+            BrickData::I16(v) => &|i| v[i] as i32,
+            BrickData::F32(_) => return Vec::new(),
+        };
+        let n = self.cell_counts();
+        let p = self.bbox.padded;
+        let h = self.halo as u64;
+        // Stored coordinate c (core-relative r = c − h) is read by samples based in cell
+        // r / CELL, and — as their +1 neighbour — by those based in cell (r − 1) / CELL.
+        let cells_of = |c: u64, axis: usize| {
+            let r = c - h;
+            let a = r / CELL;
+            let below = (r > 0 && r % CELL == 0).then(|| a - 1);
+            [(a < n[axis]).then_some(a), below]
+        };
+        let last = |axis: usize| (h + self.bbox.core[axis]).min(p[axis] - 1);
+        let mut out = vec![i32::MIN; (n[0] * n[1] * n[2]) as usize];
+        for z in h..=last(2) {
+            let zs = cells_of(z, 2);
+            for y in h..=last(1) {
+                let ys = cells_of(y, 1);
+                let row = ((z * p[1] + y) * p[0]) as usize;
+                for x in h..=last(0) {
+                    let v = at(row + x as usize);
+                    for cx in cells_of(x, 0).into_iter().flatten() {
+                        for cy in ys.into_iter().flatten() {
+                            for cz in zs.into_iter().flatten() {
+                                let c = ((cz * n[1] + cy) * n[0] + cx) as usize;
+                                out[c] = out[c].max(v);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
     /// The voxel at volume coordinates `v`, which must lie inside the stored box (core ± halo;
     /// coordinates below 0 or past the volume read the replicated edge).
     pub fn voxel(&self, v: [i64; 3]) -> Option<f64> {
@@ -104,5 +174,57 @@ impl Brick {
             self.data
                 .get((l[2] * p[1] as usize + l[1]) * p[0] as usize + l[0]),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::BrickGrid;
+
+    /// `cell_max` against brute force: for every cell, the maximum over every base voxel in
+    /// the cell of its eight trilinear corners.
+    #[test]
+    fn cell_max_covers_every_sample_of_the_cell() {
+        let mut x = 0x9e37_79b9u64;
+        for case in 0..40u64 {
+            let k = 4 + (case % 13) as u32;
+            let halo = 1 + (case % 2) as u32;
+            let dims = [5 + case % 23, 3 + case % 17, 2 + case % 11];
+            let grid = BrickGrid::new(dims, k, halo).unwrap();
+            let i = case % grid.brick_count();
+            let bbox = grid.brick_box(i);
+            let len = bbox.voxel_count() as usize;
+            let data: Vec<u16> = (0..len)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    (x % 1000) as u16
+                })
+                .collect();
+            let b = Brick::new(i, bbox, halo, BrickData::U16(data.clone()));
+            let n = b.cell_counts();
+            let cm = b.cell_max();
+            let p = bbox.padded;
+            let h = halo as u64;
+            for rz in 0..bbox.core[2] {
+                for ry in 0..bbox.core[1] {
+                    for rx in 0..bbox.core[0] {
+                        let c = (((rz / CELL) * n[1] + ry / CELL) * n[0] + rx / CELL) as usize;
+                        for d in 0..8u64 {
+                            let (x, y, z) =
+                                (rx + h + (d & 1), ry + h + (d >> 1 & 1), rz + h + (d >> 2));
+                            let v = data[((z * p[1] + y) * p[0] + x) as usize] as i32;
+                            assert!(
+                                v <= cm[c],
+                                "case {case}: cell {c} max {} < corner {v}",
+                                cm[c]
+                            );
+                        }
+                    }
+                }
+            }
+        }
     }
 }

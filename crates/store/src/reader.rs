@@ -229,12 +229,12 @@ impl<S: Storage> Store<S> {
     /// Verifies and decodes brick `i` from its bytes.
     pub fn decode_brick(&self, brick: u64, bytes: &[u8]) -> Result<Brick, StoreError> {
         self.verify(brick, bytes)?;
-        Ok(Brick {
-            index: brick,
-            bbox: self.grid.brick_box(brick),
-            halo: self.header.halo,
-            data: BrickData::from_le_bytes(self.header.voxel_type, bytes),
-        })
+        Ok(Brick::new(
+            brick,
+            self.grid.brick_box(brick),
+            self.header.halo,
+            BrickData::from_le_bytes(self.header.voxel_type, bytes),
+        ))
     }
 
     /// Reads brick `i` into `buf` (reused between calls), verifies it once and decodes it.
