@@ -122,6 +122,13 @@ pub struct ViewArgs {
     /// Compositing.
     #[arg(long, value_enum, default_value_t = CompositingArg::Ea)]
     pub compositing: CompositingArg,
+    /// Gradient shading: Blinn–Phong with a headlight (emission–absorption only; a store
+    /// needs a halo of at least 2: `brickcast convert --halo 2`).
+    #[arg(long)]
+    pub shading: bool,
+    /// Shading coefficients: ambient, diffuse, specular, shininess [default: 0.3,0.7,0.3,32].
+    #[arg(long, requires = "shading", value_name = "KA,KD,KS,SHININESS")]
+    pub shading_params: Option<String>,
 }
 
 #[derive(Args, Debug)]
@@ -281,6 +288,9 @@ pub struct BenchKernelArgs {
     /// Directory with volumes.json (default: ../shared/data if present).
     #[arg(long)]
     pub data: Option<PathBuf>,
+    /// Shade with gradients (phantoms and volumes are bricked with a halo of 2).
+    #[arg(long)]
+    pub shading: bool,
     /// Write the rows as JSON.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,

@@ -8,15 +8,17 @@ use std::time::Instant;
 use anyhow::{anyhow, bail, Context, Result};
 use brickcast_exec::bench::{bench_kernel, brick_in_memory, machine_description, KernelRow};
 use brickcast_exec::{
-    open_with, render, render_cancellable, ExecError, IoOptions, Mode, PrefetchOrder, RenderOptions,
+    open_with, render, render_cancellable, ExecError, IoOptions, Mode, PrefetchOrder,
+    RenderOptions, MIN_SHADING_HALO,
 };
 use brickcast_render::{
-    Camera, Compositing, Image, Projection, TransferFunction, ValueRange, NAMED_MAPS,
+    Camera, Compositing, Image, Lighting, Projection, Shading, TransferFunction, ValueRange,
+    NAMED_MAPS,
 };
 use brickcast_store::input::{self, RawOptions};
 use brickcast_store::{
     memory_bound, write_store_file, Phantom, Store, VolumeSource, VoxelType, WriteError,
-    WriteOptions,
+    WriteOptions, DEFAULT_HALO,
 };
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -242,8 +244,29 @@ fn render_options(v: &ViewArgs, threads: usize, mode: &str) -> Result<RenderOpti
         },
         threads,
         mode: mode.parse::<Mode>().map_err(|e| anyhow!("--mode: {e}"))?,
+        shading: shading_options(v)?,
         ..RenderOptions::default()
     })
+}
+
+/// `--shading` and `--shading-params`.
+fn shading_options(v: &ViewArgs) -> Result<Option<Shading>> {
+    if !v.shading {
+        return Ok(None);
+    }
+    let Some(p) = &v.shading_params else {
+        return Ok(Some(Shading::default()));
+    };
+    let [ka, kd, ks, shininess] = parse_list::<4>(p, "--shading-params")?;
+    let s = Shading {
+        ka,
+        kd,
+        ks,
+        shininess,
+    };
+    // The coefficients' own checks, with the option's name.
+    Lighting::new(&s, [1.0; 3]).map_err(|e| anyhow!("--shading-params `{p}`: {e}"))?;
+    Ok(Some(s))
 }
 
 /// A progress bar on a terminal, nothing when stderr is piped.
@@ -483,7 +506,12 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
         &raw,
         WriteOptions {
             brick: a.brick,
-            ..WriteOptions::default()
+            // Shading needs a wider halo; a volume bricked here gets it.
+            halo: if opts.shading.is_some() {
+                MIN_SHADING_HALO
+            } else {
+                DEFAULT_HALO
+            },
         },
         &io,
     )?;
@@ -601,8 +629,11 @@ fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
     };
     println!("machine: {}", machine_description());
     println!(
-        "command: brickcast bench kernel --runs {} --size {} --brick {}",
-        a.runs, a.size, a.brick
+        "command: brickcast bench kernel --runs {} --size {} --brick {}{}",
+        a.runs,
+        a.size,
+        a.brick,
+        if a.shading { " --shading" } else { "" }
     );
     println!(
         "memory-resident render time only; median and min–max over {} runs after 1 warm-up",
@@ -610,7 +641,15 @@ fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
     );
     let opts = WriteOptions {
         brick: a.brick,
-        ..WriteOptions::default()
+        halo: if a.shading {
+            MIN_SHADING_HALO
+        } else {
+            DEFAULT_HALO
+        },
+    };
+    let base = RenderOptions {
+        shading: a.shading.then(Shading::default),
+        ..RenderOptions::default()
     };
     let mut volumes: Vec<(String, Box<dyn VolumeSource>)> = Vec::new();
     for n in a.phantoms.split(',').filter(|s| !s.trim().is_empty()) {
@@ -644,15 +683,7 @@ fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
     for (name, mut src) in volumes {
         let store = brick_in_memory(&name, &mut src, opts)?;
         for &t in &thread_counts {
-            for r in bench_kernel(
-                &name,
-                &store,
-                &views,
-                a.size,
-                t,
-                a.runs,
-                &RenderOptions::default(),
-            )? {
+            for r in bench_kernel(&name, &store, &views, a.size, t, a.runs, &base)? {
                 let d = r.dims;
                 println!(
                     "{:<12} {:>13} {:>6} {:>9} {:>7} {:>12.4} {:>8.1} ({:.1}–{:.1})",

@@ -92,6 +92,7 @@ pub fn bench_kernel(
     base: &RenderOptions,
 ) -> Result<Vec<KernelRow>, ExecError> {
     let h = store.header();
+    base.check_store(store)?;
     let (bricks, _) = load_all(store)?;
     let pool = crate::job::thread_pool(threads)?;
     let shader = base.shader_for(h)?;

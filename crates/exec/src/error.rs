@@ -13,6 +13,12 @@ pub enum ExecError {
     Render(#[from] brickcast_render::RenderError),
     #[error("{0}")]
     Invalid(String),
+    #[error(
+        "{}: shading needs a store with a halo of at least 2 voxels, this one has {halo}; \
+         re-convert it with `brickcast convert --halo 2`",
+        path.display()
+    )]
+    ShadingHalo { path: std::path::PathBuf, halo: u32 },
     #[error("could not start {threads} render threads: {what}")]
     Threads { threads: usize, what: String },
     #[error("interrupted")]

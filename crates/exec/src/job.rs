@@ -120,6 +120,7 @@ pub fn render_cancellable<S: Storage>(
     started: Instant,
     cancel: &AtomicBool,
 ) -> Result<(Image, RenderStats), ExecError> {
+    opts.check_store(store)?;
     let pool = thread_pool(opts.thread_count())?;
     pool.install(|| match opts.mode {
         Mode::Conventional => conventional::render(store, opts, started, cancel),

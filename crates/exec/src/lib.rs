@@ -46,7 +46,7 @@ pub use error::ExecError;
 pub use job::{
     is_volume_input, open_any, open_with, render, render_cancellable, AnyStore, IoOptions,
 };
-pub use options::{Mode, RenderOptions, DEFAULT_READERS};
+pub use options::{Mode, RenderOptions, DEFAULT_READERS, MIN_SHADING_HALO};
 pub use order::{prefetch_order, PrefetchOrder};
 pub use overlapped::{human_bytes, minimum_budget, ray_groups};
 pub use stats::RenderStats;

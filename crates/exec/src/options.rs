@@ -1,8 +1,11 @@
 //! What to render and how: plain data, so the CLI and later the Python bindings fill it alike.
 
-use brickcast_render::{Camera, Compositing, RenderError, Shader, TransferFunction, ValueRange};
+use brickcast_render::{
+    Camera, Compositing, Lighting, RenderError, Shader, Shading, TransferFunction, ValueRange,
+};
 use brickcast_store::Header;
 
+use crate::error::ExecError;
 use crate::order::PrefetchOrder;
 
 /// The closed set of execution modes.
@@ -67,7 +70,15 @@ pub struct RenderOptions {
     /// move past them and the overlapped modes never read them. Exact: images are identical
     /// with and without.
     pub skip_empty: bool,
+    /// Gradient shading (Blinn–Phong with a headlight, `docs/rendering.md` § Shading), or
+    /// `None`. Needs emission–absorption compositing and a store with a halo of at least 2
+    /// ([`MIN_SHADING_HALO`]).
+    pub shading: Option<Shading>,
 }
+
+/// The smallest halo a store needs for gradient shading: a sample's trilinear gradient reads
+/// central differences at its eight corners, i.e. voxels −1..=2 around its base voxel.
+pub const MIN_SHADING_HALO: u32 = 2;
 
 /// Reader threads used when none are given: enough to keep a few reads in flight.
 pub const DEFAULT_READERS: usize = 4;
@@ -86,6 +97,7 @@ impl Default for RenderOptions {
             memory: None,
             readers: DEFAULT_READERS,
             skip_empty: true,
+            shading: None,
         }
     }
 }
@@ -97,15 +109,37 @@ impl RenderOptions {
             .unwrap_or_else(|| ValueRange::default_for(h.value_min, h.value_max))
     }
 
-    /// The kernel's shader for a store with this header.
+    /// The kernel's shader for a store with this header (the store's halo is checked by
+    /// [`RenderOptions::check_store`]).
     pub fn shader_for(&self, h: &Header) -> Result<Shader, RenderError> {
+        let lighting = self
+            .shading
+            .map(|s| Lighting::new(&s, h.spacing))
+            .transpose()?;
         Shader::new(
             &self.transfer,
             self.range_for(h),
             self.compositing,
             self.camera.step,
             h.voxel_type,
-        )
+        )?
+        .with_lighting(lighting)
+    }
+
+    /// Whether this request can render `store`: shading needs a halo of at least
+    /// [`MIN_SHADING_HALO`].
+    pub fn check_store<S: brickcast_store::Storage>(
+        &self,
+        store: &brickcast_store::Store<S>,
+    ) -> Result<(), ExecError> {
+        let halo = store.header().halo;
+        if self.shading.is_some() && halo < MIN_SHADING_HALO {
+            return Err(ExecError::ShadingHalo {
+                path: store.path().to_path_buf(),
+                halo,
+            });
+        }
+        Ok(())
     }
 
     /// Per brick: whether it is transparent under this request's shader (all false when

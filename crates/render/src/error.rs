@@ -9,6 +9,8 @@ pub enum RenderError {
     Camera(String),
     #[error("transfer function: {0}")]
     Transfer(String),
+    #[error("shading: {0}")]
+    Shading(String),
     #[error("{path}: transfer function file: {what}")]
     TransferFile { path: PathBuf, what: String },
     #[error("{path}: {source}")]

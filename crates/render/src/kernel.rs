@@ -8,11 +8,18 @@
 //!
 //! The kernel never does I/O and never looks outside the brick it is given: the halo makes
 //! every sample whose base voxel lies in the core interpolable from this brick alone.
+//!
+//! With [`Shader::lighting`] the kernel also interpolates central-difference gradients (from
+//! the 4×4×4 voxels around the sample, so the brick's halo must be at least 2) and shades
+//! each sample that has opacity. Shading is a separate monomorphisation (`LIT`), so the
+//! unshaded inner loop is unchanged.
 
 use brickcast_store::{Brick, BrickData, VoxelType};
 
 use crate::ray::{Ray, RayState, POS_BITS};
-use crate::shader::{Composite, LinearGreyOp, MipOp, Shade, Shader, TableGreyOp, TableRgbOp};
+use crate::shader::{
+    Composite, Lighting, LinearGreyOp, MipOp, Shade, Shader, TableGreyOp, TableRgbOp,
+};
 
 /// Fractional bits of interpolated values: voxel value v is held as `v << value_shift`.
 /// 8 for u8; 6 for 16-bit types (so differences times weights stay below 2³¹); 0 for f32
@@ -63,26 +70,127 @@ impl Geo {
 
 /// Advances `st` along `ray` through brick `b` for as long as its samples' base voxels lie in
 /// the brick's core.
+///
+/// # Panics
+/// If the shader has [`Shader::lighting`] and the brick's halo is below 2 (callers check the
+/// store's halo first and report it).
 pub fn march(ray: &Ray, st: &mut RayState, b: &Brick, shader: &Shader) -> Exit {
     let g = Geo::of(b);
     macro_rules! by_shade {
-        ($data:expr, $interp:ident) => {
+        ($data:expr, $interp:ident, $lit:expr, $lc:expr) => {
             match &shader.shade {
-                Shade::LinearGrey => run::<$interp, _>(ray, st, $data, &g, shader, &LinearGreyOp),
-                Shade::TableGrey(l) => {
-                    run::<$interp, _>(ray, st, $data, &g, shader, &TableGreyOp(l))
+                Shade::LinearGrey => {
+                    run::<$interp, _, $lit>(ray, st, $data, &g, shader, &LinearGreyOp, $lc)
                 }
-                Shade::TableRgb(l) => run::<$interp, _>(ray, st, $data, &g, shader, &TableRgbOp(l)),
-                Shade::Mip => run::<$interp, _>(ray, st, $data, &g, shader, &MipOp),
+                Shade::TableGrey(l) => {
+                    run::<$interp, _, $lit>(ray, st, $data, &g, shader, &TableGreyOp(l), $lc)
+                }
+                Shade::TableRgb(l) => {
+                    run::<$interp, _, $lit>(ray, st, $data, &g, shader, &TableRgbOp(l), $lc)
+                }
+                Shade::Mip => run::<$interp, _, $lit>(ray, st, $data, &g, shader, &MipOp, $lc),
             }
         };
     }
-    match &b.data {
-        BrickData::U8(d) => by_shade!(d, InterpU8),
-        BrickData::U16(d) => by_shade!(d, InterpU16),
-        BrickData::I16(d) => by_shade!(d, InterpI16),
-        BrickData::F32(d) => by_shade!(d, InterpF32),
+    macro_rules! by_type {
+        ($lit:expr, $lc:expr) => {
+            match &b.data {
+                BrickData::U8(d) => by_shade!(d, InterpU8, $lit, $lc),
+                BrickData::U16(d) => by_shade!(d, InterpU16, $lit, $lc),
+                BrickData::I16(d) => by_shade!(d, InterpI16, $lit, $lc),
+                BrickData::F32(d) => by_shade!(d, InterpF32, $lit, $lc),
+            }
+        };
     }
+    match &shader.lighting {
+        None => by_type!(false, &LightCtx::NONE),
+        Some(l) => {
+            assert!(
+                b.halo >= 2,
+                "gradient shading needs bricks with a halo of at least 2 (this one has {})",
+                b.halo
+            );
+            let lc = LightCtx {
+                lighting: *l,
+                dir: l.light_dir(ray.d),
+            };
+            by_type!(true, &lc)
+        }
+    }
+}
+
+/// What the shaded kernel needs per ray: the lighting and the ray's unit world direction.
+#[derive(Clone, Copy, Debug)]
+struct LightCtx {
+    lighting: Lighting,
+    dir: [f32; 3],
+}
+
+impl LightCtx {
+    /// Passed to the unshaded kernel, which never reads it.
+    const NONE: LightCtx = LightCtx {
+        lighting: Lighting {
+            ka: 0.0,
+            kd: 0.0,
+            ks: 0.0,
+            shininess: 1.0,
+            gradient_scale: [0.0; 3],
+            spacing: [0.0; 3],
+        },
+        dir: [0.0; 3],
+    };
+}
+
+/// A voxel value as f32, for gradients (exact for the integer types).
+trait Voxel: Copy {
+    fn f(self) -> f32;
+}
+impl Voxel for u8 {
+    #[inline(always)]
+    fn f(self) -> f32 {
+        self as f32
+    }
+}
+impl Voxel for u16 {
+    #[inline(always)]
+    fn f(self) -> f32 {
+        self as f32
+    }
+}
+impl Voxel for i16 {
+    #[inline(always)]
+    fn f(self) -> f32 {
+        self as f32
+    }
+}
+impl Voxel for f32 {
+    #[inline(always)]
+    fn f(self) -> f32 {
+        self
+    }
+}
+
+/// The voxel-space gradient at a sample: at each of the eight corners (order as in
+/// [`neighbours`]) the central differences `V[+1] − V[−1]` along x, y and z, in f32, then
+/// each component interpolated trilinearly in f32 with weights `w/256` (as f32 voxels are).
+///
+/// # Safety
+/// The base voxel at address `i` has local coordinates in `1..=padded−3` on every axis, so
+/// that every address `i + ox + oy·sy + oz·sz` with each offset in `−1..=2` lies in `d`. A
+/// halo of at least 2 and a base voxel in the core guarantee this.
+#[inline(always)]
+unsafe fn gradient<T: Voxel>(d: &[T], i: usize, sy: usize, sz: usize, w: [i32; 3]) -> [f32; 3] {
+    // SAFETY: every address below is i + ox + oy·sy + oz·sz with each o in −1..=2, in bounds
+    // by the caller's guarantee.
+    let v = |a: usize| unsafe { d.get_unchecked(a) }.f();
+    let mut g = [[0.0f32; 8]; 3];
+    for c in 0..8 {
+        let a = i + (c & 1) + ((c >> 1) & 1) * sy + ((c >> 2) & 1) * sz;
+        g[0][c] = v(a + 1) - v(a - 1);
+        g[1][c] = v(a + sy) - v(a - sy);
+        g[2][c] = v(a + sz) - v(a - sz);
+    }
+    [tri_float(g[0], w), tri_float(g[1], w), tri_float(g[2], w)]
 }
 
 #[inline(always)]
@@ -134,7 +242,7 @@ unsafe fn neighbours<T: Copy>(d: &[T], i: usize, sy: usize, sz: usize) -> [T; 8]
 
 /// Interpolation for one voxel type: the closed set u8, u16, i16 (fixed point) and f32.
 trait Interp {
-    type T: Copy;
+    type T: Voxel;
     /// Interpolated value at base address `i` with weights `w` (in 1/256), or `None` when all
     /// eight corners are at most `zero_max` — the sample is then exactly transparent
     /// ([`Shader::zero_max`]) and need not be interpolated.
@@ -207,14 +315,16 @@ impl Interp for InterpF32 {
     }
 }
 
+/// The kernel's inner loop; `LIT` adds gradient shading with `lc` (unread otherwise).
 #[inline(always)]
-fn run<I: Interp, C: Composite>(
+fn run<I: Interp, C: Composite, const LIT: bool>(
     ray: &Ray,
     st: &mut RayState,
     data: &[I::T],
     g: &Geo,
     shader: &Shader,
     op: &C,
+    lc: &LightCtx,
 ) -> Exit {
     // The addressing below stays inside the padded box only if the data fills it.
     assert!(
@@ -254,7 +364,18 @@ fn run<I: Interp, C: Composite>(
         #[allow(clippy::manual_clamp)]
         let s = (q * scale + bias).max(0.0).min(1.0);
         k += 1;
-        if op.add(&mut local, s) {
+        let done = if LIT {
+            op.add_lit(&mut local, s, || {
+                // SAFETY: the halo is at least 2 (checked in `march`) and b lies in the core,
+                // so each local coordinate of b is in halo..halo+core, i.e. in
+                // 2..=padded−3, and every address `gradient` reads is in the padded box.
+                let grad = unsafe { gradient(data, i, g.sy, g.sz, w) };
+                lc.lighting.factors(grad, lc.dir)
+            })
+        } else {
+            op.add(&mut local, s)
+        };
+        if done {
             k = ray.k_end;
             break;
         }
@@ -358,7 +479,8 @@ fn neighbours_generic<T: Copy>(d: &[T], l: [usize; 3], sy: usize, sz: usize) -> 
     ]
 }
 
-/// [`march`] with the switches of `variant`; the default variant is [`march`] itself.
+/// [`march`] with the switches of `variant`; the default variant is [`march`] itself. The
+/// other variants are unshaded: they ignore [`Shader::lighting`].
 pub fn march_variant(
     ray: &Ray,
     st: &mut RayState,

@@ -63,5 +63,5 @@ pub use resident::{
     advance, owner_index, render_resident, render_resident_cancellable, skip_brick, store_pixel,
     BrickSet, RenderCounters, Skipping, TILE,
 };
-pub use shader::{corrected_opacity, Lut, Shade, Shader, LUT_SIZE};
+pub use shader::{corrected_opacity, Lighting, Lut, Shade, Shader, Shading, LUT_SIZE};
 pub use transfer::{Compositing, ControlPoint, TransferFunction, ValueRange, NAMED_MAPS};

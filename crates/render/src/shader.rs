@@ -1,5 +1,6 @@
 //! The per-sample work after interpolation, prepared for the kernel: value → s, then
-//! classification and compositing as a closed set of cases.
+//! classification and compositing as a closed set of cases, and optionally gradient shading
+//! ([`Lighting`]).
 
 use brickcast_store::VoxelType;
 
@@ -90,6 +91,119 @@ pub struct Shader {
     /// `[type minimum, v]`); the kernel skips such samples without interpolating them.
     /// `i32::MIN` when no value qualifies (and for f32 voxels).
     pub zero_max: i32,
+    /// Gradient shading (Blinn–Phong with a headlight), or `None` for none. Only with
+    /// emission–absorption; the kernel then needs bricks with a halo of at least 2.
+    pub lighting: Option<Lighting>,
+}
+
+/// Blinn–Phong coefficients of gradient shading with a headlight (`docs/rendering.md`,
+/// § Shading): a sample's premultiplied colour `α'·colour` becomes
+/// `α'·((ka + kd·c)·colour + ks·c^shininess)` with `c = |n·L|`; its opacity is unchanged.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shading {
+    /// Ambient coefficient (≥ 0).
+    pub ka: f64,
+    /// Diffuse coefficient (≥ 0).
+    pub kd: f64,
+    /// Specular coefficient (≥ 0); the highlight is white.
+    pub ks: f64,
+    /// Specular exponent (> 0).
+    pub shininess: f64,
+}
+
+impl Default for Shading {
+    fn default() -> Self {
+        Shading {
+            ka: 0.3,
+            kd: 0.7,
+            ks: 0.3,
+            shininess: 32.0,
+        }
+    }
+}
+
+/// [`Shading`] prepared for the kernel and one volume's voxel spacing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lighting {
+    pub ka: f32,
+    pub kd: f32,
+    pub ks: f32,
+    pub shininess: f32,
+    /// Per axis `1/(2·s)`: a central difference `V[i+1] − V[i−1]` of voxel values times this is
+    /// the world-space gradient component.
+    pub gradient_scale: [f32; 3],
+    /// Voxel spacing: a ray's unit world direction is `normalize(d ⊙ spacing)` for its
+    /// voxel-space step `d`.
+    pub spacing: [f32; 3],
+}
+
+impl Lighting {
+    /// Checks the coefficients and prepares them for a volume with `spacing`.
+    pub fn new(shading: &Shading, spacing: [f64; 3]) -> Result<Lighting, RenderError> {
+        let Shading {
+            ka,
+            kd,
+            ks,
+            shininess,
+        } = *shading;
+        let coeff_ok = |v: f64| v.is_finite() && v >= 0.0;
+        if !(coeff_ok(ka) && coeff_ok(kd) && coeff_ok(ks)) {
+            return Err(RenderError::Shading(format!(
+                "coefficients ka {ka}, kd {kd}, ks {ks} must be finite and non-negative"
+            )));
+        }
+        if !(shininess.is_finite() && shininess > 0.0) {
+            return Err(RenderError::Shading(format!(
+                "shininess {shininess} must be positive"
+            )));
+        }
+        if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(RenderError::Shading(format!(
+                "voxel spacing {spacing:?} must be positive"
+            )));
+        }
+        Ok(Lighting {
+            ka: ka as f32,
+            kd: kd as f32,
+            ks: ks as f32,
+            shininess: shininess as f32,
+            gradient_scale: spacing.map(|s| (0.5 / s) as f32),
+            spacing: spacing.map(|s| s as f32),
+        })
+    }
+
+    /// The ray's unit world direction (up to sign, the headlight's direction `L`) from its
+    /// voxel-space step `d`: `normalize(d ⊙ spacing)` in f32, in this order of operations.
+    #[inline]
+    pub fn light_dir(&self, d: [f32; 3]) -> [f32; 3] {
+        let w = [
+            d[0] * self.spacing[0],
+            d[1] * self.spacing[1],
+            d[2] * self.spacing[2],
+        ];
+        let len = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        if len > 0.0 && len.is_finite() {
+            [w[0] / len, w[1] / len, w[2] / len]
+        } else {
+            [0.0; 3]
+        }
+    }
+
+    /// The colour factor `ka + kd·c` and the highlight `ks·c^shininess` of a sample with
+    /// voxel-space gradient `g` (interpolated central differences, not yet scaled) seen along
+    /// unit direction `l`: `c = min(1, |G·l| / sqrt(G·G))` with `G = g ⊙ gradient_scale`; when
+    /// `G·G` is zero or not finite there is no normal and the sample gets `ka` alone.
+    #[inline(always)]
+    pub fn factors(&self, g: [f32; 3], l: [f32; 3]) -> [f32; 2] {
+        let gs = self.gradient_scale;
+        let (x, y, z) = (g[0] * gs[0], g[1] * gs[1], g[2] * gs[2]);
+        let len2 = x * x + y * y + z * z;
+        if !(len2 > 0.0 && len2 < f32::INFINITY) {
+            return [self.ka, 0.0];
+        }
+        let c = ((x * l[0] + y * l[1] + z * l[2]).abs() / len2.sqrt()).min(1.0);
+        [self.ka + self.kd * c, self.ks * c.powf(self.shininess)]
+    }
 }
 
 impl Shader {
@@ -130,9 +244,23 @@ impl Shader {
             range,
             grey,
             zero_max: i32::MIN,
+            lighting: None,
         };
         shader.zero_max = shader.find_zero_max(ty);
         Ok(shader)
+    }
+
+    /// This shader with gradient shading (or without, for `None`). Shading applies to
+    /// emission–absorption only: MIP is refused. Opacity, and so [`Shader::transparent`] and
+    /// [`Shader::zero_max`], are unchanged.
+    pub fn with_lighting(mut self, lighting: Option<Lighting>) -> Result<Shader, RenderError> {
+        if lighting.is_some() && self.shade == Shade::Mip {
+            return Err(RenderError::Shading(
+                "applies to emission-absorption compositing, not MIP".into(),
+            ));
+        }
+        self.lighting = lighting;
+        Ok(self)
     }
 
     /// Whether every sample interpolated from voxels in `[vmin, vmax]` is fully transparent,
@@ -211,6 +339,10 @@ impl Shader {
 pub(crate) trait Composite {
     /// Adds a sample with normalised value `s`; returns true when the ray is done (opaque).
     fn add(&self, st: &mut RayState, s: f32) -> bool;
+    /// [`Composite::add`] with gradient shading: `light` gives the colour factor and the
+    /// highlight ([`Lighting::factors`]); it is called only for samples with `α' > 0` (the
+    /// others add exactly nothing, shaded or not).
+    fn add_lit(&self, st: &mut RayState, s: f32, light: impl FnOnce() -> [f32; 2]) -> bool;
 }
 
 pub(crate) struct LinearGreyOp;
@@ -226,6 +358,17 @@ impl Composite for LinearGreyOp {
         st.a += t;
         st.a > TERMINATION_ALPHA
     }
+    #[inline(always)]
+    fn add_lit(&self, st: &mut RayState, s: f32, light: impl FnOnce() -> [f32; 2]) -> bool {
+        if s == 0.0 {
+            return false;
+        }
+        let [m, sp] = light();
+        let t = (1.0 - st.a) * s;
+        st.c[0] += t * (s * m + sp);
+        st.a += t;
+        st.a > TERMINATION_ALPHA
+    }
 }
 
 impl Composite for TableGreyOp<'_> {
@@ -234,6 +377,18 @@ impl Composite for TableGreyOp<'_> {
         let e = self.0.lookup(s);
         let t = 1.0 - st.a;
         st.c[0] += t * e[1];
+        st.a += t * e[0];
+        st.a > TERMINATION_ALPHA
+    }
+    #[inline(always)]
+    fn add_lit(&self, st: &mut RayState, s: f32, light: impl FnOnce() -> [f32; 2]) -> bool {
+        let e = self.0.lookup(s);
+        if e[0] == 0.0 {
+            return false;
+        }
+        let [m, sp] = light();
+        let t = 1.0 - st.a;
+        st.c[0] += t * (e[1] * m + e[0] * sp);
         st.a += t * e[0];
         st.a > TERMINATION_ALPHA
     }
@@ -250,6 +405,21 @@ impl Composite for TableRgbOp<'_> {
         st.a += t * e[0];
         st.a > TERMINATION_ALPHA
     }
+    #[inline(always)]
+    fn add_lit(&self, st: &mut RayState, s: f32, light: impl FnOnce() -> [f32; 2]) -> bool {
+        let e = self.0.lookup(s);
+        if e[0] == 0.0 {
+            return false;
+        }
+        let [m, sp] = light();
+        let t = 1.0 - st.a;
+        let h = e[0] * sp;
+        st.c[0] += t * (e[1] * m + h);
+        st.c[1] += t * (e[2] * m + h);
+        st.c[2] += t * (e[3] * m + h);
+        st.a += t * e[0];
+        st.a > TERMINATION_ALPHA
+    }
 }
 
 impl Composite for MipOp {
@@ -257,5 +427,10 @@ impl Composite for MipOp {
     fn add(&self, st: &mut RayState, s: f32) -> bool {
         st.max = st.max.max(s);
         false
+    }
+    /// MIP is never shaded ([`Shader::with_lighting`] refuses it).
+    #[inline(always)]
+    fn add_lit(&self, st: &mut RayState, s: f32, _light: impl FnOnce() -> [f32; 2]) -> bool {
+        self.add(st, s)
     }
 }
