@@ -13,7 +13,9 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use brickcast_exec::RenderOptions;
-use brickcast_render::{Camera, Compositing, Image, Projection, TransferFunction, ValueRange};
+use brickcast_render::{
+    Camera, Compositing, Image, Projection, Shading, TransferFunction, ValueRange,
+};
 use brickcast_store::{
     write_store, MemSource, MemStorage, Store, VolumeMeta, VolumeSource, VoxelType, WriteOptions,
 };
@@ -246,6 +248,8 @@ pub struct Scene {
     /// classification and compositing stay f64. Used only to tell those approximations apart
     /// from bugs (steep data, NaN voxels, samples within f32 rounding of a face).
     pub kernel_positions: bool,
+    /// Gradient shading (`docs/rendering.md` § Shading), or `None`.
+    pub shading: Option<Shading>,
 }
 
 impl Scene {
@@ -257,6 +261,7 @@ impl Scene {
             range: vol.default_range(),
             compositing: Compositing::EmissionAbsorption,
             kernel_positions: false,
+            shading: None,
         }
     }
 
@@ -268,6 +273,7 @@ impl Scene {
             range: Some(self.range),
             compositing: self.compositing,
             threads,
+            shading: self.shading,
             ..RenderOptions::default()
         }
     }
@@ -379,6 +385,55 @@ fn trilinear(vol: &Volume, q: V3) -> f64 {
     v
 }
 
+/// The world-space gradient at voxel `v` (§ Shading): per axis the central difference
+/// `(V[v + e] − V[v − e]) / (2·s)`, indices outside the volume reading the nearest voxel.
+fn voxel_gradient(vol: &Volume, v: [usize; 3]) -> V3 {
+    let n = vol.dims;
+    let at = |p: [usize; 3]| vol.voxel(p[0], p[1], p[2]);
+    [0, 1, 2].map(|a| {
+        let (mut lo, mut hi) = (v, v);
+        lo[a] = v[a].saturating_sub(1);
+        hi[a] = (v[a] + 1).min(n[a] - 1);
+        (at(hi) - at(lo)) / (2.0 * vol.spacing[a])
+    })
+}
+
+/// The gradient at voxel-space position `q`: the voxel gradients interpolated trilinearly,
+/// exactly as values are (`trilinear`).
+fn gradient(vol: &Volume, q: V3) -> V3 {
+    let n = vol.dims;
+    let b = q.map(|x| x.floor());
+    let f = [q[0] - b[0], q[1] - b[1], q[2] - b[2]];
+    let b = b.map(|x| x as usize);
+    let mut g = [0.0; 3];
+    for corner in 0..8usize {
+        let c = [corner & 1, (corner >> 1) & 1, (corner >> 2) & 1];
+        let mut w = 1.0;
+        let mut idx = [0usize; 3];
+        for a in 0..3 {
+            w *= if c[a] == 1 { f[a] } else { 1.0 - f[a] };
+            idx[a] = (b[a] + c[a]).min(n[a] - 1);
+        }
+        let gv = voxel_gradient(vol, idx);
+        for a in 0..3 {
+            g[a] += gv[a] * w;
+        }
+    }
+    g
+}
+
+/// Blinn–Phong with a headlight (§ Shading): the colour factor `ka + kd·c` and the highlight
+/// `ks·c^shininess`, `c = |n·L|` with `n = G/|G|` and `L` the ray direction; no normal (zero
+/// or non-finite `|G|`) gives `ka` and no highlight.
+fn phong(sh: &Shading, g: V3, l: V3) -> (f64, f64) {
+    let len = dot(g, g).sqrt();
+    if !(len > 0.0 && len.is_finite()) {
+        return (sh.ka, 0.0);
+    }
+    let c = (dot(g, l).abs() / len).min(1.0);
+    (sh.ka + sh.kd * c, sh.ks * c.powf(sh.shininess))
+}
+
 /// Renders one pixel: grey `[C]`/`[max s]` or `[C_r, C_g, C_b, A]`.
 fn pixel(vol: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut [f64]) {
     let (o, w) = rays.ray(px, py);
@@ -417,8 +472,12 @@ fn pixel(vol: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut [
             Compositing::EmissionAbsorption => {
                 let (alpha, colour) = scene.tf.eval(sv);
                 let alpha = 1.0 - (1.0 - alpha).powf(exponent);
+                let (m, highlight) = match &scene.shading {
+                    Some(sh) if alpha > 0.0 => phong(sh, gradient(vol, q), w),
+                    _ => (1.0, 0.0),
+                };
                 for ch in 0..3 {
-                    c[ch] += (1.0 - a) * alpha * colour[ch];
+                    c[ch] += (1.0 - a) * alpha * (m * colour[ch] + highlight);
                 }
                 a += (1.0 - a) * alpha;
                 if a > 1.0 - 1.0 / 512.0 {
