@@ -126,8 +126,9 @@ pub struct ViewArgs {
     /// needs a halo of at least 2: `brickcast convert --halo 2`).
     #[arg(long)]
     pub shading: bool,
-    /// Shading coefficients: ambient, diffuse, specular, shininess [default: 0.3,0.7,0.3,32].
-    #[arg(long, requires = "shading", value_name = "KA,KD,KS,SHININESS")]
+    /// Shading coefficients with --shading: ambient, diffuse, specular, shininess [default:
+    /// 0.3,0.7,0.3,32].
+    #[arg(long, value_name = "KA,KD,KS,SHININESS")]
     pub shading_params: Option<String>,
 }
 

@@ -252,6 +252,9 @@ fn render_options(v: &ViewArgs, threads: usize, mode: &str) -> Result<RenderOpti
 /// `--shading` and `--shading-params`.
 fn shading_options(v: &ViewArgs) -> Result<Option<Shading>> {
     if !v.shading {
+        if v.shading_params.is_some() {
+            bail!("--shading-params applies only with --shading");
+        }
         return Ok(None);
     }
     let Some(p) = &v.shading_params else {

@@ -1,5 +1,5 @@
-//! The execution modes agree: over random small volumes, views and scheduling settings the
-//! data-driven, program-driven and conventional modes give bit-identical images, also when
+//! The execution modes agree: over random small volumes, views and scheduling settings (shaded
+//! or not) the data-driven, program-driven and conventional modes give bit-identical images, also when
 //! reads arrive out of order; their statistics respect the memory budget and the FIFO release
 //! of the front-to-back order; and the overlapped modes always finish, even at the smallest
 //! allowed budget with one render thread (every render runs on a watchdog thread, so a hang
@@ -9,8 +9,10 @@ mod modes_common;
 
 use std::time::Duration;
 
-use brickcast_exec::{minimum_budget, ExecError, Mode, PrefetchOrder, RenderOptions};
-use brickcast_render::{Camera, Compositing, Image, Projection, TransferFunction};
+use brickcast_exec::{
+    minimum_budget, ExecError, Mode, PrefetchOrder, RenderOptions, MIN_SHADING_HALO,
+};
+use brickcast_render::{Camera, Compositing, Image, Projection, Shading, TransferFunction};
 use brickcast_store::{FaultyStorage, MemStorage, VoxelType};
 use modes_common::*;
 use proptest::prelude::*;
@@ -44,6 +46,8 @@ struct Case {
     size: (u32, u32),
     step: f64,
     shading: (TransferFunction, Compositing),
+    /// Gradient shading (emission–absorption only; the halo is then at least 2).
+    lit: bool,
     brick: u32,
     halo: u32,
     group: u32,
@@ -101,31 +105,41 @@ fn case() -> impl Strategy<Value = Case> {
         (1usize..=4, 1usize..=3),
         prop::option::weighted(0.4, any::<u64>()),
     );
-    (volume, camera, schedule).prop_map(
+    (volume, camera, schedule, prop::bool::weighted(0.3)).prop_map(
         |(
             (dims, ty, spacing, content, seed),
             (view, up, projection, size, step, shading),
             ((brick, halo, group), budget, prefetch, (readers, threads), delays),
-        )| Case {
-            dims,
-            ty,
-            spacing,
-            content,
-            seed,
-            view,
-            up,
-            projection,
-            size,
-            step,
-            shading,
-            brick,
-            halo,
-            group,
-            budget,
-            prefetch,
-            readers,
-            threads,
-            delays,
+            lit,
+        )| {
+            let lit = lit && shading.1 == Compositing::EmissionAbsorption;
+            let halo = if lit {
+                halo.max(MIN_SHADING_HALO)
+            } else {
+                halo
+            };
+            Case {
+                dims,
+                ty,
+                spacing,
+                content,
+                seed,
+                view,
+                up,
+                projection,
+                size,
+                step,
+                shading,
+                lit,
+                brick,
+                halo,
+                group,
+                budget,
+                prefetch,
+                readers,
+                threads,
+                delays,
+            }
         },
     )
 }
@@ -156,6 +170,7 @@ fn options(c: &Case, min: u64) -> RenderOptions {
             Budget::Times(k) => Some(k * min),
         },
         readers: c.readers,
+        shading: c.lit.then(Shading::default),
         ..RenderOptions::default()
     }
 }

@@ -434,3 +434,73 @@ impl Composite for MipOp {
         self.add(st, s)
     }
 }
+
+#[cfg(test)]
+mod lighting_tests {
+    use super::*;
+
+    fn lighting() -> Lighting {
+        Lighting::new(&Shading::default(), [1.0, 1.0, 2.0]).unwrap()
+    }
+
+    #[test]
+    fn facing_the_light_gives_ka_plus_kd_plus_ks_and_grazing_gives_ka() {
+        let l = lighting();
+        let [m, h] = l.factors([0.0, 0.0, -3.0], [0.0, 0.0, 1.0]);
+        assert!((m - 1.0).abs() < 1e-6 && (h - 0.3).abs() < 1e-6, "{m} {h}");
+        let [m, h] = l.factors([5.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+        assert_eq!((m, h), (0.3, 0.0));
+    }
+
+    #[test]
+    fn gradients_are_scaled_by_the_spacing() {
+        // Equal voxel differences along x and z are a world gradient (1/2, 0, 1/4): at
+        // cos = 1/√5 from z, not 1/√2.
+        let [m, _] = lighting().factors([1.0, 0.0, 1.0], [0.0, 0.0, 1.0]);
+        let c = 1.0 / 5f32.sqrt();
+        assert!((m - (0.3 + 0.7 * c)).abs() < 1e-6, "{m}");
+    }
+
+    #[test]
+    fn no_normal_means_ambient_only() {
+        let l = lighting();
+        for g in [
+            [0.0; 3],
+            [f32::NAN, 0.0, 1.0],
+            [f32::INFINITY, 0.0, 0.0],
+            [1e30, 1e30, 0.0],
+        ] {
+            assert_eq!(l.factors(g, [0.0, 0.0, 1.0]), [0.3, 0.0], "{g:?}");
+        }
+    }
+
+    #[test]
+    fn bad_coefficients_and_mip_are_refused() {
+        for s in [
+            Shading {
+                ka: -0.1,
+                ..Shading::default()
+            },
+            Shading {
+                kd: f64::NAN,
+                ..Shading::default()
+            },
+            Shading {
+                shininess: 0.0,
+                ..Shading::default()
+            },
+        ] {
+            assert!(Lighting::new(&s, [1.0; 3]).is_err(), "{s:?}");
+        }
+        let range = ValueRange { lo: 0.0, hi: 1.0 };
+        let mip = Shader::new(
+            &TransferFunction::Linear,
+            range,
+            Compositing::Mip,
+            1.0,
+            VoxelType::U8,
+        )
+        .unwrap();
+        assert!(mip.with_lighting(Some(lighting())).is_err());
+    }
+}
