@@ -184,6 +184,7 @@ unsafe fn gradient<T: Voxel>(d: &[T], i: usize, sy: usize, sz: usize, w: [i32; 3
     // by the caller's guarantee.
     let v = |a: usize| unsafe { d.get_unchecked(a) }.f();
     let mut g = [[0.0f32; 8]; 3];
+    #[allow(clippy::needless_range_loop)] // c is a corner's bit pattern, not just an index
     for c in 0..8 {
         let a = i + (c & 1) + ((c >> 1) & 1) * sy + ((c >> 2) & 1) * sz;
         g[0][c] = v(a + 1) - v(a - 1);
