@@ -5,7 +5,8 @@
 //! * **camera** — [`Camera`] fixes the rays of an image; [`View`] is a camera fixed to a volume
 //!   and gives each pixel's voxel-space [`Ray`];
 //! * **classification** — [`TransferFunction`], [`ValueRange`] and [`Compositing`] describe
-//!   what a sample contributes; [`Shader`] prepares them for the kernel;
+//!   what a sample contributes; [`Shader`] prepares them for the kernel, optionally with
+//!   gradient shading ([`Shading`] → [`Lighting`], Blinn–Phong with a headlight);
 //! * **kernel** — [`march`] advances one ray through one resident brick, so any scheduler can
 //!   render a brick as soon as it arrives; [`advance`] chains bricks while they are resident;
 //! * **images** — [`Image`] and its PNG / `.npy` writers; [`render_resident`] renders a whole
