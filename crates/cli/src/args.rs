@@ -126,6 +126,14 @@ pub struct ViewArgs {
     /// packet) or avx512 (16). Images are bit-identical whichever runs.
     #[arg(long, default_value = "auto", value_name = "auto|scalar|avx2|avx512")]
     pub kernel: String,
+    /// Gradient shading: Blinn–Phong with a headlight (emission–absorption only; a store
+    /// needs a halo of at least 2: `brickcast convert --halo 2`).
+    #[arg(long)]
+    pub shading: bool,
+    /// Shading coefficients with --shading: ambient, diffuse, specular, shininess [default:
+    /// 0.3,0.7,0.3,32].
+    #[arg(long, value_name = "KA,KD,KS,SHININESS")]
+    pub shading_params: Option<String>,
 }
 
 #[derive(Args, Debug)]
@@ -292,6 +300,9 @@ pub struct BenchKernelArgs {
     /// Directory with volumes.json (default: ../shared/data if present).
     #[arg(long)]
     pub data: Option<PathBuf>,
+    /// Shade with gradients (phantoms and volumes are bricked with a halo of 2).
+    #[arg(long)]
+    pub shading: bool,
     /// Write the rows as JSON.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,

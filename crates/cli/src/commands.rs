@@ -8,15 +8,17 @@ use std::time::Instant;
 use anyhow::{anyhow, bail, Context, Result};
 use brickcast_exec::bench::{bench_kernel, brick_in_memory, machine_description, KernelRow};
 use brickcast_exec::{
-    open_with, render, render_cancellable, ExecError, IoOptions, Mode, PrefetchOrder, RenderOptions,
+    open_with, render, render_cancellable, ExecError, IoOptions, Mode, PrefetchOrder,
+    RenderOptions, MIN_SHADING_HALO,
 };
 use brickcast_render::{
-    Camera, Compositing, Image, Projection, Simd, TransferFunction, ValueRange, NAMED_MAPS,
+    Camera, Compositing, Image, Lighting, Projection, Shading, Simd, TransferFunction, ValueRange,
+    NAMED_MAPS,
 };
 use brickcast_store::input::{self, RawOptions};
 use brickcast_store::{
     memory_bound, write_store_file, Phantom, Store, VolumeSource, VoxelType, WriteError,
-    WriteOptions,
+    WriteOptions, DEFAULT_HALO,
 };
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -243,6 +245,7 @@ fn render_options(v: &ViewArgs, threads: usize, mode: &str) -> Result<RenderOpti
         threads,
         mode: mode.parse::<Mode>().map_err(|e| anyhow!("--mode: {e}"))?,
         simd: parse_kernel(&v.kernel)?,
+        shading: shading_options(v)?,
         ..RenderOptions::default()
     })
 }
@@ -254,6 +257,29 @@ fn parse_kernel(s: &str) -> Result<Simd> {
         bail!("--kernel {s}: this CPU does not support it (try auto or scalar)");
     }
     Ok(k)
+}
+
+/// `--shading` and `--shading-params`.
+fn shading_options(v: &ViewArgs) -> Result<Option<Shading>> {
+    if !v.shading {
+        if v.shading_params.is_some() {
+            bail!("--shading-params applies only with --shading");
+        }
+        return Ok(None);
+    }
+    let Some(p) = &v.shading_params else {
+        return Ok(Some(Shading::default()));
+    };
+    let [ka, kd, ks, shininess] = parse_list::<4>(p, "--shading-params")?;
+    let s = Shading {
+        ka,
+        kd,
+        ks,
+        shininess,
+    };
+    // The coefficients' own checks, with the option's name.
+    Lighting::new(&s, [1.0; 3]).map_err(|e| anyhow!("--shading-params `{p}`: {e}"))?;
+    Ok(Some(s))
 }
 
 /// A progress bar on a terminal, nothing when stderr is piped.
@@ -493,7 +519,12 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
         &raw,
         WriteOptions {
             brick: a.brick,
-            ..WriteOptions::default()
+            // Shading needs a wider halo; a volume bricked here gets it.
+            halo: if opts.shading.is_some() {
+                MIN_SHADING_HALO
+            } else {
+                DEFAULT_HALO
+            },
         },
         &io,
     )?;
@@ -611,8 +642,14 @@ fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
     };
     println!("machine: {}", machine_description());
     println!(
-        "command: brickcast bench kernel --runs {} --size {} --brick {} --phantoms {} --types {} --kernels {}",
-        a.runs, a.size, a.brick, a.phantoms, a.types, a.kernels
+        "command: brickcast bench kernel --runs {} --size {} --brick {} --phantoms {} --types {} --kernels {}{}",
+        a.runs,
+        a.size,
+        a.brick,
+        a.phantoms,
+        a.types,
+        a.kernels,
+        if a.shading { " --shading" } else { "" }
     );
     let mut kernels = Vec::new();
     for k in a.kernels.split(',').filter(|s| !s.trim().is_empty()) {
@@ -646,7 +683,15 @@ fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
     );
     let opts = WriteOptions {
         brick: a.brick,
-        ..WriteOptions::default()
+        halo: if a.shading {
+            MIN_SHADING_HALO
+        } else {
+            DEFAULT_HALO
+        },
+    };
+    let base = RenderOptions {
+        shading: a.shading.then(Shading::default),
+        ..RenderOptions::default()
     };
     let mut volumes: Vec<(String, Box<dyn VolumeSource>)> = Vec::new();
     for n in a.phantoms.split(',').filter(|s| !s.trim().is_empty()) {
@@ -681,7 +726,7 @@ fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
             let src = input::open_raw(&d.join("raw/cthead_256x256x113_uint16.raw"), &raw)?;
             volumes.insert(2.min(volumes.len()), ("cthead".into(), Box::new(src)));
         }
-        None => println!("(../shared/data not found: the embryo volume is skipped)"),
+        None => println!("(../shared/data not found: the embryo and CThead volumes are skipped)"),
     }
     let views = [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0]];
     let mut rows: Vec<KernelRow> = Vec::new();
@@ -697,7 +742,7 @@ fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
         {
             let base = RenderOptions {
                 simd: k,
-                ..RenderOptions::default()
+                ..base.clone()
             };
             for r in bench_kernel(&name, &store, &views, a.size, t, a.runs, &base)? {
                 let d = r.dims;

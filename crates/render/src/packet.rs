@@ -291,7 +291,8 @@ pub fn march_group(
 ) {
     let simd = shader.simd.resolve();
     // The 8-bit gather reads from two bytes before the base voxel, which a halo provides.
-    let packet = simd != Simd::Scalar && b.halo >= 1 && ids.len() > 1;
+    // Gradient shading runs in the scalar kernel only.
+    let packet = simd != Simd::Scalar && b.halo >= 1 && ids.len() > 1 && shader.lighting.is_none();
     #[cfg(target_arch = "x86_64")]
     if packet {
         if let Some(()) = x86::march(simd, items, ids, b, shader, exits) {

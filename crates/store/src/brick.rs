@@ -131,7 +131,7 @@ impl Brick {
         let cells_of = |c: u64, axis: usize| {
             let r = c - h;
             let a = r / CELL;
-            let below = (r > 0 && r % CELL == 0).then(|| a - 1);
+            let below = (r > 0 && r.is_multiple_of(CELL)).then(|| a - 1);
             [(a < n[axis]).then_some(a), below]
         };
         let last = |axis: usize| (h + self.bbox.core[axis]).min(p[axis] - 1);
