@@ -59,6 +59,7 @@ fn main() {
             )
             .unwrap();
             shader.simd = k;
+            shader.skip_cells = std::env::var("NOCELLS").is_err();
             let mut best = f64::MAX;
             let mut samples = 0;
             let reps: usize = std::env::var("REPS")

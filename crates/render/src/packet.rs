@@ -145,17 +145,31 @@ fn resolve(
     Some(b)
 }
 
+/// Whether sample `k` of a ray, whose base voxel `v` lies in brick `b`'s core, is exactly
+/// transparent: its eight corners are all at most `zero_max`.
+fn empty_sample(b: &Brick, v: [i32; 3], zero_max: i32) -> bool {
+    let h = b.halo as i64;
+    let pd = b.bbox.padded.map(|p| p as i64);
+    let r: [i64; 3] = std::array::from_fn(|a| v[a] as i64 - b.bbox.core_origin[a] as i64 + h);
+    (0..8i64).all(|d| {
+        let (x, y, z) = (r[0] + (d & 1), r[1] + (d >> 1 & 1), r[2] + (d >> 2));
+        if x >= pd[0] || y >= pd[1] || z >= pd[2] {
+            return false;
+        }
+        b.data.get(((z * pd[1] + y) * pd[0] + x) as usize) <= zero_max as f64
+    })
+}
+
 /// Moves a ray that is at a sample in brick `b` past the brick's empty cells (cells whose
 /// every sample is exactly transparent: [`Brick::cell_max`] at most [`Shader::zero_max`]),
-/// leaping from cell to cell with [`Ray::leave_box`]. Returns the brick the ray is in
-/// afterwards (`b` itself when it stopped at a sample that may contribute), or `None` when it
-/// has no samples left. Only bricks entered at an exactly transparent sample compute their
-/// cell maxima, so bricks rays enter inside the object cost nothing extra.
+/// leaping from cell to cell with [`Ray::leave_box`]; the scalar kernel's empty-space
+/// skipping. Returns the brick the ray is in afterwards (`b` itself when it stopped at a
+/// sample that may contribute), or `None` when it has no samples left.
 fn leap_cells(t: &mut Tracked, grid: &BrickGrid, b: &Brick, zero_max: i32) -> Option<u64> {
     let lo = b.bbox.core_origin.map(|v| v as i32);
     let hi: [i32; 3] = std::array::from_fn(|a| (b.bbox.core_origin[a] + b.bbox.core[a]) as i32);
     let n = b.cell_counts();
-    let mut entry_checked = false;
+    let cells = b.cell_max();
     loop {
         if t.st.k >= t.ray.k_end {
             return None;
@@ -165,22 +179,7 @@ fn leap_cells(t: &mut Tracked, grid: &BrickGrid, b: &Brick, zero_max: i32) -> Op
         if (0..3).any(|a| v[a] < lo[a] || v[a] >= hi[a]) {
             return Some(owner_index(grid, v));
         }
-        let r: [u64; 3] = std::array::from_fn(|a| (v[a] - lo[a]) as u64);
-        if !entry_checked {
-            let h = b.halo as u64;
-            let pd = b.bbox.padded;
-            let at = |x: u64, y: u64, z: u64| {
-                b.data
-                    .get((((r[2] + h + z) * pd[1] + r[1] + h + y) * pd[0] + r[0] + h + x) as usize)
-            };
-            let m = (0..8u64).fold(f64::MIN, |m, d| m.max(at(d & 1, d >> 1 & 1, d >> 2)));
-            if m > zero_max as f64 {
-                return Some(b.index);
-            }
-            entry_checked = true;
-        }
-        let cells = b.cell_max();
-        let c = r.map(|x| x / CELL);
+        let c: [u64; 3] = std::array::from_fn(|a| (v[a] - lo[a]) as u64 / CELL);
         match cells.get(((c[2] * n[1] + c[1]) * n[0] + c[0]) as usize) {
             Some(&m) if m <= zero_max => {}
             _ => return Some(b.index),
@@ -191,8 +190,13 @@ fn leap_cells(t: &mut Tracked, grid: &BrickGrid, b: &Brick, zero_max: i32) -> Op
     }
 }
 
-/// The brick a ray needs from brick `b` on: past transparent bricks and, in resident bricks,
-/// past empty cells; `None` when it has no samples left.
+/// The brick a ray needs from brick `b` on: past transparent bricks and, for the scalar
+/// kernel, past the empty cells of resident bricks; `None` when it has no samples left.
+///
+/// Cell maxima cost a pass over the brick, so they are computed only for bricks that some
+/// ray enters at an exactly transparent sample: bricks that rays enter inside the object,
+/// and bricks streamed through once, pay nothing. The packet kernel uses the maxima of bricks
+/// that have them to skip the loads of packets whose samples all lie in empty cells.
 fn route(
     t: &mut Tracked,
     grid: &BrickGrid,
@@ -205,10 +209,27 @@ fn route(
         let Some(brick) = bricks.brick(b) else {
             return Some(b);
         };
-        if !shader.skip_cells || shader.zero_max == i32::MIN {
+        let zero_max = shader.zero_max;
+        if !shader.skip_cells || zero_max == i32::MIN || brick.cell_counts().contains(&0) {
             return Some(b);
         }
-        let nb = leap_cells(t, grid, brick, shader.zero_max)?;
+        if brick.cells.get().is_none() {
+            let p = t.ray.fixed(t.st.k);
+            if !empty_sample(
+                brick,
+                [p[0] >> POS_BITS, p[1] >> POS_BITS, p[2] >> POS_BITS],
+                zero_max,
+            ) {
+                return Some(b);
+            }
+            brick.cell_max();
+        }
+        // Packets step through empty cells cheaply (loads skipped); leaping pays only for the
+        // scalar kernel.
+        if shader.simd.resolve() != Simd::Scalar {
+            return Some(b);
+        }
+        let nb = leap_cells(t, grid, brick, zero_max)?;
         if nb == b {
             return Some(b);
         }
@@ -346,14 +367,34 @@ mod x86 {
             Shade::TableRgb(l) => (TRGB, l.entries.as_ptr().cast::<f32>()),
             Shade::Mip => (MIP, std::ptr::null()),
         };
-        let k = Kernel {
+        let mut k = Kernel {
             data: ptr,
             g,
             scale: shader.scale,
             bias: shader.bias,
             zero_max: shader.zero_max,
             lut,
+            cells: [0; 16],
+            cell_n: [0; 2],
+            use_cells: false,
         };
+        // Empty cells of bricks whose maxima exist (see `route`), if they fit the packet's
+        // table: 32 cells per lane.
+        if let (true, Some(cm)) = (
+            shader.skip_cells && shader.zero_max != i32::MIN,
+            b.cells.get(),
+        ) {
+            if cm.len() <= 32 * simd.lanes() {
+                for (c, &m) in cm.iter().enumerate() {
+                    if m <= shader.zero_max {
+                        k.cells[c / 32] |= 1 << (c % 32);
+                    }
+                }
+                let n = b.cell_counts();
+                k.cell_n = [n[0] as i32, (n[0] * n[1]) as i32];
+                k.use_cells = k.cells.iter().any(|&w| w != 0);
+            }
+        }
         macro_rules! go {
             ($m:ident) => {
                 match (ty, sh) {
@@ -394,6 +435,11 @@ mod x86 {
         pub bias: f32,
         pub zero_max: i32,
         pub lut: *const f32,
+        /// Bit c of word c / 32: cell c is empty (`use_cells` only).
+        pub cells: [u32; 16],
+        /// Cells per x row and per z layer.
+        pub cell_n: [i32; 2],
+        pub use_cells: bool,
     }
 
     /// The packet kernel, written once over a small set of lane primitives (`F` f32 lanes, `I`
@@ -498,6 +544,10 @@ mod x86 {
                 let lut_n = fsplat(LUT_SIZE as f32);
                 let lut_last = isplat(LUT_SIZE as i32 - 1);
                 let data = k.data;
+                let use_cells = k.use_cells;
+                let cwords = wload(&k.cells);
+                let (cnx, cnxy) = (isplat(k.cell_n[0]), isplat(k.cell_n[1]));
+                let i31 = isplat(31);
                 const REFILL_AT: usize = N / 2;
                 while valid != 0 {
                     let (vox, voy, voz) = (fload(&ox), fload(&oy), fload(&oz));
@@ -534,7 +584,18 @@ mod x86 {
                         let live = mand(mand(inside, lti(vk, vke)), vm);
                         let lb = mbits(live);
                         let mut term = 0u32;
-                        if lb != 0 {
+                        // Packets whose samples all lie in empty cells skip the loads: their
+                        // samples add exactly nothing.
+                        let all_empty = use_cells && lb != 0 && {
+                            let ci =
+                                iadd(iadd(srli3(rx), imul(srli3(ry), cnx)), imul(srli3(rz), cnxy));
+                            let w = permute(cwords, srli5(ci));
+                            let bit = iand(srlv(w, iand(ci, i31)), one_i);
+                            mbits(ieq(bit, one_i)) & lb == lb
+                        };
+                        if all_empty {
+                            vk = iblend(live, vk, iadd(vk, one_i));
+                        } else if lb != 0 {
                             let i = iadd(iadd(rx, imul(ry, sy)), iadd(imul(rz, sz), base));
                             // Lanes without a sample read the brick's first core voxel.
                             let i = iblend(live, base, i);
@@ -738,6 +799,12 @@ mod x86 {
             slli16(a: I) -> I { _mm256_slli_epi32::<16>(a) }
             srli16(a: I) -> I { _mm256_srli_epi32::<16>(a) }
             srli24(a: I) -> I { _mm256_srli_epi32::<24>(a) }
+            srli3(a: I) -> I { _mm256_srli_epi32::<3>(a) }
+            srli5(a: I) -> I { _mm256_srli_epi32::<5>(a) }
+            srlv(a: I, n: I) -> I { _mm256_srlv_epi32(a, n) }
+            permute(table: I, i: I) -> I { _mm256_permutevar8x32_epi32(table, i) }
+            wload(w: &[u32; 16]) -> I { _mm256_loadu_si256(w.as_ptr().cast()) }
+            ieq(a: I, b: I) -> M { _mm256_cmpeq_epi32(a, b) }
             ltu(a: I, b: I) -> M {
                 let s = _mm256_set1_epi32(i32::MIN);
                 _mm256_cmpgt_epi32(_mm256_xor_si256(b, s), _mm256_xor_si256(a, s))
@@ -822,6 +889,12 @@ mod x86 {
             slli16(a: I) -> I { _mm512_slli_epi32::<16>(a) }
             srli16(a: I) -> I { _mm512_srli_epi32::<16>(a) }
             srli24(a: I) -> I { _mm512_srli_epi32::<24>(a) }
+            srli3(a: I) -> I { _mm512_srli_epi32::<3>(a) }
+            srli5(a: I) -> I { _mm512_srli_epi32::<5>(a) }
+            srlv(a: I, n: I) -> I { _mm512_srlv_epi32(a, n) }
+            permute(table: I, i: I) -> I { _mm512_permutexvar_epi32(i, table) }
+            wload(w: &[u32; 16]) -> I { _mm512_loadu_si512(w.as_ptr().cast()) }
+            ieq(a: I, b: I) -> M { _mm512_cmpeq_epi32_mask(a, b) }
             ltu(a: I, b: I) -> M { _mm512_cmplt_epu32_mask(a, b) }
             lti(a: I, b: I) -> M { _mm512_cmplt_epi32_mask(a, b) }
             igt(a: I, b: I) -> M { _mm512_cmpgt_epi32_mask(a, b) }

@@ -220,9 +220,20 @@ fn packet_kernels_match_scalar_bit_for_bit() {
                 h.dims,
                 camera,
             );
+            let _ = gc;
+            // Samples visited agree when no kernel leaps (the scalar kernel leaps over empty
+            // cells, packets step through them without loads).
+            shader.skip_cells = false;
+            let (got_plain, gpc, _) = render_resident(&view, s.grid(), &bricks, &shader);
+            shader.skip_cells = true;
+            assert!(
+                (0..want.data.len()).all(|i| got_plain.data[i].to_bits() == want.data[i].to_bits()),
+                "case {case}: {} kernel without cell skipping differs",
+                k.name()
+            );
             assert_eq!(
-                wc,
-                gc,
+                pc,
+                gpc,
                 "case {case}: {} kernel sample counts differ",
                 k.name()
             );
