@@ -186,7 +186,10 @@ fn leap_cells(t: &mut Tracked, grid: &BrickGrid, b: &Brick, zero_max: i32) -> Op
         }
         let clo: [i32; 3] = std::array::from_fn(|a| lo[a] + (c[a] * CELL) as i32);
         let chi: [i32; 3] = std::array::from_fn(|a| (clo[a] + CELL as i32).min(hi[a]));
-        t.st.k = t.ray.leave_box(t.st.k, clo, chi);
+        let k = t.ray.leave_box(t.st.k, clo, chi);
+        // Leapt samples count as visited, like the samples packets step through.
+        t.st.samples += k - t.st.k;
+        t.st.k = k;
     }
 }
 

@@ -199,7 +199,21 @@ fn packet_kernels_match_scalar_bit_for_bit() {
             leaps, 0,
             "case {case}: leaping over empty cells changed {leaps} values"
         );
-        leapt += pc.samples - wc.samples;
+        assert_eq!(
+            pc, wc,
+            "case {case}: leaping changed the count of samples visited"
+        );
+        // Bricks with empty cells that rays entered: where the scalar kernel leapt and
+        // packets skipped loads.
+        leapt += bricks
+            .iter()
+            .flatten()
+            .filter(|b| {
+                b.cells
+                    .get()
+                    .is_some_and(|c| c.iter().any(|&m| m <= shader.zero_max))
+            })
+            .count();
         for &k in &kernels {
             shader.simd = k;
             let (got, gc, gm) = render_resident(&view, s.grid(), &bricks, &shader);
@@ -220,9 +234,13 @@ fn packet_kernels_match_scalar_bit_for_bit() {
                 h.dims,
                 camera,
             );
-            let _ = gc;
-            // Samples visited agree when no kernel leaps (the scalar kernel leaps over empty
-            // cells, packets step through them without loads).
+            // Samples visited agree: leapt samples count as visited.
+            assert_eq!(
+                wc,
+                gc,
+                "case {case}: {} kernel sample counts differ",
+                k.name()
+            );
             shader.skip_cells = false;
             let (got_plain, gpc, _) = render_resident(&view, s.grid(), &bricks, &shader);
             shader.skip_cells = true;
@@ -245,6 +263,6 @@ fn packet_kernels_match_scalar_bit_for_bit() {
     }
     assert!(
         leapt > 0,
-        "no sample was leapt over: the cell comparison checked nothing"
+        "no brick had empty cells that rays entered: the cell comparison checked nothing"
     );
 }
