@@ -152,9 +152,14 @@ pub struct RenderArgs {
     /// Prefetcher reader threads.
     #[arg(long, default_value_t = brickcast_exec::DEFAULT_READERS)]
     pub readers: usize,
-    /// Do not skip fully transparent bricks (skipping is exact; this is for comparisons).
+    /// No skipping at all: neither fully transparent bricks nor occluded ones (skipping is
+    /// exact; this is for comparisons).
     #[arg(long)]
     pub no_skip: bool,
+    /// Read bricks behind opaque material too: do not skip bricks that no live ray can reach
+    /// any more (occlusion skipping is exact; this is for comparisons).
+    #[arg(long)]
+    pub no_occlusion: bool,
     #[command(flatten)]
     pub io: IoArgs,
     /// Print a table of timings and counts.

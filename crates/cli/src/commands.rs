@@ -474,6 +474,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
     }
     opts.readers = a.readers;
     opts.skip_empty = !a.no_skip;
+    opts.skip_occluded = !a.no_skip && !a.no_occlusion;
     let io = io_options(&a.io)?;
     let raw = raw_options(&a.raw)?;
     let cancel = cancel_flag();

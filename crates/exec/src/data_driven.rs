@@ -17,6 +17,7 @@ use std::cell::UnsafeCell;
 
 use crate::error::ExecError;
 use crate::fetcher::{FetchHandle, Msg};
+use crate::occlusion::Occlusion;
 use crate::options::{Mode, RenderOptions};
 use crate::overlapped::{finish_pixel, take_arrivals, Plan, SchedulerTimes};
 use crate::residency::Residency;
@@ -75,6 +76,7 @@ fn schedule<S: Storage>(
     let mut work: Vec<u32> = Vec::new();
     let mut newly_waited: Vec<u64> = Vec::new();
     let mut batch = 0u64;
+    let mut occ = Occlusion::new(plan);
 
     for group in &plan.groups {
         let mut t = Instant::now();
@@ -82,7 +84,7 @@ fn schedule<S: Storage>(
             group
                 .par_iter()
                 .map(|&pixel| {
-                    let ray = plan.ray(pixel);
+                    let ray = occ.ray(plan, pixel);
                     let st = RayState::new(&ray);
                     UnsafeCell::new(Slot {
                         pixel,
@@ -107,9 +109,11 @@ fn schedule<S: Storage>(
                 image,
                 times,
                 &mut newly_waited,
+                &mut occ,
             );
             times.render_busy += t.elapsed();
-            sync(h, &mut res, &mut newly_waited);
+            occ.retire(plan);
+            sync(h, &mut res, &mut newly_waited, &mut occ);
             if remaining == 0 {
                 break;
             }
@@ -127,6 +131,7 @@ fn schedule<S: Storage>(
             }
         }
     }
+    times.reach = occ.time;
     Ok(())
 }
 
@@ -142,6 +147,7 @@ fn step<S: Storage>(
     image: &mut Image,
     times: &mut SchedulerTimes,
     newly_waited: &mut Vec<u64>,
+    occ: &mut Occlusion,
 ) -> usize {
     let grid = plan.store.grid();
     let shader = &plan.shader;
@@ -161,6 +167,7 @@ fn step<S: Storage>(
                 finished += 1;
                 times.samples += s.st.samples as u64;
                 finish_pixel(image, s.pixel, &s.st, shader);
+                occ.finished(&s.ray, &s.st);
             }
             Some(b) => {
                 let q = &mut queues[b as usize];
@@ -174,11 +181,18 @@ fn step<S: Storage>(
     work.clear();
     finished
 }
-/// Between batches: FIFO release, release under pressure, and demand requests for bricks that
-/// rays now wait on but that were released earlier.
-fn sync(h: &FetchHandle<'_>, res: &mut Residency, newly_waited: &mut Vec<u64>) {
+/// Between batches: bricks no live ray can reach marked and released (occlusion), FIFO
+/// release, release under pressure, and demand requests for bricks that rays now wait on but
+/// that were released earlier.
+fn sync(
+    h: &FetchHandle<'_>,
+    res: &mut Residency,
+    newly_waited: &mut Vec<u64>,
+    occ: &mut Occlusion,
+) {
     {
         let mut st = h.lock();
+        occ.sync(h, &mut st, res);
         res.release_fifo(h, &mut st);
         for b in newly_waited.drain(..) {
             h.request(&mut st, b);

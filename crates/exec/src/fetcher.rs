@@ -17,6 +17,13 @@
 //!   `Absent`), else the next brick of the **order** not fetched before; a brick in the order
 //!   that was already fetched (by demand) is skipped, so the order is read at most once and
 //!   later needs are met by demand.
+//! - **Occlusion** (`occlusion.rs`): the scheduler marks a brick `unreachable` (under the lock,
+//!   between batches) once no live ray can reach it; marks only ever get added. A reader that
+//!   comes to an unreachable brick of the order — checked under the lock at the moment it would
+//!   take the brick, so also after waiting for budget — skips it (marks it `occluded`) instead
+//!   of reading it, unless a ray has waited on it (`waited`, set by `request`). A request for a
+//!   brick the order skipped puts it on the demand queue (a reach miss, counted; never expected).
+//!   So a brick a ray waits on is always read, whatever the marks say.
 //!
 //! Who blocks, and on what:
 //! - The scheduler blocks only in `recv` on the channel.
@@ -36,8 +43,10 @@
 //! a resident brick), so releasing idle bricks brings `used` down to zero if needed, and
 //! `want ≤ budget` holds because the budget is at least the largest brick (checked up front).
 //! The scheduler waits in `recv` only while some ray is unfinished; every unfinished ray waits
-//! on a brick that is `InFlight`, or `Absent` and requested (demand or order), so some reader
-//! has work and the wait ends. Readers exit when `shutdown` is set (after the render, on error,
+//! on a brick that is `InFlight`, or `Absent` and requested (demand or order; the order never
+//! skips a brick a ray has waited on, and a request for one it skipped goes to demand), so
+//! some reader has work and the wait ends. Skipping unreachable bricks only removes reads, and
+//! a reader blocked on budget re-checks its candidate when woken, so it adds no wait. Readers exit when `shutdown` is set (after the render, on error,
 //! or when cancelled) or when the scheduler's receiver is gone.
 //!
 //! Shutdown: the scheduler sets `shutdown` and notifies; readers finish their current read (at
@@ -72,6 +81,14 @@ pub(crate) enum Status {
 /// The shared state (see the protocol above).
 pub(crate) struct FetchState {
     pub status: Vec<Status>,
+    /// Set by the scheduler once no live ray can reach a brick (occlusion).
+    unreachable: Vec<bool>,
+    /// Set when the order skipped a brick as unreachable (cleared if it is requested anyway).
+    occluded: Vec<bool>,
+    /// Set when a ray has waited on a brick the order has not reached: never skipped then.
+    waited: Vec<bool>,
+    /// Requests for bricks the order skipped as unreachable (the reach was wrong).
+    pub occlusion_misses: u64,
     /// Set once a brick has been read (by order or demand): the order skips it afterwards.
     fetched: Vec<bool>,
     /// Set while a brick is in the demand queue (so it is queued once).
@@ -127,6 +144,10 @@ impl Shared {
         Shared {
             state: Mutex::new(FetchState {
                 status: vec![Status::Absent; brick_count],
+                unreachable: vec![false; brick_count],
+                occluded: vec![false; brick_count],
+                waited: vec![false; brick_count],
+                occlusion_misses: 0,
                 fetched: vec![false; brick_count],
                 queued: vec![false; brick_count],
                 order: cfg.order.clone(),
@@ -170,13 +191,22 @@ impl FetchState {
             self.queued[b as usize] = false;
         }
         while self.cursor < self.order.len() {
-            let b = self.order[self.cursor];
-            if !self.fetched[b as usize] && self.status[b as usize] == Status::Absent {
-                return Some((b, false));
+            let b = self.order[self.cursor] as usize;
+            if !self.fetched[b] && self.status[b] == Status::Absent {
+                if !(self.unreachable[b] && !self.waited[b]) {
+                    return Some((b as u64, false));
+                }
+                // No live ray can reach it: not read.
+                self.occluded[b] = true;
             }
             self.cursor += 1;
         }
         None
+    }
+
+    /// Whether the order skipped brick `b` as unreachable (it will not arrive).
+    pub fn occluded(&self, b: u64) -> bool {
+        self.occluded[b as usize]
     }
 }
 
@@ -202,13 +232,27 @@ impl<'a> FetchHandle<'a> {
     }
 
     /// Asks for `brick` to be read again as soon as possible, if it was read and released
-    /// before (bricks the order has not reached yet will come through the order).
+    /// before, or skipped as unreachable; bricks the order has not reached yet will come
+    /// through the order (and are no longer skipped as unreachable).
     pub fn request(&self, st: &mut FetchState, brick: u64) {
         let i = brick as usize;
-        if st.fetched[i] && st.status[i] == Status::Absent && !st.queued[i] {
+        let skipped = st.occluded[i];
+        if skipped {
+            st.occluded[i] = false;
+            st.occlusion_misses += 1;
+        } else if !st.fetched[i] {
+            st.waited[i] = true;
+            return;
+        }
+        if st.status[i] == Status::Absent && !st.queued[i] {
             st.queued[i] = true;
             st.demand.push_back(brick);
         }
+    }
+
+    /// Marks `brick` as one no live ray can reach: the order will not read it.
+    pub fn unreachable(&self, st: &mut FetchState, brick: u64) {
+        st.unreachable[brick as usize] = true;
     }
 
     /// Releases a resident brick's memory.
@@ -274,6 +318,8 @@ pub(crate) fn with_readers<S: Storage, T>(
         bytes_read: st.bytes_read,
         rereads: st.rereads,
         peak_bytes: st.peak,
+        bricks_occluded: st.occluded.iter().filter(|&&o| o).count() as u64,
+        occlusion_misses: st.occlusion_misses,
     };
     (result, summary)
 }
@@ -288,6 +334,9 @@ pub(crate) struct FetchSummary {
     pub bytes_read: u64,
     pub rereads: u64,
     pub peak_bytes: u64,
+    /// Bricks of the order never read because no live ray could reach them.
+    pub bricks_occluded: u64,
+    pub occlusion_misses: u64,
 }
 
 fn reader<S: Storage>(

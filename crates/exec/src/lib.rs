@@ -33,6 +33,7 @@ mod data_driven;
 mod error;
 mod fetcher;
 mod job;
+mod occlusion;
 mod options;
 pub mod order;
 mod overlapped;

@@ -67,6 +67,10 @@ pub struct RenderOptions {
     /// move past them and the overlapped modes never read them. Exact: images are identical
     /// with and without.
     pub skip_empty: bool,
+    /// Skip bricks that no live ray can still reach (occlusion: every ray whose path enters
+    /// them has terminated early): the overlapped modes never read them. Exact: images are
+    /// identical with and without. The conventional mode reads every brick regardless.
+    pub skip_occluded: bool,
 }
 
 /// Reader threads used when none are given: enough to keep a few reads in flight.
@@ -86,6 +90,7 @@ impl Default for RenderOptions {
             memory: None,
             readers: DEFAULT_READERS,
             skip_empty: true,
+            skip_occluded: true,
         }
     }
 }

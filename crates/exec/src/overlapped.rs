@@ -4,7 +4,7 @@
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-use brickcast_render::{store_pixel, Image, Ray, RayState, Shader, View};
+use brickcast_render::{store_pixel, Compositing, Image, Ray, RayState, Shader, View};
 use brickcast_store::{Storage, Store};
 
 use crate::error::ExecError;
@@ -26,6 +26,9 @@ pub(crate) struct Plan<'a, S: Storage> {
     pub order: Vec<u64>,
     /// Bricks rays skip (and that are never read).
     pub transparent: Vec<bool>,
+    /// Whether bricks no live ray can reach are skipped (`occlusion.rs`): asked for, and rays
+    /// can terminate early (not MIP).
+    pub occlusion: bool,
     pub cfg: FetchConfig,
     pub started: Instant,
 }
@@ -39,6 +42,8 @@ pub(crate) struct SchedulerTimes {
     pub rays: u64,
     /// Scheduling steps: batches of arrivals (data-driven) or sweeps (program-driven).
     pub batches: u64,
+    /// Computing and updating reach counts (occlusion), not included in `render_busy`.
+    pub reach: Duration,
 }
 
 /// The smallest memory budget that guarantees progress: the largest brick.
@@ -93,6 +98,7 @@ impl<'a, S: Storage> Plan<'a, S> {
             },
             order,
             transparent,
+            occlusion: opts.skip_occluded && opts.compositing != Compositing::Mip,
             started,
         })
     }
@@ -158,6 +164,9 @@ impl<'a, S: Storage> Plan<'a, S> {
                 bound_s: first_read + render_busy.max(io_busy - first_read),
                 bricks_reread: fetch.rereads,
                 bricks_skipped: self.transparent.iter().filter(|&&t| t).count() as u64,
+                bricks_occluded: fetch.bricks_occluded,
+                occlusion_misses: fetch.occlusion_misses,
+                reach_s: times.reach.as_secs_f64(),
                 batches: times.batches,
                 prefetch: opts.prefetch.name().into(),
                 group: opts.group,

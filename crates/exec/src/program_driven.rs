@@ -12,6 +12,7 @@ use rayon::prelude::*;
 
 use crate::error::ExecError;
 use crate::fetcher::{FetchHandle, Msg};
+use crate::occlusion::Occlusion;
 use crate::options::{Mode, RenderOptions};
 use crate::overlapped::{finish_pixel, take_arrivals, Plan, SchedulerTimes};
 use crate::residency::Residency;
@@ -51,11 +52,12 @@ fn schedule<S: Storage>(
     let shader = &plan.shader;
     let mut res = plan.residency();
     let mut batch = 0u64;
+    let mut occ = Occlusion::new(plan);
     for group in &plan.groups {
         let mut slots: Vec<Slot> = group
             .iter()
             .map(|&pixel| {
-                let ray = plan.ray(pixel);
+                let ray = occ.ray(plan, pixel);
                 let st = RayState::new(&ray);
                 let next = (!st.finished(&ray)).then(|| {
                     let p = ray.fixed(st.k);
@@ -89,8 +91,10 @@ fn schedule<S: Storage>(
                 remaining -= 1;
                 times.samples += s.st.samples as u64;
                 finish_pixel(image, s.pixel, &s.st, shader);
+                occ.finished(&s.ray, &s.st);
             }
             times.render_busy += t.elapsed();
+            occ.retire(plan);
             if remaining == 0 {
                 break;
             }
@@ -98,21 +102,24 @@ fn schedule<S: Storage>(
                 return Err(ExecError::Interrupted);
             }
             let waiting: Vec<u64> = slots.iter().filter_map(|s| s.next).collect();
-            sync(h, &mut res, &waiting);
+            sync(h, &mut res, &waiting, &mut occ);
             // A sweep advances every ray as far as resident bricks allow, so another sweep can
             // only progress once a brick arrives: take arrivals, waiting if there are none.
             batch += 1;
             take_arrivals(rx, h, &mut res, batch, times, cancel)?;
         }
     }
+    times.reach = occ.time;
     Ok(())
 }
 
-/// FIFO release, demand requests for every brick a ray waits on, and — only if a reader is
+/// Occlusion marks and releases, FIFO release, demand requests for every brick a ray waits on, and — only if a reader is
 /// still stuck after that — release of resident bricks no ray waits on.
-fn sync(h: &FetchHandle<'_>, res: &mut Residency, waiting: &[u64]) {
+fn sync(h: &FetchHandle<'_>, res: &mut Residency, waiting: &[u64], occ: &mut Occlusion) {
     {
         let mut st = h.lock();
+        // Bricks no live ray can reach: no ray waits on them, so releasing them is safe.
+        occ.sync(h, &mut st, res);
         // After a sweep every ray waits on a brick that is not resident (a sweep advances rays
         // through every resident brick), which is what makes FIFO release sound here.
         if waiting.iter().all(|&b| !res.is_resident(b)) {

@@ -88,6 +88,13 @@ impl Residency {
         }
     }
 
+    /// Releases resident brick `b` (one no ray can need again). Returns whether it was resident.
+    pub fn release_one(&mut self, h: &FetchHandle<'_>, st: &mut FetchState, b: u64) -> bool {
+        let was = self.is_resident(b);
+        self.drop_brick(h, st, b);
+        was
+    }
+
     /// FIFO release (after a batch whose waiting rays have all been advanced): releases every
     /// resident brick in the order's arrived prefix. Sound because rays visit bricks in
     /// increasing order position and wait on the first non-resident one, so no ray waits on or
@@ -97,7 +104,11 @@ impl Residency {
             return 0;
         };
         let mut released = 0;
-        while f.prefix < f.order.len() && f.arrived[f.order[f.prefix] as usize] {
+        // A brick the order skipped as unreachable (occlusion) will not arrive, and no ray will
+        // enter it: it counts as processed.
+        while f.prefix < f.order.len()
+            && (f.arrived[f.order[f.prefix] as usize] || st.occluded(f.order[f.prefix]))
+        {
             let b = f.order[f.prefix];
             if self.bricks[b as usize].is_some() {
                 self.drop_brick(h, st, b);

@@ -41,6 +41,14 @@ pub struct RenderStats {
     pub bricks_reread: u64,
     /// Bricks skipped as fully transparent (never read by the overlapped modes).
     pub bricks_skipped: u64,
+    /// Bricks never read by the overlapped modes because no live ray could reach them any more
+    /// (every ray whose path enters them had terminated: occlusion).
+    pub bricks_occluded: u64,
+    /// Bricks skipped as unreachable that a ray then asked for (read on demand): 0 unless the
+    /// reach computation is wrong.
+    pub occlusion_misses: u64,
+    /// Time spent computing and updating per-brick reach counts (occlusion).
+    pub reach_s: f64,
     /// Scheduling steps: batches of arrivals (data), sweeps over the rays (program), 0 for
     /// conventional.
     pub batches: u64,
@@ -110,6 +118,14 @@ impl RenderStats {
                 "bricks skipped",
                 format!("{} (transparent)", self.bricks_skipped),
             ),
+            (
+                "bricks occluded",
+                format!(
+                    "{} (no live ray reaches them; {} misses)",
+                    self.bricks_occluded, self.occlusion_misses
+                ),
+            ),
+            ("reach time", format!("{:.4} s", self.reach_s)),
             ("scheduling steps", self.batches.to_string()),
         ];
         let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);

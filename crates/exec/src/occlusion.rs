@@ -1,0 +1,363 @@
+//! Occlusion that skips I/O: bricks that no live ray can still reach are never read.
+//!
+//! A ray that has terminated (`A > 1 − 1/512`) needs no more bricks. For every brick we keep
+//! its **reach**: the number of rays of the image (all ray groups) whose path of samples enters
+//! the brick and that have not terminated early. Rays that finish by leaving the volume are not
+//! subtracted (they have already passed, and so read, every brick on their path), so the reach
+//! over-estimates the live rays that still need a brick, never under-estimates it: a reach of
+//! zero means that no unfinished ray will ever ask for the brick. Transparent bricks (never
+//! read) are not counted.
+//!
+//! **Paths, exactly.** Sample `k`'s base voxel is `Ray::fixed(k) >> 8`; each coordinate is
+//! monotone in `k` (see `order.rs`), so the samples whose base voxel lies in one brick form one
+//! contiguous run of `k`, and the path is the sequence of owner bricks of these runs. [`walk`]
+//! visits it brick by brick: from the first sample of a run it estimates, in f64 from the slab
+//! of the brick, the first sample outside, then corrects the estimate with exact
+//! [`Ray::fixed`] evaluations (a galloping, then binary, search on the monotone predicate "the
+//! base voxel has left the brick"). That costs a few position evaluations per brick instead of
+//! one per sample, and gives exactly the bricks the kernel asks for (`tests` below compares it
+//! with stepping every sample).
+//!
+//! **When.** The reach of every ray is computed once, in parallel, by the scheduler at the start
+//! of the render (the readers meanwhile read the start of the order, which is needed anyway:
+//! nothing is skipped until the reach exists); the rays are kept and reused to create the ray
+//! states. When the scheduler finishes a ray that terminated early, it walks the ray's path
+//! again and subtracts it ([`Occlusion::retire`], parallel over the rays finished in a batch).
+//! Between batches ([`Occlusion::sync`], under the fetcher's lock) bricks whose reach reached
+//! zero are marked unreachable in the fetcher's state — a reader skips an unreachable brick of
+//! the order at the moment it would read it — and released at once if resident.
+//!
+//! **Safety net.** Correctness never depends on the reach being exact: a brick a ray waits on
+//! is never skipped, and one skipped earlier is read on demand (counted as a miss in the stats;
+//! the tests require none). Off with `RenderOptions::skip_occluded = false` (`--no-occlusion`),
+//! and for maximum-intensity projection, where rays never terminate.
+
+use std::time::{Duration, Instant};
+
+use brickcast_render::{Ray, RayState, TERMINATION_ALPHA};
+use brickcast_store::{BrickGrid, Storage};
+use rayon::prelude::*;
+
+use crate::fetcher::{FetchHandle, FetchState, Status};
+use crate::overlapped::Plan;
+use crate::residency::Residency;
+
+/// Calls `f` with each brick whose core holds the base voxel of some sample `k` of `ray` with
+/// `from ≤ k < ray.k_end`, in sample order, each once (a ray never returns to a brick).
+pub fn walk(ray: &Ray, grid: &BrickGrid, from: u32, mut f: impl FnMut(u64)) {
+    let kb = grid.brick as i32;
+    let brick_of = |k: u32| -> [i32; 3] {
+        let p = ray.fixed(k);
+        [(p[0] >> 8) / kb, (p[1] >> 8) / kb, (p[2] >> 8) / kb]
+    };
+    let end = ray.k_end;
+    let mut k = from;
+    while k < end {
+        let c = brick_of(k);
+        f(grid.index([c[0] as u64, c[1] as u64, c[2] as u64]));
+        // Estimate the first sample outside brick c: per axis, where the fixed-point base voxel
+        // crosses the brick's face in the direction of travel (`P ≥ 256·hi` ⇔ `p ≥ hi − 1/512`;
+        // `P < 256·lo` ⇔ `p < lo − 1/512`), in f64.
+        let mut guess = f64::INFINITY;
+        for a in 0..3 {
+            let d = ray.d[a] as f64;
+            if d == 0.0 {
+                continue;
+            }
+            let face = if d > 0.0 {
+                ((c[a] + 1) * kb) as f64
+            } else {
+                (c[a] * kb) as f64
+            } - 1.0 / 512.0;
+            let t = (face - ray.o[a] as f64) / d;
+            guess = guess.min(t.ceil());
+        }
+        let out = |j: u32| j >= end || brick_of(j) != c;
+        let g = if guess.is_finite() {
+            guess.clamp(k as f64 + 1.0, end as f64) as u32
+        } else {
+            end
+        };
+        k = first_true(k, end, g, out);
+    }
+}
+
+/// The smallest `j` in `(lo, hi]` with `pred(j)`, for a predicate that is false at `lo`, true at
+/// `hi` and monotone in between, searched from `guess` (in `(lo, hi]`) by galloping away from
+/// it and then bisecting.
+fn first_true(lo: u32, hi: u32, guess: u32, pred: impl Fn(u32) -> bool) -> u32 {
+    // Invariant: pred(f) is false (or f == lo), pred(t) is true (or t == hi).
+    let (mut f, mut t);
+    if pred(guess) {
+        t = guess;
+        f = lo;
+        let mut step = 1;
+        while t - lo > step {
+            let c = t - step;
+            if pred(c) {
+                t = c;
+                step *= 2;
+            } else {
+                f = c;
+                break;
+            }
+        }
+    } else {
+        f = guess;
+        t = hi;
+        let mut step = 1;
+        while hi - f > step {
+            let c = f + step;
+            if pred(c) {
+                t = c;
+                break;
+            }
+            f = c;
+            step *= 2;
+        }
+    }
+    while t - f > 1 {
+        let m = f + (t - f) / 2;
+        if pred(m) {
+            t = m;
+        } else {
+            f = m;
+        }
+    }
+    t
+}
+
+/// The scheduler's reach bookkeeping (see the module comment). Disabled, it does nothing and
+/// costs nothing.
+pub(crate) struct Occlusion {
+    enabled: bool,
+    /// Per brick: rays whose path enters it and that have not terminated early.
+    reach: Vec<u32>,
+    /// Every ray of the image, by pixel, computed once for the reach (empty when disabled).
+    rays: Vec<Ray>,
+    /// Rays that terminated early and are not yet subtracted.
+    pending: Vec<Ray>,
+    /// Bricks whose reach reached zero, not yet marked in the fetcher (or still in flight).
+    zeroed: Vec<u64>,
+    /// Time spent computing and updating reach counts.
+    pub time: Duration,
+}
+
+impl Occlusion {
+    /// Computes the reach of every ray of the image (when occlusion skipping applies).
+    pub fn new<S: Storage>(plan: &Plan<'_, S>) -> Occlusion {
+        let t = Instant::now();
+        let grid = plan.store.grid();
+        let n = grid.brick_count() as usize;
+        if !plan.occlusion {
+            return Occlusion {
+                enabled: false,
+                reach: Vec::new(),
+                rays: Vec::new(),
+                pending: Vec::new(),
+                zeroed: Vec::new(),
+                time: Duration::ZERO,
+            };
+        }
+        let pixels = plan.view.width as usize * plan.view.height as usize;
+        let empty = Ray {
+            o: [0.0; 3],
+            d: [0.0; 3],
+            k_begin: 0,
+            k_end: 0,
+        };
+        let mut rays = vec![empty; pixels];
+        // A few chunks per thread, each counting into its own array (no shared counters).
+        let chunk = pixels
+            .div_ceil(4 * rayon::current_num_threads())
+            .max(1024);
+        let transparent = &plan.transparent;
+        let reach = rays
+            .par_chunks_mut(chunk)
+            .enumerate()
+            .map(|(ci, out)| {
+                let mut local = vec![0u32; n];
+                for (j, r) in out.iter_mut().enumerate() {
+                    *r = plan.ray((ci * chunk + j) as u32);
+                    walk(r, grid, r.k_begin, |b| {
+                        if !transparent[b as usize] {
+                            local[b as usize] += 1;
+                        }
+                    });
+                }
+                local
+            })
+            .reduce_with(|mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    *x += y;
+                }
+                a
+            })
+            .unwrap_or_else(|| vec![0; n]);
+        // Bricks no ray reaches at all (outside every ray's path) are unreachable from the start.
+        let zeroed = (0..n as u64)
+            .filter(|&b| reach[b as usize] == 0 && !transparent[b as usize])
+            .collect();
+        Occlusion {
+            enabled: true,
+            reach,
+            rays,
+            pending: Vec::new(),
+            zeroed,
+            time: t.elapsed(),
+        }
+    }
+
+    /// The ray of pixel `p` (kept from the reach computation, or computed).
+    #[inline]
+    pub fn ray<S: Storage>(&self, plan: &Plan<'_, S>, p: u32) -> Ray {
+        match self.rays.get(p as usize) {
+            Some(r) => *r,
+            None => plan.ray(p),
+        }
+    }
+
+    /// Notes a finished ray: if it terminated early, its path is subtracted at the next
+    /// [`Occlusion::retire`].
+    #[inline]
+    pub fn finished(&mut self, ray: &Ray, st: &RayState) {
+        if self.enabled && st.a > TERMINATION_ALPHA {
+            self.pending.push(*ray);
+        }
+    }
+
+    /// Subtracts the paths of the rays noted since the last call (walked in parallel).
+    pub fn retire<S: Storage>(&mut self, plan: &Plan<'_, S>) {
+        if self.pending.is_empty() {
+            return;
+        }
+        let t = Instant::now();
+        let grid = plan.store.grid();
+        let transparent = &plan.transparent;
+        let bricks: Vec<u32> = self
+            .pending
+            .par_iter()
+            .with_min_len(64)
+            .fold(Vec::new, |mut v, r| {
+                walk(r, grid, r.k_begin, |b| {
+                    if !transparent[b as usize] {
+                        v.push(b as u32);
+                    }
+                });
+                v
+            })
+            .reduce(Vec::new, |mut a, mut b| {
+                a.append(&mut b);
+                a
+            });
+        self.pending.clear();
+        for b in bricks {
+            let r = &mut self.reach[b as usize];
+            debug_assert!(*r > 0, "reach of brick {b} below zero");
+            *r = r.saturating_sub(1);
+            if *r == 0 {
+                self.zeroed.push(b as u64);
+            }
+        }
+        self.time += t.elapsed();
+    }
+
+    /// Between batches, under the fetcher's lock: marks bricks whose reach is zero unreachable
+    /// (readers then skip them in the order) and releases those that are resident. Bricks in
+    /// flight are kept for a later call, to be released once they have arrived.
+    pub fn sync(&mut self, h: &FetchHandle<'_>, st: &mut FetchState, res: &mut Residency) {
+        if self.zeroed.is_empty() {
+            return;
+        }
+        let mut keep = Vec::new();
+        for b in self.zeroed.drain(..) {
+            h.unreachable(st, b);
+            if res.is_resident(b) {
+                res.release_one(h, st, b);
+            } else if st.status[b as usize] == Status::InFlight {
+                keep.push(b);
+            }
+        }
+        self.zeroed = keep;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use brickcast_render::owner_index;
+
+    /// The bricks of samples `from..k_end`, one sample at a time.
+    fn stepped(ray: &Ray, grid: &BrickGrid, from: u32) -> Vec<u64> {
+        let mut out: Vec<u64> = Vec::new();
+        for k in from..ray.k_end {
+            let p = ray.fixed(k);
+            let b = owner_index(grid, [p[0] >> 8, p[1] >> 8, p[2] >> 8]);
+            if out.last() != Some(&b) {
+                out.push(b);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn walk_visits_exactly_the_bricks_of_the_samples() {
+        // splitmix64
+        let mut s = 0x0cc1_u64;
+        let mut next = move || {
+            s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = s;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut bricks_seen = 0;
+        for case in 0..4000 {
+            let dims = [
+                1 + (next() * 90.0) as u64,
+                1 + (next() * 90.0) as u64,
+                1 + (next() * 90.0) as u64,
+            ];
+            let grid = BrickGrid::new(dims, 4 + (next() * 30.0) as u32, 1).unwrap();
+            let spacing = [0.5 + next(), 0.5 + next(), 0.5 + next()];
+            let ext: [f64; 3] = std::array::from_fn(|a| dims[a] as f64 * spacing[a]);
+            let o: [f64; 3] = std::array::from_fn(|a| (next() * 3.0 - 1.0) * ext[a]);
+            // Aimed at a random point of the volume.
+            let mut dir: [f64; 3] = std::array::from_fn(|a| next() * ext[a] - o[a]);
+            // Axis-aligned and nearly axis-aligned rays, which stress the estimate.
+            match case % 5 {
+                0 => dir[(case / 5) % 3] = 0.0,
+                1 => {
+                    dir[(case / 5) % 3] = 1e-7;
+                    dir[(case / 5 + 1) % 3] = 0.0;
+                }
+                _ => {}
+            }
+            let len = dir.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-12);
+            let dir = dir.map(|x| x / len);
+            let step = 0.2 + next() * 2.0;
+            let ray = Ray::new(o, dir, step, spacing, dims, 4000);
+            for from in [ray.k_begin, (ray.k_begin + ray.k_end) / 2] {
+                let mut got = Vec::new();
+                walk(&ray, &grid, from, |b| got.push(b));
+                let want = stepped(&ray, &grid, from);
+                assert_eq!(got, want, "case {case}: {ray:?} from {from}, grid {grid:?}");
+                bricks_seen += got.len();
+            }
+        }
+        assert!(bricks_seen > 8000, "rays missed the volumes: {bricks_seen}");
+    }
+
+    #[test]
+    fn first_true_finds_the_boundary_from_any_guess() {
+        for lo in 0..20u32 {
+            for hi in lo + 1..40 {
+                for b in lo + 1..=hi {
+                    for g in lo + 1..=hi {
+                        assert_eq!(first_true(lo, hi, g, |j| j >= b), b, "{lo} {hi} {b} {g}");
+                    }
+                }
+            }
+        }
+    }
+}
