@@ -88,6 +88,9 @@ fn case() -> impl Strategy<Value = Case> {
             4 => Just((TransferFunction::Linear, Compositing::EmissionAbsorption)),
             1 => Just((TransferFunction::named("viridis").unwrap(), Compositing::EmissionAbsorption)),
             1 => Just((TransferFunction::Linear, Compositing::Mip)),
+            // Opaque above a third of the range: rays stop at the first dense voxel, so most
+            // bricks behind are occluded.
+            1 => Just((opaque_tf(), Compositing::EmissionAbsorption)),
         ],
     );
     let schedule = (
@@ -128,6 +131,13 @@ fn case() -> impl Strategy<Value = Case> {
             delays,
         },
     )
+}
+
+/// Fully transparent below s = 0.3, fully opaque from s = 0.35.
+fn opaque_tf() -> TransferFunction {
+    TransferFunction::parse("0 0 0\n0.3 0 0.5\n0.35 1 1\n1 1 1\n")
+        .expect("opaque transfer function")
+        .0
 }
 
 fn options(c: &Case, min: u64) -> RenderOptions {
@@ -222,16 +232,34 @@ fn check_case(c: &Case) -> Result<(), String> {
         stores.push(("delayed", delayed_store("delayed-store", &bytes, seed)));
     }
     for (what, s) in &stores {
-        for mode in [Mode::Data, Mode::Program] {
+        for (mode, occlusion) in [
+            (Mode::Data, true),
+            (Mode::Program, true),
+            (Mode::Data, false),
+            (Mode::Program, false),
+        ] {
+            let opts = RenderOptions {
+                skip_occluded: occlusion,
+                ..opts.clone()
+            };
             let o = RenderOptions {
                 mode,
                 ..opts.clone()
             };
-            let ctx = || format!("{} storage: {}", what, describe(s, &o));
+            let ctx = || format!("{} storage, occlusion {occlusion}: {}", what, describe(s, &o));
             let (image, stats) = run_mode(s, &opts, mode)?;
             if let Some(d) = bit_difference(&image, &reference) {
                 return Err(format!("{mode:?} vs Conventional: {d}\n  ({})", ctx()));
             }
+            if stats.occlusion_misses != 0 || (!occlusion && stats.bricks_occluded != 0) {
+                return Err(format!(
+                    "{mode:?}: {} bricks occluded, {} of them needed after all (reach wrong)\n  ({})",
+                    stats.bricks_occluded,
+                    stats.occlusion_misses,
+                    ctx()
+                ));
+            }
+
             if stats.bricks_read < needed {
                 return Err(format!(
                     "{mode:?}: bricks_read {} < {} distinct bricks needed\n  ({})",
@@ -285,7 +313,8 @@ fn config(cases: u32) -> Config {
 proptest! {
     #![proptest_config(config(64))]
 
-    /// Data-driven, program-driven and conventional images are bit-identical, and the stats
+    /// Data-driven, program-driven and conventional images are bit-identical, with occlusion
+    /// skipping on and off, no brick skipped as occluded is needed after all, and the stats
     /// of the overlapped modes are consistent with the budget and the order.
     #[test]
     fn modes_give_bit_identical_images(c in case()) {
