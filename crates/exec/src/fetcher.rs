@@ -204,6 +204,11 @@ impl FetchState {
         None
     }
 
+    /// Whether the readers have taken (or skipped) every brick of the order.
+    pub fn order_done(&self) -> bool {
+        self.cursor >= self.order.len()
+    }
+
     /// Whether the order skipped brick `b` as unreachable (it will not arrive).
     pub fn occluded(&self, b: u64) -> bool {
         self.occluded[b as usize]

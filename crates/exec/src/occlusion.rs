@@ -25,7 +25,9 @@
 //! again and subtracts it ([`Occlusion::retire`], parallel over the rays finished in a batch).
 //! Between batches ([`Occlusion::sync`], under the fetcher's lock) bricks whose reach reached
 //! zero are marked unreachable in the fetcher's state — a reader skips an unreachable brick of
-//! the order at the moment it would read it — and released at once if resident.
+//! the order at the moment it would read it — and released at once if resident. Once the
+//! readers have passed the end of the order there is nothing left to skip, and the counting
+//! stops (at local disk speed that is early, and the re-walks cost nothing).
 //!
 //! **Safety net.** Correctness never depends on the reach being exact: a brick a ray waits on
 //! is never skipped, and one skipped earlier is read on demand (counted as a miss in the stats;
@@ -46,33 +48,42 @@ use crate::residency::Residency;
 /// `from ≤ k < ray.k_end`, in sample order, each once (a ray never returns to a brick).
 pub fn walk(ray: &Ray, grid: &BrickGrid, from: u32, mut f: impl FnMut(u64)) {
     let kb = grid.brick as i32;
-    let brick_of = |k: u32| -> [i32; 3] {
-        let p = ray.fixed(k);
-        [(p[0] >> 8) / kb, (p[1] >> 8) / kb, (p[2] >> 8) / kb]
-    };
     let end = ray.k_end;
+    // Per axis: 1/d in f64 (0 for d = 0, which never crosses a face).
+    let inv: [f64; 3] = std::array::from_fn(|a| {
+        let d = ray.d[a] as f64;
+        if d == 0.0 {
+            0.0
+        } else {
+            1.0 / d
+        }
+    });
     let mut k = from;
     while k < end {
-        let c = brick_of(k);
+        let p = ray.fixed(k);
+        let c = [(p[0] >> 8) / kb, (p[1] >> 8) / kb, (p[2] >> 8) / kb];
         f(grid.index([c[0] as u64, c[1] as u64, c[2] as u64]));
-        // Estimate the first sample outside brick c: per axis, where the fixed-point base voxel
-        // crosses the brick's face in the direction of travel (`P ≥ 256·hi` ⇔ `p ≥ hi − 1/512`;
+        // The brick's core in fixed point: base voxel in [lo, hi) ⇔ P in [256·lo, 256·hi).
+        let lo = c.map(|v| (v * kb) << 8);
+        let hi = c.map(|v| ((v + 1) * kb) << 8);
+        // Estimate the first sample outside: per axis, where the fixed-point base voxel crosses
+        // the face in the direction of travel (`P ≥ 256·hi` ⇔ `p ≥ hi − 1/512`;
         // `P < 256·lo` ⇔ `p < lo − 1/512`), in f64.
         let mut guess = f64::INFINITY;
         for a in 0..3 {
-            let d = ray.d[a] as f64;
-            if d == 0.0 {
+            if inv[a] == 0.0 {
                 continue;
             }
-            let face = if d > 0.0 {
-                ((c[a] + 1) * kb) as f64
-            } else {
-                (c[a] * kb) as f64
-            } - 1.0 / 512.0;
-            let t = (face - ray.o[a] as f64) / d;
-            guess = guess.min(t.ceil());
+            let face = if inv[a] > 0.0 { hi[a] } else { lo[a] } as f64 / 256.0 - 1.0 / 512.0;
+            guess = guess.min(((face - ray.o[a] as f64) * inv[a]).ceil());
         }
-        let out = |j: u32| j >= end || brick_of(j) != c;
+        let out = |j: u32| {
+            if j >= end {
+                return true;
+            }
+            let q = ray.fixed(j);
+            (0..3).any(|a| q[a] < lo[a] || q[a] >= hi[a])
+        };
         let g = if guess.is_finite() {
             guess.clamp(k as f64 + 1.0, end as f64) as u32
         } else {
@@ -167,10 +178,9 @@ impl Occlusion {
             k_end: 0,
         };
         let mut rays = vec![empty; pixels];
+
         // A few chunks per thread, each counting into its own array (no shared counters).
-        let chunk = pixels
-            .div_ceil(4 * rayon::current_num_threads())
-            .max(1024);
+        let chunk = pixels.div_ceil(4 * rayon::current_num_threads()).max(1024);
         let transparent = &plan.transparent;
         let reach = rays
             .par_chunks_mut(chunk)
@@ -266,6 +276,12 @@ impl Occlusion {
     /// (readers then skip them in the order) and releases those that are resident. Bricks in
     /// flight are kept for a later call, to be released once they have arrived.
     pub fn sync(&mut self, h: &FetchHandle<'_>, st: &mut FetchState, res: &mut Residency) {
+        if self.enabled && st.order_done() {
+            // The readers are past the end of the order: no read is left to skip, so stop
+            // counting (bricks already at zero are still released below).
+            self.enabled = false;
+            self.pending = Vec::new();
+        }
         if self.zeroed.is_empty() {
             return;
         }

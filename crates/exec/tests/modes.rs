@@ -246,7 +246,13 @@ fn check_case(c: &Case) -> Result<(), String> {
                 mode,
                 ..opts.clone()
             };
-            let ctx = || format!("{} storage, occlusion {occlusion}: {}", what, describe(s, &o));
+            let ctx = || {
+                format!(
+                    "{} storage, occlusion {occlusion}: {}",
+                    what,
+                    describe(s, &o)
+                )
+            };
             let (image, stats) = run_mode(s, &opts, mode)?;
             if let Some(d) = bit_difference(&image, &reference) {
                 return Err(format!("{mode:?} vs Conventional: {d}\n  ({})", ctx()));

@@ -71,7 +71,8 @@ fn bricks_behind_an_opaque_slab_are_not_read() {
         for occlusion in [true, false] {
             let mut storage = FaultyStorage::new(MemStorage::new("slab", bytes.clone()));
             for e in &index {
-                storage = storage.delay_range(e.offset..e.offset + e.length, Duration::from_millis(2));
+                storage =
+                    storage.delay_range(e.offset..e.offset + e.length, Duration::from_millis(2));
             }
             let storage = Arc::new(storage.record_reads());
             let store = open(Arc::clone(&storage));
@@ -91,9 +92,15 @@ fn bricks_behind_an_opaque_slab_are_not_read() {
             // Count the brick reads the storage saw (the header and index reads match no brick).
             let read: Vec<usize> = storage
                 .recorded_reads()
-                .iter().filter_map(|&(o, _)| brick_of(o)).collect();
+                .iter()
+                .filter_map(|&(o, _)| brick_of(o))
+                .collect();
             let behind = read.iter().filter(|&&b| hidden(b as u64)).count() as u64;
-            assert_eq!(read.len() as u64, stats.bricks_read, "{mode:?}: stats vs storage");
+            assert_eq!(
+                read.len() as u64,
+                stats.bricks_read,
+                "{mode:?}: stats vs storage"
+            );
             assert_eq!(stats.occlusion_misses, 0, "{mode:?}");
             if occlusion {
                 assert!(
@@ -128,7 +135,13 @@ fn occlusion_skipping_is_exact_and_finishes_at_every_budget() {
         ("slab-u8", slab_volume([24, 20, 30], 5, 14, 20, 9)),
         (
             "shapes-u16",
-            random_volume([26, 22, 28], VoxelType::U16, [1.0, 1.2, 0.8], Content::Shapes, 4),
+            random_volume(
+                [26, 22, 28],
+                VoxelType::U16,
+                [1.0, 1.2, 0.8],
+                Content::Shapes,
+                4,
+            ),
         ),
         (
             "noise-u8",
@@ -138,7 +151,10 @@ fn occlusion_skipping_is_exact_and_finishes_at_every_budget() {
     let cams = [
         ([0.0, 0.0, 1.0], Projection::Orthographic),
         ([1.0, 1.0, 1.0], Projection::Orthographic),
-        ([-0.3, 0.5, -1.0], Projection::Perspective { fov_degrees: 50.0 }),
+        (
+            [-0.3, 0.5, -1.0],
+            Projection::Perspective { fov_degrees: 50.0 },
+        ),
     ];
     let mut occluded = 0;
     let mut failures = Vec::new();
@@ -193,9 +209,13 @@ fn occlusion_skipping_is_exact_and_finishes_at_every_budget() {
                                     ..base.clone()
                                 };
                                 let (img, stats) = run(store, &o);
-                                let ctx = || format!("occlusion {occlusion}: {}", describe(store, &o));
+                                let ctx =
+                                    || format!("occlusion {occlusion}: {}", describe(store, &o));
                                 if let Some(d) = bit_difference(&img, &reference) {
-                                    failures.push(format!("{mode:?} vs Conventional: {d}\n  ({})", ctx()));
+                                    failures.push(format!(
+                                        "{mode:?} vs Conventional: {d}\n  ({})",
+                                        ctx()
+                                    ));
                                 }
                                 if stats.occlusion_misses != 0 {
                                     failures.push(format!(
@@ -206,7 +226,8 @@ fn occlusion_skipping_is_exact_and_finishes_at_every_budget() {
                                 }
                                 if let Some(m) = memory {
                                     if stats.peak_brick_bytes > m {
-                                        failures.push(format!("peak above the budget\n  ({})", ctx()));
+                                        failures
+                                            .push(format!("peak above the budget\n  ({})", ctx()));
                                     }
                                 }
                                 occluded += stats.bricks_occluded;
@@ -217,6 +238,14 @@ fn occlusion_skipping_is_exact_and_finishes_at_every_budget() {
             }
         }
     }
-    assert!(failures.is_empty(), "{} failure(s):\n{}", failures.len(), failures.join("\n"));
-    assert!(occluded > 0, "no brick was ever occluded: the test checks nothing");
+    assert!(
+        failures.is_empty(),
+        "{} failure(s):\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+    assert!(
+        occluded > 0,
+        "no brick was ever occluded: the test checks nothing"
+    );
 }
