@@ -84,7 +84,7 @@ fn schedule<S: Storage>(
             group
                 .par_iter()
                 .map(|&pixel| {
-                    let ray = occ.ray(plan, pixel);
+                    let ray = plan.ray(pixel);
                     let st = RayState::new(&ray);
                     UnsafeCell::new(Slot {
                         pixel,
@@ -112,7 +112,7 @@ fn schedule<S: Storage>(
                 &mut occ,
             );
             times.render_busy += t.elapsed();
-            occ.retire(plan);
+            occ.update(plan, h);
             sync(h, &mut res, &mut newly_waited, &mut occ);
             if remaining == 0 {
                 break;

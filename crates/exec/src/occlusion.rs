@@ -18,11 +18,13 @@
 //! one per sample, and gives exactly the bricks the kernel asks for (`tests` below compares it
 //! with stepping every sample).
 //!
-//! **When.** The reach of every ray is computed once, in parallel, by the scheduler at the start
-//! of the render (the readers meanwhile read the start of the order, which is needed anyway:
-//! nothing is skipped until the reach exists); the rays are kept and reused to create the ray
-//! states. When the scheduler finishes a ray that terminated early, it walks the ray's path
-//! again and subtracts it ([`Occlusion::retire`], parallel over the rays finished in a batch).
+//! **When.** The reach of every ray is computed once, in parallel, by the scheduler after its
+//! first batch (the ray states exist and wait on their first bricks; the readers meanwhile read
+//! the start of the order, which is needed anyway: nothing is skipped until the reach exists)
+//! — and not at all if the readers have by then reached the end of the order, as they do on
+//! fast storage, where there is nothing left to skip. When the scheduler finishes a ray that
+//! terminated early, it walks the ray's path again and subtracts it ([`Occlusion::update`],
+//! parallel over the rays finished in a batch).
 //! Between batches ([`Occlusion::sync`], under the fetcher's lock) bricks whose reach reached
 //! zero are marked unreachable in the fetcher's state — a reader skips an unreachable brick of
 //! the order at the moment it would read it — and released at once if resident. Once the
@@ -142,10 +144,10 @@ fn first_true(lo: u32, hi: u32, guess: u32, pred: impl Fn(u32) -> bool) -> u32 {
 /// costs nothing.
 pub(crate) struct Occlusion {
     enabled: bool,
+    /// Whether the reach has been computed.
+    started: bool,
     /// Per brick: rays whose path enters it and that have not terminated early.
     reach: Vec<u32>,
-    /// Every ray of the image, by pixel, computed once for the reach (empty when disabled).
-    rays: Vec<Ray>,
     /// Rays that terminated early and are not yet subtracted.
     pending: Vec<Ray>,
     /// Bricks whose reach reached zero, not yet marked in the fetcher (or still in flight).
@@ -155,41 +157,36 @@ pub(crate) struct Occlusion {
 }
 
 impl Occlusion {
-    /// Computes the reach of every ray of the image (when occlusion skipping applies).
+    /// Bookkeeping for `plan`; the reach is computed at the first [`Occlusion::update`].
     pub fn new<S: Storage>(plan: &Plan<'_, S>) -> Occlusion {
-        let t = Instant::now();
+        Occlusion {
+            enabled: plan.occlusion,
+            started: false,
+            reach: Vec::new(),
+            pending: Vec::new(),
+            zeroed: Vec::new(),
+            time: Duration::ZERO,
+        }
+    }
+
+    /// The reach of every ray of the image (all ray groups), walked in parallel.
+    fn compute<S: Storage>(&mut self, plan: &Plan<'_, S>) {
         let grid = plan.store.grid();
         let n = grid.brick_count() as usize;
-        if !plan.occlusion {
-            return Occlusion {
-                enabled: false,
-                reach: Vec::new(),
-                rays: Vec::new(),
-                pending: Vec::new(),
-                zeroed: Vec::new(),
-                time: Duration::ZERO,
-            };
-        }
-        let pixels = plan.view.width as usize * plan.view.height as usize;
-        let empty = Ray {
-            o: [0.0; 3],
-            d: [0.0; 3],
-            k_begin: 0,
-            k_end: 0,
-        };
-        let mut rays = vec![empty; pixels];
-
+        let pixels = plan.view.width * plan.view.height;
         // A few chunks per thread, each counting into its own array (no shared counters).
-        let chunk = pixels.div_ceil(4 * rayon::current_num_threads()).max(1024);
+        let chunk = pixels
+            .div_ceil(4 * rayon::current_num_threads() as u32)
+            .max(1024);
         let transparent = &plan.transparent;
-        let reach = rays
-            .par_chunks_mut(chunk)
-            .enumerate()
-            .map(|(ci, out)| {
+        let chunks: Vec<u32> = (0..pixels).step_by(chunk as usize).collect();
+        let reach = chunks
+            .par_iter()
+            .map(|&p0| {
                 let mut local = vec![0u32; n];
-                for (j, r) in out.iter_mut().enumerate() {
-                    *r = plan.ray((ci * chunk + j) as u32);
-                    walk(r, grid, r.k_begin, |b| {
+                for p in p0..(p0 + chunk).min(pixels) {
+                    let r = plan.ray(p);
+                    walk(&r, grid, r.k_begin, |b| {
                         if !transparent[b as usize] {
                             local[b as usize] += 1;
                         }
@@ -204,31 +201,16 @@ impl Occlusion {
                 a
             })
             .unwrap_or_else(|| vec![0; n]);
-        // Bricks no ray reaches at all (outside every ray's path) are unreachable from the start.
-        let zeroed = (0..n as u64)
+        // Bricks on no ray's path are unreachable from the start.
+        self.zeroed = (0..n as u64)
             .filter(|&b| reach[b as usize] == 0 && !transparent[b as usize])
             .collect();
-        Occlusion {
-            enabled: true,
-            reach,
-            rays,
-            pending: Vec::new(),
-            zeroed,
-            time: t.elapsed(),
-        }
-    }
-
-    /// The ray of pixel `p` (kept from the reach computation, or computed).
-    #[inline]
-    pub fn ray<S: Storage>(&self, plan: &Plan<'_, S>, p: u32) -> Ray {
-        match self.rays.get(p as usize) {
-            Some(r) => *r,
-            None => plan.ray(p),
-        }
+        self.reach = reach;
+        self.started = true;
     }
 
     /// Notes a finished ray: if it terminated early, its path is subtracted at the next
-    /// [`Occlusion::retire`].
+    /// [`Occlusion::update`].
     #[inline]
     pub fn finished(&mut self, ray: &Ray, st: &RayState) {
         if self.enabled && st.a > TERMINATION_ALPHA {
@@ -236,12 +218,30 @@ impl Occlusion {
         }
     }
 
-    /// Subtracts the paths of the rays noted since the last call (walked in parallel).
-    pub fn retire<S: Storage>(&mut self, plan: &Plan<'_, S>) {
-        if self.pending.is_empty() {
+    /// After a batch, without the fetcher's lock: the first call computes the reach — unless
+    /// the readers are already past the end of the order (fast storage), in which case there
+    /// is nothing left to skip and occlusion turns itself off for this render; every call
+    /// subtracts the paths of the rays that terminated since the last (walked in parallel).
+    pub fn update<S: Storage>(&mut self, plan: &Plan<'_, S>, h: &FetchHandle<'_>) {
+        if !self.enabled {
             return;
         }
         let t = Instant::now();
+        if !self.started {
+            if h.lock().order_done() {
+                self.enabled = false;
+                self.pending = Vec::new();
+                return;
+            }
+            self.compute(plan);
+        }
+        if !self.pending.is_empty() {
+            self.retire(plan);
+        }
+        self.time += t.elapsed();
+    }
+
+    fn retire<S: Storage>(&mut self, plan: &Plan<'_, S>) {
         let grid = plan.store.grid();
         let transparent = &plan.transparent;
         let bricks: Vec<u32> = self
@@ -269,7 +269,6 @@ impl Occlusion {
                 self.zeroed.push(b as u64);
             }
         }
-        self.time += t.elapsed();
     }
 
     /// Between batches, under the fetcher's lock: marks bricks whose reach is zero unreachable

@@ -57,7 +57,7 @@ fn schedule<S: Storage>(
         let mut slots: Vec<Slot> = group
             .iter()
             .map(|&pixel| {
-                let ray = occ.ray(plan, pixel);
+                let ray = plan.ray(pixel);
                 let st = RayState::new(&ray);
                 let next = (!st.finished(&ray)).then(|| {
                     let p = ray.fixed(st.k);
@@ -94,7 +94,7 @@ fn schedule<S: Storage>(
                 occ.finished(&s.ray, &s.st);
             }
             times.render_busy += t.elapsed();
-            occ.retire(plan);
+            occ.update(plan, h);
             if remaining == 0 {
                 break;
             }
