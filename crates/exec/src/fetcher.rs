@@ -193,7 +193,7 @@ impl FetchState {
         while self.cursor < self.order.len() {
             let b = self.order[self.cursor] as usize;
             if !self.fetched[b] && self.status[b] == Status::Absent {
-                if !(self.unreachable[b] && !self.waited[b]) {
+                if !self.unreachable[b] || self.waited[b] {
                     return Some((b as u64, false));
                 }
                 // No live ray can reach it: not read.
