@@ -1730,3 +1730,81 @@ fn piped_stderr_carries_no_progress_bar() {
         "convert's stderr\n{convert}"
     );
 }
+
+/// `--no-occlusion` and `--no-skip` change no byte of the outputs; the stats report occluded
+/// bricks (none when occlusion skipping is off, none needed after all when on) and `--no-skip`
+/// turns off both kinds of skipping.
+#[test]
+fn occlusion_switches_do_not_change_the_outputs_and_are_reported() {
+    let c = Case::new();
+    let store = c.out("p.bcs");
+    generate(&store, [40, 36, 44], 8);
+    let tf = c.out("opaque.tf");
+    std::fs::write(&tf, "0 0 0\n0.2 0 0.4\n0.3 1 1\n1 1 1\n").unwrap();
+    let mut outputs = Vec::new();
+    for (label, extra) in [
+        ("default", vec![]),
+        ("--no-occlusion", vec!["--no-occlusion"]),
+        ("--no-skip", vec!["--no-skip"]),
+    ] {
+        for mode in ["data", "program"] {
+            let (png, npy, json) = (c.out("o.png"), c.out("o.npy"), c.out("o.json"));
+            let mut args = strings(&[
+                "render",
+                &s(&store),
+                "-o",
+                &s(&png),
+                "--size",
+                "40x32",
+                "--view",
+                "0.3,-0.2,1",
+                "--tf",
+                &s(&tf),
+                "--mode",
+                mode,
+                "--memory",
+                "64KiB",
+                "--io-throttle",
+                "20MB",
+                "--readers",
+                "1",
+                "--stats",
+                "--stats-json",
+                &s(&json),
+                "--out-npy",
+                &s(&npy),
+            ]);
+            args.extend(strings(&extra));
+            let out = run_ok(&args);
+            assert!(out.stdout.contains("bricks occluded"), "{out}");
+            let st: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+            assert_eq!(
+                json_u64(&st, "occlusion_misses"),
+                0,
+                "{label} {mode}: {st:#}"
+            );
+            assert!(json_f64(&st, "reach_s") >= 0.0, "{st:#}");
+            if label != "default" {
+                assert_eq!(
+                    json_u64(&st, "bricks_occluded"),
+                    0,
+                    "{label} {mode}: {st:#}"
+                );
+            }
+            if label == "--no-skip" {
+                assert_eq!(json_u64(&st, "bricks_skipped"), 0, "{label} {mode}: {st:#}");
+            }
+            outputs.push((
+                format!("{label} --mode {mode}"),
+                std::fs::read(&png).unwrap(),
+                std::fs::read(&npy).unwrap(),
+            ));
+        }
+    }
+    let (first, png0, npy0) = &outputs[0];
+    for (label, png, npy) in &outputs[1..] {
+        assert!(png == png0, "PNG of `{label}` differs from `{first}`");
+        assert!(npy == npy0, ".npy of `{label}` differs from `{first}`");
+    }
+}
