@@ -71,26 +71,27 @@ pub fn walk(ray: &Ray, grid: &BrickGrid, from: u32, mut f: impl FnMut(u64)) {
         // Estimate the first sample outside: per axis, where the fixed-point base voxel crosses
         // the face in the direction of travel (`P ≥ 256·hi` ⇔ `p ≥ hi − 1/512`;
         // `P < 256·lo` ⇔ `p < lo − 1/512`), in f64.
-        let mut guess = f64::INFINITY;
+        // (Truncation instead of `ceil`, which is a libm call without SSE4.1: the search below
+        // corrects any estimate, and one sample off costs one evaluation.)
+        let mut guess = end as i64;
         for a in 0..3 {
             if inv[a] == 0.0 {
                 continue;
             }
             let face = if inv[a] > 0.0 { hi[a] } else { lo[a] } as f64 / 256.0 - 1.0 / 512.0;
-            guess = guess.min(((face - ray.o[a] as f64) * inv[a]).ceil());
+            // Saturating conversion: an infinite or huge estimate becomes `end` below.
+            guess = guess.min(((face - ray.o[a] as f64) * inv[a]) as i64 + 1);
         }
         let out = |j: u32| {
             if j >= end {
                 return true;
             }
             let q = ray.fixed(j);
-            (0..3).any(|a| q[a] < lo[a] || q[a] >= hi[a])
+            (q[0] < lo[0] || q[0] >= hi[0])
+                | (q[1] < lo[1] || q[1] >= hi[1])
+                | (q[2] < lo[2] || q[2] >= hi[2])
         };
-        let g = if guess.is_finite() {
-            guess.clamp(k as f64 + 1.0, end as f64) as u32
-        } else {
-            end
-        };
+        let g = guess.clamp(k as i64 + 1, end as i64) as u32;
         k = first_true(k, end, g, out);
     }
 }
@@ -372,6 +373,42 @@ mod tests {
                         assert_eq!(first_true(lo, hi, g, |j| j >= b), b, "{lo} {hi} {b} {g}");
                     }
                 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod timing {
+    use super::*;
+
+    /// `cargo test --release -p brickcast-exec --lib walk_timing -- --ignored --nocapture`
+    #[test]
+    #[ignore]
+    fn walk_timing() {
+        let dims = [256, 256, 113];
+        let grid = BrickGrid::new(dims, 32, 1).unwrap();
+        for view in [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0]] {
+            let cam = brickcast_render::Camera {
+                view,
+                width: 512,
+                height: 512,
+                ..Default::default()
+            };
+            let v = cam.view(dims, [1.0, 1.0, 2.0]).unwrap();
+            let rays: Vec<Ray> = (0..512 * 512).map(|p| v.ray(p % 512, p / 512)).collect();
+            for _ in 0..3 {
+                let t = Instant::now();
+                let mut visits = 0u64;
+                for r in &rays {
+                    walk(r, &grid, r.k_begin, |_| visits += 1);
+                }
+                let e = t.elapsed();
+                eprintln!(
+                    "{view:?}: {visits} brick visits in {e:?}: {:.1} ns/visit, {:.0} ns/ray",
+                    e.as_nanos() as f64 / visits as f64,
+                    e.as_nanos() as f64 / rays.len() as f64
+                );
             }
         }
     }
