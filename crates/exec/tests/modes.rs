@@ -257,6 +257,12 @@ fn check_case(c: &Case) -> Result<(), String> {
             if let Some(d) = bit_difference(&image, &reference) {
                 return Err(format!("{mode:?} vs Conventional: {d}\n  ({})", ctx()));
             }
+            if std::env::var_os("BRICKCAST_TEST_VERBOSE").is_some() && occlusion {
+                eprintln!(
+                    "{mode:?}: {} of {} bricks occluded, {} read",
+                    stats.bricks_occluded, stats.bricks, stats.bricks_read
+                );
+            }
             if stats.occlusion_misses != 0 || (!occlusion && stats.bricks_occluded != 0) {
                 return Err(format!(
                     "{mode:?}: {} bricks occluded, {} of them needed after all (reach wrong)\n  ({})",
