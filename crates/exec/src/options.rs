@@ -77,6 +77,10 @@ pub struct RenderOptions {
     /// `None`. Needs emission–absorption compositing and a store with a halo of at least 2
     /// ([`MIN_SHADING_HALO`]).
     pub shading: Option<Shading>,
+    /// Skip bricks that no live ray can still reach (occlusion: every ray whose path enters
+    /// them has terminated early): the overlapped modes never read them. Exact: images are
+    /// identical with and without. The conventional mode reads every brick regardless.
+    pub skip_occluded: bool,
 }
 
 /// The smallest halo a store needs for gradient shading: a sample's trilinear gradient reads
@@ -102,6 +106,7 @@ impl Default for RenderOptions {
             skip_empty: true,
             simd: Simd::Auto,
             shading: None,
+            skip_occluded: true,
         }
     }
 }
