@@ -1,7 +1,8 @@
 //! Dense exactness: on every shared data set, for seeded random views, transfer functions,
-//! value ranges and compositing modes, every execution mode × transparent-brick skipping on/off
-//! × every kernel this CPU runs (scalar, AVX2, AVX-512) gives the same image, bit for bit, as
-//! the conventional mode with the scalar kernel and no skipping.
+//! value ranges and compositing modes, every execution mode × skipping on/off (transparent
+//! bricks, empty cells, occluded bricks) × every kernel this CPU runs (scalar, AVX2, AVX-512)
+//! gives the same image, bit for bit, as the conventional mode with the scalar kernel and no
+//! skipping.
 //!
 //! Skips with a printed reason when `../shared/data` is absent; the random-volume tests in
 //! `modes.rs`, `properties.rs` and `crates/render/tests/packet.rs` cover the same switches
@@ -131,6 +132,8 @@ fn every_mode_kernel_and_skip_setting_agrees_on_shared_data() {
                 let mut o = o.clone();
                 o.mode = mode;
                 o.skip_empty = skip;
+                // Occlusion skipping goes with the other kinds (it changes only what is read).
+                o.skip_occluded = skip;
                 o.simd = simd;
                 render(&store, &o, Instant::now())
                     .unwrap_or_else(|e| panic!("{label}: {mode:?} skip={skip} {simd:?}: {e}"))
