@@ -117,12 +117,15 @@ impl Brick {
     }
 
     fn compute_cell_max(&self) -> Vec<i32> {
-        let at: &dyn Fn(usize) -> i32 = match &self.data {
-            BrickData::U8(v) => &|i| v[i] as i32,
-            BrickData::U16(v) => &|i| v[i] as i32,
-            BrickData::I16(v) => &|i| v[i] as i32,
-            BrickData::F32(_) => return Vec::new(),
-        };
+        match &self.data {
+            BrickData::U8(v) => self.cell_max_of(v),
+            BrickData::U16(v) => self.cell_max_of(v),
+            BrickData::I16(v) => self.cell_max_of(v),
+            BrickData::F32(_) => Vec::new(),
+        }
+    }
+
+    fn cell_max_of<T: Copy + Ord + Into<i32>>(&self, d: &[T]) -> Vec<i32> {
         let n = self.cell_counts();
         let p = self.bbox.padded;
         let h = self.halo as u64;
@@ -136,19 +139,32 @@ impl Brick {
         };
         let last = |axis: usize| (h + self.bbox.core[axis]).min(p[axis] - 1);
         let mut out = vec![i32::MIN; (n[0] * n[1] * n[2]) as usize];
+        // Per row, the maximum over each cell's x range (its voxels and the +1 layer).
+        let ranges: Vec<(usize, usize)> = (0..n[0])
+            .map(|cx| {
+                let x0 = h + cx * CELL;
+                (x0 as usize, (x0 + CELL).min(last(0)) as usize)
+            })
+            .collect();
+        let mut row_max = vec![i32::MIN; n[0] as usize];
         for z in h..=last(2) {
             let zs = cells_of(z, 2);
             for y in h..=last(1) {
                 let ys = cells_of(y, 1);
                 let row = ((z * p[1] + y) * p[0]) as usize;
-                for x in h..=last(0) {
-                    let v = at(row + x as usize);
-                    for cx in cells_of(x, 0).into_iter().flatten() {
-                        for cy in ys.into_iter().flatten() {
-                            for cz in zs.into_iter().flatten() {
-                                let c = ((cz * n[1] + cy) * n[0] + cx) as usize;
-                                out[c] = out[c].max(v);
-                            }
+                let row = &d[row..row + p[0] as usize];
+                for (m, &(x0, x1)) in row_max.iter_mut().zip(&ranges) {
+                    *m = row[x0..=x1]
+                        .iter()
+                        .copied()
+                        .max()
+                        .map_or(i32::MIN, Into::into);
+                }
+                for cz in zs.into_iter().flatten() {
+                    for cy in ys.into_iter().flatten() {
+                        let c0 = ((cz * n[1] + cy) * n[0]) as usize;
+                        for (o, &m) in out[c0..c0 + n[0] as usize].iter_mut().zip(&row_max) {
+                            *o = (*o).max(m);
                         }
                     }
                 }
@@ -182,10 +198,10 @@ mod tests {
     use super::*;
     use crate::grid::BrickGrid;
 
-    /// `cell_max` against brute force: for every cell, the maximum over every base voxel in
-    /// the cell of its eight trilinear corners.
+    /// `cell_max` equals brute force: for every cell, the maximum over every base voxel in the
+    /// cell of its eight trilinear corners.
     #[test]
-    fn cell_max_covers_every_sample_of_the_cell() {
+    fn cell_max_is_the_maximum_over_every_sample_of_the_cell() {
         let mut x = 0x9e37_79b9u64;
         for case in 0..40u64 {
             let k = 4 + (case % 13) as u32;
@@ -208,6 +224,8 @@ mod tests {
             let cm = b.cell_max();
             let p = bbox.padded;
             let h = halo as u64;
+            // The exact maximum: over every corner of every base voxel in the cell.
+            let mut want = vec![i32::MIN; cm.len()];
             for rz in 0..bbox.core[2] {
                 for ry in 0..bbox.core[1] {
                     for rx in 0..bbox.core[0] {
@@ -216,15 +234,16 @@ mod tests {
                             let (x, y, z) =
                                 (rx + h + (d & 1), ry + h + (d >> 1 & 1), rz + h + (d >> 2));
                             let v = data[((z * p[1] + y) * p[0] + x) as usize] as i32;
-                            assert!(
-                                v <= cm[c],
-                                "case {case}: cell {c} max {} < corner {v}",
-                                cm[c]
-                            );
+                            want[c] = want[c].max(v);
                         }
                     }
                 }
             }
+            assert_eq!(
+                cm,
+                &want[..],
+                "case {case}: K={k} halo={halo} dims {dims:?}"
+            );
         }
     }
 }
