@@ -551,6 +551,15 @@ mod x86 {
                 let cwords = wload(&k.cells);
                 let (cnx, cnxy) = (isplat(k.cell_n[0]), isplat(k.cell_n[1]));
                 let i31 = isplat(31);
+                let zero_i = isplat(0);
+                let eight = isplat(CELL as i32);
+                let m512 = fsplat(0.5 / 256.0);
+                let big = fsplat(1.0e9);
+                let hi = [
+                    iadd(lo[0], core[0]),
+                    iadd(lo[1], core[1]),
+                    iadd(lo[2], core[2]),
+                ];
                 const REFILL_AT: usize = N / 2;
                 while valid != 0 {
                     let (vox, voy, voz) = (fload(&ox), fload(&oy), fload(&oz));
@@ -572,32 +581,63 @@ mod x86 {
                     // Refilling costs a round trip through memory, so while rays are waiting
                     // the packet runs on until REFILL_AT of its lanes have stopped.
                     let waiting = next < ids.len();
+                    // Leaping through empty cells: |1/d| per lane; lanes whose sample index came
+                    // from a leap, with the index and cell they leapt from.
+                    let inv = if use_cells {
+                        [
+                            fabs(fdiv(one, vdx)),
+                            fabs(fdiv(one, vdy)),
+                            fabs(fdiv(one, vdz)),
+                        ]
+                    } else {
+                        [zero; 3]
+                    };
+                    let dpos = [fgt(vdx, zero), fgt(vdy, zero), fgt(vdz, zero)];
+                    let mut jumped = 0u32;
+                    let (mut vk_prev, mut vci_prev) = (vk, zero_i);
                     loop {
                         let vm = mfrom(act);
                         let kf = cvt(vk);
-                        let qx = cvtt(fadd(fmul(fadd(vox, fmul(kf, vdx)), f256), half));
-                        let qy = cvtt(fadd(fmul(fadd(voy, fmul(kf, vdy)), f256), half));
-                        let qz = cvtt(fadd(fmul(fadd(voz, fmul(kf, vdz)), f256), half));
+                        let px = fadd(vox, fmul(kf, vdx));
+                        let py = fadd(voy, fmul(kf, vdy));
+                        let pz = fadd(voz, fmul(kf, vdz));
+                        let qx = cvtt(fadd(fmul(px, f256), half));
+                        let qy = cvtt(fadd(fmul(py, f256), half));
+                        let qz = cvtt(fadd(fmul(pz, f256), half));
                         let (ex, ey, ez) = (srai8(qx), srai8(qy), srai8(qz));
                         let rx = isub(ex, lo[0]);
                         let ry = isub(ey, lo[1]);
                         let rz = isub(ez, lo[2]);
                         let inside =
                             mand(mand(ltu(rx, core[0]), ltu(ry, core[1])), ltu(rz, core[2]));
-                        let live = mand(mand(inside, lti(vk, vke)), vm);
-                        let lb = mbits(live);
+                        let mut live = mand(mand(inside, lti(vk, vke)), vm);
+                        let mut lb = mbits(live);
                         let mut term = 0u32;
+                        // Cells: `emp` = lanes whose sample lies in an empty cell.
+                        let (mut ci, mut emp, mut bad) = (zero_i, 0u32, 0u32);
+                        if use_cells {
+                            ci = iadd(iadd(srli3(rx), imul(srli3(ry), cnx)), imul(srli3(rz), cnxy));
+                            let w = permute(cwords, srli5(ci));
+                            emp = mbits(ieq(iand(srlv(w, iand(ci, i31)), one_i), one_i));
+                            if jumped != 0 {
+                                // A lane that leapt must have landed in the cell it leapt from:
+                                // then, coordinates being monotone in k, every sample it passed
+                                // over was in that empty cell too. Otherwise it goes back to the
+                                // sample after the one it leapt from.
+                                bad = jumped & !(lb & mbits(ieq(ci, vci_prev)));
+                                if bad != 0 {
+                                    vk = iblend(mfrom(bad), vk, iadd(vk_prev, one_i));
+                                    lb &= !bad;
+                                    live = mfrom(lb);
+                                }
+                                jumped = 0;
+                            }
+                        }
                         // Packets whose samples all lie in empty cells skip the loads: their
                         // samples add exactly nothing.
-                        let all_empty = use_cells && lb != 0 && {
-                            let ci =
-                                iadd(iadd(srli3(rx), imul(srli3(ry), cnx)), imul(srli3(rz), cnxy));
-                            let w = permute(cwords, srli5(ci));
-                            let bit = iand(srlv(w, iand(ci, i31)), one_i);
-                            mbits(ieq(bit, one_i)) & lb == lb
-                        };
+                        let all_empty = use_cells && lb != 0 && emp & lb == lb;
                         if all_empty {
-                            vk = iblend(live, vk, iadd(vk, one_i));
+                            // Nothing to composite.
                         } else if lb != 0 {
                             let i = iadd(iadd(rx, imul(ry, sy)), iadd(imul(rz, sz), base));
                             // Lanes without a sample read the brick's first core voxel.
@@ -677,14 +717,48 @@ mod x86 {
                                     term = mbits(newly);
                                 }
                             }
-                            vk = iblend(live, vk, iadd(vk, one_i));
                         }
-                        let left = mfrom(act & !lb);
+                        if lb != 0 {
+                            let step = iadd(vk, one_i);
+                            let leap = lb & emp;
+                            if leap != 0 {
+                                // Samples until the base voxel leaves the cell, per axis:
+                                // (face − 1/512 − p)/d, less one sample of margin; the landing
+                                // is checked exactly on the next iteration.
+                                macro_rules! t {
+                                    ($r:expr, $a:expr, $p:expr) => {{
+                                        let clo = iadd(lo[$a], slli3(srli3($r)));
+                                        let chi = imin(iadd(clo, eight), hi[$a]);
+                                        let face = fsub(cvt(iblend(dpos[$a], clo, chi)), m512);
+                                        fmin(fmul(fabs(fsub(face, $p)), inv[$a]), big)
+                                    }};
+                                }
+                                let tx = t!(rx, 0, px);
+                                let ty = t!(ry, 1, py);
+                                let tz = t!(rz, 2, pz);
+                                let jump = isub(cvtt(fmin(fmin(tx, ty), tz)), one_i);
+                                let target = imin(iadd(vk, jump), isub(vke, one_i));
+                                let jm = leap & mbits(igt(target, step));
+                                if jm != 0 {
+                                    let m = mfrom(jm);
+                                    vk_prev = iblend(m, vk_prev, vk);
+                                    vci_prev = iblend(m, vci_prev, ci);
+                                    jumped = jm;
+                                    vk = iblend(live, vk, step);
+                                    vk = iblend(m, vk, target);
+                                } else {
+                                    vk = iblend(live, vk, step);
+                                }
+                            } else {
+                                vk = iblend(live, vk, step);
+                            }
+                        }
+                        let left = mfrom(act & !lb & !bad);
                         vbx = iblend(left, vbx, ex);
                         vby = iblend(left, vby, ey);
                         vbz = iblend(left, vbz, ez);
                         term_bits |= term;
-                        act &= lb;
+                        act &= lb | bad;
                         let stopped = (valid & !act) | term_bits;
                         if stopped == valid
                             || (waiting && stopped.count_ones() as usize >= REFILL_AT)
@@ -803,6 +877,9 @@ mod x86 {
             srli16(a: I) -> I { _mm256_srli_epi32::<16>(a) }
             srli24(a: I) -> I { _mm256_srli_epi32::<24>(a) }
             srli3(a: I) -> I { _mm256_srli_epi32::<3>(a) }
+            slli3(a: I) -> I { _mm256_slli_epi32::<3>(a) }
+            fdiv(a: F, b: F) -> F { _mm256_div_ps(a, b) }
+            fabs(a: F) -> F { _mm256_and_ps(a, _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX))) }
             srli5(a: I) -> I { _mm256_srli_epi32::<5>(a) }
             srlv(a: I, n: I) -> I { _mm256_srlv_epi32(a, n) }
             permute(table: I, i: I) -> I { _mm256_permutevar8x32_epi32(table, i) }
@@ -893,6 +970,9 @@ mod x86 {
             srli16(a: I) -> I { _mm512_srli_epi32::<16>(a) }
             srli24(a: I) -> I { _mm512_srli_epi32::<24>(a) }
             srli3(a: I) -> I { _mm512_srli_epi32::<3>(a) }
+            slli3(a: I) -> I { _mm512_slli_epi32::<3>(a) }
+            fdiv(a: F, b: F) -> F { _mm512_div_ps(a, b) }
+            fabs(a: F) -> F { _mm512_abs_ps(a) }
             srli5(a: I) -> I { _mm512_srli_epi32::<5>(a) }
             srlv(a: I, n: I) -> I { _mm512_srlv_epi32(a, n) }
             permute(table: I, i: I) -> I { _mm512_permutexvar_epi32(i, table) }
