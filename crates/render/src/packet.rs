@@ -145,21 +145,6 @@ fn resolve(
     Some(b)
 }
 
-/// Whether sample `k` of a ray, whose base voxel `v` lies in brick `b`'s core, is exactly
-/// transparent: its eight corners are all at most `zero_max`.
-fn empty_sample(b: &Brick, v: [i32; 3], zero_max: i32) -> bool {
-    let h = b.halo as i64;
-    let pd = b.bbox.padded.map(|p| p as i64);
-    let r: [i64; 3] = std::array::from_fn(|a| v[a] as i64 - b.bbox.core_origin[a] as i64 + h);
-    (0..8i64).all(|d| {
-        let (x, y, z) = (r[0] + (d & 1), r[1] + (d >> 1 & 1), r[2] + (d >> 2));
-        if x >= pd[0] || y >= pd[1] || z >= pd[2] {
-            return false;
-        }
-        b.data.get(((z * pd[1] + y) * pd[0] + x) as usize) <= zero_max as f64
-    })
-}
-
 /// Moves a ray that is at a sample in brick `b` past the brick's empty cells (cells whose
 /// every sample is exactly transparent: [`Brick::cell_max`] at most [`Shader::zero_max`]),
 /// leaping from cell to cell with [`Ray::leave_box`]; the scalar kernel's empty-space
@@ -196,10 +181,9 @@ fn leap_cells(t: &mut Tracked, grid: &BrickGrid, b: &Brick, zero_max: i32) -> Op
 /// The brick a ray needs from brick `b` on: past transparent bricks and, for the scalar
 /// kernel, past the empty cells of resident bricks; `None` when it has no samples left.
 ///
-/// Cell maxima cost a pass over the brick, so they are computed only for bricks that some
-/// ray enters at an exactly transparent sample: bricks that rays enter inside the object,
-/// and bricks streamed through once, pay nothing. The packet kernel uses the maxima of bricks
-/// that have them to skip the loads of packets whose samples all lie in empty cells.
+/// Cell maxima cost a pass over the brick (about 20 µs for 34³ voxels), so they are computed
+/// only for bricks whose minimum (from the index) is exactly transparent: bricks inside the
+/// object pay nothing. The packet kernel uses the maxima to skip loads and leap per lane.
 fn route(
     t: &mut Tracked,
     grid: &BrickGrid,
@@ -216,17 +200,11 @@ fn route(
         if !shader.skip_cells || zero_max == i32::MIN || brick.cell_counts().contains(&0) {
             return Some(b);
         }
-        if brick.cells.get().is_none() {
-            let p = t.ray.fixed(t.st.k);
-            if !empty_sample(
-                brick,
-                [p[0] >> POS_BITS, p[1] >> POS_BITS, p[2] >> POS_BITS],
-                zero_max,
-            ) {
-                return Some(b);
-            }
-            brick.cell_max();
+        // Only bricks holding some exactly transparent value can have empty cells.
+        if brick.min > zero_max as f64 {
+            return Some(b);
         }
+        brick.cell_max();
         // Packets step through empty cells cheaply (loads skipped); leaping pays only for the
         // scalar kernel.
         if shader.simd.resolve() != Simd::Scalar {

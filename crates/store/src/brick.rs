@@ -89,6 +89,9 @@ pub struct Brick {
     pub data: BrickData,
     /// Per-cell maxima, computed on first use ([`Brick::cell_max`]).
     pub cells: std::sync::OnceLock<Vec<i32>>,
+    /// The smallest voxel value of the stored box (halo included), from the store's index;
+    /// `-∞` when unknown.
+    pub min: f64,
 }
 
 impl Brick {
@@ -100,6 +103,7 @@ impl Brick {
             halo,
             data,
             cells: std::sync::OnceLock::new(),
+            min: f64::NEG_INFINITY,
         }
     }
 
@@ -125,48 +129,44 @@ impl Brick {
         }
     }
 
+    /// Separable: the maximum over each cell's z range of whole planes (contiguous, so it
+    /// vectorises), then over its y range of rows, then over its x range.
     fn cell_max_of<T: Copy + Ord + Into<i32>>(&self, d: &[T]) -> Vec<i32> {
         let n = self.cell_counts();
-        let p = self.bbox.padded;
-        let h = self.halo as u64;
-        // Stored coordinate c (core-relative r = c − h) is read by samples based in cell
-        // r / CELL, and — as their +1 neighbour — by those based in cell (r − 1) / CELL.
-        let cells_of = |c: u64, axis: usize| {
-            let r = c - h;
-            let a = r / CELL;
-            let below = (r > 0 && r.is_multiple_of(CELL)).then(|| a - 1);
-            [(a < n[axis]).then_some(a), below]
+        let p = self.bbox.padded.map(|v| v as usize);
+        let h = self.halo as usize;
+        // Stored coordinates read by samples based in cell c of an axis: the cell's voxels and
+        // the +1 layer, clipped to the stored box.
+        let range = |c: u64, axis: usize| {
+            let lo = h + (c * CELL) as usize;
+            let last = (h + self.bbox.core[axis] as usize).min(p[axis] - 1);
+            (lo, (lo + CELL as usize).min(last))
         };
-        let last = |axis: usize| (h + self.bbox.core[axis]).min(p[axis] - 1);
-        let mut out = vec![i32::MIN; (n[0] * n[1] * n[2]) as usize];
-        // Per row, the maximum over each cell's x range (its voxels and the +1 layer).
-        let ranges: Vec<(usize, usize)> = (0..n[0])
-            .map(|cx| {
-                let x0 = h + cx * CELL;
-                (x0 as usize, (x0 + CELL).min(last(0)) as usize)
-            })
-            .collect();
-        let mut row_max = vec![i32::MIN; n[0] as usize];
-        for z in h..=last(2) {
-            let zs = cells_of(z, 2);
-            for y in h..=last(1) {
-                let ys = cells_of(y, 1);
-                let row = ((z * p[1] + y) * p[0]) as usize;
-                let row = &d[row..row + p[0] as usize];
-                for (m, &(x0, x1)) in row_max.iter_mut().zip(&ranges) {
-                    *m = row[x0..=x1]
-                        .iter()
-                        .copied()
-                        .max()
-                        .map_or(i32::MIN, Into::into);
+        let plane = p[0] * p[1];
+        let mut out = Vec::with_capacity((n[0] * n[1] * n[2]) as usize);
+        let mut zmax: Vec<T> = d[..plane].to_vec();
+        let mut ymax: Vec<T> = d[..p[0]].to_vec();
+        let max_into = |acc: &mut [T], src: &[T]| {
+            for (a, &b) in acc.iter_mut().zip(src) {
+                *a = (*a).max(b);
+            }
+        };
+        for cz in 0..n[2] {
+            let (z0, z1) = range(cz, 2);
+            zmax.copy_from_slice(&d[z0 * plane..(z0 + 1) * plane]);
+            for z in z0 + 1..=z1 {
+                max_into(&mut zmax, &d[z * plane..(z + 1) * plane]);
+            }
+            for cy in 0..n[1] {
+                let (y0, y1) = range(cy, 1);
+                ymax.copy_from_slice(&zmax[y0 * p[0]..(y0 + 1) * p[0]]);
+                for y in y0 + 1..=y1 {
+                    max_into(&mut ymax, &zmax[y * p[0]..(y + 1) * p[0]]);
                 }
-                for cz in zs.into_iter().flatten() {
-                    for cy in ys.into_iter().flatten() {
-                        let c0 = ((cz * n[1] + cy) * n[0]) as usize;
-                        for (o, &m) in out[c0..c0 + n[0] as usize].iter_mut().zip(&row_max) {
-                            *o = (*o).max(m);
-                        }
-                    }
+                for cx in 0..n[0] {
+                    let (x0, x1) = range(cx, 0);
+                    let m = ymax[x0..=x1].iter().copied().max();
+                    out.push(m.map_or(i32::MIN, Into::into));
                 }
             }
         }

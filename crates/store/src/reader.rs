@@ -229,12 +229,14 @@ impl<S: Storage> Store<S> {
     /// Verifies and decodes brick `i` from its bytes.
     pub fn decode_brick(&self, brick: u64, bytes: &[u8]) -> Result<Brick, StoreError> {
         self.verify(brick, bytes)?;
-        Ok(Brick::new(
+        let mut b = Brick::new(
             brick,
             self.grid.brick_box(brick),
             self.header.halo,
             BrickData::from_le_bytes(self.header.voxel_type, bytes),
-        ))
+        );
+        b.min = self.entry(brick).min;
+        Ok(b)
     }
 
     /// Reads brick `i` into `buf` (reused between calls), verifies it once and decodes it.
