@@ -11,7 +11,7 @@ use anyhow::{anyhow, Context, Result};
 use brickcast_exec::bench::{bench_e2e, brick_in_memory, machine_description, E2eRow, Summary};
 use brickcast_exec::paper::{bench_variants, cold_render, load_pass, VariantRow};
 use brickcast_exec::{IoOptions, Mode, PrefetchOrder, RenderOptions};
-use brickcast_render::Camera;
+use brickcast_render::{Camera, Simd};
 use brickcast_store::input::{self, RawOptions};
 use brickcast_store::{write_store_file, Phantom, Store, VolumeSource, VoxelType, WriteOptions};
 use serde_json::json;
@@ -809,14 +809,14 @@ fn report(
     );
     let _ = writeln!(
         w,
-        "| Volume | View | Samples | Default s | Float s (×) | Generic s (×) | Rows s (×) | ns/sample (default) |"
+        "| Volume | View | Samples | Default s | Float s (×) | Generic s (×) | Rows s (×) | SIMD s (×) | ns/sample (default) |"
     );
-    let _ = writeln!(w, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(w, "|---|---|---|---|---|---|---|---|---|");
     for r in t1 {
         let c = &r.cases;
         let _ = writeln!(
             w,
-            "| {} {}×{}×{} {} | {} | {:.1} M | {} | {} (×{}) | {} (×{}) | {} (×{}) | {:.2} |",
+            "| {} {}×{}×{} {} | {} | {:.1} M | {} | {} (×{}) | {} (×{}) | {} (×{}) | {} (×{}) | {:.2} |",
             r.volume,
             r.dims[0],
             r.dims[1],
@@ -831,6 +831,8 @@ fn report(
             fr(&c[2].over_default),
             fs(&c[3].seconds),
             fr(&c[3].over_default),
+            fs(&c[4].seconds),
+            fr(&c[4].over_default),
             c[0].seconds.median / r.samples.max(1) as f64 * 1e9
         );
     }
@@ -845,6 +847,7 @@ fn report(
     let (f_lo, f_hi) = minmax(&col(1));
     let (g_lo, g_hi) = minmax(&col(2));
     let (r_lo, r_hi) = minmax(&col(3));
+    let (s_lo, s_hi) = minmax(&col(4));
     let _ = writeln!(w, "\nVerdicts:\n");
     let _ = writeln!(
         w,
@@ -871,7 +874,19 @@ fn report(
     );
     let _ = writeln!(
         w,
-        "- **(c) SIMD (MMX):** not measured — no SIMD kernel is built yet (the kernel is scalar only). The paper found MMX gave 0% on the Pentium-II and 60–80% on the Pentium."
+        "- **(c) SIMD:** the packet kernel ({}, one ray per lane, bit-identical images) takes ×{s_lo:.2}–×{s_hi:.2} the scalar time: a gain of {:.0}–{:.0}%. {} (The paper's MMX was SIMD within one sample's arithmetic; here SIMD runs across rays.)",
+        match Simd::Auto.resolve() {
+            Simd::Avx512 => "AVX-512, 16 rays",
+            Simd::Avx2 => "AVX2, 8 rays",
+            _ => "not available on this CPU: scalar",
+        },
+        (1.0 / s_hi.max(1e-9) - 1.0) * 100.0,
+        (1.0 / s_lo.max(1e-9) - 1.0) * 100.0,
+        if s_hi < 0.95 {
+            "Direction reproduced (the paper: 60–80% on the Pentium, 0% on the Pentium-II)."
+        } else {
+            "Not reproduced: no clear gain here (the paper: 60–80% on the Pentium, 0% on the Pentium-II)."
+        }
     );
     let _ = writeln!(
         w,

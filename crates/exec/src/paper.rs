@@ -6,7 +6,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use brickcast_render::{render_resident, render_resident_variant, Camera, KernelVariant};
+use brickcast_render::{render_resident, render_resident_variant, Camera, KernelVariant, Simd};
 use brickcast_store::input::RawOptions;
 use brickcast_store::{pagecache, MemStorage, Store, WriteOptions};
 
@@ -43,7 +43,9 @@ pub struct VariantRow {
     pub cases: Vec<VariantCase>,
 }
 
-/// The Table 1 cases: the default kernel (through [`render_resident`] itself) and the variants.
+/// The Table 1 cases: the scalar default kernel (through [`render_resident`] itself), the
+/// paper's variants of it, and last the SIMD packet kernel (`None` too: the case's index tells
+/// the two apart, see [`SIMD_CASE`]).
 pub fn table1_cases() -> Vec<(&'static str, Option<KernelVariant>)> {
     vec![
         ("default (fixed point, fixed offsets, 16x16 tiles)", None),
@@ -68,8 +70,12 @@ pub fn table1_cases() -> Vec<(&'static str, Option<KernelVariant>)> {
                 ..KernelVariant::default()
             }),
         ),
+        ("SIMD packets (widest available)", None),
     ]
 }
+
+/// Index of the SIMD packet case in [`table1_cases`]; every other case runs the scalar kernel.
+pub const SIMD_CASE: usize = 4;
 
 /// Memory-resident render time of each [`table1_cases`] case, interleaved within each run
 /// (order rotated per run), after one warm-up round; `threads` render threads.
@@ -85,7 +91,11 @@ pub fn bench_variants(
     let h = store.header();
     let (bricks, _) = load_all(store)?;
     let pool = crate::job::thread_pool(threads)?;
-    let shader = base.shader_for(h)?;
+    // The paper's variants are of the scalar kernel, so the scalar kernel is the baseline.
+    let mut shader = base.shader_for(h)?;
+    shader.simd = Simd::Scalar;
+    let mut packets = shader.clone();
+    packets.simd = Simd::Auto;
     let cases = table1_cases();
     let mut rows = Vec::new();
     for &v in views {
@@ -104,6 +114,9 @@ pub fn bench_variants(
             for &c in &order {
                 let t = Instant::now();
                 let (_, counters, missing) = pool.install(|| match cases[c].1 {
+                    None if c == SIMD_CASE => {
+                        render_resident(&view, store.grid(), &bricks, &packets)
+                    }
                     None => render_resident(&view, store.grid(), &bricks, &shader),
                     Some(var) => {
                         render_resident_variant(&view, store.grid(), &bricks, &shader, var)
