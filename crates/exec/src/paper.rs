@@ -91,9 +91,12 @@ pub fn bench_variants(
     let h = store.header();
     let (bricks, _) = load_all(store)?;
     let pool = crate::job::thread_pool(threads)?;
-    // The paper's variants are of the scalar kernel, so the scalar kernel is the baseline.
+    // The paper's variants are of the scalar kernel, so the scalar kernel is the baseline;
+    // empty-cell skipping (which the variants do not have) is off in every case, so the SIMD
+    // case measures SIMD alone.
     let mut shader = base.shader_for(h)?;
     shader.simd = Simd::Scalar;
+    shader.skip_cells = false;
     let mut packets = shader.clone();
     packets.simd = Simd::Auto;
     let cases = table1_cases();
@@ -126,7 +129,10 @@ pub fn bench_variants(
                 if !missing.is_empty() {
                     return Err(ExecError::Incomplete(missing));
                 }
-                samples = counters.samples;
+                // The default kernel's count (the variants' kernels do not count samples).
+                if c == 0 {
+                    samples = counters.samples;
+                }
                 if run > 0 {
                     secs[c].push(dt);
                 }

@@ -19,6 +19,20 @@
 //! gather starts two bytes early (`i − 2`, so it never reads past the brick's last voxel) and
 //! `v[i]`, `v[i+1]` are its upper two bytes. Four gathers give the eight corners. Bricks without
 //! a halo (`i − 2` could precede the data) and `f32` volumes use the scalar kernel.
+//!
+//! **Empty cells.** Bricks whose index minimum is exactly transparent get per-8³-cell maxima
+//! ([`Brick::cell_max`]). A packet looks each lane's cell up in a bit table; when every live
+//! lane is in an empty cell it loads nothing, and a lane in an empty cell leaps ahead by an f32
+//! estimate of the samples left in its cell (less one of margin). The landing is checked
+//! exactly on the next iteration — same cell, so by monotonicity every sample passed over was
+//! in it — and a lane that landed elsewhere goes back and steps. The scalar kernel leaps with
+//! the exact [`Ray::leave_box`] instead (see `route`).
+//!
+//! **Lane protocol.** `valid`: lanes holding a ray; `act`: lanes whose ray is still inside the
+//! brick and has samples left; `term_bits`: lanes that became opaque (they keep stepping but
+//! composite nothing, so opacity never feeds the positions and loads of the next iteration).
+//! The inner loop runs until every valid lane has stopped, or while rays wait, until
+//! `REFILL_AT` have; then stopped lanes are written back and refilled in one pass.
 
 use brickcast_store::{Brick, BrickData, BrickGrid, CELL};
 
