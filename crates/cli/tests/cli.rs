@@ -1931,3 +1931,79 @@ fn occlusion_switches_do_not_change_the_outputs_and_are_reported() {
         assert!(npy == npy0, ".npy of `{label}` differs from `{first}`");
     }
 }
+
+/// `--kernel` picks the kernel, the stats name the one that ran, every kernel this CPU runs
+/// writes the same bytes, and an unknown kernel is a one-line error.
+#[test]
+fn kernels_write_identical_images_and_are_reported() {
+    let c = Case::new();
+    let store = c.out("k.bcs");
+    generate(&store, [37, 30, 26], 8);
+    let mut outputs = Vec::new();
+    for kernel in ["scalar", "avx2", "avx512", "auto"] {
+        let (png, npy, json) = (c.out("k.png"), c.out("k.npy"), c.out("k.json"));
+        let args = strings(&[
+            "render",
+            &s(&store),
+            "-o",
+            &s(&png),
+            "--size",
+            "48x40",
+            "--view",
+            "0.4,-0.3,1",
+            "--kernel",
+            kernel,
+            "--stats-json",
+            &s(&json),
+            "--out-npy",
+            &s(&npy),
+        ]);
+        let out = run(&args);
+        if !out.status.success() {
+            // Only a kernel this CPU lacks may fail, and only with one clear line.
+            assert!(
+                out.stderr.contains("does not support") && out.stderr.lines().count() == 1,
+                "--kernel {kernel}: {out}"
+            );
+            continue;
+        }
+        let st: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        let ran = st["kernel"].as_str().unwrap_or("").to_string();
+        if kernel != "auto" {
+            assert_eq!(ran, kernel, "--kernel {kernel}: stats say {st:#}");
+        } else {
+            assert!(
+                ["scalar", "avx2", "avx512"].contains(&ran.as_str()),
+                "{st:#}"
+            );
+        }
+        outputs.push((
+            kernel,
+            std::fs::read(&png).unwrap(),
+            std::fs::read(&npy).unwrap(),
+        ));
+    }
+    assert!(outputs.len() >= 2, "neither scalar nor auto ran");
+    let (first, png0, npy0) = &outputs[0];
+    for (k, png, npy) in &outputs[1..] {
+        assert!(
+            png == png0 && npy == npy0,
+            "--kernel {k} differs from --kernel {first}"
+        );
+    }
+    let bad = run(&strings(&[
+        "render",
+        &s(&store),
+        "-o",
+        &s(&c.out("x.png")),
+        "--kernel",
+        "neon",
+    ]));
+    assert!(!bad.status.success());
+    assert!(
+        bad.stderr.contains("--kernel") && bad.stderr.lines().count() == 1,
+        "{bad}"
+    );
+    assert!(!c.out("x.png").exists(), "a failed render left an image");
+}

@@ -135,7 +135,7 @@ pub fn bench_kernel(
             width: size,
             height: size,
             threads,
-            kernel: shader.simd.resolve().name().into(),
+            kernel: shader.kernel(h.voxel_type).name().into(),
             samples,
             seconds: Summary::of(&secs),
             msamples_per_s_per_thread: Summary::of(&rates),

@@ -103,6 +103,7 @@ pub(crate) fn render<S: Storage>(
         image,
         RenderStats {
             mode: opts.mode.name().into(),
+            kernel: shader.kernel(h.voxel_type).name().into(),
             threads: opts.thread_count(),
             width: view.width,
             height: view.height,

@@ -143,6 +143,11 @@ impl<'a, S: Storage> Plan<'a, S> {
             image,
             RenderStats {
                 mode: mode.name().into(),
+                kernel: self
+                    .shader
+                    .kernel(self.store.header().voxel_type)
+                    .name()
+                    .into(),
                 threads: opts.thread_count(),
                 width: self.view.width,
                 height: self.view.height,

@@ -6,6 +6,8 @@ use serde::Serialize;
 #[derive(Clone, Debug, Default, Serialize, PartialEq)]
 pub struct RenderStats {
     pub mode: String,
+    /// The kernel that marched the rays: `scalar`, `avx2` or `avx512` (`Shader::kernel`).
+    pub kernel: String,
     pub threads: usize,
     pub width: u32,
     pub height: u32,
@@ -71,6 +73,7 @@ impl RenderStats {
         let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
         let rows = [
             ("mode", self.mode.clone()),
+            ("kernel", self.kernel.clone()),
             ("threads", self.threads.to_string()),
             ("image", format!("{}x{}", self.width, self.height)),
             ("load time", format!("{:.4} s", self.load_s)),

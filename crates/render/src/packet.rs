@@ -116,6 +116,19 @@ impl std::str::FromStr for Simd {
     }
 }
 
+impl Shader {
+    /// The kernel that marches rays of a volume of type `ty` with this shader: the packet
+    /// kernel of [`Shader::simd`] (resolved against this CPU), or scalar for gradient shading
+    /// and `f32` volumes, which only the scalar kernel implements.
+    pub fn kernel(&self, ty: brickcast_store::VoxelType) -> Simd {
+        if self.lighting.is_some() || ty == brickcast_store::VoxelType::F32 {
+            Simd::Scalar
+        } else {
+            self.simd.resolve()
+        }
+    }
+}
+
 /// A ray being advanced by [`advance_all`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Tracked {
