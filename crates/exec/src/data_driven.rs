@@ -162,11 +162,7 @@ fn step<S: Storage>(
                 // SAFETY: `work` holds distinct indices and chunks are disjoint, so each slot
                 // is borrowed by one thread, and only for this copy.
                 let s = unsafe { slots.get_mut(i) };
-                Tracked {
-                    ray: s.ray,
-                    st: s.st,
-                    next: None,
-                }
+                Tracked::resume(s.ray, s.st)
             })
             .collect();
         advance_all(&mut items, grid, res, shader, &mut Scratch::default());

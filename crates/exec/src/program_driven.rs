@@ -89,11 +89,7 @@ fn schedule<S: Storage>(
                 let mut items: Vec<Tracked> = chunk
                     .iter()
                     .filter(|s| ready(s))
-                    .map(|s| Tracked {
-                        ray: s.ray,
-                        st: s.st,
-                        next: None,
-                    })
+                    .map(|s| Tracked::resume(s.ray, s.st))
                     .collect();
                 advance_all(&mut items, grid, &res, shader, &mut Scratch::default());
                 for (s, t) in chunk.iter_mut().filter(|s| ready(s)).zip(&items) {

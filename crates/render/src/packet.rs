@@ -121,10 +121,44 @@ impl Shader {
     /// kernel of [`Shader::simd`] (resolved against this CPU), or scalar for gradient shading
     /// and `f32` volumes, which only the scalar kernel implements.
     pub fn kernel(&self, ty: brickcast_store::VoxelType) -> Simd {
-        if self.lighting.is_some() || ty == brickcast_store::VoxelType::F32 {
+        if ty == brickcast_store::VoxelType::F32 {
+            Simd::Scalar
+        } else {
+            self.packet_kernel()
+        }
+    }
+
+    /// The packet kernel for integer voxels, or `Scalar` when none runs (no SIMD on this CPU,
+    /// or gradient shading).
+    fn packet_kernel(&self) -> Simd {
+        if self.lighting.is_some() {
             Simd::Scalar
         } else {
             self.simd.resolve()
+        }
+    }
+}
+
+/// What [`route`] does with the empty cells of resident bricks, decided once per call of
+/// [`advance_all`].
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Cells {
+    /// No cell skipping (switched off, or no value classifies as exactly transparent).
+    Off,
+    /// Compute the cell maxima the packet kernel uses; packets skip loads and leap per lane.
+    Mark,
+    /// Compute them and leap from cell to cell (the scalar kernel).
+    Leap,
+}
+
+impl Cells {
+    fn of(shader: &Shader) -> Cells {
+        if !shader.skip_cells || shader.zero_max == i32::MIN {
+            Cells::Off
+        } else if shader.packet_kernel() == Simd::Scalar {
+            Cells::Leap
+        } else {
+            Cells::Mark
         }
     }
 }
@@ -140,10 +174,16 @@ pub struct Tracked {
 }
 
 impl Tracked {
+    /// A ray about to take its first sample.
     pub fn new(ray: Ray) -> Tracked {
+        Tracked::resume(ray, RayState::new(&ray))
+    }
+
+    /// A ray that continues from `st`.
+    pub fn resume(ray: Ray, st: RayState) -> Tracked {
         Tracked {
-            st: RayState::new(&ray),
             ray,
+            st,
             next: None,
         }
     }
@@ -215,7 +255,8 @@ fn route(
     t: &mut Tracked,
     grid: &BrickGrid,
     bricks: &(impl BrickSet + ?Sized),
-    shader: &Shader,
+    cells: Cells,
+    zero_max: i32,
     mut b: u64,
 ) -> Option<u64> {
     loop {
@@ -223,18 +264,14 @@ fn route(
         let Some(brick) = bricks.brick(b) else {
             return Some(b);
         };
-        let zero_max = shader.zero_max;
-        if !shader.skip_cells || zero_max == i32::MIN || brick.cell_counts().contains(&0) {
-            return Some(b);
-        }
         // Only bricks holding some exactly transparent value can have empty cells.
-        if brick.min > zero_max as f64 {
+        if cells == Cells::Off || brick.min > zero_max as f64 {
             return Some(b);
         }
         brick.cell_max();
         // Packets step through empty cells cheaply (loads skipped); leaping pays only for the
         // scalar kernel.
-        if shader.simd.resolve() != Simd::Scalar {
+        if cells == Cells::Mark {
             return Some(b);
         }
         let nb = leap_cells(t, grid, brick, zero_max)?;
@@ -262,13 +299,14 @@ pub fn advance_all(
         exits,
     } = scratch;
     pending.clear();
+    let cells = Cells::of(shader);
     for (i, t) in items.iter_mut().enumerate() {
         t.next = if t.st.finished(&t.ray) {
             None
         } else {
             let p = t.ray.fixed(t.st.k);
             let b = owner_index(grid, [p[0] >> 8, p[1] >> 8, p[2] >> 8]);
-            route(t, grid, bricks, shader, b)
+            route(t, grid, bricks, cells, shader.zero_max, b)
         };
         if let Some(b) = t.next {
             if bricks.brick(b).is_some() {
@@ -298,7 +336,14 @@ pub fn advance_all(
             let t = &mut items[i as usize];
             t.next = match e {
                 Exit::Finished => None,
-                Exit::Leave(v) => route(t, grid, bricks, shader, owner_index(grid, v)),
+                Exit::Leave(v) => route(
+                    t,
+                    grid,
+                    bricks,
+                    cells,
+                    shader.zero_max,
+                    owner_index(grid, v),
+                ),
             };
             if let Some(nb) = t.next {
                 if bricks.brick(nb).is_some() {
@@ -318,17 +363,16 @@ pub fn march_group(
     shader: &Shader,
     exits: &mut Vec<(u32, Exit)>,
 ) {
-    let simd = shader.simd.resolve();
     // The 8-bit gather reads from two bytes before the base voxel, which a halo provides.
-    // Gradient shading runs in the scalar kernel only.
-    let packet = simd != Simd::Scalar && b.halo >= 1 && ids.len() > 1 && shader.lighting.is_none();
     #[cfg(target_arch = "x86_64")]
-    if packet {
-        if let Some(()) = x86::march(simd, items, ids, b, shader, exits) {
-            return;
+    {
+        let simd = shader.packet_kernel();
+        if simd != Simd::Scalar && b.halo >= 1 && ids.len() > 1 {
+            if let Some(()) = x86::march(simd, items, ids, b, shader, exits) {
+                return;
+            }
         }
     }
-    let _ = packet;
     for &i in ids {
         let t = &mut items[i as usize];
         let e = march(&t.ray, &mut t.st, b, shader);
