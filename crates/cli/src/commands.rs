@@ -12,7 +12,7 @@ use brickcast_exec::{
     RenderOptions, MIN_SHADING_HALO,
 };
 use brickcast_render::{
-    Camera, Compositing, Image, Lighting, Projection, Shading, Simd, TransferFunction, ValueRange,
+    BlinnPhong, Camera, Compositing, Image, Projection, Simd, TransferFunction, ValueRange,
     NAMED_MAPS,
 };
 use brickcast_store::input::{self, RawOptions};
@@ -260,7 +260,7 @@ fn parse_kernel(s: &str) -> Result<Simd> {
 }
 
 /// `--shading` and `--shading-params`.
-fn shading_options(v: &ViewArgs) -> Result<Option<Shading>> {
+fn shading_options(v: &ViewArgs) -> Result<Option<BlinnPhong>> {
     if !v.shading {
         if v.shading_params.is_some() {
             bail!("--shading-params applies only with --shading");
@@ -268,17 +268,18 @@ fn shading_options(v: &ViewArgs) -> Result<Option<Shading>> {
         return Ok(None);
     }
     let Some(p) = &v.shading_params else {
-        return Ok(Some(Shading::default()));
+        return Ok(Some(BlinnPhong::default()));
     };
     let [ka, kd, ks, shininess] = parse_list::<4>(p, "--shading-params")?;
-    let s = Shading {
+    let s = BlinnPhong {
         ka,
         kd,
         ks,
         shininess,
     };
     // The coefficients' own checks, with the option's name.
-    Lighting::new(&s, [1.0; 3]).map_err(|e| anyhow!("--shading-params `{p}`: {e}"))?;
+    s.validate()
+        .map_err(|e| anyhow!("--shading-params `{p}`: {e}"))?;
     Ok(Some(s))
 }
 
@@ -691,7 +692,7 @@ fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
         },
     };
     let base = RenderOptions {
-        shading: a.shading.then(Shading::default),
+        shading: a.shading.then(BlinnPhong::default),
         ..RenderOptions::default()
     };
     let mut volumes: Vec<(String, Box<dyn VolumeSource>)> = Vec::new();

@@ -97,7 +97,8 @@ pub fn bench_kernel(
     base.check_store(store)?;
     let (bricks, _) = load_all(store)?;
     let pool = crate::job::thread_pool(threads)?;
-    let shader = base.shader_for(h)?;
+    let classifier = base.classifier_for(h)?;
+    let kernel = base.kernel_options();
     let mut rows = Vec::new();
     for &v in views {
         let camera = Camera {
@@ -111,8 +112,8 @@ pub fn bench_kernel(
         let mut samples = 0;
         for run in 0..=runs {
             let t = Instant::now();
-            let (_, counters, missing) =
-                pool.install(|| render_resident(&view, store.grid(), &bricks, &shader));
+            let (_, counters, missing) = pool
+                .install(|| render_resident(&view, store.grid(), &bricks, &classifier, &kernel));
             let dt = t.elapsed().as_secs_f64();
             if !missing.is_empty() {
                 return Err(ExecError::Incomplete(missing));
@@ -135,7 +136,7 @@ pub fn bench_kernel(
             width: size,
             height: size,
             threads,
-            kernel: shader.kernel(h.voxel_type).name().into(),
+            kernel: kernel.kernel(&classifier, h.voxel_type).name().into(),
             samples,
             seconds: Summary::of(&secs),
             msamples_per_s_per_thread: Summary::of(&rates),

@@ -78,19 +78,20 @@ pub(crate) fn render<S: Storage>(
 ) -> Result<(Image, RenderStats), ExecError> {
     let h = store.header();
     let view = opts.camera.view(h.dims, h.spacing)?;
-    let shader = opts.shader_for(h)?;
+    let classifier = opts.classifier_for(h)?;
+    let kernel = opts.kernel_options();
     let mut first = None;
     let (bricks, bytes_read) = load_all_timed(store, Some((&started, &mut first)), cancel)?;
     let load_s = started.elapsed().as_secs_f64();
     let first_brick_s = first.unwrap_or(load_s);
     let t = Instant::now();
-    let transparent = opts.transparent_bricks(store, &shader);
+    let transparent = opts.transparent_bricks(store, &classifier);
     let set = Skipping {
         bricks: &bricks,
         transparent: &transparent,
     };
     let (image, counters, missing) =
-        render_resident_cancellable(&view, store.grid(), &set, &shader, cancel);
+        render_resident_cancellable(&view, store.grid(), &set, &classifier, &kernel, cancel);
     if cancel.load(Ordering::Relaxed) {
         return Err(ExecError::Interrupted);
     }
@@ -98,12 +99,16 @@ pub(crate) fn render<S: Storage>(
     if !missing.is_empty() {
         return Err(ExecError::Incomplete(missing));
     }
-    let peak: u64 = bricks.iter().flatten().map(|b| b.data.bytes() as u64).sum();
+    let peak: u64 = bricks
+        .iter()
+        .flatten()
+        .map(|b| b.data().bytes() as u64)
+        .sum();
     Ok((
         image,
         RenderStats {
             mode: opts.mode.name().into(),
-            kernel: shader.kernel(h.voxel_type).name().into(),
+            kernel: kernel.kernel(&classifier, h.voxel_type).name().into(),
             threads: opts.thread_count(),
             width: view.width,
             height: view.height,

@@ -13,7 +13,6 @@ use brickcast_render::{advance_all, Image, Ray, RayState, Scratch, Tracked};
 use brickcast_store::{Storage, Store};
 use crossbeam_channel::Receiver;
 use rayon::prelude::*;
-use std::cell::UnsafeCell;
 
 use crate::error::ExecError;
 use crate::fetcher::{FetchHandle, Msg};
@@ -29,25 +28,6 @@ struct Slot {
     pixel: u32,
     ray: Ray,
     st: RayState,
-    /// After advancing: the brick it waits on, or `None` when finished.
-    next: Option<u64>,
-}
-
-/// The group's slots, advanced in parallel by disjoint index.
-struct Slots(Vec<UnsafeCell<Slot>>);
-
-// SAFETY: threads only reach slots through `Slots::get_mut`, whose callers pass distinct
-// indices at any one time (see `advance_batch`).
-unsafe impl Sync for Slots {}
-
-impl Slots {
-    /// # Safety
-    /// No other reference to slot `i` may exist while the returned one lives.
-    #[allow(clippy::mut_from_ref)]
-    unsafe fn get_mut(&self, i: u32) -> &mut Slot {
-        // SAFETY: forwarded to the caller.
-        unsafe { &mut *self.0[i as usize].get() }
-    }
 }
 
 pub(crate) fn render<S: Storage>(
@@ -74,27 +54,21 @@ fn schedule<S: Storage>(
     let mut res = plan.residency();
     let mut queues: Vec<Vec<u32>> = (0..n).map(|_| Vec::new()).collect();
     let mut work: Vec<u32> = Vec::new();
+    let mut items: Vec<Tracked> = Vec::new();
     let mut newly_waited: Vec<u64> = Vec::new();
     let mut batch = 0u64;
     let mut occ = Occlusion::new(plan);
 
     for group in &plan.groups {
         let mut t = Instant::now();
-        let slots = Slots(
-            group
-                .par_iter()
-                .map(|&pixel| {
-                    let ray = plan.ray(pixel);
-                    let st = RayState::new(&ray);
-                    UnsafeCell::new(Slot {
-                        pixel,
-                        ray,
-                        st,
-                        next: None,
-                    })
-                })
-                .collect(),
-        );
+        let mut slots: Vec<Slot> = group
+            .par_iter()
+            .map(|&pixel| {
+                let ray = plan.ray(pixel);
+                let st = RayState::new(&ray);
+                Slot { pixel, ray, st }
+            })
+            .collect();
         times.rays += group.len() as u64;
         let mut remaining = group.len();
         work.clear();
@@ -103,8 +77,9 @@ fn schedule<S: Storage>(
             remaining -= step(
                 plan,
                 &res,
-                &slots,
+                &mut slots,
                 &mut work,
+                &mut items,
                 &mut queues,
                 image,
                 times,
@@ -137,12 +112,17 @@ fn schedule<S: Storage>(
 
 /// Advances the rays in `work` (in parallel), then routes each to the queue of the brick it
 /// now waits on, or finishes it. Returns how many finished.
+///
+/// The rays are copied into `items` (reused across batches), advanced there chunk by chunk
+/// on all render threads, and their states copied back in the sequential pass that queues
+/// them: the parallel part only reads the slots, so no slot is ever shared mutably.
 #[allow(clippy::too_many_arguments)]
 fn step<S: Storage>(
     plan: &Plan<'_, S>,
     res: &Residency,
-    slots: &Slots,
+    slots: &mut [Slot],
     work: &mut Vec<u32>,
+    items: &mut Vec<Tracked>,
     queues: &mut [Vec<u32>],
     image: &mut Image,
     times: &mut SchedulerTimes,
@@ -150,39 +130,46 @@ fn step<S: Storage>(
     occ: &mut Occlusion,
 ) -> usize {
     let grid = plan.store.grid();
-    let shader = &plan.shader;
-    // A ray sits in exactly one queue (or the initial work list) at a time, so the indices of
-    // one batch are distinct. The work list holds each arrived brick's queue contiguously, so
-    // chunks are runs of rays that share bricks: what the packet kernel wants.
+    let classifier = &plan.classifier;
+    // The work list holds each arrived brick's queue contiguously, so chunks are runs of rays
+    // that share bricks: what the packet kernel wants.
     let chunk = (work.len() / (rayon::current_num_threads() * 4)).clamp(64, 1024);
-    work.par_chunks(chunk).for_each(|ids| {
-        let mut items: Vec<Tracked> = ids
-            .iter()
-            .map(|&i| {
-                // SAFETY: `work` holds distinct indices and chunks are disjoint, so each slot
-                // is borrowed by one thread, and only for this copy.
-                let s = unsafe { slots.get_mut(i) };
-                Tracked::resume(s.ray, s.st)
-            })
-            .collect();
-        advance_all(&mut items, grid, res, shader, &mut Scratch::default());
-        for (&i, t) in ids.iter().zip(&items) {
-            // SAFETY: as above.
-            let s = unsafe { slots.get_mut(i) };
-            s.st = t.st;
-            s.next = t.next;
-        }
-    });
+    if items.len() < work.len() {
+        // Grown once to the largest batch and reused: fresh memory is slow to touch.
+        let filler = Tracked::new(slots[0].ray);
+        items.resize(work.len(), filler);
+    }
+    let batch = &mut items[..work.len()];
+    {
+        let slots: &[Slot] = slots;
+        batch
+            .par_chunks_mut(chunk)
+            .zip(work.par_chunks(chunk))
+            .for_each(|(chunk_items, ids)| {
+                for (t, &i) in chunk_items.iter_mut().zip(ids) {
+                    let s = &slots[i as usize];
+                    *t = Tracked::resume(s.ray, s.st);
+                }
+                advance_all(
+                    chunk_items,
+                    grid,
+                    res,
+                    classifier,
+                    &plan.kernel,
+                    &mut Scratch::default(),
+                );
+            });
+    }
     let mut finished = 0;
-    for &i in work.iter() {
-        // SAFETY: the parallel borrows above have ended; one slot at a time here.
-        let s = unsafe { slots.get_mut(i) };
-        match s.next {
+    for (&i, t) in work.iter().zip(batch.iter()) {
+        let s = &mut slots[i as usize];
+        s.st = t.st;
+        match t.next {
             None => {
                 finished += 1;
-                times.samples += s.st.samples as u64;
-                finish_pixel(image, s.pixel, &s.st, shader);
-                occ.finished(&s.ray, &s.st);
+                times.samples += t.st.samples as u64;
+                finish_pixel(image, s.pixel, &t.st, classifier);
+                occ.finished(&t.ray, &t.st);
             }
             Some(b) => {
                 let q = &mut queues[b as usize];

@@ -1,7 +1,8 @@
 //! What to render and how: plain data, so the CLI and later the Python bindings fill it alike.
 
 use brickcast_render::{
-    Camera, Compositing, Lighting, RenderError, Shader, Shading, Simd, TransferFunction, ValueRange,
+    BlinnPhong, Camera, Classifier, Compositing, GradientShading, KernelOptions, RenderError, Simd,
+    TransferFunction, ValueRange,
 };
 use brickcast_store::Header;
 
@@ -76,7 +77,7 @@ pub struct RenderOptions {
     /// Gradient shading (Blinn–Phong with a headlight, `docs/rendering.md` § Shading), or
     /// `None`. Needs emission–absorption compositing and a store with a halo of at least 2
     /// ([`MIN_SHADING_HALO`]).
-    pub shading: Option<Shading>,
+    pub shading: Option<BlinnPhong>,
     /// Skip bricks that no live ray can still reach (occlusion: every ray whose path enters
     /// them has terminated early): the overlapped modes never read them. Exact: images are
     /// identical with and without. The conventional mode reads every brick regardless.
@@ -118,24 +119,29 @@ impl RenderOptions {
             .unwrap_or_else(|| ValueRange::default_for(h.value_min, h.value_max))
     }
 
-    /// The kernel's shader for a store with this header (the store's halo is checked by
+    /// The kernels' classifier for a store with this header (the store's halo is checked by
     /// [`RenderOptions::check_store`]).
-    pub fn shader_for(&self, h: &Header) -> Result<Shader, RenderError> {
-        let lighting = self
+    pub fn classifier_for(&self, h: &Header) -> Result<Classifier, RenderError> {
+        let shading = self
             .shading
-            .map(|s| Lighting::new(&s, h.spacing))
+            .map(|s| GradientShading::new(&s, h.spacing))
             .transpose()?;
-        let mut shader = Shader::new(
+        Classifier::new(
             &self.transfer,
             self.range_for(h),
             self.compositing,
             self.camera.step,
             h.voxel_type,
         )?
-        .with_lighting(lighting)?;
-        shader.simd = self.simd;
-        shader.skip_cells = self.skip_empty;
-        Ok(shader)
+        .with_shading(shading)
+    }
+
+    /// Which kernel marches rays, and whether it leaps empty cells.
+    pub fn kernel_options(&self) -> KernelOptions {
+        KernelOptions {
+            simd: self.simd,
+            skip_cells: self.skip_empty,
+        }
     }
 
     /// Whether this request can render `store`: shading needs a halo of at least
@@ -154,18 +160,18 @@ impl RenderOptions {
         Ok(())
     }
 
-    /// Per brick: whether it is transparent under this request's shader (all false when
+    /// Per brick: whether it is transparent under this request's classifier (all false when
     /// skipping is off).
     pub fn transparent_bricks<S: brickcast_store::Storage>(
         &self,
         store: &brickcast_store::Store<S>,
-        shader: &Shader,
+        classifier: &Classifier,
     ) -> Vec<bool> {
         let ty = store.header().voxel_type;
         store
             .index()
             .iter()
-            .map(|e| self.skip_empty && shader.transparent(e.min, e.max, ty))
+            .map(|e| self.skip_empty && classifier.transparent(e.min, e.max, ty))
             .collect()
     }
 

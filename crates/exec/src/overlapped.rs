@@ -1,10 +1,12 @@
-//! What the data- and program-driven modes share: setup (view, shader, prefetch order, budget,
+//! What the data- and program-driven modes share: setup (view, classifier, prefetch order, budget,
 //! ray groups), the reader pool, and the stats of an overlapped render.
 
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-use brickcast_render::{store_pixel, Compositing, Image, Ray, RayState, Shader, View};
+use brickcast_render::{
+    store_pixel, Classifier, Compositing, Image, KernelOptions, Ray, RayState, View,
+};
 use brickcast_store::{Storage, Store};
 
 use crate::error::ExecError;
@@ -19,7 +21,8 @@ use crossbeam_channel::Receiver;
 pub(crate) struct Plan<'a, S: Storage> {
     pub store: &'a Store<S>,
     pub view: View,
-    pub shader: Shader,
+    pub classifier: Classifier,
+    pub kernel: KernelOptions,
     /// Ray groups, each a list of pixel indices (`py·W + px`).
     pub groups: Vec<Vec<u32>>,
     pub fifo: bool,
@@ -59,7 +62,7 @@ impl<'a, S: Storage> Plan<'a, S> {
     ) -> Result<Plan<'a, S>, ExecError> {
         let h = store.header();
         let view = opts.camera.view(h.dims, h.spacing)?;
-        let shader = opts.shader_for(h)?;
+        let classifier = opts.classifier_for(h)?;
         let min = minimum_budget(store);
         let budget = opts.memory.unwrap_or(u64::MAX);
         if budget < min {
@@ -77,7 +80,7 @@ impl<'a, S: Storage> Plan<'a, S> {
                 "ray groups: --group must be at least 1".into(),
             ));
         }
-        let transparent = opts.transparent_bricks(store, &shader);
+        let transparent = opts.transparent_bricks(store, &classifier);
         // Transparent bricks are never read: rays move past them.
         let order: Vec<u64> = prefetch_order(opts.prefetch, store.grid(), &view)
             .into_iter()
@@ -88,7 +91,8 @@ impl<'a, S: Storage> Plan<'a, S> {
         Ok(Plan {
             store,
             view,
-            shader,
+            classifier,
+            kernel: opts.kernel_options(),
             groups,
             fifo,
             cfg: FetchConfig {
@@ -126,7 +130,11 @@ impl<'a, S: Storage> Plan<'a, S> {
             &mut SchedulerTimes,
         ) -> Result<(), ExecError>,
     ) -> Result<(Image, RenderStats), ExecError> {
-        let mut image = Image::new(self.view.width, self.view.height, self.shader.channels());
+        let mut image = Image::new(
+            self.view.width,
+            self.view.height,
+            self.classifier.channels(),
+        );
         let mut times = SchedulerTimes::default();
         let (result, fetch) = with_readers(self.store, &self.cfg, cancel, |h, rx| {
             scheduler(h, rx, &mut image, &mut times)
@@ -144,8 +152,8 @@ impl<'a, S: Storage> Plan<'a, S> {
             RenderStats {
                 mode: mode.name().into(),
                 kernel: self
-                    .shader
-                    .kernel(self.store.header().voxel_type)
+                    .kernel
+                    .kernel(&self.classifier, self.store.header().voxel_type)
                     .name()
                     .into(),
                 threads: opts.thread_count(),
@@ -211,10 +219,10 @@ pub fn ray_groups(w: u32, h: u32, n: u32) -> Vec<Vec<u32>> {
 }
 
 /// Writes a finished ray's pixel into the image.
-pub(crate) fn finish_pixel(image: &mut Image, pixel: u32, st: &RayState, shader: &Shader) {
+pub(crate) fn finish_pixel(image: &mut Image, pixel: u32, st: &RayState, c: &Classifier) {
     let ch = image.channels;
     let o = pixel as usize * ch;
-    store_pixel(&mut image.data[o..o + ch], st, shader);
+    store_pixel(&mut image.data[o..o + ch], st, c);
 }
 
 /// `12.0MiB`-style sizes for messages.
@@ -261,7 +269,7 @@ pub(crate) fn take_arrivals(
     for msg in std::iter::once(first).chain(rx.try_iter()) {
         match msg {
             Msg::Brick(b) => {
-                arrived.push(b.index);
+                arrived.push(b.index());
                 res.insert(b, batch);
             }
             Msg::Error(e) => return Err(e.into()),

@@ -6,7 +6,9 @@
 use std::path::Path;
 use std::time::Instant;
 
-use brickcast_render::{render_resident, render_resident_variant, Camera, KernelVariant, Simd};
+use brickcast_render::{
+    render_resident, render_resident_variant, Camera, KernelOptions, KernelVariant, Simd,
+};
 use brickcast_store::input::RawOptions;
 use brickcast_store::{pagecache, MemStorage, Store, WriteOptions};
 
@@ -94,11 +96,15 @@ pub fn bench_variants(
     // The paper's variants are of the scalar kernel, so the scalar kernel is the baseline;
     // empty-cell skipping (which the variants do not have) is off in every case, so the SIMD
     // case measures SIMD alone.
-    let mut shader = base.shader_for(h)?;
-    shader.simd = Simd::Scalar;
-    shader.skip_cells = false;
-    let mut packets = shader.clone();
-    packets.simd = Simd::Auto;
+    let classifier = base.classifier_for(h)?;
+    let scalar = KernelOptions {
+        simd: Simd::Scalar,
+        skip_cells: false,
+    };
+    let packets = KernelOptions {
+        simd: Simd::Auto,
+        ..scalar
+    };
     let cases = table1_cases();
     let mut rows = Vec::new();
     for &v in views {
@@ -118,11 +124,11 @@ pub fn bench_variants(
                 let t = Instant::now();
                 let (_, counters, missing) = pool.install(|| match cases[c].1 {
                     None if c == SIMD_CASE => {
-                        render_resident(&view, store.grid(), &bricks, &packets)
+                        render_resident(&view, store.grid(), &bricks, &classifier, &packets)
                     }
-                    None => render_resident(&view, store.grid(), &bricks, &shader),
+                    None => render_resident(&view, store.grid(), &bricks, &classifier, &scalar),
                     Some(var) => {
-                        render_resident_variant(&view, store.grid(), &bricks, &shader, var)
+                        render_resident_variant(&view, store.grid(), &bricks, &classifier, var)
                     }
                 });
                 let dt = t.elapsed().as_secs_f64();

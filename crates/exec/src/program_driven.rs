@@ -51,7 +51,7 @@ fn schedule<S: Storage>(
     cancel: &AtomicBool,
 ) -> Result<(), ExecError> {
     let grid = plan.store.grid();
-    let shader = &plan.shader;
+    let classifier = &plan.classifier;
     let mut res = plan.residency();
     let mut batch = 0u64;
     let mut occ = Occlusion::new(plan);
@@ -91,7 +91,14 @@ fn schedule<S: Storage>(
                     .filter(|s| ready(s))
                     .map(|s| Tracked::resume(s.ray, s.st))
                     .collect();
-                advance_all(&mut items, grid, &res, shader, &mut Scratch::default());
+                advance_all(
+                    &mut items,
+                    grid,
+                    &res,
+                    classifier,
+                    &plan.kernel,
+                    &mut Scratch::default(),
+                );
                 for (s, t) in chunk.iter_mut().filter(|s| ready(s)).zip(&items) {
                     s.st = t.st;
                     s.next = t.next;
@@ -101,7 +108,7 @@ fn schedule<S: Storage>(
                 s.done = true;
                 remaining -= 1;
                 times.samples += s.st.samples as u64;
-                finish_pixel(image, s.pixel, &s.st, shader);
+                finish_pixel(image, s.pixel, &s.st, classifier);
                 occ.finished(&s.ray, &s.st);
             }
             times.render_busy += t.elapsed();

@@ -70,7 +70,7 @@ impl Residency {
     }
 
     pub fn insert(&mut self, brick: Arc<Brick>, batch: u64) {
-        let i = brick.index as usize;
+        let i = brick.index() as usize;
         self.last_use[i] = batch;
         if self.bricks[i].is_none() {
             self.resident_count += 1;
@@ -154,7 +154,7 @@ impl Residency {
             }
             freed += self.bricks[b as usize]
                 .as_ref()
-                .map_or(0, |x| x.data.bytes() as u64);
+                .map_or(0, |x| x.data().bytes() as u64);
             self.drop_brick(h, st, b);
         }
         freed

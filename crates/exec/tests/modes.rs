@@ -12,7 +12,7 @@ use std::time::Duration;
 use brickcast_exec::{
     minimum_budget, ExecError, Mode, PrefetchOrder, RenderOptions, MIN_SHADING_HALO,
 };
-use brickcast_render::{Camera, Compositing, Image, Projection, Shading, TransferFunction};
+use brickcast_render::{BlinnPhong, Camera, Compositing, Image, Projection, TransferFunction};
 use brickcast_store::{FaultyStorage, MemStorage, VoxelType};
 use modes_common::*;
 use proptest::prelude::*;
@@ -180,7 +180,7 @@ fn options(c: &Case, min: u64) -> RenderOptions {
             Budget::Times(k) => Some(k * min),
         },
         readers: c.readers,
-        shading: c.lit.then(Shading::default),
+        shading: c.lit.then(BlinnPhong::default),
         ..RenderOptions::default()
     }
 }

@@ -784,15 +784,20 @@ fn default_orientation() {
     );
 }
 
-/// An f32 volume with NaN voxels: NaN interpolates to s = 0; the image stays finite and close
-/// to the reference.
+/// An f32 volume with non-finite voxels (NaN, +∞, −∞): samples that read one are transparent
+/// (`docs/rendering.md`, § Classification); the image stays finite and close to the reference.
 #[test]
-fn f32_nan_voxels() {
+fn f32_non_finite_voxels() {
     let mut vol = random_volume([21, 18, 15], VoxelType::F32, [1.0; 3], Content::Blob, 9);
     let mut rng = Rng(99);
     for v in vol.values.iter_mut() {
-        if rng.unit() < 0.01 {
+        let u = rng.unit();
+        if u < 0.01 {
             *v = f64::NAN;
+        } else if u < 0.015 {
+            *v = f64::INFINITY;
+        } else if u < 0.02 {
+            *v = f64::NEG_INFINITY;
         }
     }
     for view in [[0.3, 0.5, 1.0], [1.0, 1.0, 1.0], [-1.0, 0.2, 0.1]] {
@@ -804,8 +809,8 @@ fn f32_nan_voxels() {
                 img.data.iter().all(|v| v.is_finite()),
                 "NaN leaked into the image"
             );
-            // Against the exact model a NaN voxel is discontinuous: a sample reads it (and
-            // becomes s = 0) iff it lies in the NaN's eight cells, and the kernel's 1/256
+            // Against the exact model a non-finite voxel is discontinuous: a sample reads it
+            // (and is transparent) iff it lies in the voxel's eight cells, and the kernel's 1/256
             // position rounding moves samples within 1/512 of a cell boundary across it. So
             // the contract is checked against the reference with the kernel's documented
             // sample positions; the exact comparison is printed.

@@ -1,4 +1,4 @@
-//! Gradient shading (`docs/rendering.md` § Shading): brickcast's shaded images against the
+//! Gradient shading (`docs/rendering.md` § BlinnPhong): brickcast's shaded images against the
 //! float64 reference renderer (`common/reference.rs`, which has its own gradient, written from
 //! the page), on the shared data sets and on synthetic volumes; seamless across bricks;
 //! bit-identical across modes, thread counts, budgets and prefetch orders; the zero-gradient
@@ -25,8 +25,8 @@ use brickcast_exec::{
     minimum_budget, render, ExecError, Mode, PrefetchOrder, RenderOptions, MIN_SHADING_HALO,
 };
 use brickcast_render::{
-    Camera, Compositing, ControlPoint, Image, Projection, RenderError, Shading, TransferFunction,
-    ValueRange,
+    BlinnPhong, Camera, Compositing, ControlPoint, Image, Projection, RenderError,
+    TransferFunction, ValueRange,
 };
 use brickcast_store::{MemStorage, Phantom, Store, VoxelType, DEFAULT_BRICK};
 use common::reference::{compare, render_reference, render_store, shared_datasets, Scene, Volume};
@@ -127,7 +127,7 @@ fn phantom(dims: [u64; 3], ty: VoxelType) -> Volume {
 fn shaded(vol: &Volume, cam: Camera, tf: TransferFunction) -> Scene {
     let mut scene = Scene::new(vol, cam);
     scene.tf = tf;
-    scene.shading = Some(Shading::default());
+    scene.shading = Some(BlinnPhong::default());
     scene
 }
 
@@ -314,7 +314,7 @@ fn shaded_synthetic_volumes() {
                 },
                 tf,
             );
-            scene.shading = Some(Shading {
+            scene.shading = Some(BlinnPhong {
                 ka: 0.2,
                 kd: 0.6,
                 ks: 0.5,
@@ -405,7 +405,7 @@ fn shaded_images_are_identical_in_every_mode() {
     }
 }
 
-/// Shading changes the image (the test above would pass for a shader that ignored it), and
+/// BlinnPhong changes the image (the test above would pass for a shader that ignored it), and
 /// lights a sphere as a headlight does: brightest where the surface faces the camera.
 #[test]
 fn shading_follows_the_headlight() {
@@ -463,9 +463,9 @@ fn zero_gradient_gives_ambient_only() {
             TransferFunction::named("hot").unwrap(),
         );
         scene.range = ValueRange { lo: 0.0, hi: 255.0 };
-        scene.shading = Some(Shading {
+        scene.shading = Some(BlinnPhong {
             ka: 0.25,
-            ..Shading::default()
+            ..BlinnPhong::default()
         });
         let lit = render_store(&store, &scene.options(1));
         let flat = render_store(
@@ -505,7 +505,7 @@ fn zero_gradient_gives_ambient_only() {
 fn shading_needs_halo_two_and_emission_absorption() {
     let vol = sphere([24, 24, 24], VoxelType::U8, [1.0; 3]);
     let opts = RenderOptions {
-        shading: Some(Shading::default()),
+        shading: Some(BlinnPhong::default()),
         camera: camera(VIEWS[1], 16),
         ..RenderOptions::default()
     };

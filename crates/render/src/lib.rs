@@ -1,18 +1,31 @@
 //! The brickcast ray caster.
 //!
-//! Roles:
+//! Roles, in the order the modules build on each other (imports run one way, down this list):
 //!
-//! * **camera** — [`Camera`] fixes the rays of an image; [`View`] is a camera fixed to a volume
-//!   and gives each pixel's voxel-space [`Ray`];
-//! * **classification** — [`TransferFunction`], [`ValueRange`] and [`Compositing`] describe
-//!   what a sample contributes; [`Shader`] prepares them for the kernel, optionally with
-//!   gradient shading ([`Shading`] → [`Lighting`], Blinn–Phong with a headlight);
-//! * **kernel** — [`march`] advances one ray through one resident brick, so any scheduler can
-//!   render a brick as soon as it arrives; [`advance`] chains bricks while they are resident;
-//! * **images** — [`Image`] and its PNG / `.npy` writers; [`render_resident`] renders a whole
-//!   image from resident bricks on all threads of the current rayon pool.
+//! * **camera and rays** — [`Camera`] fixes the rays of an image; [`View`] is a camera fixed
+//!   to a volume and gives each pixel's voxel-space [`Ray`], whose samples sit where
+//!   [`Ray::fixed`] says (`ray.rs`, `camera.rs`);
+//! * **classification** — [`TransferFunction`], [`ValueRange`] and [`Compositing`] say what a
+//!   sample contributes (`transfer.rs`); [`Lut`] tabulates a transfer function (`lut.rs`);
+//!   [`Classifier`] prepares them for the kernels as one case of the closed set
+//!   [`Classification`] (`classifier.rs`), optionally with gradient shading:
+//!   [`BlinnPhong`] coefficients prepared as [`GradientShading`] (`shading.rs`);
+//! * **kernels** — [`march`] advances one ray through one resident brick (the scalar kernel,
+//!   `scalar.rs`); [`march_group`] marches many rays through one brick in SIMD packets
+//!   (`packet/`, one file per instruction set); [`Simd`] and [`KernelOptions`] choose which
+//!   runs (`simd.rs`, `kernel_options.rs`) — every kernel gives the same bits;
+//! * **traversal** — [`BrickSet`] is what is resident and which bricks are transparent
+//!   (`brick_set.rs`); [`advance_all`] moves rays brick by brick through resident bricks,
+//!   past transparent bricks and empty cells, handing each brick its rays (`traversal.rs`);
+//! * **images** — [`render_resident`] renders a whole image from resident bricks on the
+//!   threads of the current rayon pool (`resident.rs`); [`Image`] and its PNG / `.npy`
+//!   writers (`image.rs`).
 //!
-//! The semantics are those of `docs/rendering.md`.
+//! With the `variants` feature, `variant.rs` adds the benchmark-only kernel ablations of the
+//! paper's Table 1 (`KernelVariant`).
+//!
+//! The semantics are those of `docs/rendering.md`. Every type here is a plain value: the
+//! crate holds no global state, and everything it shares between threads is read-only.
 //!
 //! ```
 //! use std::sync::atomic::AtomicBool;
@@ -32,9 +45,10 @@
 //! let h = store.header();
 //! let view = Camera { width: 32, height: 32, ..Camera::default() }.view(h.dims, h.spacing).unwrap();
 //! let range = ValueRange::default_for(h.value_min, h.value_max);
-//! let shader = Shader::new(&TransferFunction::Linear, range, Compositing::EmissionAbsorption,
-//!                          1.0, h.voxel_type).unwrap();
-//! let (image, counters, missing) = render_resident(&view, store.grid(), &bricks, &shader);
+//! let classifier = Classifier::new(&TransferFunction::Linear, range,
+//!                                  Compositing::EmissionAbsorption, 1.0, h.voxel_type).unwrap();
+//! let (image, counters, missing) =
+//!     render_resident(&view, store.grid(), &bricks, &classifier, &KernelOptions::default());
 //! assert!(missing.is_empty());
 //! assert!(counters.samples > 0);
 //! // Brighter towards +x, which runs to the left of the image for the default view
@@ -43,28 +57,44 @@
 //! assert!(row[10] > row[22] && row[22] > 0.0);
 //! ```
 
+mod brick_set;
 mod camera;
+mod classifier;
+mod composite;
 mod error;
+mod fixed_point;
+mod geometry;
 mod image;
-mod kernel;
+mod kernel_options;
+mod lut;
 mod packet;
 mod ray;
 mod resident;
-mod shader;
+mod scalar;
+mod shading;
+mod simd;
 mod transfer;
+mod traversal;
+#[cfg(feature = "variants")]
+mod variant;
 
+pub use brick_set::{owner_index, skip_brick, BrickSet, Skipping};
 pub use camera::{Camera, Projection, View};
+pub use classifier::{Classification, Classifier};
 pub use error::RenderError;
+pub use fixed_point::value_shift;
 pub use image::{to_u8, Image};
-pub use kernel::{
-    advance_variant, march, march_variant, render_resident_variant, value_shift, Exit,
-    KernelVariant,
-};
-pub use packet::{advance_all, march_group, Scratch, Simd, Tracked};
+pub use kernel_options::KernelOptions;
+pub use lut::{corrected_opacity, Lut, LUT_SIZE};
+pub use packet::march_group;
 pub use ray::{Ray, RayState, POS_BITS, POS_ONE, TERMINATION_ALPHA};
 pub use resident::{
-    advance, owner_index, render_resident, render_resident_cancellable, skip_brick, store_pixel,
-    BrickSet, RenderCounters, Skipping, TILE,
+    render_resident, render_resident_cancellable, store_pixel, RenderCounters, TILE,
 };
-pub use shader::{corrected_opacity, Lighting, Lut, Shade, Shader, Shading, LUT_SIZE};
+pub use scalar::{march, Exit};
+pub use shading::{BlinnPhong, GradientShading};
+pub use simd::Simd;
 pub use transfer::{Compositing, ControlPoint, TransferFunction, ValueRange, NAMED_MAPS};
+pub use traversal::{advance, advance_all, Scratch, Tracked};
+#[cfg(feature = "variants")]
+pub use variant::{advance_variant, march_variant, render_resident_variant, KernelVariant};

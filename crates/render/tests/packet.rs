@@ -184,14 +184,17 @@ fn packet_kernels_match_scalar_bit_for_bit() {
         } else {
             full
         };
-        let mut shader = Shader::new(&tf, range, comp, camera.step, h.voxel_type).unwrap();
-        shader.simd = Simd::Scalar;
-        let (want, wc, wm) = render_resident(&view, s.grid(), &bricks, &shader);
+        let classifier = Classifier::new(&tf, range, comp, camera.step, h.voxel_type).unwrap();
+        let mut opts = KernelOptions {
+            simd: Simd::Scalar,
+            skip_cells: true,
+        };
+        let (want, wc, wm) = render_resident(&view, s.grid(), &bricks, &classifier, &opts);
         assert!(wm.is_empty());
         // Leaping over empty cells is exact too.
-        shader.skip_cells = false;
-        let (plain, pc, _) = render_resident(&view, s.grid(), &bricks, &shader);
-        shader.skip_cells = true;
+        opts.skip_cells = false;
+        let (plain, pc, _) = render_resident(&view, s.grid(), &bricks, &classifier, &opts);
+        opts.skip_cells = true;
         let leaps = (0..want.data.len())
             .filter(|&i| want.data[i].to_bits() != plain.data[i].to_bits())
             .count();
@@ -209,14 +212,13 @@ fn packet_kernels_match_scalar_bit_for_bit() {
             .iter()
             .flatten()
             .filter(|b| {
-                b.cells
-                    .get()
-                    .is_some_and(|c| c.iter().any(|&m| m <= shader.zero_max))
+                b.computed_cell_max()
+                    .is_some_and(|c| c.iter().any(|&m| m <= classifier.zero_max()))
             })
             .count();
         for &k in &kernels {
-            shader.simd = k;
-            let (got, gc, gm) = render_resident(&view, s.grid(), &bricks, &shader);
+            opts.simd = k;
+            let (got, gc, gm) = render_resident(&view, s.grid(), &bricks, &classifier, &opts);
             assert!(gm.is_empty());
             let diff: Vec<usize> = (0..want.data.len())
                 .filter(|&i| want.data[i].to_bits() != got.data[i].to_bits())
@@ -241,9 +243,9 @@ fn packet_kernels_match_scalar_bit_for_bit() {
                 "case {case}: {} kernel sample counts differ",
                 k.name()
             );
-            shader.skip_cells = false;
-            let (got_plain, gpc, _) = render_resident(&view, s.grid(), &bricks, &shader);
-            shader.skip_cells = true;
+            opts.skip_cells = false;
+            let (got_plain, gpc, _) = render_resident(&view, s.grid(), &bricks, &classifier, &opts);
+            opts.skip_cells = true;
             assert!(
                 (0..want.data.len()).all(|i| got_plain.data[i].to_bits() == want.data[i].to_bits()),
                 "case {case}: {} kernel without cell skipping differs",

@@ -79,32 +79,133 @@ impl BrickData {
 /// Side of the cells of [`Brick::cell_max`], in core voxels.
 pub const CELL: u64 = 8;
 
-/// One decoded brick.
+/// Why [`Brick::new`] refused its parts.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum BrickError {
+    #[error("brick {index}: padded box {padded:?} is not its core {core:?} plus a halo of {halo} on every side")]
+    Box {
+        index: u64,
+        core: [u64; 3],
+        padded: [u64; 3],
+        halo: u32,
+    },
+    #[error("brick {index}: {len} voxels for a padded box of {want}")]
+    Length { index: u64, len: usize, want: u64 },
+    #[error("brick {index}: a padded box of {voxels} voxels is too large (at most {max})", max = MAX_BRICK_VOXELS)]
+    TooLarge { index: u64, voxels: u64 },
+}
+
+/// The largest padded box a [`Brick`] may have, in voxels: the kernels address voxels with
+/// 32-bit signed offsets.
+pub const MAX_BRICK_VOXELS: u64 = i32::MAX as u64;
+
+/// One decoded brick: its place in the grid, its halo and its typed voxels.
+///
+/// **Invariants** (checked by [`Brick::new`], the only way to make one, and relied on by the
+/// kernels, which address voxels without bounds checks): the core is at least one voxel on
+/// every axis; the padded box is the core plus `halo` on every side; the data holds exactly
+/// the padded box's voxels, fewer than [`MAX_BRICK_VOXELS`]. Fields are private so these
+/// cannot be broken afterwards.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Brick {
-    /// Linear brick index in the store.
-    pub index: u64,
-    pub bbox: BrickBox,
-    pub halo: u32,
-    pub data: BrickData,
+    index: u64,
+    bbox: BrickBox,
+    halo: u32,
+    data: BrickData,
     /// Per-cell maxima, computed on first use ([`Brick::cell_max`]).
-    pub cells: std::sync::OnceLock<Vec<i32>>,
-    /// The smallest voxel value of the stored box (halo included), from the store's index;
-    /// `-∞` when unknown.
-    pub min: f64,
+    cells: std::sync::OnceLock<Vec<i32>>,
+    min: f64,
 }
 
 impl Brick {
-    /// A brick from its parts.
-    pub fn new(index: u64, bbox: BrickBox, halo: u32, data: BrickData) -> Brick {
-        Brick {
+    /// A brick from its parts, checked against the invariants above.
+    pub fn new(
+        index: u64,
+        bbox: BrickBox,
+        halo: u32,
+        data: BrickData,
+    ) -> Result<Brick, BrickError> {
+        let ok_box = (0..3).all(|a| {
+            bbox.core[a] >= 1
+                && bbox.core[a]
+                    .checked_add(2 * halo as u64)
+                    .is_some_and(|p| p == bbox.padded[a])
+        });
+        if !ok_box {
+            return Err(BrickError::Box {
+                index,
+                core: bbox.core,
+                padded: bbox.padded,
+                halo,
+            });
+        }
+        let voxels = bbox.padded[0]
+            .checked_mul(bbox.padded[1])
+            .and_then(|v| v.checked_mul(bbox.padded[2]))
+            .unwrap_or(u64::MAX);
+        if voxels > MAX_BRICK_VOXELS {
+            return Err(BrickError::TooLarge { index, voxels });
+        }
+        if data.len() as u64 != voxels {
+            return Err(BrickError::Length {
+                index,
+                len: data.len(),
+                want: voxels,
+            });
+        }
+        Ok(Brick {
             index,
             bbox,
             halo,
             data,
             cells: std::sync::OnceLock::new(),
             min: f64::NEG_INFINITY,
-        }
+        })
+    }
+
+    /// This brick with the smallest voxel value of its stored box (halo included) known to be
+    /// `min` (from the store's index). Only a lower bound is used: a `min` larger than the
+    /// true minimum makes empty-cell skipping consider fewer bricks, never a wrong image.
+    pub fn with_min(mut self, min: f64) -> Brick {
+        self.min = min;
+        self
+    }
+
+    /// Linear brick index in the store.
+    pub fn index(&self) -> u64 {
+        self.index
+    }
+
+    /// Where the brick lies: core and padded box.
+    pub fn bbox(&self) -> &BrickBox {
+        &self.bbox
+    }
+
+    /// Voxels duplicated around the core on every side.
+    pub fn halo(&self) -> u32 {
+        self.halo
+    }
+
+    /// The typed voxels of the padded box, x fastest.
+    pub fn data(&self) -> &BrickData {
+        &self.data
+    }
+
+    /// Takes the voxels back (e.g. to reuse the allocation).
+    pub fn into_data(self) -> BrickData {
+        self.data
+    }
+
+    /// The smallest voxel value of the stored box (halo included), from the store's index;
+    /// `-∞` when unknown.
+    pub fn min(&self) -> f64 {
+        self.min
+    }
+
+    /// The cell maxima if some thread has computed them ([`Brick::cell_max`]), without
+    /// computing them.
+    pub fn computed_cell_max(&self) -> Option<&[i32]> {
+        self.cells.get().map(|v| v.as_slice())
     }
 
     /// Cells per axis: the core split into cubes of [`CELL`] voxels (the last ones smaller).
@@ -219,7 +320,7 @@ mod tests {
                     (x % 1000) as u16
                 })
                 .collect();
-            let b = Brick::new(i, bbox, halo, BrickData::U16(data.clone()));
+            let b = Brick::new(i, bbox, halo, BrickData::U16(data.clone())).unwrap();
             let n = b.cell_counts();
             let cm = b.cell_max();
             let p = bbox.padded;
@@ -245,5 +346,51 @@ mod tests {
                 "case {case}: K={k} halo={halo} dims {dims:?}"
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod invariant_tests {
+    use super::*;
+    use crate::grid::BrickGrid;
+
+    /// Hand-made parts that would let a kernel read outside the data are refused.
+    #[test]
+    fn inconsistent_parts_are_refused() {
+        let grid = BrickGrid::new([20, 20, 20], 8, 1).unwrap();
+        let bbox = grid.brick_box(0);
+        let n = bbox.voxel_count() as usize;
+        assert!(Brick::new(0, bbox, 1, BrickData::U8(vec![0; n])).is_ok());
+        // Data shorter than the padded box.
+        assert!(matches!(
+            Brick::new(0, bbox, 1, BrickData::U8(vec![0; n - 1])),
+            Err(BrickError::Length { .. })
+        ));
+        // A halo the padded box does not have.
+        assert!(matches!(
+            Brick::new(0, bbox, 2, BrickData::U8(vec![0; n])),
+            Err(BrickError::Box { .. })
+        ));
+        // A padded box that does not match its core.
+        let mut bad = bbox;
+        bad.padded[0] -= 1;
+        let m = bad.voxel_count() as usize;
+        assert!(matches!(
+            Brick::new(0, bad, 1, BrickData::U8(vec![0; m])),
+            Err(BrickError::Box { .. })
+        ));
+        // An empty core.
+        let mut empty = bbox;
+        empty.core = [0, 8, 8];
+        empty.padded = [2, 10, 10];
+        assert!(Brick::new(0, empty, 1, BrickData::U8(vec![0; 200])).is_err());
+        // Too many voxels for 32-bit addressing (checked before the data's length).
+        let mut huge = bbox;
+        huge.core = [2000, 2000, 2000];
+        huge.padded = [2002, 2002, 2002];
+        assert!(matches!(
+            Brick::new(0, huge, 1, BrickData::U8(Vec::new())),
+            Err(BrickError::TooLarge { .. })
+        ));
     }
 }

@@ -45,7 +45,7 @@ mod throttle;
 mod voxel;
 mod writer;
 
-pub use brick::{Brick, BrickData, CELL};
+pub use brick::{Brick, BrickData, BrickError, CELL, MAX_BRICK_VOXELS};
 pub use direct::{AlignedBuf, DirectFileStorage, DIRECT_ALIGN, MAX_DIRECT_REQUEST};
 pub use error::{GeometryError, InputError, StoreError, WriteError};
 pub use faulty::FaultyStorage;

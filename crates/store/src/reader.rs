@@ -229,14 +229,18 @@ impl<S: Storage> Store<S> {
     /// Verifies and decodes brick `i` from its bytes.
     pub fn decode_brick(&self, brick: u64, bytes: &[u8]) -> Result<Brick, StoreError> {
         self.verify(brick, bytes)?;
-        let mut b = Brick::new(
+        let b = Brick::new(
             brick,
             self.grid.brick_box(brick),
             self.header.halo,
             BrickData::from_le_bytes(self.header.voxel_type, bytes),
-        );
-        b.min = self.entry(brick).min;
-        Ok(b)
+        )
+        .map_err(|e| StoreError::BadIndexEntry {
+            path: self.path().to_path_buf(),
+            brick,
+            what: e.to_string(),
+        })?;
+        Ok(b.with_min(self.entry(brick).min))
     }
 
     /// Reads brick `i` into `buf` (reused between calls), verifies it once and decodes it.

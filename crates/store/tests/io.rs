@@ -131,7 +131,7 @@ fn direct_reads_every_brick_like_buffered() {
             buffered.read_brick(i).unwrap(),
             direct.read_brick(i).unwrap(),
         );
-        assert_eq!(x.bbox, y.bbox);
+        assert_eq!(x.bbox(), y.bbox());
     }
     // Random ranges of the store file, unaligned and up to EOF.
     let len = buffered.file_size();

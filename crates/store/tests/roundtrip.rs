@@ -190,12 +190,12 @@ fn check(c: &Case) -> u64 {
         let b = store
             .read_brick(i)
             .unwrap_or_else(|e| panic!("{c:?}: brick {i}: {e}"));
-        assert_eq!(b.index, i);
-        assert_eq!(b.halo, c.halo);
-        let bb = b.bbox;
+        assert_eq!(b.index(), i);
+        assert_eq!(b.halo(), c.halo);
+        let bb = *b.bbox();
         assert_eq!(bb, grid.brick_box(i), "{c:?}: brick {i} box");
         assert_eq!(
-            b.data.len() as u64,
+            b.data().len() as u64,
             bb.voxel_count(),
             "{c:?}: brick {i} voxel count"
         );

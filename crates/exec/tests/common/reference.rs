@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use brickcast_exec::RenderOptions;
 use brickcast_render::{
-    Camera, Compositing, Image, Projection, Shading, TransferFunction, ValueRange,
+    BlinnPhong, Camera, Compositing, Image, Projection, TransferFunction, ValueRange,
 };
 use brickcast_store::{
     write_store, MemSource, MemStorage, Store, VolumeMeta, VolumeSource, VoxelType, WriteOptions,
@@ -81,11 +81,11 @@ impl Volume {
         self.values[(k * self.dims[1] + j) * self.dims[0] + i]
     }
 
-    /// Smallest and largest non-NaN voxel values.
+    /// Smallest and largest finite voxel values (non-finite voxels are "no data").
     pub fn min_max(&self) -> (f64, f64) {
         self.values
             .iter()
-            .filter(|v| !v.is_nan())
+            .filter(|v| v.is_finite())
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
                 (lo.min(v), hi.max(v))
             })
@@ -248,8 +248,8 @@ pub struct Scene {
     /// classification and compositing stay f64. Used only to tell those approximations apart
     /// from bugs (steep data, NaN voxels, samples within f32 rounding of a face).
     pub kernel_positions: bool,
-    /// Gradient shading (`docs/rendering.md` § Shading), or `None`.
-    pub shading: Option<Shading>,
+    /// Gradient shading (`docs/rendering.md` § BlinnPhong), or `None`.
+    pub shading: Option<BlinnPhong>,
 }
 
 impl Scene {
@@ -385,7 +385,7 @@ fn trilinear(vol: &Volume, q: V3) -> f64 {
     v
 }
 
-/// The world-space gradient at voxel `v` (§ Shading): per axis the central difference
+/// The world-space gradient at voxel `v` (§ BlinnPhong): per axis the central difference
 /// `(V[v + e] − V[v − e]) / (2·s)`, indices outside the volume reading the nearest voxel.
 fn voxel_gradient(vol: &Volume, v: [usize; 3]) -> V3 {
     let n = vol.dims;
@@ -422,10 +422,10 @@ fn gradient(vol: &Volume, q: V3) -> V3 {
     g
 }
 
-/// Blinn–Phong with a headlight (§ Shading): the colour factor `ka + kd·c` and the highlight
+/// Blinn–Phong with a headlight (§ BlinnPhong): the colour factor `ka + kd·c` and the highlight
 /// `ks·c^shininess`, `c = |n·L|` with `n = G/|G|` and `L` the ray direction; no normal (zero
 /// or non-finite `|G|`) gives `ka` and no highlight.
-fn phong(sh: &Shading, g: V3, l: V3) -> (f64, f64) {
+fn phong(sh: &BlinnPhong, g: V3, l: V3) -> (f64, f64) {
     let len = dot(g, g).sqrt();
     if !(len > 0.0 && len.is_finite()) {
         return (sh.ka, 0.0);
@@ -462,11 +462,11 @@ fn pixel(vol: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut [
             q
         };
         let v = trilinear(vol, q);
-        let sv = if v.is_nan() {
-            0.0
-        } else {
-            scene.range.normalise(v)
-        };
+        // A sample that reads a non-finite voxel is transparent (docs/rendering.md).
+        if !v.is_finite() {
+            continue;
+        }
+        let sv = scene.range.normalise(v);
         match scene.compositing {
             Compositing::Mip => max_s = max_s.max(sv),
             Compositing::EmissionAbsorption => {

@@ -370,14 +370,14 @@ impl BrickSet for Revealed<'_> {
 pub fn needed_bricks(store: &AnyStore, opts: &RenderOptions) -> Vec<u64> {
     let h = store.header();
     let view = opts.camera.view(h.dims, h.spacing).expect("view");
-    let shader = opts.shader_for(h).expect("shader");
+    let classifier = opts.classifier_for(h).expect("classifier");
     let grid = store.grid();
     let all: Vec<Brick> = (0..grid.brick_count())
         .map(|i| store.read_brick(i).expect("read brick"))
         .collect();
     let mut shown = vec![false; all.len()];
     // Bricks the request skips as transparent are never needed.
-    let transparent = opts.transparent_bricks(store, &shader);
+    let transparent = opts.transparent_bricks(store, &classifier);
     for py in 0..view.height {
         for px in 0..view.width {
             let ray = view.ray(px, py);
@@ -391,7 +391,7 @@ pub fn needed_bricks(store: &AnyStore, opts: &RenderOptions) -> Vec<u64> {
                     bricks: &revealed,
                     transparent: &transparent,
                 };
-                match advance(&ray, &mut st, grid, &set, &shader) {
+                match advance(&ray, &mut st, grid, &set, &classifier) {
                     None => break,
                     Some(b) => {
                         assert!(!shown[b as usize], "advance asked for a resident brick {b}");

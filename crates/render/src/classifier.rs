@@ -1,0 +1,241 @@
+//! Classification: what an interpolated sample contributes. The value becomes
+//! `s = clamp(q·scale + bias, 0, 1)`, and `s` an opacity and colour through one case of a
+//! closed set ([`Classification`]), optionally shaded by its gradient ([`GradientShading`]).
+
+use brickcast_store::VoxelType;
+
+use crate::error::RenderError;
+use crate::fixed_point::value_shift;
+use crate::lut::{Lut, LUT_SIZE};
+use crate::shading::GradientShading;
+use crate::transfer::{Compositing, TransferFunction, ValueRange};
+
+/// The closed set of classification-and-compositing cases the kernels specialise on.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Classification {
+    /// α' = s, g = s: the paper's linear grey ramp at unit step (no table).
+    LinearGrey,
+    /// Grey through a table.
+    TableGrey(Lut),
+    /// Colour through a table.
+    TableRgb(Lut),
+    /// Maximum of s.
+    Mip,
+}
+
+/// Everything the kernels do with a sample after interpolating it: normalise, classify,
+/// optionally shade. Built once per frame; read by every kernel and thread.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Classifier {
+    pub(crate) classification: Classification,
+    /// `s = clamp(q·scale + bias, 0, 1)` where q is the interpolated value in the kernel's
+    /// fixed-point units (`v · 2^shift` for integer voxels, v for f32).
+    pub(crate) scale: f32,
+    pub(crate) bias: f32,
+    pub(crate) range: ValueRange,
+    /// See [`Classifier::zero_max`].
+    pub(crate) zero_max: i32,
+    pub(crate) shading: Option<GradientShading>,
+}
+
+impl Classifier {
+    /// Prepares the classification of voxels of `ty`: `tf` over `range`, composited by
+    /// `compositing`; `exponent` is Δ / min spacing (the opacity-correction step factor).
+    pub fn new(
+        tf: &TransferFunction,
+        range: ValueRange,
+        compositing: Compositing,
+        exponent: f64,
+        ty: VoxelType,
+    ) -> Result<Classifier, RenderError> {
+        if !(range.lo.is_finite() && range.hi.is_finite()) {
+            return Err(RenderError::Transfer(format!(
+                "value range [{}, {}] must be finite",
+                range.lo, range.hi
+            )));
+        }
+        let unit = (1u64 << value_shift(ty)) as f64;
+        let (scale, bias) = if range.hi > range.lo {
+            let w = range.hi - range.lo;
+            (1.0 / (w * unit), -range.lo / w)
+        } else {
+            (0.0, 0.0)
+        };
+        let classification = match compositing {
+            Compositing::Mip => Classification::Mip,
+            Compositing::EmissionAbsorption => match tf {
+                TransferFunction::Linear if exponent == 1.0 => Classification::LinearGrey,
+                tf if tf.is_grey() => Classification::TableGrey(Lut::new(tf, exponent)),
+                tf => Classification::TableRgb(Lut::new(tf, exponent)),
+            },
+        };
+        let mut c = Classifier {
+            classification,
+            scale: scale as f32,
+            bias: bias as f32,
+            range,
+            zero_max: i32::MIN,
+            shading: None,
+        };
+        c.zero_max = c.find_zero_max(ty);
+        Ok(c)
+    }
+
+    /// This classifier with gradient shading (or without, for `None`). Shading applies to
+    /// emission–absorption only: MIP is refused. Opacity, and so [`Classifier::transparent`]
+    /// and [`Classifier::zero_max`], are unchanged. Shaded samples read one voxel further
+    /// than unshaded ones, so bricks need a halo of at least 2.
+    pub fn with_shading(
+        mut self,
+        shading: Option<GradientShading>,
+    ) -> Result<Classifier, RenderError> {
+        if shading.is_some() && self.classification == Classification::Mip {
+            return Err(RenderError::Shading(
+                "applies to emission-absorption compositing, not MIP".into(),
+            ));
+        }
+        self.shading = shading;
+        Ok(self)
+    }
+
+    /// The classification case.
+    pub fn classification(&self) -> &Classification {
+        &self.classification
+    }
+
+    /// The value range mapped to s ∈ [0, 1].
+    pub fn range(&self) -> ValueRange {
+        self.range
+    }
+
+    /// Gradient shading, if any.
+    pub fn shading(&self) -> Option<&GradientShading> {
+        self.shading.as_ref()
+    }
+
+    /// Integer voxels: the largest raw value `v` such that every sample whose eight corners
+    /// are all at most `v` is exactly transparent ([`Classifier::transparent`] over
+    /// `[type minimum, v]`); the kernels skip such samples without interpolating them.
+    /// `i32::MIN` when no value qualifies (and for f32 voxels).
+    pub fn zero_max(&self) -> i32 {
+        self.zero_max
+    }
+
+    /// Whether the image is grey (one channel): every case but [`Classification::TableRgb`].
+    pub fn grey(&self) -> bool {
+        !matches!(self.classification, Classification::TableRgb(_))
+    }
+
+    /// Channels of the image: 1 (grey, MIP) or 4 (RGBA).
+    pub fn channels(&self) -> usize {
+        if self.grey() {
+            1
+        } else {
+            4
+        }
+    }
+
+    /// Whether every sample interpolated from voxels in `[vmin, vmax]` is fully transparent,
+    /// exactly as the kernel computes it (so skipping such samples leaves every image bit
+    /// unchanged): `s` is evaluated with the kernel's own f32 arithmetic at the extremes
+    /// (interpolation never leaves the corners' range; for f32 voxels the range is widened by
+    /// a few ulps to cover rounding), and the opacity — and for MIP, `s` itself — must be
+    /// exactly zero over that range. Never true for a non-finite bound.
+    pub fn transparent(&self, vmin: f64, vmax: f64, ty: VoxelType) -> bool {
+        if !(vmin.is_finite() && vmax.is_finite()) {
+            return false;
+        }
+        let unit = (1u64 << value_shift(ty)) as f64;
+        let (lo, hi) = if ty == VoxelType::F32 {
+            let pad = |v: f64| 4.0 * f32::EPSILON as f64 * v.abs().max(f32::MIN_POSITIVE as f64);
+            (vmin - pad(vmin), vmax + pad(vmax))
+        } else {
+            (vmin, vmax)
+        };
+        #[allow(clippy::manual_clamp)]
+        let s = |v: f64| {
+            ((v * unit) as f32 * self.scale + self.bias)
+                .max(0.0)
+                .min(1.0)
+        };
+        let (s0, s1) = (s(lo), s(hi));
+        match &self.classification {
+            Classification::LinearGrey | Classification::Mip => s1 == 0.0,
+            Classification::TableGrey(l) | Classification::TableRgb(l) => {
+                let i0 = ((s0 * LUT_SIZE as f32) as usize).min(LUT_SIZE);
+                let i1 = ((s1 * LUT_SIZE as f32) as usize + 1).min(LUT_SIZE);
+                l.entries()[i0..=i1].iter().all(|e| *e == [0.0; 4])
+            }
+        }
+    }
+
+    /// Binary search for [`Classifier::zero_max`]: transparency of `[type min, v]` is
+    /// monotone in `v` (a larger range is a superset).
+    fn find_zero_max(&self, ty: VoxelType) -> i32 {
+        let (lo, hi) = match ty {
+            VoxelType::U8 => (0i32, 255i32),
+            VoxelType::U16 => (0, 65535),
+            VoxelType::I16 => (-32768, 32767),
+            VoxelType::F32 => return i32::MIN,
+        };
+        let ok = |v: i32| self.transparent(lo as f64, v as f64, ty);
+        if !ok(lo) {
+            return i32::MIN;
+        }
+        let (mut good, mut bad) = (lo, hi + 1);
+        if ok(hi) {
+            return hi;
+        }
+        while bad - good > 1 {
+            let mid = good + (bad - good) / 2;
+            if ok(mid) {
+                good = mid;
+            } else {
+                bad = mid;
+            }
+        }
+        good
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shading::BlinnPhong;
+
+    #[test]
+    fn mip_cannot_be_shaded() {
+        let range = ValueRange { lo: 0.0, hi: 1.0 };
+        let mip = Classifier::new(
+            &TransferFunction::Linear,
+            range,
+            Compositing::Mip,
+            1.0,
+            VoxelType::U8,
+        )
+        .unwrap();
+        let shading = GradientShading::new(&BlinnPhong::default(), [1.0; 3]).unwrap();
+        assert!(mip.with_shading(Some(shading)).is_err());
+    }
+
+    #[test]
+    fn zero_max_is_the_largest_exactly_transparent_value() {
+        // Linear grey over [100, 200] of u8: s = 0 up to 100 exactly.
+        let c = Classifier::new(
+            &TransferFunction::Linear,
+            ValueRange {
+                lo: 100.0,
+                hi: 200.0,
+            },
+            Compositing::EmissionAbsorption,
+            1.0,
+            VoxelType::U8,
+        )
+        .unwrap();
+        let z = c.zero_max();
+        assert!((99..=100).contains(&z), "{z}");
+        assert!(c.transparent(0.0, z as f64, VoxelType::U8));
+        assert!(!c.transparent(0.0, z as f64 + 1.0, VoxelType::U8));
+        assert!(!c.transparent(0.0, f64::INFINITY, VoxelType::U8));
+    }
+}

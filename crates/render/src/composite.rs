@@ -1,0 +1,105 @@
+//! Compositing one classified sample into a ray's state: one monomorphised operation per
+//! [`crate::Classification`] case, so the scalar kernel's inner loop has no dispatch.
+
+use crate::lut::Lut;
+use crate::ray::{RayState, TERMINATION_ALPHA};
+
+/// One case of compositing, monomorphised into the scalar kernel's inner loop.
+pub(crate) trait Composite {
+    /// Adds a sample with normalised value `s`; returns true when the ray is done (opaque).
+    fn add(&self, st: &mut RayState, s: f32) -> bool;
+    /// [`Composite::add`] with gradient shading: `light` gives the colour factor and the
+    /// highlight ([`crate::GradientShading::factors`]); it is called only for samples with
+    /// `α' > 0` (the others add exactly nothing, shaded or not).
+    fn add_lit(&self, st: &mut RayState, s: f32, light: impl FnOnce() -> [f32; 2]) -> bool;
+}
+
+pub(crate) struct LinearGreyOp;
+pub(crate) struct TableGreyOp<'a>(pub &'a Lut);
+pub(crate) struct TableRgbOp<'a>(pub &'a Lut);
+pub(crate) struct MipOp;
+
+impl Composite for LinearGreyOp {
+    #[inline(always)]
+    fn add(&self, st: &mut RayState, s: f32) -> bool {
+        let t = (1.0 - st.a) * s;
+        st.c[0] += t * s;
+        st.a += t;
+        st.a > TERMINATION_ALPHA
+    }
+    #[inline(always)]
+    fn add_lit(&self, st: &mut RayState, s: f32, light: impl FnOnce() -> [f32; 2]) -> bool {
+        if s == 0.0 {
+            return false;
+        }
+        let [m, sp] = light();
+        let t = (1.0 - st.a) * s;
+        st.c[0] += t * (s * m + sp);
+        st.a += t;
+        st.a > TERMINATION_ALPHA
+    }
+}
+
+impl Composite for TableGreyOp<'_> {
+    #[inline(always)]
+    fn add(&self, st: &mut RayState, s: f32) -> bool {
+        let e = self.0.lookup(s);
+        let t = 1.0 - st.a;
+        st.c[0] += t * e[1];
+        st.a += t * e[0];
+        st.a > TERMINATION_ALPHA
+    }
+    #[inline(always)]
+    fn add_lit(&self, st: &mut RayState, s: f32, light: impl FnOnce() -> [f32; 2]) -> bool {
+        let e = self.0.lookup(s);
+        if e[0] == 0.0 {
+            return false;
+        }
+        let [m, sp] = light();
+        let t = 1.0 - st.a;
+        st.c[0] += t * (e[1] * m + e[0] * sp);
+        st.a += t * e[0];
+        st.a > TERMINATION_ALPHA
+    }
+}
+
+impl Composite for TableRgbOp<'_> {
+    #[inline(always)]
+    fn add(&self, st: &mut RayState, s: f32) -> bool {
+        let e = self.0.lookup(s);
+        let t = 1.0 - st.a;
+        st.c[0] += t * e[1];
+        st.c[1] += t * e[2];
+        st.c[2] += t * e[3];
+        st.a += t * e[0];
+        st.a > TERMINATION_ALPHA
+    }
+    #[inline(always)]
+    fn add_lit(&self, st: &mut RayState, s: f32, light: impl FnOnce() -> [f32; 2]) -> bool {
+        let e = self.0.lookup(s);
+        if e[0] == 0.0 {
+            return false;
+        }
+        let [m, sp] = light();
+        let t = 1.0 - st.a;
+        let h = e[0] * sp;
+        st.c[0] += t * (e[1] * m + h);
+        st.c[1] += t * (e[2] * m + h);
+        st.c[2] += t * (e[3] * m + h);
+        st.a += t * e[0];
+        st.a > TERMINATION_ALPHA
+    }
+}
+
+impl Composite for MipOp {
+    #[inline(always)]
+    fn add(&self, st: &mut RayState, s: f32) -> bool {
+        st.max = st.max.max(s);
+        false
+    }
+    /// MIP is never shaded ([`crate::Classifier::with_shading`] refuses it).
+    #[inline(always)]
+    fn add_lit(&self, st: &mut RayState, s: f32, _light: impl FnOnce() -> [f32; 2]) -> bool {
+        self.add(st, s)
+    }
+}

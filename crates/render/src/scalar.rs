@@ -1,0 +1,329 @@
+//! The scalar kernel: advances one ray through one resident brick.
+//!
+//! Per sample: fixed-point position (see [`crate::ray`]), a bounds check against the brick's
+//! core (the ray leaves the brick when its base voxel does), fixed-point trilinear
+//! interpolation whose eight neighbour addresses are fixed offsets from the base address
+//! (`+1`, `+sy`, `+sz`, …; paper §3.1), then classification and compositing. Everything is
+//! monomorphised on voxel type and classification case, so the inner loop has no dispatch.
+//!
+//! The kernel never does I/O and never looks outside the brick it is given: the halo makes
+//! every sample whose base voxel lies in the core interpolable from this brick alone.
+//!
+//! With gradient shading ([`Classifier::shading`]) the kernel also interpolates
+//! central-difference gradients (from the 4×4×4 voxels around the sample, so the brick's halo
+//! must be at least 2) and shades each sample that has opacity. Shading is a separate
+//! monomorphisation (`LIT`), so the unshaded inner loop is unchanged.
+//!
+//! The scalar kernel is the reference the packet kernels ([`crate::packet`]) match bit for
+//! bit, and the only kernel for `f32` volumes and for gradient shading.
+
+use brickcast_store::{Brick, BrickData};
+
+use crate::classifier::{Classification, Classifier};
+use crate::composite::{Composite, LinearGreyOp, MipOp, TableGreyOp, TableRgbOp};
+use crate::fixed_point::{tri_fixed, tri_float};
+use crate::geometry::Geo;
+use crate::ray::{Ray, RayState, POS_BITS};
+use crate::shading::GradientShading;
+
+/// Why [`march`] returned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Exit {
+    /// The ray has no samples left (it left the volume or became opaque).
+    Finished,
+    /// The next sample's base voxel lies outside this brick: the voxel it needs.
+    Leave([i32; 3]),
+}
+
+/// Advances `st` along `ray` through brick `b` for as long as its samples' base voxels lie in
+/// the brick's core.
+///
+/// # Panics
+/// If the classifier shades ([`Classifier::shading`]) and the brick's halo is below 2:
+/// callers check the store's halo first and report it as an error.
+pub fn march(ray: &Ray, st: &mut RayState, b: &Brick, c: &Classifier) -> Exit {
+    let g = Geo::of(b);
+    macro_rules! by_case {
+        ($data:expr, $interp:ident, $lit:expr, $lc:expr) => {
+            match &c.classification {
+                Classification::LinearGrey => {
+                    run::<$interp, _, $lit>(ray, st, $data, &g, c, &LinearGreyOp, $lc)
+                }
+                Classification::TableGrey(l) => {
+                    run::<$interp, _, $lit>(ray, st, $data, &g, c, &TableGreyOp(l), $lc)
+                }
+                Classification::TableRgb(l) => {
+                    run::<$interp, _, $lit>(ray, st, $data, &g, c, &TableRgbOp(l), $lc)
+                }
+                Classification::Mip => run::<$interp, _, $lit>(ray, st, $data, &g, c, &MipOp, $lc),
+            }
+        };
+    }
+    macro_rules! by_type {
+        ($lit:expr, $lc:expr) => {
+            match b.data() {
+                BrickData::U8(d) => by_case!(d, InterpU8, $lit, $lc),
+                BrickData::U16(d) => by_case!(d, InterpU16, $lit, $lc),
+                BrickData::I16(d) => by_case!(d, InterpI16, $lit, $lc),
+                BrickData::F32(d) => by_case!(d, InterpF32, $lit, $lc),
+            }
+        };
+    }
+    match &c.shading {
+        None => by_type!(false, &LightCtx::NONE),
+        Some(l) => {
+            assert!(
+                g.halo >= 2,
+                "gradient shading needs bricks with a halo of at least 2 (this one has {})",
+                g.halo
+            );
+            let lc = LightCtx {
+                shading: *l,
+                dir: l.light_dir(ray.d),
+            };
+            by_type!(true, &lc)
+        }
+    }
+}
+
+/// What the shaded kernel needs per ray: the shading and the ray's unit world direction.
+#[derive(Clone, Copy, Debug)]
+struct LightCtx {
+    shading: GradientShading,
+    dir: [f32; 3],
+}
+
+impl LightCtx {
+    /// Passed to the unshaded kernel, which never reads it.
+    const NONE: LightCtx = LightCtx {
+        shading: GradientShading {
+            ka: 0.0,
+            kd: 0.0,
+            ks: 0.0,
+            shininess: 1.0,
+            gradient_scale: [0.0; 3],
+            spacing: [0.0; 3],
+        },
+        dir: [0.0; 3],
+    };
+}
+
+/// A voxel value as f32, for gradients (exact for the integer types).
+pub(crate) trait Voxel: Copy {
+    fn f(self) -> f32;
+}
+impl Voxel for u8 {
+    #[inline(always)]
+    fn f(self) -> f32 {
+        self as f32
+    }
+}
+impl Voxel for u16 {
+    #[inline(always)]
+    fn f(self) -> f32 {
+        self as f32
+    }
+}
+impl Voxel for i16 {
+    #[inline(always)]
+    fn f(self) -> f32 {
+        self as f32
+    }
+}
+impl Voxel for f32 {
+    #[inline(always)]
+    fn f(self) -> f32 {
+        self
+    }
+}
+
+/// The voxel-space gradient at a sample: at each of the eight corners (order as in
+/// [`neighbours`]) the central differences `V[+1] − V[−1]` along x, y and z, in f32, then
+/// each component interpolated trilinearly in f32 with weights `w/256` (as f32 voxels are).
+///
+/// # Safety
+/// The base voxel at address `i` has local coordinates in `1..=padded−3` on every axis, so
+/// that every address `i + ox + oy·sy + oz·sz` with each offset in `−1..=2` lies in `d`. A
+/// halo of at least 2 and a base voxel in the core guarantee this.
+#[inline(always)]
+unsafe fn gradient<T: Voxel>(d: &[T], i: usize, sy: usize, sz: usize, w: [i32; 3]) -> [f32; 3] {
+    // SAFETY: every address below is i + ox + oy·sy + oz·sz with each o in −1..=2, in bounds
+    // by the caller's guarantee.
+    let v = |a: usize| unsafe { d.get_unchecked(a) }.f();
+    let mut g = [[0.0f32; 8]; 3];
+    #[allow(clippy::needless_range_loop)] // c is a corner's bit pattern, not just an index
+    for c in 0..8 {
+        let a = i + (c & 1) + ((c >> 1) & 1) * sy + ((c >> 2) & 1) * sz;
+        g[0][c] = v(a + 1) - v(a - 1);
+        g[1][c] = v(a + sy) - v(a - sy);
+        g[2][c] = v(a + sz) - v(a - sz);
+    }
+    [tri_float(g[0], w), tri_float(g[1], w), tri_float(g[2], w)]
+}
+
+/// The eight neighbours of base address `i`, in the order (x,y,z) = 000, 100, 010, 110, 001,
+/// 101, 011, 111: fixed offsets from the base.
+///
+/// # Safety
+/// `i + sz + sy + 1 < d.len()`.
+#[inline(always)]
+pub(crate) unsafe fn neighbours<T: Copy>(d: &[T], i: usize, sy: usize, sz: usize) -> [T; 8] {
+    // SAFETY: the caller guarantees the largest offset, i + sz + sy + 1, is in bounds.
+    unsafe {
+        [
+            *d.get_unchecked(i),
+            *d.get_unchecked(i + 1),
+            *d.get_unchecked(i + sy),
+            *d.get_unchecked(i + sy + 1),
+            *d.get_unchecked(i + sz),
+            *d.get_unchecked(i + sz + 1),
+            *d.get_unchecked(i + sz + sy),
+            *d.get_unchecked(i + sz + sy + 1),
+        ]
+    }
+}
+
+/// Interpolation for one voxel type: the closed set u8, u16, i16 (fixed point) and f32.
+pub(crate) trait Interp {
+    type T: Voxel;
+    /// Interpolated value at base address `i` with weights `w` (in 1/256), or `None` when the
+    /// sample is exactly transparent and need not be classified: for integer voxels when all
+    /// eight corners are at most `zero_max` ([`Classifier::zero_max`]); for f32 voxels when
+    /// the value is not finite (a corner is NaN or infinite: such samples are transparent,
+    /// `docs/rendering.md`).
+    ///
+    /// # Safety
+    /// `i + sz + sy + 1 < d.len()`.
+    unsafe fn at(
+        d: &[Self::T],
+        i: usize,
+        sy: usize,
+        sz: usize,
+        w: [i32; 3],
+        zero_max: i32,
+    ) -> Option<f32>;
+}
+
+macro_rules! interp_int {
+    ($name:ident, $t:ty, $shift:expr) => {
+        pub(crate) struct $name;
+        impl Interp for $name {
+            type T = $t;
+            #[inline(always)]
+            unsafe fn at(
+                d: &[$t],
+                i: usize,
+                sy: usize,
+                sz: usize,
+                w: [i32; 3],
+                zero_max: i32,
+            ) -> Option<f32> {
+                // SAFETY: forwarded from the caller.
+                let n = unsafe { neighbours(d, i, sy, sz) }.map(|v| v as i32);
+                let m = n[0]
+                    .max(n[1])
+                    .max(n[2])
+                    .max(n[3])
+                    .max(n[4].max(n[5]).max(n[6].max(n[7])));
+                if m <= zero_max {
+                    return None;
+                }
+                Some(tri_fixed::<$shift>(n, w) as f32)
+            }
+        }
+    };
+}
+interp_int!(InterpU8, u8, 8);
+interp_int!(InterpU16, u16, 6);
+interp_int!(InterpI16, i16, 6);
+
+pub(crate) struct InterpF32;
+impl Interp for InterpF32 {
+    type T = f32;
+    #[inline(always)]
+    unsafe fn at(
+        d: &[f32],
+        i: usize,
+        sy: usize,
+        sz: usize,
+        w: [i32; 3],
+        _zero_max: i32,
+    ) -> Option<f32> {
+        // SAFETY: forwarded from the caller.
+        let n = unsafe { neighbours(d, i, sy, sz) };
+        // A non-finite corner makes the interpolated value non-finite (IEEE arithmetic never
+        // turns ±∞ or NaN back into a finite number here), so this tests every corner.
+        let q = tri_float(n, w);
+        q.is_finite().then_some(q)
+    }
+}
+
+/// The kernel's inner loop; `LIT` adds gradient shading with `lc` (unread otherwise).
+#[inline(always)]
+fn run<I: Interp, C: Composite, const LIT: bool>(
+    ray: &Ray,
+    st: &mut RayState,
+    data: &[I::T],
+    g: &Geo,
+    c: &Classifier,
+    op: &C,
+    lc: &LightCtx,
+) -> Exit {
+    // Brick guarantees this; the addressing below relies on it, so it is checked, not assumed.
+    assert!(
+        data.len() >= g.len,
+        "brick data shorter than its padded box"
+    );
+    const MASK: i32 = (1 << POS_BITS) - 1;
+    let (scale, bias, zero_max) = (c.scale, c.bias, c.zero_max);
+    let mut local = *st;
+    let mut k = local.k;
+    let mut exit = Exit::Finished;
+    while k < ray.k_end {
+        let p = ray.fixed(k);
+        let b = [p[0] >> POS_BITS, p[1] >> POS_BITS, p[2] >> POS_BITS];
+        // Core-relative coordinates; one unsigned compare per axis tests lo ≤ b < hi.
+        let r = [
+            b[0].wrapping_sub(g.lo[0]) as u32,
+            b[1].wrapping_sub(g.lo[1]) as u32,
+            b[2].wrapping_sub(g.lo[2]) as u32,
+        ];
+        if r[0] >= g.core[0] || r[1] >= g.core[1] || r[2] >= g.core[2] {
+            exit = Exit::Leave(b);
+            break;
+        }
+        let i = r[0] as usize + r[1] as usize * g.sy + r[2] as usize * g.sz + g.base;
+        let w = [p[0] & MASK, p[1] & MASK, p[2] & MASK];
+        // Counts every sample visited, interpolated or skipped.
+        local.samples += 1;
+        // SAFETY: b lies in the core, so each local coordinate is at most halo + core − 1 and
+        // i + sz + sy + 1 ≤ (px−1) + (py−1)·px + (pz−1)·px·py < px·py·pz ≤ data.len() (Geo).
+        let Some(q) = (unsafe { I::at(data, i, g.sy, g.sz, w, zero_max) }) else {
+            // Exactly transparent: adding it would change no bit of the ray's state.
+            k += 1;
+            continue;
+        };
+        // max/min rather than clamp: a NaN value must become 0, not NaN.
+        #[allow(clippy::manual_clamp)]
+        let s = (q * scale + bias).max(0.0).min(1.0);
+        k += 1;
+        let done = if LIT {
+            op.add_lit(&mut local, s, || {
+                // SAFETY: the halo is at least 2 (checked in `march`) and b lies in the core,
+                // so each local coordinate of b is in halo..halo+core, i.e. in
+                // 2..=padded−3, and every address `gradient` reads is in the padded box.
+                let grad = unsafe { gradient(data, i, g.sy, g.sz, w) };
+                lc.shading.factors(grad, lc.dir)
+            })
+        } else {
+            op.add(&mut local, s)
+        };
+        if done {
+            k = ray.k_end;
+            break;
+        }
+    }
+    local.k = k;
+    *st = local;
+    exit
+}
