@@ -8,21 +8,18 @@ type F = __m256;
 type I = __m256i;
 type M = __m256i;
 
-// SAFETY (every primitive): pure register operations, or unaligned loads/stores of
-// exactly N lanes from arrays of N elements; gathers read where the kernel's caller
-// guarantees the data is (see `run`).
+// Register primitives: safe functions compiled for the target feature; the kernel, compiled
+// for the same feature, calls them without `unsafe`. Loads, stores and gathers follow.
 macro_rules! prim {
     ($($name:ident($($a:ident: $t:ty),*) -> $r:ty $body:block)*) => {$(
         #[inline]
         #[target_feature(enable = "avx2")]
-        unsafe fn $name($($a: $t),*) -> $r $body
+        fn $name($($a: $t),*) -> $r $body
     )*};
 }
 prim! {
     fsplat(x: f32) -> F { _mm256_set1_ps(x) }
     isplat(x: i32) -> I { _mm256_set1_epi32(x) }
-    fload(p: &[f32; N]) -> F { _mm256_loadu_ps(p.as_ptr()) }
-    iload(p: &[i32; N]) -> I { _mm256_loadu_si256(p.as_ptr().cast()) }
     fadd(a: F, b: F) -> F { _mm256_add_ps(a, b) }
     fsub(a: F, b: F) -> F { _mm256_sub_ps(a, b) }
     fmul(a: F, b: F) -> F { _mm256_mul_ps(a, b) }
@@ -51,7 +48,6 @@ prim! {
     srli5(a: I) -> I { _mm256_srli_epi32::<5>(a) }
     srlv(a: I, n: I) -> I { _mm256_srlv_epi32(a, n) }
     permute(table: I, i: I) -> I { _mm256_permutevar8x32_epi32(table, i) }
-    wload(w: &[u32; 16]) -> I { _mm256_loadu_si256(w.as_ptr().cast()) }
     ieq(a: I, b: I) -> M { _mm256_cmpeq_epi32(a, b) }
     ltu(a: I, b: I) -> M {
         let s = _mm256_set1_epi32(i32::MIN);
@@ -75,19 +71,69 @@ prim! {
         ))
     }
     fblend(m: M, a: F, b: F) -> F { _mm256_blendv_ps(a, b, _mm256_castsi256_ps(m)) }
-    gather1(p: *const u8, i: I) -> I { _mm256_i32gather_epi32::<1>(p.cast(), i) }
-    gather2(p: *const u8, i: I) -> I { _mm256_i32gather_epi32::<2>(p.cast(), i) }
-    fgather(p: *const f32, i: I) -> F { _mm256_i32gather_ps::<4>(p, i) }
 }
+/// Stores one vector into an array of exactly one vector's lanes.
 #[inline]
 #[target_feature(enable = "avx2")]
-unsafe fn fstore(p: &mut [f32; N], v: F) {
-    _mm256_storeu_ps(p.as_mut_ptr(), v)
+fn fstore(p: &mut [f32; N], v: F) {
+    // SAFETY: the reference is to a whole array of one vector's width, written unaligned.
+    unsafe { _mm256_storeu_ps(p.as_mut_ptr(), v) }
 }
+/// Stores one vector into an array of exactly one vector's lanes.
 #[inline]
 #[target_feature(enable = "avx2")]
-unsafe fn istore(p: &mut [i32; N], v: I) {
-    _mm256_storeu_si256(p.as_mut_ptr().cast(), v)
+fn istore(p: &mut [i32; N], v: I) {
+    // SAFETY: the reference is to a whole array of one vector's width, written unaligned.
+    unsafe { _mm256_storeu_si256(p.as_mut_ptr().cast(), v) }
+}
+
+/// One vector from an array of exactly one vector's lanes.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn fload(p: &[f32; N]) -> F {
+    // SAFETY: the reference is to a whole array of one vector's width, read unaligned.
+    unsafe { _mm256_loadu_ps(p.as_ptr()) }
+}
+/// One vector from an array of exactly one vector's lanes.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn iload(p: &[i32; N]) -> I {
+    // SAFETY: the reference is to a whole array of one vector's width, read unaligned.
+    unsafe { _mm256_loadu_si256(p.as_ptr().cast()) }
+}
+/// One vector from an array of exactly one vector's lanes.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn wload(w: &[u32; 16]) -> I {
+    // SAFETY: the array holds at least one vector's width (16 words), read unaligned.
+    unsafe { _mm256_loadu_si256(w.as_ptr().cast()) }
+}
+/// # Safety
+/// Every lane reads four bytes at `p` plus its index times the scale; all must lie in the
+/// allocation `p` points into.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn gather1(p: *const u8, i: I) -> I {
+    // SAFETY: forwarded to the caller.
+    unsafe { _mm256_i32gather_epi32::<1>(p.cast(), i) }
+}
+/// # Safety
+/// Every lane reads four bytes at `p` plus its index times the scale; all must lie in the
+/// allocation `p` points into.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn gather2(p: *const u8, i: I) -> I {
+    // SAFETY: forwarded to the caller.
+    unsafe { _mm256_i32gather_epi32::<2>(p.cast(), i) }
+}
+/// # Safety
+/// Every lane reads four bytes at `p` plus its index times the scale; all must lie in the
+/// allocation `p` points into.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn fgather(p: *const f32, i: I) -> F {
+    // SAFETY: forwarded to the caller.
+    unsafe { _mm256_i32gather_ps::<4>(p, i) }
 }
 
 packet_kernel!("avx2");

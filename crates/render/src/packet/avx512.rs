@@ -8,19 +8,18 @@ type F = __m512;
 type I = __m512i;
 type M = __mmask16;
 
-// SAFETY (every primitive): as for AVX2.
+// Register primitives: safe functions compiled for the target feature; the kernel, compiled
+// for the same feature, calls them without `unsafe`. Loads, stores and gathers follow.
 macro_rules! prim {
     ($($name:ident($($a:ident: $t:ty),*) -> $r:ty $body:block)*) => {$(
         #[inline]
         #[target_feature(enable = "avx512f")]
-        unsafe fn $name($($a: $t),*) -> $r $body
+        fn $name($($a: $t),*) -> $r $body
     )*};
 }
 prim! {
     fsplat(x: f32) -> F { _mm512_set1_ps(x) }
     isplat(x: i32) -> I { _mm512_set1_epi32(x) }
-    fload(p: &[f32; N]) -> F { _mm512_loadu_ps(p.as_ptr()) }
-    iload(p: &[i32; N]) -> I { _mm512_loadu_si512(p.as_ptr().cast()) }
     fadd(a: F, b: F) -> F { _mm512_add_ps(a, b) }
     fsub(a: F, b: F) -> F { _mm512_sub_ps(a, b) }
     fmul(a: F, b: F) -> F { _mm512_mul_ps(a, b) }
@@ -49,7 +48,6 @@ prim! {
     srli5(a: I) -> I { _mm512_srli_epi32::<5>(a) }
     srlv(a: I, n: I) -> I { _mm512_srlv_epi32(a, n) }
     permute(table: I, i: I) -> I { _mm512_permutexvar_epi32(i, table) }
-    wload(w: &[u32; 16]) -> I { _mm512_loadu_si512(w.as_ptr().cast()) }
     ieq(a: I, b: I) -> M { _mm512_cmpeq_epi32_mask(a, b) }
     ltu(a: I, b: I) -> M { _mm512_cmplt_epu32_mask(a, b) }
     lti(a: I, b: I) -> M { _mm512_cmplt_epi32_mask(a, b) }
@@ -61,19 +59,69 @@ prim! {
     mfrom(bits: u32) -> M { bits as M }
     iblend(m: M, a: I, b: I) -> I { _mm512_mask_blend_epi32(m, a, b) }
     fblend(m: M, a: F, b: F) -> F { _mm512_mask_blend_ps(m, a, b) }
-    gather1(p: *const u8, i: I) -> I { _mm512_i32gather_epi32::<1>(i, p.cast()) }
-    gather2(p: *const u8, i: I) -> I { _mm512_i32gather_epi32::<2>(i, p.cast()) }
-    fgather(p: *const f32, i: I) -> F { _mm512_i32gather_ps::<4>(i, p) }
 }
+/// Stores one vector into an array of exactly one vector's lanes.
 #[inline]
 #[target_feature(enable = "avx512f")]
-unsafe fn fstore(p: &mut [f32; N], v: F) {
-    _mm512_storeu_ps(p.as_mut_ptr(), v)
+fn fstore(p: &mut [f32; N], v: F) {
+    // SAFETY: the reference is to a whole array of one vector's width, written unaligned.
+    unsafe { _mm512_storeu_ps(p.as_mut_ptr(), v) }
 }
+/// Stores one vector into an array of exactly one vector's lanes.
 #[inline]
 #[target_feature(enable = "avx512f")]
-unsafe fn istore(p: &mut [i32; N], v: I) {
-    _mm512_storeu_si512(p.as_mut_ptr().cast(), v)
+fn istore(p: &mut [i32; N], v: I) {
+    // SAFETY: the reference is to a whole array of one vector's width, written unaligned.
+    unsafe { _mm512_storeu_si512(p.as_mut_ptr().cast(), v) }
+}
+
+/// One vector from an array of exactly one vector's lanes.
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn fload(p: &[f32; N]) -> F {
+    // SAFETY: the reference is to a whole array of one vector's width, read unaligned.
+    unsafe { _mm512_loadu_ps(p.as_ptr()) }
+}
+/// One vector from an array of exactly one vector's lanes.
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn iload(p: &[i32; N]) -> I {
+    // SAFETY: the reference is to a whole array of one vector's width, read unaligned.
+    unsafe { _mm512_loadu_si512(p.as_ptr().cast()) }
+}
+/// One vector from an array of exactly one vector's lanes.
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn wload(w: &[u32; 16]) -> I {
+    // SAFETY: the array holds at least one vector's width (16 words), read unaligned.
+    unsafe { _mm512_loadu_si512(w.as_ptr().cast()) }
+}
+/// # Safety
+/// Every lane reads four bytes at `p` plus its index times the scale; all must lie in the
+/// allocation `p` points into.
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn gather1(p: *const u8, i: I) -> I {
+    // SAFETY: forwarded to the caller.
+    unsafe { _mm512_i32gather_epi32::<1>(i, p.cast()) }
+}
+/// # Safety
+/// Every lane reads four bytes at `p` plus its index times the scale; all must lie in the
+/// allocation `p` points into.
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn gather2(p: *const u8, i: I) -> I {
+    // SAFETY: forwarded to the caller.
+    unsafe { _mm512_i32gather_epi32::<2>(i, p.cast()) }
+}
+/// # Safety
+/// Every lane reads four bytes at `p` plus its index times the scale; all must lie in the
+/// allocation `p` points into.
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn fgather(p: *const f32, i: I) -> F {
+    // SAFETY: forwarded to the caller.
+    unsafe { _mm512_i32gather_ps::<4>(i, p) }
 }
 
 packet_kernel!("avx512f");

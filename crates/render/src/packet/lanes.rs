@@ -198,10 +198,21 @@ macro_rules! packet_kernel {
                         // Lanes without a sample read the brick's first core voxel.
                         let i = iblend(live, base, i);
                         let (wx, wy, wz) = (iand(qx, wmask), iand(qy, wmask), iand(qz, wmask));
-                        let g0 = gather::<TY>(data, iadd(i, off[0]));
-                        let g1 = gather::<TY>(data, iadd(i, off[1]));
-                        let g2 = gather::<TY>(data, iadd(i, off[2]));
-                        let g3 = gather::<TY>(data, iadd(i, off[3]));
+                        // SAFETY: every lane's `i` is the address of a base voxel in the core
+                        // (live lanes) or of the first core voxel (the others), so with the
+                        // row offsets every gathered word lies in the padded box, which the
+                        // data fills (the caller's guarantee): for 16-bit voxels the word at
+                        // `i + sy + sz` ends at voxel `i + sy + sz + 1 < len`; for 8-bit voxels
+                        // the word starts two bytes early, at `i − 2 ≥ 0` (halo ≥ 1 makes
+                        // `i ≥ 1 + sy + sz`), and ends at byte `i + sy + sz + 1`.
+                        let (g0, g1, g2, g3) = unsafe {
+                            (
+                                gather::<TY>(data, iadd(i, off[0])),
+                                gather::<TY>(data, iadd(i, off[1])),
+                                gather::<TY>(data, iadd(i, off[2])),
+                                gather::<TY>(data, iadd(i, off[3])),
+                            )
+                        };
                         let (n0, n1) = split::<TY>(g0);
                         let (n2, n3) = split::<TY>(g1);
                         let (n4, n5) = split::<TY>(g2);
@@ -252,8 +263,15 @@ macro_rules! packet_kernel {
                                 let lut = k.lut;
                                 macro_rules! entry {
                                     ($c:expr) => {{
-                                        let a = fgather(lut.add($c), e4);
-                                        let b = fgather(lut.add(4 + $c), e4);
+                                        // SAFETY: the table has LUT_SIZE + 1 entries of four f32
+                                        // (the caller's guarantee) and 0 ≤ li ≤ LUT_SIZE − 1, so
+                                        // word 4·li + 4 + c ≤ 4·LUT_SIZE + 3 is inside it.
+                                        let (a, b) = unsafe {
+                                            (
+                                                fgather(lut.add($c), e4),
+                                                fgather(lut.add(4 + $c), e4),
+                                            )
+                                        };
                                         fadd(a, fmul(fsub(b, a), f))
                                     }};
                                 }
@@ -360,20 +378,26 @@ macro_rules! packet_kernel {
         }
 
         /// Four bytes at element `i` of the gather's scale (bytes for u8, voxels otherwise).
+        ///
+        /// # Safety
+        /// As for the gathers: every lane's four bytes lie in the data.
         #[inline]
         #[target_feature(enable = $feat)]
         unsafe fn gather<const TY: u8>(data: *const u8, i: I) -> I {
-            if TY == U8 {
-                gather1(data, i)
-            } else {
-                gather2(data, i)
+            // SAFETY: forwarded to the caller.
+            unsafe {
+                if TY == U8 {
+                    gather1(data, i)
+                } else {
+                    gather2(data, i)
+                }
             }
         }
 
         /// The two x-adjacent voxels of a gathered word, as i32.
         #[inline]
         #[target_feature(enable = $feat)]
-        unsafe fn split<const TY: u8>(w: I) -> (I, I) {
+        fn split<const TY: u8>(w: I) -> (I, I) {
             match TY {
                 U8 => (iand(srli16(w), isplat(0xff)), srli24(w)),
                 U16 => (iand(w, isplat(0xffff)), srli16(w)),
