@@ -52,7 +52,7 @@ impl std::str::FromStr for Mode {
 pub struct RenderOptions {
     pub camera: Camera,
     pub transfer: TransferFunction,
-    /// Value range mapped to s ∈ [0,1]; `None` gives `[min(0, vmin), vmax]` from the header.
+    /// Value range mapped to `s ∈ [0, 1]`; `None` gives `[min(0, vmin), vmax]` from the header.
     pub range: Option<ValueRange>,
     pub compositing: Compositing,
     /// Render threads; 0 uses every core.

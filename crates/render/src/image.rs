@@ -16,7 +16,7 @@ pub struct Image {
     pub data: Vec<f32>,
 }
 
-/// `round(255·x)` for x clamped to [0,1].
+/// `round(255·x)` for x clamped to `[0, 1]`.
 pub fn to_u8(x: f32) -> u8 {
     (x.clamp(0.0, 1.0) * 255.0).round() as u8
 }

@@ -12,7 +12,7 @@ use crate::error::RenderError;
 /// One control point of a piecewise-linear transfer function.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControlPoint {
-    /// Position in normalised scalar s ∈ [0,1].
+    /// Position in normalised scalar `s ∈ [0, 1]`.
     pub s: f64,
     pub opacity: f64,
     pub rgb: [f64; 3],

@@ -40,7 +40,7 @@ pub struct ThrottleStats {
     pub waited: Duration,
 }
 
-/// A [`Storage`] that emulates a slower device (see the [module docs](self)).
+/// A [`Storage`] that emulates a slower device (the model is in `throttle.rs`: per-request latency, shared bandwidth).
 pub struct ThrottledStorage<S: Storage> {
     inner: S,
     bytes_per_second: Option<u64>,
