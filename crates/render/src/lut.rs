@@ -9,7 +9,13 @@ pub const LUT_SIZE: usize = 4096;
 /// Step-corrected opacity and premultiplied colour, tabulated over s.
 ///
 /// A `Lut` always holds exactly `LUT_SIZE + 1` entries (the packet kernels gather from it
-/// without bounds checks), so its entries are private and only [`Lut::new`] makes one.
+/// without bounds checks): the length is part of its type, its entries are private, and only
+/// [`Lut::new`] makes one.
+///
+/// ```compile_fail
+/// // A table of the wrong length cannot be built by hand.
+/// let lut = brickcast_render::Lut { entries: Box::new([[0.0f32; 4]; 3]) };
+/// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct Lut {
     /// `[α', α'·r, α'·g, α'·b]` per entry.

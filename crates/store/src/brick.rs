@@ -106,6 +106,13 @@ pub const MAX_BRICK_VOXELS: u64 = i32::MAX as u64;
 /// every axis; the padded box is the core plus `halo` on every side; the data holds exactly
 /// the padded box's voxels, fewer than [`MAX_BRICK_VOXELS`]. Fields are private so these
 /// cannot be broken afterwards.
+///
+/// ```compile_fail
+/// # use brickcast_store::*;
+/// # let grid = BrickGrid::new([8, 8, 8], 8, 1).unwrap();
+/// let mut b = Brick::new(0, grid.brick_box(0), 1, BrickData::U8(vec![0; 1000])).unwrap();
+/// b.halo = 3; // private: a brick cannot claim a halo its data does not have
+/// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct Brick {
     index: u64,
