@@ -3,8 +3,46 @@
 //! Every variant carries the file (or storage name) it concerns, and brick errors carry the
 //! brick index and byte offset, so that the `Display` form is a complete one-line diagnosis.
 
+use std::fmt;
 use std::io;
 use std::path::PathBuf;
+
+/// A number as an error message prints it: plain decimal when that is short, scientific
+/// notation otherwise (`1e300`, not 301 digits), so that every message stays one short line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Num<T>(pub T);
+
+impl<T: Copy + Into<f64> + fmt::Display + fmt::LowerExp> fmt::Display for Num<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let a = self.0.into().abs();
+        if a == 0.0 || !a.is_finite() || (1e-4..1e15).contains(&a) {
+            write!(f, "{}", self.0)
+        } else {
+            write!(f, "{:e}", self.0)
+        }
+    }
+}
+
+/// Longest excerpt of an input's text that an error message quotes, in characters.
+const EXCERPT_CHARS: usize = 48;
+
+/// Text from an input file as an error message quotes it: at most [`EXCERPT_CHARS`]
+/// characters (then `…`), control characters escaped, so a message stays one short line.
+pub(crate) fn excerpt(s: &str) -> String {
+    let mut out = String::new();
+    for (i, c) in s.chars().enumerate() {
+        if i == EXCERPT_CHARS {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
 
 /// An error reading or validating a brick store.
 #[derive(Debug, thiserror::Error)]
@@ -81,7 +119,7 @@ pub enum GeometryError {
     BrickSize(u32),
     #[error("halo {0} is outside 1..={max}", max = crate::MAX_HALO)]
     Halo(u32),
-    #[error("spacing {0},{1},{2}: every spacing must be finite and positive")]
+    #[error("spacing {},{},{}: every spacing must be finite and positive", Num(*.0), Num(*.1), Num(*.2))]
     Spacing(f64, f64, f64),
 }
 
@@ -125,6 +163,13 @@ pub enum WriteError {
     },
     #[error("{0}")]
     Geometry(#[from] GeometryError),
+    /// The memory the writer needs (a slab of slices) could not be allocated.
+    #[error("{path}: cannot allocate {bytes} bytes for {what}")]
+    Alloc {
+        path: PathBuf,
+        bytes: u64,
+        what: String,
+    },
     #[error("interrupted")]
     Interrupted,
 }

@@ -1,5 +1,6 @@
 //! The fixed 256-byte store header (layout in `docs/format.md`).
 
+use crate::error::Num;
 use crate::grid::BrickGrid;
 use crate::voxel::VoxelType;
 
@@ -15,6 +16,10 @@ pub const INDEX_ENTRY_BYTES: usize = 40;
 pub const DATA_ALIGN: u64 = 4096;
 /// Brick order code: bricks numbered `(bz·nby + by)·nbx + bx`, stored in that order.
 pub const ORDER_ZYX: u32 = 0;
+
+/// Header bytes that must be zero: (range, what they follow).
+const RESERVED: [(std::ops::Range<usize>, &str); 2] =
+    [(42..44, "after halo"), (152..252, "before header_crc")];
 
 /// Everything the header says about a store.
 #[derive(Clone, Debug, PartialEq)]
@@ -152,7 +157,9 @@ impl Header {
         if spacing.iter().any(|s| !s.is_finite() || *s <= 0.0) {
             return field(format!(
                 "spacing {},{},{} must be finite and positive",
-                spacing[0], spacing[1], spacing[2]
+                Num(spacing[0]),
+                Num(spacing[1]),
+                Num(spacing[2])
             ));
         }
         if h.order != ORDER_ZYX {
@@ -184,8 +191,29 @@ impl Header {
                 h.data_bytes
             ));
         }
-        if h.value_min.is_nan() || h.value_max.is_nan() {
-            return field("value range is NaN".into());
+        let (lo, hi) = (h.value_min, h.value_max);
+        if !(lo.is_finite() && hi.is_finite()) {
+            return field(format!(
+                "value range [{}, {}] is not finite (non-finite voxels are not counted; a store \
+                 written before that rule must be converted again)",
+                Num(lo),
+                Num(hi)
+            ));
+        }
+        if lo > hi {
+            return field(format!(
+                "value range [{}, {}]: value_min is greater than value_max",
+                Num(lo),
+                Num(hi)
+            ));
+        }
+        for (range, name) in RESERVED {
+            if let Some(at) = range.clone().find(|&i| b[i] != 0) {
+                return field(format!(
+                    "reserved bytes {}..{} ({name}) are not zero (byte {at} is {:#04x})",
+                    range.start, range.end, b[at]
+                ));
+            }
         }
         Ok(h)
     }
@@ -204,16 +232,67 @@ pub struct IndexEntry {
     pub max: f64,
     /// CRC-32 (IEEE) of the brick's bytes.
     pub crc: u32,
-    /// Bit 0: every stored voxel has the same value.
+    /// Bit 0 ([`FLAG_CONSTANT`]): every stored voxel has the same (finite) value. Bit 1
+    /// ([`FLAG_NO_FINITE`]): no stored voxel is finite. Other bits are zero.
     pub flags: u32,
 }
 
-/// Flag bit: the brick is constant.
+/// Flag bit: the brick is constant (every stored voxel has the same finite value, `min`).
 pub const FLAG_CONSTANT: u32 = 1;
+/// Flag bit: the brick holds no finite voxel (f32 only: every stored voxel is NaN or ±∞);
+/// `min = max = 0` then, and carry no meaning. Every sample in such a brick is transparent.
+pub const FLAG_NO_FINITE: u32 = 2;
+/// Every flag bit this version defines.
+pub const KNOWN_FLAGS: u32 = FLAG_CONSTANT | FLAG_NO_FINITE;
 
 impl IndexEntry {
     pub fn is_constant(&self) -> bool {
         self.flags & FLAG_CONSTANT != 0
+    }
+
+    /// Whether the brick holds at least one finite voxel (false: [`FLAG_NO_FINITE`]).
+    pub fn has_finite(&self) -> bool {
+        self.flags & FLAG_NO_FINITE == 0
+    }
+
+    /// Checks the entry's value range and flags on their own (the reader checks offset and
+    /// length against the file and the geometry): returns what is wrong.
+    pub fn check_values(&self, ty: VoxelType) -> Result<(), String> {
+        let (lo, hi) = (self.min, self.max);
+        let range = || format!("value range [{}, {}]", Num(lo), Num(hi));
+        if self.flags & !KNOWN_FLAGS != 0 {
+            return Err(format!(
+                "unknown flag bits {:#x} (flags {:#x}; only bits 0 and 1 are defined)",
+                self.flags & !KNOWN_FLAGS,
+                self.flags
+            ));
+        }
+        if !(lo.is_finite() && hi.is_finite()) {
+            return Err(format!("{} is not finite", range()));
+        }
+        if lo > hi {
+            return Err(format!("{}: min is greater than max", range()));
+        }
+        if !self.has_finite() {
+            if ty != VoxelType::F32 {
+                return Err(format!(
+                    "flagged as holding no finite voxel, but {ty} voxels are always finite"
+                ));
+            }
+            if self.is_constant() {
+                return Err("flagged both constant and as holding no finite voxel".into());
+            }
+            if lo != 0.0 || hi != 0.0 {
+                return Err(format!(
+                    "flagged as holding no finite voxel, but its {} is not [0, 0]",
+                    range()
+                ));
+            }
+        }
+        if self.is_constant() && lo != hi {
+            return Err(format!("flagged constant, but its {} is not one value", range()));
+        }
+        Ok(())
     }
 
     pub fn encode(&self, out: &mut [u8]) {

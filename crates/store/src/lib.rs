@@ -51,8 +51,8 @@ pub use error::{GeometryError, InputError, StoreError, WriteError};
 pub use faulty::FaultyStorage;
 pub use grid::{BrickBox, BrickGrid, MAX_BRICK, MAX_DIM, MAX_HALO, MIN_BRICK};
 pub use header::{
-    Header, IndexEntry, DATA_ALIGN, FLAG_CONSTANT, FORMAT_VERSION, HEADER_BYTES, INDEX_ENTRY_BYTES,
-    MAGIC,
+    Header, IndexEntry, DATA_ALIGN, FLAG_CONSTANT, FLAG_NO_FINITE, FORMAT_VERSION, HEADER_BYTES,
+    INDEX_ENTRY_BYTES, KNOWN_FLAGS, MAGIC,
 };
 pub use pagecache::CacheResidency;
 pub use phantom::Phantom;
@@ -60,7 +60,7 @@ pub use reader::Store;
 pub use source::{MemSource, VolumeMeta, VolumeSource};
 pub use storage::{FileStorage, MemStorage, Storage};
 pub use throttle::{ThrottleStats, ThrottledStorage};
-pub use voxel::VoxelType;
+pub use voxel::{ValueStats, VoxelType};
 pub use writer::{
     memory_bound, write_store, write_store_file, WriteOptions, WriteSummary, DEFAULT_BRICK,
     DEFAULT_HALO,

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use crate::brick::{Brick, BrickData};
-use crate::error::StoreError;
+use crate::error::{Num, StoreError};
 use crate::grid::BrickGrid;
 use crate::header::{
     Header, HeaderProblem, IndexEntry, FORMAT_VERSION, HEADER_BYTES, INDEX_ENTRY_BYTES, MAGIC,
@@ -135,9 +135,7 @@ impl<S: Storage> Store<S> {
                     e.offset
                 )));
             }
-            if e.min.is_nan() || e.max.is_nan() || e.min > e.max {
-                return Err(bad(format!("value range [{}, {}]", e.min, e.max)));
-            }
+            e.check_values(header.voxel_type).map_err(bad)?;
             expect += e.length;
             index.push(e);
         }
@@ -148,6 +146,26 @@ impl<S: Storage> Store<S> {
                     "data size {} does not match the index ({} bytes)",
                     header.data_bytes,
                     expect - header.data_offset
+                ),
+            });
+        }
+        // The header's value range is the union of the ranges of the bricks that hold a finite
+        // voxel, or [0, 0] when none does.
+        let union = index
+            .iter()
+            .filter(|e| e.has_finite())
+            .map(|e| (e.min, e.max))
+            .reduce(|(a, b), (c, d)| (a.min(c), b.max(d)))
+            .unwrap_or((0.0, 0.0));
+        if union != (header.value_min, header.value_max) {
+            return Err(StoreError::BadHeader {
+                path,
+                what: format!(
+                    "value range [{}, {}] does not match the bricks' index ranges ([{}, {}])",
+                    Num(header.value_min),
+                    Num(header.value_max),
+                    Num(union.0),
+                    Num(union.1)
                 ),
             });
         }

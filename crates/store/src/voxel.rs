@@ -64,14 +64,20 @@ impl VoxelType {
         }
     }
 
-    /// Minimum and maximum of the little-endian voxels in `bytes`. NaN voxels (f32) are ignored;
-    /// an all-NaN or empty input gives `(+inf, -inf)`.
+    /// Minimum and maximum of the finite little-endian voxels in `bytes` (NaN and ±∞, f32 only,
+    /// are not counted); no finite voxel, or an empty input, gives `(+∞, −∞)`.
     pub fn min_max(self, bytes: &[u8]) -> (f64, f64) {
-        fn fold<const N: usize, T: Copy + PartialOrd>(
+        let s = self.stats(bytes);
+        (s.min, s.max)
+    }
+
+    /// [`VoxelType::min_max`] and whether every voxel is finite.
+    pub fn stats(self, bytes: &[u8]) -> ValueStats {
+        fn fold<const N: usize, T: Copy + PartialOrd + Into<f64>>(
             bytes: &[u8],
             dec: impl Fn([u8; N]) -> T,
             init: (T, T),
-        ) -> (T, T) {
+        ) -> ValueStats {
             let mut lo = init.0;
             let mut hi = init.1;
             for c in bytes.chunks_exact(N) {
@@ -83,42 +89,67 @@ impl VoxelType {
                     hi = v;
                 }
             }
-            (lo, hi)
+            if bytes.is_empty() {
+                ValueStats::EMPTY
+            } else {
+                ValueStats {
+                    min: lo.into(),
+                    max: hi.into(),
+                    all_finite: true,
+                }
+            }
         }
         match self {
-            VoxelType::U8 => {
-                let (lo, hi) = fold::<1, u8>(bytes, |b| b[0], (u8::MAX, u8::MIN));
-                if bytes.is_empty() {
-                    (f64::INFINITY, f64::NEG_INFINITY)
-                } else {
-                    (lo as f64, hi as f64)
-                }
-            }
-            VoxelType::U16 => {
-                let (lo, hi) = fold::<2, u16>(bytes, u16::from_le_bytes, (u16::MAX, u16::MIN));
-                if bytes.is_empty() {
-                    (f64::INFINITY, f64::NEG_INFINITY)
-                } else {
-                    (lo as f64, hi as f64)
-                }
-            }
-            VoxelType::I16 => {
-                let (lo, hi) = fold::<2, i16>(bytes, i16::from_le_bytes, (i16::MAX, i16::MIN));
-                if bytes.is_empty() {
-                    (f64::INFINITY, f64::NEG_INFINITY)
-                } else {
-                    (lo as f64, hi as f64)
-                }
-            }
+            VoxelType::U8 => fold::<1, u8>(bytes, |b| b[0], (u8::MAX, u8::MIN)),
+            VoxelType::U16 => fold::<2, u16>(bytes, u16::from_le_bytes, (u16::MAX, u16::MIN)),
+            VoxelType::I16 => fold::<2, i16>(bytes, i16::from_le_bytes, (i16::MAX, i16::MIN)),
             VoxelType::F32 => {
-                let (lo, hi) = fold::<4, f32>(
-                    bytes,
-                    f32::from_le_bytes,
-                    (f32::INFINITY, f32::NEG_INFINITY),
-                );
-                (lo as f64, hi as f64)
+                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                let mut all_finite = true;
+                for c in bytes.chunks_exact(4) {
+                    let v = f32::from_le_bytes(c.try_into().expect("chunk of 4"));
+                    if !v.is_finite() {
+                        all_finite = false;
+                        continue;
+                    }
+                    if v < lo {
+                        lo = v;
+                    }
+                    if v > hi {
+                        hi = v;
+                    }
+                }
+                ValueStats {
+                    min: lo as f64,
+                    max: hi as f64,
+                    all_finite,
+                }
             }
         }
+    }
+}
+
+/// The value range of a run of voxels, as the writer records it (`docs/format.md`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ValueStats {
+    /// Smallest finite voxel value; `+∞` when no voxel is finite.
+    pub min: f64,
+    /// Largest finite voxel value; `−∞` when no voxel is finite.
+    pub max: f64,
+    /// Whether every voxel is finite (always true for integer voxels).
+    pub all_finite: bool,
+}
+
+impl ValueStats {
+    const EMPTY: ValueStats = ValueStats {
+        min: f64::INFINITY,
+        max: f64::NEG_INFINITY,
+        all_finite: true,
+    };
+
+    /// Whether at least one voxel is finite.
+    pub fn any_finite(&self) -> bool {
+        self.min <= self.max
     }
 }
 

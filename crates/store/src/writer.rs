@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use crate::error::{GeometryError, WriteError};
 use crate::grid::BrickGrid;
 use crate::header::{
-    Header, IndexEntry, FLAG_CONSTANT, FORMAT_VERSION, HEADER_BYTES, INDEX_ENTRY_BYTES, ORDER_ZYX,
+    Header, IndexEntry, FLAG_CONSTANT, FLAG_NO_FINITE, FORMAT_VERSION, HEADER_BYTES, INDEX_ENTRY_BYTES, ORDER_ZYX,
 };
 use crate::source::VolumeSource;
 
@@ -113,7 +113,14 @@ pub fn write_store<W: Write + Seek>(
             if cancel.load(Ordering::Relaxed) {
                 return Err(WriteError::Interrupted);
             }
-            let mut buf = spare.pop().unwrap_or_else(|| vec![0u8; slice_bytes]);
+            let mut buf = match spare.pop() {
+                Some(b) => b,
+                None => alloc_slice(slice_bytes).ok_or_else(|| WriteError::Alloc {
+                    path: out_name.to_path_buf(),
+                    bytes: slice_bytes as u64,
+                    what: format!("one z-slice of the {nx}x{ny}x{nz} {ty} input"),
+                })?,
+            };
             source.read_slice(&mut buf)?;
             slab.push_back(buf);
             read_z += 1;
@@ -150,18 +157,19 @@ pub fn write_store<W: Write + Seek>(
                         }
                     }
                 }
-                let (lo_v, hi_v) = ty.min_max(&brick_buf);
-                vmin = vmin.min(lo_v);
-                vmax = vmax.max(hi_v);
-                let flags = if lo_v == hi_v { FLAG_CONSTANT } else { 0 };
-                // An all-NaN brick (f32) gives (+inf, -inf); record [0, 0] as the header does,
-                // not constant, so that the index stays valid (min <= max).
-                let (lo_v, hi_v) = if lo_v > hi_v {
-                    (0.0, 0.0)
+                // Non-finite voxels (f32 NaN, ±inf) are not counted in any range; a brick with
+                // no finite voxel records [0, 0] and FLAG_NO_FINITE, and is left out of the
+                // header's range (docs/format.md § Non-finite voxels).
+                let st = ty.stats(&brick_buf);
+                let (lo_v, hi_v, flags) = if !st.any_finite() {
+                    (0.0, 0.0, FLAG_NO_FINITE)
                 } else {
-                    (lo_v, hi_v)
+                    vmin = vmin.min(st.min);
+                    vmax = vmax.max(st.max);
+                    let constant = st.min == st.max && st.all_finite;
+                    (st.min, st.max, if constant { FLAG_CONSTANT } else { 0 })
                 };
-                constant += (flags != 0) as u64;
+                constant += (flags == FLAG_CONSTANT) as u64;
                 let crc = crc32fast::hash(&brick_buf);
                 out.write_all(&brick_buf).map_err(io_err)?;
                 index.push(IndexEntry {
@@ -179,8 +187,8 @@ pub fn write_store<W: Write + Seek>(
     if cancel.load(Ordering::Relaxed) {
         return Err(WriteError::Interrupted);
     }
-    if !vmin.is_finite() {
-        // All voxels NaN: record an empty range at 0 so the header stays valid.
+    if vmin > vmax {
+        // No finite voxel at all: the documented range [0, 0].
         vmin = 0.0;
         vmax = 0.0;
     }
@@ -220,6 +228,15 @@ pub fn write_store<W: Write + Seek>(
         header,
         constant_bricks: constant,
     })
+}
+
+/// A zeroed slice buffer, or `None` when the memory cannot be had (a header claiming huge
+/// dimensions over compressed data, whose size says nothing about them).
+fn alloc_slice(bytes: usize) -> Option<Vec<u8>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(bytes).ok()?;
+    v.resize(bytes, 0);
+    Some(v)
 }
 
 /// Padded-box coordinate `b·K + l − halo` clamped into `[0, n)`.

@@ -228,7 +228,7 @@ fn nrrd_variants() {
     type Case<'a> = (&'a str, String, Vec<u8>, Option<Vec<u8>>);
     let cases: Vec<Case> = vec![
         ("space directions", base("space: right-anterior-superior\nspace directions: (0,1,0) (-2,0,0) (0,0,3)\n"), le.clone(), None),
-        ("space directions, odd spacing", base("space dimension: 3\nspace directions: (1, 0, 0)  (0,0,2)(3,0,0)\n"), le.clone(), None),
+        ("space directions, odd spacing", base("space dimension: 3\nspace directions: (1, 0, 0)  (0,2,0)(0,0,3)\n"), le.clone(), None),
         ("negative spacings", base("spacings: -1 2 -3\n"), le.clone(), None),
         ("byte skip", base("byte skip: 5\n"), [&b"HELLO"[..], &le].concat(), None),
         ("line skip", base("line skip: 2\n"), [&b"first line\nsecond\r\n"[..], &le].concat(), None),
@@ -969,10 +969,6 @@ fn nifti_variants() {
             Box::new(|h: &mut Nii| (h.scl_slope, h.scl_inter) = (0.0, 5.0)),
         ),
         (
-            "scl_slope NaN",
-            Box::new(|h: &mut Nii| h.scl_slope = f32::NAN),
-        ),
-        (
             "sform only",
             Box::new(|h: &mut Nii| {
                 (h.qform_code, h.sform_code, h.srow_t) = (0, 2, [1.0, 2.0, 3.0])
@@ -1001,7 +997,7 @@ fn nifti_variants() {
             .origin,
         [-10.0, 20.0, 30.5]
     );
-    let p = dir.path().join("v7Big.nii");
+    let p = dir.path().join("v6Big.nii");
     assert_eq!(
         input::open(&p, &RawOptions::default())
             .unwrap()

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 use brickcast_store::{
-    write_store, MemSource, MemStorage, Store, VolumeMeta, VoxelType, WriteOptions,
+    write_store, MemSource, MemStorage, Store, VolumeMeta, VoxelType, WriteOptions, FLAG_NO_FINITE,
 };
 use proptest::prelude::*;
 
@@ -332,17 +332,8 @@ fn constant_flags() {
     }
 }
 
-#[test]
-fn f32_nan_and_infinity() {
-    // NaN voxels are ignored by the ranges; an all-NaN brick must still give a store that opens.
-    let dims = [8u64, 4, 4];
-    let mut vals = vec![f32::NAN; 128];
-    for (i, v) in vals.iter_mut().enumerate() {
-        let x = i % 8;
-        if x >= 6 {
-            *v = if i % 2 == 0 { f32::INFINITY } else { -2.5 };
-        }
-    }
+/// Writes f32 voxels (x fastest) into a store in memory with K = 4, halo 1, and opens it.
+fn f32_store(dims: [u64; 3], vals: &[f32]) -> Store<MemStorage> {
     let bytes: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
     let meta = VolumeMeta {
         dims,
@@ -360,21 +351,143 @@ fn f32_nan_and_infinity() {
         &AtomicBool::new(false),
     )
     .unwrap();
-    let store = Store::from_storage(MemStorage::new("nan.bcs", out.into_inner()))
-        .expect("store with NaN voxels opens");
-    assert_eq!(
-        (store.header().value_min, store.header().value_max),
-        (-2.5, f64::INFINITY)
-    );
-    // Brick 0 (x in -1..5) is all NaN; brick 1 (x in 3..9) sees -2.5 and +inf.
+    Store::from_storage(MemStorage::new("nan.bcs", out.into_inner()))
+        .expect("a store with non-finite voxels opens")
+}
+
+fn range(store: &Store<MemStorage>) -> (f64, f64) {
+    (store.header().value_min, store.header().value_max)
+}
+
+#[test]
+fn f32_nan_and_infinity() {
+    // Non-finite voxels are left out of every range; a brick without a finite voxel records
+    // [0, 0] with FLAG_NO_FINITE and is left out of the header's range.
+    let dims = [8u64, 4, 4];
+    let mut vals = vec![f32::NAN; 128];
+    for (i, v) in vals.iter_mut().enumerate() {
+        let x = i % 8;
+        if x >= 6 {
+            *v = if i % 2 == 0 { f32::INFINITY } else { -2.5 };
+        }
+    }
+    let store = f32_store(dims, &vals);
+    assert_eq!(range(&store), (-2.5, -2.5));
+    // Brick 0 (x in -1..5) is all NaN; brick 1 (x in 3..9) sees NaN, -2.5 and +inf.
     let b0 = store.read_brick(0).unwrap();
     assert!(b0.voxel([0, 0, 0]).unwrap().is_nan());
-    assert!(
-        !store.entry(0).is_constant(),
-        "an all-NaN brick is not flagged constant"
-    );
+    let e0 = store.entry(0);
+    assert!(!e0.has_finite() && !e0.is_constant(), "{e0:?}");
+    assert_eq!((e0.min, e0.max, e0.flags), (0.0, 0.0, FLAG_NO_FINITE));
     let e1 = store.entry(1);
-    assert_eq!((e1.min, e1.max), (-2.5, f64::INFINITY));
+    assert_eq!((e1.min, e1.max), (-2.5, -2.5));
+    assert!(
+        e1.has_finite() && !e1.is_constant(),
+        "one finite value among non-finite ones is not constant: {e1:?}"
+    );
+}
+
+#[test]
+fn f32_one_infinite_voxel_leaves_the_range_alone() {
+    // Before: one -inf made the header's range [0, 0] (a black default render), one +inf made
+    // it [lo, inf] (every render without --tf-range failed).
+    let dims = [9u64, 5, 6];
+    let n = (dims[0] * dims[1] * dims[2]) as usize;
+    let ramp: Vec<f32> = (0..n).map(|i| 10.0 + i as f32 * 0.5).collect();
+    let (lo, hi) = (10.0, 10.0 + (n - 1) as f64 * 0.5);
+    for bad in [f32::NEG_INFINITY, f32::INFINITY, f32::NAN, -f32::NAN] {
+        for at in [0, n / 2, n - 1] {
+            let mut v = ramp.clone();
+            v[at] = bad;
+            let store = f32_store(dims, &v);
+            let (mut wlo, mut whi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for x in v.iter().filter(|x| x.is_finite()) {
+                wlo = wlo.min(*x as f64);
+                whi = whi.max(*x as f64);
+            }
+            assert_eq!(range(&store), (wlo, whi), "{bad} at {at}");
+            assert!(wlo >= lo && whi <= hi);
+            assert!(store.index().iter().all(|e| e.has_finite()));
+        }
+    }
+}
+
+#[test]
+fn f32_no_finite_voxel_at_all() {
+    for fill in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+        let dims = [6u64, 5, 4];
+        let mut v = vec![fill; 120];
+        v[7] = f32::NAN;
+        v[8] = f32::NEG_INFINITY;
+        let store = f32_store(dims, &v);
+        assert_eq!(range(&store), (0.0, 0.0), "{fill}");
+        assert_eq!(store.constant_bricks(), 0, "{fill}");
+        for e in store.index() {
+            assert_eq!((e.min, e.max, e.flags), (0.0, 0.0, FLAG_NO_FINITE), "{fill}");
+        }
+    }
+}
+
+#[test]
+fn header_range_is_the_union_of_the_bricks_ranges() {
+    // Random f32 volumes with random non-finite voxels, some whole regions non-finite.
+    let mut rng = Rng(77);
+    for case in 0..60 {
+        let dims = [
+            1 + rng.next() % 13,
+            1 + rng.next() % 11,
+            1 + rng.next() % 9,
+        ];
+        let n = (dims[0] * dims[1] * dims[2]) as usize;
+        let p_bad = rng.next() % 5; // 0: none, 4: most
+        let hole = rng.next() % 2 == 0; // x < nx/2 all non-finite
+        let v: Vec<f32> = (0..n)
+            .map(|i| {
+                let x = i as u64 % dims[0];
+                let r = rng.next();
+                if (hole && 2 * x < dims[0]) || r % 5 < p_bad {
+                    [f32::NAN, f32::INFINITY, f32::NEG_INFINITY][(r >> 8) as usize % 3]
+                } else {
+                    (r >> 16) as u16 as f32 * 0.25 - 3000.0
+                }
+            })
+            .collect();
+        let store = f32_store(dims, &v);
+        let union = store
+            .index()
+            .iter()
+            .filter(|e| e.has_finite())
+            .map(|e| (e.min, e.max))
+            .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
+            .unwrap_or((0.0, 0.0));
+        assert_eq!(range(&store), union, "case {case} {dims:?}");
+        let finite: Vec<f64> = v.iter().filter(|x| x.is_finite()).map(|&x| x as f64).collect();
+        let want = if finite.is_empty() {
+            (0.0, 0.0)
+        } else {
+            (
+                finite.iter().cloned().fold(f64::INFINITY, f64::min),
+                finite.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            )
+        };
+        assert_eq!(range(&store), want, "case {case} {dims:?}");
+        // Every brick: its range is that of its finite voxels, its flags say the rest.
+        for i in 0..store.grid().brick_count() {
+            let b = store.read_brick(i).unwrap();
+            let vals: Vec<f64> = (0..b.data.len()).map(|j| b.data.get(j)).collect();
+            let fin: Vec<f64> = vals.iter().cloned().filter(|x| x.is_finite()).collect();
+            let e = store.entry(i);
+            if fin.is_empty() {
+                assert_eq!((e.min, e.max, e.flags), (0.0, 0.0, FLAG_NO_FINITE));
+            } else {
+                let lo = fin.iter().cloned().fold(f64::INFINITY, f64::min);
+                let hi = fin.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+                assert_eq!((e.min, e.max), (lo, hi), "case {case} brick {i}");
+                let constant = lo == hi && fin.len() == vals.len();
+                assert_eq!(e.flags, constant as u32, "case {case} brick {i}");
+            }
+        }
+    }
 }
 
 fn voxel_type() -> impl Strategy<Value = VoxelType> {

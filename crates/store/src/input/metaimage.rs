@@ -15,7 +15,7 @@ use super::{
     format_err, open_data, parse_numbers, resolve_data_file, unsupported, ByteOrder, Compression,
     HeaderLines, Skip, StreamSource,
 };
-use crate::error::InputError;
+use crate::error::{excerpt, InputError};
 use crate::source::VolumeMeta;
 use crate::voxel::VoxelType;
 
@@ -25,7 +25,7 @@ fn boolean(path: &Path, key: &str, v: &str) -> Result<bool, InputError> {
         "false" | "0" | "no" => Ok(false),
         _ => Err(format_err(
             path,
-            format!("`{key} = {v}`: expected True or False"),
+            format!("`{key} = {}`: expected True or False", excerpt(v)),
         )),
     }
 }
@@ -45,7 +45,8 @@ pub fn open_metaimage(path: &Path) -> Result<StreamSource, InputError> {
         }
         let Some(eq) = line.find('=') else {
             return Err(bad(format!(
-                "header line {line_no} (`{line}`) is not `Key = Value`"
+                "header line {line_no} (`{}`) is not `Key = Value`",
+                excerpt(&line)
             )));
         };
         let key = line[..eq].trim().to_string();
@@ -69,14 +70,14 @@ pub fn open_metaimage(path: &Path) -> Result<StreamSource, InputError> {
         if n != "1" {
             return Err(unsupported(
                 path,
-                format!("ElementNumberOfChannels = {n} (only scalar volumes)"),
+                format!("ElementNumberOfChannels = {} (only scalar volumes)", excerpt(n)),
             ));
         }
     }
     let ndims: usize = require("NDims")?.parse().map_err(|_| {
         bad(format!(
             "`NDims = {}` is not a number",
-            get("NDims").unwrap_or("")
+            excerpt(get("NDims").unwrap_or(""))
         ))
     })?;
     if ndims != 3 && ndims != 4 {
@@ -110,7 +111,7 @@ pub fn open_metaimage(path: &Path) -> Result<StreamSource, InputError> {
                 ),
             ))
         }
-        _ => return Err(bad(format!("unknown ElementType `{et}`"))),
+        _ => return Err(bad(format!("unknown ElementType `{}`", excerpt(et)))),
     };
 
     let three = |key: &str| -> Result<Option<[f64; 3]>, InputError> {
@@ -157,7 +158,8 @@ pub fn open_metaimage(path: &Path) -> Result<StreamSource, InputError> {
             Ok(n) if n >= 0 => Skip::Bytes(n as u64),
             _ => {
                 return Err(bad(format!(
-                    "`HeaderSize = {v}` must be -1 or a non-negative integer"
+                    "`HeaderSize = {}` must be -1 or a non-negative integer",
+                    excerpt(v)
                 )))
             }
         },
@@ -177,7 +179,10 @@ pub fn open_metaimage(path: &Path) -> Result<StreamSource, InputError> {
     } else if toks[0].eq_ignore_ascii_case("LIST") || (toks.len() >= 3 && toks[0].contains('%')) {
         return Err(unsupported(
             path,
-            format!("`ElementDataFile = {data_name}` (file lists and patterns); only a single data file or LOCAL"),
+            format!(
+                "`ElementDataFile = {}` (file lists and patterns); only a single data file or LOCAL",
+                excerpt(&data_name)
+            ),
         ));
     } else {
         (resolve_data_file(path, &data_name)?, 0)

@@ -4,12 +4,10 @@
 //! only a slab in memory. [`open`] picks the format from the file name.
 
 use std::fs::File;
-use std::io::{self, BufRead, BufReader, Read, Seek, SeekFrom};
+use std::io::{self, BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
-use flate2::read::{MultiGzDecoder, ZlibDecoder};
-
-use crate::error::{GeometryError, InputError};
+use crate::error::{excerpt, InputError};
 use crate::source::{VolumeMeta, VolumeSource};
 use crate::voxel::VoxelType;
 
@@ -20,6 +18,7 @@ mod stream;
 pub use metaimage::open_metaimage;
 pub use nifti::open_nifti;
 pub use nrrd::open_nrrd;
+use stream::Encoding;
 pub use stream::StreamSource;
 
 /// Byte order of voxel data in an input file.
@@ -96,22 +95,19 @@ pub fn open_raw(path: &Path, raw: &RawOptions) -> Result<StreamSource, InputErro
         path: path.to_path_buf(),
         what: format!("headerless raw input needs {what}"),
     };
+    // A directory is reported as one before the options it would need.
+    stream::open_file(path)?;
     let dims = raw.dims.ok_or_else(|| need("--dims X,Y,Z"))?;
     let ty = raw
         .voxel_type
         .ok_or_else(|| need("--dtype u8|u16|i16|f32"))?;
-    let spacing = raw.spacing.unwrap_or([1.0; 3]);
-    StreamSource::from_file(
-        path,
-        0,
+    let meta = VolumeMeta {
         dims,
-        ty,
-        spacing,
-        [0.0; 3],
-        raw.byte_order,
-        false,
-        true,
-    )
+        voxel_type: ty,
+        spacing: raw.spacing.unwrap_or([1.0; 3]),
+        origin: [0.0; 3],
+    };
+    StreamSource::open(path, 0, Encoding::Plain, 0, meta, raw.byte_order)
 }
 
 // ---- shared by the header formats ----
@@ -166,11 +162,19 @@ pub(crate) fn resolve_data_file(header: &Path, name: &str) -> Result<PathBuf, In
         Ok(m) if m.is_file() => Ok(data),
         Ok(_) => Err(format_err(
             header,
-            format!("data file `{name}` ({}) is not a file", data.display()),
+            format!(
+                "data file `{}` ({}) is not a file",
+                excerpt(name),
+                excerpt(&data.to_string_lossy())
+            ),
         )),
         Err(e) => Err(format_err(
             header,
-            format!("data file `{name}` ({}): {e}", data.display()),
+            format!(
+                "data file `{}` ({}): {e}",
+                excerpt(name),
+                excerpt(&data.to_string_lossy())
+            ),
         )),
     }
 }
@@ -186,29 +190,22 @@ pub(crate) fn open_data(
     meta: VolumeMeta,
     order: ByteOrder,
 ) -> Result<StreamSource, InputError> {
-    let VolumeMeta {
-        dims,
-        voxel_type: ty,
-        spacing,
-        origin,
-    } = meta;
-    let expected = stream::check_dims(header, dims, ty)?;
-    if spacing.iter().any(|s| !s.is_finite() || *s <= 0.0) {
-        return Err(InputError::Geometry {
-            path: header.to_path_buf(),
-            source: GeometryError::Spacing(spacing[0], spacing[1], spacing[2]),
-        });
-    }
-    let io = io_err(data);
-    match (compression, skip) {
-        (Compression::None, Skip::Bytes(n)) => {
+    let expected = stream::check_dims(header, meta.dims, meta.voxel_type)?;
+    stream::check_spacing(header, meta.spacing)?;
+    let encoding = match compression {
+        Compression::None => Encoding::Plain,
+        Compression::Gzip => Encoding::Gzip,
+        Compression::Zlib => Encoding::Zlib,
+    };
+    match (encoding, skip) {
+        (Encoding::Plain, Skip::Bytes(n)) => {
             let start = offset
                 .checked_add(n)
                 .ok_or_else(|| format_err(data, "data offset overflows"))?;
-            StreamSource::from_file(data, start, dims, ty, spacing, origin, order, false, false)
+            StreamSource::open(data, start, encoding, 0, meta, order)
         }
-        (Compression::None, Skip::AtEnd) => {
-            let len = std::fs::metadata(data).map_err(&io)?.len();
+        (Encoding::Plain, Skip::AtEnd) => {
+            let (_, len) = stream::open_file(data)?;
             let have = len.saturating_sub(offset);
             if have < expected {
                 return Err(InputError::Truncated {
@@ -217,55 +214,13 @@ pub(crate) fn open_data(
                     found: have,
                 });
             }
-            StreamSource::from_file(
-                data,
-                len - expected,
-                dims,
-                ty,
-                spacing,
-                origin,
-                order,
-                false,
-                false,
-            )
+            StreamSource::open(data, len - expected, encoding, 0, meta, order)
         }
         (_, Skip::AtEnd) => Err(format_err(
             data,
             "a skip of -1 (data at the end of the file) is only valid for uncompressed data",
         )),
-        (c, Skip::Bytes(n)) => {
-            let mut file = File::open(data).map_err(&io)?;
-            let len = file.metadata().map_err(&io)?.len();
-            if len <= offset {
-                return Err(InputError::Truncated {
-                    path: data.to_path_buf(),
-                    expected,
-                    found: 0,
-                });
-            }
-            file.seek(SeekFrom::Start(offset)).map_err(&io)?;
-            let mut buffered = BufReader::with_capacity(1 << 20, file);
-            // Tell gzip from zlib by the magic: MetaImage writers have used both.
-            let head = buffered.fill_buf().map_err(&io)?;
-            let gzip = c == Compression::Gzip || head.starts_with(&[0x1f, 0x8b]);
-            let mut reader: Box<dyn Read + Send> = if gzip {
-                Box::new(MultiGzDecoder::new(buffered))
-            } else {
-                Box::new(ZlibDecoder::new(buffered))
-            };
-            if n > 0 {
-                let skipped = io::copy(&mut (&mut reader).take(n), &mut io::sink()).map_err(&io)?;
-                if skipped < n {
-                    return Err(format_err(
-                        data,
-                        format!("compressed data ends after {skipped} bytes, within the {n}-byte skip before the voxels"),
-                    ));
-                }
-            }
-            Ok(StreamSource::from_reader(
-                data, reader, dims, ty, spacing, origin, order,
-            ))
-        }
+        (_, Skip::Bytes(n)) => StreamSource::open(data, offset, encoding, n, meta, order),
     }
 }
 
@@ -282,7 +237,7 @@ pub(crate) struct HeaderLines<'a> {
 
 impl<'a> HeaderLines<'a> {
     pub(crate) fn open(path: &'a Path) -> Result<HeaderLines<'a>, InputError> {
-        let file = File::open(path).map_err(io_err(path))?;
+        let (file, _) = stream::open_file(path)?;
         Ok(HeaderLines {
             path,
             reader: BufReader::new(file),
@@ -337,8 +292,9 @@ pub(crate) fn parse_numbers<T: std::str::FromStr>(
         return Err(format_err(
             path,
             format!(
-                "`{key}` has {} values (`{value}`), expected {n}",
-                parts.len()
+                "`{key}` has {} values (`{}`), expected {n}",
+                parts.len(),
+                excerpt(value)
             ),
         ));
     }
@@ -346,7 +302,12 @@ pub(crate) fn parse_numbers<T: std::str::FromStr>(
         .iter()
         .map(|p| {
             p.parse::<T>()
-                .map_err(|_| format_err(path, format!("`{key}`: `{p}` is not a valid number")))
+                .map_err(|_| {
+                    format_err(
+                        path,
+                        format!("`{key}`: `{}` is not a valid number", excerpt(p)),
+                    )
+                })
         })
         .collect()
 }

@@ -6,16 +6,16 @@
 //! `scl_inter`) is refused because the store holds raw values. Spacing is `|pixdim[1..4]|`;
 //! the origin (informational) is the qform offset, else the sform translation.
 
-use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::Path;
 
 use ::nifti::{Endianness, NiftiHeader, NiftiType};
 
+use super::stream::open_file;
 use super::{
     format_err, io_err, open_data, unsupported, ByteOrder, Compression, Skip, StreamSource,
 };
-use crate::error::InputError;
+use crate::error::{InputError, Num};
 use crate::source::VolumeMeta;
 use crate::voxel::VoxelType;
 
@@ -45,12 +45,12 @@ fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
 pub fn open_nifti(path: &Path) -> Result<StreamSource, InputError> {
     let bad = |what: String| format_err(path, what);
     let io = io_err(path);
-    let mut file = BufReader::new(File::open(path).map_err(&io)?);
+    let mut file = BufReader::new(open_file(path)?.0);
     let mut magic = [0u8; 2];
     let got = read_full(&mut file, &mut magic).map_err(&io)?;
     let gzip = got == 2 && magic == [0x1f, 0x8b];
     drop(file);
-    let file = BufReader::new(File::open(path).map_err(&io)?);
+    let file = BufReader::new(open_file(path)?.0);
     let mut reader: Box<dyn Read> = if gzip {
         Box::new(flate2::read::MultiGzDecoder::new(file))
     } else {
@@ -82,6 +82,25 @@ pub fn open_nifti(path: &Path) -> Result<StreamSource, InputError> {
         )));
     }
     drop(reader);
+    // The byte order is the one in which sizeof_hdr reads 348. dim[0] is checked here, as read
+    // in that order: the nifti crate guesses the order from dim[0] and would report an out of
+    // range value byte-swapped.
+    let big = sizeof_hdr[0] != NIFTI1_HEADER as i32;
+    let dim0 = if big {
+        i16::from_be_bytes([hb[40], hb[41]])
+    } else {
+        i16::from_le_bytes([hb[40], hb[41]])
+    };
+    if !(3..=7).contains(&dim0) {
+        return Err(bad(format!(
+            "dim[0] = {dim0}: only 3-D volumes are supported{}",
+            if (1..=7).contains(&dim0) {
+                ""
+            } else {
+                " (a NIfTI-1 dim[0] is 1 to 7)"
+            }
+        )));
+    }
     let h = NiftiHeader::from_reader(&hb[..]).map_err(|e| match e {
         ::nifti::NiftiError::InvalidFormat => bad(format!(
             "not a NIfTI-1 file (magic {:?}, expected \"n+1\")",
@@ -96,13 +115,13 @@ pub fn open_nifti(path: &Path) -> Result<StreamSource, InputError> {
         ));
     }
 
-    let nd = h.dim[0] as usize;
-    if !(3..=7).contains(&nd) {
+    if (h.endianness == Endianness::Big) != big || h.dim[0] as i16 != dim0 {
         return Err(bad(format!(
-            "dim[0] = {}: only 3-D volumes are supported",
-            h.dim[0] as i16
+            "inconsistent byte order (sizeof_hdr reads 348 {}-endian, dim[0] does not)",
+            if big { "big" } else { "little" }
         )));
     }
+    let nd = dim0 as usize;
     if let Some(a) = (4..=nd).find(|&a| h.dim[a] != 1) {
         return Err(unsupported(
             path,
@@ -141,16 +160,31 @@ pub fn open_nifti(path: &Path) -> Result<StreamSource, InputError> {
         Err(_) => return Err(bad(format!("unknown NIfTI datatype code {}", h.datatype))),
     };
 
-    let slope = h.scl_slope;
-    let scaled = slope.is_finite()
-        && slope != 0.0
-        && (slope != 1.0 || (h.scl_inter.is_finite() && h.scl_inter != 0.0));
-    if scaled {
+    let bits = 8 * ty.size() as i16;
+    if h.bitpix != bits {
+        return Err(bad(format!(
+            "bitpix {} does not match datatype {} ({ty}, {bits} bits per voxel)",
+            h.bitpix, h.datatype
+        )));
+    }
+
+    // scl_slope 0 means no scaling (scl_inter is then ignored); 1 with scl_inter 0 is the
+    // identity. A non-finite scale factor is not a scaling anyone meant: refuse it.
+    let (slope, inter) = (h.scl_slope, h.scl_inter);
+    if !slope.is_finite() || (slope != 0.0 && !inter.is_finite()) {
+        return Err(bad(format!(
+            "scl_slope = {}, scl_inter = {}: the scale factors must be finite",
+            Num(slope),
+            Num(inter)
+        )));
+    }
+    if slope != 0.0 && (slope != 1.0 || inter != 0.0) {
         return Err(unsupported(
             path,
             format!(
                 "scaled voxel values (scl_slope = {}, scl_inter = {}); the store holds raw values",
-                h.scl_slope, h.scl_inter
+                Num(slope),
+                Num(inter)
             ),
         ));
     }
@@ -162,7 +196,7 @@ pub fn open_nifti(path: &Path) -> Result<StreamSource, InputError> {
             return Err(bad(format!(
                 "pixdim[{}] = {}: voxel spacing must be finite and non-zero",
                 a + 1,
-                h.pixdim[a + 1]
+                Num(h.pixdim[a + 1])
             )));
         }
         *out = p;
@@ -176,7 +210,8 @@ pub fn open_nifti(path: &Path) -> Result<StreamSource, InputError> {
     let vox = h.vox_offset;
     if !vox.is_finite() || vox < NIFTI1_HEADER as f32 || vox.fract() != 0.0 {
         return Err(bad(format!(
-            "vox_offset {vox}: must be a whole number of bytes, at least {NIFTI1_HEADER}"
+            "vox_offset {}: must be a whole number of bytes, at least {NIFTI1_HEADER}",
+            Num(vox)
         )));
     }
     let order = match h.endianness {

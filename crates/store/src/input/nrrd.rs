@@ -15,9 +15,13 @@ use super::{
     format_err, io_err, open_data, resolve_data_file, unsupported, ByteOrder, Compression,
     HeaderLines, Skip,
 };
-use crate::error::InputError;
+use crate::error::{excerpt, InputError, Num};
 use crate::source::VolumeMeta;
 use crate::voxel::VoxelType;
+
+/// A `space directions` vector is along a coordinate axis when its other components are at
+/// most this fraction of its length (writers leave rounding noise such as 1e-17).
+const AXIS_TOLERANCE: f64 = 1e-6;
 
 /// The parsed header: field name (lower case, single spaces) → value.
 struct Fields {
@@ -78,16 +82,24 @@ fn voxel_type(path: &Path, name: &str) -> Result<VoxelType, InputError> {
         | "block" => {
             return Err(unsupported(
                 path,
-                format!("NRRD type `{name}` (supported: uchar, ushort, short, float)"),
+                format!(
+                    "NRRD type `{}` (supported: uchar, ushort, short, float)",
+                    excerpt(name)
+                ),
             ))
         }
-        _ => return Err(format_err(path, format!("unknown NRRD type `{name}`"))),
+        _ => {
+            return Err(format_err(
+                path,
+                format!("unknown NRRD type `{}`", excerpt(name)),
+            ))
+        }
     })
 }
 
 /// Parses `(a,b,c)` vectors and `none` entries of `space directions` / `space origin`.
 fn vectors(path: &Path, key: &str, value: &str) -> Result<Vec<Option<Vec<f64>>>, InputError> {
-    let bad = |why: &str| format_err(path, format!("`{key}: {value}`: {why}"));
+    let bad = |why: &str| format_err(path, format!("`{key}: {}`: {why}", excerpt(value)));
     let mut out = Vec::new();
     let mut rest = value.trim();
     while !rest.is_empty() {
@@ -98,7 +110,7 @@ fn vectors(path: &Path, key: &str, value: &str) -> Result<Vec<Option<Vec<f64>>>,
                 .map(|c| {
                     c.trim()
                         .parse::<f64>()
-                        .map_err(|_| bad(&format!("`{}` is not a number", c.trim())))
+                        .map_err(|_| bad(&format!("`{}` is not a number", excerpt(c.trim()))))
                 })
                 .collect::<Result<Vec<f64>, _>>()?;
             out.push(Some(v));
@@ -144,7 +156,7 @@ fn read_header(path: &Path) -> Result<(Fields, Option<u64>), InputError> {
         let Some(colon) = line.find(':') else {
             return Err(format_err(
                 path,
-                format!("malformed NRRD header line `{line}`"),
+                format!("malformed NRRD header line `{}`", excerpt(&line)),
             ));
         };
         if line[colon + 1..].starts_with('=') {
@@ -170,7 +182,7 @@ fn read_header(path: &Path) -> Result<(Fields, Option<u64>), InputError> {
         if map.insert(key.clone(), value).is_some() {
             return Err(format_err(
                 path,
-                format!("NRRD field `{key}` appears twice"),
+                format!("NRRD field `{}` appears twice", excerpt(&key)),
             ));
         }
         if list {
@@ -216,7 +228,7 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
     let dim: usize = f.require("dimension")?.parse().map_err(|_| {
         bad(format!(
             "`dimension: {}` is not a number",
-            f.get("dimension").unwrap_or("")
+            excerpt(f.get("dimension").unwrap_or(""))
         ))
     })?;
     if dim != 3 && dim != 4 {
@@ -237,21 +249,59 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
                 dirs.len()
             )));
         }
-        for (s, d) in spacing.iter_mut().zip(dirs) {
-            *s = d.map(|d| d.iter().map(|c| c * c).sum::<f64>().sqrt());
+        // Each direction must lie along one coordinate axis, a different one for each data
+        // axis: brickcast keeps per-axis spacing and cannot represent a rotation or shear.
+        let mut world_axis: Vec<Option<usize>> = Vec::new();
+        for (a, (s, d)) in spacing.iter_mut().zip(&dirs).enumerate() {
+            let Some(d) = d else {
+                world_axis.push(None);
+                continue;
+            };
+            let norm = d.iter().map(|c| c * c).sum::<f64>().sqrt();
+            let along: Vec<usize> = (0..d.len())
+                .filter(|&i| d[i].abs() > AXIS_TOLERANCE * norm)
+                .collect();
+            let text = || {
+                let c: Vec<String> = d.iter().map(|&c| Num(c).to_string()).collect();
+                format!("({})", c.join(","))
+            };
+            if norm.is_finite() && norm > 0.0 && along.len() != 1 {
+                return Err(unsupported(
+                    path,
+                    format!(
+                        "`space directions`: axis {a} points along {}, not along a coordinate \
+                         axis; brickcast needs axis-aligned data (resample the volume first)",
+                        excerpt(&text())
+                    ),
+                ));
+            }
+            let w = along.first().copied();
+            if let Some(b) = w.and_then(|w| world_axis.iter().position(|x| *x == Some(w))) {
+                return Err(unsupported(
+                    path,
+                    format!(
+                        "`space directions`: axes {b} and {a} both point along space axis {}; \
+                         brickcast needs axis-aligned data",
+                        w.unwrap_or_default()
+                    ),
+                ));
+            }
+            world_axis.push(w);
+            *s = Some(norm);
         }
     } else if let Some(v) = f.get("spacings") {
         let parts: Vec<&str> = v.split_whitespace().collect();
         if parts.len() != dim {
             return Err(bad(format!(
-                "`spacings` has {} values (`{v}`), expected {dim}",
-                parts.len()
+                "`spacings` has {} values (`{}`), expected {dim}",
+                parts.len(),
+                excerpt(v)
             )));
         }
         for (s, p) in spacing.iter_mut().zip(parts) {
             let x: f64 = p
                 .parse()
-                .map_err(|_| bad(format!("`spacings`: `{p}` is not a number")))?;
+                .map_err(|_| bad(format!("`spacings`: `{}` is not a number", excerpt(p))))?;
             *s = if x.is_nan() { None } else { Some(x.abs()) };
         }
     }
@@ -280,7 +330,8 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
             [Some(o)] if (1..=3).contains(&o.len()) => origin[..o.len()].copy_from_slice(o),
             _ => {
                 return Err(bad(format!(
-                    "`space origin: {v}` must be one vector of 1 to 3 numbers"
+                    "`space origin: {}` must be one vector of 1 to 3 numbers",
+                    excerpt(v)
                 )))
             }
         }
@@ -292,7 +343,8 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
             Some(e) if e == "big" => ByteOrder::Big,
             Some(e) => {
                 return Err(bad(format!(
-                    "unknown `endian: {e}` (expected little or big)"
+                    "unknown `endian: {}` (expected little or big)",
+                    excerpt(&e)
                 )))
             }
             None => {
@@ -312,17 +364,27 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
         "ascii" | "text" | "txt" | "hex" | "bzip2" | "bz2" | "zrl" => {
             return Err(unsupported(
                 path,
-                format!("NRRD encoding `{encoding}` (supported: raw, gzip)"),
+                format!("NRRD encoding `{}` (supported: raw, gzip)", excerpt(encoding)),
             ))
         }
-        _ => return Err(bad(format!("unknown NRRD encoding `{encoding}`"))),
+        _ => {
+            return Err(bad(format!(
+                "unknown NRRD encoding `{}`",
+                excerpt(encoding)
+            )))
+        }
     };
 
     let line_skip: u64 = match f.get("line skip") {
         None => 0,
         Some(v) => v
             .parse()
-            .map_err(|_| bad(format!("`line skip: {v}` must be a non-negative integer")))?,
+            .map_err(|_| {
+                bad(format!(
+                    "`line skip: {}` must be a non-negative integer",
+                    excerpt(v)
+                ))
+            })?,
     };
     let skip = match f.get("byte skip") {
         None => Skip::Bytes(0),
@@ -336,7 +398,8 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
             Ok(n) if n >= 0 => Skip::Bytes(n as u64),
             _ => {
                 return Err(bad(format!(
-                    "`byte skip: {v}` must be -1 or a non-negative integer"
+                    "`byte skip: {}` must be -1 or a non-negative integer",
+                    excerpt(v)
                 )))
             }
         },
@@ -350,7 +413,10 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
             {
                 return Err(unsupported(
                     path,
-                    format!("multi-file NRRD data (`data file: {name}`); only a single data file is supported"),
+                    format!(
+                        "multi-file NRRD data (`data file: {}`); only a single data file is supported",
+                        excerpt(name)
+                    ),
                 ));
             }
             (resolve_data_file(path, name)?, 0)
