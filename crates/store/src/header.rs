@@ -290,7 +290,10 @@ impl IndexEntry {
             }
         }
         if self.is_constant() && lo != hi {
-            return Err(format!("flagged constant, but its {} is not one value", range()));
+            return Err(format!(
+                "flagged constant, but its {} is not one value",
+                range()
+            ));
         }
         Ok(())
     }

@@ -10,7 +10,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use crate::error::{GeometryError, WriteError};
 use crate::grid::BrickGrid;
 use crate::header::{
-    Header, IndexEntry, FLAG_CONSTANT, FLAG_NO_FINITE, FORMAT_VERSION, HEADER_BYTES, INDEX_ENTRY_BYTES, ORDER_ZYX,
+    Header, IndexEntry, FLAG_CONSTANT, FLAG_NO_FINITE, FORMAT_VERSION, HEADER_BYTES,
+    INDEX_ENTRY_BYTES, ORDER_ZYX,
 };
 use crate::source::VolumeSource;
 
@@ -84,7 +85,14 @@ pub fn write_store<W: Write + Seek>(
     };
 
     out.seek(SeekFrom::Start(data_offset)).map_err(io_err)?;
-    let mut index = Vec::with_capacity(count as usize);
+    let mut index: Vec<IndexEntry> = Vec::new();
+    index
+        .try_reserve_exact(count as usize)
+        .map_err(|_| WriteError::Alloc {
+            path: out_name.to_path_buf(),
+            bytes: count.saturating_mul(std::mem::size_of::<IndexEntry>() as u64),
+            what: format!("the index of {count} bricks of the {nx}x{ny}x{nz} {ty} input"),
+        })?;
     let mut offset = data_offset;
     let mut vmin = f64::INFINITY;
     let mut vmax = f64::NEG_INFINITY;
@@ -231,12 +239,25 @@ pub fn write_store<W: Write + Seek>(
 }
 
 /// A zeroed slice buffer, or `None` when the memory cannot be had (a header claiming huge
-/// dimensions over compressed data, whose size says nothing about them).
+/// dimensions over compressed data, whose size says nothing about them). Zeroed allocation
+/// maps fresh pages without touching them, so a claim the data cannot back fails on its
+/// first short read instead of filling memory with zeros first.
 fn alloc_slice(bytes: usize) -> Option<Vec<u8>> {
-    let mut v = Vec::new();
-    v.try_reserve_exact(bytes).ok()?;
-    v.resize(bytes, 0);
-    Some(v)
+    if bytes == 0 {
+        return Some(Vec::new());
+    }
+    let layout = std::alloc::Layout::array::<u8>(bytes).ok()?;
+    // SAFETY: `layout` has a non-zero size; a non-null pointer from `alloc_zeroed` is `bytes`
+    // initialised (zero) bytes allocated by the global allocator with `u8`'s alignment, which
+    // is what `Vec::from_raw_parts` requires for length and capacity `bytes`.
+    unsafe {
+        let p = std::alloc::alloc_zeroed(layout);
+        if p.is_null() {
+            None
+        } else {
+            Some(Vec::from_raw_parts(p, bytes, bytes))
+        }
+    }
 }
 
 /// Padded-box coordinate `b·K + l − halo` clamped into `[0, n)`.

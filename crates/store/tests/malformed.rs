@@ -8,7 +8,7 @@ use std::sync::atomic::AtomicBool;
 
 use brickcast_store::{
     write_store, Header, IndexEntry, MemSource, MemStorage, Storage, Store, StoreError, VolumeMeta,
-    VoxelType, WriteOptions, HEADER_BYTES, INDEX_ENTRY_BYTES,
+    VoxelType, WriteOptions, FLAG_CONSTANT, FLAG_NO_FINITE, HEADER_BYTES, INDEX_ENTRY_BYTES,
 };
 
 const NAME: &str = "corrupt-test.bcs";
@@ -440,4 +440,223 @@ fn failing_reads() {
             Ok(_) => panic!("failure at {fail:?}: opened"),
         }
     }
+}
+
+/// Patches header bytes and fixes the header checksum, so that the field check is what fires.
+fn patch_header(bytes: &mut [u8], at: usize, v: &[u8]) {
+    bytes[at..at + v.len()].copy_from_slice(v);
+    let crc = crc32fast::hash(&bytes[..252]);
+    bytes[252..256].copy_from_slice(&crc.to_le_bytes());
+}
+
+/// Expects `BadHeader` with a message of one short line containing every part.
+fn expect_bad_header(what: &str, b: Vec<u8>, parts: &[&str]) {
+    let e = open_err(b);
+    let msg = e.to_string();
+    assert!(
+        matches!(e, StoreError::BadHeader { .. }),
+        "{what}: expected BadHeader, got {e:?}: {msg}"
+    );
+    assert!(msg.len() < 240, "{what}: not a short line: {msg}");
+    for p in parts {
+        assert!(msg.contains(p), "{what}: `{msg}` lacks `{p}`");
+    }
+}
+
+#[test]
+fn reserved_header_bytes_must_be_zero() {
+    for (at, range) in [
+        (42, "42..44"),
+        (43, "42..44"),
+        (152, "152..252"),
+        (251, "152..252"),
+    ] {
+        let mut b = valid_store();
+        patch_header(&mut b, at, &[0x20]);
+        expect_bad_header(
+            &format!("byte {at}"),
+            b,
+            &["reserved", range, &format!("byte {at} is 0x20")],
+        );
+    }
+}
+
+#[test]
+fn header_value_range_is_checked() {
+    let full = valid_store();
+    let h = header_of(&full);
+    type Edit = Box<dyn Fn(&mut Header)>;
+    let edits: Vec<(&str, Edit, &[&str])> = vec![
+        (
+            "min > max",
+            Box::new(|h: &mut Header| (h.value_min, h.value_max) = (9.0, 1.0)),
+            &["value_min is greater than value_max", "[9, 1]"],
+        ),
+        (
+            "infinite max",
+            Box::new(|h: &mut Header| h.value_max = f64::INFINITY),
+            &["not finite", "inf"],
+        ),
+        (
+            "infinite min",
+            Box::new(|h: &mut Header| h.value_min = f64::NEG_INFINITY),
+            &["not finite", "-inf"],
+        ),
+        (
+            "huge and inverted",
+            Box::new(|h: &mut Header| (h.value_min, h.value_max) = (1e300, -1e300)),
+            &["[1e300, -1e300]"],
+        ),
+        // In range, well ordered, but not what the bricks say.
+        (
+            "wider than the bricks",
+            Box::new(move |x: &mut Header| x.value_max = h.value_max + 1.0),
+            &["does not match the bricks' index ranges"],
+        ),
+        (
+            "narrower than the bricks",
+            Box::new(move |x: &mut Header| x.value_min = h.value_min + 1.0),
+            &["does not match the bricks' index ranges"],
+        ),
+    ];
+    for (what, edit, parts) in edits {
+        let mut b = full.clone();
+        let mut h = header_of(&b);
+        edit(&mut h);
+        put_header(&mut b, &h);
+        expect_bad_header(what, b, parts);
+    }
+}
+
+#[test]
+fn header_numbers_print_compactly() {
+    let mut b = valid_store();
+    let mut h = header_of(&b);
+    h.spacing = [1.0, -1e300, 1e-300];
+    put_header(&mut b, &h);
+    expect_bad_header("spacing", b, &["spacing 1,-1e300,1e-300"]);
+}
+
+/// Expects `BadIndexEntry` for `brick`, one short line, with every part.
+fn expect_bad_entry(what: &str, b: Vec<u8>, brick: u64, parts: &[&str]) {
+    let e = open_err(b);
+    let msg = e.to_string();
+    match e {
+        StoreError::BadIndexEntry { brick: got, .. } if got == brick => {}
+        e => panic!("{what}: expected BadIndexEntry for brick {brick}, got {e:?}: {msg}"),
+    }
+    assert!(msg.contains(&format!("brick {brick}")), "{what}: {msg}");
+    assert!(msg.len() < 240, "{what}: not a short line: {msg}");
+    for p in parts {
+        assert!(msg.contains(p), "{what}: `{msg}` lacks `{p}`");
+    }
+}
+
+#[test]
+fn index_flags_and_ranges_are_checked() {
+    let full = valid_store();
+    type Edit = Box<dyn Fn(&mut IndexEntry)>;
+    let edits: Vec<(&str, Edit, &[&str])> = vec![
+        (
+            "unknown flag bit 2",
+            Box::new(|e: &mut IndexEntry| e.flags |= 4),
+            &["unknown flag bits 0x4"],
+        ),
+        (
+            "unknown flag bit 31",
+            Box::new(|e: &mut IndexEntry| e.flags |= 1 << 31),
+            &["unknown flag bits 0x80000000"],
+        ),
+        (
+            "no finite voxel in a u16 brick",
+            Box::new(|e: &mut IndexEntry| (e.min, e.max, e.flags) = (0.0, 0.0, FLAG_NO_FINITE)),
+            &["u16 voxels are always finite"],
+        ),
+        (
+            "constant with two values",
+            Box::new(|e: &mut IndexEntry| e.flags = FLAG_CONSTANT),
+            &["flagged constant"],
+        ),
+        (
+            "infinite max",
+            Box::new(|e: &mut IndexEntry| e.max = f64::INFINITY),
+            &["not finite"],
+        ),
+        (
+            "huge min above max",
+            Box::new(|e: &mut IndexEntry| e.min = 1e300),
+            &["1e300", "min is greater than max"],
+        ),
+    ];
+    for (what, edit, parts) in edits {
+        let mut b = full.clone();
+        let mut e = entry_at(&b, 6);
+        edit(&mut e);
+        put_entry(&mut b, 6, &e);
+        expect_bad_entry(what, b, 6, parts);
+    }
+}
+
+/// A valid f32 store (9×4×3, K = 4: 3 bricks along x) whose brick 0 (stored x in -1..=4,
+/// halo included) is all NaN.
+fn f32_store_with_nan_brick() -> Vec<u8> {
+    let dims = [9u64, 4, 3];
+    let n = (dims[0] * dims[1] * dims[2]) as usize;
+    let bytes: Vec<u8> = (0..n)
+        .flat_map(|i| {
+            let v = if i % 9 <= 4 { f32::NAN } else { i as f32 };
+            v.to_le_bytes()
+        })
+        .collect();
+    let meta = VolumeMeta {
+        dims,
+        voxel_type: VoxelType::F32,
+        spacing: [1.0; 3],
+        origin: [0.0; 3],
+    };
+    let mut out = Cursor::new(Vec::new());
+    write_store(
+        &mut out,
+        Path::new(NAME),
+        &mut MemSource::new(meta, bytes),
+        WriteOptions { brick: 4, halo: 1 },
+        &mut |_, _| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    out.into_inner()
+}
+
+#[test]
+fn no_finite_flag_is_checked() {
+    let full = f32_store_with_nan_brick();
+    let s = open(full.clone()).expect("the f32 store opens");
+    assert!(!s.entry(0).has_finite(), "{:?}", s.entry(0));
+    assert!(s.entry(1).has_finite(), "{:?}", s.entry(1));
+    type Edit = Box<dyn Fn(&mut IndexEntry)>;
+    let edits: Vec<(&str, Edit, &[&str])> = vec![
+        (
+            "with a range",
+            Box::new(|e: &mut IndexEntry| e.max = 1.0),
+            &["not [0, 0]"],
+        ),
+        (
+            "and constant",
+            Box::new(|e: &mut IndexEntry| e.flags |= FLAG_CONSTANT),
+            &["both constant"],
+        ),
+    ];
+    for (what, edit, parts) in edits {
+        let mut b = full.clone();
+        let mut e = entry_at(&b, 0);
+        edit(&mut e);
+        put_entry(&mut b, 0, &e);
+        expect_bad_entry(what, b, 0, parts);
+    }
+    // Clearing the flag makes brick 0's [0, 0] count: the header no longer matches.
+    let mut b = full.clone();
+    let mut e = entry_at(&b, 0);
+    e.flags = 0;
+    put_entry(&mut b, 0, &e);
+    expect_bad_header("flag cleared", b, &["does not match"]);
 }

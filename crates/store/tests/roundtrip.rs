@@ -423,7 +423,11 @@ fn f32_no_finite_voxel_at_all() {
         assert_eq!(range(&store), (0.0, 0.0), "{fill}");
         assert_eq!(store.constant_bricks(), 0, "{fill}");
         for e in store.index() {
-            assert_eq!((e.min, e.max, e.flags), (0.0, 0.0, FLAG_NO_FINITE), "{fill}");
+            assert_eq!(
+                (e.min, e.max, e.flags),
+                (0.0, 0.0, FLAG_NO_FINITE),
+                "{fill}"
+            );
         }
     }
 }
@@ -433,11 +437,7 @@ fn header_range_is_the_union_of_the_bricks_ranges() {
     // Random f32 volumes with random non-finite voxels, some whole regions non-finite.
     let mut rng = Rng(77);
     for case in 0..60 {
-        let dims = [
-            1 + rng.next() % 13,
-            1 + rng.next() % 11,
-            1 + rng.next() % 9,
-        ];
+        let dims = [1 + rng.next() % 13, 1 + rng.next() % 11, 1 + rng.next() % 9];
         let n = (dims[0] * dims[1] * dims[2]) as usize;
         let p_bad = rng.next() % 5; // 0: none, 4: most
         let hole = rng.next() % 2 == 0; // x < nx/2 all non-finite
@@ -461,7 +461,11 @@ fn header_range_is_the_union_of_the_bricks_ranges() {
             .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
             .unwrap_or((0.0, 0.0));
         assert_eq!(range(&store), union, "case {case} {dims:?}");
-        let finite: Vec<f64> = v.iter().filter(|x| x.is_finite()).map(|&x| x as f64).collect();
+        let finite: Vec<f64> = v
+            .iter()
+            .filter(|x| x.is_finite())
+            .map(|&x| x as f64)
+            .collect();
         let want = if finite.is_empty() {
             (0.0, 0.0)
         } else {

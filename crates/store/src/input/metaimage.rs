@@ -70,7 +70,10 @@ pub fn open_metaimage(path: &Path) -> Result<StreamSource, InputError> {
         if n != "1" {
             return Err(unsupported(
                 path,
-                format!("ElementNumberOfChannels = {} (only scalar volumes)", excerpt(n)),
+                format!(
+                    "ElementNumberOfChannels = {} (only scalar volumes)",
+                    excerpt(n)
+                ),
             ));
         }
     }

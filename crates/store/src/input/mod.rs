@@ -301,13 +301,12 @@ pub(crate) fn parse_numbers<T: std::str::FromStr>(
     parts
         .iter()
         .map(|p| {
-            p.parse::<T>()
-                .map_err(|_| {
-                    format_err(
-                        path,
-                        format!("`{key}`: `{}` is not a valid number", excerpt(p)),
-                    )
-                })
+            p.parse::<T>().map_err(|_| {
+                format_err(
+                    path,
+                    format!("`{key}`: `{}` is not a valid number", excerpt(p)),
+                )
+            })
         })
         .collect()
 }

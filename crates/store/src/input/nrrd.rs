@@ -20,7 +20,7 @@ use crate::source::VolumeMeta;
 use crate::voxel::VoxelType;
 
 /// A `space directions` vector is along a coordinate axis when its other components are at
-/// most this fraction of its length (writers leave rounding noise such as 1e-17).
+/// most this fraction of its largest one (writers leave rounding noise such as 1e-17).
 const AXIS_TOLERANCE: f64 = 1e-6;
 
 /// The parsed header: field name (lower case, single spaces) → value.
@@ -258,14 +258,15 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
                 continue;
             };
             let norm = d.iter().map(|c| c * c).sum::<f64>().sqrt();
+            let largest = d.iter().fold(0.0f64, |m, c| m.max(c.abs()));
             let along: Vec<usize> = (0..d.len())
-                .filter(|&i| d[i].abs() > AXIS_TOLERANCE * norm)
+                .filter(|&i| d[i].abs() > AXIS_TOLERANCE * largest)
                 .collect();
             let text = || {
                 let c: Vec<String> = d.iter().map(|&c| Num(c).to_string()).collect();
                 format!("({})", c.join(","))
             };
-            if norm.is_finite() && norm > 0.0 && along.len() != 1 {
+            if largest.is_finite() && largest > 0.0 && along.len() != 1 {
                 return Err(unsupported(
                     path,
                     format!(
@@ -364,7 +365,10 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
         "ascii" | "text" | "txt" | "hex" | "bzip2" | "bz2" | "zrl" => {
             return Err(unsupported(
                 path,
-                format!("NRRD encoding `{}` (supported: raw, gzip)", excerpt(encoding)),
+                format!(
+                    "NRRD encoding `{}` (supported: raw, gzip)",
+                    excerpt(encoding)
+                ),
             ))
         }
         _ => {
@@ -377,14 +381,12 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
 
     let line_skip: u64 = match f.get("line skip") {
         None => 0,
-        Some(v) => v
-            .parse()
-            .map_err(|_| {
-                bad(format!(
-                    "`line skip: {}` must be a non-negative integer",
-                    excerpt(v)
-                ))
-            })?,
+        Some(v) => v.parse().map_err(|_| {
+            bad(format!(
+                "`line skip: {}` must be a non-negative integer",
+                excerpt(v)
+            ))
+        })?,
     };
     let skip = match f.get("byte skip") {
         None => Skip::Bytes(0),
