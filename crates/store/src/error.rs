@@ -27,19 +27,23 @@ impl<T: Copy + Into<f64> + fmt::Display + fmt::LowerExp> fmt::Display for Num<T>
 const EXCERPT_CHARS: usize = 48;
 
 /// Text from an input file as an error message quotes it: at most [`EXCERPT_CHARS`]
-/// characters (then `…`), control characters escaped, so a message stays one short line.
+/// characters (then `…`), control characters escaped (and counted as escaped), so a message
+/// stays one short line.
 pub(crate) fn excerpt(s: &str) -> String {
     let mut out = String::new();
-    for (i, c) in s.chars().enumerate() {
-        if i == EXCERPT_CHARS {
+    let mut n = 0;
+    for c in s.chars() {
+        let esc: Vec<char> = if c.is_control() {
+            c.escape_default().collect()
+        } else {
+            vec![c]
+        };
+        if n + esc.len() > EXCERPT_CHARS {
             out.push('…');
             break;
         }
-        if c.is_control() {
-            out.extend(c.escape_default());
-        } else {
-            out.push(c);
-        }
+        n += esc.len();
+        out.extend(esc);
     }
     out
 }

@@ -273,6 +273,11 @@ impl IndexEntry {
         if lo > hi {
             return Err(format!("{}: min is greater than max", range()));
         }
+        if let Some((tlo, thi)) = ty.integer_range() {
+            if lo < tlo || hi > thi || lo.fract() != 0.0 || hi.fract() != 0.0 {
+                return Err(format!("{} is not a range of {ty} values", range()));
+            }
+        }
         if !self.has_finite() {
             if ty != VoxelType::F32 {
                 return Err(format!(

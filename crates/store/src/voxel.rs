@@ -51,6 +51,16 @@ impl VoxelType {
         }
     }
 
+    /// The smallest and largest value of an integer type (`None` for `f32`).
+    pub const fn integer_range(self) -> Option<(f64, f64)> {
+        match self {
+            VoxelType::U8 => Some((0.0, u8::MAX as f64)),
+            VoxelType::U16 => Some((0.0, u16::MAX as f64)),
+            VoxelType::I16 => Some((i16::MIN as f64, i16::MAX as f64)),
+            VoxelType::F32 => None,
+        }
+    }
+
     /// Decodes little-endian voxel `i` of `bytes` as f64.
     #[inline]
     pub fn value_at(self, bytes: &[u8], i: usize) -> f64 {

@@ -553,3 +553,28 @@ fn a_huge_claim_over_compressed_data_is_a_clean_error() {
         Ok(_) => panic!("a 48-byte stream converted as 2^40 voxels"),
     }
 }
+
+#[test]
+fn nrrd_vectors_with_multibyte_text() {
+    // Found by the fuzzer: `none` was looked for by slicing four bytes, inside a multi-byte
+    // character.
+    let dir = tempfile::tempdir().unwrap();
+    let head =
+        "NRRD0004\ntype: ushort\ndimension: 3\nsizes: 4 3 2\nendian: little\nencoding: raw\n";
+    for v in [
+        "ab€ (1,0,0) (0,1,0) (0,0,1)",
+        "€€",
+        "non€",
+        "(1,0,0) ü (0,1,0) (0,0,1)",
+    ] {
+        for key in ["space directions", "space origin"] {
+            let p = dir.path().join("mb.nrrd");
+            fs::write(
+                &p,
+                [format!("{head}{key}: {v}\n\n").as_bytes(), &voxels()].concat(),
+            )
+            .unwrap();
+            expect_err(&format!("{key}: {v}"), read(&p), &p, &[key]);
+        }
+    }
+}

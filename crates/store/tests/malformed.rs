@@ -583,6 +583,21 @@ fn index_flags_and_ranges_are_checked() {
             &["not finite"],
         ),
         (
+            "beyond u16",
+            Box::new(|e: &mut IndexEntry| e.max = 65536.0),
+            &["not a range of u16 values"],
+        ),
+        (
+            "below u16",
+            Box::new(|e: &mut IndexEntry| e.min = -1.0),
+            &["not a range of u16 values"],
+        ),
+        (
+            "fractional",
+            Box::new(|e: &mut IndexEntry| e.min += 0.5),
+            &["not a range of u16 values"],
+        ),
+        (
             "huge min above max",
             Box::new(|e: &mut IndexEntry| e.min = 1e300),
             &["1e300", "min is greater than max"],
@@ -659,4 +674,19 @@ fn no_finite_flag_is_checked() {
     e.flags = 0;
     put_entry(&mut b, 0, &e);
     expect_bad_header("flag cleared", b, &["does not match"]);
+}
+
+#[test]
+fn voxel_type_confusion_is_found_by_the_ranges() {
+    // u16 and i16 bricks have the same lengths and checksums: a header that says i16 over u16
+    // data above 32767 is found by the index ranges, which no i16 can have.
+    let mut b = valid_store();
+    assert!(header_of(&b).value_max > 32767.0);
+    patch_header(&mut b, 40, &[3]);
+    let e = open_err(b);
+    assert!(
+        matches!(e, StoreError::BadIndexEntry { .. })
+            && e.to_string().contains("not a range of i16 values"),
+        "{e:?}: {e}"
+    );
 }

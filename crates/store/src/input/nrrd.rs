@@ -115,7 +115,10 @@ fn vectors(path: &Path, key: &str, value: &str) -> Result<Vec<Option<Vec<f64>>>,
                 .collect::<Result<Vec<f64>, _>>()?;
             out.push(Some(v));
             rest = r[end + 1..].trim_start();
-        } else if rest.len() >= 4 && rest[..4].eq_ignore_ascii_case("none") {
+        } else if rest
+            .get(..4)
+            .is_some_and(|w| w.eq_ignore_ascii_case("none"))
+        {
             out.push(None);
             rest = rest[4..].trim_start();
         } else {
