@@ -253,7 +253,13 @@ impl<S: Storage> Store<S> {
             self.header.halo,
             BrickData::from_le_bytes(self.header.voxel_type, bytes),
         );
-        b.min = self.entry(brick).min;
+        let e = self.entry(brick);
+        // A brick without a finite voxel has no smallest value: "unknown".
+        b.min = if e.has_finite() {
+            e.min
+        } else {
+            f64::NEG_INFINITY
+        };
         Ok(b)
     }
 

@@ -440,7 +440,7 @@ fn header_range_is_the_union_of_the_bricks_ranges() {
         let dims = [1 + rng.next() % 13, 1 + rng.next() % 11, 1 + rng.next() % 9];
         let n = (dims[0] * dims[1] * dims[2]) as usize;
         let p_bad = rng.next() % 5; // 0: none, 4: most
-        let hole = rng.next() % 2 == 0; // x < nx/2 all non-finite
+        let hole = rng.next() & 1 == 0; // x < nx/2 all non-finite
         let v: Vec<f32> = (0..n)
             .map(|i| {
                 let x = i as u64 % dims[0];
