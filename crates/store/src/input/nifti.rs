@@ -1,9 +1,11 @@
 //! NIfTI-1 input: single-file `.nii` and `.nii.gz`. The `nifti` crate parses the 348-byte
 //! header; the voxels after `vox_offset` are streamed slice by slice.
 //!
-//! Supported: datatypes uint8, uint16, int16 and float32; `dim[0]` 3 (or more with every extra
-//! dimension 1); either byte order. Scaled data (`scl_slope` other than 0 or 1, or a non-zero
-//! `scl_inter`) is refused because the store holds raw values. Spacing is `|pixdim[1..4]|`;
+//! Supported: datatypes uint8, uint16, int16 and float32 (with the matching `bitpix`);
+//! `dim[0]` 3 (or more with every extra dimension 1); either byte order (the one in which
+//! `sizeof_hdr` reads 348). Scaled data (`scl_slope` other than 0 or 1, or a non-zero
+//! `scl_inter`) is refused because the store holds raw values, and so are non-finite scale
+//! factors. Spacing is `|pixdim[1..4]|`;
 //! the origin (informational) is the qform offset, else the sform translation.
 
 use std::io::{BufReader, Read};
