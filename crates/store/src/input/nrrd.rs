@@ -4,8 +4,9 @@
 //! Supported: `dimension` 3 (or 4 with a size-1 first or last axis), `type` uchar / ushort /
 //! short / float and their aliases, `endian`, `encoding` raw and gzip, `spacings` or
 //! `space directions` (vector norms; each vector along a different coordinate axis, else the
-//! file is refused: brickcast renders the index frame and cannot rotate or shear), `space origin`, `byte skip` and `line skip`. Field names
-//! are matched case-insensitively; `key:=value` pairs and comments are ignored.
+//! file is refused: brickcast renders the index frame and cannot rotate or shear),
+//! `space origin`, `byte skip` and `line skip`. Field names are matched case-insensitively;
+//! `key:=value` pairs and comments are ignored.
 
 use std::collections::HashMap;
 use std::fs::File;
