@@ -171,7 +171,11 @@ impl RenderOptions {
         store
             .index()
             .iter()
-            .map(|e| self.skip_empty && classifier.transparent(e.min, e.max, ty))
+            // A brick without a finite voxel is transparent whatever the transfer function:
+            // every sample based in it reads only non-finite voxels (docs/rendering.md).
+            .map(|e| {
+                self.skip_empty && (!e.has_finite() || classifier.transparent(e.min, e.max, ty))
+            })
             .collect()
     }
 

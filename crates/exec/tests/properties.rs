@@ -8,6 +8,7 @@
 
 mod common;
 
+use brickcast_exec::Mode;
 use brickcast_render::{Camera, Compositing, Image, Projection, TransferFunction, ValueRange};
 use brickcast_store::VoxelType;
 use common::reference::{
@@ -859,4 +860,56 @@ fn f32_inside_test_at_a_face() {
     o.kernel
         .check("thin slab, kernel positions", 1.0, 1)
         .unwrap();
+}
+
+/// A region of NaN voxels covering whole bricks (halo included): such bricks have no finite
+/// voxel, so they are skipped whatever the transfer function — even one that gives value 0
+/// (the bricks' recorded range) an opacity — and the image is the same with skipping off,
+/// where they are read and every sample in them is transparent.
+#[test]
+fn bricks_without_finite_voxels_are_skipped_exactly() {
+    let mut vol = random_volume([40, 24, 24], VoxelType::F32, [1.0; 3], Content::Blob, 3);
+    // x < 18 is NaN: with K = 8 and halo 1, bricks with core x in 0..8 and 8..16 (padded
+    // x up to 17) hold no finite voxel.
+    for k in 0..24 {
+        for j in 0..24 {
+            for i in 0..18 {
+                vol.values[(k * 24 + j) * 40 + i] = f64::NAN;
+            }
+        }
+    }
+    let mut scene = Scene::new(&vol, cam([1.0, 0.3, 0.2], 48, 40));
+    // s(0) = 0.5: value 0 is far from transparent under this range.
+    scene.range = ValueRange { lo: -1.0, hi: 1.0 };
+    let store = vol.store(8, 1);
+    let mut on = scene.options(1);
+    on.skip_empty = true;
+    let mut off = on.clone();
+    off.skip_empty = false;
+    let h = store.header();
+    let classifier = on.classifier_for(h).unwrap();
+    let skipped = on.transparent_bricks(&store, &classifier);
+    let no_finite = store.index().iter().filter(|e| !e.has_finite()).count();
+    assert!(
+        no_finite >= 2 * 3 * 3,
+        "{no_finite} bricks without finite voxels"
+    );
+    assert!(
+        skipped.iter().filter(|&&t| t).count() >= no_finite,
+        "bricks without a finite voxel must be skipped"
+    );
+    for mode in [Mode::Data, Mode::Conventional] {
+        on.mode = mode;
+        off.mode = mode;
+        let a = render_store(&store, &on);
+        let b = render_store(&store, &off);
+        assert!(
+            bit_diffs(&a, &b).is_empty(),
+            "{mode:?}: skipping changed the image"
+        );
+        assert!(
+            a.data.iter().any(|&v| v > 0.0),
+            "{mode:?}: nothing rendered"
+        );
+    }
 }

@@ -262,19 +262,19 @@ macro_rules! packet_kernel {
                                 let e4 = iadd(iadd(li, li), iadd(li, li));
                                 let lut = k.lut;
                                 macro_rules! entry {
-                                    ($c:expr) => {{
-                                        // SAFETY: the table has LUT_SIZE + 1 entries of four f32
-                                        // (the caller's guarantee) and 0 ≤ li ≤ LUT_SIZE − 1, so
-                                        // word 4·li + 4 + c ≤ 4·LUT_SIZE + 3 is inside it.
-                                        let (a, b) = unsafe {
-                                            (
-                                                fgather(lut.add($c), e4),
-                                                fgather(lut.add(4 + $c), e4),
-                                            )
-                                        };
-                                        fadd(a, fmul(fsub(b, a), f))
-                                    }};
-                                }
+                                                    ($c:expr) => {{
+                                                        // SAFETY: the table has LUT_SIZE + 1 entries of four f32
+                                                        // (the caller's guarantee) and 0 ≤ li ≤ LUT_SIZE − 1, so
+                                                        // word 4·li + 4 + c ≤ 4·LUT_SIZE + 3 is inside it.
+                                                        let (a, b) = unsafe {
+                                                            (
+                                                                fgather(lut.add($c), e4),
+                                                                fgather(lut.add(4 + $c), e4),
+                                                            )
+                                                        };
+                                                        fadd(a, fmul(fsub(b, a), f))
+                                                    }};
+                                                }
                                 let t = fsub(one, va);
                                 let e0 = entry!(0);
                                 v0 = fblend(comp, v0, fadd(v0, fmul(t, entry!(1))));
