@@ -36,6 +36,7 @@ mod faulty;
 mod grid;
 mod header;
 pub mod input;
+mod output;
 pub mod pagecache;
 mod phantom;
 mod reader;
@@ -54,6 +55,7 @@ pub use header::{
     Header, IndexEntry, DATA_ALIGN, FLAG_CONSTANT, FORMAT_VERSION, HEADER_BYTES, INDEX_ENTRY_BYTES,
     MAGIC,
 };
+pub use output::{check_output, file_kind, OutputError, OutputProblem};
 pub use pagecache::CacheResidency;
 pub use phantom::Phantom;
 pub use reader::Store;

@@ -242,6 +242,8 @@ pub fn write_store_file(
         path: path.to_path_buf(),
         source: e,
     };
+    // The rename below would replace a device or FIFO named as the output.
+    crate::check_output(path, "store").map_err(|e| io_err(e.into_io()))?;
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -274,6 +276,7 @@ pub fn write_store_file(
             .set_permissions(fs::Permissions::from_mode(0o644))
             .map_err(io_err)?;
     }
+    crate::check_output(path, "store").map_err(|e| io_err(e.into_io()))?;
     tmp.persist(path).map_err(|e| io_err(e.error))?;
     if let Ok(d) = fs::File::open(&dir) {
         let _ = d.sync_all();
