@@ -21,4 +21,15 @@ pub enum RenderError {
     },
     #[error("{path}: PNG encoding failed: {what}")]
     Png { path: PathBuf, what: String },
+    /// An image's buffer could not be allocated.
+    #[error(
+        "image {width}x{height} ({channels} channels): cannot allocate {:.1} MiB",
+        *bytes as f64 / 1048576.0
+    )]
+    ImageMemory {
+        width: u32,
+        height: u32,
+        channels: usize,
+        bytes: u64,
+    },
 }

@@ -21,7 +21,36 @@ pub fn to_u8(x: f32) -> u8 {
     (x.clamp(0.0, 1.0) * 255.0).round() as u8
 }
 
+/// An empty buffer with room for `width · height · channels` elements of `T` (`elem` bytes
+/// each), or [`RenderError::ImageMemory`] (not an abort) when it cannot be allocated.
+fn try_buffer<T>(
+    width: u32,
+    height: u32,
+    channels: usize,
+    elem: usize,
+) -> Result<Vec<T>, RenderError> {
+    let count = (width as usize)
+        .checked_mul(height as usize)
+        .and_then(|n| n.checked_mul(channels));
+    let bytes = (width as u64)
+        .saturating_mul(height as u64)
+        .saturating_mul(channels as u64)
+        .saturating_mul(elem as u64);
+    let fail = || RenderError::ImageMemory {
+        width,
+        height,
+        channels,
+        bytes,
+    };
+    let count = count.ok_or_else(fail)?;
+    let mut v = Vec::new();
+    v.try_reserve_exact(count).map_err(|_| fail())?;
+    Ok(v)
+}
+
 impl Image {
+    /// A black image. Aborts if the memory cannot be allocated: use [`Image::try_new`] where
+    /// the size comes from a user.
     pub fn new(width: u32, height: u32, channels: usize) -> Image {
         Image {
             width,
@@ -31,13 +60,41 @@ impl Image {
         }
     }
 
+    /// A black image, or [`RenderError::ImageMemory`] when its `width · height · channels`
+    /// floats cannot be allocated.
+    pub fn try_new(width: u32, height: u32, channels: usize) -> Result<Image, RenderError> {
+        let mut data = try_buffer::<f32>(width, height, channels, 4)?;
+        data.resize(width as usize * height as usize * channels, 0.0);
+        Ok(Image {
+            width,
+            height,
+            channels,
+            data,
+        })
+    }
+
     /// 8-bit pixels as written to PNG: grey `round(255·C)`; colour un-premultiplied
     /// `round(255·C/A)` with alpha `round(255·A)` (so compositing over black restores C).
+    /// Aborts if the memory cannot be allocated; [`Image::try_to_8bit`] does not.
     pub fn to_8bit(&self) -> Vec<u8> {
-        if self.channels == 1 {
-            return self.data.iter().map(|&v| to_u8(v)).collect();
-        }
         let mut out = Vec::with_capacity(self.data.len());
+        self.push_8bit(&mut out);
+        out
+    }
+
+    /// [`Image::to_8bit`], or [`RenderError::ImageMemory`] when the pixels cannot be
+    /// allocated.
+    pub fn try_to_8bit(&self) -> Result<Vec<u8>, RenderError> {
+        let mut out = try_buffer::<u8>(self.width, self.height, self.channels, 1)?;
+        self.push_8bit(&mut out);
+        Ok(out)
+    }
+
+    fn push_8bit(&self, out: &mut Vec<u8>) {
+        if self.channels == 1 {
+            out.extend(self.data.iter().map(|&v| to_u8(v)));
+            return;
+        }
         for p in self.data.chunks_exact(4) {
             let a = p[3];
             for &c in &p[..3] {
@@ -45,14 +102,15 @@ impl Image {
             }
             out.push(to_u8(a));
         }
-        out
     }
 
-    /// Writes a PNG, atomically (temporary file, then rename).
+    /// Writes a PNG, atomically (temporary file, then rename). A `path` that exists and is not
+    /// a regular file (a device, a FIFO, a directory) is refused, not replaced.
     pub fn write_png(&self, path: &Path) -> Result<(), RenderError> {
-        let pixels = self.to_8bit();
+        check_output(path, "image")?;
+        let pixels = self.try_to_8bit()?;
         let (w, h, ch) = (self.width, self.height, self.channels);
-        atomic_write(path, |f| {
+        atomic_write(path, "image", |f| {
             let mut enc = png::Encoder::new(f, w, h);
             enc.set_color(if ch == 1 {
                 png::ColorType::Grayscale
@@ -66,8 +124,10 @@ impl Image {
         })
     }
 
-    /// Writes the float image as NumPy `.npy` (`<f4`, shape `(H, W)` or `(H, W, 4)`).
+    /// Writes the float image as NumPy `.npy` (`<f4`, shape `(H, W)` or `(H, W, 4)`),
+    /// atomically; like [`Image::write_png`], refuses a `path` that is not a regular file.
     pub fn write_npy(&self, path: &Path) -> Result<(), RenderError> {
+        check_output(path, ".npy image")?;
         let shape = if self.channels == 1 {
             format!("({}, {})", self.height, self.width)
         } else {
@@ -80,7 +140,7 @@ impl Image {
         }
         header.push('\n');
         let data = &self.data;
-        atomic_write(path, |f| {
+        atomic_write(path, ".npy image", |f| {
             f.write_all(b"\x93NUMPY\x01\x00")?;
             f.write_all(&(header.len() as u16).to_le_bytes())?;
             f.write_all(header.as_bytes())?;
@@ -92,9 +152,19 @@ impl Image {
     }
 }
 
-/// Writes through `body` to a temporary file beside `path`, then renames it over `path`.
+/// `path` can take the output `what` (see [`brickcast_store::check_output`]).
+fn check_output(path: &Path, what: &str) -> Result<(), RenderError> {
+    brickcast_store::check_output(path, what).map_err(|e| RenderError::Output {
+        path: path.to_path_buf(),
+        source: e.into_io(),
+    })
+}
+
+/// Writes through `body` to a temporary file beside `path`, then renames it over `path` (after
+/// checking again that `path` is not a special file: it may have become one meanwhile).
 fn atomic_write(
     path: &Path,
+    what: &str,
     body: impl FnOnce(&mut BufWriter<&fs::File>) -> io::Result<()>,
 ) -> Result<(), RenderError> {
     let err = |e: io::Error| RenderError::Output {
@@ -126,6 +196,55 @@ fn atomic_write(
             .set_permissions(fs::Permissions::from_mode(0o644))
             .map_err(err)?;
     }
+    check_output(path, what)?;
     tmp.persist(path).map_err(|e| err(e.error))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn try_new_refuses_an_image_too_large_to_allocate() {
+        let e = Image::try_new(u32::MAX, u32::MAX, 4).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                RenderError::ImageMemory {
+                    width: u32::MAX,
+                    channels: 4,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("cannot allocate"), "{e}");
+        let img = Image::try_new(3, 2, 4).unwrap();
+        assert_eq!(img, Image::new(3, 2, 4));
+    }
+
+    #[test]
+    fn try_to_8bit_matches_to_8bit() {
+        let mut img = Image::new(2, 1, 4);
+        img.data = vec![0.25, 0.5, 0.0, 0.5, 0.3, 0.3, 0.3, 0.0];
+        assert_eq!(img.try_to_8bit().unwrap(), img.to_8bit());
+        assert_eq!(img.to_8bit(), vec![128, 255, 0, 128, 0, 0, 0, 0]);
+        let mut grey = Image::new(3, 1, 1);
+        grey.data = vec![0.0, 0.5, 2.0];
+        assert_eq!(grey.try_to_8bit().unwrap(), vec![0, 128, 255]);
+    }
+
+    #[test]
+    fn writing_over_a_device_is_refused_and_leaves_it_alone() {
+        let img = Image::new(2, 2, 1);
+        for e in [
+            img.write_png(Path::new("/dev/null")).unwrap_err(),
+            img.write_npy(Path::new("/dev/null")).unwrap_err(),
+        ] {
+            assert!(e.to_string().contains("character device"), "{e}");
+        }
+        let meta = fs::metadata("/dev/null").unwrap();
+        assert!(!meta.is_file(), "/dev/null became a regular file");
+    }
 }

@@ -67,4 +67,6 @@ pub use resident::{
     BrickSet, RenderCounters, Skipping, TILE,
 };
 pub use shader::{corrected_opacity, Lighting, Lut, Shade, Shader, Shading, LUT_SIZE};
-pub use transfer::{Compositing, ControlPoint, TransferFunction, ValueRange, NAMED_MAPS};
+pub use transfer::{
+    Compositing, ControlPoint, TransferFunction, ValueRange, MAX_TF_FILE_BYTES, NAMED_MAPS,
+};

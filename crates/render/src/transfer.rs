@@ -5,6 +5,7 @@
 //! colour (or grey) g(s), and the opacity is corrected for the sample distance:
 //! `α' = 1 − (1 − α)^(Δ / min spacing)`.
 
+use std::io::Read;
 use std::path::Path;
 
 use crate::error::RenderError;
@@ -30,6 +31,10 @@ pub enum TransferFunction {
         grey: bool,
     },
 }
+
+/// The largest transfer-function file [`TransferFunction::from_file`] reads: 1 MiB (tens of
+/// thousands of control points; the kernel tabulates any function at 4097 points anyway).
+pub const MAX_TF_FILE_BYTES: u64 = 1 << 20;
 
 /// Names accepted by [`TransferFunction::named`].
 pub const NAMED_MAPS: [&str; 6] = ["linear", "grey", "hot", "bone", "viridis", "coolwarm"];
@@ -106,16 +111,40 @@ impl TransferFunction {
     }
 
     /// Reads a transfer-function file (format in `docs/rendering.md`): returns the function and
-    /// the range its `range` line gives, if any.
+    /// the range its `range` line gives, if any. The file must be a regular file (a FIFO or a
+    /// device is refused before it is opened, so reading never blocks or runs on without end)
+    /// of at most [`MAX_TF_FILE_BYTES`].
     pub fn from_file(path: &Path) -> Result<(TransferFunction, Option<[f64; 2]>), RenderError> {
-        let text = std::fs::read_to_string(path).map_err(|e| RenderError::TransferFile {
-            path: path.to_path_buf(),
-            what: e.to_string(),
-        })?;
-        Self::parse(&text).map_err(|what| RenderError::TransferFile {
+        let fail = |what: String| RenderError::TransferFile {
             path: path.to_path_buf(),
             what,
-        })
+        };
+        let regular = |m: &std::fs::Metadata| {
+            if m.is_file() {
+                Ok(())
+            } else {
+                Err(fail(format!(
+                    "it is {}, not a regular file",
+                    brickcast_store::file_kind(&m.file_type())
+                )))
+            }
+        };
+        regular(&std::fs::metadata(path).map_err(|e| fail(e.to_string()))?)?;
+        let file = std::fs::File::open(path).map_err(|e| fail(e.to_string()))?;
+        // It may have been replaced between the two looks; check what was opened.
+        regular(&file.metadata().map_err(|e| fail(e.to_string()))?)?;
+        let mut bytes = Vec::new();
+        file.take(MAX_TF_FILE_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(|e| fail(e.to_string()))?;
+        if bytes.len() as u64 > MAX_TF_FILE_BYTES {
+            return Err(fail(format!(
+                "larger than {} KiB, the most a transfer function file may hold",
+                MAX_TF_FILE_BYTES / 1024
+            )));
+        }
+        let text = String::from_utf8(bytes).map_err(|_| fail("not UTF-8 text".into()))?;
+        Self::parse(&text).map_err(fail)
     }
 
     /// Parses the text of a transfer-function file.
@@ -258,5 +287,58 @@ impl ValueRange {
             return 0.0;
         }
         ((v - self.lo) / (self.hi - self.lo)).clamp(0.0, 1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn file_error(path: &Path) -> String {
+        match TransferFunction::from_file(path) {
+            Err(e @ RenderError::TransferFile { .. }) => e.to_string(),
+            other => panic!(
+                "{}: expected a transfer-file error, got {other:?}",
+                path.display()
+            ),
+        }
+    }
+
+    #[test]
+    fn a_file_at_the_cap_is_read_and_one_byte_more_is_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("big.tf");
+        let mut text = String::from("0 0\n1 1\n");
+        text.push_str(&"#".repeat(MAX_TF_FILE_BYTES as usize - text.len()));
+        std::fs::write(&p, &text).unwrap();
+        let (tf, range) = TransferFunction::from_file(&p).unwrap();
+        assert!(tf.is_grey() && range.is_none());
+        text.push('#');
+        std::fs::write(&p, &text).unwrap();
+        let e = file_error(&p);
+        assert!(e.contains("larger than 1024 KiB"), "{e}");
+    }
+
+    #[test]
+    fn devices_and_directories_are_refused_without_reading() {
+        for (p, kind) in [("/dev/zero", "a character device"), ("/", "a directory")] {
+            let e = file_error(Path::new(p));
+            assert!(e.contains(kind) && e.contains("not a regular file"), "{e}");
+        }
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_fifo_is_refused_without_blocking() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("map.tf");
+        let st = std::process::Command::new("mkfifo")
+            .arg(&p)
+            .status()
+            .unwrap();
+        assert!(st.success(), "mkfifo failed");
+        // Opening a FIFO without a writer would block: the check must come first.
+        let e = file_error(&p);
+        assert!(e.contains("a FIFO"), "{e}");
     }
 }
