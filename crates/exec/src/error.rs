@@ -19,6 +19,9 @@ pub enum ExecError {
         path.display()
     )]
     ShadingHalo { path: std::path::PathBuf, halo: u32 },
+    /// The image would need more memory than `MAX_IMAGE_MEMORY` allows.
+    #[error("{0}")]
+    ImageMemory(crate::options::ImageMemory),
     #[error("could not start {threads} render threads: {what}")]
     Threads { threads: usize, what: String },
     #[error("interrupted")]

@@ -121,6 +121,10 @@ pub fn render_cancellable<S: Storage>(
     cancel: &AtomicBool,
 ) -> Result<(Image, RenderStats), ExecError> {
     opts.check_store(store)?;
+    // The camera's own checks first (e.g. the largest image side), then the image's memory.
+    let h = store.header();
+    opts.camera.view(h.dims, h.spacing)?;
+    opts.check_image_memory()?;
     let pool = thread_pool(opts.thread_count())?;
     pool.install(|| match opts.mode {
         Mode::Conventional => conventional::render(store, opts, started, cancel),

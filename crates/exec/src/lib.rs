@@ -47,7 +47,10 @@ pub use error::ExecError;
 pub use job::{
     is_volume_input, open_any, open_with, render, render_cancellable, AnyStore, IoOptions,
 };
-pub use options::{Mode, RenderOptions, DEFAULT_READERS, MIN_SHADING_HALO};
+pub use options::{
+    ImageMemory, Mode, RenderOptions, DEFAULT_READERS, MAX_IMAGE_MEMORY, MIN_SHADING_HALO,
+    OUTPUT_BYTES_PER_SAMPLE, RAY_STATE_BYTES,
+};
 pub use order::{prefetch_order, PrefetchOrder};
 pub use overlapped::{human_bytes, minimum_budget, ray_groups};
 pub use stats::RenderStats;

@@ -90,6 +90,63 @@ pub const MIN_SHADING_HALO: u32 = 2;
 /// Reader threads used when none are given: enough to keep a few reads in flight.
 pub const DEFAULT_READERS: usize = 4;
 
+/// The most memory a render may need for its image (`docs/rendering.md` § Limits): the float
+/// image, its 8-bit pixels and PNG encoding, and the per-ray state of the data- and
+/// program-driven modes, as [`RenderOptions::image_memory`] estimates them. Larger requests
+/// are refused before anything is allocated ([`ExecError::ImageMemory`]).
+pub const MAX_IMAGE_MEMORY: u64 = 8 << 30;
+
+/// Bytes the data- and program-driven modes keep per ray of the ray group being rendered: the
+/// ray's slot (pixel, ray, state and next brick, 80–88 bytes) and its entries in a brick queue
+/// and the work list.
+pub const RAY_STATE_BYTES: u64 = 96;
+
+/// Bytes per image sample (pixel × channel) that writing the PNG needs besides the float
+/// image: the 8-bit pixels and the encoder's filtered and compressed rows (measured: 3–4).
+pub const OUTPUT_BYTES_PER_SAMPLE: u64 = 4;
+
+/// Bytes per pixel of the ray-group pixel lists of the data- and program-driven modes.
+const GROUP_LIST_BYTES: u64 = 4;
+
+/// A render whose image would need more than [`MAX_IMAGE_MEMORY`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ImageMemory {
+    pub width: u32,
+    pub height: u32,
+    pub mode: Mode,
+    /// `--group`: the image is split into `group × group` ray groups.
+    pub group: u32,
+    /// The estimate, in bytes.
+    pub needed: u64,
+    pub limit: u64,
+}
+
+impl std::fmt::Display for ImageMemory {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let human = crate::overlapped::human_bytes;
+        write!(
+            f,
+            "image {}x{} would need about {} ({} mode",
+            self.width,
+            self.height,
+            human(self.needed),
+            self.mode.name()
+        )?;
+        if self.mode != Mode::Conventional {
+            write!(f, ", {0}x{0} ray groups", self.group)?;
+        }
+        write!(
+            f,
+            "), above the limit of {} (docs/rendering.md § Limits); render a smaller image",
+            human(self.limit)
+        )?;
+        if self.mode != Mode::Conventional {
+            f.write_str(" or split its rays into more groups (--group)")?;
+        }
+        Ok(())
+    }
+}
+
 impl Default for RenderOptions {
     fn default() -> Self {
         RenderOptions {
@@ -169,6 +226,50 @@ impl RenderOptions {
             .collect()
     }
 
+    /// Channels of the image: 4 (RGBA) for emission–absorption with a coloured transfer
+    /// function, else 1 (grey), as the shader decides.
+    pub fn channels(&self) -> usize {
+        if self.compositing == Compositing::EmissionAbsorption && !self.transfer.is_grey() {
+            4
+        } else {
+            1
+        }
+    }
+
+    /// An upper estimate, in bytes, of the memory the image of this request needs: the float
+    /// image (4 bytes per sample), writing it as PNG ([`OUTPUT_BYTES_PER_SAMPLE`]), and in the
+    /// data- and program-driven modes the ray-group pixel lists (4 bytes per pixel) plus
+    /// [`RAY_STATE_BYTES`] per ray of the largest ray group. Bricks are not included: they are
+    /// bounded by [`RenderOptions::memory`].
+    pub fn image_memory(&self) -> u64 {
+        let (w, h) = (self.camera.width as u128, self.camera.height as u128);
+        let samples = w * h * self.channels() as u128;
+        let mut bytes = samples * (4 + OUTPUT_BYTES_PER_SAMPLE as u128);
+        if self.mode != Mode::Conventional {
+            let n = self.group.max(1) as u128;
+            let (gx, gy) = (n.min(w).max(1), n.min(h).max(1));
+            let largest = w.div_ceil(gx) * h.div_ceil(gy);
+            bytes += w * h * GROUP_LIST_BYTES as u128 + largest * RAY_STATE_BYTES as u128;
+        }
+        u64::try_from(bytes).unwrap_or(u64::MAX)
+    }
+
+    /// Refuses a request whose [`RenderOptions::image_memory`] exceeds [`MAX_IMAGE_MEMORY`].
+    pub fn check_image_memory(&self) -> Result<(), ExecError> {
+        let needed = self.image_memory();
+        if needed > MAX_IMAGE_MEMORY {
+            return Err(ExecError::ImageMemory(ImageMemory {
+                width: self.camera.width,
+                height: self.camera.height,
+                mode: self.mode,
+                group: self.group.max(1),
+                needed,
+                limit: MAX_IMAGE_MEMORY,
+            }));
+        }
+        Ok(())
+    }
+
     /// Threads to use: `threads`, or every available core for 0.
     pub fn thread_count(&self) -> usize {
         if self.threads > 0 {
@@ -176,5 +277,68 @@ impl RenderOptions {
         } else {
             std::thread::available_parallelism().map_or(1, |n| n.get())
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts(w: u32, h: u32, mode: Mode, group: u32, tf: &str) -> RenderOptions {
+        let mut o = RenderOptions {
+            mode,
+            group,
+            transfer: TransferFunction::named(tf).unwrap(),
+            ..RenderOptions::default()
+        };
+        o.camera.width = w;
+        o.camera.height = h;
+        o
+    }
+
+    #[test]
+    fn the_estimate_counts_image_output_and_per_ray_state() {
+        let o = opts(512, 512, Mode::Data, 1, "linear");
+        assert_eq!(o.channels(), 1);
+        assert_eq!(o.image_memory(), 512 * 512 * (4 + 4 + 4 + 96));
+        let o = opts(512, 512, Mode::Conventional, 1, "viridis");
+        assert_eq!(o.channels(), 4);
+        assert_eq!(o.image_memory(), 512 * 512 * 4 * 8);
+        // A 2×2 split of 5×3 pixels: the largest group is 3×2 rays.
+        let o = opts(5, 3, Mode::Program, 2, "linear");
+        assert_eq!(o.image_memory(), 15 * (8 + 4) + 6 * 96);
+        // MIP is grey whatever the map.
+        let mut o = opts(4, 4, Mode::Conventional, 1, "viridis");
+        o.compositing = Compositing::Mip;
+        assert_eq!(o.channels(), 1);
+    }
+
+    #[test]
+    fn huge_images_are_refused_unless_groups_bound_the_ray_state() {
+        let e = opts(20000, 20000, Mode::Data, 1, "linear")
+            .check_image_memory()
+            .unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.starts_with(
+                "image 20000x20000 would need about 40.3GiB (data mode, 1x1 ray groups)"
+            ) && msg.contains("limit of 8.0GiB")
+                && msg.contains("--group"),
+            "{msg}"
+        );
+        opts(20000, 20000, Mode::Data, 8, "linear")
+            .check_image_memory()
+            .unwrap();
+        opts(20000, 20000, Mode::Conventional, 1, "linear")
+            .check_image_memory()
+            .unwrap();
+        let e = opts(20000, 20000, Mode::Conventional, 1, "hot")
+            .check_image_memory()
+            .unwrap_err();
+        assert!(!e.to_string().contains("--group"), "{e}");
+        // The largest image the camera allows does not overflow the estimate.
+        let o = opts(32768, 32768, Mode::Program, 1, "bone");
+        assert!(o.image_memory() > MAX_IMAGE_MEMORY);
+        assert!(opts(u32::MAX, u32::MAX, Mode::Data, 1, "hot").image_memory() == u64::MAX);
     }
 }

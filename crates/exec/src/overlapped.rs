@@ -126,7 +126,7 @@ impl<'a, S: Storage> Plan<'a, S> {
             &mut SchedulerTimes,
         ) -> Result<(), ExecError>,
     ) -> Result<(Image, RenderStats), ExecError> {
-        let mut image = Image::new(self.view.width, self.view.height, self.shader.channels());
+        let mut image = Image::try_new(self.view.width, self.view.height, self.shader.channels())?;
         let mut times = SchedulerTimes::default();
         let (result, fetch) = with_readers(self.store, &self.cfg, cancel, |h, rx| {
             scheduler(h, rx, &mut image, &mut times)
