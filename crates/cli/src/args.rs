@@ -1,7 +1,17 @@
-//! Command-line syntax.
+//! Command-line syntax: the options, and the typed values clap parses them into. Every value
+//! parser's error says what is wrong in brickcast's own words, without the option or the value
+//! (`main` prefixes both, so that a bad option is one line: `--size `0x9`: `0` is not a
+//! positive integer`).
 
+use std::num::IntErrorKind;
 use std::path::PathBuf;
+use std::str::FromStr;
+use std::time::Duration;
 
+use brickcast_exec::{Mode, PrefetchOrder};
+use brickcast_render::{Lighting, Shading, Simd, ValueRange};
+use brickcast_store::input::ByteOrder;
+use brickcast_store::VoxelType;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Parser, Debug)]
@@ -37,20 +47,20 @@ pub enum Command {
     Bench(BenchCommand),
 }
 
-#[derive(Args, Debug, Clone, Default)]
+#[derive(Args, Debug, Clone)]
 pub struct RawArgs {
     /// Dimensions of a headerless raw input.
-    #[arg(long, value_name = "X,Y,Z")]
-    pub dims: Option<String>,
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub dims: Option<Dims>,
     /// Voxel type of a headerless raw input.
     #[arg(long, value_name = "u8|u16|i16|f32")]
-    pub dtype: Option<String>,
+    pub dtype: Option<VoxelType>,
     /// Voxel spacing of a headerless raw input (default 1,1,1).
-    #[arg(long, value_name = "SX,SY,SZ")]
-    pub spacing: Option<String>,
+    #[arg(long, value_name = "SX,SY,SZ", allow_hyphen_values = true)]
+    pub spacing: Option<Spacing>,
     /// Byte order of a headerless raw input.
     #[arg(long, value_name = "little|big", default_value = "little")]
-    pub byte_order: String,
+    pub byte_order: ByteOrder,
 }
 
 #[derive(Args, Debug)]
@@ -61,10 +71,10 @@ pub struct ConvertArgs {
     #[arg(short, long)]
     pub output: PathBuf,
     /// Brick size K (core voxels per axis, 4..=256).
-    #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK)]
+    #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK, value_parser = whole_u32, allow_hyphen_values = true)]
     pub brick: u32,
     /// Halo width in voxels (1..=4).
-    #[arg(long, default_value_t = brickcast_store::DEFAULT_HALO)]
+    #[arg(long, default_value_t = brickcast_store::DEFAULT_HALO, value_parser = whole_u32, allow_hyphen_values = true)]
     pub halo: u32,
     #[command(flatten)]
     pub raw: RawArgs,
@@ -95,7 +105,7 @@ pub struct ViewArgs {
         allow_hyphen_values = true,
         value_name = "X,Y,Z"
     )]
-    pub view: String,
+    pub view: Vector,
     /// Up hint.
     #[arg(
         long,
@@ -103,37 +113,52 @@ pub struct ViewArgs {
         allow_hyphen_values = true,
         value_name = "X,Y,Z"
     )]
-    pub up: String,
+    pub up: Vector,
     /// Image size.
-    #[arg(long, default_value = "512x512", value_name = "WxH")]
-    pub size: String,
+    #[arg(
+        long,
+        default_value = "512x512",
+        allow_hyphen_values = true,
+        value_name = "WxH"
+    )]
+    pub size: Size,
     /// Sample distance as a multiple of the smallest voxel spacing.
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    #[arg(long, default_value = "1", allow_hyphen_values = true, value_parser = step)]
     pub step: f64,
     /// Perspective camera with this field of view in degrees (default: orthographic).
-    #[arg(long, value_name = "FOV_DEGREES", allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "FOV_DEGREES",
+        allow_hyphen_values = true,
+        value_parser = field_of_view
+    )]
     pub perspective: Option<f64>,
     /// Transfer function: linear, grey, hot, bone, viridis, coolwarm, or a file.
     #[arg(long, default_value = "linear", value_name = "NAME|FILE")]
     pub tf: String,
     /// Value range mapped to [0,1] (default: [min(0, vmin), vmax]).
     #[arg(long, allow_hyphen_values = true, value_name = "LO,HI")]
-    pub tf_range: Option<String>,
+    pub tf_range: Option<TfRange>,
     /// Compositing.
     #[arg(long, value_enum, default_value_t = CompositingArg::Ea)]
     pub compositing: CompositingArg,
     /// Ray-marching kernel: auto (the widest SIMD this CPU has), scalar, avx2 (8 rays per
     /// packet) or avx512 (16). Images are bit-identical whichever runs.
-    #[arg(long, default_value = "auto", value_name = "auto|scalar|avx2|avx512")]
-    pub kernel: String,
+    #[arg(
+        long,
+        default_value = "auto",
+        value_name = "auto|scalar|avx2|avx512",
+        value_parser = kernel
+    )]
+    pub kernel: Simd,
     /// Gradient shading: Blinn–Phong with a headlight (emission–absorption only; a store
     /// needs a halo of at least 2: `brickcast convert --halo 2`).
     #[arg(long)]
     pub shading: bool,
     /// Shading coefficients with --shading: ambient, diffuse, specular, shininess [default:
     /// 0.3,0.7,0.3,32].
-    #[arg(long, value_name = "KA,KD,KS,SHININESS")]
-    pub shading_params: Option<String>,
+    #[arg(long, value_name = "KA,KD,KS,SHININESS", allow_hyphen_values = true)]
+    pub shading_params: Option<ShadingParams>,
 }
 
 #[derive(Args, Debug)]
@@ -146,23 +171,23 @@ pub struct RenderArgs {
     #[command(flatten)]
     pub view: ViewArgs,
     /// Render threads (default: every core).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = threads, allow_hyphen_values = true)]
     pub threads: usize,
     /// Execution mode: data (data-driven, overlapped I/O), program (program-driven), or
     /// conventional (load everything, then render).
     #[arg(long, default_value = "data")]
-    pub mode: String,
+    pub mode: Mode,
     /// Prefetch order of the data and program modes: front-to-back or rays.
     #[arg(long, default_value = "front-to-back")]
-    pub prefetch: String,
+    pub prefetch: PrefetchOrder,
     /// Split the image into N×N ray groups rendered one after another.
-    #[arg(long, default_value_t = 1, value_name = "N")]
+    #[arg(long, default_value_t = 1, value_name = "N", value_parser = groups, allow_hyphen_values = true)]
     pub group: u32,
     /// Memory budget for bricks, e.g. 64MiB or 1GiB (default: unbounded).
-    #[arg(long, value_name = "SIZE")]
-    pub memory: Option<String>,
+    #[arg(long, value_name = "SIZE", allow_hyphen_values = true)]
+    pub memory: Option<Bytes>,
     /// Prefetcher reader threads.
-    #[arg(long, default_value_t = brickcast_exec::DEFAULT_READERS)]
+    #[arg(long, default_value_t = brickcast_exec::DEFAULT_READERS, value_parser = readers, allow_hyphen_values = true)]
     pub readers: usize,
     /// No skipping at all: neither fully transparent bricks nor occluded ones (skipping is
     /// exact; this is for comparisons).
@@ -177,14 +202,15 @@ pub struct RenderArgs {
     /// Print a table of timings and counts.
     #[arg(long)]
     pub stats: bool,
-    /// Write the stats as one flat JSON object.
+    /// Write the stats as one flat JSON object. Written straight into FILE (not replaced), so
+    /// it may be /dev/stdout or a FIFO.
     #[arg(long, value_name = "FILE")]
     pub stats_json: Option<PathBuf>,
     /// Also write the float image as NumPy .npy.
     #[arg(long, value_name = "FILE")]
     pub out_npy: Option<PathBuf>,
     /// Brick size when bricking a volume file in memory.
-    #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK)]
+    #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK, value_parser = whole_u32, allow_hyphen_values = true)]
     pub brick: u32,
     #[command(flatten)]
     pub raw: RawArgs,
@@ -200,23 +226,23 @@ pub struct IoArgs {
     #[arg(long)]
     pub direct: bool,
     /// Emulate a slower device: at most this many bytes per second (e.g. 100MB).
-    #[arg(long, value_name = "BYTES_PER_SECOND")]
-    pub io_throttle: Option<String>,
+    #[arg(long, value_name = "BYTES_PER_SECOND", allow_hyphen_values = true)]
+    pub io_throttle: Option<Bytes>,
     /// Emulate network storage: add this latency to every read (e.g. 2ms).
-    #[arg(long, value_name = "DURATION")]
-    pub io_latency: Option<String>,
+    #[arg(long, value_name = "DURATION", allow_hyphen_values = true)]
+    pub io_latency: Option<Latency>,
 }
 
 #[derive(Args, Debug)]
 pub struct DemoArgs {
-    /// Phantom size (voxels per axis).
-    #[arg(long, default_value_t = 256)]
+    /// Phantom size (voxels per axis, 8..=1024).
+    #[arg(long, default_value_t = 256, value_parser = whole_u64, allow_hyphen_values = true)]
     pub size: u64,
     /// Directory for the store and image (default: <temp>/brickcast-demo).
     #[arg(long)]
     pub dir: Option<PathBuf>,
     /// Render threads (default: every core).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = threads, allow_hyphen_values = true)]
     pub threads: usize,
 }
 
@@ -226,16 +252,21 @@ pub struct GenerateArgs {
     #[arg(short, long)]
     pub output: PathBuf,
     /// Volume size.
-    #[arg(long, default_value = "256,256,256", value_name = "X,Y,Z")]
-    pub dims: String,
+    #[arg(
+        long,
+        default_value = "256,256,256",
+        value_name = "X,Y,Z",
+        allow_hyphen_values = true
+    )]
+    pub dims: Dims,
     /// Voxel type.
-    #[arg(long, default_value = "u8")]
-    pub dtype: String,
+    #[arg(long, default_value = "u8", value_name = "u8|u16|i16|f32")]
+    pub dtype: VoxelType,
     /// Brick size K.
-    #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK)]
+    #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK, value_parser = whole_u32, allow_hyphen_values = true)]
     pub brick: u32,
     /// Noise seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = whole_u64, allow_hyphen_values = true)]
     pub seed: u64,
 }
 
@@ -311,4 +342,465 @@ pub struct BenchKernelArgs {
     /// Write the rows as JSON.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+}
+
+// ---- typed values -------------------------------------------------------------------------
+
+/// User text as a message quotes it: at most 40 characters, so that every message stays one
+/// short line whatever was typed.
+pub fn clip(s: &str) -> String {
+    const MAX: usize = 40;
+    if s.chars().count() <= MAX {
+        s.to_string()
+    } else {
+        let head: String = s.chars().take(MAX - 1).collect();
+        format!("{head}…")
+    }
+}
+
+/// Most threads a command may ask for (render threads, readers).
+pub const MAX_THREADS: usize = 1024;
+
+/// A whole number of at most `max`.
+fn whole(t: &str, max: u64) -> Result<u64, String> {
+    let t = t.trim();
+    let v = t.parse::<u64>().map_err(|e| match e.kind() {
+        IntErrorKind::Empty => "a number is missing".to_string(),
+        IntErrorKind::PosOverflow => format!("`{}` is too large (at most {max})", clip(t)),
+        _ if t.starts_with('-') => "must not be negative".to_string(),
+        _ => format!("`{}` is not a whole number", clip(t)),
+    })?;
+    if v > max {
+        return Err(format!("`{}` is too large (at most {max})", clip(t)));
+    }
+    Ok(v)
+}
+
+/// A whole number that fits a `u32`.
+pub fn whole_u32(t: &str) -> Result<u32, String> {
+    whole(t, u32::MAX as u64).map(|v| v as u32)
+}
+
+/// A whole number that fits a `u64`.
+pub fn whole_u64(t: &str) -> Result<u64, String> {
+    whole(t, u64::MAX)
+}
+
+/// A positive whole number of at most `max`.
+fn positive(t: &str, max: u64) -> Result<u64, String> {
+    match whole(t, max) {
+        Ok(0) => Err(format!("`{}` is not a positive integer", clip(t.trim()))),
+        Err(e) if !e.contains("too large") && !e.contains("missing") => {
+            Err(format!("`{}` is not a positive integer", clip(t.trim())))
+        }
+        r => r,
+    }
+}
+
+/// `--threads`: 0 (every core) to [`MAX_THREADS`].
+pub fn threads(t: &str) -> Result<usize, String> {
+    let v = whole(t, u64::MAX)?;
+    if v > MAX_THREADS as u64 {
+        return Err(format!("at most {MAX_THREADS} (0 uses every core)"));
+    }
+    Ok(v as usize)
+}
+
+/// `--readers`: 1 to [`MAX_THREADS`].
+pub fn readers(t: &str) -> Result<usize, String> {
+    match whole(t, u64::MAX)? {
+        v @ 1..=1024 => Ok(v as usize),
+        _ => Err(format!("must be between 1 and {MAX_THREADS}")),
+    }
+}
+
+/// `--group`: at least 1.
+pub fn groups(t: &str) -> Result<u32, String> {
+    match whole_u32(t)? {
+        0 => Err("must be at least 1 (1 renders the image as one group)".into()),
+        v => Ok(v),
+    }
+}
+
+/// `N` comma-separated finite numbers.
+fn numbers<const N: usize>(s: &str) -> Result<[f64; N], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != N {
+        return Err(format!("expected {N} comma-separated numbers"));
+    }
+    let mut out = [0.0; N];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("`{}` is not a finite number", clip(p)))?;
+    }
+    Ok(out)
+}
+
+/// `WxH` (`x` or `X`), both positive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Size {
+    pub width: u32,
+    pub height: u32,
+}
+
+impl FromStr for Size {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Size, String> {
+        let (w, h) = s
+            .split_once(['x', 'X'])
+            .ok_or("expected WxH, e.g. 512x512")?;
+        let side = |v: &str| positive(v, u32::MAX as u64).map(|v| v as u32);
+        Ok(Size {
+            width: side(w)?,
+            height: side(h)?,
+        })
+    }
+}
+
+/// `X,Y,Z` of finite numbers (a direction).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Vector(pub [f64; 3]);
+
+impl FromStr for Vector {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Vector, String> {
+        numbers::<3>(s).map(Vector)
+    }
+}
+
+/// `SX,SY,SZ` voxel spacing: finite and positive.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Spacing(pub [f64; 3]);
+
+impl FromStr for Spacing {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Spacing, String> {
+        let v = numbers::<3>(s)?;
+        if v.iter().any(|x| *x <= 0.0) {
+            return Err("every spacing must be positive".into());
+        }
+        Ok(Spacing(v))
+    }
+}
+
+/// `X,Y,Z` volume dimensions: positive integers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Dims(pub [u64; 3]);
+
+impl FromStr for Dims {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Dims, String> {
+        let parts: Vec<&str> = s.split(',').collect();
+        if parts.len() != 3 {
+            return Err("expected X,Y,Z, e.g. 256,256,113".into());
+        }
+        let mut out = [0u64; 3];
+        for (o, p) in out.iter_mut().zip(&parts) {
+            *o = positive(p, u64::MAX)?;
+        }
+        Ok(Dims(out))
+    }
+}
+
+/// `LO,HI`: finite, LO below HI.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TfRange(pub ValueRange);
+
+impl FromStr for TfRange {
+    type Err = String;
+    fn from_str(s: &str) -> Result<TfRange, String> {
+        let [lo, hi] = numbers::<2>(s)?;
+        if hi <= lo {
+            return Err("LO must be below HI".into());
+        }
+        Ok(TfRange(ValueRange { lo, hi }))
+    }
+}
+
+/// `KA,KD,KS,SHININESS`: coefficients finite and non-negative, shininess positive.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadingParams(pub Shading);
+
+impl FromStr for ShadingParams {
+    type Err = String;
+    fn from_str(s: &str) -> Result<ShadingParams, String> {
+        let [ka, kd, ks, shininess] = numbers::<4>(s)?;
+        if [ka, kd, ks].iter().any(|k| *k < 0.0) {
+            return Err("the coefficients KA, KD and KS must be non-negative".into());
+        }
+        if shininess <= 0.0 {
+            return Err("the shininess must be positive".into());
+        }
+        let p = Shading {
+            ka,
+            kd,
+            ks,
+            shininess,
+        };
+        // Whatever else the library requires of the coefficients.
+        Lighting::new(&p, [1.0; 3]).map_err(|e| e.to_string())?;
+        Ok(ShadingParams(p))
+    }
+}
+
+/// A byte count: `4096`, `64KiB`, `1.5GiB`, `100MB` (units B, K/KB, KiB, M/MB, MiB, G/GB, GiB,
+/// T/TB, TiB, case-insensitive); at least one byte and at most `u64::MAX`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Bytes(pub u64);
+
+impl FromStr for Bytes {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Bytes, String> {
+        let t = s.trim();
+        let split = t
+            .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .unwrap_or(t.len());
+        let (num, unit) = t.split_at(split);
+        let mult: u64 = match unit.trim().to_ascii_lowercase().as_str() {
+            "" | "b" => 1,
+            "k" | "kb" => 1_000,
+            "kib" => 1 << 10,
+            "m" | "mb" => 1_000_000,
+            "mib" => 1 << 20,
+            "g" | "gb" => 1_000_000_000,
+            "gib" => 1 << 30,
+            "t" | "tb" => 1_000_000_000_000,
+            "tib" => 1 << 40,
+            _ if num.is_empty() => {
+                return Err("expected a size such as 64MiB, 1GiB or 100MB".into())
+            }
+            u => {
+                return Err(format!(
+                    "unknown unit `{}` (use B, KB, KiB, MB, MiB, GB, GiB, TB or TiB)",
+                    clip(u)
+                ))
+            }
+        };
+        let too_large = || format!("too large (at most {} bytes)", u64::MAX);
+        let bytes = if num.contains('.') {
+            let v: f64 = num
+                .parse()
+                .map_err(|_| "expected a size such as 64MiB, 1GiB or 100MB".to_string())?;
+            let b = (v * mult as f64).floor();
+            // 2^64 is the first value that does not fit.
+            if b >= 18446744073709551616.0 {
+                return Err(too_large());
+            }
+            b as u64
+        } else {
+            let v = num.parse::<u64>().map_err(|e| match e.kind() {
+                IntErrorKind::PosOverflow => too_large(),
+                _ => "expected a size such as 64MiB, 1GiB or 100MB".to_string(),
+            })?;
+            v.checked_mul(mult).ok_or_else(too_large)?
+        };
+        if bytes == 0 {
+            return Err("must be at least one byte".into());
+        }
+        Ok(Bytes(bytes))
+    }
+}
+
+/// A duration: `2ms`, `500us` (or `µs`), `100ns`, `0.01s`, `1.5` (seconds); non-negative and
+/// representable as a `Duration`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Latency(pub Duration);
+
+impl FromStr for Latency {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Latency, String> {
+        let t = s.trim();
+        if t.starts_with('-') {
+            return Err("must not be negative".into());
+        }
+        let split = t
+            .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .unwrap_or(t.len());
+        let (num, unit) = t.split_at(split);
+        let v: f64 = num
+            .parse()
+            .map_err(|_| "expected a duration such as 2ms, 500us or 0.01s".to_string())?;
+        let secs = match unit.trim() {
+            "" | "s" => v,
+            "ms" => v * 1e-3,
+            "us" | "µs" => v * 1e-6,
+            "ns" => v * 1e-9,
+            u => return Err(format!("unknown unit `{}` (use s, ms, us, ns)", clip(u))),
+        };
+        Duration::try_from_secs_f64(secs)
+            .map(Latency)
+            .map_err(|_| format!("too long (at most {} s)", u64::MAX))
+    }
+}
+
+/// `--step`: positive and finite, and at least 2^-25: below that every ray of every volume
+/// would take more than the 2^24 samples the renderer supports.
+pub fn step(t: &str) -> Result<f64, String> {
+    let v = t
+        .trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .ok_or("must be a positive number")?;
+    if v < 1.0 / (1u64 << 25) as f64 {
+        return Err(
+            "below 3e-8 (2^-25): a ray would take more than 2^24 samples, the most supported"
+                .into(),
+        );
+    }
+    Ok(v)
+}
+
+/// `--perspective`: a field of view in (0, 180) degrees.
+pub fn field_of_view(t: &str) -> Result<f64, String> {
+    t.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| *v > 0.0 && *v < 180.0)
+        .ok_or_else(|| "the field of view must be between 0 and 180 degrees (exclusive)".into())
+}
+
+/// `--kernel`: a kernel this CPU can run.
+pub fn kernel(t: &str) -> Result<Simd, String> {
+    let k = t
+        .parse::<Simd>()
+        .map_err(|_| "unknown kernel (expected auto, scalar, avx2 or avx512)".to_string())?;
+    if !k.available() {
+        return Err("this CPU does not support it (try auto or scalar)".into());
+    }
+    Ok(k)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_accept_both_separators_and_refuse_zero_and_overflow() {
+        assert_eq!(
+            "24x20".parse::<Size>(),
+            Ok(Size {
+                width: 24,
+                height: 20
+            })
+        );
+        assert_eq!("8X9".parse::<Size>().unwrap().height, 9);
+        assert_eq!(
+            "0x10".parse::<Size>().unwrap_err(),
+            "`0` is not a positive integer"
+        );
+        assert!("4294967296x1"
+            .parse::<Size>()
+            .unwrap_err()
+            .contains("too large (at most 4294967295)"));
+        assert_eq!(
+            "10".parse::<Size>().unwrap_err(),
+            "expected WxH, e.g. 512x512"
+        );
+    }
+
+    #[test]
+    fn byte_sizes_are_exact_and_refuse_what_does_not_fit() {
+        for (t, b) in [
+            ("4096", 4096),
+            ("64MiB", 64 << 20),
+            ("100MB", 100_000_000),
+            ("1.5GiB", 3 << 29),
+            ("16kib", 16 << 10),
+            ("18446744073709551615", u64::MAX),
+        ] {
+            assert_eq!(t.parse::<Bytes>(), Ok(Bytes(b)), "{t}");
+        }
+        for (t, why) in [
+            ("99999999999999999999", "too large"),
+            ("18446744073709551616", "too large"),
+            ("17179869184GiB", "too large"),
+            ("20000000000000000000.5", "too large"),
+            ("0", "at least one byte"),
+            ("0.1", "at least one byte"),
+            ("lots", "expected a size"),
+            ("5 parsecs", "unknown unit"),
+            ("-5MB", "expected a size"),
+        ] {
+            let e = t.parse::<Bytes>().unwrap_err();
+            assert!(e.contains(why), "{t}: {e}");
+        }
+    }
+
+    #[test]
+    fn latencies_refuse_negative_nan_and_overlong_values() {
+        assert_eq!(
+            "2ms".parse::<Latency>(),
+            Ok(Latency(Duration::from_millis(2)))
+        );
+        assert_eq!(
+            "1.5".parse::<Latency>(),
+            Ok(Latency(Duration::from_millis(1500)))
+        );
+        for (t, why) in [
+            ("18446744073709551615s", "too long"),
+            ("1e300", "unknown unit `e300`"),
+            ("-1ms", "negative"),
+            ("nan", "expected a duration"),
+            ("5 fortnights", "unknown unit"),
+        ] {
+            let e = t.parse::<Latency>().unwrap_err();
+            assert!(e.contains(why), "{t}: {e}");
+        }
+    }
+
+    #[test]
+    fn lists_dims_ranges_and_shading_params() {
+        assert_eq!("1, -2,3e1".parse::<Vector>(), Ok(Vector([1.0, -2.0, 30.0])));
+        assert!("1,2".parse::<Vector>().unwrap_err().contains("expected 3"));
+        assert_eq!("4,5,6".parse::<Dims>(), Ok(Dims([4, 5, 6])));
+        assert_eq!(
+            "-1,7,5".parse::<Dims>().unwrap_err(),
+            "`-1` is not a positive integer"
+        );
+        assert!("1,0,1".parse::<Spacing>().is_err());
+        assert_eq!("5,1".parse::<TfRange>().unwrap_err(), "LO must be below HI");
+        assert!("1e308,1e309"
+            .parse::<TfRange>()
+            .unwrap_err()
+            .contains("`1e309` is not a finite number"));
+        assert!("0.3,0.7,0.3,0"
+            .parse::<ShadingParams>()
+            .unwrap_err()
+            .contains("shininess"));
+        assert!("-0.3,0.7,0.3,32"
+            .parse::<ShadingParams>()
+            .unwrap_err()
+            .contains("non-negative"));
+    }
+
+    #[test]
+    fn counts_steps_and_fields_of_view() {
+        assert_eq!(threads("0"), Ok(0));
+        assert!(threads("1025").unwrap_err().contains("at most 1024"));
+        assert_eq!(readers("0").unwrap_err(), "must be between 1 and 1024");
+        assert!(groups("0").is_err());
+        assert_eq!(whole_u32("-1").unwrap_err(), "must not be negative");
+        assert_eq!(whole_u32("abc").unwrap_err(), "`abc` is not a whole number");
+        assert_eq!(step("0.5"), Ok(0.5));
+        for bad in ["0", "-1", "NaN", "inf", "1e-300"] {
+            assert!(step(bad).is_err(), "{bad}");
+        }
+        assert!(field_of_view("180").is_err() && field_of_view("1e-300").is_ok());
+        assert!(kernel("neon").unwrap_err().contains("unknown kernel"));
+        assert_eq!(kernel("scalar"), Ok(Simd::Scalar));
+    }
+
+    #[test]
+    fn long_text_is_clipped() {
+        let long = "9".repeat(300);
+        let c = clip(&long);
+        assert_eq!(c.chars().count(), 40);
+        assert!(c.ends_with('…'));
+        let e = format!("{}x1", long).parse::<Size>().unwrap_err();
+        assert!(e.len() < 100, "{e}");
+    }
 }

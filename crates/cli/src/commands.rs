@@ -1,5 +1,11 @@
 //! Each subcommand: turn arguments into library calls and print the result.
+//!
+//! Everything printed goes through [`print_out`] (the `out!`/`outln!` macros: standard output,
+//! where a failed write is an error, never a panic) or [`print_err`] (`note!`: standard error,
+//! best effort).
 
+use std::fmt;
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -8,17 +14,15 @@ use std::time::Instant;
 use anyhow::{anyhow, bail, Context, Result};
 use brickcast_exec::bench::{bench_kernel, brick_in_memory, machine_description, KernelRow};
 use brickcast_exec::{
-    open_with, render, render_cancellable, ExecError, IoOptions, Mode, PrefetchOrder,
-    RenderOptions, MIN_SHADING_HALO,
+    open_with, render, render_cancellable, ExecError, IoOptions, RenderOptions, MIN_SHADING_HALO,
 };
 use brickcast_render::{
-    Camera, Compositing, Image, Lighting, Projection, Shading, Simd, TransferFunction, ValueRange,
-    NAMED_MAPS,
+    Camera, Compositing, Image, Projection, Shading, Simd, TransferFunction, ValueRange, NAMED_MAPS,
 };
 use brickcast_store::input::{self, RawOptions};
 use brickcast_store::{
-    memory_bound, write_store_file, Phantom, Store, VolumeSource, VoxelType, WriteError,
-    WriteOptions, DEFAULT_HALO,
+    check_output, memory_bound, write_store_file, Phantom, Store, VolumeSource, VoxelType,
+    WriteError, WriteOptions, DEFAULT_HALO,
 };
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -34,6 +38,68 @@ impl std::fmt::Display for Interrupted {
 }
 impl std::error::Error for Interrupted {}
 
+/// Marker error: standard output is a pipe nobody reads any more (`brickcast info s.bcs |
+/// head -1`). The command stops there and exits quietly with status 0, as `rg` and `fd` do:
+/// the reader has what it wanted, and every file output is complete before anything is
+/// printed about it.
+#[derive(Debug)]
+pub struct BrokenPipe;
+impl std::fmt::Display for BrokenPipe {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("standard output: broken pipe")
+    }
+}
+impl std::error::Error for BrokenPipe {}
+
+/// Writes to standard output and flushes. A closed pipe is [`BrokenPipe`]; any other failure
+/// (a full disk, a closed descriptor) is one error line naming standard output.
+pub fn print_out(args: fmt::Arguments<'_>) -> Result<()> {
+    let mut out = io::stdout().lock();
+    out.write_fmt(args)
+        .and_then(|()| out.flush())
+        .map_err(|e| match e.kind() {
+            io::ErrorKind::BrokenPipe => anyhow::Error::new(BrokenPipe),
+            _ => anyhow!("standard output: cannot write: {e}"),
+        })
+}
+
+/// Writes to standard error, best effort: if even that fails there is nobody left to tell.
+pub fn print_err(args: fmt::Arguments<'_>) {
+    let mut err = io::stderr().lock();
+    let _ = err.write_fmt(args).and_then(|()| err.flush());
+}
+
+/// `print!` through [`print_out`], returning its error from the enclosing function.
+macro_rules! out {
+    ($($t:tt)*) => {
+        $crate::commands::print_out(format_args!($($t)*))?
+    };
+}
+
+/// `println!` through [`print_out`], returning its error from the enclosing function.
+macro_rules! outln {
+    ($($t:tt)*) => {
+        $crate::commands::print_out(format_args!("{}\n", format_args!($($t)*)))?
+    };
+}
+
+/// `eprintln!` through [`print_err`].
+macro_rules! note {
+    ($($t:tt)*) => {
+        $crate::commands::print_err(format_args!("{}\n", format_args!($($t)*)))
+    };
+}
+
+/// A number for a message or a report: as `{}` prints it where that is short, else in
+/// scientific notation (`{}` writes every digit: 301 characters for 1e300).
+pub fn num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e15).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Demo(a) => demo(a),
@@ -47,10 +113,11 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
+/// `N` comma-separated finite numbers (the bench subcommands' lists).
 fn parse_list<const N: usize>(s: &str, what: &str) -> Result<[f64; N]> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if parts.len() != N {
-        bail!("{what} `{s}`: expected {N} comma-separated numbers");
+        bail!("{what} `{}`: expected {N} comma-separated numbers", clip(s));
     }
     let mut out = [0.0; N];
     for (o, p) in out.iter_mut().zip(&parts) {
@@ -58,150 +125,39 @@ fn parse_list<const N: usize>(s: &str, what: &str) -> Result<[f64; N]> {
             .parse::<f64>()
             .ok()
             .filter(|v| v.is_finite())
-            .ok_or_else(|| anyhow!("{what} `{s}`: `{p}` is not a finite number"))?;
+            .ok_or_else(|| anyhow!("{what} `{}`: `{}` is not a finite number", clip(s), clip(p)))?;
     }
     Ok(out)
 }
 
-fn parse_dims(s: &str, what: &str) -> Result<[u64; 3]> {
-    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    if parts.len() != 3 {
-        bail!("{what} `{s}`: expected X,Y,Z");
-    }
-    let mut out = [0u64; 3];
-    for (o, p) in out.iter_mut().zip(&parts) {
-        *o = p
-            .parse::<u64>()
-            .ok()
-            .filter(|&v| v > 0)
-            .ok_or_else(|| anyhow!("{what} `{s}`: `{p}` is not a positive integer"))?;
-    }
-    Ok(out)
-}
-
-fn parse_size(s: &str) -> Result<(u32, u32)> {
-    let (w, h) = s
-        .split_once(['x', 'X'])
-        .ok_or_else(|| anyhow!("--size `{s}`: expected WxH, e.g. 512x512"))?;
-    let p = |v: &str| {
-        v.trim()
-            .parse::<u32>()
-            .ok()
-            .filter(|&n| n > 0)
-            .ok_or_else(|| anyhow!("--size `{s}`: `{v}` is not a positive integer"))
-    };
-    Ok((p(w)?, p(h)?))
-}
-
-fn raw_options(a: &RawArgs) -> Result<RawOptions> {
-    Ok(RawOptions {
-        dims: a
-            .dims
-            .as_deref()
-            .map(|d| parse_dims(d, "--dims"))
-            .transpose()?,
-        voxel_type: a
-            .dtype
-            .as_deref()
-            .map(|t| t.parse::<VoxelType>().map_err(|e| anyhow!("--dtype: {e}")))
-            .transpose()?,
-        spacing: a
-            .spacing
-            .as_deref()
-            .map(|s| {
-                let v = parse_list::<3>(s, "--spacing")?;
-                if v.iter().any(|x| *x <= 0.0) {
-                    bail!("--spacing `{s}`: every spacing must be positive");
-                }
-                Ok(v)
-            })
-            .transpose()?,
-        byte_order: a
-            .byte_order
-            .parse()
-            .map_err(|e| anyhow!("--byte-order: {e}"))?,
-    })
-}
-
-/// Builds the render options a set of view arguments asks for.
-/// Parses `64MiB`, `1GiB`, `100MB`, `4096` into bytes.
+/// Parses `64MiB`, `1GiB`, `100MB`, `4096` into bytes (the bench subcommands' sizes; the
+/// other options parse into [`Bytes`] directly).
 pub fn parse_bytes(s: &str, what: &str) -> Result<u64> {
-    let t = s.trim();
-    let split = t
-        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
-        .unwrap_or(t.len());
-    let (num, unit) = t.split_at(split);
-    let v: f64 = num
-        .parse()
-        .map_err(|_| anyhow!("{what} `{s}`: expected a size such as 64MiB, 1GiB or 100MB"))?;
-    let mult = match unit.trim().to_ascii_lowercase().as_str() {
-        "" | "b" => 1.0,
-        "k" | "kb" => 1e3,
-        "kib" => 1024.0,
-        "m" | "mb" => 1e6,
-        "mib" => 1048576.0,
-        "g" | "gb" => 1e9,
-        "gib" => 1073741824.0,
-        "t" | "tb" => 1e12,
-        "tib" => 1099511627776.0,
-        u => bail!("{what} `{s}`: unknown unit `{u}` (use B, KB, KiB, MB, MiB, GB, GiB)"),
-    };
-    let b = v * mult;
-    if !(b.is_finite() && b >= 1.0) {
-        bail!("{what} `{s}`: must be at least one byte");
-    }
-    Ok(b as u64)
+    s.parse::<Bytes>()
+        .map(|b| b.0)
+        .map_err(|e| anyhow!("{what} `{}`: {e}", clip(s)))
 }
 
-/// Parses `2ms`, `500us`, `0.01s`, `1.5` (seconds).
-pub fn parse_duration(s: &str, what: &str) -> Result<std::time::Duration> {
-    let t = s.trim();
-    let split = t
-        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
-        .unwrap_or(t.len());
-    let (num, unit) = t.split_at(split);
-    let v: f64 = num
-        .parse()
-        .map_err(|_| anyhow!("{what} `{s}`: expected a duration such as 2ms, 500us or 0.01s"))?;
-    let secs = match unit.trim() {
-        "" | "s" => v,
-        "ms" => v * 1e-3,
-        "us" | "µs" => v * 1e-6,
-        "ns" => v * 1e-9,
-        u => bail!("{what} `{s}`: unknown unit `{u}` (use s, ms, us, ns)"),
-    };
-    if !secs.is_finite() || secs < 0.0 {
-        bail!("{what} `{s}`: must be a non-negative duration");
+fn raw_options(a: &RawArgs) -> RawOptions {
+    RawOptions {
+        dims: a.dims.map(|d| d.0),
+        voxel_type: a.dtype,
+        spacing: a.spacing.map(|s| s.0),
+        byte_order: a.byte_order,
     }
-    Ok(std::time::Duration::from_secs_f64(secs))
 }
 
-fn io_options(a: &IoArgs) -> Result<IoOptions> {
-    Ok(IoOptions {
+fn io_options(a: &IoArgs) -> IoOptions {
+    IoOptions {
         cold: a.cold,
         direct: a.direct,
-        throttle: a
-            .io_throttle
-            .as_deref()
-            .map(|t| parse_bytes(t, "--io-throttle"))
-            .transpose()?,
-        latency: a
-            .io_latency
-            .as_deref()
-            .map(|t| parse_duration(t, "--io-latency"))
-            .transpose()?,
-    })
+        throttle: a.io_throttle.map(|b| b.0),
+        latency: a.io_latency.map(|l| l.0),
+    }
 }
 
-/// Most threads a command may ask for (render threads, readers).
-const MAX_THREADS: usize = 1024;
-
 /// Builds the render options a set of view arguments asks for.
-fn render_options(v: &ViewArgs, threads: usize, mode: &str) -> Result<RenderOptions> {
-    if threads > MAX_THREADS {
-        bail!("--threads {threads}: at most {MAX_THREADS} (0 uses every core)");
-    }
-    let (width, height) = parse_size(&v.size)?;
+fn render_options(v: &ViewArgs, threads: usize) -> Result<RenderOptions> {
     let projection = match v.perspective {
         None => Projection::Orthographic,
         Some(f) => Projection::Perspective { fov_degrees: f },
@@ -216,24 +172,23 @@ fn render_options(v: &ViewArgs, threads: usize, mode: &str) -> Result<RenderOpti
     } else {
         bail!(
             "--tf `{}`: neither a named map ({}) nor an existing file",
-            v.tf,
+            clip(&v.tf),
             NAMED_MAPS.join(", ")
         );
     };
-    if let Some(r) = &v.tf_range {
-        let [lo, hi] = parse_list::<2>(r, "--tf-range")?;
-        if hi <= lo {
-            bail!("--tf-range `{r}`: LO must be below HI");
-        }
-        range = Some(ValueRange { lo, hi });
+    if let Some(r) = v.tf_range {
+        range = Some(r.0);
+    }
+    if !v.shading && v.shading_params.is_some() {
+        bail!("--shading-params applies only with --shading");
     }
     Ok(RenderOptions {
         camera: Camera {
             projection,
-            view: parse_list::<3>(&v.view, "--view")?,
-            up: parse_list::<3>(&v.up, "--up")?,
-            width,
-            height,
+            view: v.view.0,
+            up: v.up.0,
+            width: v.size.width,
+            height: v.size.height,
             step: v.step,
         },
         transfer,
@@ -243,43 +198,12 @@ fn render_options(v: &ViewArgs, threads: usize, mode: &str) -> Result<RenderOpti
             CompositingArg::Mip => Compositing::Mip,
         },
         threads,
-        mode: mode.parse::<Mode>().map_err(|e| anyhow!("--mode: {e}"))?,
-        simd: parse_kernel(&v.kernel)?,
-        shading: shading_options(v)?,
+        simd: v.kernel,
+        shading: v
+            .shading
+            .then(|| v.shading_params.map_or_else(Shading::default, |p| p.0)),
         ..RenderOptions::default()
     })
-}
-
-/// A `--kernel` value the CPU can run.
-fn parse_kernel(s: &str) -> Result<Simd> {
-    let k = s.parse::<Simd>().map_err(|e| anyhow!("--kernel: {e}"))?;
-    if !k.available() {
-        bail!("--kernel {s}: this CPU does not support it (try auto or scalar)");
-    }
-    Ok(k)
-}
-
-/// `--shading` and `--shading-params`.
-fn shading_options(v: &ViewArgs) -> Result<Option<Shading>> {
-    if !v.shading {
-        if v.shading_params.is_some() {
-            bail!("--shading-params applies only with --shading");
-        }
-        return Ok(None);
-    }
-    let Some(p) = &v.shading_params else {
-        return Ok(Some(Shading::default()));
-    };
-    let [ka, kd, ks, shininess] = parse_list::<4>(p, "--shading-params")?;
-    let s = Shading {
-        ka,
-        kd,
-        ks,
-        shininess,
-    };
-    // The coefficients' own checks, with the option's name.
-    Lighting::new(&s, [1.0; 3]).map_err(|e| anyhow!("--shading-params `{p}`: {e}"))?;
-    Ok(Some(s))
 }
 
 /// A progress bar on a terminal, nothing when stderr is piped.
@@ -331,7 +255,8 @@ fn write_with_progress(
 }
 
 fn convert(a: ConvertArgs) -> Result<()> {
-    let raw = raw_options(&a.raw)?;
+    check_output(&a.output, "store")?;
+    let raw = raw_options(&a.raw);
     let mut src = input::open(&a.input, &raw)?;
     let opts = WriteOptions {
         brick: a.brick,
@@ -339,22 +264,22 @@ fn convert(a: ConvertArgs) -> Result<()> {
     };
     let m = src.meta().clone();
     let bound = memory_bound(m.dims, m.voxel_type.size(), opts);
-    eprintln!(
+    note!(
         "converting {} ({}x{}x{} {}, spacing {},{},{}) with {}³ bricks; memory bound {:.1} MiB",
         a.input.display(),
         m.dims[0],
         m.dims[1],
         m.dims[2],
         m.voxel_type,
-        m.spacing[0],
-        m.spacing[1],
-        m.spacing[2],
+        num(m.spacing[0]),
+        num(m.spacing[1]),
+        num(m.spacing[2]),
         a.brick,
         bound as f64 / (1u64 << 20) as f64
     );
     let t = Instant::now();
     let s = write_with_progress(&a.output, &mut src, opts, "converting")?;
-    println!(
+    outln!(
         "wrote {} ({} bricks, {} bytes) in {:.2} s",
         a.output.display(),
         s.header.brick_count,
@@ -390,39 +315,42 @@ fn info(a: InfoArgs) -> Result<()> {
             "constant_bricks": constant,
             "constant_fraction": frac,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     let voxel_bytes = g.voxel_count() * h.voxel_type.size() as u64;
-    println!("store          {}", a.store.display());
-    println!("format         brickcast v{}", h.version);
-    println!(
+    outln!("store          {}", a.store.display());
+    outln!("format         brickcast v{}", h.version);
+    outln!(
         "dims           {} x {} x {}",
-        h.dims[0], h.dims[1], h.dims[2]
+        h.dims[0],
+        h.dims[1],
+        h.dims[2]
     );
-    println!("voxel type     {}", h.voxel_type);
-    println!(
-        "spacing        {}, {}, {}",
-        h.spacing[0], h.spacing[1], h.spacing[2]
+    outln!("voxel type     {}", h.voxel_type);
+    let v3 = |v: [f64; 3]| format!("{}, {}, {}", num(v[0]), num(v[1]), num(v[2]));
+    outln!("spacing        {}", v3(h.spacing));
+    outln!("origin         {}", v3(h.origin));
+    outln!(
+        "value range    [{}, {}]",
+        num(h.value_min),
+        num(h.value_max)
     );
-    println!(
-        "origin         {}, {}, {}",
-        h.origin[0], h.origin[1], h.origin[2]
-    );
-    println!("value range    [{}, {}]", h.value_min, h.value_max);
-    println!(
+    outln!(
         "brick size     {}³ core + halo {} ({}³ stored)",
         h.brick,
         h.halo,
         h.brick + 2 * h.halo
     );
-    println!(
+    outln!(
         "brick grid     {} x {} x {}",
-        g.counts[0], g.counts[1], g.counts[2]
+        g.counts[0],
+        g.counts[1],
+        g.counts[2]
     );
-    println!("bricks         {}", g.brick_count());
-    println!("constant       {} ({:.1} %)", constant, 100.0 * frac);
-    println!(
+    outln!("bricks         {}", g.brick_count());
+    outln!("constant       {} ({:.1} %)", constant, 100.0 * frac);
+    outln!(
         "file size      {} bytes ({:.2}x the {} voxel bytes)",
         store.file_size(),
         store.file_size() as f64 / voxel_bytes as f64,
@@ -431,30 +359,24 @@ fn info(a: InfoArgs) -> Result<()> {
     Ok(())
 }
 
-/// Checks, before any work, that an output's directory exists.
-fn check_output_dir(path: &Path, what: &str) -> Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        bail!(
-            "{}: cannot write the {what}: directory {} does not exist (os error 2)",
-            path.display(),
-            dir.display()
-        );
-    }
-    if path.is_dir() {
-        bail!(
-            "{}: cannot write the {what}: it is a directory",
+/// Checks, before any work, that the stats can be written to `path`: its directory exists and
+/// it is not a directory. Unlike the images (written to a temporary file and renamed), the
+/// stats are written straight into `path`, so a special file there is written through, not
+/// replaced: `--stats-json /dev/stdout` (or a FIFO) works.
+fn check_stats_output(path: &Path) -> Result<()> {
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_dir() => bail!(
+            "{}: cannot write the stats: it is a directory",
             path.display()
-        );
+        ),
+        Ok(_) => Ok(()),
+        Err(_) => Ok(check_output(path, "stats")?),
     }
-    Ok(())
 }
 
 /// Writes the optional outputs, then the image; if any fails, removes those already written,
-/// so a failed render leaves nothing behind.
+/// so a failed render leaves nothing behind (a stats file that was not a regular file, such
+/// as /dev/stdout, is never removed).
 fn write_outputs(
     image: &Image,
     png: &Path,
@@ -468,9 +390,12 @@ fn write_outputs(
             written.push(p.clone());
         }
         if let Some((p, json)) = &stats_json {
+            let regular = std::fs::metadata(p).map_or(true, |m| m.is_file());
             std::fs::write(p, json.as_bytes())
                 .map_err(|e| anyhow!("{}: cannot write stats: {e}", p.display()))?;
-            written.push(p.to_path_buf());
+            if regular {
+                written.push(p.to_path_buf());
+            }
         }
         image.write_png(png)?;
         Ok(())
@@ -484,35 +409,23 @@ fn write_outputs(
 }
 
 fn render_cmd(a: RenderArgs) -> Result<()> {
-    check_output_dir(&a.output, "image")?;
+    check_output(&a.output, "image")?;
     if let Some(p) = &a.out_npy {
-        check_output_dir(p, ".npy image")?;
+        check_output(p, ".npy image")?;
     }
     if let Some(p) = &a.stats_json {
-        check_output_dir(p, "stats")?;
+        check_stats_output(p)?;
     }
-    let mut opts = render_options(&a.view, a.threads, &a.mode)?;
-    opts.prefetch = a
-        .prefetch
-        .parse::<PrefetchOrder>()
-        .map_err(|e| anyhow!("--prefetch: {e}"))?;
+    let mut opts = render_options(&a.view, a.threads)?;
+    opts.mode = a.mode;
+    opts.prefetch = a.prefetch;
     opts.group = a.group;
-    opts.memory = a
-        .memory
-        .as_deref()
-        .map(|m| parse_bytes(m, "--memory"))
-        .transpose()?;
-    if !(1..=MAX_THREADS).contains(&a.readers) {
-        bail!(
-            "--readers {}: must be between 1 and {MAX_THREADS}",
-            a.readers
-        );
-    }
+    opts.memory = a.memory.map(|m| m.0);
     opts.readers = a.readers;
     opts.skip_empty = !a.no_skip;
     opts.skip_occluded = !a.no_skip && !a.no_occlusion;
-    let io = io_options(&a.io)?;
-    let raw = raw_options(&a.raw)?;
+    let io = io_options(&a.io);
+    let raw = raw_options(&a.raw);
     let cancel = cancel_flag();
     let started = Instant::now();
     let (store, residency) = open_with(
@@ -530,7 +443,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
         &io,
     )?;
     if let Some(r) = residency {
-        eprintln!("cold: page cache for {}: {r}", a.input.display());
+        note!("cold: page cache for {}: {r}", a.input.display());
     }
     let (image, stats) = match render_cancellable(&store, &opts, started, &cancel) {
         Err(ExecError::Interrupted) => return Err(Interrupted.into()),
@@ -542,7 +455,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
     let json = a.stats_json.as_ref().map(|p| (p, stats.to_json() + "\n"));
     write_outputs(&image, &a.output, a.out_npy.as_ref(), json)?;
     if a.stats {
-        print!("{}", stats.table());
+        out!("{}", stats.table());
     }
     Ok(())
 }
@@ -574,11 +487,11 @@ fn demo(a: DemoArgs) -> Result<()> {
     let store_path = dir.join("phantom.bcs");
     let png = dir.join("phantom.png");
     let n = a.size;
-    println!("generating a {n}³ u8 Shepp–Logan head phantom with noise ...");
+    outln!("generating a {n}³ u8 Shepp–Logan head phantom with noise ...");
     let t = Instant::now();
     let mut src = Phantom::new([n; 3], VoxelType::U8, 1);
     let s = write_with_progress(&store_path, &mut src, WriteOptions::default(), "generating")?;
-    println!(
+    outln!(
         "wrote store {} ({} bricks, {:.1} MiB) in {:.2} s",
         store_path.display(),
         s.header.brick_count,
@@ -598,23 +511,22 @@ fn demo(a: DemoArgs) -> Result<()> {
     let store = Store::open(&store_path)?;
     let (image, stats) = render(&store, &opts, started)?;
     image.write_png(&png)?;
-    println!("rendered from disk (view 1,0.6,0.8, data-driven, grey transfer function):");
-    print!("{}", stats.table());
-    println!("image: {}", png.display());
+    outln!("rendered from disk (view 1,0.6,0.8, data-driven, grey transfer function):");
+    out!("{}", stats.table());
+    outln!("image: {}", png.display());
     Ok(())
 }
 
 fn generate(a: GenerateArgs) -> Result<()> {
-    let dims = parse_dims(&a.dims, "--dims")?;
-    let ty: VoxelType = a.dtype.parse().map_err(|e| anyhow!("--dtype: {e}"))?;
-    let mut src = Phantom::new(dims, ty, a.seed);
+    check_output(&a.output, "store")?;
+    let mut src = Phantom::new(a.dims.0, a.dtype, a.seed);
     let opts = WriteOptions {
         brick: a.brick,
         ..WriteOptions::default()
     };
     let t = Instant::now();
     let s = write_with_progress(&a.output, &mut src, opts, "generating")?;
-    println!(
+    outln!(
         "wrote {} ({} bricks, {} bytes) in {:.2} s",
         a.output.display(),
         s.header.brick_count,

@@ -1,15 +1,87 @@
 //! The `brickcast` command: parses arguments and calls the library crates.
+//!
+//! Exit status: 0 on success (and when standard output is a pipe nobody reads any more: the
+//! command stops quietly, see [`commands::BrokenPipe`]); 1 for an error; 2 for a bad command
+//! line; 130 when interrupted. Every error is one line on standard error.
 
 mod args;
 mod commands;
 mod paper;
 
+use clap::error::{ContextKind, ContextValue, ErrorKind};
 use clap::Parser;
 
+/// A clap error as one line: `--size `0x9`: `0` is not a positive integer` for a value its
+/// parser refused (the parsers in `args.rs` say what is wrong), else clap's own message without
+/// the usage and help hints.
+fn one_line(e: &clap::Error) -> String {
+    let string = |k| match e.get(k) {
+        Some(ContextValue::String(s)) => Some(s.clone()),
+        _ => None,
+    };
+    // "--size <WxH>" → "--size".
+    let arg = string(ContextKind::InvalidArg)
+        .map(|a| a.split_whitespace().next().unwrap_or_default().to_string());
+    let value = string(ContextKind::InvalidValue).filter(|v| !v.is_empty());
+    match (e.kind(), arg, value) {
+        (ErrorKind::ValueValidation, Some(arg), Some(value)) => {
+            let why = std::error::Error::source(e)
+                .map_or_else(|| "invalid value".to_string(), |s| s.to_string());
+            format!("{arg} `{}`: {why}", args::clip(&value))
+        }
+        (ErrorKind::InvalidValue, Some(arg), Some(value)) => {
+            let valid = match e.get(ContextKind::ValidValue) {
+                Some(ContextValue::Strings(v)) => v.join(", "),
+                _ => String::new(),
+            };
+            format!("{arg} `{}`: expected one of {valid}", args::clip(&value))
+        }
+        _ => {
+            let text = e.render().to_string();
+            let mut parts = Vec::new();
+            for line in text.lines().map(str::trim) {
+                if line.starts_with("Usage:") || line.starts_with("For more information") {
+                    break;
+                }
+                if !line.is_empty() {
+                    parts.push(line.strip_prefix("error: ").unwrap_or(line));
+                }
+            }
+            match parts.split_first() {
+                Some((first, [])) => first.to_string(),
+                Some((first, rest)) if first.ends_with(':') => {
+                    format!("{first} {}", rest.join(", "))
+                }
+                Some((first, rest)) => format!("{first} ({})", rest.join("; ")),
+                None => "invalid command line".to_string(),
+            }
+        }
+    }
+}
+
 fn main() {
-    let cli = args::Cli::parse();
+    let cli = match args::Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => {
+            // --help, --version: clap prints them to standard output (errors ignored: a
+            // closed pipe there is nobody's problem).
+            let _ = e.print();
+            std::process::exit(e.exit_code());
+        }
+        Err(e) if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            let _ = e.print();
+            std::process::exit(e.exit_code());
+        }
+        Err(e) => {
+            commands::print_err(format_args!("brickcast: error: {}\n", one_line(&e)));
+            std::process::exit(e.exit_code());
+        }
+    };
     if let Err(e) = commands::run(cli) {
-        eprintln!("brickcast: error: {e}");
+        if e.downcast_ref::<commands::BrokenPipe>().is_some() {
+            std::process::exit(0);
+        }
+        commands::print_err(format_args!("brickcast: error: {e}\n"));
         let code = if e.downcast_ref::<commands::Interrupted>().is_some() {
             130
         } else {

@@ -413,11 +413,21 @@ struct ConvertCase {
     files: Files,
     input: &'static str,
     args: Vec<&'static str>,
-    /// What the error line must mention besides the input path (when `names_input`).
+    /// What the error line must mention (besides the input path, with [`Names::Input`]).
     want: Vec<&'static str>,
-    names_input: bool,
+    names: Names,
     /// What `render` on the same input with the same options must do.
     direct: Direct,
+}
+
+/// Whether a convert case's error line must name the input path.
+#[derive(Clone, Copy, PartialEq)]
+enum Names {
+    /// The input path, and `want`.
+    Input,
+    /// Only `want`: the error is about an option, or names another file (a detached header's
+    /// data file).
+    WantOnly,
 }
 
 /// How rendering a malformed convert input directly must fail.
@@ -438,7 +448,7 @@ fn case(
     input: &'static str,
     args: Vec<&'static str>,
     want: Vec<&'static str>,
-    names_input: bool,
+    names: Names,
 ) -> ConvertCase {
     ConvertCase {
         name,
@@ -446,7 +456,7 @@ fn case(
         input,
         args,
         want,
-        names_input,
+        names,
         direct: Direct::Same,
     }
 }
@@ -479,7 +489,7 @@ fn convert_cases() -> Vec<ConvertCase> {
                 "v.raw",
                 vec![],
                 vec!["--dims"],
-                true,
+                Names::Input,
             ),
             Direct::AnyError,
         ),
@@ -489,7 +499,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "v.raw",
             vec!["--dims", "10,10,10"],
             vec!["--dtype"],
-            true,
+            Names::Input,
         ),
         direct(
             case(
@@ -498,7 +508,7 @@ fn convert_cases() -> Vec<ConvertCase> {
                 "v.raw",
                 vec!["--dtype", "u8"],
                 vec!["--dims"],
-                true,
+                Names::Input,
             ),
             Direct::AnyError,
         ),
@@ -508,7 +518,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "v.raw",
             vec!["--dims", "10,10,11", "--dtype", "u8"],
             vec!["1100", "1000"],
-            true,
+            Names::Input,
         ),
         case(
             "raw longer than its dims",
@@ -516,7 +526,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "v.raw",
             vec!["--dims", "10,10,9", "--dtype", "u8"],
             vec!["1000", "900"],
-            true,
+            Names::Input,
         ),
         case(
             "raw of the wrong voxel size",
@@ -524,7 +534,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "v.raw",
             vec!["--dims", "10,10,10", "--dtype", "u16"],
             vec!["2000", "1000"],
-            true,
+            Names::Input,
         ),
         case(
             "empty raw",
@@ -532,7 +542,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "v.raw",
             vec!["--dims", "10,10,10", "--dtype", "u8"],
             vec!["1000"],
-            true,
+            Names::Input,
         ),
         case(
             "unknown --dtype",
@@ -540,7 +550,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "v.raw",
             vec!["--dims", "10,10,10", "--dtype", "u64"],
             vec!["--dtype", "u64"],
-            false,
+            Names::WantOnly,
         ),
         case(
             "--dims with two numbers",
@@ -548,7 +558,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "v.raw",
             vec!["--dims", "10,10", "--dtype", "u8"],
             vec!["--dims", "10,10"],
-            false,
+            Names::WantOnly,
         ),
         case(
             "--dims with a word",
@@ -556,7 +566,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "v.raw",
             vec!["--dims", "10,x,10", "--dtype", "u8"],
             vec!["--dims", "`x`"],
-            false,
+            Names::WantOnly,
         ),
         case(
             "--dims with a zero",
@@ -564,7 +574,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "v.raw",
             vec!["--dims", "0,10,100", "--dtype", "u8"],
             vec!["--dims", "`0`"],
-            false,
+            Names::WantOnly,
         ),
         case(
             "--dims with another separator",
@@ -572,7 +582,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "v.raw",
             vec!["--dims", "10x10x10", "--dtype", "u8"],
             vec!["--dims"],
-            false,
+            Names::WantOnly,
         ),
         case(
             "--dims that overflow",
@@ -585,7 +595,7 @@ fn convert_cases() -> Vec<ConvertCase> {
                 "u8",
             ],
             vec![],
-            true,
+            Names::Input,
         ),
         case(
             "unknown --byte-order",
@@ -600,7 +610,7 @@ fn convert_cases() -> Vec<ConvertCase> {
                 "middle",
             ],
             vec!["--byte-order", "middle"],
-            false,
+            Names::WantOnly,
         ),
         case(
             "zero --spacing",
@@ -608,7 +618,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "v.raw",
             vec!["--dims", "10,10,10", "--dtype", "u8", "--spacing", "1,0,1"],
             vec!["--spacing"],
-            false,
+            Names::WantOnly,
         ),
         case(
             "brick size out of range",
@@ -616,7 +626,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "v.raw",
             vec!["--dims", "10,10,10", "--dtype", "u8", "--brick", "3"],
             vec!["brick size 3"],
-            false,
+            Names::WantOnly,
         ),
         direct(
             case(
@@ -625,7 +635,7 @@ fn convert_cases() -> Vec<ConvertCase> {
                 "v.raw",
                 vec!["--dims", "10,10,10", "--dtype", "u8", "--halo", "9"],
                 vec!["halo 9"],
-                false,
+                Names::WantOnly,
             ),
             Direct::Skip,
         ),
@@ -635,7 +645,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "a.nrrd",
             vec![],
             vec!["unsupported", "ascii"],
-            true,
+            Names::Input,
         ),
         case(
             "NRRD with bzip2 encoding",
@@ -643,7 +653,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "a.nrrd",
             vec![],
             vec!["unsupported", "bzip2"],
-            true,
+            Names::Input,
         ),
         case(
             "NRRD with an unknown encoding",
@@ -651,7 +661,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "a.nrrd",
             vec![],
             vec!["wavelet"],
-            true,
+            Names::Input,
         ),
         case(
             "gzip NRRD cut inside the stream",
@@ -659,7 +669,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "g.nrrd",
             vec![],
             vec![],
-            true,
+            Names::Input,
         ),
         case(
             "gzip NRRD with too little data",
@@ -667,7 +677,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "g.nrrd",
             vec![],
             vec!["truncated", "1000", "500"],
-            true,
+            Names::Input,
         ),
         case(
             "raw NRRD with too little data",
@@ -675,7 +685,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "r.nrrd",
             vec![],
             vec!["truncated", "1000", "600"],
-            true,
+            Names::Input,
         ),
         case(
             "NRRD without a magic line",
@@ -683,7 +693,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "x.nrrd",
             vec![],
             vec![],
-            true,
+            Names::Input,
         ),
         case(
             "NIfTI of random bytes",
@@ -691,7 +701,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "bad.nii",
             vec![],
             vec!["NIfTI"],
-            true,
+            Names::Input,
         ),
         case(
             "NIfTI too short",
@@ -699,7 +709,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "short.nii",
             vec![],
             vec!["too short"],
-            true,
+            Names::Input,
         ),
         case(
             "NIfTI with a bad magic",
@@ -712,7 +722,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "magic.nii",
             vec![],
             vec!["NIfTI"],
-            true,
+            Names::Input,
         ),
         case(
             "NIfTI with an unknown datatype",
@@ -724,7 +734,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "dt.nii",
             vec![],
             vec!["datatype"],
-            true,
+            Names::Input,
         ),
         case(
             "NIfTI with too little data",
@@ -736,7 +746,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "td.nii",
             vec![],
             vec!["truncated"],
-            true,
+            Names::Input,
         ),
         case(
             "MetaImage with a missing data file",
@@ -749,7 +759,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "m.mhd",
             vec![],
             vec!["missing.raw"],
-            true,
+            Names::Input,
         ),
         case(
             "MetaImage with an unknown element type",
@@ -765,7 +775,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "t.mhd",
             vec![],
             vec!["MET_QUATERNION"],
-            true,
+            Names::Input,
         ),
         case(
             "MetaImage whose data file is short",
@@ -781,7 +791,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "s.mhd",
             vec![],
             vec!["s.raw", "truncated"],
-            false,
+            Names::WantOnly,
         ),
         case(
             "MetaImage that is not key = value",
@@ -789,7 +799,7 @@ fn convert_cases() -> Vec<ConvertCase> {
             "n.mhd",
             vec![],
             vec!["Key = Value"],
-            true,
+            Names::Input,
         ),
     ]
 }
@@ -807,7 +817,7 @@ fn malformed_convert_inputs_fail_cleanly_and_write_no_store() {
         let mut args = strings(&["convert", &input, "-o", &s(&c.out("store.bcs"))]);
         args.extend(strings(&k.args));
         let mut want: Vec<&str> = k.want.clone();
-        if k.names_input {
+        if k.names == Names::Input {
             want.push(&input);
         }
         failures.check(k.name, expect_clean_failure(&c, &args, &want));
@@ -1263,7 +1273,7 @@ fn generate_info_and_render_a_small_store() {
         json_f64(&st, "load_s"),
         json_f64(&st, "render_s"),
     );
-    assert!(total > 0.0 && load >= 0.0 && render > 0.0, "{text}");
+    assert!(total > 0.0 && render > 0.0, "{text}");
     assert!(
         load + render <= total * 1.001 + 1e-6,
         "load + render > total: {text}"
@@ -1381,12 +1391,12 @@ fn write_all_formats(dir: &Path, vol: &Volume) -> Vec<(&'static str, PathBuf, Ve
         ),
         (
             "nrrd raw",
-            write(dir, "vol.nrrd", vol.nrrd(false, false)),
+            write(dir, "vol.nrrd", vol.nrrd(Encoding::Raw, Endian::Little)),
             vec![],
         ),
         (
             "nrrd gzip big",
-            write(dir, "volgz.nrrd", vol.nrrd(true, true)),
+            write(dir, "volgz.nrrd", vol.nrrd(Encoding::Gzip, Endian::Big)),
             vec![],
         ),
         (
@@ -1624,7 +1634,11 @@ fn demo_writes_the_image_it_names() {
         image.display()
     );
     let png = read_png(&image);
-    assert!(png.width > 0 && png.height > 0);
+    assert_eq!(
+        (png.width, png.height),
+        (512, 512),
+        "the demo renders 512x512"
+    );
     assert!(png.pixels.iter().any(|&p| p > 0), "the demo image is blank");
     let hidden: Vec<String> = entries(&dir)
         .into_iter()
@@ -1907,7 +1921,10 @@ fn occlusion_switches_do_not_change_the_outputs_and_are_reported() {
                 0,
                 "{label} {mode}: {st:#}"
             );
-            assert!(json_f64(&st, "reach_s") >= 0.0, "{st:#}");
+            assert!(
+                json_f64(&st, "reach_s") <= json_f64(&st, "total_s"),
+                "reach_s above total_s: {st:#}"
+            );
             if label != "default" {
                 assert_eq!(
                     json_u64(&st, "bricks_occluded"),

@@ -143,7 +143,6 @@ fn check_failing_renders(dir: &Path, store: &Path, must_name: &[String]) -> Vec<
             "0,100000",
         ]);
         a.extend(extra.iter().map(|x| x.to_string()));
-        let t = Instant::now();
         let mut child = Command::new(bin())
             .args(&a)
             .env_remove("RUST_BACKTRACE")
@@ -191,7 +190,6 @@ fn check_failing_renders(dir: &Path, store: &Path, must_name: &[String]) -> Vec<
         if !left.is_empty() {
             failures.push(format!("files left behind: {left:?}\n{}", ctx()));
         }
-        let _ = t;
     }
     failures
 }

@@ -242,6 +242,20 @@ pub fn info_json(path: &Path) -> serde_json::Value {
 
 // ---- input volumes ----
 
+/// How a test volume file stores its data.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub enum Encoding {
+    Raw,
+    Gzip,
+}
+
+/// The byte order of a test volume file's voxels.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub enum Endian {
+    Little,
+    Big,
+}
+
 /// A small u16 volume: a smooth blob plus a ramp, so that renders are not trivial.
 pub struct Volume {
     pub dims: [usize; 3],
@@ -297,8 +311,10 @@ impl Volume {
         self.values.iter().flat_map(|v| v.to_be_bytes()).collect()
     }
 
-    /// Attached-header NRRD; `gzip` compresses the data; `big` writes big-endian voxels.
-    pub fn nrrd(&self, gzip: bool, big: bool) -> Vec<u8> {
+    /// Attached-header NRRD with the data in `encoding` and voxels in `endian` byte order.
+    pub fn nrrd(&self, encoding: Encoding, endian: Endian) -> Vec<u8> {
+        let gzip = encoding == Encoding::Gzip;
+        let big = endian == Endian::Big;
         let mut out = format!(
             "NRRD0004\n# written by the brickcast CLI tests\ntype: ushort\ndimension: 3\n\
              sizes: {}\nspacings: {}\nendian: {}\nencoding: {}\n\n",
