@@ -409,7 +409,7 @@ pub fn threads(t: &str) -> Result<usize, String> {
 /// `--readers`: 1 to [`MAX_THREADS`].
 pub fn readers(t: &str) -> Result<usize, String> {
     match whole(t, u64::MAX)? {
-        v @ 1..=1024 => Ok(v as usize),
+        v if (1..=MAX_THREADS as u64).contains(&v) => Ok(v as usize),
         _ => Err(format!("must be between 1 and {MAX_THREADS}")),
     }
 }
