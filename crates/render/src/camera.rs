@@ -167,7 +167,7 @@ impl Camera {
         let k_max = (length / delta).floor();
         if k_max > (1u64 << 24) as f64 {
             return Err(RenderError::Camera(format!(
-                "step {} gives {} samples per ray (at most 2^24 are supported)",
+                "step {} gives {:.3e} samples per ray (at most 2^24 are supported)",
                 self.step, k_max
             )));
         }

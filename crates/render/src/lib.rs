@@ -94,7 +94,9 @@ pub use resident::{
 pub use scalar::{march, Exit};
 pub use shading::{BlinnPhong, GradientShading};
 pub use simd::Simd;
-pub use transfer::{Compositing, ControlPoint, TransferFunction, ValueRange, NAMED_MAPS};
+pub use transfer::{
+    Compositing, ControlPoint, TransferFunction, ValueRange, MAX_TF_FILE_BYTES, NAMED_MAPS,
+};
 pub use traversal::{advance, advance_all, Scratch, Tracked};
 #[cfg(feature = "variants")]
 pub use variant::{advance_variant, march_variant, render_resident_variant, KernelVariant};
