@@ -159,6 +159,27 @@ pub struct ViewArgs {
     /// 0.3,0.7,0.3,32].
     #[arg(long, value_name = "KA,KD,KS,SHININESS", allow_hyphen_values = true)]
     pub shading_params: Option<ShadingParams>,
+    /// Magnification: 1 fits the whole volume to the image, 2 shows half as much.
+    #[arg(long, default_value = "1", value_parser = zoom, allow_hyphen_values = true)]
+    pub zoom: f64,
+    /// The point the camera looks at, zooms into and turns about, in world units (default:
+    /// the volume centre).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub focus: Option<Vector>,
+    /// Turn the view about the camera's up vector by this many degrees (after --view/--up).
+    #[arg(long, default_value = "0", value_name = "DEG", value_parser = angle, allow_hyphen_values = true)]
+    pub azimuth: f64,
+    /// Then tilt it about the camera's right vector by this many degrees.
+    #[arg(long, default_value = "0", value_name = "DEG", value_parser = angle, allow_hyphen_values = true)]
+    pub elevation: f64,
+    /// Composite the image over this background colour, each component in [0,1] (emission–
+    /// absorption only; the PNG is then opaque). Default: none (transparent black).
+    #[arg(long, value_name = "R,G,B", allow_hyphen_values = true)]
+    pub background: Option<Rgb>,
+    /// Take samples only inside this box of voxel coordinates (closed); bricks entirely
+    /// outside it are never read.
+    #[arg(long, value_name = "X0,X1,Y0,Y1,Z0,Z1", allow_hyphen_values = true)]
+    pub crop: Option<Crop>,
 }
 
 #[derive(Args, Debug)]
@@ -517,6 +538,56 @@ impl FromStr for TfRange {
             return Err("LO must be below HI".into());
         }
         Ok(TfRange(ValueRange { lo, hi }))
+    }
+}
+
+/// `--zoom`: finite and positive.
+pub fn zoom(t: &str) -> Result<f64, String> {
+    let [z] = numbers::<1>(t)?;
+    if z <= 0.0 {
+        return Err("must be positive".into());
+    }
+    Ok(z)
+}
+
+/// An angle in degrees: finite, at most ±1e6.
+pub fn angle(t: &str) -> Result<f64, String> {
+    let [a] = numbers::<1>(t)?;
+    if a.abs() > 1e6 {
+        return Err("must be within ±1e6 degrees".into());
+    }
+    Ok(a)
+}
+
+/// `R,G,B`: each in [0, 1].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rgb(pub [f64; 3]);
+
+impl FromStr for Rgb {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Rgb, String> {
+        let v = numbers::<3>(s)?;
+        if v.iter().any(|c| !(0.0..=1.0).contains(c)) {
+            return Err("each component must be in [0, 1]".into());
+        }
+        Ok(Rgb(v))
+    }
+}
+
+/// `X0,X1,Y0,Y1,Z0,Z1`: finite, each low bound at most its high bound.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Crop(pub [f64; 6]);
+
+impl FromStr for Crop {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Crop, String> {
+        let v = numbers::<6>(s)?;
+        for (a, name) in ["X", "Y", "Z"].iter().enumerate() {
+            if v[2 * a] > v[2 * a + 1] {
+                return Err(format!("{name}0 must not be above {name}1"));
+            }
+        }
+        Ok(Crop(v))
     }
 }
 

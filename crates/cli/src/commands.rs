@@ -191,6 +191,11 @@ fn render_options(v: &ViewArgs, threads: usize) -> Result<RenderOptions> {
             width: v.size.width,
             height: v.size.height,
             step: v.step,
+            zoom: v.zoom,
+            focus: v.focus.map(|f| f.0),
+            azimuth: v.azimuth,
+            elevation: v.elevation,
+            crop: v.crop.map(|c| c.0),
         },
         transfer,
         range,
@@ -203,6 +208,7 @@ fn render_options(v: &ViewArgs, threads: usize) -> Result<RenderOptions> {
         shading: v
             .shading
             .then(|| v.shading_params.map_or_else(BlinnPhong::default, |p| p.0)),
+        background: v.background.map(|b| b.0),
         ..RenderOptions::default()
     })
 }

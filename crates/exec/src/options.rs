@@ -82,6 +82,9 @@ pub struct RenderOptions {
     /// them has terminated early): the overlapped modes never read them. Exact: images are
     /// identical with and without. The conventional mode reads every brick regardless.
     pub skip_occluded: bool,
+    /// Composite the image over this colour (RGB in [0, 1]; emission–absorption only), or
+    /// `None` for today's premultiplied, transparent-black images.
+    pub background: Option<[f64; 3]>,
 }
 
 /// The smallest halo a store needs for gradient shading: a sample's trilinear gradient reads
@@ -165,6 +168,7 @@ impl Default for RenderOptions {
             simd: Simd::Auto,
             shading: None,
             skip_occluded: true,
+            background: None,
         }
     }
 }
@@ -190,7 +194,8 @@ impl RenderOptions {
             self.camera.step,
             h.voxel_type,
         )?
-        .with_shading(shading)
+        .with_shading(shading)?
+        .with_background(self.background)
     }
 
     /// Which kernel marches rays, and whether it leaps empty cells.

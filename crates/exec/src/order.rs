@@ -296,7 +296,7 @@ pub fn sparse_rays(grid: &BrickGrid, view: &View) -> SparseRays {
         .iter()
         .map(|&[x, y]| {
             let (o, dir) = view.world_ray_at(x, y);
-            Ray::new(o, dir, delta, view.spacing, view.dims, k_max)
+            view.voxel_ray(o, dir, delta, k_max)
         })
         .collect();
     SparseRays {

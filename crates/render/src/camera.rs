@@ -27,8 +27,19 @@ pub struct Camera {
     pub up: [f64; 3],
     pub width: u32,
     pub height: u32,
-    /// Sample distance as a multiple of the smallest voxel spacing.
+    /// Sample distance as a multiple of the smallest voxel spacing (of level 0).
     pub step: f64,
+    /// Magnification: 1 fits the volume's bounding sphere to the image; 2 shows half as much.
+    pub zoom: f64,
+    /// The point the camera looks at and orbits about (world units); `None`: the volume centre.
+    pub focus: Option<[f64; 3]>,
+    /// Rotation of the view about the camera's up vector, degrees (`docs/rendering.md`).
+    pub azimuth: f64,
+    /// Rotation of the view about the camera's right vector (after the azimuth), degrees.
+    pub elevation: f64,
+    /// Samples are taken only inside this box `[x0, x1, y0, y1, z0, z1]` of level-0 voxel
+    /// coordinates (closed; it is intersected with the volume box); `None`: the whole volume.
+    pub crop: Option<[f64; 6]>,
 }
 
 impl Default for Camera {
@@ -40,6 +51,38 @@ impl Default for Camera {
             width: 512,
             height: 512,
             step: 1.0,
+            zoom: 1.0,
+            focus: None,
+            azimuth: 0.0,
+            elevation: 0.0,
+            crop: None,
+        }
+    }
+}
+
+/// The voxel grid a view casts its rays into: level 0 of a volume, or a coarser level
+/// (`docs/rendering.md` § Levels). The camera is always placed by level 0; a level only
+/// changes where the samples are looked up and how far apart they are.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SampleGrid {
+    /// Voxels of the grid.
+    pub dims: [u64; 3],
+    /// World distance between its voxels (`2^l · s₀` for level l).
+    pub spacing: [f64; 3],
+    /// World position of its voxel 0 (`(2^l − 1)/2 · s₀` for level l; 0 for level 0).
+    pub origin: [f64; 3],
+    /// Sample distance factor: samples are `factor · Δ` apart (`2^l` for level l).
+    pub factor: u32,
+}
+
+impl SampleGrid {
+    /// Level 0 of a volume: the grid itself.
+    pub fn base(dims: [u64; 3], spacing: [f64; 3]) -> SampleGrid {
+        SampleGrid {
+            dims,
+            spacing,
+            origin: [0.0; 3],
+            factor: 1,
         }
     }
 }
@@ -72,17 +115,27 @@ fn normalize(a: V3) -> V3 {
 }
 
 /// A camera fixed to one volume: the orthonormal frame and everything a pixel's ray needs.
+///
+/// `dims` and `spacing` are those of the grid rays are cast into (the level); the camera's
+/// frame (`centre`, `radius`, `pixel`, `eye`) is always that of level 0.
 #[derive(Clone, Debug)]
 pub struct View {
     pub dims: [u64; 3],
     pub spacing: [f64; 3],
+    /// World position of the grid's voxel 0 (non-zero for coarser levels).
+    pub origin: [f64; 3],
+    /// The box rays take samples in, in the grid's voxel coordinates (closed): the volume
+    /// box `[0, n−1]`, or the crop box intersected with it.
+    pub sample_lo: [f32; 3],
+    pub sample_hi: [f32; 3],
     pub width: u32,
     pub height: u32,
     /// Unit view direction d, right r, true up u.
     pub d: V3,
     pub r: V3,
     pub u: V3,
-    /// Box centre c and bounding-sphere radius R (world units).
+    /// Focus f (the box centre c unless given) and the distance `R' = R + |f − c|` from it
+    /// at which orthographic rays start, R being the bounding sphere's radius (world units).
     pub centre: V3,
     pub radius: f64,
     /// Sample distance Δ in world units.
@@ -96,8 +149,19 @@ pub struct View {
 }
 
 impl Camera {
-    /// Fixes the camera to a volume of `dims` voxels with `spacing`.
+    /// Fixes the camera to a volume of `dims` voxels with `spacing` (level 0).
     pub fn view(&self, dims: [u64; 3], spacing: [f64; 3]) -> Result<View, RenderError> {
+        self.view_of(dims, spacing, &SampleGrid::base(dims, spacing))
+    }
+
+    /// Fixes the camera to a volume of `dims` voxels with `spacing` (level 0, which places
+    /// the camera) and casts its rays into `grid` (level 0 itself, or a coarser level).
+    pub fn view_of(
+        &self,
+        dims: [u64; 3],
+        spacing: [f64; 3],
+        grid: &SampleGrid,
+    ) -> Result<View, RenderError> {
         if self.width == 0 || self.height == 0 || self.width > 32768 || self.height > 32768 {
             return Err(RenderError::Camera(format!(
                 "image size {}x{} must be between 1x1 and 32768x32768",
@@ -110,13 +174,27 @@ impl Camera {
                 self.step
             )));
         }
+        if !(self.zoom.is_finite() && self.zoom > 0.0) {
+            return Err(RenderError::Camera(format!(
+                "zoom {:.3e} must be positive",
+                self.zoom
+            )));
+        }
+        if !(self.azimuth.is_finite() && self.elevation.is_finite()) {
+            return Err(RenderError::Camera(
+                "azimuth and elevation must be finite".into(),
+            ));
+        }
+        if grid.factor == 0 || grid.dims.contains(&0) {
+            return Err(RenderError::Camera("empty sample grid".into()));
+        }
         let vl = norm(self.view);
         if !(vl.is_finite() && vl > 0.0) {
             return Err(RenderError::Camera(
                 "view direction must be a non-zero vector".into(),
             ));
         }
-        let d = normalize(self.view);
+        let mut d = normalize(self.view);
         let ul = norm(self.up);
         if !(ul.is_finite() && ul > 0.0) {
             return Err(RenderError::Camera(
@@ -131,36 +209,56 @@ impl Camera {
                 up = [0.0, 1.0, 0.0];
             }
         }
-        let r = normalize(cross(d, up));
-        let u = cross(r, d);
+        let mut r = normalize(cross(d, up));
+        let mut u = cross(r, d);
+        if self.azimuth != 0.0 || self.elevation != 0.0 {
+            // Azimuth about the true up, then elevation about the (new) right.
+            d = rotate(d, u, self.azimuth.to_radians());
+            r = normalize(cross(d, u));
+            d = rotate(d, r, self.elevation.to_radians());
+            u = rotate(u, r, self.elevation.to_radians());
+            r = normalize(cross(d, u));
+            u = cross(r, d);
+        }
         let extent = [
             (dims[0] - 1) as f64 * spacing[0],
             (dims[1] - 1) as f64 * spacing[1],
             (dims[2] - 1) as f64 * spacing[2],
         ];
-        let centre = scale(extent, 0.5);
+        let box_centre = scale(extent, 0.5);
         let mut radius = 0.5 * norm(extent);
         let min_spacing = spacing[0].min(spacing[1]).min(spacing[2]);
         if radius == 0.0 {
             // A single voxel: give the box a nominal size so the image is defined.
             radius = 0.5 * min_spacing;
         }
-        let delta = self.step * min_spacing;
+        let centre = match self.focus {
+            None => box_centre,
+            Some(f) => {
+                if !f.iter().all(|v| v.is_finite()) {
+                    return Err(RenderError::Camera("focus must be a finite point".into()));
+                }
+                f
+            }
+        };
+        // Rays start R' from the focus, outside the volume wherever the focus is.
+        let reach = radius + norm(sub(centre, box_centre));
+        let delta = self.step * min_spacing * grid.factor as f64;
         let side = self.width.max(self.height) as f64;
         let (pixel, eye, length) = match self.projection {
-            Projection::Orthographic => (2.0 * radius / side, None, 2.0 * radius),
+            Projection::Orthographic => (2.0 * radius / side / self.zoom, None, 2.0 * reach),
             Projection::Perspective { fov_degrees } => {
                 if !(fov_degrees > 0.0 && fov_degrees < 180.0) {
                     return Err(RenderError::Camera(format!(
-                        "perspective field of view {fov_degrees} must be in (0, 180) degrees"
+                        "perspective field of view {fov_degrees:.3e} must be in (0, 180) degrees"
                     )));
                 }
                 let half = (fov_degrees * 0.5).to_radians();
                 let dist = radius / half.sin();
                 (
-                    2.0 * half.tan() / side,
+                    2.0 * half.tan() / side / self.zoom,
                     Some(sub(centre, scale(d, dist))),
-                    dist + radius,
+                    dist + reach,
                 )
             }
         };
@@ -171,22 +269,56 @@ impl Camera {
                 self.step, k_max
             )));
         }
+        let n = grid.dims;
+        let mut sample_lo = [0.0f32; 3];
+        let mut sample_hi: [f32; 3] = std::array::from_fn(|a| (n[a] - 1) as f32);
+        if let Some(c) = self.crop {
+            if !c.iter().all(|v| v.is_finite()) {
+                return Err(RenderError::Camera("crop box must be finite".into()));
+            }
+            for a in 0..3 {
+                let (c0, c1) = (c[2 * a], c[2 * a + 1]);
+                if c0 > c1 {
+                    return Err(RenderError::Camera(format!(
+                        "crop box: {} {c0} is above {} {c1}",
+                        ["x0", "y0", "z0"][a],
+                        ["x1", "y1", "z1"][a]
+                    )));
+                }
+                // Level-0 voxel coordinates to this grid's voxel coordinates.
+                let to_grid = |v: f64| (v * spacing[a] - grid.origin[a]) / grid.spacing[a];
+                sample_lo[a] = sample_lo[a].max(to_grid(c0) as f32);
+                sample_hi[a] = sample_hi[a].min(to_grid(c1) as f32);
+            }
+        }
         Ok(View {
-            dims,
-            spacing,
+            dims: grid.dims,
+            spacing: grid.spacing,
+            origin: grid.origin,
+            sample_lo,
+            sample_hi,
             width: self.width,
             height: self.height,
             d,
             r,
             u,
             centre,
-            radius,
+            radius: reach,
             delta,
             pixel,
             eye,
             k_max: k_max as u32,
         })
     }
+}
+
+/// `v` rotated by `angle` radians about the unit axis `k` (right-handed; Rodrigues).
+fn rotate(v: V3, k: V3, angle: f64) -> V3 {
+    let (s, c) = angle.sin_cos();
+    add(
+        add(scale(v, c), scale(cross(k, v), s)),
+        scale(k, dot(k, v) * (1.0 - c)),
+    )
 }
 
 impl View {
@@ -221,10 +353,25 @@ impl View {
         }
     }
 
-    /// The voxel-space ray of pixel (px, py), with its range of samples inside the volume.
+    /// The voxel-space ray of pixel (px, py), with its range of samples inside the sample box.
     pub fn ray(&self, px: u32, py: u32) -> Ray {
         let (o, dir) = self.world_ray(px, py);
-        Ray::new(o, dir, self.delta, self.spacing, self.dims, self.k_max)
+        self.voxel_ray(o, dir, self.delta, self.k_max)
+    }
+
+    /// The ray from world origin `o` along unit `dir` with samples `delta` apart, k = 0..=k_max,
+    /// in this view's grid, with its range of samples inside the sample box.
+    pub fn voxel_ray(&self, o: V3, dir: V3, delta: f64, k_max: u32) -> Ray {
+        let o = sub(o, self.origin);
+        Ray::new_in(
+            o,
+            dir,
+            delta,
+            self.spacing,
+            self.sample_lo,
+            self.sample_hi,
+            k_max,
+        )
     }
 
     pub fn pixel_count(&self) -> usize {

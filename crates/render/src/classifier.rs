@@ -36,6 +36,8 @@ pub struct Classifier {
     /// See [`Classifier::zero_max`].
     pub(crate) zero_max: i32,
     pub(crate) shading: Option<GradientShading>,
+    /// Colour the image is composited over (see [`Classifier::with_background`]).
+    pub(crate) background: Option<[f32; 3]>,
 }
 
 impl Classifier {
@@ -76,6 +78,7 @@ impl Classifier {
             range,
             zero_max: i32::MIN,
             shading: None,
+            background: None,
         };
         c.zero_max = c.find_zero_max(ty);
         Ok(c)
@@ -96,6 +99,33 @@ impl Classifier {
         }
         self.shading = shading;
         Ok(self)
+    }
+
+    /// This classifier compositing each pixel over `background` (RGB in [0, 1]) at the end of
+    /// its ray: `out = C + (1 − A)·background` per channel, an opaque pixel. Emission–
+    /// absorption only (MIP is refused). The image then has one channel if both the colours
+    /// and the background are grey, else three (RGB, not premultiplied). `None`: no
+    /// background, today's premultiplied images.
+    pub fn with_background(mut self, background: Option<[f64; 3]>) -> Result<Classifier, RenderError> {
+        if let Some(bg) = background {
+            if self.classification == Classification::Mip {
+                return Err(RenderError::Transfer(
+                    "a background applies to emission-absorption compositing, not MIP".into(),
+                ));
+            }
+            if !bg.iter().all(|c| (0.0..=1.0).contains(c)) {
+                return Err(RenderError::Transfer(format!(
+                    "background {bg:?}: each component must be in [0, 1]"
+                )));
+            }
+        }
+        self.background = background.map(|b| b.map(|c| c as f32));
+        Ok(self)
+    }
+
+    /// The background the image is composited over, if any.
+    pub fn background(&self) -> Option<[f32; 3]> {
+        self.background
     }
 
     /// The classification case.
@@ -126,12 +156,14 @@ impl Classifier {
         !matches!(self.classification, Classification::TableRgb(_))
     }
 
-    /// Channels of the image: 1 (grey, MIP) or 4 (RGBA).
+    /// Channels of the image: 1 (grey, MIP), 4 (RGBA, premultiplied), or with a background 1
+    /// (grey colours over a grey background) or 3 (opaque RGB).
     pub fn channels(&self) -> usize {
-        if self.grey() {
-            1
-        } else {
-            4
+        match self.background {
+            None if self.grey() => 1,
+            None => 4,
+            Some(b) if self.grey() && b[0] == b[1] && b[1] == b[2] => 1,
+            Some(_) => 3,
         }
     }
 

@@ -7,7 +7,8 @@ use std::path::Path;
 use crate::error::RenderError;
 
 /// A float image, row 0 at the top. Grey images have one channel (the composited grey C, or
-/// max s for MIP); colour images have four, premultiplied `[C_r, C_g, C_b, A]`.
+/// max s for MIP); colour images have four, premultiplied `[C_r, C_g, C_b, A]`; images
+/// composited over a background have three (opaque RGB) or one (grey over grey).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Image {
     pub width: u32,
@@ -91,7 +92,8 @@ impl Image {
     }
 
     fn push_8bit(&self, out: &mut Vec<u8>) {
-        if self.channels == 1 {
+        if self.channels != 4 {
+            // Grey, or opaque RGB over a background: the values themselves.
             out.extend(self.data.iter().map(|&v| to_u8(v)));
             return;
         }
@@ -112,10 +114,10 @@ impl Image {
         let (w, h, ch) = (self.width, self.height, self.channels);
         atomic_write(path, "image", |f| {
             let mut enc = png::Encoder::new(f, w, h);
-            enc.set_color(if ch == 1 {
-                png::ColorType::Grayscale
-            } else {
-                png::ColorType::Rgba
+            enc.set_color(match ch {
+                1 => png::ColorType::Grayscale,
+                3 => png::ColorType::Rgb,
+                _ => png::ColorType::Rgba,
             });
             enc.set_depth(png::BitDepth::Eight);
             let mut wr = enc.write_header().map_err(io::Error::other)?;

@@ -23,13 +23,29 @@ pub struct Ray {
 
 impl Ray {
     /// Builds the ray from world origin `o`, unit direction `dir`, sample distance `delta`
-    /// (world units); samples k = 0..=k_max, of which those inside the box count.
+    /// (world units); samples k = 0..=k_max, of which those inside the volume box
+    /// `0 ≤ p ≤ n − 1` count.
     pub fn new(
         o: [f64; 3],
         dir: [f64; 3],
         delta: f64,
         spacing: [f64; 3],
         dims: [u64; 3],
+        k_max: u32,
+    ) -> Ray {
+        let hi: [f32; 3] = std::array::from_fn(|a| (dims[a] - 1) as f32);
+        Ray::new_in(o, dir, delta, spacing, [0.0; 3], hi, k_max)
+    }
+
+    /// [`Ray::new`] whose samples count inside the voxel-space box `lo ≤ p ≤ hi` (closed, per
+    /// axis, compared in f32 as [`Ray::inside_box`] does): the volume box, or a crop of it.
+    pub fn new_in(
+        o: [f64; 3],
+        dir: [f64; 3],
+        delta: f64,
+        spacing: [f64; 3],
+        lo: [f32; 3],
+        hi: [f32; 3],
         k_max: u32,
     ) -> Ray {
         let ov: [f64; 3] = std::array::from_fn(|a| o[a] / spacing[a]);
@@ -40,20 +56,25 @@ impl Ray {
             k_begin: 0,
             k_end: 0,
         };
-        let hi: [f64; 3] = std::array::from_fn(|a| (dims[a] - 1) as f64);
+        // An empty box (or a NaN bound) has no samples.
+        if (0..3).any(|a| lo[a].partial_cmp(&hi[a]).is_none_or(|o| o.is_gt())) {
+            return ray;
+        }
+        let inside = |r: &Ray, k: u32| r.inside_box(k, lo, hi);
         // Slab intersection in f64 gives an estimate; the exact f32 predicate decides.
         let mut t0 = 0.0f64;
         let mut t1 = k_max as f64;
         #[allow(clippy::needless_range_loop)]
         for a in 0..3 {
             let (o32, d32) = (ray.o[a] as f64, ray.d[a] as f64);
+            let (l, h) = (lo[a] as f64, hi[a] as f64);
             if d32 == 0.0 {
-                if !(o32 >= 0.0 && o32 <= hi[a]) {
+                if !(o32 >= l && o32 <= h) {
                     return ray;
                 }
             } else {
-                let ta = (0.0 - o32) / d32;
-                let tb = (hi[a] - o32) / d32;
+                let ta = (l - o32) / d32;
+                let tb = (h - o32) / d32;
                 t0 = t0.max(ta.min(tb));
                 t1 = t1.min(ta.max(tb));
             }
@@ -68,32 +89,32 @@ impl Ray {
         let hi_est = ((ceil(t1) as i64 + 2).min(k_max as i64)).max(0) as u32;
         let guess = (ceil(t0).max(lo_est as f64) as u32).min(hi_est);
         let mut first = guess;
-        if ray.inside(first, dims) {
-            while first > 0 && ray.inside(first - 1, dims) {
+        if inside(&ray, first) {
+            while first > 0 && inside(&ray, first - 1) {
                 first -= 1;
             }
         } else {
             // Not inside at the guess: the run starts later, or (rounding) ended just before.
-            while first <= hi_est && !ray.inside(first, dims) {
+            while first <= hi_est && !inside(&ray, first) {
                 first += 1;
             }
             if first > hi_est {
-                let Some(k) = (lo_est..guess).rev().find(|&k| ray.inside(k, dims)) else {
+                let Some(k) = (lo_est..guess).rev().find(|&k| inside(&ray, k)) else {
                     return ray;
                 };
                 first = k;
-                while first > 0 && ray.inside(first - 1, dims) {
+                while first > 0 && inside(&ray, first - 1) {
                     first -= 1;
                 }
             }
         }
         let mut last = (floor(t1).max(first as f64) as u32).min(k_max);
-        if ray.inside(last, dims) {
-            while last < k_max && ray.inside(last + 1, dims) {
+        if inside(&ray, last) {
+            while last < k_max && inside(&ray, last + 1) {
                 last += 1;
             }
         } else {
-            while last > first && !ray.inside(last, dims) {
+            while last > first && !inside(&ray, last) {
                 last -= 1;
             }
         }
@@ -118,6 +139,13 @@ impl Ray {
     pub fn inside(&self, k: u32, dims: [u64; 3]) -> bool {
         let p = self.position(k);
         (0..3).all(|a| p[a] >= 0.0 && p[a] <= (dims[a] - 1) as f32)
+    }
+
+    /// Whether sample k lies in the box `lo ≤ p ≤ hi` on every axis (f32 comparisons).
+    #[inline]
+    pub fn inside_box(&self, k: u32, lo: [f32; 3], hi: [f32; 3]) -> bool {
+        let p = self.position(k);
+        (0..3).all(|a| p[a] >= lo[a] && p[a] <= hi[a])
     }
 
     /// 24.8 fixed-point position of sample k: `trunc(p·256 + 0.5)` per axis, evaluated in f32

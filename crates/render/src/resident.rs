@@ -24,9 +24,20 @@ pub struct RenderCounters {
     pub samples: u64,
 }
 
-/// Writes a finished ray's pixel: `out` has the classifier's channel count.
+/// Writes a finished ray's pixel: `out` has the classifier's channel count
+/// ([`Classifier::channels`]).
 #[inline]
 pub fn store_pixel(out: &mut [f32], st: &RayState, c: &Classifier) {
+    if let Some(bg) = c.background {
+        // Over the background: C + (1 − A)·bg, opaque. Grey colours keep C in c[0].
+        let t = 1.0 - st.a;
+        let grey = c.grey();
+        for (ch, o) in out.iter_mut().enumerate() {
+            let col = if grey { st.c[0] } else { st.c[ch] };
+            *o = col + t * bg[ch];
+        }
+        return;
+    }
     match (&c.classification, out.len()) {
         (Classification::Mip, _) => out[0] = st.max,
         (_, 1) => out[0] = st.c[0],
