@@ -26,11 +26,23 @@ pub fn load_all<S: Storage>(store: &Store<S>) -> Result<(Vec<Option<Brick>>, u64
 /// [`load_all`], noting in `first` when the first brick was decoded.
 pub fn load_all_timed<S: Storage>(
     store: &Store<S>,
-    mut first: Option<(&Instant, &mut Option<f64>)>,
+    first: Option<(&Instant, &mut Option<f64>)>,
     cancel: &AtomicBool,
 ) -> Result<(Vec<Option<Brick>>, u64), ExecError> {
+    load_wanted(store, first, cancel, |_| true)
+}
+
+/// Reads and decodes the bricks `want` selects, in file order, in reads of about
+/// [`LOAD_CHUNK`] bytes over runs of wanted bricks (an unwanted brick ends a run); the others
+/// are `None`. Returns the bricks and the bytes read.
+pub fn load_wanted<S: Storage>(
+    store: &Store<S>,
+    mut first: Option<(&Instant, &mut Option<f64>)>,
+    cancel: &AtomicBool,
+    want: impl Fn(u64) -> bool,
+) -> Result<(Vec<Option<Brick>>, u64), ExecError> {
     let index = store.index();
-    let mut bricks = Vec::with_capacity(index.len());
+    let mut bricks: Vec<Option<Brick>> = Vec::with_capacity(index.len());
     let mut buf = Vec::new();
     let mut bytes = 0u64;
     let mut i = 0usize;
@@ -38,10 +50,20 @@ pub fn load_all_timed<S: Storage>(
         if cancel.load(Ordering::Relaxed) {
             return Err(ExecError::Interrupted);
         }
+        if !want(i as u64) {
+            bricks.push(None);
+            i += 1;
+            continue;
+        }
         let start = index[i].offset;
         let mut j = i;
         let mut end = start;
-        while j < index.len() && (j == i || end - start + index[j].length <= LOAD_CHUNK) {
+        while j < index.len()
+            && (j == i
+                || (want(j as u64)
+                    && index[j].offset == end
+                    && end - start + index[j].length <= LOAD_CHUNK))
+        {
             end = index[j].offset + index[j].length;
             j += 1;
         }
@@ -81,11 +103,15 @@ pub(crate) fn render<S: Storage>(
     let classifier = opts.classifier_for(h)?;
     let kernel = opts.kernel_options();
     let mut first = None;
-    let (bricks, bytes_read) = load_all_timed(store, Some((&started, &mut first)), cancel)?;
+    // Every brick but those outside a crop (which no sample can need).
+    let outside = crate::options::outside_sample_box(store.grid(), &view);
+    let (bricks, bytes_read) = load_wanted(store, Some((&started, &mut first)), cancel, |b| {
+        outside.as_ref().is_none_or(|o| !o[b as usize])
+    })?;
     let load_s = started.elapsed().as_secs_f64();
     let first_brick_s = first.unwrap_or(load_s);
     let t = Instant::now();
-    let transparent = opts.transparent_bricks(store, &classifier);
+    let transparent = opts.skipped_bricks(store, &classifier, &view);
     let set = Skipping {
         bricks: &bricks,
         transparent: &transparent,
@@ -119,7 +145,7 @@ pub(crate) fn render<S: Storage>(
             samples: counters.samples,
             samples_per_s: counters.samples as f64 / render_s.max(1e-9),
             bricks: store.grid().brick_count(),
-            bricks_read: bricks.len() as u64,
+            bricks_read: bricks.iter().flatten().count() as u64,
             bytes_read,
             peak_brick_bytes: peak,
             first_brick_s,

@@ -2,7 +2,7 @@
 
 use brickcast_render::{
     BlinnPhong, Camera, Classifier, Compositing, GradientShading, KernelOptions, RenderError, Simd,
-    TransferFunction, ValueRange,
+    TransferFunction, ValueRange, View,
 };
 use brickcast_store::Header;
 
@@ -285,6 +285,24 @@ impl RenderOptions {
         Ok(())
     }
 
+    /// Per brick: whether rays pass it by unread — transparent under this request's
+    /// classifier ([`RenderOptions::transparent_bricks`]), or outside the view's sample box
+    /// ([`outside_sample_box`]).
+    pub fn skipped_bricks<S: brickcast_store::Storage>(
+        &self,
+        store: &brickcast_store::Store<S>,
+        classifier: &Classifier,
+        view: &View,
+    ) -> Vec<bool> {
+        let mut skip = self.transparent_bricks(store, classifier);
+        if let Some(out) = outside_sample_box(store.grid(), view) {
+            for (s, o) in skip.iter_mut().zip(out) {
+                *s |= o;
+            }
+        }
+        skip
+    }
+
     /// Threads to use: `threads`, or every available core for 0.
     pub fn thread_count(&self) -> usize {
         if self.threads > 0 {
@@ -356,4 +374,34 @@ mod tests {
         assert!(o.image_memory() > MAX_IMAGE_MEMORY);
         assert!(opts(u32::MAX, u32::MAX, Mode::Data, 1, "hot").image_memory() == u64::MAX);
     }
+}
+
+/// Per brick: whether no sample inside the view's sample box (a crop) can be based in it, so
+/// that it is never needed; `None` when the box is the whole volume.
+pub fn outside_sample_box(grid: &brickcast_store::BrickGrid, view: &View) -> Option<Vec<bool>> {
+    let n = grid.dims;
+    let whole = (0..3).all(|a| view.sample_lo[a] <= 0.0 && view.sample_hi[a] >= (n[a] - 1) as f32);
+    if whole {
+        return None;
+    }
+    // Base voxels of samples in the box: the kernel rounds positions to 1/256 voxel, so one
+    // voxel of margin on each side covers every sample a ray takes there.
+    let span: [(i64, i64); 3] = std::array::from_fn(|a| {
+        (
+            view.sample_lo[a].floor() as i64 - 1,
+            view.sample_hi[a].floor() as i64 + 1,
+        )
+    });
+    Some(
+        (0..grid.brick_count())
+            .map(|i| {
+                let bb = grid.brick_box(i);
+                !(0..3).all(|a| {
+                    let lo = bb.core_origin[a] as i64;
+                    let hi = lo + bb.core[a] as i64 - 1;
+                    hi >= span[a].0 && lo <= span[a].1
+                })
+            })
+            .collect(),
+    )
 }

@@ -80,7 +80,7 @@ impl<'a, S: Storage> Plan<'a, S> {
                 "ray groups: --group must be at least 1".into(),
             ));
         }
-        let transparent = opts.transparent_bricks(store, &classifier);
+        let transparent = opts.skipped_bricks(store, &classifier, &view);
         // Transparent bricks are never read: rays move past them.
         let order: Vec<u64> = prefetch_order(opts.prefetch, store.grid(), &view)
             .into_iter()

@@ -106,7 +106,10 @@ impl Classifier {
     /// absorption only (MIP is refused). The image then has one channel if both the colours
     /// and the background are grey, else three (RGB, not premultiplied). `None`: no
     /// background, today's premultiplied images.
-    pub fn with_background(mut self, background: Option<[f64; 3]>) -> Result<Classifier, RenderError> {
+    pub fn with_background(
+        mut self,
+        background: Option<[f64; 3]>,
+    ) -> Result<Classifier, RenderError> {
         if let Some(bg) = background {
             if self.classification == Classification::Mip {
                 return Err(RenderError::Transfer(
