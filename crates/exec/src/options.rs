@@ -313,6 +313,36 @@ impl RenderOptions {
     }
 }
 
+/// Per brick: whether no sample inside the view's sample box (a crop) can be based in it, so
+/// that it is never needed; `None` when the box is the whole volume.
+pub fn outside_sample_box(grid: &brickcast_store::BrickGrid, view: &View) -> Option<Vec<bool>> {
+    let n = grid.dims;
+    let whole = (0..3).all(|a| view.sample_lo[a] <= 0.0 && view.sample_hi[a] >= (n[a] - 1) as f32);
+    if whole {
+        return None;
+    }
+    // Base voxels of samples in the box: the kernel rounds positions to 1/256 voxel, so one
+    // voxel of margin on each side covers every sample a ray takes there.
+    let span: [(i64, i64); 3] = std::array::from_fn(|a| {
+        (
+            view.sample_lo[a].floor() as i64 - 1,
+            view.sample_hi[a].floor() as i64 + 1,
+        )
+    });
+    Some(
+        (0..grid.brick_count())
+            .map(|i| {
+                let bb = grid.brick_box(i);
+                !(0..3).all(|a| {
+                    let lo = bb.core_origin[a] as i64;
+                    let hi = lo + bb.core[a] as i64 - 1;
+                    hi >= span[a].0 && lo <= span[a].1
+                })
+            })
+            .collect(),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -374,34 +404,4 @@ mod tests {
         assert!(o.image_memory() > MAX_IMAGE_MEMORY);
         assert!(opts(u32::MAX, u32::MAX, Mode::Data, 1, "hot").image_memory() == u64::MAX);
     }
-}
-
-/// Per brick: whether no sample inside the view's sample box (a crop) can be based in it, so
-/// that it is never needed; `None` when the box is the whole volume.
-pub fn outside_sample_box(grid: &brickcast_store::BrickGrid, view: &View) -> Option<Vec<bool>> {
-    let n = grid.dims;
-    let whole = (0..3).all(|a| view.sample_lo[a] <= 0.0 && view.sample_hi[a] >= (n[a] - 1) as f32);
-    if whole {
-        return None;
-    }
-    // Base voxels of samples in the box: the kernel rounds positions to 1/256 voxel, so one
-    // voxel of margin on each side covers every sample a ray takes there.
-    let span: [(i64, i64); 3] = std::array::from_fn(|a| {
-        (
-            view.sample_lo[a].floor() as i64 - 1,
-            view.sample_hi[a].floor() as i64 + 1,
-        )
-    });
-    Some(
-        (0..grid.brick_count())
-            .map(|i| {
-                let bb = grid.brick_box(i);
-                !(0..3).all(|a| {
-                    let lo = bb.core_origin[a] as i64;
-                    let hi = lo + bb.core[a] as i64 - 1;
-                    hi >= span[a].0 && lo <= span[a].1
-                })
-            })
-            .collect(),
-    )
 }
