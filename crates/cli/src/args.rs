@@ -246,20 +246,29 @@ pub enum BenchCommand {
     /// End-to-end time from a cold store: conventional vs program vs data vs the bound.
     E2e(BenchE2eArgs),
     /// Regenerate the paper's Tables 1–6 on this machine and write docs/reproduction.md.
-    Paper(crate::paper::BenchPaperArgs),
+    Paper(BenchPaperArgs),
+}
+
+/// A count of at least one (runs, threads).
+fn at_least_one() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::new().range(1..)
 }
 
 #[derive(Args, Debug)]
 pub struct BenchE2eArgs {
     /// Rounds per configuration (each round runs every mode once, cold).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = at_least_one())]
     pub runs: usize,
     /// Directory for the benchmark stores (created; stores are reused between runs).
     #[arg(long, default_value = "target/bench")]
     pub dir: PathBuf,
     /// Volumes: cthead, embryo (from ../shared/data) and phantomN (generated N³ u8).
-    #[arg(long, default_value = "cthead,embryo,phantom1024")]
-    pub volumes: String,
+    #[arg(
+        long,
+        default_value = "cthead,embryo,phantom1024",
+        value_delimiter = ','
+    )]
+    pub volumes: Vec<String>,
     /// Views, separated by `;`.
     #[arg(long, default_value = "0,0,1;1,1,1", allow_hyphen_values = true)]
     pub views: String,
@@ -280,10 +289,10 @@ pub struct BenchE2eArgs {
 #[derive(Args, Debug)]
 pub struct BenchKernelArgs {
     /// Timed runs per case (after one warm-up).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = at_least_one())]
     pub runs: usize,
     /// Threads (default: 1 and every core).
-    #[arg(long)]
+    #[arg(long, value_parser = at_least_one())]
     pub threads: Option<usize>,
     /// Image size.
     #[arg(long, default_value_t = 512)]
@@ -293,15 +302,15 @@ pub struct BenchKernelArgs {
     pub brick: u32,
     /// Comma-separated volume sizes of generated phantoms (the embryo and CThead are added
     /// when ../shared/data is found).
-    #[arg(long, default_value = "128,256,512")]
-    pub phantoms: String,
+    #[arg(long, default_value = "128,256,512", value_delimiter = ',')]
+    pub phantoms: Vec<u64>,
     /// Voxel types of the generated phantoms, comma-separated (u8, u16, i16).
-    #[arg(long, default_value = "u8")]
-    pub types: String,
+    #[arg(long, default_value = "u8", value_delimiter = ',')]
+    pub types: Vec<brickcast_store::VoxelType>,
     /// Kernels to compare, comma-separated: scalar, avx2, avx512, auto (those this CPU cannot
     /// run are skipped with a note).
-    #[arg(long, default_value = "scalar,avx2,avx512")]
-    pub kernels: String,
+    #[arg(long, default_value = "scalar,avx2,avx512", value_delimiter = ',')]
+    pub kernels: Vec<brickcast_render::Simd>,
     /// Directory with volumes.json (default: ../shared/data if present).
     #[arg(long)]
     pub data: Option<PathBuf>,
@@ -311,4 +320,27 @@ pub struct BenchKernelArgs {
     /// Write the rows as JSON.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchPaperArgs {
+    /// Repeats of every measurement (medians and min–max over them).
+    #[arg(long, default_value_t = 3, value_parser = at_least_one())]
+    pub runs: usize,
+    /// Directory for the benchmark stores (created; stores are reused between runs).
+    #[arg(long, default_value = "target/bench")]
+    pub dir: PathBuf,
+    /// Directory for reproduction.md and reproduction/ (CSV, JSON, SVG).
+    #[arg(long, default_value = "docs")]
+    pub out: PathBuf,
+    /// Smoke test: 1 run, small volumes, fewer configurations.
+    #[arg(long)]
+    pub quick: bool,
+    /// Directory with volumes.json and raw/ (default: ../shared/data if present).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Measure nothing: rewrite the CSVs, plots and reproduction.md under --out from this
+    /// results.json of an earlier run.
+    #[arg(long, value_name = "RESULTS_JSON", conflicts_with_all = ["runs", "quick", "dir"])]
+    pub from_results: Option<PathBuf>,
 }

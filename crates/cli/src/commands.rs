@@ -6,7 +6,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{anyhow, bail, Context, Result};
-use brickcast_exec::bench::{bench_kernel, brick_in_memory, machine_description, KernelRow};
+use brickcast_bench::{e2e::E2eOptions, kernel::KernelOptions, paper::PaperOptions, BenchError};
 use brickcast_exec::{
     open_with, render, render_cancellable, ExecError, IoOptions, Mode, PrefetchOrder,
     RenderOptions, MIN_SHADING_HALO,
@@ -43,7 +43,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Generate(a) => generate(a),
         Command::Bench(BenchCommand::Kernel(a)) => bench_kernel_cmd(a),
         Command::Bench(BenchCommand::E2e(a)) => bench_e2e_cmd(a),
-        Command::Bench(BenchCommand::Paper(a)) => crate::paper::run(a),
+        Command::Bench(BenchCommand::Paper(a)) => bench_paper_cmd(a),
     }
 }
 
@@ -624,283 +624,64 @@ fn generate(a: GenerateArgs) -> Result<()> {
     Ok(())
 }
 
-fn shared_data_dir(explicit: Option<PathBuf>) -> Option<PathBuf> {
-    if let Some(d) = explicit {
-        return Some(d);
+/// A benchmark's result, with Ctrl-C as [`Interrupted`].
+fn bench_result<T>(r: Result<T, BenchError>) -> Result<T> {
+    match r {
+        Err(BenchError::Interrupted) => Err(Interrupted.into()),
+        r => Ok(r?),
     }
-    ["../shared/data", "../../shared/data"]
-        .iter()
-        .map(PathBuf::from)
-        .find(|p| p.join("volumes.json").exists())
 }
 
 fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let thread_counts = match a.threads {
-        Some(t) => vec![t],
-        None if cores > 1 => vec![1, cores],
-        None => vec![1],
-    };
-    println!("machine: {}", machine_description());
-    println!(
-        "command: brickcast bench kernel --runs {} --size {} --brick {} --phantoms {} --types {} --kernels {}{}",
-        a.runs,
-        a.size,
-        a.brick,
-        a.phantoms,
-        a.types,
-        a.kernels,
-        if a.shading { " --shading" } else { "" }
-    );
-    let mut kernels = Vec::new();
-    for k in a.kernels.split(',').filter(|s| !s.trim().is_empty()) {
-        let k = k
-            .trim()
-            .parse::<Simd>()
-            .map_err(|e| anyhow!("--kernels: {e}"))?;
-        if k.available() {
-            kernels.push(k);
-        } else {
-            println!(
-                "(kernel {} is not supported by this CPU: skipped)",
-                k.name()
-            );
-        }
-    }
-    if kernels.is_empty() {
-        bail!("--kernels {}: none of them runs on this CPU", a.kernels);
-    }
-    let mut types = Vec::new();
-    for t in a.types.split(',').filter(|s| !s.trim().is_empty()) {
-        types.push(
-            t.trim()
-                .parse::<VoxelType>()
-                .map_err(|e| anyhow!("--types: {e}"))?,
-        );
-    }
-    println!(
-        "memory-resident render time only; median and min–max over {} runs after 1 warm-up",
-        a.runs
-    );
-    let opts = WriteOptions {
+    let opts = KernelOptions {
+        runs: a.runs,
+        threads: a.threads,
+        size: a.size,
         brick: a.brick,
-        halo: if a.shading {
-            MIN_SHADING_HALO
-        } else {
-            DEFAULT_HALO
-        },
+        phantoms: a.phantoms,
+        types: a.types,
+        kernels: a.kernels,
+        data: a.data,
+        shading: a.shading,
+        json: a.json,
     };
-    let base = RenderOptions {
-        shading: a.shading.then(Shading::default),
-        ..RenderOptions::default()
-    };
-    let mut volumes: Vec<(String, Box<dyn VolumeSource>)> = Vec::new();
-    for n in a.phantoms.split(',').filter(|s| !s.trim().is_empty()) {
-        let n: u64 = n
-            .trim()
-            .parse()
-            .map_err(|_| anyhow!("--phantoms: `{n}` is not a size"))?;
-        for &ty in &types {
-            let name = if ty == VoxelType::U8 {
-                format!("phantom{n}")
-            } else {
-                format!("phantom{n}-{ty}")
-            };
-            volumes.push((name, Box::new(Phantom::new([n; 3], ty, 1))));
-        }
-    }
-    match shared_data_dir(a.data) {
-        Some(d) => {
-            let raw = RawOptions {
-                dims: Some([256, 256, 256]),
-                voxel_type: Some(VoxelType::U8),
-                ..RawOptions::default()
-            };
-            let src = input::open_raw(&d.join("raw/embryo_256x256x256_uint8.raw"), &raw)?;
-            volumes.insert(1.min(volumes.len()), ("embryo".into(), Box::new(src)));
-            let raw = RawOptions {
-                dims: Some([256, 256, 113]),
-                voxel_type: Some(VoxelType::U16),
-                spacing: Some([1.0, 1.0, 2.0]),
-                ..RawOptions::default()
-            };
-            let src = input::open_raw(&d.join("raw/cthead_256x256x113_uint16.raw"), &raw)?;
-            volumes.insert(2.min(volumes.len()), ("cthead".into(), Box::new(src)));
-        }
-        None => println!("(../shared/data not found: the embryo and CThead volumes are skipped)"),
-    }
-    let views = [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0]];
-    let mut rows: Vec<KernelRow> = Vec::new();
-    println!(
-        "{:<14} {:>13} {:>6} {:>9} {:>7} {:>7} {:>12} {:>22}",
-        "volume", "dims", "brick", "view", "kernel", "threads", "render s", "Msamples/s/thread"
-    );
-    for (name, mut src) in volumes {
-        let store = brick_in_memory(&name, &mut src, opts)?;
-        for (&t, &k) in thread_counts
-            .iter()
-            .flat_map(|t| kernels.iter().map(move |k| (t, k)))
-        {
-            let base = RenderOptions {
-                simd: k,
-                ..base.clone()
-            };
-            for r in bench_kernel(&name, &store, &views, a.size, t, a.runs, &base)? {
-                let d = r.dims;
-                println!(
-                    "{:<14} {:>13} {:>6} {:>9} {:>7} {:>7} {:>12.4} {:>8.1} ({:.1}–{:.1})",
-                    r.volume,
-                    format!("{}x{}x{}", d[0], d[1], d[2]),
-                    r.brick,
-                    format!("{},{},{}", r.view[0], r.view[1], r.view[2]),
-                    r.kernel,
-                    r.threads,
-                    r.seconds.median,
-                    r.msamples_per_s_per_thread.median,
-                    r.msamples_per_s_per_thread.min,
-                    r.msamples_per_s_per_thread.max
-                );
-                rows.push(r);
-            }
-        }
-    }
-    if let Some(p) = a.json {
-        std::fs::write(&p, serde_json::to_string_pretty(&rows)? + "\n")
-            .with_context(|| format!("{}: cannot write", p.display()))?;
-    }
+    bench_result(brickcast_bench::kernel::run(&opts, &mut std::io::stdout()))?;
     Ok(())
 }
 
-/// Makes (or reuses) the store for a benchmark volume name.
-fn bench_store(name: &str, dir: &Path, data: Option<&Path>) -> Result<PathBuf> {
-    let path = dir.join(format!("{name}.bcs"));
-    if Store::open(&path).is_ok() {
-        return Ok(path);
-    }
-    let shared = |file: &str,
-                  dims: [u64; 3],
-                  ty: VoxelType,
-                  spacing: [f64; 3]|
-     -> Result<Box<dyn VolumeSource>> {
-        let d = data.ok_or_else(|| anyhow!("{name}: ../shared/data not found (give --data)"))?;
-        let raw = RawOptions {
-            dims: Some(dims),
-            voxel_type: Some(ty),
-            spacing: Some(spacing),
-            ..RawOptions::default()
-        };
-        Ok(Box::new(input::open_raw(&d.join("raw").join(file), &raw)?))
+fn bench_e2e_cmd(a: BenchE2eArgs) -> Result<()> {
+    let opts = E2eOptions {
+        runs: a.runs,
+        dir: a.dir,
+        volumes: a.volumes,
+        views: a
+            .views
+            .split(';')
+            .map(|v| parse_list::<3>(v, "--views"))
+            .collect::<Result<_>>()?,
+        throttle: match a.throttle.as_str() {
+            "none" => None,
+            t => Some(parse_bytes(t, "--throttle")?),
+        },
+        size: a.size,
+        data: a.data,
+        json: a.json,
     };
-    let mut src: Box<dyn VolumeSource> = match name {
-        "cthead" => shared(
-            "cthead_256x256x113_uint16.raw",
-            [256, 256, 113],
-            VoxelType::U16,
-            [1.0, 1.0, 2.0],
-        )?,
-        "embryo" => shared(
-            "embryo_256x256x256_uint8.raw",
-            [256; 3],
-            VoxelType::U8,
-            [1.0; 3],
-        )?,
-        n if n.starts_with("phantom") => {
-            let size: u64 = n["phantom".len()..]
-                .parse()
-                .map_err(|_| anyhow!("volume `{n}`: expected phantomN, e.g. phantom1024"))?;
-            Box::new(Phantom::new([size; 3], VoxelType::U8, 1))
-        }
-        n => bail!("unknown benchmark volume `{n}` (cthead, embryo, phantomN)"),
-    };
-    eprintln!("preparing {}", path.display());
-    write_with_progress(&path, &mut src, WriteOptions::default(), name)?;
-    Ok(path)
+    let out = &mut std::io::stdout();
+    bench_result(brickcast_bench::e2e::run(&opts, out, &cancel_flag()))?;
+    Ok(())
 }
 
-fn bench_e2e_cmd(a: BenchE2eArgs) -> Result<()> {
-    std::fs::create_dir_all(&a.dir)
-        .with_context(|| format!("{}: cannot create", a.dir.display()))?;
-    let data = shared_data_dir(a.data.clone());
-    let views: Vec<[f64; 3]> = a
-        .views
-        .split(';')
-        .map(|v| parse_list::<3>(v, "--views"))
-        .collect::<Result<_>>()?;
-    let mut devices = vec![("local".to_string(), IoOptions::default())];
-    if a.throttle != "none" {
-        let bps = parse_bytes(&a.throttle, "--throttle")?;
-        devices.push((
-            format!("throttle {}/s", a.throttle),
-            IoOptions {
-                throttle: Some(bps),
-                ..IoOptions::default()
-            },
-        ));
-    }
-    println!("machine: {}", machine_description());
-    println!(
-        "command: brickcast bench e2e --runs {} --volumes {} --views '{}' --throttle {} --size {}",
-        a.runs, a.volumes, a.views, a.throttle, a.size
-    );
-    println!(
-        "cold: before every render the store is fsynced and evicted from the page cache \
-         (posix_fadvise DONTNEED, checked with mincore); stores live in {} (the local disk; fresh files are also cached by the host, so local reads run near memory speed)",
-        a.dir.display()
-    );
-    println!(
-        "times: median (min–max) seconds over {} rounds; ratios are medians of per-round ratios",
-        a.runs
-    );
-    let mut base = RenderOptions::default();
-    base.camera.width = a.size;
-    base.camera.height = a.size;
-    let mut rows = Vec::new();
-    println!(
-        "{:<12} {:>9} {:>20} {:>22} {:>22} {:>22} {:>22} {:>8} {:>8} {:>8}",
-        "volume",
-        "view",
-        "device",
-        "conventional",
-        "program",
-        "data",
-        "bound",
-        "data/bnd",
-        "data/cnv",
-        "prog/dat"
-    );
-    for name in a
-        .volumes
-        .split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-    {
-        let path = bench_store(name, &a.dir, data.as_deref())?;
-        for &v in &views {
-            for (dev, io) in &devices {
-                let r = brickcast_exec::bench::bench_e2e(name, &path, v, dev, io, a.runs, &base)?;
-                let f = |s: &brickcast_exec::bench::Summary| {
-                    format!("{:.3} ({:.3}–{:.3})", s.median, s.min, s.max)
-                };
-                println!(
-                    "{:<12} {:>9} {:>20} {:>22} {:>22} {:>22} {:>22} {:>8.3} {:>8.3} {:>8.3}",
-                    name,
-                    format!("{},{},{}", v[0], v[1], v[2]),
-                    dev,
-                    f(&r.conventional_s),
-                    f(&r.program_s),
-                    f(&r.data_s),
-                    f(&r.bound_s),
-                    r.data_over_bound,
-                    r.data_over_conventional,
-                    r.program_over_data
-                );
-                rows.push(r);
-            }
-        }
-    }
-    if let Some(p) = a.json {
-        std::fs::write(&p, serde_json::to_string_pretty(&rows)? + "\n")
-            .with_context(|| format!("{}: cannot write", p.display()))?;
-    }
+fn bench_paper_cmd(a: BenchPaperArgs) -> Result<()> {
+    let opts = PaperOptions {
+        runs: a.runs,
+        dir: a.dir,
+        out: a.out,
+        quick: a.quick,
+        data: a.data,
+        from_results: a.from_results,
+    };
+    let out = &mut std::io::stdout();
+    bench_result(brickcast_bench::paper::run(&opts, out, &cancel_flag()))?;
     Ok(())
 }

@@ -2,7 +2,6 @@
 
 mod args;
 mod commands;
-mod paper;
 
 use clap::Parser;
 

@@ -129,7 +129,9 @@ pub fn render_cancellable<S: Storage>(
     })
 }
 
-/// A rayon pool of `threads` render threads, built per job (the library holds no global pool).
+/// A rayon pool of `threads` render threads (named `brickcast-render-N`), as every render job
+/// builds one: the library holds no global pool, so a caller that drives the kernel itself
+/// (e.g. `render_resident` on resident bricks) installs its work in one of these.
 pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, ExecError> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)

@@ -27,7 +27,6 @@
 //! assert_eq!(stats.bricks_read, stats.bricks);
 //! ```
 
-pub mod bench;
 mod conventional;
 mod data_driven;
 mod error;
@@ -37,7 +36,6 @@ mod occlusion;
 mod options;
 pub mod order;
 mod overlapped;
-pub mod paper;
 mod program_driven;
 mod residency;
 mod stats;
@@ -45,7 +43,8 @@ mod stats;
 pub use conventional::{load_all, LOAD_CHUNK};
 pub use error::ExecError;
 pub use job::{
-    is_volume_input, open_any, open_with, render, render_cancellable, AnyStore, IoOptions,
+    is_volume_input, open_any, open_with, render, render_cancellable, thread_pool, AnyStore,
+    IoOptions,
 };
 pub use options::{Mode, RenderOptions, DEFAULT_READERS, MIN_SHADING_HALO};
 pub use order::{prefetch_order, PrefetchOrder};

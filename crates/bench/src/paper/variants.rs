@@ -1,26 +1,16 @@
-//! Measurements for `brickcast bench paper`: the experiments of the paper's Tables 1–6 that
-//! the other benchmarks do not already cover (kernel ablations, brick-size load passes, cold
-//! renders with one option changed). Every function measures; printing and reporting are the
-//! CLI's business.
+//! Table 1: the kernel ablation — the scalar kernel against the paper's variants of it and
+//! against the SIMD packet kernel, memory-resident.
 
-use std::path::Path;
 use std::time::Instant;
 
+use brickcast_exec::{load_all, thread_pool, ExecError, RenderOptions};
 use brickcast_render::{render_resident, render_resident_variant, Camera, KernelVariant, Simd};
-use brickcast_store::input::RawOptions;
-use brickcast_store::{pagecache, MemStorage, Store, WriteOptions};
+use brickcast_store::{MemStorage, Store};
 
-use crate::bench::Summary;
-use crate::conventional::load_all;
-use crate::error::ExecError;
-use crate::job::{open_with, render, IoOptions};
-use crate::options::RenderOptions;
-use crate::order::{prefetch_order, PrefetchOrder};
-
-use crate::stats::RenderStats;
+use crate::{BenchError, Summary};
 
 /// One case of the Table 1 kernel ablation, against the default kernel of the same run.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct VariantCase {
     /// `default`, `float interpolation`, `generic addressing` or `ray-at-a-time (rows)`.
     pub name: String,
@@ -30,7 +20,7 @@ pub struct VariantCase {
 }
 
 /// One volume and view of the Table 1 ablation.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct VariantRow {
     pub volume: String,
     pub dims: [u64; 3],
@@ -87,10 +77,10 @@ pub fn bench_variants(
     threads: usize,
     runs: usize,
     base: &RenderOptions,
-) -> Result<Vec<VariantRow>, ExecError> {
+) -> Result<Vec<VariantRow>, BenchError> {
     let h = store.header();
     let (bricks, _) = load_all(store)?;
-    let pool = crate::job::thread_pool(threads)?;
+    let pool = thread_pool(threads)?;
     // The paper's variants are of the scalar kernel, so the scalar kernel is the baseline;
     // empty-cell skipping (which the variants do not have) is off in every case, so the SIMD
     // case measures SIMD alone.
@@ -127,7 +117,7 @@ pub fn bench_variants(
                 });
                 let dt = t.elapsed().as_secs_f64();
                 if !missing.is_empty() {
-                    return Err(ExecError::Incomplete(missing));
+                    return Err(ExecError::Incomplete(missing).into());
                 }
                 // The default kernel's count (the variants' kernels do not count samples).
                 if c == 0 {
@@ -163,82 +153,4 @@ pub fn bench_variants(
         });
     }
     Ok(rows)
-}
-
-/// One cold load pass (Table 2).
-#[derive(Clone, Copy, Debug, serde::Serialize)]
-pub struct LoadPass {
-    /// Open the store, then read, verify and decode every brick.
-    pub total_s: f64,
-    /// Open the store and read the first brick of the order (the start-up overhead).
-    pub first_s: f64,
-    pub bytes: u64,
-    pub reads: u64,
-    /// Page-cache residency of the store file after eviction, in percent.
-    pub resident_after_percent: f64,
-}
-
-/// Evicts `path` from the page cache, then opens it (with `io`'s throttle and latency) and
-/// reads every brick, one at a time on this thread, in the prefetch order `order` for
-/// `camera` — the prefetcher's reads with no rendering. The order is computed before the
-/// clock starts.
-pub fn load_pass(
-    path: &Path,
-    camera: &Camera,
-    order: PrefetchOrder,
-    io: &IoOptions,
-) -> Result<LoadPass, ExecError> {
-    let raw = RawOptions::default();
-    let ids = {
-        let store = Store::open(path)?;
-        let h = store.header();
-        let view = camera.view(h.dims, h.spacing)?;
-        prefetch_order(order, store.grid(), &view)
-    };
-    let io_err = |e: std::io::Error| brickcast_store::StoreError::Io {
-        path: path.to_path_buf(),
-        source: e,
-    };
-    let residency = pagecache::evict(path).map_err(io_err)?;
-    let io = IoOptions {
-        cold: false,
-        ..io.clone()
-    };
-    let t = Instant::now();
-    let (store, _) = open_with(path, &raw, WriteOptions::default(), &io)?;
-    let mut buf = Vec::new();
-    let mut first_s = None;
-    let mut bytes = 0;
-    for &i in &ids {
-        let b = store.read_brick_buffered(i, &mut buf)?;
-        std::hint::black_box(&b);
-        bytes += buf.len() as u64;
-        if first_s.is_none() {
-            first_s = Some(t.elapsed().as_secs_f64());
-        }
-    }
-    Ok(LoadPass {
-        total_s: t.elapsed().as_secs_f64(),
-        first_s: first_s.unwrap_or(0.0),
-        bytes,
-        reads: ids.len() as u64,
-        resident_after_percent: residency.after_percent(),
-    })
-}
-
-/// Evicts `path`, opens it with `io` (throttle, latency) and renders it with `opts`; the
-/// clock starts before opening, as in `brickcast render --cold`.
-pub fn cold_render(
-    path: &Path,
-    opts: &RenderOptions,
-    io: &IoOptions,
-) -> Result<RenderStats, ExecError> {
-    let io = IoOptions {
-        cold: true,
-        ..io.clone()
-    };
-    let started = Instant::now();
-    let (store, _) = open_with(path, &RawOptions::default(), WriteOptions::default(), &io)?;
-    let (_, stats) = render(&store, opts, started)?;
-    Ok(stats)
 }
