@@ -6,7 +6,6 @@
 
 mod args;
 mod commands;
-mod paper;
 
 use clap::error::{ContextKind, ContextValue, ErrorKind};
 use clap::Parser;
