@@ -1,6 +1,5 @@
 //! Opening what the user names (a store, or a volume to brick in memory) and running a render.
 
-use std::io::Cursor;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -8,8 +7,8 @@ use std::time::Instant;
 use brickcast_render::Image;
 use brickcast_store::input::{self, InputFormat, RawOptions};
 use brickcast_store::{
-    pagecache, write_store, CacheResidency, DirectFileStorage, FileStorage, MemStorage, Storage,
-    Store, StoreError, ThrottledStorage, WriteOptions, MAGIC,
+    pagecache, store_in_memory, CacheResidency, DirectFileStorage, FileStorage, Storage, Store,
+    StoreError, ThrottledStorage, WriteOptions, MAGIC,
 };
 
 use crate::error::ExecError;
@@ -72,16 +71,8 @@ pub fn open_with(
             )));
         }
         let mut src = input::open(path, raw)?;
-        let mut out = Cursor::new(Vec::new());
-        write_store(
-            &mut out,
-            path,
-            &mut src,
-            write,
-            &mut |_, _| {},
-            &AtomicBool::new(false),
-        )?;
-        (Box::new(MemStorage::new(path, out.into_inner())), None)
+        let store = store_in_memory(path, &mut src, write)?;
+        (Box::new(store.into_storage()), None)
     } else {
         let residency = if io.cold {
             Some(pagecache::evict(path).map_err(io_err)?)

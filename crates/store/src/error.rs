@@ -176,4 +176,8 @@ pub enum WriteError {
     },
     #[error("interrupted")]
     Interrupted,
+    /// The store just written in memory does not open again ([`crate::store_in_memory`]): the
+    /// reader refused what the writer wrote, a bug in one of them (never bad input).
+    #[error("the store just written does not read back: {0}")]
+    Reopen(StoreError),
 }

@@ -64,6 +64,6 @@ pub use storage::{FileStorage, MemStorage, Storage};
 pub use throttle::{ThrottleStats, ThrottledStorage};
 pub use voxel::{ValueStats, VoxelType};
 pub use writer::{
-    memory_bound, write_store, write_store_file, WriteOptions, WriteSummary, DEFAULT_BRICK,
-    DEFAULT_HALO,
+    memory_bound, store_in_memory, write_store, write_store_file, WriteOptions, WriteSummary,
+    DEFAULT_BRICK, DEFAULT_HALO,
 };

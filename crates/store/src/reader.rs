@@ -202,6 +202,10 @@ impl<S: Storage> Store<S> {
     pub fn storage(&self) -> &S {
         &self.storage
     }
+    /// The storage, giving up the open store (e.g. to wrap it and open it again).
+    pub fn into_storage(self) -> S {
+        self.storage
+    }
     pub fn path(&self) -> &Path {
         self.storage.name()
     }

@@ -321,3 +321,23 @@ pub fn write_store_file(
     }
     Ok(summary)
 }
+
+/// Bricks a volume into a store held in memory and opens it: what rendering a volume file
+/// directly does (no store file is written). The store is named `name` (in its errors too).
+pub fn store_in_memory(
+    name: &Path,
+    source: &mut dyn VolumeSource,
+    opts: WriteOptions,
+) -> Result<crate::Store<crate::MemStorage>, WriteError> {
+    let mut out = io::Cursor::new(Vec::new());
+    write_store(
+        &mut out,
+        name,
+        source,
+        opts,
+        &mut |_, _| {},
+        &AtomicBool::new(false),
+    )?;
+    crate::Store::from_storage(crate::MemStorage::new(name, out.into_inner()))
+        .map_err(WriteError::Reopen)
+}
