@@ -11,14 +11,11 @@
 //!
 //! ```
 //! use std::time::Instant;
-//! use std::sync::atomic::AtomicBool;
 //! use brickcast_store::*;
 //! use brickcast_exec::{render, RenderOptions};
 //!
-//! let mut out = std::io::Cursor::new(Vec::new());
-//! write_store(&mut out, "phantom".as_ref(), &mut Phantom::new([32; 3], VoxelType::U8, 1),
-//!             WriteOptions::default(), &mut |_, _| {}, &AtomicBool::new(false)).unwrap();
-//! let store = Store::from_storage(MemStorage::new("phantom", out.into_inner())).unwrap();
+//! let store = store_in_memory("phantom".as_ref(), &mut Phantom::new([32; 3], VoxelType::U8, 1),
+//!                             WriteOptions::default()).unwrap();
 //! let mut opts = RenderOptions::default();
 //! opts.camera.width = 64;
 //! opts.camera.height = 64;

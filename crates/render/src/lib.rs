@@ -28,17 +28,14 @@
 //! crate holds no global state, and everything it shares between threads is read-only.
 //!
 //! ```
-//! use std::sync::atomic::AtomicBool;
 //! use brickcast_store::*;
 //! use brickcast_render::*;
 //!
 //! // A 16³ ramp along x, bricked with K = 8.
 //! let meta = VolumeMeta { dims: [16; 3], voxel_type: VoxelType::U8, spacing: [1.0; 3], origin: [0.0; 3] };
 //! let voxels: Vec<u8> = (0..16 * 16 * 16).map(|i| (i % 16 * 16) as u8).collect();
-//! let mut out = std::io::Cursor::new(Vec::new());
-//! write_store(&mut out, "ramp".as_ref(), &mut MemSource::new(meta, voxels),
-//!             WriteOptions { brick: 8, halo: 1 }, &mut |_, _| {}, &AtomicBool::new(false)).unwrap();
-//! let store = Store::from_storage(MemStorage::new("ramp", out.into_inner())).unwrap();
+//! let store = store_in_memory("ramp".as_ref(), &mut MemSource::new(meta, voxels),
+//!                             WriteOptions { brick: 8, halo: 1 }).unwrap();
 //! let bricks: Vec<Option<Brick>> =
 //!     (0..store.grid().brick_count()).map(|i| store.read_brick(i).ok()).collect();
 //!

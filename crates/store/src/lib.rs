@@ -8,22 +8,21 @@
 //!   (`docs/format.md`);
 //! * **writing** — [`write_store`] / [`write_store_file`] stream any [`VolumeSource`] into a
 //!   store slab by slab, in bounded memory, and only rename a complete file into place;
+//!   [`store_in_memory`] bricks one into memory and opens it (what rendering a volume file
+//!   directly does);
 //! * **reading** — [`Store`] checks header, index and per-brick checksums over any
 //!   [`Storage`] (a file, memory, or a test double that fails on purpose);
 //! * **inputs** — [`input`] reads raw, NRRD, NIfTI-1 and MetaImage volumes; [`Phantom`]
 //!   generates a head phantom.
 //!
 //! ```
-//! use std::sync::atomic::AtomicBool;
-//! use brickcast_store::{write_store, MemSource, MemStorage, Store, VolumeMeta, VoxelType, WriteOptions};
+//! use brickcast_store::{store_in_memory, MemSource, VolumeMeta, VoxelType, WriteOptions};
 //!
 //! // A 5×4×3 u8 ramp, bricked with K = 4 into memory, then read back.
 //! let meta = VolumeMeta { dims: [5, 4, 3], voxel_type: VoxelType::U8, spacing: [1.0; 3], origin: [0.0; 3] };
 //! let voxels: Vec<u8> = (0..60).collect();
-//! let mut out = std::io::Cursor::new(Vec::new());
-//! write_store(&mut out, "ramp".as_ref(), &mut MemSource::new(meta, voxels),
-//!             WriteOptions { brick: 4, halo: 1 }, &mut |_, _| {}, &AtomicBool::new(false)).unwrap();
-//! let store = Store::from_storage(MemStorage::new("ramp", out.into_inner())).unwrap();
+//! let store = store_in_memory("ramp".as_ref(), &mut MemSource::new(meta, voxels),
+//!                             WriteOptions { brick: 4, halo: 1 }).unwrap();
 //! assert_eq!(store.grid().brick_count(), 2);
 //! let b = store.read_brick(1).unwrap();
 //! assert_eq!(b.voxel([4, 3, 2]), Some(59.0));

@@ -21,116 +21,55 @@
 //! `BRICKCAST_FUZZ_SEED=S BRICKCAST_FUZZ_CASES=1` replays the case a failure names.
 
 use std::fs;
-use std::io::{Cursor, Write};
+use std::io::Write;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
-use std::sync::atomic::AtomicBool;
 use std::sync::mpsc;
 use std::time::Duration;
 
 use brickcast_store::input::{self, ByteOrder, RawOptions};
 use brickcast_store::{
-    write_store, Header, IndexEntry, MemSource, MemStorage, Store, VolumeMeta, VolumeSource,
-    VoxelType, WriteOptions, HEADER_BYTES, INDEX_ENTRY_BYTES,
+    Header, IndexEntry, MemStorage, Store, VolumeMeta, VolumeSource, VoxelType, WriteOptions,
+    HEADER_BYTES, INDEX_ENTRY_BYTES,
 };
+use brickcast_testkit::{store_bytes, RawVolume, Rng, VOXEL_TYPES};
 use flate2::write::{GzEncoder, ZlibEncoder};
 use flate2::Compression;
 
-/// splitmix64.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n.max(1)
-    }
-    fn range(&mut self, lo: u64, hi: u64) -> u64 {
-        lo + self.below(hi - lo + 1)
-    }
-    fn chance(&mut self, percent: u64) -> bool {
-        self.below(100) < percent
-    }
-    fn pick<'a, T>(&mut self, xs: &'a [T]) -> &'a T {
-        &xs[self.below(xs.len() as u64) as usize]
-    }
-}
-
 // ---------------------------------------------------------------- volumes
 
-const TYPES: [VoxelType; 4] = [
-    VoxelType::U8,
-    VoxelType::U16,
-    VoxelType::I16,
-    VoxelType::F32,
-];
-
-/// A random small volume as little-endian bytes.
-#[derive(Clone, Debug)]
-struct Vol {
-    dims: [u64; 3],
-    ty: VoxelType,
-    le: Vec<u8>,
+/// A random small volume (spacing 1, 0.5, 2): constant, or random bits of its type; f32 ones
+/// may hold NaN and infinities.
+fn random_volume(rng: &mut Rng) -> RawVolume {
+    let ty = *rng.pick(&VOXEL_TYPES);
+    let dims = [rng.range(1, 9), rng.range(1, 8), rng.range(1, 7)];
+    let constant = rng.chance(15);
+    let base = rng.next_u64();
+    let nonfinite = ty == VoxelType::F32 && rng.chance(40);
+    RawVolume::from_f64(dims, ty, |_| {
+        let r = if constant { base } else { rng.next_u64() };
+        match ty {
+            VoxelType::U8 => r as u8 as f64,
+            VoxelType::U16 => r as u16 as f64,
+            VoxelType::I16 => r as i16 as f64,
+            VoxelType::F32 => {
+                let v = if nonfinite && (r >> 20) % 6 == 0 {
+                    [f32::NAN, f32::INFINITY, f32::NEG_INFINITY][(r >> 30) as usize % 3]
+                } else {
+                    ((r >> 8) % 20001) as f32 * 0.25 - 2500.0
+                };
+                v as f64
+            }
+        }
+    })
+    .with_spacing([1.0, 0.5, 2.0])
 }
 
-impl Vol {
-    fn random(rng: &mut Rng) -> Vol {
-        let ty = *rng.pick(&TYPES);
-        let dims = [rng.range(1, 9), rng.range(1, 8), rng.range(1, 7)];
-        let n = (dims[0] * dims[1] * dims[2]) as usize;
-        let constant = rng.chance(15);
-        let base = rng.next();
-        let nonfinite = ty == VoxelType::F32 && rng.chance(40);
-        let mut le = Vec::with_capacity(n * ty.size());
-        for _ in 0..n {
-            let r = if constant { base } else { rng.next() };
-            match ty {
-                VoxelType::U8 => le.push(r as u8),
-                VoxelType::U16 => le.extend((r as u16).to_le_bytes()),
-                VoxelType::I16 => le.extend((r as i16).to_le_bytes()),
-                VoxelType::F32 => {
-                    let v = if nonfinite && (r >> 20) % 6 == 0 {
-                        [f32::NAN, f32::INFINITY, f32::NEG_INFINITY][(r >> 30) as usize % 3]
-                    } else {
-                        ((r >> 8) % 20001) as f32 * 0.25 - 2500.0
-                    };
-                    le.extend(v.to_le_bytes());
-                }
-            }
-        }
-        Vol { dims, ty, le }
-    }
-
-    fn bytes(&self, order: ByteOrder) -> Vec<u8> {
-        let mut b = self.le.clone();
-        if order == ByteOrder::Big {
-            for c in b.chunks_exact_mut(self.ty.size()) {
-                c.reverse();
-            }
-        }
-        b
-    }
-
-    fn at(&self, v: [i64; 3]) -> f64 {
-        let c = |x: i64, n: u64| x.clamp(0, n as i64 - 1) as u64;
-        let [nx, ny, nz] = self.dims;
-        let i = ((c(v[2], nz) * ny + c(v[1], ny)) * nx + c(v[0], nx)) as usize;
-        self.ty.value_at(&self.le, i)
-    }
-
-    fn meta(&self) -> VolumeMeta {
-        VolumeMeta {
-            dims: self.dims,
-            voxel_type: self.ty,
-            spacing: [1.0, 0.5, 2.0],
-            origin: [0.0; 3],
-        }
-    }
+/// Voxel `v` of the volume, coordinates clamped into it (as the halo replicates edges).
+fn clamped_at(vol: &RawVolume, v: [i64; 3]) -> f64 {
+    let c = |x: i64, n: u64| x.clamp(0, n as i64 - 1) as u64;
+    let [nx, ny, nz] = vol.dims();
+    vol.at([c(v[0], nx), c(v[1], ny), c(v[2], nz)])
 }
 
 fn same(a: f64, b: f64) -> bool {
@@ -174,7 +113,7 @@ fn interesting_u64(rng: &mut Rng, was: u64) -> u64 {
         8 => 1 << 40,
         9 => was.wrapping_mul(2),
         10 => rng.below(300),
-        _ => rng.next(),
+        _ => rng.next_u64(),
     }
 }
 
@@ -193,7 +132,7 @@ fn interesting_f64(rng: &mut Rng, was: f64) -> f64 {
         10 => was - 1.0,
         11 => -was,
         12 => was + 0.5,
-        _ => f64::from_bits(rng.next()),
+        _ => f64::from_bits(rng.next_u64()),
     }
 }
 
@@ -231,7 +170,7 @@ fn mutate_at(rng: &mut Rng, b: &mut Vec<u8>, region: std::ops::Range<usize>) -> 
         }
         4 => {
             let n = rng.range(1, 9) as usize;
-            let ins: Vec<u8> = (0..n).map(|_| rng.next() as u8).collect();
+            let ins: Vec<u8> = (0..n).map(|_| rng.next_u64() as u8).collect();
             b.splice(at..at, ins);
             at
         }
@@ -255,22 +194,12 @@ fn mutate_at(rng: &mut Rng, b: &mut Vec<u8>, region: std::ops::Range<usize>) -> 
 
 const STORE: &str = "fuzz-store.bcs";
 
-fn make_store(rng: &mut Rng, vol: &Vol) -> Vec<u8> {
+fn make_store(rng: &mut Rng, vol: &RawVolume) -> Vec<u8> {
     let opts = WriteOptions {
         brick: rng.range(4, 6) as u32,
         halo: rng.range(1, 3) as u32,
     };
-    let mut out = Cursor::new(Vec::new());
-    write_store(
-        &mut out,
-        Path::new(STORE),
-        &mut MemSource::new(vol.meta(), vol.le.clone()),
-        opts,
-        &mut |_, _| {},
-        &AtomicBool::new(false),
-    )
-    .expect("writing a valid store");
-    out.into_inner()
+    store_bytes(Path::new(STORE), &mut vol.source(), opts)
 }
 
 fn fix_header_crc(b: &mut [u8]) {
@@ -334,7 +263,7 @@ fn edit_header(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
             "order".into()
         }
         12 => {
-            h.index_crc = rng.next() as u32;
+            h.index_crc = rng.next_u64() as u32;
             "index_crc".into()
         }
         _ => {
@@ -375,7 +304,7 @@ fn edit_index(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
             "max"
         }
         4 => {
-            e.crc = rng.next() as u32;
+            e.crc = rng.next_u64() as u32;
             "crc"
         }
         _ => {
@@ -392,7 +321,7 @@ fn edit_index(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
 }
 
 /// Opens a mutated store and reads every brick; every brick read must be exact.
-fn check_store(vol: &Vol, bytes: Vec<u8>) -> Result<&'static str, String> {
+fn check_store(vol: &RawVolume, bytes: Vec<u8>) -> Result<&'static str, String> {
     let name = Path::new(STORE);
     let store = match Store::from_storage(MemStorage::new(STORE, bytes)) {
         Ok(s) => s,
@@ -402,10 +331,13 @@ fn check_store(vol: &Vol, bytes: Vec<u8>) -> Result<&'static str, String> {
         }
     };
     let h = store.header();
-    if h.dims != vol.dims || h.voxel_type.size() != vol.ty.size() {
+    if h.dims != vol.dims() || h.voxel_type.size() != vol.voxel_type().size() {
         return Err(format!(
             "opened as {:?} {} (was {:?} {})",
-            h.dims, h.voxel_type, vol.dims, vol.ty
+            h.dims,
+            h.voxel_type,
+            vol.dims(),
+            vol.voxel_type()
         ));
     }
     let mut refused = false;
@@ -426,7 +358,7 @@ fn check_store(vol: &Vol, bytes: Vec<u8>) -> Result<&'static str, String> {
                 for x in 0..p[0] {
                     let v = [o[0] - hw + x, o[1] - hw + y, o[2] - hw + z];
                     let got = b.voxel(v).expect("inside the stored box");
-                    let want = vol.at(v);
+                    let want = clamped_at(vol, v);
                     if !same(got, want) {
                         return Err(format!(
                             "brick {i} read Ok with voxel {v:?} = {got}, the volume has {want}"
@@ -444,8 +376,8 @@ fn check_store(vol: &Vol, bytes: Vec<u8>) -> Result<&'static str, String> {
 }
 
 fn store_case(seed: u64) -> Result<String, String> {
-    let mut rng = Rng(seed);
-    let vol = Vol::random(&mut rng);
+    let mut rng = Rng::new(seed);
+    let vol = random_volume(&mut rng);
     let mut b = make_store(&mut rng, &vol);
     let mut what = Vec::new();
     for _ in 0..rng.range(1, 3) {
@@ -560,7 +492,7 @@ fn type_name(f: Format, ty: VoxelType) -> &'static str {
 }
 
 /// A NIfTI-1 header (348 bytes, 4 extension bytes) for `vol`.
-fn nii_header(vol: &Vol, order: ByteOrder) -> Vec<u8> {
+fn nii_header(vol: &RawVolume, order: ByteOrder) -> Vec<u8> {
     let big = order == ByteOrder::Big;
     let mut b = vec![0u8; 352];
     let put16 = |b: &mut Vec<u8>, o: usize, v: i16| {
@@ -580,9 +512,9 @@ fn nii_header(vol: &Vol, order: ByteOrder) -> Vec<u8> {
     put32(&mut b, 0, 348i32.to_le_bytes());
     let dims = [
         3i16,
-        vol.dims[0] as i16,
-        vol.dims[1] as i16,
-        vol.dims[2] as i16,
+        vol.dims()[0] as i16,
+        vol.dims()[1] as i16,
+        vol.dims()[2] as i16,
         1,
         1,
         1,
@@ -591,7 +523,7 @@ fn nii_header(vol: &Vol, order: ByteOrder) -> Vec<u8> {
     for (i, d) in dims.iter().enumerate() {
         put16(&mut b, 40 + 2 * i, *d);
     }
-    let (code, bits) = match vol.ty {
+    let (code, bits) = match vol.voxel_type() {
         VoxelType::U8 => (2, 8),
         VoxelType::U16 => (512, 16),
         VoxelType::I16 => (4, 16),
@@ -711,7 +643,7 @@ fn edit_nii(rng: &mut Rng, h: &mut [u8], order: ByteOrder) -> String {
     }
 }
 
-fn nrrd_header(f: Format, vol: &Vol, order: ByteOrder, rng: &mut Rng) -> String {
+fn nrrd_header(f: Format, vol: &RawVolume, order: ByteOrder, rng: &mut Rng) -> String {
     let enc = if matches!(f, Format::NrrdGzip | Format::NhdrGzip) {
         "gzip"
     } else {
@@ -730,23 +662,23 @@ fn nrrd_header(f: Format, vol: &Vol, order: ByteOrder, rng: &mut Rng) -> String 
     };
     format!(
         "NRRD0004\n# fuzz\ntype: {}\ndimension: 3\nsizes: {} {} {}\nendian: {endian}\nencoding: {enc}\n{geometry}",
-        type_name(f, vol.ty),
-        vol.dims[0],
-        vol.dims[1],
-        vol.dims[2]
+        type_name(f, vol.voxel_type()),
+        vol.dims()[0],
+        vol.dims()[1],
+        vol.dims()[2]
     )
 }
 
-fn mhd_header(f: Format, vol: &Vol, order: ByteOrder) -> String {
+fn mhd_header(f: Format, vol: &RawVolume, order: ByteOrder) -> String {
     let compressed = matches!(f, Format::MhaZlib | Format::MhaGzip | Format::MhdZlib);
     format!(
         "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = {}\nCompressedData = {}\nTransformMatrix = 1 0 0 0 1 0 0 0 1\nOffset = 0 0 0\nElementSpacing = 1 0.5 2\nDimSize = {} {} {}\nElementType = {}\n",
         if order == ByteOrder::Big { "True" } else { "False" },
         if compressed { "True" } else { "False" },
-        vol.dims[0],
-        vol.dims[1],
-        vol.dims[2],
-        type_name(f, vol.ty)
+        vol.dims()[0],
+        vol.dims()[1],
+        vol.dims()[2],
+        type_name(f, vol.voxel_type())
     )
 }
 
@@ -871,8 +803,8 @@ fn edit_text(rng: &mut Rng, t: &mut Vec<u8>, end: usize) -> String {
     what
 }
 
-fn build_input(rng: &mut Rng, f: Format, vol: &Vol, order: ByteOrder) -> Files {
-    let data = vol.bytes(order);
+fn build_input(rng: &mut Rng, f: Format, vol: &RawVolume, order: ByteOrder) -> Files {
+    let data = vol.bytes_in(order);
     let plain = |main: Vec<u8>, start: usize| Files {
         main,
         data: None,
@@ -990,10 +922,10 @@ fn read_input(path: &Path, raw: &RawOptions) -> Result<Option<(VolumeMeta, Vec<u
 }
 
 fn input_case(seed: u64, dir: &Path) -> Result<String, String> {
-    let mut rng = Rng(seed);
-    let vol = Vol::random(&mut rng);
+    let mut rng = Rng::new(seed);
+    let vol = random_volume(&mut rng);
     let f = *rng.pick(&FORMATS);
-    let order = if vol.ty.size() > 1 && rng.chance(40) {
+    let order = if vol.voxel_type().size() > 1 && rng.chance(40) {
         ByteOrder::Big
     } else {
         ByteOrder::Little
@@ -1095,12 +1027,16 @@ fn input_case(seed: u64, dir: &Path) -> Result<String, String> {
         }
     }
     let raw = RawOptions {
-        dims: Some(vol.dims),
-        voxel_type: Some(vol.ty),
+        dims: Some(vol.dims()),
+        voxel_type: Some(vol.voxel_type()),
         spacing: None,
         byte_order: order,
     };
-    let label = format!("{f:?} {order:?} {:?} {}: {what:?}", vol.dims, vol.ty);
+    let label = format!(
+        "{f:?} {order:?} {:?} {}: {what:?}",
+        vol.dims(),
+        vol.voxel_type()
+    );
     let r = read_input(&main, &raw);
     match (r, &expect) {
         (Err(msg), _) => {
@@ -1112,7 +1048,7 @@ fn input_case(seed: u64, dir: &Path) -> Result<String, String> {
             "{label}: uncompressed data of another length read without error"
         )),
         (Ok(Some((m, got))), Expect::Exact) => {
-            if m.dims != vol.dims || m.voxel_type != vol.ty || got != vol.le {
+            if m.dims != vol.dims() || m.voxel_type != vol.voxel_type() || got != vol.bytes {
                 return Err(format!(
                     "{label}: read Ok with other voxels ({:?} {}) though a checksum covers every change",
                     m.dims, m.voxel_type
@@ -1216,12 +1152,12 @@ fn fuzz_long() {
 /// message that is not one line, is reported.
 #[test]
 fn the_oracle_is_not_blind() {
-    let mut rng = Rng(3);
-    let vol = Vol::random(&mut rng);
+    let mut rng = Rng::new(3);
+    let vol = random_volume(&mut rng);
     let good = make_store(&mut rng, &vol);
     assert_eq!(check_store(&vol, good.clone()), Ok("read exactly"));
     let mut other = vol.clone();
-    other.le[0] ^= 1;
+    other.bytes[0] ^= 1;
     assert!(
         check_store(&other, good).is_err(),
         "wrong voxels must be reported"

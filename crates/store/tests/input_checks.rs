@@ -8,12 +8,13 @@ use std::path::Path;
 
 use brickcast_store::input::{self, RawOptions};
 use brickcast_store::{InputError, VolumeSource, VoxelType};
+use brickcast_testkit::RawVolume;
 use flate2::write::{GzEncoder, ZlibEncoder};
 use flate2::Compression as Level;
 
 /// 4×3×2 u16 voxels, little endian.
 fn voxels() -> Vec<u8> {
-    (0..24u16).flat_map(|i| (i * 2731).to_le_bytes()).collect()
+    RawVolume::from_fn([4, 3, 2], |[x, y, z]| (x + 4 * y + 12 * z) as u16 * 2731).bytes
 }
 
 fn gzip_level(b: &[u8], level: u32) -> Vec<u8> {
@@ -520,8 +521,7 @@ fn messages_stay_one_short_line() {
 
 #[test]
 fn a_huge_claim_over_compressed_data_is_a_clean_error() {
-    use brickcast_store::{write_store, WriteError, WriteOptions};
-    use std::sync::atomic::AtomicBool;
+    use brickcast_store::{store_in_memory, WriteError, WriteOptions};
     // 2^20 × 2^20 × 1 u16: one z-slice would be 2 TiB, and the gzip stream's size says
     // nothing about it. The writer must not abort on the allocation.
     let dir = tempfile::tempdir().unwrap();
@@ -529,15 +529,7 @@ fn a_huge_claim_over_compressed_data_is_a_clean_error() {
     let head = NRRD_GZ.replace("sizes: 4 3 2", "sizes: 1048576 1048576 1");
     fs::write(&p, [head.as_bytes(), &gzip_level(&voxels(), 6)].concat()).unwrap();
     let mut src = input::open(&p, &RawOptions::default()).unwrap();
-    let mut out = std::io::Cursor::new(Vec::new());
-    let r = write_store(
-        &mut out,
-        Path::new("huge.bcs"),
-        &mut src,
-        WriteOptions::default(),
-        &mut |_, _| {},
-        &AtomicBool::new(false),
-    );
+    let r = store_in_memory(Path::new("huge.bcs"), &mut src, WriteOptions::default());
     match r {
         // Where the allocation fails (no overcommit of 2 TiB) ...
         Err(e @ WriteError::Alloc { .. }) => {

@@ -5,66 +5,39 @@
 
 use std::fs;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use brickcast_store::input::{self, ByteOrder, RawOptions};
 use brickcast_store::{InputError, VolumeSource, VoxelType};
+use brickcast_testkit::{shared_files_or_skip, RawVolume, VOXEL_TYPES};
 use flate2::write::{GzEncoder, ZlibEncoder};
 use flate2::Compression as Level;
 
-const TYPES: [VoxelType; 4] = [
-    VoxelType::U8,
-    VoxelType::U16,
-    VoxelType::I16,
-    VoxelType::F32,
-];
 const ORDERS: [ByteOrder; 2] = [ByteOrder::Little, ByteOrder::Big];
 
-/// A test volume: little-endian reference bytes and the same voxels in the file's byte order.
-struct Vol {
-    ty: VoxelType,
-    dims: [u64; 3],
-    spacing: [f64; 3],
-    le: Vec<u8>,
+/// A test volume of hashed voxel values (a different one for each `seed`).
+fn vol(ty: VoxelType, dims: [u64; 3], spacing: [f64; 3], seed: u32) -> RawVolume {
+    let mut i = 0u32;
+    RawVolume::from_f64(dims, ty, |_| {
+        let r = i
+            .wrapping_mul(2_654_435_761)
+            .wrapping_add(seed.wrapping_mul(40_503))
+            ^ (i << 7);
+        i += 1;
+        match ty {
+            VoxelType::U8 => r as u8 as f64,
+            VoxelType::U16 => r as u16 as f64,
+            VoxelType::I16 => r as u16 as i16 as f64,
+            VoxelType::F32 => ((r % 20001) as f32 * 0.37 - 3700.0) as f64,
+        }
+    })
+    .with_spacing(spacing)
 }
 
-impl Vol {
-    fn new(ty: VoxelType, dims: [u64; 3], spacing: [f64; 3], seed: u32) -> Vol {
-        let n = (dims[0] * dims[1] * dims[2]) as u32;
-        let mut le = Vec::new();
-        for i in 0..n {
-            let r = i
-                .wrapping_mul(2_654_435_761)
-                .wrapping_add(seed.wrapping_mul(40_503))
-                ^ (i << 7);
-            match ty {
-                VoxelType::U8 => le.push(r as u8),
-                VoxelType::U16 => le.extend((r as u16).to_le_bytes()),
-                VoxelType::I16 => le.extend((r as u16 as i16).to_le_bytes()),
-                VoxelType::F32 => le.extend(((r % 20001) as f32 * 0.37 - 3700.0).to_le_bytes()),
-            }
-        }
-        Vol {
-            ty,
-            dims,
-            spacing,
-            le,
-        }
-    }
-
-    fn bytes(&self, order: ByteOrder) -> Vec<u8> {
-        let mut b = self.le.clone();
-        if order == ByteOrder::Big {
-            for c in b.chunks_exact_mut(self.ty.size()) {
-                c.reverse();
-            }
-        }
-        b
-    }
-
-    fn dims_str(&self) -> String {
-        format!("{} {} {}", self.dims[0], self.dims[1], self.dims[2])
-    }
+/// The dimensions as a header writes them: `nx ny nz`.
+fn dims_str(v: &RawVolume) -> String {
+    let [nx, ny, nz] = v.dims();
+    format!("{nx} {ny} {nz}")
 }
 
 fn gzip(b: &[u8]) -> Vec<u8> {
@@ -102,27 +75,27 @@ fn read_all(path: &Path) -> Result<(Source, Vec<Vec<u8>>), InputError> {
 }
 
 /// Reads `path` and checks meta and every slice against `v`.
-fn expect_volume(what: &str, path: &Path, v: &Vol) {
+fn expect_volume(what: &str, path: &Path, v: &RawVolume) {
     let (src, slices) = read_all(path).unwrap_or_else(|e| panic!("{what}: {e}"));
     let m = src.meta();
-    assert_eq!(m.dims, v.dims, "{what}: dims");
-    assert_eq!(m.voxel_type, v.ty, "{what}: voxel type");
+    assert_eq!(m.dims, v.meta.dims, "{what}: dims");
+    assert_eq!(m.voxel_type, v.voxel_type(), "{what}: voxel type");
     for a in 0..3 {
         assert!(
-            (m.spacing[a] - v.spacing[a]).abs() < 1e-9 * v.spacing[a],
+            (m.spacing[a] - v.meta.spacing[a]).abs() < 1e-9 * v.meta.spacing[a],
             "{what}: spacing {:?}, expected {:?}",
             m.spacing,
-            v.spacing
+            v.meta.spacing
         );
     }
     let sb = m.slice_bytes();
     for (z, s) in slices.iter().enumerate() {
-        let want = &v.le[z * sb..(z + 1) * sb];
+        let want = &v.bytes[z * sb..(z + 1) * sb];
         if s != want {
             let i = s.iter().zip(want).position(|(a, b)| a != b).unwrap();
             panic!(
                 "{what}: slice {z} differs from byte {i} (voxel {}): got {:02x?}, expected {:02x?}",
-                i / v.ty.size(),
+                i / v.voxel_type().size(),
                 &s[i..(i + 8).min(sb)],
                 &want[i..(i + 8).min(sb)]
             );
@@ -176,21 +149,21 @@ fn endian(order: ByteOrder) -> &'static str {
 fn nrrd_attached_and_detached() {
     let dir = tempfile::tempdir().unwrap();
     let mut n = 0;
-    for (ti, ty) in TYPES.into_iter().enumerate() {
+    for (ti, ty) in VOXEL_TYPES.into_iter().enumerate() {
         for order in ORDERS {
             for gz in [false, true] {
                 n += 1;
-                let v = Vol::new(ty, [5, 3, 4], [0.5, 1.0, 2.5], n);
+                let v = vol(ty, [5, 3, 4], [0.5, 1.0, 2.5], n);
                 let enc = if gz { "gzip" } else { "raw" };
                 let data = if gz {
-                    gzip(&v.bytes(order))
+                    gzip(&v.bytes_in(order))
                 } else {
-                    v.bytes(order)
+                    v.bytes_in(order)
                 };
                 let head = format!(
                     "NRRD0004\n# a comment\ntype: {}\ndimension: 3\nsizes: {}\nendian: {}\nencoding: {enc}\nspacings: 0.5 1 2.5\nspace origin: (1,2,3)\nmy key:=some: value\n",
                     nrrd_type(ty, ti % 2 == 1 && order == ByteOrder::Big),
-                    v.dims_str(),
+                    dims_str(&v),
                     endian(order)
                 );
                 // Attached.
@@ -218,9 +191,9 @@ fn nrrd_attached_and_detached() {
 #[test]
 fn nrrd_variants() {
     let dir = tempfile::tempdir().unwrap();
-    let v = Vol::new(VoxelType::U16, [4, 5, 3], [1.0, 2.0, 3.0], 7);
-    let le = v.bytes(ByteOrder::Little);
-    let be = v.bytes(ByteOrder::Big);
+    let v = vol(VoxelType::U16, [4, 5, 3], [1.0, 2.0, 3.0], 7);
+    let le = v.bytes_in(ByteOrder::Little);
+    let be = v.bytes_in(ByteOrder::Big);
     let base = |extra: &str| {
         format!("NRRD0005\ntype: uint16\ndimension: 3\nsizes: 4 5 3\nendian: little\nencoding: raw\n{extra}")
     };
@@ -253,10 +226,11 @@ fn nrrd_variants() {
     ];
     for (i, (name, head, attached, detached)) in cases.into_iter().enumerate() {
         let spacing_given = head.to_lowercase().contains("spacings") || head.contains("directions");
-        let want = Vol {
-            spacing: if spacing_given { v.spacing } else { [1.0; 3] },
-            ..Vol::new(v.ty, v.dims, v.spacing, 7)
-        };
+        let want = v.clone().with_spacing(if spacing_given {
+            v.meta.spacing
+        } else {
+            [1.0; 3]
+        });
         let p = match detached {
             None => {
                 let p = dir.path().join(format!("v{i}.nrrd"));
@@ -281,9 +255,9 @@ fn nrrd_variants() {
 #[test]
 fn nrrd_absolute_data_file_and_u8_without_endian() {
     let dir = tempfile::tempdir().unwrap();
-    let v = Vol::new(VoxelType::U8, [6, 2, 2], [1.0; 3], 3);
+    let v = vol(VoxelType::U8, [6, 2, 2], [1.0; 3], 3);
     let data = dir.path().join("abs.raw");
-    fs::write(&data, &v.le).unwrap();
+    fs::write(&data, &v.bytes).unwrap();
     let p = dir.path().join("sub").join("abs.nhdr");
     fs::create_dir(dir.path().join("sub")).unwrap();
     fs::write(
@@ -300,7 +274,7 @@ fn nrrd_absolute_data_file_and_u8_without_endian() {
 #[test]
 fn nrrd_malformed() {
     let dir = tempfile::tempdir().unwrap();
-    let le = Vol::new(VoxelType::U16, [4, 5, 3], [1.0; 3], 1).le;
+    let le = vol(VoxelType::U16, [4, 5, 3], [1.0; 3], 1).bytes;
     let good =
         "NRRD0004\ntype: ushort\ndimension: 3\nsizes: 4 5 3\nendian: little\nencoding: raw\n";
     let cases: Vec<(&str, String, Vec<u8>, &[&str])> = vec![
@@ -520,16 +494,22 @@ fn met_type(ty: VoxelType) -> &'static str {
     }
 }
 
-fn mhd_header(v: &Vol, order: ByteOrder, compressed: bool, extra: &str, data_file: &str) -> String {
+fn mhd_header(
+    v: &RawVolume,
+    order: ByteOrder,
+    compressed: bool,
+    extra: &str,
+    data_file: &str,
+) -> String {
     format!(
         "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = {}\nCompressedData = {}\n{extra}TransformMatrix = 1 0 0 0 1 0 0 0 1\nOffset = -1 2.5 0\nElementSpacing = {} {} {}\nDimSize = {}\nElementType = {}\nElementDataFile = {data_file}\n",
         if order == ByteOrder::Big { "True" } else { "False" },
         if compressed { "True" } else { "False" },
-        v.spacing[0],
-        v.spacing[1],
-        v.spacing[2],
-        v.dims_str(),
-        met_type(v.ty)
+        v.meta.spacing[0],
+        v.meta.spacing[1],
+        v.meta.spacing[2],
+        dims_str(v),
+        met_type(v.voxel_type())
     )
 }
 
@@ -537,15 +517,15 @@ fn mhd_header(v: &Vol, order: ByteOrder, compressed: bool, extra: &str, data_fil
 fn metaimage_local_and_detached() {
     let dir = tempfile::tempdir().unwrap();
     let mut n = 0;
-    for ty in TYPES {
+    for ty in VOXEL_TYPES {
         for order in ORDERS {
             for compressed in [false, true] {
                 n += 1;
-                let v = Vol::new(ty, [3, 4, 5], [0.25, 0.5, 4.0], n);
+                let v = vol(ty, [3, 4, 5], [0.25, 0.5, 4.0], n);
                 let data = if compressed {
-                    zlib(&v.bytes(order))
+                    zlib(&v.bytes_in(order))
                 } else {
-                    v.bytes(order)
+                    v.bytes_in(order)
                 };
                 let what = format!("{ty} {order:?} compressed={compressed}");
                 let p = dir.path().join(format!("l{n}.mha"));
@@ -573,9 +553,9 @@ fn metaimage_local_and_detached() {
 #[test]
 fn metaimage_variants() {
     let dir = tempfile::tempdir().unwrap();
-    let v = Vol::new(VoxelType::I16, [5, 2, 3], [1.0, 2.0, 3.0], 11);
-    let le = v.bytes(ByteOrder::Little);
-    let be = v.bytes(ByteOrder::Big);
+    let v = vol(VoxelType::I16, [5, 2, 3], [1.0, 2.0, 3.0], 11);
+    let le = v.bytes_in(ByteOrder::Little);
+    let be = v.bytes_in(ByteOrder::Big);
     let spacing = "ElementSpacing = 1 2 3\n";
     let core = "NDims = 3\nDimSize = 5 2 3\nElementType = MET_SHORT\n";
     // (name, header without ElementDataFile, data-file name, file bytes after the header or of the data file)
@@ -594,16 +574,13 @@ fn metaimage_variants() {
         ("no spacing", core.to_string(), "LOCAL", le.clone()),
     ];
     for (i, (name, head, file, data)) in cases.into_iter().enumerate() {
-        let want = Vol {
-            spacing: if head.to_lowercase().contains("elementspacing")
-                || head.contains("ElementSize")
-            {
-                v.spacing
+        let want = v.clone().with_spacing(
+            if head.to_lowercase().contains("elementspacing") || head.contains("ElementSize") {
+                v.meta.spacing
             } else {
                 [1.0; 3]
             },
-            ..Vol::new(v.ty, v.dims, v.spacing, 11)
-        };
+        );
         let nl = if head.contains("\r\n") { "\r\n" } else { "\n" };
         let p = if file.eq_ignore_ascii_case("LOCAL") {
             let p = dir.path().join(format!("v{i}.mha"));
@@ -629,7 +606,7 @@ fn metaimage_variants() {
 #[test]
 fn metaimage_malformed() {
     let dir = tempfile::tempdir().unwrap();
-    let le = Vol::new(VoxelType::U8, [4, 3, 2], [1.0; 3], 1).le;
+    let le = vol(VoxelType::U8, [4, 3, 2], [1.0; 3], 1).bytes;
     let good = "NDims = 3\nDimSize = 4 3 2\nElementType = MET_UCHAR\n";
     let cases: Vec<(&str, String, Vec<u8>, &[&str])> = vec![
         (
@@ -831,14 +808,14 @@ fn nii_code(ty: VoxelType) -> (i16, i16) {
 }
 
 impl Nii {
-    fn for_vol(v: &Vol) -> Nii {
-        let (datatype, bitpix) = nii_code(v.ty);
+    fn for_vol(v: &RawVolume) -> Nii {
+        let (datatype, bitpix) = nii_code(v.voxel_type());
         Nii {
             dim: [
                 3,
-                v.dims[0] as i16,
-                v.dims[1] as i16,
-                v.dims[2] as i16,
+                v.meta.dims[0] as i16,
+                v.meta.dims[1] as i16,
+                v.meta.dims[2] as i16,
                 1,
                 1,
                 1,
@@ -848,9 +825,9 @@ impl Nii {
             bitpix,
             pixdim: [
                 1.0,
-                v.spacing[0] as f32,
-                v.spacing[1] as f32,
-                v.spacing[2] as f32,
+                v.meta.spacing[0] as f32,
+                v.meta.spacing[1] as f32,
+                v.meta.spacing[2] as f32,
                 1.0,
                 1.0,
                 1.0,
@@ -927,11 +904,11 @@ impl Nii {
 fn nifti_types_orders_and_gzip() {
     let dir = tempfile::tempdir().unwrap();
     let mut n = 0;
-    for ty in TYPES {
+    for ty in VOXEL_TYPES {
         for order in ORDERS {
             n += 1;
-            let v = Vol::new(ty, [6, 4, 3], [0.8, 0.8, 1.5], n);
-            let file = [Nii::for_vol(&v).encode(order), v.bytes(order)].concat();
+            let v = vol(ty, [6, 4, 3], [0.8, 0.8, 1.5], n);
+            let file = [Nii::for_vol(&v).encode(order), v.bytes_in(order)].concat();
             let p = dir.path().join(format!("v{n}.nii"));
             fs::write(&p, &file).unwrap();
             expect_volume(&format!(".nii {ty} {order:?}"), &p, &v);
@@ -945,7 +922,7 @@ fn nifti_types_orders_and_gzip() {
 #[test]
 fn nifti_variants() {
     let dir = tempfile::tempdir().unwrap();
-    let v = Vol::new(VoxelType::U16, [5, 3, 2], [2.0, 1.0, 0.5], 4);
+    let v = vol(VoxelType::U16, [5, 3, 2], [2.0, 1.0, 0.5], 4);
     let edits: Vec<(&str, Edit<Nii>)> = vec![
         (
             "vox_offset 416",
@@ -979,7 +956,7 @@ fn nifti_variants() {
         for order in ORDERS {
             let mut h = Nii::for_vol(&v);
             edit(&mut h);
-            let file = [h.encode(order), v.bytes(order)].concat();
+            let file = [h.encode(order), v.bytes_in(order)].concat();
             let p = dir.path().join(format!("v{i}{order:?}.nii"));
             fs::write(&p, &file).unwrap();
             expect_volume(&format!("{name} {order:?}"), &p, &v);
@@ -1010,7 +987,7 @@ fn nifti_variants() {
 #[test]
 fn nifti_malformed() {
     let dir = tempfile::tempdir().unwrap();
-    let v = Vol::new(VoxelType::I16, [4, 3, 2], [1.0; 3], 2);
+    let v = vol(VoxelType::I16, [4, 3, 2], [1.0; 3], 2);
     let edits: Vec<(&str, Edit<Nii>, &[&str])> = vec![
         (
             "int32",
@@ -1112,7 +1089,7 @@ fn nifti_malformed() {
         let mut h = Nii::for_vol(&v);
         edit(&mut h);
         for order in ORDERS {
-            let file = [h.encode(order), v.bytes(order)].concat();
+            let file = [h.encode(order), v.bytes_in(order)].concat();
             let p = dir.path().join(format!("bad{i}{order:?}.nii"));
             fs::write(&p, &file).unwrap();
             expect_error(&format!("{name} {order:?}"), &p, &p, parts);
@@ -1121,7 +1098,7 @@ fn nifti_malformed() {
             expect_error(&format!("{name} {order:?} gz"), &p, &p, parts);
         }
     }
-    let good = [Nii::for_vol(&v).encode(ByteOrder::Little), v.le.clone()].concat();
+    let good = [Nii::for_vol(&v).encode(ByteOrder::Little), v.bytes.clone()].concat();
     for (name, bytes, parts) in [
         ("short header", good[..200].to_vec(), &["too short"][..]),
         ("tiny file", good[..2].to_vec(), &["too short"][..]),
@@ -1145,23 +1122,7 @@ fn nifti_malformed() {
 
 // ---------------------------------------------------------------- shared reference data
 
-fn shared_data() -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-    if p.join("formats").is_dir() && p.join("raw").is_dir() {
-        Some(p)
-    } else {
-        eprintln!("skipping: shared data not found at {}", p.display());
-        None
-    }
-}
-
 fn compare_with_raw(header: &Path, raw: &Path, ty: VoxelType, dims: [u64; 3], spacing: [f64; 3]) {
-    for f in [header, raw] {
-        if !f.exists() {
-            eprintln!("skipping: {} not found", f.display());
-            return;
-        }
-    }
     let (src, slices) = read_all(header).unwrap_or_else(|e| panic!("{e}"));
     let m = src.meta();
     assert_eq!(
@@ -1185,7 +1146,18 @@ fn compare_with_raw(header: &Path, raw: &Path, ty: VoxelType, dims: [u64; 3], sp
 
 #[test]
 fn shared_reference_files_match_raw() {
-    let Some(d) = shared_data() else { return };
+    let Some(d) = shared_files_or_skip(
+        "shared_reference_files_match_raw",
+        &[
+            "formats/HeadMRVolume.mhd",
+            "formats/HeadMRVolume.raw",
+            "raw/headmr_48x62x42_uint8.raw",
+            "formats/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz",
+            "raw/mni152_2009a_t1_197x233x189_uint8.raw",
+        ],
+    ) else {
+        return;
+    };
     compare_with_raw(
         &d.join("formats/HeadMRVolume.mhd"),
         &d.join("raw/headmr_48x62x42_uint8.raw"),
@@ -1205,22 +1177,22 @@ fn shared_reference_files_match_raw() {
 #[test]
 fn raw_still_works() {
     let dir = tempfile::tempdir().unwrap();
-    let v = Vol::new(VoxelType::F32, [3, 3, 3], [1.0, 1.0, 2.0], 5);
+    let v = vol(VoxelType::F32, [3, 3, 3], [1.0, 1.0, 2.0], 5);
     let p = dir.path().join("v.raw");
-    fs::write(&p, v.bytes(ByteOrder::Big)).unwrap();
+    fs::write(&p, v.bytes_in(ByteOrder::Big)).unwrap();
     let raw = RawOptions {
-        dims: Some(v.dims),
-        voxel_type: Some(v.ty),
-        spacing: Some(v.spacing),
+        dims: Some(v.meta.dims),
+        voxel_type: Some(v.voxel_type()),
+        spacing: Some(v.meta.spacing),
         byte_order: ByteOrder::Big,
     };
     let mut src = input::open(&p, &raw).unwrap();
-    let mut got = vec![0u8; v.le.len()];
+    let mut got = vec![0u8; v.bytes.len()];
     let sb = src.meta().slice_bytes();
     for z in 0..3 {
         src.read_slice(&mut got[z * sb..(z + 1) * sb]).unwrap();
     }
-    assert_eq!(got, v.le);
+    assert_eq!(got, v.bytes);
     let e = input::open(&p, &RawOptions::default())
         .err()
         .expect("raw needs dims");

@@ -18,21 +18,7 @@ use brickcast_store::{
     InputError, Phantom, Storage, Store, StoreError, ThrottledStorage, VolumeMeta, VolumeSource,
     VoxelType, WriteOptions, DIRECT_ALIGN, MAX_DIRECT_REQUEST,
 };
-
-/// A small deterministic generator (splitmix64).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n.max(1)
-    }
-}
+use brickcast_testkit::Rng;
 
 /// A temporary directory on the disk that holds `target/`.
 fn disk_tempdir() -> tempfile::TempDir {
@@ -97,12 +83,7 @@ fn small_store(dir: &Path) -> PathBuf {
 
 /// A plain file of `len` pseudo-random bytes.
 fn random_file(dir: &Path, name: &str, len: usize, seed: u64) -> (PathBuf, Vec<u8>) {
-    let mut rng = Rng(seed);
-    let mut bytes = vec![0u8; len];
-    for c in bytes.chunks_mut(8) {
-        let v = rng.next().to_le_bytes();
-        c.copy_from_slice(&v[..c.len()]);
-    }
+    let bytes = Rng::new(seed).bytes(len);
     let path = dir.join(name);
     let mut f = std::fs::File::create(&path).unwrap();
     f.write_all(&bytes).unwrap();
@@ -137,7 +118,7 @@ fn direct_reads_every_brick_like_buffered() {
     let len = buffered.file_size();
     let f = buffered.storage();
     let d = direct.storage();
-    let mut rng = Rng(1);
+    let mut rng = Rng::new(1);
     for _ in 0..500 {
         let off = rng.below(len + 1);
         let n = rng.below((len - off).min(3 * DIRECT_ALIGN as u64 + 17) + 1) as usize;
@@ -175,7 +156,7 @@ fn direct_reads_any_range_of_a_file() {
     check(0, len);
     check(1, len - 1);
     check(MAX_DIRECT_REQUEST - 10, 20);
-    let mut rng = Rng(9);
+    let mut rng = Rng::new(9);
     for i in 0..300 {
         let off = rng.below(len as u64 + 1) as usize;
         let max = if i % 50 == 0 {
@@ -217,7 +198,7 @@ fn direct_reads_any_range_of_a_file() {
         .map(|t| {
             let (d, bytes) = (d.clone(), bytes.clone());
             std::thread::spawn(move || {
-                let mut rng = Rng(100 + t);
+                let mut rng = Rng::new(100 + t);
                 for _ in 0..200 {
                     let off = rng.below(len as u64) as usize;
                     let n = rng.below((len - off).min(200_000) as u64 + 1) as usize;
@@ -525,11 +506,7 @@ impl VolumeSource for Noise {
         &self.meta
     }
     fn read_slice(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
-        let mut rng = Rng(self.z);
-        for c in buf.chunks_mut(8) {
-            let v = rng.next().to_le_bytes();
-            c.copy_from_slice(&v[..c.len()]);
-        }
+        buf.copy_from_slice(&Rng::new(self.z).bytes(buf.len()));
         self.z += 1;
         Ok(())
     }

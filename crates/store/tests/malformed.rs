@@ -1,15 +1,15 @@
 //! Corrupt stores at the library level: every defect must be reported as the right
 //! `StoreError` variant, with the storage name in its message, and never as a panic.
 
-use std::io::{self, Cursor};
+use std::io;
 use std::ops::Range;
 use std::path::Path;
-use std::sync::atomic::AtomicBool;
 
 use brickcast_store::{
-    write_store, Header, IndexEntry, MemSource, MemStorage, Storage, Store, StoreError, VolumeMeta,
-    VoxelType, WriteOptions, FLAG_CONSTANT, FLAG_NO_FINITE, HEADER_BYTES, INDEX_ENTRY_BYTES,
+    Header, IndexEntry, MemStorage, Storage, Store, StoreError, WriteOptions, FLAG_CONSTANT,
+    FLAG_NO_FINITE, HEADER_BYTES, INDEX_ENTRY_BYTES,
 };
+use brickcast_testkit::{store_bytes, RawVolume};
 
 const NAME: &str = "corrupt-test.bcs";
 
@@ -17,26 +17,13 @@ const NAME: &str = "corrupt-test.bcs";
 fn valid_store() -> Vec<u8> {
     let dims = [9u64, 6, 5];
     let n = (dims[0] * dims[1] * dims[2]) as usize;
-    let bytes: Vec<u8> = (0..n)
-        .flat_map(|i| ((i * 389) as u16).to_le_bytes())
-        .collect();
-    let meta = VolumeMeta {
-        dims,
-        voxel_type: VoxelType::U16,
-        spacing: [1.0, 1.5, 2.0],
-        origin: [0.0; 3],
-    };
-    let mut out = Cursor::new(Vec::new());
-    write_store(
-        &mut out,
+    let voxels: Vec<u16> = (0..n).map(|i| (i * 389) as u16).collect();
+    let vol = RawVolume::from_slice(dims, &voxels).with_spacing([1.0, 1.5, 2.0]);
+    store_bytes(
         Path::new(NAME),
-        &mut MemSource::new(meta, bytes),
+        &mut vol.source(),
         WriteOptions { brick: 4, halo: 1 },
-        &mut |_, _| {},
-        &AtomicBool::new(false),
     )
-    .expect("writing the valid store");
-    out.into_inner()
 }
 
 fn open(bytes: Vec<u8>) -> Result<Store<MemStorage>, StoreError> {
@@ -617,29 +604,15 @@ fn index_flags_and_ranges_are_checked() {
 fn f32_store_with_nan_brick() -> Vec<u8> {
     let dims = [9u64, 4, 3];
     let n = (dims[0] * dims[1] * dims[2]) as usize;
-    let bytes: Vec<u8> = (0..n)
-        .flat_map(|i| {
-            let v = if i % 9 <= 4 { f32::NAN } else { i as f32 };
-            v.to_le_bytes()
-        })
+    let voxels: Vec<f32> = (0..n)
+        .map(|i| if i % 9 <= 4 { f32::NAN } else { i as f32 })
         .collect();
-    let meta = VolumeMeta {
-        dims,
-        voxel_type: VoxelType::F32,
-        spacing: [1.0; 3],
-        origin: [0.0; 3],
-    };
-    let mut out = Cursor::new(Vec::new());
-    write_store(
-        &mut out,
+    let vol = RawVolume::from_slice(dims, &voxels);
+    store_bytes(
         Path::new(NAME),
-        &mut MemSource::new(meta, bytes),
+        &mut vol.source(),
         WriteOptions { brick: 4, halo: 1 },
-        &mut |_, _| {},
-        &AtomicBool::new(false),
     )
-    .unwrap();
-    out.into_inner()
 }
 
 #[test]

@@ -7,21 +7,11 @@ use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 use brickcast_store::{
-    write_store, MemSource, MemStorage, Store, VolumeMeta, VoxelType, WriteOptions, FLAG_NO_FINITE,
+    store_in_memory, write_store, GeometryError, MemStorage, Store, VoxelType, WriteError,
+    WriteOptions, FLAG_NO_FINITE,
 };
+use brickcast_testkit::{Content, RawVolume, Rng, VOXEL_TYPES};
 use proptest::prelude::*;
-
-/// A small deterministic generator (splitmix64).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-}
 
 /// How the voxel values are chosen.
 #[derive(Clone, Copy, Debug)]
@@ -36,7 +26,7 @@ enum Fill {
 
 /// `n` voxels of `ty` as f64 (exactly representable in the type).
 fn values(ty: VoxelType, n: usize, seed: u64, fill: Fill, nx_ny: usize) -> Vec<f64> {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let extremes: &[f64] = match ty {
         VoxelType::U8 => &[0.0, 255.0],
         VoxelType::U16 => &[0.0, 65535.0],
@@ -52,7 +42,7 @@ fn values(ty: VoxelType, n: usize, seed: u64, fill: Fill, nx_ny: usize) -> Vec<f
                 extremes[i]
             };
         }
-        let r = rng.next();
+        let r = rng.next_u64();
         match ty {
             VoxelType::U8 => (r & 0xff) as f64,
             VoxelType::U16 => (r & 0xffff) as f64,
@@ -89,19 +79,6 @@ fn values(ty: VoxelType, n: usize, seed: u64, fill: Fill, nx_ny: usize) -> Vec<f
         .collect()
 }
 
-fn to_le_bytes(ty: VoxelType, vals: &[f64]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(vals.len() * ty.size());
-    for &v in vals {
-        match ty {
-            VoxelType::U8 => out.push(v as u8),
-            VoxelType::U16 => out.extend((v as u16).to_le_bytes()),
-            VoxelType::I16 => out.extend((v as i16).to_le_bytes()),
-            VoxelType::F32 => out.extend((v as f32).to_le_bytes()),
-        }
-    }
-    out
-}
-
 #[derive(Clone, Debug)]
 struct Case {
     ty: VoxelType,
@@ -114,18 +91,15 @@ struct Case {
 }
 
 fn store_of(c: &Case, vals: &[f64]) -> Store<MemStorage> {
-    let meta = VolumeMeta {
-        dims: c.dims,
-        voxel_type: c.ty,
-        spacing: c.spacing,
-        origin: [1.0, -2.0, 3.5],
-    };
+    let vol = RawVolume::from_values(c.dims, c.ty, vals)
+        .with_spacing(c.spacing)
+        .with_origin([1.0, -2.0, 3.5]);
     let mut out = Cursor::new(Vec::new());
     let mut last_progress = (0, 0);
     let summary = write_store(
         &mut out,
         Path::new("roundtrip.bcs"),
-        &mut MemSource::new(meta, to_le_bytes(c.ty, vals)),
+        &mut vol.source(),
         WriteOptions {
             brick: c.brick,
             halo: c.halo,
@@ -245,13 +219,6 @@ fn check(c: &Case) -> u64 {
     constant
 }
 
-const TYPES: [VoxelType; 4] = [
-    VoxelType::U8,
-    VoxelType::U16,
-    VoxelType::I16,
-    VoxelType::F32,
-];
-
 #[test]
 fn every_type_and_shape() {
     let dims_list: [[u64; 3]; 9] = [
@@ -266,7 +233,7 @@ fn every_type_and_shape() {
         [2, 31, 7],
     ];
     let mut runs = 0;
-    for ty in TYPES {
+    for ty in VOXEL_TYPES {
         for dims in dims_list {
             for brick in [4u32, 5, 7, 16] {
                 for halo in [1u32, 2] {
@@ -289,7 +256,7 @@ fn every_type_and_shape() {
 
 #[test]
 fn largest_halo() {
-    for ty in TYPES {
+    for ty in VOXEL_TYPES {
         for dims in [[1, 1, 1], [10, 9, 11]] {
             check(&Case {
                 ty,
@@ -306,7 +273,7 @@ fn largest_halo() {
 
 #[test]
 fn constant_flags() {
-    for ty in TYPES {
+    for ty in VOXEL_TYPES {
         // Everything constant: every brick is.
         let c = Case {
             ty,
@@ -334,25 +301,35 @@ fn constant_flags() {
 
 /// Writes f32 voxels (x fastest) into a store in memory with K = 4, halo 1, and opens it.
 fn f32_store(dims: [u64; 3], vals: &[f32]) -> Store<MemStorage> {
-    let bytes: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
-    let meta = VolumeMeta {
-        dims,
-        voxel_type: VoxelType::F32,
-        spacing: [1.0; 3],
-        origin: [0.0; 3],
-    };
+    RawVolume::from_slice(dims, vals).store_named("nan.bcs", WriteOptions { brick: 4, halo: 1 })
+}
+
+/// `store_in_memory` is `write_store` into memory and `Store::from_storage` under the name
+/// given, and passes the writer's errors on.
+#[test]
+fn store_in_memory_is_write_store_then_open() {
+    let vol = RawVolume::random([11, 6, 5], VoxelType::I16, Content::Shapes, 4);
+    let opts = WriteOptions { brick: 4, halo: 2 };
+    let store = store_in_memory(Path::new("mem.bcs"), &mut vol.source(), opts).unwrap();
     let mut out = Cursor::new(Vec::new());
-    write_store(
+    let summary = write_store(
         &mut out,
-        Path::new("nan.bcs"),
-        &mut MemSource::new(meta, bytes),
-        WriteOptions { brick: 4, halo: 1 },
+        Path::new("other-name.bcs"),
+        &mut vol.source(),
+        opts,
         &mut |_, _| {},
         &AtomicBool::new(false),
     )
     .unwrap();
-    Store::from_storage(MemStorage::new("nan.bcs", out.into_inner()))
-        .expect("a store with non-finite voxels opens")
+    assert_eq!(store.storage().bytes(), &out.into_inner()[..]);
+    assert_eq!(store.path(), Path::new("mem.bcs"));
+    assert_eq!(store.header(), &summary.header);
+    let bad = WriteOptions { brick: 4, halo: 0 };
+    match store_in_memory(Path::new("mem.bcs"), &mut vol.source(), bad) {
+        Err(WriteError::Geometry(GeometryError::Halo(0))) => {}
+        Err(e) => panic!("expected the halo error, got {e:?}"),
+        Ok(_) => panic!("a halo of 0 was accepted"),
+    }
 }
 
 fn range(store: &Store<MemStorage>) -> (f64, f64) {
@@ -435,16 +412,20 @@ fn f32_no_finite_voxel_at_all() {
 #[test]
 fn header_range_is_the_union_of_the_bricks_ranges() {
     // Random f32 volumes with random non-finite voxels, some whole regions non-finite.
-    let mut rng = Rng(77);
+    let mut rng = Rng::new(77);
     for case in 0..60 {
-        let dims = [1 + rng.next() % 13, 1 + rng.next() % 11, 1 + rng.next() % 9];
+        let dims = [
+            1 + rng.next_u64() % 13,
+            1 + rng.next_u64() % 11,
+            1 + rng.next_u64() % 9,
+        ];
         let n = (dims[0] * dims[1] * dims[2]) as usize;
-        let p_bad = rng.next() % 5; // 0: none, 4: most
-        let hole = rng.next() & 1 == 0; // x < nx/2 all non-finite
+        let p_bad = rng.next_u64() % 5; // 0: none, 4: most
+        let hole = rng.next_u64() & 1 == 0; // x < nx/2 all non-finite
         let v: Vec<f32> = (0..n)
             .map(|i| {
                 let x = i as u64 % dims[0];
-                let r = rng.next();
+                let r = rng.next_u64();
                 if (hole && 2 * x < dims[0]) || r % 5 < p_bad {
                     [f32::NAN, f32::INFINITY, f32::NEG_INFINITY][(r >> 8) as usize % 3]
                 } else {

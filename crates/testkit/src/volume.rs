@@ -141,6 +141,18 @@ impl RawVolume {
         RawVolume::new(RawVolume::meta_for(dims, T::TYPE), bytes)
     }
 
+    /// Voxels of type `T` in storage order (x fastest), bits kept (f32 NaN payloads too).
+    pub fn from_slice<T: Voxel>(dims: [u64; 3], voxels: &[T]) -> RawVolume {
+        assert_eq!(
+            voxels.len(),
+            voxel_count(dims),
+            "RawVolume: {} voxels for {dims:?}",
+            voxels.len()
+        );
+        let mut it = voxels.iter();
+        RawVolume::from_fn(dims, |_| *it.next().expect("one voxel per position"))
+    }
+
     /// Voxels of type `ty` from `f([x, y, z])` as f64, called once per voxel, x fastest, and
     /// converted as [`put_value`] says.
     pub fn from_f64(
