@@ -267,13 +267,8 @@ mod tests {
     /// sample. Random origins and directions, including axis-parallel and grazing rays.
     #[test]
     fn ray_range_and_box_exit_match_brute_force() {
-        let mut x = 0x1234_5678_9abc_def0u64;
-        let mut rnd = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = brickcast_testkit::Rng::new(0x1234_5678_9abc_def0);
+        let mut rnd = move || rng.unit();
         for case in 0..20000 {
             let dims = [
                 1 + (rnd() * 40.0) as u64,

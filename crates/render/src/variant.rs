@@ -278,25 +278,18 @@ pub fn render_resident_variant(
 
 #[cfg(test)]
 mod tests {
-    use std::sync::atomic::AtomicBool;
-
-    use brickcast_store::{write_store, MemStorage, Phantom, Store, VoxelType, WriteOptions};
+    use brickcast_store::{store_in_memory, Phantom, VoxelType, WriteOptions};
 
     use super::KernelVariant;
     use crate::*;
 
     fn render_all(ty: VoxelType, view: [f64; 3]) -> Vec<(KernelVariant, Image, Image)> {
-        let mut out = std::io::Cursor::new(Vec::new());
-        write_store(
-            &mut out,
+        let store = store_in_memory(
             "p".as_ref(),
             &mut Phantom::new([48, 40, 36], ty, 3),
             WriteOptions { brick: 8, halo: 1 },
-            &mut |_, _| {},
-            &AtomicBool::new(false),
         )
         .unwrap();
-        let store = Store::from_storage(MemStorage::new("p", out.into_inner())).unwrap();
         let bricks: Vec<Option<brickcast_store::Brick>> = (0..store.grid().brick_count())
             .map(|i| store.read_brick(i).ok())
             .collect();

@@ -4,31 +4,12 @@
 //! Leaping over empty cells is compared with marching through them the same way.
 //! Kernels this CPU cannot run are reported and skipped (the scalar path is then all there is).
 
-use std::sync::atomic::AtomicBool;
-
 use brickcast_render::*;
 use brickcast_store::*;
-
-/// splitmix64, so a failing case is reproducible from its number.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
+use brickcast_testkit::{RawVolume, Rng};
 
 /// A random volume: smooth blob, noise, or mostly zero with sparse values.
-fn volume(rng: &mut Rng, ty: VoxelType) -> (VolumeMeta, Vec<u8>) {
+fn volume(rng: &mut Rng, ty: VoxelType) -> RawVolume {
     let dims = [8 + rng.below(40), 8 + rng.below(40), 8 + rng.below(40)];
     let kind = rng.below(3);
     let (lo, hi) = match ty {
@@ -36,14 +17,8 @@ fn volume(rng: &mut Rng, ty: VoxelType) -> (VolumeMeta, Vec<u8>) {
         VoxelType::U16 => (0.0, 65535.0),
         _ => (-32768.0, 32767.0),
     };
-    let n = (dims[0] * dims[1] * dims[2]) as usize;
-    let mut bytes = Vec::with_capacity(n * ty.size());
-    for i in 0..n {
-        let p = [
-            (i as u64 % dims[0]) as f64,
-            (i as u64 / dims[0] % dims[1]) as f64,
-            (i as u64 / (dims[0] * dims[1])) as f64,
-        ];
+    let vol = RawVolume::from_f64(dims, ty, |[x, y, z]| {
+        let p = [x as f64, y as f64, z as f64];
         let t = match kind {
             0 => {
                 let r2: f64 = (0..3)
@@ -63,34 +38,9 @@ fn volume(rng: &mut Rng, ty: VoxelType) -> (VolumeMeta, Vec<u8>) {
                 }
             }
         };
-        let v = (lo + t * (hi - lo)).round();
-        match ty {
-            VoxelType::U8 => bytes.push(v as u8),
-            VoxelType::U16 => bytes.extend((v as u16).to_le_bytes()),
-            _ => bytes.extend((v as i16).to_le_bytes()),
-        }
-    }
-    let meta = VolumeMeta {
-        dims,
-        voxel_type: ty,
-        spacing: [1.0, 1.0 + rng.unit(), 0.5 + rng.unit()],
-        origin: [0.0; 3],
-    };
-    (meta, bytes)
-}
-
-fn store(meta: VolumeMeta, bytes: Vec<u8>, brick: u32, halo: u32) -> Store<MemStorage> {
-    let mut out = std::io::Cursor::new(Vec::new());
-    write_store(
-        &mut out,
-        "random".as_ref(),
-        &mut MemSource::new(meta, bytes),
-        WriteOptions { brick, halo },
-        &mut |_, _| {},
-        &AtomicBool::new(false),
-    )
-    .unwrap();
-    Store::from_storage(MemStorage::new("random", out.into_inner())).unwrap()
+        lo + t * (hi - lo)
+    });
+    vol.with_spacing([1.0, 1.0 + rng.unit(), 0.5 + rng.unit()])
 }
 
 fn unit_dir(rng: &mut Rng) -> [f64; 3] {
@@ -134,12 +84,12 @@ fn packet_kernels_match_scalar_bit_for_bit() {
     let mut compared = 0;
     let mut leapt = 0;
     for case in 0..cases {
-        let mut rng = Rng(case);
+        let mut rng = Rng::new(case);
         let ty = [VoxelType::U8, VoxelType::U16, VoxelType::I16][rng.below(3) as usize];
-        let (meta, bytes) = volume(&mut rng, ty);
+        let vol = volume(&mut rng, ty);
         let brick = 4 + rng.below(17) as u32;
         let halo = 1 + rng.below(2) as u32;
-        let s = store(meta, bytes, brick, halo);
+        let s = vol.store_named("random", WriteOptions { brick, halo });
         let h = s.header();
         let bricks: Vec<Option<Brick>> = (0..s.grid().brick_count())
             .map(|i| Some(s.read_brick(i).unwrap()))
