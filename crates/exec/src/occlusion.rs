@@ -318,15 +318,8 @@ mod tests {
 
     #[test]
     fn walk_visits_exactly_the_bricks_of_the_samples() {
-        // splitmix64
-        let mut s = 0x0cc1_u64;
-        let mut next = move || {
-            s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = s;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = brickcast_testkit::Rng::new(0x0cc1);
+        let mut next = move || rng.unit();
         let mut bricks_seen = 0;
         for case in 0..4000 {
             let dims = [

@@ -642,13 +642,8 @@ mod tests {
 
     #[test]
     fn fixed_axis_is_ray_fixed() {
-        let mut x = 0x9e37_79b9_7f4a_7c15u64;
-        let mut r = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = brickcast_testkit::Rng::new(0x9e37_79b9_7f4a_7c15);
+        let mut r = move || rng.unit();
         for _ in 0..2000 {
             let dims = [
                 1 + (r() * 3000.0) as u64,

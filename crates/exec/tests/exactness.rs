@@ -4,7 +4,8 @@
 //! gives the same image, bit for bit, as the conventional mode with the scalar kernel and no
 //! skipping.
 //!
-//! Skips with a printed reason when `../shared/data` is absent; the random-volume tests in
+//! Skips with a printed reason when `../shared/data` is absent (fails under CI: the testkit's
+//! `shared_datasets_or_skip`); the random-volume tests in
 //! `modes.rs`, `properties.rs` and `crates/render/tests/packet.rs` cover the same switches
 //! without it. `BRICKCAST_EXACT_VIEWS=N` renders N views per data set (default 3).
 
@@ -14,21 +15,8 @@ use std::time::Instant;
 
 use brickcast_exec::{render, Mode, RenderOptions};
 use brickcast_render::{Compositing, Image, Projection, Simd, TransferFunction, ValueRange};
-use common::reference::shared_datasets;
-
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
+use brickcast_testkit::{shared_datasets_or_skip, Rng};
+use common::reference::Volume;
 
 fn first_difference(a: &Image, b: &Image) -> Option<String> {
     if a.data.len() != b.data.len() {
@@ -50,12 +38,10 @@ fn first_difference(a: &Image, b: &Image) -> Option<String> {
 
 #[test]
 fn every_mode_kernel_and_skip_setting_agrees_on_shared_data() {
-    let datasets = match shared_datasets() {
-        Ok(d) => d,
-        Err(why) => {
-            eprintln!("skipping: shared data sets unavailable ({why})");
-            return;
-        }
+    let Some(datasets) =
+        shared_datasets_or_skip("every_mode_kernel_and_skip_setting_agrees_on_shared_data")
+    else {
+        return;
     };
     let views: u64 = std::env::var("BRICKCAST_EXACT_VIEWS")
         .ok()
@@ -77,15 +63,15 @@ fn every_mode_kernel_and_skip_setting_agrees_on_shared_data() {
     let mut compared = 0;
     let mut skipped_bricks = 0;
     for (n, d) in datasets.iter().enumerate() {
-        let vol = d.load();
-        let mut rng = Rng(0xE8AC7 + n as u64);
+        let vol = Volume::load(d);
+        let mut rng = Rng::new(0xE8AC7 + n as u64);
         let brick = [16, 32][n % 2];
         let store = vol.store(brick, 1);
         let h = store.header();
         for v in 0..views {
             let mut o = RenderOptions::default();
-            o.camera.width = 64 + (rng.next() % 64) as u32;
-            o.camera.height = 64 + (rng.next() % 64) as u32;
+            o.camera.width = 64 + (rng.next_u64() % 64) as u32;
+            o.camera.height = 64 + (rng.next_u64() % 64) as u32;
             o.camera.view = if v == 0 {
                 [0.0, 0.0, 1.0]
             } else {
@@ -95,19 +81,19 @@ fn every_mode_kernel_and_skip_setting_agrees_on_shared_data() {
                     rng.unit() * 2.0 - 1.0 + 1e-3,
                 ]
             };
-            if rng.next().is_multiple_of(3) {
+            if rng.next_u64().is_multiple_of(3) {
                 o.camera.projection = Projection::Perspective {
                     fov_degrees: 20.0 + 30.0 * rng.unit(),
                 };
             }
-            o.camera.step = [1.0, 0.5, 1.7][(rng.next() % 3) as usize];
-            match rng.next() % 4 {
+            o.camera.step = [1.0, 0.5, 1.7][(rng.next_u64() % 3) as usize];
+            match rng.next_u64() % 4 {
                 0 => {}
                 1 => o.transfer = TransferFunction::named("bone").unwrap(),
                 2 => o.transfer = TransferFunction::named("viridis").unwrap(),
                 _ => o.compositing = Compositing::Mip,
             }
-            if rng.next().is_multiple_of(2) {
+            if rng.next_u64().is_multiple_of(2) {
                 // A window inside the data: dim bricks become transparent and are skipped.
                 let w = h.value_max - h.value_min;
                 let lo = h.value_min + w * (0.1 + 0.4 * rng.unit());

@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use brickcast_exec::{minimum_budget, AnyStore, ExecError, Mode, PrefetchOrder, RenderOptions};
 use brickcast_render::{Camera, Projection};
 use brickcast_store::{FaultyStorage, MemStorage, StoreError, ThrottledStorage, VoxelType};
+use brickcast_testkit::{Content, RawVolume, Rng};
 use modes_common::*;
 
 const WATCHDOG: Duration = Duration::from_secs(20);
@@ -21,14 +22,8 @@ const NAME: &str = "faulty-store.bcs";
 
 /// A 40×36×28 u8 volume in 8³ bricks (5×5×4 = 100 bricks), as store bytes.
 fn volume_bytes() -> Vec<u8> {
-    let vol = random_volume(
-        [40, 36, 28],
-        VoxelType::U8,
-        [1.0; 3],
-        Content::HalfSpace,
-        21,
-    );
-    store_bytes(&vol, 8, 1)
+    let vol = RawVolume::random([40, 36, 28], VoxelType::U8, Content::HalfSpace, 21);
+    vol.store_bytes(8, 1)
 }
 
 fn base_options() -> RenderOptions {
@@ -104,7 +99,7 @@ fn faulty(
         Fault::Short => s.short_read(e.offset + e.length / 2..e.offset + e.length),
         Fault::Flip => s.flip_byte(e.offset + e.length / 3),
     };
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     for _ in 0..6 {
         let o = rng.below(index.len() as u64) as usize;
         if o != b {
@@ -264,7 +259,7 @@ fn a_failing_nth_read_stops_the_render() {
         for n in [3, 2 + (needed / 4).max(2)] {
             let mut s = FaultyStorage::new(MemStorage::new(NAME, bytes.to_vec()))
                 .fail_nth_read(n, ErrorKind::TimedOut);
-            let mut rng = Rng(100 + i as u64);
+            let mut rng = Rng::new(100 + i as u64);
             for _ in 0..4 {
                 let e = index[rng.below(index.len() as u64) as usize];
                 s = s.delay_range(e.offset..e.offset + e.length, Duration::from_micros(500));
@@ -300,8 +295,8 @@ fn a_failing_nth_read_stops_the_render() {
 
 /// A 96³ u8 store (about 2 MB) behind a 2 MB/s device: a full render takes about a second.
 fn throttled_store() -> Arc<AnyStore> {
-    let vol = random_volume([96, 96, 96], VoxelType::U8, [1.0; 3], Content::Noise, 9);
-    let bytes = store_bytes(&vol, 8, 1);
+    let vol = RawVolume::random([96, 96, 96], VoxelType::U8, Content::Noise, 9);
+    let bytes = vol.store_bytes(8, 1);
     open(ThrottledStorage::new(MemStorage::new(NAME, bytes)).with_rate(2_000_000))
 }
 

@@ -11,7 +11,8 @@ mod common;
 use brickcast_exec::Mode;
 use brickcast_render::{Camera, Compositing, Projection, TransferFunction, ValueRange};
 use brickcast_store::{Phantom, VoxelType, DEFAULT_BRICK, DEFAULT_HALO};
-use common::reference::{compare, render_reference, render_store, shared_datasets, Scene, Volume};
+use brickcast_testkit::{shared_datasets_or_skip, Dataset};
+use common::reference::{compare, render_reference, render_store, Scene, Volume};
 
 /// Image side: 256 keeps CI time modest; `BRICKCAST_GOLDEN_SIZE=512` renders the CLI default.
 fn size() -> u32 {
@@ -69,46 +70,38 @@ fn finish(failures: Vec<String>) {
     );
 }
 
-/// Loads the shared data sets, or explains why there are none (the test then passes).
-fn datasets() -> Option<Vec<(common::reference::Dataset, Volume)>> {
-    match shared_datasets() {
-        Ok(list) => Some(
-            list.into_iter()
-                .map(|d| {
-                    let v = d.load();
-                    (d, v)
-                })
-                .collect(),
-        ),
-        Err(why) => {
-            eprintln!("skipping: shared data sets unavailable ({why})");
-            None
-        }
-    }
+/// Loads the shared data sets of `test`, or explains why there are none (the test then passes,
+/// except under CI: see the testkit's `shared_datasets_or_skip`).
+fn datasets(test: &str) -> Option<Vec<(Dataset, Volume)>> {
+    datasets_named(test, &[])
 }
 
-fn datasets_named(names: &[&str]) -> Option<Vec<(common::reference::Dataset, Volume)>> {
-    match shared_datasets() {
-        Ok(list) => Some(
-            list.into_iter()
-                .filter(|d| names.contains(&d.name.as_str()))
-                .map(|d| {
-                    let v = d.load();
-                    (d, v)
-                })
-                .collect(),
-        ),
-        Err(why) => {
-            eprintln!("skipping: shared data sets unavailable ({why})");
-            None
-        }
+/// The shared data sets named in `names` (all when empty).
+fn datasets_named(test: &str, names: &[&str]) -> Option<Vec<(Dataset, Volume)>> {
+    let list = shared_datasets_or_skip(test)?;
+    for name in names {
+        assert!(
+            list.iter().any(|d| d.name == *name),
+            "{test}: the shared data sets have no {name}"
+        );
     }
+    Some(
+        list.into_iter()
+            .filter(|d| names.is_empty() || names.contains(&d.name.as_str()))
+            .map(|d| {
+                let v = Volume::load(&d);
+                (d, v)
+            })
+            .collect(),
+    )
 }
 
 /// Every shared data set × the three contract views, default linear TF and range.
 #[test]
 fn shared_datasets_three_views() {
-    let Some(sets) = datasets() else { return };
+    let Some(sets) = datasets("shared_datasets_three_views") else {
+        return;
+    };
     let mut failures = Vec::new();
     for (d, vol) in &sets {
         let store = vol.store(DEFAULT_BRICK, DEFAULT_HALO);
@@ -124,7 +117,7 @@ fn shared_datasets_three_views() {
 /// Perspective projection (field of view 30°).
 #[test]
 fn shared_perspective() {
-    let Some(sets) = datasets_named(&["bucky", "headsq", "neghip"]) else {
+    let Some(sets) = datasets_named("shared_perspective", &["bucky", "headsq", "neghip"]) else {
         return;
     };
     let mut failures = Vec::new();
@@ -144,7 +137,7 @@ fn shared_perspective() {
 /// Colour transfer functions (RGBA, premultiplied: every channel compared).
 #[test]
 fn shared_colour_tf() {
-    let Some(sets) = datasets_named(&["neghip", "headmr", "headsq"]) else {
+    let Some(sets) = datasets_named("shared_colour_tf", &["neghip", "headmr", "headsq"]) else {
         return;
     };
     let mut failures = Vec::new();
@@ -162,7 +155,7 @@ fn shared_colour_tf() {
 /// A sample step of 0.5 (opacity correction) and 1.7, linear and colour.
 #[test]
 fn shared_steps() {
-    let Some(sets) = datasets_named(&["bucky", "headsq"]) else {
+    let Some(sets) = datasets_named("shared_steps", &["bucky", "headsq"]) else {
         return;
     };
     let mut failures = Vec::new();
@@ -186,7 +179,7 @@ fn shared_steps() {
 /// Maximum intensity projection.
 #[test]
 fn shared_mip() {
-    let Some(sets) = datasets_named(&["neghip", "headsq", "cthead"]) else {
+    let Some(sets) = datasets_named("shared_mip", &["neghip", "headsq", "cthead"]) else {
         return;
     };
     let mut failures = Vec::new();
@@ -204,7 +197,7 @@ fn shared_mip() {
 /// A user range (a CT bone window) on cthead (spacing 1,1,2) and headsq (3.2,3.2,1.5).
 #[test]
 fn shared_tf_range() {
-    let Some(sets) = datasets_named(&["cthead", "headsq"]) else {
+    let Some(sets) = datasets_named("shared_tf_range", &["cthead", "headsq"]) else {
         return;
     };
     let mut failures = Vec::new();
@@ -224,7 +217,7 @@ fn shared_tf_range() {
 /// steep opacity (0 → 0.9 over Δs = 0.1), so position and value errors are amplified.
 #[test]
 fn shared_tf_file_bone_window() {
-    let Some(sets) = datasets_named(&["cthead"]) else {
+    let Some(sets) = datasets_named("shared_tf_file_bone_window", &["cthead"]) else {
         return;
     };
     let text = "range 0 3272\n0.00 0.0  0 0 0\n0.35 0.0  0.9 0.8 0.7\n0.45 0.9  1 1 0.95\n1.00 1.0  1 1 1\n";

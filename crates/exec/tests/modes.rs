@@ -14,6 +14,7 @@ use brickcast_exec::{
 };
 use brickcast_render::{BlinnPhong, Camera, Compositing, Image, Projection, TransferFunction};
 use brickcast_store::{FaultyStorage, MemStorage, VoxelType};
+use brickcast_testkit::{Content, RawVolume, Rng, CONTENTS, VOXEL_TYPES};
 use modes_common::*;
 use proptest::prelude::*;
 use proptest::test_runner::Config;
@@ -190,7 +191,7 @@ fn options(c: &Case, min: u64) -> RenderOptions {
 fn delayed_store(name: &str, bytes: &[u8], seed: u64) -> std::sync::Arc<brickcast_exec::AnyStore> {
     let plain = mem_store(name, bytes);
     let index = plain.index().to_vec();
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let mut s = FaultyStorage::new(MemStorage::new(name, bytes.to_vec()));
     let n = index.len() as u64;
     for _ in 0..(1 + rng.below(6)).min(n) {
@@ -225,8 +226,8 @@ fn run_mode(
 
 /// Every check of one case; `Err` says which failed and on what.
 fn check_case(c: &Case) -> Result<(), String> {
-    let vol = random_volume(c.dims, c.ty, c.spacing, c.content, c.seed);
-    let bytes = store_bytes(&vol, c.brick, c.halo);
+    let vol = RawVolume::random(c.dims, c.ty, c.content, c.seed).with_spacing(c.spacing);
+    let bytes = vol.store_bytes(c.brick, c.halo);
     let store = mem_store("mem-store", &bytes);
     let min = minimum_budget(&*store);
     let opts = options(c, min);
@@ -357,8 +358,8 @@ proptest! {
 /// brick lets every read in flight and the brick being rendered fit, so FIFO release alone
 /// should suffice and no brick should ever be read twice.
 fn check_fifo_case(c: &Case, slack: u64) -> Result<(), String> {
-    let vol = random_volume(c.dims, c.ty, c.spacing, c.content, c.seed);
-    let bytes = store_bytes(&vol, c.brick, c.halo);
+    let vol = RawVolume::random(c.dims, c.ty, c.content, c.seed).with_spacing(c.spacing);
+    let bytes = vol.store_bytes(c.brick, c.halo);
     let mut stores = vec![("memory", mem_store("mem-store", &bytes))];
     if let Some(seed) = c.delays {
         stores.push(("delayed", delayed_store("delayed-store", &bytes, seed)));
@@ -406,31 +407,20 @@ proptest! {
 // Liveness at the smallest budget
 // ---------------------------------------------------------------------------------------------
 
-fn stress_volumes() -> Vec<(&'static str, Vol)> {
+fn stress_volumes() -> Vec<(&'static str, RawVolume)> {
     vec![
         (
             "shapes-u8-24",
-            random_volume([24, 24, 24], VoxelType::U8, [1.0; 3], Content::Shapes, 7),
+            RawVolume::random([24, 24, 24], VoxelType::U8, Content::Shapes, 7),
         ),
         (
             "halfspace-i16-40x33x27",
-            random_volume(
-                [40, 33, 27],
-                VoxelType::I16,
-                [1.0; 3],
-                Content::HalfSpace,
-                11,
-            ),
+            RawVolume::random([40, 33, 27], VoxelType::I16, Content::HalfSpace, 11),
         ),
         (
             "noise-f32-32",
-            random_volume(
-                [32, 32, 32],
-                VoxelType::F32,
-                [1.0, 0.8, 1.3],
-                Content::Blocks,
-                5,
-            ),
+            RawVolume::random([32, 32, 32], VoxelType::F32, Content::Blocks, 5)
+                .with_spacing([1.0, 0.8, 1.3]),
         ),
     ]
 }
@@ -461,7 +451,7 @@ fn stress_views() -> Vec<Camera> {
 fn stress(mode: Mode) -> Vec<String> {
     let mut failures = Vec::new();
     for (name, vol) in stress_volumes() {
-        let bytes = store_bytes(&vol, 4, 1);
+        let bytes = vol.store_bytes(4, 1);
         let store = mem_store(name, &bytes);
         let min = minimum_budget(&*store);
         for camera in stress_views() {
@@ -548,8 +538,8 @@ fn program_driven_finishes_at_the_minimum_budget() {
 
 #[test]
 fn a_budget_below_the_minimum_is_one_line_naming_the_store_and_the_minimum() {
-    let vol = random_volume([20, 17, 9], VoxelType::U16, [1.0; 3], Content::Shapes, 3);
-    let store = mem_store("tiny-budget-store", &store_bytes(&vol, 8, 2));
+    let vol = RawVolume::random([20, 17, 9], VoxelType::U16, Content::Shapes, 3);
+    let store = mem_store("tiny-budget-store", &vol.store_bytes(8, 2));
     let min = minimum_budget(&*store);
     assert!(min > 0);
     for mode in [Mode::Data, Mode::Program] {
@@ -618,8 +608,8 @@ fn a_budget_below_the_minimum_is_one_line_naming_the_store_and_the_minimum() {
 /// released brick must be read again: 1 of 64 bricks re-read, in both modes, every run.
 #[test]
 fn a_slow_first_brick_does_not_make_fifo_release_reread() {
-    let vol = random_volume([32, 32, 32], VoxelType::U8, [1.0; 3], Content::Noise, 1);
-    let bytes = store_bytes(&vol, 8, 1);
+    let vol = RawVolume::random([32, 32, 32], VoxelType::U8, Content::Noise, 1);
+    let bytes = vol.store_bytes(8, 1);
     let plain = mem_store("slow-first-brick", &bytes);
     let min = minimum_budget(&*plain);
     let opts = RenderOptions {
@@ -667,7 +657,7 @@ fn a_slow_first_brick_does_not_make_fifo_release_reread() {
 #[test]
 fn skipping_transparent_bricks_is_exact() {
     use brickcast_exec::Mode;
-    let mut rng = Rng(0x5151_2026);
+    let mut rng = Rng::new(0x5151_2026);
     let mut skipped = 0;
     for case in 0..40 {
         let dims = [4 + rng.below(36), 4 + rng.below(36), 1 + rng.below(30)];
@@ -678,9 +668,9 @@ fn skipping_transparent_bricks_is_exact() {
             VoxelType::F32,
         ][case % 4];
         let content = CONTENTS[1 + case % (CONTENTS.len() - 1)];
-        let vol = random_volume(dims, ty, [1.0; 3], content, rng.next());
+        let vol = RawVolume::random(dims, ty, content, rng.next_u64());
         let brick = 4 + rng.below(9) as u32;
-        let store = mem_store("skip", &store_bytes(&vol, brick, 1));
+        let store = mem_store("skip", &vol.store_bytes(brick, 1));
         let h = store.header();
         let mut opts = RenderOptions::default();
         opts.camera.width = 8 + rng.below(24) as u32;

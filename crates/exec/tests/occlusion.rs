@@ -12,32 +12,22 @@ use std::time::Duration;
 use brickcast_exec::{minimum_budget, Mode, PrefetchOrder, RenderOptions, RenderStats};
 use brickcast_render::{Camera, Image, Projection, TransferFunction};
 use brickcast_store::{FaultyStorage, MemStorage, VoxelType};
+use brickcast_testkit::{Content, RawVolume, Rng};
 use modes_common::*;
 
 const WATCHDOG: Duration = Duration::from_secs(30);
 
 /// `nx × ny × nz` u8 voxels: an opaque slab (255) at `z < slab` and `x < slab_x`, faint noise
 /// in `1..=max` elsewhere (never transparent).
-fn slab_volume(dims: [u64; 3], slab: u64, slab_x: u64, max: u64, seed: u64) -> Vol {
-    let mut rng = Rng(seed);
-    let mut bytes = Vec::with_capacity((dims[0] * dims[1] * dims[2]) as usize);
-    for z in 0..dims[2] {
-        for _ in 0..dims[1] {
-            for x in 0..dims[0] {
-                bytes.push(if z < slab && x < slab_x {
-                    255
-                } else {
-                    1 + rng.below(max) as u8
-                });
-            }
+fn slab_volume(dims: [u64; 3], slab: u64, slab_x: u64, max: u64, seed: u64) -> RawVolume {
+    let mut rng = Rng::new(seed);
+    RawVolume::from_fn(dims, |[x, _, z]| {
+        if z < slab && x < slab_x {
+            255
+        } else {
+            1 + rng.below(max) as u8
         }
-    }
-    Vol {
-        dims,
-        ty: VoxelType::U8,
-        spacing: [1.0; 3],
-        bytes,
-    }
+    })
 }
 
 fn run(store: &Arc<brickcast_exec::AnyStore>, opts: &RenderOptions) -> (Image, RenderStats) {
@@ -56,7 +46,7 @@ fn run(store: &Arc<brickcast_exec::AnyStore>, opts: &RenderOptions) -> (Image, R
 #[test]
 fn bricks_behind_an_opaque_slab_are_not_read() {
     let dims = [32, 32, 64];
-    let bytes = store_bytes(&slab_volume(dims, 8, 16, 8, 3), 8, 1);
+    let bytes = slab_volume(dims, 8, 16, 8, 3).store_bytes(8, 1);
     let plain = mem_store("slab", &bytes);
     let index = plain.index().to_vec();
     let grid = plain.grid().clone();
@@ -135,17 +125,12 @@ fn occlusion_skipping_is_exact_and_finishes_at_every_budget() {
         ("slab-u8", slab_volume([24, 20, 30], 5, 14, 20, 9)),
         (
             "shapes-u16",
-            random_volume(
-                [26, 22, 28],
-                VoxelType::U16,
-                [1.0, 1.2, 0.8],
-                Content::Shapes,
-                4,
-            ),
+            RawVolume::random([26, 22, 28], VoxelType::U16, Content::Shapes, 4)
+                .with_spacing([1.0, 1.2, 0.8]),
         ),
         (
             "noise-u8",
-            random_volume([20, 20, 20], VoxelType::U8, [1.0; 3], Content::Noise, 8),
+            RawVolume::random([20, 20, 20], VoxelType::U8, Content::Noise, 8),
         ),
     ];
     let cams = [
@@ -159,12 +144,12 @@ fn occlusion_skipping_is_exact_and_finishes_at_every_budget() {
     let mut occluded = 0;
     let mut failures = Vec::new();
     for (vi, (name, vol)) in volumes.iter().enumerate() {
-        let bytes = store_bytes(vol, 4 + vi as u32 * 2, 1);
+        let bytes = vol.store_bytes(4 + vi as u32 * 2, 1);
         let plain = mem_store(name, &bytes);
         let min = minimum_budget(&*plain);
         let delayed = {
             let mut s = FaultyStorage::new(MemStorage::new(*name, bytes.clone()));
-            let mut rng = Rng(vi as u64);
+            let mut rng = Rng::new(vi as u64);
             for e in plain.index() {
                 if rng.below(4) == 0 {
                     let d = Duration::from_micros(100 + rng.below(900));

@@ -8,6 +8,7 @@ use brickcast_exec::order::{
 };
 use brickcast_render::{owner_index, Camera, Projection, Ray, View};
 use brickcast_store::BrickGrid;
+use brickcast_testkit::Rng;
 use proptest::prelude::*;
 
 // ---------------------------------------------------------------------------------------------
@@ -151,26 +152,16 @@ fn check_rays(grid: &BrickGrid, view: &View) -> Result<(), String> {
     Ok(())
 }
 
-/// A small deterministic generator for "random" views.
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn dir(&mut self) -> [f64; 3] {
-        loop {
-            let v = [
-                2.0 * self.next() - 1.0,
-                2.0 * self.next() - 1.0,
-                2.0 * self.next() - 1.0,
-            ];
-            if v.iter().map(|x| x * x).sum::<f64>() > 0.01 {
-                return v;
-            }
+/// A random view direction (not too short).
+fn random_dir(rng: &mut Rng) -> [f64; 3] {
+    loop {
+        let v = [
+            2.0 * rng.unit() - 1.0,
+            2.0 * rng.unit() - 1.0,
+            2.0 * rng.unit() - 1.0,
+        ];
+        if v.iter().map(|x| x * x).sum::<f64>() > 0.01 {
+            return v;
         }
     }
 }
@@ -191,9 +182,9 @@ fn views() -> Vec<[f64; 3]> {
         [0.0, 1.0, 1.0],
         [1e-4, 0.0, 1.0],
     ];
-    let mut g = Lcg(7);
+    let mut rng = Rng::new(7);
     for _ in 0..8 {
-        v.push(g.dir());
+        v.push(random_dir(&mut rng));
     }
     v
 }

@@ -11,6 +11,7 @@ mod common;
 use brickcast_exec::Mode;
 use brickcast_render::{Camera, Compositing, Image, Projection, TransferFunction, ValueRange};
 use brickcast_store::VoxelType;
+use brickcast_testkit::{type_range, Rng};
 use common::reference::{
     compare, level, render_reference, render_store, Comparison, RefImage, Scene, Volume,
 };
@@ -19,22 +20,6 @@ use proptest::prelude::*;
 // ---------------------------------------------------------------------------------------------
 // Random volumes
 // ---------------------------------------------------------------------------------------------
-
-/// splitmix64: a tiny deterministic generator, so a case is reproducible from its seed.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 /// How a random volume's voxels are filled.
 #[derive(Clone, Copy, Debug)]
@@ -51,16 +36,6 @@ enum Content {
     Ramp,
 }
 
-/// The value range a voxel type is drawn from.
-fn type_range(ty: VoxelType) -> (f64, f64) {
-    match ty {
-        VoxelType::U8 => (0.0, 255.0),
-        VoxelType::U16 => (0.0, 65535.0),
-        VoxelType::I16 => (-32768.0, 32767.0),
-        VoxelType::F32 => (-1000.0, 1000.0),
-    }
-}
-
 /// A value at fraction `t` ∈ [0,1] of the type's range, representable in the type.
 fn quantise(ty: VoxelType, t: f64, lo: f64, hi: f64) -> f64 {
     let v = lo + t.clamp(0.0, 1.0) * (hi - lo);
@@ -70,6 +45,10 @@ fn quantise(ty: VoxelType, t: f64, lo: f64, hi: f64) -> f64 {
     }
 }
 
+/// A random volume whose content is drawn from `seed` with the testkit's generator. Unlike
+/// the testkit's `Content` kinds (values in a low sub-range, for scheduling tests), these span
+/// the voxel type's whole range (the steepest gradients the accuracy contract must meet).
+/// Recorded cases (`f32_inside_test_at_a_face`) depend on this exact stream.
 fn random_volume(
     dims: [usize; 3],
     ty: VoxelType,
@@ -77,59 +56,46 @@ fn random_volume(
     content: Content,
     seed: u64,
 ) -> Volume {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let (lo, hi) = type_range(ty);
-    let n = dims[0] * dims[1] * dims[2];
     let axis = (seed % 3) as usize;
-    let mut values = Vec::with_capacity(n);
     let block_vals: Vec<f64> = (0..512).map(|_| rng.unit()).collect();
     let zero = quantise(ty, (0.0 - lo) / (hi - lo), lo, hi).max(lo);
-    for k in 0..dims[2] {
-        for j in 0..dims[1] {
-            for i in 0..dims[0] {
-                let p = [i, j, k];
-                let v = match content {
-                    Content::Noise => quantise(ty, rng.unit(), lo, hi),
-                    Content::Sparse => {
-                        if rng.unit() < 0.05 {
-                            quantise(ty, rng.unit(), lo, hi)
-                        } else {
-                            zero
-                        }
-                    }
-                    Content::Blob => {
-                        let r2: f64 = (0..3)
-                            .map(|a| {
-                                let c = (dims[a] as f64 - 1.0) / 2.0;
-                                let x = (p[a] as f64 - c) / (dims[a] as f64 / 2.0).max(1.0);
-                                x * x
-                            })
-                            .sum();
-                        let t = (1.0 - r2.sqrt()).max(0.0) * (0.9 + 0.1 * rng.unit());
-                        quantise(ty, t, lo, hi)
-                    }
-                    Content::Blocks => {
-                        let b = (i / 5) + 8 * (j / 5) + 64 * (k / 5);
-                        quantise(ty, block_vals[b % 512], lo, hi)
-                    }
-                    Content::Ramp => {
-                        let t = p[axis] as f64 / (dims[axis] as f64 - 1.0).max(1.0);
-                        // A narrow sub-range (like 12-bit data in a 16-bit type).
-                        let lo2 = lo.max(0.0);
-                        let hi2 = lo2 + (hi - lo2).min(4095.0);
-                        quantise(ty, t, lo2, hi2)
-                    }
-                };
-                values.push(v);
+    Volume::from_fn(dims, ty, spacing, |p| {
+        let [i, j, k] = p;
+        match content {
+            Content::Noise => quantise(ty, rng.unit(), lo, hi),
+            Content::Sparse => {
+                if rng.unit() < 0.05 {
+                    quantise(ty, rng.unit(), lo, hi)
+                } else {
+                    zero
+                }
+            }
+            Content::Blob => {
+                let r2: f64 = (0..3)
+                    .map(|a| {
+                        let c = (dims[a] as f64 - 1.0) / 2.0;
+                        let x = (p[a] as f64 - c) / (dims[a] as f64 / 2.0).max(1.0);
+                        x * x
+                    })
+                    .sum();
+                let t = (1.0 - r2.sqrt()).max(0.0) * (0.9 + 0.1 * rng.unit());
+                quantise(ty, t, lo, hi)
+            }
+            Content::Blocks => {
+                let b = (i / 5) + 8 * (j / 5) + 64 * (k / 5);
+                quantise(ty, block_vals[b % 512], lo, hi)
+            }
+            Content::Ramp => {
+                let t = p[axis] as f64 / (dims[axis] as f64 - 1.0).max(1.0);
+                // A narrow sub-range (like 12-bit data in a 16-bit type).
+                let lo2 = lo.max(0.0);
+                let hi2 = lo2 + (hi - lo2).min(4095.0);
+                quantise(ty, t, lo2, hi2)
             }
         }
-    }
-    Volume {
-        dims,
-        spacing,
-        voxel_type: ty,
-        values,
-    }
+    })
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -507,12 +473,7 @@ fn single_voxel() {
     ] {
         let (lo, hi) = type_range(ty);
         let v = quantise(ty, 0.8, lo, hi);
-        let vol = Volume {
-            dims: [1, 1, 1],
-            spacing: [1.0; 3],
-            voxel_type: ty,
-            values: vec![v],
-        };
+        let vol = Volume::from_fn([1, 1, 1], ty, [1.0; 3], |_| v);
         for view in [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [-1.0, 0.0, 0.0]] {
             for step in [1.0, 0.5, 0.25] {
                 for (w, h) in [(1, 1), (3, 3), (5, 4)] {
@@ -607,16 +568,10 @@ fn rays_along_box_faces() {
     ] {
         // Noise over [0.2, 1] of the type's range: every sample that counts is clearly lit.
         let (lo, hi) = type_range(ty);
-        let mut rng = Rng(17);
-        let values = (0..3 * 4 * 7)
-            .map(|_| quantise(ty, 0.2 + 0.8 * rng.unit(), lo, hi))
-            .collect();
-        let vol = Volume {
-            dims: [3, 4, 7],
-            spacing: [1.0; 3],
-            voxel_type: ty,
-            values,
-        };
+        let mut rng = Rng::new(17);
+        let vol = Volume::from_fn([3, 4, 7], ty, [1.0; 3], |_| {
+            quantise(ty, 0.2 + 0.8 * rng.unit(), lo, hi)
+        });
         for view in [
             [0.0, 0.0, 1.0],
             [0.0, 0.0, -1.0],
@@ -678,12 +633,7 @@ fn constant_zero_volume_is_black() {
         VoxelType::I16,
         VoxelType::F32,
     ] {
-        let vol = Volume {
-            dims: [20, 13, 9],
-            spacing: [1.0; 3],
-            voxel_type: ty,
-            values: vec![0.0; 20 * 13 * 9],
-        };
+        let vol = Volume::from_fn([20, 13, 9], ty, [1.0; 3], |_| 0.0);
         for (tf, comp) in [
             (TransferFunction::Linear, Compositing::EmissionAbsorption),
             (
@@ -754,20 +704,9 @@ fn degenerate_tf_range_is_black() {
 fn default_orientation() {
     let n = 16usize;
     let ramp = |axis: usize| {
-        let mut values = Vec::new();
-        for k in 0..n {
-            for j in 0..n {
-                for i in 0..n {
-                    values.push(([i, j, k][axis] * 255 / (n - 1)) as f64);
-                }
-            }
-        }
-        Volume {
-            dims: [n; 3],
-            spacing: [1.0; 3],
-            voxel_type: VoxelType::U8,
-            values,
-        }
+        Volume::from_fn([n; 3], VoxelType::U8, [1.0; 3], |p| {
+            (p[axis] * 255 / (n - 1)) as f64
+        })
     };
     let (w, h) = (32u32, 32u32);
     let mut scene_x = Scene::new(&ramp(0), cam([0.0, 0.0, 1.0], w, h));
@@ -790,7 +729,7 @@ fn default_orientation() {
 #[test]
 fn f32_non_finite_voxels() {
     let mut vol = random_volume([21, 18, 15], VoxelType::F32, [1.0; 3], Content::Blob, 9);
-    let mut rng = Rng(99);
+    let mut rng = Rng::new(99);
     for v in vol.values.iter_mut() {
         let u = rng.unit();
         if u < 0.01 {

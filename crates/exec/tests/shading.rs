@@ -29,7 +29,8 @@ use brickcast_render::{
     TransferFunction, ValueRange,
 };
 use brickcast_store::{MemStorage, Phantom, Store, VoxelType, DEFAULT_BRICK};
-use common::reference::{compare, render_reference, render_store, shared_datasets, Scene, Volume};
+use brickcast_testkit::shared_datasets_or_skip;
+use common::reference::{compare, render_reference, render_store, Scene, Volume};
 
 /// Share of values within ±2 levels of the model (exact sample positions).
 const MODEL_WITHIN2: f64 = 0.995;
@@ -92,31 +93,15 @@ fn sphere(dims: [usize; 3], ty: VoxelType, spacing: [f64; 3]) -> Volume {
         .fold(f64::INFINITY, f64::min)
         * 0.35;
     let slope = max / (radius * 0.8);
-    let mut values = Vec::with_capacity(dims[0] * dims[1] * dims[2]);
-    for k in 0..dims[2] {
-        for j in 0..dims[1] {
-            for i in 0..dims[0] {
-                let p = [
-                    i as f64 * spacing[0],
-                    j as f64 * spacing[1],
-                    k as f64 * spacing[2],
-                ];
-                let r = (0..3).map(|a| (p[a] - c[a]).powi(2)).sum::<f64>().sqrt();
-                let v = (max / 2.0 + slope * (radius - r)).clamp(0.0, max);
-                values.push(if ty == VoxelType::F32 {
-                    v as f32 as f64
-                } else {
-                    v.round()
-                });
-            }
-        }
-    }
-    Volume {
-        dims,
-        spacing,
-        voxel_type: ty,
-        values,
-    }
+    Volume::from_fn(dims, ty, spacing, |[i, j, k]| {
+        let p = [
+            i as f64 * spacing[0],
+            j as f64 * spacing[1],
+            k as f64 * spacing[2],
+        ];
+        let r = (0..3).map(|a| (p[a] - c[a]).powi(2)).sum::<f64>().sqrt();
+        (max / 2.0 + slope * (radius - r)).clamp(0.0, max)
+    })
 }
 
 fn phantom(dims: [u64; 3], ty: VoxelType) -> Volume {
@@ -211,16 +196,12 @@ fn bit_identical(a: &Image, b: &Image) -> Result<(), String> {
 /// the README's bone window, against the reference.
 #[test]
 fn shaded_shared_datasets() {
-    let sets = match shared_datasets() {
-        Ok(s) => s,
-        Err(why) => {
-            eprintln!("skipping: shared data sets unavailable ({why})");
-            return;
-        }
+    let Some(sets) = shared_datasets_or_skip("shaded_shared_datasets") else {
+        return;
     };
     let mut failures = Vec::new();
     for d in &sets {
-        let vol = d.load();
+        let vol = Volume::load(d);
         let store = vol.store(DEFAULT_BRICK, MIN_SHADING_HALO);
         for view in [VIEWS[1], VIEWS[2]] {
             let label = format!("{} shaded view {}", d.name, view_name(view));
@@ -450,12 +431,7 @@ fn shading_follows_the_headlight() {
 #[test]
 fn zero_gradient_gives_ambient_only() {
     for ty in [VoxelType::U8, VoxelType::F32] {
-        let vol = Volume {
-            dims: [20, 18, 16],
-            spacing: [1.0, 1.5, 0.7],
-            voxel_type: ty,
-            values: vec![120.0; 20 * 18 * 16],
-        };
+        let vol = Volume::from_fn([20, 18, 16], ty, [1.0, 1.5, 0.7], |_| 120.0);
         let store = vol.store(8, MIN_SHADING_HALO);
         let mut scene = shaded(
             &vol,

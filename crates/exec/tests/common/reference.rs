@@ -5,20 +5,18 @@
 //! the kernel computes them (f32 ray, 1/256 rounding), to tell those documented
 //! approximations apart from bugs.
 //!
-//! Also: dense volumes (from files, sources or values), in-memory stores built from them with
-//! `write_store` + `MemStorage`, and the image comparison the accuracy tests report.
+//! Also: dense volumes as f64 values (from the testkit's volumes, functions, sources or the
+//! shared data sets), in-memory stores of them, and the image comparison the accuracy tests
+//! report.
 
-use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use brickcast_exec::RenderOptions;
 use brickcast_render::{
     BlinnPhong, Camera, Compositing, Image, Projection, TransferFunction, ValueRange,
 };
-use brickcast_store::{
-    write_store, MemSource, MemStorage, Store, VolumeMeta, VolumeSource, VoxelType, WriteOptions,
-};
+use brickcast_store::{MemStorage, Store, VolumeSource, VoxelType};
+use brickcast_testkit::{Dataset, RawVolume};
 
 // ---------------------------------------------------------------------------------------------
 // Dense volumes
@@ -35,21 +33,26 @@ pub struct Volume {
 }
 
 impl Volume {
-    /// From little-endian voxel bytes.
-    pub fn from_bytes(dims: [usize; 3], ty: VoxelType, spacing: [f64; 3], bytes: &[u8]) -> Volume {
-        let n = dims[0] * dims[1] * dims[2];
-        assert_eq!(
-            bytes.len(),
-            n * ty.size(),
-            "byte count does not match dims {dims:?} {ty}"
-        );
-        let values = (0..n).map(|i| ty.value_at(bytes, i)).collect();
+    /// The values of a volume built with the testkit (so each is exactly its stored voxel).
+    pub fn from_raw(raw: &RawVolume) -> Volume {
         Volume {
-            dims,
-            spacing,
-            voxel_type: ty,
-            values,
+            dims: raw.dims().map(|d| d as usize),
+            spacing: raw.meta.spacing,
+            voxel_type: raw.voxel_type(),
+            values: raw.values(),
         }
+    }
+
+    /// Voxels of `ty` from `f([i, j, k])`, converted to the type as the testkit's
+    /// `put_value` says (integers rounded and clamped).
+    pub fn from_fn(
+        dims: [usize; 3],
+        ty: VoxelType,
+        spacing: [f64; 3],
+        mut f: impl FnMut([usize; 3]) -> f64,
+    ) -> Volume {
+        let raw = RawVolume::from_f64(dims.map(|d| d as u64), ty, |p| f(p.map(|c| c as usize)));
+        Volume::from_raw(&raw.with_spacing(spacing))
     }
 
     /// Reads every slice of a source (e.g. a `Phantom`).
@@ -59,22 +62,18 @@ impl Volume {
         for slice in bytes.chunks_exact_mut(meta.slice_bytes()) {
             src.read_slice(slice).expect("read slice");
         }
-        let dims = meta.dims.map(|d| d as usize);
-        Volume::from_bytes(dims, meta.voxel_type, meta.spacing, &bytes)
+        Volume::from_raw(&RawVolume::new(meta, bytes))
     }
 
-    /// The voxels as little-endian bytes of `voxel_type`.
-    pub fn to_bytes(&self) -> Vec<u8> {
-        let mut out = Vec::with_capacity(self.values.len() * self.voxel_type.size());
-        for &v in &self.values {
-            match self.voxel_type {
-                VoxelType::U8 => out.push(v as u8),
-                VoxelType::U16 => out.extend_from_slice(&(v as u16).to_le_bytes()),
-                VoxelType::I16 => out.extend_from_slice(&(v as i16).to_le_bytes()),
-                VoxelType::F32 => out.extend_from_slice(&(v as f32).to_le_bytes()),
-            }
-        }
-        out
+    /// A shared data set.
+    pub fn load(d: &Dataset) -> Volume {
+        Volume::from_raw(&d.load())
+    }
+
+    /// The voxels as a testkit volume (values converted to `voxel_type`).
+    pub fn raw(&self) -> RawVolume {
+        RawVolume::from_values(self.dims.map(|d| d as u64), self.voxel_type, &self.values)
+            .with_spacing(self.spacing)
     }
 
     pub fn voxel(&self, i: usize, j: usize, k: usize) -> f64 {
@@ -102,24 +101,7 @@ impl Volume {
 
     /// Bricks the volume into an in-memory store.
     pub fn store(&self, brick: u32, halo: u32) -> Store<MemStorage> {
-        let meta = VolumeMeta {
-            dims: self.dims.map(|d| d as u64),
-            voxel_type: self.voxel_type,
-            spacing: self.spacing,
-            origin: [0.0; 3],
-        };
-        let mut src = MemSource::new(meta, self.to_bytes());
-        let mut out = std::io::Cursor::new(Vec::new());
-        write_store(
-            &mut out,
-            "test-volume".as_ref(),
-            &mut src,
-            WriteOptions { brick, halo },
-            &mut |_, _| {},
-            &AtomicBool::new(false),
-        )
-        .expect("write_store");
-        Store::from_storage(MemStorage::new("test-volume", out.into_inner())).expect("open store")
+        self.raw().store(brick, halo)
     }
 }
 
@@ -128,80 +110,6 @@ pub fn render_store(store: &Store<MemStorage>, opts: &RenderOptions) -> Image {
     brickcast_exec::render(store, opts, Instant::now())
         .expect("brickcast render")
         .0
-}
-
-// ---------------------------------------------------------------------------------------------
-// Shared data sets (`../shared/data/volumes.json`)
-// ---------------------------------------------------------------------------------------------
-
-/// One entry of `volumes.json`.
-#[derive(Clone, Debug)]
-pub struct Dataset {
-    pub name: String,
-    pub file: PathBuf,
-    pub dims: [usize; 3],
-    pub voxel_type: VoxelType,
-    pub spacing: [f64; 3],
-}
-
-/// The shared data directory, if present.
-pub fn shared_data_dir() -> Option<PathBuf> {
-    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"));
-    dir.join("volumes.json")
-        .is_file()
-        .then(|| dir.to_path_buf())
-}
-
-/// The data sets listed in `volumes.json`, or why there are none.
-pub fn shared_datasets() -> Result<Vec<Dataset>, String> {
-    let dir = shared_data_dir().ok_or("no ../shared/data/volumes.json next to the workspace")?;
-    let text = std::fs::read_to_string(dir.join("volumes.json")).map_err(|e| e.to_string())?;
-    let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| e.to_string())?;
-    let entries = json.as_array().ok_or("volumes.json is not an array")?;
-    let mut out = Vec::new();
-    for e in entries {
-        let file = e["file"].as_str().ok_or("entry without file")?;
-        let arr3 = |key: &str| -> Result<[f64; 3], String> {
-            let a = e[key].as_array().ok_or(format!("{file}: no {key}"))?;
-            let v: Vec<f64> = a.iter().filter_map(|x| x.as_f64()).collect();
-            v.try_into()
-                .map_err(|_| format!("{file}: {key} needs three numbers"))
-        };
-        let dims = arr3("dims")?.map(|d| d as usize);
-        let spacing = arr3("spacing")?;
-        let voxel_type: VoxelType = e["dtype"].as_str().ok_or("no dtype")?.parse()?;
-        if e["byteorder"].as_str().is_some_and(|b| b != "little") {
-            return Err(format!(
-                "{file}: only little-endian raw files are supported"
-            ));
-        }
-        let name = Path::new(file)
-            .file_stem()
-            .map(|s| {
-                s.to_string_lossy()
-                    .split('_')
-                    .next()
-                    .unwrap_or("")
-                    .to_string()
-            })
-            .unwrap_or_default();
-        out.push(Dataset {
-            name,
-            file: dir.join(file),
-            dims,
-            voxel_type,
-            spacing,
-        });
-    }
-    Ok(out)
-}
-
-impl Dataset {
-    pub fn load(&self) -> Volume {
-        let bytes = std::fs::read(&self.file)
-            .unwrap_or_else(|e| panic!("reading {}: {e}", self.file.display()));
-        Volume::from_bytes(self.dims, self.voxel_type, self.spacing, &bytes)
-    }
 }
 
 // ---------------------------------------------------------------------------------------------
