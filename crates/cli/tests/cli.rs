@@ -7,6 +7,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
+use brickcast_testkit::shared_files_or_skip;
 use common::*;
 
 /// Options that keep renders small and fast.
@@ -1456,7 +1457,7 @@ fn raw_in_either_byte_order_gives_the_same_store_and_image() {
         convert_to(path, &store, extra);
         let j = info_json(&store);
         assert_eq!(j["voxel_type"], "u16", "{label}: {j:#}");
-        let max = *vol.values.iter().max().unwrap() as f64;
+        let max = vol.max();
         assert_eq!(json_f64(&j, "value_max"), max, "{label}: {j:#}");
         stores.push(std::fs::read(&store).unwrap());
         images.push(render_to(
@@ -1651,17 +1652,18 @@ fn demo_writes_the_image_it_names() {
 
 #[test]
 fn shared_headmr_from_metaimage_and_raw_render_identically() {
-    let data = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"));
+    let Some(data) = shared_files_or_skip(
+        "shared_headmr_from_metaimage_and_raw_render_identically",
+        &[
+            "formats/HeadMRVolume.mhd",
+            "formats/HeadMRVolume.raw",
+            "raw/headmr_48x62x42_uint8.raw",
+        ],
+    ) else {
+        return;
+    };
     let mhd = data.join("formats/HeadMRVolume.mhd");
     let raw = data.join("raw/headmr_48x62x42_uint8.raw");
-    if !mhd.is_file() || !raw.is_file() {
-        eprintln!(
-            "skipped: {} or {} not found (../shared/data is absent)",
-            mhd.display(),
-            raw.display()
-        );
-        return;
-    }
     let c = Case::new();
     let (a, b) = (c.out("mhd.bcs"), c.out("raw.bcs"));
     convert_to(&mhd, &a, &[]);

@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+use brickcast_testkit::Rng;
+
 fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_brickcast")
 }
@@ -456,14 +458,7 @@ fn ctrl_c_stops_a_conversion_with_130_and_leaves_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let raw = dir.path().join("volume.raw");
     let n = 256usize;
-    let mut bytes = vec![0u8; n * n * n];
-    let mut x = 0x1234_5678u32;
-    for (i, b) in bytes.iter_mut().enumerate() {
-        x ^= x << 13;
-        x ^= x >> 17;
-        x ^= x << 5;
-        *b = ((i / (n * n)) as u32 ^ x) as u8;
-    }
+    let bytes = Rng::new(0x1234_5678).bytes(n * n * n);
     std::fs::write(&raw, &bytes).unwrap();
     drop(bytes);
     let out_store = dir.path().join("converted.bcs");

@@ -10,6 +10,9 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus};
 
+use brickcast_store::input::ByteOrder;
+use brickcast_testkit::{RawVolume, Rng};
+
 /// The binary under test.
 pub fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_brickcast")
@@ -260,29 +263,30 @@ pub enum Endian {
 pub struct Volume {
     pub dims: [usize; 3],
     pub spacing: [f64; 3],
-    pub values: Vec<u16>,
+    pub voxels: RawVolume,
 }
 
 impl Volume {
     pub fn blob(dims: [usize; 3], spacing: [f64; 3]) -> Volume {
-        let mut values = Vec::with_capacity(dims.iter().product());
         let c = dims.map(|d| (d as f64 - 1.0) / 2.0);
-        for z in 0..dims[2] {
-            for y in 0..dims[1] {
-                for x in 0..dims[0] {
-                    let p = [x as f64, y as f64, z as f64];
-                    let r2: f64 = (0..3).map(|a| ((p[a] - c[a]) / (c[a] + 1.0)).powi(2)).sum();
-                    let blob = (3000.0 * (1.0 - r2)).max(0.0);
-                    let ramp = ((x * 13 + y * 7 + z * 29) % 300) as f64;
-                    values.push((blob + ramp) as u16);
-                }
-            }
-        }
+        let voxels = RawVolume::from_fn(dims.map(|d| d as u64), |[x, y, z]| {
+            let p = [x as f64, y as f64, z as f64];
+            let r2: f64 = (0..3).map(|a| ((p[a] - c[a]) / (c[a] + 1.0)).powi(2)).sum();
+            let blob = (3000.0 * (1.0 - r2)).max(0.0);
+            let ramp = ((x * 13 + y * 7 + z * 29) % 300) as f64;
+            (blob + ramp) as u16
+        })
+        .with_spacing(spacing);
         Volume {
             dims,
             spacing,
-            values,
+            voxels,
         }
+    }
+
+    /// The largest voxel value.
+    pub fn max(&self) -> f64 {
+        self.voxels.values().into_iter().fold(f64::MIN, f64::max)
     }
 
     pub fn dims_arg(&self) -> String {
@@ -305,10 +309,10 @@ impl Volume {
     }
 
     pub fn bytes_le(&self) -> Vec<u8> {
-        self.values.iter().flat_map(|v| v.to_le_bytes()).collect()
+        self.voxels.bytes.clone()
     }
     pub fn bytes_be(&self) -> Vec<u8> {
-        self.values.iter().flat_map(|v| v.to_be_bytes()).collect()
+        self.voxels.bytes_in(ByteOrder::Big)
     }
 
     /// Attached-header NRRD with the data in `encoding` and voxels in `endian` byte order.
@@ -423,17 +427,9 @@ pub fn write(dir: &Path, name: &str, bytes: impl AsRef<[u8]>) -> PathBuf {
     p
 }
 
-/// Deterministic pseudo-random bytes (xorshift), for "not a store" inputs.
+/// Deterministic pseudo-random bytes (the testkit's generator), for "not a store" inputs.
 pub fn noise(n: usize, seed: u64) -> Vec<u8> {
-    let mut x = seed | 1;
-    (0..n)
-        .map(|_| {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 24) as u8
-        })
-        .collect()
+    Rng::new(seed).bytes(n)
 }
 
 // ---- outputs ----
