@@ -116,8 +116,9 @@ fn brute_first_touch(grid: &BrickGrid, rays: &[Ray]) -> Vec<(u64, u32, usize)> {
 }
 
 /// Checks `first_touch` on the view's sparse rays against the brute force, and that the rays
-/// order is that, followed by the rest in front-to-back order.
-fn check_rays(grid: &BrickGrid, view: &View) -> Result<(), String> {
+/// order is that, followed by the rest in front-to-back order; returns how many bricks the
+/// sparse rays touch.
+fn check_rays(grid: &BrickGrid, view: &View) -> Result<usize, String> {
     let sparse = sparse_rays(grid, view);
     let touched = first_touch(grid, &sparse.rays);
     let brute = brute_first_touch(grid, &sparse.rays);
@@ -149,7 +150,7 @@ fn check_rays(grid: &BrickGrid, view: &View) -> Result<(), String> {
     {
         return Err("the bricks no sparse ray reaches are not in front-to-back order".into());
     }
-    Ok(())
+    Ok(touched.len())
 }
 
 /// A random view direction (not too short).
@@ -267,7 +268,7 @@ fn front_to_back_with_the_eye_on_and_near_brick_boundaries_and_inside() {
     let dims = [40u64, 33, 29];
     let k = 8u32;
     let grid = BrickGrid::new(dims, k, 1).unwrap();
-    let mut checked = 0;
+    let (mut views, mut multi) = (0, 0);
     for spacing in [[1.0, 1.0, 1.0], [0.75, 1.5, 1.25]] {
         let kf = k as f64;
         let at = |v: [f64; 3]| [v[0] * spacing[0], v[1] * spacing[1], v[2] * spacing[2]];
@@ -301,14 +302,19 @@ fn front_to_back_with_the_eye_on_and_near_brick_boundaries_and_inside() {
                 view.eye = Some(eye);
                 view.k_max = ((dist + view.radius) / view.delta).ceil() as u32 + 1;
                 let order = front_to_back(&grid, &view);
-                if let Err(e) = check_visibility(&grid, &view, &order) {
-                    panic!("eye #{ei} {eye:?} dir {dir:?} spacing {spacing:?}: {e}");
+                match check_visibility(&grid, &view, &order) {
+                    Ok(m) => multi += m,
+                    Err(e) => panic!("eye #{ei} {eye:?} dir {dir:?} spacing {spacing:?}: {e}"),
                 }
-                checked += 1;
+                views += 1;
             }
         }
     }
-    assert_eq!(checked, 96);
+    // Rays from an eye inside the volume fan out over many bricks: the check is not vacuous.
+    assert!(
+        multi > views * 100,
+        "too few rays cross bricks ({multi} in {views} views)"
+    );
 }
 
 /// Why the eye brick is computed with the kernel's rounding: with the eye 1e-9 voxel below a
@@ -388,19 +394,24 @@ fn every_order_is_a_permutation() {
 #[test]
 fn rays_order_is_the_first_touch_of_its_sparse_rays() {
     let vols = volumes();
-    let mut n = 0;
     for (vi, dir) in views().into_iter().enumerate() {
         for (pi, fov) in PROJECTIONS.into_iter().enumerate() {
             let (dims, spacing, k, w, h) = vols[(vi * 2 + pi) % vols.len()];
             let grid = BrickGrid::new(dims, k, 1).unwrap();
             let view = view_of(dims, spacing, dir, fov, w, h);
-            if let Err(e) = check_rays(&grid, &view) {
-                panic!("view {dir:?} fov {fov:?} dims {dims:?} K {k}: {e}");
+            match check_rays(&grid, &view) {
+                Ok(touched) => {
+                    // The sparse rays must touch several bricks for the order to say anything.
+                    assert!(
+                        touched > 1,
+                        "view {dir:?} fov {fov:?} dims {dims:?} K {k}: sparse rays touch \
+                         {touched} brick(s)"
+                    );
+                }
+                Err(e) => panic!("view {dir:?} fov {fov:?} dims {dims:?} K {k}: {e}"),
             }
-            n += 1;
         }
     }
-    assert_eq!(n, views().len() * PROJECTIONS.len());
 }
 
 #[test]

@@ -354,8 +354,12 @@ fn evict_drops_the_page_cache() {
     // Read it back so it is cached.
     assert_eq!(std::fs::read(&path).unwrap(), bytes);
     let before = pagecache::residency(&path).unwrap();
-    assert_eq!(before.resident_before, before.resident_after);
     assert_eq!(before.total_pages, (8u64 << 20).div_ceil(before.page_size));
+    // Just read in full: resident (at least partly), and never more pages than the file has.
+    assert!(
+        before.resident_before > 0 && before.resident_before <= before.total_pages,
+        "residency after reading: {before}"
+    );
     let ev = pagecache::evict(&path).unwrap();
     let after = pagecache::residency(&path).unwrap();
     println!("residency after reading: {:.1}%", before.before_percent());

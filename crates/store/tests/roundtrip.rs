@@ -232,26 +232,29 @@ fn every_type_and_shape() {
         [17, 3, 33],
         [2, 31, 7],
     ];
-    let mut runs = 0;
+    let mut seed = 0;
     for ty in VOXEL_TYPES {
         for dims in dims_list {
             for brick in [4u32, 5, 7, 16] {
                 for halo in [1u32, 2] {
-                    check(&Case {
+                    let constant = check(&Case {
                         ty,
                         dims,
                         spacing: [0.5, 1.25, 3.0],
                         brick,
                         halo,
                         fill: Fill::Random,
-                        seed: runs,
+                        seed,
                     });
-                    runs += 1;
+                    if dims == [1, 1, 1] {
+                        // One voxel, replicated into the halo: one constant brick.
+                        assert_eq!(constant, 1, "{ty} 1x1x1 K={brick} halo {halo}");
+                    }
+                    seed += 1;
                 }
             }
         }
     }
-    assert_eq!(runs, 4 * 9 * 4 * 2);
 }
 
 #[test]
