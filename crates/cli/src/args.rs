@@ -322,11 +322,17 @@ pub struct BenchE2eArgs {
     )]
     pub volumes: Vec<String>,
     /// Views, separated by `;`.
-    #[arg(long, default_value = "0,0,1;1,1,1", allow_hyphen_values = true)]
-    pub views: String,
+    #[arg(
+        long,
+        default_value = "0,0,1;1,1,1",
+        allow_hyphen_values = true,
+        value_delimiter = ';',
+        value_name = "X,Y,Z;…"
+    )]
+    pub views: Vec<Vector>,
     /// Emulated slow device for the second set of runs (`none` to skip).
-    #[arg(long, default_value = "100MB")]
-    pub throttle: String,
+    #[arg(long, default_value = "100MB", value_name = "SIZE|none")]
+    pub throttle: Throttle,
     /// Image size.
     #[arg(long, default_value_t = 512)]
     pub size: u32,
@@ -547,6 +553,20 @@ impl FromStr for TfRange {
             return Err("LO must be below HI".into());
         }
         Ok(TfRange(ValueRange { lo, hi }))
+    }
+}
+
+/// `SIZE` bytes per second, or `none`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Throttle(pub Option<u64>);
+
+impl FromStr for Throttle {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Throttle, String> {
+        if s.trim() == "none" {
+            return Ok(Throttle(None));
+        }
+        s.parse::<Bytes>().map(|b| Throttle(Some(b.0)))
     }
 }
 

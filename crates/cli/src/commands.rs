@@ -113,31 +113,6 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// `N` comma-separated finite numbers (the bench subcommands' lists).
-fn parse_list<const N: usize>(s: &str, what: &str) -> Result<[f64; N]> {
-    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    if parts.len() != N {
-        bail!("{what} `{}`: expected {N} comma-separated numbers", clip(s));
-    }
-    let mut out = [0.0; N];
-    for (o, p) in out.iter_mut().zip(&parts) {
-        *o = p
-            .parse::<f64>()
-            .ok()
-            .filter(|v| v.is_finite())
-            .ok_or_else(|| anyhow!("{what} `{}`: `{}` is not a finite number", clip(s), clip(p)))?;
-    }
-    Ok(out)
-}
-
-/// Parses `64MiB`, `1GiB`, `100MB`, `4096` into bytes (the bench subcommands' sizes; the
-/// other options parse into [`Bytes`] directly).
-pub fn parse_bytes(s: &str, what: &str) -> Result<u64> {
-    s.parse::<Bytes>()
-        .map(|b| b.0)
-        .map_err(|e| anyhow!("{what} `{}`: {e}", clip(s)))
-}
-
 fn raw_options(a: &RawArgs) -> RawOptions {
     RawOptions {
         dims: a.dims.map(|d| d.0),
@@ -572,15 +547,8 @@ fn bench_e2e_cmd(a: BenchE2eArgs) -> Result<()> {
         runs: a.runs,
         dir: a.dir,
         volumes: a.volumes,
-        views: a
-            .views
-            .split(';')
-            .map(|v| parse_list::<3>(v, "--views"))
-            .collect::<Result<_>>()?,
-        throttle: match a.throttle.as_str() {
-            "none" => None,
-            t => Some(parse_bytes(t, "--throttle")?),
-        },
+        views: a.views.iter().map(|v| v.0).collect(),
+        throttle: a.throttle.0,
         size: a.size,
         data: a.data,
         json: a.json,
