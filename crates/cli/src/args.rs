@@ -11,7 +11,7 @@ use std::time::Duration;
 use brickcast_exec::{Mode, PrefetchOrder};
 use brickcast_render::{BlinnPhong, Simd, ValueRange};
 use brickcast_store::input::ByteOrder;
-use brickcast_store::VoxelType;
+use brickcast_store::{Levels, VoxelType};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Parser, Debug)]
@@ -76,6 +76,10 @@ pub struct ConvertArgs {
     /// Halo width in voxels (1..=4).
     #[arg(long, default_value_t = brickcast_store::DEFAULT_HALO, value_parser = whole_u32, allow_hyphen_values = true)]
     pub halo: u32,
+    /// Coarser levels to add (each halves the resolution): a number (0: none) or `auto`
+    /// (until a level fits in one brick).
+    #[arg(long, default_value = "auto", value_name = "N|auto", value_parser = levels, allow_hyphen_values = true)]
+    pub levels: Levels,
     #[command(flatten)]
     pub raw: RawArgs,
 }
@@ -268,6 +272,10 @@ pub struct GenerateArgs {
     /// Noise seed.
     #[arg(long, default_value_t = 1, value_parser = whole_u64, allow_hyphen_values = true)]
     pub seed: u64,
+    /// Coarser levels to add (each halves the resolution): a number (0: none) or `auto`
+    /// (until a level fits in one brick).
+    #[arg(long, default_value = "auto", value_name = "N|auto", value_parser = levels, allow_hyphen_values = true)]
+    pub levels: Levels,
 }
 
 #[derive(Subcommand, Debug)]
@@ -384,6 +392,16 @@ pub fn whole_u32(t: &str) -> Result<u32, String> {
 /// A whole number that fits a `u64`.
 pub fn whole_u64(t: &str) -> Result<u64, String> {
     whole(t, u64::MAX)
+}
+
+/// `--levels`: `auto` or a whole number of coarser levels.
+pub fn levels(t: &str) -> Result<Levels, String> {
+    if t.trim().eq_ignore_ascii_case("auto") {
+        return Ok(Levels::Auto);
+    }
+    whole_u32(t)
+        .map(Levels::Count)
+        .map_err(|e| format!("{e} (expected a number of coarser levels or `auto`)"))
 }
 
 /// A positive whole number of at most `max`.

@@ -262,11 +262,18 @@ fn convert(a: ConvertArgs) -> Result<()> {
     let opts = WriteOptions {
         brick: a.brick,
         halo: a.halo,
+        levels: a.levels,
     };
     let m = src.meta().clone();
+    let levels = opts
+        .levels
+        .resolve(m.dims, opts.brick)
+        .map_err(|e| anyhow!("{}: {e}", a.input.display()))?
+        + 1;
     let bound = memory_bound(m.dims, m.voxel_type.size(), opts);
     note!(
-        "converting {} ({}x{}x{} {}, spacing {},{},{}) with {}³ bricks; memory bound {:.1} MiB",
+        "converting {} ({}x{}x{} {}, spacing {},{},{}) with {}³ bricks, {levels} level{}; memory \
+         bound {:.1} MiB",
         a.input.display(),
         m.dims[0],
         m.dims[1],
@@ -276,6 +283,7 @@ fn convert(a: ConvertArgs) -> Result<()> {
         num(m.spacing[1]),
         num(m.spacing[2]),
         a.brick,
+        if levels == 1 { "" } else { "s" },
         bound as f64 / (1u64 << 20) as f64
     );
     let t = Instant::now();
@@ -315,6 +323,15 @@ fn info(a: InfoArgs) -> Result<()> {
             "file_size": store.file_size(),
             "constant_bricks": constant,
             "constant_fraction": frac,
+            "level_count": store.level_count(),
+            "total_brick_count": store.file_header().brick_count,
+            "levels": store.levels().iter().map(|l| serde_json::json!({
+                "level": l.level,
+                "dims": l.dims,
+                "spacing": l.spacing,
+                "bricks": l.brick_count,
+                "bytes": l.bytes,
+            })).collect::<Vec<_>>(),
         });
         outln!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
@@ -351,6 +368,23 @@ fn info(a: InfoArgs) -> Result<()> {
     );
     outln!("bricks         {}", g.brick_count());
     outln!("constant       {} ({:.1} %)", constant, 100.0 * frac);
+    outln!(
+        "levels         {} ({} bricks in all)",
+        store.level_count(),
+        store.file_header().brick_count
+    );
+    for l in store.levels() {
+        outln!(
+            "  level {:<6} {} x {} x {}, spacing {}: {} bricks, {} bytes",
+            l.level,
+            l.dims[0],
+            l.dims[1],
+            l.dims[2],
+            v3(l.spacing),
+            l.brick_count,
+            l.bytes
+        );
+    }
     outln!(
         "file size      {} bytes ({:.2}x the {} voxel bytes)",
         store.file_size(),
@@ -440,6 +474,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
             } else {
                 DEFAULT_HALO
             },
+            ..WriteOptions::default()
         },
         &io,
     )?;
@@ -523,6 +558,7 @@ fn generate(a: GenerateArgs) -> Result<()> {
     let mut src = Phantom::new(a.dims.0, a.dtype, a.seed);
     let opts = WriteOptions {
         brick: a.brick,
+        levels: a.levels,
         ..WriteOptions::default()
     };
     let t = Instant::now();
@@ -602,6 +638,7 @@ fn bench_kernel_cmd(a: BenchKernelArgs) -> Result<()> {
         } else {
             DEFAULT_HALO
         },
+        ..WriteOptions::default()
     };
     let base = RenderOptions {
         shading: a.shading.then(BlinnPhong::default),

@@ -37,7 +37,8 @@
 //! let voxels: Vec<u8> = (0..16 * 16 * 16).map(|i| (i % 16 * 16) as u8).collect();
 //! let mut out = std::io::Cursor::new(Vec::new());
 //! write_store(&mut out, "ramp".as_ref(), &mut MemSource::new(meta, voxels),
-//!             WriteOptions { brick: 8, halo: 1 }, &mut |_, _| {}, &AtomicBool::new(false)).unwrap();
+//!             WriteOptions { brick: 8, halo: 1, ..WriteOptions::default() }, &mut |_, _| {},
+//!             &AtomicBool::new(false)).unwrap();
 //! let store = Store::from_storage(MemStorage::new("ramp", out.into_inner())).unwrap();
 //! let bricks: Vec<Option<Brick>> =
 //!     (0..store.grid().brick_count()).map(|i| store.read_brick(i).ok()).collect();

@@ -291,7 +291,11 @@ mod tests {
             &mut out,
             "p".as_ref(),
             &mut Phantom::new([48, 40, 36], ty, 3),
-            WriteOptions { brick: 8, halo: 1 },
+            WriteOptions {
+                brick: 8,
+                halo: 1,
+                ..WriteOptions::default()
+            },
             &mut |_, _| {},
             &AtomicBool::new(false),
         )

@@ -85,7 +85,11 @@ fn store(meta: VolumeMeta, bytes: Vec<u8>, brick: u32, halo: u32) -> Store<MemSt
         &mut out,
         "random".as_ref(),
         &mut MemSource::new(meta, bytes),
-        WriteOptions { brick, halo },
+        WriteOptions {
+            brick,
+            halo,
+            ..WriteOptions::default()
+        },
         &mut |_, _| {},
         &AtomicBool::new(false),
     )

@@ -23,6 +23,19 @@ impl<T: Copy + Into<f64> + fmt::Display + fmt::LowerExp> fmt::Display for Num<T>
     }
 }
 
+/// ` of level l` after a brick number, for bricks of a coarser level (level 0's bricks are
+/// named as in a store without levels).
+pub(crate) struct OfLevel(pub u32);
+
+impl fmt::Display for OfLevel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.0 {
+            0 => Ok(()),
+            l => write!(f, " of level {l}"),
+        }
+    }
+}
+
 /// Longest excerpt of an input's text that an error message quotes, in characters.
 const EXCERPT_CHARS: usize = 48;
 
@@ -59,7 +72,7 @@ pub enum StoreError {
     },
     #[error("{path}: not a brickcast store (bad magic)")]
     NotAStore { path: PathBuf },
-    #[error("{path}: store format version {found} is not supported (this build reads version {supported})")]
+    #[error("{path}: store format version {found} is not supported (this build reads versions 1 and {supported})")]
     Version {
         path: PathBuf,
         found: u32,
@@ -78,28 +91,49 @@ pub enum StoreError {
     IndexChecksum { path: PathBuf },
     #[error("{path}: invalid header: {what}")]
     BadHeader { path: PathBuf, what: String },
-    #[error("{path}: brick {brick}: index entry points outside the file (offset {offset}, length {length}, file size {file_size})")]
+    #[error("{path}: level table checksum mismatch (level table is corrupt)")]
+    LevelChecksum { path: PathBuf },
+    #[error("{path}: level {level}: invalid level table entry: {what}")]
+    BadLevel {
+        path: PathBuf,
+        level: u32,
+        what: String,
+    },
+    /// [`crate::Store::level`] was asked for a level the store does not have.
+    #[error("{path}: no level {level} (the store has {count} level{}: 0..={})", if *count == 1 { "" } else { "s" }, count - 1)]
+    NoSuchLevel {
+        path: PathBuf,
+        level: u32,
+        count: u32,
+    },
+    #[error("{path}: brick {brick}{}: index entry points outside the file (offset {offset}, length {length}, file size {file_size})", OfLevel(*level))]
     IndexOutOfBounds {
         path: PathBuf,
         brick: u64,
+        /// The level the brick belongs to (its index is local to that level).
+        level: u32,
         offset: u64,
         length: u64,
         file_size: u64,
     },
-    #[error("{path}: brick {brick}: invalid index entry: {what}")]
+    #[error("{path}: brick {brick}{}: invalid index entry: {what}", OfLevel(*level))]
     BadIndexEntry {
         path: PathBuf,
         brick: u64,
+        level: u32,
         what: String,
     },
-    #[error("{path}: brick {brick} at offset {offset}: checksum mismatch (stored {stored:08x}, computed {computed:08x})")]
+    #[error("{path}: brick {brick}{} at offset {offset}: checksum mismatch (stored {stored:08x}, computed {computed:08x})", OfLevel(*level))]
     BrickChecksum {
         path: PathBuf,
         brick: u64,
+        level: u32,
         offset: u64,
         stored: u32,
         computed: u32,
     },
+    /// Reading a brick's bytes failed. For a brick of a coarser level, `brick` is its index
+    /// within the level and `offset` says where it is in the file.
     #[error("{path}: brick {brick} at offset {offset}: read failed: {source}")]
     BrickRead {
         path: PathBuf,
@@ -125,6 +159,14 @@ pub enum GeometryError {
     Halo(u32),
     #[error("spacing {},{},{}: every spacing must be finite and positive", Num(*.0), Num(*.1), Num(*.2))]
     Spacing(f64, f64, f64),
+    #[error("{requested} coarser levels: a {}x{}x{} volume has at most {max} (level {max} is 1x1x1)", dims[0], dims[1], dims[2])]
+    Levels {
+        requested: u32,
+        dims: [u64; 3],
+        max: u32,
+    },
+    #[error("spacing {},{},{}: level {level}'s spacing (2^{level} times it) is not finite", Num(spacing[0]), Num(spacing[1]), Num(spacing[2]))]
+    LevelSpacing { level: u32, spacing: [f64; 3] },
 }
 
 /// An error reading an input volume (raw, NRRD, NIfTI, MetaImage) for conversion.

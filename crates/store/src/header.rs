@@ -2,12 +2,16 @@
 
 use crate::error::Num;
 use crate::grid::BrickGrid;
+use crate::level::{level_table, max_coarser_levels, LEVEL_ENTRY_BYTES};
 use crate::voxel::VoxelType;
 
 /// File magic, bytes 0..8.
 pub const MAGIC: [u8; 8] = *b"BRICKCST";
-/// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// The format version this build writes. It reads this one and version 1 (a store without
+/// coarser levels and without a level table).
+pub const FORMAT_VERSION: u32 = 2;
+/// The oldest format version this build reads.
+pub const MIN_FORMAT_VERSION: u32 = 1;
 /// Size of the header in bytes.
 pub const HEADER_BYTES: usize = 256;
 /// Size of one index entry in bytes.
@@ -17,11 +21,18 @@ pub const DATA_ALIGN: u64 = 4096;
 /// Brick order code: bricks numbered `(bz·nby + by)·nbx + bx`, stored in that order.
 pub const ORDER_ZYX: u32 = 0;
 
-/// Header bytes that must be zero: (range, what they follow).
-const RESERVED: [(std::ops::Range<usize>, &str); 2] =
+/// Header bytes that must be zero in a version-1 store: (range, what they follow).
+const RESERVED_V1: [(std::ops::Range<usize>, &str); 2] =
     [(42..44, "after halo"), (152..252, "before header_crc")];
+/// Header bytes that must be zero in a version-2 store.
+const RESERVED_V2: [(std::ops::Range<usize>, &str); 2] =
+    [(42..44, "after halo"), (160..252, "before header_crc")];
 
 /// Everything the header says about a store.
+///
+/// In a version-2 store, `dims` and `spacing` are level 0's and `brick_count` counts the
+/// bricks of every level. A [`crate::Store`] view of one level reports that level's dims,
+/// spacing and brick count here, and the file's other fields.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Header {
     pub version: u32,
@@ -41,6 +52,10 @@ pub struct Header {
     pub data_bytes: u64,
     pub index_crc: u32,
     pub order: u32,
+    /// Levels in the file (bytes 152..156 of a version-2 header; 1 for version 1).
+    pub level_count: u32,
+    /// CRC-32 of the level table (bytes 156..160 of a version-2 header; 0 for version 1).
+    pub level_crc: u32,
 }
 
 /// Why a header could not be decoded (the caller adds the path).
@@ -73,10 +88,25 @@ impl Header {
         self.data_offset + self.data_bytes
     }
 
-    /// Offset of brick data for a store with `brick_count` bricks.
+    /// Offset of brick data for a version-1 store with `brick_count` bricks.
     pub fn data_offset_for(brick_count: u64) -> u64 {
-        let end = HEADER_BYTES as u64 + brick_count * INDEX_ENTRY_BYTES as u64;
-        end.div_ceil(DATA_ALIGN) * DATA_ALIGN
+        Header::data_offset_after(HEADER_BYTES as u64, brick_count)
+    }
+
+    /// Offset of the index of a version-2 store of `level_count` levels: after the header and
+    /// the level table.
+    pub fn index_offset_for(level_count: u32) -> u64 {
+        HEADER_BYTES as u64 + level_count as u64 * LEVEL_ENTRY_BYTES as u64
+    }
+
+    /// Offset of brick data for an index of `brick_count` entries at `index_offset`: its end
+    /// rounded up to a multiple of [`DATA_ALIGN`] (saturating, so an absurd count gives an
+    /// offset no file reaches instead of wrapping).
+    pub fn data_offset_after(index_offset: u64, brick_count: u64) -> u64 {
+        let end = brick_count
+            .saturating_mul(INDEX_ENTRY_BYTES as u64)
+            .saturating_add(index_offset);
+        end.div_ceil(DATA_ALIGN).saturating_mul(DATA_ALIGN)
     }
 
     pub fn encode(&self) -> [u8; HEADER_BYTES] {
@@ -102,6 +132,10 @@ impl Header {
         b[136..144].copy_from_slice(&self.data_bytes.to_le_bytes());
         b[144..148].copy_from_slice(&self.index_crc.to_le_bytes());
         b[148..152].copy_from_slice(&self.order.to_le_bytes());
+        if self.version >= 2 {
+            b[152..156].copy_from_slice(&self.level_count.to_le_bytes());
+            b[156..160].copy_from_slice(&self.level_crc.to_le_bytes());
+        }
         let crc = crc32fast::hash(&b[..252]);
         b[252..256].copy_from_slice(&crc.to_le_bytes());
         b
@@ -114,7 +148,7 @@ impl Header {
             return Err(HeaderProblem::Magic);
         }
         let version = u32_at(b, 8);
-        if version != FORMAT_VERSION {
+        if !(MIN_FORMAT_VERSION..=FORMAT_VERSION).contains(&version) {
             return Err(HeaderProblem::Version(version));
         }
         if crc32fast::hash(&b[..252]) != u32_at(b, 252) {
@@ -149,6 +183,8 @@ impl Header {
             data_bytes: u64_at(b, 136),
             index_crc: u32_at(b, 144),
             order: u32_at(b, 148),
+            level_count: if version >= 2 { u32_at(b, 152) } else { 1 },
+            level_crc: if version >= 2 { u32_at(b, 156) } else { 0 },
         };
         let grid = match h.grid() {
             Ok(g) => g,
@@ -165,24 +201,50 @@ impl Header {
         if h.order != ORDER_ZYX {
             return field(format!("unknown brick order {}", h.order));
         }
-        if h.brick_count != grid.brick_count() {
-            return field(format!(
-                "brick count {} does not match dims and brick size ({} expected)",
-                h.brick_count,
-                grid.brick_count()
-            ));
+        if version == 1 {
+            if h.brick_count != grid.brick_count() {
+                return field(format!(
+                    "brick count {} does not match dims and brick size ({} expected)",
+                    h.brick_count,
+                    grid.brick_count()
+                ));
+            }
+        } else {
+            let max = max_coarser_levels(dims) + 1;
+            if !(1..=max).contains(&h.level_count) {
+                return field(format!(
+                    "level count {} (a {}x{}x{} volume has 1..={max} levels)",
+                    h.level_count, dims[0], dims[1], dims[2]
+                ));
+            }
+            let total: u64 = match level_table(dims, spacing, h.brick, h.halo, h.level_count) {
+                Ok(t) => t.iter().map(|(e, _)| e.brick_count).sum(),
+                Err(e) => return field(e.to_string()),
+            };
+            if h.brick_count != total {
+                return field(format!(
+                    "brick count {} does not match dims, brick size and {} levels ({total} \
+                     expected)",
+                    h.brick_count, h.level_count
+                ));
+            }
         }
-        if h.index_offset != HEADER_BYTES as u64 {
+        let index_offset = if version == 1 {
+            HEADER_BYTES as u64
+        } else {
+            Header::index_offset_for(h.level_count)
+        };
+        if h.index_offset != index_offset {
             return field(format!(
-                "index offset {} (expected {HEADER_BYTES})",
+                "index offset {} (expected {index_offset})",
                 h.index_offset
             ));
         }
-        if h.data_offset != Header::data_offset_for(h.brick_count) {
+        let data_offset = Header::data_offset_after(index_offset, h.brick_count);
+        if h.data_offset != data_offset {
             return field(format!(
-                "data offset {} (expected {})",
-                h.data_offset,
-                Header::data_offset_for(h.brick_count)
+                "data offset {} (expected {data_offset})",
+                h.data_offset
             ));
         }
         if h.data_offset.checked_add(h.data_bytes).is_none() {
@@ -207,7 +269,12 @@ impl Header {
                 Num(hi)
             ));
         }
-        for (range, name) in RESERVED {
+        let reserved = if version == 1 {
+            RESERVED_V1
+        } else {
+            RESERVED_V2
+        };
+        for (range, name) in reserved {
             if let Some(at) = range.clone().find(|&i| b[i] != 0) {
                 return field(format!(
                     "reserved bytes {}..{} ({name}) are not zero (byte {at} is {:#04x})",
@@ -244,10 +311,19 @@ pub const FLAG_CONSTANT: u32 = 1;
 pub const FLAG_NO_FINITE: u32 = 2;
 /// Every flag bit this version defines.
 pub const KNOWN_FLAGS: u32 = FLAG_CONSTANT | FLAG_NO_FINITE;
+/// Flag bits 8..15 of a version-2 index entry: the brick's codec.
+pub const CODEC_MASK: u32 = 0xff00;
+/// Codec 0: the brick is stored as is (its length is the geometry's).
+pub const CODEC_NONE: u8 = 0;
 
 impl IndexEntry {
     pub fn is_constant(&self) -> bool {
         self.flags & FLAG_CONSTANT != 0
+    }
+
+    /// The brick's codec (flag bits 8..15; version 2), [`CODEC_NONE`] for a brick stored as is.
+    pub fn codec(&self) -> u8 {
+        ((self.flags & CODEC_MASK) >> 8) as u8
     }
 
     /// Whether the brick holds at least one finite voxel (false: [`FLAG_NO_FINITE`]).

@@ -4,8 +4,8 @@
 //! of voxels duplicated from its neighbours, so that a brick alone suffices to interpolate every
 //! sample inside it. This crate has four roles:
 //!
-//! * **format** — [`Header`], [`IndexEntry`] and [`BrickGrid`] describe the file byte for byte
-//!   (`docs/format.md`);
+//! * **format** — [`Header`], [`LevelEntry`], [`IndexEntry`] and [`BrickGrid`] describe the
+//!   file byte for byte (`docs/format.md`); [`Levels`] and [`LevelInfo`] its coarser levels;
 //! * **writing** — [`write_store`] / [`write_store_file`] stream any [`VolumeSource`] into a
 //!   store slab by slab, in bounded memory, and only rename a complete file into place;
 //! * **reading** — [`Store`] checks header, index and per-brick checksums over any
@@ -22,11 +22,18 @@
 //! let voxels: Vec<u8> = (0..60).collect();
 //! let mut out = std::io::Cursor::new(Vec::new());
 //! write_store(&mut out, "ramp".as_ref(), &mut MemSource::new(meta, voxels),
-//!             WriteOptions { brick: 4, halo: 1 }, &mut |_, _| {}, &AtomicBool::new(false)).unwrap();
+//!             WriteOptions { brick: 4, halo: 1, ..WriteOptions::default() }, &mut |_, _| {},
+//!             &AtomicBool::new(false)).unwrap();
 //! let store = Store::from_storage(MemStorage::new("ramp", out.into_inner())).unwrap();
 //! assert_eq!(store.grid().brick_count(), 2);
 //! let b = store.read_brick(1).unwrap();
 //! assert_eq!(b.voxel([4, 3, 2]), Some(59.0));
+//! // 5×4×3 does not fit one 4³ brick: a coarser level of 3×2×2 voxels was added.
+//! assert_eq!(store.level_count(), 2);
+//! let coarse = store.level(1).unwrap();
+//! assert_eq!(coarse.header().dims, [3, 2, 2]);
+//! // Voxel (0,0,0) of level 1 averages x, y, z in {0, 1}: floor((0+1+5+6+20+21+25+26 + 4) / 8).
+//! assert_eq!(coarse.read_brick(0).unwrap().voxel([0, 0, 0]), Some(13.0));
 //! ```
 
 mod brick;
@@ -36,6 +43,7 @@ mod faulty;
 mod grid;
 mod header;
 pub mod input;
+mod level;
 mod output;
 pub mod pagecache;
 mod phantom;
@@ -52,8 +60,12 @@ pub use error::{GeometryError, InputError, StoreError, WriteError};
 pub use faulty::FaultyStorage;
 pub use grid::{BrickBox, BrickGrid, MAX_BRICK, MAX_DIM, MAX_HALO, MIN_BRICK};
 pub use header::{
-    Header, IndexEntry, DATA_ALIGN, FLAG_CONSTANT, FLAG_NO_FINITE, FORMAT_VERSION, HEADER_BYTES,
-    INDEX_ENTRY_BYTES, KNOWN_FLAGS, MAGIC,
+    Header, IndexEntry, CODEC_MASK, CODEC_NONE, DATA_ALIGN, FLAG_CONSTANT, FLAG_NO_FINITE,
+    FORMAT_VERSION, HEADER_BYTES, INDEX_ENTRY_BYTES, KNOWN_FLAGS, MAGIC, MIN_FORMAT_VERSION,
+};
+pub use level::{
+    coarser, level_dims, level_offset, level_spacing, level_table, max_coarser_levels, LevelEntry,
+    LevelInfo, Levels, LEVEL_ENTRY_BYTES, MAX_LEVELS,
 };
 pub use output::{check_output, file_kind, OutputError, OutputProblem};
 pub use pagecache::CacheResidency;

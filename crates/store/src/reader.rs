@@ -1,24 +1,60 @@
-//! The checked store reader: validates header and index on open, verifies every brick's
-//! checksum on read.
+//! The checked store reader: validates header, level table and index on open, verifies every
+//! brick's checksum on read.
 
 use std::path::Path;
+use std::sync::Arc;
 
 use crate::brick::{Brick, BrickData};
 use crate::error::{Num, StoreError};
 use crate::grid::BrickGrid;
 use crate::header::{
-    Header, HeaderProblem, IndexEntry, FORMAT_VERSION, HEADER_BYTES, INDEX_ENTRY_BYTES, MAGIC,
+    Header, HeaderProblem, IndexEntry, CODEC_MASK, CODEC_NONE, FORMAT_VERSION, HEADER_BYTES,
+    INDEX_ENTRY_BYTES, MAGIC,
 };
+use crate::level::{level_offset, level_table, LevelEntry, LevelInfo, LEVEL_ENTRY_BYTES};
 use crate::storage::{FileStorage, Storage};
 
-/// An open store. Opening reads and checks the header and the whole index (a few bytes per
-/// brick); brick data is read on demand.
-pub struct Store<S: Storage = FileStorage> {
+/// What every view of one store file shares.
+struct File<S> {
     storage: S,
+    /// The file's header (level 0's dims and spacing, every level's bricks).
     header: Header,
-    grid: BrickGrid,
+    levels: Vec<LevelInfo>,
+    /// Every level's index entries, level 0's first.
     index: Vec<IndexEntry>,
     file_size: u64,
+}
+
+/// An open store, viewed at one of its levels (level 0, the volume, unless
+/// [`Store::level`] chose another). Opening reads and checks the header, the level table and
+/// the whole index (a few bytes per brick); brick data is read on demand.
+///
+/// Every accessor describes the viewed level alone: [`Store::header`] has the level's dims,
+/// spacing and brick count, [`Store::grid`] and [`Store::index`] are the level's, and brick
+/// numbers are the level's own (0 .. its brick count). Views share the storage, so
+/// [`Store::level`] and `clone` are cheap.
+pub struct Store<S: Storage = FileStorage> {
+    file: Arc<File<S>>,
+    level: u32,
+    /// The file's header with this level's dims, spacing and brick count.
+    header: Header,
+    grid: BrickGrid,
+    /// This level's entries: `file.index[first..first + count]`.
+    first: usize,
+    count: usize,
+}
+
+impl<S: Storage> Clone for Store<S> {
+    fn clone(&self) -> Self {
+        Store {
+            file: self.file.clone(),
+            level: self.level,
+            header: self.header.clone(),
+            grid: self.grid.clone(),
+            first: self.first,
+            count: self.count,
+        }
+    }
 }
 
 impl Store<FileStorage> {
@@ -33,8 +69,89 @@ impl Store<FileStorage> {
     }
 }
 
+/// Reads and checks the level table of a version-2 store (a version-1 store has one level,
+/// level 0, and no table).
+fn read_levels<S: Storage>(
+    storage: &S,
+    header: &Header,
+    file_size: u64,
+) -> Result<Vec<(LevelEntry, BrickGrid)>, StoreError> {
+    let path = storage.name().to_path_buf();
+    let want = level_table(
+        header.dims,
+        header.spacing,
+        header.brick,
+        header.halo,
+        header.level_count,
+    )
+    .map_err(|e| StoreError::BadHeader {
+        path: path.clone(),
+        what: e.to_string(),
+    })?;
+    if header.version == 1 {
+        return Ok(want);
+    }
+    let end = header.index_offset;
+    if file_size < end {
+        return Err(StoreError::Truncated {
+            path,
+            what: "the level table",
+            needed: end,
+            actual: file_size,
+        });
+    }
+    let mut tb = vec![0u8; header.level_count as usize * LEVEL_ENTRY_BYTES];
+    storage
+        .read_exact_at(HEADER_BYTES as u64, &mut tb)
+        .map_err(|e| StoreError::Io {
+            path: path.clone(),
+            source: e,
+        })?;
+    if crc32fast::hash(&tb) != header.level_crc {
+        return Err(StoreError::LevelChecksum { path });
+    }
+    for (l, (chunk, (w, _))) in tb.chunks_exact(LEVEL_ENTRY_BYTES).zip(&want).enumerate() {
+        let e = LevelEntry::decode(chunk);
+        let bad = |what: String| StoreError::BadLevel {
+            path: path.clone(),
+            level: l as u32,
+            what,
+        };
+        let d = |v: [u64; 3]| format!("{}x{}x{}", v[0], v[1], v[2]);
+        let f = |v: [f64; 3]| format!("{},{},{}", Num(v[0]), Num(v[1]), Num(v[2]));
+        if e.dims != w.dims {
+            return Err(bad(format!(
+                "dims {} (the level rule gives {})",
+                d(e.dims),
+                d(w.dims)
+            )));
+        }
+        // Bit for bit: 2^l·s₀ is exact.
+        if e.spacing.map(f64::to_bits) != w.spacing.map(f64::to_bits) {
+            return Err(bad(format!(
+                "spacing {} (2^{l} times level 0's is {})",
+                f(e.spacing),
+                f(w.spacing)
+            )));
+        }
+        if e.brick_count != w.brick_count {
+            return Err(bad(format!(
+                "brick count {} (its dims and brick size give {})",
+                e.brick_count, w.brick_count
+            )));
+        }
+        if e.first_brick != w.first_brick {
+            return Err(bad(format!(
+                "first brick {} (levels follow each other in the index: expected {})",
+                e.first_brick, w.first_brick
+            )));
+        }
+    }
+    Ok(want)
+}
+
 impl<S: Storage> Store<S> {
-    /// Opens a store over any storage.
+    /// Opens a store over any storage, viewed at level 0.
     pub fn from_storage(storage: S) -> Result<Store<S>, StoreError> {
         let path = storage.name().to_path_buf();
         let io = |e| StoreError::Io {
@@ -70,10 +187,8 @@ impl<S: Storage> Store<S> {
             Err(HeaderProblem::Checksum) => return Err(StoreError::HeaderChecksum { path }),
             Err(HeaderProblem::Field(what)) => return Err(StoreError::BadHeader { path, what }),
         };
-        let grid = header.grid().map_err(|e| StoreError::BadHeader {
-            path: path.clone(),
-            what: e.to_string(),
-        })?;
+        let table = read_levels(&storage, &header, file_size)?;
+        let v1 = header.version == 1;
         let index_len = header.brick_count * INDEX_ENTRY_BYTES as u64;
         if file_size < header.index_offset + index_len {
             return Err(StoreError::Truncated {
@@ -101,43 +216,79 @@ impl<S: Storage> Store<S> {
             });
         }
         let mut index = Vec::with_capacity(header.brick_count as usize);
+        let mut levels = Vec::with_capacity(table.len());
+        let mut chunks = ib.chunks_exact(INDEX_ENTRY_BYTES);
+        // Version 1: bricks lie in index order, each where the previous one ends.
         let mut expect = header.data_offset;
-        for (i, chunk) in ib.chunks_exact(INDEX_ENTRY_BYTES).enumerate() {
-            let e = IndexEntry::decode(chunk);
-            let brick = i as u64;
-            if e.offset
-                .checked_add(e.length)
-                .is_none_or(|end| end > file_size)
-            {
-                return Err(StoreError::IndexOutOfBounds {
-                    path,
+        for (l, (entry, grid)) in table.into_iter().enumerate() {
+            let level = l as u32;
+            let mut bytes = 0u64;
+            for brick in 0..entry.brick_count {
+                let e = IndexEntry::decode(chunks.next().expect("the index has every level"));
+                if e.offset
+                    .checked_add(e.length)
+                    .is_none_or(|end| end > file_size)
+                {
+                    return Err(StoreError::IndexOutOfBounds {
+                        path,
+                        brick,
+                        level,
+                        offset: e.offset,
+                        length: e.length,
+                        file_size,
+                    });
+                }
+                let bad = |what: String| StoreError::BadIndexEntry {
+                    path: path.clone(),
                     brick,
-                    offset: e.offset,
-                    length: e.length,
-                    file_size,
-                });
+                    level,
+                    what,
+                };
+                // Version 2: the codec first (a brick of an unknown codec has a length this
+                // build cannot check), then the flags without it.
+                let mut plain = e;
+                if !v1 {
+                    if e.codec() != CODEC_NONE {
+                        return Err(bad(format!(
+                            "codec {} is not supported by this build",
+                            e.codec()
+                        )));
+                    }
+                    plain.flags &= !CODEC_MASK;
+                }
+                let want_len = grid.brick_bytes(brick, header.voxel_type);
+                if e.length != want_len {
+                    return Err(bad(format!(
+                        "length {} (geometry needs {want_len})",
+                        e.length
+                    )));
+                }
+                if v1 {
+                    if e.offset != expect {
+                        return Err(bad(format!(
+                            "offset {} (bricks are contiguous; expected {expect})",
+                            e.offset
+                        )));
+                    }
+                    expect += e.length;
+                }
+                plain.check_values(header.voxel_type).map_err(bad)?;
+                bytes += e.length;
+                index.push(e);
             }
-            let want_len = grid.brick_bytes(brick, header.voxel_type);
-            let bad = |what: String| StoreError::BadIndexEntry {
-                path: path.clone(),
-                brick,
-                what,
-            };
-            if e.length != want_len {
-                return Err(bad(format!(
-                    "length {} (geometry needs {want_len})",
-                    e.length
-                )));
-            }
-            if e.offset != expect {
-                return Err(bad(format!(
-                    "offset {} (bricks are contiguous; expected {expect})",
-                    e.offset
-                )));
-            }
-            e.check_values(header.voxel_type).map_err(bad)?;
-            expect += e.length;
-            index.push(e);
+            levels.push(LevelInfo {
+                level,
+                dims: entry.dims,
+                spacing: entry.spacing,
+                offset: level_offset(header.spacing, level),
+                grid,
+                first_brick: entry.first_brick,
+                brick_count: entry.brick_count,
+                bytes,
+            });
+        }
+        if !v1 {
+            expect = check_coverage(&path, &header, &levels, &index)?;
         }
         if expect != header.file_size() {
             return Err(StoreError::BadHeader {
@@ -178,46 +329,105 @@ impl<S: Storage> Store<S> {
                 ),
             });
         }
-        Ok(Store {
+        let file = Arc::new(File {
             storage,
             header,
-            grid,
+            levels,
             index,
             file_size,
-        })
+        });
+        Ok(Store::view(file, 0))
     }
 
+    fn view(file: Arc<File<S>>, level: u32) -> Store<S> {
+        let info = &file.levels[level as usize];
+        let header = Header {
+            dims: info.dims,
+            spacing: info.spacing,
+            brick_count: info.brick_count,
+            ..file.header.clone()
+        };
+        Store {
+            level,
+            header,
+            grid: info.grid.clone(),
+            first: info.first_brick as usize,
+            count: info.brick_count as usize,
+            file,
+        }
+    }
+
+    /// Every level of the file, level 0 first.
+    pub fn levels(&self) -> &[LevelInfo] {
+        &self.file.levels
+    }
+
+    /// How many levels the file has (1 for a store without coarser levels).
+    pub fn level_count(&self) -> u32 {
+        self.file.levels.len() as u32
+    }
+
+    /// A view of level `level` that behaves like a store of that level alone, sharing this
+    /// store's storage.
+    pub fn level(&self, level: u32) -> Result<Store<S>, StoreError> {
+        if level >= self.level_count() {
+            return Err(StoreError::NoSuchLevel {
+                path: self.path().to_path_buf(),
+                level,
+                count: self.level_count(),
+            });
+        }
+        Ok(Store::view(self.file.clone(), level))
+    }
+
+    /// Which level this view shows.
+    pub fn level_index(&self) -> u32 {
+        self.level
+    }
+
+    /// This level's description (the entry of [`Store::levels`] it views).
+    pub fn level_info(&self) -> &LevelInfo {
+        &self.file.levels[self.level as usize]
+    }
+
+    /// This view's header: the file's, with this level's dims, spacing and brick count.
     pub fn header(&self) -> &Header {
         &self.header
+    }
+    /// The file's header as stored: level 0's dims and spacing, the brick count of every
+    /// level.
+    pub fn file_header(&self) -> &Header {
+        &self.file.header
     }
     pub fn grid(&self) -> &BrickGrid {
         &self.grid
     }
+    /// This level's index entries, in brick-index order.
     pub fn index(&self) -> &[IndexEntry] {
-        &self.index
+        &self.file.index[self.first..self.first + self.count]
     }
     pub fn entry(&self, brick: u64) -> &IndexEntry {
-        &self.index[brick as usize]
+        &self.index()[brick as usize]
     }
     pub fn storage(&self) -> &S {
-        &self.storage
+        &self.file.storage
     }
     pub fn path(&self) -> &Path {
-        self.storage.name()
+        self.file.storage.name()
     }
     pub fn file_size(&self) -> u64 {
-        self.file_size
+        self.file.file_size
     }
-    /// Number of bricks whose every voxel has one value.
+    /// Number of this level's bricks whose every voxel has one value.
     pub fn constant_bricks(&self) -> u64 {
-        self.index.iter().filter(|e| e.is_constant()).count() as u64
+        self.index().iter().filter(|e| e.is_constant()).count() as u64
     }
 
     /// Reads brick `i`'s bytes into `buf` (resized) and verifies its checksum.
     pub fn read_brick_bytes(&self, brick: u64, buf: &mut Vec<u8>) -> Result<(), StoreError> {
         let e = *self.entry(brick);
         buf.resize(e.length as usize, 0);
-        self.storage
+        self.storage()
             .read_exact_at(e.offset, buf)
             .map_err(|source| StoreError::BrickRead {
                 path: self.path().to_path_buf(),
@@ -236,6 +446,7 @@ impl<S: Storage> Store<S> {
             return Err(StoreError::BrickChecksum {
                 path: self.path().to_path_buf(),
                 brick,
+                level: self.level,
                 offset: e.offset,
                 stored: e.crc,
                 computed,
@@ -256,6 +467,7 @@ impl<S: Storage> Store<S> {
         .map_err(|e| StoreError::BadIndexEntry {
             path: self.path().to_path_buf(),
             brick,
+            level: self.level,
             what: e.to_string(),
         })?;
         let e = self.entry(brick);
@@ -272,7 +484,7 @@ impl<S: Storage> Store<S> {
     pub fn read_brick_buffered(&self, brick: u64, buf: &mut Vec<u8>) -> Result<Brick, StoreError> {
         let e = *self.entry(brick);
         buf.resize(e.length as usize, 0);
-        self.storage
+        self.storage()
             .read_exact_at(e.offset, buf)
             .map_err(|source| StoreError::BrickRead {
                 path: self.path().to_path_buf(),
@@ -287,4 +499,55 @@ impl<S: Storage> Store<S> {
     pub fn read_brick(&self, brick: u64) -> Result<Brick, StoreError> {
         self.read_brick_buffered(brick, &mut Vec::new())
     }
+}
+
+/// Version 2: the bricks of every level lie in the data area without overlapping and cover it
+/// exactly. Returns where the last one ends.
+fn check_coverage(
+    path: &Path,
+    header: &Header,
+    levels: &[LevelInfo],
+    index: &[IndexEntry],
+) -> Result<u64, StoreError> {
+    // (offset, level, brick): sorted by offset, ties in index order.
+    let mut order: Vec<(u64, u32, u64)> = Vec::with_capacity(index.len());
+    for lv in levels {
+        for b in 0..lv.brick_count {
+            order.push((index[(lv.first_brick + b) as usize].offset, lv.level, b));
+        }
+    }
+    order.sort_unstable();
+    let mut expect = header.data_offset;
+    let mut before: Option<(u32, u64)> = None;
+    for (offset, level, brick) in order {
+        let bad = |what: String| StoreError::BadIndexEntry {
+            path: path.to_path_buf(),
+            brick,
+            level,
+            what,
+        };
+        let name = |(l, b): (u32, u64)| match l {
+            0 => format!("brick {b}"),
+            l => format!("brick {b} of level {l}"),
+        };
+        if offset < expect {
+            return Err(bad(match before {
+                Some(p) => format!(
+                    "offset {offset} overlaps {}, which ends at {expect}",
+                    name(p)
+                ),
+                None => format!("offset {offset} lies before the data area (data offset {expect})"),
+            }));
+        }
+        if offset > expect {
+            return Err(bad(format!(
+                "offset {offset} leaves bytes {expect}..{offset} to no brick (bricks cover \
+                 the data area without gaps)"
+            )));
+        }
+        let length = index[(levels[level as usize].first_brick + brick) as usize].length;
+        expect = offset + length;
+        before = Some((level, brick));
+    }
+    Ok(expect)
 }

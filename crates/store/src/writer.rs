@@ -1,5 +1,7 @@
 //! The streaming store writer: reads a [`VolumeSource`] slice by slice and writes bricks layer
-//! by layer, holding at most `K + 2·halo` slices and one brick in memory.
+//! by layer, level 0 and every coarser level at once. Each level holds at most `K + 2·halo` of
+//! its own z-slices; every two slices a level receives make one slice of the next coarser
+//! level (`docs/format.md` § Levels).
 
 use std::collections::VecDeque;
 use std::fs;
@@ -10,10 +12,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use crate::error::{GeometryError, WriteError};
 use crate::grid::BrickGrid;
 use crate::header::{
-    Header, IndexEntry, FLAG_CONSTANT, FLAG_NO_FINITE, FORMAT_VERSION, HEADER_BYTES,
-    INDEX_ENTRY_BYTES, ORDER_ZYX,
+    Header, IndexEntry, FLAG_CONSTANT, FLAG_NO_FINITE, FORMAT_VERSION, INDEX_ENTRY_BYTES, ORDER_ZYX,
 };
+use crate::level::{level_table, rule, LevelEntry, Levels, LEVEL_ENTRY_BYTES};
 use crate::source::VolumeSource;
+use crate::voxel::VoxelType;
 
 /// Brick size used when none is given. Chosen by measurement (`docs/performance.md`): 32³ and
 /// 64³ render at the same speed memory-resident; 32³ halves the time to the first brick.
@@ -26,6 +29,8 @@ pub const DEFAULT_HALO: u32 = 1;
 pub struct WriteOptions {
     pub brick: u32,
     pub halo: u32,
+    /// Which coarser levels to add (default [`Levels::Auto`]).
+    pub levels: Levels,
 }
 
 impl Default for WriteOptions {
@@ -33,6 +38,7 @@ impl Default for WriteOptions {
         WriteOptions {
             brick: DEFAULT_BRICK,
             halo: DEFAULT_HALO,
+            levels: Levels::Auto,
         }
     }
 }
@@ -40,111 +46,171 @@ impl Default for WriteOptions {
 /// What was written.
 #[derive(Clone, Debug)]
 pub struct WriteSummary {
+    /// The file's header (level 0's dims and spacing, the bricks of every level).
     pub header: Header,
     pub file_bytes: u64,
+    /// Constant bricks of every level.
     pub constant_bricks: u64,
 }
 
-/// Upper bound, in bytes, of the memory the writer holds for `meta` and `opts`: `K + 2·halo`
-/// z-slices plus one brick (and a small write buffer).
+/// Upper bound, in bytes, of the memory the writer holds for a volume of `dims` and `opts`:
+/// per level, `K + 2·halo` of its z-slices (fewer when it has fewer), plus one brick, one row
+/// of sums for the level rule and a small write buffer. Levels that `opts` refuses count as
+/// if the most the volume has had been asked for.
 pub fn memory_bound(dims: [u64; 3], voxel_bytes: usize, opts: WriteOptions) -> u64 {
     let k = opts.brick as u64;
     let h = opts.halo as u64;
-    let slices = (k + 2 * h).min(dims[2]);
-    let slab = slices * dims[0] * dims[1] * voxel_bytes as u64;
+    let coarser = opts
+        .levels
+        .resolve(dims, opts.brick)
+        .unwrap_or_else(|_| crate::level::max_coarser_levels(dims));
+    let mut d = dims;
+    let mut slabs = 0u64;
+    for l in 0..=coarser {
+        if l > 0 {
+            d = crate::level::coarser(d);
+        }
+        slabs += (k + 2 * h).min(d[2]) * d[0] * d[1] * voxel_bytes as u64;
+    }
     let brick = (k + 2 * h).pow(3) * voxel_bytes as u64;
-    slab + brick + (1 << 20)
+    let sums = if coarser > 0 { 4 * dims[0] } else { 0 };
+    slabs + brick + sums + (1 << 20)
 }
 
-/// Writes a store to `out` (any seekable sink), calling `progress(slices_done, slices_total)`
-/// and stopping with [`WriteError::Interrupted`] once `cancel` is set.
-pub fn write_store<W: Write + Seek>(
-    out: &mut W,
-    out_name: &Path,
-    source: &mut dyn VolumeSource,
-    opts: WriteOptions,
-    progress: &mut dyn FnMut(u64, u64),
-    cancel: &AtomicBool,
-) -> Result<WriteSummary, WriteError> {
-    let meta = source.meta().clone();
-    let s = meta.spacing;
-    if s.iter().any(|v| !v.is_finite() || *v <= 0.0) {
-        return Err(GeometryError::Spacing(s[0], s[1], s[2]).into());
-    }
-    let grid = BrickGrid::new(meta.dims, opts.brick, opts.halo)?;
-    let ty = meta.voxel_type;
-    let vs = ty.size();
-    let [nx, ny, nz] = meta.dims.map(|d| d as usize);
-    let k = opts.brick as usize;
-    let h = opts.halo as usize;
-    let count = grid.brick_count();
-    let data_offset = Header::data_offset_for(count);
-    let io_err = |e: io::Error| WriteError::Io {
-        path: out_name.to_path_buf(),
-        source: e,
-    };
+/// One level being cut: its last z-slices and its finished index entries.
+struct Level {
+    grid: BrickGrid,
+    dims: [usize; 3],
+    /// Slices `[slab_z0, slab_z0 + slab.len())`; spare buffers are reused because first
+    /// touch of fresh memory is slow.
+    slab: VecDeque<Vec<u8>>,
+    spare: Vec<Vec<u8>>,
+    slab_z0: usize,
+    /// Slices received so far.
+    received: usize,
+    /// The next layer of bricks (bz) to cut.
+    next_layer: usize,
+    index: Vec<IndexEntry>,
+}
 
-    out.seek(SeekFrom::Start(data_offset)).map_err(io_err)?;
-    let mut index: Vec<IndexEntry> = Vec::new();
-    index
-        .try_reserve_exact(count as usize)
-        .map_err(|_| WriteError::Alloc {
+/// The writer's state shared by the levels.
+struct Cutter<'a, W> {
+    out: &'a mut W,
+    out_name: &'a Path,
+    ty: VoxelType,
+    k: usize,
+    h: usize,
+    offset: u64,
+    vmin: f64,
+    vmax: f64,
+    constant: u64,
+    brick_buf: Vec<u8>,
+    sums: Vec<i32>,
+}
+
+impl Level {
+    /// A slice buffer: a spare one, or a fresh one.
+    fn buffer(
+        &mut self,
+        out_name: &Path,
+        ty: VoxelType,
+        level: usize,
+    ) -> Result<Vec<u8>, WriteError> {
+        if let Some(b) = self.spare.pop() {
+            return Ok(b);
+        }
+        let bytes = self.dims[0] * self.dims[1] * ty.size();
+        let [nx, ny, nz] = self.dims;
+        alloc_slice(bytes).ok_or_else(|| WriteError::Alloc {
             path: out_name.to_path_buf(),
-            bytes: count.saturating_mul(std::mem::size_of::<IndexEntry>() as u64),
-            what: format!("the index of {count} bricks of the {nx}x{ny}x{nz} {ty} input"),
-        })?;
-    let mut offset = data_offset;
-    let mut vmin = f64::INFINITY;
-    let mut vmax = f64::NEG_INFINITY;
-    let mut constant = 0u64;
+            bytes: bytes as u64,
+            what: if level == 0 {
+                format!("one z-slice of the {nx}x{ny}x{nz} {ty} input")
+            } else {
+                format!("one z-slice of level {level} ({nx}x{ny}x{nz} {ty})")
+            },
+        })
+    }
 
-    // Slices [slab_z0, slab_z0 + slab.len()) are resident; spare buffers are reused because
-    // first touch of fresh memory is slow.
-    let slice_bytes = meta.slice_bytes();
-    let mut slab: VecDeque<Vec<u8>> = VecDeque::new();
-    let mut spare: Vec<Vec<u8>> = Vec::new();
-    let mut slab_z0 = 0usize;
-    let mut read_z = 0usize;
-    let mut brick_buf: Vec<u8> = Vec::new();
-
-    for bz in 0..grid.counts[2] as usize {
+    /// Stored z range `[lo, hi)` of brick layer `bz`.
+    fn layer_span(&self, bz: usize, k: usize, h: usize) -> (usize, usize) {
+        let nz = self.dims[2];
         let lo = (bz * k).saturating_sub(h);
-        let hi = ((bz * k + k).min(nz) + h).min(nz); // exclusive
-        while slab_z0 < lo && !slab.is_empty() {
-            spare.push(slab.pop_front().expect("non-empty"));
-            slab_z0 += 1;
+        let hi = ((bz * k + k).min(nz) + h).min(nz);
+        (lo, hi)
+    }
+}
+
+impl<W: Write + Seek> Cutter<'_, W> {
+    fn io_err(&self, e: io::Error) -> WriteError {
+        WriteError::Io {
+            path: self.out_name.to_path_buf(),
+            source: e,
         }
-        if slab.is_empty() {
-            slab_z0 = read_z;
-        }
-        while read_z < hi {
-            if cancel.load(Ordering::Relaxed) {
-                return Err(WriteError::Interrupted);
+    }
+
+    /// Takes slice `received` of `levels[0]`, cuts every layer of bricks it completes, and
+    /// passes the coarser slice it completes (if any) to the next level, and so on down.
+    fn push(&mut self, levels: &mut [Level], mut buf: Vec<u8>) -> Result<(), WriteError> {
+        for l in 0..levels.len() {
+            let (this, rest) = levels[l..].split_first_mut().expect("level l exists");
+            this.slab.push_back(buf);
+            this.received += 1;
+            while this.next_layer < this.grid.counts[2] as usize {
+                let bz = this.next_layer;
+                if this.layer_span(bz, self.k, self.h).1 > this.received {
+                    break;
+                }
+                self.cut_layer(this, bz)?;
+                this.next_layer += 1;
+                if this.next_layer < this.grid.counts[2] as usize {
+                    let lo = this.layer_span(this.next_layer, self.k, self.h).0;
+                    while this.slab_z0 < lo {
+                        this.spare
+                            .push(this.slab.pop_front().expect("slab holds slices below lo"));
+                        this.slab_z0 += 1;
+                    }
+                }
             }
-            let mut buf = match spare.pop() {
-                Some(b) => b,
-                None => alloc_slice(slice_bytes).ok_or_else(|| WriteError::Alloc {
-                    path: out_name.to_path_buf(),
-                    bytes: slice_bytes as u64,
-                    what: format!("one z-slice of the {nx}x{ny}x{nz} {ty} input"),
-                })?,
+            // Slices 2i and 2i+1 (or 2i alone at an odd upper edge) make slice i below.
+            let Some(next) = rest.first_mut() else {
+                return Ok(());
             };
-            source.read_slice(&mut buf)?;
-            slab.push_back(buf);
-            read_z += 1;
-            progress(read_z as u64, nz as u64);
+            let z = this.received - 1;
+            let [nx, ny, nz] = this.dims;
+            if z % 2 == 0 && z + 1 < nz {
+                return Ok(());
+            }
+            let mut coarse = next.buffer(self.out_name, self.ty, l + 1)?;
+            let b = &this.slab[z - this.slab_z0];
+            let a = if z % 2 == 1 {
+                &this.slab[z - 1 - this.slab_z0]
+            } else {
+                b
+            };
+            rule::downsample(self.ty, nx, ny, a, b, &mut coarse, &mut self.sums);
+            buf = coarse;
         }
+        Ok(())
+    }
+
+    /// Cuts and writes the bricks of layer `bz` of `lev`.
+    fn cut_layer(&mut self, lev: &mut Level, bz: usize) -> Result<(), WriteError> {
+        let (k, h, vs) = (self.k, self.h, self.ty.size());
+        let [nx, ny, nz] = lev.dims;
+        let grid = &lev.grid;
         for by in 0..grid.counts[1] as usize {
             for bx in 0..grid.counts[0] as usize {
                 let i = grid.index([bx as u64, by as u64, bz as u64]);
                 let bb = grid.brick_box(i);
                 let [px, py, pz] = bb.padded.map(|v| v as usize);
+                let brick_buf = &mut self.brick_buf;
                 brick_buf.resize(px * py * pz * vs, 0);
                 let ox = bx * k;
                 let mut dst = 0usize;
                 for lz in 0..pz {
                     let z = clamp(bz * k + lz, h, nz);
-                    let slice = &slab[z - slab_z0];
+                    let slice = &lev.slab[z - lev.slab_z0];
                     for ly in 0..py {
                         let y = clamp(by * k + ly, h, ny);
                         let row = &slice[y * nx * vs..(y + 1) * nx * vs];
@@ -168,42 +234,144 @@ pub fn write_store<W: Write + Seek>(
                 // Non-finite voxels (f32 NaN, ±inf) are not counted in any range; a brick with
                 // no finite voxel records [0, 0] and FLAG_NO_FINITE, and is left out of the
                 // header's range (docs/format.md § Non-finite voxels).
-                let st = ty.stats(&brick_buf);
+                let st = self.ty.stats(brick_buf);
                 let (lo_v, hi_v, flags) = if !st.any_finite() {
                     (0.0, 0.0, FLAG_NO_FINITE)
                 } else {
-                    vmin = vmin.min(st.min);
-                    vmax = vmax.max(st.max);
+                    self.vmin = self.vmin.min(st.min);
+                    self.vmax = self.vmax.max(st.max);
                     let constant = st.min == st.max && st.all_finite;
                     (st.min, st.max, if constant { FLAG_CONSTANT } else { 0 })
                 };
-                constant += (flags == FLAG_CONSTANT) as u64;
-                let crc = crc32fast::hash(&brick_buf);
-                out.write_all(&brick_buf).map_err(io_err)?;
-                index.push(IndexEntry {
-                    offset,
-                    length: brick_buf.len() as u64,
+                self.constant += (flags == FLAG_CONSTANT) as u64;
+                let crc = crc32fast::hash(brick_buf);
+                let len = brick_buf.len() as u64;
+                if let Err(e) = self.out.write_all(brick_buf) {
+                    return Err(self.io_err(e));
+                }
+                lev.index.push(IndexEntry {
+                    offset: self.offset,
+                    length: len,
                     min: lo_v,
                     max: hi_v,
                     crc,
                     flags,
                 });
-                offset += brick_buf.len() as u64;
+                self.offset += len;
             }
         }
+        Ok(())
+    }
+}
+
+/// Writes a store to `out` (any seekable sink), calling `progress(slices_done, slices_total)`
+/// and stopping with [`WriteError::Interrupted`] once `cancel` is set.
+pub fn write_store<W: Write + Seek>(
+    out: &mut W,
+    out_name: &Path,
+    source: &mut dyn VolumeSource,
+    opts: WriteOptions,
+    progress: &mut dyn FnMut(u64, u64),
+    cancel: &AtomicBool,
+) -> Result<WriteSummary, WriteError> {
+    let meta = source.meta().clone();
+    let s = meta.spacing;
+    if s.iter().any(|v| !v.is_finite() || *v <= 0.0) {
+        return Err(GeometryError::Spacing(s[0], s[1], s[2]).into());
+    }
+    BrickGrid::new(meta.dims, opts.brick, opts.halo)?;
+    let coarser = opts.levels.resolve(meta.dims, opts.brick)?;
+    let table = level_table(meta.dims, s, opts.brick, opts.halo, coarser + 1)?;
+    let ty = meta.voxel_type;
+    let nz = meta.dims[2] as usize;
+    let count: u64 = table.iter().map(|(e, _)| e.brick_count).sum();
+    let level_count = table.len() as u32;
+    let index_offset = Header::index_offset_for(level_count);
+    let data_offset = Header::data_offset_after(index_offset, count);
+    let alloc_err = |what: String| WriteError::Alloc {
+        path: out_name.to_path_buf(),
+        bytes: count.saturating_mul(std::mem::size_of::<IndexEntry>() as u64),
+        what,
+    };
+    let mut levels = Vec::with_capacity(table.len());
+    for (l, (e, grid)) in table.iter().enumerate() {
+        let mut index: Vec<IndexEntry> = Vec::new();
+        index
+            .try_reserve_exact(e.brick_count as usize)
+            .map_err(|_| {
+                let [nx, ny, nz] = meta.dims;
+                alloc_err(format!(
+                    "the index of {} bricks of level {l} of the {nx}x{ny}x{nz} {ty} input",
+                    e.brick_count
+                ))
+            })?;
+        levels.push(Level {
+            grid: grid.clone(),
+            dims: e.dims.map(|d| d as usize),
+            slab: VecDeque::new(),
+            spare: Vec::new(),
+            slab_z0: 0,
+            received: 0,
+            next_layer: 0,
+            index,
+        });
+    }
+
+    out.seek(SeekFrom::Start(data_offset))
+        .map_err(|e| WriteError::Io {
+            path: out_name.to_path_buf(),
+            source: e,
+        })?;
+    let mut cut = Cutter {
+        out,
+        out_name,
+        ty,
+        k: opts.brick as usize,
+        h: opts.halo as usize,
+        offset: data_offset,
+        vmin: f64::INFINITY,
+        vmax: f64::NEG_INFINITY,
+        constant: 0,
+        brick_buf: Vec::new(),
+        sums: Vec::new(),
+    };
+    for z in 0..nz {
+        if cancel.load(Ordering::Relaxed) {
+            return Err(WriteError::Interrupted);
+        }
+        let mut buf = levels[0].buffer(out_name, ty, 0)?;
+        source.read_slice(&mut buf)?;
+        cut.push(&mut levels, buf)?;
+        progress(z as u64 + 1, nz as u64);
     }
     if cancel.load(Ordering::Relaxed) {
         return Err(WriteError::Interrupted);
     }
+    let (mut vmin, mut vmax) = (cut.vmin, cut.vmax);
     if vmin > vmax {
         // No finite voxel at all: the documented range [0, 0].
         vmin = 0.0;
         vmax = 0.0;
     }
+    let constant = cut.constant;
+    let end = cut.offset;
 
-    let mut index_bytes = vec![0u8; index.len() * INDEX_ENTRY_BYTES];
-    for (e, chunk) in index
+    let mut table_bytes = vec![0u8; table.len() * LEVEL_ENTRY_BYTES];
+    for ((e, _), chunk) in table
         .iter()
+        .zip(table_bytes.chunks_exact_mut(LEVEL_ENTRY_BYTES))
+    {
+        let e: &LevelEntry = e;
+        e.encode(chunk);
+    }
+    let mut index_bytes = Vec::new();
+    index_bytes
+        .try_reserve_exact(count as usize * INDEX_ENTRY_BYTES)
+        .map_err(|_| alloc_err(format!("the encoded index of {count} bricks")))?;
+    index_bytes.resize(count as usize * INDEX_ENTRY_BYTES, 0);
+    for (e, chunk) in levels
+        .iter()
+        .flat_map(|l| &l.index)
         .zip(index_bytes.chunks_exact_mut(INDEX_ENTRY_BYTES))
     {
         e.encode(chunk);
@@ -219,16 +387,23 @@ pub fn write_store<W: Write + Seek>(
         value_min: vmin,
         value_max: vmax,
         brick_count: count,
-        index_offset: HEADER_BYTES as u64,
+        index_offset,
         data_offset,
-        data_bytes: offset - data_offset,
+        data_bytes: end - data_offset,
         index_crc: crc32fast::hash(&index_bytes),
         order: ORDER_ZYX,
+        level_count,
+        level_crc: crc32fast::hash(&table_bytes),
+    };
+    let io_err = |e: io::Error| WriteError::Io {
+        path: out_name.to_path_buf(),
+        source: e,
     };
     out.seek(SeekFrom::Start(0)).map_err(io_err)?;
     out.write_all(&header.encode()).map_err(io_err)?;
+    out.write_all(&table_bytes).map_err(io_err)?;
     out.write_all(&index_bytes).map_err(io_err)?;
-    let pad = data_offset as usize - HEADER_BYTES - index_bytes.len();
+    let pad = (data_offset - index_offset) as usize - index_bytes.len();
     out.write_all(&vec![0u8; pad]).map_err(io_err)?;
     out.flush().map_err(io_err)?;
     Ok(WriteSummary {

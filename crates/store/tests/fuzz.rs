@@ -4,7 +4,8 @@
 //! writer; raw, NRRD raw and gzip, attached and detached, NIfTI-1 `.nii` / `.nii.gz`, MetaImage
 //! `.mha` / `.mhd` raw, zlib and gzip, written here), applies random mutations (bit flips, byte
 //! sets, truncations, insertions, deletions, and field-aware edits of store headers and index
-//! entries with their checksums fixed, of text header lines and of NIfTI header fields), and
+//! entries and version-2 level-table entries with their checksums fixed, of text header lines
+//! and of NIfTI header fields), and
 //! reads the result to the end. A case must end in
 //!
 //! * `Ok` with exactly the original voxels, or a clean error (one line naming the file) —
@@ -30,11 +31,14 @@ use std::time::Duration;
 
 use brickcast_store::input::{self, ByteOrder, RawOptions};
 use brickcast_store::{
-    write_store, Header, IndexEntry, MemSource, MemStorage, Store, VolumeMeta, VolumeSource,
-    VoxelType, WriteOptions, HEADER_BYTES, INDEX_ENTRY_BYTES,
+    max_coarser_levels, write_store, Header, IndexEntry, LevelEntry, Levels, MemSource, MemStorage,
+    Store, VolumeMeta, VolumeSource, VoxelType, WriteOptions, HEADER_BYTES, INDEX_ENTRY_BYTES,
+    LEVEL_ENTRY_BYTES,
 };
 use flate2::write::{GzEncoder, ZlibEncoder};
 use flate2::Compression;
+
+mod levels_ref;
 
 /// splitmix64.
 struct Rng(u64);
@@ -114,13 +118,6 @@ impl Vol {
             }
         }
         b
-    }
-
-    fn at(&self, v: [i64; 3]) -> f64 {
-        let c = |x: i64, n: u64| x.clamp(0, n as i64 - 1) as u64;
-        let [nx, ny, nz] = self.dims;
-        let i = ((c(v[2], nz) * ny + c(v[1], ny)) * nx + c(v[0], nx)) as usize;
-        self.ty.value_at(&self.le, i)
     }
 
     fn meta(&self) -> VolumeMeta {
@@ -256,9 +253,15 @@ fn mutate_at(rng: &mut Rng, b: &mut Vec<u8>, region: std::ops::Range<usize>) -> 
 const STORE: &str = "fuzz-store.bcs";
 
 fn make_store(rng: &mut Rng, vol: &Vol) -> Vec<u8> {
+    let max = max_coarser_levels(vol.dims);
     let opts = WriteOptions {
         brick: rng.range(4, 6) as u32,
         halo: rng.range(1, 3) as u32,
+        levels: if rng.chance(30) {
+            Levels::Auto
+        } else {
+            Levels::Count(rng.below(max as u64 + 1) as u32)
+        },
     };
     let mut out = Cursor::new(Vec::new());
     write_store(
@@ -281,7 +284,7 @@ fn fix_header_crc(b: &mut [u8]) {
 /// A field-aware edit of the header (checksum fixed), or `None` when the header is not there.
 fn edit_header(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
     let mut h = Header::decode(b.get(..HEADER_BYTES)?.try_into().ok()?).ok()?;
-    let what = match rng.below(15) {
+    let what = match rng.below(18) {
         0 => {
             let a = rng.below(3) as usize;
             h.dims[a] = interesting_u64(rng, h.dims[a]);
@@ -337,10 +340,22 @@ fn edit_header(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
             h.index_crc = rng.next() as u32;
             "index_crc".into()
         }
+        13 => {
+            h.level_count = interesting_u64(rng, h.level_count as u64) as u32;
+            "level_count".into()
+        }
+        14 => {
+            h.level_crc = rng.next() as u32;
+            "level_crc".into()
+        }
+        15 => {
+            h.version = *rng.pick(&[0u32, 1, 3, u32::MAX]);
+            "version".into()
+        }
         _ => {
             // A raw byte the struct cannot express (voxel type, halo byte, reserved bytes),
             // with the checksum fixed.
-            let at = *rng.pick(&[40usize, 41, 42, 43, 152, 200, 251]);
+            let at = *rng.pick(&[40usize, 41, 42, 43, 152, 156, 160, 200, 251]);
             let v = *rng.pick(&[0u8, 1, 2, 3, 4, 5, 0xff]);
             b[at] = v;
             fix_header_crc(b);
@@ -355,9 +370,10 @@ fn edit_header(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
 fn edit_index(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
     let h = Header::decode(b.get(..HEADER_BYTES)?.try_into().ok()?).ok()?;
     let i = rng.below(h.brick_count) as usize;
-    let o = HEADER_BYTES + i * INDEX_ENTRY_BYTES;
+    let index = h.index_offset as usize;
+    let o = index + i * INDEX_ENTRY_BYTES;
     let mut e = IndexEntry::decode(b.get(o..o + INDEX_ENTRY_BYTES)?);
-    let what = match rng.below(6) {
+    let what = match rng.below(8) {
         0 => {
             e.offset = interesting_u64(rng, e.offset);
             "offset"
@@ -378,17 +394,69 @@ fn edit_index(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
             e.crc = rng.next() as u32;
             "crc"
         }
+        5 => {
+            // A codec (flag bits 8..15).
+            e.flags |= (rng.range(1, 255) as u32) << 8;
+            "codec"
+        }
+        6 => {
+            // Swap offsets with another brick (same lengths: a permutation of the layout).
+            let j = rng.below(h.brick_count) as usize;
+            let oj = index + j * INDEX_ENTRY_BYTES;
+            let mut f = IndexEntry::decode(b.get(oj..oj + INDEX_ENTRY_BYTES)?);
+            std::mem::swap(&mut e.offset, &mut f.offset);
+            f.encode(&mut b[oj..oj + INDEX_ENTRY_BYTES]);
+            "offset swapped"
+        }
         _ => {
             e.flags = *rng.pick(&[0u32, 1, 2, 3, 4, 1 << 31]);
             "flags"
         }
     };
     e.encode(&mut b[o..o + INDEX_ENTRY_BYTES]);
-    let end = HEADER_BYTES + h.brick_count as usize * INDEX_ENTRY_BYTES;
+    let end = index + h.brick_count as usize * INDEX_ENTRY_BYTES;
     let mut h2 = h;
-    h2.index_crc = crc32fast::hash(b.get(HEADER_BYTES..end)?);
+    h2.index_crc = crc32fast::hash(b.get(index..end)?);
     b[..HEADER_BYTES].copy_from_slice(&h2.encode());
     Some(format!("index entry {i} field {what}"))
+}
+
+/// A field-aware edit of one level-table entry of a version-2 store (level-table and header
+/// checksums fixed).
+fn edit_levels(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
+    let h = Header::decode(b.get(..HEADER_BYTES)?.try_into().ok()?).ok()?;
+    if h.version < 2 {
+        return None;
+    }
+    let l = rng.below(h.level_count as u64) as usize;
+    let o = HEADER_BYTES + l * LEVEL_ENTRY_BYTES;
+    let mut e = LevelEntry::decode(b.get(o..o + LEVEL_ENTRY_BYTES)?);
+    let what = match rng.below(4) {
+        0 => {
+            let a = rng.below(3) as usize;
+            e.dims[a] = interesting_u64(rng, e.dims[a]);
+            format!("dims[{a}]")
+        }
+        1 => {
+            let a = rng.below(3) as usize;
+            e.spacing[a] = interesting_f64(rng, e.spacing[a]);
+            format!("spacing[{a}]")
+        }
+        2 => {
+            e.first_brick = interesting_u64(rng, e.first_brick);
+            "first_brick".into()
+        }
+        _ => {
+            e.brick_count = interesting_u64(rng, e.brick_count);
+            "brick_count".into()
+        }
+    };
+    e.encode(&mut b[o..o + LEVEL_ENTRY_BYTES]);
+    let end = HEADER_BYTES + h.level_count as usize * LEVEL_ENTRY_BYTES;
+    let mut h2 = h;
+    h2.level_crc = crc32fast::hash(b.get(HEADER_BYTES..end)?);
+    b[..HEADER_BYTES].copy_from_slice(&h2.encode());
+    Some(format!("level {l} field {what}"))
 }
 
 /// Opens a mutated store and reads every brick; every brick read must be exact.
@@ -408,29 +476,47 @@ fn check_store(vol: &Vol, bytes: Vec<u8>) -> Result<&'static str, String> {
             h.dims, h.voxel_type, vol.dims, vol.ty
         ));
     }
+    // Every level, against the independent implementation of the level rule.
+    let reference = levels_ref::levels_of(
+        levels_ref::RefVolume::from_le(vol.dims, vol.ty, &vol.le),
+        store.level_count() as usize - 1,
+    );
     let mut refused = false;
-    for i in 0..store.grid().brick_count() {
-        let b = match store.read_brick(i) {
-            Ok(b) => b,
-            Err(e) => {
-                check_message(&e.to_string(), &[name])?;
-                refused = true;
-                continue;
-            }
-        };
-        let o = b.bbox().core_origin.map(|v| v as i64);
-        let p = b.bbox().padded.map(|v| v as i64);
-        let hw = b.halo() as i64;
-        for z in 0..p[2] {
-            for y in 0..p[1] {
-                for x in 0..p[0] {
-                    let v = [o[0] - hw + x, o[1] - hw + y, o[2] - hw + z];
-                    let got = b.voxel(v).expect("inside the stored box");
-                    let want = vol.at(v);
-                    if !same(got, want) {
-                        return Err(format!(
-                            "brick {i} read Ok with voxel {v:?} = {got}, the volume has {want}"
-                        ));
+    for (l, want) in reference.iter().enumerate() {
+        let level = store
+            .level(l as u32)
+            .map_err(|e| format!("level {l} of {}: {e}", store.level_count()))?;
+        if level.header().dims != want.dims {
+            return Err(format!(
+                "level {l} opened as {:?} (the rule gives {:?})",
+                level.header().dims,
+                want.dims
+            ));
+        }
+        for i in 0..level.grid().brick_count() {
+            let b = match level.read_brick(i) {
+                Ok(b) => b,
+                Err(e) => {
+                    check_message(&e.to_string(), &[name])?;
+                    refused = true;
+                    continue;
+                }
+            };
+            let o = b.bbox().core_origin.map(|v| v as i64);
+            let p = b.bbox().padded.map(|v| v as i64);
+            let hw = b.halo() as i64;
+            for z in 0..p[2] {
+                for y in 0..p[1] {
+                    for x in 0..p[0] {
+                        let v = [o[0] - hw + x, o[1] - hw + y, o[2] - hw + z];
+                        let got = b.voxel(v).expect("inside the stored box");
+                        let w = want.at(v);
+                        if !same(got, w) {
+                            return Err(format!(
+                                "level {l} brick {i} read Ok with voxel {v:?} = {got}, the \
+                                 rule gives {w}"
+                            ));
+                        }
                     }
                 }
             }
@@ -450,16 +536,17 @@ fn store_case(seed: u64) -> Result<String, String> {
     let mut what = Vec::new();
     for _ in 0..rng.range(1, 3) {
         let len = b.len();
-        let w = match rng.below(10) {
+        let w = match rng.below(12) {
             0..=1 => edit_header(&mut rng, &mut b),
             2..=3 => edit_index(&mut rng, &mut b),
-            4 => Some(format!(
+            4..=5 => edit_levels(&mut rng, &mut b),
+            6 => Some(format!(
                 "header bytes: {:?}",
                 mutate_bytes(&mut rng, &mut b, 0..HEADER_BYTES)
             )),
-            5 => Some(format!(
-                "index bytes: {:?}",
-                mutate_bytes(&mut rng, &mut b, HEADER_BYTES..HEADER_BYTES + 200)
+            7 => Some(format!(
+                "level table and index bytes: {:?}",
+                mutate_bytes(&mut rng, &mut b, HEADER_BYTES..HEADER_BYTES + 400)
             )),
             _ => Some(format!(
                 "bytes: {:?}",

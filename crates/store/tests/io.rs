@@ -87,7 +87,11 @@ fn small_store(dir: &Path) -> PathBuf {
     write_store_file(
         &path,
         &mut src,
-        WriteOptions { brick: 16, halo: 1 },
+        WriteOptions {
+            brick: 16,
+            halo: 1,
+            ..WriteOptions::default()
+        },
         &mut |_, _| {},
         &AtomicBool::new(false),
     )

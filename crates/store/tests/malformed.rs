@@ -31,7 +31,11 @@ fn valid_store() -> Vec<u8> {
         &mut out,
         Path::new(NAME),
         &mut MemSource::new(meta, bytes),
-        WriteOptions { brick: 4, halo: 1 },
+        WriteOptions {
+            brick: 4,
+            halo: 1,
+            ..WriteOptions::default()
+        },
         &mut |_, _| {},
         &AtomicBool::new(false),
     )
@@ -62,19 +66,25 @@ fn put_header(bytes: &mut [u8], h: &Header) {
     bytes[..HEADER_BYTES].copy_from_slice(&h.encode());
 }
 
+/// Where the index starts (after the level table of a version-2 store).
+fn index_at(bytes: &[u8]) -> usize {
+    header_of(bytes).index_offset as usize
+}
+
 fn entry_at(bytes: &[u8], brick: usize) -> IndexEntry {
-    let o = HEADER_BYTES + brick * INDEX_ENTRY_BYTES;
+    let o = index_at(bytes) + brick * INDEX_ENTRY_BYTES;
     IndexEntry::decode(&bytes[o..o + INDEX_ENTRY_BYTES])
 }
 
 /// Re-encodes entry `brick` and fixes the index checksum in the header, so that the entry's
 /// own check is what fires.
 fn put_entry(bytes: &mut [u8], brick: usize, e: &IndexEntry) {
-    let o = HEADER_BYTES + brick * INDEX_ENTRY_BYTES;
+    let index = index_at(bytes);
+    let o = index + brick * INDEX_ENTRY_BYTES;
     e.encode(&mut bytes[o..o + INDEX_ENTRY_BYTES]);
     let mut h = header_of(bytes);
-    let end = HEADER_BYTES + h.brick_count as usize * INDEX_ENTRY_BYTES;
-    h.index_crc = crc32fast::hash(&bytes[HEADER_BYTES..end]);
+    let end = index + h.brick_count as usize * INDEX_ENTRY_BYTES;
+    h.index_crc = crc32fast::hash(&bytes[index..end]);
     put_header(bytes, &h);
 }
 
@@ -105,12 +115,12 @@ fn other_version() {
     // checksum) with another version must be reported as a version problem.
     let mut b = valid_store();
     let mut h = header_of(&b);
-    h.version = 2;
+    h.version = 3;
     put_header(&mut b, &h);
     match open_err(b) {
         StoreError::Version {
-            found: 2,
-            supported: 1,
+            found: 3,
+            supported: 2,
             ..
         } => {}
         e => panic!("expected Version, got {e:?}"),
@@ -138,13 +148,16 @@ fn header_checksum() {
 fn truncated_at_several_lengths() {
     let full = valid_store();
     let h = header_of(&full);
-    let index_end = (HEADER_BYTES + 12 * INDEX_ENTRY_BYTES) as u64;
+    let index = h.index_offset;
+    let index_end = index + h.brick_count * INDEX_ENTRY_BYTES as u64;
     let cases: Vec<(u64, &str)> = vec![
         (8, "the header"),
         (100, "the header"),
         (HEADER_BYTES as u64 - 1, "the header"),
-        (HEADER_BYTES as u64, "the brick index"),
-        (HEADER_BYTES as u64 + 39, "the brick index"),
+        (HEADER_BYTES as u64, "the level table"),
+        (index - 1, "the level table"),
+        (index, "the brick index"),
+        (index + 39, "the brick index"),
         (index_end - 1, "the brick index"),
         (h.data_offset, "the brick data"),
         (h.data_offset + 1, "the brick data"),
@@ -169,7 +182,8 @@ fn truncated_at_several_lengths() {
 #[test]
 fn index_checksum() {
     let mut b = valid_store();
-    b[HEADER_BYTES + 5 * INDEX_ENTRY_BYTES + 17] ^= 1; // brick 5's min
+    let at = index_at(&b) + 5 * INDEX_ENTRY_BYTES + 17; // brick 5's min
+    b[at] ^= 1;
     assert!(matches!(open_err(b), StoreError::IndexChecksum { .. }));
 }
 
@@ -468,8 +482,8 @@ fn reserved_header_bytes_must_be_zero() {
     for (at, range) in [
         (42, "42..44"),
         (43, "42..44"),
-        (152, "152..252"),
-        (251, "152..252"),
+        (160, "160..252"),
+        (251, "160..252"),
     ] {
         let mut b = valid_store();
         patch_header(&mut b, at, &[0x20]);
@@ -634,7 +648,11 @@ fn f32_store_with_nan_brick() -> Vec<u8> {
         &mut out,
         Path::new(NAME),
         &mut MemSource::new(meta, bytes),
-        WriteOptions { brick: 4, halo: 1 },
+        WriteOptions {
+            brick: 4,
+            halo: 1,
+            ..WriteOptions::default()
+        },
         &mut |_, _| {},
         &AtomicBool::new(false),
     )

@@ -129,6 +129,7 @@ fn store_of(c: &Case, vals: &[f64]) -> Store<MemStorage> {
         WriteOptions {
             brick: c.brick,
             halo: c.halo,
+            ..WriteOptions::default()
         },
         &mut |done, total| last_progress = (done, total),
         &AtomicBool::new(false),
@@ -143,12 +144,11 @@ fn store_of(c: &Case, vals: &[f64]) -> Store<MemStorage> {
     );
     let store = Store::from_storage(MemStorage::new("roundtrip.bcs", bytes))
         .unwrap_or_else(|e| panic!("{c:?}: open failed: {e}"));
-    assert_eq!(
-        summary.constant_bricks,
-        store.constant_bricks(),
-        "{c:?}: constant count"
-    );
-    assert_eq!(&summary.header, store.header(), "{c:?}: header");
+    let constant: u64 = (0..store.level_count())
+        .map(|l| store.level(l).unwrap().constant_bricks())
+        .sum();
+    assert_eq!(summary.constant_bricks, constant, "{c:?}: constant count");
+    assert_eq!(&summary.header, store.file_header(), "{c:?}: header");
     store
 }
 
@@ -346,7 +346,11 @@ fn f32_store(dims: [u64; 3], vals: &[f32]) -> Store<MemStorage> {
         &mut out,
         Path::new("nan.bcs"),
         &mut MemSource::new(meta, bytes),
-        WriteOptions { brick: 4, halo: 1 },
+        WriteOptions {
+            brick: 4,
+            halo: 1,
+            ..WriteOptions::default()
+        },
         &mut |_, _| {},
         &AtomicBool::new(false),
     )

@@ -114,7 +114,11 @@ impl Volume {
             &mut out,
             "test-volume".as_ref(),
             &mut src,
-            WriteOptions { brick, halo },
+            WriteOptions {
+                brick,
+                halo,
+                ..WriteOptions::default()
+            },
             &mut |_, _| {},
             &AtomicBool::new(false),
         )

@@ -227,7 +227,11 @@ pub fn store_bytes(vol: &Vol, brick: u32, halo: u32) -> Vec<u8> {
         &mut out,
         "random-volume".as_ref(),
         &mut src,
-        WriteOptions { brick, halo },
+        WriteOptions {
+            brick,
+            halo,
+            ..WriteOptions::default()
+        },
         &mut |_, _| {},
         &AtomicBool::new(false),
     )
