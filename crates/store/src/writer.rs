@@ -54,9 +54,10 @@ pub struct WriteSummary {
 }
 
 /// Upper bound, in bytes, of the memory the writer holds for a volume of `dims` and `opts`:
-/// per level, `K + 2·halo` of its z-slices (fewer when it has fewer), plus one brick, one row
-/// of sums for the level rule and a small write buffer. Levels that `opts` refuses count as
-/// if the most the volume has had been asked for.
+/// per level, `K + 2·halo` of its z-slices (fewer when it has fewer), plus one brick, the
+/// index (40 bytes per brick of every level), one row of sums for the level rule and 1 MiB
+/// for small buffers. Levels that `opts` refuses count as if the most the volume has had been
+/// asked for.
 pub fn memory_bound(dims: [u64; 3], voxel_bytes: usize, opts: WriteOptions) -> u64 {
     let k = opts.brick as u64;
     let h = opts.halo as u64;
@@ -66,16 +67,22 @@ pub fn memory_bound(dims: [u64; 3], voxel_bytes: usize, opts: WriteOptions) -> u
         .unwrap_or_else(|_| crate::level::max_coarser_levels(dims));
     let mut d = dims;
     let mut slabs = 0u64;
+    let mut bricks = 0u64;
     for l in 0..=coarser {
         if l > 0 {
             d = crate::level::coarser(d);
         }
         slabs += (k + 2 * h).min(d[2]) * d[0] * d[1] * voxel_bytes as u64;
+        bricks += d.iter().map(|n| n.div_ceil(k)).product::<u64>();
     }
     let brick = (k + 2 * h).pow(3) * voxel_bytes as u64;
+    let index = bricks * std::mem::size_of::<IndexEntry>() as u64;
     let sums = if coarser > 0 { 4 * dims[0] } else { 0 };
-    slabs + brick + sums + (1 << 20)
+    slabs + brick + index + sums + (1 << 20)
 }
+
+/// Bytes of encoded index the writer writes at a time.
+const INDEX_CHUNK: usize = 64 << 10;
 
 /// One level being cut: its last z-slices and its finished index entries.
 struct Level {
@@ -364,17 +371,14 @@ pub fn write_store<W: Write + Seek>(
         let e: &LevelEntry = e;
         e.encode(chunk);
     }
-    let mut index_bytes = Vec::new();
-    index_bytes
-        .try_reserve_exact(count as usize * INDEX_ENTRY_BYTES)
-        .map_err(|_| alloc_err(format!("the encoded index of {count} bricks")))?;
-    index_bytes.resize(count as usize * INDEX_ENTRY_BYTES, 0);
-    for (e, chunk) in levels
-        .iter()
-        .flat_map(|l| &l.index)
-        .zip(index_bytes.chunks_exact_mut(INDEX_ENTRY_BYTES))
-    {
-        e.encode(chunk);
+    // The index is encoded twice in small chunks, once for its checksum and once to write
+    // it, rather than held encoded next to the entries.
+    let entries = || levels.iter().flat_map(|l| &l.index);
+    let mut index_crc = crc32fast::Hasher::new();
+    let mut chunk = [0u8; INDEX_ENTRY_BYTES];
+    for e in entries() {
+        e.encode(&mut chunk);
+        index_crc.update(&chunk);
     }
     let header = Header {
         version: FORMAT_VERSION,
@@ -390,7 +394,7 @@ pub fn write_store<W: Write + Seek>(
         index_offset,
         data_offset,
         data_bytes: end - data_offset,
-        index_crc: crc32fast::hash(&index_bytes),
+        index_crc: index_crc.finalize(),
         order: ORDER_ZYX,
         level_count,
         level_crc: crc32fast::hash(&table_bytes),
@@ -402,8 +406,17 @@ pub fn write_store<W: Write + Seek>(
     out.seek(SeekFrom::Start(0)).map_err(io_err)?;
     out.write_all(&header.encode()).map_err(io_err)?;
     out.write_all(&table_bytes).map_err(io_err)?;
-    out.write_all(&index_bytes).map_err(io_err)?;
-    let pad = (data_offset - index_offset) as usize - index_bytes.len();
+    let mut buf = Vec::with_capacity(INDEX_CHUNK);
+    for e in entries() {
+        e.encode(&mut chunk);
+        buf.extend_from_slice(&chunk);
+        if buf.len() + INDEX_ENTRY_BYTES > INDEX_CHUNK {
+            out.write_all(&buf).map_err(io_err)?;
+            buf.clear();
+        }
+    }
+    out.write_all(&buf).map_err(io_err)?;
+    let pad = (data_offset - index_offset - count * INDEX_ENTRY_BYTES as u64) as usize;
     out.write_all(&vec![0u8; pad]).map_err(io_err)?;
     out.flush().map_err(io_err)?;
     Ok(WriteSummary {
