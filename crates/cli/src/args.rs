@@ -32,11 +32,12 @@ pub enum Command {
     Demo(DemoArgs),
     /// Convert a raw, NRRD, NIfTI-1 or MetaImage volume into a brick store.
     ///
-    /// Streams slab by slab: memory stays below (K + 2·halo) z-slices plus one brick, e.g.
-    /// about 66 × 2048 × 2048 × 2 B ≈ 530 MiB for a 2048² u16 volume with K = 64 (printed
+    /// Streams slab by slab, building the coarser levels as it goes: memory stays below
+    /// (K + 2·halo) z-slices of every level plus one brick, about 4/3 of level 0's slices, e.g.
+    /// 4/3 × 66 × 2048 × 2048 × 2 B ≈ 700 MiB for a 2048² u16 volume with K = 64 (printed
     /// before converting). The output appears only when complete.
     Convert(ConvertArgs),
-    /// Print a store's header, brick count, file size and constant-brick fraction.
+    /// Print a store's header, brick count, levels, file size and constant-brick fraction.
     Info(InfoArgs),
     /// Render a store (or a volume file, bricked in memory first) to PNG.
     Render(Box<RenderArgs>),

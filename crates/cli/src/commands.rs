@@ -375,13 +375,14 @@ fn info(a: InfoArgs) -> Result<()> {
     );
     for l in store.levels() {
         outln!(
-            "  level {:<6} {} x {} x {}, spacing {}: {} bricks, {} bytes",
+            "  level {:<6} {} x {} x {}, spacing {}: {} brick{}, {} bytes",
             l.level,
             l.dims[0],
             l.dims[1],
             l.dims[2],
             v3(l.spacing),
             l.brick_count,
+            if l.brick_count == 1 { "" } else { "s" },
             l.bytes
         );
     }
@@ -561,6 +562,9 @@ fn generate(a: GenerateArgs) -> Result<()> {
         levels: a.levels,
         ..WriteOptions::default()
     };
+    opts.levels
+        .resolve(a.dims.0, opts.brick)
+        .map_err(|e| anyhow!("{}: {e}", a.output.display()))?;
     let t = Instant::now();
     let s = write_with_progress(&a.output, &mut src, opts, "generating")?;
     outln!(

@@ -123,8 +123,8 @@ fn broken_stores() -> Vec<(&'static str, Edit, Vec<&'static str>)> {
         (
             "another format version",
             // Version is checked before the header CRC, so no resealing is needed.
-            edit(|b| put_u32(b, 8, 2)),
-            vec!["version 2", "not supported"],
+            edit(|b| put_u32(b, 8, 3)),
+            vec!["version 3", "not supported"],
         ),
         (
             "another format version, resealed",
@@ -146,7 +146,10 @@ fn broken_stores() -> Vec<(&'static str, Edit, Vec<&'static str>)> {
         ),
         (
             "truncated inside the index",
-            edit(|b| b.truncate(HEADER + 10 * ENTRY + 3)),
+            edit(|b| {
+                let at = entry_at(b, 10) + 3;
+                b.truncate(at)
+            }),
             vec!["truncated", "index"],
         ),
         (
@@ -176,13 +179,17 @@ fn broken_stores() -> Vec<(&'static str, Edit, Vec<&'static str>)> {
         ),
         (
             "index checksum mismatch",
-            edit(|b| b[entry_at(4) + 20] ^= 0x01),
+            edit(|b| {
+                let at = entry_at(b, 4) + 20;
+                b[at] ^= 0x01
+            }),
             vec!["index checksum"],
         ),
         (
             "index entry outside the file",
             edit(|b| {
-                put_u64(b, entry_at(3), 1_000_000_000);
+                let at = entry_at(b, 3);
+                put_u64(b, at, 1_000_000_000);
                 reseal(b);
             }),
             vec!["brick 3", "outside the file", "offset 1000000000"],
@@ -190,7 +197,8 @@ fn broken_stores() -> Vec<(&'static str, Edit, Vec<&'static str>)> {
         (
             "index entry whose end overflows",
             edit(|b| {
-                put_u64(b, entry_at(5) + 8, u64::MAX - 10);
+                let at = entry_at(b, 5) + 8;
+                put_u64(b, at, u64::MAX - 10);
                 reseal(b);
             }),
             vec!["brick 5", "outside the file"],
@@ -198,8 +206,9 @@ fn broken_stores() -> Vec<(&'static str, Edit, Vec<&'static str>)> {
         (
             "index entry with the wrong length",
             edit(|b| {
-                let l = u64_at(b, entry_at(2) + 8);
-                put_u64(b, entry_at(2) + 8, l - 1);
+                let at = entry_at(b, 2) + 8;
+                let l = u64_at(b, at);
+                put_u64(b, at, l - 1);
                 reseal(b);
             }),
             vec!["brick 2", "length"],
@@ -350,7 +359,7 @@ fn missing_paths_and_directories_fail_cleanly() {
 fn first_varying_brick(b: &[u8]) -> (usize, u64, u64) {
     (0..brick_count(b))
         .map(|i| {
-            let e = entry_at(i);
+            let e = entry_at(b, i);
             (i, u64_at(b, e), u64_at(b, e + 8), u32_at(b, e + 36))
         })
         .find(|&(_, _, _, flags)| flags & 1 == 0)
@@ -1197,7 +1206,7 @@ fn generate_info_and_render_a_small_store() {
     assert_eq!(json_u64(&j, "brick_count"), bricks, "{j:#}");
     assert_eq!(json_u64(&j, "brick_size"), brick, "{j:#}");
     assert_eq!(j["voxel_type"], "u8", "{j:#}");
-    assert_eq!(json_u64(&j, "format_version"), 1, "{j:#}");
+    assert_eq!(json_u64(&j, "format_version"), 2, "{j:#}");
     assert_eq!(json_u64(&j, "file_size"), file_size, "{j:#}");
     assert_eq!(
         json_u64(&j, "data_offset") + json_u64(&j, "data_bytes"),

@@ -60,7 +60,8 @@ fn leftovers(dir: &Path) -> Vec<PathBuf> {
         .collect()
 }
 
-/// Generates the 48×40×36 u8 test store with 8³ bricks.
+/// Generates the 48×40×36 u8 test store with 8³ bricks, without coarser levels (so its
+/// bricks are level 0's, contiguous in index order).
 fn generate(dir: &Path) -> PathBuf {
     let store = dir.join("phantom.bcs");
     run_ok(&args(&[
@@ -71,13 +72,17 @@ fn generate(dir: &Path) -> PathBuf {
         "48,40,36",
         "--brick",
         "8",
+        "--levels",
+        "0",
     ]));
     store
 }
 
 /// Index entry `b` of a store file: (offset, length).
 fn entry(bytes: &[u8], b: usize) -> (u64, u64) {
-    let at = 256 + 40 * b;
+    // The index starts where header bytes 120..128 say (after the level table).
+    let index = u64::from_le_bytes(bytes[120..128].try_into().unwrap()) as usize;
+    let at = index + 40 * b;
     let u = |o: usize| u64::from_le_bytes(bytes[o..o + 8].try_into().unwrap());
     (u(at), u(at + 8))
 }
@@ -234,13 +239,9 @@ fn a_flipped_brick_byte_fails_every_mode_naming_file_brick_and_offset() {
     // A brick in the middle of the volume, and the last one that holds data: an all-zero brick
     // is transparent under the default transfer function, so the overlapped modes never read
     // it (and rightly do not fail on it).
-    let max = |b: usize| {
-        f64::from_le_bytes(
-            bytes[256 + 40 * b + 24..256 + 40 * b + 32]
-                .try_into()
-                .unwrap(),
-        )
-    };
+    let index = u64::from_le_bytes(bytes[120..128].try_into().unwrap()) as usize;
+    let at = |b: usize| index + 40 * b;
+    let max = |b: usize| f64::from_le_bytes(bytes[at(b) + 24..at(b) + 32].try_into().unwrap());
     let last = (0..n)
         .rev()
         .find(|&b| max(b) > 0.0)

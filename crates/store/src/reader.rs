@@ -69,14 +69,14 @@ impl Store<FileStorage> {
     }
 }
 
-/// Reads and checks the level table of a version-2 store (a version-1 store has one level,
-/// level 0, and no table).
-fn read_levels<S: Storage>(
-    storage: &S,
+/// Checks the level table of a version-2 store, `tb` (a version-1 store has one level, level
+/// 0, and no table).
+fn check_levels(
+    path: &Path,
     header: &Header,
-    file_size: u64,
+    tb: &[u8],
 ) -> Result<Vec<(LevelEntry, BrickGrid)>, StoreError> {
-    let path = storage.name().to_path_buf();
+    let path = path.to_path_buf();
     let want = level_table(
         header.dims,
         header.spacing,
@@ -91,23 +91,7 @@ fn read_levels<S: Storage>(
     if header.version == 1 {
         return Ok(want);
     }
-    let end = header.index_offset;
-    if file_size < end {
-        return Err(StoreError::Truncated {
-            path,
-            what: "the level table",
-            needed: end,
-            actual: file_size,
-        });
-    }
-    let mut tb = vec![0u8; header.level_count as usize * LEVEL_ENTRY_BYTES];
-    storage
-        .read_exact_at(HEADER_BYTES as u64, &mut tb)
-        .map_err(|e| StoreError::Io {
-            path: path.clone(),
-            source: e,
-        })?;
-    if crc32fast::hash(&tb) != header.level_crc {
+    if crc32fast::hash(tb) != header.level_crc {
         return Err(StoreError::LevelChecksum { path });
     }
     for (l, (chunk, (w, _))) in tb.chunks_exact(LEVEL_ENTRY_BYTES).zip(&want).enumerate() {
@@ -187,22 +171,34 @@ impl<S: Storage> Store<S> {
             Err(HeaderProblem::Checksum) => return Err(StoreError::HeaderChecksum { path }),
             Err(HeaderProblem::Field(what)) => return Err(StoreError::BadHeader { path, what }),
         };
-        let table = read_levels(&storage, &header, file_size)?;
-        let v1 = header.version == 1;
-        let index_len = header.brick_count * INDEX_ENTRY_BYTES as u64;
-        if file_size < header.index_offset + index_len {
+        // The level table and the index follow the header: one read for both (as much of
+        // them as the file holds, so that a short file is diagnosed by what it lacks).
+        if file_size < header.index_offset {
             return Err(StoreError::Truncated {
                 path,
-                what: "the brick index",
-                needed: header.index_offset + index_len,
+                what: "the level table",
+                needed: header.index_offset,
                 actual: file_size,
             });
         }
-        let mut ib = vec![0u8; index_len as usize];
+        let v1 = header.version == 1;
+        let index_len = header.brick_count * INDEX_ENTRY_BYTES as u64;
+        let index_end = header.index_offset + index_len;
+        let mut tib = vec![0u8; (index_end.min(file_size) - HEADER_BYTES as u64) as usize];
         storage
-            .read_exact_at(header.index_offset, &mut ib)
+            .read_exact_at(HEADER_BYTES as u64, &mut tib)
             .map_err(io)?;
-        if crc32fast::hash(&ib) != header.index_crc {
+        let (tb, ib) = tib.split_at((header.index_offset - HEADER_BYTES as u64) as usize);
+        let table = check_levels(&path, &header, tb)?;
+        if file_size < index_end {
+            return Err(StoreError::Truncated {
+                path,
+                what: "the brick index",
+                needed: index_end,
+                actual: file_size,
+            });
+        }
+        if crc32fast::hash(ib) != header.index_crc {
             return Err(StoreError::IndexChecksum { path });
         }
         // Before the entries: in a truncated file the last entries point past its end, and

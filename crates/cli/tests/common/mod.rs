@@ -201,15 +201,22 @@ pub fn brick_count(b: &[u8]) -> usize {
     u64_at(b, 112) as usize
 }
 
-/// Byte offset of brick `i`'s index entry.
-pub fn entry_at(i: usize) -> usize {
-    HEADER + i * ENTRY
+/// Byte offset of the brick index (header bytes 120..128: after the header and, in a
+/// version-2 store, the level table).
+pub fn index_at(b: &[u8]) -> usize {
+    u64_at(b, 120) as usize
+}
+
+/// Byte offset of index entry `i` (level 0's bricks come first).
+pub fn entry_at(b: &[u8], i: usize) -> usize {
+    index_at(b) + i * ENTRY
 }
 
 /// Recomputes the index CRC (header bytes 144..148) and then the header CRC (252..256).
 pub fn reseal(b: &mut [u8]) {
     let n = brick_count(b);
-    let crc = crc32fast::hash(&b[HEADER..HEADER + n * ENTRY]);
+    let at = index_at(b);
+    let crc = crc32fast::hash(&b[at..at + n * ENTRY]);
     put_u32(b, 144, crc);
     reseal_header(b);
 }
