@@ -72,13 +72,23 @@ pub fn memory_bound(dims: [u64; 3], voxel_bytes: usize, opts: WriteOptions) -> u
         if l > 0 {
             d = crate::level::coarser(d);
         }
-        slabs += (k + 2 * h).min(d[2]) * d[0] * d[1] * voxel_bytes as u64;
-        bricks += d.iter().map(|n| n.div_ceil(k)).product::<u64>();
+        let slab = [(k + 2 * h).min(d[2]), d[0], d[1], voxel_bytes as u64];
+        slabs = slabs.saturating_add(slab.into_iter().fold(1, u64::saturating_mul));
+        let grid = d.map(|n| n.div_ceil(k.max(1)));
+        bricks = bricks.saturating_add(grid.into_iter().fold(1, u64::saturating_mul));
     }
-    let brick = (k + 2 * h).pow(3) * voxel_bytes as u64;
-    let index = bricks * std::mem::size_of::<IndexEntry>() as u64;
-    let sums = if coarser > 0 { 4 * dims[0] } else { 0 };
-    slabs + brick + index + sums + (1 << 20)
+    let brick = (k + 2 * h)
+        .saturating_pow(3)
+        .saturating_mul(voxel_bytes as u64);
+    let index = bricks.saturating_mul(std::mem::size_of::<IndexEntry>() as u64);
+    let sums = if coarser > 0 {
+        dims[0].saturating_mul(4)
+    } else {
+        0
+    };
+    [slabs, brick, index, sums, 1 << 20]
+        .into_iter()
+        .fold(0, u64::saturating_add)
 }
 
 /// Bytes of encoded index the writer writes at a time.
