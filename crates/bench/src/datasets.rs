@@ -12,8 +12,8 @@ use std::time::Instant;
 
 use brickcast_store::input::{self, RawOptions};
 use brickcast_store::{
-    write_store_file, BrickGrid, Header, Phantom, Store, VolumeSource, VoxelType, WriteOptions,
-    DEFAULT_BRICK, DEFAULT_HALO,
+    write_store_file, BrickGrid, Header, Levels, Phantom, Store, VolumeSource, VoxelType,
+    WriteOptions, DEFAULT_BRICK, DEFAULT_HALO,
 };
 use serde::Deserialize;
 
@@ -195,15 +195,17 @@ pub fn prepare_store(
 ) -> Result<PathBuf, BenchError> {
     let path = store_path(name, brick, dir);
     if let Ok(s) = Store::open(&path) {
-        if s.header().brick == brick {
+        if s.header().brick == brick && s.level_count() == 1 {
             return Ok(path);
         }
     }
     let mut src = source(name, data)?;
     let t = Instant::now();
     eprintln!("preparing {} ...", path.display());
+    // Level 0 only, as the paper's stores: the benchmarks measure full resolution.
     let opts = WriteOptions {
         brick,
+        levels: Levels::Count(0),
         ..WriteOptions::default()
     };
     write_store_file(&path, &mut *src, opts, &mut |_, _| {}, cancel).map_err(from_write)?;
@@ -248,9 +250,11 @@ pub fn default_store_bytes(name: &str, data: Option<&DataDir>) -> Result<u64, Be
     store_bytes(
         name,
         &*src,
+        // Level 0 only, as the paper's stores: the benchmarks measure full resolution.
         WriteOptions {
             brick: DEFAULT_BRICK,
             halo: DEFAULT_HALO,
+            levels: Levels::Count(0),
         },
     )
 }
@@ -357,6 +361,7 @@ mod tests {
             let opts = WriteOptions {
                 brick,
                 halo: DEFAULT_HALO,
+                levels: Levels::Count(0),
             };
             assert_eq!(
                 store_bytes(name, &*src, opts).unwrap(),
@@ -365,7 +370,11 @@ mod tests {
             );
         }
         // A wider halo, written in memory.
-        let opts = WriteOptions { brick: 8, halo: 2 };
+        let opts = WriteOptions {
+            brick: 8,
+            halo: 2,
+            levels: Levels::Count(0),
+        };
         let mut out = std::io::Cursor::new(Vec::new());
         let mut src = source("phantom21", None).unwrap();
         brickcast_store::write_store(

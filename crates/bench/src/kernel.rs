@@ -8,7 +8,7 @@ use std::time::Instant;
 use brickcast_exec::{load_all, thread_pool, ExecError, RenderOptions, MIN_SHADING_HALO};
 use brickcast_render::{render_resident, BlinnPhong, Camera, Simd};
 use brickcast_store::{
-    write_store, MemStorage, Store, VolumeSource, VoxelType, WriteOptions, DEFAULT_HALO,
+    write_store, Levels, MemStorage, Store, VolumeSource, VoxelType, WriteOptions, DEFAULT_HALO,
 };
 
 use crate::datasets::{self, phantom_name, DataDir};
@@ -130,6 +130,7 @@ pub fn run(opts: &KernelOptions, out: &mut dyn Write) -> Result<Vec<KernelRow>, 
         } else {
             DEFAULT_HALO
         },
+        levels: Levels::Count(0),
     };
     let base = RenderOptions {
         shading: opts.shading.then(BlinnPhong::default),

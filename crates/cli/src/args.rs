@@ -11,7 +11,7 @@ use std::time::Duration;
 use brickcast_exec::{Mode, PrefetchOrder};
 use brickcast_render::{BlinnPhong, Simd, ValueRange};
 use brickcast_store::input::ByteOrder;
-use brickcast_store::VoxelType;
+use brickcast_store::{Levels, VoxelType};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Parser, Debug)]
@@ -32,11 +32,12 @@ pub enum Command {
     Demo(DemoArgs),
     /// Convert a raw, NRRD, NIfTI-1 or MetaImage volume into a brick store.
     ///
-    /// Streams slab by slab: memory stays below (K + 2·halo) z-slices plus one brick, e.g.
-    /// about 66 × 2048 × 2048 × 2 B ≈ 530 MiB for a 2048² u16 volume with K = 64 (printed
+    /// Streams slab by slab, building the coarser levels as it goes: memory stays below
+    /// (K + 2·halo) z-slices of every level plus one brick, about 4/3 of level 0's slices, e.g.
+    /// 4/3 × 66 × 2048 × 2048 × 2 B ≈ 700 MiB for a 2048² u16 volume with K = 64 (printed
     /// before converting). The output appears only when complete.
     Convert(ConvertArgs),
-    /// Print a store's header, brick count, file size and constant-brick fraction.
+    /// Print a store's header, brick count, levels, file size and constant-brick fraction.
     Info(InfoArgs),
     /// Render a store (or a volume file, bricked in memory first) to PNG.
     Render(Box<RenderArgs>),
@@ -76,6 +77,10 @@ pub struct ConvertArgs {
     /// Halo width in voxels (1..=4).
     #[arg(long, default_value_t = brickcast_store::DEFAULT_HALO, value_parser = whole_u32, allow_hyphen_values = true)]
     pub halo: u32,
+    /// Coarser levels to add (each halves the resolution): a number (0: none) or `auto`
+    /// (until a level fits in one brick).
+    #[arg(long, default_value = "auto", value_name = "N|auto", value_parser = levels, allow_hyphen_values = true)]
+    pub levels: Levels,
     #[command(flatten)]
     pub raw: RawArgs,
 }
@@ -289,6 +294,10 @@ pub struct GenerateArgs {
     /// Noise seed.
     #[arg(long, default_value_t = 1, value_parser = whole_u64, allow_hyphen_values = true)]
     pub seed: u64,
+    /// Coarser levels to add (each halves the resolution): a number (0: none) or `auto`
+    /// (until a level fits in one brick).
+    #[arg(long, default_value = "auto", value_name = "N|auto", value_parser = levels, allow_hyphen_values = true)]
+    pub levels: Levels,
 }
 
 #[derive(Subcommand, Debug)]
@@ -420,6 +429,16 @@ pub fn whole_u32(t: &str) -> Result<u32, String> {
 /// A whole number that fits a `u64`.
 pub fn whole_u64(t: &str) -> Result<u64, String> {
     whole(t, u64::MAX)
+}
+
+/// `--levels`: `auto` or a whole number of coarser levels.
+pub fn levels(t: &str) -> Result<Levels, String> {
+    if t.trim().eq_ignore_ascii_case("auto") {
+        return Ok(Levels::Auto);
+    }
+    whole_u32(t)
+        .map(Levels::Count)
+        .map_err(|e| format!("{e} (expected a number of coarser levels or `auto`)"))
 }
 
 /// A positive whole number of at most `max`.

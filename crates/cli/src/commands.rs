@@ -242,11 +242,18 @@ fn convert(a: ConvertArgs) -> Result<()> {
     let opts = WriteOptions {
         brick: a.brick,
         halo: a.halo,
+        levels: a.levels,
     };
     let m = src.meta().clone();
+    let levels = opts
+        .levels
+        .resolve(m.dims, opts.brick)
+        .map_err(|e| anyhow!("{}: {e}", a.input.display()))?
+        + 1;
     let bound = memory_bound(m.dims, m.voxel_type.size(), opts);
     note!(
-        "converting {} ({}x{}x{} {}, spacing {},{},{}) with {}³ bricks; memory bound {:.1} MiB",
+        "converting {} ({}x{}x{} {}, spacing {},{},{}) with {}³ bricks, {levels} level{}; memory \
+         bound {:.1} MiB",
         a.input.display(),
         m.dims[0],
         m.dims[1],
@@ -256,6 +263,7 @@ fn convert(a: ConvertArgs) -> Result<()> {
         num(m.spacing[1]),
         num(m.spacing[2]),
         a.brick,
+        if levels == 1 { "" } else { "s" },
         bound as f64 / (1u64 << 20) as f64
     );
     let t = Instant::now();
@@ -295,6 +303,15 @@ fn info(a: InfoArgs) -> Result<()> {
             "file_size": store.file_size(),
             "constant_bricks": constant,
             "constant_fraction": frac,
+            "level_count": store.level_count(),
+            "total_brick_count": store.file_header().brick_count,
+            "levels": store.levels().iter().map(|l| serde_json::json!({
+                "level": l.level,
+                "dims": l.dims,
+                "spacing": l.spacing,
+                "bricks": l.brick_count,
+                "bytes": l.bytes,
+            })).collect::<Vec<_>>(),
         });
         outln!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
@@ -331,6 +348,24 @@ fn info(a: InfoArgs) -> Result<()> {
     );
     outln!("bricks         {}", g.brick_count());
     outln!("constant       {} ({:.1} %)", constant, 100.0 * frac);
+    outln!(
+        "levels         {} ({} bricks in all)",
+        store.level_count(),
+        store.file_header().brick_count
+    );
+    for l in store.levels() {
+        outln!(
+            "  level {:<6} {} x {} x {}, spacing {}: {} brick{}, {} bytes",
+            l.level,
+            l.dims[0],
+            l.dims[1],
+            l.dims[2],
+            v3(l.spacing),
+            l.brick_count,
+            if l.brick_count == 1 { "" } else { "s" },
+            l.bytes
+        );
+    }
     outln!(
         "file size      {} bytes ({:.2}x the {} voxel bytes)",
         store.file_size(),
@@ -420,6 +455,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
             } else {
                 DEFAULT_HALO
             },
+            ..WriteOptions::default()
         },
         &io,
     )?;
@@ -503,8 +539,12 @@ fn generate(a: GenerateArgs) -> Result<()> {
     let mut src = Phantom::new(a.dims.0, a.dtype, a.seed);
     let opts = WriteOptions {
         brick: a.brick,
+        levels: a.levels,
         ..WriteOptions::default()
     };
+    opts.levels
+        .resolve(a.dims.0, opts.brick)
+        .map_err(|e| anyhow!("{}: {e}", a.output.display()))?;
     let t = Instant::now();
     let s = write_with_progress(&a.output, &mut src, opts, "generating")?;
     outln!(

@@ -72,7 +72,10 @@ pub fn open_with(
         }
         let mut src = input::open(path, raw)?;
         let store = store_in_memory(path, &mut src, write)?;
-        (Box::new(store.into_storage()), None)
+        let storage = store
+            .into_storage()
+            .expect("a store just opened has no other views");
+        (Box::new(storage), None)
     } else {
         let residency = if io.cold {
             Some(pagecache::evict(path).map_err(io_err)?)

@@ -35,7 +35,7 @@
 //! let meta = VolumeMeta { dims: [16; 3], voxel_type: VoxelType::U8, spacing: [1.0; 3], origin: [0.0; 3] };
 //! let voxels: Vec<u8> = (0..16 * 16 * 16).map(|i| (i % 16 * 16) as u8).collect();
 //! let store = store_in_memory("ramp".as_ref(), &mut MemSource::new(meta, voxels),
-//!                             WriteOptions { brick: 8, halo: 1 }).unwrap();
+//!                             WriteOptions { brick: 8, halo: 1, ..WriteOptions::default() }).unwrap();
 //! let bricks: Vec<Option<Brick>> =
 //!     (0..store.grid().brick_count()).map(|i| store.read_brick(i).ok()).collect();
 //!

@@ -287,7 +287,11 @@ mod tests {
         let store = store_in_memory(
             "p".as_ref(),
             &mut Phantom::new([48, 40, 36], ty, 3),
-            WriteOptions { brick: 8, halo: 1 },
+            WriteOptions {
+                brick: 8,
+                halo: 1,
+                ..WriteOptions::default()
+            },
         )
         .unwrap();
         let bricks: Vec<Option<brickcast_store::Brick>> = (0..store.grid().brick_count())

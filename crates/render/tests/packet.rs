@@ -89,7 +89,14 @@ fn packet_kernels_match_scalar_bit_for_bit() {
         let vol = volume(&mut rng, ty);
         let brick = 4 + rng.below(17) as u32;
         let halo = 1 + rng.below(2) as u32;
-        let s = vol.store_named("random", WriteOptions { brick, halo });
+        let s = vol.store_named(
+            "random",
+            WriteOptions {
+                brick,
+                halo,
+                ..WriteOptions::default()
+            },
+        );
         let h = s.header();
         let bricks: Vec<Option<Brick>> = (0..s.grid().brick_count())
             .map(|i| Some(s.read_brick(i).unwrap()))

@@ -4,7 +4,8 @@
 //! writer; raw, NRRD raw and gzip, attached and detached, NIfTI-1 `.nii` / `.nii.gz`, MetaImage
 //! `.mha` / `.mhd` raw, zlib and gzip, written here), applies random mutations (bit flips, byte
 //! sets, truncations, insertions, deletions, and field-aware edits of store headers and index
-//! entries with their checksums fixed, of text header lines and of NIfTI header fields), and
+//! entries and version-2 level-table entries with their checksums fixed, of text header lines
+//! and of NIfTI header fields), and
 //! reads the result to the end. A case must end in
 //!
 //! * `Ok` with exactly the original voxels, or a clean error (one line naming the file) —
@@ -21,55 +22,88 @@
 //! `BRICKCAST_FUZZ_SEED=S BRICKCAST_FUZZ_CASES=1` replays the case a failure names.
 
 use std::fs;
-use std::io::Write;
+use std::io::{Cursor, Write};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
+use std::sync::atomic::AtomicBool;
 use std::sync::mpsc;
 use std::time::Duration;
 
 use brickcast_store::input::{self, ByteOrder, RawOptions};
 use brickcast_store::{
-    Header, IndexEntry, MemStorage, Store, VolumeMeta, VolumeSource, VoxelType, WriteOptions,
-    HEADER_BYTES, INDEX_ENTRY_BYTES,
+    max_coarser_levels, write_store, Header, IndexEntry, LevelEntry, Levels, MemSource, MemStorage,
+    Store, VolumeMeta, VolumeSource, VoxelType, WriteOptions, HEADER_BYTES, INDEX_ENTRY_BYTES,
+    LEVEL_ENTRY_BYTES,
 };
-use brickcast_testkit::{store_bytes, RawVolume, Rng, VOXEL_TYPES};
+use brickcast_testkit::Rng;
 use flate2::write::{GzEncoder, ZlibEncoder};
 use flate2::Compression;
 
+mod levels_ref;
+
 // ---------------------------------------------------------------- volumes
 
-/// A random small volume (spacing 1, 0.5, 2): constant, or random bits of its type; f32 ones
-/// may hold NaN and infinities.
-fn random_volume(rng: &mut Rng) -> RawVolume {
-    let ty = *rng.pick(&VOXEL_TYPES);
-    let dims = [rng.range(1, 9), rng.range(1, 8), rng.range(1, 7)];
-    let constant = rng.chance(15);
-    let base = rng.next_u64();
-    let nonfinite = ty == VoxelType::F32 && rng.chance(40);
-    RawVolume::from_f64(dims, ty, |_| {
-        let r = if constant { base } else { rng.next_u64() };
-        match ty {
-            VoxelType::U8 => r as u8 as f64,
-            VoxelType::U16 => r as u16 as f64,
-            VoxelType::I16 => r as i16 as f64,
-            VoxelType::F32 => {
-                let v = if nonfinite && (r >> 20) % 6 == 0 {
-                    [f32::NAN, f32::INFINITY, f32::NEG_INFINITY][(r >> 30) as usize % 3]
-                } else {
-                    ((r >> 8) % 20001) as f32 * 0.25 - 2500.0
-                };
-                v as f64
-            }
-        }
-    })
-    .with_spacing([1.0, 0.5, 2.0])
+const TYPES: [VoxelType; 4] = [
+    VoxelType::U8,
+    VoxelType::U16,
+    VoxelType::I16,
+    VoxelType::F32,
+];
+
+/// A random small volume as little-endian bytes.
+#[derive(Clone, Debug)]
+struct Vol {
+    dims: [u64; 3],
+    ty: VoxelType,
+    le: Vec<u8>,
 }
 
-/// Voxel `v` of the volume, coordinates clamped into it (as the halo replicates edges).
-fn clamped_at(vol: &RawVolume, v: [i64; 3]) -> f64 {
-    let c = |x: i64, n: u64| x.clamp(0, n as i64 - 1) as u64;
-    let [nx, ny, nz] = vol.dims();
-    vol.at([c(v[0], nx), c(v[1], ny), c(v[2], nz)])
+impl Vol {
+    fn random(rng: &mut Rng) -> Vol {
+        let ty = *rng.pick(&TYPES);
+        let dims = [rng.range(1, 9), rng.range(1, 8), rng.range(1, 7)];
+        let n = (dims[0] * dims[1] * dims[2]) as usize;
+        let constant = rng.chance(15);
+        let base = rng.next_u64();
+        let nonfinite = ty == VoxelType::F32 && rng.chance(40);
+        let mut le = Vec::with_capacity(n * ty.size());
+        for _ in 0..n {
+            let r = if constant { base } else { rng.next_u64() };
+            match ty {
+                VoxelType::U8 => le.push(r as u8),
+                VoxelType::U16 => le.extend((r as u16).to_le_bytes()),
+                VoxelType::I16 => le.extend((r as i16).to_le_bytes()),
+                VoxelType::F32 => {
+                    let v = if nonfinite && (r >> 20) % 6 == 0 {
+                        [f32::NAN, f32::INFINITY, f32::NEG_INFINITY][(r >> 30) as usize % 3]
+                    } else {
+                        ((r >> 8) % 20001) as f32 * 0.25 - 2500.0
+                    };
+                    le.extend(v.to_le_bytes());
+                }
+            }
+        }
+        Vol { dims, ty, le }
+    }
+
+    fn bytes(&self, order: ByteOrder) -> Vec<u8> {
+        let mut b = self.le.clone();
+        if order == ByteOrder::Big {
+            for c in b.chunks_exact_mut(self.ty.size()) {
+                c.reverse();
+            }
+        }
+        b
+    }
+
+    fn meta(&self) -> VolumeMeta {
+        VolumeMeta {
+            dims: self.dims,
+            voxel_type: self.ty,
+            spacing: [1.0, 0.5, 2.0],
+            origin: [0.0; 3],
+        }
+    }
 }
 
 fn same(a: f64, b: f64) -> bool {
@@ -194,12 +228,28 @@ fn mutate_at(rng: &mut Rng, b: &mut Vec<u8>, region: std::ops::Range<usize>) -> 
 
 const STORE: &str = "fuzz-store.bcs";
 
-fn make_store(rng: &mut Rng, vol: &RawVolume) -> Vec<u8> {
+fn make_store(rng: &mut Rng, vol: &Vol) -> Vec<u8> {
+    let max = max_coarser_levels(vol.dims);
     let opts = WriteOptions {
         brick: rng.range(4, 6) as u32,
         halo: rng.range(1, 3) as u32,
+        levels: if rng.chance(30) {
+            Levels::Auto
+        } else {
+            Levels::Count(rng.below(max as u64 + 1) as u32)
+        },
     };
-    store_bytes(Path::new(STORE), &mut vol.source(), opts)
+    let mut out = Cursor::new(Vec::new());
+    write_store(
+        &mut out,
+        Path::new(STORE),
+        &mut MemSource::new(vol.meta(), vol.le.clone()),
+        opts,
+        &mut |_, _| {},
+        &AtomicBool::new(false),
+    )
+    .expect("writing a valid store");
+    out.into_inner()
 }
 
 fn fix_header_crc(b: &mut [u8]) {
@@ -210,7 +260,7 @@ fn fix_header_crc(b: &mut [u8]) {
 /// A field-aware edit of the header (checksum fixed), or `None` when the header is not there.
 fn edit_header(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
     let mut h = Header::decode(b.get(..HEADER_BYTES)?.try_into().ok()?).ok()?;
-    let what = match rng.below(15) {
+    let what = match rng.below(18) {
         0 => {
             let a = rng.below(3) as usize;
             h.dims[a] = interesting_u64(rng, h.dims[a]);
@@ -266,10 +316,22 @@ fn edit_header(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
             h.index_crc = rng.next_u64() as u32;
             "index_crc".into()
         }
+        13 => {
+            h.level_count = interesting_u64(rng, h.level_count as u64) as u32;
+            "level_count".into()
+        }
+        14 => {
+            h.level_crc = rng.next_u64() as u32;
+            "level_crc".into()
+        }
+        15 => {
+            h.version = *rng.pick(&[0u32, 1, 3, u32::MAX]);
+            "version".into()
+        }
         _ => {
             // A raw byte the struct cannot express (voxel type, halo byte, reserved bytes),
             // with the checksum fixed.
-            let at = *rng.pick(&[40usize, 41, 42, 43, 152, 200, 251]);
+            let at = *rng.pick(&[40usize, 41, 42, 43, 152, 156, 160, 200, 251]);
             let v = *rng.pick(&[0u8, 1, 2, 3, 4, 5, 0xff]);
             b[at] = v;
             fix_header_crc(b);
@@ -284,9 +346,10 @@ fn edit_header(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
 fn edit_index(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
     let h = Header::decode(b.get(..HEADER_BYTES)?.try_into().ok()?).ok()?;
     let i = rng.below(h.brick_count) as usize;
-    let o = HEADER_BYTES + i * INDEX_ENTRY_BYTES;
+    let index = h.index_offset as usize;
+    let o = index + i * INDEX_ENTRY_BYTES;
     let mut e = IndexEntry::decode(b.get(o..o + INDEX_ENTRY_BYTES)?);
-    let what = match rng.below(6) {
+    let what = match rng.below(8) {
         0 => {
             e.offset = interesting_u64(rng, e.offset);
             "offset"
@@ -307,21 +370,73 @@ fn edit_index(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
             e.crc = rng.next_u64() as u32;
             "crc"
         }
+        5 => {
+            // A codec (flag bits 8..15).
+            e.flags |= (rng.range(1, 255) as u32) << 8;
+            "codec"
+        }
+        6 => {
+            // Swap offsets with another brick (same lengths: a permutation of the layout).
+            let j = rng.below(h.brick_count) as usize;
+            let oj = index + j * INDEX_ENTRY_BYTES;
+            let mut f = IndexEntry::decode(b.get(oj..oj + INDEX_ENTRY_BYTES)?);
+            std::mem::swap(&mut e.offset, &mut f.offset);
+            f.encode(&mut b[oj..oj + INDEX_ENTRY_BYTES]);
+            "offset swapped"
+        }
         _ => {
             e.flags = *rng.pick(&[0u32, 1, 2, 3, 4, 1 << 31]);
             "flags"
         }
     };
     e.encode(&mut b[o..o + INDEX_ENTRY_BYTES]);
-    let end = HEADER_BYTES + h.brick_count as usize * INDEX_ENTRY_BYTES;
+    let end = index + h.brick_count as usize * INDEX_ENTRY_BYTES;
     let mut h2 = h;
-    h2.index_crc = crc32fast::hash(b.get(HEADER_BYTES..end)?);
+    h2.index_crc = crc32fast::hash(b.get(index..end)?);
     b[..HEADER_BYTES].copy_from_slice(&h2.encode());
     Some(format!("index entry {i} field {what}"))
 }
 
+/// A field-aware edit of one level-table entry of a version-2 store (level-table and header
+/// checksums fixed).
+fn edit_levels(rng: &mut Rng, b: &mut [u8]) -> Option<String> {
+    let h = Header::decode(b.get(..HEADER_BYTES)?.try_into().ok()?).ok()?;
+    if h.version < 2 {
+        return None;
+    }
+    let l = rng.below(h.level_count as u64) as usize;
+    let o = HEADER_BYTES + l * LEVEL_ENTRY_BYTES;
+    let mut e = LevelEntry::decode(b.get(o..o + LEVEL_ENTRY_BYTES)?);
+    let what = match rng.below(4) {
+        0 => {
+            let a = rng.below(3) as usize;
+            e.dims[a] = interesting_u64(rng, e.dims[a]);
+            format!("dims[{a}]")
+        }
+        1 => {
+            let a = rng.below(3) as usize;
+            e.spacing[a] = interesting_f64(rng, e.spacing[a]);
+            format!("spacing[{a}]")
+        }
+        2 => {
+            e.first_brick = interesting_u64(rng, e.first_brick);
+            "first_brick".into()
+        }
+        _ => {
+            e.brick_count = interesting_u64(rng, e.brick_count);
+            "brick_count".into()
+        }
+    };
+    e.encode(&mut b[o..o + LEVEL_ENTRY_BYTES]);
+    let end = HEADER_BYTES + h.level_count as usize * LEVEL_ENTRY_BYTES;
+    let mut h2 = h;
+    h2.level_crc = crc32fast::hash(b.get(HEADER_BYTES..end)?);
+    b[..HEADER_BYTES].copy_from_slice(&h2.encode());
+    Some(format!("level {l} field {what}"))
+}
+
 /// Opens a mutated store and reads every brick; every brick read must be exact.
-fn check_store(vol: &RawVolume, bytes: Vec<u8>) -> Result<&'static str, String> {
+fn check_store(vol: &Vol, bytes: Vec<u8>) -> Result<&'static str, String> {
     let name = Path::new(STORE);
     let store = match Store::from_storage(MemStorage::new(STORE, bytes)) {
         Ok(s) => s,
@@ -331,38 +446,53 @@ fn check_store(vol: &RawVolume, bytes: Vec<u8>) -> Result<&'static str, String> 
         }
     };
     let h = store.header();
-    if h.dims != vol.dims() || h.voxel_type.size() != vol.voxel_type().size() {
+    if h.dims != vol.dims || h.voxel_type.size() != vol.ty.size() {
         return Err(format!(
             "opened as {:?} {} (was {:?} {})",
-            h.dims,
-            h.voxel_type,
-            vol.dims(),
-            vol.voxel_type()
+            h.dims, h.voxel_type, vol.dims, vol.ty
         ));
     }
+    // Every level, against the independent implementation of the level rule.
+    let reference = levels_ref::levels_of(
+        levels_ref::RefVolume::from_le(vol.dims, vol.ty, &vol.le),
+        store.level_count() as usize - 1,
+    );
     let mut refused = false;
-    for i in 0..store.grid().brick_count() {
-        let b = match store.read_brick(i) {
-            Ok(b) => b,
-            Err(e) => {
-                check_message(&e.to_string(), &[name])?;
-                refused = true;
-                continue;
-            }
-        };
-        let o = b.bbox().core_origin.map(|v| v as i64);
-        let p = b.bbox().padded.map(|v| v as i64);
-        let hw = b.halo() as i64;
-        for z in 0..p[2] {
-            for y in 0..p[1] {
-                for x in 0..p[0] {
-                    let v = [o[0] - hw + x, o[1] - hw + y, o[2] - hw + z];
-                    let got = b.voxel(v).expect("inside the stored box");
-                    let want = clamped_at(vol, v);
-                    if !same(got, want) {
-                        return Err(format!(
-                            "brick {i} read Ok with voxel {v:?} = {got}, the volume has {want}"
-                        ));
+    for (l, want) in reference.iter().enumerate() {
+        let level = store
+            .level(l as u32)
+            .map_err(|e| format!("level {l} of {}: {e}", store.level_count()))?;
+        if level.header().dims != want.dims {
+            return Err(format!(
+                "level {l} opened as {:?} (the rule gives {:?})",
+                level.header().dims,
+                want.dims
+            ));
+        }
+        for i in 0..level.grid().brick_count() {
+            let b = match level.read_brick(i) {
+                Ok(b) => b,
+                Err(e) => {
+                    check_message(&e.to_string(), &[name])?;
+                    refused = true;
+                    continue;
+                }
+            };
+            let o = b.bbox().core_origin.map(|v| v as i64);
+            let p = b.bbox().padded.map(|v| v as i64);
+            let hw = b.halo() as i64;
+            for z in 0..p[2] {
+                for y in 0..p[1] {
+                    for x in 0..p[0] {
+                        let v = [o[0] - hw + x, o[1] - hw + y, o[2] - hw + z];
+                        let got = b.voxel(v).expect("inside the stored box");
+                        let w = want.at(v);
+                        if !same(got, w) {
+                            return Err(format!(
+                                "level {l} brick {i} read Ok with voxel {v:?} = {got}, the \
+                                 rule gives {w}"
+                            ));
+                        }
                     }
                 }
             }
@@ -377,21 +507,22 @@ fn check_store(vol: &RawVolume, bytes: Vec<u8>) -> Result<&'static str, String> 
 
 fn store_case(seed: u64) -> Result<String, String> {
     let mut rng = Rng::new(seed);
-    let vol = random_volume(&mut rng);
+    let vol = Vol::random(&mut rng);
     let mut b = make_store(&mut rng, &vol);
     let mut what = Vec::new();
     for _ in 0..rng.range(1, 3) {
         let len = b.len();
-        let w = match rng.below(10) {
+        let w = match rng.below(12) {
             0..=1 => edit_header(&mut rng, &mut b),
             2..=3 => edit_index(&mut rng, &mut b),
-            4 => Some(format!(
+            4..=5 => edit_levels(&mut rng, &mut b),
+            6 => Some(format!(
                 "header bytes: {:?}",
                 mutate_bytes(&mut rng, &mut b, 0..HEADER_BYTES)
             )),
-            5 => Some(format!(
-                "index bytes: {:?}",
-                mutate_bytes(&mut rng, &mut b, HEADER_BYTES..HEADER_BYTES + 200)
+            7 => Some(format!(
+                "level table and index bytes: {:?}",
+                mutate_bytes(&mut rng, &mut b, HEADER_BYTES..HEADER_BYTES + 400)
             )),
             _ => Some(format!(
                 "bytes: {:?}",
@@ -492,7 +623,7 @@ fn type_name(f: Format, ty: VoxelType) -> &'static str {
 }
 
 /// A NIfTI-1 header (348 bytes, 4 extension bytes) for `vol`.
-fn nii_header(vol: &RawVolume, order: ByteOrder) -> Vec<u8> {
+fn nii_header(vol: &Vol, order: ByteOrder) -> Vec<u8> {
     let big = order == ByteOrder::Big;
     let mut b = vec![0u8; 352];
     let put16 = |b: &mut Vec<u8>, o: usize, v: i16| {
@@ -512,9 +643,9 @@ fn nii_header(vol: &RawVolume, order: ByteOrder) -> Vec<u8> {
     put32(&mut b, 0, 348i32.to_le_bytes());
     let dims = [
         3i16,
-        vol.dims()[0] as i16,
-        vol.dims()[1] as i16,
-        vol.dims()[2] as i16,
+        vol.dims[0] as i16,
+        vol.dims[1] as i16,
+        vol.dims[2] as i16,
         1,
         1,
         1,
@@ -523,7 +654,7 @@ fn nii_header(vol: &RawVolume, order: ByteOrder) -> Vec<u8> {
     for (i, d) in dims.iter().enumerate() {
         put16(&mut b, 40 + 2 * i, *d);
     }
-    let (code, bits) = match vol.voxel_type() {
+    let (code, bits) = match vol.ty {
         VoxelType::U8 => (2, 8),
         VoxelType::U16 => (512, 16),
         VoxelType::I16 => (4, 16),
@@ -643,7 +774,7 @@ fn edit_nii(rng: &mut Rng, h: &mut [u8], order: ByteOrder) -> String {
     }
 }
 
-fn nrrd_header(f: Format, vol: &RawVolume, order: ByteOrder, rng: &mut Rng) -> String {
+fn nrrd_header(f: Format, vol: &Vol, order: ByteOrder, rng: &mut Rng) -> String {
     let enc = if matches!(f, Format::NrrdGzip | Format::NhdrGzip) {
         "gzip"
     } else {
@@ -662,23 +793,23 @@ fn nrrd_header(f: Format, vol: &RawVolume, order: ByteOrder, rng: &mut Rng) -> S
     };
     format!(
         "NRRD0004\n# fuzz\ntype: {}\ndimension: 3\nsizes: {} {} {}\nendian: {endian}\nencoding: {enc}\n{geometry}",
-        type_name(f, vol.voxel_type()),
-        vol.dims()[0],
-        vol.dims()[1],
-        vol.dims()[2]
+        type_name(f, vol.ty),
+        vol.dims[0],
+        vol.dims[1],
+        vol.dims[2]
     )
 }
 
-fn mhd_header(f: Format, vol: &RawVolume, order: ByteOrder) -> String {
+fn mhd_header(f: Format, vol: &Vol, order: ByteOrder) -> String {
     let compressed = matches!(f, Format::MhaZlib | Format::MhaGzip | Format::MhdZlib);
     format!(
         "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = {}\nCompressedData = {}\nTransformMatrix = 1 0 0 0 1 0 0 0 1\nOffset = 0 0 0\nElementSpacing = 1 0.5 2\nDimSize = {} {} {}\nElementType = {}\n",
         if order == ByteOrder::Big { "True" } else { "False" },
         if compressed { "True" } else { "False" },
-        vol.dims()[0],
-        vol.dims()[1],
-        vol.dims()[2],
-        type_name(f, vol.voxel_type())
+        vol.dims[0],
+        vol.dims[1],
+        vol.dims[2],
+        type_name(f, vol.ty)
     )
 }
 
@@ -803,8 +934,8 @@ fn edit_text(rng: &mut Rng, t: &mut Vec<u8>, end: usize) -> String {
     what
 }
 
-fn build_input(rng: &mut Rng, f: Format, vol: &RawVolume, order: ByteOrder) -> Files {
-    let data = vol.bytes_in(order);
+fn build_input(rng: &mut Rng, f: Format, vol: &Vol, order: ByteOrder) -> Files {
+    let data = vol.bytes(order);
     let plain = |main: Vec<u8>, start: usize| Files {
         main,
         data: None,
@@ -923,9 +1054,9 @@ fn read_input(path: &Path, raw: &RawOptions) -> Result<Option<(VolumeMeta, Vec<u
 
 fn input_case(seed: u64, dir: &Path) -> Result<String, String> {
     let mut rng = Rng::new(seed);
-    let vol = random_volume(&mut rng);
+    let vol = Vol::random(&mut rng);
     let f = *rng.pick(&FORMATS);
-    let order = if vol.voxel_type().size() > 1 && rng.chance(40) {
+    let order = if vol.ty.size() > 1 && rng.chance(40) {
         ByteOrder::Big
     } else {
         ByteOrder::Little
@@ -1027,16 +1158,12 @@ fn input_case(seed: u64, dir: &Path) -> Result<String, String> {
         }
     }
     let raw = RawOptions {
-        dims: Some(vol.dims()),
-        voxel_type: Some(vol.voxel_type()),
+        dims: Some(vol.dims),
+        voxel_type: Some(vol.ty),
         spacing: None,
         byte_order: order,
     };
-    let label = format!(
-        "{f:?} {order:?} {:?} {}: {what:?}",
-        vol.dims(),
-        vol.voxel_type()
-    );
+    let label = format!("{f:?} {order:?} {:?} {}: {what:?}", vol.dims, vol.ty);
     let r = read_input(&main, &raw);
     match (r, &expect) {
         (Err(msg), _) => {
@@ -1048,7 +1175,7 @@ fn input_case(seed: u64, dir: &Path) -> Result<String, String> {
             "{label}: uncompressed data of another length read without error"
         )),
         (Ok(Some((m, got))), Expect::Exact) => {
-            if m.dims != vol.dims() || m.voxel_type != vol.voxel_type() || got != vol.bytes {
+            if m.dims != vol.dims || m.voxel_type != vol.ty || got != vol.le {
                 return Err(format!(
                     "{label}: read Ok with other voxels ({:?} {}) though a checksum covers every change",
                     m.dims, m.voxel_type
@@ -1153,11 +1280,11 @@ fn fuzz_long() {
 #[test]
 fn the_oracle_is_not_blind() {
     let mut rng = Rng::new(3);
-    let vol = random_volume(&mut rng);
+    let vol = Vol::random(&mut rng);
     let good = make_store(&mut rng, &vol);
     assert_eq!(check_store(&vol, good.clone()), Ok("read exactly"));
     let mut other = vol.clone();
-    other.bytes[0] ^= 1;
+    other.le[0] ^= 1;
     assert!(
         check_store(&other, good).is_err(),
         "wrong voxels must be reported"

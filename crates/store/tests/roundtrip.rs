@@ -103,6 +103,7 @@ fn store_of(c: &Case, vals: &[f64]) -> Store<MemStorage> {
         WriteOptions {
             brick: c.brick,
             halo: c.halo,
+            ..WriteOptions::default()
         },
         &mut |done, total| last_progress = (done, total),
         &AtomicBool::new(false),
@@ -117,12 +118,11 @@ fn store_of(c: &Case, vals: &[f64]) -> Store<MemStorage> {
     );
     let store = Store::from_storage(MemStorage::new("roundtrip.bcs", bytes))
         .unwrap_or_else(|e| panic!("{c:?}: open failed: {e}"));
-    assert_eq!(
-        summary.constant_bricks,
-        store.constant_bricks(),
-        "{c:?}: constant count"
-    );
-    assert_eq!(&summary.header, store.header(), "{c:?}: header");
+    let constant: u64 = (0..store.level_count())
+        .map(|l| store.level(l).unwrap().constant_bricks())
+        .sum();
+    assert_eq!(summary.constant_bricks, constant, "{c:?}: constant count");
+    assert_eq!(&summary.header, store.file_header(), "{c:?}: header");
     store
 }
 
@@ -304,7 +304,14 @@ fn constant_flags() {
 
 /// Writes f32 voxels (x fastest) into a store in memory with K = 4, halo 1, and opens it.
 fn f32_store(dims: [u64; 3], vals: &[f32]) -> Store<MemStorage> {
-    RawVolume::from_slice(dims, vals).store_named("nan.bcs", WriteOptions { brick: 4, halo: 1 })
+    RawVolume::from_slice(dims, vals).store_named(
+        "nan.bcs",
+        WriteOptions {
+            brick: 4,
+            halo: 1,
+            ..WriteOptions::default()
+        },
+    )
 }
 
 /// `store_in_memory` is `write_store` into memory and `Store::from_storage` under the name
@@ -312,7 +319,11 @@ fn f32_store(dims: [u64; 3], vals: &[f32]) -> Store<MemStorage> {
 #[test]
 fn store_in_memory_is_write_store_then_open() {
     let vol = RawVolume::random([11, 6, 5], VoxelType::I16, Content::Shapes, 4);
-    let opts = WriteOptions { brick: 4, halo: 2 };
+    let opts = WriteOptions {
+        brick: 4,
+        halo: 2,
+        ..WriteOptions::default()
+    };
     let store = store_in_memory(Path::new("mem.bcs"), &mut vol.source(), opts).unwrap();
     let mut out = Cursor::new(Vec::new());
     let summary = write_store(
@@ -326,8 +337,12 @@ fn store_in_memory_is_write_store_then_open() {
     .unwrap();
     assert_eq!(store.storage().bytes(), &out.into_inner()[..]);
     assert_eq!(store.path(), Path::new("mem.bcs"));
-    assert_eq!(store.header(), &summary.header);
-    let bad = WriteOptions { brick: 4, halo: 0 };
+    assert_eq!(store.file_header(), &summary.header);
+    let bad = WriteOptions {
+        brick: 4,
+        halo: 0,
+        ..WriteOptions::default()
+    };
     match store_in_memory(Path::new("mem.bcs"), &mut vol.source(), bad) {
         Err(WriteError::Geometry(GeometryError::Halo(0))) => {}
         Err(e) => panic!("expected the halo error, got {e:?}"),

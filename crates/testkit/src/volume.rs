@@ -332,7 +332,14 @@ impl RawVolume {
 
     /// The volume bricked into an in-memory store named `test-volume`.
     pub fn store(&self, brick: u32, halo: u32) -> Store<MemStorage> {
-        self.store_named("test-volume", WriteOptions { brick, halo })
+        self.store_named(
+            "test-volume",
+            WriteOptions {
+                brick,
+                halo,
+                ..WriteOptions::default()
+            },
+        )
     }
 
     /// The volume bricked into an in-memory store named `name`; panics when it cannot be.
@@ -345,7 +352,11 @@ impl RawVolume {
         crate::store::store_bytes(
             Path::new("test-volume"),
             &mut self.source(),
-            WriteOptions { brick, halo },
+            WriteOptions {
+                brick,
+                halo,
+                ..WriteOptions::default()
+            },
         )
     }
 }
