@@ -126,8 +126,8 @@ pub fn run(
         ),
     )?;
     let mut base = RenderOptions::default();
-    base.camera.width = opts.size;
-    base.camera.height = opts.size;
+    base.frame.camera.width = opts.size;
+    base.frame.camera.height = opts.size;
     p(
         out,
         format!(
@@ -206,8 +206,8 @@ pub fn bench_e2e(
         let mut stats: [RenderStats; 3] = Default::default();
         for i in (0..3).map(|i| (i + round) % 3) {
             let mut opts = base.clone();
-            opts.mode = MODES[i];
-            opts.camera.view = view;
+            opts.frame.mode = MODES[i];
+            opts.frame.camera.view = view;
             let started = Instant::now();
             let (store, _) = open_with(path, &raw, WriteOptions::default(), &io)?;
             let (_, s) = render(&store, &opts, started)?;

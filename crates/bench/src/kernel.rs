@@ -132,10 +132,8 @@ pub fn run(opts: &KernelOptions, out: &mut dyn Write) -> Result<Vec<KernelRow>, 
         },
         levels: Levels::Count(0),
     };
-    let base = RenderOptions {
-        shading: opts.shading.then(BlinnPhong::default),
-        ..RenderOptions::default()
-    };
+    let mut base = RenderOptions::default();
+    base.frame.shading = opts.shading.then(BlinnPhong::default);
     let mut names: Vec<String> = opts
         .phantoms
         .iter()
@@ -167,10 +165,8 @@ pub fn run(opts: &KernelOptions, out: &mut dyn Write) -> Result<Vec<KernelRow>, 
         let store = brick_in_memory(&name, &mut *src, write)?;
         for &t in &thread_counts {
             for &k in &kernels {
-                let base = RenderOptions {
-                    simd: k,
-                    ..base.clone()
-                };
+                let mut base = base.clone();
+                base.frame.simd = k;
                 for r in bench_kernel(&name, &store, &VIEWS, opts.size, t, opts.runs, &base)? {
                     let d = r.dims;
                     let m = &r.msamples_per_s_per_thread;
@@ -263,18 +259,18 @@ pub fn bench_kernel(
     base: &RenderOptions,
 ) -> Result<Vec<KernelRow>, BenchError> {
     let h = store.header();
-    base.check_store(store)?;
+    base.frame.check_store(store)?;
     let (bricks, _) = load_all(store)?;
     let pool = thread_pool(threads)?;
-    let classifier = base.classifier_for(h)?;
-    let kernel = base.kernel_options();
+    let classifier = base.frame.classifier_for(h, 1)?;
+    let kernel = base.frame.kernel_options();
     let mut rows = Vec::new();
     for &v in views {
         let camera = Camera {
             view: v,
             width: size,
             height: size,
-            ..base.camera.clone()
+            ..base.frame.camera.clone()
         };
         let view = camera.view(h.dims, h.spacing)?;
         let mut secs = Vec::new();

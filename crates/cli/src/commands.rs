@@ -14,7 +14,8 @@ use std::time::Instant;
 use anyhow::{anyhow, bail, Context, Result};
 use brickcast_bench::{e2e::E2eOptions, kernel::KernelOptions, paper::PaperOptions, BenchError};
 use brickcast_exec::{
-    open_with, render, render_cancellable, ExecError, IoOptions, RenderOptions, MIN_SHADING_HALO,
+    open_with, CancelToken, ExecError, FrameRequest, IoOptions, Renderer, SessionOptions,
+    MIN_SHADING_HALO,
 };
 use brickcast_render::{
     BlinnPhong, Camera, Compositing, Image, Projection, TransferFunction, ValueRange, NAMED_MAPS,
@@ -131,8 +132,8 @@ fn io_options(a: &IoArgs) -> IoOptions {
     }
 }
 
-/// Builds the render options a set of view arguments asks for.
-fn render_options(v: &ViewArgs, threads: usize) -> Result<RenderOptions> {
+/// Builds the frame a set of view arguments asks for.
+fn frame_request(v: &ViewArgs) -> Result<FrameRequest> {
     let projection = match v.perspective {
         None => Projection::Orthographic,
         Some(f) => Projection::Perspective { fov_degrees: f },
@@ -157,7 +158,7 @@ fn render_options(v: &ViewArgs, threads: usize) -> Result<RenderOptions> {
     if !v.shading && v.shading_params.is_some() {
         bail!("--shading-params applies only with --shading");
     }
-    Ok(RenderOptions {
+    Ok(FrameRequest {
         camera: Camera {
             projection,
             view: v.view.0,
@@ -177,13 +178,12 @@ fn render_options(v: &ViewArgs, threads: usize) -> Result<RenderOptions> {
             CompositingArg::Ea => Compositing::EmissionAbsorption,
             CompositingArg::Mip => Compositing::Mip,
         },
-        threads,
         simd: v.kernel,
         shading: v
             .shading
             .then(|| v.shading_params.map_or_else(BlinnPhong::default, |p| p.0)),
         background: v.background.map(|b| b.0),
-        ..RenderOptions::default()
+        ..FrameRequest::default()
     })
 }
 
@@ -199,16 +199,26 @@ fn progress_bar(total: u64, what: &str) -> ProgressBar {
     pb
 }
 
-/// Sets the returned flag on Ctrl-C (once per process; later calls share the flag).
-fn cancel_flag() -> Arc<AtomicBool> {
-    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-    FLAG.get_or_init(|| {
-        let f = Arc::new(AtomicBool::new(false));
-        let g = f.clone();
-        let _ = ctrlc::set_handler(move || g.store(true, Ordering::SeqCst));
-        f
+/// What Ctrl-C sets: a flag (for conversions and benchmarks) and a cancel token (for
+/// renders), installed once per process; later calls share them.
+fn ctrl_c() -> &'static (Arc<AtomicBool>, CancelToken) {
+    static ON_CTRL_C: std::sync::OnceLock<(Arc<AtomicBool>, CancelToken)> =
+        std::sync::OnceLock::new();
+    ON_CTRL_C.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        let token = CancelToken::new();
+        let (f, t) = (flag.clone(), token.clone());
+        let _ = ctrlc::set_handler(move || {
+            f.store(true, Ordering::SeqCst);
+            t.cancel();
+        });
+        (flag, token)
     })
-    .clone()
+}
+
+/// Set on Ctrl-C.
+fn cancel_flag() -> Arc<AtomicBool> {
+    ctrl_c().0.clone()
 }
 
 fn write_with_progress(
@@ -432,17 +442,21 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
     if let Some(p) = &a.stats_json {
         check_stats_output(p)?;
     }
-    let mut opts = render_options(&a.view, a.threads)?;
-    opts.mode = a.mode;
-    opts.prefetch = a.prefetch;
-    opts.group = a.group;
-    opts.memory = a.memory.map(|m| m.0);
-    opts.readers = a.readers;
-    opts.skip_empty = !a.no_skip;
-    opts.skip_occluded = !a.no_skip && !a.no_occlusion;
+    let mut frame = frame_request(&a.view)?;
+    frame.mode = a.mode;
+    frame.prefetch = a.prefetch;
+    frame.group = a.group;
+    frame.skip_empty = !a.no_skip;
+    frame.skip_occluded = !a.no_skip && !a.no_occlusion;
+    let session = SessionOptions {
+        memory: a.memory.map(|m| m.0),
+        threads: a.threads,
+        readers: a.readers,
+        supersede: false,
+    };
     let io = io_options(&a.io);
     let raw = raw_options(&a.raw);
-    let cancel = cancel_flag();
+    let cancel = &ctrl_c().1;
     let started = Instant::now();
     let (store, residency) = open_with(
         &a.input,
@@ -450,7 +464,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
         WriteOptions {
             brick: a.brick,
             // Shading needs a wider halo; a volume bricked here gets it.
-            halo: if opts.shading.is_some() {
+            halo: if frame.shading.is_some() {
                 MIN_SHADING_HALO
             } else {
                 DEFAULT_HALO
@@ -462,11 +476,12 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
     if let Some(r) = residency {
         note!("cold: page cache for {}: {r}", a.input.display());
     }
-    let (image, stats) = match render_cancellable(&store, &opts, started, &cancel) {
+    let renderer = Renderer::new(store, session)?;
+    let (image, stats) = match renderer.render_from(&frame, cancel, started) {
         Err(ExecError::Interrupted) => return Err(Interrupted.into()),
         r => r?,
     };
-    if cancel.load(Ordering::SeqCst) {
+    if cancel.is_cancelled() {
         return Err(Interrupted.into());
     }
     let json = a.stats_json.as_ref().map(|p| (p, stats.to_json() + "\n"));
@@ -515,18 +530,23 @@ fn demo(a: DemoArgs) -> Result<()> {
         s.file_bytes as f64 / (1u64 << 20) as f64,
         t.elapsed().as_secs_f64()
     );
-    let mut opts = RenderOptions {
-        threads: a.threads,
-        ..RenderOptions::default()
-    };
-    opts.camera.view = [1.0, 0.6, 0.8];
+    let mut frame = FrameRequest::default();
+    frame.camera.view = [1.0, 0.6, 0.8];
     // A faint skull and brain, with the denser internal features opaque.
     let (tf, range) = TransferFunction::parse(DEMO_TF).expect("the demo transfer function parses");
-    opts.transfer = tf;
-    opts.range = range.map(|[lo, hi]| ValueRange { lo, hi });
+    frame.transfer = tf;
+    frame.range = range.map(|[lo, hi]| ValueRange { lo, hi });
     let started = Instant::now();
     let store = Store::open(&store_path)?;
-    let (image, stats) = render(&store, &opts, started)?;
+    let session = SessionOptions {
+        threads: a.threads,
+        ..SessionOptions::default()
+    };
+    let renderer = Renderer::new(store, session)?;
+    let (image, stats) = match renderer.render_from(&frame, &ctrl_c().1, started) {
+        Err(ExecError::Interrupted) => return Err(Interrupted.into()),
+        r => r?,
+    };
     image.write_png(&png)?;
     outln!("rendered from disk (view 1,0.6,0.8, data-driven, grey transfer function):");
     out!("{}", stats.table());

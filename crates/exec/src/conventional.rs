@@ -1,13 +1,15 @@
 //! The conventional mode: load the whole store with large sequential reads, then render.
 
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 use brickcast_render::{render_resident_cancellable, Image, Skipping};
 use brickcast_store::{Brick, Storage, Store, StoreError};
 
 use crate::error::ExecError;
-use crate::options::RenderOptions;
+use crate::frame_context::{FrameContext, FrameOutcome};
+use crate::options::Mode;
 use crate::stats::RenderStats;
 
 /// Bytes per sequential read when loading a whole store: 1 MiB requests already reach the
@@ -91,33 +93,50 @@ pub fn load_wanted<S: Storage>(
     Ok((bricks, bytes))
 }
 
-/// Renders with the conventional mode inside the caller's thread pool.
+/// Renders the frame conventionally: loads every brick it may need that `seed` (carried
+/// over from earlier frames) lacks, then renders from memory. Every brick stays resident for
+/// the frame, whatever the budget (the renderer trims its cache afterwards).
 pub(crate) fn render<S: Storage>(
-    store: &Store<S>,
-    opts: &RenderOptions,
-    started: Instant,
-    cancel: &AtomicBool,
+    ctx: &FrameContext<'_, S>,
+    seed: Vec<Option<Arc<Brick>>>,
+) -> FrameOutcome {
+    let mut bricks = seed;
+    let result = render_into(ctx, &mut bricks);
+    FrameOutcome { result, bricks }
+}
+
+fn render_into<S: Storage>(
+    ctx: &FrameContext<'_, S>,
+    bricks: &mut [Option<Arc<Brick>>],
 ) -> Result<(Image, RenderStats), ExecError> {
+    let store = ctx.store;
+    let (view, classifier, kernel) = (&ctx.view, &ctx.classifier, &ctx.kernel);
+    let started = ctx.started;
+    let cancel = ctx.cancel;
     let h = store.header();
-    let view = opts.camera.view(h.dims, h.spacing)?;
-    let classifier = opts.classifier_for(h)?;
-    let kernel = opts.kernel_options();
     let mut first = None;
-    // Every brick but those outside a crop (which no sample can need).
-    let outside = crate::options::outside_sample_box(store.grid(), &view);
-    let (bricks, bytes_read) = load_wanted(store, Some((&started, &mut first)), cancel, |b| {
-        outside.as_ref().is_none_or(|o| !o[b as usize])
+    // Every brick not carried over, but those outside a crop (which no sample can need).
+    let outside = crate::frame::outside_sample_box(store.grid(), view);
+    let (loaded, bytes_read) = load_wanted(store, Some((&started, &mut first)), cancel, |b| {
+        bricks[b as usize].is_none() && outside.as_ref().is_none_or(|o| !o[b as usize])
     })?;
+    let mut read = 0u64;
+    for (slot, b) in bricks.iter_mut().zip(loaded) {
+        if let Some(b) = b {
+            *slot = Some(Arc::new(b));
+            read += 1;
+        }
+    }
     let load_s = started.elapsed().as_secs_f64();
     let first_brick_s = first.unwrap_or(load_s);
     let t = Instant::now();
-    let transparent = opts.skipped_bricks(store, &classifier, &view);
+    let transparent = ctx.frame.skipped_bricks(store, classifier, view);
     let set = Skipping {
-        bricks: &bricks,
+        bricks: &*bricks,
         transparent: &transparent,
     };
     let (image, counters, missing) =
-        render_resident_cancellable(&view, store.grid(), &set, &classifier, &kernel, cancel);
+        render_resident_cancellable(view, store.grid(), &set, classifier, kernel, cancel);
     if cancel.load(Ordering::Relaxed) {
         return Err(ExecError::Interrupted);
     }
@@ -133,9 +152,9 @@ pub(crate) fn render<S: Storage>(
     Ok((
         image,
         RenderStats {
-            mode: opts.mode.name().into(),
-            kernel: kernel.kernel(&classifier, h.voxel_type).name().into(),
-            threads: opts.thread_count(),
+            mode: Mode::Conventional.name().into(),
+            kernel: kernel.kernel(classifier, h.voxel_type).name().into(),
+            threads: ctx.threads,
             width: view.width,
             height: view.height,
             total_s: started.elapsed().as_secs_f64(),
@@ -145,7 +164,7 @@ pub(crate) fn render<S: Storage>(
             samples: counters.samples,
             samples_per_s: counters.samples as f64 / render_s.max(1e-9),
             bricks: store.grid().brick_count(),
-            bricks_read: bricks.iter().flatten().count() as u64,
+            bricks_read: read,
             bytes_read,
             peak_brick_bytes: peak,
             first_brick_s,
@@ -162,7 +181,9 @@ pub(crate) fn render<S: Storage>(
             batches: 0,
             prefetch: "sequential".into(),
             group: 1,
-            memory_budget: 0,
+            memory_budget: ctx.memory.unwrap_or(0),
+            level: ctx.level,
+            ..RenderStats::default()
         },
     ))
 }

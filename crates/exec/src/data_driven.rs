@@ -7,20 +7,21 @@
 //! are composited, depend on the ray alone; scheduling only decides *when* each ray advances.
 
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 use brickcast_render::{advance_all, Image, Ray, RayState, Scratch, Tracked};
-use brickcast_store::{Storage, Store};
+use brickcast_store::{Brick, Storage};
 use crossbeam_channel::Receiver;
 use rayon::prelude::*;
 
 use crate::error::ExecError;
 use crate::fetcher::{FetchHandle, Msg};
+use crate::frame_context::{FrameContext, FrameOutcome};
 use crate::occlusion::Occlusion;
-use crate::options::{Mode, RenderOptions};
+use crate::options::Mode;
 use crate::overlapped::{finish_pixel, take_arrivals, Plan, SchedulerTimes};
 use crate::residency::Residency;
-use crate::stats::RenderStats;
 
 /// One ray of the current group and where it stands. Queues hold indices into the group's
 /// slots, so moving a ray between queues copies four bytes.
@@ -30,28 +31,45 @@ struct Slot {
     st: RayState,
 }
 
+/// Renders the frame data-driven, starting with the carried-over bricks `seed`.
 pub(crate) fn render<S: Storage>(
-    store: &Store<S>,
-    opts: &RenderOptions,
-    started: Instant,
-    cancel: &AtomicBool,
-) -> Result<(Image, RenderStats), ExecError> {
-    let plan = Plan::new(store, opts, started)?;
-    plan.run(Mode::Data, opts, cancel, |h, rx, image, times| {
-        schedule(&plan, h, rx, image, times, cancel)
+    ctx: &FrameContext<'_, S>,
+    seed: Vec<Option<Arc<Brick>>>,
+) -> FrameOutcome {
+    let seeded = seeded_indices(&seed);
+    let plan = match Plan::new(ctx, seeded) {
+        Ok(p) => p,
+        Err(e) => {
+            return FrameOutcome {
+                result: Err(e),
+                bricks: seed,
+            }
+        }
+    };
+    plan.run(Mode::Data, seed, |h, rx, res, image, times| {
+        schedule(&plan, h, rx, res, image, times, ctx.cancel)
     })
+}
+
+/// The indices of the bricks in `seed`.
+pub(crate) fn seeded_indices(seed: &[Option<Arc<Brick>>]) -> Vec<u64> {
+    seed.iter()
+        .enumerate()
+        .filter(|(_, b)| b.is_some())
+        .map(|(i, _)| i as u64)
+        .collect()
 }
 
 fn schedule<S: Storage>(
     plan: &Plan<'_, S>,
     h: &FetchHandle<'_>,
     rx: &Receiver<Msg>,
+    res: &mut Residency,
     image: &mut Image,
     times: &mut SchedulerTimes,
     cancel: &AtomicBool,
 ) -> Result<(), ExecError> {
     let n = plan.store.grid().brick_count() as usize;
-    let mut res = plan.residency();
     let mut queues: Vec<Vec<u32>> = (0..n).map(|_| Vec::new()).collect();
     let mut work: Vec<u32> = Vec::new();
     let mut items: Vec<Tracked> = Vec::new();
@@ -76,7 +94,7 @@ fn schedule<S: Storage>(
         loop {
             remaining -= step(
                 plan,
-                &res,
+                res,
                 &mut slots,
                 &mut work,
                 &mut items,
@@ -88,7 +106,7 @@ fn schedule<S: Storage>(
             );
             times.render_busy += t.elapsed();
             occ.update(plan, h);
-            sync(h, &mut res, &mut newly_waited, &mut occ);
+            sync(h, res, &mut newly_waited, &mut occ);
             if remaining == 0 {
                 break;
             }
@@ -98,7 +116,7 @@ fn schedule<S: Storage>(
             // Wait for bricks; take everything that has arrived, and the rays waiting on it.
             batch += 1;
             times.batches += 1;
-            let arrived = take_arrivals(rx, h, &mut res, batch, times, cancel)?;
+            let arrived = take_arrivals(rx, h, res, batch, times, cancel)?;
             t = Instant::now();
             work.clear();
             for &b in &arrived {
@@ -199,10 +217,10 @@ fn sync(
         for b in newly_waited.drain(..) {
             h.request(&mut st, b);
         }
-        let need = h.pressure(&st);
+        let (need, retired_only) = h.pressure(&st);
         if need > 0 {
             // Every resident brick is idle here: rays never wait on a resident brick.
-            res.release_for(h, &mut st, need, |_| false);
+            res.release_for(h, &mut st, need, retired_only, |_| false);
         }
     }
     h.notify();

@@ -21,7 +21,7 @@ pub enum ExecError {
     ShadingHalo { path: std::path::PathBuf, halo: u32 },
     /// The image would need more memory than `MAX_IMAGE_MEMORY` allows.
     #[error("{0}")]
-    ImageMemory(crate::options::ImageMemory),
+    ImageMemory(crate::frame::ImageMemory),
     #[error("could not start {threads} render threads: {what}")]
     Threads { threads: usize, what: String },
     #[error("interrupted")]

@@ -50,8 +50,22 @@
 //! or when cancelled) or when the scheduler's receiver is gone.
 //!
 //! Shutdown: the scheduler sets `shutdown` and notifies; readers finish their current read (at
-//! most one brick each) and exit; the readers are scoped threads, joined before the render
-//! returns, so no thread outlives it.
+//! most one brick each) and return; the readers are tasks of the renderer's reader pool run in
+//! a scope (`rayon::ThreadPool::in_place_scope`), all finished before the render returns, so
+//! no reader touches a frame's state after it.
+//!
+//! # Bricks carried across frames
+//!
+//! A long-lived renderer starts a frame with the bricks its cache holds (`FetchConfig::resident`):
+//! they begin `Resident` and count in `used`, and are marked fetched, so that once evicted a
+//! ray's request for one goes to the demand queue. Bricks the frame no longer needs (FIFO
+//! release, occlusion) are then **retired** rather than dropped: they stay resident for later
+//! frames and count in `idle`. Retired bricks are the first victims under pressure, and they
+//! can be evicted at any time without slowing this frame, so a reader that finds the budget
+//! full sends `Pressure` whenever `idle > 0`, not only when no read is undelivered; the
+//! scheduler then evicts retired bricks only ([`FetchHandle::pressure`] says how much, and
+//! whether only retired bricks may go). The deadlock argument above is unchanged: with no
+//! read undelivered every resident brick is idle or retired, and all may be evicted.
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -97,6 +111,8 @@ pub(crate) struct FetchState {
     cursor: usize,
     demand: VecDeque<u64>,
     pub used: u64,
+    /// Bytes of retired bricks (resident, no longer needed by this frame; see above).
+    pub idle: u64,
     pub peak: u64,
     budget: u64,
     in_flight: usize,
@@ -137,11 +153,13 @@ pub(crate) struct FetchConfig {
     pub readers: usize,
     pub budget: u64,
     pub order: Vec<u64>,
+    /// Bricks resident from the start (carried over from earlier frames).
+    pub resident: Vec<u64>,
 }
 
 impl Shared {
-    pub fn new(brick_count: usize, cfg: &FetchConfig) -> Shared {
-        Shared {
+    pub fn new(brick_count: usize, cfg: &FetchConfig, sizes: &[u64]) -> Shared {
+        let shared = Shared {
             state: Mutex::new(FetchState {
                 status: vec![Status::Absent; brick_count],
                 unreachable: vec![false; brick_count],
@@ -154,6 +172,7 @@ impl Shared {
                 cursor: 0,
                 demand: VecDeque::new(),
                 used: 0,
+                idle: 0,
                 peak: 0,
                 budget: cfg.budget,
                 in_flight: 0,
@@ -170,7 +189,18 @@ impl Shared {
                 first_read: Duration::ZERO,
             }),
             cond: Condvar::new(),
+        };
+        {
+            let mut st = shared.lock();
+            for &b in &cfg.resident {
+                let i = b as usize;
+                st.status[i] = Status::Resident;
+                st.fetched[i] = true;
+                st.used += sizes[i];
+            }
+            st.peak = st.used;
         }
+        shared
     }
 
     fn lock(&self) -> MutexGuard<'_, FetchState> {
@@ -260,21 +290,38 @@ impl<'a> FetchHandle<'a> {
         st.unreachable[brick as usize] = true;
     }
 
-    /// Releases a resident brick's memory.
-    pub fn release(&self, st: &mut FetchState, brick: u64) {
+    /// Releases a resident brick's memory (`retired`: it was counted in `idle`).
+    pub fn release(&self, st: &mut FetchState, brick: u64, retired: bool) {
         debug_assert_eq!(st.status[brick as usize], Status::Resident);
         st.status[brick as usize] = Status::Absent;
         st.used -= self.sizes[brick as usize];
+        if retired {
+            st.idle -= self.sizes[brick as usize];
+        }
     }
 
-    /// Bytes that must be released for a blocked reader to proceed: non-zero only when a reader
-    /// is blocked on the budget and no read is in flight (an arrival would otherwise free
-    /// memory by itself, through FIFO release, without evicting read-ahead bricks).
-    pub fn pressure(&self, st: &FetchState) -> u64 {
-        if st.want == 0 || st.undelivered > 0 {
-            return 0;
+    /// Counts a resident brick this frame no longer needs as retired (kept for later frames).
+    pub fn retire(&self, st: &mut FetchState, brick: u64) {
+        st.idle += self.sizes[brick as usize];
+    }
+
+    /// What must be released for a blocked reader to proceed: the bytes (0 when nothing must)
+    /// and whether only retired bricks may go. Non-zero when a reader is blocked on the budget
+    /// and either no read is undelivered (an arrival would otherwise free memory by itself,
+    /// through FIFO release, without evicting read-ahead bricks) or retired bricks can make
+    /// room (they may always go).
+    pub fn pressure(&self, st: &FetchState) -> (u64, bool) {
+        if st.want == 0 || (st.undelivered > 0 && st.idle == 0) {
+            return (0, false);
         }
-        (st.used + st.want).saturating_sub(st.budget)
+        let need = (st.used + st.want).saturating_sub(st.budget);
+        if st.undelivered > 0 {
+            // Only retired bricks may go: make room for a few reads at once, so that readers
+            // do not stop at every brick.
+            (need.max(8 * st.want).min(st.idle), true)
+        } else {
+            (need, false)
+        }
     }
 
     /// Stops the readers.
@@ -284,28 +331,28 @@ impl<'a> FetchHandle<'a> {
     }
 }
 
-/// Runs `scheduler` with `cfg.readers` reader threads feeding it. The scheduler receives
-/// messages on the receiver and talks back through the handle; when it returns, the readers
-/// are shut down and joined.
+/// Runs `scheduler` with `cfg.readers` readers feeding it, each a task on `pool` (which has
+/// at least that many threads). The scheduler receives messages on the receiver and talks
+/// back through the handle; when it returns, the readers are shut down and have all returned
+/// before this does. Bricks still in the channel then are dropped.
 pub(crate) fn with_readers<S: Storage, T>(
     store: &Store<S>,
     cfg: &FetchConfig,
     cancel: &AtomicBool,
+    pool: &rayon::ThreadPool,
     scheduler: impl FnOnce(&FetchHandle<'_>, &Receiver<Msg>) -> T,
 ) -> (T, FetchSummary) {
     let n = store.grid().brick_count() as usize;
     let sizes: Vec<u64> = store.index().iter().map(|e| e.length).collect();
-    let shared = Shared::new(n, cfg);
+    let shared = Shared::new(n, cfg, &sizes);
     let (tx, rx) = crossbeam_channel::unbounded::<Msg>();
-    let result = std::thread::scope(|scope| {
-        for i in 0..cfg.readers.max(1) {
+    let readers = cfg.readers.clamp(1, pool.current_num_threads().max(1));
+    let result = pool.in_place_scope(|scope| {
+        for _ in 0..readers {
             let tx = tx.clone();
             let shared = &shared;
             let sizes = &sizes;
-            std::thread::Builder::new()
-                .name(format!("brickcast-reader-{i}"))
-                .spawn_scoped(scope, move || reader(store, shared, sizes, tx, cancel))
-                .expect("spawn reader thread");
+            scope.spawn(move |_| reader(store, shared, sizes, tx, cancel));
         }
         drop(tx);
         let handle = FetchHandle::new(&shared, &sizes);
@@ -392,7 +439,7 @@ fn reader<S: Storage>(
                             break b;
                         }
                         st.want = size;
-                        if st.undelivered == 0 && !st.pressure_sent {
+                        if (st.undelivered == 0 || st.idle > 0) && !st.pressure_sent {
                             st.pressure_sent = true;
                             if tx.send(Msg::Pressure).is_err() {
                                 return;

@@ -1,7 +1,6 @@
 //! Opening what the user names (a store, or a volume to brick in memory) and running a render.
 
 use std::path::Path;
-use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use brickcast_render::Image;
@@ -11,10 +10,11 @@ use brickcast_store::{
     StoreError, ThrottledStorage, WriteOptions, MAGIC,
 };
 
+use crate::cancel::CancelToken;
 use crate::error::ExecError;
-use crate::options::{Mode, RenderOptions};
+use crate::options::RenderOptions;
+use crate::renderer::Renderer;
 use crate::stats::RenderStats;
-use crate::{conventional, data_driven, program_driven};
 
 /// A store over any storage: a file, or a volume bricked in memory.
 pub type AnyStore = Store<Box<dyn Storage>>;
@@ -97,34 +97,26 @@ pub fn open_with(
     Ok((Store::from_storage(storage)?, residency))
 }
 
-/// Renders an open store as `opts` asks, on `opts.threads` threads. `started` is when the job
-/// began (so `total_s` and `load_s` can include opening the store).
+/// Renders one frame of an open store as `opts` asks: a [`Renderer`] opened on (a cheap
+/// clone of) `store` for this one frame. `started` is when the job began (so `total_s` and
+/// `load_s` can include opening the store).
 pub fn render<S: Storage>(
     store: &Store<S>,
     opts: &RenderOptions,
     started: Instant,
 ) -> Result<(Image, RenderStats), ExecError> {
-    render_cancellable(store, opts, started, &AtomicBool::new(false))
+    render_cancellable(store, opts, started, &CancelToken::new())
 }
 
-/// [`render`] that stops with [`ExecError::Interrupted`] soon after `cancel` is set.
+/// [`render`] that stops with [`ExecError::Interrupted`] soon after `cancel` is cancelled.
 pub fn render_cancellable<S: Storage>(
     store: &Store<S>,
     opts: &RenderOptions,
     started: Instant,
-    cancel: &AtomicBool,
+    cancel: &CancelToken,
 ) -> Result<(Image, RenderStats), ExecError> {
-    opts.check_store(store)?;
-    // The camera's own checks first (e.g. the largest image side), then the image's memory.
-    let h = store.header();
-    opts.camera.view(h.dims, h.spacing)?;
-    opts.check_image_memory()?;
-    let pool = thread_pool(opts.thread_count())?;
-    pool.install(|| match opts.mode {
-        Mode::Conventional => conventional::render(store, opts, started, cancel),
-        Mode::Data => data_driven::render(store, opts, started, cancel),
-        Mode::Program => program_driven::render(store, opts, started, cancel),
-    })
+    let renderer = Renderer::new(store.clone(), opts.session.clone())?;
+    renderer.render_from(&opts.frame, cancel, started)
 }
 
 /// A rayon pool of `threads` render threads (named `brickcast-render-N`), as every render job
@@ -137,6 +129,18 @@ pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, ExecError> {
         .build()
         .map_err(|e| ExecError::Threads {
             threads,
+            what: e.to_string(),
+        })
+}
+
+/// A pool of `readers` reader threads (the prefetcher's readers run as its tasks).
+pub fn reader_pool(readers: usize) -> Result<rayon::ThreadPool, ExecError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(readers.max(1))
+        .thread_name(|i| format!("brickcast-reader-{i}"))
+        .build()
+        .map_err(|e| ExecError::Threads {
+            threads: readers,
             what: e.to_string(),
         })
 }

@@ -1,52 +1,71 @@
-//! brickcast execution: how bricks get from storage to the kernel.
+//! brickcast execution: how bricks get from storage to the kernel, frame after frame.
 //!
 //! Roles:
 //!
+//! * **the renderer** — [`Renderer`] stays open on one store with the [`SessionOptions`]
+//!   (memory budget, threads) and renders [`FrameRequest`]s one after another from a brick
+//!   cache shared by all frames; [`CancelToken`] stops a frame;
 //! * **jobs** — [`open_any`] opens a store, or bricks an input volume in memory; [`render`]
-//!   runs a [`RenderOptions`] request and returns the image and [`RenderStats`];
-//! * **modes** — [`Mode::Conventional`] loads every brick with large sequential reads and then
-//!   renders (the paper's load-and-render baseline; [`load_all`]).
+//!   renders one frame of a [`RenderOptions`] job (a session and its frame) through a
+//!   renderer opened for it, and returns the image and [`RenderStats`];
+//! * **modes** — [`Mode::Data`] (rays wait on the brick they need next), [`Mode::Program`]
+//!   (the renderer sweeps its rays) and [`Mode::Conventional`] (load, then render;
+//!   [`load_all`]), all with the same kernel and the same images.
 //!
-//! The library holds no global state: thread pools are built per job.
+//! The library holds no global state: thread pools belong to renderers.
 //!
 //! ```
-//! use std::time::Instant;
 //! use brickcast_store::*;
-//! use brickcast_exec::{render, RenderOptions};
+//! use brickcast_exec::{CancelToken, FrameRequest, Renderer, SessionOptions};
 //!
 //! let store = store_in_memory("phantom".as_ref(), &mut Phantom::new([32; 3], VoxelType::U8, 1),
 //!                             WriteOptions::default()).unwrap();
-//! let mut opts = RenderOptions::default();
-//! opts.camera.width = 64;
-//! opts.camera.height = 64;
-//! let (image, stats) = render(&store, &opts, Instant::now()).unwrap();
+//! let renderer = Renderer::new(store, SessionOptions::default()).unwrap();
+//! let mut frame = FrameRequest::default();
+//! frame.camera.width = 64;
+//! frame.camera.height = 64;
+//! let (image, stats) = renderer.render(&frame, &CancelToken::new()).unwrap();
 //! assert_eq!(image.data.len(), 64 * 64);
 //! assert_eq!(stats.bricks_read, stats.bricks);
+//! // A second view reads nothing: every brick it needs is still resident.
+//! frame.camera.view = [1.0, 1.0, 1.0];
+//! let (_, stats) = renderer.render(&frame, &CancelToken::new()).unwrap();
+//! assert_eq!(stats.bricks_read, 0);
+//! assert!(stats.cache_hits > 0);
 //! ```
 
+mod cancel;
 mod conventional;
 mod data_driven;
 mod error;
 mod fetcher;
+mod frame;
+mod frame_context;
 mod job;
 mod occlusion;
 mod options;
 pub mod order;
 mod overlapped;
 mod program_driven;
+mod renderer;
 mod residency;
+mod session;
 mod stats;
 
+pub use cancel::CancelToken;
 pub use conventional::{load_all, LOAD_CHUNK};
 pub use error::ExecError;
+pub use frame::{
+    outside_sample_box, FrameRequest, ImageMemory, LevelChoice, MAX_IMAGE_MEMORY,
+    OUTPUT_BYTES_PER_SAMPLE, RAY_STATE_BYTES,
+};
 pub use job::{
     is_volume_input, open_any, open_with, render, render_cancellable, thread_pool, AnyStore,
     IoOptions,
 };
-pub use options::{
-    ImageMemory, Mode, RenderOptions, DEFAULT_READERS, MAX_IMAGE_MEMORY, MIN_SHADING_HALO,
-    OUTPUT_BYTES_PER_SAMPLE, RAY_STATE_BYTES,
-};
+pub use options::{Mode, RenderOptions, DEFAULT_READERS, MIN_SHADING_HALO};
 pub use order::{prefetch_order, PrefetchOrder};
 pub use overlapped::{human_bytes, minimum_budget, ray_groups};
-pub use stats::RenderStats;
+pub use renderer::Renderer;
+pub use session::SessionOptions;
+pub use stats::{PassStats, RenderStats};

@@ -2,16 +2,18 @@
 //! ray groups), the reader pool, and the stats of an overlapped render.
 
 use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use brickcast_render::{
     store_pixel, Classifier, Compositing, Image, KernelOptions, Ray, RayState, View,
 };
-use brickcast_store::{Storage, Store};
+use brickcast_store::{Brick, Storage, Store};
 
 use crate::error::ExecError;
 use crate::fetcher::{with_readers, FetchConfig, FetchHandle, Msg};
-use crate::options::{Mode, RenderOptions};
+use crate::frame_context::{FrameContext, FrameOutcome};
+use crate::options::Mode;
 use crate::order::{prefetch_order, PrefetchOrder};
 use crate::residency::Residency;
 use crate::stats::RenderStats;
@@ -19,9 +21,10 @@ use crossbeam_channel::Receiver;
 
 /// Everything a scheduler needs, fixed before the first read.
 pub(crate) struct Plan<'a, S: Storage> {
+    pub ctx: &'a FrameContext<'a, S>,
     pub store: &'a Store<S>,
-    pub view: View,
-    pub classifier: Classifier,
+    pub view: &'a View,
+    pub classifier: &'a Classifier,
     pub kernel: KernelOptions,
     /// Ray groups, each a list of pixel indices (`py·W + px`).
     pub groups: Vec<Vec<u32>>,
@@ -54,62 +57,75 @@ pub fn minimum_budget<S: Storage>(store: &Store<S>) -> u64 {
     store.index().iter().map(|e| e.length).max().unwrap_or(0)
 }
 
+/// Refuses a budget below [`minimum_budget`] (a frame could not make progress).
+pub(crate) fn check_budget<S: Storage>(store: &Store<S>, budget: u64) -> Result<(), ExecError> {
+    let min = minimum_budget(store);
+    if budget < min {
+        return Err(ExecError::Invalid(format!(
+            "{}: memory budget {} bytes is below the minimum of {} bytes (the largest brick); \
+             use --memory {} or more, or a smaller brick size",
+            store.path().display(),
+            budget,
+            min,
+            human_bytes(min)
+        )));
+    }
+    Ok(())
+}
+
 impl<'a, S: Storage> Plan<'a, S> {
-    pub fn new(
-        store: &'a Store<S>,
-        opts: &RenderOptions,
-        started: Instant,
-    ) -> Result<Plan<'a, S>, ExecError> {
-        let h = store.header();
-        let view = opts.camera.view(h.dims, h.spacing)?;
-        let classifier = opts.classifier_for(h)?;
-        let min = minimum_budget(store);
-        let budget = opts.memory.unwrap_or(u64::MAX);
-        if budget < min {
-            return Err(ExecError::Invalid(format!(
-                "{}: memory budget {} bytes is below the minimum of {} bytes (the largest brick); \
-                 use --memory {} or more, or a smaller brick size",
-                store.path().display(),
-                budget,
-                min,
-                human_bytes(min)
-            )));
-        }
+    /// Plans the frame; `seeded` lists the bricks resident from the start (carried over).
+    pub fn new(ctx: &'a FrameContext<'a, S>, seeded: Vec<u64>) -> Result<Plan<'a, S>, ExecError> {
+        let store = ctx.store;
+        let opts = ctx.frame;
+        let view = &ctx.view;
+        check_budget(store, ctx.budget)?;
         if opts.group == 0 {
             return Err(ExecError::Invalid(
                 "ray groups: --group must be at least 1".into(),
             ));
         }
-        let transparent = opts.skipped_bricks(store, &classifier, &view);
+        let transparent = opts.skipped_bricks(store, &ctx.classifier, view);
         // Transparent bricks are never read: rays move past them.
-        let order: Vec<u64> = prefetch_order(opts.prefetch, store.grid(), &view)
+        let order: Vec<u64> = prefetch_order(opts.prefetch, store.grid(), view)
             .into_iter()
             .filter(|&b| !transparent[b as usize])
             .collect();
         let groups = ray_groups(view.width, view.height, opts.group);
         let fifo = opts.prefetch == PrefetchOrder::FrontToBack && groups.len() == 1;
         Ok(Plan {
+            ctx,
             store,
             view,
-            classifier,
-            kernel: opts.kernel_options(),
+            classifier: &ctx.classifier,
+            kernel: ctx.kernel,
             groups,
             fifo,
             cfg: FetchConfig {
-                readers: opts.readers.max(1),
-                budget,
+                readers: ctx.readers.max(1),
+                budget: ctx.budget,
                 order: order.clone(),
+                resident: seeded,
             },
             order,
             transparent,
             occlusion: opts.skip_occluded && opts.compositing != Compositing::Mip,
-            started,
+            started: ctx.started,
         })
     }
 
-    pub fn residency(&self) -> Residency {
+    /// The frame's resident set, starting with the carried-over bricks `seed`.
+    pub fn residency(&self, seed: Vec<Option<Arc<Brick>>>) -> Residency {
         let n = self.store.grid().brick_count() as usize;
-        Residency::new(n, &self.order, self.fifo, self.transparent.clone())
+        let mut res = Residency::new(
+            n,
+            &self.order,
+            self.fifo,
+            self.transparent.clone(),
+            self.ctx.keep,
+        );
+        res.seed(seed.into_iter().flatten());
+        res
     }
 
     /// The ray of pixel `p`.
@@ -117,15 +133,36 @@ impl<'a, S: Storage> Plan<'a, S> {
         self.view.ray(p % self.view.width, p / self.view.width)
     }
 
-    /// Runs a scheduler with the reader pool and assembles the stats.
+    /// Runs a scheduler with the reader pool over the resident set seeded with `seed`, and
+    /// assembles the stats.
     pub fn run(
         &self,
         mode: Mode,
-        opts: &RenderOptions,
-        cancel: &AtomicBool,
+        seed: Vec<Option<Arc<Brick>>>,
         scheduler: impl FnOnce(
             &FetchHandle<'_>,
             &Receiver<Msg>,
+            &mut Residency,
+            &mut Image,
+            &mut SchedulerTimes,
+        ) -> Result<(), ExecError>,
+    ) -> FrameOutcome {
+        let mut res = self.residency(seed);
+        let result = self.run_with(mode, &mut res, scheduler);
+        FrameOutcome {
+            result,
+            bricks: res.into_bricks(),
+        }
+    }
+
+    fn run_with(
+        &self,
+        mode: Mode,
+        res: &mut Residency,
+        scheduler: impl FnOnce(
+            &FetchHandle<'_>,
+            &Receiver<Msg>,
+            &mut Residency,
             &mut Image,
             &mut SchedulerTimes,
         ) -> Result<(), ExecError>,
@@ -136,9 +173,14 @@ impl<'a, S: Storage> Plan<'a, S> {
             self.classifier.channels(),
         )?;
         let mut times = SchedulerTimes::default();
-        let (result, fetch) = with_readers(self.store, &self.cfg, cancel, |h, rx| {
-            scheduler(h, rx, &mut image, &mut times)
-        });
+        let cancel = self.ctx.cancel;
+        let (result, fetch) = with_readers(
+            self.store,
+            &self.cfg,
+            cancel,
+            self.ctx.reader_pool,
+            |h, rx| scheduler(h, rx, res, &mut image, &mut times),
+        );
         result?;
         let total = self.started.elapsed().as_secs_f64();
         let first = fetch
@@ -147,16 +189,17 @@ impl<'a, S: Storage> Plan<'a, S> {
         let first_read = fetch.first_read.as_secs_f64();
         let render_busy = times.render_busy.as_secs_f64();
         let io_busy = fetch.io_busy.as_secs_f64();
+        let opts = self.ctx.frame;
         Ok((
             image,
             RenderStats {
                 mode: mode.name().into(),
                 kernel: self
                     .kernel
-                    .kernel(&self.classifier, self.store.header().voxel_type)
+                    .kernel(self.classifier, self.store.header().voxel_type)
                     .name()
                     .into(),
-                threads: opts.thread_count(),
+                threads: self.ctx.threads,
                 width: self.view.width,
                 height: self.view.height,
                 total_s: total,
@@ -183,7 +226,9 @@ impl<'a, S: Storage> Plan<'a, S> {
                 batches: times.batches,
                 prefetch: opts.prefetch.name().into(),
                 group: opts.group,
-                memory_budget: opts.memory.unwrap_or(0),
+                memory_budget: self.ctx.memory.unwrap_or(0),
+                level: self.ctx.level,
+                ..RenderStats::default()
             },
         ))
     }

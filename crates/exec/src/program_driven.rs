@@ -3,32 +3,41 @@
 //! waits for the next brick. Same kernel, same images; only the control flow differs.
 
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 use brickcast_render::{
     advance_all, owner_index, BrickSet, Image, Ray, RayState, Scratch, Tracked,
 };
-use brickcast_store::{Storage, Store};
+use brickcast_store::{Brick, Storage};
 use crossbeam_channel::Receiver;
 use rayon::prelude::*;
 
+use crate::data_driven::seeded_indices;
 use crate::error::ExecError;
 use crate::fetcher::{FetchHandle, Msg};
+use crate::frame_context::{FrameContext, FrameOutcome};
 use crate::occlusion::Occlusion;
-use crate::options::{Mode, RenderOptions};
+use crate::options::Mode;
 use crate::overlapped::{finish_pixel, take_arrivals, Plan, SchedulerTimes};
 use crate::residency::Residency;
-use crate::stats::RenderStats;
 
+/// Renders the frame program-driven, starting with the carried-over bricks `seed`.
 pub(crate) fn render<S: Storage>(
-    store: &Store<S>,
-    opts: &RenderOptions,
-    started: Instant,
-    cancel: &AtomicBool,
-) -> Result<(Image, RenderStats), ExecError> {
-    let plan = Plan::new(store, opts, started)?;
-    plan.run(Mode::Program, opts, cancel, |h, rx, image, times| {
-        schedule(&plan, h, rx, image, times, cancel)
+    ctx: &FrameContext<'_, S>,
+    seed: Vec<Option<Arc<Brick>>>,
+) -> FrameOutcome {
+    let plan = match Plan::new(ctx, seeded_indices(&seed)) {
+        Ok(p) => p,
+        Err(e) => {
+            return FrameOutcome {
+                result: Err(e),
+                bricks: seed,
+            }
+        }
+    };
+    plan.run(Mode::Program, seed, |h, rx, res, image, times| {
+        schedule(&plan, h, rx, res, image, times, ctx.cancel)
     })
 }
 
@@ -46,13 +55,13 @@ fn schedule<S: Storage>(
     plan: &Plan<'_, S>,
     h: &FetchHandle<'_>,
     rx: &Receiver<Msg>,
+    res: &mut Residency,
     image: &mut Image,
     times: &mut SchedulerTimes,
     cancel: &AtomicBool,
 ) -> Result<(), ExecError> {
     let grid = plan.store.grid();
-    let classifier = &plan.classifier;
-    let mut res = plan.residency();
+    let classifier = plan.classifier;
     let mut batch = 0u64;
     let mut occ = Occlusion::new(plan);
     for group in &plan.groups {
@@ -80,11 +89,12 @@ fn schedule<S: Storage>(
             // Sweep: advance every ray whose next brick is resident.
             let t = Instant::now();
             times.batches += 1;
+            let res_now: &Residency = res;
             slots.par_chunks_mut(256).for_each(|chunk| {
                 // A ray's first brick may be transparent (never read): advancing skips it.
                 let ready = |s: &Slot| {
                     s.next
-                        .is_some_and(|b| res.is_resident(b) || res.transparent(b))
+                        .is_some_and(|b| res_now.is_resident(b) || res_now.transparent(b))
                 };
                 let mut items: Vec<Tracked> = chunk
                     .iter()
@@ -94,7 +104,7 @@ fn schedule<S: Storage>(
                 advance_all(
                     &mut items,
                     grid,
-                    &res,
+                    res_now,
                     classifier,
                     &plan.kernel,
                     &mut Scratch::default(),
@@ -120,11 +130,11 @@ fn schedule<S: Storage>(
                 return Err(ExecError::Interrupted);
             }
             let waiting: Vec<u64> = slots.iter().filter_map(|s| s.next).collect();
-            sync(h, &mut res, &waiting, &mut occ);
+            sync(h, res, &waiting, &mut occ);
             // A sweep advances every ray as far as resident bricks allow, so another sweep can
             // only progress once a brick arrives: take arrivals, waiting if there are none.
             batch += 1;
-            take_arrivals(rx, h, &mut res, batch, times, cancel)?;
+            take_arrivals(rx, h, res, batch, times, cancel)?;
         }
     }
     times.reach = occ.time;
@@ -148,13 +158,13 @@ fn sync(h: &FetchHandle<'_>, res: &mut Residency, waiting: &[u64], occ: &mut Occ
                 h.request(&mut st, b);
             }
         }
-        let need = h.pressure(&st);
+        let (need, retired_only) = h.pressure(&st);
         if need > 0 {
             let mut needed = vec![false; st.status.len()];
             for &b in waiting {
                 needed[b as usize] = true;
             }
-            res.release_for(h, &mut st, need, |b| needed[b as usize]);
+            res.release_for(h, &mut st, need, retired_only, |b| needed[b as usize]);
         }
     }
     h.notify();

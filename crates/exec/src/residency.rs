@@ -3,6 +3,12 @@
 //! Owned by the scheduler thread alone (readers never touch it), so the kernel can read
 //! resident bricks during a batch without locks; every insert and release happens between
 //! batches, mirrored into the fetcher's shared state.
+//!
+//! In a long-lived renderer the resident set starts with the bricks of earlier frames
+//! ([`Residency::seed`]) and keeps what it releases: a brick the frame no longer needs is
+//! **retired** (still resident, counted idle in the fetcher) instead of dropped, retired bricks
+//! are the first to be evicted when readers need room, and whatever is resident at the end of
+//! the frame goes back to the renderer's cache ([`Residency::into_bricks`]).
 
 use std::sync::Arc;
 
@@ -23,6 +29,10 @@ pub(crate) struct Residency {
     order_pos: Vec<u32>,
     transparent: Vec<bool>,
     resident_count: usize,
+    /// Keep released bricks for later frames (retire them) instead of dropping them.
+    keep: bool,
+    /// Retired bricks (resident; no ray of this frame needs them).
+    retired: Vec<bool>,
 }
 
 struct Fifo {
@@ -44,8 +54,14 @@ impl BrickSet for Residency {
 
 impl Residency {
     /// `order`: the prefetch order; `fifo`: whether it is a visibility order for which FIFO
-    /// release applies.
-    pub fn new(brick_count: usize, order: &[u64], fifo: bool, transparent: Vec<bool>) -> Residency {
+    /// release applies; `keep`: retire released bricks instead of dropping them.
+    pub fn new(
+        brick_count: usize,
+        order: &[u64],
+        fifo: bool,
+        transparent: Vec<bool>,
+        keep: bool,
+    ) -> Residency {
         let mut order_pos = vec![0u32; brick_count];
         for (i, &b) in order.iter().enumerate() {
             order_pos[b as usize] = i as u32;
@@ -62,7 +78,22 @@ impl Residency {
                 prefix: 0,
             }),
             resident_count: 0,
+            keep,
+            retired: vec![false; brick_count],
         }
+    }
+
+    /// Installs bricks carried over from earlier frames (the fetcher's state starts with them
+    /// resident: `FetchConfig::resident`). They count as arrived at batch 0.
+    pub fn seed(&mut self, bricks: impl IntoIterator<Item = Arc<Brick>>) {
+        for b in bricks {
+            self.insert(b, 0);
+        }
+    }
+
+    /// The resident bricks, by index, for the renderer's cache.
+    pub fn into_bricks(self) -> Vec<Option<Arc<Brick>>> {
+        self.bricks
     }
 
     pub fn is_resident(&self, b: u64) -> bool {
@@ -81,17 +112,29 @@ impl Residency {
         self.bricks[i] = Some(brick);
     }
 
+    /// Frees brick `b`'s memory (eviction).
     fn drop_brick(&mut self, h: &FetchHandle<'_>, st: &mut FetchState, b: u64) {
         if self.bricks[b as usize].take().is_some() {
             self.resident_count -= 1;
-            h.release(st, b);
+            let retired = std::mem::take(&mut self.retired[b as usize]);
+            h.release(st, b, retired);
+        }
+    }
+
+    /// Brick `b` is no longer needed by this frame: retired (kept) or dropped.
+    fn let_go(&mut self, h: &FetchHandle<'_>, st: &mut FetchState, b: u64) {
+        if !self.keep {
+            self.drop_brick(h, st, b);
+        } else if self.bricks[b as usize].is_some() && !self.retired[b as usize] {
+            self.retired[b as usize] = true;
+            h.retire(st, b);
         }
     }
 
     /// Releases resident brick `b` (one no ray can need again). Returns whether it was resident.
     pub fn release_one(&mut self, h: &FetchHandle<'_>, st: &mut FetchState, b: u64) -> bool {
         let was = self.is_resident(b);
-        self.drop_brick(h, st, b);
+        self.let_go(h, st, b);
         was
     }
 
@@ -111,7 +154,7 @@ impl Residency {
         {
             let b = f.order[f.prefix];
             if self.bricks[b as usize].is_some() {
-                self.drop_brick(h, st, b);
+                self.let_go(h, st, b);
                 released += 1;
             }
             f.prefix += 1;
@@ -120,35 +163,44 @@ impl Residency {
         released
     }
 
-    /// Releases resident bricks until at least `need` bytes are free, skipping those `keep`
-    /// says are needed. Victims go furthest-in-the-order first (they are needed last, if at
-    /// all), least recently used among equals. Returns the bytes released.
+    /// Evicts resident bricks until at least `need` bytes are free, skipping those `keep`
+    /// says are needed (and, with `retired_only`, every brick not retired). Retired bricks go
+    /// first, least recently used first; then the others, furthest-in-the-order first (they
+    /// are needed last, if at all), least recently used among equals. Returns the bytes
+    /// released.
     pub fn release_for(
         &mut self,
         h: &FetchHandle<'_>,
         st: &mut FetchState,
         need: u64,
+        retired_only: bool,
         keep: impl Fn(u64) -> bool,
     ) -> u64 {
         if need == 0 || self.resident_count == 0 {
             return 0;
         }
-        let mut candidates: Vec<(std::cmp::Reverse<u32>, u64, u64)> = self
+        #[allow(clippy::type_complexity)]
+        let mut candidates: Vec<(bool, std::cmp::Reverse<u32>, u64, u64)> = self
             .bricks
             .iter()
             .enumerate()
-            .filter(|(i, b)| b.is_some() && !keep(*i as u64))
+            .filter(|(i, b)| b.is_some() && !keep(*i as u64) && (!retired_only || self.retired[*i]))
             .map(|(i, _)| {
-                (
-                    std::cmp::Reverse(self.order_pos[i]),
-                    self.last_use[i],
-                    i as u64,
-                )
+                if self.retired[i] {
+                    (false, std::cmp::Reverse(0), self.last_use[i], i as u64)
+                } else {
+                    (
+                        true,
+                        std::cmp::Reverse(self.order_pos[i]),
+                        self.last_use[i],
+                        i as u64,
+                    )
+                }
             })
             .collect();
         candidates.sort_unstable();
         let mut freed = 0;
-        for (_, _, b) in candidates {
+        for (_, _, _, b) in candidates {
             if freed >= need {
                 break;
             }

@@ -6,7 +6,7 @@ use serde::Serialize;
 #[derive(Clone, Debug, Default, Serialize, PartialEq)]
 pub struct RenderStats {
     pub mode: String,
-    /// The kernel that marched the rays: `scalar`, `avx2` or `avx512` (`Shader::kernel`).
+    /// The kernel that marched the rays: `scalar`, `avx2` or `avx512` (`KernelOptions::kernel`).
     pub kernel: String,
     pub threads: usize,
     pub width: u32,
@@ -60,6 +60,27 @@ pub struct RenderStats {
     pub group: u32,
     /// Memory budget in bytes (0: unbounded).
     pub memory_budget: u64,
+    /// The level rendered (0: full resolution).
+    pub level: u32,
+    /// Bricks this frame found resident from earlier frames (the renderer's cache).
+    pub cache_hits: u64,
+    /// Bytes of bricks the renderer keeps after this frame (its cache).
+    pub cache_bytes: u64,
+    /// Progressive rendering: seconds from the start to the first image.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub first_image_s: Option<f64>,
+    /// Progressive rendering: the passes, coarsest first.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub passes: Vec<PassStats>,
+}
+
+/// One pass of a progressive render.
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct PassStats {
+    pub level: u32,
+    /// Seconds from the start of the progressive render to this pass's image.
+    pub s: f64,
+    pub bytes_read: u64,
 }
 
 impl RenderStats {

@@ -70,9 +70,9 @@ fn every_mode_kernel_and_skip_setting_agrees_on_shared_data() {
         let h = store.header();
         for v in 0..views {
             let mut o = RenderOptions::default();
-            o.camera.width = 64 + (rng.next_u64() % 64) as u32;
-            o.camera.height = 64 + (rng.next_u64() % 64) as u32;
-            o.camera.view = if v == 0 {
+            o.frame.camera.width = 64 + (rng.next_u64() % 64) as u32;
+            o.frame.camera.height = 64 + (rng.next_u64() % 64) as u32;
+            o.frame.camera.view = if v == 0 {
                 [0.0, 0.0, 1.0]
             } else {
                 [
@@ -82,22 +82,22 @@ fn every_mode_kernel_and_skip_setting_agrees_on_shared_data() {
                 ]
             };
             if rng.next_u64().is_multiple_of(3) {
-                o.camera.projection = Projection::Perspective {
+                o.frame.camera.projection = Projection::Perspective {
                     fov_degrees: 20.0 + 30.0 * rng.unit(),
                 };
             }
-            o.camera.step = [1.0, 0.5, 1.7][(rng.next_u64() % 3) as usize];
+            o.frame.camera.step = [1.0, 0.5, 1.7][(rng.next_u64() % 3) as usize];
             match rng.next_u64() % 4 {
                 0 => {}
-                1 => o.transfer = TransferFunction::named("bone").unwrap(),
-                2 => o.transfer = TransferFunction::named("viridis").unwrap(),
-                _ => o.compositing = Compositing::Mip,
+                1 => o.frame.transfer = TransferFunction::named("bone").unwrap(),
+                2 => o.frame.transfer = TransferFunction::named("viridis").unwrap(),
+                _ => o.frame.compositing = Compositing::Mip,
             }
             if rng.next_u64().is_multiple_of(2) {
                 // A window inside the data: dim bricks become transparent and are skipped.
                 let w = h.value_max - h.value_min;
                 let lo = h.value_min + w * (0.1 + 0.4 * rng.unit());
-                o.range = Some(ValueRange {
+                o.frame.range = Some(ValueRange {
                     lo,
                     hi: lo + w * (0.2 + 0.5 * rng.unit()),
                 });
@@ -105,22 +105,22 @@ fn every_mode_kernel_and_skip_setting_agrees_on_shared_data() {
             let label = format!(
                 "{} view {:?} {}x{} {:?} step {} {:?} {:?} range {:?}",
                 d.name,
-                o.camera.view,
-                o.camera.width,
-                o.camera.height,
-                o.camera.projection,
-                o.camera.step,
-                o.transfer,
-                o.compositing,
-                o.range
+                o.frame.camera.view,
+                o.frame.camera.width,
+                o.frame.camera.height,
+                o.frame.camera.projection,
+                o.frame.camera.step,
+                o.frame.transfer,
+                o.frame.compositing,
+                o.frame.range
             );
             let run = |mode: Mode, skip: bool, simd: Simd| {
                 let mut o = o.clone();
-                o.mode = mode;
-                o.skip_empty = skip;
+                o.frame.mode = mode;
+                o.frame.skip_empty = skip;
                 // Occlusion skipping goes with the other kinds (it changes only what is read).
-                o.skip_occluded = skip;
-                o.simd = simd;
+                o.frame.skip_occluded = skip;
+                o.frame.simd = simd;
                 render(&store, &o, Instant::now())
                     .unwrap_or_else(|e| panic!("{label}: {mode:?} skip={skip} {simd:?}: {e}"))
             };

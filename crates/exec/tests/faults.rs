@@ -7,11 +7,13 @@
 mod modes_common;
 
 use std::io::ErrorKind;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use brickcast_exec::{minimum_budget, AnyStore, ExecError, Mode, PrefetchOrder, RenderOptions};
+use brickcast_exec::{
+    minimum_budget, AnyStore, CancelToken, ExecError, FrameRequest, Mode, PrefetchOrder,
+    RenderOptions, SessionOptions,
+};
 use brickcast_render::{Camera, Projection};
 use brickcast_store::{FaultyStorage, MemStorage, StoreError, ThrottledStorage, VoxelType};
 use brickcast_testkit::{Content, RawVolume, Rng};
@@ -28,20 +30,26 @@ fn volume_bytes() -> Vec<u8> {
 
 fn base_options() -> RenderOptions {
     RenderOptions {
-        camera: Camera {
-            projection: Projection::Orthographic,
-            view: [0.3, -0.4, 1.0],
-            width: 48,
-            height: 40,
-            ..Camera::default()
+        frame: FrameRequest {
+            camera: Camera {
+                projection: Projection::Orthographic,
+                view: [0.3, -0.4, 1.0],
+                width: 48,
+                height: 40,
+                ..Camera::default()
+            },
+            // A faint transfer function, so that rays do not terminate early and need most
+            // bricks.
+            range: Some(brickcast_render::ValueRange {
+                lo: 0.0,
+                hi: 4000.0,
+            }),
+            ..FrameRequest::default()
         },
-        threads: 2,
-        // A faint transfer function, so that rays do not terminate early and need most bricks.
-        range: Some(brickcast_render::ValueRange {
-            lo: 0.0,
-            hi: 4000.0,
-        }),
-        ..RenderOptions::default()
+        session: SessionOptions {
+            threads: 2,
+            ..SessionOptions::default()
+        },
     }
 }
 
@@ -56,19 +64,27 @@ fn settings(min: u64) -> Vec<RenderOptions> {
                 (PrefetchOrder::FrontToBack, Some(min), 1),
             ] {
                 out.push(RenderOptions {
-                    mode,
-                    readers,
-                    prefetch,
-                    memory,
-                    group,
-                    ..base_options()
+                    frame: FrameRequest {
+                        mode,
+                        prefetch,
+                        group,
+                        ..base_options().frame.clone()
+                    },
+                    session: SessionOptions {
+                        readers,
+                        memory,
+                        ..base_options().session.clone()
+                    },
                 });
             }
         }
     }
     out.push(RenderOptions {
-        mode: Mode::Conventional,
-        ..base_options()
+        frame: FrameRequest {
+            mode: Mode::Conventional,
+            ..base_options().frame.clone()
+        },
+        session: base_options().session.clone(),
     });
     out
 }
@@ -186,14 +202,14 @@ fn brick_faults(fault: Fault) {
         assert!(needed.len() >= 20, "only {} bricks needed", needed.len());
         let b = needed[needed.len() / 2] as usize;
         let store = faulty(&bytes, &index, b, fault, i as u64);
-        let what = format!("{fault:?} on brick {b}, {:?}", o.mode);
+        let what = format!("{fault:?} on brick {b}, {:?}", o.frame.mode);
         match expect_error(&store, &o, &what) {
             Err(e) => failures.push(e),
             Ok((e, _)) => {
                 let r = brick_of(&e, &store).and_then(|(brick, offset)| {
                     // The conventional mode reads many bricks at once: a failed read names the
                     // first brick of that read; every other error names the faulty brick.
-                    let exact = o.mode != Mode::Conventional || matches!(fault, Fault::Flip);
+                    let exact = o.frame.mode != Mode::Conventional || matches!(fault, Fault::Flip);
                     if exact && brick != b as u64 {
                         return Err(format!(
                             "error names brick {brick}, the fault is in brick {b}"
@@ -250,7 +266,7 @@ fn a_failing_nth_read_stops_the_render() {
     let min = minimum_budget(&*plain);
     let mut failures = Vec::new();
     for (i, o) in settings(min).into_iter().enumerate() {
-        if o.mode == Mode::Conventional {
+        if o.frame.mode == Mode::Conventional {
             continue; // one read for the whole store
         }
         let needed = needed_bricks(&plain, &o).len() as u64;
@@ -265,7 +281,7 @@ fn a_failing_nth_read_stops_the_render() {
                 s = s.delay_range(e.offset..e.offset + e.length, Duration::from_micros(500));
             }
             let store = open(s);
-            let what = format!("read #{n} fails, {:?}", o.mode);
+            let what = format!("read #{n} fails, {:?}", o.frame.mode);
             match expect_error(&store, &o, &what) {
                 Err(e) => failures.push(e),
                 Ok((e, _)) => {
@@ -307,11 +323,11 @@ fn cancel_after(
     o: &RenderOptions,
     after: Duration,
 ) -> (Result<(), String>, Duration) {
-    let cancel = Arc::new(AtomicBool::new(false));
+    let cancel = CancelToken::new();
     let flag = cancel.clone();
     let setter = std::thread::spawn(move || {
         std::thread::sleep(after);
-        flag.store(true, Ordering::SeqCst);
+        flag.cancel();
         Instant::now()
     });
     let r = render_with_timeout(store, o, Some(cancel), WATCHDOG);
@@ -346,10 +362,15 @@ fn cancelling_an_overlapped_render_returns_interrupted_within_500ms() {
             (4, Some(4 * min), 60),
         ] {
             let o = RenderOptions {
-                mode,
-                readers,
-                memory,
-                ..base_options()
+                frame: FrameRequest {
+                    mode,
+                    ..base_options().frame.clone()
+                },
+                session: SessionOptions {
+                    readers,
+                    memory,
+                    ..base_options().session.clone()
+                },
             };
             let (r, latency) = cancel_after(&store, &o, Duration::from_millis(after));
             match r {
@@ -375,10 +396,14 @@ fn a_cancel_flag_set_before_the_render_stops_it_at_once() {
     let store = throttled_store();
     for mode in [Mode::Data, Mode::Program, Mode::Conventional] {
         let o = RenderOptions {
-            mode,
-            ..base_options()
+            frame: FrameRequest {
+                mode,
+                ..base_options().frame.clone()
+            },
+            session: base_options().session.clone(),
         };
-        let cancel = Arc::new(AtomicBool::new(true));
+        let cancel = CancelToken::new();
+        cancel.cancel();
         let (r, took) = render_with_timeout(&store, &o, Some(cancel), WATCHDOG)
             .unwrap_or_else(|e| panic!("{e}"));
         assert!(
@@ -394,8 +419,11 @@ fn a_cancel_flag_set_before_the_render_stops_it_at_once() {
 fn cancelling_a_conventional_render_returns_interrupted_within_500ms() {
     let store = throttled_store();
     let o = RenderOptions {
-        mode: Mode::Conventional,
-        ..base_options()
+        frame: FrameRequest {
+            mode: Mode::Conventional,
+            ..base_options().frame.clone()
+        },
+        session: base_options().session.clone(),
     };
     let (r, latency) = cancel_after(&store, &o, Duration::from_millis(30));
     r.unwrap_or_else(|e| panic!("{e}"));

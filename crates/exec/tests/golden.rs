@@ -49,7 +49,7 @@ fn check_store(
     scene: &Scene,
 ) -> Result<(), String> {
     let mut opts = scene.options(0);
-    opts.mode = Mode::Conventional;
+    opts.frame.mode = Mode::Conventional;
     let image = render_store(store, &opts);
     let reference = render_reference(vol, scene);
     assert!(

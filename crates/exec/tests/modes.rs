@@ -10,7 +10,8 @@ mod modes_common;
 use std::time::Duration;
 
 use brickcast_exec::{
-    minimum_budget, ExecError, Mode, PrefetchOrder, RenderOptions, MIN_SHADING_HALO,
+    minimum_budget, ExecError, FrameRequest, Mode, PrefetchOrder, RenderOptions, SessionOptions,
+    MIN_SHADING_HALO,
 };
 use brickcast_render::{BlinnPhong, Camera, Compositing, Image, Projection, TransferFunction};
 use brickcast_store::{FaultyStorage, MemStorage, VoxelType};
@@ -168,21 +169,26 @@ fn options(c: &Case, min: u64) -> RenderOptions {
         camera.up = up;
     }
     RenderOptions {
-        camera,
-        transfer: c.shading.0.clone(),
-        compositing: c.shading.1,
-        threads: c.threads,
-        mode: Mode::Conventional,
-        prefetch: c.prefetch,
-        group: c.group,
-        memory: match c.budget {
-            Budget::Unbounded => None,
-            Budget::Minimum => Some(min),
-            Budget::Times(k) => Some(k * min),
+        frame: FrameRequest {
+            camera,
+            transfer: c.shading.0.clone(),
+            compositing: c.shading.1,
+            mode: Mode::Conventional,
+            prefetch: c.prefetch,
+            group: c.group,
+            shading: c.lit.then(BlinnPhong::default),
+            ..FrameRequest::default()
         },
-        readers: c.readers,
-        shading: c.lit.then(BlinnPhong::default),
-        ..RenderOptions::default()
+        session: SessionOptions {
+            threads: c.threads,
+            memory: match c.budget {
+                Budget::Unbounded => None,
+                Budget::Minimum => Some(min),
+                Budget::Times(k) => Some(k * min),
+            },
+            readers: c.readers,
+            ..SessionOptions::default()
+        },
     }
 }
 
@@ -215,8 +221,11 @@ fn run_mode(
     mode: Mode,
 ) -> Result<(Image, brickcast_exec::RenderStats), String> {
     let o = RenderOptions {
-        mode,
-        ..opts.clone()
+        frame: FrameRequest {
+            mode,
+            ..opts.frame.clone()
+        },
+        session: opts.session.clone(),
     };
     match render_with_timeout(store, &o, None, WATCHDOG)? {
         (Ok(r), _) => Ok(r),
@@ -255,12 +264,18 @@ fn check_case(c: &Case) -> Result<(), String> {
             (Mode::Program, false),
         ] {
             let opts = RenderOptions {
-                skip_occluded: occlusion,
-                ..opts.clone()
+                frame: FrameRequest {
+                    skip_occluded: occlusion,
+                    ..opts.frame.clone()
+                },
+                session: opts.session.clone(),
             };
             let o = RenderOptions {
-                mode,
-                ..opts.clone()
+                frame: FrameRequest {
+                    mode,
+                    ..opts.frame.clone()
+                },
+                session: opts.session.clone(),
             };
             let ctx = || {
                 format!(
@@ -296,7 +311,7 @@ fn check_case(c: &Case) -> Result<(), String> {
                     ctx()
                 ));
             }
-            if let Some(budget) = opts.memory {
+            if let Some(budget) = opts.session.memory {
                 if stats.peak_brick_bytes > budget {
                     return Err(format!(
                         "{mode:?}: peak brick bytes {} > budget {budget}\n  ({})",
@@ -307,7 +322,7 @@ fn check_case(c: &Case) -> Result<(), String> {
             }
             if c.prefetch == PrefetchOrder::FrontToBack
                 && c.group == 1
-                && opts.memory.is_none()
+                && opts.session.memory.is_none()
                 && stats.bricks_reread != 0
             {
                 return Err(format!(
@@ -366,14 +381,17 @@ fn check_fifo_case(c: &Case, slack: u64) -> Result<(), String> {
     }
     let min = minimum_budget(&*stores[0].1);
     let mut opts = options(c, min);
-    opts.prefetch = PrefetchOrder::FrontToBack;
-    opts.group = 1;
-    opts.memory = Some((c.readers as u64 + 1) * min + slack);
+    opts.frame.prefetch = PrefetchOrder::FrontToBack;
+    opts.frame.group = 1;
+    opts.session.memory = Some((c.readers as u64 + 1) * min + slack);
     for (what, s) in &stores {
         for mode in [Mode::Data, Mode::Program] {
             let o = RenderOptions {
-                mode,
-                ..opts.clone()
+                frame: FrameRequest {
+                    mode,
+                    ..opts.frame.clone()
+                },
+                session: opts.session.clone(),
             };
             let (_, stats) = run_mode(s, &opts, mode)?;
             if stats.bricks_reread != 0 {
@@ -456,9 +474,14 @@ fn stress(mode: Mode) -> Vec<String> {
         let min = minimum_budget(&*store);
         for camera in stress_views() {
             let base = RenderOptions {
-                camera: camera.clone(),
-                threads: 1,
-                ..RenderOptions::default()
+                frame: FrameRequest {
+                    camera: camera.clone(),
+                    ..FrameRequest::default()
+                },
+                session: SessionOptions {
+                    threads: 1,
+                    ..SessionOptions::default()
+                },
             };
             let reference = match run_mode(&store, &base, Mode::Conventional) {
                 Ok((img, _)) => img,
@@ -471,15 +494,23 @@ fn stress(mode: Mode) -> Vec<String> {
                 for readers in [1, 3] {
                     for group in [1, 3] {
                         let opts = RenderOptions {
-                            prefetch,
-                            readers,
-                            group,
-                            memory: Some(min),
-                            ..base.clone()
+                            frame: FrameRequest {
+                                prefetch,
+                                group,
+                                ..base.frame.clone()
+                            },
+                            session: SessionOptions {
+                                readers,
+                                memory: Some(min),
+                                ..base.session.clone()
+                            },
                         };
                         let o = RenderOptions {
-                            mode,
-                            ..opts.clone()
+                            frame: FrameRequest {
+                                mode,
+                                ..opts.frame.clone()
+                            },
+                            session: opts.session.clone(),
                         };
                         match render_with_timeout(&store, &o, None, WATCHDOG) {
                             Err(e) => failures.push(e),
@@ -545,14 +576,19 @@ fn a_budget_below_the_minimum_is_one_line_naming_the_store_and_the_minimum() {
     for mode in [Mode::Data, Mode::Program] {
         for budget in [1, min - 1] {
             let opts = RenderOptions {
-                mode,
-                memory: Some(budget),
-                camera: Camera {
-                    width: 8,
-                    height: 8,
-                    ..Camera::default()
+                frame: FrameRequest {
+                    mode,
+                    camera: Camera {
+                        width: 8,
+                        height: 8,
+                        ..Camera::default()
+                    },
+                    ..FrameRequest::default()
                 },
-                ..RenderOptions::default()
+                session: SessionOptions {
+                    memory: Some(budget),
+                    ..SessionOptions::default()
+                },
             };
             let r = render_with_timeout(&store, &opts, None, WATCHDOG)
                 .unwrap_or_else(|e| panic!("{e}"));
@@ -581,14 +617,19 @@ fn a_budget_below_the_minimum_is_one_line_naming_the_store_and_the_minimum() {
         }
         // Exactly the minimum is allowed.
         let opts = RenderOptions {
-            mode,
-            memory: Some(min),
-            camera: Camera {
-                width: 8,
-                height: 8,
-                ..Camera::default()
+            frame: FrameRequest {
+                mode,
+                camera: Camera {
+                    width: 8,
+                    height: 8,
+                    ..Camera::default()
+                },
+                ..FrameRequest::default()
             },
-            ..RenderOptions::default()
+            session: SessionOptions {
+                memory: Some(min),
+                ..SessionOptions::default()
+            },
         };
         let r =
             render_with_timeout(&store, &opts, None, WATCHDOG).unwrap_or_else(|e| panic!("{e}"));
@@ -613,20 +654,25 @@ fn a_slow_first_brick_does_not_make_fifo_release_reread() {
     let plain = mem_store("slow-first-brick", &bytes);
     let min = minimum_budget(&*plain);
     let opts = RenderOptions {
-        camera: Camera {
-            width: 32,
-            height: 32,
-            ..Camera::default()
+        frame: FrameRequest {
+            camera: Camera {
+                width: 32,
+                height: 32,
+                ..Camera::default()
+            },
+            prefetch: PrefetchOrder::FrontToBack,
+            group: 1,
+            ..FrameRequest::default()
         },
-        prefetch: PrefetchOrder::FrontToBack,
-        group: 1,
-        readers: 2,
-        threads: 1,
-        memory: Some(3 * min),
-        ..RenderOptions::default()
+        session: SessionOptions {
+            readers: 2,
+            threads: 1,
+            memory: Some(3 * min),
+            ..SessionOptions::default()
+        },
     };
     let h = plain.header();
-    let view = opts.camera.view(h.dims, h.spacing).unwrap();
+    let view = opts.frame.camera.view(h.dims, h.spacing).unwrap();
     let first = brickcast_exec::prefetch_order(PrefetchOrder::FrontToBack, plain.grid(), &view)[0];
     let e = plain.index()[first as usize];
     let store = open(
@@ -673,30 +719,30 @@ fn skipping_transparent_bricks_is_exact() {
         let store = mem_store("skip", &vol.store_bytes(brick, 1));
         let h = store.header();
         let mut opts = RenderOptions::default();
-        opts.camera.width = 8 + rng.below(24) as u32;
-        opts.camera.height = 8 + rng.below(24) as u32;
-        opts.camera.view = [
+        opts.frame.camera.width = 8 + rng.below(24) as u32;
+        opts.frame.camera.height = 8 + rng.below(24) as u32;
+        opts.frame.camera.view = [
             rng.unit() * 2.0 - 1.0,
             rng.unit() * 2.0 - 1.0,
             rng.unit() + 0.1,
         ];
         // A range whose lower end sits inside the data, so that dim bricks become transparent.
         let lo = h.value_min + (h.value_max - h.value_min) * rng.unit() * 0.6;
-        opts.range = Some(brickcast_render::ValueRange {
+        opts.frame.range = Some(brickcast_render::ValueRange {
             lo,
             hi: h.value_max.max(lo + 1.0),
         });
         if case % 3 == 1 {
-            opts.transfer = brickcast_render::TransferFunction::named("viridis").unwrap();
+            opts.frame.transfer = brickcast_render::TransferFunction::named("viridis").unwrap();
         }
         if case % 5 == 2 {
-            opts.compositing = brickcast_render::Compositing::Mip;
+            opts.frame.compositing = brickcast_render::Compositing::Mip;
         }
         for mode in [Mode::Conventional, Mode::Data, Mode::Program] {
-            opts.mode = mode;
+            opts.frame.mode = mode;
             let run = |skip: bool| {
                 let mut o = opts.clone();
-                o.skip_empty = skip;
+                o.frame.skip_empty = skip;
                 match render_with_timeout(&store, &o, None, std::time::Duration::from_secs(20)) {
                     Ok((Ok((image, stats)), _)) => (image, stats),
                     other => panic!("case {case} {mode:?} skip={skip}: {other:?}"),

@@ -9,7 +9,9 @@ mod modes_common;
 use std::sync::Arc;
 use std::time::Duration;
 
-use brickcast_exec::{minimum_budget, Mode, PrefetchOrder, RenderOptions, RenderStats};
+use brickcast_exec::{
+    minimum_budget, FrameRequest, Mode, PrefetchOrder, RenderOptions, RenderStats, SessionOptions,
+};
 use brickcast_render::{Camera, Image, Projection, TransferFunction};
 use brickcast_store::{FaultyStorage, MemStorage, VoxelType};
 use brickcast_testkit::{Content, RawVolume, Rng};
@@ -67,16 +69,21 @@ fn bricks_behind_an_opaque_slab_are_not_read() {
             let storage = Arc::new(storage.record_reads());
             let store = open(Arc::clone(&storage));
             let opts = RenderOptions {
-                camera: Camera {
-                    view: [0.0, 0.0, 1.0],
-                    width: 48,
-                    height: 48,
-                    ..Camera::default()
+                frame: FrameRequest {
+                    camera: Camera {
+                        view: [0.0, 0.0, 1.0],
+                        width: 48,
+                        height: 48,
+                        ..Camera::default()
+                    },
+                    mode,
+                    skip_occluded: occlusion,
+                    ..FrameRequest::default()
                 },
-                mode,
-                readers: 1,
-                skip_occluded: occlusion,
-                ..RenderOptions::default()
+                session: SessionOptions {
+                    readers: 1,
+                    ..SessionOptions::default()
+                },
             };
             let (image, stats) = run(&store, &opts);
             // Count the brick reads the storage saw (the header and index reads match no brick).
@@ -161,16 +168,19 @@ fn occlusion_skipping_is_exact_and_finishes_at_every_budget() {
         for (ci, &(view, projection)) in cams.iter().enumerate() {
             for tf in [opaque.clone(), TransferFunction::Linear] {
                 let base = RenderOptions {
-                    camera: Camera {
-                        view,
-                        projection,
-                        width: 24,
-                        height: 20,
-                        ..Camera::default()
+                    frame: FrameRequest {
+                        camera: Camera {
+                            view,
+                            projection,
+                            width: 24,
+                            height: 20,
+                            ..Camera::default()
+                        },
+                        transfer: tf,
+                        mode: Mode::Conventional,
+                        ..FrameRequest::default()
                     },
-                    transfer: tf,
-                    mode: Mode::Conventional,
-                    ..RenderOptions::default()
+                    session: SessionOptions::default(),
                 };
                 let (reference, _) = run(&plain, &base);
                 for (k, prefetch) in PrefetchOrder::ALL.into_iter().enumerate() {
@@ -184,14 +194,19 @@ fn occlusion_skipping_is_exact_and_finishes_at_every_budget() {
                             for occlusion in [true, false] {
                                 let store = if (ci + k) % 2 == 0 { &plain } else { &delayed };
                                 let o = RenderOptions {
-                                    mode,
-                                    prefetch,
-                                    memory,
-                                    group,
-                                    readers,
-                                    threads,
-                                    skip_occluded: occlusion,
-                                    ..base.clone()
+                                    frame: FrameRequest {
+                                        mode,
+                                        prefetch,
+                                        group,
+                                        skip_occluded: occlusion,
+                                        ..base.frame.clone()
+                                    },
+                                    session: SessionOptions {
+                                        memory,
+                                        readers,
+                                        threads,
+                                        ..base.session.clone()
+                                    },
                                 };
                                 let (img, stats) = run(store, &o);
                                 let ctx =

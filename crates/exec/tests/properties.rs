@@ -651,9 +651,9 @@ fn constant_zero_volume_is_black() {
                     ..cam([1.0, 0.3, -0.8], 24, 17)
                 };
                 let mut opts = Scene::new(&vol, camera).options(3);
-                opts.transfer = tf.clone();
-                opts.compositing = comp;
-                opts.range = None; // the default range: [0, 0], degenerate
+                opts.frame.transfer = tf.clone();
+                opts.frame.compositing = comp;
+                opts.frame.range = None; // the default range: [0, 0], degenerate
                 let img = render_store(&vol.store(8, 1), &opts);
                 assert!(
                     img.data.iter().all(|&v| v == 0.0),
@@ -822,12 +822,12 @@ fn bricks_without_finite_voxels_are_skipped_exactly() {
     scene.range = ValueRange { lo: -1.0, hi: 1.0 };
     let store = vol.store(8, 1);
     let mut on = scene.options(1);
-    on.skip_empty = true;
+    on.frame.skip_empty = true;
     let mut off = on.clone();
-    off.skip_empty = false;
+    off.frame.skip_empty = false;
     let h = store.header();
-    let classifier = on.classifier_for(h).unwrap();
-    let skipped = on.transparent_bricks(&store, &classifier);
+    let classifier = on.frame.classifier_for(h, 1).unwrap();
+    let skipped = on.frame.transparent_bricks(&store, &classifier);
     let no_finite = store.index().iter().filter(|e| !e.has_finite()).count();
     assert!(
         no_finite >= 2 * 3 * 3,
@@ -838,8 +838,8 @@ fn bricks_without_finite_voxels_are_skipped_exactly() {
         "bricks without a finite voxel must be skipped"
     );
     for mode in [Mode::Data, Mode::Conventional] {
-        on.mode = mode;
-        off.mode = mode;
+        on.frame.mode = mode;
+        off.frame.mode = mode;
         let a = render_store(&store, &on);
         let b = render_store(&store, &off);
         assert!(

@@ -22,7 +22,8 @@ mod common;
 use std::time::Instant;
 
 use brickcast_exec::{
-    minimum_budget, render, ExecError, Mode, PrefetchOrder, RenderOptions, MIN_SHADING_HALO,
+    minimum_budget, render, ExecError, FrameRequest, Mode, PrefetchOrder, RenderOptions,
+    SessionOptions, MIN_SHADING_HALO,
 };
 use brickcast_render::{
     BlinnPhong, Camera, Compositing, ControlPoint, Image, Projection, RenderError,
@@ -125,7 +126,7 @@ fn check_store(
     scene: &Scene,
 ) -> Result<(), String> {
     let mut opts = scene.options(0);
-    opts.mode = Mode::Conventional;
+    opts.frame.mode = Mode::Conventional;
     let image = render_store(store, &opts);
     let reference = render_reference(vol, scene);
     assert!(
@@ -321,7 +322,7 @@ fn shading_is_seamless_across_bricks() {
     for view in [VIEWS[1], VIEWS[2]] {
         let scene = shaded(&vol, camera(view, 128), surface_tf(false));
         let mut opts = scene.options(2);
-        opts.mode = Mode::Conventional;
+        opts.frame.mode = Mode::Conventional;
         let one = render_store(&vol.store(64, 2), &opts);
         assert_eq!(vol.store(64, 2).grid().brick_count(), 1);
         for (brick, halo) in [(8, 2), (13, 2), (8, 3), (64, 3)] {
@@ -351,25 +352,30 @@ fn shaded_images_are_identical_in_every_mode() {
         (TransferFunction::Linear, [0.0, -1.0, 0.2]),
     ] {
         let mut base = shaded(&vol, camera(view, 61), tf).options(1);
-        base.camera.height = 47;
-        base.mode = Mode::Conventional;
+        base.frame.camera.height = 47;
+        base.frame.mode = Mode::Conventional;
         let reference = render_store(&store, &base);
         for mode in [Mode::Conventional, Mode::Data, Mode::Program] {
             for threads in [1, 2, 3] {
                 for memory in [None, Some(min), Some(3 * min)] {
                     for prefetch in PrefetchOrder::ALL {
                         if mode == Mode::Conventional
-                            && (memory.is_some() || prefetch != base.prefetch)
+                            && (memory.is_some() || prefetch != base.frame.prefetch)
                         {
                             continue;
                         }
                         let opts = RenderOptions {
-                            mode,
-                            threads,
-                            memory,
-                            prefetch,
-                            group: if threads == 3 { 2 } else { 1 },
-                            ..base.clone()
+                            frame: FrameRequest {
+                                mode,
+                                prefetch,
+                                group: if threads == 3 { 2 } else { 1 },
+                                ..base.frame.clone()
+                            },
+                            session: SessionOptions {
+                                threads,
+                                memory,
+                                ..base.session.clone()
+                            },
                         };
                         let img = render_store(&store, &opts);
                         if let Err(e) = bit_identical(&img, &reference) {
@@ -397,8 +403,11 @@ fn shading_follows_the_headlight() {
     let flat = render_store(
         &store,
         &RenderOptions {
-            shading: None,
-            ..scene.options(1)
+            frame: FrameRequest {
+                shading: None,
+                ..scene.options(1).frame.clone()
+            },
+            session: scene.options(1).session.clone(),
         },
     );
     assert!(
@@ -447,8 +456,11 @@ fn zero_gradient_gives_ambient_only() {
         let flat = render_store(
             &store,
             &RenderOptions {
-                shading: None,
-                ..scene.options(1)
+                frame: FrameRequest {
+                    shading: None,
+                    ..scene.options(1).frame.clone()
+                },
+                session: scene.options(1).session.clone(),
             },
         );
         let mut covered = 0;
@@ -481,15 +493,21 @@ fn zero_gradient_gives_ambient_only() {
 fn shading_needs_halo_two_and_emission_absorption() {
     let vol = sphere([24, 24, 24], VoxelType::U8, [1.0; 3]);
     let opts = RenderOptions {
-        shading: Some(BlinnPhong::default()),
-        camera: camera(VIEWS[1], 16),
-        ..RenderOptions::default()
+        frame: FrameRequest {
+            shading: Some(BlinnPhong::default()),
+            camera: camera(VIEWS[1], 16),
+            ..FrameRequest::default()
+        },
+        session: SessionOptions::default(),
     };
     let store = vol.store(8, 1);
     for mode in [Mode::Conventional, Mode::Data, Mode::Program] {
         let o = RenderOptions {
-            mode,
-            ..opts.clone()
+            frame: FrameRequest {
+                mode,
+                ..opts.frame.clone()
+            },
+            session: opts.session.clone(),
         };
         match render(&store, &o, Instant::now()) {
             Err(e @ ExecError::ShadingHalo { halo: 1, .. }) => {
@@ -502,8 +520,11 @@ fn shading_needs_halo_two_and_emission_absorption() {
         }
     }
     let mip = RenderOptions {
-        compositing: Compositing::Mip,
-        ..opts.clone()
+        frame: FrameRequest {
+            compositing: Compositing::Mip,
+            ..opts.frame.clone()
+        },
+        session: opts.session.clone(),
     };
     match render(&vol.store(8, 2), &mip, Instant::now()) {
         Err(ExecError::Render(RenderError::Shading(m))) => assert!(m.contains("MIP"), "{m}"),

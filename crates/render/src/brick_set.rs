@@ -46,6 +46,18 @@ impl BrickSet for Vec<Option<Brick>> {
     }
 }
 
+impl BrickSet for [Option<std::sync::Arc<Brick>>] {
+    fn brick(&self, index: u64) -> Option<&Brick> {
+        self.get(index as usize).and_then(|b| b.as_deref())
+    }
+}
+
+impl BrickSet for Vec<Option<std::sync::Arc<Brick>>> {
+    fn brick(&self, index: u64) -> Option<&Brick> {
+        self.as_slice().brick(index)
+    }
+}
+
 /// Brick index owning base voxel `b` (which lies inside the volume).
 #[inline]
 pub fn owner_index(grid: &BrickGrid, b: [i32; 3]) -> u64 {

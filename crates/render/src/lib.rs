@@ -76,7 +76,7 @@ mod traversal;
 mod variant;
 
 pub use brick_set::{owner_index, skip_brick, BrickSet, Skipping};
-pub use camera::{Camera, Projection, View};
+pub use camera::{Camera, Projection, SampleGrid, View};
 pub use classifier::{Classification, Classifier};
 pub use error::RenderError;
 pub use fixed_point::value_shift;

@@ -204,8 +204,8 @@ impl Run<'_> {
             let path = self.store(&name, DEFAULT_BRICK)?;
             for stride in [1u32, 2] {
                 let mut base = RenderOptions::default();
-                base.camera.width = self.plan.e2e_size / stride;
-                base.camera.height = self.plan.e2e_size / stride;
+                base.frame.camera.width = self.plan.e2e_size / stride;
+                base.frame.camera.height = self.plan.e2e_size / stride;
                 for v in [V001, V111] {
                     let devs: &[bool] = if also_throttled {
                         &[false, true]
@@ -257,14 +257,12 @@ impl Run<'_> {
                 );
                 for round in 0..self.runs {
                     for gi in (0..n).map(|i| (i + round) % n) {
-                        let mut opts = RenderOptions {
-                            mode: Mode::Data,
-                            ..RenderOptions::default()
-                        };
-                        opts.camera.view = v;
-                        opts.camera.width = size;
-                        opts.camera.height = size;
-                        opts.group = groups[gi];
+                        let mut opts = RenderOptions::default();
+                        opts.frame.mode = Mode::Data;
+                        opts.frame.camera.view = v;
+                        opts.frame.camera.width = size;
+                        opts.frame.camera.height = size;
+                        opts.frame.group = groups[gi];
                         let s = cold_render(&path, &opts, &io)?;
                         times[gi].push(s.total_s);
                         stalls[gi].push(s.stall_s);
@@ -324,15 +322,13 @@ impl Run<'_> {
             let (mut peak, mut read, mut reread) = (vec![0u64; n], vec![0u64; n], vec![0u64; n]);
             for round in 0..self.runs {
                 for bi in (0..n).map(|i| (i + round) % n) {
-                    let mut opts = RenderOptions {
-                        mode: Mode::Data,
-                        prefetch: PrefetchOrder::FrontToBack,
-                        ..RenderOptions::default()
-                    };
-                    opts.camera.view = v;
-                    opts.camera.width = size;
-                    opts.camera.height = size;
-                    opts.memory = budgets[bi];
+                    let mut opts = RenderOptions::default();
+                    opts.frame.mode = Mode::Data;
+                    opts.frame.prefetch = PrefetchOrder::FrontToBack;
+                    opts.frame.camera.view = v;
+                    opts.frame.camera.width = size;
+                    opts.frame.camera.height = size;
+                    opts.session.memory = budgets[bi];
                     let s = cold_render(&path, &opts, &local)?;
                     times[bi].push(s.total_s);
                     peak[bi] = peak[bi].max(s.peak_brick_bytes);

@@ -86,7 +86,7 @@ pub fn bench_variants(
     // The paper's variants are of the scalar kernel, so the scalar kernel is the baseline;
     // empty-cell skipping (which the variants do not have) is off in every case, so the SIMD
     // case measures SIMD alone.
-    let classifier = base.classifier_for(h)?;
+    let classifier = base.frame.classifier_for(h, 1)?;
     let scalar = KernelOptions {
         simd: Simd::Scalar,
         skip_cells: false,
@@ -102,7 +102,7 @@ pub fn bench_variants(
             view: v,
             width: size,
             height: size,
-            ..base.camera.clone()
+            ..base.frame.camera.clone()
         };
         let view = camera.view(h.dims, h.spacing)?;
         let mut secs = vec![Vec::new(); cases.len()];

@@ -11,7 +11,7 @@
 
 use std::time::Instant;
 
-use brickcast_exec::RenderOptions;
+use brickcast_exec::{FrameRequest, RenderOptions, SessionOptions};
 use brickcast_render::{
     BlinnPhong, Camera, Compositing, Image, Projection, TransferFunction, ValueRange,
 };
@@ -176,13 +176,18 @@ impl Scene {
     /// The same request for brickcast.
     pub fn options(&self, threads: usize) -> RenderOptions {
         RenderOptions {
-            camera: self.camera.clone(),
-            transfer: self.tf.clone(),
-            range: Some(self.range),
-            compositing: self.compositing,
-            threads,
-            shading: self.shading,
-            ..RenderOptions::default()
+            frame: FrameRequest {
+                camera: self.camera.clone(),
+                transfer: self.tf.clone(),
+                range: Some(self.range),
+                compositing: self.compositing,
+                shading: self.shading,
+                ..FrameRequest::default()
+            },
+            session: SessionOptions {
+                threads,
+                ..SessionOptions::default()
+            },
         }
     }
 }

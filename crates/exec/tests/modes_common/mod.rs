@@ -4,11 +4,12 @@
 
 #![allow(dead_code)]
 
-use std::sync::atomic::AtomicBool;
 use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
-use brickcast_exec::{render_cancellable, AnyStore, ExecError, RenderOptions, RenderStats};
+use brickcast_exec::{
+    render_cancellable, AnyStore, CancelToken, ExecError, RenderOptions, RenderStats,
+};
 use brickcast_render::{advance, BrickSet, Image, RayState};
 use brickcast_store::{Brick, MemStorage, Storage, Store};
 
@@ -39,13 +40,13 @@ pub type RenderResult = Result<(Image, RenderStats), ExecError>;
 pub fn render_with_timeout(
     store: &Arc<AnyStore>,
     opts: &RenderOptions,
-    cancel: Option<Arc<AtomicBool>>,
+    cancel: Option<CancelToken>,
     timeout: Duration,
 ) -> Result<(RenderResult, Duration), String> {
     let (tx, rx) = mpsc::channel();
     let store2 = Arc::clone(store);
     let opts2 = opts.clone();
-    let cancel = cancel.unwrap_or_else(|| Arc::new(AtomicBool::new(false)));
+    let cancel = cancel.unwrap_or_default();
     let t0 = Instant::now();
     std::thread::Builder::new()
         .name("watched-render".into())
@@ -101,7 +102,7 @@ pub fn dump_threads() {
 /// The render settings that matter for scheduling, in one line.
 pub fn describe(store: &AnyStore, opts: &RenderOptions) -> String {
     let h = store.header();
-    let c = &opts.camera;
+    let c = &opts.frame.camera;
     format!(
         "store {} dims {:?} {} brick {} halo {} ({} bricks, minimum budget {}); mode {:?} \
          prefetch {:?} group {} memory {:?} readers {} threads {}; camera {:?} view {:?} up {:?} \
@@ -113,20 +114,20 @@ pub fn describe(store: &AnyStore, opts: &RenderOptions) -> String {
         h.halo,
         store.grid().brick_count(),
         brickcast_exec::minimum_budget(store),
-        opts.mode,
-        opts.prefetch,
-        opts.group,
-        opts.memory,
-        opts.readers,
-        opts.threads,
+        opts.frame.mode,
+        opts.frame.prefetch,
+        opts.frame.group,
+        opts.session.memory,
+        opts.session.readers,
+        opts.session.threads,
         c.projection,
         c.view,
         c.up,
         c.width,
         c.height,
         c.step,
-        opts.transfer,
-        opts.compositing
+        opts.frame.transfer,
+        opts.frame.compositing
     )
 }
 
@@ -150,15 +151,15 @@ impl BrickSet for Revealed<'_> {
 /// behind opaque material are not counted).
 pub fn needed_bricks(store: &AnyStore, opts: &RenderOptions) -> Vec<u64> {
     let h = store.header();
-    let view = opts.camera.view(h.dims, h.spacing).expect("view");
-    let classifier = opts.classifier_for(h).expect("classifier");
+    let view = opts.frame.camera.view(h.dims, h.spacing).expect("view");
+    let classifier = opts.frame.classifier_for(h, 1).expect("classifier");
     let grid = store.grid();
     let all: Vec<Brick> = (0..grid.brick_count())
         .map(|i| store.read_brick(i).expect("read brick"))
         .collect();
     let mut shown = vec![false; all.len()];
     // Bricks the request skips as transparent are never needed.
-    let transparent = opts.transparent_bricks(store, &classifier);
+    let transparent = opts.frame.transparent_bricks(store, &classifier);
     for py in 0..view.height {
         for px in 0..view.width {
             let ray = view.ray(px, py);

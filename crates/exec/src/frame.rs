@@ -1,0 +1,372 @@
+//! What one frame renders: plain data, so the CLI, the Python binding and the viewer fill it
+//! alike.
+
+use brickcast_render::{
+    BlinnPhong, Camera, Classifier, Compositing, GradientShading, KernelOptions, RenderError, Simd,
+    TransferFunction, ValueRange, View,
+};
+use brickcast_store::Header;
+
+use crate::error::ExecError;
+use crate::options::{Mode, MIN_SHADING_HALO};
+use crate::order::PrefetchOrder;
+
+/// What one frame renders: the camera, the classification, the level and how bricks get to
+/// the kernel. Everything that can change from one frame to the next of a long-lived
+/// [`crate::Renderer`]; what stays for its lifetime is in [`crate::SessionOptions`]. A plain
+/// value: build it, change it, send it between threads.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameRequest {
+    pub camera: Camera,
+    pub transfer: TransferFunction,
+    /// Value range mapped to `s ∈ [0, 1]`; `None` gives `[min(0, vmin), vmax]` from the header.
+    pub range: Option<ValueRange>,
+    pub compositing: Compositing,
+    pub mode: Mode,
+    /// Prefetch order of the data- and program-driven modes.
+    pub prefetch: PrefetchOrder,
+    /// Ray groups: the image is split into `group × group` tiles rendered one after another
+    /// (1 = the whole image is one group).
+    pub group: u32,
+    /// Skip bricks whose every sample is fully transparent (from the index's min/max): rays
+    /// move past them and the overlapped modes never read them; and inside resident bricks,
+    /// rays leap over empty 8³ cells. Exact: images are identical with and without.
+    pub skip_empty: bool,
+    /// Which kernel marches rays: scalar, or SIMD packets of 8 (AVX2) or 16 (AVX-512) rays.
+    /// Images are bit-identical whichever runs; `Auto` picks the widest the CPU supports.
+    pub simd: Simd,
+    /// Gradient shading (Blinn–Phong with a headlight, `docs/rendering.md` § Shading), or
+    /// `None`. Needs emission–absorption compositing and a store with a halo of at least 2
+    /// ([`MIN_SHADING_HALO`]).
+    pub shading: Option<BlinnPhong>,
+    /// Skip bricks that no live ray can still reach (occlusion: every ray whose path enters
+    /// them has terminated early): the overlapped modes never read them. Exact: images are
+    /// identical with and without. The conventional mode reads every brick regardless.
+    pub skip_occluded: bool,
+    /// Composite the image over this colour (RGB in [0, 1]; emission–absorption only), or
+    /// `None` for today's premultiplied, transparent-black images.
+    pub background: Option<[f64; 3]>,
+    /// Which level of a multiresolution store to render (`docs/rendering.md` § Levels).
+    pub level: LevelChoice,
+}
+
+/// Which level of a store a frame renders.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LevelChoice {
+    /// This level (0: full resolution; a level the store lacks is an error).
+    Fixed(u32),
+    /// The finest level whose voxels are not smaller on screen than `bias` pixels
+    /// (`--lod auto[:BIAS]`; `docs/rendering.md` § Levels).
+    Auto { bias: f64 },
+}
+
+impl Default for LevelChoice {
+    fn default() -> Self {
+        LevelChoice::Fixed(0)
+    }
+}
+
+/// The most memory a render may need for its image (`docs/rendering.md` § Limits): the float
+/// image, its 8-bit pixels and PNG encoding, and the per-ray state of the data- and
+/// program-driven modes, as [`RenderOptions::image_memory`] estimates them. Larger requests
+/// are refused before anything is allocated ([`ExecError::ImageMemory`]).
+pub const MAX_IMAGE_MEMORY: u64 = 8 << 30;
+
+/// Bytes the data- and program-driven modes keep per ray of the ray group being rendered: the
+/// ray's slot (pixel, ray, state and next brick, 80–88 bytes) and its entries in a brick queue
+/// and the work list.
+pub const RAY_STATE_BYTES: u64 = 96;
+
+/// Bytes per image sample (pixel × channel) that writing the PNG needs besides the float
+/// image: the 8-bit pixels and the encoder's filtered and compressed rows (measured: 3–4).
+pub const OUTPUT_BYTES_PER_SAMPLE: u64 = 4;
+
+/// Bytes per pixel of the ray-group pixel lists of the data- and program-driven modes.
+const GROUP_LIST_BYTES: u64 = 4;
+
+/// A render whose image would need more than [`MAX_IMAGE_MEMORY`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ImageMemory {
+    pub width: u32,
+    pub height: u32,
+    pub mode: Mode,
+    /// `--group`: the image is split into `group × group` ray groups.
+    pub group: u32,
+    /// The estimate, in bytes.
+    pub needed: u64,
+    pub limit: u64,
+}
+
+impl std::fmt::Display for ImageMemory {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let human = crate::overlapped::human_bytes;
+        write!(
+            f,
+            "image {}x{} would need about {} ({} mode",
+            self.width,
+            self.height,
+            human(self.needed),
+            self.mode.name()
+        )?;
+        if self.mode != Mode::Conventional {
+            write!(f, ", {0}x{0} ray groups", self.group)?;
+        }
+        write!(
+            f,
+            "), above the limit of {} (docs/rendering.md § Limits); render a smaller image",
+            human(self.limit)
+        )?;
+        if self.mode != Mode::Conventional {
+            f.write_str(" or split its rays into more groups (--group)")?;
+        }
+        Ok(())
+    }
+}
+
+impl Default for FrameRequest {
+    fn default() -> Self {
+        FrameRequest {
+            camera: Camera::default(),
+            transfer: TransferFunction::Linear,
+            range: None,
+            compositing: Compositing::EmissionAbsorption,
+            mode: Mode::Data,
+            prefetch: PrefetchOrder::FrontToBack,
+            group: 1,
+            skip_empty: true,
+            simd: Simd::Auto,
+            shading: None,
+            skip_occluded: true,
+            background: None,
+            level: LevelChoice::Fixed(0),
+        }
+    }
+}
+
+impl FrameRequest {
+    /// The value range for a store with this header.
+    pub fn range_for(&self, h: &Header) -> ValueRange {
+        self.range
+            .unwrap_or_else(|| ValueRange::default_for(h.value_min, h.value_max))
+    }
+
+    /// The kernels' classifier for a store with this header, sampled `factor` times the
+    /// camera's step apart (`2^l` at level l: the opacity keeps level 0's unit) — the store's
+    /// halo is checked by [`FrameRequest::check_store`].
+    pub fn classifier_for(&self, h: &Header, factor: u32) -> Result<Classifier, RenderError> {
+        let shading = self
+            .shading
+            .map(|s| GradientShading::new(&s, h.spacing))
+            .transpose()?;
+        Classifier::new(
+            &self.transfer,
+            self.range_for(h),
+            self.compositing,
+            self.camera.step * factor as f64,
+            h.voxel_type,
+        )?
+        .with_shading(shading)?
+        .with_background(self.background)
+    }
+
+    /// Which kernel marches rays, and whether it leaps empty cells.
+    pub fn kernel_options(&self) -> KernelOptions {
+        KernelOptions {
+            simd: self.simd,
+            skip_cells: self.skip_empty,
+        }
+    }
+
+    /// Whether this request can render `store`: shading needs a halo of at least
+    /// [`MIN_SHADING_HALO`].
+    pub fn check_store<S: brickcast_store::Storage>(
+        &self,
+        store: &brickcast_store::Store<S>,
+    ) -> Result<(), ExecError> {
+        let halo = store.header().halo;
+        if self.shading.is_some() && halo < MIN_SHADING_HALO {
+            return Err(ExecError::ShadingHalo {
+                path: store.path().to_path_buf(),
+                halo,
+            });
+        }
+        Ok(())
+    }
+
+    /// Per brick: whether it is transparent under this request's classifier (all false when
+    /// skipping is off).
+    pub fn transparent_bricks<S: brickcast_store::Storage>(
+        &self,
+        store: &brickcast_store::Store<S>,
+        classifier: &Classifier,
+    ) -> Vec<bool> {
+        let ty = store.header().voxel_type;
+        store
+            .index()
+            .iter()
+            // A brick without a finite voxel is transparent whatever the transfer function:
+            // every sample based in it reads only non-finite voxels (docs/rendering.md).
+            .map(|e| {
+                self.skip_empty && (!e.has_finite() || classifier.transparent(e.min, e.max, ty))
+            })
+            .collect()
+    }
+
+    /// Channels of the image, as the classifier decides ([`Classifier::channels`]): 4 (RGBA)
+    /// for emission–absorption with a coloured transfer function, else 1 (grey); with a
+    /// background 3 (RGB) unless both colours and background are grey.
+    pub fn channels(&self) -> usize {
+        let grey = self.compositing == Compositing::Mip || self.transfer.is_grey();
+        match self.background {
+            None if grey => 1,
+            None => 4,
+            Some(b) if grey && b[0] == b[1] && b[1] == b[2] => 1,
+            Some(_) => 3,
+        }
+    }
+
+    /// An upper estimate, in bytes, of the memory the image of this request needs: the float
+    /// image (4 bytes per sample), writing it as PNG ([`OUTPUT_BYTES_PER_SAMPLE`]), and in the
+    /// data- and program-driven modes the ray-group pixel lists (4 bytes per pixel) plus
+    /// [`RAY_STATE_BYTES`] per ray of the largest ray group. Bricks are not included: they are
+    /// bounded by [`crate::SessionOptions::memory`].
+    pub fn image_memory(&self) -> u64 {
+        let (w, h) = (self.camera.width as u128, self.camera.height as u128);
+        let samples = w * h * self.channels() as u128;
+        let mut bytes = samples * (4 + OUTPUT_BYTES_PER_SAMPLE as u128);
+        if self.mode != Mode::Conventional {
+            let n = self.group.max(1) as u128;
+            let (gx, gy) = (n.min(w).max(1), n.min(h).max(1));
+            let largest = w.div_ceil(gx) * h.div_ceil(gy);
+            bytes += w * h * GROUP_LIST_BYTES as u128 + largest * RAY_STATE_BYTES as u128;
+        }
+        u64::try_from(bytes).unwrap_or(u64::MAX)
+    }
+
+    /// Refuses a request whose [`FrameRequest::image_memory`] exceeds [`MAX_IMAGE_MEMORY`].
+    pub fn check_image_memory(&self) -> Result<(), ExecError> {
+        let needed = self.image_memory();
+        if needed > MAX_IMAGE_MEMORY {
+            return Err(ExecError::ImageMemory(ImageMemory {
+                width: self.camera.width,
+                height: self.camera.height,
+                mode: self.mode,
+                group: self.group.max(1),
+                needed,
+                limit: MAX_IMAGE_MEMORY,
+            }));
+        }
+        Ok(())
+    }
+
+    /// Per brick: whether rays pass it by unread — transparent under this request's
+    /// classifier ([`FrameRequest::transparent_bricks`]), or outside the view's sample box
+    /// ([`outside_sample_box`]).
+    pub fn skipped_bricks<S: brickcast_store::Storage>(
+        &self,
+        store: &brickcast_store::Store<S>,
+        classifier: &Classifier,
+        view: &View,
+    ) -> Vec<bool> {
+        let mut skip = self.transparent_bricks(store, classifier);
+        if let Some(out) = outside_sample_box(store.grid(), view) {
+            for (s, o) in skip.iter_mut().zip(out) {
+                *s |= o;
+            }
+        }
+        skip
+    }
+}
+
+/// Per brick: whether no sample inside the view's sample box (a crop) can be based in it, so
+/// that it is never needed; `None` when the box is the whole volume.
+pub fn outside_sample_box(grid: &brickcast_store::BrickGrid, view: &View) -> Option<Vec<bool>> {
+    let n = grid.dims;
+    let whole = (0..3).all(|a| view.sample_lo[a] <= 0.0 && view.sample_hi[a] >= (n[a] - 1) as f32);
+    if whole {
+        return None;
+    }
+    // Base voxels of samples in the box: the kernel rounds positions to 1/256 voxel, so one
+    // voxel of margin on each side covers every sample a ray takes there.
+    let span: [(i64, i64); 3] = std::array::from_fn(|a| {
+        (
+            view.sample_lo[a].floor() as i64 - 1,
+            view.sample_hi[a].floor() as i64 + 1,
+        )
+    });
+    Some(
+        (0..grid.brick_count())
+            .map(|i| {
+                let bb = grid.brick_box(i);
+                !(0..3).all(|a| {
+                    let lo = bb.core_origin[a] as i64;
+                    let hi = lo + bb.core[a] as i64 - 1;
+                    hi >= span[a].0 && lo <= span[a].1
+                })
+            })
+            .collect(),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts(w: u32, h: u32, mode: Mode, group: u32, tf: &str) -> FrameRequest {
+        let mut o = FrameRequest {
+            mode,
+            group,
+            transfer: TransferFunction::named(tf).unwrap(),
+            ..FrameRequest::default()
+        };
+        o.camera.width = w;
+        o.camera.height = h;
+        o
+    }
+
+    #[test]
+    fn the_estimate_counts_image_output_and_per_ray_state() {
+        let o = opts(512, 512, Mode::Data, 1, "linear");
+        assert_eq!(o.channels(), 1);
+        assert_eq!(o.image_memory(), 512 * 512 * (4 + 4 + 4 + 96));
+        let o = opts(512, 512, Mode::Conventional, 1, "viridis");
+        assert_eq!(o.channels(), 4);
+        assert_eq!(o.image_memory(), 512 * 512 * 4 * 8);
+        // A 2×2 split of 5×3 pixels: the largest group is 3×2 rays.
+        let o = opts(5, 3, Mode::Program, 2, "linear");
+        assert_eq!(o.image_memory(), 15 * (8 + 4) + 6 * 96);
+        // MIP is grey whatever the map.
+        let mut o = opts(4, 4, Mode::Conventional, 1, "viridis");
+        o.compositing = Compositing::Mip;
+        assert_eq!(o.channels(), 1);
+    }
+
+    #[test]
+    fn huge_images_are_refused_unless_groups_bound_the_ray_state() {
+        let e = opts(20000, 20000, Mode::Data, 1, "linear")
+            .check_image_memory()
+            .unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.starts_with(
+                "image 20000x20000 would need about 40.3GiB (data mode, 1x1 ray groups)"
+            ) && msg.contains("limit of 8.0GiB")
+                && msg.contains("--group"),
+            "{msg}"
+        );
+        opts(20000, 20000, Mode::Data, 8, "linear")
+            .check_image_memory()
+            .unwrap();
+        opts(20000, 20000, Mode::Conventional, 1, "linear")
+            .check_image_memory()
+            .unwrap();
+        let e = opts(20000, 20000, Mode::Conventional, 1, "hot")
+            .check_image_memory()
+            .unwrap_err();
+        assert!(!e.to_string().contains("--group"), "{e}");
+        // The largest image the camera allows does not overflow the estimate.
+        let o = opts(32768, 32768, Mode::Program, 1, "bone");
+        assert!(o.image_memory() > MAX_IMAGE_MEMORY);
+        assert!(opts(u32::MAX, u32::MAX, Mode::Data, 1, "hot").image_memory() == u64::MAX);
+    }
+}

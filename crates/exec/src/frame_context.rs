@@ -1,0 +1,44 @@
+//! Everything one frame needs, resolved before its first read: the level's store, the view,
+//! the classifier, the session's threads and budget, and the bricks carried over.
+
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Instant;
+
+use brickcast_render::{Classifier, KernelOptions, View};
+use brickcast_store::{Brick, Storage, Store};
+
+use crate::frame::FrameRequest;
+
+/// A frame being rendered (built by [`crate::Renderer`]; the modes take it).
+pub(crate) struct FrameContext<'a, S: Storage> {
+    /// The level rendered (a view of the store at that level).
+    pub store: &'a Store<S>,
+    pub frame: &'a FrameRequest,
+    pub level: u32,
+    pub view: View,
+    pub classifier: Classifier,
+    pub kernel: KernelOptions,
+    /// Render threads (the size of the pool the frame runs in).
+    pub threads: usize,
+    /// Reader tasks of the prefetcher, on `reader_pool`.
+    pub readers: usize,
+    pub reader_pool: &'a rayon::ThreadPool,
+    /// Bytes this frame's bricks may occupy (what the cache keeps of other levels is already
+    /// subtracted; `u64::MAX` when unbounded).
+    pub budget: u64,
+    /// The session's budget as asked for (`None`: unbounded), for the stats.
+    pub memory: Option<u64>,
+    /// Keep bricks the frame no longer needs (they go back to the cache) instead of dropping
+    /// them.
+    pub keep: bool,
+    pub started: Instant,
+    pub cancel: &'a AtomicBool,
+}
+
+/// What a mode returns: the image and stats (or why not), and every brick resident at the end
+/// (carried over to the next frame; on failure too, so a cancelled frame's reads are kept).
+pub(crate) struct FrameOutcome {
+    pub result: Result<(brickcast_render::Image, crate::stats::RenderStats), crate::ExecError>,
+    pub bricks: Vec<Option<Arc<Brick>>>,
+}

@@ -1,0 +1,265 @@
+//! The long-lived renderer: one store, opened once, rendering frame after frame from one brick
+//! cache, with the session's thread pool and reader pool.
+//!
+//! # Semantics
+//!
+//! * **Lifetime.** A [`Renderer`] owns its store, a rayon pool of render threads, a pool of
+//!   reader threads and a brick cache; dropping it joins the threads. Nothing is global: two
+//!   renderers share nothing.
+//! * **Frames.** [`Renderer::render`] renders one [`FrameRequest`]: any camera, transfer
+//!   function, compositing, shading, size, level and execution mode. The image is bit-identical
+//!   to a one-shot [`crate::render`] of the same request, whatever earlier frames were (the
+//!   cache only decides which bricks must be read).
+//! * **The cache.** Bricks stay between frames while they fit the session's budget
+//!   ([`SessionOptions::memory`]), least recently used out first. Within a frame the usual
+//!   release rules decide when a brick is no longer needed (FIFO behind a front-to-back front,
+//!   occlusion), but such a brick is kept for later frames, and it is the first to go when the
+//!   frame needs room. The conventional mode holds every brick of the frame at once, whatever
+//!   the budget; the cache is trimmed to the budget after it.
+//! * **Threads.** `Renderer` is `Send + Sync`: any thread may submit frames. Frames are
+//!   serialised (one renders at a time, on the renderer's pools). With
+//!   [`SessionOptions::supersede`] (the default) a newly submitted frame cancels the running
+//!   one and every older frame still waiting: the newest request wins, the others return
+//!   [`ExecError::Interrupted`].
+//! * **Cancellation.** A [`CancelToken`] stops the frames rendering with it within
+//!   milliseconds; a cancelled frame returns [`ExecError::Interrupted`], never a partial image.
+//!   Its reads stay in the cache, and the next frame is exact.
+
+mod cache;
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use brickcast_render::{Image, SampleGrid};
+use brickcast_store::{Storage, Store};
+
+use crate::cancel::CancelToken;
+use crate::error::ExecError;
+use crate::frame::{FrameRequest, LevelChoice};
+use crate::frame_context::{FrameContext, FrameOutcome};
+use crate::options::Mode;
+use crate::session::SessionOptions;
+use crate::stats::RenderStats;
+use crate::{conventional, data_driven, program_driven};
+
+use cache::BrickCache;
+
+/// A renderer that stays open on one store (see the module documentation).
+pub struct Renderer<S: Storage = Box<dyn Storage>> {
+    store: Store<S>,
+    session: SessionOptions,
+    pool: rayon::ThreadPool,
+    readers: rayon::ThreadPool,
+    /// The brick cache; locked for the whole of a frame, which is what serialises frames.
+    frames: Mutex<BrickCache>,
+    /// Number of the newest frame submitted.
+    latest: AtomicU64,
+    /// The stop flag of the frame rendering now, for a newer frame to set.
+    running: Mutex<Option<Arc<AtomicBool>>>,
+}
+
+impl<S: Storage> std::fmt::Debug for Renderer<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Renderer")
+            .field("store", &self.store.path())
+            .field("session", &self.session)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<S: Storage> Renderer<S> {
+    /// A renderer on `store` with `session`'s budget and threads. Fails if the budget is below
+    /// the largest brick or the threads cannot be started.
+    pub fn new(store: Store<S>, session: SessionOptions) -> Result<Renderer<S>, ExecError> {
+        crate::overlapped::check_budget(&store, session.budget())?;
+        let pool = crate::job::thread_pool(session.thread_count())?;
+        let readers = crate::job::reader_pool(session.readers.max(1))?;
+        Ok(Renderer {
+            store,
+            session,
+            pool,
+            readers,
+            frames: Mutex::new(BrickCache::default()),
+            latest: AtomicU64::new(0),
+            running: Mutex::new(None),
+        })
+    }
+
+    /// The store (its level 0).
+    pub fn store(&self) -> &Store<S> {
+        &self.store
+    }
+
+    /// The session options.
+    pub fn session(&self) -> &SessionOptions {
+        &self.session
+    }
+
+    /// Bytes of bricks the cache holds between frames.
+    pub fn cache_bytes(&self) -> u64 {
+        self.lock_frames().bytes()
+    }
+
+    /// Renders one frame (see the module documentation for threads and cancellation).
+    pub fn render(
+        &self,
+        frame: &FrameRequest,
+        cancel: &CancelToken,
+    ) -> Result<(Image, RenderStats), ExecError> {
+        self.render_from(frame, cancel, Instant::now())
+    }
+
+    /// [`Renderer::render`] whose times count from `started` (e.g. when opening the store
+    /// began, for a one-shot job).
+    pub fn render_from(
+        &self,
+        frame: &FrameRequest,
+        cancel: &CancelToken,
+        started: Instant,
+    ) -> Result<(Image, RenderStats), ExecError> {
+        let me = self.latest.fetch_add(1, Ordering::SeqCst) + 1;
+        let stop = Arc::new(AtomicBool::new(false));
+        cancel.link(&stop);
+        if self.session.supersede {
+            if let Some(running) = self.lock_running().as_ref() {
+                running.store(true, Ordering::SeqCst);
+            }
+        }
+        let mut cache = self.lock_frames();
+        if self.session.supersede && self.latest.load(Ordering::SeqCst) != me {
+            // A newer frame is waiting: this one is superseded before it starts.
+            return Err(ExecError::Interrupted);
+        }
+        *self.lock_running() = Some(stop.clone());
+        let cache: &mut BrickCache = &mut cache;
+        let result = self
+            .pool
+            .install(|| self.frame(frame, &stop, started, cache));
+        *self.lock_running() = None;
+        result
+    }
+
+    /// Renders `frame` at its level with the cache locked.
+    fn frame(
+        &self,
+        frame: &FrameRequest,
+        stop: &AtomicBool,
+        started: Instant,
+        cache: &mut BrickCache,
+    ) -> Result<(Image, RenderStats), ExecError> {
+        frame.check_store(&self.store)?;
+        // The camera's own checks (image size, step, …) come first: they name the option.
+        let h0 = self.store.header();
+        frame.camera.view(h0.dims, h0.spacing)?;
+        frame.check_image_memory()?;
+        let level = self.resolve_level(frame)?;
+        let level_store;
+        let store = if level == 0 {
+            &self.store
+        } else {
+            level_store = self.store.level(level)?;
+            &level_store
+        };
+        let info = store.level_info();
+        let grid = SampleGrid {
+            dims: info.dims,
+            spacing: info.spacing,
+            origin: info.offset,
+            factor: 1 << level,
+        };
+        let view = frame.camera.view_of(h0.dims, h0.spacing, &grid)?;
+        let classifier = frame.classifier_for(store.header(), grid.factor)?;
+        let sizes: Vec<u64> = store.index().iter().map(|e| e.length).collect();
+        let budget = self.session.budget();
+        let taken = cache.take(level as usize, &sizes, budget);
+        let frame_budget = budget.saturating_sub(taken.others);
+        let ctx = FrameContext {
+            store,
+            frame,
+            level,
+            view,
+            classifier,
+            kernel: frame.kernel_options(),
+            threads: self.pool.current_num_threads(),
+            readers: self.session.readers.max(1),
+            reader_pool: &self.readers,
+            budget: frame_budget,
+            memory: self.session.memory,
+            keep: true,
+            started,
+            cancel: stop,
+        };
+        let FrameOutcome { result, bricks } = match frame.mode {
+            Mode::Conventional => conventional::render(&ctx, taken.bricks),
+            Mode::Data => data_driven::render(&ctx, taken.bricks),
+            Mode::Program => program_driven::render(&ctx, taken.bricks),
+        };
+        cache.give_back(level as usize, bricks);
+        cache.trim(budget);
+        let (image, mut stats) = result?;
+        stats.cache_hits = taken.hits;
+        stats.cache_bytes = cache.bytes();
+        Ok((image, stats))
+    }
+
+    /// The level `frame` asks for: the fixed one, which must exist, or for
+    /// [`LevelChoice::Auto`] the finest level whose voxels are at least `bias` pixels on
+    /// screen (`docs/rendering.md` § Levels).
+    pub fn resolve_level(&self, frame: &FrameRequest) -> Result<u32, ExecError> {
+        let count = self.store.level_count();
+        match frame.level {
+            LevelChoice::Fixed(l) if l < count => Ok(l),
+            LevelChoice::Fixed(l) => Err(ExecError::Invalid(format!(
+                "{}: level {l} does not exist (the store has {count} level{}: 0{})",
+                self.store.path().display(),
+                if count == 1 { "" } else { "s" },
+                if count > 1 {
+                    format!("..={}", count - 1)
+                } else {
+                    String::new()
+                }
+            ))),
+            LevelChoice::Auto { bias } => {
+                if !(bias.is_finite() && bias > 0.0) {
+                    return Err(ExecError::Invalid(format!(
+                        "level of detail bias {bias:.3e} must be positive"
+                    )));
+                }
+                let h0 = self.store.header();
+                let view = frame.camera.view(h0.dims, h0.spacing)?;
+                let footprint = pixel_footprint(&view);
+                let levels = self.store.levels();
+                let fits = |l: &brickcast_store::LevelInfo| {
+                    let s = l.spacing[0].min(l.spacing[1]).min(l.spacing[2]);
+                    s >= bias * footprint * (1.0 - 1e-9)
+                };
+                Ok(levels
+                    .iter()
+                    .find(|l| fits(l))
+                    .map_or(count - 1, |l| l.level))
+            }
+        }
+    }
+
+    fn lock_frames(&self) -> std::sync::MutexGuard<'_, BrickCache> {
+        // A frame that panicked leaves the cache consistent (bricks are whole or absent).
+        self.frames.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn lock_running(&self) -> std::sync::MutexGuard<'_, Option<Arc<AtomicBool>>> {
+        self.running.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+/// The world size of a pixel at the focus: the orthographic pixel, or for a perspective view
+/// the tangent step times the eye's distance from the focus.
+pub(crate) fn pixel_footprint(view: &brickcast_render::View) -> f64 {
+    match view.eye {
+        None => view.pixel,
+        Some(e) => {
+            let d: f64 = (0..3).map(|a| (view.centre[a] - e[a]).powi(2)).sum();
+            view.pixel * d.sqrt()
+        }
+    }
+}
