@@ -185,6 +185,14 @@ pub struct ViewArgs {
     /// outside it are never read.
     #[arg(long, value_name = "X0,X1,Y0,Y1,Z0,Z1", allow_hyphen_values = true)]
     pub crop: Option<Crop>,
+    /// Render this level of a multiresolution store (0: full resolution; `brickcast info`
+    /// lists them).
+    #[arg(long, value_name = "L", value_parser = whole_u32, allow_hyphen_values = true, conflicts_with = "lod")]
+    pub level: Option<u32>,
+    /// Pick the level per frame: `auto` takes the finest level whose voxels are not smaller
+    /// on screen than a pixel, `auto:BIAS` than BIAS pixels (2 is coarser, 0.5 finer).
+    #[arg(long, value_name = "auto[:BIAS]")]
+    pub lod: Option<Lod>,
 }
 
 #[derive(Args, Debug)]
@@ -238,6 +246,13 @@ pub struct RenderArgs {
     /// Brick size when bricking a volume file in memory.
     #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK, value_parser = whole_u32, allow_hyphen_values = true)]
     pub brick: u32,
+    /// Render progressively: a pass at every level from the coarsest down to the one asked
+    /// for (--level, --lod); -o gets the last, exact pass.
+    #[arg(long)]
+    pub progressive: bool,
+    /// With --progressive: also write each pass as DIR/pass-LEVEL.png.
+    #[arg(long, value_name = "DIR", requires = "progressive")]
+    pub passes_dir: Option<PathBuf>,
     #[command(flatten)]
     pub raw: RawArgs,
 }
@@ -586,6 +601,28 @@ impl FromStr for Throttle {
             return Ok(Throttle(None));
         }
         s.parse::<Bytes>().map(|b| Throttle(Some(b.0)))
+    }
+}
+
+/// `auto` or `auto:BIAS` (BIAS finite and positive).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lod(pub f64);
+
+impl FromStr for Lod {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Lod, String> {
+        let bias = match s.trim().split_once(':') {
+            None if s.trim() == "auto" => 1.0,
+            Some(("auto", b)) => {
+                let [b] = numbers::<1>(b)?;
+                if b <= 0.0 {
+                    return Err("the bias must be positive".into());
+                }
+                b
+            }
+            _ => return Err("expected auto or auto:BIAS, e.g. auto:2".into()),
+        };
+        Ok(Lod(bias))
     }
 }
 

@@ -14,8 +14,8 @@ use std::time::Instant;
 use anyhow::{anyhow, bail, Context, Result};
 use brickcast_bench::{e2e::E2eOptions, kernel::KernelOptions, paper::PaperOptions, BenchError};
 use brickcast_exec::{
-    open_with, CancelToken, ExecError, FrameRequest, IoOptions, Renderer, SessionOptions,
-    MIN_SHADING_HALO,
+    open_with, CancelToken, ExecError, FrameRequest, IoOptions, LevelChoice, Renderer,
+    SessionOptions, MIN_SHADING_HALO,
 };
 use brickcast_render::{
     BlinnPhong, Camera, Compositing, Image, Projection, TransferFunction, ValueRange, NAMED_MAPS,
@@ -183,6 +183,11 @@ fn frame_request(v: &ViewArgs) -> Result<FrameRequest> {
             .shading
             .then(|| v.shading_params.map_or_else(BlinnPhong::default, |p| p.0)),
         background: v.background.map(|b| b.0),
+        level: match (v.level, v.lod) {
+            (_, Some(l)) => LevelChoice::Auto { bias: l.0 },
+            (Some(l), None) => LevelChoice::Fixed(l),
+            (None, None) => LevelChoice::Fixed(0),
+        },
         ..FrameRequest::default()
     })
 }
@@ -477,7 +482,27 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
         note!("cold: page cache for {}: {r}", a.input.display());
     }
     let renderer = Renderer::new(store, session)?;
-    let (image, stats) = match renderer.render_from(&frame, cancel, started) {
+    let result = if a.progressive {
+        if let Some(d) = &a.passes_dir {
+            std::fs::create_dir_all(d)
+                .with_context(|| format!("--passes-dir {}: cannot create", d.display()))?;
+        }
+        let mut failed = None;
+        let r = renderer.render_progressive(&frame, cancel, |level, image, _| {
+            if let (Some(d), None) = (&a.passes_dir, &failed) {
+                if let Err(e) = image.write_png(&d.join(format!("pass-{level}.png"))) {
+                    failed = Some(e);
+                }
+            }
+        });
+        if let Some(e) = failed {
+            return Err(e.into());
+        }
+        r
+    } else {
+        renderer.render_from(&frame, cancel, started)
+    };
+    let (image, stats) = match result {
         Err(ExecError::Interrupted) => return Err(Interrupted.into()),
         r => r?,
     };

@@ -40,7 +40,7 @@ use crate::frame::{FrameRequest, LevelChoice};
 use crate::frame_context::{FrameContext, FrameOutcome};
 use crate::options::Mode;
 use crate::session::SessionOptions;
-use crate::stats::RenderStats;
+use crate::stats::{PassStats, RenderStats};
 use crate::{conventional, data_driven, program_driven};
 
 use cache::BrickCache;
@@ -118,6 +118,64 @@ impl<S: Storage> Renderer<S> {
         cancel: &CancelToken,
         started: Instant,
     ) -> Result<(Image, RenderStats), ExecError> {
+        self.exclusive(cancel, |stop, cache| {
+            self.frame(frame, stop, started, cache)
+        })
+    }
+
+    /// Renders `frame` progressively: a pass at every level from the coarsest down to the
+    /// frame's own (its fixed level, or the one [`LevelChoice::Auto`] picks), each a complete
+    /// image of the same size handed to `on_pass` as soon as it is done (coarse levels have few,
+    /// small bricks, so the first image comes fast on any volume). The last pass — the one
+    /// returned — is bit-identical to [`Renderer::render`] of `frame`. Its stats carry
+    /// `first_image_s` and `passes`. Cancelling stops between or inside passes.
+    pub fn render_progressive(
+        &self,
+        frame: &FrameRequest,
+        cancel: &CancelToken,
+        mut on_pass: impl FnMut(u32, &Image, &RenderStats) + Send,
+    ) -> Result<(Image, RenderStats), ExecError> {
+        let started = Instant::now();
+        self.exclusive(cancel, |stop, cache| {
+            let target = self.resolve_level(frame)?;
+            let coarsest = self.store.level_count() - 1;
+            let mut passes = Vec::new();
+            let mut first_image_s = None;
+            let mut last = None;
+            for level in (target..=coarsest).rev() {
+                if stop.load(Ordering::Relaxed) {
+                    return Err(ExecError::Interrupted);
+                }
+                let pass = FrameRequest {
+                    level: LevelChoice::Fixed(level),
+                    ..frame.clone()
+                };
+                let (image, stats) = self.frame(&pass, stop, started, cache)?;
+                let s = started.elapsed().as_secs_f64();
+                first_image_s.get_or_insert(s);
+                passes.push(PassStats {
+                    level,
+                    s,
+                    bytes_read: stats.bytes_read,
+                });
+                on_pass(level, &image, &stats);
+                last = Some((image, stats));
+            }
+            let (image, mut stats) = last.expect("at least the target level is rendered");
+            stats.first_image_s = first_image_s;
+            stats.passes = passes;
+            Ok((image, stats))
+        })
+    }
+
+    /// Runs `work` as the one frame rendering now (see the module documentation): supersedes
+    /// the running frame if the session says so, waits for it, links `cancel` to the frame's
+    /// stop flag, and runs `work` on the render pool with the cache.
+    fn exclusive<T: Send>(
+        &self,
+        cancel: &CancelToken,
+        work: impl FnOnce(&AtomicBool, &mut BrickCache) -> Result<T, ExecError> + Send,
+    ) -> Result<T, ExecError> {
         let me = self.latest.fetch_add(1, Ordering::SeqCst) + 1;
         let stop = Arc::new(AtomicBool::new(false));
         cancel.link(&stop);
@@ -133,9 +191,7 @@ impl<S: Storage> Renderer<S> {
         }
         *self.lock_running() = Some(stop.clone());
         let cache: &mut BrickCache = &mut cache;
-        let result = self
-            .pool
-            .install(|| self.frame(frame, &stop, started, cache));
+        let result = self.pool.install(|| work(&stop, cache));
         *self.lock_running() = None;
         result
     }
