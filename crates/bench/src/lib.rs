@@ -8,6 +8,9 @@
 //! * **kernel** — [`kernel::run`] measures memory-resident ray casting (`bench kernel`);
 //! * **end to end** — [`e2e::run`] measures cold renders of every mode against the paper's
 //!   optimal bound (`bench e2e`);
+//! * **the renderer** — [`session::run`] measures the long-lived renderer on a large store:
+//!   a turntable against the memory-resident render, memory under a budget, the first
+//!   progressive image from a cold store, cancel latency (`bench session`);
 //! * **the paper** — [`paper::run`] regenerates the paper's Tables 1–6 (`bench paper`):
 //!   measurements, raw results (JSON, CSV), plots (SVG) and the report with verdicts.
 //!
@@ -23,6 +26,7 @@ pub mod kernel;
 pub mod machine;
 mod output;
 pub mod paper;
+pub mod session;
 mod summary;
 #[cfg(test)]
 mod test_data;

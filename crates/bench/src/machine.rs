@@ -45,3 +45,43 @@ pub fn storage_description(dir: &Path) -> String {
         None => abs.display().to_string(),
     }
 }
+
+/// A line of `/proc/self/status` in bytes (`VmRSS`, `VmHWM`: kB in the file).
+fn status_bytes(key: &str) -> Option<u64> {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()?
+        .lines()
+        .find(|l| l.starts_with(key))?
+        .split_whitespace()
+        .nth(1)?
+        .parse::<u64>()
+        .ok()
+        .map(|kb| kb * 1024)
+}
+
+/// This process's resident set size, in bytes (Linux).
+pub fn rss() -> Option<u64> {
+    status_bytes("VmRSS:")
+}
+
+/// The peak resident set size since the process started or [`reset_peak_rss`], in bytes.
+pub fn peak_rss() -> Option<u64> {
+    status_bytes("VmHWM:")
+}
+
+/// Resets the peak resident set size to the current one (Linux: `5` to
+/// `/proc/self/clear_refs`); best effort.
+pub fn reset_peak_rss() {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+}
+
+/// Returns the allocator's free memory to the system, so that measurements of resident
+/// memory start from what is in use (glibc's `malloc_trim`; nothing elsewhere).
+pub fn release_free_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim takes no pointers and only releases memory the allocator holds
+    // free; it is safe to call at any time from any thread.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}

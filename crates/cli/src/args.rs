@@ -323,6 +323,63 @@ pub enum BenchCommand {
     E2e(BenchE2eArgs),
     /// Regenerate the paper's Tables 1–6 on this machine and write docs/reproduction.md.
     Paper(BenchPaperArgs),
+    /// The long-lived renderer on a large store: a turntable against the memory-resident
+    /// render, memory under a budget, the first progressive image cold, cancel latency.
+    Session(BenchSessionArgs),
+}
+
+/// A memory budget or `unbounded`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Budget(pub Option<u64>);
+
+impl FromStr for Budget {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Budget, String> {
+        if s.trim() == "unbounded" {
+            return Ok(Budget(None));
+        }
+        s.parse::<Bytes>().map(|b| Budget(Some(b.0)))
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct BenchSessionArgs {
+    /// The store (default: a generated u16 phantom of --dims in --dir, made once).
+    #[arg(long)]
+    pub store: Option<PathBuf>,
+    /// Size of the generated phantom.
+    #[arg(long, default_value = "1024,1024,768", allow_hyphen_values = true)]
+    pub dims: Dims,
+    /// Directory for the generated store.
+    #[arg(long, default_value = "target/bench")]
+    pub dir: PathBuf,
+    /// Image size.
+    #[arg(long, default_value_t = 512)]
+    pub size: u32,
+    /// Frames of the turntable.
+    #[arg(long, default_value_t = 36, value_parser = clap::builder::RangedU64ValueParser::<u32>::new().range(2..))]
+    pub frames: u32,
+    /// Session budgets, comma-separated (e.g. unbounded,256MiB).
+    #[arg(long, default_value = "unbounded,256MiB", value_delimiter = ',')]
+    pub memory: Vec<Budget>,
+    /// The first view of the turntable.
+    #[arg(long, default_value = "1,1,1", allow_hyphen_values = true)]
+    pub view: Vector,
+    /// Transfer function: a preset or a file.
+    #[arg(long, default_value = "docs/examples/phantom-u16.tf")]
+    pub tf: String,
+    /// Value range mapped to [0,1] (default: the file's, or the store's).
+    #[arg(long, allow_hyphen_values = true, value_name = "LO,HI")]
+    pub tf_range: Option<TfRange>,
+    /// Repeats of the cold progressive start.
+    #[arg(long, default_value_t = 5, value_parser = at_least_one())]
+    pub runs: usize,
+    /// Cancels at random points.
+    #[arg(long, default_value_t = 20, value_parser = at_least_one())]
+    pub cancels: usize,
+    /// Write the results as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
 }
 
 /// A count of at least one (runs, threads).

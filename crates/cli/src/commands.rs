@@ -111,6 +111,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench(BenchCommand::Kernel(a)) => bench_kernel_cmd(a),
         Command::Bench(BenchCommand::E2e(a)) => bench_e2e_cmd(a),
         Command::Bench(BenchCommand::Paper(a)) => bench_paper_cmd(a),
+        Command::Bench(BenchCommand::Session(a)) => bench_session_cmd(a),
     }
 }
 
@@ -654,5 +655,25 @@ fn bench_paper_cmd(a: BenchPaperArgs) -> Result<()> {
     };
     let out = &mut std::io::stdout();
     bench_result(brickcast_bench::paper::run(&opts, out, &cancel_flag()))?;
+    Ok(())
+}
+
+fn bench_session_cmd(a: BenchSessionArgs) -> Result<()> {
+    let opts = brickcast_bench::session::SessionBenchOptions {
+        store: a.store,
+        dims: a.dims.0,
+        dir: a.dir,
+        size: a.size,
+        frames: a.frames,
+        memory: a.memory.iter().map(|m| m.0).collect(),
+        view: a.view.0,
+        tf: a.tf,
+        tf_range: a.tf_range.map(|r| [r.0.lo, r.0.hi]),
+        runs: a.runs,
+        cancels: a.cancels,
+        json: a.json,
+    };
+    let out = &mut std::io::stdout();
+    bench_result(brickcast_bench::session::run(&opts, out, &cancel_flag()))?;
     Ok(())
 }

@@ -10,26 +10,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use brickcast_render::{advance_all, Image, Ray, RayState, Scratch, Tracked};
+use brickcast_render::{advance_all, store_pixel, Image, Scratch, Tracked};
 use brickcast_store::{Brick, Storage};
 use crossbeam_channel::Receiver;
 use rayon::prelude::*;
 
 use crate::error::ExecError;
 use crate::fetcher::{FetchHandle, Msg};
-use crate::frame_context::{FrameContext, FrameOutcome};
+use crate::frame_context::{DataScratch, FrameContext, FrameOutcome};
 use crate::occlusion::Occlusion;
 use crate::options::Mode;
-use crate::overlapped::{finish_pixel, take_arrivals, Plan, SchedulerTimes};
+use crate::overlapped::{take_arrivals, Plan, SchedulerTimes};
 use crate::residency::Residency;
-
-/// One ray of the current group and where it stands. Queues hold indices into the group's
-/// slots, so moving a ray between queues copies four bytes.
-struct Slot {
-    pixel: u32,
-    ray: Ray,
-    st: RayState,
-}
 
 /// Renders the frame data-driven, starting with the carried-over bricks `seed`.
 pub(crate) fn render<S: Storage>(
@@ -47,7 +39,8 @@ pub(crate) fn render<S: Storage>(
         }
     };
     plan.run(Mode::Data, seed, |h, rx, res, image, times| {
-        schedule(&plan, h, rx, res, image, times, ctx.cancel)
+        let mut scratch = ctx.scratch.lock().unwrap_or_else(|p| p.into_inner());
+        schedule(&plan, h, rx, res, image, times, ctx.cancel, &mut scratch)
     })
 }
 
@@ -60,6 +53,7 @@ pub(crate) fn seeded_indices(seed: &[Option<Arc<Brick>>]) -> Vec<u64> {
         .collect()
 }
 
+#[allow(clippy::too_many_arguments)]
 fn schedule<S: Storage>(
     plan: &Plan<'_, S>,
     h: &FetchHandle<'_>,
@@ -68,42 +62,42 @@ fn schedule<S: Storage>(
     image: &mut Image,
     times: &mut SchedulerTimes,
     cancel: &AtomicBool,
+    scratch: &mut DataScratch,
 ) -> Result<(), ExecError> {
     let n = plan.store.grid().brick_count() as usize;
-    let mut queues: Vec<Vec<u32>> = (0..n).map(|_| Vec::new()).collect();
+    let DataScratch {
+        slots,
+        items,
+        queues,
+        slot_of,
+    } = scratch;
+    queues.truncate(n);
+    queues.iter_mut().for_each(Vec::clear);
+    queues.resize_with(n, Vec::new);
     let mut work: Vec<u32> = Vec::new();
-    let mut items: Vec<Tracked> = Vec::new();
     let mut newly_waited: Vec<u64> = Vec::new();
     let mut batch = 0u64;
     let mut occ = Occlusion::new(plan);
 
     for group in &plan.groups {
         let mut t = Instant::now();
-        let mut slots: Vec<Slot> = group
-            .par_iter()
-            .map(|&pixel| {
-                let ray = plan.ray(pixel);
-                let st = RayState::new(&ray);
-                Slot { pixel, ray, st }
-            })
-            .collect();
+        // Reused from frame to frame: no fresh memory to touch after the first.
+        slots.clear();
+        slots.par_extend(group.par_iter().map(|&pixel| Tracked::new(plan.ray(pixel))));
         times.rays += group.len() as u64;
-        let mut remaining = group.len();
-        work.clear();
-        work.extend(0..group.len() as u32);
-        loop {
-            remaining -= step(
+        // The first batch: every ray, in place, as far as resident bricks allow.
+        let mut remaining = group.len()
+            - advance_first(
                 plan,
+                h,
                 res,
-                &mut slots,
-                &mut work,
-                &mut items,
-                &mut queues,
-                image,
-                times,
+                slots,
+                queues,
                 &mut newly_waited,
                 &mut occ,
+                cancel,
             );
+        loop {
             times.render_busy += t.elapsed();
             occ.update(plan, h);
             sync(h, res, &mut newly_waited, &mut occ);
@@ -122,51 +116,125 @@ fn schedule<S: Storage>(
             for &b in &arrived {
                 work.append(&mut queues[b as usize]);
             }
+            remaining -= step(
+                plan,
+                res,
+                slots,
+                &mut work,
+                items,
+                queues,
+                &mut newly_waited,
+                &mut occ,
+                cancel,
+            );
         }
+        // Work a cancel skipped looks finished: never write a partial image.
+        if cancel.load(Ordering::Relaxed) {
+            return Err(ExecError::Interrupted);
+        }
+        let t = Instant::now();
+        times.samples += slots.par_iter().map(|s| s.st.samples as u64).sum::<u64>();
+        write_pixels(image, group, slots, slot_of, plan.classifier);
+        times.render_busy += t.elapsed();
     }
     times.reach = occ.time;
     Ok(())
 }
 
-/// Advances the rays in `work` (in parallel), then routes each to the queue of the brick it
-/// now waits on, or finishes it. Returns how many finished.
+/// Rays per chunk of parallel work: a few chunks per thread, each a run of rays that share
+/// bricks (what the packet kernel wants), and small enough that a cancel is seen quickly.
+fn chunk_len(rays: usize) -> usize {
+    (rays / (rayon::current_num_threads() * 4)).clamp(64, 1024)
+}
+
+/// The first batch of a group: advances every slot in place, in parallel, then queues each
+/// unfinished ray on the brick it waits on. Returns how many finished.
+#[allow(clippy::too_many_arguments)]
+fn advance_first<S: Storage>(
+    plan: &Plan<'_, S>,
+    h: &FetchHandle<'_>,
+    res: &Residency,
+    slots: &mut [Tracked],
+    queues: &mut [Vec<u32>],
+    newly_waited: &mut Vec<u64>,
+    occ: &mut Occlusion,
+    cancel: &AtomicBool,
+) -> usize {
+    let (grid, classifier) = (plan.store.grid(), plan.classifier);
+    slots
+        .par_chunks_mut(chunk_len(slots.len()))
+        .for_each(|chunk| {
+            if cancel.load(Ordering::Relaxed) {
+                return;
+            }
+            advance_all(
+                chunk,
+                grid,
+                res,
+                classifier,
+                &plan.kernel,
+                &mut Scratch::default(),
+            );
+        });
+    occ.check_order(h);
+    let mut finished = 0;
+    for (i, t) in slots.iter().enumerate() {
+        match t.next {
+            None => {
+                finished += 1;
+                occ.finished(&t.ray, &t.st);
+            }
+            Some(b) => queue(queues, newly_waited, b, i as u32),
+        }
+    }
+    finished
+}
+
+/// Puts slot `i` on brick `b`'s queue (noting bricks that had no waiting ray).
+#[inline]
+fn queue(queues: &mut [Vec<u32>], newly_waited: &mut Vec<u64>, b: u64, i: u32) {
+    let q = &mut queues[b as usize];
+    if q.is_empty() {
+        newly_waited.push(b);
+    }
+    q.push(i);
+}
+
+/// A later batch: advances the rays in `work` (in parallel), then routes each to the queue of
+/// the brick it now waits on. Returns how many finished.
 ///
-/// The rays are copied into `items` (reused across batches), advanced there chunk by chunk
-/// on all render threads, and their states copied back in the sequential pass that queues
-/// them: the parallel part only reads the slots, so no slot is ever shared mutably.
+/// The rays are copied into `items` (reused across batches and frames), advanced there chunk
+/// by chunk on all render threads, and their states copied back in the sequential pass that
+/// queues them: the parallel part only reads the slots, so no slot is ever shared mutably.
 #[allow(clippy::too_many_arguments)]
 fn step<S: Storage>(
     plan: &Plan<'_, S>,
     res: &Residency,
-    slots: &mut [Slot],
+    slots: &mut [Tracked],
     work: &mut Vec<u32>,
     items: &mut Vec<Tracked>,
     queues: &mut [Vec<u32>],
-    image: &mut Image,
-    times: &mut SchedulerTimes,
     newly_waited: &mut Vec<u64>,
     occ: &mut Occlusion,
+    cancel: &AtomicBool,
 ) -> usize {
-    let grid = plan.store.grid();
-    let classifier = &plan.classifier;
-    // The work list holds each arrived brick's queue contiguously, so chunks are runs of rays
-    // that share bricks: what the packet kernel wants.
-    let chunk = (work.len() / (rayon::current_num_threads() * 4)).clamp(64, 1024);
+    let (grid, classifier) = (plan.store.grid(), plan.classifier);
+    let chunk = chunk_len(work.len());
     if items.len() < work.len() {
-        // Grown once to the largest batch and reused: fresh memory is slow to touch.
-        let filler = Tracked::new(slots[0].ray);
-        items.resize(work.len(), filler);
+        items.resize(work.len(), slots[0]);
     }
     let batch = &mut items[..work.len()];
     {
-        let slots: &[Slot] = slots;
+        let slots: &[Tracked] = slots;
         batch
             .par_chunks_mut(chunk)
             .zip(work.par_chunks(chunk))
             .for_each(|(chunk_items, ids)| {
                 for (t, &i) in chunk_items.iter_mut().zip(ids) {
-                    let s = &slots[i as usize];
-                    *t = Tracked::resume(s.ray, s.st);
+                    *t = slots[i as usize];
+                }
+                if cancel.load(Ordering::Relaxed) {
+                    return;
                 }
                 advance_all(
                     chunk_items,
@@ -180,27 +248,49 @@ fn step<S: Storage>(
     }
     let mut finished = 0;
     for (&i, t) in work.iter().zip(batch.iter()) {
-        let s = &mut slots[i as usize];
-        s.st = t.st;
+        slots[i as usize] = *t;
         match t.next {
             None => {
                 finished += 1;
-                times.samples += t.st.samples as u64;
-                finish_pixel(image, s.pixel, &t.st, classifier);
                 occ.finished(&t.ray, &t.st);
             }
-            Some(b) => {
-                let q = &mut queues[b as usize];
-                if q.is_empty() {
-                    newly_waited.push(b);
-                }
-                q.push(i);
-            }
+            Some(b) => queue(queues, newly_waited, b, i),
         }
     }
     work.clear();
     finished
 }
+
+/// Writes the pixels of a finished group, image row by image row in parallel: `slot_of`
+/// (reused) maps each pixel to its slot.
+fn write_pixels(
+    image: &mut Image,
+    group: &[u32],
+    slots: &[Tracked],
+    slot_of: &mut Vec<u32>,
+    c: &brickcast_render::Classifier,
+) {
+    let (w, ch) = (image.width as usize, image.channels);
+    slot_of.clear();
+    slot_of.resize(image.data.len() / ch, u32::MAX);
+    for (s, &p) in group.iter().enumerate() {
+        slot_of[p as usize] = s as u32;
+    }
+    let slot_of: &[u32] = slot_of;
+    image
+        .data
+        .par_chunks_mut(w * ch)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, px) in row.chunks_exact_mut(ch).enumerate() {
+                let s = slot_of[y * w + x];
+                if s != u32::MAX {
+                    store_pixel(px, &slots[s as usize].st, c);
+                }
+            }
+        });
+}
+
 /// Between batches: bricks no live ray can reach marked and released (occlusion), FIFO
 /// release, release under pressure, and demand requests for bricks that rays now wait on but
 /// that were released earlier.

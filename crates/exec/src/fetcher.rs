@@ -73,6 +73,8 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use brickcast_store::{Brick, Storage, Store, StoreError};
+
+use crate::buffer_pool::BufferPool;
 use crossbeam_channel::{Receiver, Sender};
 
 /// What a reader tells the scheduler.
@@ -340,6 +342,7 @@ pub(crate) fn with_readers<S: Storage, T>(
     cfg: &FetchConfig,
     cancel: &AtomicBool,
     pool: &rayon::ThreadPool,
+    buffers: &BufferPool,
     scheduler: impl FnOnce(&FetchHandle<'_>, &Receiver<Msg>) -> T,
 ) -> (T, FetchSummary) {
     let n = store.grid().brick_count() as usize;
@@ -352,7 +355,7 @@ pub(crate) fn with_readers<S: Storage, T>(
             let tx = tx.clone();
             let shared = &shared;
             let sizes = &sizes;
-            scope.spawn(move |_| reader(store, shared, sizes, tx, cancel));
+            scope.spawn(move |_| reader(store, shared, sizes, buffers, tx, cancel));
         }
         drop(tx);
         let handle = FetchHandle::new(&shared, &sizes);
@@ -395,6 +398,7 @@ fn reader<S: Storage>(
     store: &Store<S>,
     shared: &Shared,
     sizes: &[u64],
+    buffers: &BufferPool,
     tx: Sender<Msg>,
     cancel: &AtomicBool,
 ) {
@@ -458,7 +462,7 @@ fn reader<S: Storage>(
         };
         // Read and decode without the lock.
         let t = Instant::now();
-        let result = store.read_brick_buffered(brick, &mut buf);
+        let result = store.read_brick_reusing(brick, &mut buf, buffers.take());
         let ok = result.is_ok();
         {
             let mut st = shared.lock();

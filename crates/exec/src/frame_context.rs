@@ -2,12 +2,13 @@
 //! the classifier, the session's threads and budget, and the bricks carried over.
 
 use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use brickcast_render::{Classifier, KernelOptions, View};
+use brickcast_render::{Classifier, KernelOptions, Tracked, View};
 use brickcast_store::{Brick, Storage, Store};
 
+use crate::buffer_pool::BufferPool;
 use crate::frame::FrameRequest;
 
 /// A frame being rendered (built by [`crate::Renderer`]; the modes take it).
@@ -34,6 +35,24 @@ pub(crate) struct FrameContext<'a, S: Storage> {
     pub keep: bool,
     pub started: Instant,
     pub cancel: &'a AtomicBool,
+    /// Buffers the data-driven mode reuses from frame to frame (fresh memory is slow to
+    /// touch); the frame holds the renderer's frame lock, so nothing else uses them.
+    pub scratch: &'a Mutex<DataScratch>,
+    /// Voxel buffers of evicted bricks, for the readers to decode into.
+    pub pool: Arc<BufferPool>,
+}
+
+/// The data-driven mode's per-ray buffers, kept between frames.
+#[derive(Debug, Default)]
+pub(crate) struct DataScratch {
+    /// One ray of the current group per slot, in the group's pixel order.
+    pub slots: Vec<Tracked>,
+    /// Copies of the rays of a later batch, advanced in parallel.
+    pub items: Vec<Tracked>,
+    /// The slots of the rays waiting on each brick.
+    pub queues: Vec<Vec<u32>>,
+    /// For each pixel, its slot in the current group (`u32::MAX`: not in the group).
+    pub slot_of: Vec<u32>,
 }
 
 /// What a mode returns: the image and stats (or why not), and every brick resident at the end

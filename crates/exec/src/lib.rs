@@ -34,6 +34,7 @@
 //! assert!(stats.cache_hits > 0);
 //! ```
 
+mod buffer_pool;
 mod cancel;
 mod conventional;
 mod data_driven;

@@ -36,6 +36,7 @@
 //! the tests require none). Off with `RenderOptions::skip_occluded = false` (`--no-occlusion`),
 //! and for maximum-intensity projection, where rays never terminate.
 
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use brickcast_render::{Ray, RayState, TERMINATION_ALPHA};
@@ -180,12 +181,17 @@ impl Occlusion {
             .div_ceil(4 * rayon::current_num_threads() as u32)
             .max(1024);
         let transparent = &plan.transparent;
+        let cancel = plan.ctx.cancel;
         let chunks: Vec<u32> = (0..pixels).step_by(chunk as usize).collect();
         let reach = chunks
             .par_iter()
             .map(|&p0| {
                 let mut local = vec![0u32; n];
                 for p in p0..(p0 + chunk).min(pixels) {
+                    // A cancelled frame stops within a few hundred rays.
+                    if p % 256 == 0 && cancel.load(Ordering::Relaxed) {
+                        break;
+                    }
                     let r = plan.ray(p);
                     walk(&r, grid, r.k_begin, |b| {
                         if !transparent[b as usize] {
@@ -202,6 +208,12 @@ impl Occlusion {
                 a
             })
             .unwrap_or_else(|| vec![0; n]);
+        if cancel.load(Ordering::Relaxed) {
+            // The counts are incomplete: skip nothing (the frame is stopping anyway).
+            self.enabled = false;
+            self.pending = Vec::new();
+            return;
+        }
         // Bricks on no ray's path are unreachable from the start.
         self.zeroed = (0..n as u64)
             .filter(|&b| reach[b as usize] == 0 && !transparent[b as usize])
@@ -213,6 +225,15 @@ impl Occlusion {
     /// Notes a finished ray: if it terminated early, its path is subtracted at the next
     /// [`Occlusion::update`].
     #[inline]
+    /// Turns counting off at once if the readers are already past the end of the order
+    /// (then nothing is left to skip; saves recording the rays a batch finishes).
+    pub fn check_order(&mut self, h: &FetchHandle<'_>) {
+        if self.enabled && !self.started && h.lock().order_done() {
+            self.enabled = false;
+            self.pending = Vec::new();
+        }
+    }
+
     pub fn finished(&mut self, ray: &Ray, st: &RayState) {
         if self.enabled && st.a > TERMINATION_ALPHA {
             self.pending.push(*ray);
@@ -245,11 +266,15 @@ impl Occlusion {
     fn retire<S: Storage>(&mut self, plan: &Plan<'_, S>) {
         let grid = plan.store.grid();
         let transparent = &plan.transparent;
+        let cancel = plan.ctx.cancel;
         let bricks: Vec<u32> = self
             .pending
             .par_iter()
             .with_min_len(64)
             .fold(Vec::new, |mut v, r| {
+                if cancel.load(Ordering::Relaxed) {
+                    return v;
+                }
                 walk(r, grid, r.k_begin, |b| {
                     if !transparent[b as usize] {
                         v.push(b as u32);
@@ -262,6 +287,10 @@ impl Occlusion {
                 a
             });
         self.pending.clear();
+        if cancel.load(Ordering::Relaxed) {
+            // Some paths were not subtracted: keep every count as it was (too high is safe).
+            return;
+        }
         for b in bricks {
             let r = &mut self.reach[b as usize];
             debug_assert!(*r > 0, "reach of brick {b} below zero");

@@ -123,6 +123,7 @@ impl<'a, S: Storage> Plan<'a, S> {
             self.fifo,
             self.transparent.clone(),
             self.ctx.keep,
+            self.ctx.pool.clone(),
         );
         res.seed(seed.into_iter().flatten());
         res
@@ -179,6 +180,7 @@ impl<'a, S: Storage> Plan<'a, S> {
             &self.cfg,
             cancel,
             self.ctx.reader_pool,
+            &self.ctx.pool,
             |h, rx| scheduler(h, rx, res, &mut image, &mut times),
         );
         result?;
@@ -308,7 +310,20 @@ pub(crate) fn take_arrivals(
     cancel: &AtomicBool,
 ) -> Result<Vec<u64>, ExecError> {
     let t = Instant::now();
-    let first = rx.recv().map_err(|_| stopped(cancel))?;
+    // Wait in short slices so that a cancel is seen within milliseconds even when no reader
+    // has anything to deliver.
+    let first = loop {
+        match rx.recv_timeout(std::time::Duration::from_millis(2)) {
+            Ok(m) => break m,
+            Err(crossbeam_channel::RecvTimeoutError::Timeout) => {
+                if cancel.load(std::sync::atomic::Ordering::Relaxed) {
+                    times.stall += t.elapsed();
+                    return Err(ExecError::Interrupted);
+                }
+            }
+            Err(crossbeam_channel::RecvTimeoutError::Disconnected) => return Err(stopped(cancel)),
+        }
+    };
     times.stall += t.elapsed();
     let mut arrived = Vec::new();
     for msg in std::iter::once(first).chain(rx.try_iter()) {

@@ -15,6 +15,7 @@ use std::sync::Arc;
 use brickcast_render::BrickSet;
 use brickcast_store::Brick;
 
+use crate::buffer_pool::BufferPool;
 use crate::fetcher::{FetchHandle, FetchState};
 
 /// Resident bricks and their bookkeeping.
@@ -33,6 +34,8 @@ pub(crate) struct Residency {
     keep: bool,
     /// Retired bricks (resident; no ray of this frame needs them).
     retired: Vec<bool>,
+    /// Where evicted bricks' voxel buffers go, for the readers to reuse.
+    pool: Arc<BufferPool>,
 }
 
 struct Fifo {
@@ -61,6 +64,7 @@ impl Residency {
         fifo: bool,
         transparent: Vec<bool>,
         keep: bool,
+        pool: Arc<BufferPool>,
     ) -> Residency {
         let mut order_pos = vec![0u32; brick_count];
         for (i, &b) in order.iter().enumerate() {
@@ -80,6 +84,7 @@ impl Residency {
             resident_count: 0,
             keep,
             retired: vec![false; brick_count],
+            pool,
         }
     }
 
@@ -114,10 +119,11 @@ impl Residency {
 
     /// Frees brick `b`'s memory (eviction).
     fn drop_brick(&mut self, h: &FetchHandle<'_>, st: &mut FetchState, b: u64) {
-        if self.bricks[b as usize].take().is_some() {
+        if let Some(brick) = self.bricks[b as usize].take() {
             self.resident_count -= 1;
             let retired = std::mem::take(&mut self.retired[b as usize]);
             h.release(st, b, retired);
+            self.pool.recycle(brick);
         }
     }
 

@@ -38,6 +38,44 @@ impl BrickData {
         }
     }
 
+    /// Decodes little-endian bytes into typed voxels, reusing `spare`'s allocation when it
+    /// holds voxels of the same type (decoded bricks are the renderer's largest and most
+    /// frequent allocations; reusing them spares the allocator and fresh pages).
+    pub fn from_le_bytes_reusing(
+        ty: VoxelType,
+        bytes: &[u8],
+        spare: Option<BrickData>,
+    ) -> BrickData {
+        fn fill<T, const N: usize>(v: &mut Vec<T>, bytes: &[u8], f: impl Fn([u8; N]) -> T) {
+            v.clear();
+            v.extend(
+                bytes
+                    .chunks_exact(N)
+                    .map(|c| f(c.try_into().expect("chunks of N bytes"))),
+            );
+        }
+        match (ty, spare) {
+            (VoxelType::U8, Some(BrickData::U8(mut v))) => {
+                v.clear();
+                v.extend_from_slice(bytes);
+                BrickData::U8(v)
+            }
+            (VoxelType::U16, Some(BrickData::U16(mut v))) => {
+                fill(&mut v, bytes, u16::from_le_bytes);
+                BrickData::U16(v)
+            }
+            (VoxelType::I16, Some(BrickData::I16(mut v))) => {
+                fill(&mut v, bytes, i16::from_le_bytes);
+                BrickData::I16(v)
+            }
+            (VoxelType::F32, Some(BrickData::F32(mut v))) => {
+                fill(&mut v, bytes, f32::from_le_bytes);
+                BrickData::F32(v)
+            }
+            _ => BrickData::from_le_bytes(ty, bytes),
+        }
+    }
+
     pub fn voxel_type(&self) -> VoxelType {
         match self {
             BrickData::U8(_) => VoxelType::U8,

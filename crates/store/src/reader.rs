@@ -458,12 +458,23 @@ impl<S: Storage> Store<S> {
 
     /// Verifies and decodes brick `i` from its bytes.
     pub fn decode_brick(&self, brick: u64, bytes: &[u8]) -> Result<Brick, StoreError> {
+        self.decode_brick_reusing(brick, bytes, None)
+    }
+
+    /// [`Store::decode_brick`] decoding into `spare`'s allocation (the voxels of a brick no
+    /// longer needed) where it fits.
+    pub fn decode_brick_reusing(
+        &self,
+        brick: u64,
+        bytes: &[u8],
+        spare: Option<BrickData>,
+    ) -> Result<Brick, StoreError> {
         self.verify(brick, bytes)?;
         let b = Brick::new(
             brick,
             self.grid.brick_box(brick),
             self.header.halo,
-            BrickData::from_le_bytes(self.header.voxel_type, bytes),
+            BrickData::from_le_bytes_reusing(self.header.voxel_type, bytes, spare),
         )
         .map_err(|e| StoreError::BadIndexEntry {
             path: self.path().to_path_buf(),
@@ -483,6 +494,16 @@ impl<S: Storage> Store<S> {
 
     /// Reads brick `i` into `buf` (reused between calls), verifies it once and decodes it.
     pub fn read_brick_buffered(&self, brick: u64, buf: &mut Vec<u8>) -> Result<Brick, StoreError> {
+        self.read_brick_reusing(brick, buf, None)
+    }
+
+    /// [`Store::read_brick_buffered`] decoding into `spare`'s allocation where it fits.
+    pub fn read_brick_reusing(
+        &self,
+        brick: u64,
+        buf: &mut Vec<u8>,
+        spare: Option<BrickData>,
+    ) -> Result<Brick, StoreError> {
         let e = *self.entry(brick);
         buf.resize(e.length as usize, 0);
         self.storage()
@@ -493,7 +514,7 @@ impl<S: Storage> Store<S> {
                 offset: e.offset,
                 source,
             })?;
-        self.decode_brick(brick, buf)
+        self.decode_brick_reusing(brick, buf, spare)
     }
 
     /// Reads, verifies and decodes brick `i`.

@@ -5,6 +5,8 @@ use std::sync::Arc;
 
 use brickcast_store::Brick;
 
+use crate::buffer_pool::BufferPool;
+
 /// Bricks kept between frames. Owned by the renderer behind its frame lock: only the frame
 /// being rendered touches it, at its start (taking its level's bricks) and end (giving back
 /// what is resident).
@@ -60,7 +62,7 @@ impl BrickCache {
         let mine: u64 = self.level_bytes(level);
         let mut others = self.bytes - mine;
         if others > budget / 2 {
-            self.evict(others - budget / 2, Some(level));
+            self.evict(others - budget / 2, Some(level), None);
             others = self.bytes - mine;
         }
         let l = &mut self.levels[level];
@@ -91,10 +93,11 @@ impl BrickCache {
         self.bytes += added;
     }
 
-    /// Evicts least recently used bricks until at most `budget` bytes are held.
-    pub fn trim(&mut self, budget: u64) {
+    /// Evicts least recently used bricks until at most `budget` bytes are held (their voxel
+    /// buffers go to `pool`).
+    pub fn trim(&mut self, budget: u64, pool: &BufferPool) {
         if self.bytes > budget {
-            self.evict(self.bytes - budget, None);
+            self.evict(self.bytes - budget, None, Some(pool));
         }
     }
 
@@ -114,7 +117,7 @@ impl BrickCache {
     }
 
     /// Evicts at least `need` bytes, least recently used first, sparing level `spare`.
-    fn evict(&mut self, need: u64, spare: Option<usize>) {
+    fn evict(&mut self, need: u64, spare: Option<usize>, pool: Option<&BufferPool>) {
         let mut victims: Vec<(u64, usize, usize)> = Vec::new();
         for (li, l) in self.levels.iter().enumerate() {
             if Some(li) == spare {
@@ -133,8 +136,11 @@ impl BrickCache {
                 break;
             }
             let l = &mut self.levels[li];
-            if l.bricks[i].take().is_some() {
+            if let Some(b) = l.bricks[i].take() {
                 freed += l.sizes[i];
+                if let Some(p) = pool {
+                    p.recycle(b);
+                }
             }
         }
         self.bytes -= freed;
@@ -170,7 +176,7 @@ mod tests {
         }
         assert_eq!(c.bytes(), 8000);
         // Trimming to 5 bricks drops frame 1's first: 0, 1, 2.
-        c.trim(5000);
+        c.trim(5000, &BufferPool::new(4));
         assert_eq!(c.bytes(), 5000);
         let t = c.take(0, &sizes, u64::MAX);
         let kept: Vec<usize> = (0..8).filter(|&i| t.bricks[i].is_some()).collect();

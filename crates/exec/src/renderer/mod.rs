@@ -34,16 +34,21 @@ use std::time::Instant;
 use brickcast_render::{Image, SampleGrid};
 use brickcast_store::{Storage, Store};
 
+use crate::buffer_pool::BufferPool;
 use crate::cancel::CancelToken;
 use crate::error::ExecError;
 use crate::frame::{FrameRequest, LevelChoice};
-use crate::frame_context::{FrameContext, FrameOutcome};
+use crate::frame_context::{DataScratch, FrameContext, FrameOutcome};
 use crate::options::Mode;
 use crate::session::SessionOptions;
 use crate::stats::{PassStats, RenderStats};
 use crate::{conventional, data_driven, program_driven};
 
 use cache::BrickCache;
+
+/// Progressive passes above the target level whose level holds at most this many bytes
+/// are rendered conventionally (loaded whole).
+const COARSE_PASS_BYTES: u64 = 64 << 20;
 
 /// A renderer that stays open on one store (see the module documentation).
 pub struct Renderer<S: Storage = Box<dyn Storage>> {
@@ -57,6 +62,10 @@ pub struct Renderer<S: Storage = Box<dyn Storage>> {
     latest: AtomicU64,
     /// The stop flag of the frame rendering now, for a newer frame to set.
     running: Mutex<Option<Arc<AtomicBool>>>,
+    /// Per-ray buffers reused from frame to frame (only the frame holding `frames` uses them).
+    scratch: Mutex<DataScratch>,
+    /// Voxel buffers of evicted bricks, for the readers to decode into.
+    buffers: Arc<BufferPool>,
 }
 
 impl<S: Storage> std::fmt::Debug for Renderer<S> {
@@ -75,6 +84,8 @@ impl<S: Storage> Renderer<S> {
         crate::overlapped::check_budget(&store, session.budget())?;
         let pool = crate::job::thread_pool(session.thread_count())?;
         let readers = crate::job::reader_pool(session.readers.max(1))?;
+        // A few reads' worth per reader: enough to absorb one round of evictions.
+        let buffers = Arc::new(BufferPool::new(8 * session.readers.max(1)));
         Ok(Renderer {
             store,
             session,
@@ -83,6 +94,8 @@ impl<S: Storage> Renderer<S> {
             frames: Mutex::new(BrickCache::default()),
             latest: AtomicU64::new(0),
             running: Mutex::new(None),
+            scratch: Mutex::new(DataScratch::default()),
+            buffers,
         })
     }
 
@@ -146,8 +159,18 @@ impl<S: Storage> Renderer<S> {
                 if stop.load(Ordering::Relaxed) {
                     return Err(ExecError::Interrupted);
                 }
+                // Coarse levels are small: load them whole (no per-ray queues to set up, which
+                // is what a pass of a one-brick level would spend its time on); the image is
+                // the same in every mode.
+                let small = self.store.levels()[level as usize].bytes
+                    <= (self.session.budget() / 4).min(COARSE_PASS_BYTES);
                 let pass = FrameRequest {
                     level: LevelChoice::Fixed(level),
+                    mode: if level > target && small {
+                        Mode::Conventional
+                    } else {
+                        frame.mode
+                    },
                     ..frame.clone()
                 };
                 let (image, stats) = self.frame(&pass, stop, started, cache)?;
@@ -245,6 +268,8 @@ impl<S: Storage> Renderer<S> {
             keep: true,
             started,
             cancel: stop,
+            scratch: &self.scratch,
+            pool: self.buffers.clone(),
         };
         let FrameOutcome { result, bricks } = match frame.mode {
             Mode::Conventional => conventional::render(&ctx, taken.bricks),
@@ -252,7 +277,7 @@ impl<S: Storage> Renderer<S> {
             Mode::Program => program_driven::render(&ctx, taken.bricks),
         };
         cache.give_back(level as usize, bricks);
-        cache.trim(budget);
+        cache.trim(budget, &self.buffers);
         let (image, mut stats) = result?;
         stats.cache_hits = taken.hits;
         stats.cache_bytes = cache.bytes();
