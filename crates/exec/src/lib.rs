@@ -8,6 +8,8 @@
 //! * **jobs** — [`open_any`] opens a store, or bricks an input volume in memory; [`render`]
 //!   renders one frame of a [`RenderOptions`] job (a session and its frame) through a
 //!   renderer opened for it, and returns the image and [`RenderStats`];
+//! * **orbits** — [`Orbit`] turns one request about an axis through the focus into N frames
+//!   (turntables), and [`render_orbit`] renders them through one renderer (`orbit.rs`);
 //! * **modes** — [`Mode::Data`] (rays wait on the brick they need next), [`Mode::Program`]
 //!   (the renderer sweeps its rays) and [`Mode::Conventional`] (load, then render;
 //!   [`load_all`]), all with the same kernel and the same images.
@@ -44,6 +46,7 @@ mod frame_context;
 mod job;
 mod occlusion;
 mod options;
+mod orbit;
 pub mod order;
 mod overlapped;
 mod program_driven;
@@ -64,6 +67,9 @@ pub use job::{
     IoOptions,
 };
 pub use options::{Mode, RenderOptions, DEFAULT_READERS, MIN_SHADING_HALO};
+pub use orbit::{
+    camera_frame, orbit_requests, render_orbit, rotate, Orbit, OrbitAxis, OrbitError, OrbitFrame,
+};
 pub use order::{prefetch_order, PrefetchOrder};
 pub use overlapped::{human_bytes, minimum_budget, ray_groups};
 pub use renderer::Renderer;

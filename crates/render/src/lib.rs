@@ -19,7 +19,8 @@
 //!   past transparent bricks and empty cells, handing each brick its rays (`traversal.rs`);
 //! * **images** — [`render_resident`] renders a whole image from resident bricks on the
 //!   threads of the current rayon pool (`resident.rs`); [`Image`] and its PNG / `.npy`
-//!   writers (`image.rs`).
+//!   writers (`image.rs`); [`AnimationWriter`] writes frames of one size as a directory of
+//!   PNG frames, a GIF, an APNG or (through `ffmpeg`) an MP4 (`animation.rs`).
 //!
 //! With the `variants` feature, `variant.rs` adds the benchmark-only kernel ablations of the
 //! paper's Table 1 (`KernelVariant`).
@@ -54,6 +55,7 @@
 //! assert!(row[10] > row[22] && row[22] > 0.0);
 //! ```
 
+mod animation;
 mod brick_set;
 mod camera;
 mod classifier;
@@ -75,6 +77,10 @@ mod traversal;
 #[cfg(feature = "variants")]
 mod variant;
 
+pub use animation::{
+    apng_delay, frame_file_name, gif_delay, AnimationError, AnimationFormat, AnimationWriter,
+    FrameShape, GIF_QUANTISE_SPEED, MAX_FPS, MIN_FPS,
+};
 pub use brick_set::{owner_index, skip_brick, BrickSet, Skipping};
 pub use camera::{Camera, Projection, SampleGrid, View};
 pub use classifier::{Classification, Classifier};
