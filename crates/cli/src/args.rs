@@ -41,6 +41,14 @@ pub enum Command {
     Info(InfoArgs),
     /// Render a store (or a volume file, bricked in memory first) to PNG.
     Render(Box<RenderArgs>),
+    /// Render N views around the focus (a turntable) through one renderer: a directory of
+    /// PNG frames, an animated GIF, an APNG or an MP4 (with ffmpeg).
+    ///
+    /// Frame i is the render options' view turned by 360°·i/N about the axis through the
+    /// focus (docs/rendering.md § Orbits); frame 0 is exactly `brickcast render` of the same
+    /// options, and each frame's line `frame I: --view … --up …` gives the options that
+    /// render it alone.
+    Orbit(Box<OrbitArgs>),
     /// Write a procedural head-phantom volume straight into a store, slab by slab.
     Generate(GenerateArgs),
     /// Benchmarks.
@@ -255,6 +263,80 @@ pub struct RenderArgs {
     pub passes_dir: Option<PathBuf>,
     #[command(flatten)]
     pub raw: RawArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct OrbitArgs {
+    /// A store, or a volume file (bricked in memory first; raw needs --dims and --dtype).
+    pub input: PathBuf,
+    /// Output: a directory of PNG frames (created; a path without an extension), or a file
+    /// whose extension picks the format: .gif, .apng or .mp4 (needs ffmpeg).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Number of frames N (one full turn).
+    #[arg(long, value_name = "N", value_parser = frames, allow_hyphen_values = true)]
+    pub frames: u32,
+    /// Axis to turn about, through the focus: `up` (the camera's true up vector) or a world
+    /// direction X,Y,Z (one along the view direction rolls the camera).
+    #[arg(
+        long,
+        default_value = "up",
+        value_name = "up|X,Y,Z",
+        allow_hyphen_values = true
+    )]
+    pub axis: Axis,
+    /// Frames per second of a GIF, APNG or MP4 (GIF delays are whole centiseconds).
+    #[arg(long, default_value = "24", value_name = "F", value_parser = fps, allow_hyphen_values = true)]
+    pub fps: f64,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    #[command(flatten)]
+    pub exec: ExecArgs,
+    #[command(flatten)]
+    pub io: IoArgs,
+    /// Write the stats as a JSON list of one flat object per frame (the keys of `render
+    /// --stats-json`, plus frame, view, up, azimuth and elevation). Written straight into
+    /// FILE (not replaced), so it may be /dev/stdout or a FIFO.
+    #[arg(long, value_name = "FILE")]
+    pub stats_json: Option<PathBuf>,
+    #[command(flatten)]
+    pub raw: RawArgs,
+}
+
+/// How frames reach the kernel and the renderer's resources: the options of `render` besides
+/// the view and the outputs, with the same names, defaults and help (a test checks).
+#[derive(Args, Debug, Clone)]
+pub struct ExecArgs {
+    /// Render threads (default: every core).
+    #[arg(long, default_value_t = 0, value_parser = threads, allow_hyphen_values = true)]
+    pub threads: usize,
+    /// Execution mode: data (data-driven, overlapped I/O), program (program-driven), or
+    /// conventional (load everything, then render).
+    #[arg(long, default_value = "data")]
+    pub mode: Mode,
+    /// Prefetch order of the data and program modes: front-to-back or rays.
+    #[arg(long, default_value = "front-to-back")]
+    pub prefetch: PrefetchOrder,
+    /// Split the image into N×N ray groups rendered one after another.
+    #[arg(long, default_value_t = 1, value_name = "N", value_parser = groups, allow_hyphen_values = true)]
+    pub group: u32,
+    /// Memory budget for bricks, e.g. 64MiB or 1GiB (default: unbounded).
+    #[arg(long, value_name = "SIZE", allow_hyphen_values = true)]
+    pub memory: Option<Bytes>,
+    /// Prefetcher reader threads.
+    #[arg(long, default_value_t = brickcast_exec::DEFAULT_READERS, value_parser = readers, allow_hyphen_values = true)]
+    pub readers: usize,
+    /// No skipping at all: neither fully transparent bricks nor occluded ones (skipping is
+    /// exact; this is for comparisons).
+    #[arg(long)]
+    pub no_skip: bool,
+    /// Read bricks behind opaque material too: do not skip bricks that no live ray can reach
+    /// any more (occlusion skipping is exact; this is for comparisons).
+    #[arg(long)]
+    pub no_occlusion: bool,
+    /// Brick size when bricking a volume file in memory.
+    #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK, value_parser = whole_u32, allow_hyphen_values = true)]
+    pub brick: u32,
 }
 
 #[derive(Args, Debug, Clone, Default)]
@@ -626,6 +708,46 @@ impl FromStr for Lod {
     }
 }
 
+/// `--frames`: a positive whole number.
+pub fn frames(t: &str) -> Result<u32, String> {
+    positive(t, u32::MAX as u64).map(|v| v as u32)
+}
+
+/// `--fps`: frames per second, from [`brickcast_render::MIN_FPS`] to
+/// [`brickcast_render::MAX_FPS`].
+pub fn fps(t: &str) -> Result<f64, String> {
+    let [f] = numbers::<1>(t)?;
+    if !(brickcast_render::MIN_FPS..=brickcast_render::MAX_FPS).contains(&f) {
+        return Err(format!(
+            "must be between {} and {} frames per second",
+            brickcast_render::MIN_FPS,
+            brickcast_render::MAX_FPS
+        ));
+    }
+    Ok(f)
+}
+
+/// `--axis`: `up` or a non-zero world direction `X,Y,Z`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Axis {
+    Up,
+    World([f64; 3]),
+}
+
+impl FromStr for Axis {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Axis, String> {
+        if s.trim().eq_ignore_ascii_case("up") {
+            return Ok(Axis::Up);
+        }
+        let v = numbers::<3>(s).map_err(|e| format!("{e} (or `up`)"))?;
+        if v.iter().all(|c| *c == 0.0) {
+            return Err("the axis must not be the zero vector".into());
+        }
+        Ok(Axis::World(v))
+    }
+}
+
 /// `--zoom`: finite and positive.
 pub fn zoom(t: &str) -> Result<f64, String> {
     let [z] = numbers::<1>(t)?;
@@ -948,6 +1070,68 @@ mod tests {
         assert!(field_of_view("180").is_err() && field_of_view("1e-300").is_ok());
         assert!(kernel("neon").unwrap_err().contains("unknown kernel"));
         assert_eq!(kernel("scalar"), Ok(Simd::Scalar));
+    }
+
+    #[test]
+    fn orbit_values() {
+        assert_eq!(frames("36"), Ok(36));
+        assert_eq!(frames("0").unwrap_err(), "`0` is not a positive integer");
+        assert!(frames("-3").is_err());
+        assert_eq!(fps("24"), Ok(24.0));
+        assert_eq!(fps("29.97"), Ok(29.97));
+        for bad in ["0", "-1", "1001", "nan", "0.001"] {
+            assert!(fps(bad).is_err(), "{bad}");
+        }
+        assert_eq!("up".parse::<Axis>(), Ok(Axis::Up));
+        assert_eq!("UP".parse::<Axis>(), Ok(Axis::Up));
+        assert_eq!("0,0,-1".parse::<Axis>(), Ok(Axis::World([0.0, 0.0, -1.0])));
+        assert_eq!(
+            "0,-0,0".parse::<Axis>().unwrap_err(),
+            "the axis must not be the zero vector"
+        );
+        assert!("down".parse::<Axis>().unwrap_err().contains("or `up`"));
+    }
+
+    /// `orbit` takes every option of `render` but those of its outputs (`-o`, `--out-npy`,
+    /// `--stats`, progressive passes), with the same help, default and value name, so the two
+    /// cannot drift apart.
+    #[test]
+    fn orbit_takes_the_render_options() {
+        use clap::CommandFactory;
+        let cli = Cli::command();
+        let render = cli.find_subcommand("render").unwrap();
+        let orbit = cli.find_subcommand("orbit").unwrap();
+        let own = [
+            "output",
+            "out_npy",
+            "stats",
+            "progressive",
+            "passes_dir",
+            "stats_json",
+        ];
+        let describe = |a: &clap::Arg| {
+            format!(
+                "{:?} {:?} {:?} {:?}",
+                a.get_long(),
+                a.get_help().map(|h| h.to_string()),
+                a.get_default_values(),
+                a.get_value_names()
+            )
+        };
+        let mut checked = 0;
+        for a in render.get_arguments() {
+            let id = a.get_id().as_str();
+            if own.contains(&id) {
+                continue;
+            }
+            let o = orbit
+                .get_arguments()
+                .find(|o| o.get_id() == a.get_id())
+                .unwrap_or_else(|| panic!("orbit lacks render's --{id}"));
+            assert_eq!(describe(o), describe(a), "--{id}");
+            checked += 1;
+        }
+        assert!(checked > 30, "only {checked} options compared");
     }
 
     #[test]

@@ -14,11 +14,12 @@ use std::time::Instant;
 use anyhow::{anyhow, bail, Context, Result};
 use brickcast_bench::{e2e::E2eOptions, kernel::KernelOptions, paper::PaperOptions, BenchError};
 use brickcast_exec::{
-    open_with, CancelToken, ExecError, FrameRequest, IoOptions, LevelChoice, Renderer,
-    SessionOptions, MIN_SHADING_HALO,
+    open_with, render_orbit, CancelToken, ExecError, FrameRequest, IoOptions, LevelChoice, Orbit,
+    OrbitAxis, Renderer, SessionOptions, MIN_SHADING_HALO,
 };
 use brickcast_render::{
-    BlinnPhong, Camera, Compositing, Image, Projection, TransferFunction, ValueRange, NAMED_MAPS,
+    AnimationFormat, AnimationWriter, BlinnPhong, Camera, Compositing, FrameShape, Image,
+    Projection, TransferFunction, ValueRange, NAMED_MAPS,
 };
 use brickcast_store::input::{self, RawOptions};
 use brickcast_store::{
@@ -107,6 +108,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Convert(a) => convert(a),
         Command::Info(a) => info(a),
         Command::Render(a) => render_cmd(*a),
+        Command::Orbit(a) => orbit_cmd(*a),
         Command::Generate(a) => generate(a),
         Command::Bench(BenchCommand::Kernel(a)) => bench_kernel_cmd(a),
         Command::Bench(BenchCommand::E2e(a)) => bench_e2e_cmd(a),
@@ -514,6 +516,158 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
     if a.stats {
         out!("{}", stats.table());
     }
+    Ok(())
+}
+
+/// The command-line options that render `camera`'s view alone with `brickcast render`
+/// (`{:?}` prints the shortest digits that parse back to the same f64); the angles only
+/// when the orbit's request has them.
+fn view_options(camera: &Camera, angles: bool) -> String {
+    let v = |x: [f64; 3]| format!("{:?},{:?},{:?}", x[0], x[1], x[2]);
+    let mut line = format!("--view {} --up {}", v(camera.view), v(camera.up));
+    if angles {
+        line += &format!(
+            " --azimuth {:?} --elevation {:?}",
+            camera.azimuth, camera.elevation
+        );
+    }
+    line
+}
+
+/// One frame's stats as `render --stats-json` writes them, plus the frame's number, view,
+/// up and angles.
+fn frame_stats(
+    index: u32,
+    camera: &Camera,
+    stats: &brickcast_exec::RenderStats,
+) -> Result<serde_json::Value> {
+    let mut v = serde_json::to_value(stats)?;
+    let map = v.as_object_mut().expect("stats serialise to an object");
+    map.insert("frame".into(), index.into());
+    map.insert("view".into(), camera.view.to_vec().into());
+    map.insert("up".into(), camera.up.to_vec().into());
+    map.insert("azimuth".into(), camera.azimuth.into());
+    map.insert("elevation".into(), camera.elevation.into());
+    Ok(v)
+}
+
+/// `brickcast orbit`: the frames of an [`Orbit`] rendered through one renderer into an
+/// animation (docs/rendering.md § Orbits). The animation (and the stats file) appear only
+/// when every frame is written; on Ctrl-C nothing is left.
+fn orbit_cmd(a: OrbitArgs) -> Result<()> {
+    let cancel = &ctrl_c().1;
+    let format = AnimationFormat::for_path(&a.output)?;
+    if let Some(p) = &a.stats_json {
+        check_stats_output(p)?;
+    }
+    let mut frame = frame_request(&a.view)?;
+    let e = &a.exec;
+    frame.mode = e.mode;
+    frame.prefetch = e.prefetch;
+    frame.group = e.group;
+    frame.skip_empty = !e.no_skip;
+    frame.skip_occluded = !e.no_skip && !e.no_occlusion;
+    let axis = match a.axis {
+        Axis::Up => OrbitAxis::Up,
+        Axis::World(k) => OrbitAxis::World(k),
+    };
+    let orbit = Orbit::new(&frame, a.frames, axis)?;
+    let angles = frame.camera.azimuth != 0.0 || frame.camera.elevation != 0.0;
+    let shape = FrameShape {
+        width: frame.camera.width,
+        height: frame.camera.height,
+        channels: frame.channels(),
+    };
+    // Before the store is opened: a bad output (or a missing ffmpeg) costs nothing.
+    let mut writer = AnimationWriter::create(&a.output, format, shape, a.frames, a.fps)?;
+    let session = SessionOptions {
+        memory: e.memory.map(|m| m.0),
+        threads: e.threads,
+        readers: e.readers,
+        supersede: false,
+    };
+    let started = Instant::now();
+    let (store, residency) = open_with(
+        &a.input,
+        &raw_options(&a.raw),
+        WriteOptions {
+            brick: e.brick,
+            // Shading needs a wider halo; a volume bricked here gets it.
+            halo: if frame.shading.is_some() {
+                MIN_SHADING_HALO
+            } else {
+                DEFAULT_HALO
+            },
+            ..WriteOptions::default()
+        },
+        &io_options(&a.io),
+    )?;
+    if let Some(r) = residency {
+        note!("cold: page cache for {}: {r}", a.input.display());
+    }
+    let renderer = Renderer::new(store, session)?;
+    let pb = ProgressBar::new(a.frames as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames ({eta} left)")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb.set_message("rendering");
+    let mut lines = Vec::new();
+    let mut stats = Vec::new();
+    let result = render_orbit(&renderer, &orbit, cancel, |f| -> Result<()> {
+        writer.push(&f.image)?;
+        let camera = &f.request.camera;
+        lines.push(format!(
+            "frame {}: {}",
+            f.index,
+            view_options(camera, angles)
+        ));
+        if a.stats_json.is_some() {
+            stats.push(frame_stats(f.index, camera, &f.stats)?);
+        }
+        pb.inc(1);
+        Ok(())
+    });
+    pb.finish_and_clear();
+    if cancel.is_cancelled() {
+        return Err(Interrupted.into());
+    }
+    if let Err(e) = result {
+        if matches!(e.downcast_ref::<ExecError>(), Some(ExecError::Interrupted)) {
+            return Err(Interrupted.into());
+        }
+        return Err(e);
+    }
+    // The stats first, so that a failure there leaves no animation; a failure of the
+    // animation removes a regular stats file written here.
+    let mut stats_file = None;
+    if let Some(p) = &a.stats_json {
+        let regular = std::fs::metadata(p).map_or(true, |m| m.is_file());
+        let json = serde_json::to_string_pretty(&stats)? + "\n";
+        std::fs::write(p, json.as_bytes())
+            .map_err(|e| anyhow!("{}: cannot write stats: {e}", p.display()))?;
+        stats_file = regular.then_some(p);
+    }
+    if let Err(e) = writer.finish() {
+        if let Some(p) = stats_file {
+            let _ = std::fs::remove_file(p);
+        }
+        return Err(e.into());
+    }
+    for line in &lines {
+        outln!("{line}");
+    }
+    outln!(
+        "wrote {} ({}, {} frames of {}x{} at {} fps) in {:.2} s",
+        a.output.display(),
+        format.name(),
+        a.frames,
+        shape.width,
+        shape.height,
+        num(a.fps),
+        started.elapsed().as_secs_f64()
+    );
     Ok(())
 }
 
