@@ -316,18 +316,7 @@ fn mp4_without_ffmpeg_says_how_to_get_it_and_writes_nothing() {
         "--size",
         "16x16",
     ]);
-    let o = Command::new(bin())
-        .args(&args)
-        .env("PATH", empty.path())
-        .env_remove("RUST_BACKTRACE")
-        .output()
-        .unwrap();
-    let out = Out {
-        args,
-        status: o.status,
-        stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
-    };
+    let out = run_with_path(args, empty.path());
     let line = check_failure(
         &out,
         &[
@@ -345,6 +334,68 @@ fn mp4_without_ffmpeg_says_how_to_get_it_and_writes_nothing() {
         [String::from("s.bcs")].into(),
         "{line}"
     );
+}
+
+/// `brickcast ARGS` with `PATH` set to `path` only.
+fn run_with_path(args: Vec<String>, path: &Path) -> Out {
+    let o = Command::new(bin())
+        .args(&args)
+        .env("PATH", path)
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .unwrap();
+    Out {
+        args,
+        status: o.status,
+        stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
+    }
+}
+
+#[test]
+fn a_failing_ffmpeg_is_one_line_with_its_message_and_leaves_nothing() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let st = store(dir.path());
+    let mp4 = dir.path().join("turn.mp4");
+    let fakes: &[(&str, &[&str])] = &[
+        // Refuses at once, saying why.
+        (
+            "echo 'Unknown encoder libx264' >&2; exit 1",
+            &["ffmpeg failed", "Unknown encoder libx264", "exit status: 1"],
+        ),
+        // Takes every frame, succeeds, writes nothing.
+        (
+            "/bin/cat > /dev/null; exit 0",
+            &["ffmpeg failed", "wrote nothing"],
+        ),
+        // Dies without reading its input, silently.
+        ("exit 3", &["ffmpeg failed"]),
+    ];
+    for (script, want) in fakes {
+        let bin_dir = tempfile::tempdir().unwrap();
+        let fake = bin_dir.path().join("ffmpeg");
+        std::fs::write(&fake, format!("#!/bin/sh\n{script}\n")).unwrap();
+        std::fs::set_permissions(&fake, std::fs::Permissions::from_mode(0o755)).unwrap();
+        // Large frames, so that a dead ffmpeg's pipe fills up.
+        let args = strings(&[
+            "orbit",
+            &s(&st),
+            "-o",
+            &s(&mp4),
+            "--frames",
+            "3",
+            "--size",
+            "300x300",
+        ]);
+        let out = run_with_path(args, bin_dir.path());
+        check_failure(&out, want).unwrap_or_else(|e| panic!("{script}: {e}"));
+        assert_eq!(
+            entries(dir.path()),
+            [String::from("s.bcs")].into(),
+            "{script}: left behind"
+        );
+    }
 }
 
 #[test]

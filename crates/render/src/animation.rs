@@ -669,6 +669,14 @@ impl AnimationWriter {
                     return Err(ffmpeg_failure(&path, &mut m, None));
                 }
                 let tmp = m.tmp.take().expect("present until finish");
+                // ffmpeg wrote through its own descriptor of the same file.
+                let written = tmp.as_file().metadata().map_err(io_err(&path))?.len();
+                if written == 0 {
+                    return Err(AnimationError::Ffmpeg {
+                        path,
+                        what: "it exited successfully but wrote nothing".into(),
+                    });
+                }
                 persist(tmp, &path, "MP4")
             }
         }
