@@ -39,7 +39,7 @@ use brickcast_testkit::Rng;
 use flate2::write::{GzEncoder, ZlibEncoder};
 use flate2::Compression;
 
-mod levels_ref;
+use brickcast_testkit::levels as levels_ref;
 
 // ---------------------------------------------------------------- volumes
 

@@ -1,5 +1,5 @@
 //! Multiresolution levels (format version 2): every voxel of every level against an
-//! independent implementation of the level rule (`levels_ref`), the level table and the views
+//! independent implementation of the level rule (`brickcast_testkit::levels`), the level table and the views
 //! of `Store::level`, which levels `Levels` adds, the file layout (bricks of all levels
 //! interleaved in completion order), and version-1 stores (a checked-in file written by an
 //! earlier build, and stores rewritten to the version-1 layout here).
@@ -14,8 +14,7 @@ use brickcast_store::{
     WriteError, WriteOptions, FLAG_CONSTANT, FLAG_NO_FINITE, HEADER_BYTES, INDEX_ENTRY_BYTES,
 };
 
-mod levels_ref;
-use levels_ref::{levels_of, same_voxel, RefVolume};
+use brickcast_testkit::levels::{levels_of, same_voxel, RefVolume};
 
 /// splitmix64.
 struct Rng(u64);

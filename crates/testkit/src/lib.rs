@@ -8,6 +8,9 @@
 //! * [`volume`] — [`RawVolume`], the volume builder: typed voxels (u8, u16, i16, f32) from a
 //!   function of `(x, y, z)` or from a random [`Content`] kind, as a [`VolumeMeta`] plus
 //!   little-endian bytes.
+//! * [`levels`] — an independent implementation of the multiresolution level rule
+//!   (`docs/format.md` § Levels), voxel by voxel, for the store's level tests and the exec
+//!   crate's reference renderer.
 //! * [`store`] — in-memory stores of a volume, through [`brickcast_store::store_in_memory`]
 //!   (what rendering a volume file directly does).
 //! * [`shared`] — the locator of the shared data sets (`../shared/data`, a sibling of the
@@ -30,6 +33,7 @@
 //!
 //! [`VolumeMeta`]: brickcast_store::VolumeMeta
 
+pub mod levels;
 pub mod rng;
 pub mod shared;
 pub mod store;

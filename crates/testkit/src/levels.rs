@@ -1,9 +1,8 @@
 //! An independent implementation of the level rule of `docs/format.md` § Levels, written from
-//! the document (not from the writer): one voxel at a time, with 64-bit integer sums and
-//! Euclidean division, and for f32 a numpy-style masked sum in block order. Tests compare every
-//! voxel the writer stored, at every level, with it.
-
-#![allow(dead_code)]
+//! the document (not from the writer, whose code it does not use): one voxel at a time, with
+//! 64-bit integer sums and Euclidean division, and for f32 a numpy-style masked sum in block
+//! order. The store's tests compare every voxel the writer stored, at every level, with it; the
+//! exec crate's float64 reference renderer renders the levels it computes.
 
 use brickcast_store::VoxelType;
 
@@ -99,5 +98,55 @@ pub fn same_voxel(ty: VoxelType, a: f64, b: f64) -> bool {
         (a as f32).to_bits() == (b as f32).to_bits()
     } else {
         a == b
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rule_by_hand() {
+        // 5×1×1 u8: blocks {0,1}, {2,3}, {4,4}; each member counted 4 times (y and z of 1).
+        let v = RefVolume {
+            dims: [5, 1, 1],
+            ty: VoxelType::U8,
+            vals: vec![0.0, 3.0, 10.0, 11.0, 255.0],
+        };
+        let l = levels_of(v, 2);
+        assert_eq!(l[1].dims, [3, 1, 1]);
+        // (0+3)·4 = 12 → (12+4)/8 = 2; (10+11)·4 = 84 → 11; 255·8 → 255.
+        assert_eq!(l[1].vals, [2.0, 11.0, 255.0]);
+        // (2+11)·4 = 52 → 7; 255·8 → 255.
+        assert_eq!((l[2].dims, &l[2].vals[..]), ([2, 1, 1], &[7.0, 255.0][..]));
+        // i16: floor((Σ + 4)/8), a floor also below zero: (−24 + 4)/8 = −2.5 → −3.
+        let v = RefVolume {
+            dims: [2, 2, 2],
+            ty: VoxelType::I16,
+            vals: vec![-3.0; 8],
+        };
+        assert_eq!(v.coarser().vals, [-3.0]);
+        let mut vals = vec![0.0; 8];
+        vals[0] = -5.0;
+        let v = RefVolume {
+            dims: [2, 2, 2],
+            ty: VoxelType::I16,
+            vals,
+        };
+        // (−5 + 4) / 8 = −0.125 → floor −1.
+        assert_eq!(v.coarser().vals, [-1.0]);
+        // f32: the mean of the finite members; NaN when none is.
+        let v = RefVolume {
+            dims: [2, 1, 1],
+            ty: VoxelType::F32,
+            vals: vec![f64::NAN, 1.5],
+        };
+        assert_eq!(v.coarser().vals, [1.5]);
+        let v = RefVolume {
+            dims: [2, 1, 1],
+            ty: VoxelType::F32,
+            vals: vec![f64::NAN, f64::INFINITY],
+        };
+        assert!(v.coarser().vals[0].is_nan());
     }
 }
