@@ -5,17 +5,26 @@
 //! the kernel computes them (f32 ray, 1/256 rounding), to tell those documented
 //! approximations apart from bugs.
 //!
+//! It covers the camera options (zoom, focus, azimuth and elevation, crop), the background, and
+//! the rendering of a coarser level (`Scene::level`): the level's voxels are recomputed from
+//! level 0 with the testkit's independent implementation of the level rule
+//! (`brickcast_testkit::levels`, written from `docs/format.md` § Levels), and rendered with the
+//! level-0 camera. `docs/rendering.md` § Levels does not yet say how a level is rendered (it
+//! still reads "today every mode renders level 0"); the model used here is the one the brief
+//! of the level feature states, written down in `Rays` below — see the comments there.
+//!
 //! Also: dense volumes as f64 values (from the testkit's volumes, functions, sources or the
 //! shared data sets), in-memory stores of them, and the image comparison the accuracy tests
 //! report.
 
 use std::time::Instant;
 
-use brickcast_exec::{FrameRequest, RenderOptions, SessionOptions};
+use brickcast_exec::{FrameRequest, LevelChoice, RenderOptions, SessionOptions};
 use brickcast_render::{
     BlinnPhong, Camera, Compositing, Image, Projection, TransferFunction, ValueRange,
 };
-use brickcast_store::{MemStorage, Store, VolumeSource, VoxelType};
+use brickcast_store::{Levels, MemStorage, Store, VolumeSource, VoxelType, WriteOptions};
+use brickcast_testkit::levels::RefVolume;
 use brickcast_testkit::{Dataset, RawVolume};
 
 // ---------------------------------------------------------------------------------------------
@@ -103,6 +112,47 @@ impl Volume {
     pub fn store(&self, brick: u32, halo: u32) -> Store<MemStorage> {
         self.raw().store(brick, halo)
     }
+
+    /// Bricks the volume into an in-memory store with these coarser levels.
+    pub fn store_with_levels(&self, brick: u32, halo: u32, levels: Levels) -> Store<MemStorage> {
+        self.raw().store_named(
+            "test-volume",
+            WriteOptions {
+                brick,
+                halo,
+                levels,
+            },
+        )
+    }
+
+    /// Level `l` of this volume (level 0), recomputed voxel by voxel with the testkit's
+    /// independent implementation of the level rule (`docs/format.md` § Levels): dims
+    /// `ceil(n/2)` per halving, each voxel the rounded mean of a 2×2×2 block, spacing `2^l·s₀`.
+    /// (Where its voxels sit, `(2^l − 1)/2·s₀`, is [`level_offset`].)
+    pub fn level(&self, l: u32) -> Volume {
+        let mut v = RefVolume {
+            dims: self.dims.map(|d| d as u64),
+            ty: self.voxel_type,
+            vals: self.values.clone(),
+        };
+        for _ in 0..l {
+            v = v.coarser();
+        }
+        let f = (1u64 << l) as f64;
+        Volume {
+            dims: v.dims.map(|d| d as usize),
+            spacing: self.spacing.map(|s| s * f),
+            voxel_type: self.voxel_type,
+            values: v.vals,
+        }
+    }
+}
+
+/// World position of level `l`'s voxel 0 for level-0 spacing `s0`: `(2^l − 1)/2 · s₀` per axis
+/// (`docs/rendering.md` § Levels).
+pub fn level_offset(s0: [f64; 3], l: u32) -> [f64; 3] {
+    let f = ((1u64 << l) - 1) as f64 / 2.0;
+    s0.map(|s| f * s)
 }
 
 /// Renders a store with brickcast.
@@ -158,6 +208,10 @@ pub struct Scene {
     pub kernel_positions: bool,
     /// Gradient shading (`docs/rendering.md` § BlinnPhong), or `None`.
     pub shading: Option<BlinnPhong>,
+    /// Composite over this colour (`docs/rendering.md` § Output), or `None`.
+    pub background: Option<[f64; 3]>,
+    /// The level rendered (0: the volume itself).
+    pub level: u32,
 }
 
 impl Scene {
@@ -170,6 +224,8 @@ impl Scene {
             compositing: Compositing::EmissionAbsorption,
             kernel_positions: false,
             shading: None,
+            background: None,
+            level: 0,
         }
     }
 
@@ -182,6 +238,8 @@ impl Scene {
                 range: Some(self.range),
                 compositing: self.compositing,
                 shading: self.shading,
+                background: self.background,
+                level: LevelChoice::Fixed(self.level),
                 ..FrameRequest::default()
             },
             session: SessionOptions {
@@ -192,29 +250,51 @@ impl Scene {
     }
 }
 
-/// The rays of an image (the Camera section of the model).
+/// The rays of an image (the Camera and Samples sections of the model), and the grid their
+/// samples are looked up in.
 struct Rays {
     /// Perspective eye, or `None` for orthographic.
     eye: Option<V3>,
-    centre: V3,
-    radius: f64,
+    /// The focus f.
+    focus: V3,
+    /// `R' = R + |f − c|`: how far behind the focus orthographic rays start.
+    reach: f64,
     d: V3,
     r: V3,
     u: V3,
-    /// Pixel size h (orthographic) or tangent step t (perspective).
+    /// Pixel size h (orthographic) or tangent step t (perspective), zoom applied.
     pixel: f64,
-    /// Sample distance Δ and the largest sample index floor(L/Δ).
+    /// Sample distance (`2^level · Δ`) and the largest sample index floor(L/that).
     delta: f64,
     k_max: u64,
+    /// The opacity correction's exponent: the sample distance over level 0's smallest spacing.
+    exponent: f64,
     width: u32,
     height: u32,
+    /// World position of the grid's voxel 0 (the level offset).
+    origin: V3,
+    /// The crop box in level-0 voxel coordinates (closed), or `None`.
+    crop: Option<[f64; 6]>,
+    /// Level 0's spacing (crop coordinates are level-0 voxel coordinates).
+    s0: V3,
+}
+
+/// `v` turned by `angle` degrees about the unit axis `k`, right-handed (Rodrigues, as
+/// `docs/rendering.md` § Camera writes it): `v·cos θ + (k × v)·sin θ + k·(k·v)·(1 − cos θ)`.
+fn rot(k: V3, angle_deg: f64, v: V3) -> V3 {
+    let t = angle_deg.to_radians();
+    let (sn, cs) = (t.sin(), t.cos());
+    let kv = cross(k, v);
+    let kd = dot(k, v);
+    [0, 1, 2].map(|i| v[i] * cs + kv[i] * sn + k[i] * kd * (1.0 - cs))
 }
 
 impl Rays {
-    fn new(vol: &Volume, cam: &Camera) -> Rays {
-        let s = vol.spacing;
-        let n = vol.dims;
-        let d = normalize(cam.view);
+    /// The rays of `cam` for a volume of `dims` voxels with spacing `s0` (level 0, which places
+    /// the camera), sampling level `level` (whose voxel 0 sits at `level_offset(s0, level)`).
+    fn new(dims: [usize; 3], s0: V3, cam: &Camera, level: u32) -> Rays {
+        let n = dims;
+        let mut d = normalize(cam.view);
         let mut up = normalize(cam.up);
         if dot(d, up).abs() > 0.999 {
             up = [0.0, 0.0, 1.0];
@@ -222,39 +302,62 @@ impl Rays {
                 up = [0.0, 1.0, 0.0];
             }
         }
-        let r = normalize(cross(d, up));
-        let u = cross(r, d);
-        let extent = [0, 1, 2].map(|a| (n[a] - 1) as f64 * s[a]);
+        let mut r = normalize(cross(d, up));
+        let mut u = cross(r, d);
+        // Turning the view: azimuth about u, then elevation about the new right vector. "With
+        // both 0 nothing is computed".
+        if cam.azimuth != 0.0 || cam.elevation != 0.0 {
+            let d1 = rot(u, cam.azimuth, d);
+            let r1 = normalize(cross(d1, u));
+            d = rot(r1, cam.elevation, d1);
+            u = rot(r1, cam.elevation, u);
+            r = normalize(cross(d, u));
+            u = cross(r, d);
+        }
+        let extent = [0, 1, 2].map(|a| (n[a] - 1) as f64 * s0[a]);
         let centre = extent.map(|e| e / 2.0);
-        let min_s = s[0].min(s[1]).min(s[2]);
+        let min_s = s0[0].min(s0[1]).min(s0[2]);
         let radius = if n == [1, 1, 1] {
             min_s / 2.0
         } else {
             dot(extent, extent).sqrt() / 2.0
         };
+        let focus = cam.focus.unwrap_or(centre);
+        let fc = [0, 1, 2].map(|a| focus[a] - centre[a]);
+        let reach = radius + dot(fc, fc).sqrt();
         let side = cam.width.max(cam.height) as f64;
-        let delta = cam.step * min_s;
+        let zoom = cam.zoom;
+        // Level l samples every 2^l·Δ along the same rays (the camera is level 0's), and
+        // corrects opacity for that distance in level 0's unit, so that every level shows
+        // level 0's optical depth.
+        let factor = (1u64 << level) as f64;
+        let delta = cam.step * min_s * factor;
         let (eye, pixel, length) = match cam.projection {
-            Projection::Orthographic => (None, 2.0 * radius / side, 2.0 * radius),
+            Projection::Orthographic => (None, 2.0 * radius / side / zoom, 2.0 * reach),
             Projection::Perspective { fov_degrees } => {
                 let half = fov_degrees.to_radians() / 2.0;
+                // D from R (not R'): the bounding sphere fills the field of view at zoom 1.
                 let dist = radius / half.sin();
-                let eye = [0, 1, 2].map(|a| centre[a] - dist * d[a]);
-                (Some(eye), 2.0 * half.tan() / side, dist + radius)
+                let eye = [0, 1, 2].map(|a| focus[a] - dist * d[a]);
+                (Some(eye), 2.0 * half.tan() / side / zoom, dist + reach)
             }
         };
         Rays {
             eye,
-            centre,
-            radius,
+            focus,
+            reach,
             d,
             r,
             u,
             pixel,
             delta,
             k_max: (length / delta).floor() as u64,
+            exponent: delta / min_s,
             width: cam.width,
             height: cam.height,
+            origin: level_offset(s0, level),
+            crop: cam.crop,
+            s0,
         }
     }
 
@@ -266,7 +369,7 @@ impl Rays {
         match self.eye {
             None => {
                 let o = [0, 1, 2]
-                    .map(|i| self.centre[i] + a * h * r[i] + b * h * u[i] - self.radius * d[i]);
+                    .map(|i| self.focus[i] + a * h * r[i] + b * h * u[i] - self.reach * d[i]);
                 (o, d)
             }
             Some(e) => (
@@ -274,6 +377,30 @@ impl Rays {
                 normalize([0, 1, 2].map(|i| d[i] + a * h * r[i] + b * h * u[i])),
             ),
         }
+    }
+
+    /// Whether world point `p` passes the crop (level-0 voxel coordinates, closed). The volume
+    /// box is tested separately, in the sampled grid: for level 0 the two give the model's
+    /// `max(0, X0) ≤ p/s ≤ min(n−1, X1)`. For a coarser level the docs do not say which box
+    /// the crop is intersected with; this takes the level's own box (the grid the samples are
+    /// looked up in) and the crop as given, which is what the renderer documents
+    /// (`Camera::crop`: "intersected with the volume box").
+    fn in_crop(&self, p: V3) -> bool {
+        let Some(c) = self.crop else { return true };
+        (0..3).all(|a| {
+            let x = p[a] / self.s0[a];
+            x >= c[2 * a] && x <= c[2 * a + 1]
+        })
+    }
+
+    /// The crop bounds in the sampled grid's voxel coordinates, as f32 (the kernel-positions
+    /// form of the crop test: "bounds converted to f32, as the box test is evaluated").
+    fn crop_f32(&self, grid_spacing: V3) -> Option<[f32; 6]> {
+        let c = self.crop?;
+        Some(std::array::from_fn(|i| {
+            let a = i / 2;
+            ((c[i] * self.s0[a] - self.origin[a]) / grid_spacing[a]) as f32
+        }))
     }
 }
 
@@ -347,34 +474,41 @@ fn phong(sh: &BlinnPhong, g: V3, l: V3) -> (f64, f64) {
     (sh.ka + sh.kd * c, sh.ks * c.powf(sh.shininess))
 }
 
-/// Renders one pixel: grey `[C]`/`[max s]` or `[C_r, C_g, C_b, A]`.
-fn pixel(vol: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut [f64]) {
+/// Renders one pixel of `grid` (the sampled level's voxels, with their spacing): grey
+/// `[C]`/`[max s]`, `[C_r, C_g, C_b, A]`, or over a background `[out]` / `[out_r, out_g, out_b]`.
+fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut [f64]) {
     let (o, w) = rays.ray(px, py);
-    let s = vol.spacing;
-    let n = vol.dims;
-    let min_s = s[0].min(s[1]).min(s[2]);
-    let exponent = rays.delta / min_s;
-    let grey = out.len() == 1;
+    let s = grid.spacing;
+    let n = grid.dims;
+    let og = rays.origin;
+    let crop32 = rays.crop_f32(s);
     let (mut c, mut a, mut max_s) = ([0.0f64; 3], 0.0f64, 0.0f64);
     for k in 0..=rays.k_max {
         let q = if scene.kernel_positions {
             let p = [0, 1, 2].map(|i| {
-                let (o32, w32) = ((o[i] / s[i]) as f32, (rays.delta * w[i] / s[i]) as f32);
+                let o32 = ((o[i] - og[i]) / s[i]) as f32;
+                let w32 = (rays.delta * w[i] / s[i]) as f32;
                 o32 + k as f32 * w32
             });
             if !(0..3).all(|i| p[i] >= 0.0 && p[i] <= (n[i] - 1) as f32) {
                 continue;
             }
+            if let Some(cb) = crop32 {
+                if !(0..3).all(|i| p[i] >= cb[2 * i] && p[i] <= cb[2 * i + 1]) {
+                    continue;
+                }
+            }
             p.map(|x| (x * 256.0 + 0.5) as i32 as f64 / 256.0)
         } else {
             let t = k as f64 * rays.delta;
-            let q = [0, 1, 2].map(|i| (o[i] + t * w[i]) / s[i]);
-            if !(0..3).all(|i| q[i] >= 0.0 && q[i] <= (n[i] - 1) as f64) {
+            let p = [0, 1, 2].map(|i| o[i] + t * w[i]);
+            let q = [0, 1, 2].map(|i| (p[i] - og[i]) / s[i]);
+            if !(0..3).all(|i| q[i] >= 0.0 && q[i] <= (n[i] - 1) as f64) || !rays.in_crop(p) {
                 continue;
             }
             q
         };
-        let v = trilinear(vol, q);
+        let v = trilinear(grid, q);
         // A sample that reads a non-finite voxel is transparent (docs/rendering.md).
         if !v.is_finite() {
             continue;
@@ -384,9 +518,9 @@ fn pixel(vol: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut [
             Compositing::Mip => max_s = max_s.max(sv),
             Compositing::EmissionAbsorption => {
                 let (alpha, colour) = scene.tf.eval(sv);
-                let alpha = 1.0 - (1.0 - alpha).powf(exponent);
+                let alpha = 1.0 - (1.0 - alpha).powf(rays.exponent);
                 let (m, highlight) = match &scene.shading {
-                    Some(sh) if alpha > 0.0 => phong(sh, gradient(vol, q), w),
+                    Some(sh) if alpha > 0.0 => phong(sh, gradient(grid, q), w),
                     _ => (1.0, 0.0),
                 };
                 for ch in 0..3 {
@@ -399,22 +533,51 @@ fn pixel(vol: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut [
             }
         }
     }
-    match (scene.compositing, grey) {
-        (Compositing::Mip, _) => out[0] = max_s,
-        (_, true) => out[0] = c[0],
-        (_, false) => out.copy_from_slice(&[c[0], c[1], c[2], a]),
+    match (scene.compositing, scene.background, out.len()) {
+        (Compositing::Mip, _, _) => out[0] = max_s,
+        // Over the background: out = C + (1 − A)·bg per channel (grey: C for every channel).
+        (_, Some(bg), ch) => {
+            for (i, o) in out.iter_mut().enumerate().take(ch) {
+                *o = c[i] + (1.0 - a) * bg[i];
+            }
+        }
+        (_, None, 1) => out[0] = c[0],
+        (_, None, _) => out.copy_from_slice(&[c[0], c[1], c[2], a]),
     }
 }
 
-/// The reference image of `vol` under `scene`, rows in parallel on every core.
+/// Channels of the reference image (§ Classification, § Output): MIP and grey transfer
+/// functions 1, colour 4; over a background 1 if colours and background are grey, else 3.
+pub fn reference_channels(scene: &Scene) -> usize {
+    let grey = scene.compositing == Compositing::Mip || scene.tf.is_grey();
+    match scene.background {
+        _ if scene.compositing == Compositing::Mip => 1,
+        None if grey => 1,
+        None => 4,
+        Some(b) if grey && b[0] == b[1] && b[1] == b[2] => 1,
+        Some(_) => 3,
+    }
+}
+
+/// The reference image of `vol` (level 0) under `scene`, rows in parallel on every core. A
+/// scene at a coarser level recomputes that level's voxels from `vol` first
+/// ([`Volume::level`]).
 pub fn render_reference(vol: &Volume, scene: &Scene) -> RefImage {
-    let rays = Rays::new(vol, &scene.camera);
-    let (w, h) = (scene.camera.width, scene.camera.height);
-    let channels = if scene.compositing == Compositing::Mip || scene.tf.is_grey() {
-        1
+    let coarse;
+    let grid = if scene.level == 0 {
+        vol
     } else {
-        4
+        coarse = vol.level(scene.level);
+        &coarse
     };
+    render_reference_grid(vol, grid, scene)
+}
+
+/// [`render_reference`] with level `scene.level`'s voxels already computed (`grid`).
+pub fn render_reference_grid(vol: &Volume, grid: &Volume, scene: &Scene) -> RefImage {
+    let rays = Rays::new(vol.dims, vol.spacing, &scene.camera, scene.level);
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let channels = reference_channels(scene);
     let mut data = vec![0.0; w as usize * h as usize * channels];
     let row_len = w as usize * channels;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -426,7 +589,7 @@ pub fn render_reference(vol: &Volume, scene: &Scene) -> RefImage {
                 for (r, row) in chunk.chunks_mut(row_len).enumerate() {
                     let py = (chunk_i * rows_per + r) as u32;
                     for (px, out) in row.chunks_mut(channels).enumerate() {
-                        pixel(vol, scene, rays, px as u32, py, out);
+                        pixel(grid, scene, rays, px as u32, py, out);
                     }
                 }
             });
@@ -438,6 +601,34 @@ pub fn render_reference(vol: &Volume, scene: &Scene) -> RefImage {
         channels,
         data,
     }
+}
+
+/// The level `LevelChoice::Auto { bias }` picks, from its documented rule (`--lod auto[:BIAS]`:
+/// "the finest level whose voxels are not smaller on screen than BIAS pixels"): a pixel's world
+/// size at the focus is the orthographic pixel `h`, or for a perspective view the tangent step
+/// `t` times the eye's distance `D` from the focus; a level's voxels are `min(s_l)` wide (the
+/// smallest spacing: the rule does not say which side of an anisotropic voxel counts, and the
+/// renderer takes the smallest); the first level with `min(s_l) ≥ bias · footprint`, or the
+/// coarsest when none is.
+pub fn reference_auto_level(
+    dims: [usize; 3],
+    s0: V3,
+    cam: &Camera,
+    bias: f64,
+    level_count: u32,
+) -> u32 {
+    let rays = Rays::new(dims, s0, cam, 0);
+    let footprint = match rays.eye {
+        None => rays.pixel,
+        Some(e) => {
+            let v = [0, 1, 2].map(|a| rays.focus[a] - e[a]);
+            rays.pixel * dot(v, v).sqrt()
+        }
+    };
+    let min0 = s0[0].min(s0[1]).min(s0[2]);
+    (0..level_count)
+        .find(|&l| min0 * (1u64 << l) as f64 >= bias * footprint)
+        .unwrap_or(level_count - 1)
 }
 
 // ---------------------------------------------------------------------------------------------
