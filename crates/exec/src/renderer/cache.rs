@@ -53,14 +53,18 @@ impl BrickCache {
 
     /// Takes level `level`'s bricks out for a frame with brick budget `budget`: first evicts
     /// other levels' bricks (least recently used first) until the frame's level alone could
-    /// use at least half the budget, then moves the level's bricks out.
+    /// use at least half the budget, and at least its largest brick (so that the frame can
+    /// always progress: `budget − others` is never below the minimum budget of its level),
+    /// then moves the level's bricks out.
     pub fn take(&mut self, level: usize, sizes: &[u64], budget: u64) -> Taken {
         self.clock += 1;
         self.level_mut(level, sizes);
         let mine: u64 = self.level_bytes(level);
         let mut others = self.bytes - mine;
-        if others > budget / 2 {
-            self.evict(others - budget / 2, Some(level));
+        let largest = sizes.iter().copied().max().unwrap_or(0);
+        let keep = (budget / 2).min(budget.saturating_sub(largest));
+        if others > keep {
+            self.evict(others - keep, Some(level));
             others = self.bytes - mine;
         }
         let l = &mut self.levels[level];
@@ -199,5 +203,30 @@ mod tests {
         b[0] = Some(brick(&g0, 0));
         c.give_back(0, b);
         assert_eq!(c.bytes(), 1000);
+    }
+
+    #[test]
+    fn other_levels_leave_room_for_the_largest_brick() {
+        // A budget of exactly the largest level-0 brick (4000) with a small level-1 brick
+        // (1500, under half the budget) cached: it must go, or the level-0 frame could not
+        // hold its largest brick.
+        let g1 = BrickGrid::new([8, 8, 8], 8, 1).unwrap();
+        let mut c = BrickCache::default();
+        let t = c.take(1, &[1500], 4000);
+        let mut b = t.bricks;
+        b[0] = Some(brick(&g1, 0));
+        c.give_back(1, b);
+        assert_eq!(c.bytes(), 1500);
+        let t = c.take(0, &[4000, 2000], 4000);
+        assert_eq!(t.others, 0);
+        assert_eq!(c.bytes(), 0);
+        // With room for both, the other level's brick stays.
+        let mut c = BrickCache::default();
+        let t = c.take(1, &[1500], 10_000);
+        let mut b = t.bricks;
+        b[0] = Some(brick(&g1, 0));
+        c.give_back(1, b);
+        let t = c.take(0, &[4000, 2000], 10_000);
+        assert_eq!(t.others, 1500);
     }
 }
