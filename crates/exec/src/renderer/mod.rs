@@ -151,7 +151,9 @@ impl<S: Storage> Renderer<S> {
                     ..frame.clone()
                 };
                 let (image, stats) = self.frame(&pass, stop, started, cache)?;
-                let s = started.elapsed().as_secs_f64();
+                // The pass's own end (its total time counts from `started` too), so that
+                // `first_image_s ≤ total_s` and the passes' times are those of their images.
+                let s = stats.total_s;
                 first_image_s.get_or_insert(s);
                 passes.push(PassStats {
                     level,
