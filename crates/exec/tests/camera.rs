@@ -260,8 +260,8 @@ fn each_option_against_the_reference() {
         let n = vol.dims.map(|d| d as f64);
         let c = centre(&vol);
         let ext = [0, 1, 2].map(|a| (n[a] - 1.0) * vol.spacing[a]);
-        #[allow(clippy::type_complexity)]
-        let options: Vec<(String, Box<dyn Fn(&mut Camera)>, Option<[f64; 3]>)> = vec![
+        type Change = Box<dyn Fn(&mut Camera)>;
+        let options: Vec<(String, Change, Option<[f64; 3]>)> = vec![
             ("zoom 0.5".into(), Box::new(|c| c.zoom = 0.5), None),
             ("zoom 2".into(), Box::new(|c| c.zoom = 2.0), None),
             ("zoom 3.3".into(), Box::new(|c| c.zoom = 3.3), None),
@@ -802,7 +802,8 @@ fn bad_camera_values_are_refused() {
     let (_, vol) = volumes().swap_remove(3);
     let store = vol.store(16, 1);
     let base = Scene::new(&vol, cam([0.0, 0.0, 1.0], 16, ORTHO));
-    let cases: Vec<(Box<dyn Fn(&mut RenderOptions)>, &str)> = vec![
+    type Change = Box<dyn Fn(&mut RenderOptions)>;
+    let cases: Vec<(Change, &str)> = vec![
         (Box::new(|o| o.frame.camera.zoom = 0.0), "zoom"),
         (Box::new(|o| o.frame.camera.zoom = -2.0), "zoom"),
         (Box::new(|o| o.frame.camera.zoom = f64::NAN), "zoom"),
