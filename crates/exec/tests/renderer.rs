@@ -289,9 +289,11 @@ fn a_level_change_at_the_minimum_budget_still_renders() {
 /// as occluded: it starts with every brick it needs resident, renders in one batch, and before
 /// that batch ends and marks them unreachable, the readers go down the prefetch order to the
 /// bricks the first frame never read (nothing else is left in it). That is speculative reading
-/// (the image is exact), but it means "a repeated frame reads nothing" holds only when the
-/// first frame read every brick of the order: checked here exactly (no more than the first
-/// frame's occluded bricks are read) and reported when it happens.
+/// (the image is exact; the bricks read may not even reach the cache, when they are still on
+/// their way to the scheduler as the frame ends), but it means "a repeated frame reads
+/// nothing" holds only when the first frame read every brick of the order: checked here
+/// exactly (no more than the first frame's occluded bricks are read) and printed when it
+/// happens.
 #[test]
 fn a_repeated_frame_reads_nothing() {
     let store = mem_store();
@@ -340,10 +342,16 @@ fn a_repeated_frame_reads_nothing() {
                     ));
                 }
             }
-            assert_eq!(
+            // Unbounded, the cache never loses a brick; what the speculative reads fetched may
+            // or may not be kept (a brick still on its way to the scheduler when the frame
+            // ends is dropped).
+            assert!(
+                second.cache_bytes >= first.cache_bytes
+                    && second.cache_bytes <= first.cache_bytes + second.bytes_read,
+                "{what}: cache {} after the first frame, {} after the second, which read {}",
+                first.cache_bytes,
                 second.cache_bytes,
-                first.cache_bytes + second.bytes_read,
-                "{what}"
+                second.bytes_read
             );
             assert_eq!(r.cache_bytes(), second.cache_bytes, "{what}");
         }
@@ -902,21 +910,23 @@ fn supersede_the_newest_frame_wins() {
     }
 }
 
-/// Three frames from three threads: the first running, the second waiting for it, the third
-/// submitted last. With supersede the third cancels both (the waiting one before it starts)
-/// and is exact.
+/// Three frames from three threads, submitted in turn: the first running, the second submitted
+/// while the first (conventional, reading in large chunks) is still winding down — so it
+/// usually waits for the lock — and the third right after. With supersede the third cancels
+/// both, whether the second is waiting (cancelled before it starts) or already running, and is
+/// exact.
 #[test]
 fn supersede_cancels_waiting_frames_too() {
     let (store, fast) = slow_store(12_000_000);
     let r = Arc::new(Renderer::new(store.clone(), session(None)).unwrap());
-    let frame = |view: [f64; 3]| FrameRequest {
+    let frame = |view: [f64; 3], mode| FrameRequest {
         camera: camera(view, 48, 48),
-        ..slow_frame(Mode::Data)
+        ..slow_frame(mode)
     };
     let frames = [
-        frame([0.0, 0.0, 1.0]),
-        frame([1.0, 0.0, 0.2]),
-        frame([0.0, 1.0, 0.3]),
+        frame([0.0, 0.0, 1.0], Mode::Conventional),
+        frame([1.0, 0.0, 0.2], Mode::Data),
+        frame([0.0, 1.0, 0.3], Mode::Data),
     ];
     let want = one_shot(&fast, &frames[2]);
     let mut handles = Vec::new();
@@ -926,7 +936,7 @@ fn supersede_cancels_waiting_frames_too() {
             r.render(&f, &CancelToken::new())
         }));
         // Let each frame get submitted (and the first start) before the next.
-        std::thread::sleep(Duration::from_millis(if i == 0 { 60 } else { 30 }));
+        std::thread::sleep(Duration::from_millis(if i == 0 { 60 } else { 3 }));
     }
     let results: Vec<Result2> = watched("three frames", move || {
         handles.into_iter().map(|h| h.join().unwrap()).collect()
