@@ -9,9 +9,11 @@
 //! the rendering of a coarser level (`Scene::level`): the level's voxels are recomputed from
 //! level 0 with the testkit's independent implementation of the level rule
 //! (`brickcast_testkit::levels`, written from `docs/format.md` § Levels), and rendered with the
-//! level-0 camera. `docs/rendering.md` § Levels does not yet say how a level is rendered (it
-//! still reads "today every mode renders level 0"); the model used here is the one the brief
-//! of the level feature states, written down in `Rays` below — see the comments there.
+//! level-0 camera, as `docs/rendering.md` § Rendering a level says. (That subsection was
+//! written with this reference: until then the page said nothing about rendering a level, so
+//! the model was taken from the level feature's description — the level-0 camera, samples
+//! `2^L·Δ` apart from the same origins in level L's grid, opacity corrected for `2^L·step` —
+//! and the points it left open are marked in `Rays` below.)
 //!
 //! Also: dense volumes as f64 values (from the testkit's volumes, functions, sources or the
 //! shared data sets), in-memory stores of them, and the image comparison the accuracy tests
@@ -381,10 +383,11 @@ impl Rays {
 
     /// Whether world point `p` passes the crop (level-0 voxel coordinates, closed). The volume
     /// box is tested separately, in the sampled grid: for level 0 the two give the model's
-    /// `max(0, X0) ≤ p/s ≤ min(n−1, X1)`. For a coarser level the docs do not say which box
-    /// the crop is intersected with; this takes the level's own box (the grid the samples are
-    /// looked up in) and the crop as given, which is what the renderer documents
-    /// (`Camera::crop`: "intersected with the volume box").
+    /// `max(0, X0) ≤ p/s ≤ min(n−1, X1)`. For a coarser level, which box the crop is
+    /// intersected with was left open (level 0's box differs from level L's by up to `o_L` at
+    /// each face); this takes the level's own box (the grid the samples are looked up in) and
+    /// the crop as given, as the renderer does and `docs/rendering.md` § Rendering a level now
+    /// says.
     fn in_crop(&self, p: V3) -> bool {
         let Some(c) = self.crop else { return true };
         (0..3).all(|a| {
@@ -604,12 +607,13 @@ pub fn render_reference_grid(vol: &Volume, grid: &Volume, scene: &Scene) -> RefI
 }
 
 /// The level `LevelChoice::Auto { bias }` picks, from its documented rule (`--lod auto[:BIAS]`:
-/// "the finest level whose voxels are not smaller on screen than BIAS pixels"): a pixel's world
-/// size at the focus is the orthographic pixel `h`, or for a perspective view the tangent step
-/// `t` times the eye's distance `D` from the focus; a level's voxels are `min(s_l)` wide (the
-/// smallest spacing: the rule does not say which side of an anisotropic voxel counts, and the
-/// renderer takes the smallest); the first level with `min(s_l) ≥ bias · footprint`, or the
-/// coarsest when none is.
+/// "the finest level whose voxels are not smaller on screen than BIAS pixels";
+/// `docs/rendering.md` § Rendering a level): a pixel's world size at the focus is the
+/// orthographic pixel `h`, or for a perspective view the tangent step `t` times the eye's
+/// distance `D` from the focus; a level's voxels are `min(s_l)` wide (the CLI's wording does not
+/// say which side of an anisotropic voxel counts; the renderer, and now the page, take the
+/// smallest); the first level with `min(s_l) ≥ bias · footprint`, or the coarsest when none is.
+/// Compared exactly (the renderer allows a relative 10⁻⁹; tests avoid the thresholds).
 pub fn reference_auto_level(
     dims: [usize; 3],
     s0: V3,
