@@ -4,7 +4,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, Weak};
 
 /// A cancel token: cloned handles share it; [`CancelToken::cancel`] stops every frame rendering
-/// with it (within milliseconds: the frame returns [`crate::ExecError::Cancelled`], never a
+/// with it (within milliseconds: the frame returns [`crate::ExecError::Interrupted`], never a
 /// partial image), and frames started with an already cancelled token stop at once. A token
 /// stays cancelled. Thread-safe; cheap to clone.
 #[derive(Clone, Debug, Default)]
