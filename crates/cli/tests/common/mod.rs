@@ -525,3 +525,130 @@ pub fn read_npy(path: &Path) -> Npy {
         .collect();
     Npy { shape, data }
 }
+
+// ---- cases: a temporary directory per case, the error contract of a failing command that
+// must leave nothing behind, conversions and renders with the options the tests share ----
+
+/// Options that keep renders small and fast.
+pub const SMALL: [&str; 2] = ["--size", "24x20"];
+
+/// A fresh temporary directory with `in/` (inputs) and `out/` (outputs) below it.
+pub struct Case {
+    _tmp: tempfile::TempDir,
+    pub input: PathBuf,
+    pub output: PathBuf,
+}
+
+impl Case {
+    pub fn new() -> Case {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let input = tmp.path().join("in");
+        let output = tmp.path().join("out");
+        std::fs::create_dir(&input).unwrap();
+        std::fs::create_dir(&output).unwrap();
+        Case {
+            _tmp: tmp,
+            input,
+            output,
+        }
+    }
+    pub fn out(&self, name: &str) -> PathBuf {
+        self.output.join(name)
+    }
+}
+
+/// Runs a command that must fail cleanly and must leave `out/` empty and `in/` as it was.
+pub fn expect_clean_failure(c: &Case, args: &[String], want: &[&str]) -> Result<(), String> {
+    let before = entries(&c.input);
+    let out = run(args);
+    check_failure(&out, want)?;
+    let left = entries(&c.output);
+    if !left.is_empty() {
+        return Err(format!(
+            "the failed command left outputs behind: {left:?}\n{out}"
+        ));
+    }
+    let after = entries(&c.input);
+    if after != before {
+        let new: Vec<_> = after.difference(&before).collect();
+        let gone: Vec<_> = before.difference(&after).collect();
+        return Err(format!(
+            "the failed command changed the input directory (new {new:?}, gone {gone:?})\n{out}"
+        ));
+    }
+    Ok(())
+}
+
+pub fn strings(v: &[&str]) -> Vec<String> {
+    v.iter().map(|a| a.to_string()).collect()
+}
+
+/// A render of `input` into `out/` with every optional output requested.
+pub fn render_all_outputs(c: &Case, input: &Path, extra: &[&str]) -> Vec<String> {
+    let mut a = strings(&["render", &s(input), "-o", &s(&c.out("img.png"))]);
+    if !extra.contains(&"--size") {
+        a.extend(strings(&SMALL));
+    }
+    a.extend(strings(&[
+        "--out-npy",
+        &s(&c.out("img.npy")),
+        "--stats-json",
+        &s(&c.out("stats.json")),
+    ]));
+    a.extend(strings(extra));
+    a
+}
+
+/// Execution modes and prefetch settings; every one must give the same image and errors.
+pub const MODES: [&[&str]; 6] = [
+    &["--mode", "conventional"],
+    &["--mode", "data"],
+    &["--mode", "data", "--prefetch", "rays", "--readers", "1"],
+    &["--mode", "data", "--memory", "16KiB", "--group", "2"],
+    &["--mode", "program"],
+    &[
+        "--mode",
+        "program",
+        "--prefetch",
+        "rays",
+        "--memory",
+        "16KiB",
+    ],
+];
+
+pub fn json_f64(v: &serde_json::Value, key: &str) -> f64 {
+    v.get(key)
+        .and_then(|x| x.as_f64())
+        .unwrap_or_else(|| panic!("`{key}` missing or not a number in {v:#}"))
+}
+
+pub fn json_u64(v: &serde_json::Value, key: &str) -> u64 {
+    v.get(key)
+        .and_then(|x| x.as_u64())
+        .unwrap_or_else(|| panic!("`{key}` missing or not an unsigned integer in {v:#}"))
+}
+
+pub fn convert_to(input: &Path, output: &Path, extra: &[String]) {
+    let mut args = strings(&["convert", &s(input), "-o", &s(output), "--brick", "8"]);
+    args.extend_from_slice(extra);
+    let out = run_ok(&args);
+    assert!(output.is_file(), "convert wrote no store\n{out}");
+}
+
+pub fn render_to(input: &Path, output: &Path, extra: &[&str]) -> Vec<u8> {
+    let mut args = strings(&[
+        "render",
+        &s(input),
+        "-o",
+        &s(output),
+        "--size",
+        "32x28",
+        "--view",
+        "1,0.3,-0.8",
+        "--tf",
+        "bone",
+    ]);
+    args.extend(strings(extra));
+    run_ok(&args);
+    std::fs::read(output).unwrap()
+}
