@@ -84,6 +84,9 @@ fn schedule<S: Storage>(
         // Reused from frame to frame: no fresh memory to touch after the first.
         slots.clear();
         slots.par_extend(group.par_iter().map(|&pixel| Tracked::new(plan.ray(pixel))));
+        if cancel.load(Ordering::Relaxed) {
+            return Err(ExecError::Interrupted);
+        }
         times.rays += group.len() as u64;
         // The first batch: every ray, in place, as far as resident bricks allow.
         let mut remaining = group.len()

@@ -66,7 +66,7 @@ fn schedule<S: Storage>(
     let mut occ = Occlusion::new(plan);
     for group in &plan.groups {
         let mut slots: Vec<Slot> = group
-            .iter()
+            .par_iter()
             .map(|&pixel| {
                 let ray = plan.ray(pixel);
                 let st = RayState::new(&ray);
@@ -83,6 +83,9 @@ fn schedule<S: Storage>(
                 }
             })
             .collect();
+        if cancel.load(Ordering::Relaxed) {
+            return Err(ExecError::Interrupted);
+        }
         times.rays += slots.len() as u64;
         let mut remaining = slots.len();
         loop {
@@ -91,6 +94,10 @@ fn schedule<S: Storage>(
             times.batches += 1;
             let res_now: &Residency = res;
             slots.par_chunks_mut(256).for_each(|chunk| {
+                // A cancelled frame stops within a chunk: the rays left stay unfinished.
+                if cancel.load(Ordering::Relaxed) {
+                    return;
+                }
                 // A ray's first brick may be transparent (never read): advancing skips it.
                 let ready = |s: &Slot| {
                     s.next
