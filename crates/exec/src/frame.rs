@@ -68,7 +68,7 @@ impl Default for LevelChoice {
 
 /// The most memory a render may need for its image (`docs/rendering.md` § Limits): the float
 /// image, its 8-bit pixels and PNG encoding, and the per-ray state of the data- and
-/// program-driven modes, as [`RenderOptions::image_memory`] estimates them. Larger requests
+/// program-driven modes, as [`FrameRequest::image_memory`] estimates them. Larger requests
 /// are refused before anything is allocated ([`ExecError::ImageMemory`]).
 pub const MAX_IMAGE_MEMORY: u64 = 8 << 30;
 
