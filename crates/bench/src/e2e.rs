@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
+use brickcast_exec::InputOptions;
 use brickcast_exec::{open_with, render, IoOptions, Mode, RenderOptions, RenderStats};
-use brickcast_store::input::RawOptions;
 use brickcast_store::{WriteOptions, DEFAULT_BRICK};
 
 use crate::datasets::{self, DataDir};
@@ -199,7 +199,7 @@ pub fn bench_e2e(
     let (mut r_do_b, mut r_do_c, mut r_po_d) = (Vec::new(), Vec::new(), Vec::new());
     let (mut loads, mut renders, mut firsts) = (Vec::new(), Vec::new(), Vec::new());
     let mut bytes = 0;
-    let raw = RawOptions::default();
+    let raw = InputOptions::default();
     for round in 0..runs {
         // Rotate the mode order per round so drift does not favour one mode.
         const MODES: [Mode; 3] = [Mode::Conventional, Mode::Program, Mode::Data];

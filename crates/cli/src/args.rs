@@ -70,6 +70,18 @@ pub struct RawArgs {
     /// Byte order of a headerless raw input.
     #[arg(long, value_name = "little|big", default_value = "little")]
     pub byte_order: ByteOrder,
+    /// Multiscale level of an OME-Zarr input (0, the finest, by default).
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = whole_u32)]
+    pub zarr_level: u32,
+    /// Channel of an input with a channel axis (OME-Zarr; default 0).
+    #[arg(long, value_name = "C")]
+    pub channel: Option<u64>,
+    /// Time point of an input with a time axis (OME-Zarr; default 0).
+    #[arg(long, value_name = "T")]
+    pub time: Option<u64>,
+    /// DICOM series to read when the directory holds several (its SeriesInstanceUID).
+    #[arg(long, value_name = "UID")]
+    pub series: Option<String>,
 }
 
 #[derive(Args, Debug)]

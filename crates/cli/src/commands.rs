@@ -17,11 +17,12 @@ use brickcast_exec::{
     open_with, render_orbit, CancelToken, ExecError, FrameRequest, IoOptions, LevelChoice, Orbit,
     OrbitAxis, Renderer, SessionOptions, MIN_SHADING_HALO,
 };
+use brickcast_formats::InputOptions;
 use brickcast_render::{
     AnimationFormat, AnimationWriter, BlinnPhong, Camera, Compositing, FrameShape, Image,
     Projection, TransferFunction, ValueRange, NAMED_MAPS,
 };
-use brickcast_store::input::{self, RawOptions};
+use brickcast_store::input::RawOptions;
 use brickcast_store::{
     check_output, memory_bound, write_store_file, Phantom, Store, VolumeSource, VoxelType,
     WriteError, WriteOptions, DEFAULT_HALO,
@@ -117,12 +118,18 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn raw_options(a: &RawArgs) -> RawOptions {
-    RawOptions {
-        dims: a.dims.map(|d| d.0),
-        voxel_type: a.dtype,
-        spacing: a.spacing.map(|s| s.0),
-        byte_order: a.byte_order,
+fn raw_options(a: &RawArgs) -> InputOptions {
+    InputOptions {
+        raw: RawOptions {
+            dims: a.dims.map(|d| d.0),
+            voxel_type: a.dtype,
+            spacing: a.spacing.map(|s| s.0),
+            byte_order: a.byte_order,
+        },
+        zarr_level: a.zarr_level,
+        channel: a.channel,
+        time: a.time,
+        series: a.series.clone(),
     }
 }
 
@@ -256,7 +263,7 @@ fn write_with_progress(
 fn convert(a: ConvertArgs) -> Result<()> {
     check_output(&a.output, "store")?;
     let raw = raw_options(&a.raw);
-    let mut src = input::open(&a.input, &raw)?;
+    let mut src = brickcast_formats::open(&a.input, &raw)?;
     let opts = WriteOptions {
         brick: a.brick,
         halo: a.halo,

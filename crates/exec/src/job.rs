@@ -3,11 +3,11 @@
 use std::path::Path;
 use std::time::Instant;
 
+use brickcast_formats::InputOptions;
 use brickcast_render::Image;
-use brickcast_store::input::{self, InputFormat, RawOptions};
 use brickcast_store::{
     pagecache, store_in_memory, CacheResidency, DirectFileStorage, FileStorage, Storage, Store,
-    StoreError, ThrottledStorage, WriteOptions, MAGIC,
+    StoreError, ThrottledStorage, WriteOptions,
 };
 
 use crate::cancel::CancelToken;
@@ -18,20 +18,6 @@ use crate::stats::RenderStats;
 
 /// A store over any storage: a file, or a volume bricked in memory.
 pub type AnyStore = Store<Box<dyn Storage>>;
-
-/// Whether `path` should be read as an input volume rather than a store: a recognised volume
-/// extension, or raw options given, and no store magic.
-pub fn is_volume_input(path: &Path, raw: &RawOptions) -> bool {
-    let mut magic = [0u8; 8];
-    let has_magic = std::fs::File::open(path)
-        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut magic))
-        .is_ok()
-        && magic == MAGIC;
-    !has_magic
-        && (InputFormat::from_path(path) != InputFormat::Raw
-            || raw.dims.is_some()
-            || raw.voxel_type.is_some())
-}
 
 /// How to read a store file.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -48,14 +34,18 @@ pub struct IoOptions {
 }
 
 /// Opens a store file, or reads a volume file and bricks it in memory with `write`.
-pub fn open_any(path: &Path, raw: &RawOptions, write: WriteOptions) -> Result<AnyStore, ExecError> {
+pub fn open_any(
+    path: &Path,
+    raw: &InputOptions,
+    write: WriteOptions,
+) -> Result<AnyStore, ExecError> {
     open_with(path, raw, write, &IoOptions::default()).map(|(s, _)| s)
 }
 
 /// [`open_any`] with I/O options; returns the page-cache residency when `io.cold` evicted it.
 pub fn open_with(
     path: &Path,
-    raw: &RawOptions,
+    raw: &InputOptions,
     write: WriteOptions,
     io: &IoOptions,
 ) -> Result<(AnyStore, Option<CacheResidency>), ExecError> {
@@ -63,32 +53,33 @@ pub fn open_with(
         path: path.to_path_buf(),
         source: e,
     };
-    let (storage, residency): (Box<dyn Storage>, _) = if is_volume_input(path, raw) {
-        if io.cold || io.direct {
-            return Err(ExecError::Invalid(format!(
-                "{}: --cold and --direct apply to store files; convert the volume first",
-                path.display()
-            )));
-        }
-        let mut src = input::open(path, raw)?;
-        let store = store_in_memory(path, &mut src, write)?;
-        let storage = store
-            .into_storage()
-            .expect("a store just opened has no other views");
-        (Box::new(storage), None)
-    } else {
-        let residency = if io.cold {
-            Some(pagecache::evict(path).map_err(io_err)?)
+    let (storage, residency): (Box<dyn Storage>, _) =
+        if brickcast_formats::is_volume_input(path, raw) {
+            if io.cold || io.direct {
+                return Err(ExecError::Invalid(format!(
+                    "{}: --cold and --direct apply to store files; convert the volume first",
+                    path.display()
+                )));
+            }
+            let mut src = brickcast_formats::open(path, raw)?;
+            let store = store_in_memory(path, &mut src, write)?;
+            let storage = store
+                .into_storage()
+                .expect("a store just opened has no other views");
+            (Box::new(storage), None)
         } else {
-            None
+            let residency = if io.cold {
+                Some(pagecache::evict(path).map_err(io_err)?)
+            } else {
+                None
+            };
+            let file: Box<dyn Storage> = if io.direct {
+                Box::new(DirectFileStorage::open(path).map_err(io_err)?)
+            } else {
+                Box::new(FileStorage::open(path).map_err(io_err)?)
+            };
+            (file, residency)
         };
-        let file: Box<dyn Storage> = if io.direct {
-            Box::new(DirectFileStorage::open(path).map_err(io_err)?)
-        } else {
-            Box::new(FileStorage::open(path).map_err(io_err)?)
-        };
-        (file, residency)
-    };
     let storage: Box<dyn Storage> = if io.throttle.is_some() || io.latency.is_some() {
         Box::new(ThrottledStorage::new(storage).with_params(io.throttle, io.latency))
     } else {

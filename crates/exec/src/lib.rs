@@ -56,6 +56,7 @@ mod residency;
 mod session;
 mod stats;
 
+pub use brickcast_formats::{is_volume_input, InputOptions};
 pub use cancel::CancelToken;
 pub use conventional::{load_all, LOAD_CHUNK};
 pub use error::ExecError;
@@ -63,10 +64,7 @@ pub use frame::{
     outside_sample_box, FrameRequest, ImageMemory, LevelChoice, MAX_IMAGE_MEMORY,
     OUTPUT_BYTES_PER_SAMPLE, RAY_STATE_BYTES,
 };
-pub use job::{
-    is_volume_input, open_any, open_with, render, render_cancellable, thread_pool, AnyStore,
-    IoOptions,
-};
+pub use job::{open_any, open_with, render, render_cancellable, thread_pool, AnyStore, IoOptions};
 pub use options::{Mode, RenderOptions, DEFAULT_READERS, MIN_SHADING_HALO};
 pub use orbit::{
     camera_frame, orbit_requests, render_orbit, rotate, Orbit, OrbitAxis, OrbitError, OrbitFrame,

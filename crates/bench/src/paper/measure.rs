@@ -7,7 +7,6 @@ use std::time::Instant;
 use brickcast_exec::RenderStats;
 use brickcast_exec::{open_with, prefetch_order, render, IoOptions, PrefetchOrder, RenderOptions};
 use brickcast_render::Camera;
-use brickcast_store::input::RawOptions;
 use brickcast_store::{pagecache, Store, WriteOptions};
 
 use crate::BenchError;
@@ -47,7 +46,12 @@ pub fn load_pass(
         ..io.clone()
     };
     let t = Instant::now();
-    let (store, _) = open_with(path, &RawOptions::default(), WriteOptions::default(), &io)?;
+    let (store, _) = open_with(
+        path,
+        &brickcast_exec::InputOptions::default(),
+        WriteOptions::default(),
+        &io,
+    )?;
     let mut buf = Vec::new();
     let mut first_s = None;
     let mut bytes = 0;
@@ -80,7 +84,12 @@ pub fn cold_render(
         ..io.clone()
     };
     let started = Instant::now();
-    let (store, _) = open_with(path, &RawOptions::default(), WriteOptions::default(), &io)?;
+    let (store, _) = open_with(
+        path,
+        &brickcast_exec::InputOptions::default(),
+        WriteOptions::default(),
+        &io,
+    )?;
     let (_, stats) = render(&store, opts, started)?;
     Ok(stats)
 }
