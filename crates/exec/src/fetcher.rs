@@ -125,6 +125,8 @@ pub(crate) struct FetchState {
     /// Bytes the blocked reader needs (0: nobody blocked on budget).
     want: u64,
     pressure_sent: bool,
+    /// The frame started with bricks carried over from earlier frames.
+    carried: bool,
     shutdown: bool,
     // I/O accounting: busy while at least one read is in flight.
     busy_since: Option<Instant>,
@@ -181,6 +183,7 @@ impl Shared {
                 undelivered: 0,
                 want: 0,
                 pressure_sent: false,
+                carried: !cfg.resident.is_empty(),
                 shutdown: false,
                 busy_since: None,
                 io_busy: Duration::ZERO,
@@ -321,6 +324,11 @@ impl<'a> FetchHandle<'a> {
             // Only retired bricks may go: make room for a few reads at once, so that readers
             // do not stop at every brick.
             (need.max(8 * st.want).min(st.idle), true)
+        } else if st.carried {
+            // The budget is full of bricks carried over from earlier frames, none retired yet
+            // (the start of a frame): room for one read at a time would serialise the readers
+            // with the scheduler, one brick per round trip. Make room for a few reads.
+            (need.max(8 * st.want), false)
         } else {
             (need, false)
         }
