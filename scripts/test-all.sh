@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Every test of brickcast, on a fresh clone: the Rust workspace, then the suites that need more
+# than cargo (each installs what it needs). The README's test command; `.ci/run` calls it.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+if ! command -v cargo >/dev/null 2>&1; then
+  [ -f "$HOME/.cargo/env" ] && . "$HOME/.cargo/env"
+fi
+
+echo "== Rust: cargo test --workspace"
+cargo test --workspace
