@@ -11,6 +11,8 @@
 //! * **the renderer** — [`session::run`] measures the long-lived renderer on a large store:
 //!   a turntable against the memory-resident render, memory under a budget, the first
 //!   progressive image from a cold store, cancel latency (`bench session`);
+//! * **the I/O path's CPU cost** — [`io_cost::run`] times read, CRC and decode of every brick
+//!   from the page cache, in core-seconds per GB (`bench io`);
 //! * **the paper** — [`paper::run`] regenerates the paper's Tables 1–6 (`bench paper`):
 //!   measurements, raw results (JSON, CSV), plots (SVG) and the report with verdicts.
 //!
@@ -22,6 +24,7 @@ pub mod datasets;
 pub mod e2e;
 mod error;
 mod format;
+pub mod io_cost;
 pub mod kernel;
 pub mod machine;
 mod output;

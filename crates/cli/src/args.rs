@@ -420,6 +420,9 @@ pub enum BenchCommand {
     /// The long-lived renderer on a large store: a turntable against the memory-resident
     /// render, memory under a budget, the first progressive image cold, cancel latency.
     Session(BenchSessionArgs),
+    /// What getting a brick from the page cache costs the CPU: read, CRC and decode, in
+    /// core-seconds per GB.
+    Io(BenchIoArgs),
 }
 
 /// A memory budget or `unbounded`.
@@ -1235,4 +1238,16 @@ pub struct BenchPaperArgs {
     /// results.json of an earlier run.
     #[arg(long, value_name = "RESULTS_JSON", conflicts_with_all = ["runs", "quick", "dir"])]
     pub from_results: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchIoArgs {
+    /// The store.
+    pub store: PathBuf,
+    /// Repeats of each stage.
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// Write the results as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
 }

@@ -115,6 +115,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench(BenchCommand::E2e(a)) => bench_e2e_cmd(a),
         Command::Bench(BenchCommand::Paper(a)) => bench_paper_cmd(a),
         Command::Bench(BenchCommand::Session(a)) => bench_session_cmd(a),
+        Command::Bench(BenchCommand::Io(a)) => bench_io_cmd(a),
     }
 }
 
@@ -816,6 +817,17 @@ fn bench_paper_cmd(a: BenchPaperArgs) -> Result<()> {
     };
     let out = &mut std::io::stdout();
     bench_result(brickcast_bench::paper::run(&opts, out, &cancel_flag()))?;
+    Ok(())
+}
+
+fn bench_io_cmd(a: BenchIoArgs) -> Result<()> {
+    let opts = brickcast_bench::io_cost::IoCostOptions {
+        store: a.store,
+        runs: a.runs,
+        json: a.json,
+    };
+    let out = &mut std::io::stdout();
+    bench_result(brickcast_bench::io_cost::run(&opts, out, &cancel_flag()))?;
     Ok(())
 }
 
