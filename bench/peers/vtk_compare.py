@@ -144,8 +144,8 @@ def read_header(path):
     if h[:8] != b"BRICKCST":
         raise ValueError(f"{path}: not a brickcast store")
     version, = struct.unpack_from("<I", h, 8)
-    if version != 1:
-        raise ValueError(f"{path}: store version {version}, this script reads version 1")
+    if version not in (1, 2):
+        raise ValueError(f"{path}: store version {version}, this script reads versions 1 and 2")
     nx, ny, nz = struct.unpack_from("<3Q", h, 16)
     vt, halo = struct.unpack_from("<BB", h, 40)
     brick, = struct.unpack_from("<I", h, 44)
@@ -168,7 +168,8 @@ def store_to_raw(store, raw):
     with open(store, "rb") as f:
         f.seek(hd["index_offset"])
         index = f.read(40 * hd["brick_count"])
-        for i in range(hd["brick_count"]):
+        # Level 0's bricks come first in the index (docs/format.md § Levels).
+        for i in range(nb[0] * nb[1] * nb[2]):
             off, length = struct.unpack_from("<2Q", index, 40 * i)
             bx = i % nb[0]
             by = (i // nb[0]) % nb[1]
@@ -189,9 +190,11 @@ def store_to_raw(store, raw):
 # brickcast runs
 
 
-def brickcast_render(bc, store, view, threads, png, stats_json, mode, cold=False):
+def brickcast_render(bc, store, view, threads, png, stats_json, mode, cold=False, tf_range=None):
     cmd = [bc, "render", store, "-o", png, "--view", view, "--size", "512x512",
            "--threads", str(threads), "--mode", mode, "--stats-json", stats_json]
+    if tf_range is not None:
+        cmd += ["--tf-range", f"{tf_range[0]!r},{tf_range[1]!r}"]
     if cold:
         cmd.append("--cold")
     p = subprocess.run(cmd, capture_output=True, text=True)
@@ -433,6 +436,11 @@ def main():
     ap.add_argument("--volumes", type=lambda s: s.split(","), default=None,
                     help="subset, e.g. embryo,cthead,phantom512")
     ap.add_argument("--views", default="0,0,1;1,1,1")
+    ap.add_argument("--window", action="append", default=None, metavar="VOLUME=LO,HI",
+                    help="also render VOLUME with the linear ramp over [LO, HI] (a window "
+                         "transfer function: transparent below LO, opaque from HI; brickcast "
+                         "--tf-range LO,HI); repeatable (default: cthead=600,3000; 'none' for "
+                         "no window)")
     ap.add_argument("--save-images", action="store_true",
                     help="save side-by-side PNGs for every case (default: only when the "
                          "mean abs difference exceeds 1 grey level)")
@@ -474,10 +482,23 @@ def main():
                        ("VTK_DEFAULT_OPENGL_WINDOW", "LP_NUM_THREADS", "GALLIUM_DRIVER")},
                "cases": []}
 
+    windows = {}
+    for w in (args.window if args.window is not None else ["cthead=600,3000"]):
+        if w == "none":
+            continue
+        vname, rng = w.split("=", 1)
+        wlo, whi = (float(x) for x in rng.split(","))
+        windows.setdefault(vname, []).append((wlo, whi))
+    runs_of = []
     for name, raw, store in vols:
+        runs_of.append((name, raw, store, None))
+        for wr in windows.get(name, []):
+            runs_of.append((name, raw, store, wr))
+
+    for name, raw, store, window in runs_of:
         hd = read_header(store)
         dims, sp = hd["dims"], hd["spacing"]
-        lo, hi = min(0.0, hd["vmin"]), hd["vmax"]
+        lo, hi = (min(0.0, hd["vmin"]), hd["vmax"]) if window is None else window
         dt = DTYPES[hd["voxel_type"]][1]
         log(f"\n== {name}: {dims[0]}x{dims[1]}x{dims[2]} {hd['dtype']}, spacing "
             f"{sp[0]:g},{sp[1]:g},{sp[2]:g}, range [{lo:g}, {hi:g}], raw {raw}, store {store}")
@@ -488,9 +509,11 @@ def main():
 
         for view in views:
             vdir = [float(x) for x in view.split(",")]
-            tag = f"{name}_view{view.replace(',', '_').replace('-', 'm')}"
+            wtag = "" if window is None else f"_window{lo:g}_{hi:g}"
+            tag = f"{name}{wtag}_view{view.replace(',', '_').replace('-', 'm')}"
             case = {"volume": name, "dims": list(dims), "dtype": hd["dtype"],
-                    "spacing": list(sp), "tf_range": [lo, hi], "view": vdir}
+                    "spacing": list(sp), "tf_range": [lo, hi], "window": window is not None,
+                    "view": vdir}
 
             # ---- memory-resident ------------------------------------------------------
             vr.replace_input(img)
@@ -503,10 +526,12 @@ def main():
 
             png = os.path.join(tmp, tag + ".png")
             sj = os.path.join(tmp, tag + ".json")
-            brickcast_render(bc, store, view, T, png, sj, "conventional")  # warm-up
+            brickcast_render(bc, store, view, T, png, sj, "conventional",
+                             tf_range=window)  # warm-up
             bc_t, bc_samples = [], None
             for _ in range(args.runs):
-                st, _ = brickcast_render(bc, store, view, T, png, sj, "conventional")
+                st, _ = brickcast_render(bc, store, view, T, png, sj, "conventional",
+                                         tf_range=window)
                 bc_t.append(st["render_s"])
                 bc_samples = st["samples"]
             case["brickcast_render"] = summary(bc_t)
@@ -543,7 +568,7 @@ def main():
                 vtk_read.append(t1 - t0)
                 vtk_rend.append(t2 - t1)
                 st, bc_cold = brickcast_render(bc, store, view, T, os.path.join(tmp, tag + "_cold.png"),
-                                               sj, "data", cold=True)
+                                               sj, "data", cold=True, tf_range=window)
                 bc_e2e.append(st["total_s"])
                 bc_load.append(st["load_s"])
                 del img2, a2
@@ -592,7 +617,8 @@ def main():
     log(f"{'case':<24}{'VTK mem':>10}{'bc mem':>10}{'ratio':>8}{'VTK e2e':>10}{'bc e2e':>10}"
         f"{'ratio':>8}{'|Δ|':>8}")
     for c in results["cases"]:
-        lab = f"{c['volume']} {','.join(f'{x:g}' for x in c['view'])}"
+        win = f" [{c['tf_range'][0]:g},{c['tf_range'][1]:g}]" if c.get("window") else ""
+        lab = f"{c['volume']}{win} {','.join(f'{x:g}' for x in c['view'])}"
         log(f"{lab:<24}{c['vtk_render']['median']:>10.4f}{c['brickcast_render']['median']:>10.4f}"
             f"{c['ratio_render']['median']:>8.2f}{c['vtk_e2e']['median']:>10.4f}"
             f"{c['brickcast_e2e']['median']:>10.4f}{c['ratio_e2e']['median']:>8.2f}"

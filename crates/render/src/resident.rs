@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use brickcast_store::BrickGrid;
 use rayon::prelude::*;
 
-use crate::brick_set::BrickSet;
+use crate::brick_set::{BrickSet, Leaping};
 use crate::camera::View;
 use crate::classifier::{Classification, Classifier};
 use crate::image::Image;
@@ -115,6 +115,9 @@ pub fn render_resident_cancellable(
     let ch = c.channels();
     let (w, h) = (view.width, view.height);
     let units = tiles(w, h, TILE);
+    // Every brick is resident or never will be: rays cross runs of transparent bricks in one
+    // step (exact, see `Leaping`).
+    let bricks = &Leaping::new(grid, bricks);
     let results: Vec<(Vec<f32>, RenderCounters, Vec<u64>)> = units
         .par_iter()
         .map(|&(x0, y0, tw, th)| {

@@ -4,7 +4,7 @@
 
 use brickcast_store::{Brick, BrickGrid, CELL};
 
-use crate::brick_set::{next_owner, owner_index, skip_brick, BrickSet};
+use crate::brick_set::{next_owner, owner_index, skip_box, skip_brick, BrickSet};
 use crate::classifier::Classifier;
 use crate::kernel_options::KernelOptions;
 use crate::packet::march_group;
@@ -71,16 +71,18 @@ pub struct Scratch {
     exits: Vec<(u32, Exit)>,
 }
 
-/// The brick a ray needs from brick `b` on, moving it past transparent bricks; `None` when it
-/// has no samples left.
+/// The brick a ray needs from brick `b` on, moving it past transparent bricks (a run of them
+/// at a time where the brick set knows one: [`BrickSet::transparent_box`]); `None` when it
+/// has no samples left. Lands on the same sample as [`crate::skip_brick`] brick by brick.
+#[inline]
 fn resolve(
     t: &mut Tracked,
     grid: &BrickGrid,
     bricks: &(impl BrickSet + ?Sized),
     mut b: u64,
 ) -> Option<u64> {
-    while bricks.transparent(b) {
-        b = skip_brick(&t.ray, &mut t.st, grid, b)?;
+    while let Some((lo, hi)) = bricks.transparent_box(grid, b, &t.ray.d) {
+        b = skip_box(&t.ray, &mut t.st, grid, lo, hi)?;
     }
     Some(b)
 }
