@@ -57,9 +57,15 @@ pub struct Leaping<'a, B: BrickSet + ?Sized> {
     bricks: &'a B,
     grid: BrickGrid,
     transparent: Vec<bool>,
-    /// Per octant (bit a set: the ray steps towards lower coordinates on axis a), per brick.
+    /// Per octant (bit a set: the ray steps towards lower coordinates on axis a), per brick:
+    /// the reach.
     reach: [std::sync::OnceLock<Vec<u8>>; 8],
+    /// Per octant, per brick: the box of its cube (empty for bricks that are not transparent).
+    boxes: [std::sync::OnceLock<Vec<VoxelBox>>; 8],
 }
+
+/// A box of base voxels `lo ≤ b < hi`.
+type VoxelBox = ([i32; 3], [i32; 3]);
 
 impl<'a, B: BrickSet + ?Sized> Leaping<'a, B> {
     /// `bricks` on `grid`, whose transparent bricks ([`BrickSet::transparent`]) are asked for
@@ -72,6 +78,7 @@ impl<'a, B: BrickSet + ?Sized> Leaping<'a, B> {
                 .map(|i| bricks.transparent(i))
                 .collect(),
             reach: Default::default(),
+            boxes: Default::default(),
         }
     }
 
@@ -130,6 +137,36 @@ impl<'a, B: BrickSet + ?Sized> Leaping<'a, B> {
         })
     }
 
+    /// The cubes of octant `o` as boxes of base voxels (see [`BrickSet::transparent_box`]).
+    fn boxes(&self, o: usize) -> &[VoxelBox] {
+        self.boxes[o].get_or_init(|| {
+            let grid = &self.grid;
+            let reach = self.reaches(o);
+            let k = grid.brick as u64;
+            (0..grid.brick_count())
+                .map(|i| {
+                    let r = reach[i as usize] as u64;
+                    if r == 0 {
+                        return ([0; 3], [0; 3]);
+                    }
+                    let c = grid.coord(i);
+                    let mut lo = [0i32; 3];
+                    let mut hi = [0i32; 3];
+                    for a in 0..3 {
+                        let (first, last) = if o & (1 << a) != 0 {
+                            (c[a] + 1 - r.min(c[a] + 1), c[a])
+                        } else {
+                            (c[a], (c[a] + r - 1).min(grid.counts[a] - 1))
+                        };
+                        lo[a] = (first * k) as i32;
+                        hi[a] = ((last + 1) * k).min(grid.dims[a]) as i32;
+                    }
+                    (lo, hi)
+                })
+                .collect()
+        })
+    }
+
     /// Brick `index`'s reach for rays whose step is `dir` (0: it is not transparent).
     pub fn reach(&self, index: u64, dir: &[f32; 3]) -> u8 {
         self.reaches(Self::octant(dir))[index as usize]
@@ -155,23 +192,8 @@ impl<B: BrickSet + ?Sized> BrickSet for Leaping<'_, B> {
         if !self.transparent[index as usize] {
             return None;
         }
-        let o = Self::octant(dir);
-        let r = self.reaches(o)[index as usize] as u64;
-        debug_assert!(r >= 1 && grid.counts == self.grid.counts);
-        let c = grid.coord(index);
-        let k = grid.brick as u64;
-        let mut lo = [0i32; 3];
-        let mut hi = [0i32; 3];
-        for a in 0..3 {
-            let (first, last) = if o & (1 << a) != 0 {
-                (c[a] + 1 - r.min(c[a] + 1), c[a])
-            } else {
-                (c[a], (c[a] + r - 1).min(grid.counts[a] - 1))
-            };
-            lo[a] = (first * k) as i32;
-            hi[a] = ((last + 1) * k).min(grid.dims[a]) as i32;
-        }
-        Some((lo, hi))
+        debug_assert_eq!(grid.counts, self.grid.counts);
+        Some(self.boxes(Self::octant(dir))[index as usize])
     }
 }
 

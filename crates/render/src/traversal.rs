@@ -127,6 +127,7 @@ fn leap_cells(t: &mut Tracked, grid: &BrickGrid, b: &Brick, zero_max: i32) -> Op
 /// Cell maxima cost a pass over the brick (about 20 µs for 34³ voxels), so they are computed
 /// only for bricks whose minimum (from the index) is exactly transparent: bricks inside the
 /// object pay nothing. The packet kernel uses the maxima to skip loads and leap per lane.
+#[inline(always)]
 fn route(
     t: &mut Tracked,
     grid: &BrickGrid,
