@@ -12,6 +12,7 @@ use crate::classifier::{Classification, Classifier};
 use crate::image::Image;
 use crate::kernel_options::KernelOptions;
 use crate::ray::RayState;
+
 use crate::traversal::{advance_all, Scratch, Tracked};
 
 /// Side of a square tile of rays handed to one thread at a time.
@@ -118,13 +119,31 @@ pub fn render_resident_cancellable(
     // Every brick is resident or never will be: rays cross runs of transparent bricks in one
     // step (exact, see `Leaping`).
     let bricks = &Leaping::new(grid, bricks);
+    let covered = covered_tiles(view, grid, bricks, &units);
     let results: Vec<(Vec<f32>, RenderCounters, Vec<u64>)> = units
         .par_iter()
-        .map(|&(x0, y0, tw, th)| {
+        .enumerate()
+        .map(|(u, &(x0, y0, tw, th))| {
             let mut buf = vec![0.0f32; (tw * th) as usize * ch];
             let mut counters = RenderCounters::default();
             let mut missing = Vec::new();
             if cancel.load(Ordering::Relaxed) {
+                return (buf, counters, missing);
+            }
+            if covered.as_ref().is_some_and(|c| !c[u]) {
+                // No ray of the tile has a sample based in a brick that is not transparent:
+                // each would finish with nothing accumulated and no sample taken.
+                let none = RayState {
+                    k: 0,
+                    c: [0.0; 3],
+                    a: 0.0,
+                    max: 0.0,
+                    samples: 0,
+                };
+                for o in 0..(tw * th) as usize {
+                    store_pixel(&mut buf[o * ch..(o + 1) * ch], &none, c);
+                }
+                counters.rays = (tw * th) as u64;
                 return (buf, counters, missing);
             }
             let mut items: Vec<Tracked> = (0..th)
@@ -142,4 +161,69 @@ pub fn render_resident_cancellable(
         })
         .collect();
     assemble(w, h, ch, &units, results)
+}
+
+/// For an orthographic view, per tile of `units`: whether some ray of it may take a sample
+/// based in a brick that is not transparent (conservatively: every such brick's core, one voxel
+/// wider on each side, projected onto the image plane, one pixel wider). A ray of a tile that
+/// is not covered meets only transparent bricks, so it finishes with nothing accumulated and
+/// no sample counted, exactly as tracing it would. `None` (every tile covered) for
+/// perspective views, when no brick is transparent, or when the projection is not finite.
+fn covered_tiles(
+    view: &View,
+    grid: &BrickGrid,
+    bricks: &impl BrickSet,
+    units: &[(u32, u32, u32, u32)],
+) -> Option<Vec<bool>> {
+    if view.eye.is_some() || !(0..grid.brick_count()).any(|i| bricks.transparent(i)) {
+        return None;
+    }
+    let (w, h) = (view.width as f64, view.height as f64);
+    let tiles_x = view.width.div_ceil(TILE) as usize;
+    let tiles_y = view.height.div_ceil(TILE) as usize;
+    debug_assert_eq!(units.len(), tiles_x * tiles_y);
+    let mut covered = vec![false; units.len()];
+    for i in 0..grid.brick_count() {
+        if bricks.transparent(i) {
+            continue;
+        }
+        let bb = grid.brick_box(i);
+        // Image-plane coordinates (pixels) of the box's corners: a = (P − f)·r / h + W/2 − ½
+        // is the column whose ray passes through P (likewise rows with u, downwards).
+        let (mut cx, mut cy) = (
+            (f64::INFINITY, f64::NEG_INFINITY),
+            (f64::INFINITY, f64::NEG_INFINITY),
+        );
+        for corner in 0..8 {
+            let p: [f64; 3] = std::array::from_fn(|a| {
+                let v = if corner & (1 << a) == 0 {
+                    bb.core_origin[a] as f64 - 1.0
+                } else {
+                    (bb.core_origin[a] + bb.core[a]) as f64 + 1.0
+                };
+                view.origin[a] + v * view.spacing[a] - view.centre[a]
+            });
+            let dot = |e: &[f64; 3]| p[0] * e[0] + p[1] * e[1] + p[2] * e[2];
+            let x = dot(&view.r) / view.pixel + w / 2.0 - 0.5;
+            let y = h / 2.0 - 0.5 - dot(&view.u) / view.pixel;
+            cx = (cx.0.min(x), cx.1.max(x));
+            cy = (cy.0.min(y), cy.1.max(y));
+        }
+        if ![cx.0, cx.1, cy.0, cy.1].iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        // One pixel of margin, then the tiles the columns and rows fall in.
+        let tile = |v: f64, n: usize| ((v / TILE as f64).floor().max(0.0) as usize).min(n);
+        let (tx0, tx1) = (tile(cx.0 - 1.0, tiles_x), tile(cx.1 + 1.0, tiles_x - 1));
+        let (ty0, ty1) = (tile(cy.0 - 1.0, tiles_y), tile(cy.1 + 1.0, tiles_y - 1));
+        if cx.1 + 1.0 < 0.0 || cy.1 + 1.0 < 0.0 {
+            continue;
+        }
+        for ty in ty0..=ty1 {
+            for tx in tx0..=tx1 {
+                covered[ty * tiles_x + tx] = true;
+            }
+        }
+    }
+    Some(covered)
 }
