@@ -12,7 +12,6 @@ use crate::classifier::{Classification, Classifier};
 use crate::image::Image;
 use crate::kernel_options::KernelOptions;
 use crate::ray::RayState;
-
 use crate::traversal::{advance_all, Scratch, Tracked};
 
 /// Side of a square tile of rays handed to one thread at a time.
