@@ -255,6 +255,7 @@ pub fn default_store_bytes(name: &str, data: Option<&DataDir>) -> Result<u64, Be
             brick: DEFAULT_BRICK,
             halo: DEFAULT_HALO,
             levels: Levels::Count(0),
+            ..WriteOptions::default()
         },
     )
 }
@@ -362,6 +363,7 @@ mod tests {
                 brick,
                 halo: DEFAULT_HALO,
                 levels: Levels::Count(0),
+                ..WriteOptions::default()
             };
             assert_eq!(
                 store_bytes(name, &*src, opts).unwrap(),
@@ -374,6 +376,7 @@ mod tests {
             brick: 8,
             halo: 2,
             levels: Levels::Count(0),
+            ..WriteOptions::default()
         };
         let mut out = std::io::Cursor::new(Vec::new());
         let mut src = source("phantom21", None).unwrap();

@@ -131,6 +131,7 @@ pub fn run(opts: &KernelOptions, out: &mut dyn Write) -> Result<Vec<KernelRow>, 
             DEFAULT_HALO
         },
         levels: Levels::Count(0),
+        ..WriteOptions::default()
     };
     let mut base = RenderOptions::default();
     base.frame.shading = opts.shading.then(BlinnPhong::default);

@@ -101,6 +101,10 @@ pub struct ConvertArgs {
     /// (until a level fits in one brick).
     #[arg(long, default_value = "auto", value_name = "N|auto", value_parser = levels, allow_hyphen_values = true)]
     pub levels: Levels,
+    /// How to store the bricks: `none` (as is), `lz4`, `zstd` or `zstd:LEVEL` (1..=22,
+    /// default 3). Bricks a codec does not shrink are stored as is.
+    #[arg(long, default_value = "none", value_name = "none|lz4|zstd[:LEVEL]", value_parser = compression)]
+    pub compression: brickcast_store::Compression,
     #[command(flatten)]
     pub raw: RawArgs,
 }
@@ -407,6 +411,9 @@ pub struct GenerateArgs {
     /// (until a level fits in one brick).
     #[arg(long, default_value = "auto", value_name = "N|auto", value_parser = levels, allow_hyphen_values = true)]
     pub levels: Levels,
+    /// How to store the bricks (as `convert --compression`).
+    #[arg(long, default_value = "none", value_name = "none|lz4|zstd[:LEVEL]", value_parser = compression)]
+    pub compression: brickcast_store::Compression,
 }
 
 #[derive(Subcommand, Debug)]
@@ -595,6 +602,11 @@ pub fn whole_u32(t: &str) -> Result<u32, String> {
 /// A whole number that fits a `u64`.
 pub fn whole_u64(t: &str) -> Result<u64, String> {
     whole(t, u64::MAX)
+}
+
+/// `--compression`: `none`, `lz4`, `zstd` or `zstd:LEVEL`.
+pub fn compression(t: &str) -> Result<brickcast_store::Compression, String> {
+    t.parse()
 }
 
 /// `--levels`: `auto` or a whole number of coarser levels.

@@ -268,6 +268,7 @@ fn convert(a: ConvertArgs) -> Result<()> {
         brick: a.brick,
         halo: a.halo,
         levels: a.levels,
+        compression: a.compression,
     };
     let m = src.meta().clone();
     let levels = opts
@@ -300,15 +301,58 @@ fn convert(a: ConvertArgs) -> Result<()> {
         s.file_bytes,
         t.elapsed().as_secs_f64()
     );
+    if opts.compression != brickcast_store::Compression::None {
+        outln!(
+            "compression {}: {} of {} bricks compressed, brick data {} of {} bytes ({:.2}x)",
+            opts.compression,
+            s.compressed_bricks,
+            s.header.brick_count,
+            s.header.data_bytes,
+            s.voxel_bytes,
+            s.voxel_bytes as f64 / s.header.data_bytes.max(1) as f64
+        );
+    }
     Ok(())
 }
 
+/// Opens a store file, or a store on an HTTP server (`http://HOST:PORT/path/store.bcs`).
+fn open_store(path: &Path) -> Result<Store<Box<dyn brickcast_store::Storage>>> {
+    let io = |e| brickcast_store::StoreError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    };
+    let storage: Box<dyn brickcast_store::Storage> =
+        match path.to_str().filter(|s| brickcast_store::is_url(s)) {
+            Some(url) => Box::new(brickcast_store::HttpStorage::open(url).map_err(io)?),
+            None => Box::new(brickcast_store::FileStorage::open(path).map_err(io)?),
+        };
+    Ok(Store::from_storage(storage)?)
+}
+
 fn info(a: InfoArgs) -> Result<()> {
-    let store = Store::open(&a.store)?;
+    let store = open_store(&a.store)?;
     let h = store.header();
     let g = store.grid();
     let constant = store.constant_bricks();
     let frac = constant as f64 / g.brick_count() as f64;
+    // Codecs over every level: bricks per codec, and decoded bytes over stored bytes.
+    let mut codecs = [0u64; 3];
+    let mut decoded = 0u64;
+    for l in 0..store.level_count() {
+        let v = store.level(l)?;
+        for (n, c) in codecs.iter_mut().zip(v.codec_counts()) {
+            *n += c;
+        }
+        decoded += v.decoded_sizes().iter().sum::<u64>();
+    }
+    let stored = store.file_header().data_bytes;
+    let ratio = decoded as f64 / stored.max(1) as f64;
+    let codec_list: Vec<(&str, u64)> = codecs
+        .iter()
+        .enumerate()
+        .filter(|(_, &n)| n > 0)
+        .map(|(c, &n)| (brickcast_store::codec_name(c as u8), n))
+        .collect();
     if a.json {
         let v = serde_json::json!({
             "path": a.store,
@@ -328,6 +372,9 @@ fn info(a: InfoArgs) -> Result<()> {
             "file_size": store.file_size(),
             "constant_bricks": constant,
             "constant_fraction": frac,
+            "codecs": codec_list.iter().map(|(c, n)| (c.to_string(), serde_json::Value::from(*n))).collect::<serde_json::Map<_, _>>(),
+            "decoded_bytes": decoded,
+            "compression_ratio": ratio,
             "level_count": store.level_count(),
             "total_brick_count": store.file_header().brick_count,
             "levels": store.levels().iter().map(|l| serde_json::json!({
@@ -373,6 +420,17 @@ fn info(a: InfoArgs) -> Result<()> {
     );
     outln!("bricks         {}", g.brick_count());
     outln!("constant       {} ({:.1} %)", constant, 100.0 * frac);
+    outln!(
+        "codec          {} (brick data {} bytes, {} decoded: {:.2}x)",
+        codec_list
+            .iter()
+            .map(|(c, n)| format!("{c} {n}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        stored,
+        decoded,
+        ratio
+    );
     outln!(
         "levels         {} ({} bricks in all)",
         store.level_count(),
@@ -747,6 +805,7 @@ fn generate(a: GenerateArgs) -> Result<()> {
     let opts = WriteOptions {
         brick: a.brick,
         levels: a.levels,
+        compression: a.compression,
         ..WriteOptions::default()
     };
     opts.levels

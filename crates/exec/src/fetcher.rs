@@ -346,7 +346,8 @@ pub(crate) fn with_readers<S: Storage, T>(
     scheduler: impl FnOnce(&FetchHandle<'_>, &Receiver<Msg>) -> T,
 ) -> (T, FetchSummary) {
     let n = store.grid().brick_count() as usize;
-    let sizes: Vec<u64> = store.index().iter().map(|e| e.length).collect();
+    // Memory is counted in decoded bytes (a compressed brick is larger in memory than on disk).
+    let sizes: Vec<u64> = store.decoded_sizes();
     let shared = Shared::new(n, cfg, &sizes);
     let (tx, rx) = crossbeam_channel::unbounded::<Msg>();
     let readers = cfg.readers.clamp(1, pool.current_num_threads().max(1));
@@ -478,7 +479,7 @@ fn reader<S: Storage>(
             }
             if ok {
                 st.bricks_read += 1;
-                st.bytes_read += sizes[brick as usize];
+                st.bytes_read += store.entry(brick).length;
             }
         }
         shared.cond.notify_all();

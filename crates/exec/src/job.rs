@@ -6,8 +6,8 @@ use std::time::Instant;
 use brickcast_formats::InputOptions;
 use brickcast_render::Image;
 use brickcast_store::{
-    pagecache, store_in_memory, CacheResidency, DirectFileStorage, FileStorage, Storage, Store,
-    StoreError, ThrottledStorage, WriteOptions,
+    pagecache, store_in_memory, CacheResidency, DirectFileStorage, FileStorage, HttpStorage,
+    Storage, Store, StoreError, ThrottledStorage, WriteOptions,
 };
 
 use crate::cancel::CancelToken;
@@ -53,33 +53,40 @@ pub fn open_with(
         path: path.to_path_buf(),
         source: e,
     };
-    let (storage, residency): (Box<dyn Storage>, _) =
-        if brickcast_formats::is_volume_input(path, raw) {
-            if io.cold || io.direct {
-                return Err(ExecError::Invalid(format!(
-                    "{}: --cold and --direct apply to store files; convert the volume first",
-                    path.display()
-                )));
-            }
-            let mut src = brickcast_formats::open(path, raw)?;
-            let store = store_in_memory(path, &mut src, write)?;
-            let storage = store
-                .into_storage()
-                .expect("a store just opened has no other views");
-            (Box::new(storage), None)
+    let url = path.to_str().filter(|s| brickcast_store::is_url(s));
+    let (storage, residency): (Box<dyn Storage>, _) = if let Some(url) = url {
+        if io.cold || io.direct {
+            return Err(ExecError::Invalid(format!(
+                "{url}: --cold and --direct apply to local store files"
+            )));
+        }
+        (Box::new(HttpStorage::open(url).map_err(io_err)?), None)
+    } else if brickcast_formats::is_volume_input(path, raw) {
+        if io.cold || io.direct {
+            return Err(ExecError::Invalid(format!(
+                "{}: --cold and --direct apply to store files; convert the volume first",
+                path.display()
+            )));
+        }
+        let mut src = brickcast_formats::open(path, raw)?;
+        let store = store_in_memory(path, &mut src, write)?;
+        let storage = store
+            .into_storage()
+            .expect("a store just opened has no other views");
+        (Box::new(storage), None)
+    } else {
+        let residency = if io.cold {
+            Some(pagecache::evict(path).map_err(io_err)?)
         } else {
-            let residency = if io.cold {
-                Some(pagecache::evict(path).map_err(io_err)?)
-            } else {
-                None
-            };
-            let file: Box<dyn Storage> = if io.direct {
-                Box::new(DirectFileStorage::open(path).map_err(io_err)?)
-            } else {
-                Box::new(FileStorage::open(path).map_err(io_err)?)
-            };
-            (file, residency)
+            None
         };
+        let file: Box<dyn Storage> = if io.direct {
+            Box::new(DirectFileStorage::open(path).map_err(io_err)?)
+        } else {
+            Box::new(FileStorage::open(path).map_err(io_err)?)
+        };
+        (file, residency)
+    };
     let storage: Box<dyn Storage> = if io.throttle.is_some() || io.latency.is_some() {
         Box::new(ThrottledStorage::new(storage).with_params(io.throttle, io.latency))
     } else {

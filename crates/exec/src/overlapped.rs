@@ -54,7 +54,7 @@ pub(crate) struct SchedulerTimes {
 
 /// The smallest memory budget that guarantees progress: the largest brick.
 pub fn minimum_budget<S: Storage>(store: &Store<S>) -> u64 {
-    store.index().iter().map(|e| e.length).max().unwrap_or(0)
+    store.decoded_sizes().into_iter().max().unwrap_or(0)
 }
 
 /// Refuses a budget below [`minimum_budget`] (a frame could not make progress).

@@ -59,6 +59,7 @@ fn mem_store() -> Store<MemStorage> {
             brick: 8,
             halo: 2,
             levels: Levels::Count(2),
+            ..WriteOptions::default()
         },
     )
 }
@@ -260,6 +261,7 @@ fn a_level_change_at_the_minimum_budget_still_renders() {
             brick: 32,
             halo: 1,
             levels: Levels::Count(1),
+            ..WriteOptions::default()
         },
     );
     let min = minimum_budget(&store);
@@ -510,6 +512,7 @@ fn slow_store(rate: u64) -> (Store<ThrottledStorage<MemStorage>>, Store<MemStora
             brick: 16,
             halo: 1,
             levels: Levels::Count(2),
+            ..WriteOptions::default()
         },
     );
     let bytes = fast.storage().bytes().to_vec();

@@ -132,6 +132,18 @@ pub enum StoreError {
         stored: u32,
         computed: u32,
     },
+    /// A compressed brick's stored bytes passed their checksum but did not decode to its
+    /// voxels (corrupt stream, wrong decoded length, or decoded voxels failing their own
+    /// checksum: docs/format.md § Compressed bricks).
+    #[error("{path}: brick {brick}{} at offset {offset}: {codec}: {what}", OfLevel(*level))]
+    BrickDecode {
+        path: PathBuf,
+        brick: u64,
+        level: u32,
+        offset: u64,
+        codec: &'static str,
+        what: String,
+    },
     /// Reading a brick's bytes failed. For a brick of a coarser level, `brick` is its index
     /// within the level and `offset` says where it is in the file.
     #[error("{path}: brick {brick} at offset {offset}: read failed: {source}")]

@@ -35,11 +35,14 @@
 //! ```
 
 mod brick;
+mod codec;
 mod direct;
 mod error;
 mod faulty;
 mod grid;
 mod header;
+#[cfg(feature = "http")]
+pub mod http;
 pub mod input;
 mod level;
 mod output;
@@ -53,6 +56,10 @@ mod voxel;
 mod writer;
 
 pub use brick::{Brick, BrickData, BrickError, CELL, MAX_BRICK_VOXELS};
+pub use codec::{
+    codec_known, codec_name, Compression, DecodeProblem, CODEC_LZ4, CODEC_PREFIX, CODEC_ZSTD,
+    DEFAULT_ZSTD_LEVEL,
+};
 pub use direct::{AlignedBuf, DirectFileStorage, DIRECT_ALIGN, MAX_DIRECT_REQUEST};
 pub use error::{GeometryError, InputError, StoreError, WriteError};
 pub use faulty::FaultyStorage;
@@ -61,6 +68,8 @@ pub use header::{
     Header, IndexEntry, CODEC_MASK, CODEC_NONE, DATA_ALIGN, FLAG_CONSTANT, FLAG_NO_FINITE,
     FORMAT_VERSION, HEADER_BYTES, INDEX_ENTRY_BYTES, KNOWN_FLAGS, MAGIC, MIN_FORMAT_VERSION,
 };
+#[cfg(feature = "http")]
+pub use http::{is_url, HttpOptions, HttpStorage};
 pub use level::{
     coarser, level_dims, level_offset, level_spacing, level_table, max_coarser_levels, LevelEntry,
     LevelInfo, Levels, LEVEL_ENTRY_BYTES, MAX_LEVELS,

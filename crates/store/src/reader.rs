@@ -5,6 +5,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use crate::brick::{Brick, BrickData};
+use crate::codec::{codec_known, codec_name, decode_with, CODEC_PREFIX};
 use crate::error::{Num, StoreError};
 use crate::grid::BrickGrid;
 use crate::header::{
@@ -244,7 +245,7 @@ impl<S: Storage> Store<S> {
                 // build cannot check), then the flags without it.
                 let mut plain = e;
                 if !v1 {
-                    if e.codec() != CODEC_NONE {
+                    if !codec_known(e.codec()) {
                         return Err(bad(format!(
                             "codec {} is not supported by this build",
                             e.codec()
@@ -253,10 +254,21 @@ impl<S: Storage> Store<S> {
                     plain.flags &= !CODEC_MASK;
                 }
                 let want_len = grid.brick_bytes(brick, header.voxel_type);
-                if e.length != want_len {
+                if v1 || e.codec() == CODEC_NONE {
+                    if e.length != want_len {
+                        return Err(bad(format!(
+                            "length {} (geometry needs {want_len})",
+                            e.length
+                        )));
+                    }
+                } else if e.length <= CODEC_PREFIX || e.length >= want_len {
+                    // A compressed brick is stored only where it is shorter than the voxels,
+                    // and holds at least its 4-byte checksum and one payload byte.
                     return Err(bad(format!(
-                        "length {} (geometry needs {want_len})",
-                        e.length
+                        "length {} of a {} brick (compressed bricks hold {}..{want_len} bytes)",
+                        e.length,
+                        codec_name(e.codec()),
+                        CODEC_PREFIX + 1
                     )));
                 }
                 if v1 {
@@ -419,6 +431,29 @@ impl<S: Storage> Store<S> {
     pub fn file_size(&self) -> u64 {
         self.file.file_size
     }
+    /// The bytes brick `brick` of this level takes once decoded (its geometry's: what it
+    /// costs in memory, whatever its stored length).
+    pub fn decoded_bytes(&self, brick: u64) -> u64 {
+        self.grid.brick_bytes(brick, self.header.voxel_type)
+    }
+
+    /// [`Store::decoded_bytes`] of every brick of this level, in brick-index order.
+    pub fn decoded_sizes(&self) -> Vec<u64> {
+        (0..self.count as u64)
+            .map(|b| self.decoded_bytes(b))
+            .collect()
+    }
+
+    /// How many of this level's bricks each codec stores, indexed by codec code (0 none,
+    /// 1 lz4, 2 zstd).
+    pub fn codec_counts(&self) -> [u64; 3] {
+        let mut n = [0u64; 3];
+        for e in self.index() {
+            n[(e.codec() as usize).min(2)] += 1;
+        }
+        n
+    }
+
     /// Number of this level's bricks whose every voxel has one value.
     pub fn constant_bricks(&self) -> u64 {
         self.index().iter().filter(|e| e.is_constant()).count() as u64
@@ -470,19 +505,32 @@ impl<S: Storage> Store<S> {
         spare: Option<BrickData>,
     ) -> Result<Brick, StoreError> {
         self.verify(brick, bytes)?;
-        let b = Brick::new(
-            brick,
-            self.grid.brick_box(brick),
-            self.header.halo,
-            BrickData::from_le_bytes_reusing(self.header.voxel_type, bytes, spare),
-        )
-        .map_err(|e| StoreError::BadIndexEntry {
-            path: self.path().to_path_buf(),
-            brick,
-            level: self.level,
-            what: e.to_string(),
-        })?;
-        let e = self.entry(brick);
+        let e = *self.entry(brick);
+        let ty = self.header.voxel_type;
+        let data = if self.header.version == 1 || e.codec() == CODEC_NONE {
+            BrickData::from_le_bytes_reusing(ty, bytes, spare)
+        } else {
+            let expected = self.grid.brick_bytes(brick, ty);
+            decode_with(e.codec(), bytes, expected, |v| {
+                BrickData::from_le_bytes_reusing(ty, v, spare)
+            })
+            .map_err(|p| StoreError::BrickDecode {
+                path: self.path().to_path_buf(),
+                brick,
+                level: self.level,
+                offset: e.offset,
+                codec: codec_name(e.codec()),
+                what: p.to_string(),
+            })?
+        };
+        let b = Brick::new(brick, self.grid.brick_box(brick), self.header.halo, data).map_err(
+            |err| StoreError::BadIndexEntry {
+                path: self.path().to_path_buf(),
+                brick,
+                level: self.level,
+                what: err.to_string(),
+            },
+        )?;
         // A brick without a finite voxel has no smallest value: "unknown".
         let min = if e.has_finite() {
             e.min

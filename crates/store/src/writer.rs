@@ -9,6 +9,7 @@ use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use crate::codec::{Compression, Encoder, CODEC_NONE};
 use crate::error::{GeometryError, WriteError};
 use crate::grid::BrickGrid;
 use crate::header::{
@@ -31,6 +32,8 @@ pub struct WriteOptions {
     pub halo: u32,
     /// Which coarser levels to add (default [`Levels::Auto`]).
     pub levels: Levels,
+    /// How to store the bricks of every level (default [`Compression::None`]: as is).
+    pub compression: Compression,
 }
 
 impl Default for WriteOptions {
@@ -39,6 +42,7 @@ impl Default for WriteOptions {
             brick: DEFAULT_BRICK,
             halo: DEFAULT_HALO,
             levels: Levels::Auto,
+            compression: Compression::None,
         }
     }
 }
@@ -51,6 +55,10 @@ pub struct WriteSummary {
     pub file_bytes: u64,
     /// Constant bricks of every level.
     pub constant_bricks: u64,
+    /// Bricks of every level stored compressed (the others are stored as is).
+    pub compressed_bricks: u64,
+    /// Bytes of every brick's voxels before compression (the data area's size uncompressed).
+    pub voxel_bytes: u64,
 }
 
 /// Upper bound, in bytes, of the memory the writer holds for a volume of `dims` and `opts`:
@@ -86,7 +94,14 @@ pub fn memory_bound(dims: [u64; 3], voxel_bytes: usize, opts: WriteOptions) -> u
     } else {
         0
     };
-    [slabs, brick, index, sums, 1 << 20]
+    // Compressing: the encoder's output (at most a brick and its codec's bound) and the
+    // codec's state, which Zstandard sizes from the brick (about 8 bricks at high levels).
+    let codec = match opts.compression {
+        Compression::None => 0,
+        Compression::Lz4 => brick.saturating_add(brick / 255 + (64 << 10)),
+        Compression::Zstd(_) => brick.saturating_mul(10).saturating_add(4 << 20),
+    };
+    [slabs, brick, index, sums, codec, 1 << 20]
         .into_iter()
         .fold(0, u64::saturating_add)
 }
@@ -123,6 +138,11 @@ struct Cutter<'a, W> {
     constant: u64,
     brick_buf: Vec<u8>,
     sums: Vec<i32>,
+    encoder: Encoder,
+    /// Bricks stored compressed (codec other than 0).
+    compressed: u64,
+    /// Bytes of every brick before encoding.
+    raw_bytes: u64,
 }
 
 impl Level {
@@ -159,13 +179,6 @@ impl Level {
 }
 
 impl<W: Write + Seek> Cutter<'_, W> {
-    fn io_err(&self, e: io::Error) -> WriteError {
-        WriteError::Io {
-            path: self.out_name.to_path_buf(),
-            source: e,
-        }
-    }
-
     /// Takes slice `received` of `levels[0]`, cuts every layer of bricks it completes, and
     /// passes the coarser slice it completes (if any) to the next level, and so on down.
     fn push(&mut self, levels: &mut [Level], mut buf: Vec<u8>) -> Result<(), WriteError> {
@@ -261,10 +274,23 @@ impl<W: Write + Seek> Cutter<'_, W> {
                     (st.min, st.max, if constant { FLAG_CONSTANT } else { 0 })
                 };
                 self.constant += (flags == FLAG_CONSTANT) as u64;
-                let crc = crc32fast::hash(brick_buf);
-                let len = brick_buf.len() as u64;
-                if let Err(e) = self.out.write_all(brick_buf) {
-                    return Err(self.io_err(e));
+                self.raw_bytes += brick_buf.len() as u64;
+                let (codec, stored) = match self.encoder.encode(brick_buf) {
+                    Ok(v) => v,
+                    Err(e) => {
+                        return Err(WriteError::Io {
+                            path: self.out_name.to_path_buf(),
+                            source: e,
+                        })
+                    }
+                };
+                let crc = crc32fast::hash(stored);
+                let len = stored.len() as u64;
+                if let Err(e) = self.out.write_all(stored) {
+                    return Err(WriteError::Io {
+                        path: self.out_name.to_path_buf(),
+                        source: e,
+                    });
                 }
                 lev.index.push(IndexEntry {
                     offset: self.offset,
@@ -272,8 +298,9 @@ impl<W: Write + Seek> Cutter<'_, W> {
                     min: lo_v,
                     max: hi_v,
                     crc,
-                    flags,
+                    flags: flags | (codec as u32) << 8,
                 });
+                self.compressed += (codec != CODEC_NONE) as u64;
                 self.offset += len;
             }
         }
@@ -351,6 +378,12 @@ pub fn write_store<W: Write + Seek>(
         constant: 0,
         brick_buf: Vec::new(),
         sums: Vec::new(),
+        encoder: Encoder::new(opts.compression).map_err(|e| WriteError::Io {
+            path: out_name.to_path_buf(),
+            source: e,
+        })?,
+        raw_bytes: 0,
+        compressed: 0,
     };
     for z in 0..nz {
         if cancel.load(Ordering::Relaxed) {
@@ -371,6 +404,7 @@ pub fn write_store<W: Write + Seek>(
         vmax = 0.0;
     }
     let constant = cut.constant;
+    let (compressed, voxel_bytes) = (cut.compressed, cut.raw_bytes);
     let end = cut.offset;
 
     let mut table_bytes = vec![0u8; table.len() * LEVEL_ENTRY_BYTES];
@@ -433,6 +467,8 @@ pub fn write_store<W: Write + Seek>(
         file_bytes: header.file_size(),
         header,
         constant_bricks: constant,
+        compressed_bricks: compressed,
+        voxel_bytes,
     })
 }
 

@@ -248,6 +248,7 @@ fn round_trip(ty: VoxelType, dims: [u64; 3], brick: u32, halo: u32, seed: u64, l
             brick,
             halo,
             levels,
+            ..WriteOptions::default()
         },
     )
     .unwrap();
@@ -310,6 +311,7 @@ fn auto_levels_stop_at_one_brick() {
                     brick,
                     halo: 1,
                     levels: Levels::Auto,
+                    ..WriteOptions::default()
                 },
             )
             .unwrap();
@@ -341,6 +343,7 @@ fn level_counts_are_exact_and_bounded() {
                 brick: 4,
                 halo: 1,
                 levels: Levels::Count(n),
+                ..WriteOptions::default()
             },
         )
         .unwrap();
@@ -356,6 +359,7 @@ fn level_counts_are_exact_and_bounded() {
             brick: 4,
             halo: 1,
             levels: Levels::Count(6),
+            ..WriteOptions::default()
         },
     )
     .unwrap_err();
@@ -383,6 +387,7 @@ fn level_counts_are_exact_and_bounded() {
                 brick: 4,
                 halo: 1,
                 levels: Levels::Auto,
+                ..WriteOptions::default()
             },
         )
         .unwrap(),
@@ -413,6 +418,7 @@ fn f32_blocks_without_a_finite_voxel_are_the_quiet_nan() {
             brick: 4,
             halo: 1,
             levels: Levels::Count(1),
+            ..WriteOptions::default()
         },
     )
     .unwrap();
@@ -475,6 +481,7 @@ fn integer_means_round_half_up_and_floor_negative_sums() {
                     brick: 4,
                     halo: 1,
                     levels: Levels::Count(1),
+                    ..WriteOptions::default()
                 },
             )
             .unwrap(),
@@ -499,6 +506,7 @@ fn views_refuse_levels_the_store_does_not_have() {
                 brick: 4,
                 halo: 1,
                 levels: Levels::Count(2),
+                ..WriteOptions::default()
             },
         )
         .unwrap(),
@@ -541,6 +549,7 @@ fn bricks_of_all_levels_are_interleaved_in_completion_order() {
             brick: 8,
             halo: 1,
             levels: Levels::Auto,
+            ..WriteOptions::default()
         },
         &mut |_, _| {},
         &AtomicBool::new(false),
@@ -618,6 +627,7 @@ fn version_1_stores_open_as_one_level() {
                     brick: 4,
                     halo: 2,
                     levels: Levels::Count(0),
+                    ..WriteOptions::default()
                 },
             )
             .unwrap();

@@ -128,6 +128,7 @@ fn the_writer_stays_within_its_memory_bound_with_every_level() {
             brick,
             halo,
             levels,
+            ..WriteOptions::default()
         };
         let (peak, bound, file) = measure(dims, ty, opts);
         let slab0 = (brick + 2 * halo) as u64 * dims[0] * dims[1] * ty.size() as u64;

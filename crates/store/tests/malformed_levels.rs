@@ -36,6 +36,7 @@ fn valid_store() -> Vec<u8> {
             brick: 4,
             halo: 1,
             levels: Levels::Auto,
+            ..WriteOptions::default()
         },
         &mut |_, _| {},
         &AtomicBool::new(false),
@@ -264,7 +265,7 @@ fn unknown_codecs_are_refused_naming_brick_and_level() {
     for (i, codec, name) in [
         (14usize, 3u32, "brick 0 of level 2"),
         (13, 255, "brick 1 of level 1"),
-        (7, 1, "brick 7:"),
+        (7, 200, "brick 7:"),
     ] {
         let mut b = valid_store();
         let mut e = entry_at(&b, i);

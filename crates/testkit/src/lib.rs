@@ -13,6 +13,8 @@
 //!   crate's reference renderer.
 //! * [`store`] — in-memory stores of a volume, through [`brickcast_store::store_in_memory`]
 //!   (what rendering a volume file directly does).
+//! * [`http`] — [`http::RangeServer`], a tiny HTTP/1.1 server of range requests on
+//!   127.0.0.1 that can add latency and fail on purpose (the tests of stores over HTTP).
 //! * [`shared`] — the locator of the shared data sets (`../shared/data`, a sibling of the
 //!   workspace, listed in `volumes.json`): a test that needs them skips with a printed
 //!   `skipped: …` line when they are absent, and fails instead when the environment variable
@@ -33,6 +35,7 @@
 //!
 //! [`VolumeMeta`]: brickcast_store::VolumeMeta
 
+pub mod http;
 pub mod levels;
 pub mod rng;
 pub mod shared;

@@ -39,7 +39,7 @@ pub(crate) struct Taken {
 }
 
 impl BrickCache {
-    /// Prepares level `level` with `sizes` (its bricks' stored lengths).
+    /// Prepares level `level` with `sizes` (its bricks' decoded sizes).
     fn level_mut(&mut self, level: usize, sizes: &[u64]) -> &mut LevelCache {
         if self.levels.len() <= level {
             self.levels.resize_with(level + 1, LevelCache::default);

@@ -251,7 +251,7 @@ impl<S: Storage> Renderer<S> {
         };
         let view = frame.camera.view_of(h0.dims, h0.spacing, &grid)?;
         let classifier = frame.classifier_for(store.header(), grid.factor)?;
-        let sizes: Vec<u64> = store.index().iter().map(|e| e.length).collect();
+        let sizes: Vec<u64> = store.decoded_sizes();
         let budget = self.session.budget();
         let taken = cache.take(level as usize, &sizes, budget);
         let frame_budget = budget.saturating_sub(taken.others);

@@ -123,6 +123,7 @@ impl Volume {
                 brick,
                 halo,
                 levels,
+                ..WriteOptions::default()
             },
         )
     }

@@ -28,6 +28,7 @@ pub fn make_store(rng: &mut Rng, vol: &Vol) -> Vec<u8> {
         } else {
             Levels::Count(rng.below(max as u64 + 1) as u32)
         },
+        ..WriteOptions::default()
     };
     let mut out = Cursor::new(Vec::new());
     write_store(
