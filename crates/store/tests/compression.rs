@@ -147,9 +147,18 @@ fn first_compressed(b: &[u8]) -> (usize, IndexEntry) {
         .expect("a compressed brick")
 }
 
-fn read_err(b: Vec<u8>, brick: u64) -> StoreError {
+/// Reads brick `brick` of store bytes `b`: its voxels, or the one-line error.
+fn read(b: Vec<u8>, brick: u64) -> Result<Vec<u64>, StoreError> {
     let s = Store::from_storage(MemStorage::new("packed.bcs", b)).expect("opens");
-    let e = s.read_brick(brick).expect_err("a corrupt brick decoded");
+    let d = s.read_brick(brick)?;
+    let d = d.data();
+    Ok((0..d.len()).map(|i| d.get(i).to_bits()).collect())
+}
+
+fn read_err(b: Vec<u8>, brick: u64) -> StoreError {
+    let Err(e) = read(b, brick) else {
+        panic!("a corrupt brick decoded")
+    };
     let msg = e.to_string();
     assert!(
         !msg.contains('\n') && msg.starts_with("packed.bcs: brick "),
@@ -165,19 +174,32 @@ fn corrupt_payloads_with_valid_outer_checksums_are_refused() {
         let (i, e) = first_compressed(&good);
         let (o, n) = (e.offset as usize, e.length as usize);
         // Every single-byte change of the stored bytes, with the index CRC fixed up to match:
-        // the decoder or the inner checksum refuses it, never a wrong brick.
+        // the decoder or the inner checksum refuses it, or (a byte the decoder ignores, such as
+        // an optional frame-header field) it still decodes to the right voxels; never a wrong
+        // brick.
+        let want = read(good.clone(), i as u64).unwrap();
+        let mut refused = 0;
         for at in 0..n {
             let mut b = good.clone();
             b[o + at] ^= 0x5a;
             let mut e2 = e;
             e2.crc = crc32fast::hash(&b[o..o + n]);
             put_entry(&mut b, i, &e2);
-            let err = read_err(b, i as u64);
-            assert!(
-                matches!(err, StoreError::BrickDecode { .. }),
-                "{c} byte {at}: {err:?}"
-            );
+            match read(b, i as u64) {
+                Ok(v) => assert!(v == want, "{c} byte {at}: a wrong brick decoded"),
+                Err(err) => {
+                    assert!(
+                        matches!(err, StoreError::BrickDecode { .. }),
+                        "{c} byte {at}: {err}"
+                    );
+                    refused += 1;
+                }
+            }
         }
+        assert!(
+            refused * 10 >= n * 9,
+            "{c}: only {refused} of {n} changes refused"
+        );
         // A wrong inner checksum is named as such.
         let mut b = good.clone();
         b[o] ^= 1;
