@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use brickcast_render::{render_resident_cancellable, Image, Skipping};
-use brickcast_store::{Brick, Storage, Store, StoreError};
+use brickcast_store::{Brick, Storage, Store, StoreError, CODEC_NONE};
 
 use crate::error::ExecError;
 use crate::frame_context::{FrameContext, FrameOutcome};
@@ -80,12 +80,29 @@ pub fn load_wanted<S: Storage>(
                 source,
             })?;
         bytes += end - start;
-        for (b, e) in index.iter().enumerate().take(j).skip(i) {
+        let decode = |b: usize| {
+            let e = &index[b];
             let o = (e.offset - start) as usize;
-            let brick = store.decode_brick(b as u64, &buf[o..o + e.length as usize])?;
-            bricks.push(Some(brick));
+            store.decode_brick(b as u64, &buf[o..o + e.length as usize])
+        };
+        if index[i..j].iter().any(|e| e.codec() != CODEC_NONE) {
+            // Compressed bricks: decompress the run's bricks on the pool's threads (the
+            // frame's render pool), in parallel.
+            use rayon::prelude::*;
+            let run: Vec<Brick> = (i..j)
+                .into_par_iter()
+                .map(decode)
+                .collect::<Result<_, _>>()?;
+            bricks.extend(run.into_iter().map(Some));
             if let Some((t0, f)) = first.as_mut() {
                 f.get_or_insert_with(|| t0.elapsed().as_secs_f64());
+            }
+        } else {
+            for b in i..j {
+                bricks.push(Some(decode(b)?));
+                if let Some((t0, f)) = first.as_mut() {
+                    f.get_or_insert_with(|| t0.elapsed().as_secs_f64());
+                }
             }
         }
         i = j;
