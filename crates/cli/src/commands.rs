@@ -260,6 +260,22 @@ fn write_with_progress(
     }
 }
 
+/// The line `convert` and `generate` add when they compress: bricks compressed and the ratio.
+fn compression_note(opts: &WriteOptions, s: &brickcast_store::WriteSummary) -> Result<()> {
+    if opts.compression != brickcast_store::Compression::None {
+        outln!(
+            "compression {}: {} of {} bricks compressed, brick data {} of {} bytes ({:.2}x)",
+            opts.compression,
+            s.compressed_bricks,
+            s.header.brick_count,
+            s.header.data_bytes,
+            s.voxel_bytes,
+            s.voxel_bytes as f64 / s.header.data_bytes.max(1) as f64
+        );
+    }
+    Ok(())
+}
+
 fn convert(a: ConvertArgs) -> Result<()> {
     check_output(&a.output, "store")?;
     let raw = raw_options(&a.raw);
@@ -301,17 +317,7 @@ fn convert(a: ConvertArgs) -> Result<()> {
         s.file_bytes,
         t.elapsed().as_secs_f64()
     );
-    if opts.compression != brickcast_store::Compression::None {
-        outln!(
-            "compression {}: {} of {} bricks compressed, brick data {} of {} bytes ({:.2}x)",
-            opts.compression,
-            s.compressed_bricks,
-            s.header.brick_count,
-            s.header.data_bytes,
-            s.voxel_bytes,
-            s.voxel_bytes as f64 / s.header.data_bytes.max(1) as f64
-        );
-    }
+    compression_note(&opts, &s)?;
     Ok(())
 }
 
@@ -820,6 +826,7 @@ fn generate(a: GenerateArgs) -> Result<()> {
         s.file_bytes,
         t.elapsed().as_secs_f64()
     );
+    compression_note(&opts, &s)?;
     Ok(())
 }
 
