@@ -244,9 +244,10 @@ pub struct RenderArgs {
     /// Memory budget for bricks, e.g. 64MiB or 1GiB (default: unbounded).
     #[arg(long, value_name = "SIZE", allow_hyphen_values = true)]
     pub memory: Option<Bytes>,
-    /// Prefetcher reader threads.
-    #[arg(long, default_value_t = brickcast_exec::DEFAULT_READERS, value_parser = readers, allow_hyphen_values = true)]
-    pub readers: usize,
+    /// Prefetcher reader threads (default 4; 32 for a store over HTTP, where each read waits
+    /// on the network's latency).
+    #[arg(long, value_parser = readers, allow_hyphen_values = true)]
+    pub readers: Option<usize>,
     /// No skipping at all: neither fully transparent bricks nor occluded ones (skipping is
     /// exact; this is for comparisons).
     #[arg(long)]
@@ -339,9 +340,10 @@ pub struct ExecArgs {
     /// Memory budget for bricks, e.g. 64MiB or 1GiB (default: unbounded).
     #[arg(long, value_name = "SIZE", allow_hyphen_values = true)]
     pub memory: Option<Bytes>,
-    /// Prefetcher reader threads.
-    #[arg(long, default_value_t = brickcast_exec::DEFAULT_READERS, value_parser = readers, allow_hyphen_values = true)]
-    pub readers: usize,
+    /// Prefetcher reader threads (default 4; 32 for a store over HTTP, where each read waits
+    /// on the network's latency).
+    #[arg(long, value_parser = readers, allow_hyphen_values = true)]
+    pub readers: Option<usize>,
     /// No skipping at all: neither fully transparent bricks nor occluded ones (skipping is
     /// exact; this is for comparisons).
     #[arg(long)]

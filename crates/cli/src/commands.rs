@@ -530,7 +530,9 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
     let session = SessionOptions {
         memory: a.memory.map(|m| m.0),
         threads: a.threads,
-        readers: a.readers,
+        readers: a
+            .readers
+            .unwrap_or_else(|| brickcast_exec::default_readers(&a.input)),
         supersede: false,
     };
     let io = io_options(&a.io);
@@ -655,7 +657,9 @@ fn orbit_cmd(a: OrbitArgs) -> Result<()> {
     let session = SessionOptions {
         memory: e.memory.map(|m| m.0),
         threads: e.threads,
-        readers: e.readers,
+        readers: e
+            .readers
+            .unwrap_or_else(|| brickcast_exec::default_readers(&a.input)),
         supersede: false,
     };
     let started = Instant::now();

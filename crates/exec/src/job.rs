@@ -33,6 +33,20 @@ pub struct IoOptions {
     pub latency: Option<std::time::Duration>,
 }
 
+/// Reader threads used for a store over HTTP when none are given: each read waits out the
+/// network's latency, so many more must be in flight than for a disk (docs/performance.md §
+/// Stores over HTTP: at 20 ms, 32 readers make the data-driven mode 3–13x faster than 4).
+pub const HTTP_READERS: usize = 32;
+
+/// The reader threads to use for `input` when none are given: [`HTTP_READERS`] for a store
+/// over HTTP, [`crate::DEFAULT_READERS`] otherwise.
+pub fn default_readers(input: &Path) -> usize {
+    match input.to_str() {
+        Some(s) if brickcast_store::is_url(s) => HTTP_READERS,
+        _ => crate::DEFAULT_READERS,
+    }
+}
+
 /// Opens a store file, or reads a volume file and bricks it in memory with `write`.
 pub fn open_any(
     path: &Path,

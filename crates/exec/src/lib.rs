@@ -64,7 +64,10 @@ pub use frame::{
     outside_sample_box, FrameRequest, ImageMemory, LevelChoice, MAX_IMAGE_MEMORY,
     OUTPUT_BYTES_PER_SAMPLE, RAY_STATE_BYTES,
 };
-pub use job::{open_any, open_with, render, render_cancellable, thread_pool, AnyStore, IoOptions};
+pub use job::{
+    default_readers, open_any, open_with, render, render_cancellable, thread_pool, AnyStore,
+    IoOptions, HTTP_READERS,
+};
 pub use options::{Mode, RenderOptions, DEFAULT_READERS, MIN_SHADING_HALO};
 pub use orbit::{
     camera_frame, orbit_requests, render_orbit, rotate, Orbit, OrbitAxis, OrbitError, OrbitFrame,
