@@ -7,8 +7,8 @@ use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 use brickcast_store::{
-    max_coarser_levels, write_store, Header, IndexEntry, LevelEntry, Levels, MemSource, MemStorage,
-    Store, WriteOptions, HEADER_BYTES, INDEX_ENTRY_BYTES, LEVEL_ENTRY_BYTES,
+    max_coarser_levels, write_store, Compression, Header, IndexEntry, LevelEntry, Levels,
+    MemSource, MemStorage, Store, WriteOptions, HEADER_BYTES, INDEX_ENTRY_BYTES, LEVEL_ENTRY_BYTES,
 };
 use brickcast_testkit::Rng;
 
@@ -28,7 +28,12 @@ pub fn make_store(rng: &mut Rng, vol: &Vol) -> Vec<u8> {
         } else {
             Levels::Count(rng.below(max as u64 + 1) as u32)
         },
-        ..WriteOptions::default()
+        // Compressed stores too (docs/format.md § Compressed bricks).
+        compression: match rng.below(3) {
+            0 => Compression::None,
+            1 => Compression::Lz4,
+            _ => Compression::Zstd(rng.range(1, 10) as i32),
+        },
     };
     let mut out = Cursor::new(Vec::new());
     write_store(
