@@ -35,7 +35,7 @@ pub struct IoOptions {
 
 /// Reader threads used for a store over HTTP when none are given: each read waits out the
 /// network's latency, so many more must be in flight than for a disk (docs/performance.md §
-/// Stores over HTTP: at 20 ms, 32 readers make the data-driven mode 3–13x faster than 4).
+/// Stores over HTTP: at 20 ms, 32 readers make the data-driven mode 2.7–5.1x faster than 4).
 pub const HTTP_READERS: usize = 32;
 
 /// The reader threads to use for `input` when none are given: [`HTTP_READERS`] for a store
