@@ -2,6 +2,8 @@
 //! (`brickcast_testkit::http`), which adds latency, fails requests, answers 404, ignores
 //! `Range`, leaves out `Content-Range` and cuts bodies short.
 
+#![cfg(feature = "http")]
+
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
