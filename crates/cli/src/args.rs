@@ -101,6 +101,10 @@ pub struct ConvertArgs {
     /// (until a level fits in one brick).
     #[arg(long, default_value = "auto", value_name = "N|auto", value_parser = levels, allow_hyphen_values = true)]
     pub levels: Levels,
+    /// How to store the bricks: `none` (as is), `lz4`, `zstd` or `zstd:LEVEL` (1..=22,
+    /// default 3). Bricks a codec does not shrink are stored as is.
+    #[arg(long, default_value = "none", value_name = "none|lz4|zstd[:LEVEL]", value_parser = compression)]
+    pub compression: brickcast_store::Compression,
     #[command(flatten)]
     pub raw: RawArgs,
 }
@@ -240,9 +244,10 @@ pub struct RenderArgs {
     /// Memory budget for bricks, e.g. 64MiB or 1GiB (default: unbounded).
     #[arg(long, value_name = "SIZE", allow_hyphen_values = true)]
     pub memory: Option<Bytes>,
-    /// Prefetcher reader threads.
-    #[arg(long, default_value_t = brickcast_exec::DEFAULT_READERS, value_parser = readers, allow_hyphen_values = true)]
-    pub readers: usize,
+    /// Prefetcher reader threads (default 4; 32 for a store over HTTP, where each read waits
+    /// on the network's latency).
+    #[arg(long, value_parser = readers, allow_hyphen_values = true)]
+    pub readers: Option<usize>,
     /// No skipping at all: neither fully transparent bricks nor occluded ones (skipping is
     /// exact; this is for comparisons).
     #[arg(long)]
@@ -335,9 +340,10 @@ pub struct ExecArgs {
     /// Memory budget for bricks, e.g. 64MiB or 1GiB (default: unbounded).
     #[arg(long, value_name = "SIZE", allow_hyphen_values = true)]
     pub memory: Option<Bytes>,
-    /// Prefetcher reader threads.
-    #[arg(long, default_value_t = brickcast_exec::DEFAULT_READERS, value_parser = readers, allow_hyphen_values = true)]
-    pub readers: usize,
+    /// Prefetcher reader threads (default 4; 32 for a store over HTTP, where each read waits
+    /// on the network's latency).
+    #[arg(long, value_parser = readers, allow_hyphen_values = true)]
+    pub readers: Option<usize>,
     /// No skipping at all: neither fully transparent bricks nor occluded ones (skipping is
     /// exact; this is for comparisons).
     #[arg(long)]
@@ -407,6 +413,9 @@ pub struct GenerateArgs {
     /// (until a level fits in one brick).
     #[arg(long, default_value = "auto", value_name = "N|auto", value_parser = levels, allow_hyphen_values = true)]
     pub levels: Levels,
+    /// How to store the bricks (as `convert --compression`).
+    #[arg(long, default_value = "none", value_name = "none|lz4|zstd[:LEVEL]", value_parser = compression)]
+    pub compression: brickcast_store::Compression,
 }
 
 #[derive(Subcommand, Debug)]
@@ -598,6 +607,11 @@ pub fn whole_u32(t: &str) -> Result<u32, String> {
 /// A whole number that fits a `u64`.
 pub fn whole_u64(t: &str) -> Result<u64, String> {
     whole(t, u64::MAX)
+}
+
+/// `--compression`: `none`, `lz4`, `zstd` or `zstd:LEVEL`.
+pub fn compression(t: &str) -> Result<brickcast_store::Compression, String> {
+    t.parse()
 }
 
 /// `--levels`: `auto` or a whole number of coarser levels.
