@@ -5,7 +5,7 @@
 #![cfg(feature = "http")]
 
 use std::sync::atomic::Ordering;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use brickcast_store::{
     HttpOptions, HttpStorage, MemStorage, Storage, Store, StoreError, VoxelType,
@@ -154,7 +154,6 @@ fn concurrent_reads_are_concurrent_requests() {
         .unwrap();
     srv.faults.latency_us.store(40_000, Ordering::SeqCst);
     let n = store.grid().brick_count().min(32);
-    let t = Instant::now();
     std::thread::scope(|s| {
         for r in 0..8u64 {
             let store = &store;
@@ -165,10 +164,9 @@ fn concurrent_reads_are_concurrent_requests() {
             });
         }
     });
-    let took = t.elapsed();
+    // The server saw several requests at once (counted, not timed: timings on a shared machine
+    // are not a test).
     assert!(srv.counters.max_in_flight.load(Ordering::SeqCst) >= 4);
-    // 32 reads of 40 ms one after the other take 1.28 s; 8 at a time, about 0.16 s.
-    assert!(took < Duration::from_millis(900), "{took:?}");
 }
 
 #[test]
