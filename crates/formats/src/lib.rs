@@ -13,6 +13,9 @@
 
 use std::path::{Path, PathBuf};
 
+pub mod dicom;
+pub mod tiff;
+
 pub use brickcast_store::input::{ByteOrder, RawOptions};
 pub use brickcast_store::{InputError, VolumeMeta, VolumeSource};
 
@@ -84,6 +87,9 @@ pub fn detect(path: &Path) -> Option<InputKind> {
         .unwrap_or_default();
     if name.ends_with(".tif") || name.ends_with(".tiff") || name.ends_with(".btf") {
         return Some(InputKind::Tiff);
+    }
+    if name.ends_with(".dcm") || has_dicom_preamble(path) {
+        return Some(InputKind::Dicom);
     }
     Some(match brickcast_store::input::InputFormat::from_path(path) {
         brickcast_store::input::InputFormat::Raw => InputKind::Raw,
@@ -161,10 +167,25 @@ pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn VolumeSource + S
         Some(InputKind::Nrrd) => Ok(Box::new(input::open_nrrd(path)?)),
         Some(InputKind::Nifti) => Ok(Box::new(input::open_nifti(path)?)),
         Some(InputKind::MetaImage) => Ok(Box::new(input::open_metaimage(path)?)),
-        Some(k @ (InputKind::Zarr | InputKind::Tiff | InputKind::TiffStack | InputKind::Dicom)) => {
-            Err(not_yet(path, k))
-        }
+        Some(InputKind::Tiff) => Ok(Box::new(tiff::open_tiff(path, opts)?)),
+        Some(InputKind::TiffStack) => Ok(Box::new(tiff::open_tiff_stack(path, opts)?)),
+        Some(InputKind::Dicom) => Ok(Box::new(dicom::open_dicom(path, opts)?)),
+        Some(k @ InputKind::Zarr) => Err(not_yet(path, k)),
     }
+}
+
+/// [`open`], with the notes the reader made for the user (files of a DICOM directory it
+/// ignored), for the caller to print: the library prints nothing.
+pub fn open_noted(
+    path: &Path,
+    opts: &InputOptions,
+) -> Result<(Box<dyn VolumeSource + Send>, Vec<String>), InputError> {
+    if detect(path) == Some(InputKind::Dicom) {
+        let d = dicom::open_dicom(path, opts)?;
+        let notes = d.notes().to_vec();
+        return Ok((Box::new(d), notes));
+    }
+    Ok((open(path, opts)?, Vec::new()))
 }
 
 fn not_yet(path: &Path, kind: InputKind) -> InputError {
