@@ -263,7 +263,10 @@ fn write_with_progress(
 fn convert(a: ConvertArgs) -> Result<()> {
     check_output(&a.output, "store")?;
     let raw = raw_options(&a.raw);
-    let mut src = brickcast_formats::open(&a.input, &raw)?;
+    let (mut src, notes) = brickcast_formats::open_noted(&a.input, &raw)?;
+    for n in notes {
+        note!("note: {n}");
+    }
     let opts = WriteOptions {
         brick: a.brick,
         halo: a.halo,

@@ -88,8 +88,9 @@ pub fn run_ok<S: AsRef<str>>(args: &[S]) -> Out {
 }
 
 /// Lines a failing command may print on stderr before its error line: the informational
-/// summary `convert` prints once the input header has been read.
-const INFO_PREFIXES: &[&str] = &["converting "];
+/// summary `convert` prints once the input header has been read, and the notes of an input
+/// reader (files of a DICOM directory it ignored).
+const INFO_PREFIXES: &[&str] = &["converting ", "note: "];
 
 /// Checks the error contract of a failing command and returns its error line: a non-zero exit
 /// that is not a panic (101) or a signal, no "panicked" anywhere, exactly one line starting
