@@ -22,8 +22,11 @@ fn write_pages(path: &Path, vol: &RawVolume, zs: std::ops::Range<u64>) {
     let n = (w * h) as usize;
     let mut e = TiffEncoder::new(File::create(path).unwrap()).unwrap();
     for z in zs {
-        let v: Vec<u16> = (0..n).map(|i| vol.value(z as usize * n + i) as u16).collect();
-        e.write_image::<colortype::Gray16>(w as u32, h as u32, &v).unwrap();
+        let v: Vec<u16> = (0..n)
+            .map(|i| vol.value(z as usize * n + i) as u16)
+            .collect();
+        e.write_image::<colortype::Gray16>(w as u32, h as u32, &v)
+            .unwrap();
     }
 }
 
@@ -50,7 +53,10 @@ fn same_as_raw(c: &Case, input: &Path, extra: &[&str], vol: &RawVolume, spacing:
             spacing,
         ]),
     );
-    assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(), "stores differ\n{out}");
+    assert!(
+        std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+        "stores differ\n{out}"
+    );
     let ia = render_to(&a, &c.out("a.png"), &[]);
     let ib = render_to(&b, &c.out("b.png"), &[]);
     assert!(ia == ib, "renders differ");
@@ -88,7 +94,12 @@ fn tiff_stack_of_mixed_sizes_fails_cleanly_naming_the_file() {
     let other = RawVolume::random([20, 13, 1], VoxelType::U16, Content::Shapes, 3);
     write_pages(&c.input.join("img_10.tif"), &other, 0..1);
     let args = strings(&["convert", &s(&c.input), "-o", &s(&c.out("x.bcs"))]);
-    expect_clean_failure(&c, &args, &["img_10.tif", "20x13 u16", "same size and type"]).unwrap();
+    expect_clean_failure(
+        &c,
+        &args,
+        &["img_10.tif", "20x13 u16", "same size and type"],
+    )
+    .unwrap();
 }
 
 /// Writes a CT series of `vol` (i16 HU) as 12-bit unsigned with intercept −1024, in files
@@ -101,33 +112,74 @@ fn write_ct(dir: &Path, vol: &RawVolume, series: &str) {
         let mut put = |tag, vr, v: PrimitiveValue| {
             o.put(DataElement::new(tag, vr, v));
         };
-        put(tags::SOP_CLASS_UID, VR::UI, PrimitiveValue::from(uids::CT_IMAGE_STORAGE));
-        put(tags::SOP_INSTANCE_UID, VR::UI, PrimitiveValue::from(format!("{series}.{k}")));
-        put(tags::SERIES_INSTANCE_UID, VR::UI, PrimitiveValue::from(series));
-        put(tags::IMAGE_POSITION_PATIENT, VR::DS, PrimitiveValue::from(format!("0\\0\\{}", 3 * k)));
-        put(tags::IMAGE_ORIENTATION_PATIENT, VR::DS, PrimitiveValue::from("1\\0\\0\\0\\1\\0"));
-        put(tags::PIXEL_SPACING, VR::DS, PrimitiveValue::from("0.5\\0.75"));
+        put(
+            tags::SOP_CLASS_UID,
+            VR::UI,
+            PrimitiveValue::from(uids::CT_IMAGE_STORAGE),
+        );
+        put(
+            tags::SOP_INSTANCE_UID,
+            VR::UI,
+            PrimitiveValue::from(format!("{series}.{k}")),
+        );
+        put(
+            tags::SERIES_INSTANCE_UID,
+            VR::UI,
+            PrimitiveValue::from(series),
+        );
+        put(
+            tags::IMAGE_POSITION_PATIENT,
+            VR::DS,
+            PrimitiveValue::from(format!("0\\0\\{}", 3 * k)),
+        );
+        put(
+            tags::IMAGE_ORIENTATION_PATIENT,
+            VR::DS,
+            PrimitiveValue::from("1\\0\\0\\0\\1\\0"),
+        );
+        put(
+            tags::PIXEL_SPACING,
+            VR::DS,
+            PrimitiveValue::from("0.5\\0.75"),
+        );
         put(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16));
-        put(tags::PHOTOMETRIC_INTERPRETATION, VR::CS, PrimitiveValue::from("MONOCHROME2"));
+        put(
+            tags::PHOTOMETRIC_INTERPRETATION,
+            VR::CS,
+            PrimitiveValue::from("MONOCHROME2"),
+        );
         put(tags::ROWS, VR::US, PrimitiveValue::from(ny as u16));
         put(tags::COLUMNS, VR::US, PrimitiveValue::from(nx as u16));
         put(tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(16u16));
         put(tags::BITS_STORED, VR::US, PrimitiveValue::from(12u16));
         put(tags::HIGH_BIT, VR::US, PrimitiveValue::from(11u16));
-        put(tags::PIXEL_REPRESENTATION, VR::US, PrimitiveValue::from(0u16));
-        put(tags::RESCALE_INTERCEPT, VR::DS, PrimitiveValue::from("-1024"));
+        put(
+            tags::PIXEL_REPRESENTATION,
+            VR::US,
+            PrimitiveValue::from(0u16),
+        );
+        put(
+            tags::RESCALE_INTERCEPT,
+            VR::DS,
+            PrimitiveValue::from("-1024"),
+        );
         put(tags::RESCALE_SLOPE, VR::DS, PrimitiveValue::from("1"));
-        let px: Vec<u16> = (0..n).map(|i| (vol.value(k * n + i) + 1024.0) as u16).collect();
+        let px: Vec<u16> = (0..n)
+            .map(|i| (vol.value(k * n + i) + 1024.0) as u16)
+            .collect();
         put(tags::PIXEL_DATA, VR::OW, PrimitiveValue::U16(px.into()));
         let f = o
             .with_meta(FileMetaTableBuilder::new().transfer_syntax(uids::EXPLICIT_VR_LITTLE_ENDIAN))
             .unwrap();
-        f.write_to_file(dir.join(format!("{series}_{}.dcm", nz as usize - k))).unwrap();
+        f.write_to_file(dir.join(format!("{series}_{}.dcm", nz as usize - k)))
+            .unwrap();
     }
 }
 
 fn ct_volume(dims: [u64; 3]) -> RawVolume {
-    RawVolume::from_fn(dims, |[x, y, z]| ((x * 97 + y * 31 + z * 7) % 3000) as i16 - 1000)
+    RawVolume::from_fn(dims, |[x, y, z]| {
+        ((x * 97 + y * 31 + z * 7) % 3000) as i16 - 1000
+    })
 }
 
 #[test]
@@ -152,7 +204,17 @@ fn dicom_directory_with_two_series_fails_cleanly_unless_one_is_picked() {
     write_ct(&c.input, &ct_volume([8, 8, 4]), "1.2.3.2");
     let o = c.out("x.bcs");
     let args = strings(&["convert", &s(&c.input), "-o", &s(&o)]);
-    expect_clean_failure(&c, &args, &["2 series", "--series", "1.2.3.1 (3 files)", "1.2.3.2 (4 files)"]).unwrap();
+    expect_clean_failure(
+        &c,
+        &args,
+        &[
+            "2 series",
+            "--series",
+            "1.2.3.1 (3 files)",
+            "1.2.3.2 (4 files)",
+        ],
+    )
+    .unwrap();
     let args = strings(&["convert", &s(&c.input), "-o", &s(&o), "--series", "1.2.3.2"]);
     let out = run_ok(&args);
     assert_eq!(info_json(&o)["dims"], serde_json::json!([8, 8, 4]), "{out}");

@@ -11,8 +11,8 @@
 //! * Slices are sorted by their position along the slice normal: ImagePositionPatient ·
 //!   (row direction × column direction), both from ImageOrientationPatient. Slice spacing is
 //!   the mean distance between neighbours, from those positions (not SliceThickness); a gap
-//!   differing from the mean by more than 1% or 0.01 mm, whichever is larger, is refused with a
-//!   message giving it, as are slices at one position, slices that are not parallel and slices
+//!   differing from the median gap by more than 1% or 0.01 mm, whichever is larger, is refused
+//!   with a message giving it, as are slices at one position, slices that are not parallel and slices
 //!   shifted within their plane (gantry tilt).
 //! * Voxel x runs along a row (the column index), y down the columns (the row index), z along
 //!   the normal. Spacing x,y come from PixelSpacing, which DICOM gives as (row spacing, column
@@ -388,7 +388,7 @@ fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 fn unit(path: &Path, v: [f64; 3], what: &str) -> Result<[f64; 3], InputError> {
     let n = dot(v, v).sqrt();
-    if !(n > 1e-6) {
+    if n.is_nan() || n <= 1e-6 {
         return Err(format_err(
             path,
             format!("ImageOrientationPatient's {what} is not a direction"),
@@ -743,36 +743,42 @@ fn build(
             .or(opts.raw.spacing.map(|s| s[2]))
             .unwrap_or(1.0)
     } else {
-        let mean = (d[n - 1] - d[0]) / (n - 1) as f64;
-        let tol = GAP_TOLERANCE_MM.max(GAP_TOLERANCE_REL * mean);
-        for i in 1..n {
-            let gap = d[i] - d[i - 1];
+        let gaps: Vec<f64> = d.windows(2).map(|w| w[1] - w[0]).collect();
+        for (i, &gap) in gaps.iter().enumerate() {
             if gap <= GAP_TOLERANCE_MM {
                 return Err(format_err(
-                    &slices[i].path,
+                    &slices[i + 1].path,
                     format!(
                         "at the same position as {} ({} mm along the normal): one series holds \
                          one slice per position",
-                        slices[i - 1].path.display(),
-                        mm(d[i])
+                        slices[i].path.display(),
+                        mm(d[i + 1])
                     ),
                 ));
             }
-            if (gap - mean).abs() > tol {
+        }
+        // Gaps are checked against the median gap, so the message names the odd one out.
+        let mut sorted = gaps.clone();
+        sorted.sort_by(f64::total_cmp);
+        let median = sorted[sorted.len() / 2];
+        let tol = GAP_TOLERANCE_MM.max(GAP_TOLERANCE_REL * median);
+        for (i, &gap) in gaps.iter().enumerate() {
+            if (gap - median).abs() > tol {
                 return Err(format_err(
-                    &slices[i].path,
+                    &slices[i + 1].path,
                     format!(
-                        "uneven slice spacing: gap of {} mm from {}, but the mean gap is {} mm \
+                        "uneven slice spacing: gap of {} mm from {}, but the median gap is {} mm \
                          (tolerance {} mm); brickcast needs evenly spaced slices",
                         mm(gap),
-                        slices[i - 1].path.display(),
-                        mm(mean),
+                        slices[i].path.display(),
+                        mm(median),
                         mm(tol)
                     ),
                 ));
             }
         }
-        mean
+        // Every gap is within the tolerance: the spacing is their mean.
+        (d[n - 1] - d[0]) / (n - 1) as f64
     };
     let spacing = [first.pixel_spacing[1], first.pixel_spacing[0], dz];
     if spacing.iter().any(|v| !v.is_finite() || *v <= 0.0) {
@@ -784,12 +790,11 @@ fn build(
     // The output type: declared ranges first, a pass over the pixels only when they do not fit.
     let mut stored = Vec::new();
     let output = if slices.iter().all(Slice::integer_rescale) {
-        let range = |s: &Slice, lo: f64, hi: f64| s.rescaled(lo, hi);
         let declared = slices
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
                 let (lo, hi) = s.stored_range();
-                let (l, h) = range(s, lo, hi);
+                let (l, h) = s.rescaled(lo, hi);
                 (a.min(l), b.max(h))
             });
         match integer_output(declared.0, declared.1) {
@@ -800,7 +805,7 @@ fn build(
                     stored_values(s, &mut stored)?;
                     let lo = stored.iter().copied().min().unwrap_or(0) as f64;
                     let hi = stored.iter().copied().max().unwrap_or(0) as f64;
-                    let (l, h) = range(s, lo, hi);
+                    let (l, h) = s.rescaled(lo, hi);
                     actual = (actual.0.min(l), actual.1.max(h));
                 }
                 integer_output(actual.0, actual.1).unwrap_or(Output::F32)

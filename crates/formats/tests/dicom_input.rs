@@ -561,7 +561,8 @@ fn uneven_and_duplicate_positions_are_refused_with_the_gap() {
 #[test]
 fn malformed_files_are_refused_naming_the_file() {
     let vol = hu_volume([6, 5, 4], 10);
-    let cases: Vec<(&str, Box<dyn Fn(&mut Dcm)>, &str)> = vec![
+    type Edit = Box<dyn Fn(&mut Dcm)>;
+    let cases: Vec<(&str, Edit, &str)> = vec![
         (
             "no position",
             Box::new(|d| d.omit.push(tags::IMAGE_POSITION_PATIENT)),

@@ -294,9 +294,7 @@ fn ome_channels_and_time_points_pick_their_planes() {
     let dir = tempfile::tempdir().unwrap();
     // Two channels, three z, two time points, in XYCZT order (C fastest, then Z, then T).
     let (c, z, t) = (2u64, 3u64, 2u64);
-    let vols: Vec<RawVolume> = (0..c * t)
-        .map(|i| volume(VoxelType::U8, 100 + i).clone())
-        .collect();
+    let vols: Vec<RawVolume> = (0..c * t).map(|i| volume(VoxelType::U8, 100 + i)).collect();
     let vols: Vec<RawVolume> = vols
         .into_iter()
         .map(|v| {

@@ -10,9 +10,11 @@
 //! message naming the file (and the page). The pages are checked first, from their directories
 //! only; the voxels are then decoded one page at a time, so memory stays at one slice.
 //!
-//! Spacing comes from the OME-XML in the first page's ImageDescription (`PhysicalSizeX/Y/Z`)
-//! where it has one, else from `--spacing`, else 1. An OME-TIFF with several channels or time
-//! points reads the planes of `--channel` and `--time` (default 0) in its `DimensionOrder`.
+//! Spacing comes from the first page's ImageDescription where it gives one — OME-XML
+//! (`PhysicalSizeX/Y/Z`), or an ImageJ description (`spacing=` for z, x and y from
+//! XResolution/YResolution) — else from `--spacing`, else 1. An OME-TIFF or ImageJ hyperstack
+//! with several channels or time points reads the planes of `--channel` and `--time` (default
+//! 0), in the OME `DimensionOrder` or ImageJ's channel-slice-frame order.
 
 mod ome;
 mod stack;
@@ -165,9 +167,9 @@ fn page_layout(
     let (width, height) = dec.dimensions().map_err(err)?;
     let color = dec.colortype().map_err(err)?;
     match color {
-        ColorType::Gray(8 | 16 | 32) => {}
+        ColorType::Gray(8 | 16 | 32 | 64) => {}
         ColorType::Multiband {
-            bit_depth: 8 | 16 | 32,
+            bit_depth: 8 | 16 | 32 | 64,
             num_samples: 1,
         } => {}
         ColorType::Gray(b) => {
@@ -266,6 +268,30 @@ fn description(dec: &mut TiffDecoder) -> Option<String> {
     }
 }
 
+/// A resolution tag of the current page as a number (pixels per unit).
+fn resolution(dec: &mut TiffDecoder, tag: Tag) -> Option<f64> {
+    dec.find_tag(tag)
+        .ok()
+        .flatten()
+        .and_then(|v| v.into_f64().ok())
+}
+
+/// The plane layout and spacing the current (first) page's ImageDescription gives: OME-XML,
+/// or an ImageJ description; `None` for any other description, or none.
+fn image_metadata(dec: &mut TiffDecoder, path: &Path) -> Result<Option<ome::Ome>, InputError> {
+    let Some(d) = description(dec) else {
+        return Ok(None);
+    };
+    if let Some(o) = ome::parse(&d).map_err(|e| format_err(path, e))? {
+        return Ok(Some(o));
+    }
+    let (x, y) = (
+        resolution(dec, Tag::XResolution),
+        resolution(dec, Tag::YResolution),
+    );
+    ome::imagej(&d, x, y).map_err(|e| format_err(path, e))
+}
+
 /// Decodes the current page into `buf` (one slice of little-endian voxels).
 fn read_page(
     dec: &mut TiffDecoder,
@@ -337,10 +363,7 @@ pub struct TiffSource {
 /// with channels or time points, the pages of `opts.channel` and `opts.time`).
 pub fn open_tiff(path: &Path, opts: &InputOptions) -> Result<TiffSource, InputError> {
     let mut dec = open_decoder(path)?;
-    let ome = match description(&mut dec) {
-        Some(d) => ome::parse(&d).map_err(|e| format_err(path, e))?,
-        None => None,
-    };
+    let ome = image_metadata(&mut dec, path)?;
     // First pass, directories only: which pages are slices, and are they all alike?
     let mut slices: Vec<usize> = Vec::new();
     let mut first: Option<Layout> = None;
@@ -381,12 +404,14 @@ pub fn open_tiff(path: &Path, opts: &InputOptions) -> Result<TiffSource, InputEr
     let layout = first.ok_or_else(|| format_err(path, "holds no full-resolution page"))?;
     let mut phys = None;
     if let Some(o) = &ome {
-        if (o.size_x, o.size_y) != (layout.width as u64, layout.height as u64) {
+        let (w, h) = (layout.width as u64, layout.height as u64);
+        if o.size_x.unwrap_or(w) != w || o.size_y.unwrap_or(h) != h {
             return Err(format_err(
                 path,
                 format!(
-                    "OME-XML says the planes are {}x{}, but the pages are {}x{}",
-                    o.size_x, o.size_y, layout.width, layout.height
+                    "OME-XML says the planes are {}x{}, but the pages are {w}x{h}",
+                    o.size_x.unwrap_or(w),
+                    o.size_y.unwrap_or(h)
                 ),
             ));
         }
@@ -402,7 +427,7 @@ pub fn open_tiff(path: &Path, opts: &InputOptions) -> Result<TiffSource, InputEr
     } else if opts.channel.unwrap_or(0) != 0 || opts.time.unwrap_or(0) != 0 {
         return Err(format_err(
             path,
-            "--channel and --time need an OME-TIFF; this file has no OME-XML",
+            "--channel and --time need an OME-TIFF or ImageJ hyperstack; this file has neither",
         ));
     }
     let meta = VolumeMeta {

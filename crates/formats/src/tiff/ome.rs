@@ -1,11 +1,13 @@
-//! The part of an OME-TIFF's OME-XML (in the first page's ImageDescription) that brickcast
-//! reads: the plane counts and order of the one image, and its physical pixel sizes.
+//! The part of a TIFF's ImageDescription that brickcast reads: an OME-TIFF's OME-XML, or an
+//! ImageJ hyperstack's `key=value` lines — the plane counts and order of the one image, and
+//! its physical pixel sizes.
 
 /// What the OME-XML says about the file's image.
 #[derive(Clone, Debug, PartialEq)]
 pub(super) struct Ome {
-    pub size_x: u64,
-    pub size_y: u64,
+    /// The plane size (OME-XML only; ImageJ does not repeat it).
+    pub size_x: Option<u64>,
+    pub size_y: Option<u64>,
     pub size_z: u64,
     pub size_c: u64,
     pub size_t: u64,
@@ -111,23 +113,86 @@ pub(super) fn parse(desc: &str) -> Result<Option<Ome>, String> {
     // Mixed units (say µm in x and y, mm in z) are brought to µm.
     let given: Vec<&str> = units.iter().flatten().copied().collect();
     if given.windows(2).any(|w| w[0] != w[1]) {
-        for i in 0..3 {
-            if let (Some(x), Some(u)) = (phys[i], units[i]) {
+        for (p, u) in phys.iter_mut().zip(units) {
+            if let (Some(x), Some(u)) = (*p, u) {
                 let m = unit_metres(u).ok_or_else(|| {
                     format!("OME-XML unit \"{u}\" is not a length unit brickcast knows")
                 })?;
-                phys[i] = Some(x * m / 1e-6);
+                *p = Some(x * m / 1e-6);
             }
         }
     }
     Ok(Some(Ome {
-        size_x: size("SizeX")?,
-        size_y: size("SizeY")?,
+        size_x: Some(size("SizeX")?),
+        size_y: Some(size("SizeY")?),
         size_z: size("SizeZ")?,
         size_c: size("SizeC")?,
         size_t: size("SizeT")?,
         order,
         spacing: phys,
+    }))
+}
+
+/// Parses `desc` when it is an ImageJ description (`ImageJ=…` then `key=value` lines); `xres`
+/// and `yres` are the page's XResolution and YResolution (pixels per unit). ImageJ orders the
+/// planes of a hyperstack channel fastest, then slice, then frame.
+pub(super) fn imagej(
+    desc: &str,
+    xres: Option<f64>,
+    yres: Option<f64>,
+) -> Result<Option<Ome>, String> {
+    if !desc.starts_with("ImageJ=") {
+        return Ok(None);
+    }
+    let get = |key: &str| {
+        desc.lines()
+            .find_map(|l| l.strip_prefix(key).and_then(|r| r.strip_prefix('=')))
+            .map(str::trim)
+    };
+    let count = |key: &str| -> Result<Option<u64>, String> {
+        match get(key) {
+            None => Ok(None),
+            Some(v) => v
+                .parse::<u64>()
+                .ok()
+                .filter(|&n| n >= 1)
+                .map(Some)
+                .ok_or_else(|| format!("ImageJ description {key}={v} is not a positive integer")),
+        }
+    };
+    let c = count("channels")?.unwrap_or(1);
+    let t = count("frames")?.unwrap_or(1);
+    let z = match (count("slices")?, count("images")?) {
+        (Some(z), _) => z,
+        (None, Some(n)) if n % (c * t) == 0 => n / (c * t),
+        (None, Some(n)) => {
+            return Err(format!(
+                "ImageJ description: images={n} is not a multiple of channels × frames = {}",
+                c * t
+            ))
+        }
+        (None, None) => 1,
+    };
+    let per_pixel = |r: Option<f64>| r.filter(|r| r.is_finite() && *r > 0.0).map(|r| 1.0 / r);
+    let dz = match get("spacing") {
+        None => None,
+        Some(v) => Some(
+            v.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite() && *x > 0.0)
+                .ok_or_else(|| {
+                    format!("ImageJ description spacing={v} is not a positive number")
+                })?,
+        ),
+    };
+    Ok(Some(Ome {
+        size_x: None,
+        size_y: None,
+        size_z: z,
+        size_c: c,
+        size_t: t,
+        order: *b"CZT",
+        spacing: [per_pixel(xres), per_pixel(yres), dz],
     }))
 }
 
@@ -193,7 +258,10 @@ mod tests {
         ))
         .unwrap()
         .unwrap();
-        assert_eq!((o.size_x, o.size_y, o.size_z, o.size_c), (4, 3, 5, 2));
+        assert_eq!(
+            (o.size_x, o.size_y, o.size_z, o.size_c),
+            (Some(4), Some(3), 5, 2)
+        );
         assert_eq!(o.spacing, [Some(0.5), Some(0.25), Some(2.0)]);
         // C is fastest: channel 1's planes are the odd pages.
         assert_eq!(o.planes(1, 0, 10).unwrap(), vec![1, 3, 5, 7, 9]);
@@ -214,6 +282,27 @@ mod tests {
             (s[0] - 0.5).abs() < 1e-12 && (s[1] - 0.5).abs() < 1e-12 && (s[2] - 2.0).abs() < 1e-12,
             "{s:?}"
         );
+    }
+
+    #[test]
+    fn imagej_hyperstacks() {
+        let d = "ImageJ=1.53t\nimages=12\nchannels=2\nslices=3\nframes=2\nhyperstack=true\nunit=micron\nspacing=2.5\n";
+        let o = imagej(d, Some(4.0), Some(2.0)).unwrap().unwrap();
+        assert_eq!((o.size_z, o.size_c, o.size_t), (3, 2, 2));
+        assert_eq!(o.spacing, [Some(0.25), Some(0.5), Some(2.5)]);
+        // Channel fastest, then slice, then frame.
+        assert_eq!(o.planes(1, 1, 12).unwrap(), vec![7, 9, 11]);
+        let o = imagej("ImageJ=1.5\nimages=7\n", None, None)
+            .unwrap()
+            .unwrap();
+        assert_eq!((o.size_z, o.spacing), (7, [None; 3]));
+        assert_eq!(imagej("made by hand", None, None), Ok(None));
+        assert!(imagej("ImageJ=1\nimages=7\nchannels=2\n", None, None)
+            .unwrap_err()
+            .contains("multiple"));
+        assert!(imagej("ImageJ=1\nspacing=-1\n", None, None)
+            .unwrap_err()
+            .contains("spacing=-1"));
     }
 
     #[test]

@@ -7,8 +7,7 @@ use std::path::{Path, PathBuf};
 use brickcast_store::{GeometryError, InputError, VolumeMeta, VolumeSource, MAX_DIM};
 
 use super::{
-    check_bytes, description, format_err, ome, open_decoder, page_layout, read_page, spacing,
-    Layout,
+    check_bytes, format_err, image_metadata, open_decoder, page_layout, read_page, spacing, Layout,
 };
 use crate::InputOptions;
 
@@ -137,11 +136,7 @@ pub fn open_tiff_stack(path: &Path, opts: &InputOptions) -> Result<TiffStackSour
         match first {
             None => {
                 first = Some(l);
-                if let Some(d) = description(&mut dec) {
-                    phys = ome::parse(&d)
-                        .map_err(|e| format_err(f, e))?
-                        .map(|o| o.spacing);
-                }
+                phys = image_metadata(&mut dec, f)?.map(|o| o.spacing);
             }
             Some(want) if want != l => {
                 return Err(format_err(
