@@ -61,6 +61,20 @@ fn unsupported(path: &Path, what: impl Into<String>) -> InputError {
     }
 }
 
+/// An error and its sources on one line (`a: b: c`), repeated messages said once.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut parts: Vec<String> = vec![e.to_string()];
+    let mut cur = e.source();
+    while let Some(s) = cur {
+        let m = s.to_string();
+        if !parts.iter().any(|p| p.contains(&m)) {
+            parts.push(m);
+        }
+        cur = s.source();
+    }
+    parts.join(": ").replace('\n', " ")
+}
+
 /// What brickcast needs from one file's header.
 #[derive(Clone, Debug)]
 struct Slice {
@@ -218,7 +232,7 @@ fn open_header(path: &Path) -> Result<DefaultDicomObject, InputError> {
     OpenFileOptions::new()
         .read_until(tags::PIXEL_DATA)
         .open_file(path)
-        .map_err(|e| format_err(path, format!("not a readable DICOM file: {e}")))
+        .map_err(|e| format_err(path, format!("not a readable DICOM file: {}", chain(&e))))
 }
 
 /// Reads the header of one file (up to its pixel data).
@@ -485,11 +499,11 @@ impl DicomSource {
 fn stored_values(s: &Slice, out: &mut Vec<i32>) -> Result<(), InputError> {
     let path = &s.path;
     let obj = dicom_object::open_file(path)
-        .map_err(|e| format_err(path, format!("not a readable DICOM file: {e}")))?;
+        .map_err(|e| format_err(path, format!("not a readable DICOM file: {}", chain(&e))))?;
     check_syntax(path, obj.meta().transfer_syntax())?;
     let px = obj
         .decode_pixel_data()
-        .map_err(|e| format_err(path, format!("pixel data: {e}")))?;
+        .map_err(|e| format_err(path, format!("pixel data: {}", chain(&e))))?;
     if (px.rows(), px.columns()) != (s.rows as u32, s.cols as u32)
         || px.bits_allocated() != s.bits_allocated
     {

@@ -557,3 +557,43 @@ fn truncated_and_foreign_files_are_refused() {
     let missing = dir.path().join("missing.tif");
     one_line_error(open_tiff(&missing, &InputOptions::default()), &missing, "");
 }
+
+#[test]
+fn imagej_hyperstacks_give_spacing_and_channels() {
+    use tiff::encoder::Rational;
+    use tiff::tags::ResolutionUnit;
+    let dir = tempfile::tempdir().unwrap();
+    // Two channels × three slices, channel fastest, as ImageJ writes them.
+    let chans = [volume(VoxelType::U16, 40), volume(VoxelType::U16, 41)];
+    let (w, h) = (21u32, 13u32);
+    let n = (w * h) as usize;
+    let p = dir.path().join("hyper.tif");
+    let mut e = TiffEncoder::new(File::create(&p).unwrap()).unwrap();
+    for z in 0..3 {
+        for (c, v) in chans.iter().enumerate() {
+            let px: Vec<u16> = (0..n).map(|i| v.value(z * n + i) as u16).collect();
+            let mut img = e.new_image::<colortype::Gray16>(w, h).unwrap();
+            if z == 0 && c == 0 {
+                img.encoder()
+                    .write_tag(
+                        Tag::ImageDescription,
+                        "ImageJ=1.53t\nimages=6\nchannels=2\nslices=3\nhyperstack=true\nunit=micron\nspacing=2.5\n",
+                    )
+                    .unwrap();
+            }
+            img.resolution(ResolutionUnit::None, Rational { n: 4, d: 1 });
+            img.write_data(&px).unwrap();
+        }
+    }
+    drop(e);
+    for (c, v) in chans.iter().enumerate() {
+        let o = InputOptions {
+            channel: Some(c as u64),
+            ..InputOptions::default()
+        };
+        let mut src = open_tiff(&p, &o).unwrap();
+        assert_eq!(src.meta().dims, [21, 13, 3]);
+        assert_eq!(src.meta().spacing, [0.25, 0.25, 2.5]);
+        assert!(read_all(&mut src) == v.bytes[..3 * n * 2], "channel {c}");
+    }
+}

@@ -270,10 +270,13 @@ fn description(dec: &mut TiffDecoder) -> Option<String> {
 
 /// A resolution tag of the current page as a number (pixels per unit).
 fn resolution(dec: &mut TiffDecoder, tag: Tag) -> Option<f64> {
-    dec.find_tag(tag)
-        .ok()
-        .flatten()
-        .and_then(|v| v.into_f64().ok())
+    use ::tiff::decoder::ifd::Value;
+    match dec.find_tag(tag).ok().flatten()? {
+        Value::Rational(n, d) if d != 0 => Some(n as f64 / d as f64),
+        Value::Float(v) => Some(v as f64),
+        Value::Double(v) => Some(v),
+        _ => None,
+    }
 }
 
 /// The plane layout and spacing the current (first) page's ImageDescription gives: OME-XML,
