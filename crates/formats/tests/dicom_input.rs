@@ -175,7 +175,8 @@ const AXIAL: [f64; 6] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
 
 /// A CT-like series of `vol` (i16 Hounsfield units): stored as 12-bit unsigned with
 /// intercept −1024, slices at z = 10 + 2.5·k, written under shuffled names (`f_<random>.dcm`)
-/// in alternating transfer syntaxes.
+/// in turn in each uncompressed transfer syntax (explicit and implicit VR little endian,
+/// deflated, explicit VR big endian).
 fn ct_series(vol: &RawVolume, series: &str) -> Vec<Dcm> {
     let [nx, ny, nz] = vol.meta.dims;
     let n = (nx * ny) as usize;
@@ -193,11 +194,12 @@ fn ct_series(vol: &RawVolume, series: &str) -> Vec<Dcm> {
             ps: [0.7, 0.6],
             slope: Some("1".into()),
             intercept: Some("-1024".into()),
-            ts: if k % 2 == 0 {
-                uids::EXPLICIT_VR_LITTLE_ENDIAN
-            } else {
-                uids::IMPLICIT_VR_LITTLE_ENDIAN
-            },
+            ts: [
+                uids::EXPLICIT_VR_LITTLE_ENDIAN,
+                uids::IMPLICIT_VR_LITTLE_ENDIAN,
+                uids::DEFLATED_EXPLICIT_VR_LITTLE_ENDIAN,
+                uids::EXPLICIT_VR_BIG_ENDIAN,
+            ][k % 4],
             pixels: (0..n)
                 .map(|i| (vol.value(k * n + i) + 1024.0) as u16)
                 .collect(),
