@@ -597,3 +597,26 @@ fn imagej_hyperstacks_give_spacing_and_channels() {
         assert!(read_all(&mut src) == v.bytes[..3 * n * 2], "channel {c}");
     }
 }
+
+#[test]
+fn reduced_resolution_pages_are_skipped() {
+    let dir = tempfile::tempdir().unwrap();
+    let vol = volume(VoxelType::U8, 50);
+    let p = dir.path().join("thumb.tif");
+    let mut e = TiffEncoder::new(File::create(&p).unwrap()).unwrap();
+    let n = 21 * 13;
+    for z in 0..9 {
+        e.write_image::<colortype::Gray8>(21, 13, &vol.bytes[z * n..(z + 1) * n])
+            .unwrap();
+        if z == 4 {
+            // A thumbnail in the middle of the chain, of another size and type.
+            let mut img = e.new_image::<colortype::RGB8>(3, 2).unwrap();
+            img.encoder().write_tag(Tag::NewSubfileType, 1u32).unwrap();
+            img.write_data(&[0u8; 18]).unwrap();
+        }
+    }
+    drop(e);
+    let mut src = open_tiff(&p, &InputOptions::default()).unwrap();
+    assert_eq!(src.meta().dims, [21, 13, 9]);
+    assert!(read_all(&mut src) == vol.bytes);
+}

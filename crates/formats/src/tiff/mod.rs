@@ -7,8 +7,10 @@
 //! float; uncompressed, PackBits, LZW or deflate, with or without a predictor, in strips or
 //! tiles — whatever the `tiff` crate decodes. Other sample types, several samples per pixel
 //! (RGB, grey with alpha, palettes) and pages of different sizes or types are refused with a
-//! message naming the file (and the page). The pages are checked first, from their directories
-//! only; the voxels are then decoded one page at a time, so memory stays at one slice.
+//! message naming the file (and the page). Pages marked as reduced-resolution copies or masks
+//! (NewSubfileType bits 0 and 2: thumbnails, pyramid levels) are skipped. The pages are
+//! checked first, from their directories only; the voxels are then decoded one page at a
+//! time, so memory stays at one slice.
 //!
 //! Spacing comes from the first page's ImageDescription where it gives one — OME-XML
 //! (`PhysicalSizeX/Y/Z`), or an ImageJ description (`spacing=` for z, x and y from
