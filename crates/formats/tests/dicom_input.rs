@@ -171,6 +171,10 @@ fn write_dcm(path: &Path, d: &Dcm) {
     f.write_to_file(path).unwrap();
 }
 
+/// Explicit VR Big Endian: retired from the standard (so deprecated in the dictionary), still
+/// found in old archives, and read.
+const EXPLICIT_VR_BIG_ENDIAN: &str = "1.2.840.10008.1.2.2";
+
 const AXIAL: [f64; 6] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
 
 /// A CT-like series of `vol` (i16 Hounsfield units): stored as 12-bit unsigned with
@@ -198,7 +202,7 @@ fn ct_series(vol: &RawVolume, series: &str) -> Vec<Dcm> {
                 uids::EXPLICIT_VR_LITTLE_ENDIAN,
                 uids::IMPLICIT_VR_LITTLE_ENDIAN,
                 uids::DEFLATED_EXPLICIT_VR_LITTLE_ENDIAN,
-                uids::EXPLICIT_VR_BIG_ENDIAN,
+                EXPLICIT_VR_BIG_ENDIAN,
             ][k % 4],
             pixels: (0..n)
                 .map(|i| (vol.value(k * n + i) + 1024.0) as u16)
