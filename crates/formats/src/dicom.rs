@@ -7,7 +7,8 @@
 //! * Files without the DICOM preamble (`DICM` at byte 128) are ignored, and so are DICOM files
 //!   without an image (a DICOMDIR, reports); both are counted in [`DicomSource::notes`].
 //! * A directory with several series is refused with a message listing them (UID,
-//!   description, file count) unless [`InputOptions::series`] picks one.
+//!   description, file count) unless [`InputOptions::series`] picks one; then the files of
+//!   the other series are not checked beyond their SeriesInstanceUID.
 //! * Slices are sorted by their position along the slice normal: ImagePositionPatient ·
 //!   (row direction × column direction), both from ImageOrientationPatient. Slice spacing is
 //!   the mean distance between neighbours, from those positions (not SliceThickness); a gap
@@ -226,6 +227,11 @@ enum Scanned {
     NotDicom,
     /// A DICOM file without an image (no Rows): a DICOMDIR, a report.
     NoImage,
+    /// An image of a series other than the one asked for (its header not checked further).
+    Other {
+        series: String,
+        description: String,
+    },
 }
 
 fn open_header(path: &Path) -> Result<DefaultDicomObject, InputError> {
@@ -235,8 +241,9 @@ fn open_header(path: &Path) -> Result<DefaultDicomObject, InputError> {
         .map_err(|e| format_err(path, format!("not a readable DICOM file: {}", chain(&e))))
 }
 
-/// Reads the header of one file (up to its pixel data).
-fn scan(path: &Path) -> Result<Scanned, InputError> {
+/// Reads the header of one file (up to its pixel data); a file of a series other than `wanted`
+/// (when given) is not checked further.
+fn scan(path: &Path, wanted: Option<&str>) -> Result<Scanned, InputError> {
     if !has_preamble(path) {
         return Ok(Scanned::NotDicom);
     }
@@ -250,6 +257,13 @@ fn scan(path: &Path) -> Result<Scanned, InputError> {
     let req_u16 = |tag| elem_u16(&obj, tag).map_err(e)?.ok_or_else(|| missing(tag));
     let series = elem_str(&obj, tags::SERIES_INSTANCE_UID)
         .ok_or_else(|| missing(tags::SERIES_INSTANCE_UID))?;
+    let description = elem_str(&obj, tags::SERIES_DESCRIPTION).unwrap_or_default();
+    if wanted.is_some_and(|w| w != series) {
+        return Ok(Scanned::Other {
+            series,
+            description,
+        });
+    }
     let samples = elem_u16(&obj, tags::SAMPLES_PER_PIXEL)
         .map_err(e)?
         .unwrap_or(1);
@@ -360,7 +374,7 @@ fn scan(path: &Path) -> Result<Scanned, InputError> {
     Ok(Scanned::Image(Box::new(Slice {
         path: path.to_path_buf(),
         series,
-        description: elem_str(&obj, tags::SERIES_DESCRIPTION).unwrap_or_default(),
+        description,
         rows,
         cols,
         bits_allocated,
@@ -412,13 +426,11 @@ fn unit(path: &Path, v: [f64; 3], what: &str) -> Result<[f64; 3], InputError> {
 }
 
 /// One line listing the series found: UID, description and file count of each.
-fn list_series(series: &BTreeMap<String, Vec<Slice>>) -> String {
+fn list_series(series: &BTreeMap<String, (String, usize)>) -> String {
     series
         .iter()
-        .map(|(uid, s)| {
-            let d = &s[0].description;
-            let n = s.len();
-            let files = if n == 1 { "file" } else { "files" };
+        .map(|(uid, (d, n))| {
+            let files = if *n == 1 { "file" } else { "files" };
             if d.is_empty() {
                 format!("{uid} ({n} {files})")
             } else {
@@ -565,12 +577,18 @@ pub fn open_dicom(path: &Path, opts: &InputOptions) -> Result<DicomSource, Input
     let (dir, wanted) = if path.is_dir() {
         (path.to_path_buf(), opts.series.clone())
     } else {
-        let s = match scan(path)? {
+        let s = match scan(path, opts.series.as_deref())? {
             Scanned::Image(s) => s,
             Scanned::NotDicom => {
                 return Err(format_err(path, "not a DICOM file (no DICM preamble)"))
             }
             Scanned::NoImage => return Err(format_err(path, "DICOM file without an image")),
+            Scanned::Other { series, .. } => {
+                return Err(format_err(
+                    path,
+                    format!("belongs to series {series}, not the --series asked for"),
+                ))
+            }
         };
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let dir = if dir.as_os_str().is_empty() {
@@ -594,26 +612,35 @@ pub fn open_dicom(path: &Path, opts: &InputOptions) -> Result<DicomSource, Input
     names.sort();
     let (mut not_dicom, mut no_image) = (0usize, 0usize);
     let mut series: BTreeMap<String, Vec<Slice>> = BTreeMap::new();
+    // Every series seen: description and file count.
+    let mut seen: BTreeMap<String, (String, usize)> = BTreeMap::new();
     for p in &names {
-        match scan(p)? {
-            Scanned::Image(s) => series.entry(s.series.clone()).or_default().push(*s),
+        match scan(p, wanted.as_deref())? {
+            Scanned::Image(s) => {
+                let e = seen
+                    .entry(s.series.clone())
+                    .or_insert((s.description.clone(), 0));
+                e.1 += 1;
+                series.entry(s.series.clone()).or_default().push(*s);
+            }
+            Scanned::Other {
+                series,
+                description,
+            } => seen.entry(series).or_insert((description, 0)).1 += 1,
             Scanned::NotDicom => not_dicom += 1,
             Scanned::NoImage => no_image += 1,
         }
     }
-    if series.is_empty() {
+    if seen.is_empty() {
         return Err(format_err(&dir, "holds no DICOM image files"));
     }
-    let slices = match wanted {
-        Some(uid) => match series.remove(&uid) {
-            Some(s) => {
-                series.insert(uid, Vec::new());
-                s
-            }
+    let slices = match &wanted {
+        Some(uid) => match series.remove(uid) {
+            Some(s) => s,
             None => {
                 return Err(format_err(
                     &dir,
-                    format!("holds no series {uid}; it holds {}", list_series(&series)),
+                    format!("holds no series {uid}; it holds {}", list_series(&seen)),
                 ))
             }
         },
@@ -623,8 +650,8 @@ pub fn open_dicom(path: &Path, opts: &InputOptions) -> Result<DicomSource, Input
                 &dir,
                 format!(
                     "holds {} series; pick one with --series UID: {}",
-                    series.len(),
-                    list_series(&series)
+                    seen.len(),
+                    list_series(&seen)
                 ),
             ))
         }
@@ -644,7 +671,7 @@ pub fn open_dicom(path: &Path, opts: &InputOptions) -> Result<DicomSource, Input
             if no_image == 1 { "" } else { "s" }
         ));
     }
-    let others = series.len().saturating_sub(1);
+    let others = seen.len().saturating_sub(1);
     if others > 0 {
         notes.push(format!("{}: ignored {others} other series", dir.display()));
     }

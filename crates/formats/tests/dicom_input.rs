@@ -511,6 +511,26 @@ fn several_series_are_listed_unless_one_is_picked() {
         dir.path(),
         "holds no series 9.9; it holds 1.2.840.1",
     );
+    // A broken file of a third series: refused unless another series is picked, whose files
+    // alone are checked.
+    let mut bad = ct_series(&hu_volume([8, 8, 1], 9), "1.2.840.3").remove(0);
+    bad.omit.push(tags::IMAGE_POSITION_PATIENT);
+    let bad_path = dir.path().join("bad.dcm");
+    write_dcm(&bad_path, &bad);
+    one_line_error(
+        open_default(dir.path()),
+        &bad_path,
+        "missing ImagePositionPatient",
+    );
+    let o = InputOptions {
+        series: Some("1.2.840.2".into()),
+        ..InputOptions::default()
+    };
+    let (_, notes) = open_noted(dir.path(), &o).unwrap();
+    assert!(
+        notes.iter().any(|n| n.contains("ignored 2 other series")),
+        "{notes:?}"
+    );
 }
 
 #[test]
