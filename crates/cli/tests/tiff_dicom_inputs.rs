@@ -82,6 +82,12 @@ fn tiff_file_stack_and_glob_convert_like_raw() {
     std::fs::remove_dir_all(&c.output).unwrap();
     std::fs::create_dir(&c.output).unwrap();
     same_as_raw(&c, &stack.join("img_*.tif"), &[], &vol, "1,1,1");
+    // Rendering the glob directly (bricked in memory) gives the store's image.
+    let direct = render_to(&stack.join("img_*.tif"), &c.out("direct.png"), &[]);
+    assert!(
+        direct == std::fs::read(c.out("b.png")).unwrap(),
+        "direct render differs"
+    );
 }
 
 #[test]
@@ -195,6 +201,12 @@ fn dicom_series_converts_like_raw_and_notes_ignored_files() {
     assert!(out.stderr.contains("ignored 1 non-DICOM file"), "{out}");
     let info = info_json(&c.out("from_input.bcs"));
     assert_eq!(info["voxel_type"], "i16");
+    // Rendering the directory directly (bricked in memory) gives the store's image.
+    let direct = render_to(&dir, &c.out("direct.png"), &[]);
+    assert!(
+        direct == std::fs::read(c.out("b.png")).unwrap(),
+        "direct render differs"
+    );
 }
 
 #[test]
