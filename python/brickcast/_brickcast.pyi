@@ -1,0 +1,128 @@
+"""Typed surface of brickcast's native module (re-exported by ``brickcast``)."""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+from ._array import LevelArray
+
+PathLike = Union[str, "os.PathLike[str]"]
+Vec3 = Tuple[float, float, float]
+#: A transfer function: a preset name or file, an (N, 4) RGBA / (N, 5) s,r,g,b,a array, or a
+#: colormap (callable on values in [0, 1] returning RGBA rows).
+TransferFunction = Union[str, npt.ArrayLike, Callable[[np.ndarray], Any]]
+
+#: Names of the preset transfer functions.
+TRANSFER_FUNCTIONS: List[str]
+
+class StoreError(OSError):
+    """A store or input volume is corrupt or cannot be read."""
+
+class Progressive(Iterator[Tuple[int, np.ndarray]]):
+    """``(level, image)`` passes of a progressive render, coarsest first."""
+
+    def __iter__(self) -> Progressive: ...
+    def __next__(self) -> Tuple[int, np.ndarray]: ...
+    def cancel(self) -> None:
+        """Stops the passes still to come."""
+
+class Renderer:
+    """A renderer kept open on one volume, rendering frames from a shared brick cache."""
+
+    def render(
+        self,
+        *,
+        view: Sequence[float] = (0.0, 0.0, 1.0),
+        up: Sequence[float] = (0.0, 1.0, 0.0),
+        size: Tuple[int, int] = (512, 512),
+        tf: Optional[TransferFunction] = "linear",
+        tf_range: Optional[Tuple[float, float]] = None,
+        compositing: str = "ea",
+        shading: bool = False,
+        shading_params: Optional[Tuple[float, float, float, float]] = None,
+        step: float = 1.0,
+        mode: str = "data",
+        level: int = 0,
+        lod: Union[str, float, None] = None,
+        zoom: float = 1.0,
+        focus: Optional[Sequence[float]] = None,
+        azimuth: float = 0.0,
+        elevation: float = 0.0,
+        crop: Optional[Sequence[float]] = None,
+        perspective: Optional[float] = None,
+        background: Optional[Sequence[float]] = None,
+        kernel: str = "auto",
+        dtype: Any = None,
+    ) -> np.ndarray:
+        """One frame: (H, W, 4) uint8 RGBA (the CLI's PNG pixels), or the float image with
+        ``dtype="float32"``."""
+    def render_progressive(
+        self,
+        *,
+        view: Sequence[float] = (0.0, 0.0, 1.0),
+        up: Sequence[float] = (0.0, 1.0, 0.0),
+        size: Tuple[int, int] = (512, 512),
+        tf: Optional[TransferFunction] = "linear",
+        tf_range: Optional[Tuple[float, float]] = None,
+        compositing: str = "ea",
+        shading: bool = False,
+        shading_params: Optional[Tuple[float, float, float, float]] = None,
+        step: float = 1.0,
+        mode: str = "data",
+        level: int = 0,
+        lod: Union[str, float, None] = None,
+        zoom: float = 1.0,
+        focus: Optional[Sequence[float]] = None,
+        azimuth: float = 0.0,
+        elevation: float = 0.0,
+        crop: Optional[Sequence[float]] = None,
+        perspective: Optional[float] = None,
+        background: Optional[Sequence[float]] = None,
+        kernel: str = "auto",
+        dtype: Any = None,
+    ) -> Progressive:
+        """Passes from the coarsest level down to the frame's; the last equals ``render``."""
+    @property
+    def last_stats(self) -> Optional[Dict[str, Any]]:
+        """The last frame's measurements (the keys of ``brickcast render --stats-json``)."""
+    @property
+    def info(self) -> Dict[str, Any]:
+        """dims, shape, dtype, spacing, origin, value_range, brick, halo, path, levels."""
+    @property
+    def level_count(self) -> int:
+        """How many levels the store has."""
+    def level(self, level: int) -> LevelArray:
+        """Level ``level`` as a lazy (z, y, x) array read brick by brick."""
+    def _read_region(
+        self, level: int, lo: Tuple[int, int, int], hi: Tuple[int, int, int]
+    ) -> np.ndarray: ...
+
+def open(
+    path: PathLike,
+    memory: Union[int, str, None] = None,
+    threads: Optional[int] = None,
+    readers: Optional[int] = None,
+    *,
+    brick: int = 32,
+    **raw_options: Any,
+) -> Renderer:
+    """Opens a renderer on a store or a volume file."""
+
+def convert(
+    src: PathLike,
+    dst: PathLike,
+    brick: int = 32,
+    halo: int = 1,
+    levels: Union[str, int, None] = "auto",
+    progress: Optional[Callable[[int, int], Any]] = None,
+    **raw_options: Any,
+) -> Dict[str, Any]:
+    """Converts a volume file into a store file."""
+
+def from_array_native(*args: Any) -> Renderer: ...
+def write_store_native(*args: Any) -> Dict[str, Any]: ...
+def encode_png(image: np.ndarray) -> bytes: ...

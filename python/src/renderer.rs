@@ -1,0 +1,571 @@
+//! `brickcast.Renderer`: one long-lived `brickcast_exec::Renderer` (a store, its brick cache
+//! under the memory budget, render and reader threads) for Python.
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use brickcast_exec::{
+    open_with, CancelToken, FrameRequest, InputOptions, IoOptions, RenderStats, Renderer,
+    SessionOptions, DEFAULT_READERS, MIN_SHADING_HALO,
+};
+use brickcast_render::{to_u8, Image};
+use brickcast_store::{BrickData, Storage, WriteOptions};
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::errors::{exec_error, region_error};
+use crate::frame::{FrameArgs, Output};
+use crate::interrupt;
+use crate::write::{input_options, parse_memory};
+
+type LibRenderer = Renderer<Box<dyn Storage>>;
+
+/// A renderer kept open on one volume: frames render from a brick cache shared by all of them
+/// (bricks read for one view are there for the next), under the memory budget given to
+/// ``brickcast.open``. Create one with ``brickcast.open(path)`` or
+/// ``brickcast.from_array(array)``.
+///
+/// Coordinates follow the CLI: ``view``, ``up``, ``focus`` and ``crop`` are (x, y, z) in world
+/// units (voxel index times spacing) or voxel coordinates (``crop``); numpy arrays of voxels
+/// are indexed ``[z, y, x]``.
+///
+/// Thread-safe: frames from several threads render one after another. The GIL is released
+/// while a frame renders; Ctrl-C interrupts it (``KeyboardInterrupt``).
+#[pyclass(name = "Renderer", module = "brickcast", frozen)]
+pub struct PyRenderer {
+    inner: Arc<LibRenderer>,
+    last: Arc<Mutex<Option<RenderStats>>>,
+}
+
+impl PyRenderer {
+    pub fn new(renderer: LibRenderer) -> PyRenderer {
+        PyRenderer {
+            inner: Arc::new(renderer),
+            last: Arc::new(Mutex::new(None)),
+        }
+    }
+
+    fn set_last(&self, stats: RenderStats) {
+        *self.last.lock().unwrap_or_else(|p| p.into_inner()) = Some(stats);
+    }
+}
+
+/// The session options from `open`'s keyword arguments.
+pub fn session(
+    memory: Option<&Bound<'_, PyAny>>,
+    threads: Option<usize>,
+    readers: Option<usize>,
+) -> PyResult<SessionOptions> {
+    let memory = memory.map(parse_memory).transpose()?;
+    if readers == Some(0) {
+        return Err(PyValueError::new_err("readers must be at least 1"));
+    }
+    Ok(SessionOptions {
+        memory,
+        threads: threads.unwrap_or(0),
+        readers: readers.unwrap_or(DEFAULT_READERS),
+        // Frames from several Python threads render one after another; none cancels another.
+        supersede: false,
+    })
+}
+
+/// Opens a renderer on ``path``: a brickcast store (``.bcs``), or a volume file (raw, NRRD,
+/// NIfTI, MetaImage, and whatever else ``brickcast convert`` reads), which is bricked in memory
+/// first (``brick`` voxels per side, a halo of 2 so that shading works).
+///
+/// ``memory``: bytes bricks may occupy across frames (an int, or a string such as ``"256MiB"``);
+/// ``None`` keeps every brick read. ``threads``: render threads (``None``: every core).
+/// ``readers``: reader threads. Raw files need ``dims=(nx, ny, nz)`` and ``dtype``; the other
+/// keyword arguments are ``convert``'s input options (``spacing``, ``byte_order``,
+/// ``zarr_level``, ``channel``, ``time``, ``series``).
+///
+/// Raises ``FileNotFoundError`` when ``path`` does not exist, ``brickcast.StoreError`` (an
+/// ``OSError``) when it is not a readable store or volume, ``ValueError`` for bad options.
+#[pyfunction]
+#[pyo3(signature = (path, memory=None, threads=None, readers=None, *, brick=32, **raw_options))]
+pub fn open(
+    py: Python<'_>,
+    path: PathBuf,
+    memory: Option<&Bound<'_, PyAny>>,
+    threads: Option<usize>,
+    readers: Option<usize>,
+    brick: u32,
+    raw_options: Option<&Bound<'_, PyDict>>,
+) -> PyResult<PyRenderer> {
+    let session = session(memory, threads, readers)?;
+    let raw: InputOptions = input_options(raw_options)?;
+    let write = WriteOptions {
+        brick,
+        halo: MIN_SHADING_HALO,
+        ..WriteOptions::default()
+    };
+    let cancel = CancelToken::new();
+    let renderer = interrupt::run(py, &|| cancel.cancel(), || {
+        let (store, _) = open_with(&path, &raw, write, &IoOptions::default())?;
+        Renderer::new(store, session)
+    })?
+    .map_err(exec_error)?;
+    Ok(PyRenderer::new(renderer))
+}
+
+/// An image as Python wants it: RGBA8 pixels (the PNG's, grey and RGB expanded to RGBA), or the
+/// float image. Computed without the GIL.
+pub enum Pixels {
+    Rgba8 {
+        width: usize,
+        height: usize,
+        data: Vec<u8>,
+    },
+    Float(Image),
+}
+
+impl Pixels {
+    pub fn of(image: Image, output: Output) -> Pixels {
+        match output {
+            Output::Float32 => Pixels::Float(image),
+            Output::Rgba8 => {
+                let (w, h) = (image.width as usize, image.height as usize);
+                let data = match image.channels {
+                    4 => image.to_8bit(),
+                    3 => image
+                        .data
+                        .chunks_exact(3)
+                        .flat_map(|p| [to_u8(p[0]), to_u8(p[1]), to_u8(p[2]), 255])
+                        .collect(),
+                    _ => image
+                        .data
+                        .iter()
+                        .flat_map(|&v| {
+                            let g = to_u8(v);
+                            [g, g, g, 255]
+                        })
+                        .collect(),
+                };
+                Pixels::Rgba8 {
+                    width: w,
+                    height: h,
+                    data,
+                }
+            }
+        }
+    }
+
+    pub fn into_py(self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        match self {
+            Pixels::Rgba8 {
+                width,
+                height,
+                data,
+            } => Ok(PyArray1::from_vec(py, data)
+                .reshape([height, width, 4])?
+                .into_any()
+                .unbind()),
+            Pixels::Float(image) => {
+                let (w, h, c) = (image.width as usize, image.height as usize, image.channels);
+                let a = PyArray1::from_vec(py, image.data);
+                Ok(if c == 1 {
+                    a.reshape([h, w])?.into_any().unbind()
+                } else {
+                    a.reshape([h, w, c])?.into_any().unbind()
+                })
+            }
+        }
+    }
+}
+
+/// One message of a progressive render's worker.
+enum Pass {
+    Image(u32, Pixels),
+    Done(Box<Result<RenderStats, brickcast_exec::ExecError>>),
+}
+
+/// The iterator ``Renderer.render_progressive`` returns: ``(level, image)`` pairs, coarsest
+/// level first, each a complete image of the requested size; the last is exactly
+/// ``Renderer.render``'s image. Stopping early (``break``, or dropping the iterator) cancels
+/// the passes still to come. The render runs on a worker thread without the GIL; waiting for
+/// the next pass can be interrupted with Ctrl-C.
+#[pyclass(module = "brickcast", frozen)]
+pub struct Progressive {
+    rx: crossbeam_channel::Receiver<Pass>,
+    cancel: CancelToken,
+    last: Arc<Mutex<Option<RenderStats>>>,
+}
+
+impl Drop for Progressive {
+    fn drop(&mut self) {
+        self.cancel.cancel();
+    }
+}
+
+#[pymethods]
+impl Progressive {
+    fn __iter__(slf: PyRef<'_, Self>) -> PyRef<'_, Self> {
+        slf
+    }
+
+    fn __next__(&self, py: Python<'_>) -> PyResult<Option<(u32, Py<PyAny>)>> {
+        let cancel = self.cancel.clone();
+        match interrupt::recv(py, &self.rx, &move || cancel.cancel())? {
+            Some(Pass::Image(level, pixels)) => Ok(Some((level, pixels.into_py(py)?))),
+            Some(Pass::Done(result)) => match *result {
+                Ok(stats) => {
+                    *self.last.lock().unwrap_or_else(|p| p.into_inner()) = Some(stats);
+                    Ok(None)
+                }
+                Err(e) => Err(exec_error(e)),
+            },
+            None => Ok(None),
+        }
+    }
+
+    /// Stops the passes still to come (the iterator then ends).
+    fn cancel(&self) {
+        self.cancel.cancel();
+    }
+}
+
+/// Renders one frame through `renderer` on a worker thread; Ctrl-C cancels it.
+fn render_frame(
+    py: Python<'_>,
+    renderer: &LibRenderer,
+    frame: &FrameRequest,
+    output: Output,
+) -> PyResult<(Pixels, RenderStats)> {
+    let cancel = CancelToken::new();
+    let started = Instant::now();
+    let result = interrupt::run(py, &|| cancel.cancel(), || {
+        renderer
+            .render_from(frame, &cancel, started)
+            .map(|(image, stats)| (Pixels::of(image, output), stats))
+    })?;
+    result.map_err(|e| match e {
+        brickcast_exec::ExecError::Interrupted => PyKeyboardInterrupt::new_err("interrupted"),
+        e => exec_error(e),
+    })
+}
+
+fn dict_of_json(py: Python<'_>, json: &str) -> PyResult<Py<PyAny>> {
+    Ok(py.import("json")?.call_method1("loads", (json,))?.unbind())
+}
+
+#[pymethods]
+impl PyRenderer {
+    /// Renders one frame and returns it as a numpy array.
+    ///
+    /// The image is ``(H, W, 4)`` ``uint8`` RGBA — the pixels of the PNG that ``brickcast
+    /// render`` writes for the same options, bit for bit (grey and opaque RGB images come as
+    /// RGBA with alpha 255). ``dtype="float32"`` returns the float image instead, as
+    /// ``--out-npy`` writes it: ``(H, W)`` for grey, ``(H, W, 4)`` premultiplied RGBA, or
+    /// ``(H, W, 3)`` over a background.
+    ///
+    /// Camera: ``view`` (direction from the camera into the volume) and ``up`` are (x, y, z);
+    /// ``size=(width, height)``; ``zoom`` (2 shows half as much); ``focus`` (the point looked
+    /// at, world units; default the centre); ``azimuth``/``elevation`` (degrees, turning about
+    /// the focus); ``crop=(x0, x1, y0, y1, z0, z1)`` (voxel coordinates); ``perspective`` (field
+    /// of view in degrees; default orthographic). ``step``: sample distance in voxels.
+    ///
+    /// Classification: ``tf`` is a preset name (``brickcast.TRANSFER_FUNCTIONS``), a
+    /// transfer-function file, an ``(N, 4)`` array of RGBA control points spread evenly over
+    /// ``tf_range`` (or ``(N, 5)`` rows ``s, r, g, b, a``), or a colormap object (anything
+    /// callable on values in [0, 1] returning RGBA rows, e.g. a matplotlib colormap: its alpha
+    /// is the opacity). ``tf_range=(lo, hi)``: the values mapped to [0, 1] (default
+    /// ``[min(0, vmin), vmax]``). ``compositing``: ``"ea"`` (emission–absorption) or ``"mip"``.
+    /// ``shading=True``: Blinn–Phong with a headlight (``shading_params=(ka, kd, ks,
+    /// shininess)``). ``background=(r, g, b)``: composite over an opaque colour.
+    ///
+    /// Levels: ``level`` renders a coarser level of the store; ``lod="auto"`` (or
+    /// ``"auto:BIAS"``, or a number) picks one per frame. ``mode``: ``"data"``, ``"program"``
+    /// or ``"conventional"``; ``kernel``: ``"auto"``, ``"scalar"``, ``"avx2"``, ``"avx512"``
+    /// (the image is the same whichever).
+    ///
+    /// The measurements of the frame are in ``last_stats`` afterwards. Raises ``ValueError``
+    /// for bad options, ``brickcast.StoreError`` when a brick cannot be read,
+    /// ``KeyboardInterrupt`` on Ctrl-C (within 0.2 s).
+    #[pyo3(signature = (*, view=[0.0, 0.0, 1.0], up=[0.0, 1.0, 0.0], size=(512, 512), tf=None,
+        tf_range=None, compositing="ea".to_string(), shading=false, shading_params=None, step=1.0,
+        mode="data".to_string(), level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0,
+        elevation=0.0, crop=None, perspective=None, background=None, kernel="auto".to_string(),
+        dtype=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        view: [f64; 3],
+        up: [f64; 3],
+        size: (u32, u32),
+        tf: Option<Bound<'py, PyAny>>,
+        tf_range: Option<(f64, f64)>,
+        compositing: String,
+        shading: bool,
+        shading_params: Option<[f64; 4]>,
+        step: f64,
+        mode: String,
+        level: u32,
+        lod: Option<Bound<'py, PyAny>>,
+        zoom: f64,
+        focus: Option<[f64; 3]>,
+        azimuth: f64,
+        elevation: f64,
+        crop: Option<[f64; 6]>,
+        perspective: Option<f64>,
+        background: Option<[f64; 3]>,
+        kernel: String,
+        dtype: Option<Bound<'py, PyAny>>,
+    ) -> PyResult<Py<PyAny>> {
+        let args = FrameArgs {
+            view,
+            up,
+            size,
+            tf,
+            tf_range,
+            compositing,
+            shading,
+            shading_params,
+            step,
+            mode,
+            level,
+            lod,
+            zoom,
+            focus,
+            azimuth,
+            elevation,
+            crop,
+            perspective,
+            background,
+            kernel,
+            dtype,
+        };
+        let (frame, output) = args.build(py)?;
+        let (pixels, stats) = render_frame(py, &self.inner, &frame, output)?;
+        self.set_last(stats);
+        pixels.into_py(py)
+    }
+
+    /// Renders progressively: an iterator of ``(level, image)``, one pass per level from the
+    /// coarsest down to the frame's own (``level``, or the one ``lod`` picks), each a complete
+    /// image of the requested size. The last pass is exactly ``render``'s image for the same
+    /// options. Takes ``render``'s keyword arguments; ``last_stats`` (with
+    /// ``first_image_s`` and ``passes``) is set when the iterator is exhausted.
+    #[pyo3(signature = (*, view=[0.0, 0.0, 1.0], up=[0.0, 1.0, 0.0], size=(512, 512), tf=None,
+        tf_range=None, compositing="ea".to_string(), shading=false, shading_params=None, step=1.0,
+        mode="data".to_string(), level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0,
+        elevation=0.0, crop=None, perspective=None, background=None, kernel="auto".to_string(),
+        dtype=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn render_progressive<'py>(
+        &self,
+        py: Python<'py>,
+        view: [f64; 3],
+        up: [f64; 3],
+        size: (u32, u32),
+        tf: Option<Bound<'py, PyAny>>,
+        tf_range: Option<(f64, f64)>,
+        compositing: String,
+        shading: bool,
+        shading_params: Option<[f64; 4]>,
+        step: f64,
+        mode: String,
+        level: u32,
+        lod: Option<Bound<'py, PyAny>>,
+        zoom: f64,
+        focus: Option<[f64; 3]>,
+        azimuth: f64,
+        elevation: f64,
+        crop: Option<[f64; 6]>,
+        perspective: Option<f64>,
+        background: Option<[f64; 3]>,
+        kernel: String,
+        dtype: Option<Bound<'py, PyAny>>,
+    ) -> PyResult<Progressive> {
+        let args = FrameArgs {
+            view,
+            up,
+            size,
+            tf,
+            tf_range,
+            compositing,
+            shading,
+            shading_params,
+            step,
+            mode,
+            level,
+            lod,
+            zoom,
+            focus,
+            azimuth,
+            elevation,
+            crop,
+            perspective,
+            background,
+            kernel,
+            dtype,
+        };
+        let (frame, output) = args.build(py)?;
+        // One pass waits in the channel while the next renders; a consumer that stops reading
+        // holds the worker at its next pass, and dropping the iterator cancels it.
+        let (tx, rx) = crossbeam_channel::bounded(1);
+        let cancel = CancelToken::new();
+        let renderer = self.inner.clone();
+        let token = cancel.clone();
+        std::thread::Builder::new()
+            .name("brickcast-progressive".into())
+            .spawn(move || {
+                let result = renderer.render_progressive(&frame, &token, |level, image, _| {
+                    if tx
+                        .send(Pass::Image(level, Pixels::of(image.clone(), output)))
+                        .is_err()
+                    {
+                        token.cancel();
+                    }
+                });
+                let _ = tx.send(Pass::Done(Box::new(result.map(|(_, stats)| stats))));
+            })
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        Ok(Progressive {
+            rx,
+            cancel,
+            last: self.last.clone(),
+        })
+    }
+
+    /// The measurements of the last frame rendered (``render``, or an exhausted
+    /// ``render_progressive``) as a dict with the keys of ``brickcast render --stats-json``
+    /// (times in seconds, ``_s`` suffix); ``None`` before the first frame.
+    #[getter]
+    fn last_stats(&self, py: Python<'_>) -> PyResult<Option<Py<PyAny>>> {
+        let json = self
+            .last
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .as_ref()
+            .map(|s| s.to_json());
+        json.map(|j| dict_of_json(py, &j)).transpose()
+    }
+
+    /// What the volume is: ``dims`` (x, y, z voxels), ``shape`` (z, y, x, as numpy indexes
+    /// it), ``dtype`` (numpy's name), ``spacing`` and ``origin`` (x, y, z), ``value_range``
+    /// (min, max of the finite voxels), ``brick``, ``halo``, ``path`` and ``levels`` (one dict
+    /// per level: ``level``, ``dims``, ``shape``, ``spacing``, ``bricks``, ``bytes``).
+    #[getter]
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let store = self.inner.store();
+        let h = store.header();
+        let d = PyDict::new(py);
+        d.set_item("path", store.path().to_string_lossy())?;
+        d.set_item("dims", (h.dims[0], h.dims[1], h.dims[2]))?;
+        d.set_item("shape", (h.dims[2], h.dims[1], h.dims[0]))?;
+        d.set_item("dtype", numpy_dtype(h.voxel_type))?;
+        d.set_item("spacing", (h.spacing[0], h.spacing[1], h.spacing[2]))?;
+        d.set_item("origin", (h.origin[0], h.origin[1], h.origin[2]))?;
+        d.set_item("value_range", (h.value_min, h.value_max))?;
+        d.set_item("brick", h.brick)?;
+        d.set_item("halo", h.halo)?;
+        let levels = PyList::empty(py);
+        for l in store.levels() {
+            let e = PyDict::new(py);
+            e.set_item("level", l.level)?;
+            e.set_item("dims", (l.dims[0], l.dims[1], l.dims[2]))?;
+            e.set_item("shape", (l.dims[2], l.dims[1], l.dims[0]))?;
+            e.set_item("spacing", (l.spacing[0], l.spacing[1], l.spacing[2]))?;
+            e.set_item("offset", (l.offset[0], l.offset[1], l.offset[2]))?;
+            e.set_item("bricks", l.brick_count)?;
+            e.set_item("bytes", l.bytes)?;
+            levels.append(e)?;
+        }
+        d.set_item("levels", levels)?;
+        Ok(d)
+    }
+
+    /// How many levels the store has (1 without coarser levels).
+    #[getter]
+    fn level_count(&self) -> u32 {
+        self.inner.store().level_count()
+    }
+
+    /// Level ``L`` of the volume as a lazy, read-only array (``shape`` (z, y, x), ``dtype``,
+    /// ``ndim``): indexing it with ``[z0:z1, y0:y1, x0:x1]`` (ints, slices with steps, ``...``)
+    /// reads only the bricks the selection overlaps and returns a numpy array.
+    /// ``numpy.asarray(level)`` reads all of it. What napari slices.
+    fn level<'py>(slf: &Bound<'py, Self>, level: u32) -> PyResult<Bound<'py, PyAny>> {
+        let count = slf.get().inner.store().level_count();
+        if level >= count {
+            return Err(PyValueError::new_err(format!(
+                "{}: no level {level} (the store has {count} level{}: 0..={})",
+                slf.get().inner.store().path().display(),
+                if count == 1 { "" } else { "s" },
+                count - 1
+            )));
+        }
+        slf.py()
+            .import("brickcast._array")?
+            .getattr("LevelArray")?
+            .call1((slf, level))
+    }
+
+    /// The voxels ``[z0:z1, y0:y1, x0:x1]`` of level ``level`` as a numpy array of shape
+    /// ``(z1 - z0, y1 - y0, x1 - x0)``, from the bricks the box overlaps (``lo`` and ``hi``
+    /// are (x, y, z), half-open). Used by ``Renderer.level``.
+    fn _read_region(
+        &self,
+        py: Python<'_>,
+        level: u32,
+        lo: [u64; 3],
+        hi: [u64; 3],
+    ) -> PyResult<Py<PyAny>> {
+        let store = self.inner.store();
+        let view = store.level(level).map_err(crate::errors::store_error)?;
+        let data =
+            interrupt::run(py, &|| {}, || view.read_region(lo, hi))?.map_err(region_error)?;
+        let shape = [
+            (hi[2] - lo[2]) as usize,
+            (hi[1] - lo[1]) as usize,
+            (hi[0] - lo[0]) as usize,
+        ];
+        Ok(match data {
+            BrickData::U8(v) => PyArray1::from_vec(py, v)
+                .reshape(shape)?
+                .into_any()
+                .unbind(),
+            BrickData::U16(v) => PyArray1::from_vec(py, v)
+                .reshape(shape)?
+                .into_any()
+                .unbind(),
+            BrickData::I16(v) => PyArray1::from_vec(py, v)
+                .reshape(shape)?
+                .into_any()
+                .unbind(),
+            BrickData::F32(v) => PyArray1::from_vec(py, v)
+                .reshape(shape)?
+                .into_any()
+                .unbind(),
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        let s = self.inner.store();
+        let h = s.header();
+        format!(
+            "<brickcast.Renderer {} {}x{}x{} {}, {} level{}>",
+            s.path().display(),
+            h.dims[0],
+            h.dims[1],
+            h.dims[2],
+            h.voxel_type.name(),
+            s.level_count(),
+            if s.level_count() == 1 { "" } else { "s" }
+        )
+    }
+}
+
+/// numpy's name of a voxel type.
+pub fn numpy_dtype(t: brickcast_store::VoxelType) -> &'static str {
+    match t {
+        brickcast_store::VoxelType::U8 => "uint8",
+        brickcast_store::VoxelType::U16 => "uint16",
+        brickcast_store::VoxelType::I16 => "int16",
+        brickcast_store::VoxelType::F32 => "float32",
+    }
+}
