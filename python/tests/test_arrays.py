@@ -1,0 +1,140 @@
+"""numpy in and out: from_array / write_store round trips, level slicing against numpy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import brickcast
+from conftest import phantom
+
+DTYPES = [np.uint8, np.uint16, np.int16, np.float32]
+
+
+@pytest.mark.parametrize("dtype", DTYPES, ids=lambda d: np.dtype(d).name)
+def test_write_store_round_trip(tmp_path, dtype):
+    vol = phantom((21, 34, 19), dtype)
+    path = tmp_path / "v.bcs"
+    calls = []
+    out = brickcast.write_store(vol, path, spacing=(1, 2, 3), brick=8,
+                                progress=lambda d, t: calls.append((d, t)))
+    assert out["path"] == str(path) and out["bytes"] == path.stat().st_size
+    assert calls and calls[-1][0] == calls[-1][1] and [d for d, _ in calls] == sorted(d for d, _ in calls)
+    r = brickcast.open(path)
+    info = r.info
+    assert info["shape"] == vol.shape and info["dims"] == vol.shape[::-1]
+    assert info["dtype"] == np.dtype(dtype).name and info["spacing"] == (1.0, 2.0, 3.0)
+    assert info["value_range"] == (float(vol.min()), float(vol.max()))
+    back = np.asarray(r.level(0))
+    assert back.dtype == vol.dtype and np.array_equal(back, vol)
+
+
+def test_write_store_equals_cli_convert_byte_for_byte(tmp_path, cli):
+    vol = phantom((30, 20, 25), np.uint16)
+    raw = tmp_path / "v.raw"
+    vol.astype("<u2").tofile(raw)
+    cli("convert", raw, "--dims", "25,20,30", "--dtype", "u16", "--spacing", "1,1,2",
+        "-o", tmp_path / "cli.bcs", "--brick", "8")
+    brickcast.write_store(vol, tmp_path / "py.bcs", spacing=(1, 1, 2), brick=8)
+    assert (tmp_path / "py.bcs").read_bytes() == (tmp_path / "cli.bcs").read_bytes()
+    # convert() from Python writes the same file too, reporting progress per slice.
+    seen = []
+    brickcast.convert(raw, tmp_path / "conv.bcs", brick=8, dims=(25, 20, 30), dtype="uint16",
+                      spacing=(1, 1, 2), progress=lambda d, t: seen.append((d, t)))
+    assert (tmp_path / "conv.bcs").read_bytes() == (tmp_path / "cli.bcs").read_bytes()
+    assert seen[-1] == (30, 30)
+
+
+def test_from_array_renders_like_the_store(tmp_path):
+    vol = phantom((40, 48, 56))
+    brickcast.write_store(vol, tmp_path / "v.bcs", brick=16)
+    a = brickcast.from_array(vol, brick=16).render(size=(50, 40), view=(1, 1, 1), tf="bone")
+    b = brickcast.open(tmp_path / "v.bcs").render(size=(50, 40), view=(1, 1, 1), tf="bone")
+    assert np.array_equal(a, b) and a[..., 3].any()
+
+
+def test_from_array_takes_any_layout(tmp_path):
+    vol = phantom((20, 24, 28), np.int16)
+    want = brickcast.from_array(vol).render(size=(32, 32), view=(1, 0.2, 0.5))
+    # Non-contiguous (a transposed copy's transpose) and big-endian arrays give the same image.
+    fortran = np.asfortranarray(vol)
+    big = vol.astype(">i2")
+    for a in (fortran, big, vol[:, :, :]):
+        assert np.array_equal(brickcast.from_array(a).render(size=(32, 32), view=(1, 0.2, 0.5)), want)
+        assert np.array_equal(np.asarray(brickcast.from_array(a).level(0)), vol)
+
+
+def test_from_array_refuses_what_a_store_cannot_hold():
+    with pytest.raises(ValueError, match="dtype float64"):
+        brickcast.from_array(np.zeros((4, 4, 4)))
+    with pytest.raises(ValueError, match="3-D"):
+        brickcast.from_array(np.zeros((4, 4), np.uint8))
+    with pytest.raises(ValueError, match="spacing"):
+        brickcast.from_array(np.zeros((4, 4, 4), np.uint8), spacing=(1, 0, 1))
+
+
+def test_level_slicing_equals_numpy():
+    vol = phantom((37, 29, 45), np.uint16, seed=3)
+    lv = brickcast.from_array(vol, brick=8).level(0)
+    assert lv.shape == vol.shape and lv.dtype == vol.dtype and lv.ndim == 3 and len(lv) == 37
+    keys = [
+        np.s_[:, :, :], np.s_[...], np.s_[3:20, 5:28, 1:44], np.s_[7], np.s_[-1, :, 4],
+        np.s_[::3, 2::5, ::-2], np.s_[30:2:-4, -5:, 10], np.s_[..., 17], np.s_[5:6, 8:9, 40:41],
+        np.s_[3:3], np.s_[10:4], np.s_[:, 28, 44], np.s_[np.int64(5), 2:9],
+    ]
+    for key in keys:
+        got, want = lv[key], vol[key]
+        assert got.shape == want.shape and np.array_equal(got, want), key
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        sl = []
+        for n in vol.shape:
+            a, b = sorted(rng.integers(0, n + 1, 2))
+            sl.append(slice(int(a), int(b) + 1, int(rng.integers(1, 4))))
+        assert np.array_equal(lv[tuple(sl)], vol[tuple(sl)]), sl
+    with pytest.raises(IndexError):
+        lv[37]
+    with pytest.raises(IndexError):
+        lv[0, 0, 0, 0]
+    with pytest.raises(IndexError):
+        lv[..., ...]
+
+
+def test_coarser_levels_are_lazy_arrays_of_their_shape():
+    vol = phantom((40, 48, 56))
+    r = brickcast.from_array(vol, brick=16)
+    assert r.level_count == 3
+    for lvl in range(r.level_count):
+        lv = r.level(lvl)
+        whole = np.asarray(lv)
+        assert whole.shape == tuple(r.info["levels"][lvl]["shape"])
+        assert np.array_equal(lv[2:5, 1:, ::2], whole[2:5, 1:, ::2])
+        assert lv.scale == tuple(float(s) for s in reversed(r.info["levels"][lvl]["spacing"]))
+    # Level 1 is the documented 2x2x2 mean (rounded half up) of level 0.
+    a = vol.astype(np.int64)
+    mean = (a[0::2, 0::2, 0::2] + a[0::2, 0::2, 1::2] + a[0::2, 1::2, 0::2] + a[0::2, 1::2, 1::2]
+            + a[1::2, 0::2, 0::2] + a[1::2, 0::2, 1::2] + a[1::2, 1::2, 0::2] + a[1::2, 1::2, 1::2] + 4) // 8
+    assert np.array_equal(np.asarray(r.level(1)), mean)
+    with pytest.raises(ValueError, match="no level 3"):
+        r.level(3)
+
+
+def test_slicing_reads_only_the_bricks_it_needs(tmp_path):
+    """A corrupt brick is only noticed by selections that overlap it."""
+    vol = phantom((32, 32, 32))
+    path = tmp_path / "v.bcs"
+    brickcast.write_store(vol, path, brick=16, levels=0)
+    r = brickcast.open(path)
+    stats = r.render(size=(8, 8)) is not None and r.last_stats
+    # Corrupt the last brick of level 0 (bricks are stored in order, x fastest; its bytes end
+    # right before the file's end for a store without levels).
+    data = bytearray(path.read_bytes())
+    data[-10] ^= 0xFF
+    path.write_bytes(bytes(data))
+    r = brickcast.open(path)
+    lv = r.level(0)
+    assert np.array_equal(lv[0:16, 0:32, 0:32], vol[0:16])  # bricks 0-3 only
+    assert np.array_equal(lv[16:32, 0:16, 0:32], vol[16:32, 0:16])
+    with pytest.raises(brickcast.StoreError, match="brick 7 .*checksum mismatch"):
+        lv[20, 20, 20]
+    assert stats["bricks"] == 8
