@@ -1,0 +1,120 @@
+"""The napari reader and camera mapping, without napari or a display."""
+
+from __future__ import annotations
+
+import importlib
+import importlib.resources
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import brickcast
+from brickcast import _napari
+from conftest import IN_CI, phantom
+
+
+def test_reader_claims_only_stores(tmp_path):
+    assert _napari.napari_get_reader(str(tmp_path / "v.bcs")) is _napari.read_store
+    assert _napari.napari_get_reader([str(tmp_path / "v.bcs")]) is _napari.read_store
+    assert _napari.napari_get_reader(str(tmp_path / "v.tif")) is None
+    assert _napari.napari_get_reader([str(tmp_path / "a.bcs"), str(tmp_path / "b.bcs")]) is None
+
+
+def test_reader_gives_a_lazy_multiscale_layer(tmp_path):
+    vol = phantom((40, 48, 56), np.uint16)
+    path = tmp_path / "v.bcs"
+    brickcast.write_store(vol, path, spacing=(0.5, 1, 2), brick=16)
+    [(data, meta, kind)] = _napari.read_store(str(path))
+    assert kind == "image" and meta["multiscale"] and meta["scale"] == (2.0, 1.0, 0.5)
+    assert [d.shape for d in data] == [(40, 48, 56), (20, 24, 28), (10, 12, 14)]
+    assert all(isinstance(d, brickcast.LevelArray) and d.dtype == np.uint16 for d in data)
+    assert meta["contrast_limits"] == (float(vol.min()), float(vol.max()))
+    # What napari does in 2D: one plane of level 0, and a coarse plane.
+    assert np.array_equal(data[0][17], vol[17])
+    assert np.array_equal(data[0][:, 30, :], vol[:, 30, :])
+    assert data[2][3].shape == (12, 14)
+
+
+def marker_volume(points):
+    vol = np.zeros((33, 33, 33), np.uint8)
+    for x, y, z in points:
+        vol[z, y, x] = 255
+    return vol
+
+
+def peak(img):
+    g = img[..., 0].astype(int)
+    y, x = np.unravel_index(np.argmax(g), g.shape)
+    return int(x), int(y)
+
+
+def test_camera_mapping_places_the_centre_and_scales_by_zoom():
+    # Looking along +z with screen-up along -y (napari's (z, y, x) order): screen-right is
+    # view × up = +x, as in vispy's right-handed camera.
+    centre = (12, 20, 16)  # x, y, z
+    right = (centre[0] + 8, centre[1], centre[2])
+    above = (centre[0], centre[1] - 6, centre[2])
+    r = brickcast.from_array(marker_volume([centre]))
+    r_right = brickcast.from_array(marker_volume([right]))
+    r_above = brickcast.from_array(marker_volume([above]))
+    kw = _napari.camera_to_render(
+        view_direction=(1, 0, 0), up_direction=(0, -1, 0), center=centre[::-1], zoom=4.0,
+        canvas_size=(201, 161), dims=(33, 33, 33), spacing=(1, 1, 1))
+    assert kw["view"] == (0, 0, 1) and kw["up"] == (0, -1, 0) and kw["focus"] == centre
+    opts = dict(compositing="mip", **kw)
+    assert peak(r.render(**opts)) == (100, 80)  # the centre is the canvas centre
+    assert peak(r_right.render(**opts)) == (100 + 32, 80)  # 8 world units × 4 px per unit
+    assert peak(r_above.render(**opts)) == (100, 80 - 24)  # 6 up
+
+
+def test_camera_mapping_of_an_oblique_view_with_spacing():
+    spacing = (1.0, 1.0, 2.0)
+    d = np.array([1.0, 0.5, -0.3])  # x, y, z
+    d /= np.linalg.norm(d)
+    u = np.array([0.0, 0.0, 1.0])
+    u -= d * (d @ u)
+    u /= np.linalg.norm(u)
+    rvec = np.cross(d, u)
+    centre_w = np.array([16.0, 16.0, 32.0])  # world units: voxel (16, 16, 16)
+    marker = np.round((centre_w + 10 * rvec) / spacing).astype(int)
+    offset = (marker * spacing - centre_w) @ rvec  # the marker's distance right of centre
+    r = brickcast.from_array(marker_volume([(16, 16, 16), tuple(marker)]), spacing=spacing)
+    kw = _napari.camera_to_render(d[::-1], u[::-1], centre_w[::-1], 3.0, (151, 151),
+                                  (33, 33, 33), spacing)
+    img = r.render(compositing="mip", **kw)[..., 0].astype(int)
+    assert img[75, 75] == img.max()
+    x, y = 75 + 3.0 * offset, 75 - 3.0 * ((marker * spacing - centre_w) @ u)
+    assert img[int(round(y)), int(round(x))] > 0.5 * img.max()
+    # napari zoom that shows the bounding sphere across the larger side is brickcast's zoom 1.
+    radius = _napari.bounding_radius((33, 33, 33), spacing)
+    kw1 = _napari.camera_to_render(d[::-1], u[::-1], centre_w[::-1], 151 / (2 * radius),
+                                   (151, 101), (33, 33, 33), spacing, perspective=30)
+    assert kw1["zoom"] == pytest.approx(1.0) and kw1["perspective"] == 30.0
+
+
+def test_the_manifest_validates():
+    if IN_CI:
+        import npe2  # run_tests.sh installs it: required under CI
+    else:
+        npe2 = pytest.importorskip("npe2")
+    text = importlib.resources.files("brickcast").joinpath("napari.yaml").read_text()
+    manifest = npe2.PluginManifest.from_file(
+        str(importlib.resources.files("brickcast").joinpath("napari.yaml")))
+    assert manifest.name == "brickcast" and "*.bcs" in text
+    # Every command resolves to a callable of this package.
+    for c in manifest.contributions.commands:
+        assert callable(_resolve(c.python_name))
+    exe = shutil.which("npe2", path=os.path.dirname(sys.executable)) or shutil.which("npe2")
+    if exe:
+        r = subprocess.run([exe, "validate", "brickcast"], capture_output=True, text=True)
+        assert r.returncode == 0, r.stdout + r.stderr
+
+
+def _resolve(python_name: str):
+    mod, _, attr = python_name.partition(":")
+    return getattr(importlib.import_module(mod), attr)
+
