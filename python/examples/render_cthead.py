@@ -32,8 +32,8 @@ def main() -> None:
         t = time.perf_counter()
         brickcast.convert(SHARED / entry["file"], store, dims=tuple(entry["dims"]), dtype="u16",
                           spacing=(1, 1, 2), halo=2,
-                          progress=lambda d, n: print(f"\rconverting {d}/{n}", end=""))
-        print(f"\rconverted {entry['file']} in {time.perf_counter() - t:.2f} s")
+                          progress=lambda d, n: d % 16 == 0 and print(f"converting: {d}/{n} slices"))
+        print(f"converted {entry['file']} in {time.perf_counter() - t:.2f} s")
         view = dict(view=(0, 1, 0.15), up=(0, 0, -1), tf_range=(400, 3272))
     else:
         print(f"no CThead in {SHARED}: rendering a generated volume instead")

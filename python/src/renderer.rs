@@ -326,6 +326,9 @@ impl PyRenderer {
         mode="data".to_string(), level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0,
         elevation=0.0, crop=None, perspective=None, background=None, kernel="auto".to_string(),
         dtype=None))]
+    #[pyo3(
+        text_signature = "($self, *, view=(0, 0, 1), up=(0, 1, 0), size=(512, 512), tf='linear', tf_range=None, compositing='ea', shading=False, shading_params=None, step=1.0, mode='data', level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0, elevation=0.0, crop=None, perspective=None, background=None, kernel='auto', dtype='uint8')"
+    )]
     #[allow(clippy::too_many_arguments)]
     fn render<'py>(
         &self,
@@ -391,6 +394,9 @@ impl PyRenderer {
         mode="data".to_string(), level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0,
         elevation=0.0, crop=None, perspective=None, background=None, kernel="auto".to_string(),
         dtype=None))]
+    #[pyo3(
+        text_signature = "($self, *, view=(0, 0, 1), up=(0, 1, 0), size=(512, 512), tf='linear', tf_range=None, compositing='ea', shading=False, shading_params=None, step=1.0, mode='data', level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0, elevation=0.0, crop=None, perspective=None, background=None, kernel='auto', dtype='uint8')"
+    )]
     #[allow(clippy::too_many_arguments)]
     fn render_progressive<'py>(
         &self,
