@@ -447,9 +447,10 @@ impl PyRenderer {
             dtype,
         };
         let (frame, output) = args.build(py)?;
-        // One pass waits in the channel while the next renders; a consumer that stops reading
-        // holds the worker at its next pass, and dropping the iterator cancels it.
-        let (tx, rx) = crossbeam_channel::bounded(1);
+        // Passes queue up unbounded (one image per level: a few at most): the worker never waits
+        // for the consumer while it holds the renderer, so a `render` on the same renderer
+        // meanwhile only waits for the passes to finish. Dropping the iterator cancels them.
+        let (tx, rx) = crossbeam_channel::unbounded();
         let cancel = CancelToken::new();
         let renderer = self.inner.clone();
         let token = cancel.clone();

@@ -181,3 +181,24 @@ def test_show_without_ipython_returns_a_png(store, tmp_path):
     g = r.render(size=(24, 16), dtype="float32")
     brickcast.show(g).save(p)
     assert np.array_equal(read_png(p), r.render(size=(24, 16)))
+
+
+def test_render_while_a_progressive_iterator_is_unfinished(store):
+    """A half-consumed progressive render never blocks a render on the same renderer."""
+    import threading
+
+    r = brickcast.open(store)
+    opts = dict(size=(40, 40), tf="bone")
+    it = r.render_progressive(**opts)
+    next(it)
+    done = {}
+
+    def render():
+        done["img"] = r.render(**opts)
+
+    t = threading.Thread(target=render)
+    t.start()
+    t.join(timeout=60)
+    assert not t.is_alive(), "render blocked behind the unfinished progressive iterator"
+    rest = list(it)
+    assert np.array_equal(rest[-1][1], done["img"])
