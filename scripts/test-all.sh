@@ -9,3 +9,7 @@ fi
 
 echo "== Rust: cargo test --workspace"
 cargo test --workspace
+
+echo "== Python: pip install ./python into a fresh venv, then pytest (compares with the CLI binary"
+echo "   that cargo test just built)"
+bash python/run_tests.sh
