@@ -54,6 +54,13 @@ pub enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Serve a browser viewer of one or more stores: drag to turn, wheel to zoom, window the
+    /// transfer function; frames stream from one long-lived renderer per store.
+    ///
+    /// Prints the URL to open, which carries a random token that every request must present
+    /// (docs/viewer.md: protocol and security). Listens on 127.0.0.1 unless --bind names
+    /// another address. Ctrl-C stops it cleanly.
+    Serve(ServeArgs),
 }
 
 #[derive(Args, Debug, Clone)]
@@ -407,6 +414,33 @@ pub struct GenerateArgs {
     /// (until a level fits in one brick).
     #[arg(long, default_value = "auto", value_name = "N|auto", value_parser = levels, allow_hyphen_values = true)]
     pub levels: Levels,
+}
+
+#[derive(Args, Debug)]
+pub struct ServeArgs {
+    /// Stores to serve (the page picks among them by their order here).
+    #[arg(required = true, value_name = "STORE")]
+    pub stores: Vec<PathBuf>,
+    /// Address to listen on. Anything but a loopback address lets other machines reach the
+    /// viewer (with the token): a warning is printed.
+    #[arg(long, default_value = "127.0.0.1", value_name = "ADDR")]
+    pub bind: std::net::IpAddr,
+    /// Port to listen on (0: any free port; the URL printed names it).
+    #[arg(long, default_value_t = 0, value_name = "P")]
+    pub port: u16,
+    /// Memory budget for the bricks of each store's renderer, e.g. 512MiB or 2GiB.
+    #[arg(long, default_value = "1GiB", value_name = "SIZE", allow_hyphen_values = true)]
+    pub memory: Bytes,
+    /// Render threads of each renderer (default: every core).
+    #[arg(long, default_value_t = 0, value_parser = threads, allow_hyphen_values = true)]
+    pub threads: usize,
+    /// Prefetcher reader threads of each renderer.
+    #[arg(long, default_value_t = brickcast_exec::DEFAULT_READERS, value_parser = readers, allow_hyphen_values = true)]
+    pub readers: usize,
+    /// A transfer-function file to offer besides the named maps (repeatable; the first is the
+    /// page's initial choice).
+    #[arg(long, value_name = "FILE")]
+    pub tf: Vec<PathBuf>,
 }
 
 #[derive(Subcommand, Debug)]

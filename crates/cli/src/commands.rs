@@ -115,6 +115,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench(BenchCommand::E2e(a)) => bench_e2e_cmd(a),
         Command::Bench(BenchCommand::Paper(a)) => bench_paper_cmd(a),
         Command::Bench(BenchCommand::Session(a)) => bench_session_cmd(a),
+        Command::Serve(a) => serve_cmd(a),
     }
 }
 
@@ -837,4 +838,42 @@ fn bench_session_cmd(a: BenchSessionArgs) -> Result<()> {
     let out = &mut std::io::stdout();
     bench_result(brickcast_bench::session::run(&opts, out, &cancel_flag()))?;
     Ok(())
+}
+
+/// `brickcast serve`: the browser viewer (docs/viewer.md) until Ctrl-C.
+fn serve_cmd(a: ServeArgs) -> Result<()> {
+    if !a.bind.is_loopback() {
+        note!(
+            "warning: listening on {}: other machines can reach the viewer (anyone with the \
+             token can render the stores served)",
+            a.bind
+        );
+    }
+    let opts = brickcast_server::ServeOptions {
+        stores: a.stores,
+        transfer_files: a.tf,
+        bind: a.bind,
+        port: a.port,
+        session: SessionOptions {
+            memory: Some(a.memory.0),
+            threads: a.threads,
+            readers: a.readers,
+            supersede: false,
+        },
+        ..brickcast_server::ServeOptions::default()
+    };
+    let cancel = ctrl_c().1.clone();
+    let mut printed = Ok(());
+    brickcast_server::run(
+        opts,
+        |server| {
+            printed = (|| -> Result<()> {
+                outln!("brickcast viewer: {}", server.url());
+                outln!("Ctrl-C stops it.");
+                Ok(())
+            })();
+        },
+        || cancel.is_cancelled(),
+    )?;
+    printed
 }

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# The viewer's real-browser test: installs Debian's chromium when it is missing (apt-get; no
+# browser is downloaded), installs puppeteer-core and pngjs with npm, makes a small store with
+# the binary and runs test.mjs against it. Usage: run.sh BRICKCAST_BINARY [STORE [TF]]
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+bin="$(realpath "${1:?usage: run.sh BRICKCAST_BINARY [STORE [TF]]}")"
+if ! command -v chromium >/dev/null 2>&1; then
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+fi
+cd "$here"
+npm install --no-audit --no-fund --silent >/dev/null
+store="${2:-}"
+tf="${3:-$here/../../../docs/examples/phantom-u16.tf}"
+tmp=""
+if [ -z "$store" ]; then
+  tmp="$(mktemp -d)"
+  trap 'rm -rf "$tmp"' EXIT
+  store="$tmp/phantom.bcs"
+  "$bin" generate -o "$store" --dims 192,192,160 --dtype u16 >/dev/null
+fi
+BRICKCAST="$bin" STORE="$store" TF="$tf" CHROMIUM="$(command -v chromium)" node test.mjs
