@@ -429,7 +429,12 @@ pub struct ServeArgs {
     #[arg(long, default_value_t = 0, value_name = "P")]
     pub port: u16,
     /// Memory budget for the bricks of each store's renderer, e.g. 512MiB or 2GiB.
-    #[arg(long, default_value = "1GiB", value_name = "SIZE", allow_hyphen_values = true)]
+    #[arg(
+        long,
+        default_value = "1GiB",
+        value_name = "SIZE",
+        allow_hyphen_values = true
+    )]
     pub memory: Bytes,
     /// Render threads of each renderer (default: every core).
     #[arg(long, default_value_t = 0, value_parser = threads, allow_hyphen_values = true)]

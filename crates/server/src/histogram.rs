@@ -14,7 +14,11 @@ const MAX_VOXELS: u64 = 1 << 24;
 pub fn histogram<S: Storage>(store: &Store<S>) -> Result<(Vec<u64>, [f64; 2]), StoreError> {
     let h0 = store.header();
     let lo = h0.value_min.min(0.0);
-    let hi = if h0.value_max > lo { h0.value_max } else { lo + 1.0 };
+    let hi = if h0.value_max > lo {
+        h0.value_max
+    } else {
+        lo + 1.0
+    };
     let coarsest = store.level_count().saturating_sub(1);
     let level;
     let s = if coarsest == 0 {

@@ -157,7 +157,10 @@ mod tests {
     fn scaling_clamps_at_one_with_a_crossing_point_and_reads_back_exactly() {
         let tf = TransferFunction::Linear;
         let text = scaled_text(&tf, 2.0);
-        assert_eq!(text, "0.0 0.0 0.0 0.0 0.0\n0.5 1.0 0.5 0.5 0.5\n1.0 1.0 1.0 1.0 1.0\n");
+        assert_eq!(
+            text,
+            "0.0 0.0 0.0 0.0 0.0\n0.5 1.0 0.5 0.5 0.5\n1.0 1.0 1.0 1.0 1.0\n"
+        );
         let (parsed, _) = TransferFunction::parse(&text).unwrap();
         assert_eq!(parsed.eval(0.25).0, 0.5);
         assert_eq!(parsed.eval(0.75).0, 1.0);

@@ -146,7 +146,9 @@ pub fn check(
         .ok_or_else(|| format!("store {} does not exist ({} served)", m.store, stores.len()))?;
     let c = &m.camera;
     if !(1..=MAX_SIDE).contains(&c.width) || !(1..=MAX_SIDE).contains(&c.height) {
-        return Err(format!("image size must be between 1 and {MAX_SIDE} a side"));
+        return Err(format!(
+            "image size must be between 1 and {MAX_SIDE} a side"
+        ));
     }
     if !nonzero(&c.view) || !nonzero(&c.up) {
         return Err("view and up must be finite, non-zero vectors".into());
@@ -163,12 +165,15 @@ pub fn check(
         }
     }
     if let Some(fov) = c.perspective {
-        if !(fov.is_finite() && fov >= 1.0 && fov <= 150.0) {
+        if !(fov.is_finite() && (1.0..=150.0).contains(&fov)) {
             return Err("perspective field of view must be in [1, 150] degrees".into());
         }
     }
     if let Some(b) = c.crop {
-        if !finite(&b) || (0..3).any(|a| b[2 * a] > b[2 * a + 1]) || b.iter().any(|x| x.abs() > 1e12) {
+        if !finite(&b)
+            || (0..3).any(|a| b[2 * a] > b[2 * a + 1])
+            || b.iter().any(|x| x.abs() > 1e12)
+        {
             return Err("crop must be finite with x0 ≤ x1, y0 ≤ y1, z0 ≤ z1".into());
         }
     }
@@ -182,7 +187,9 @@ pub fn check(
     }
     let k = m.tf.opacity;
     if !(k.is_finite() && (0.0..=MAX_OPACITY_SCALE).contains(&k)) {
-        return Err(format!("opacity factor must be in [0, {MAX_OPACITY_SCALE}]"));
+        return Err(format!(
+            "opacity factor must be in [0, {MAX_OPACITY_SCALE}]"
+        ));
     }
     if m.shading && m.compositing == CompositingMessage::Mip {
         return Err("shading needs emission-absorption compositing".into());
@@ -194,7 +201,10 @@ pub fn check(
         ));
     }
     if m.level >= store.levels {
-        return Err(format!("level {} does not exist (the store has {})", m.level, store.levels));
+        return Err(format!(
+            "level {} does not exist (the store has {})",
+            m.level, store.levels
+        ));
     }
     if let Some(b) = m.background {
         if !b.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x)) {
@@ -251,8 +261,18 @@ pub const PNG_FILE: &str = "brickcast-view.png";
 /// `brickcast render` of `frame` (numbers with the shortest digits that parse back to the same
 /// f64, so the image is the same bit for bit). With `tf_file`, a shell here-document writes
 /// the scaled transfer function first.
-pub fn command_line(store: &str, frame: &FrameRequest, tf_arg: &str, tf_file: Option<&str>) -> String {
-    let v = |x: &[f64]| x.iter().map(|n| format!("{n:?}")).collect::<Vec<_>>().join(",");
+pub fn command_line(
+    store: &str,
+    frame: &FrameRequest,
+    tf_arg: &str,
+    tf_file: Option<&str>,
+) -> String {
+    let v = |x: &[f64]| {
+        x.iter()
+            .map(|n| format!("{n:?}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    };
     let c = &frame.camera;
     let mut line = String::new();
     let tf = match tf_file {
@@ -338,8 +358,14 @@ mod tests {
         );
         let scaled = GOOD.replace("\"opacity\":1", "\"opacity\":0.5");
         let c = check(&message(&scaled).unwrap(), &facts(), &p).unwrap();
-        assert!(c.command.starts_with("cat > brickcast-view.tf <<'EOF'\n0.0 0.0 0.0 0.0 0.0\n"));
-        assert!(c.command.contains("\nEOF\nbrickcast render"), "{}", c.command);
+        assert!(c
+            .command
+            .starts_with("cat > brickcast-view.tf <<'EOF'\n0.0 0.0 0.0 0.0 0.0\n"));
+        assert!(
+            c.command.contains("\nEOF\nbrickcast render"),
+            "{}",
+            c.command
+        );
     }
 
     #[test]
@@ -366,7 +392,11 @@ mod tests {
         }
         // Not the protocol at all: serde refuses.
         for text in [
-            "", "null", "[]", "{}", "{\"type\":\"render\"}",
+            "",
+            "null",
+            "[]",
+            "{}",
+            "{\"type\":\"render\"}",
             &GOOD.replace("\"type\":\"render\"", "\"type\":\"shutdown\""),
             &GOOD.replace("\"level\":1", "\"level\":1,\"path\":\"/etc\""),
             &GOOD.replace("\"width\":64", "\"width\":-1"),

@@ -121,17 +121,23 @@ pub struct Server {
 
 impl std::fmt::Debug for Server {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Server").field("addr", &self.addr).finish_non_exhaustive()
+        f.debug_struct("Server")
+            .field("addr", &self.addr)
+            .finish_non_exhaustive()
     }
 }
 
-fn open_store(path: &PathBuf, session: &SessionOptions, index: usize) -> Result<Served, ServerError> {
+fn open_store(
+    path: &std::path::Path,
+    session: &SessionOptions,
+    index: usize,
+) -> Result<Served, ServerError> {
     let store = Store::open(path).map_err(|source| ServerError::Store {
-        path: path.clone(),
+        path: path.to_path_buf(),
         source,
     })?;
     let (hist, range) = histogram(&store).map_err(|source| ServerError::Store {
-        path: path.clone(),
+        path: path.to_path_buf(),
         source,
     })?;
     let h = store.header().clone();
@@ -140,7 +146,9 @@ fn open_store(path: &PathBuf, session: &SessionOptions, index: usize) -> Result<
         .iter()
         .map(|l| serde_json::json!({"level": l.level, "dims": l.dims, "spacing": l.spacing}))
         .collect();
-    let extent: Vec<f64> = (0..3).map(|a| (h.dims[a] - 1) as f64 * h.spacing[a]).collect();
+    let extent: Vec<f64> = (0..3)
+        .map(|a| (h.dims[a] - 1) as f64 * h.spacing[a])
+        .collect();
     let info = serde_json::json!({
         "index": index,
         "name": path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
@@ -164,7 +172,7 @@ fn open_store(path: &PathBuf, session: &SessionOptions, index: usize) -> Result<
         ..session.clone()
     };
     let renderer = Renderer::new(store, session).map_err(|source| ServerError::Renderer {
-        path: path.clone(),
+        path: path.to_path_buf(),
         source,
     })?;
     Ok(Served {
@@ -201,7 +209,9 @@ impl Server {
             "protocol": 1,
             "stores": stores.iter().map(|s| s.info.clone()).collect::<Vec<_>>(),
             "presets": presets.iter().map(|p| serde_json::json!({"name": p.name, "range": p.range})).collect::<Vec<_>>(),
-            "initial_preset": opts.transfer_files.first().and_then(|_| presets.last()).map(|p| p.name.clone()),
+            "initial_preset": (!opts.transfer_files.is_empty())
+                .then(|| presets.get(brickcast_render::NAMED_MAPS.len()).map(|p| p.name.clone()))
+                .flatten(),
             "limits": {"max_side": MAX_SIDE, "max_message": opts.limits.max_message, "rate": opts.limits.rate},
         })
         .to_string();
@@ -311,9 +321,7 @@ pub fn run(
 
 /// The `token` parameter of a query string.
 fn query_token(query: Option<&str>) -> Option<&str> {
-    query?
-        .split('&')
-        .find_map(|kv| kv.strip_prefix("token="))
+    query?.split('&').find_map(|kv| kv.strip_prefix("token="))
 }
 
 fn status(code: StatusCode) -> Response {
@@ -334,7 +342,10 @@ async fn authorise(State(app): State<Arc<App>>, req: Request, next: Next) -> Res
     let mut r = next.run(req).await;
     let h = r.headers_mut();
     h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
-    h.insert(header::REFERRER_POLICY, HeaderValue::from_static("no-referrer"));
+    h.insert(
+        header::REFERRER_POLICY,
+        HeaderValue::from_static("no-referrer"),
+    );
     h.insert(
         header::X_CONTENT_TYPE_OPTIONS,
         HeaderValue::from_static("nosniff"),
@@ -384,7 +395,11 @@ fn same_origin(headers: &HeaderMap) -> bool {
     }
 }
 
-async fn ws(State(app): State<Arc<App>>, headers: HeaderMap, upgrade: WebSocketUpgrade) -> Response {
+async fn ws(
+    State(app): State<Arc<App>>,
+    headers: HeaderMap,
+    upgrade: WebSocketUpgrade,
+) -> Response {
     if !same_origin(&headers) {
         return status(StatusCode::FORBIDDEN);
     }
@@ -418,9 +433,15 @@ mod tests {
         let mut h = HeaderMap::new();
         h.insert(header::HOST, HeaderValue::from_static("127.0.0.1:8080"));
         assert!(same_origin(&h));
-        h.insert(header::ORIGIN, HeaderValue::from_static("http://127.0.0.1:8080"));
+        h.insert(
+            header::ORIGIN,
+            HeaderValue::from_static("http://127.0.0.1:8080"),
+        );
         assert!(same_origin(&h));
-        h.insert(header::ORIGIN, HeaderValue::from_static("http://evil.example"));
+        h.insert(
+            header::ORIGIN,
+            HeaderValue::from_static("http://evil.example"),
+        );
         assert!(!same_origin(&h));
     }
 }

@@ -124,9 +124,10 @@ pub(crate) async fn session(socket: WebSocket, app: Arc<App>, permit: OwnedSemap
             // Gone, or broke the WebSocket protocol (an oversized message included).
             None | Some(Err(_)) | Some(Ok(Message::Close(_))) => break,
             Some(Ok(Message::Ping(_) | Message::Pong(_))) => continue,
-            Some(Ok(Message::Binary(_))) => {
-                Some((None, "binary messages are not part of the protocol".to_string()))
-            }
+            Some(Ok(Message::Binary(_))) => Some((
+                None,
+                "binary messages are not part of the protocol".to_string(),
+            )),
             Some(Ok(Message::Text(text))) => {
                 if !bucket.take() {
                     Some((None, "rate limit: request dropped".to_string()))

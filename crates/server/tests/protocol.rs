@@ -7,14 +7,17 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use brickcast_exec::{CancelToken, Renderer, SessionOptions};
-use brickcast_server::{check, presets, Limits, RenderMessage, ServeOptions, Server, StoreFacts, Token};
+use brickcast_server::{
+    check, presets, Limits, RenderMessage, ServeOptions, Server, StoreFacts, Token,
+};
 use brickcast_store::{write_store_file, Phantom, Store, VoxelType, WriteOptions};
 use futures_util::{SinkExt, StreamExt};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_tungstenite::tungstenite::{self, Message};
 
 const TOKEN: &str = "0123456789abcdef0123456789abcdef";
-type Ws = tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+type Ws =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
 
 fn make_store(dir: &std::path::Path, name: &str, dims: [u64; 3], halo: u32) -> PathBuf {
     let path = dir.join(name);
@@ -51,12 +54,18 @@ async fn start(stores: Vec<PathBuf>, limits: Limits) -> Server {
 /// The status code and body of a plain GET.
 async fn get(server: &Server, path: &str) -> (u16, String) {
     let mut s = tokio::net::TcpStream::connect(server.addr()).await.unwrap();
-    let req = format!("GET {path} HTTP/1.1\r\nHost: {}\r\nConnection: close\r\n\r\n", server.addr());
+    let req = format!(
+        "GET {path} HTTP/1.1\r\nHost: {}\r\nConnection: close\r\n\r\n",
+        server.addr()
+    );
     s.write_all(req.as_bytes()).await.unwrap();
     let mut text = String::new();
     s.read_to_string(&mut text).await.unwrap();
     let code = text[9..12].parse().unwrap();
-    let body = text.split_once("\r\n\r\n").map(|x| x.1.to_string()).unwrap_or_default();
+    let body = text
+        .split_once("\r\n\r\n")
+        .map(|x| x.1.to_string())
+        .unwrap_or_default();
     (code, body)
 }
 
@@ -120,7 +129,11 @@ fn request(id: u64, interactive: bool, zoom: f64) -> String {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_request_needs_the_token() {
     let dir = tempfile::tempdir().unwrap();
-    let server = start(vec![make_store(dir.path(), "a.bcs", [40, 40, 40], 1)], Limits::default()).await;
+    let server = start(
+        vec![make_store(dir.path(), "a.bcs", [40, 40, 40], 1)],
+        Limits::default(),
+    )
+    .await;
     for path in ["/", "/app.js", "/style.css", "/ws", "/nothing"] {
         assert_eq!(get(&server, path).await, (401, String::new()), "{path}");
         let wrong = format!("{path}?token=0123456789abcdef0123456789abcdee");
@@ -134,7 +147,11 @@ async fn every_request_needs_the_token() {
     assert_eq!(get(&server, &format!("/app.js?token={TOKEN}")).await.0, 200);
     // No path reaches the file system: unknown paths are 404 even with the token.
     for p in ["/../../etc/passwd", "/a.bcs", "/assets/app.js"] {
-        assert_eq!(get(&server, &format!("{p}?token={TOKEN}")).await.0, 404, "{p}");
+        assert_eq!(
+            get(&server, &format!("{p}?token={TOKEN}")).await.0,
+            404,
+            "{p}"
+        );
     }
     // The WebSocket upgrade is refused likewise.
     for (q, code) in [("", 401), ("?token=ffffffffffffffffffffffffffffffff", 403)] {
@@ -153,24 +170,45 @@ async fn frames_are_the_renderers_exact_png_and_coarse_jpeg() {
     let path = make_store(dir.path(), "a.bcs", [40, 40, 40], 1);
     let server = start(vec![path.clone()], Limits::default()).await;
     let mut ws = connect(&server).await;
-    ws.send(Message::text(request(1, false, 1.25))).await.unwrap();
-    let Reply::Frame(head, png) = reply(&mut ws).await else { panic!("no frame") };
-    assert_eq!((head["id"].as_u64(), head["exact"].as_bool()), (Some(1), Some(true)));
+    ws.send(Message::text(request(1, false, 1.25)))
+        .await
+        .unwrap();
+    let Reply::Frame(head, png) = reply(&mut ws).await else {
+        panic!("no frame")
+    };
+    assert_eq!(
+        (head["id"].as_u64(), head["exact"].as_bool()),
+        (Some(1), Some(true))
+    );
     assert_eq!(head["format"], "png");
     let command = head["command"].as_str().unwrap();
-    assert!(command.contains("--zoom 1.25") && command.contains("cat > brickcast-view.tf"), "{command}");
+    assert!(
+        command.contains("--zoom 1.25") && command.contains("cat > brickcast-view.tf"),
+        "{command}"
+    );
     // The same request through a renderer of its own gives the same PNG, byte for byte.
     let m: RenderMessage = serde_json::from_str(&request(1, false, 1.25)).unwrap();
     let store = Store::open(&path).unwrap();
-    let facts = [StoreFacts { path: path.display().to_string(), levels: store.level_count(), halo: 1 }];
+    let facts = [StoreFacts {
+        path: path.display().to_string(),
+        levels: store.level_count(),
+        halo: 1,
+    }];
     let c = check(&m, &facts, &presets(&[]).unwrap()).unwrap();
     let r = Renderer::new(store, SessionOptions::default()).unwrap();
     let (image, _) = r.render(&c.frame, &CancelToken::new()).unwrap();
     assert_eq!(png, brickcast_server::png(&image).unwrap());
     // An interactive frame: half the size, a coarser level, JPEG.
-    ws.send(Message::text(request(2, true, 1.25))).await.unwrap();
-    let Reply::Frame(head, jpeg) = reply(&mut ws).await else { panic!("no frame") };
-    assert_eq!((head["width"].as_u64(), head["exact"].as_bool()), (Some(32), Some(false)));
+    ws.send(Message::text(request(2, true, 1.25)))
+        .await
+        .unwrap();
+    let Reply::Frame(head, jpeg) = reply(&mut ws).await else {
+        panic!("no frame")
+    };
+    assert_eq!(
+        (head["width"].as_u64(), head["exact"].as_bool()),
+        (Some(32), Some(false))
+    );
     assert!(head["level"].as_u64().unwrap() >= 1, "{head}");
     assert_eq!(&jpeg[..2], &[0xff, 0xd8]);
     assert!(head.get("command").is_none());
@@ -180,7 +218,11 @@ async fn frames_are_the_renderers_exact_png_and_coarse_jpeg() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn malformed_and_hostile_messages_get_errors_and_the_server_keeps_serving() {
     let dir = tempfile::tempdir().unwrap();
-    let server = start(vec![make_store(dir.path(), "a.bcs", [40, 40, 40], 1)], Limits::default()).await;
+    let server = start(
+        vec![make_store(dir.path(), "a.bcs", [40, 40, 40], 1)],
+        Limits::default(),
+    )
+    .await;
     let mut ws = connect(&server).await;
     let good = request(9, false, 1.0);
     let hostile = [
@@ -193,21 +235,34 @@ async fn malformed_and_hostile_messages_get_errors_and_the_server_keeps_serving(
         (good.replace("\"width\":64", "\"width\":1000000"), Some(9)),
         (good.replace("\"zoom\":1.0", "\"zoom\":1e999"), None),
         (good.replace("\"level\":0", "\"level\":99"), Some(9)),
-        (good.replace("\"shading\":false", "\"shading\":true"), Some(9)),
+        (
+            good.replace("\"shading\":false", "\"shading\":true"),
+            Some(9),
+        ),
         (good.replace("\"step\":1", "\"step\":1e-9"), Some(9)),
-        (good.replace("\"type\":\"render\"", "\"type\":\"exec\""), Some(9)),
-        (good.replace("\"level\":0", "\"level\":0,\"store_path\":\"/\""), Some(9)),
+        (
+            good.replace("\"type\":\"render\"", "\"type\":\"exec\""),
+            Some(9),
+        ),
+        (
+            good.replace("\"level\":0", "\"level\":0,\"store_path\":\"/\""),
+            Some(9),
+        ),
         ("{\"id\":".repeat(2000), None),
     ];
     for (text, id) in &hostile {
         ws.send(Message::text(text.clone())).await.unwrap();
-        let Reply::Text(v) = reply(&mut ws).await else { panic!("a frame for {text}") };
+        let Reply::Text(v) = reply(&mut ws).await else {
+            panic!("a frame for {text}")
+        };
         assert_eq!(v["type"], "error", "{text}");
         assert_eq!(v["id"].as_u64(), *id, "{text}");
         assert!(!v["message"].as_str().unwrap().is_empty());
     }
     ws.send(Message::binary(vec![0u8; 100])).await.unwrap();
-    let Reply::Text(v) = reply(&mut ws).await else { panic!() };
+    let Reply::Text(v) = reply(&mut ws).await else {
+        panic!()
+    };
     assert_eq!(v["type"], "error");
     // Still serving this client …
     ws.send(Message::text(good.clone())).await.unwrap();
@@ -223,7 +278,9 @@ async fn malformed_and_hostile_messages_get_errors_and_the_server_keeps_serving(
             }
         }
     });
-    closed.await.expect("the oversized message closes the connection");
+    closed
+        .await
+        .expect("the oversized message closes the connection");
     other.send(Message::text(good)).await.unwrap();
     assert!(matches!(reply(&mut other).await, Reply::Frame(..)));
     server.shutdown(Duration::from_secs(5)).await.unwrap();
@@ -232,8 +289,15 @@ async fn malformed_and_hostile_messages_get_errors_and_the_server_keeps_serving(
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn too_many_bad_messages_close_the_connection_with_1008() {
     let dir = tempfile::tempdir().unwrap();
-    let limits = Limits { max_strikes: 5, ..Limits::default() };
-    let server = start(vec![make_store(dir.path(), "a.bcs", [24, 24, 24], 1)], limits).await;
+    let limits = Limits {
+        max_strikes: 5,
+        ..Limits::default()
+    };
+    let server = start(
+        vec![make_store(dir.path(), "a.bcs", [24, 24, 24], 1)],
+        limits,
+    )
+    .await;
     let mut ws = connect(&server).await;
     for _ in 0..6 {
         ws.send(Message::text("nope")).await.unwrap();
@@ -256,11 +320,16 @@ async fn too_many_bad_messages_close_the_connection_with_1008() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_flood_of_requests_is_cancelled_down_to_the_newest() {
     let dir = tempfile::tempdir().unwrap();
-    let server = start(vec![make_store(dir.path(), "big.bcs", [96, 96, 96], 1)], Limits::default()).await;
+    let server = start(
+        vec![make_store(dir.path(), "big.bcs", [96, 96, 96], 1)],
+        Limits::default(),
+    )
+    .await;
     let mut ws = connect(&server).await;
     let n = 60u64;
     for id in 1..=n {
-        let mut r: serde_json::Value = serde_json::from_str(&request(id, false, 1.0 + id as f64 * 0.01)).unwrap();
+        let mut r: serde_json::Value =
+            serde_json::from_str(&request(id, false, 1.0 + id as f64 * 0.01)).unwrap();
         r["camera"]["width"] = 256.into();
         r["camera"]["height"] = 256.into();
         ws.send(Message::text(r.to_string())).await.unwrap();
@@ -284,23 +353,43 @@ async fn a_flood_of_requests_is_cancelled_down_to_the_newest() {
     // Every request got exactly one reply, the newest is rendered, and most were cancelled.
     assert_eq!(frames.len() + cancelled, n as usize);
     assert_eq!(frames.last(), Some(&n));
-    assert!(frames.len() <= n as usize / 2, "{} frames of {n}", frames.len());
+    assert!(
+        frames.len() <= n as usize / 2,
+        "{} frames of {n}",
+        frames.len()
+    );
     server.shutdown(Duration::from_secs(5)).await.unwrap();
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_rate_is_limited_per_client() {
     let dir = tempfile::tempdir().unwrap();
-    let limits = Limits { rate: 1.0, burst: 3.0, ..Limits::default() };
-    let server = start(vec![make_store(dir.path(), "a.bcs", [24, 24, 24], 1)], limits).await;
+    let limits = Limits {
+        rate: 1.0,
+        burst: 3.0,
+        ..Limits::default()
+    };
+    let server = start(
+        vec![make_store(dir.path(), "a.bcs", [24, 24, 24], 1)],
+        limits,
+    )
+    .await;
     let mut ws = connect(&server).await;
     for id in 1..=8 {
-        ws.send(Message::text(request(id, true, 1.0))).await.unwrap();
+        ws.send(Message::text(request(id, true, 1.0)))
+            .await
+            .unwrap();
     }
     let (mut limited, mut answered) = (0, 0);
     while answered + limited < 8 {
         match reply(&mut ws).await {
-            Reply::Text(v) if v["message"].as_str().is_some_and(|m| m.starts_with("rate limit")) => limited += 1,
+            Reply::Text(v)
+                if v["message"]
+                    .as_str()
+                    .is_some_and(|m| m.starts_with("rate limit")) =>
+            {
+                limited += 1
+            }
             _ => answered += 1,
         }
     }
@@ -315,7 +404,10 @@ async fn several_clients_share_the_renderers_and_extra_clients_are_refused() {
         make_store(dir.path(), "a.bcs", [40, 40, 40], 1),
         make_store(dir.path(), "b.bcs", [32, 48, 24], 2),
     ];
-    let limits = Limits { max_clients: 4, ..Limits::default() };
+    let limits = Limits {
+        max_clients: 4,
+        ..Limits::default()
+    };
     let server = start(stores, limits).await;
     let mut clients = Vec::new();
     for _ in 0..4 {
@@ -333,14 +425,20 @@ async fn several_clients_share_the_renderers_and_extra_clients_are_refused() {
             tokio::spawn(async move {
                 let store = i % 2;
                 for id in 1..=3u64 {
-                    let mut r: serde_json::Value = serde_json::from_str(&request(id, id < 3, 1.0 + i as f64)).unwrap();
+                    let mut r: serde_json::Value =
+                        serde_json::from_str(&request(id, id < 3, 1.0 + i as f64)).unwrap();
                     r["store"] = store.into();
                     if store == 1 {
                         r["shading"] = true.into();
                     }
                     ws.send(Message::text(r.to_string())).await.unwrap();
-                    let Reply::Frame(h, _) = reply(&mut ws).await else { panic!("client {i}: no frame") };
-                    assert_eq!((h["id"].as_u64(), h["store"].as_u64()), (Some(id), Some(store as u64)));
+                    let Reply::Frame(h, _) = reply(&mut ws).await else {
+                        panic!("client {i}: no frame")
+                    };
+                    assert_eq!(
+                        (h["id"].as_u64(), h["store"].as_u64()),
+                        (Some(id), Some(store as u64))
+                    );
                 }
                 ws
             })
@@ -355,7 +453,11 @@ async fn several_clients_share_the_renderers_and_extra_clients_are_refused() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn shutdown_closes_every_client_with_1001_and_stops_listening() {
     let dir = tempfile::tempdir().unwrap();
-    let server = start(vec![make_store(dir.path(), "a.bcs", [96, 96, 96], 1)], Limits::default()).await;
+    let server = start(
+        vec![make_store(dir.path(), "a.bcs", [96, 96, 96], 1)],
+        Limits::default(),
+    )
+    .await;
     let addr = server.addr();
     let mut a = connect(&server).await;
     let mut b = connect(&server).await;
