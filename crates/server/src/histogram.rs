@@ -42,10 +42,12 @@ pub fn histogram<S: Storage>(store: &Store<S>) -> Result<(Vec<u64>, [f64; 2]), S
             for y in 0..bb.core[1] {
                 let row = ((z + halo) * py + (y + halo)) * px + halo;
                 for x in 0..bb.core[0] {
+                    // Every stride-th voxel.
                     n += 1;
-                    if n % stride != 0 {
+                    if n < stride {
                         continue;
                     }
+                    n = 0;
                     let v = data.get((row + x) as usize);
                     if !v.is_finite() {
                         continue;
