@@ -13,3 +13,8 @@ cargo test --workspace
 echo "== Python: pip install ./python into a fresh venv, then pytest (compares with the CLI binary"
 echo "   that cargo test just built)"
 bash python/run_tests.sh
+
+echo "== Browser: the viewer in Debian's chromium (installed with apt-get when missing), driven by"
+echo "   puppeteer-core against brickcast serve on a small generated store (docs/viewer.md)"
+[ -x target/debug/brickcast ] || cargo build -p brickcast
+bash crates/server/browser-test/run.sh target/debug/brickcast
