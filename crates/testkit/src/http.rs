@@ -208,13 +208,15 @@ fn serve(
                 }
             }
         }
+        // Counted before answering: the client may look at the count as soon as it has the
+        // answer.
+        counters.requests.fetch_add(1, Ordering::SeqCst);
         let now = counters.in_flight.fetch_add(1, Ordering::SeqCst) + 1;
         counters.max_in_flight.fetch_max(now, Ordering::SeqCst);
         let r = answer(
             &mut out, &method, &path, range, files, faults, counters, &mut cache,
         );
         counters.in_flight.fetch_sub(1, Ordering::SeqCst);
-        counters.requests.fetch_add(1, Ordering::SeqCst);
         if !r? {
             return Ok(());
         }
