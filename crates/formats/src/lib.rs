@@ -13,6 +13,9 @@
 
 use std::path::{Path, PathBuf};
 
+pub mod export;
+pub mod zarr;
+
 pub use brickcast_store::input::{ByteOrder, RawOptions};
 pub use brickcast_store::{InputError, VolumeMeta, VolumeSource};
 
@@ -161,7 +164,8 @@ pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn VolumeSource + S
         Some(InputKind::Nrrd) => Ok(Box::new(input::open_nrrd(path)?)),
         Some(InputKind::Nifti) => Ok(Box::new(input::open_nifti(path)?)),
         Some(InputKind::MetaImage) => Ok(Box::new(input::open_metaimage(path)?)),
-        Some(k @ (InputKind::Zarr | InputKind::Tiff | InputKind::TiffStack | InputKind::Dicom)) => {
+        Some(InputKind::Zarr) => Ok(Box::new(zarr::open_zarr(path, opts)?)),
+        Some(k @ (InputKind::Tiff | InputKind::TiffStack | InputKind::Dicom)) => {
             Err(not_yet(path, k))
         }
     }

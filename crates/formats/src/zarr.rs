@@ -1,0 +1,777 @@
+//! OME-Zarr images and plain Zarr arrays as a [`VolumeSource`], through `zarrs`.
+//!
+//! What is read:
+//!
+//! * **OME-Zarr** (NGFF 0.4 on Zarr v2: `multiscales` in the group's `.zattrs`; NGFF 0.5 on
+//!   Zarr v3: `ome.multiscales` in the group's `zarr.json` attributes; a `bioformats2raw`
+//!   layout's image `0` too). The first multiscale image is read; its `axes` say which array
+//!   axis is x, y, z (type `space`, by name when they are named `x`, `y`, `z`, else in order
+//!   z, y, x), channel (type `channel`) and time (type `time`); `--zarr-level N` picks dataset
+//!   `N`, `--channel C` / `--time T` an index of those axes (0 by default). The spacing is the
+//!   product of the dataset's and the multiscale's `scale` transformations, the origin their
+//!   composed `translation`s (voxel 0's centre), both given z, y, x in the metadata and
+//!   turned into brickcast's x, y, z. `--spacing`, when given, replaces the spacing.
+//! * **Plain Zarr arrays** (v2 `.zarray`, v3 `zarr.json` of node type `array`): three axes
+//!   taken as z, y, x (numpy's order), or, for a v3 array, named by its `dimension_names`
+//!   (`t`, `c`, `z`, `y`, `x`); spacing from `--spacing` (default 1).
+//!
+//! Voxels stream chunk row by chunk row: all chunks (for a sharded array, subchunks) that
+//! intersect one chunk depth of z are decoded together (by zarrs, in parallel) into a slab
+//! that is kept until the slices in it have been delivered; the slab is the only voxel memory
+//! held. A slab larger than [`SLAB_BUDGET`] is cut into thinner ones (decoding the chunks once
+//! per piece) so that memory stays bounded for any chunking. Missing chunks read as the
+//! array's fill value, as the Zarr specification says.
+//!
+//! Data types: `uint8`, `uint16`, `int16`, `float32` (the store's voxel types); every other
+//! type is refused by name.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use brickcast_store::{InputError, VolumeMeta, VolumeSource, VoxelType};
+use serde_json::Value;
+use zarrs::array::data_type::{Float32DataType, Int16DataType, UInt16DataType, UInt8DataType};
+use zarrs::array::{Array, ArrayShardedExt, ArraySubset};
+use zarrs::filesystem::FilesystemStore;
+
+use crate::InputOptions;
+
+/// Most bytes of decoded voxels one slab may hold (1 GiB).
+pub const SLAB_BUDGET: u64 = 1 << 30;
+
+/// Most bytes one decoded chunk (subchunk, for a sharded array) may hold: zarrs decodes a
+/// whole chunk to read any part of it (1 GiB).
+pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+fn format_err(path: &Path, what: impl Into<String>) -> InputError {
+    InputError::Format {
+        path: path.to_path_buf(),
+        what: one_line(&what.into()),
+    }
+}
+
+fn unsupported(path: &Path, what: impl Into<String>) -> InputError {
+    InputError::Unsupported {
+        path: path.to_path_buf(),
+        what: one_line(&what.into()),
+    }
+}
+
+/// A message from a library squeezed onto one line.
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// What an array axis is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum AxisKind {
+    Space,
+    Channel,
+    Time,
+    /// Any other type (or none given): allowed only with one element.
+    Other,
+}
+
+#[derive(Clone, Debug)]
+struct Axis {
+    name: String,
+    kind: AxisKind,
+}
+
+impl Axis {
+    fn from_name(name: &str) -> Axis {
+        let kind = match name.to_ascii_lowercase().as_str() {
+            "x" | "y" | "z" => AxisKind::Space,
+            "c" | "channel" => AxisKind::Channel,
+            "t" | "time" => AxisKind::Time,
+            _ => AxisKind::Other,
+        };
+        Axis {
+            name: name.to_string(),
+            kind,
+        }
+    }
+}
+
+/// The image's metadata as this reader needs it: where the chosen array is, its axes, and
+/// per axis its scale and translation.
+struct Image {
+    /// The directory the array paths are relative to (the zarrs store root).
+    root: PathBuf,
+    /// The array's path inside the store (`/0`, or `/` for a plain array).
+    array_path: String,
+    axes: Option<Vec<Axis>>,
+    scale: Option<Vec<f64>>,
+    translation: Option<Vec<f64>>,
+}
+
+fn read_json(path: &Path) -> Result<Value, InputError> {
+    let text = std::fs::read_to_string(path).map_err(|e| InputError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
+    serde_json::from_str(&text).map_err(|e| format_err(path, format!("invalid JSON: {e}")))
+}
+
+/// Reads the group or array metadata at `dir` and finds the array of `level`.
+fn find_image(dir: &Path, level: u32) -> Result<Image, InputError> {
+    let v3 = dir.join("zarr.json");
+    if v3.is_file() {
+        let meta = read_json(&v3)?;
+        let node = meta.get("node_type").and_then(Value::as_str).unwrap_or("");
+        match node {
+            "array" => return Ok(plain_array(dir)),
+            "group" => {}
+            _ => {
+                return Err(format_err(
+                    &v3,
+                    "no `node_type` of `array` or `group` (not Zarr v3 metadata)",
+                ))
+            }
+        }
+        let attrs = meta.get("attributes").cloned().unwrap_or(Value::Null);
+        // NGFF 0.5 keeps its metadata under `ome`; accept 0.4-style top-level keys too.
+        let ome = attrs.get("ome").cloned().unwrap_or_else(|| attrs.clone());
+        return image_from_attrs(dir, &v3, &ome, level, |d| d.join("zarr.json").is_file());
+    }
+    let zarray = dir.join(".zarray");
+    if zarray.is_file() {
+        return Ok(plain_array(dir));
+    }
+    let zattrs = dir.join(".zattrs");
+    if zattrs.is_file() {
+        let attrs = read_json(&zattrs)?;
+        return image_from_attrs(dir, &zattrs, &attrs, level, |d| {
+            d.join(".zattrs").is_file() || d.join(".zgroup").is_file()
+        });
+    }
+    let zgroup = dir.join(".zgroup");
+    if zgroup.is_file() {
+        return Err(format_err(
+            &zgroup,
+            "a Zarr v2 group without .zattrs: no OME multiscales metadata (give the array's \
+             directory to read a plain array)",
+        ));
+    }
+    Err(format_err(
+        dir,
+        "no zarr.json, .zarray, .zattrs or .zgroup: not a Zarr array or group",
+    ))
+}
+
+fn plain_array(dir: &Path) -> Image {
+    Image {
+        root: dir.to_path_buf(),
+        array_path: "/".into(),
+        axes: None,
+        scale: None,
+        translation: None,
+    }
+}
+
+/// The image of a group's (OME) attributes `attrs`, read from `file`.
+fn image_from_attrs(
+    dir: &Path,
+    file: &Path,
+    attrs: &Value,
+    level: u32,
+    is_group: impl Fn(&Path) -> bool,
+) -> Result<Image, InputError> {
+    let Some(multiscales) = attrs.get("multiscales") else {
+        // bioformats2raw: the images are groups 0, 1, … of a group without multiscales.
+        if attrs.get("bioformats2raw.layout").is_some() && is_group(&dir.join("0")) {
+            return find_image(&dir.join("0"), level);
+        }
+        return Err(format_err(
+            file,
+            "a Zarr group without OME multiscales metadata (no `multiscales`; give the array's \
+             directory to read a plain array)",
+        ));
+    };
+    let ms = multiscales
+        .as_array()
+        .and_then(|a| a.first())
+        .and_then(Value::as_object)
+        .ok_or_else(|| format_err(file, "`multiscales` is not a list of objects"))?;
+    let axes = match ms.get("axes") {
+        None => None,
+        Some(Value::Array(list)) => Some(
+            list.iter()
+                .enumerate()
+                .map(|(i, a)| parse_axis(file, i, a))
+                .collect::<Result<Vec<_>, _>>()?,
+        ),
+        Some(_) => return Err(format_err(file, "multiscales `axes` is not a list")),
+    };
+    let datasets = ms
+        .get("datasets")
+        .and_then(Value::as_array)
+        .ok_or_else(|| format_err(file, "multiscales has no `datasets` list"))?;
+    if datasets.is_empty() {
+        return Err(format_err(file, "multiscales `datasets` is empty"));
+    }
+    let n = datasets.len();
+    let ds = datasets.get(level as usize).ok_or_else(|| {
+        format_err(
+            file,
+            format!(
+                "--zarr-level {level}: the image has {n} level{} (0..={})",
+                if n == 1 { "" } else { "s" },
+                n - 1
+            ),
+        )
+    })?;
+    let path = ds
+        .get("path")
+        .and_then(Value::as_str)
+        .ok_or_else(|| format_err(file, format!("dataset {level} has no `path`")))?;
+    if path.is_empty() || path.split('/').any(|p| p == ".." || p == "." || p.is_empty()) {
+        return Err(format_err(
+            file,
+            format!("dataset {level}: path `{path}` is not a relative path inside the group"),
+        ));
+    }
+    let ndim = axes.as_ref().map(Vec::len);
+    let (mut scale, mut translation) = transforms(
+        file,
+        &format!("dataset {level}"),
+        ds.get("coordinateTransformations"),
+        ndim,
+    )?;
+    // Transformations of the whole multiscale apply after the dataset's.
+    let (ms_scale, ms_trans) = transforms(
+        file,
+        "multiscales",
+        ms.get("coordinateTransformations"),
+        ndim,
+    )?;
+    if ms_scale.is_some() || ms_trans.is_some() {
+        let n = scale
+            .as_ref()
+            .or(translation.as_ref())
+            .or(ms_scale.as_ref())
+            .or(ms_trans.as_ref())
+            .map_or(0, Vec::len);
+        let s0 = scale.unwrap_or_else(|| vec![1.0; n]);
+        let t0 = translation.unwrap_or_else(|| vec![0.0; n]);
+        let s1 = ms_scale.unwrap_or_else(|| vec![1.0; n]);
+        let t1 = ms_trans.unwrap_or_else(|| vec![0.0; n]);
+        if [s0.len(), t0.len(), s1.len(), t1.len()].iter().any(|&l| l != n) {
+            return Err(format_err(
+                file,
+                "coordinateTransformations of different lengths",
+            ));
+        }
+        scale = Some((0..n).map(|i| s0[i] * s1[i]).collect());
+        translation = Some((0..n).map(|i| t0[i] * s1[i] + t1[i]).collect());
+    }
+    Ok(Image {
+        root: dir.to_path_buf(),
+        array_path: format!("/{path}"),
+        axes,
+        scale,
+        translation,
+    })
+}
+
+fn parse_axis(file: &Path, i: usize, a: &Value) -> Result<Axis, InputError> {
+    match a {
+        // NGFF 0.3: axes are names.
+        Value::String(s) => Ok(Axis::from_name(s)),
+        Value::Object(o) => {
+            let name = o
+                .get("name")
+                .and_then(Value::as_str)
+                .ok_or_else(|| format_err(file, format!("axis {i} has no `name`")))?;
+            let kind = match o.get("type").and_then(Value::as_str) {
+                Some("space") => AxisKind::Space,
+                Some("channel") => AxisKind::Channel,
+                Some("time") => AxisKind::Time,
+                Some(_) => AxisKind::Other,
+                None => Axis::from_name(name).kind,
+            };
+            Ok(Axis {
+                name: name.to_string(),
+                kind,
+            })
+        }
+        _ => Err(format_err(file, format!("axis {i} is neither a name nor an object"))),
+    }
+}
+
+type Transforms = (Option<Vec<f64>>, Option<Vec<f64>>);
+
+/// The scale and translation of a `coordinateTransformations` list (each `None` when absent).
+fn transforms(
+    file: &Path,
+    whose: &str,
+    list: Option<&Value>,
+    ndim: Option<usize>,
+) -> Result<Transforms, InputError> {
+    let Some(list) = list else {
+        return Ok((None, None));
+    };
+    let list = list
+        .as_array()
+        .ok_or_else(|| format_err(file, format!("{whose}: coordinateTransformations is not a list")))?;
+    let (mut scale, mut translation) = (None, None);
+    for t in list {
+        let ty = t.get("type").and_then(Value::as_str).unwrap_or("");
+        let numbers = |key: &str| -> Result<Vec<f64>, InputError> {
+            if t.get("path").is_some() {
+                return Err(unsupported(
+                    file,
+                    format!("{whose}: a {ty} transformation stored in a file (`path`)"),
+                ));
+            }
+            let v = t
+                .get(key)
+                .and_then(Value::as_array)
+                .ok_or_else(|| format_err(file, format!("{whose}: {ty} transformation has no `{key}` list")))?;
+            let v: Vec<f64> = v
+                .iter()
+                .map(|x| x.as_f64().filter(|f| f.is_finite()))
+                .collect::<Option<_>>()
+                .ok_or_else(|| format_err(file, format!("{whose}: `{key}` holds a non-number")))?;
+            if let Some(n) = ndim {
+                if v.len() != n {
+                    return Err(format_err(
+                        file,
+                        format!("{whose}: `{key}` has {} values for {n} axes", v.len()),
+                    ));
+                }
+            }
+            Ok(v)
+        };
+        match ty {
+            "scale" if scale.is_none() => scale = Some(numbers("scale")?),
+            "translation" if translation.is_none() => translation = Some(numbers("translation")?),
+            "identity" => {}
+            "scale" | "translation" => {
+                return Err(format_err(file, format!("{whose}: more than one {ty} transformation")))
+            }
+            other => {
+                return Err(unsupported(
+                    file,
+                    format!("{whose}: coordinate transformation of type `{other}`"),
+                ))
+            }
+        }
+    }
+    Ok((scale, translation))
+}
+
+/// Where brickcast's x, y and z are among the array's axes, and the index read on each of the
+/// others.
+struct Layout {
+    /// Array axis of x, y, z.
+    xyz: [usize; 3],
+    /// For every array axis: `Some(i)` for a fixed index (channel, time, a length-1 axis).
+    fixed: Vec<Option<u64>>,
+}
+
+fn layout(
+    meta_path: &Path,
+    shape: &[u64],
+    axes: &[Axis],
+    opts: &InputOptions,
+) -> Result<Layout, InputError> {
+    let names = axes.iter().map(|a| a.name.as_str()).collect::<Vec<_>>().join(",");
+    if axes.len() != shape.len() {
+        return Err(format_err(
+            meta_path,
+            format!(
+                "the array has {} dimensions but the metadata names {} axes ({names})",
+                shape.len(),
+                axes.len()
+            ),
+        ));
+    }
+    let space: Vec<usize> = (0..axes.len())
+        .filter(|&i| axes[i].kind == AxisKind::Space)
+        .collect();
+    if space.len() != 3 {
+        return Err(unsupported(
+            meta_path,
+            format!(
+                "{} spatial axes ({names}): brickcast reads volumes of 3 (z, y, x)",
+                space.len()
+            ),
+        ));
+    }
+    let by_name = |n: &str| {
+        space
+            .iter()
+            .copied()
+            .find(|&i| axes[i].name.eq_ignore_ascii_case(n))
+    };
+    let xyz = match (by_name("x"), by_name("y"), by_name("z")) {
+        (Some(x), Some(y), Some(z)) => [x, y, z],
+        _ => [space[2], space[1], space[0]],
+    };
+    let mut fixed = vec![None; axes.len()];
+    let mut pick = |kind: AxisKind, flag: &str, given: Option<u64>, what: &str| {
+        let found: Vec<usize> = (0..axes.len()).filter(|&i| axes[i].kind == kind).collect();
+        if found.len() > 1 {
+            return Err(unsupported(
+                meta_path,
+                format!("{} {what} axes ({names})", found.len()),
+            ));
+        }
+        match (found.first(), given) {
+            (None, Some(g)) => Err(format_err(
+                meta_path,
+                format!("{flag} {g}: the array has no {what} axis (axes {names})"),
+            )),
+            (None, None) => Ok(()),
+            (Some(&i), g) => {
+                let g = g.unwrap_or(0);
+                if g >= shape[i] {
+                    return Err(format_err(
+                        meta_path,
+                        format!(
+                            "{flag} {g}: {what} axis `{}` has {} (0..={})",
+                            axes[i].name,
+                            shape[i],
+                            shape[i].saturating_sub(1)
+                        ),
+                    ));
+                }
+                fixed[i] = Some(g);
+                Ok(())
+            }
+        }
+    };
+    pick(AxisKind::Channel, "--channel", opts.channel, "channel")?;
+    pick(AxisKind::Time, "--time", opts.time, "time")?;
+    for (i, a) in axes.iter().enumerate() {
+        if a.kind == AxisKind::Other {
+            if shape[i] != 1 {
+                return Err(unsupported(
+                    meta_path,
+                    format!(
+                        "axis `{}` ({} elements) is neither space, channel nor time",
+                        a.name, shape[i]
+                    ),
+                ));
+            }
+            fixed[i] = Some(0);
+        }
+    }
+    Ok(Layout { xyz, fixed })
+}
+
+/// An open OME-Zarr image or Zarr array, streamed slice by slice.
+pub struct ZarrSource {
+    /// The array's directory (named in errors).
+    dir: PathBuf,
+    array: Array<FilesystemStore>,
+    meta: VolumeMeta,
+    layout: Layout,
+    /// z-slices per slab (a chunk's depth, or fewer to stay within [`SLAB_BUDGET`]).
+    /// Decoded voxels of slices `slab_z .. slab_z + slab_n`, native byte order, in the
+    /// array's C order over the slab's subset.
+    slab: Vec<u8>,
+    slab_z: u64,
+    slab_n: u64,
+    /// Most bytes of one slab ([`SLAB_BUDGET`] unless set).
+    slab_budget: u64,
+    /// Element strides of the slab's subset per array axis.
+    strides: Vec<usize>,
+    next: u64,
+}
+
+impl std::fmt::Debug for ZarrSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ZarrSource")
+            .field("dir", &self.dir)
+            .field("meta", &self.meta)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Opens the OME-Zarr image or Zarr array at `path`.
+pub fn open_zarr(path: &Path, opts: &InputOptions) -> Result<ZarrSource, InputError> {
+    let image = find_image(path, opts.zarr_level)?;
+    let dir = image.root.join(image.array_path.trim_start_matches('/'));
+    let store = FilesystemStore::new(&image.root)
+        .map_err(|e| format_err(&image.root, format!("cannot open as a Zarr store: {e}")))?;
+    let meta_path = if dir.join("zarr.json").is_file() {
+        dir.join("zarr.json")
+    } else if dir.join(".zarray").is_file() {
+        dir.join(".zarray")
+    } else {
+        return Err(format_err(
+            &dir,
+            "no array here (no zarr.json or .zarray)",
+        ));
+    };
+    let array = Array::open(Arc::new(store), &image.array_path)
+        .map_err(|e| unsupported_or_format(&meta_path, &e.to_string()))?;
+    let shape = array.shape().to_vec();
+    let axes = match &image.axes {
+        Some(a) => a.clone(),
+        None => default_axes(&meta_path, &array, &shape)?,
+    };
+    let layout = layout(&meta_path, &shape, &axes, opts)?;
+    let dt = array.data_type();
+    let voxel_type = if dt.is::<UInt8DataType>() {
+        VoxelType::U8
+    } else if dt.is::<UInt16DataType>() {
+        VoxelType::U16
+    } else if dt.is::<Int16DataType>() {
+        VoxelType::I16
+    } else if dt.is::<Float32DataType>() {
+        VoxelType::F32
+    } else {
+        return Err(unsupported(
+            &meta_path,
+            format!("data type {dt} (brickcast stores uint8, uint16, int16 and float32)"),
+        ));
+    };
+    let dims = layout.xyz.map(|a| shape[a]);
+    if dims.contains(&0) {
+        return Err(format_err(
+            &meta_path,
+            format!("array shape {shape:?} has an empty spatial axis"),
+        ));
+    }
+    let mut spacing = match &image.scale {
+        Some(s) => layout.xyz.map(|a| s[a]),
+        None => [1.0; 3],
+    };
+    if let Some(s) = opts.raw.spacing {
+        spacing = s;
+    }
+    if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+        return Err(format_err(
+            &meta_path,
+            format!(
+                "spacing {},{},{} (from the scale transformation): every spacing must be \
+                 finite and positive",
+                spacing[0], spacing[1], spacing[2]
+            ),
+        ));
+    }
+    let origin = match &image.translation {
+        Some(t) => layout.xyz.map(|a| t[a]),
+        None => [0.0; 3],
+    };
+    // A whole chunk is decoded to read any of it: refuse chunks too large to decode.
+    let grid = array.subchunk_grid();
+    let zero = vec![0u64; shape.len()];
+    if let Ok(Some(cs)) = grid.chunk_shape_u64(&zero) {
+        let bytes = cs
+            .iter()
+            .try_fold(voxel_type.size() as u64, |b, &n| b.checked_mul(n))
+            .unwrap_or(u64::MAX);
+        if bytes > MAX_CHUNK_BYTES {
+            return Err(unsupported(
+                &meta_path,
+                format!(
+                    "chunks of {cs:?} ({bytes} bytes decoded) are larger than the {} MiB this \
+                     reader decodes at once",
+                    MAX_CHUNK_BYTES >> 20
+                ),
+            ));
+        }
+    }
+    Ok(ZarrSource {
+        dir,
+        array,
+        meta: VolumeMeta {
+            dims,
+            voxel_type,
+            spacing,
+            origin,
+        },
+        layout,
+        slab: Vec::new(),
+        slab_z: 0,
+        slab_n: 0,
+        slab_budget: SLAB_BUDGET,
+        strides: Vec::new(),
+        next: 0,
+    })
+}
+
+/// Errors from zarrs opening an array: an unknown codec or data type is "unsupported", the
+/// rest are format errors.
+fn unsupported_or_format(path: &Path, msg: &str) -> InputError {
+    let m = msg.to_ascii_lowercase();
+    if m.contains("unsupported") || m.contains("not supported") || m.contains("unknown") {
+        unsupported(path, msg)
+    } else {
+        format_err(path, format!("invalid array metadata: {msg}"))
+    }
+}
+
+/// The axes of a plain array: its v3 `dimension_names` when they name t, c, z, y, x; else, for
+/// three dimensions, z, y, x.
+fn default_axes(
+    meta_path: &Path,
+    array: &Array<FilesystemStore>,
+    shape: &[u64],
+) -> Result<Vec<Axis>, InputError> {
+    if let Some(names) = array.dimension_names() {
+        if names.iter().all(Option::is_some) {
+            let axes: Vec<Axis> = names
+                .iter()
+                .map(|n| Axis::from_name(n.as_deref().unwrap_or("")))
+                .collect();
+            if axes.iter().filter(|a| a.kind == AxisKind::Space).count() == 3 {
+                return Ok(axes);
+            }
+        }
+    }
+    match shape.len() {
+        3 => Ok(["z", "y", "x"].iter().map(|n| Axis::from_name(n)).collect()),
+        n => Err(unsupported(
+            meta_path,
+            format!(
+                "a {n}-D Zarr array without OME axes metadata or dimension names: brickcast \
+                 reads 3-D arrays (z, y, x), or OME-Zarr images whose axes say which is which"
+            ),
+        )),
+    }
+}
+
+impl ZarrSource {
+    /// Sets the most bytes one slab may hold (at least one slice is always read): a smaller
+    /// budget reads a chunk row in thinner slabs, decoding its chunks once per slab.
+    pub fn set_slab_budget(&mut self, bytes: u64) {
+        self.slab_budget = bytes;
+    }
+
+    /// The z range of the chunk row that holds slice `z`, cut to the slab budget.
+    fn slab_range(&self, z: u64) -> (u64, u64) {
+        let nz = self.meta.dims[2];
+        let za = self.layout.xyz[2];
+        let grid = self.array.subchunk_grid();
+        let mut idx: Vec<u64> = self.layout.fixed.iter().map(|f| f.unwrap_or(0)).collect();
+        idx[za] = z;
+        // Slices are read in order, so a slab starts at `z` (a chunk's first slice, or the
+        // first after the budget cut the chunk row short) and ends with the chunk.
+        let mut end = z + 1;
+        if let Ok(Some(c)) = grid.chunk_indices(&idx) {
+            if let Ok(Some(s)) = grid.subset(&c) {
+                end = end.max(s.start()[za] + s.shape()[za]);
+            }
+        }
+        let slice = self.meta.slice_bytes() as u64;
+        let most = (self.slab_budget / slice.max(1)).max(1);
+        (z, end.min(nz).min(z + most))
+    }
+
+    fn load_slab(&mut self, z: u64) -> Result<(), InputError> {
+        let (z0, z1) = self.slab_range(z);
+        let shape = self.array.shape();
+        let ranges: Vec<std::ops::Range<u64>> = (0..shape.len())
+            .map(|a| {
+                if a == self.layout.xyz[2] {
+                    z0..z1
+                } else if let Some(i) = self.layout.fixed[a] {
+                    i..i + 1
+                } else {
+                    0..shape[a]
+                }
+            })
+            .collect();
+        let subset = ArraySubset::new_with_ranges(&ranges);
+        self.slab = Vec::new();
+        let bytes: zarrs::array::ArrayBytes<'static> =
+            match self.array.retrieve_array_subset(&subset) {
+                Ok(b) => b,
+                Err(e) => return Err(self.chunk_error(&subset, e)),
+            };
+        let raw = bytes
+            .into_fixed()
+            .map_err(|e| format_err(&self.dir, e.to_string()))?;
+        let want = (z1 - z0) * self.meta.slice_bytes() as u64;
+        if raw.len() as u64 != want {
+            return Err(format_err(
+                &self.dir,
+                format!("decoded {} bytes for {want} voxel bytes", raw.len()),
+            ));
+        }
+        self.slab = raw.into_owned();
+        let sub_shape: Vec<u64> = ranges.iter().map(|r| r.end - r.start).collect();
+        let mut strides = vec![1usize; sub_shape.len()];
+        for a in (0..sub_shape.len().saturating_sub(1)).rev() {
+            strides[a] = strides[a + 1] * sub_shape[a + 1] as usize;
+        }
+        self.strides = strides;
+        self.slab_z = z0;
+        self.slab_n = z1 - z0;
+        Ok(())
+    }
+
+    /// The error of a failed slab read, naming the first chunk of it that fails to decode
+    /// (each is read again alone to find it).
+    fn chunk_error(&self, subset: &ArraySubset, e: zarrs::array::ArrayError) -> InputError {
+        let grid = self.array.chunk_grid();
+        if let Ok(Some(chunks)) = grid.chunks_in_array_subset(subset) {
+            for c in chunks.indices().iter() {
+                let c: Vec<u64> = c.to_vec();
+                if let Err(ce) = self.array.retrieve_chunk::<zarrs::array::ArrayBytes<'static>>(&c) {
+                    let key = self.array.chunk_key(&c);
+                    let file = chunk_file(&self.dir, &self.array, key.as_str());
+                    return format_err(&file, format!("cannot read chunk {c:?}: {ce}"));
+                }
+            }
+        }
+        format_err(&self.dir, format!("cannot read z {}..: {e}", subset.start()[self.layout.xyz[2]]))
+    }
+}
+
+/// The file of chunk key `key` (relative to the store root) of the array at `dir`.
+fn chunk_file(dir: &Path, array: &Array<FilesystemStore>, key: &str) -> PathBuf {
+    // The key is relative to the store root; the array path is its prefix.
+    let prefix = array.path().as_str().trim_start_matches('/');
+    let rel = key.strip_prefix(prefix).unwrap_or(key).trim_start_matches('/');
+    dir.join(rel)
+}
+
+impl VolumeSource for ZarrSource {
+    fn meta(&self) -> &VolumeMeta {
+        &self.meta
+    }
+
+    fn read_slice(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
+        let z = self.next;
+        if z >= self.meta.dims[2] {
+            return Err(format_err(&self.dir, format!("slice {z} read past the last")));
+        }
+        if !(self.slab_z..self.slab_z + self.slab_n).contains(&z) || self.slab.is_empty() {
+            self.load_slab(z)?;
+        }
+        let vs = self.meta.voxel_type.size();
+        let [nx, ny, _] = self.meta.dims.map(|d| d as usize);
+        let [ax, ay, az] = self.layout.xyz;
+        let (sx, sy, sz) = (self.strides[ax], self.strides[ay], self.strides[az]);
+        let base = (z - self.slab_z) as usize * sz;
+        for y in 0..ny {
+            let row = base + y * sy;
+            let out = &mut buf[y * nx * vs..(y + 1) * nx * vs];
+            if sx == 1 {
+                out.copy_from_slice(&self.slab[row * vs..(row + nx) * vs]);
+            } else {
+                for x in 0..nx {
+                    let i = (row + x * sx) * vs;
+                    out[x * vs..(x + 1) * vs].copy_from_slice(&self.slab[i..i + vs]);
+                }
+            }
+        }
+        // zarrs decodes to native byte order; the source delivers little-endian.
+        if cfg!(target_endian = "big") && vs > 1 {
+            for v in buf.chunks_exact_mut(vs) {
+                v.reverse();
+            }
+        }
+        self.next += 1;
+        if self.next >= self.slab_z + self.slab_n {
+            self.slab = Vec::new();
+        }
+        Ok(())
+    }
+}
