@@ -51,6 +51,12 @@ pub enum Command {
     Orbit(Box<OrbitArgs>),
     /// Write a procedural head-phantom volume straight into a store, slab by slab.
     Generate(GenerateArgs),
+    /// Export a store as an OME-Zarr 0.5 image (Zarr v3, one array per store level), for
+    /// napari, Neuroglancer or any NGFF reader.
+    ///
+    /// Written chunk row by chunk row into a hidden directory beside the output, renamed into
+    /// place when complete; an existing output is refused.
+    Export(ExportArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -103,6 +109,22 @@ pub struct ConvertArgs {
     pub levels: Levels,
     #[command(flatten)]
     pub raw: RawArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct ExportArgs {
+    /// The store to export.
+    pub store: PathBuf,
+    /// Output directory (`out.zarr`); must not exist.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Chunk compression: `zstd` (level 3), `zstd:LEVEL` (1..=22) or `none`.
+    #[arg(long, default_value = "zstd", value_name = "none|zstd[:LEVEL]")]
+    pub compression: brickcast_formats::export::ExportCodec,
+    /// Chunk edge in voxels (default: the smallest multiple of the brick size that is at
+    /// least 64).
+    #[arg(long, value_name = "N", value_parser = whole_u32)]
+    pub chunk: Option<u32>,
 }
 
 #[derive(Args, Debug)]

@@ -111,6 +111,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Render(a) => render_cmd(*a),
         Command::Orbit(a) => orbit_cmd(*a),
         Command::Generate(a) => generate(a),
+        Command::Export(a) => export_cmd(a),
         Command::Bench(BenchCommand::Kernel(a)) => bench_kernel_cmd(a),
         Command::Bench(BenchCommand::E2e(a)) => bench_e2e_cmd(a),
         Command::Bench(BenchCommand::Paper(a)) => bench_paper_cmd(a),
@@ -298,6 +299,50 @@ fn convert(a: ConvertArgs) -> Result<()> {
         a.output.display(),
         s.header.brick_count,
         s.file_bytes,
+        t.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn export_cmd(a: ExportArgs) -> Result<()> {
+    use brickcast_formats::export::{export_store, ExportError, ExportOptions};
+    let store = Store::open(&a.store)?;
+    let opts = ExportOptions {
+        codec: a.compression,
+        chunk: a.chunk,
+    };
+    let pb = ProgressBar::new(0);
+    pb.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} chunks ({eta} left)")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb.set_message("exporting");
+    let cancel = cancel_flag();
+    let t = Instant::now();
+    let r = export_store(
+        &store,
+        &a.output,
+        opts,
+        &mut |done, total| {
+            pb.set_length(total);
+            pb.set_position(done);
+        },
+        &cancel,
+    );
+    pb.finish_and_clear();
+    let s = match r {
+        Err(ExportError::Interrupted) => return Err(Interrupted.into()),
+        Err(e) => return Err(e.into()),
+        Ok(s) => s,
+    };
+    outln!(
+        "wrote {} (OME-Zarr 0.5, {} level{}, {}³ chunks, {}) in {:.2} s",
+        a.output.display(),
+        s.levels,
+        if s.levels == 1 { "" } else { "s" },
+        s.chunk,
+        a.compression,
         t.elapsed().as_secs_f64()
     );
     Ok(())

@@ -35,8 +35,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 
 use brickcast_store::{
-    check_output, level_offset, level_spacing, BrickData, OutputError, Storage, Store,
-    StoreError, VoxelType,
+    check_output, level_offset, level_spacing, BrickData, OutputError, Storage, Store, StoreError,
+    VoxelType,
 };
 use rayon::prelude::*;
 use serde_json::{json, Value};

@@ -225,7 +225,11 @@ fn image_from_attrs(
         .get("path")
         .and_then(Value::as_str)
         .ok_or_else(|| format_err(file, format!("dataset {level} has no `path`")))?;
-    if path.is_empty() || path.split('/').any(|p| p == ".." || p == "." || p.is_empty()) {
+    if path.is_empty()
+        || path
+            .split('/')
+            .any(|p| p == ".." || p == "." || p.is_empty())
+    {
         return Err(format_err(
             file,
             format!("dataset {level}: path `{path}` is not a relative path inside the group"),
@@ -256,7 +260,10 @@ fn image_from_attrs(
         let t0 = translation.unwrap_or_else(|| vec![0.0; n]);
         let s1 = ms_scale.unwrap_or_else(|| vec![1.0; n]);
         let t1 = ms_trans.unwrap_or_else(|| vec![0.0; n]);
-        if [s0.len(), t0.len(), s1.len(), t1.len()].iter().any(|&l| l != n) {
+        if [s0.len(), t0.len(), s1.len(), t1.len()]
+            .iter()
+            .any(|&l| l != n)
+        {
             return Err(format_err(
                 file,
                 "coordinateTransformations of different lengths",
@@ -295,7 +302,10 @@ fn parse_axis(file: &Path, i: usize, a: &Value) -> Result<Axis, InputError> {
                 kind,
             })
         }
-        _ => Err(format_err(file, format!("axis {i} is neither a name nor an object"))),
+        _ => Err(format_err(
+            file,
+            format!("axis {i} is neither a name nor an object"),
+        )),
     }
 }
 
@@ -311,9 +321,12 @@ fn transforms(
     let Some(list) = list else {
         return Ok((None, None));
     };
-    let list = list
-        .as_array()
-        .ok_or_else(|| format_err(file, format!("{whose}: coordinateTransformations is not a list")))?;
+    let list = list.as_array().ok_or_else(|| {
+        format_err(
+            file,
+            format!("{whose}: coordinateTransformations is not a list"),
+        )
+    })?;
     let (mut scale, mut translation) = (None, None);
     for t in list {
         let ty = t.get("type").and_then(Value::as_str).unwrap_or("");
@@ -324,10 +337,12 @@ fn transforms(
                     format!("{whose}: a {ty} transformation stored in a file (`path`)"),
                 ));
             }
-            let v = t
-                .get(key)
-                .and_then(Value::as_array)
-                .ok_or_else(|| format_err(file, format!("{whose}: {ty} transformation has no `{key}` list")))?;
+            let v = t.get(key).and_then(Value::as_array).ok_or_else(|| {
+                format_err(
+                    file,
+                    format!("{whose}: {ty} transformation has no `{key}` list"),
+                )
+            })?;
             let v: Vec<f64> = v
                 .iter()
                 .map(|x| x.as_f64().filter(|f| f.is_finite()))
@@ -348,7 +363,10 @@ fn transforms(
             "translation" if translation.is_none() => translation = Some(numbers("translation")?),
             "identity" => {}
             "scale" | "translation" => {
-                return Err(format_err(file, format!("{whose}: more than one {ty} transformation")))
+                return Err(format_err(
+                    file,
+                    format!("{whose}: more than one {ty} transformation"),
+                ))
             }
             other => {
                 return Err(unsupported(
@@ -376,7 +394,11 @@ fn layout(
     axes: &[Axis],
     opts: &InputOptions,
 ) -> Result<Layout, InputError> {
-    let names = axes.iter().map(|a| a.name.as_str()).collect::<Vec<_>>().join(",");
+    let names = axes
+        .iter()
+        .map(|a| a.name.as_str())
+        .collect::<Vec<_>>()
+        .join(",");
     if axes.len() != shape.len() {
         return Err(format_err(
             meta_path,
@@ -501,10 +523,7 @@ pub fn open_zarr(path: &Path, opts: &InputOptions) -> Result<ZarrSource, InputEr
     } else if dir.join(".zarray").is_file() {
         dir.join(".zarray")
     } else {
-        return Err(format_err(
-            &dir,
-            "no array here (no zarr.json or .zarray)",
-        ));
+        return Err(format_err(&dir, "no array here (no zarr.json or .zarray)"));
     };
     let array = Array::open(Arc::new(store), &image.array_path)
         .map_err(|e| unsupported_or_format(&meta_path, &e.to_string()))?;
@@ -713,14 +732,23 @@ impl ZarrSource {
         if let Ok(Some(chunks)) = grid.chunks_in_array_subset(subset) {
             for c in chunks.indices().iter() {
                 let c: Vec<u64> = c.to_vec();
-                if let Err(ce) = self.array.retrieve_chunk::<zarrs::array::ArrayBytes<'static>>(&c) {
+                if let Err(ce) = self
+                    .array
+                    .retrieve_chunk::<zarrs::array::ArrayBytes<'static>>(&c)
+                {
                     let key = self.array.chunk_key(&c);
                     let file = chunk_file(&self.dir, &self.array, key.as_str());
                     return format_err(&file, format!("cannot read chunk {c:?}: {ce}"));
                 }
             }
         }
-        format_err(&self.dir, format!("cannot read z {}..: {e}", subset.start()[self.layout.xyz[2]]))
+        format_err(
+            &self.dir,
+            format!(
+                "cannot read z {}..: {e}",
+                subset.start()[self.layout.xyz[2]]
+            ),
+        )
     }
 }
 
@@ -728,7 +756,10 @@ impl ZarrSource {
 fn chunk_file(dir: &Path, array: &Array<FilesystemStore>, key: &str) -> PathBuf {
     // The key is relative to the store root; the array path is its prefix.
     let prefix = array.path().as_str().trim_start_matches('/');
-    let rel = key.strip_prefix(prefix).unwrap_or(key).trim_start_matches('/');
+    let rel = key
+        .strip_prefix(prefix)
+        .unwrap_or(key)
+        .trim_start_matches('/');
     dir.join(rel)
 }
 
@@ -740,7 +771,10 @@ impl VolumeSource for ZarrSource {
     fn read_slice(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
         let z = self.next;
         if z >= self.meta.dims[2] {
-            return Err(format_err(&self.dir, format!("slice {z} read past the last")));
+            return Err(format_err(
+                &self.dir,
+                format!("slice {z} read past the last"),
+            ));
         }
         if !(self.slab_z..self.slab_z + self.slab_n).contains(&z) || self.slab.is_empty() {
             self.load_slab(z)?;

@@ -105,7 +105,11 @@ fn every_level_reads_back_with_the_same_voxels_spacing_and_origin() {
             let m = src.meta().clone();
             assert_eq!(m.dims, view.header().dims, "{ty} level {l}");
             assert_eq!(m.voxel_type, ty);
-            assert_eq!(m.spacing, level_spacing(v.meta.spacing, l), "{ty} level {l}");
+            assert_eq!(
+                m.spacing,
+                level_spacing(v.meta.spacing, l),
+                "{ty} level {l}"
+            );
             let off = level_offset(v.meta.spacing, l);
             let want_origin = [0, 1, 2].map(|a| v.meta.origin[a] + off[a]);
             assert_eq!(m.origin, want_origin, "{ty} level {l}");
@@ -195,8 +199,12 @@ fn an_existing_output_is_refused_and_left_alone() {
     std::fs::write(&file, b"keep").unwrap();
     export(&s, &file, ExportOptions::default()).unwrap_err();
     assert_eq!(std::fs::read(&file).unwrap(), b"keep");
-    let e = export(&s, &d.path().join("no/such/out.zarr"), ExportOptions::default())
-        .unwrap_err();
+    let e = export(
+        &s,
+        &d.path().join("no/such/out.zarr"),
+        ExportOptions::default(),
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("does not exist"), "{e}");
     assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 2);
 }

@@ -68,7 +68,13 @@ fn nd_bytes(order: &str, vols: &[Vec<RawVolume>]) -> (Vec<u64>, Vec<u8>) {
     for i in 0..total {
         let mut r = i;
         let mut pos = [0u64; 5]; // t c z y x
-        for (a, ch) in order.chars().collect::<Vec<_>>().into_iter().enumerate().rev() {
+        for (a, ch) in order
+            .chars()
+            .collect::<Vec<_>>()
+            .into_iter()
+            .enumerate()
+            .rev()
+        {
             let n = shape[a];
             let p = r % n;
             r /= n;
@@ -109,7 +115,15 @@ fn write_v3(root: &Path, path: &str, shape: &[u64], ty: VoxelType, bytes: Vec<u8
 }
 
 /// Writes a Zarr v2 array at `root/path` (metadata by hand, chunks through zarrs).
-fn write_v2(root: &Path, path: &str, shape: &[u64], chunks: &[u64], dtype: &str, compressor: Value, bytes: Vec<u8>) {
+fn write_v2(
+    root: &Path,
+    path: &str,
+    shape: &[u64],
+    chunks: &[u64],
+    dtype: &str,
+    compressor: Value,
+    bytes: Vec<u8>,
+) {
     let dir = root.join(path.trim_start_matches('/'));
     std::fs::create_dir_all(&dir).unwrap();
     let meta = json!({
@@ -189,7 +203,11 @@ fn vol(dims: [u64; 3], ty: VoxelType, seed: u64) -> RawVolume {
 /// A (t, c) grid of different volumes.
 fn vols(t: usize, c: usize, dims: [u64; 3], ty: VoxelType) -> Vec<Vec<RawVolume>> {
     (0..t)
-        .map(|ti| (0..c).map(|ci| vol(dims, ty, 100 + (ti * 10 + ci) as u64)).collect())
+        .map(|ti| {
+            (0..c)
+                .map(|ci| vol(dims, ty, 100 + (ti * 10 + ci) as u64))
+                .collect()
+        })
         .collect()
 }
 
@@ -214,9 +232,14 @@ fn ome_v3_matches_raw_for_every_type_codec_and_sharding() {
             )),
         ),
     ];
-    for (ti, ty) in [VoxelType::U8, VoxelType::U16, VoxelType::I16, VoxelType::F32]
-        .into_iter()
-        .enumerate()
+    for (ti, ty) in [
+        VoxelType::U8,
+        VoxelType::U16,
+        VoxelType::I16,
+        VoxelType::F32,
+    ]
+    .into_iter()
+    .enumerate()
     {
         for (name, codec) in &codecs {
             for sharded in [false, true] {
@@ -279,7 +302,10 @@ fn ome_v2_matches_raw_for_every_compressor_and_type() {
             let d = tempfile::tempdir().unwrap();
             let root = d.path().join("img.zarr");
             let v = vol(dims, ty, 7 + i as u64).with_spacing([0.25, 0.25, 1.5]);
-            write_group_v2(&root, multiscales("zyx", 1, &[1.5, 0.25, 0.25], &[0.0, 0.0, 0.0]));
+            write_group_v2(
+                &root,
+                multiscales("zyx", 1, &[1.5, 0.25, 0.25], &[0.0, 0.0, 0.0]),
+            );
             let (shape, bytes) = nd_bytes("zyx", &[vec![v.clone()]]);
             write_v2(&root, "/0", &shape, &[5, 4, 3], dtype, comp.clone(), bytes);
             assert_eq!(
@@ -342,7 +368,15 @@ fn axis_orders_channels_and_time_points_pick_the_right_volume() {
                 write_v3(&root, "/0", &shape, ty, bytes.clone(), o);
             } else {
                 write_group_v2(&root, ms);
-                write_v2(&root, "/0", &shape, &chunk, "<u2", json!(null), bytes.clone());
+                write_v2(
+                    &root,
+                    "/0",
+                    &shape,
+                    &chunk,
+                    "<u2",
+                    json!(null),
+                    bytes.clone(),
+                );
             }
             for ti in 0..t {
                 for ci in 0..c {
@@ -370,7 +404,10 @@ fn axis_orders_channels_and_time_points_pick_the_right_volume() {
 fn zarr_level_picks_a_dataset_and_its_scale() {
     let d = tempfile::tempdir().unwrap();
     let root = d.path().join("img.zarr");
-    write_group_v3(&root, multiscales("zyx", 2, &[1.0, 2.0, 3.0], &[0.5, 0.5, 0.5]));
+    write_group_v3(
+        &root,
+        multiscales("zyx", 2, &[1.0, 2.0, 3.0], &[0.5, 0.5, 0.5]),
+    );
     let fine = vol([16, 12, 10], VoxelType::U8, 1);
     let coarse = vol([8, 6, 5], VoxelType::U8, 2);
     for (l, v) in [(0, &fine), (1, &coarse)] {
@@ -395,8 +432,17 @@ fn zarr_level_picks_a_dataset_and_its_scale() {
     assert_eq!(converted(&root, &opts), expected(&want));
     let want0 = fine.with_spacing([3.0, 2.0, 1.0]).with_origin([0.5; 3]);
     assert_eq!(converted(&root, &InputOptions::default()), expected(&want0));
-    let e = error_of(&root, &InputOptions { zarr_level: 2, ..InputOptions::default() });
-    assert!(e.contains("--zarr-level 2: the image has 2 levels (0..=1)"), "{e}");
+    let e = error_of(
+        &root,
+        &InputOptions {
+            zarr_level: 2,
+            ..InputOptions::default()
+        },
+    );
+    assert!(
+        e.contains("--zarr-level 2: the image has 2 levels (0..=1)"),
+        "{e}"
+    );
     assert!(e.contains("zarr.json"), "{e}");
 }
 
@@ -419,7 +465,9 @@ fn multiscale_level_transformations_compose_with_the_dataset_ones() {
     };
     write_v3(&root, "/0", &shape, VoxelType::I16, bytes, o);
     // x: scale 4·0.5 = 2, origin 1·0.5 + 30 = 30.5; z: 1·0.5, 0.5 + 10.
-    let want = v.with_spacing([2.0, 1.0, 0.5]).with_origin([30.5, 20.5, 10.5]);
+    let want = v
+        .with_spacing([2.0, 1.0, 0.5])
+        .with_origin([30.5, 20.5, 10.5]);
     assert_eq!(converted(&root, &InputOptions::default()), expected(&want));
 }
 
@@ -477,7 +525,10 @@ fn missing_chunks_read_as_the_fill_value() {
     let d = tempfile::tempdir().unwrap();
     let root = d.path().join("img.zarr");
     write_group_v3(&root, multiscales("zyx", 1, &[1.0; 3], &[0.0; 3]));
-    let v = RawVolume::from_fn([8, 8, 8], |[x, y, z]| if z < 4 { (x + y + 1) as u16 } else { 0 });
+    let v = RawVolume::from_fn(
+        [8, 8, 8],
+        |[x, y, z]| if z < 4 { (x + y + 1) as u16 } else { 0 },
+    );
     let (shape, bytes) = nd_bytes("zyx", &[vec![v.clone()]]);
     let o = V3 {
         chunk: vec![4, 4, 4],
@@ -580,10 +631,14 @@ fn malformed_inputs_are_refused_with_one_line_naming_the_file() {
     edit_json(&r.join("zarr.json"), |v| {
         let ms = &mut v["attributes"]["ome"]["multiscales"][0];
         ms["axes"] = axes_json("czyx");
-        ms["datasets"][0]["coordinateTransformations"] = json!([{"type": "scale", "scale": [1, 1, 1, 1]}]);
+        ms["datasets"][0]["coordinateTransformations"] =
+            json!([{"type": "scale", "scale": [1, 1, 1, 1]}]);
     });
     let e = error_of(&r, &def);
-    assert!(e.contains("3 dimensions but the metadata names 4 axes"), "{e}");
+    assert!(
+        e.contains("3 dimensions but the metadata names 4 axes"),
+        "{e}"
+    );
 
     let r = case("scale-length.zarr");
     edit_json(&r.join("zarr.json"), |v| {
@@ -610,9 +665,24 @@ fn malformed_inputs_are_refused_with_one_line_naming_the_file() {
     assert!(e.contains("unsupported") && e.contains("`path`"), "{e}");
 
     let r = case("channel-without-axis.zarr");
-    let e = error_of(&r, &InputOptions { channel: Some(1), ..InputOptions::default() });
-    assert!(e.contains("--channel 1: the array has no channel axis (axes z,y,x)"), "{e}");
-    let e = error_of(&r, &InputOptions { time: Some(0), ..InputOptions::default() });
+    let e = error_of(
+        &r,
+        &InputOptions {
+            channel: Some(1),
+            ..InputOptions::default()
+        },
+    );
+    assert!(
+        e.contains("--channel 1: the array has no channel axis (axes z,y,x)"),
+        "{e}"
+    );
+    let e = error_of(
+        &r,
+        &InputOptions {
+            time: Some(0),
+            ..InputOptions::default()
+        },
+    );
     assert!(e.contains("--time 0: the array has no time axis"), "{e}");
 
     let r = case("codec.zarr");
@@ -675,9 +745,24 @@ fn two_d_and_out_of_range_picks_are_refused() {
         names: None,
     };
     write_v3(&r, "/0", &shape, VoxelType::U8, bytes, o);
-    let e = error_of(&r, &InputOptions { channel: Some(3), ..InputOptions::default() });
-    assert!(e.contains("--channel 3: channel axis `c` has 3 (0..=2)"), "{e}");
-    let e = error_of(&r, &InputOptions { time: Some(2), ..InputOptions::default() });
+    let e = error_of(
+        &r,
+        &InputOptions {
+            channel: Some(3),
+            ..InputOptions::default()
+        },
+    );
+    assert!(
+        e.contains("--channel 3: channel axis `c` has 3 (0..=2)"),
+        "{e}"
+    );
+    let e = error_of(
+        &r,
+        &InputOptions {
+            time: Some(2),
+            ..InputOptions::default()
+        },
+    );
     assert!(e.contains("--time 2: time axis `t` has 2 (0..=1)"), "{e}");
 }
 
@@ -699,6 +784,9 @@ fn a_chunk_row_over_the_budget_is_read_in_thinner_slabs() {
         let mut src = brickcast_formats::zarr::open_zarr(&root, &InputOptions::default()).unwrap();
         src.set_slab_budget(budget);
         let got = store_in_memory(&root, &mut src, OPTS).unwrap();
-        assert!(got.storage().bytes() == expected(&v).as_slice(), "budget {budget}");
+        assert!(
+            got.storage().bytes() == expected(&v).as_slice(),
+            "budget {budget}"
+        );
     }
 }
