@@ -16,9 +16,9 @@
 //!   Levels).
 //!
 //! Why zstd: it is a codec of the Zarr v3 specification that every v3 reader decodes
-//! (zarr-python, tensorstore, zarrs, Neuroglancer), it shrinks typical CT and microscopy data
-//! two- to fourfold at level 3 while encoding at hundreds of MB/s, and it decodes faster than
-//! gzip. `none` remains for readers without it.
+//! (zarr-python, tensorstore, zarrs, Neuroglancer), it decodes faster than gzip, and at level
+//! 3 it is cheap to encode: CThead (256×256×113 u16, four levels) exports to 8.1 MB in 0.8 s
+//! against 20.0 MB uncompressed. `none` remains for readers without it.
 //!
 //! The chunks are written chunk row by chunk row (all chunks of one z-range of a level), each
 //! chunk assembled from the bricks that overlap it, the chunks of a row in parallel: memory
