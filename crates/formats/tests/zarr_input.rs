@@ -378,14 +378,14 @@ fn axis_orders_channels_and_time_points_pick_the_right_volume() {
                     bytes.clone(),
                 );
             }
-            for ti in 0..t {
-                for ci in 0..c {
+            for (ti, row) in grid.iter().enumerate() {
+                for (ci, picked) in row.iter().enumerate() {
                     let opts = InputOptions {
                         channel: order.contains('c').then_some(ci as u64),
                         time: order.contains('t').then_some(ti as u64),
                         ..InputOptions::default()
                     };
-                    let want = grid[ti][ci]
+                    let want = picked
                         .clone()
                         .with_spacing([0.5, 0.6, 0.7])
                         .with_origin([10.0, 20.0, 30.0]);
