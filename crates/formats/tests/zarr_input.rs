@@ -790,3 +790,19 @@ fn a_chunk_row_over_the_budget_is_read_in_thinner_slabs() {
         );
     }
 }
+
+#[test]
+fn a_bioformats2raw_layout_reads_its_first_image() {
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("b2r.zarr");
+    std::fs::create_dir_all(&root).unwrap();
+    std::fs::write(root.join(".zgroup"), r#"{"zarr_format": 2}"#).unwrap();
+    std::fs::write(root.join(".zattrs"), r#"{"bioformats2raw.layout": 3}"#).unwrap();
+    let image = root.join("0");
+    write_group_v2(&image, multiscales("zyx", 1, &[2.0, 1.0, 1.0], &[0.0; 3]));
+    let v = vol([6, 5, 4], VoxelType::U8, 21);
+    let (shape, bytes) = nd_bytes("zyx", &[vec![v.clone()]]);
+    write_v2(&image, "/0", &shape, &[2, 2, 2], "|u1", json!(null), bytes);
+    let want = v.with_spacing([1.0, 1.0, 2.0]);
+    assert_eq!(converted(&root, &InputOptions::default()), expected(&want));
+}
