@@ -14,7 +14,9 @@
 use std::path::{Path, PathBuf};
 
 pub mod dicom;
+pub mod export;
 pub mod tiff;
+pub mod zarr;
 
 pub use brickcast_store::input::{ByteOrder, RawOptions};
 pub use brickcast_store::{InputError, VolumeMeta, VolumeSource};
@@ -170,7 +172,7 @@ pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn VolumeSource + S
         Some(InputKind::Tiff) => Ok(Box::new(tiff::open_tiff(path, opts)?)),
         Some(InputKind::TiffStack) => Ok(Box::new(tiff::open_tiff_stack(path, opts)?)),
         Some(InputKind::Dicom) => Ok(Box::new(dicom::open_dicom(path, opts)?)),
-        Some(k @ InputKind::Zarr) => Err(not_yet(path, k)),
+        Some(InputKind::Zarr) => Ok(Box::new(zarr::open_zarr(path, opts)?)),
     }
 }
 
@@ -186,11 +188,4 @@ pub fn open_noted(
         return Ok((Box::new(d), notes));
     }
     Ok((open(path, opts)?, Vec::new()))
-}
-
-fn not_yet(path: &Path, kind: InputKind) -> InputError {
-    InputError::Unsupported {
-        path: PathBuf::from(path),
-        what: format!("{kind:?} input is not built yet"),
-    }
 }
