@@ -77,7 +77,8 @@ pub struct RawArgs {
     /// Voxel type of a headerless raw input.
     #[arg(long, value_name = "u8|u16|i16|f32")]
     pub dtype: Option<VoxelType>,
-    /// Voxel spacing of a headerless raw input (default 1,1,1).
+    /// Voxel spacing of a headerless raw input, a plain Zarr array or a TIFF without spacing
+    /// metadata (default 1,1,1); overrides an OME-Zarr image's scale.
     #[arg(long, value_name = "SX,SY,SZ", allow_hyphen_values = true)]
     pub spacing: Option<Spacing>,
     /// Byte order of a headerless raw input.
@@ -86,10 +87,10 @@ pub struct RawArgs {
     /// Multiscale level of an OME-Zarr input (0, the finest, by default).
     #[arg(long, value_name = "N", default_value_t = 0, value_parser = whole_u32)]
     pub zarr_level: u32,
-    /// Channel of an input with a channel axis (OME-Zarr; default 0).
+    /// Channel of an input with a channel axis (OME-Zarr, OME-TIFF, ImageJ TIFF; default 0).
     #[arg(long, value_name = "C")]
     pub channel: Option<u64>,
-    /// Time point of an input with a time axis (OME-Zarr; default 0).
+    /// Time point of an input with a time axis (OME-Zarr, OME-TIFF, ImageJ TIFF; default 0).
     #[arg(long, value_name = "T")]
     pub time: Option<u64>,
     /// DICOM series to read when the directory holds several (its SeriesInstanceUID).
@@ -99,7 +100,9 @@ pub struct RawArgs {
 
 #[derive(Args, Debug)]
 pub struct ConvertArgs {
-    /// Input volume: .raw (with --dims and --dtype), .nrrd/.nhdr, .nii/.nii.gz, .mhd/.mha.
+    /// Input volume: .raw (with --dims and --dtype), .nrrd/.nhdr, .nii/.nii.gz, .mhd/.mha,
+    /// .tif/.tiff (multi-page, BigTIFF, OME-TIFF), a directory or glob of TIFF slices, an
+    /// OME-Zarr or Zarr directory, or a directory holding a DICOM series.
     pub input: PathBuf,
     /// Output store file.
     #[arg(short, long)]
