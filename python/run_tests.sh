@@ -16,6 +16,13 @@ else
   trap 'rm -rf "$tmp"' EXIT
   venv=$tmp/venv
 fi
+# Debian splits venv (and pip inside it) into python3-venv: install it when missing.
+if ! "$python" -c "import ensurepip, venv" >/dev/null 2>&1; then
+  sudo=""
+  [ "$(id -u)" = 0 ] || sudo="sudo"
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq python3-venv >/dev/null
+fi
 "$python" -m venv "$venv"
 
 # The binding crate is its own cargo workspace (python/Cargo.toml): format-check it here, as
