@@ -11,7 +11,7 @@
 //! [`open`] opens it with the [`InputOptions`] that apply to it. Errors are
 //! [`InputError`]s: one line naming the file and what is wrong.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 pub mod dicom;
 pub mod export;

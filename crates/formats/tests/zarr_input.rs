@@ -19,6 +19,7 @@ const OPTS: WriteOptions = WriteOptions {
     brick: 8,
     halo: 1,
     levels: brickcast_store::Levels::Auto,
+    compression: brickcast_store::Compression::None,
 };
 
 /// The store bytes of an opened input.
