@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use brickcast_render::{advance_all, store_pixel, Image, Scratch, Tracked};
+use brickcast_render::{advance_all, store_pixel, Image, Leaping, Scratch, Tracked};
 use brickcast_store::{Brick, Storage};
 use crossbeam_channel::Receiver;
 use rayon::prelude::*;
@@ -147,7 +147,7 @@ fn schedule<S: Storage>(
 /// Rays per chunk of parallel work: a few chunks per thread, each a run of rays that share
 /// bricks (what the packet kernel wants), and small enough that a cancel is seen quickly.
 fn chunk_len(rays: usize) -> usize {
-    (rays / (rayon::current_num_threads() * 4)).clamp(64, 1024)
+    (rays / (rayon::current_num_threads() * 4)).clamp(64, 256)
 }
 
 /// The first batch of a group: advances every slot in place, in parallel, then queues each
@@ -170,10 +170,11 @@ fn advance_first<S: Storage>(
             if cancel.load(Ordering::Relaxed) {
                 return;
             }
+            // Runs of transparent bricks are crossed in one step (exact, see `Leaping`).
             advance_all(
                 chunk,
                 grid,
-                res,
+                &Leaping::with_runs(res, &plan.runs),
                 classifier,
                 &plan.kernel,
                 &mut Scratch::default(),
@@ -242,7 +243,7 @@ fn step<S: Storage>(
                 advance_all(
                     chunk_items,
                     grid,
-                    res,
+                    &Leaping::with_runs(res, &plan.runs),
                     classifier,
                     &plan.kernel,
                     &mut Scratch::default(),

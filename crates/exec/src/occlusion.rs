@@ -10,13 +10,14 @@
 //!
 //! **Paths, exactly.** Sample `k`'s base voxel is `Ray::fixed(k) >> 8`; each coordinate is
 //! monotone in `k` (see `order.rs`), so the samples whose base voxel lies in one brick form one
-//! contiguous run of `k`, and the path is the sequence of owner bricks of these runs. [`walk`]
-//! visits it brick by brick: from the first sample of a run it estimates, in f64 from the slab
+//! contiguous run of `k`, and the path is the sequence of owner bricks of these runs. `walk`
+//! (the reference, in the tests) visits it brick by brick: from the first sample of a run it estimates, in f64 from the slab
 //! of the brick, the first sample outside, then corrects the estimate with exact
 //! [`Ray::fixed`] evaluations (a galloping, then binary, search on the monotone predicate "the
 //! base voxel has left the brick"). That costs a few position evaluations per brick instead of
 //! one per sample, and gives exactly the bricks the kernel asks for (`tests` below compares it
-//! with stepping every sample).
+//! with stepping every sample). The scheduler counts with [`walk_opaque`], which crosses runs of
+//! transparent bricks (not counted) a cube at a time, as the rays themselves do.
 //!
 //! **When.** The reach of every ray is computed once, in parallel, by the scheduler after its
 //! first batch (the ray states exist and wait on their first bricks; the readers meanwhile read
@@ -39,7 +40,7 @@
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use brickcast_render::{Ray, RayState, TERMINATION_ALPHA};
+use brickcast_render::{owner_index, Ray, RayState, TransparentRuns, TERMINATION_ALPHA};
 use brickcast_store::{BrickGrid, Storage};
 use rayon::prelude::*;
 
@@ -49,51 +50,92 @@ use crate::residency::Residency;
 
 /// Calls `f` with each brick whose core holds the base voxel of some sample `k` of `ray` with
 /// `from ≤ k < ray.k_end`, in sample order, each once (a ray never returns to a brick).
+#[cfg(test)]
 pub fn walk(ray: &Ray, grid: &BrickGrid, from: u32, mut f: impl FnMut(u64)) {
-    let kb = grid.brick as i32;
-    let end = ray.k_end;
-    // Per axis: 1/d in f64 (0 for d = 0, which never crosses a face).
-    let inv: [f64; 3] = std::array::from_fn(|a| {
+    let inv = inverse_steps(ray);
+    let mut k = from;
+    while k < ray.k_end {
+        let (b, next) = leave_brick(ray, grid, &inv, k);
+        f(b);
+        k = next;
+    }
+}
+
+/// Per axis: 1/d in f64 (0 for d = 0, which never crosses a face).
+fn inverse_steps(ray: &Ray) -> [f64; 3] {
+    std::array::from_fn(|a| {
         let d = ray.d[a] as f64;
         if d == 0.0 {
             0.0
         } else {
             1.0 / d
         }
-    });
-    let mut k = from;
-    while k < end {
-        let p = ray.fixed(k);
-        let c = [(p[0] >> 8) / kb, (p[1] >> 8) / kb, (p[2] >> 8) / kb];
-        f(grid.index([c[0] as u64, c[1] as u64, c[2] as u64]));
-        // The brick's core in fixed point: base voxel in [lo, hi) ⇔ P in [256·lo, 256·hi).
-        let lo = c.map(|v| (v * kb) << 8);
-        let hi = c.map(|v| ((v + 1) * kb) << 8);
-        // Estimate the first sample outside: per axis, where the fixed-point base voxel crosses
-        // the face in the direction of travel (`P ≥ 256·hi` ⇔ `p ≥ hi − 1/512`;
-        // `P < 256·lo` ⇔ `p < lo − 1/512`), in f64.
-        // (Truncation instead of `ceil`, which is a libm call without SSE4.1: the search below
-        // corrects any estimate, and one sample off costs one evaluation.)
-        let mut guess = end as i64;
-        for a in 0..3 {
-            if inv[a] == 0.0 {
-                continue;
-            }
-            let face = if inv[a] > 0.0 { hi[a] } else { lo[a] } as f64 / 256.0 - 1.0 / 512.0;
-            // Saturating conversion: an infinite or huge estimate becomes `end` below.
-            guess = guess.min(((face - ray.o[a] as f64) * inv[a]) as i64 + 1);
+    })
+}
+
+/// The brick holding the base voxel of sample `k` (< `ray.k_end`), and the first sample after
+/// `k` whose base voxel lies outside it (or `ray.k_end`).
+#[inline]
+fn leave_brick(ray: &Ray, grid: &BrickGrid, inv: &[f64; 3], k: u32) -> (u64, u32) {
+    let kb = grid.brick as i32;
+    let end = ray.k_end;
+    let p = ray.fixed(k);
+    let c = [(p[0] >> 8) / kb, (p[1] >> 8) / kb, (p[2] >> 8) / kb];
+    let b = grid.index([c[0] as u64, c[1] as u64, c[2] as u64]);
+    // The brick's core in fixed point: base voxel in [lo, hi) ⇔ P in [256·lo, 256·hi).
+    let lo = c.map(|v| (v * kb) << 8);
+    let hi = c.map(|v| ((v + 1) * kb) << 8);
+    // Estimate the first sample outside: per axis, where the fixed-point base voxel crosses
+    // the face in the direction of travel (`P ≥ 256·hi` ⇔ `p ≥ hi − 1/512`;
+    // `P < 256·lo` ⇔ `p < lo − 1/512`), in f64.
+    // (Truncation instead of `ceil`, which is a libm call without SSE4.1: the search below
+    // corrects any estimate, and one sample off costs one evaluation.)
+    let mut guess = end as i64;
+    for a in 0..3 {
+        if inv[a] == 0.0 {
+            continue;
         }
-        let out = |j: u32| {
-            if j >= end {
-                return true;
+        let face = if inv[a] > 0.0 { hi[a] } else { lo[a] } as f64 / 256.0 - 1.0 / 512.0;
+        // Saturating conversion: an infinite or huge estimate becomes `end` below.
+        guess = guess.min(((face - ray.o[a] as f64) * inv[a]) as i64 + 1);
+    }
+    let out = |j: u32| {
+        if j >= end {
+            return true;
+        }
+        let q = ray.fixed(j);
+        (q[0] < lo[0] || q[0] >= hi[0])
+            | (q[1] < lo[1] || q[1] >= hi[1])
+            | (q[2] < lo[2] || q[2] >= hi[2])
+    };
+    let g = guess.clamp(k as i64 + 1, end as i64) as u32;
+    (b, first_true(k, end, g, out))
+}
+
+/// Calls `f` with each brick that is not transparent in `runs` and whose core holds the base
+/// voxel of some sample `k` of `ray` with `from ≤ k < ray.k_end`, in sample order, each once:
+/// `walk` without the transparent bricks, whose runs it crosses a cube at a time
+/// ([`TransparentRuns::transparent_box`], exact [`Ray::leave_box`]) — on sparse volumes most
+/// of a ray's path.
+pub fn walk_opaque(
+    ray: &Ray,
+    grid: &BrickGrid,
+    runs: &TransparentRuns,
+    from: u32,
+    mut f: impl FnMut(u64),
+) {
+    let inv = inverse_steps(ray);
+    let mut k = from;
+    while k < ray.k_end {
+        let p = ray.fixed(k);
+        let b = owner_index(grid, [p[0] >> 8, p[1] >> 8, p[2] >> 8]);
+        match runs.transparent_box(b, &ray.d) {
+            Some((lo, hi)) => k = ray.leave_box(k, lo, hi),
+            None => {
+                f(b);
+                k = leave_brick(ray, grid, &inv, k).1;
             }
-            let q = ray.fixed(j);
-            (q[0] < lo[0] || q[0] >= hi[0])
-                | (q[1] < lo[1] || q[1] >= hi[1])
-                | (q[2] < lo[2] || q[2] >= hi[2])
-        };
-        let g = guess.clamp(k as i64 + 1, end as i64) as u32;
-        k = first_true(k, end, g, out);
+        }
     }
 }
 
@@ -180,7 +222,6 @@ impl Occlusion {
         let chunk = pixels
             .div_ceil(4 * rayon::current_num_threads() as u32)
             .max(1024);
-        let transparent = &plan.transparent;
         let cancel = plan.ctx.cancel;
         let chunks: Vec<u32> = (0..pixels).step_by(chunk as usize).collect();
         let reach = chunks
@@ -193,11 +234,7 @@ impl Occlusion {
                         break;
                     }
                     let r = plan.ray(p);
-                    walk(&r, grid, r.k_begin, |b| {
-                        if !transparent[b as usize] {
-                            local[b as usize] += 1;
-                        }
-                    });
+                    walk_opaque(&r, grid, &plan.runs, r.k_begin, |b| local[b as usize] += 1);
                 }
                 local
             })
@@ -215,6 +252,7 @@ impl Occlusion {
             return;
         }
         // Bricks on no ray's path are unreachable from the start.
+        let transparent = &plan.transparent;
         self.zeroed = (0..n as u64)
             .filter(|&b| reach[b as usize] == 0 && !transparent[b as usize])
             .collect();
@@ -265,7 +303,6 @@ impl Occlusion {
 
     fn retire<S: Storage>(&mut self, plan: &Plan<'_, S>) {
         let grid = plan.store.grid();
-        let transparent = &plan.transparent;
         let cancel = plan.ctx.cancel;
         let bricks: Vec<u32> = self
             .pending
@@ -275,11 +312,7 @@ impl Occlusion {
                 if cancel.load(Ordering::Relaxed) {
                     return v;
                 }
-                walk(r, grid, r.k_begin, |b| {
-                    if !transparent[b as usize] {
-                        v.push(b as u32);
-                    }
-                });
+                walk_opaque(r, grid, &plan.runs, r.k_begin, |b| v.push(b as u32));
                 v
             })
             .reduce(Vec::new, |mut a, mut b| {
@@ -380,6 +413,17 @@ mod tests {
                 walk(&ray, &grid, from, |b| got.push(b));
                 let want = stepped(&ray, &grid, from);
                 assert_eq!(got, want, "case {case}: {ray:?} from {from}, grid {grid:?}");
+                // Without the transparent bricks, crossing their runs a cube at a time.
+                let transparent: Vec<bool> =
+                    (0..grid.brick_count()).map(|_| next() < 0.6).collect();
+                let runs = TransparentRuns::new(&grid, transparent.clone());
+                let mut opaque = Vec::new();
+                walk_opaque(&ray, &grid, &runs, from, |b| opaque.push(b));
+                let want: Vec<u64> = want
+                    .into_iter()
+                    .filter(|&b| !transparent[b as usize])
+                    .collect();
+                assert_eq!(opaque, want, "case {case}: {ray:?} from {from}, opaque");
                 bricks_seen += got.len();
             }
         }

@@ -6,7 +6,8 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use brickcast_render::{
-    store_pixel, Classifier, Compositing, Image, KernelOptions, Ray, RayState, View,
+    store_pixel, Classifier, Compositing, Image, KernelOptions, Ray, RayState, TransparentRuns,
+    View,
 };
 use brickcast_store::{Brick, Storage, Store};
 
@@ -32,6 +33,9 @@ pub(crate) struct Plan<'a, S: Storage> {
     pub order: Vec<u64>,
     /// Bricks rays skip (and that are never read).
     pub transparent: Vec<bool>,
+    /// The runs of `transparent` bricks rays cross in one step (reach tables, built on first
+    /// use per octant, shared by every batch of the frame).
+    pub runs: TransparentRuns,
     /// Whether bricks no live ray can reach are skipped (`occlusion.rs`): asked for, and rays
     /// can terminate early (not MIP).
     pub occlusion: bool,
@@ -108,6 +112,7 @@ impl<'a, S: Storage> Plan<'a, S> {
                 resident: seeded,
             },
             order,
+            runs: TransparentRuns::new(store.grid(), transparent.clone()),
             transparent,
             occlusion: opts.skip_occluded && opts.compositing != Compositing::Mip,
             started: ctx.started,

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use brickcast_render::{
-    advance_all, owner_index, BrickSet, Image, Ray, RayState, Scratch, Tracked,
+    advance_all, owner_index, BrickSet, Image, Leaping, Ray, RayState, Scratch, Tracked,
 };
 use brickcast_store::{Brick, Storage};
 use crossbeam_channel::Receiver;
@@ -111,7 +111,7 @@ fn schedule<S: Storage>(
                 advance_all(
                     &mut items,
                     grid,
-                    res_now,
+                    &Leaping::with_runs(res_now, &plan.runs),
                     classifier,
                     &plan.kernel,
                     &mut Scratch::default(),

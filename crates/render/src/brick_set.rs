@@ -1,5 +1,7 @@
 //! The bricks a render can read, and the rule for passing over transparent ones.
 
+use std::borrow::Cow;
+
 use brickcast_store::{Brick, BrickGrid};
 
 use crate::ray::{Ray, RayState, POS_BITS};
@@ -55,6 +57,16 @@ const MAX_REACH: u8 = u8::MAX;
 /// box are one run of `k`). The reaches of an octant are computed on its first use.
 pub struct Leaping<'a, B: BrickSet + ?Sized> {
     bricks: &'a B,
+    runs: Cow<'a, TransparentRuns>,
+}
+
+/// The reach tables of [`Leaping`] for one set of transparent bricks, apart from the bricks
+/// themselves: a scheduler whose resident set changes between batches (the data- and
+/// program-driven modes) builds them once per frame and pairs them with the resident set of
+/// each batch ([`Leaping::with_runs`]). Thread-safe; the reaches of an octant are computed on
+/// its first use, by whichever thread asks first.
+#[derive(Clone, Debug)]
+pub struct TransparentRuns {
     grid: BrickGrid,
     transparent: Vec<bool>,
     /// Per octant (bit a set: the ray steps towards lower coordinates on axis a), per brick:
@@ -73,13 +85,48 @@ impl<'a, B: BrickSet + ?Sized> Leaping<'a, B> {
     pub fn new(grid: &BrickGrid, bricks: &'a B) -> Leaping<'a, B> {
         Leaping {
             bricks,
+            runs: Cow::Owned(TransparentRuns::of(grid, bricks)),
+        }
+    }
+
+    /// `bricks` with reach tables built before (`runs` must describe exactly the bricks that
+    /// `bricks` reports transparent, on the grid the rays use).
+    pub fn with_runs(bricks: &'a B, runs: &'a TransparentRuns) -> Leaping<'a, B> {
+        Leaping {
+            bricks,
+            runs: Cow::Borrowed(runs),
+        }
+    }
+
+    /// Brick `index`'s reach for rays whose step is `dir` (0: it is not transparent).
+    pub fn reach(&self, index: u64, dir: &[f32; 3]) -> u8 {
+        self.runs.reach(index, dir)
+    }
+}
+
+impl TransparentRuns {
+    /// The tables for the bricks of `grid` that `transparent` marks (one flag per brick).
+    ///
+    /// # Panics
+    /// If `transparent` does not hold one flag per brick of `grid`.
+    pub fn new(grid: &BrickGrid, transparent: Vec<bool>) -> TransparentRuns {
+        assert_eq!(transparent.len() as u64, grid.brick_count());
+        TransparentRuns {
             grid: grid.clone(),
-            transparent: (0..grid.brick_count())
-                .map(|i| bricks.transparent(i))
-                .collect(),
+            transparent,
             reach: Default::default(),
             boxes: Default::default(),
         }
+    }
+
+    /// The tables for the transparent bricks of `bricks` ([`BrickSet::transparent`]).
+    pub fn of(grid: &BrickGrid, bricks: &(impl BrickSet + ?Sized)) -> TransparentRuns {
+        TransparentRuns::new(
+            grid,
+            (0..grid.brick_count())
+                .map(|i| bricks.transparent(i))
+                .collect(),
+        )
     }
 
     /// The octant of a per-sample step: bit a set when it decreases coordinate a.
@@ -87,7 +134,6 @@ impl<'a, B: BrickSet + ?Sized> Leaping<'a, B> {
     fn octant(dir: &[f32; 3]) -> usize {
         (dir[0] < 0.0) as usize | ((dir[1] < 0.0) as usize) << 1 | ((dir[2] < 0.0) as usize) << 2
     }
-
     /// The reaches of octant `o`: one pass over the bricks from the far corner back.
     fn reaches(&self, o: usize) -> &[u8] {
         self.reach[o].get_or_init(|| {
@@ -171,6 +217,21 @@ impl<'a, B: BrickSet + ?Sized> Leaping<'a, B> {
     pub fn reach(&self, index: u64, dir: &[f32; 3]) -> u8 {
         self.reaches(Self::octant(dir))[index as usize]
     }
+
+    /// Whether brick `index` is transparent.
+    #[inline]
+    pub fn transparent(&self, index: u64) -> bool {
+        self.transparent[index as usize]
+    }
+
+    /// Brick `index`'s cube for rays whose step is `dir`, or `None` when it is not transparent.
+    #[inline]
+    pub fn transparent_box(&self, index: u64, dir: &[f32; 3]) -> Option<VoxelBox> {
+        if !self.transparent[index as usize] {
+            return None;
+        }
+        Some(self.boxes(Self::octant(dir))[index as usize])
+    }
 }
 
 impl<B: BrickSet + ?Sized> BrickSet for Leaping<'_, B> {
@@ -180,7 +241,7 @@ impl<B: BrickSet + ?Sized> BrickSet for Leaping<'_, B> {
     }
     #[inline]
     fn transparent(&self, index: u64) -> bool {
-        self.transparent[index as usize]
+        self.runs.transparent(index)
     }
     #[inline]
     fn transparent_box(
@@ -189,11 +250,8 @@ impl<B: BrickSet + ?Sized> BrickSet for Leaping<'_, B> {
         index: u64,
         dir: &[f32; 3],
     ) -> Option<([i32; 3], [i32; 3])> {
-        if !self.transparent[index as usize] {
-            return None;
-        }
-        debug_assert_eq!(grid.counts, self.grid.counts);
-        Some(self.boxes(Self::octant(dir))[index as usize])
+        debug_assert_eq!(grid.counts, self.runs.grid.counts);
+        self.runs.transparent_box(index, dir)
     }
 }
 

@@ -81,7 +81,9 @@ pub use animation::{
     apng_delay, frame_file_name, gif_delay, AnimationError, AnimationFormat, AnimationWriter,
     FrameShape, GIF_QUANTISE_SPEED, MAX_FPS, MIN_FPS,
 };
-pub use brick_set::{owner_index, skip_box, skip_brick, BrickSet, Leaping, Skipping};
+pub use brick_set::{
+    owner_index, skip_box, skip_brick, BrickSet, Leaping, Skipping, TransparentRuns,
+};
 pub use camera::{Camera, Projection, SampleGrid, View};
 pub use classifier::{Classification, Classifier};
 pub use error::RenderError;
