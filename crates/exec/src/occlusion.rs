@@ -19,11 +19,12 @@
 //! with stepping every sample). The scheduler counts with [`walk_opaque`], which crosses runs of
 //! transparent bricks (not counted) a cube at a time, as the rays themselves do.
 //!
-//! **When.** The reach of every ray is computed once, in parallel, by the scheduler after its
-//! first batch (the ray states exist and wait on their first bricks; the readers meanwhile read
-//! the start of the order, which is needed anyway: nothing is skipped until the reach exists)
-//! — and not at all if the readers have by then reached the end of the order, as they do on
-//! fast storage, where there is nothing left to skip. When the scheduler finishes a ray that
+//! **When.** The reach of every ray is computed once, in parallel, by the scheduler after the
+//! first batch in which some ray terminated early (before that no brick on a ray's path can
+//! have lost its last reader; the readers meanwhile read the start of the order, which is
+//! needed anyway: nothing is skipped until the reach exists) — and not at all if the readers
+//! have by then reached the end of the order, as they do on fast storage, where there is
+//! nothing left to skip, or if no ray terminates early. When the scheduler finishes a ray that
 //! terminated early, it walks the ray's path again and subtracts it ([`Occlusion::update`],
 //! parallel over the rays finished in a batch).
 //! Between batches ([`Occlusion::sync`], under the fetcher's lock) bricks whose reach reached
@@ -291,6 +292,12 @@ impl Occlusion {
             if h.lock().order_done() {
                 self.enabled = false;
                 self.pending = Vec::new();
+                return;
+            }
+            if self.pending.is_empty() {
+                // No ray has terminated early yet, so no brick on a ray's path can have lost
+                // its last reader: the walk waits for the first that does (on volumes where
+                // none does, it never costs anything).
                 return;
             }
             self.compute(plan);
