@@ -297,6 +297,10 @@ pub struct RenderArgs {
     /// it may be /dev/stdout or a FIFO.
     #[arg(long, value_name = "FILE")]
     pub stats_json: Option<PathBuf>,
+    /// After the frame, measure its physical bound for the stats: the same frame rendered
+    /// from memory (median of 3) and the store read sequentially once (docs/performance.md).
+    #[arg(long)]
+    pub physical_bound: bool,
     /// Also write the float image as NumPy .npy.
     #[arg(long, value_name = "FILE")]
     pub out_npy: Option<PathBuf>,

@@ -628,10 +628,17 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
     } else {
         renderer.render_from(&frame, cancel, started)
     };
-    let (image, stats) = match result {
+    let (image, mut stats) = match result {
         Err(ExecError::Interrupted) => return Err(Interrupted.into()),
         r => r?,
     };
+    if a.physical_bound {
+        note!("measuring the physical bound: 3 renders from memory and one sequential read");
+        stats.physical = match renderer.physical_bound(&frame, stats.bytes_read, cancel) {
+            Err(ExecError::Interrupted) => return Err(Interrupted.into()),
+            r => Some(r?),
+        };
+    }
     if cancel.is_cancelled() {
         return Err(Interrupted.into());
     }

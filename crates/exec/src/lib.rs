@@ -50,6 +50,7 @@ mod options;
 mod orbit;
 pub mod order;
 mod overlapped;
+mod physical_bound;
 mod program_driven;
 mod renderer;
 mod residency;
@@ -74,6 +75,7 @@ pub use orbit::{
 };
 pub use order::{prefetch_order, PrefetchOrder};
 pub use overlapped::{human_bytes, minimum_budget, ray_groups};
+pub use physical_bound::{sequential_bandwidth, PhysicalBound, BOUND_RUNS, SEQUENTIAL_CHUNK};
 pub use renderer::Renderer;
 pub use session::SessionOptions;
 pub use stats::{PassStats, RenderStats};

@@ -69,6 +69,12 @@ pub struct RenderStats {
     /// Progressive rendering: seconds from the start to the first image.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub first_image_s: Option<f64>,
+    /// The physical bound of the frame, when measured ([`Renderer::physical_bound`]:
+    /// `render --physical-bound`).
+    ///
+    /// [`Renderer::physical_bound`]: crate::Renderer::physical_bound
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub physical: Option<crate::PhysicalBound>,
     /// Progressive rendering: the passes, coarsest first.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub passes: Vec<PassStats>,
@@ -152,6 +158,22 @@ impl RenderStats {
             ("reach time", format!("{:.4} s", self.reach_s)),
             ("scheduling steps", self.batches.to_string()),
         ];
+        let mut rows = rows.to_vec();
+        if let Some(p) = &self.physical {
+            rows.push((
+                "physical bound",
+                format!(
+                    "{:.4} s = max(resident render {:.4} s, {:.1} MiB at {:.2} GB/s = {:.4} s) \
+                     (total is {:.2}x the bound)",
+                    p.physical_bound_s,
+                    p.resident_render_s,
+                    mib(self.bytes_read),
+                    p.sequential_bytes_per_s / 1e9,
+                    p.sequential_read_s,
+                    self.total_s / p.physical_bound_s.max(1e-9)
+                ),
+            ));
+        }
         let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
         rows.iter()
             .map(|(k, v)| format!("{k:<w$}  {v}\n"))
