@@ -83,7 +83,7 @@ fn schedule<S: Storage>(
         let mut t = Instant::now();
         // Reused from frame to frame: no fresh memory to touch after the first.
         slots.clear();
-        slots.par_extend(group.par_iter().map(|&pixel| Tracked::new(plan.ray(pixel))));
+        slots.par_extend(group.par_iter().map(|&pixel| plan.tracked(pixel)));
         if cancel.load(Ordering::Relaxed) {
             return Err(ExecError::Interrupted);
         }

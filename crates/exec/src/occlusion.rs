@@ -234,6 +234,10 @@ impl Occlusion {
                     if p % 256 == 0 && cancel.load(Ordering::Relaxed) {
                         break;
                     }
+                    if !plan.covers(p) {
+                        // Its ray meets transparent bricks only: it counts nowhere.
+                        continue;
+                    }
                     let r = plan.ray(p);
                     walk_opaque(&r, grid, &plan.runs, r.k_begin, |b| local[b as usize] += 1);
                 }

@@ -94,7 +94,7 @@ pub use lut::{corrected_opacity, Lut, LUT_SIZE};
 pub use packet::march_group;
 pub use ray::{Ray, RayState, POS_BITS, POS_ONE, TERMINATION_ALPHA};
 pub use resident::{
-    render_resident, render_resident_cancellable, store_pixel, RenderCounters, TILE,
+    covered_tiles, render_resident, render_resident_cancellable, store_pixel, RenderCounters, TILE,
 };
 pub use scalar::{march, Exit};
 pub use shading::{BlinnPhong, GradientShading};

@@ -22,6 +22,15 @@ pub struct Ray {
 }
 
 impl Ray {
+    /// A ray without samples (`k_begin == k_end == 0`): it finishes at once as
+    /// [`RayState::UNTOUCHED`].
+    pub const EMPTY: Ray = Ray {
+        o: [0.0; 3],
+        d: [0.0; 3],
+        k_begin: 0,
+        k_end: 0,
+    };
+
     /// Builds the ray from world origin `o`, unit direction `dir`, sample distance `delta`
     /// (world units); samples k = 0..=k_max, of which those inside the volume box
     /// `0 ≤ p ≤ n − 1` count.
@@ -271,6 +280,16 @@ pub struct RayState {
 }
 
 impl RayState {
+    /// The state of a ray that takes no sample: nothing accumulated, no sample counted (what
+    /// the rays of a tile no opaque brick projects onto finish with).
+    pub const UNTOUCHED: RayState = RayState {
+        k: 0,
+        c: [0.0; 3],
+        a: 0.0,
+        max: 0.0,
+        samples: 0,
+    };
+
     pub fn new(ray: &Ray) -> RayState {
         RayState {
             k: ray.k_begin,

@@ -118,7 +118,8 @@ pub fn render_resident_cancellable(
     // Every brick is resident or never will be: rays cross runs of transparent bricks in one
     // step (exact, see `Leaping`).
     let bricks = &Leaping::new(grid, bricks);
-    let covered = covered_tiles(view, grid, bricks, &units);
+    let covered = covered_tiles(view, grid, |i| bricks.transparent(i));
+    debug_assert!(covered.as_ref().is_none_or(|c| c.len() == units.len()));
     let results: Vec<(Vec<f32>, RenderCounters, Vec<u64>)> = units
         .par_iter()
         .enumerate()
@@ -132,15 +133,8 @@ pub fn render_resident_cancellable(
             if covered.as_ref().is_some_and(|c| !c[u]) {
                 // No ray of the tile has a sample based in a brick that is not transparent:
                 // each would finish with nothing accumulated and no sample taken.
-                let none = RayState {
-                    k: 0,
-                    c: [0.0; 3],
-                    a: 0.0,
-                    max: 0.0,
-                    samples: 0,
-                };
                 for o in 0..(tw * th) as usize {
-                    store_pixel(&mut buf[o * ch..(o + 1) * ch], &none, c);
+                    store_pixel(&mut buf[o * ch..(o + 1) * ch], &RayState::UNTOUCHED, c);
                 }
                 counters.rays = (tw * th) as u64;
                 return (buf, counters, missing);
@@ -168,22 +162,23 @@ pub fn render_resident_cancellable(
 /// is not covered meets only transparent bricks, so it finishes with nothing accumulated and
 /// no sample counted, exactly as tracing it would. `None` (every tile covered) for
 /// perspective views, when no brick is transparent, or when the projection is not finite.
-fn covered_tiles(
+///
+/// Tiles are [`TILE`]×[`TILE`] pixels, row by row (`ty · ⌈W/TILE⌉ + tx`); `transparent(i)` tells
+/// whether brick `i` is transparent.
+pub fn covered_tiles(
     view: &View,
     grid: &BrickGrid,
-    bricks: &impl BrickSet,
-    units: &[(u32, u32, u32, u32)],
+    transparent: impl Fn(u64) -> bool,
 ) -> Option<Vec<bool>> {
-    if view.eye.is_some() || !(0..grid.brick_count()).any(|i| bricks.transparent(i)) {
+    if view.eye.is_some() || !(0..grid.brick_count()).any(&transparent) {
         return None;
     }
     let (w, h) = (view.width as f64, view.height as f64);
     let tiles_x = view.width.div_ceil(TILE) as usize;
     let tiles_y = view.height.div_ceil(TILE) as usize;
-    debug_assert_eq!(units.len(), tiles_x * tiles_y);
-    let mut covered = vec![false; units.len()];
+    let mut covered = vec![false; tiles_x * tiles_y];
     for i in 0..grid.brick_count() {
-        if bricks.transparent(i) {
+        if transparent(i) {
             continue;
         }
         let bb = grid.brick_box(i);
