@@ -63,7 +63,9 @@ pub(crate) fn tiles(w: u32, h: u32, tile: u32) -> Vec<(u32, u32, u32, u32)> {
 }
 
 /// Assembles per-rectangle results into one image; returns the image, the summed counters and
-/// the missing bricks (sorted, deduplicated).
+/// the missing bricks (sorted, deduplicated). `units` are [`tiles`]: rows of rectangles, each
+/// row one band of image rows. The bands are copied in parallel (the image is fresh memory,
+/// whose first touch is slow: done by one thread it was the largest serial part of a frame).
 pub(crate) fn assemble(
     w: u32,
     h: u32,
@@ -74,16 +76,35 @@ pub(crate) fn assemble(
     let mut image = Image::new(w, h, ch);
     let mut total = RenderCounters::default();
     let mut missing = Vec::new();
-    for (&(x0, y0, tw, th), (buf, c, m)) in units.iter().zip(results) {
-        for py in 0..th {
-            let src = &buf[(py * tw) as usize * ch..((py + 1) * tw) as usize * ch];
-            let dst = ((y0 + py) * w + x0) as usize * ch;
-            image.data[dst..dst + src.len()].copy_from_slice(src);
-        }
+    for (_, c, m) in &results {
         total.rays += c.rays;
         total.samples += c.samples;
-        missing.extend(m);
+        missing.extend_from_slice(m);
     }
+    // Split the image into the bands of rows the units' rows cover, in order.
+    let mut bands: Vec<(&mut [f32], usize, usize)> = Vec::new();
+    let mut rest: &mut [f32] = &mut image.data;
+    let mut u = 0;
+    while u < units.len() {
+        let (y0, th) = (units[u].1, units[u].3);
+        let mut e = u;
+        while e < units.len() && units[e].1 == y0 {
+            e += 1;
+        }
+        let (band, tail) = std::mem::take(&mut rest).split_at_mut((th * w) as usize * ch);
+        bands.push((band, u, e));
+        rest = tail;
+        u = e;
+    }
+    bands.into_par_iter().for_each(|(band, u0, u1)| {
+        for (&(x0, _, tw, th), (buf, _, _)) in units[u0..u1].iter().zip(&results[u0..u1]) {
+            for py in 0..th {
+                let src = &buf[(py * tw) as usize * ch..((py + 1) * tw) as usize * ch];
+                let dst = (py * w + x0) as usize * ch;
+                band[dst..dst + src.len()].copy_from_slice(src);
+            }
+        }
+    });
     missing.sort_unstable();
     missing.dedup();
     (image, total, missing)
