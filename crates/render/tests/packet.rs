@@ -8,6 +8,9 @@ use brickcast_render::*;
 use brickcast_store::*;
 use brickcast_testkit::{RawVolume, Rng};
 
+mod common;
+use common::view_dir;
+
 /// A random volume: smooth blob, noise, or mostly zero with sparse values.
 fn volume(rng: &mut Rng, ty: VoxelType) -> RawVolume {
     let dims = [8 + rng.below(40), 8 + rng.below(40), 8 + rng.below(40)];
@@ -41,25 +44,6 @@ fn volume(rng: &mut Rng, ty: VoxelType) -> RawVolume {
         lo + t * (hi - lo)
     });
     vol.with_spacing([1.0, 1.0 + rng.unit(), 0.5 + rng.unit()])
-}
-
-fn unit_dir(rng: &mut Rng) -> [f64; 3] {
-    loop {
-        let d = [
-            rng.unit() * 2.0 - 1.0,
-            rng.unit() * 2.0 - 1.0,
-            rng.unit() * 2.0 - 1.0,
-        ];
-        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        if n > 0.2 {
-            // Axis-aligned views exercise exact grid coincidences.
-            return match rng.below(4) {
-                0 => [0.0, 0.0, if d[2] < 0.0 { -1.0 } else { 1.0 }],
-                1 => [1.0, 1.0, 1.0],
-                _ => d,
-            };
-        }
-    }
 }
 
 #[test]
@@ -109,7 +93,7 @@ fn packet_kernels_match_scalar_bit_for_bit() {
             } else {
                 Projection::Orthographic
             },
-            view: unit_dir(&mut rng),
+            view: view_dir(&mut rng, &[]),
             width: 8 + rng.below(40) as u32,
             height: 8 + rng.below(40) as u32,
             step: [1.0, 0.5, 0.3 + 2.0 * rng.unit()][rng.below(3) as usize],

@@ -9,6 +9,9 @@ use brickcast_render::*;
 use brickcast_store::*;
 use brickcast_testkit::{RawVolume, Rng};
 
+mod common;
+use common::view_dir;
+
 /// A random volume that is zero but for a few random boxes of noise: many transparent
 /// bricks, in runs.
 fn sparse_volume(rng: &mut Rng, ty: VoxelType) -> RawVolume {
@@ -35,25 +38,6 @@ fn sparse_volume(rng: &mut Rng, ty: VoxelType) -> RawVolume {
         }
     });
     vol.with_spacing([1.0, 0.5 + rng.unit(), 0.5 + rng.unit()])
-}
-
-fn unit_dir(rng: &mut Rng) -> [f64; 3] {
-    loop {
-        let d = [
-            rng.unit() * 2.0 - 1.0,
-            rng.unit() * 2.0 - 1.0,
-            rng.unit() * 2.0 - 1.0,
-        ];
-        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        if n > 0.2 {
-            return match rng.below(5) {
-                0 => [0.0, 0.0, if d[2] < 0.0 { -1.0 } else { 1.0 }],
-                1 => [1.0, 1.0, 1.0],
-                2 => [-1.0, 0.3, -0.8],
-                _ => d,
-            };
-        }
-    }
 }
 
 #[test]
@@ -93,7 +77,7 @@ fn leaping_over_transparent_runs_matches_the_scalar_reference_bit_for_bit() {
             } else {
                 Projection::Orthographic
             },
-            view: unit_dir(&mut rng),
+            view: view_dir(&mut rng, &[[-1.0, 0.3, -0.8]]),
             width: 8 + rng.below(56) as u32,
             height: 8 + rng.below(56) as u32,
             step: [1.0, 0.5, 0.3 + 2.0 * rng.unit()][rng.below(3) as usize],
