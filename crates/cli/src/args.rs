@@ -298,7 +298,8 @@ pub struct RenderArgs {
     #[arg(long, value_name = "FILE")]
     pub stats_json: Option<PathBuf>,
     /// After the frame, measure its physical bound for the stats: the same frame rendered
-    /// from memory (median of 3) and the store read sequentially once (docs/performance.md).
+    /// from memory (median of 3) and the store read sequentially once; then the frame again
+    /// from the renderer's cache (median of 3) (docs/performance.md).
     #[arg(long)]
     pub physical_bound: bool,
     /// Also write the float image as NumPy .npy.

@@ -633,7 +633,9 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
         r => r?,
     };
     if a.physical_bound {
-        note!("measuring the physical bound: 3 renders from memory and one sequential read");
+        note!(
+            "measuring the physical bound: 3 renders from memory, one sequential read, 3 warm frames"
+        );
         stats.physical = match renderer.physical_bound(&frame, stats.bytes_read, cancel) {
             Err(ExecError::Interrupted) => return Err(Interrupted.into()),
             r => Some(r?),

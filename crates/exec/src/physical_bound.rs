@@ -46,12 +46,17 @@ pub struct PhysicalBound {
     pub sequential_read_s: f64,
     /// `max(resident_render_s, sequential_read_s)`.
     pub physical_bound_s: f64,
+    /// The frame itself (its own mode) rendered once more right after the renders from memory,
+    /// from the bricks the renderer's cache kept — all it needs when the memory is unbounded:
+    /// the long-lived renderer's second frame. Median of [`BOUND_RUNS`] `total_s`.
+    pub warm_frame_s: f64,
 }
 
 impl<S: Storage> Renderer<S> {
     /// Measures the physical bound of `frame` (module documentation), which read
     /// `bytes_read` bytes: renders it [`BOUND_RUNS`] times more, conventionally, and reads the
-    /// whole store file once. Takes a few times the frame's own time.
+    /// whole store file once, then renders `frame` itself [`BOUND_RUNS`] times again from the
+    /// cache ([`PhysicalBound::warm_frame_s`]). Takes a few times the frame's own time.
     pub fn physical_bound(
         &self,
         frame: &FrameRequest,
@@ -64,8 +69,12 @@ impl<S: Storage> Renderer<S> {
         for _ in 0..BOUND_RUNS {
             renders.push(self.render(&conventional, cancel)?.1.render_s);
         }
-        renders.sort_by(f64::total_cmp);
-        let resident_render_s = renders[renders.len() / 2];
+        let resident_render_s = median(&mut renders);
+        let mut warm = Vec::with_capacity(BOUND_RUNS);
+        for _ in 0..BOUND_RUNS {
+            warm.push(self.render(frame, cancel)?.1.total_s);
+        }
+        let warm_frame_s = median(&mut warm);
         let sequential_bytes_per_s =
             sequential_bandwidth(self.store().storage(), cancel).map_err(|source| {
                 ExecError::Store(StoreError::Io {
@@ -79,8 +88,14 @@ impl<S: Storage> Renderer<S> {
             sequential_bytes_per_s,
             sequential_read_s,
             physical_bound_s: resident_render_s.max(sequential_read_s),
+            warm_frame_s,
         })
     }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 /// Reads all of `storage` front to back in [`SEQUENTIAL_CHUNK`] requests into one buffer;

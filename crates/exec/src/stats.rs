@@ -173,6 +173,14 @@ impl RenderStats {
                     self.total_s / p.physical_bound_s.max(1e-9)
                 ),
             ));
+            rows.push((
+                "again, warm",
+                format!(
+                    "{:.4} s (the frame from the renderer's cache: {:.2}x the resident render)",
+                    p.warm_frame_s,
+                    p.warm_frame_s / p.resident_render_s.max(1e-9)
+                ),
+            ));
         }
         let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
         rows.iter()
