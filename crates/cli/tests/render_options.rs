@@ -228,3 +228,67 @@ fn kernels_write_identical_images_and_are_reported() {
     );
     assert!(!c.out("x.png").exists(), "a failed render left an image");
 }
+
+/// `--physical-bound` adds the bound's parts to the stats without changing the image: the
+/// memory-resident render and the read time are positive, the bound is their maximum, and the
+/// table prints it.
+#[test]
+fn physical_bound_adds_its_parts_to_the_stats_and_keeps_the_image() {
+    let c = Case::new();
+    let store = c.out("p.bcs");
+    generate(&store, [40, 36, 30], 8);
+    let plain = c.out("plain.png");
+    run_ok(&["render", &s(&store), "-o", &s(&plain), "--mode", "data"]);
+    let png = c.out("b.png");
+    let json = c.out("b.json");
+    let out = run_ok(&[
+        "render",
+        &s(&store),
+        "-o",
+        &s(&png),
+        "--mode",
+        "data",
+        "--stats",
+        "--stats-json",
+        &s(&json),
+        "--physical-bound",
+    ]);
+    assert_eq!(std::fs::read(&plain).unwrap(), std::fs::read(&png).unwrap());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).expect("stats JSON");
+    let f = |k: &str| {
+        v[k].as_f64()
+            .unwrap_or_else(|| panic!("{k} missing in {v}"))
+    };
+    let (render, read, bound) = (
+        f("resident_render_s"),
+        f("sequential_read_s"),
+        f("physical_bound_s"),
+    );
+    assert!(
+        render > 0.0 && read > 0.0 && f("sequential_bytes_per_s") > 0.0,
+        "{v}"
+    );
+    assert_eq!(bound, render.max(read), "{v}");
+    assert!(f("warm_frame_s") > 0.0, "{v}");
+    let bytes = v["bytes_read"].as_u64().unwrap() as f64;
+    assert!(
+        (read - bytes / f("sequential_bytes_per_s")).abs() < 1e-9,
+        "{v}"
+    );
+    assert!(out.stdout.contains("physical bound"), "{out}");
+    assert!(out.stdout.contains("again, warm"), "{out}");
+    // Without the flag the stats carry none of it.
+    let j2 = c.out("p.json");
+    run_ok(&[
+        "render",
+        &s(&store),
+        "-o",
+        &s(&png),
+        "--stats-json",
+        &s(&j2),
+    ]);
+    let v2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&j2).unwrap()).unwrap();
+    assert!(v2.get("physical_bound_s").is_none(), "{v2}");
+}
