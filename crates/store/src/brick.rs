@@ -1,78 +1,117 @@
 //! A brick in memory: its geometry and its typed voxels (core plus halo).
 
-use crate::grid::BrickBox;
-use crate::voxel::VoxelType;
+use std::sync::Arc;
 
-/// Typed voxels of one brick, x fastest, then y, then z, over the stored (padded) box.
+use crate::grid::BrickBox;
+use crate::mapping::Mapping;
+use crate::voxel::VoxelType;
+use crate::voxels::Voxels;
+
+/// Typed voxels of one brick, x fastest, then y, then z, over the stored (padded) box: owned,
+/// or a view of the store file's mapping ([`Voxels`]).
 #[derive(Clone, Debug, PartialEq)]
 pub enum BrickData {
-    U8(Vec<u8>),
-    U16(Vec<u16>),
-    I16(Vec<i16>),
-    F32(Vec<f32>),
+    U8(Voxels<u8>),
+    U16(Voxels<u16>),
+    I16(Voxels<i16>),
+    F32(Voxels<f32>),
 }
 
 impl BrickData {
     /// Decodes little-endian bytes into typed voxels.
     pub fn from_le_bytes(ty: VoxelType, bytes: &[u8]) -> BrickData {
         match ty {
-            VoxelType::U8 => BrickData::U8(bytes.to_vec()),
+            VoxelType::U8 => BrickData::U8(bytes.to_vec().into()),
             VoxelType::U16 => BrickData::U16(
                 bytes
                     .chunks_exact(2)
                     .map(|c| u16::from_le_bytes([c[0], c[1]]))
-                    .collect(),
+                    .collect::<Vec<_>>()
+                    .into(),
             ),
             VoxelType::I16 => BrickData::I16(
                 bytes
                     .chunks_exact(2)
                     .map(|c| i16::from_le_bytes([c[0], c[1]]))
-                    .collect(),
+                    .collect::<Vec<_>>()
+                    .into(),
             ),
             VoxelType::F32 => BrickData::F32(
                 bytes
                     .chunks_exact(4)
                     .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                    .collect(),
+                    .collect::<Vec<_>>()
+                    .into(),
             ),
         }
     }
 
     /// Decodes little-endian bytes into typed voxels, reusing `spare`'s allocation when it
-    /// holds voxels of the same type (decoded bricks are the renderer's largest and most
+    /// holds owned voxels of the same type (decoded bricks are the renderer's largest and most
     /// frequent allocations; reusing them spares the allocator and fresh pages).
     pub fn from_le_bytes_reusing(
         ty: VoxelType,
         bytes: &[u8],
         spare: Option<BrickData>,
     ) -> BrickData {
-        fn fill<T, const N: usize>(v: &mut Vec<T>, bytes: &[u8], f: impl Fn([u8; N]) -> T) {
+        fn fill<T: bytemuck::Pod, const N: usize>(
+            v: Voxels<T>,
+            bytes: &[u8],
+            f: impl Fn([u8; N]) -> T,
+        ) -> Voxels<T> {
+            let mut v = v.into_vec().unwrap_or_default();
             v.clear();
             v.extend(
                 bytes
                     .chunks_exact(N)
                     .map(|c| f(c.try_into().expect("chunks of N bytes"))),
             );
+            v.into()
         }
         match (ty, spare) {
-            (VoxelType::U8, Some(BrickData::U8(mut v))) => {
+            (VoxelType::U8, Some(BrickData::U8(v))) => {
+                let mut v = v.into_vec().unwrap_or_default();
                 v.clear();
                 v.extend_from_slice(bytes);
-                BrickData::U8(v)
+                BrickData::U8(v.into())
             }
-            (VoxelType::U16, Some(BrickData::U16(mut v))) => {
-                fill(&mut v, bytes, u16::from_le_bytes);
-                BrickData::U16(v)
+            (VoxelType::U16, Some(BrickData::U16(v))) => {
+                BrickData::U16(fill(v, bytes, u16::from_le_bytes))
             }
-            (VoxelType::I16, Some(BrickData::I16(mut v))) => {
-                fill(&mut v, bytes, i16::from_le_bytes);
-                BrickData::I16(v)
+            (VoxelType::I16, Some(BrickData::I16(v))) => {
+                BrickData::I16(fill(v, bytes, i16::from_le_bytes))
             }
-            (VoxelType::F32, Some(BrickData::F32(mut v))) => {
-                fill(&mut v, bytes, f32::from_le_bytes);
-                BrickData::F32(v)
+            (VoxelType::F32, Some(BrickData::F32(v))) => {
+                BrickData::F32(fill(v, bytes, f32::from_le_bytes))
             }
             _ => BrickData::from_le_bytes(ty, bytes),
+        }
+    }
+
+    /// Voxels of type `ty` viewing bytes `start..start + len` of `map` in place, or `None`
+    /// when they are not aligned to the voxel type (a compressed brick before them shifted
+    /// them), not a whole number of voxels, or outside the mapping.
+    pub fn mapped(
+        ty: VoxelType,
+        map: &Arc<Mapping>,
+        start: usize,
+        len: usize,
+    ) -> Option<BrickData> {
+        Some(match ty {
+            VoxelType::U8 => BrickData::U8(Voxels::mapped(map, start, len)?),
+            VoxelType::U16 => BrickData::U16(Voxels::mapped(map, start, len)?),
+            VoxelType::I16 => BrickData::I16(Voxels::mapped(map, start, len)?),
+            VoxelType::F32 => BrickData::F32(Voxels::mapped(map, start, len)?),
+        })
+    }
+
+    /// Whether the voxels are a view of a mapped store file rather than memory of their own.
+    pub fn is_mapped(&self) -> bool {
+        match self {
+            BrickData::U8(v) => v.is_mapped(),
+            BrickData::U16(v) => v.is_mapped(),
+            BrickData::I16(v) => v.is_mapped(),
+            BrickData::F32(v) => v.is_mapped(),
         }
     }
 
@@ -148,7 +187,7 @@ pub const MAX_BRICK_VOXELS: u64 = i32::MAX as u64;
 /// ```compile_fail
 /// # use brickcast_store::*;
 /// # let grid = BrickGrid::new([8, 8, 8], 8, 1).unwrap();
-/// let mut b = Brick::new(0, grid.brick_box(0), 1, BrickData::U8(vec![0; 1000])).unwrap();
+/// let mut b = Brick::new(0, grid.brick_box(0), 1, BrickData::U8(vec![0; 1000].into())).unwrap();
 /// b.halo = 3; // private: a brick cannot claim a halo its data does not have
 /// ```
 #[derive(Clone, Debug, PartialEq)]
@@ -365,7 +404,7 @@ mod tests {
                     (x % 1000) as u16
                 })
                 .collect();
-            let b = Brick::new(i, bbox, halo, BrickData::U16(data.clone())).unwrap();
+            let b = Brick::new(i, bbox, halo, BrickData::U16(data.clone().into())).unwrap();
             let n = b.cell_counts();
             let cm = b.cell_max();
             let p = bbox.padded;
@@ -405,15 +444,15 @@ mod invariant_tests {
         let grid = BrickGrid::new([20, 20, 20], 8, 1).unwrap();
         let bbox = grid.brick_box(0);
         let n = bbox.voxel_count() as usize;
-        assert!(Brick::new(0, bbox, 1, BrickData::U8(vec![0; n])).is_ok());
+        assert!(Brick::new(0, bbox, 1, BrickData::U8(vec![0; n].into())).is_ok());
         // Data shorter than the padded box.
         assert!(matches!(
-            Brick::new(0, bbox, 1, BrickData::U8(vec![0; n - 1])),
+            Brick::new(0, bbox, 1, BrickData::U8(vec![0; n - 1].into())),
             Err(BrickError::Length { .. })
         ));
         // A halo the padded box does not have.
         assert!(matches!(
-            Brick::new(0, bbox, 2, BrickData::U8(vec![0; n])),
+            Brick::new(0, bbox, 2, BrickData::U8(vec![0; n].into())),
             Err(BrickError::Box { .. })
         ));
         // A padded box that does not match its core.
@@ -421,20 +460,20 @@ mod invariant_tests {
         bad.padded[0] -= 1;
         let m = bad.voxel_count() as usize;
         assert!(matches!(
-            Brick::new(0, bad, 1, BrickData::U8(vec![0; m])),
+            Brick::new(0, bad, 1, BrickData::U8(vec![0; m].into())),
             Err(BrickError::Box { .. })
         ));
         // An empty core.
         let mut empty = bbox;
         empty.core = [0, 8, 8];
         empty.padded = [2, 10, 10];
-        assert!(Brick::new(0, empty, 1, BrickData::U8(vec![0; 200])).is_err());
+        assert!(Brick::new(0, empty, 1, BrickData::U8(vec![0; 200].into())).is_err());
         // Too many voxels for 32-bit addressing (checked before the data's length).
         let mut huge = bbox;
         huge.core = [2000, 2000, 2000];
         huge.padded = [2002, 2002, 2002];
         assert!(matches!(
-            Brick::new(0, huge, 1, BrickData::U8(Vec::new())),
+            Brick::new(0, huge, 1, BrickData::U8(Vec::new().into())),
             Err(BrickError::TooLarge { .. })
         ));
     }

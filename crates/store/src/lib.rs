@@ -45,6 +45,7 @@ mod header;
 pub mod http;
 pub mod input;
 mod level;
+mod mapping;
 mod output;
 pub mod pagecache;
 mod phantom;
@@ -54,6 +55,7 @@ mod source;
 mod storage;
 mod throttle;
 mod voxel;
+mod voxels;
 mod writer;
 
 pub use brick::{Brick, BrickData, BrickError, CELL, MAX_BRICK_VOXELS};
@@ -75,6 +77,7 @@ pub use level::{
     coarser, level_dims, level_offset, level_spacing, level_table, max_coarser_levels, LevelEntry,
     LevelInfo, Levels, LEVEL_ENTRY_BYTES, MAX_LEVELS,
 };
+pub use mapping::{Mapping, MmapChoice};
 pub use output::{check_output, file_kind, OutputError, OutputProblem};
 pub use pagecache::CacheResidency;
 pub use phantom::Phantom;
@@ -84,6 +87,7 @@ pub use source::{MemSource, VolumeMeta, VolumeSource};
 pub use storage::{FileStorage, MemStorage, Storage};
 pub use throttle::{ThrottleStats, ThrottledStorage};
 pub use voxel::{ValueStats, VoxelType};
+pub use voxels::Voxels;
 pub use writer::{
     memory_bound, store_in_memory, write_store, write_store_file, WriteOptions, WriteSummary,
     DEFAULT_BRICK, DEFAULT_HALO,

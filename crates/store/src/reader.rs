@@ -13,6 +13,7 @@ use crate::header::{
     INDEX_ENTRY_BYTES, MAGIC,
 };
 use crate::level::{level_offset, level_table, LevelEntry, LevelInfo, LEVEL_ENTRY_BYTES};
+use crate::mapping::MmapChoice;
 use crate::storage::{FileStorage, Storage};
 
 /// What every view of one store file shares.
@@ -61,8 +62,16 @@ impl<S: Storage> Clone for Store<S> {
 impl Store<FileStorage> {
     /// Opens a store file.
     pub fn open(path: impl AsRef<Path>) -> Result<Store<FileStorage>, StoreError> {
+        Store::open_with(path, MmapChoice::never())
+    }
+
+    /// Opens a store file, mapped where `choice` permits ([`FileStorage::open_with`]).
+    pub fn open_with(
+        path: impl AsRef<Path>,
+        choice: MmapChoice,
+    ) -> Result<Store<FileStorage>, StoreError> {
         let path = path.as_ref();
-        let storage = FileStorage::open(path).map_err(|e| StoreError::Io {
+        let storage = FileStorage::open_with(path, choice).map_err(|e| StoreError::Io {
             path: path.to_path_buf(),
             source: e,
         })?;
@@ -505,6 +514,16 @@ impl<S: Storage> Store<S> {
         spare: Option<BrickData>,
     ) -> Result<Brick, StoreError> {
         self.verify(brick, bytes)?;
+        self.decode_verified(brick, bytes, spare)
+    }
+
+    /// Decodes brick `i` from its bytes, already verified.
+    fn decode_verified(
+        &self,
+        brick: u64,
+        bytes: &[u8],
+        spare: Option<BrickData>,
+    ) -> Result<Brick, StoreError> {
         let e = *self.entry(brick);
         let ty = self.header.voxel_type;
         let data = if self.header.version == 1 || e.codec() == CODEC_NONE {
@@ -523,6 +542,12 @@ impl<S: Storage> Store<S> {
                 what: p.to_string(),
             })?
         };
+        self.brick_of(brick, data)
+    }
+
+    /// Brick `i` from its voxels, checked against its geometry, with the index's minimum.
+    fn brick_of(&self, brick: u64, data: BrickData) -> Result<Brick, StoreError> {
+        let e = self.entry(brick);
         let b = Brick::new(brick, self.grid.brick_box(brick), self.header.halo, data).map_err(
             |err| StoreError::BadIndexEntry {
                 path: self.path().to_path_buf(),
@@ -540,18 +565,55 @@ impl<S: Storage> Store<S> {
         Ok(b.with_min(min))
     }
 
+    /// Whether the storage is mapped ([`Storage::mapping`]): bricks are then verified in place
+    /// and, where uncompressed and aligned, viewed without a copy.
+    pub fn is_mapped(&self) -> bool {
+        self.storage().mapping().is_some()
+    }
+
+    /// Brick `i` from the storage's mapping, if it has one covering the brick (`None`
+    /// otherwise: the caller reads it). The checksum is verified over the mapped bytes; an
+    /// uncompressed brick whose bytes are aligned to its voxel type becomes a view of them (no
+    /// read, no copy), any other is decoded straight from them (into `spare` where it fits).
+    fn mapped_brick(
+        &self,
+        brick: u64,
+        spare: &mut Option<BrickData>,
+    ) -> Option<Result<Brick, StoreError>> {
+        let map = self.storage().mapping()?;
+        let e = *self.entry(brick);
+        let start = usize::try_from(e.offset).ok()?;
+        let len = usize::try_from(e.length).ok()?;
+        let bytes = map.bytes().get(start..start.checked_add(len)?)?;
+        if let Err(err) = self.verify(brick, bytes) {
+            return Some(Err(err));
+        }
+        let ty = self.header.voxel_type;
+        if self.header.version == 1 || e.codec() == CODEC_NONE {
+            if let Some(data) = BrickData::mapped(ty, map, start, len) {
+                return Some(self.brick_of(brick, data));
+            }
+        }
+        Some(self.decode_verified(brick, bytes, spare.take()))
+    }
+
     /// Reads brick `i` into `buf` (reused between calls), verifies it once and decodes it.
     pub fn read_brick_buffered(&self, brick: u64, buf: &mut Vec<u8>) -> Result<Brick, StoreError> {
         self.read_brick_reusing(brick, buf, None)
     }
 
-    /// [`Store::read_brick_buffered`] decoding into `spare`'s allocation where it fits.
+    /// [`Store::read_brick_buffered`] decoding into `spare`'s allocation where it fits. Over a
+    /// mapped storage ([`Store::is_mapped`]) the brick is taken from the mapping instead, and
+    /// `buf` is left alone.
     pub fn read_brick_reusing(
         &self,
         brick: u64,
         buf: &mut Vec<u8>,
-        spare: Option<BrickData>,
+        mut spare: Option<BrickData>,
     ) -> Result<Brick, StoreError> {
+        if let Some(r) = self.mapped_brick(brick, &mut spare) {
+            return r;
+        }
         let e = *self.entry(brick);
         buf.resize(e.length as usize, 0);
         self.storage()

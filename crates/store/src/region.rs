@@ -115,10 +115,10 @@ fn alloc(ty: VoxelType, voxels: u64) -> Option<BrickData> {
         Some(v)
     }
     Some(match ty {
-        VoxelType::U8 => BrickData::U8(zeroed(voxels)?),
-        VoxelType::U16 => BrickData::U16(zeroed(voxels)?),
-        VoxelType::I16 => BrickData::I16(zeroed(voxels)?),
-        VoxelType::F32 => BrickData::F32(zeroed(voxels)?),
+        VoxelType::U8 => BrickData::U8(zeroed(voxels)?.into()),
+        VoxelType::U16 => BrickData::U16(zeroed(voxels)?.into()),
+        VoxelType::I16 => BrickData::I16(zeroed(voxels)?.into()),
+        VoxelType::F32 => BrickData::F32(zeroed(voxels)?.into()),
     })
 }
 
@@ -126,16 +126,16 @@ fn alloc(ty: VoxelType, voxels: u64) -> Option<BrickData> {
 fn copy_run(dst: &mut BrickData, src: &BrickData, to: usize, from: usize, len: usize) {
     match (dst, src) {
         (BrickData::U8(d), BrickData::U8(s)) => {
-            d[to..to + len].copy_from_slice(&s[from..from + len])
+            d.make_mut()[to..to + len].copy_from_slice(&s[from..from + len])
         }
         (BrickData::U16(d), BrickData::U16(s)) => {
-            d[to..to + len].copy_from_slice(&s[from..from + len])
+            d.make_mut()[to..to + len].copy_from_slice(&s[from..from + len])
         }
         (BrickData::I16(d), BrickData::I16(s)) => {
-            d[to..to + len].copy_from_slice(&s[from..from + len])
+            d.make_mut()[to..to + len].copy_from_slice(&s[from..from + len])
         }
         (BrickData::F32(d), BrickData::F32(s)) => {
-            d[to..to + len].copy_from_slice(&s[from..from + len])
+            d.make_mut()[to..to + len].copy_from_slice(&s[from..from + len])
         }
         _ => unreachable!("a store's bricks have the store's voxel type"),
     }
@@ -201,7 +201,7 @@ mod tests {
                     }
                 }
             }
-            assert_eq!(got, want, "box {lo:?}..{hi:?}");
+            assert_eq!(&got[..], &want[..], "box {lo:?}..{hi:?}");
         }
     }
 

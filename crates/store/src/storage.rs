@@ -7,6 +7,9 @@
 use std::fs::File;
 use std::io;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use crate::mapping::{Mapping, MmapChoice};
 
 /// Random-access, read-only bytes.
 pub trait Storage: Send + Sync {
@@ -21,17 +24,34 @@ pub trait Storage: Send + Sync {
     /// Fills `buf` with the bytes at `offset..offset+buf.len()`; a short read is an error
     /// (`UnexpectedEof`).
     fn read_exact_at(&self, offset: u64, buf: &mut [u8]) -> io::Result<()>;
+    /// A read-only mapping of all of the storage's bytes, if it has one: the reader then
+    /// verifies and views uncompressed bricks in place instead of reading them. Only a
+    /// [`FileStorage`] opened with [`MmapChoice::auto`] has one; storage that emulates a device
+    /// or reads otherwise (throttled, direct, faulty, HTTP, memory) has none, so that every
+    /// byte goes through its [`Storage::read_exact_at`].
+    fn mapping(&self) -> Option<&Arc<Mapping>> {
+        None
+    }
 }
 
-/// A file read with positioned reads (`pread`), shareable between threads.
+/// A file read with positioned reads (`pread`), shareable between threads; with
+/// [`FileStorage::open_with`] and [`MmapChoice::auto`], also mapped read-only.
 #[derive(Debug)]
 pub struct FileStorage {
     path: PathBuf,
     file: File,
+    map: Option<Arc<Mapping>>,
 }
 
 impl FileStorage {
+    /// Opens a file to read with `pread` (never mapped).
     pub fn open(path: impl AsRef<Path>) -> io::Result<FileStorage> {
+        FileStorage::open_with(path, MmapChoice::never())
+    }
+
+    /// Opens a file, mapping it read-only as well when `choice` permits and the file is not
+    /// empty; when mapping fails the storage silently reads with `pread` alone.
+    pub fn open_with(path: impl AsRef<Path>, choice: MmapChoice) -> io::Result<FileStorage> {
         let path = path.as_ref().to_path_buf();
         let file = File::open(&path)?;
         if file.metadata()?.is_dir() {
@@ -40,7 +60,13 @@ impl FileStorage {
                 "is a directory",
             ));
         }
-        Ok(FileStorage { path, file })
+        let map = choice.map(&file);
+        Ok(FileStorage { path, file, map })
+    }
+
+    /// Whether the file is mapped.
+    pub fn is_mapped(&self) -> bool {
+        self.map.is_some()
     }
 
     pub fn file(&self) -> &File {
@@ -68,6 +94,9 @@ impl Storage for FileStorage {
             f.seek(SeekFrom::Start(offset))?;
             f.read_exact(buf)
         }
+    }
+    fn mapping(&self) -> Option<&Arc<Mapping>> {
+        self.map.as_ref()
     }
 }
 
@@ -113,7 +142,7 @@ fn eof() -> io::Error {
     io::Error::new(io::ErrorKind::UnexpectedEof, "read past the end")
 }
 
-impl<S: Storage + ?Sized> Storage for std::sync::Arc<S> {
+impl<S: Storage + ?Sized> Storage for Arc<S> {
     fn name(&self) -> &Path {
         (**self).name()
     }
@@ -122,6 +151,9 @@ impl<S: Storage + ?Sized> Storage for std::sync::Arc<S> {
     }
     fn read_exact_at(&self, offset: u64, buf: &mut [u8]) -> io::Result<()> {
         (**self).read_exact_at(offset, buf)
+    }
+    fn mapping(&self) -> Option<&Arc<Mapping>> {
+        (**self).mapping()
     }
 }
 
@@ -134,5 +166,8 @@ impl<S: Storage + ?Sized> Storage for Box<S> {
     }
     fn read_exact_at(&self, offset: u64, buf: &mut [u8]) -> io::Result<()> {
         (**self).read_exact_at(offset, buf)
+    }
+    fn mapping(&self) -> Option<&Arc<Mapping>> {
+        (**self).mapping()
     }
 }

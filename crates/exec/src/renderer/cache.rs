@@ -159,7 +159,7 @@ mod tests {
     fn brick(grid: &BrickGrid, i: u64) -> Arc<Brick> {
         let bb = grid.brick_box(i);
         let n = bb.voxel_count() as usize;
-        Arc::new(Brick::new(i, bb, grid.halo, BrickData::U8(vec![0; n])).unwrap())
+        Arc::new(Brick::new(i, bb, grid.halo, BrickData::U8(vec![0; n].into())).unwrap())
     }
 
     #[test]
