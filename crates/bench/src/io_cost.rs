@@ -10,12 +10,17 @@
 //! stay in the cache add up to more than the whole path, whose one reused buffer stays in L2.
 //! A last stage reads every brick into a fresh buffer and keeps it, as a loader of the whole
 //! volume does: the difference to the whole path is the cost of first-touching fresh memory.
+//! With mapping permitted ([`IoCostOptions::mmap`]), three more stages open the store mapped
+//! (a fresh mapping each run): every brick read and kept as the readers then get it (checksum
+//! over the mapped bytes, uncompressed bricks viewed in place, no copy), those kept bricks
+//! dropped (which releases their pages' page-table entries), and every brick read and dropped
+//! at once, as a reader under a small budget does.
 
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use brickcast_store::{BrickData, Storage, Store};
+use brickcast_store::{BrickData, MmapChoice, Storage, Store};
 
 use crate::{output, BenchError, Summary};
 
@@ -26,6 +31,8 @@ pub struct IoCostOptions {
     /// Repeats of each stage.
     pub runs: usize,
     pub json: Option<PathBuf>,
+    /// Whether to time the mapped stages ([`MmapChoice::never`] skips them).
+    pub mmap: MmapChoice,
 }
 
 /// Core-seconds per GB of stored bytes, per stage.
@@ -40,6 +47,12 @@ pub struct IoCost {
     pub whole: Summary,
     /// The whole path into fresh buffers, every brick kept (a loader of the whole volume).
     pub fresh: Summary,
+    /// Mapped: every brick read from the mapping (checksum, no copy where uncompressed), kept.
+    pub mapped: Option<Summary>,
+    /// Mapped: dropping the kept bricks (their pages' page-table entries released).
+    pub mapped_drop: Option<Summary>,
+    /// Mapped: every brick read from the mapping and dropped at once.
+    pub mapped_each: Option<Summary>,
 }
 
 /// CPU time of the calling thread, in seconds.
@@ -73,6 +86,7 @@ pub fn run(
     }
     let (mut read, mut crc, mut decode, mut whole, mut fresh) =
         (vec![], vec![], vec![], vec![], vec![]);
+    let (mut mapped, mut mapped_drop, mut mapped_each) = (vec![], vec![], vec![]);
     let mut spare: Option<BrickData> = None;
     for _ in 0..opts.runs.max(1) {
         if cancel.load(Ordering::Relaxed) {
@@ -120,7 +134,27 @@ pub fn run(
         fresh.push((thread_cpu() - t) / gb);
         drop(kept);
         crate::machine::release_free_memory();
+
+        if opts.mmap.is_auto() {
+            // A fresh mapping each run, so that every page is faulted in again.
+            let t = thread_cpu();
+            let m = Store::open_with(&opts.store, opts.mmap)?;
+            let mut kept = Vec::with_capacity(n as usize);
+            for b in 0..n {
+                kept.push(m.read_brick_reusing(b, &mut buf, None)?);
+            }
+            mapped.push((thread_cpu() - t) / gb);
+            let t = thread_cpu();
+            drop(kept);
+            mapped_drop.push((thread_cpu() - t) / gb);
+            let t = thread_cpu();
+            for b in 0..n {
+                std::hint::black_box(m.read_brick_reusing(b, &mut buf, None)?);
+            }
+            mapped_each.push((thread_cpu() - t) / gb);
+        }
     }
+    let maybe = |v: &[f64]| (!v.is_empty()).then(|| Summary::of(v));
     let r = IoCost {
         store: opts.store.clone(),
         bricks: n,
@@ -130,6 +164,9 @@ pub fn run(
         decode: Summary::of(&decode),
         whole: Summary::of(&whole),
         fresh: Summary::of(&fresh),
+        mapped: maybe(&mapped),
+        mapped_drop: maybe(&mapped_drop),
+        mapped_each: maybe(&mapped_each),
     };
     let p = |out: &mut dyn Write, name: &str, s: &Summary| {
         writeln!(
@@ -156,6 +193,11 @@ pub fn run(
     p(out, "decode (LE bytes → voxels)", &r.decode).map_err(w)?;
     p(out, "whole (read_brick_reusing)", &r.whole).map_err(w)?;
     p(out, "whole, fresh buffers, kept", &r.fresh).map_err(w)?;
+    if let (Some(m), Some(d), Some(e)) = (&r.mapped, &r.mapped_drop, &r.mapped_each) {
+        p(out, "mapped, kept (CRC, no copy)", m).map_err(w)?;
+        p(out, "mapped, kept bricks dropped", d).map_err(w)?;
+        p(out, "mapped, each dropped at once", e).map_err(w)?;
+    }
     if let Some(path) = &opts.json {
         output::write_json(path, &r)?;
     }
@@ -185,18 +227,24 @@ mod tests {
             store: store.clone(),
             runs: 2,
             json: Some(json.clone()),
+            // SAFETY: the store is a temporary file of this test, not changed while open.
+            mmap: unsafe { MmapChoice::auto() },
         };
         let mut out = Vec::new();
         let r = run(&opts, &mut out, &AtomicBool::new(false)).unwrap();
         let s = Store::open(&store).unwrap();
         assert_eq!(r.bricks, s.grid().brick_count());
         assert_eq!(r.bytes, s.index().iter().map(|e| e.length).sum::<u64>());
-        for st in [&r.read, &r.crc, &r.decode, &r.whole, &r.fresh] {
+        let mapped = [&r.mapped, &r.mapped_drop, &r.mapped_each].map(|m| m.as_ref().unwrap());
+        for st in [&r.read, &r.crc, &r.decode, &r.whole, &r.fresh]
+            .into_iter()
+            .chain(mapped)
+        {
             assert_eq!(st.runs, 2);
             assert!(st.median.is_finite() && st.min <= st.median && st.median <= st.max);
         }
         let text = String::from_utf8(out).unwrap();
-        assert_eq!(text.matches("core-s/GB").count(), 5, "{text}");
+        assert_eq!(text.matches("core-s/GB").count(), 8, "{text}");
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
         assert_eq!(v["bricks"], r.bricks);

@@ -404,6 +404,10 @@ pub struct IoArgs {
     /// Emulate network storage: add this latency to every read (e.g. 2ms).
     #[arg(long, value_name = "DURATION", allow_hyphen_values = true)]
     pub io_latency: Option<Latency>,
+    /// Read store files with pread instead of memory-mapping them (mapped bricks are read in
+    /// place from the page cache; never mapped with --direct, --io-throttle or --io-latency).
+    #[arg(long)]
+    pub no_mmap: bool,
 }
 
 #[derive(Args, Debug)]
@@ -480,6 +484,9 @@ pub struct ServeArgs {
     /// page's initial choice).
     #[arg(long, value_name = "FILE")]
     pub tf: Vec<PathBuf>,
+    /// Read the stores with pread instead of memory-mapping them.
+    #[arg(long)]
+    pub no_mmap: bool,
 }
 
 #[derive(Subcommand, Debug)]

@@ -24,8 +24,8 @@ use brickcast_render::{
 };
 use brickcast_store::input::RawOptions;
 use brickcast_store::{
-    check_output, memory_bound, write_store_file, Phantom, Store, VolumeSource, VoxelType,
-    WriteError, WriteOptions, DEFAULT_HALO,
+    check_output, memory_bound, write_store_file, MmapChoice, Phantom, Store, VolumeSource,
+    VoxelType, WriteError, WriteOptions, DEFAULT_HALO,
 };
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -142,7 +142,22 @@ fn io_options(a: &IoArgs) -> IoOptions {
         direct: a.direct,
         throttle: a.io_throttle.map(|b| b.0),
         latency: a.io_latency.map(|l| l.0),
+        mmap: if a.no_mmap {
+            MmapChoice::never()
+        } else {
+            mmap_auto()
+        },
     }
+}
+
+/// Mapping store files for rendering (bricks read in place from the page cache).
+fn mmap_auto() -> MmapChoice {
+    // SAFETY: brickcast never modifies or truncates a store in place: its writers (convert,
+    // generate, export, downsample) write a new file and rename it over the old one, which
+    // leaves a mapping of the old file intact. A store changed in place by another program
+    // while brickcast renders it breaks this promise (the user's responsibility, as with
+    // ripgrep's memory maps); `--no-mmap` reads with pread instead.
+    unsafe { MmapChoice::auto() }
 }
 
 /// Builds the frame a set of view arguments asks for.
@@ -944,6 +959,7 @@ fn bench_io_cmd(a: BenchIoArgs) -> Result<()> {
         store: a.store,
         runs: a.runs,
         json: a.json,
+        mmap: mmap_auto(),
     };
     let out = &mut std::io::stdout();
     bench_result(brickcast_bench::io_cost::run(&opts, out, &cancel_flag()))?;
@@ -989,6 +1005,11 @@ fn serve_cmd(a: ServeArgs) -> Result<()> {
             threads: a.threads,
             readers: a.readers,
             supersede: false,
+        },
+        mmap: if a.no_mmap {
+            MmapChoice::never()
+        } else {
+            mmap_auto()
         },
         ..brickcast_server::ServeOptions::default()
     };

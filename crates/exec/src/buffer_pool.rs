@@ -35,9 +35,13 @@ impl BufferPool {
         self.lock().pop()
     }
 
-    /// Keeps the voxels of an evicted brick for reuse, if nothing else holds the brick.
+    /// Keeps the voxels of an evicted brick for reuse, if nothing else holds the brick and
+    /// they are memory of their own (a view of a mapped store is let go, releasing its pages).
     pub fn recycle(&self, brick: Arc<Brick>) {
         if let Ok(b) = Arc::try_unwrap(brick) {
+            if b.data().is_mapped() {
+                return;
+            }
             let mut bufs = self.lock();
             if bufs.len() < self.max {
                 bufs.push(b.into_data());

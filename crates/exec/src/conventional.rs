@@ -47,6 +47,7 @@ pub fn load_wanted<S: Storage>(
     let mut bricks: Vec<Option<Brick>> = Vec::with_capacity(index.len());
     let mut buf = Vec::new();
     let mut bytes = 0u64;
+    let mapped = store.is_mapped();
     let mut i = 0usize;
     while i < index.len() {
         if cancel.load(Ordering::Relaxed) {
@@ -69,18 +70,25 @@ pub fn load_wanted<S: Storage>(
             end = index[j].offset + index[j].length;
             j += 1;
         }
-        buf.resize((end - start) as usize, 0);
-        store
-            .storage()
-            .read_exact_at(start, &mut buf)
-            .map_err(|source| StoreError::BrickRead {
-                path: store.path().to_path_buf(),
-                brick: i as u64,
-                offset: start,
-                source,
-            })?;
+        // A mapped store is not read: each brick is verified (and, uncompressed, viewed) in
+        // the mapping.
+        if !mapped {
+            buf.resize((end - start) as usize, 0);
+            store
+                .storage()
+                .read_exact_at(start, &mut buf)
+                .map_err(|source| StoreError::BrickRead {
+                    path: store.path().to_path_buf(),
+                    brick: i as u64,
+                    offset: start,
+                    source,
+                })?;
+        }
         bytes += end - start;
         let decode = |b: usize| {
+            if mapped {
+                return store.read_brick(b as u64);
+            }
             let e = &index[b];
             let o = (e.offset - start) as usize;
             store.decode_brick(b as u64, &buf[o..o + e.length as usize])

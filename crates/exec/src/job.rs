@@ -7,7 +7,7 @@ use brickcast_formats::InputOptions;
 use brickcast_render::Image;
 use brickcast_store::{
     pagecache, store_in_memory, CacheResidency, DirectFileStorage, FileStorage, HttpStorage,
-    Storage, Store, StoreError, ThrottledStorage, WriteOptions,
+    MmapChoice, Storage, Store, StoreError, ThrottledStorage, WriteOptions,
 };
 
 use crate::cancel::CancelToken;
@@ -31,6 +31,12 @@ pub struct IoOptions {
     pub throttle: Option<u64>,
     /// Emulate this much latency per request.
     pub latency: Option<std::time::Duration>,
+    /// Whether a local store file may be memory-mapped (bricks then read in place, without a
+    /// copy): [`MmapChoice::never`] by default; setting [`MmapChoice::auto`] is the caller's
+    /// promise that the file is not changed while open. Ignored with `direct`, `throttle` or
+    /// `latency` (they emulate or bypass the page cache), over HTTP and for volumes bricked in
+    /// memory.
+    pub mmap: MmapChoice,
 }
 
 /// Reader threads used for a store over HTTP when none are given: each read waits out the
@@ -97,7 +103,14 @@ pub fn open_with(
         let file: Box<dyn Storage> = if io.direct {
             Box::new(DirectFileStorage::open(path).map_err(io_err)?)
         } else {
-            Box::new(FileStorage::open(path).map_err(io_err)?)
+            // A throttled or delayed device must see every read: no mapping under emulation.
+            let emulated = io.throttle.is_some() || io.latency.is_some();
+            let mmap = if emulated {
+                MmapChoice::never()
+            } else {
+                io.mmap
+            };
+            Box::new(FileStorage::open_with(path, mmap).map_err(io_err)?)
         };
         (file, residency)
     };

@@ -15,7 +15,7 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
 use brickcast_exec::{Renderer, SessionOptions};
-use brickcast_store::{FileStorage, Store};
+use brickcast_store::{FileStorage, MmapChoice, Store};
 use tokio::sync::{watch, Semaphore};
 
 use crate::error::ServerError;
@@ -73,6 +73,9 @@ pub struct ServeOptions {
     pub limits: Limits,
     /// The token; `None` draws a random one.
     pub token: Option<Token>,
+    /// Whether the stores may be memory-mapped ([`MmapChoice::never`] by default; see
+    /// [`MmapChoice::auto`] for the promise that setting it makes).
+    pub mmap: MmapChoice,
 }
 
 impl Default for ServeOptions {
@@ -85,6 +88,7 @@ impl Default for ServeOptions {
             session: SessionOptions::default(),
             limits: Limits::default(),
             token: None,
+            mmap: MmapChoice::never(),
         }
     }
 }
@@ -131,8 +135,9 @@ fn open_store(
     path: &std::path::Path,
     session: &SessionOptions,
     index: usize,
+    mmap: MmapChoice,
 ) -> Result<Served, ServerError> {
-    let store = Store::open(path).map_err(|source| ServerError::Store {
+    let store = Store::open_with(path, mmap).map_err(|source| ServerError::Store {
         path: path.to_path_buf(),
         source,
     })?;
@@ -198,7 +203,7 @@ impl Server {
                 .stores
                 .iter()
                 .enumerate()
-                .map(|(i, p)| open_store(p, &o.session, i))
+                .map(|(i, p)| open_store(p, &o.session, i, o.mmap))
                 .collect::<Result<Vec<_>, _>>()?;
             Ok::<_, ServerError>((stores, presets(&o.transfer_files)?))
         })
