@@ -61,6 +61,10 @@ impl MmapChoice {
         // choice with `MmapChoice::auto` promised that the file is neither modified nor
         // truncated while it is open, so the mapped bytes stay the file's and stay readable.
         let map = unsafe { memmap2::MmapOptions::new().map(file) }.ok()?;
+        // No access advice: `MADV_RANDOM` made the mapped path slower on a warm page cache
+        // (0.107 against 0.099 core-s/GB, `brickcast bench io`) and `MADV_SEQUENTIAL` does
+        // not describe the readers' order; the default keeps the kernel's read-ahead for
+        // cold files.
         Some(Arc::new(Mapping { map }))
     }
 }
