@@ -152,9 +152,9 @@ fn io_options(a: &IoArgs) -> IoOptions {
 
 /// Mapping store files for rendering (bricks read in place from the page cache).
 fn mmap_auto() -> MmapChoice {
-    // SAFETY: brickcast never modifies or truncates a store in place: its writers (convert,
-    // generate, export, downsample) write a new file and rename it over the old one, which
-    // leaves a mapping of the old file intact. A store changed in place by another program
+    // SAFETY: brickcast never modifies or truncates a store in place: its store writers
+    // (`convert`, `generate`, `demo`, all through `write_store_file`) write a temporary file
+    // and rename it over the old one, which leaves a mapping of the old file intact. A store changed in place by another program
     // while brickcast renders it breaks this promise (the user's responsibility, as with
     // ripgrep's memory maps); `--no-mmap` reads with pread instead.
     unsafe { MmapChoice::auto() }

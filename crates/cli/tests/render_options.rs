@@ -228,3 +228,79 @@ fn kernels_write_identical_images_and_are_reported() {
     );
     assert!(!c.out("x.png").exists(), "a failed render left an image");
 }
+
+/// `--no-mmap` (read with pread) and the default (the store mapped, bricks read in place)
+/// write the same bytes, in every mode, orbit included, also for a compressed store.
+#[test]
+fn mapping_the_store_does_not_change_the_outputs() {
+    let c = Case::new();
+    let plain = c.out("p.bcs");
+    generate(&plain, [36, 30, 28], 8);
+    let packed = c.out("z.bcs");
+    run_ok(&[
+        "generate",
+        "-o",
+        &s(&packed),
+        "--dims",
+        "36,30,28",
+        "--brick",
+        "8",
+        "--dtype",
+        "u16",
+        "--compression",
+        "lz4",
+    ]);
+    for store in [&plain, &packed] {
+        for mode in MODES {
+            let mut pngs = Vec::new();
+            for mmap in [None, Some("--no-mmap")] {
+                let png = c.out("m.png");
+                let mut args = strings(&[
+                    "render",
+                    &s(store),
+                    "-o",
+                    &s(&png),
+                    "--size",
+                    "40x30",
+                    "--view",
+                    "1,0.3,-0.8",
+                ]);
+                args.extend(strings(mode));
+                args.extend(mmap.map(String::from));
+                run_ok(&args);
+                pngs.push(std::fs::read(&png).unwrap());
+            }
+            assert!(pngs[0] == pngs[1], "{}: {}", s(store), mode.join(" "));
+        }
+        let mut frames = Vec::new();
+        for (i, mmap) in [None, Some("--no-mmap")].into_iter().enumerate() {
+            let dir = c.out(&format!("orbit{i}"));
+            let mut args = strings(&[
+                "orbit",
+                &s(store),
+                "-o",
+                &s(&dir),
+                "--frames",
+                "3",
+                "--size",
+                "32x24",
+            ]);
+            args.extend(mmap.map(String::from));
+            run_ok(&args);
+            let mut f: Vec<_> = std::fs::read_dir(&dir)
+                .unwrap()
+                .map(|e| {
+                    let p = e.unwrap().path();
+                    (
+                        p.file_name().unwrap().to_owned(),
+                        std::fs::read(&p).unwrap(),
+                    )
+                })
+                .collect();
+            f.sort();
+            assert_eq!(f.len(), 3);
+            frames.push(f);
+        }
+        assert!(frames[0] == frames[1], "{}: orbit frames differ", s(store));
+    }
+}
