@@ -35,6 +35,19 @@ type LibRenderer = Renderer<Box<dyn Storage>>;
 ///
 /// Thread-safe: frames from several threads render one after another. The GIL is released
 /// while a frame renders; Ctrl-C interrupts it (``KeyboardInterrupt``).
+/// A 1-D array of a `Voxels`'s values: the vector itself when it owns them (regions always
+/// do), a copy of a mapped view otherwise.
+macro_rules! array {
+    ($py:expr, $v:expr) => {{
+        let v = $v;
+        if v.is_mapped() {
+            PyArray1::from_slice($py, &v)
+        } else {
+            PyArray1::from_vec($py, v.into_vec().unwrap_or_default())
+        }
+    }};
+}
+
 #[pyclass(name = "Renderer", module = "brickcast", frozen)]
 pub struct PyRenderer {
     inner: Arc<LibRenderer>,
@@ -569,22 +582,10 @@ impl PyRenderer {
             (hi[0] - lo[0]) as usize,
         ];
         Ok(match data {
-            BrickData::U8(v) => PyArray1::from_vec(py, v)
-                .reshape(shape)?
-                .into_any()
-                .unbind(),
-            BrickData::U16(v) => PyArray1::from_vec(py, v)
-                .reshape(shape)?
-                .into_any()
-                .unbind(),
-            BrickData::I16(v) => PyArray1::from_vec(py, v)
-                .reshape(shape)?
-                .into_any()
-                .unbind(),
-            BrickData::F32(v) => PyArray1::from_vec(py, v)
-                .reshape(shape)?
-                .into_any()
-                .unbind(),
+            BrickData::U8(v) => array!(py, v).reshape(shape)?.into_any().unbind(),
+            BrickData::U16(v) => array!(py, v).reshape(shape)?.into_any().unbind(),
+            BrickData::I16(v) => array!(py, v).reshape(shape)?.into_any().unbind(),
+            BrickData::F32(v) => array!(py, v).reshape(shape)?.into_any().unbind(),
         })
     }
 

@@ -409,6 +409,11 @@ pub struct IoArgs {
     /// Emulate network storage: add this latency to every read (e.g. 2ms).
     #[arg(long, value_name = "DURATION", allow_hyphen_values = true)]
     pub io_latency: Option<Latency>,
+    /// Read store files with pread instead of memory-mapping them (mapped bricks are read in
+    /// place from the page cache; never mapped with --direct, --io-throttle, --io-latency or a
+    /// --memory budget smaller than the file).
+    #[arg(long)]
+    pub no_mmap: bool,
 }
 
 #[derive(Args, Debug)]
@@ -485,6 +490,10 @@ pub struct ServeArgs {
     /// page's initial choice).
     #[arg(long, value_name = "FILE")]
     pub tf: Vec<PathBuf>,
+    /// Read the stores with pread instead of memory-mapping them (never mapped when a store
+    /// file is larger than --memory).
+    #[arg(long)]
+    pub no_mmap: bool,
 }
 
 #[derive(Subcommand, Debug)]

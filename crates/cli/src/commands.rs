@@ -24,8 +24,8 @@ use brickcast_render::{
 };
 use brickcast_store::input::RawOptions;
 use brickcast_store::{
-    check_output, memory_bound, write_store_file, Phantom, Store, VolumeSource, VoxelType,
-    WriteError, WriteOptions, DEFAULT_HALO,
+    check_output, memory_bound, write_store_file, MmapChoice, Phantom, Store, VolumeSource,
+    VoxelType, WriteError, WriteOptions, DEFAULT_HALO,
 };
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -136,13 +136,43 @@ fn raw_options(a: &RawArgs) -> InputOptions {
     }
 }
 
-fn io_options(a: &IoArgs) -> IoOptions {
+/// The I/O options of `a` for a store at `input` rendered under `budget` (bytes of bricks).
+fn io_options(a: &IoArgs, input: &Path, budget: Option<u64>) -> IoOptions {
     IoOptions {
         cold: a.cold,
         direct: a.direct,
         throttle: a.io_throttle.map(|b| b.0),
         latency: a.io_latency.map(|l| l.0),
+        mmap: mmap_choice(
+            a.no_mmap,
+            budget,
+            std::slice::from_ref(&input.to_path_buf()),
+        ),
     }
+}
+
+/// Whether to map the store files `paths` rendered under `budget`: unless `--no-mmap`, or a
+/// budget smaller than a file (mapped pages count in the process's resident memory, and the
+/// pages around the bricks read stay mapped: docs/performance.md § Mapped bricks; under such a
+/// budget bricks are read into recycled buffers, the cheap path without mapping).
+fn mmap_choice(no_mmap: bool, budget: Option<u64>, paths: &[PathBuf]) -> MmapChoice {
+    let larger =
+        |p: &PathBuf| budget.is_some_and(|b| std::fs::metadata(p).is_ok_and(|m| m.len() > b));
+    if no_mmap || paths.iter().any(larger) {
+        MmapChoice::never()
+    } else {
+        mmap_auto()
+    }
+}
+
+/// Mapping store files for rendering (bricks read in place from the page cache).
+fn mmap_auto() -> MmapChoice {
+    // SAFETY: brickcast never modifies or truncates a store in place: its store writers
+    // (`convert`, `generate`, `demo`, all through `write_store_file`) write a temporary file
+    // and rename it over the old one, which leaves a mapping of the old file intact. A store
+    // changed in place by another program while brickcast renders it breaks this promise (the
+    // user's responsibility, as with ripgrep's memory maps); `--no-mmap` reads with pread.
+    unsafe { MmapChoice::auto() }
 }
 
 /// Builds the frame a set of view arguments asks for.
@@ -585,7 +615,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
             .unwrap_or_else(|| brickcast_exec::default_readers(&a.input)),
         supersede: false,
     };
-    let io = io_options(&a.io);
+    let io = io_options(&a.io, &a.input, a.memory.map(|m| m.0));
     let raw = raw_options(&a.raw);
     let cancel = &ctrl_c().1;
     let started = Instant::now();
@@ -735,7 +765,7 @@ fn orbit_cmd(a: OrbitArgs) -> Result<()> {
             },
             ..WriteOptions::default()
         },
-        &io_options(&a.io),
+        &io_options(&a.io, &a.input, e.memory.map(|m| m.0)),
     )?;
     if let Some(r) = residency {
         note!("cold: page cache for {}: {r}", a.input.display());
@@ -953,6 +983,7 @@ fn bench_io_cmd(a: BenchIoArgs) -> Result<()> {
         store: a.store,
         runs: a.runs,
         json: a.json,
+        mmap: mmap_auto(),
     };
     let out = &mut std::io::stdout();
     bench_result(brickcast_bench::io_cost::run(&opts, out, &cancel_flag()))?;
@@ -989,6 +1020,7 @@ fn serve_cmd(a: ServeArgs) -> Result<()> {
         );
     }
     let opts = brickcast_server::ServeOptions {
+        mmap: mmap_choice(a.no_mmap, Some(a.memory.0), &a.stores),
         stores: a.stores,
         transfer_files: a.tf,
         bind: a.bind,
