@@ -4,7 +4,9 @@
 For each case, runs `brickcast render STORE --stats-json --physical-bound` RUNS times and
 prints the median (min–max) of total time, the physical bound (max of the memory-resident
 render of the same frame and bytes read ÷ the file's sequential bandwidth, both measured in
-the same run) and their ratio. Run it under bench/quiet.py on a shared machine.
+the same run) and their ratio; and the frame rendered again from the renderer's cache (the
+long-lived renderer's second frame) against the memory-resident render. Run it under
+bench/quiet.py on a shared machine.
 
 Usage: physical_bound.py BRICKCAST STORE [RUNS] [-- extra render options]
 """
@@ -45,7 +47,9 @@ def main():
                   f'{statistics.median(r["io_busy_s"] for r in rows):.3f}')
             r = rows[len(rows) // 2]
             print(f'{"":<22} resident render {r["resident_render_s"]:.3f} s, '
-                  f'{r["bytes_read"] / 2**20:.1f} MiB at {r["sequential_bytes_per_s"] / 1e9:.2f} GB/s')
+                  f'{r["bytes_read"] / 2**20:.1f} MiB at {r["sequential_bytes_per_s"] / 1e9:.2f} GB/s; '
+                  f'again from the cache {col(lambda r: r["warm_frame_s"])} s = '
+                  f'{col(lambda r: r["warm_frame_s"] / r["resident_render_s"])}x the resident render')
 
 if __name__ == '__main__':
     main()

@@ -88,7 +88,9 @@ pub fn session(
 
 /// Opens a renderer on ``path``: a brickcast store (``.bcs``), or a volume file (raw, NRRD,
 /// NIfTI, MetaImage, and whatever else ``brickcast convert`` reads), which is bricked in memory
-/// first (``brick`` voxels per side, a halo of 2 so that shading works).
+/// first (``brick`` voxels per side, a halo of 2 so that shading works). A store file is
+/// memory-mapped (bricks read in place from the page cache) unless ``memory`` is smaller than
+/// it; it must not be changed in place while open (brickcast's own writers never do).
 ///
 /// ``memory``: bytes bricks may occupy across frames (an int, or a string such as ``"256MiB"``);
 /// ``None`` keeps every brick read. ``threads``: render threads (``None``: every core).
@@ -116,9 +118,24 @@ pub fn open(
         halo: MIN_SHADING_HALO,
         ..WriteOptions::default()
     };
+    // Mapped as the CLI maps it: unless a budget smaller than the file is given.
+    let larger = session
+        .memory
+        .is_some_and(|b| std::fs::metadata(&path).is_ok_and(|m| m.len() > b));
+    let io = IoOptions {
+        mmap: if larger {
+            brickcast_store::MmapChoice::never()
+        } else {
+            // SAFETY: brickcast never changes a store in place (its writers write a new file
+            // and rename it); a store another program changes in place while it is open breaks
+            // this, as documented for `brickcast.open` (python/README.md) and the CLI.
+            unsafe { brickcast_store::MmapChoice::auto() }
+        },
+        ..IoOptions::default()
+    };
     let cancel = CancelToken::new();
     let renderer = interrupt::run(py, &|| cancel.cancel(), || {
-        let (store, _) = open_with(&path, &raw, write, &IoOptions::default())?;
+        let (store, _) = open_with(&path, &raw, write, &io)?;
         Renderer::new(store, session)
     })?
     .map_err(exec_error)?;

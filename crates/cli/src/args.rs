@@ -1272,6 +1272,7 @@ mod tests {
             "progressive",
             "passes_dir",
             "stats_json",
+            "physical_bound",
         ];
         let describe = |a: &clap::Arg| {
             format!(

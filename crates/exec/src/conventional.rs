@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use brickcast_render::{render_resident_cancellable, Image, Skipping};
-use brickcast_store::{Brick, Storage, Store, StoreError, CODEC_NONE};
+use brickcast_store::{Brick, ReadStages, Storage, Store, StoreError, CODEC_NONE};
 
 use crate::error::ExecError;
 use crate::frame_context::{FrameContext, FrameOutcome};
@@ -39,9 +39,21 @@ pub fn load_all_timed<S: Storage>(
 /// are `None`. Returns the bricks and the bytes read.
 pub fn load_wanted<S: Storage>(
     store: &Store<S>,
+    first: Option<(&Instant, &mut Option<f64>)>,
+    cancel: &AtomicBool,
+    want: impl Fn(u64) -> bool,
+) -> Result<(Vec<Option<Brick>>, u64), ExecError> {
+    load_wanted_staged(store, first, cancel, want, &mut ReadStages::default())
+}
+
+/// [`load_wanted`] adding the time of each stage of the reads to `stages` (summed over the
+/// threads that decode).
+pub fn load_wanted_staged<S: Storage>(
+    store: &Store<S>,
     mut first: Option<(&Instant, &mut Option<f64>)>,
     cancel: &AtomicBool,
     want: impl Fn(u64) -> bool,
+    stages: &mut ReadStages,
 ) -> Result<(Vec<Option<Brick>>, u64), ExecError> {
     let index = store.index();
     let mut bricks: Vec<Option<Brick>> = Vec::with_capacity(index.len());
@@ -73,6 +85,7 @@ pub fn load_wanted<S: Storage>(
         // A mapped store is not read: each brick is verified (and, uncompressed, viewed) in
         // the mapping.
         if !mapped {
+            let t = Instant::now();
             buf.resize((end - start) as usize, 0);
             store
                 .storage()
@@ -83,31 +96,38 @@ pub fn load_wanted<S: Storage>(
                     offset: start,
                     source,
                 })?;
+            stages.read += t.elapsed();
         }
         bytes += end - start;
-        let decode = |b: usize| {
+        let decode = |b: usize, st: &mut ReadStages| {
             if mapped {
-                return store.read_brick(b as u64);
+                return store.read_brick_staged(b as u64, &mut Vec::new(), None, st);
             }
             let e = &index[b];
             let o = (e.offset - start) as usize;
-            store.decode_brick(b as u64, &buf[o..o + e.length as usize])
+            store.decode_brick_staged(b as u64, &buf[o..o + e.length as usize], None, st)
         };
         if index[i..j].iter().any(|e| e.codec() != CODEC_NONE) {
             // Compressed bricks: decompress the run's bricks on the pool's threads (the
             // frame's render pool), in parallel.
             use rayon::prelude::*;
-            let run: Vec<Brick> = (i..j)
+            let run: Vec<(Result<Brick, StoreError>, ReadStages)> = (i..j)
                 .into_par_iter()
-                .map(decode)
-                .collect::<Result<_, _>>()?;
-            bricks.extend(run.into_iter().map(Some));
+                .map(|b| {
+                    let mut st = ReadStages::default();
+                    (decode(b, &mut st), st)
+                })
+                .collect();
+            for (b, st) in run {
+                stages.add(&st);
+                bricks.push(Some(b?));
+            }
             if let Some((t0, f)) = first.as_mut() {
                 f.get_or_insert_with(|| t0.elapsed().as_secs_f64());
             }
         } else {
             for b in i..j {
-                bricks.push(Some(decode(b)?));
+                bricks.push(Some(decode(b, stages)?));
                 if let Some((t0, f)) = first.as_mut() {
                     f.get_or_insert_with(|| t0.elapsed().as_secs_f64());
                 }
@@ -142,9 +162,14 @@ fn render_into<S: Storage>(
     let mut first = None;
     // Every brick not carried over, but those outside a crop (which no sample can need).
     let outside = crate::frame::outside_sample_box(store.grid(), view);
-    let (loaded, bytes_read) = load_wanted(store, Some((&started, &mut first)), cancel, |b| {
-        bricks[b as usize].is_none() && outside.as_ref().is_none_or(|o| !o[b as usize])
-    })?;
+    let mut stages = ReadStages::default();
+    let (loaded, bytes_read) = load_wanted_staged(
+        store,
+        Some((&started, &mut first)),
+        cancel,
+        |b| bricks[b as usize].is_none() && outside.as_ref().is_none_or(|o| !o[b as usize]),
+        &mut stages,
+    )?;
     let mut read = 0u64;
     for (slot, b) in bricks.iter_mut().zip(loaded) {
         if let Some(b) = b {
@@ -203,6 +228,10 @@ fn render_into<S: Storage>(
             bricks_occluded: 0,
             occlusion_misses: 0,
             reach_s: 0.0,
+            io_read_s: stages.read.as_secs_f64(),
+            io_verify_s: stages.verify.as_secs_f64(),
+            io_decode_s: stages.decode.as_secs_f64(),
+            io_insert_s: 0.0,
             batches: 0,
             prefetch: "sequential".into(),
             group: 1,

@@ -72,7 +72,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use brickcast_store::{Brick, Storage, Store, StoreError};
+use brickcast_store::{Brick, ReadStages, Storage, Store, StoreError};
 
 use crate::buffer_pool::BufferPool;
 use crossbeam_channel::{Receiver, Sender};
@@ -105,6 +105,8 @@ pub(crate) struct FetchState {
     waited: Vec<bool>,
     /// Requests for bricks the order skipped as unreachable (the reach was wrong).
     pub occlusion_misses: u64,
+    /// The readers' time per stage, summed over the bricks read.
+    pub stages: ReadStages,
     /// Set once a brick has been read (by order or demand): the order skips it afterwards.
     fetched: Vec<bool>,
     /// Set while a brick is in the demand queue (so it is queued once).
@@ -170,6 +172,7 @@ impl Shared {
                 occluded: vec![false; brick_count],
                 waited: vec![false; brick_count],
                 occlusion_misses: 0,
+                stages: ReadStages::default(),
                 fetched: vec![false; brick_count],
                 queued: vec![false; brick_count],
                 order: cfg.order.clone(),
@@ -384,6 +387,7 @@ pub(crate) fn with_readers<S: Storage, T>(
         peak_bytes: st.peak,
         bricks_occluded: st.occluded.iter().filter(|&&o| o).count() as u64,
         occlusion_misses: st.occlusion_misses,
+        stages: st.stages,
     };
     (result, summary)
 }
@@ -401,6 +405,8 @@ pub(crate) struct FetchSummary {
     /// Bricks of the order never read because no live ray could reach them.
     pub bricks_occluded: u64,
     pub occlusion_misses: u64,
+    /// The readers' time per stage.
+    pub stages: ReadStages,
 }
 
 fn reader<S: Storage>(
@@ -471,10 +477,12 @@ fn reader<S: Storage>(
         };
         // Read and decode without the lock.
         let t = Instant::now();
-        let result = store.read_brick_reusing(brick, &mut buf, buffers.take());
+        let mut stages = ReadStages::default();
+        let result = store.read_brick_staged(brick, &mut buf, buffers.take(), &mut stages);
         let ok = result.is_ok();
         {
             let mut st = shared.lock();
+            st.stages.add(&stages);
             if ok && st.first_done.is_none() {
                 st.first_done = Some(Instant::now());
                 st.first_read = t.elapsed();

@@ -58,6 +58,8 @@ pub(crate) struct SchedulerTimes {
     pub batches: u64,
     /// Computing and updating reach counts (occlusion), not included in `render_busy`.
     pub reach: Duration,
+    /// Putting arrived bricks into the resident set.
+    pub insert: Duration,
 }
 
 /// The smallest memory budget that guarantees progress: the largest brick.
@@ -257,6 +259,10 @@ impl<'a, S: Storage> Plan<'a, S> {
                 bricks_occluded: fetch.bricks_occluded,
                 occlusion_misses: fetch.occlusion_misses,
                 reach_s: times.reach.as_secs_f64(),
+                io_read_s: fetch.stages.read.as_secs_f64(),
+                io_verify_s: fetch.stages.verify.as_secs_f64(),
+                io_decode_s: fetch.stages.decode.as_secs_f64(),
+                io_insert_s: times.insert.as_secs_f64(),
                 batches: times.batches,
                 prefetch: opts.prefetch.name().into(),
                 group: opts.group,
@@ -357,6 +363,7 @@ pub(crate) fn take_arrivals(
         }
     };
     times.stall += t.elapsed();
+    let t = Instant::now();
     let mut arrived = Vec::new();
     for msg in std::iter::once(first).chain(rx.try_iter()) {
         match msg {
@@ -372,5 +379,6 @@ pub(crate) fn take_arrivals(
     for &b in &arrived {
         h.arrived(&mut st, b);
     }
+    times.insert += t.elapsed();
     Ok(arrived)
 }

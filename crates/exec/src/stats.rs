@@ -51,6 +51,17 @@ pub struct RenderStats {
     pub occlusion_misses: u64,
     /// Time spent computing and updating per-brick reach counts (occlusion).
     pub reach_s: f64,
+    /// Getting bricks from storage, stage by stage, in thread time summed over the threads
+    /// that read ([`brickcast_store::ReadStages`]): `pread` into a buffer (0 for mapped
+    /// bricks, whose page faults fall in the CRC)…
+    pub io_read_s: f64,
+    /// … the CRC of the stored bytes …
+    pub io_verify_s: f64,
+    /// … bytes to voxels (a view of the mapping, a copy, or decompression) …
+    pub io_decode_s: f64,
+    /// … and putting the bricks into the frame's resident set (the overlapped modes'
+    /// scheduler; 0 for conventional, which keeps them where they were decoded).
+    pub io_insert_s: f64,
     /// Scheduling steps: batches of arrivals (data), sweeps over the rays (program), 0 for
     /// conventional.
     pub batches: u64,
@@ -156,6 +167,19 @@ impl RenderStats {
                 ),
             ),
             ("reach time", format!("{:.4} s", self.reach_s)),
+            (
+                "I/O stages",
+                format!(
+                    "read {:.4} s, CRC {:.4} s, decode {:.4} s, insert {:.4} s \
+                     (thread time; {:.3} core-s/GB)",
+                    self.io_read_s,
+                    self.io_verify_s,
+                    self.io_decode_s,
+                    self.io_insert_s,
+                    (self.io_read_s + self.io_verify_s + self.io_decode_s + self.io_insert_s)
+                        / (self.bytes_read.max(1) as f64 / 1e9)
+                ),
+            ),
             ("scheduling steps", self.batches.to_string()),
         ];
         let mut rows = rows.to_vec();

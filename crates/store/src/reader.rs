@@ -3,6 +3,7 @@
 
 use std::path::Path;
 use std::sync::Arc;
+use std::time::Instant;
 
 use crate::brick::{Brick, BrickData};
 use crate::codec::{codec_known, codec_name, decode_with, CODEC_PREFIX};
@@ -14,6 +15,7 @@ use crate::header::{
 };
 use crate::level::{level_offset, level_table, LevelEntry, LevelInfo, LEVEL_ENTRY_BYTES};
 use crate::mapping::MmapChoice;
+use crate::read_stages::ReadStages;
 use crate::storage::{FileStorage, Storage};
 
 /// What every view of one store file shares.
@@ -513,8 +515,24 @@ impl<S: Storage> Store<S> {
         bytes: &[u8],
         spare: Option<BrickData>,
     ) -> Result<Brick, StoreError> {
+        self.decode_brick_staged(brick, bytes, spare, &mut ReadStages::default())
+    }
+
+    /// [`Store::decode_brick_reusing`] adding the time of verifying and decoding to `stages`.
+    pub fn decode_brick_staged(
+        &self,
+        brick: u64,
+        bytes: &[u8],
+        spare: Option<BrickData>,
+        stages: &mut ReadStages,
+    ) -> Result<Brick, StoreError> {
+        let t = Instant::now();
         self.verify(brick, bytes)?;
-        self.decode_verified(brick, bytes, spare)
+        stages.verify += t.elapsed();
+        let t = Instant::now();
+        let r = self.decode_verified(brick, bytes, spare);
+        stages.decode += t.elapsed();
+        r
     }
 
     /// Decodes brick `i` from its bytes, already verified.
@@ -579,22 +597,30 @@ impl<S: Storage> Store<S> {
         &self,
         brick: u64,
         spare: &mut Option<BrickData>,
+        stages: &mut ReadStages,
     ) -> Option<Result<Brick, StoreError>> {
         let map = self.storage().mapping()?;
         let e = *self.entry(brick);
         let start = usize::try_from(e.offset).ok()?;
         let len = usize::try_from(e.length).ok()?;
         let bytes = map.bytes().get(start..start.checked_add(len)?)?;
-        if let Err(err) = self.verify(brick, bytes) {
+        let t = Instant::now();
+        let verified = self.verify(brick, bytes);
+        stages.verify += t.elapsed();
+        if let Err(err) = verified {
             return Some(Err(err));
         }
+        let t = Instant::now();
         let ty = self.header.voxel_type;
-        if self.header.version == 1 || e.codec() == CODEC_NONE {
-            if let Some(data) = BrickData::mapped(ty, map, start, len) {
-                return Some(self.brick_of(brick, data));
-            }
-        }
-        Some(self.decode_verified(brick, bytes, spare.take()))
+        let view = (self.header.version == 1 || e.codec() == CODEC_NONE)
+            .then(|| BrickData::mapped(ty, map, start, len))
+            .flatten();
+        let r = match view {
+            Some(data) => self.brick_of(brick, data),
+            None => self.decode_verified(brick, bytes, spare.take()),
+        };
+        stages.decode += t.elapsed();
+        Some(r)
     }
 
     /// Reads brick `i` into `buf` (reused between calls), verifies it once and decodes it.
@@ -609,12 +635,24 @@ impl<S: Storage> Store<S> {
         &self,
         brick: u64,
         buf: &mut Vec<u8>,
-        mut spare: Option<BrickData>,
+        spare: Option<BrickData>,
     ) -> Result<Brick, StoreError> {
-        if let Some(r) = self.mapped_brick(brick, &mut spare) {
+        self.read_brick_staged(brick, buf, spare, &mut ReadStages::default())
+    }
+
+    /// [`Store::read_brick_reusing`] adding the time of each stage to `stages`.
+    pub fn read_brick_staged(
+        &self,
+        brick: u64,
+        buf: &mut Vec<u8>,
+        mut spare: Option<BrickData>,
+        stages: &mut ReadStages,
+    ) -> Result<Brick, StoreError> {
+        if let Some(r) = self.mapped_brick(brick, &mut spare, stages) {
             return r;
         }
         let e = *self.entry(brick);
+        let t = Instant::now();
         buf.resize(e.length as usize, 0);
         self.storage()
             .read_exact_at(e.offset, buf)
@@ -624,7 +662,8 @@ impl<S: Storage> Store<S> {
                 offset: e.offset,
                 source,
             })?;
-        self.decode_brick_reusing(brick, buf, spare)
+        stages.read += t.elapsed();
+        self.decode_brick_staged(brick, buf, spare, stages)
     }
 
     /// Reads, verifies and decodes brick `i`.
