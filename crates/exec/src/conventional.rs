@@ -163,13 +163,18 @@ fn render_into<S: Storage>(
     // Every brick not carried over, but those outside a crop (which no sample can need).
     let outside = crate::frame::outside_sample_box(store.grid(), view);
     let mut stages = ReadStages::default();
-    let (loaded, bytes_read) = load_wanted_staged(
+    let cpu = brickcast_store::thread_cpu_time();
+    let loaded = load_wanted_staged(
         store,
         Some((&started, &mut first)),
         cancel,
         |b| bricks[b as usize].is_none() && outside.as_ref().is_none_or(|o| !o[b as usize]),
         &mut stages,
-    )?;
+    );
+    // The loading thread's CPU (compressed runs also decode on the other render threads,
+    // whose time the stages count but this does not).
+    stages.cpu += brickcast_store::thread_cpu_time().saturating_sub(cpu);
+    let (loaded, bytes_read) = loaded?;
     let mut read = 0u64;
     for (slot, b) in bricks.iter_mut().zip(loaded) {
         if let Some(b) = b {
@@ -232,6 +237,7 @@ fn render_into<S: Storage>(
             io_verify_s: stages.verify.as_secs_f64(),
             io_decode_s: stages.decode.as_secs_f64(),
             io_insert_s: 0.0,
+            io_cpu_s: stages.cpu.as_secs_f64(),
             batches: 0,
             prefetch: "sequential".into(),
             group: 1,

@@ -72,7 +72,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use brickcast_store::{Brick, ReadStages, Storage, Store, StoreError};
+use brickcast_store::{thread_cpu_time, Brick, ReadStages, Storage, Store, StoreError};
 
 use crate::buffer_pool::BufferPool;
 use crossbeam_channel::{Receiver, Sender};
@@ -409,7 +409,22 @@ pub(crate) struct FetchSummary {
     pub stages: ReadStages,
 }
 
+/// A reader task: [`read_bricks`], its CPU time added to the stats' stages.
 fn reader<S: Storage>(
+    store: &Store<S>,
+    shared: &Shared,
+    sizes: &[u64],
+    buffers: &BufferPool,
+    tx: Sender<Msg>,
+    cancel: &AtomicBool,
+) {
+    let cpu = thread_cpu_time();
+    read_bricks(store, shared, sizes, buffers, tx, cancel);
+    let used = thread_cpu_time().saturating_sub(cpu);
+    shared.lock().stages.cpu += used;
+}
+
+fn read_bricks<S: Storage>(
     store: &Store<S>,
     shared: &Shared,
     sizes: &[u64],

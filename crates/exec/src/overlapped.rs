@@ -263,6 +263,7 @@ impl<'a, S: Storage> Plan<'a, S> {
                 io_verify_s: fetch.stages.verify.as_secs_f64(),
                 io_decode_s: fetch.stages.decode.as_secs_f64(),
                 io_insert_s: times.insert.as_secs_f64(),
+                io_cpu_s: fetch.stages.cpu.as_secs_f64(),
                 batches: times.batches,
                 prefetch: opts.prefetch.name().into(),
                 group: opts.group,

@@ -60,8 +60,12 @@ pub struct RenderStats {
     /// … bytes to voxels (a view of the mapping, a copy, or decompression) …
     pub io_decode_s: f64,
     /// … and putting the bricks into the frame's resident set (the overlapped modes'
-    /// scheduler; 0 for conventional, which keeps them where they were decoded).
+    /// scheduler; 0 for conventional, which keeps them where they were decoded). These are
+    /// wall-clock times in each stage (a reader waiting for a core counts).
     pub io_insert_s: f64,
+    /// CPU time of the threads that read (the readers; the loading thread in conventional
+    /// mode), user + system: what the I/O cost in cores.
+    pub io_cpu_s: f64,
     /// Scheduling steps: batches of arrivals (data), sweeps over the rays (program), 0 for
     /// conventional.
     pub batches: u64,
@@ -170,14 +174,14 @@ impl RenderStats {
             (
                 "I/O stages",
                 format!(
-                    "read {:.4} s, CRC {:.4} s, decode {:.4} s, insert {:.4} s \
-                     (thread time; {:.3} core-s/GB)",
+                    "read {:.4} s, CRC {:.4} s, decode {:.4} s, insert {:.4} s (wall, summed \
+                     over readers); readers' CPU {:.4} s = {:.3} core-s/GB",
                     self.io_read_s,
                     self.io_verify_s,
                     self.io_decode_s,
                     self.io_insert_s,
-                    (self.io_read_s + self.io_verify_s + self.io_decode_s + self.io_insert_s)
-                        / (self.bytes_read.max(1) as f64 / 1e9)
+                    self.io_cpu_s,
+                    self.io_cpu_s / (self.bytes_read.max(1) as f64 / 1e9)
                 ),
             ),
             ("scheduling steps", self.batches.to_string()),

@@ -82,7 +82,7 @@ pub use mapping::{Mapping, MmapChoice};
 pub use output::{check_output, file_kind, OutputError, OutputProblem};
 pub use pagecache::CacheResidency;
 pub use phantom::Phantom;
-pub use read_stages::ReadStages;
+pub use read_stages::{thread_cpu_time, ReadStages};
 pub use reader::Store;
 pub use region::RegionError;
 pub use source::{MemSource, VolumeMeta, VolumeSource};

@@ -1,4 +1,4 @@
-//! Where a reader's time goes, stage by stage, for `--stats`.
+//! Where a reader's time goes, stage by stage, for `--stats`; a thread's CPU time.
 
 use std::time::Duration;
 
@@ -14,6 +14,9 @@ pub struct ReadStages {
     /// Bytes to voxels: a view of the mapping, a copy into a voxel buffer, or decompression
     /// (with the CRC of the decoded voxels); and building the [`crate::Brick`].
     pub decode: Duration,
+    /// CPU time of the threads that read ([`thread_cpu_time`]), over the same span: the stages
+    /// above are wall-clock time in each stage, which includes time a reader waits for a core.
+    pub cpu: Duration,
 }
 
 impl ReadStages {
@@ -22,5 +25,47 @@ impl ReadStages {
         self.read += other.read;
         self.verify += other.verify;
         self.decode += other.decode;
+        self.cpu += other.cpu;
+    }
+}
+
+/// CPU time the calling thread has used (user + system), or zero where the platform does not
+/// tell (non-Unix).
+pub fn thread_cpu_time() -> Duration {
+    #[cfg(unix)]
+    {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: `ts` is a valid, writable timespec; the call only writes it.
+        let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+        if rc == 0 {
+            return Duration::new(
+                ts.tv_sec.max(0) as u64,
+                ts.tv_nsec.clamp(0, 999_999_999) as u32,
+            );
+        }
+    }
+    Duration::ZERO
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thread_cpu_time_counts_work_and_not_sleep() {
+        let t0 = thread_cpu_time();
+        std::thread::sleep(Duration::from_millis(50));
+        let slept = thread_cpu_time() - t0;
+        let mut x = 0u64;
+        let w = std::time::Instant::now();
+        while w.elapsed() < Duration::from_millis(60) {
+            x = std::hint::black_box(x.wrapping_mul(31).wrapping_add(7));
+        }
+        let worked = thread_cpu_time() - t0 - slept;
+        assert!(slept < Duration::from_millis(20), "{slept:?}");
+        assert!(worked > Duration::from_millis(20), "{worked:?}");
     }
 }
