@@ -593,6 +593,54 @@ fn write_outputs(
     result
 }
 
+/// Sets the execution options of `e` on `frame` (mode, prefetch, groups, skipping).
+fn apply_exec(frame: &mut FrameRequest, e: &ExecArgs) {
+    frame.mode = e.mode;
+    frame.prefetch = e.prefetch;
+    frame.group = e.group;
+    frame.skip_empty = !e.no_skip;
+    frame.skip_occluded = !e.no_skip && !e.no_occlusion;
+}
+
+/// Opens `input` (a store, or a volume bricked in memory with `e.brick`, and the halo `frame`'s
+/// shading needs) and a renderer on it with `e`'s session options.
+fn open_renderer(
+    input: &Path,
+    raw: &RawArgs,
+    e: &ExecArgs,
+    io: &IoArgs,
+    frame: &FrameRequest,
+) -> Result<Renderer<Box<dyn brickcast_store::Storage>>> {
+    let memory = e.memory.map(|m| m.0);
+    let session = SessionOptions {
+        memory,
+        threads: e.threads,
+        readers: e
+            .readers
+            .unwrap_or_else(|| brickcast_exec::default_readers(input)),
+        supersede: false,
+    };
+    let (store, residency) = open_with(
+        input,
+        &raw_options(raw),
+        WriteOptions {
+            brick: e.brick,
+            // Shading needs a wider halo; a volume bricked here gets it.
+            halo: if frame.shading.is_some() {
+                MIN_SHADING_HALO
+            } else {
+                DEFAULT_HALO
+            },
+            ..WriteOptions::default()
+        },
+        &io_options(io, input, memory),
+    )?;
+    if let Some(r) = residency {
+        note!("cold: page cache for {}: {r}", input.display());
+    }
+    Ok(Renderer::new(store, session)?)
+}
+
 fn render_cmd(a: RenderArgs) -> Result<()> {
     check_output(&a.output, "image")?;
     if let Some(p) = &a.out_npy {
@@ -602,42 +650,10 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
         check_stats_output(p)?;
     }
     let mut frame = frame_request(&a.view)?;
-    frame.mode = a.mode;
-    frame.prefetch = a.prefetch;
-    frame.group = a.group;
-    frame.skip_empty = !a.no_skip;
-    frame.skip_occluded = !a.no_skip && !a.no_occlusion;
-    let session = SessionOptions {
-        memory: a.memory.map(|m| m.0),
-        threads: a.threads,
-        readers: a
-            .readers
-            .unwrap_or_else(|| brickcast_exec::default_readers(&a.input)),
-        supersede: false,
-    };
-    let io = io_options(&a.io, &a.input, a.memory.map(|m| m.0));
-    let raw = raw_options(&a.raw);
+    apply_exec(&mut frame, &a.exec);
     let cancel = &ctrl_c().1;
     let started = Instant::now();
-    let (store, residency) = open_with(
-        &a.input,
-        &raw,
-        WriteOptions {
-            brick: a.brick,
-            // Shading needs a wider halo; a volume bricked here gets it.
-            halo: if frame.shading.is_some() {
-                MIN_SHADING_HALO
-            } else {
-                DEFAULT_HALO
-            },
-            ..WriteOptions::default()
-        },
-        &io,
-    )?;
-    if let Some(r) = residency {
-        note!("cold: page cache for {}: {r}", a.input.display());
-    }
-    let renderer = Renderer::new(store, session)?;
+    let renderer = open_renderer(&a.input, &a.raw, &a.exec, &a.io, &frame)?;
     let result = if a.progressive {
         if let Some(d) = &a.passes_dir {
             std::fs::create_dir_all(d)
@@ -724,12 +740,7 @@ fn orbit_cmd(a: OrbitArgs) -> Result<()> {
         check_stats_output(p)?;
     }
     let mut frame = frame_request(&a.view)?;
-    let e = &a.exec;
-    frame.mode = e.mode;
-    frame.prefetch = e.prefetch;
-    frame.group = e.group;
-    frame.skip_empty = !e.no_skip;
-    frame.skip_occluded = !e.no_skip && !e.no_occlusion;
+    apply_exec(&mut frame, &a.exec);
     let axis = match a.axis {
         Axis::Up => OrbitAxis::Up,
         Axis::World(k) => OrbitAxis::World(k),
@@ -743,34 +754,8 @@ fn orbit_cmd(a: OrbitArgs) -> Result<()> {
     };
     // Before the store is opened: a bad output (or a missing ffmpeg) costs nothing.
     let mut writer = AnimationWriter::create(&a.output, format, shape, a.frames, a.fps)?;
-    let session = SessionOptions {
-        memory: e.memory.map(|m| m.0),
-        threads: e.threads,
-        readers: e
-            .readers
-            .unwrap_or_else(|| brickcast_exec::default_readers(&a.input)),
-        supersede: false,
-    };
     let started = Instant::now();
-    let (store, residency) = open_with(
-        &a.input,
-        &raw_options(&a.raw),
-        WriteOptions {
-            brick: e.brick,
-            // Shading needs a wider halo; a volume bricked here gets it.
-            halo: if frame.shading.is_some() {
-                MIN_SHADING_HALO
-            } else {
-                DEFAULT_HALO
-            },
-            ..WriteOptions::default()
-        },
-        &io_options(&a.io, &a.input, e.memory.map(|m| m.0)),
-    )?;
-    if let Some(r) = residency {
-        note!("cold: page cache for {}: {r}", a.input.display());
-    }
-    let renderer = Renderer::new(store, session)?;
+    let renderer = open_renderer(&a.input, &a.raw, &a.exec, &a.io, &frame)?;
     let pb = ProgressBar::new(a.frames as u64);
     pb.set_style(
         ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames ({eta} left)")
