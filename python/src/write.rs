@@ -29,35 +29,8 @@ fn value_error(msg: impl Into<String>) -> PyErr {
 pub fn parse_memory(v: &Bound<'_, PyAny>) -> PyResult<u64> {
     if let Ok(s) = v.cast::<PyString>() {
         let s = s.to_cow()?;
-        let t = s.trim();
-        let split = t
-            .find(|c: char| !(c.is_ascii_digit() || c == '.'))
-            .unwrap_or(t.len());
-        let (num, unit) = t.split_at(split);
-        let mult: u64 = match unit.trim().to_ascii_lowercase().as_str() {
-            "" | "b" => 1,
-            "k" | "kb" => 1_000,
-            "kib" => 1 << 10,
-            "m" | "mb" => 1_000_000,
-            "mib" => 1 << 20,
-            "g" | "gb" => 1_000_000_000,
-            "gib" => 1 << 30,
-            "t" | "tb" => 1_000_000_000_000,
-            "tib" => 1 << 40,
-            u => {
-                return Err(value_error(format!(
-                    "memory `{s}`: unknown unit `{u}` (use B, KB, KiB, MB, MiB, GB, GiB, TB or TiB)"
-                )))
-            }
-        };
-        let n: f64 = num
-            .parse()
-            .map_err(|_| value_error(format!("memory `{s}`: expected a size such as 256MiB")))?;
-        let bytes = n * mult as f64;
-        if !(bytes.is_finite() && bytes >= 1.0 && bytes < u64::MAX as f64) {
-            return Err(value_error(format!("memory `{s}`: out of range")));
-        }
-        return Ok(bytes as u64);
+        return brickcast_exec::parse_byte_size(&s)
+            .map_err(|e| value_error(format!("memory `{s}`: {e}")));
     }
     let n: i128 = v.extract().map_err(|_| {
         PyTypeError::new_err("memory: expected an int (bytes) or a string such as \"256MiB\"")

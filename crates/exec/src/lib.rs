@@ -37,6 +37,7 @@
 //! ```
 
 mod buffer_pool;
+mod byte_size;
 mod cancel;
 mod conventional;
 mod data_driven;
@@ -58,6 +59,7 @@ mod session;
 mod stats;
 
 pub use brickcast_formats::{is_volume_input, InputOptions};
+pub use byte_size::parse_byte_size;
 pub use cancel::CancelToken;
 pub use conventional::{load_all, LOAD_CHUNK};
 pub use error::ExecError;

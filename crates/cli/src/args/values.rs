@@ -357,53 +357,7 @@ pub struct Bytes(pub u64);
 impl FromStr for Bytes {
     type Err = String;
     fn from_str(s: &str) -> Result<Bytes, String> {
-        let t = s.trim();
-        let split = t
-            .find(|c: char| !(c.is_ascii_digit() || c == '.'))
-            .unwrap_or(t.len());
-        let (num, unit) = t.split_at(split);
-        let mult: u64 = match unit.trim().to_ascii_lowercase().as_str() {
-            "" | "b" => 1,
-            "k" | "kb" => 1_000,
-            "kib" => 1 << 10,
-            "m" | "mb" => 1_000_000,
-            "mib" => 1 << 20,
-            "g" | "gb" => 1_000_000_000,
-            "gib" => 1 << 30,
-            "t" | "tb" => 1_000_000_000_000,
-            "tib" => 1 << 40,
-            _ if num.is_empty() => {
-                return Err("expected a size such as 64MiB, 1GiB or 100MB".into())
-            }
-            u => {
-                return Err(format!(
-                    "unknown unit `{}` (use B, KB, KiB, MB, MiB, GB, GiB, TB or TiB)",
-                    clip(u)
-                ))
-            }
-        };
-        let too_large = || format!("too large (at most {} bytes)", u64::MAX);
-        let bytes = if num.contains('.') {
-            let v: f64 = num
-                .parse()
-                .map_err(|_| "expected a size such as 64MiB, 1GiB or 100MB".to_string())?;
-            let b = (v * mult as f64).floor();
-            // 2^64 is the first value that does not fit.
-            if b >= 18446744073709551616.0 {
-                return Err(too_large());
-            }
-            b as u64
-        } else {
-            let v = num.parse::<u64>().map_err(|e| match e.kind() {
-                IntErrorKind::PosOverflow => too_large(),
-                _ => "expected a size such as 64MiB, 1GiB or 100MB".to_string(),
-            })?;
-            v.checked_mul(mult).ok_or_else(too_large)?
-        };
-        if bytes == 0 {
-            return Err("must be at least one byte".into());
-        }
-        Ok(Bytes(bytes))
+        brickcast_exec::parse_byte_size(s).map(Bytes)
     }
 }
 
