@@ -52,7 +52,10 @@
 //! Shutdown: the scheduler sets `shutdown` and notifies; readers finish their current read (at
 //! most one brick each) and return; the readers are tasks of the renderer's reader pool run in
 //! a scope (`rayon::ThreadPool::in_place_scope`), all finished before the render returns, so
-//! no reader touches a frame's state after it.
+//! no reader touches a frame's state after it. The receiver outlives the scope (the channel is
+//! unbounded, so no reader ever blocks on sending): bricks delivered after the scheduler's last
+//! batch are handed back to the frame, which keeps them, so that every brick read reaches the
+//! renderer's cache.
 //!
 //! # Bricks carried across frames
 //!
@@ -347,7 +350,7 @@ impl<'a> FetchHandle<'a> {
 /// Runs `scheduler` with `cfg.readers` readers feeding it, each a task on `pool` (which has
 /// at least that many threads). The scheduler receives messages on the receiver and talks
 /// back through the handle; when it returns, the readers are shut down and have all returned
-/// before this does. Bricks still in the channel then are dropped.
+/// before this does. Bricks still in the channel then are returned, with the readers' summary.
 pub(crate) fn with_readers<S: Storage, T>(
     store: &Store<S>,
     cfg: &FetchConfig,
@@ -355,7 +358,7 @@ pub(crate) fn with_readers<S: Storage, T>(
     pool: &rayon::ThreadPool,
     buffers: &BufferPool,
     scheduler: impl FnOnce(&FetchHandle<'_>, &Receiver<Msg>) -> T,
-) -> (T, FetchSummary) {
+) -> (T, FetchSummary, Vec<Arc<Brick>>) {
     let n = store.grid().brick_count() as usize;
     // Memory is counted in decoded bytes (a compressed brick is larger in memory than on disk).
     let sizes: Vec<u64> = store.decoded_sizes();
@@ -373,9 +376,18 @@ pub(crate) fn with_readers<S: Storage, T>(
         let handle = FetchHandle::new(&shared, &sizes);
         let out = scheduler(&handle, &rx);
         handle.shutdown();
-        drop(rx);
         out
     });
+    // Bricks delivered after the scheduler's last batch (read ahead in the order while the
+    // last rays finished): whole and verified, so the caller may keep them.
+    let leftovers: Vec<Arc<Brick>> = rx
+        .try_iter()
+        .filter_map(|m| match m {
+            Msg::Brick(b) => Some(b),
+            _ => None,
+        })
+        .collect();
+    drop(rx);
     let st = shared.lock();
     let summary = FetchSummary {
         first_done: st.first_done,
@@ -389,7 +401,7 @@ pub(crate) fn with_readers<S: Storage, T>(
         occlusion_misses: st.occlusion_misses,
         stages: st.stages,
     };
-    (result, summary)
+    (result, summary, leftovers)
 }
 
 /// What the readers did.

@@ -209,7 +209,7 @@ impl<'a, S: Storage> Plan<'a, S> {
         )?;
         let mut times = SchedulerTimes::default();
         let cancel = self.ctx.cancel;
-        let (result, fetch) = with_readers(
+        let (result, fetch, leftovers) = with_readers(
             self.store,
             &self.cfg,
             cancel,
@@ -217,6 +217,13 @@ impl<'a, S: Storage> Plan<'a, S> {
             &self.ctx.pool,
             |h, rx| scheduler(h, rx, res, &mut image, &mut times),
         );
+        // Bricks read but delivered after the last batch join the resident set (and so the
+        // renderer's cache, which trims to its budget): a brick read is never thrown away.
+        for b in leftovers {
+            if !res.is_resident(b.index()) {
+                res.insert(b, times.batches + 1);
+            }
+        }
         result?;
         let total = self.started.elapsed().as_secs_f64();
         let first = fetch
