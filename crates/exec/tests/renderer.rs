@@ -842,7 +842,8 @@ impl Latencies {
 
 /// Two threads submit frames to one renderer, the second after a random delay. With supersede,
 /// the older returns `Interrupted` (only if the newer was submitted before it returned) or its
-/// exact image, and the newer its exact image; without, both complete exactly.
+/// exact image, and the newer its exact image; without, both complete exactly. Whatever the
+/// scheduling: nothing here asserts how the threads interleave.
 #[test]
 fn supersede_the_newest_frame_wins() {
     let (store, fast) = slow_store(12_000_000);
@@ -904,24 +905,88 @@ fn supersede_the_newest_frame_wins() {
             assert!(d.is_none(), "{label}: newer frame inexact: {}", d.unwrap());
         }
         if supersede {
-            // The older frame takes well over the delay (cold reads at 12 MB/s).
-            assert!(
-                superseded >= 6,
-                "only {superseded} of 8 older frames were superseded"
-            );
+            // How many were superseded depends on the scheduling (the older frame usually
+            // takes well over the delay); that a running frame is superseded at all is
+            // asserted without timing in `supersede_cancels_waiting_frames_too`.
+            println!("supersede: {superseded} of {trials} older frames were superseded");
         }
     }
 }
 
-/// Three frames from three threads, submitted in turn: the first running, the second submitted
-/// while the first (conventional, reading in large chunks) is still winding down — so it
-/// usually waits for the lock — and the third right after. With supersede the third cancels
-/// both, whether the second is waiting (cancelled before it starts) or already running, and is
-/// exact.
+/// Reads pass through until the gate is closed; then each read blocks until it opens again.
+/// Lets a test hold a frame inside its reads (and so holding the renderer) for as long as it
+/// needs, without timing anything.
+struct GatedStorage {
+    inner: MemStorage,
+    state: Arc<(std::sync::Mutex<Gate>, std::sync::Condvar)>,
+}
+
+#[derive(Default)]
+struct Gate {
+    closed: bool,
+    /// Reads now waiting at the closed gate.
+    waiting: usize,
+}
+
+impl GatedStorage {
+    fn set(&self, closed: bool) {
+        let (m, cv) = &*self.state;
+        m.lock().unwrap().closed = closed;
+        cv.notify_all();
+    }
+
+    /// Blocks until some read waits at the closed gate.
+    fn wait_for_a_blocked_read(&self) {
+        let (m, cv) = &*self.state;
+        let _g = cv
+            .wait_while(m.lock().unwrap(), |g| g.waiting == 0)
+            .unwrap();
+    }
+}
+
+impl Storage for GatedStorage {
+    fn name(&self) -> &std::path::Path {
+        self.inner.name()
+    }
+    fn len(&self) -> std::io::Result<u64> {
+        self.inner.len()
+    }
+    fn read_exact_at(&self, offset: u64, buf: &mut [u8]) -> std::io::Result<()> {
+        let (m, cv) = &*self.state;
+        let mut g = m.lock().unwrap();
+        if g.closed {
+            g.waiting += 1;
+            cv.notify_all();
+            g = cv.wait_while(g, |g| g.closed).unwrap();
+            g.waiting -= 1;
+        }
+        drop(g);
+        self.inner.read_exact_at(offset, buf)
+    }
+}
+
+/// Spins (yielding, no sleeps) until `r` has taken `n` frames in line.
+fn wait_until_submitted<S: Storage>(r: &Renderer<S>, n: u64) {
+    while r.frames_submitted() < n {
+        std::thread::yield_now();
+    }
+}
+
+/// Three frames from three threads, submitted in a known order without timing anything: the
+/// first (conventional) is held inside its reads by a closed gate, so it is running and holds
+/// the renderer; the second is submitted then (it waits for the renderer, or is just about to),
+/// and the third after it; only then does the gate open. With supersede the third cancels both
+/// — the running one and the waiting one — and is exact.
 #[test]
 fn supersede_cancels_waiting_frames_too() {
-    let (store, fast) = slow_store(12_000_000);
-    let r = Arc::new(Renderer::new(store.clone(), session(None)).unwrap());
+    let (_, fast) = slow_store(12_000_000);
+    let state = Arc::new(Default::default());
+    let gated = GatedStorage {
+        inner: MemStorage::new("gated", fast.storage().bytes().to_vec()),
+        state: Arc::clone(&state),
+    };
+    let store = Store::from_storage(gated).unwrap();
+    let r = Arc::new(Renderer::new(store, session(None)).unwrap());
     let frame = |view: [f64; 3], mode| FrameRequest {
         camera: camera(view, 48, 48),
         ..slow_frame(mode)
@@ -932,16 +997,22 @@ fn supersede_cancels_waiting_frames_too() {
         frame([0.0, 1.0, 0.3], Mode::Data),
     ];
     let want = one_shot(&fast, &frames[2]);
+    r.store().storage().set(true);
     let mut handles = Vec::new();
-    for (i, f) in frames.into_iter().enumerate() {
-        let r = Arc::clone(&r);
-        handles.push(std::thread::spawn(move || {
-            r.render(&f, &CancelToken::new())
-        }));
-        // Let each frame get submitted (and the first start) before the next.
-        std::thread::sleep(Duration::from_millis(if i == 0 { 60 } else { 3 }));
-    }
+    let rr = Arc::clone(&r);
     let results: Vec<Result2> = watched("three frames", move || {
+        for (i, f) in frames.into_iter().enumerate() {
+            let r2 = Arc::clone(&rr);
+            handles.push(std::thread::spawn(move || {
+                r2.render(&f, &CancelToken::new())
+            }));
+            wait_until_submitted(&rr, i as u64 + 1);
+            if i == 0 {
+                // The first frame is rendering: it holds the renderer, blocked in a read.
+                rr.store().storage().wait_for_a_blocked_read();
+            }
+        }
+        rr.store().storage().set(false);
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
     for (i, res) in results.iter().take(2).enumerate() {
@@ -953,4 +1024,5 @@ fn supersede_cancels_waiting_frames_too() {
     }
     let (img, _) = results[2].as_ref().unwrap();
     assert!(bit_difference(&want, img).is_none());
+    assert_eq!(r.frames_submitted(), 3);
 }

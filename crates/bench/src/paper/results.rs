@@ -68,8 +68,8 @@ pub struct Results {
     pub command: String,
     pub machine: String,
     /// The SIMD kernel of Table 1's packet case (`avx512`, `avx2`, `scalar`); absent from
-    /// results written before it was recorded (then [`Results::packet_kernel`] names the
-    /// widest kernel of the machine reading them, as the report always did).
+    /// results written before it was recorded (then [`Results::packet_kernel`] says it was
+    /// not recorded: the report never guesses it from the CPU that redraws it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub packet_kernel: Option<String>,
     /// The configurations measured; absent from results written before it was recorded (then
@@ -95,11 +95,12 @@ impl Results {
             .unwrap_or_else(|| Plan::new(self.command.split_whitespace().any(|w| w == "--quick")))
     }
 
-    /// The SIMD kernel of Table 1's packet case.
+    /// The SIMD kernel of Table 1's packet case, or `unrecorded` for results that predate the
+    /// field. A report is a function of its results alone, on every CPU.
     pub fn packet_kernel(&self) -> String {
         self.packet_kernel
             .clone()
-            .unwrap_or_else(|| brickcast_render::Simd::Auto.resolve().name().into())
+            .unwrap_or_else(|| "unrecorded".into())
     }
 
     /// Reads `results.json` back.

@@ -109,6 +109,14 @@ impl<S: Storage> Renderer<S> {
         &self.session
     }
 
+    /// Number of frames submitted so far ([`Renderer::render`] and
+    /// [`Renderer::render_progressive`] calls that have taken their place in line, whether they
+    /// rendered, were superseded or are still waiting). A frame counts from the moment it can
+    /// supersede older ones, so a caller can order submissions without timing them.
+    pub fn frames_submitted(&self) -> u64 {
+        self.latest.load(Ordering::SeqCst)
+    }
+
     /// Bytes of bricks the cache holds between frames.
     pub fn cache_bytes(&self) -> u64 {
         self.lock_frames().bytes()

@@ -83,7 +83,8 @@ pub(super) fn table1(w: &mut String, res: &Results) {
         match res.packet_kernel().as_str() {
             "avx512" => "AVX-512, 16 rays",
             "avx2" => "AVX2, 8 rays",
-            _ => "not available on this CPU: scalar",
+            "scalar" => "not available on the measuring CPU: scalar",
+            _ => "the widest of the measuring CPU, not recorded",
         },
         (1.0 / s_hi.max(1e-9) - 1.0) * 100.0,
         (1.0 / s_lo.max(1e-9) - 1.0) * 100.0,
