@@ -7,6 +7,23 @@ if ! command -v cargo >/dev/null 2>&1; then
   [ -f "$HOME/.cargo/env" ] && . "$HOME/.cargo/env"
 fi
 
+# ffmpeg: the MP4 output of `orbit` is tested with it (and must be under CI).
+if ! command -v ffmpeg >/dev/null 2>&1; then
+  sudo=""
+  [ "$(id -u)" = 0 ] || sudo="sudo"
+  if command -v apt-get >/dev/null 2>&1; then
+    echo "installing ffmpeg with apt-get"
+    $sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq ffmpeg >/dev/null \
+      || echo "could not install ffmpeg: the MP4 test will say so"
+  fi
+fi
+
+# What a test could not check on this machine (a kernel the CPU lacks, ffmpeg, O_DIRECT) is
+# collected here by brickcast_testkit::not_tested and printed at the end.
+untested="${CARGO_TARGET_DIR:-target}/not-tested.txt"
+mkdir -p "$(dirname "$untested")"
+: > "$untested"
+
 echo "== Rust: cargo test --workspace"
 cargo test --workspace
 
@@ -18,3 +35,6 @@ echo "== Browser: the viewer in Debian's chromium (installed with apt-get when m
 echo "   puppeteer-core against brickcast serve on a small generated store (docs/viewer.md)"
 [ -x target/debug/brickcast ] || cargo build -p brickcast
 bash crates/server/browser-test/run.sh target/debug/brickcast
+
+echo "== Not tested on this machine"
+if [ -s "$untested" ]; then sort -u "$untested"; else echo "(nothing: every capability was tested)"; fi

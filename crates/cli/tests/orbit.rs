@@ -254,7 +254,12 @@ fn ffmpeg_installed() -> bool {
 #[test]
 fn mp4_through_ffmpeg_when_it_is_installed() {
     if !ffmpeg_installed() {
-        eprintln!("skipped: ffmpeg is not installed (apt-get install ffmpeg to run this test)");
+        brickcast_testkit::not_tested(
+            "mp4_through_ffmpeg_when_it_is_installed",
+            "MP4 output",
+            "ffmpeg is not installed: apt-get install ffmpeg",
+            brickcast_testkit::Expected::UnderCi,
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -52,9 +52,15 @@ fn every_mode_kernel_and_skip_setting_agrees_on_shared_data() {
         .filter(|k| {
             let ok = k.available();
             if !ok {
-                eprintln!(
-                    "the {} kernel is not supported by this CPU: not compared",
-                    k.name()
+                brickcast_testkit::not_tested(
+                    "exactness",
+                    &format!("the {} kernel against the reference renderer", k.name()),
+                    "this CPU does not support it",
+                    if *k == Simd::Avx512 {
+                        brickcast_testkit::Expected::Maybe
+                    } else {
+                        brickcast_testkit::Expected::UnderCi
+                    },
                 );
             }
             ok

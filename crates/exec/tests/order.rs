@@ -639,8 +639,11 @@ fn timed<T>(runs: usize, mut f: impl FnMut() -> T) -> (T, f64, f64) {
 }
 
 /// 2048³ voxels in bricks of 32³: 262144 bricks. Prints, does not assert, the times (the
-/// best of a few runs, wall and CPU of this thread).
+/// best of a few runs, wall and CPU of this thread). A timing loop, not a test: out of
+/// `cargo test`, run it with `cargo test -p brickcast-exec --test order -- --ignored
+/// --nocapture timing_2048_cubed`.
 #[test]
+#[ignore = "a timing loop (seconds of CPU): run with -- --ignored"]
 fn timing_2048_cubed() {
     const RUNS: usize = 3;
     let dims = [2048u64; 3];

@@ -53,9 +53,15 @@ fn packet_kernels_match_scalar_bit_for_bit() {
         .filter(|k| {
             let ok = k.available();
             if !ok {
-                eprintln!(
-                    "skipping the {} kernel: not supported by this CPU",
-                    k.name()
+                brickcast_testkit::not_tested(
+                    "packet_kernels_match_scalar_bit_for_bit",
+                    &format!("the {} kernel", k.name()),
+                    "this CPU does not support it",
+                    if *k == Simd::Avx512 {
+                        brickcast_testkit::Expected::Maybe
+                    } else {
+                        brickcast_testkit::Expected::UnderCi
+                    },
                 );
             }
             ok

@@ -58,7 +58,12 @@ fn open_direct(path: &Path) -> Option<DirectFileStorage> {
     match DirectFileStorage::open(path) {
         Ok(s) => Some(s),
         Err(e) if e.kind() == ErrorKind::Unsupported => {
-            eprintln!("skipping O_DIRECT checks: {e}");
+            brickcast_testkit::not_tested(
+                "store io",
+                "O_DIRECT reads",
+                &e.to_string(),
+                brickcast_testkit::Expected::UnderCi,
+            );
             None
         }
         Err(e) => panic!("DirectFileStorage::open: {e}"),

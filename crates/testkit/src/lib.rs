@@ -19,6 +19,8 @@
 //!   workspace, listed in `volumes.json`): a test that needs them skips with a printed
 //!   `skipped: …` line when they are absent, and fails instead when the environment variable
 //!   `CI` is set (non-empty), so that CI never passes without having run it.
+//! * [`untested`] — [`not_tested`]: what a test could not check on this machine (a kernel,
+//!   ffmpeg, `O_DIRECT`), printed in CI's output and failing under CI where CI must have it.
 //!
 //! ```
 //! use brickcast_store::VoxelType;
@@ -40,6 +42,7 @@ pub mod levels;
 pub mod rng;
 pub mod shared;
 pub mod store;
+pub mod untested;
 pub mod volume;
 
 pub use rng::Rng;
@@ -47,4 +50,5 @@ pub use shared::{
     shared_data_dir, shared_data_or_skip, shared_datasets_or_skip, shared_files_or_skip, Dataset,
 };
 pub use store::{memory_store, store_bytes};
+pub use untested::{not_tested, Expected};
 pub use volume::{put_value, type_range, Content, RawVolume, Voxel, CONTENTS, VOXEL_TYPES};
