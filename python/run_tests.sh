@@ -25,10 +25,11 @@ if ! "$python" -c "import ensurepip, venv" >/dev/null 2>&1; then
 fi
 "$python" -m venv "$venv"
 
-# The binding crate is its own cargo workspace (python/Cargo.toml): format-check it here, as
-# `cargo fmt --all` at the root does not reach it.
+# The binding crate is its own cargo workspace (python/Cargo.toml): format-check and lint it
+# here, as `cargo fmt --all` and clippy at the root do not reach it.
 if command -v cargo >/dev/null 2>&1; then
   cargo fmt --manifest-path python/Cargo.toml -- --check
+  cargo clippy --manifest-path python/Cargo.toml --all-targets -- -D warnings
 fi
 
 start=$(date +%s)

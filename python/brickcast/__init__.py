@@ -30,17 +30,23 @@ import numpy as np
 
 from . import _brickcast
 from ._brickcast import (
+    DEFAULT_BRICK,
+    DEFAULT_HALO,
+    MIN_SHADING_HALO,
     TRANSFER_FUNCTIONS,
     Progressive,
     Renderer,
     StoreError,
-    convert,
+    __version__,
     open,
 )
 from ._array import LevelArray
 from ._show import PngImage, show, to_png
 
 __all__ = [
+    "DEFAULT_BRICK",
+    "DEFAULT_HALO",
+    "MIN_SHADING_HALO",
     "TRANSFER_FUNCTIONS",
     "LevelArray",
     "PngImage",
@@ -54,8 +60,6 @@ __all__ = [
     "to_png",
     "write_store",
 ]
-
-__version__ = "0.1.0"
 
 #: numpy dtypes a volume may have (the store's voxel types).
 VOXEL_DTYPES = ("uint8", "uint16", "int16", "float32")
@@ -91,8 +95,8 @@ def from_array(
     spacing: Sequence[float] = (1.0, 1.0, 1.0),
     origin: Sequence[float] = (0.0, 0.0, 0.0),
     *,
-    brick: int = 32,
-    halo: int = 2,
+    brick: int = DEFAULT_BRICK,
+    halo: int = DEFAULT_HALO,
     levels: Union[str, int] = "auto",
     memory: Union[int, str, None] = None,
     threads: Optional[int] = None,
@@ -103,9 +107,11 @@ def from_array(
     ``array`` is indexed ``(z, y, x)`` (C order, x fastest, as a raw file is laid out) and is
     ``uint8``, ``uint16``, ``int16`` or ``float32``; a C-contiguous little-endian array is read
     in place, anything else is copied once into that layout. ``spacing`` and ``origin`` are
-    (x, y, z), as for stores. The volume is bricked into memory (``brick``\\ ³ bricks, a halo
-    of ``halo``: 2 allows shading; ``levels`` coarser levels, ``"auto"`` until one fits a
-    brick); ``memory``, ``threads`` and ``readers`` are :func:`open`'s.
+    (x, y, z), as for stores. The volume is bricked into memory as :func:`write_store` bricks
+    it into a file, with the same defaults (``brickcast convert``'s): ``brick``\\ ³ bricks, a
+    halo of ``halo`` voxels (:data:`MIN_SHADING_HALO`, 2, for ``shading=True``), ``levels``
+    coarser levels (``"auto"``: until one fits a brick). ``memory``, ``threads`` and
+    ``readers`` are :func:`open`'s.
     """
     data, shape, dtype = _volume(array)
     return _brickcast.from_array_native(
@@ -129,16 +135,17 @@ def write_store(
     spacing: Sequence[float] = (1.0, 1.0, 1.0),
     origin: Sequence[float] = (0.0, 0.0, 0.0),
     *,
-    brick: int = 32,
-    halo: int = 1,
+    brick: int = DEFAULT_BRICK,
+    halo: int = DEFAULT_HALO,
     levels: Union[str, int] = "auto",
     progress: Optional[Callable[[int, int], Any]] = None,
 ) -> dict:
     """Writes a numpy volume (indexed ``(z, y, x)``; ``uint8``, ``uint16``, ``int16`` or
     ``float32``) as the store file ``path``, as ``brickcast convert`` would from a raw file of
-    the same voxels: ``brick``\\ ³ bricks, a halo of ``halo`` (2 for shading), ``levels``
-    coarser levels. ``progress(done, total)`` is called per z-slice. The file appears only when
-    complete. Returns ``{"path", "bricks", "bytes", "levels"}``.
+    the same voxels, with its defaults: ``brick``\\ ³ bricks, a halo of ``halo`` voxels
+    (:data:`MIN_SHADING_HALO`, 2, for ``shading=True``), ``levels`` coarser levels.
+    ``progress(done, total)`` is called per z-slice. The file appears only when complete.
+    Returns ``{"path", "bricks", "bytes", "levels"}``.
     """
     data, shape, dtype = _volume(array)
     return _brickcast.write_store_native(
@@ -152,4 +159,32 @@ def write_store(
         halo,
         levels,
         progress,
+    )
+
+
+def convert(
+    src: Union[str, "os.PathLike[str]"],
+    dst: Union[str, "os.PathLike[str]"],
+    brick: int = DEFAULT_BRICK,
+    halo: int = DEFAULT_HALO,
+    levels: Union[str, int] = "auto",
+    progress: Optional[Callable[[int, int], Any]] = None,
+    **raw_options: Any,
+) -> dict:
+    """Converts the volume file ``src`` (raw, NRRD, NIfTI, MetaImage, and the other inputs
+    ``brickcast convert`` reads) into the store ``dst``, streaming it slab by slab in bounded
+    memory, with ``brickcast convert``'s defaults: ``brick``\\ ³ bricks, a halo of ``halo``
+    voxels (:data:`MIN_SHADING_HALO`, 2, for ``shading=True``) and ``levels`` coarser levels
+    (``"auto"``: until one fits a brick; a number: exactly that many).
+
+    ``progress(done, total)`` is called as z-slices are consumed; an exception it raises stops
+    the conversion and is raised here. Raw files need ``dims=(nx, ny, nz)`` and ``dtype``
+    (``"u8"``, ``"u16"``, ``"i16"``, ``"f32"`` or a numpy dtype); ``spacing``, ``byte_order``,
+    ``zarr_level``, ``channel``, ``time`` and ``series`` are the CLI's input options.
+
+    The store appears only when complete (Ctrl-C leaves nothing behind). Returns a dict:
+    ``path``, ``bricks`` (of every level), ``bytes`` (file size), ``levels``.
+    """
+    return _brickcast.convert_native(
+        os.fspath(src), os.fspath(dst), brick, halo, levels, progress, **raw_options
     )

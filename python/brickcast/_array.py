@@ -50,8 +50,22 @@ class LevelArray:
         return f"<brickcast.LevelArray level {self.level} shape {self.shape} {self.dtype}>"
 
     def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        """The whole level as a new numpy array (NumPy's array protocol: ``numpy.asarray``).
+
+        The voxels live in the store, so an array of them is always a copy: ``copy=False``
+        (NumPy 2's "never copy") raises ``ValueError``, as NumPy does for what it cannot give
+        without one; ``copy=None`` and ``copy=True`` read the level. ``dtype`` converts the
+        array read (in place of a second copy where it already has that dtype).
+        """
+        if copy is False:
+            raise ValueError(
+                f"{self!r}: numpy.asarray(..., copy=False) cannot be honoured, the voxels are "
+                "read from the store into a new array (use copy=None)"
+            )
         a = self[...]
-        return a if dtype is None else a.astype(dtype, copy=False)
+        if dtype is not None and np.dtype(dtype) != a.dtype:
+            a = a.astype(dtype)
+        return a
 
     def _key(self, key: Any) -> List[Any]:
         if not isinstance(key, tuple):

@@ -1,4 +1,8 @@
-"""Typed surface of brickcast's native module (re-exported by ``brickcast``)."""
+"""Typed surface of brickcast's native module (re-exported by ``brickcast``).
+
+python/tests/test_package.py checks every signature here against the module's own
+(``inspect.signature``): names, kinds and defaults.
+"""
 
 from __future__ import annotations
 
@@ -18,6 +22,14 @@ TransferFunction = Union[str, npt.ArrayLike, Callable[[np.ndarray], Any]]
 
 #: Names of the preset transfer functions.
 TRANSFER_FUNCTIONS: List[str]
+#: Bricks' core size (voxels per side) when none is given (``brickcast convert``'s).
+DEFAULT_BRICK: int
+#: Halo width (voxels) when none is given (``brickcast convert``'s).
+DEFAULT_HALO: int
+#: The halo ``shading=True`` needs.
+MIN_SHADING_HALO: int
+#: The package's version (python/Cargo.toml's).
+__version__: str
 
 class StoreError(OSError):
     """A store or input volume is corrupt or cannot be read."""
@@ -33,14 +45,16 @@ class Progressive(Iterator[Tuple[int, np.ndarray]]):
 class Renderer:
     """A renderer kept open on one volume, rendering frames from a shared brick cache."""
 
+    # render, render_progressive and request take the same keyword arguments (one list in
+    # python/src/renderer.rs); tf=None is "linear", dtype=None is uint8.
     def render(
         self,
         *,
         view: Sequence[float] = (0.0, 0.0, 1.0),
         up: Sequence[float] = (0.0, 1.0, 0.0),
-        size: Tuple[int, int] = (512, 512),
-        tf: Optional[TransferFunction] = "linear",
-        tf_range: Optional[Tuple[float, float]] = None,
+        size: Sequence[int] = (512, 512),
+        tf: Optional[TransferFunction] = None,
+        tf_range: Optional[Sequence[float]] = None,
         compositing: str = "ea",
         shading: bool = False,
         shading_params: Optional[Tuple[float, float, float, float]] = None,
@@ -65,9 +79,9 @@ class Renderer:
         *,
         view: Sequence[float] = (0.0, 0.0, 1.0),
         up: Sequence[float] = (0.0, 1.0, 0.0),
-        size: Tuple[int, int] = (512, 512),
-        tf: Optional[TransferFunction] = "linear",
-        tf_range: Optional[Tuple[float, float]] = None,
+        size: Sequence[int] = (512, 512),
+        tf: Optional[TransferFunction] = None,
+        tf_range: Optional[Sequence[float]] = None,
         compositing: str = "ea",
         shading: bool = False,
         shading_params: Optional[Tuple[float, float, float, float]] = None,
@@ -86,12 +100,40 @@ class Renderer:
         dtype: Any = None,
     ) -> Progressive:
         """Passes from the coarsest level down to the frame's; the last equals ``render``."""
+    def request(
+        self,
+        *,
+        view: Sequence[float] = (0.0, 0.0, 1.0),
+        up: Sequence[float] = (0.0, 1.0, 0.0),
+        size: Sequence[int] = (512, 512),
+        tf: Optional[TransferFunction] = None,
+        tf_range: Optional[Sequence[float]] = None,
+        compositing: str = "ea",
+        shading: bool = False,
+        shading_params: Optional[Tuple[float, float, float, float]] = None,
+        step: float = 1.0,
+        mode: str = "data",
+        level: int = 0,
+        lod: Union[str, float, None] = None,
+        zoom: float = 1.0,
+        focus: Optional[Sequence[float]] = None,
+        azimuth: float = 0.0,
+        elevation: float = 0.0,
+        crop: Optional[Sequence[float]] = None,
+        perspective: Optional[float] = None,
+        background: Optional[Sequence[float]] = None,
+        kernel: str = "auto",
+        dtype: Any = None,
+    ) -> Dict[str, Any]:
+        """The frame the keywords ask for as the request layer's dict (``FrameSpec``), checked
+        but not rendered: what ``brickcast render --print-request`` prints."""
     @property
     def last_stats(self) -> Optional[Dict[str, Any]]:
         """The last frame's measurements (the keys of ``brickcast render --stats-json``)."""
     @property
     def info(self) -> Dict[str, Any]:
-        """dims, shape, dtype, spacing, origin, value_range, brick, halo, path, levels."""
+        """The store summary: the keys of ``brickcast info --json`` (dims, shape, dtype,
+        spacing, origin, value_range, brick_size, halo, path, levels, ...)."""
     @property
     def level_count(self) -> int:
         """How many levels the store has."""
@@ -108,21 +150,24 @@ def open(
     readers: Optional[int] = None,
     *,
     brick: int = 32,
+    mmap: bool = False,
     **raw_options: Any,
 ) -> Renderer:
-    """Opens a renderer on a store or a volume file."""
+    """Opens a renderer on a store or a volume file. Store files are read with ``pread``;
+    ``mmap=True`` maps them (not under a ``memory`` budget smaller than the file): a mapped file
+    must not be changed in place while open — truncating or rewriting it can crash the process
+    (``SIGBUS``) or, for bricks already cached, go unnoticed. brickcast's own writers write a
+    new file and rename it, which is safe."""
 
-def convert(
+def convert_native(
     src: PathLike,
     dst: PathLike,
-    brick: int = 32,
-    halo: int = 1,
-    levels: Union[str, int, None] = "auto",
-    progress: Optional[Callable[[int, int], Any]] = None,
+    brick: int,
+    halo: int,
+    levels: Union[str, int, None],
+    progress: Optional[Callable[[int, int], Any]],
     **raw_options: Any,
-) -> Dict[str, Any]:
-    """Converts a volume file into a store file."""
-
+) -> Dict[str, Any]: ...
 def from_array_native(*args: Any) -> Renderer: ...
 def write_store_native(*args: Any) -> Dict[str, Any]: ...
 def encode_png(image: np.ndarray) -> bytes: ...

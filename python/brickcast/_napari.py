@@ -92,6 +92,20 @@ def camera_to_render(
     return out
 
 
+def canvas_size(viewer: Any) -> Tuple[int, int]:
+    """The viewer's canvas as ``(width, height)`` pixels, through napari's public API only:
+    ``viewer.canvas.size`` (height, width) where napari has its canvas model, else the shape
+    of a screenshot of the canvas (``viewer.screenshot(canvas_only=True)``, (height, width, 4)).
+    """
+    size = getattr(getattr(viewer, "canvas", None), "size", None)
+    if size is None or len(size) != 2:
+        size = viewer.screenshot(canvas_only=True, flash=False).shape[:2]
+    h, w = (int(n) for n in size)
+    if w <= 0 or h <= 0:
+        raise ValueError(f"the canvas has no pixels ({w}x{h})")
+    return w, h
+
+
 def render_view(viewer: "napari.viewer.Viewer", tf: str = "bone", step: float = 1.0) -> None:  # type: ignore[name-defined]  # noqa: F821
     """Renders the viewer's current 3D view of the selected brickcast layer at the canvas's
     full resolution and adds it as an RGB layer (``brickcast render``)."""
@@ -101,9 +115,8 @@ def render_view(viewer: "napari.viewer.Viewer", tf: str = "bone", step: float = 
     r = layer.metadata["brickcast_renderer"]
     info = r.info
     cam = viewer.camera
-    canvas = viewer.window._qt_viewer.canvas.size
-    size = (int(canvas[1]), int(canvas[0])) if len(canvas) == 2 else (512, 512)
-    kwargs = camera_to_render(cam.view_direction, cam.up_direction, cam.center, cam.zoom, size,
-                              info["dims"], info["spacing"], getattr(cam, "perspective", 0.0))
+    kwargs = camera_to_render(cam.view_direction, cam.up_direction, cam.center, cam.zoom,
+                              canvas_size(viewer), info["dims"], info["spacing"],
+                              getattr(cam, "perspective", 0.0))
     image = r.render(tf=tf, step=step, **kwargs)
     viewer.add_image(image, rgb=True, name=f"{layer.name} (brickcast)")

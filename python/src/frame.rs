@@ -1,20 +1,15 @@
-//! `Renderer.render(...)`'s keyword arguments turned into the library's `FrameRequest`,
-//! exactly as the CLI's `frame_request` turns `brickcast render`'s options into one (same
-//! defaults, same meaning), so the images match the CLI's bit for bit.
+//! `Renderer.render(...)`'s keyword arguments turned into the request layer's `FrameSpec`,
+//! which builds the frame: the CLI's flags and the viewer's messages go the same way (same
+//! defaults, same checks, same words), so the images match the CLI's bit for bit.
 
-use std::path::Path;
-
-use brickcast_exec::{FrameRequest, LevelChoice, Mode};
-use brickcast_render::{
-    BlinnPhong, Camera, Compositing, ControlPoint, Projection, Simd, TransferFunction, ValueRange,
-    NAMED_MAPS,
-};
+use brickcast_exec::{FrameRequest, Mode};
+use brickcast_request::{check_kernel, CompositingSpec, FrameSpec, RequestError, TransferSpec};
 use numpy::PyReadonlyArray2;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyString;
 
-use crate::errors::render_error;
+use crate::errors::exec_error;
 
 /// Points at which a colormap object is sampled: the kernel tabulates any transfer function
 /// at 4097 points; 256 is what colormaps themselves hold.
@@ -33,9 +28,10 @@ pub enum Output {
 pub struct FrameArgs<'py> {
     pub view: [f64; 3],
     pub up: [f64; 3],
-    pub size: (u32, u32),
+    /// Any sequence of two (a tuple, a list, a numpy array).
+    pub size: [u32; 2],
     pub tf: Option<Bound<'py, PyAny>>,
-    pub tf_range: Option<(f64, f64)>,
+    pub tf_range: Option<[f64; 2]>,
     pub compositing: String,
     pub shading: bool,
     pub shading_params: Option<[f64; 4]>,
@@ -59,74 +55,49 @@ fn value_error(msg: impl Into<String>) -> PyErr {
 }
 
 impl FrameArgs<'_> {
+    /// The frame in the request layer's terms: keyword for keyword the fields of
+    /// [`FrameSpec`], which the CLI's flags and the viewer's messages also fill.
+    pub fn spec(&self, py: Python<'_>) -> PyResult<FrameSpec> {
+        let compositing = self
+            .compositing
+            .parse::<CompositingSpec>()
+            .map_err(|e| value_error(format!("compositing `{}`: {e}", self.compositing)))?;
+        let mode: Mode = self.mode.parse().map_err(value_error)?;
+        let kernel = check_kernel(&self.kernel)
+            .map_err(|e| value_error(format!("kernel `{}`: {e}", self.kernel)))?;
+        let lod = self.lod.as_ref().map(lod_bias).transpose()?;
+        Ok(FrameSpec {
+            view: self.view,
+            up: self.up,
+            size: self.size,
+            step: self.step,
+            zoom: self.zoom,
+            focus: self.focus,
+            azimuth: self.azimuth,
+            elevation: self.elevation,
+            crop: self.crop,
+            perspective: self.perspective,
+            tf: match &self.tf {
+                None => TransferSpec::default(),
+                Some(tf) => transfer_spec(py, tf)?,
+            },
+            tf_range: self.tf_range,
+            compositing,
+            shading: self.shading,
+            shading_params: self.shading_params,
+            background: self.background,
+            // `level=0` is the keyword's default, the full resolution: as not given.
+            level: (self.level != 0).then_some(self.level),
+            lod,
+            mode,
+            kernel,
+            ..FrameSpec::default()
+        })
+    }
+
     /// The frame, and which image to hand back.
     pub fn build(&self, py: Python<'_>) -> PyResult<(FrameRequest, Output)> {
-        let (transfer, mut range) = match &self.tf {
-            None => (TransferFunction::Linear, None),
-            Some(tf) => transfer_function(py, tf)?,
-        };
-        if let Some((lo, hi)) = self.tf_range {
-            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err(value_error(format!(
-                    "tf_range ({lo}, {hi}): expected finite LO < HI"
-                )));
-            }
-            range = Some(ValueRange { lo, hi });
-        }
-        if !self.shading && self.shading_params.is_some() {
-            return Err(value_error("shading_params applies only with shading=True"));
-        }
-        let projection = match self.perspective {
-            None => Projection::Orthographic,
-            Some(f) if f.is_finite() && f > 0.0 && f < 180.0 => {
-                Projection::Perspective { fov_degrees: f }
-            }
-            Some(f) => {
-                return Err(value_error(format!(
-                    "perspective {f}: the field of view must be in (0, 180) degrees"
-                )))
-            }
-        };
-        for (name, a) in [("azimuth", self.azimuth), ("elevation", self.elevation)] {
-            if a.is_nan() || a.abs() > 1e6 {
-                return Err(value_error(format!(
-                    "{name} {a}: must be within ±1e6 degrees"
-                )));
-            }
-        }
-        let compositing = match self.compositing.as_str() {
-            "ea" => Compositing::EmissionAbsorption,
-            "mip" => Compositing::Mip,
-            o => {
-                return Err(value_error(format!(
-                    "compositing `{o}`: expected \"ea\" (emission–absorption) or \"mip\""
-                )))
-            }
-        };
-        let mode: Mode = self.mode.parse().map_err(value_error)?;
-        let simd: Simd = self.kernel.parse().map_err(value_error)?;
-        let shading = if self.shading {
-            Some(match self.shading_params {
-                None => BlinnPhong::default(),
-                Some([ka, kd, ks, shininess]) => BlinnPhong {
-                    ka,
-                    kd,
-                    ks,
-                    shininess,
-                },
-            })
-        } else {
-            None
-        };
-        let level = match &self.lod {
-            None => LevelChoice::Fixed(self.level),
-            Some(l) => {
-                if self.level != 0 {
-                    return Err(value_error("level and lod exclude each other"));
-                }
-                LevelChoice::Auto { bias: lod_bias(l)? }
-            }
-        };
+        let frame = self.spec(py)?.build().map_err(request_error)?;
         let output = match &self.dtype {
             None => Output::Rgba8,
             Some(d) => {
@@ -147,31 +118,16 @@ impl FrameArgs<'_> {
                 }
             }
         };
-        let frame = FrameRequest {
-            camera: Camera {
-                projection,
-                view: self.view,
-                up: self.up,
-                width: self.size.0,
-                height: self.size.1,
-                step: self.step,
-                zoom: self.zoom,
-                focus: self.focus,
-                azimuth: self.azimuth,
-                elevation: self.elevation,
-                crop: self.crop,
-            },
-            transfer,
-            range,
-            compositing,
-            mode,
-            simd,
-            shading,
-            background: self.background,
-            level,
-            ..FrameRequest::default()
-        };
         Ok((frame, output))
+    }
+}
+
+/// A request error as Python raises it: the engine's errors as they always are, the
+/// request's own as a `ValueError` naming the keyword.
+fn request_error(e: RequestError) -> PyErr {
+    match e {
+        RequestError::Exec(e) => exec_error(e),
+        e => value_error(e.spelled(|p| p.name().to_string())),
     }
 }
 
@@ -199,27 +155,13 @@ fn lod_bias(l: &Bound<'_, PyAny>) -> PyResult<f64> {
     Ok(bias)
 }
 
-/// A transfer function from what `tf=` was given: a preset name or a transfer-function file
-/// (as `--tf`), an (N, 4) array of RGBA control points spread evenly over `[0, 1]` (or
-/// (N, 5): `s, r, g, b, a`), or a colormap object — anything callable on an array of values
-/// in `[0, 1]` that returns their RGBA rows (matplotlib's colormaps are).
-fn transfer_function(
-    py: Python<'_>,
-    tf: &Bound<'_, PyAny>,
-) -> PyResult<(TransferFunction, Option<ValueRange>)> {
+/// The transfer function `tf=` names: a preset name or a transfer-function file (as `--tf`),
+/// an (N, 4) array of RGBA control points spread evenly over `[0, 1]` (or (N, 5): `s, r, g,
+/// b, a`), or a colormap object — anything callable on an array of values in `[0, 1]` that
+/// returns their RGBA rows (matplotlib's colormaps are).
+fn transfer_spec(py: Python<'_>, tf: &Bound<'_, PyAny>) -> PyResult<TransferSpec> {
     if let Ok(s) = tf.cast::<PyString>() {
-        let name = s.to_cow()?;
-        if let Some(tf) = TransferFunction::named(&name) {
-            return Ok((tf, None));
-        }
-        if Path::new(&*name).exists() {
-            let (tf, r) = TransferFunction::from_file(Path::new(&*name)).map_err(render_error)?;
-            return Ok((tf, r.map(|[lo, hi]| ValueRange { lo, hi })));
-        }
-        return Err(value_error(format!(
-            "tf `{name}`: neither a named map ({}) nor an existing file",
-            NAMED_MAPS.join(", ")
-        )));
+        return Ok(TransferSpec::Name(s.to_cow()?.into_owned()));
     }
     let np = py.import("numpy")?;
     let table = if tf.is_callable() && !tf.hasattr("shape")? {
@@ -249,13 +191,8 @@ fn transfer_function(
             } else {
                 (i as f64 / (n - 1) as f64, 0)
             };
-            ControlPoint {
-                s,
-                opacity: row[c + 3],
-                rgb: [row[c], row[c + 1], row[c + 2]],
-            }
+            [s, row[c], row[c + 1], row[c + 2], row[c + 3]]
         })
         .collect();
-    let tf = TransferFunction::from_points(points).map_err(|e| value_error(format!("tf: {e}")))?;
-    Ok((tf, None))
+    Ok(TransferSpec::Points(points))
 }

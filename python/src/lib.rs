@@ -24,10 +24,17 @@ fn _brickcast(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<renderer::PyRenderer>()?;
     m.add_class::<renderer::Progressive>()?;
     m.add_function(wrap_pyfunction!(renderer::open, m)?)?;
-    m.add_function(wrap_pyfunction!(write::convert, m)?)?;
+    m.add_function(wrap_pyfunction!(write::convert_native, m)?)?;
     m.add_function(wrap_pyfunction!(write::from_array_native, m)?)?;
     m.add_function(wrap_pyfunction!(write::write_store_native, m)?)?;
     m.add_function(wrap_pyfunction!(write::encode_png, m)?)?;
     m.add("TRANSFER_FUNCTIONS", brickcast_render::NAMED_MAPS.to_vec())?;
+    // The defaults of `convert`, `from_array` and `write_store` (`brickcast convert`'s).
+    m.add("DEFAULT_BRICK", brickcast_store::DEFAULT_BRICK)?;
+    m.add("DEFAULT_HALO", brickcast_store::DEFAULT_HALO)?;
+    m.add("MIN_SHADING_HALO", brickcast_exec::MIN_SHADING_HALO)?;
+    // The package's one version: python/Cargo.toml's, which maturin also writes into the
+    // wheel's metadata (pyproject.toml: `dynamic = ["version"]`).
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -6,11 +6,12 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use brickcast_exec::{
-    open_with, CancelToken, FrameRequest, InputOptions, IoOptions, RenderStats, Renderer,
-    SessionOptions, DEFAULT_READERS, MIN_SHADING_HALO,
+    CancelToken, FrameRequest, IoOptions, RenderStats, Renderer, SessionOptions, DEFAULT_READERS,
+    MIN_SHADING_HALO,
 };
+use brickcast_formats::InputOptions;
 use brickcast_render::Image;
-use brickcast_store::{BrickData, Storage, WriteOptions};
+use brickcast_store::{BrickData, MmapChoice, Storage, WriteOptions};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
 use pyo3::prelude::*;
@@ -24,17 +25,6 @@ use crate::write::{input_options, parse_memory};
 
 type LibRenderer = Renderer<Box<dyn Storage>>;
 
-/// A renderer kept open on one volume: frames render from a brick cache shared by all of them
-/// (bricks read for one view are there for the next), under the memory budget given to
-/// ``brickcast.open``. Create one with ``brickcast.open(path)`` or
-/// ``brickcast.from_array(array)``.
-///
-/// Coordinates follow the CLI: ``view``, ``up``, ``focus`` and ``crop`` are (x, y, z) in world
-/// units (voxel index times spacing) or voxel coordinates (``crop``); numpy arrays of voxels
-/// are indexed ``[z, y, x]``.
-///
-/// Thread-safe: frames from several threads render one after another. The GIL is released
-/// while a frame renders; Ctrl-C interrupts it (``KeyboardInterrupt``).
 /// A 1-D array of a `Voxels`'s values: the vector itself when it owns them (regions always
 /// do), a copy of a mapped view otherwise.
 macro_rules! array {
@@ -48,6 +38,17 @@ macro_rules! array {
     }};
 }
 
+/// A renderer kept open on one volume: frames render from a brick cache shared by all of them
+/// (bricks read for one view are there for the next), under the memory budget given to
+/// ``brickcast.open``. Create one with ``brickcast.open(path)`` or
+/// ``brickcast.from_array(array)``.
+///
+/// Coordinates follow the CLI: ``view``, ``up``, ``focus`` and ``crop`` are (x, y, z) in world
+/// units (voxel index times spacing) or voxel coordinates (``crop``); numpy arrays of voxels
+/// are indexed ``[z, y, x]``.
+///
+/// Thread-safe: frames from several threads render one after another. The GIL is released
+/// while a frame renders; Ctrl-C interrupts it (``KeyboardInterrupt``).
 #[pyclass(name = "Renderer", module = "brickcast", frozen)]
 pub struct PyRenderer {
     inner: Arc<LibRenderer>,
@@ -86,11 +87,10 @@ pub fn session(
     })
 }
 
-/// Opens a renderer on ``path``: a brickcast store (``.bcs``), or a volume file (raw, NRRD,
-/// NIfTI, MetaImage, and whatever else ``brickcast convert`` reads), which is bricked in memory
-/// first (``brick`` voxels per side, a halo of 2 so that shading works). A store file is
-/// memory-mapped (bricks read in place from the page cache) unless ``memory`` is smaller than
-/// it; it must not be changed in place while open (brickcast's own writers never do).
+/// Opens a renderer on ``path``: a brickcast store (``.bcs``, or an ``http://`` URL of one), or
+/// a volume file (raw, NRRD, NIfTI, MetaImage, and whatever else ``brickcast convert`` reads),
+/// which is bricked in memory first (``brick`` voxels per side, a halo of 2 so that shading
+/// works).
 ///
 /// ``memory``: bytes bricks may occupy across frames (an int, or a string such as ``"256MiB"``);
 /// ``None`` keeps every brick read. ``threads``: render threads (``None``: every core).
@@ -98,10 +98,20 @@ pub fn session(
 /// keyword arguments are ``convert``'s input options (``spacing``, ``byte_order``,
 /// ``zarr_level``, ``channel``, ``time``, ``series``).
 ///
+/// ``mmap``: bricks of a store file are read with ``pread`` by default. ``mmap=True``
+/// memory-maps the file instead (bricks read in place from the page cache, no copy; not when
+/// ``memory`` is smaller than the file), as ``brickcast render`` does. A mapped file must not be
+/// changed in place while it is open: truncating or rewriting it can crash the process
+/// (``SIGBUS``: a Jupyter kernel dies) or, for bricks already cached, go unnoticed.
+/// brickcast's own writers write a new file and rename it over the old one, which is safe.
+/// Unmapped, a store changed under an open renderer gives the original image or raises
+/// ``brickcast.StoreError``.
+///
 /// Raises ``FileNotFoundError`` when ``path`` does not exist, ``brickcast.StoreError`` (an
 /// ``OSError``) when it is not a readable store or volume, ``ValueError`` for bad options.
 #[pyfunction]
-#[pyo3(signature = (path, memory=None, threads=None, readers=None, *, brick=32, **raw_options))]
+#[pyo3(signature = (path, memory=None, threads=None, readers=None, *, brick=32, mmap=false, **raw_options))]
+#[allow(clippy::too_many_arguments)]
 pub fn open(
     py: Python<'_>,
     path: PathBuf,
@@ -109,6 +119,7 @@ pub fn open(
     threads: Option<usize>,
     readers: Option<usize>,
     brick: u32,
+    mmap: bool,
     raw_options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyRenderer> {
     let session = session(memory, threads, readers)?;
@@ -118,29 +129,30 @@ pub fn open(
         halo: MIN_SHADING_HALO,
         ..WriteOptions::default()
     };
-    // Mapped as the CLI maps it: unless a budget smaller than the file is given.
-    let larger = session
-        .memory
-        .is_some_and(|b| std::fs::metadata(&path).is_ok_and(|m| m.len() > b));
+    // Mapped only when asked, and then as the CLI maps: not under a budget smaller than the
+    // file (the request layer's one rule).
     let io = IoOptions {
-        mmap: if larger {
-            brickcast_store::MmapChoice::never()
+        mmap: if brickcast_request::mmap_wanted(mmap, session.memory, &[path.as_path()]) {
+            // SAFETY: the caller asked for a mapping with `mmap=True`, whose documented
+            // condition (this docstring, `_brickcast.pyi`, python/README.md) is
+            // `MmapChoice::auto`'s: the file is not modified or truncated while it is open.
+            unsafe { MmapChoice::auto() }
         } else {
-            // SAFETY: brickcast never changes a store in place (its writers write a new file
-            // and rename it); a store another program changes in place while it is open breaks
-            // this, as documented for `brickcast.open` (python/README.md) and the CLI.
-            unsafe { brickcast_store::MmapChoice::auto() }
+            MmapChoice::never()
         },
         ..IoOptions::default()
     };
     let cancel = CancelToken::new();
     let renderer = interrupt::run(py, &|| cancel.cancel(), || {
-        let (store, _) = open_with(&path, &raw, write, &io)?;
+        let (store, _) = brickcast_request::open_input(&path, &raw, write, &io)?;
         Renderer::new(store, session)
     })?
     .map_err(exec_error)?;
     Ok(PyRenderer::new(renderer))
 }
+
+// `open`'s `brick=32` is written out so that `inspect.signature` shows it; it is the library's.
+const _: () = assert!(brickcast_store::DEFAULT_BRICK == 32);
 
 /// An image as Python wants it: RGBA8 pixels (the PNG's, grey and RGB expanded to RGBA), or the
 /// float image. Computed without the GIL.
@@ -318,164 +330,108 @@ fn dict_of_json(py: Python<'_>, json: &str) -> PyResult<Py<PyAny>> {
     Ok(py.import("json")?.call_method1("loads", (json,))?.unbind())
 }
 
-#[pymethods]
+/// Writes the `#[pymethods]` block of `Renderer`: `render` and `render_progressive` from one
+/// list of keyword arguments (name: type = default) and one text signature — what `help()` and
+/// `inspect.signature` show, checked against the stub `_brickcast.pyi` and against the real
+/// defaults by python/tests/test_package.py — followed by the other methods as given. PyO3's
+/// attributes take literals only, so the two methods can share them only through a macro that
+/// writes the whole block. Both hand one `FrameArgs` to `FrameArgs::build`, the one path from
+/// keyword arguments to a frame.
+macro_rules! renderer_methods {
+    (
+        text_signature = $text:literal;
+        options = { $($name:ident: $ty:ty = $default:expr),+ $(,)? }
+        $($rest:tt)*
+    ) => {
+        #[pymethods]
+        impl PyRenderer {
+            /// Renders one frame and returns it as a numpy array.
+            ///
+            /// The image is ``(H, W, 4)`` ``uint8`` RGBA (``dtype=None``, or ``"uint8"``) — the
+            /// pixels of the PNG that ``brickcast render`` writes for the same options, bit for
+            /// bit (grey and opaque RGB images come as RGBA with alpha 255).
+            /// ``dtype="float32"`` returns the float image instead, as ``--out-npy`` writes it:
+            /// ``(H, W)`` for grey, ``(H, W, 4)`` premultiplied RGBA, or ``(H, W, 3)`` over a
+            /// background.
+            ///
+            /// Camera: ``view`` (direction from the camera into the volume) and ``up`` are
+            /// (x, y, z); ``size=(width, height)``; ``zoom`` (2 shows half as much); ``focus``
+            /// (the point looked at, world units; default the centre); ``azimuth``/``elevation``
+            /// (degrees, turning about the focus); ``crop=(x0, x1, y0, y1, z0, z1)`` (voxel
+            /// coordinates); ``perspective`` (field of view in degrees; default orthographic).
+            /// ``step``: sample distance in voxels.
+            ///
+            /// Classification: ``tf`` is a preset name (``brickcast.TRANSFER_FUNCTIONS``;
+            /// ``None``: ``"linear"``, the CLI's default), a transfer-function file, an
+            /// ``(N, 4)`` array of RGBA control points spread evenly over ``tf_range`` (or
+            /// ``(N, 5)`` rows ``s, r, g, b, a``), or a colormap object (anything callable on
+            /// values in [0, 1] returning RGBA rows, e.g. a matplotlib colormap: its alpha is the
+            /// opacity). ``tf_range=(lo, hi)``: the values mapped to [0, 1] (default
+            /// ``[min(0, vmin), vmax]``). ``compositing``: ``"ea"`` (emission–absorption) or
+            /// ``"mip"``. ``shading=True``: Blinn–Phong with a headlight (``shading_params=(ka,
+            /// kd, ks, shininess)``; the store needs a halo of 2). ``background=(r, g, b)``:
+            /// composite over an opaque colour.
+            ///
+            /// Levels: ``level`` renders a coarser level of the store; ``lod="auto"`` (or
+            /// ``"auto:BIAS"``, or a number) picks one per frame. ``mode``: ``"data"``,
+            /// ``"program"`` or ``"conventional"``; ``kernel``: ``"auto"``, ``"scalar"``,
+            /// ``"avx2"``, ``"avx512"`` (the image is the same whichever).
+            ///
+            /// The measurements of the frame are in ``last_stats`` afterwards. Raises
+            /// ``ValueError`` for bad options, ``brickcast.StoreError`` when a brick cannot be
+            /// read, ``KeyboardInterrupt`` on Ctrl-C (signals are checked every 20 ms while it
+            /// renders).
+            #[pyo3(signature = (*, $($name = $default),+), text_signature = $text)]
+            #[allow(clippy::too_many_arguments)]
+            fn render<'py>(&self, py: Python<'py>, $($name: $ty),+) -> PyResult<Py<PyAny>> {
+                self.render_args(py, &FrameArgs { $($name),+ })
+            }
+
+            /// Renders progressively: an iterator of ``(level, image)``, one pass per level from
+            /// the coarsest down to the frame's own (``level``, or the one ``lod`` picks), each a
+            /// complete image of the requested size. The last pass is exactly ``render``'s image
+            /// for the same options. Takes ``render``'s keyword arguments; ``last_stats`` (with
+            /// ``first_image_s`` and ``passes``) is set when the iterator is exhausted.
+            #[pyo3(signature = (*, $($name = $default),+), text_signature = $text)]
+            #[allow(clippy::too_many_arguments)]
+            fn render_progressive<'py>(
+                &self,
+                py: Python<'py>,
+                $($name: $ty),+
+            ) -> PyResult<Progressive> {
+                self.progressive_args(py, &FrameArgs { $($name),+ })
+            }
+
+            /// The frame these keywords ask for, as a dict: the request layer's ``FrameSpec`` (the
+            /// JSON that ``brickcast render --print-request`` prints for the same options, and
+            /// what the viewer's messages become). Checked as ``render`` checks it
+            /// (``ValueError``), but nothing is rendered; ``dtype`` only picks the image
+            /// ``render`` returns and is not part of it.
+            #[pyo3(signature = (*, $($name = $default),+), text_signature = $text)]
+            #[allow(clippy::too_many_arguments)]
+            fn request<'py>(&self, py: Python<'py>, $($name: $ty),+) -> PyResult<Py<PyAny>> {
+                let args = FrameArgs { $($name),+ };
+                let spec = args.spec(py)?;
+                args.build(py)?;
+                let json = serde_json::to_string(&spec)
+                    .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+                dict_of_json(py, &json)
+            }
+
+            $($rest)*
+        }
+    };
+}
+
 impl PyRenderer {
-    /// Renders one frame and returns it as a numpy array.
-    ///
-    /// The image is ``(H, W, 4)`` ``uint8`` RGBA — the pixels of the PNG that ``brickcast
-    /// render`` writes for the same options, bit for bit (grey and opaque RGB images come as
-    /// RGBA with alpha 255). ``dtype="float32"`` returns the float image instead, as
-    /// ``--out-npy`` writes it: ``(H, W)`` for grey, ``(H, W, 4)`` premultiplied RGBA, or
-    /// ``(H, W, 3)`` over a background.
-    ///
-    /// Camera: ``view`` (direction from the camera into the volume) and ``up`` are (x, y, z);
-    /// ``size=(width, height)``; ``zoom`` (2 shows half as much); ``focus`` (the point looked
-    /// at, world units; default the centre); ``azimuth``/``elevation`` (degrees, turning about
-    /// the focus); ``crop=(x0, x1, y0, y1, z0, z1)`` (voxel coordinates); ``perspective`` (field
-    /// of view in degrees; default orthographic). ``step``: sample distance in voxels.
-    ///
-    /// Classification: ``tf`` is a preset name (``brickcast.TRANSFER_FUNCTIONS``), a
-    /// transfer-function file, an ``(N, 4)`` array of RGBA control points spread evenly over
-    /// ``tf_range`` (or ``(N, 5)`` rows ``s, r, g, b, a``), or a colormap object (anything
-    /// callable on values in [0, 1] returning RGBA rows, e.g. a matplotlib colormap: its alpha
-    /// is the opacity). ``tf_range=(lo, hi)``: the values mapped to [0, 1] (default
-    /// ``[min(0, vmin), vmax]``). ``compositing``: ``"ea"`` (emission–absorption) or ``"mip"``.
-    /// ``shading=True``: Blinn–Phong with a headlight (``shading_params=(ka, kd, ks,
-    /// shininess)``). ``background=(r, g, b)``: composite over an opaque colour.
-    ///
-    /// Levels: ``level`` renders a coarser level of the store; ``lod="auto"`` (or
-    /// ``"auto:BIAS"``, or a number) picks one per frame. ``mode``: ``"data"``, ``"program"``
-    /// or ``"conventional"``; ``kernel``: ``"auto"``, ``"scalar"``, ``"avx2"``, ``"avx512"``
-    /// (the image is the same whichever).
-    ///
-    /// The measurements of the frame are in ``last_stats`` afterwards. Raises ``ValueError``
-    /// for bad options, ``brickcast.StoreError`` when a brick cannot be read,
-    /// ``KeyboardInterrupt`` on Ctrl-C (within 0.2 s).
-    #[pyo3(signature = (*, view=[0.0, 0.0, 1.0], up=[0.0, 1.0, 0.0], size=(512, 512), tf=None,
-        tf_range=None, compositing="ea".to_string(), shading=false, shading_params=None, step=1.0,
-        mode="data".to_string(), level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0,
-        elevation=0.0, crop=None, perspective=None, background=None, kernel="auto".to_string(),
-        dtype=None))]
-    #[pyo3(
-        text_signature = "($self, *, view=(0, 0, 1), up=(0, 1, 0), size=(512, 512), tf='linear', tf_range=None, compositing='ea', shading=False, shading_params=None, step=1.0, mode='data', level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0, elevation=0.0, crop=None, perspective=None, background=None, kernel='auto', dtype='uint8')"
-    )]
-    #[allow(clippy::too_many_arguments)]
-    fn render<'py>(
-        &self,
-        py: Python<'py>,
-        view: [f64; 3],
-        up: [f64; 3],
-        size: (u32, u32),
-        tf: Option<Bound<'py, PyAny>>,
-        tf_range: Option<(f64, f64)>,
-        compositing: String,
-        shading: bool,
-        shading_params: Option<[f64; 4]>,
-        step: f64,
-        mode: String,
-        level: u32,
-        lod: Option<Bound<'py, PyAny>>,
-        zoom: f64,
-        focus: Option<[f64; 3]>,
-        azimuth: f64,
-        elevation: f64,
-        crop: Option<[f64; 6]>,
-        perspective: Option<f64>,
-        background: Option<[f64; 3]>,
-        kernel: String,
-        dtype: Option<Bound<'py, PyAny>>,
-    ) -> PyResult<Py<PyAny>> {
-        let args = FrameArgs {
-            view,
-            up,
-            size,
-            tf,
-            tf_range,
-            compositing,
-            shading,
-            shading_params,
-            step,
-            mode,
-            level,
-            lod,
-            zoom,
-            focus,
-            azimuth,
-            elevation,
-            crop,
-            perspective,
-            background,
-            kernel,
-            dtype,
-        };
+    fn render_args(&self, py: Python<'_>, args: &FrameArgs<'_>) -> PyResult<Py<PyAny>> {
         let (frame, output) = args.build(py)?;
         let (pixels, stats) = render_frame(py, &self.inner, &frame, output)?;
         self.set_last(stats);
         pixels.into_py(py)
     }
 
-    /// Renders progressively: an iterator of ``(level, image)``, one pass per level from the
-    /// coarsest down to the frame's own (``level``, or the one ``lod`` picks), each a complete
-    /// image of the requested size. The last pass is exactly ``render``'s image for the same
-    /// options. Takes ``render``'s keyword arguments; ``last_stats`` (with
-    /// ``first_image_s`` and ``passes``) is set when the iterator is exhausted.
-    #[pyo3(signature = (*, view=[0.0, 0.0, 1.0], up=[0.0, 1.0, 0.0], size=(512, 512), tf=None,
-        tf_range=None, compositing="ea".to_string(), shading=false, shading_params=None, step=1.0,
-        mode="data".to_string(), level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0,
-        elevation=0.0, crop=None, perspective=None, background=None, kernel="auto".to_string(),
-        dtype=None))]
-    #[pyo3(
-        text_signature = "($self, *, view=(0, 0, 1), up=(0, 1, 0), size=(512, 512), tf='linear', tf_range=None, compositing='ea', shading=False, shading_params=None, step=1.0, mode='data', level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0, elevation=0.0, crop=None, perspective=None, background=None, kernel='auto', dtype='uint8')"
-    )]
-    #[allow(clippy::too_many_arguments)]
-    fn render_progressive<'py>(
-        &self,
-        py: Python<'py>,
-        view: [f64; 3],
-        up: [f64; 3],
-        size: (u32, u32),
-        tf: Option<Bound<'py, PyAny>>,
-        tf_range: Option<(f64, f64)>,
-        compositing: String,
-        shading: bool,
-        shading_params: Option<[f64; 4]>,
-        step: f64,
-        mode: String,
-        level: u32,
-        lod: Option<Bound<'py, PyAny>>,
-        zoom: f64,
-        focus: Option<[f64; 3]>,
-        azimuth: f64,
-        elevation: f64,
-        crop: Option<[f64; 6]>,
-        perspective: Option<f64>,
-        background: Option<[f64; 3]>,
-        kernel: String,
-        dtype: Option<Bound<'py, PyAny>>,
-    ) -> PyResult<Progressive> {
-        let args = FrameArgs {
-            view,
-            up,
-            size,
-            tf,
-            tf_range,
-            compositing,
-            shading,
-            shading_params,
-            step,
-            mode,
-            level,
-            lod,
-            zoom,
-            focus,
-            azimuth,
-            elevation,
-            crop,
-            perspective,
-            background,
-            kernel,
-            dtype,
-        };
+    fn progressive_args(&self, py: Python<'_>, args: &FrameArgs<'_>) -> PyResult<Progressive> {
         let (frame, output) = args.build(py)?;
         // Passes queue up unbounded (one image per level: a few at most): the worker never waits
         // for the consumer while it holds the renderer, so a `render` on the same renderer
@@ -504,6 +460,33 @@ impl PyRenderer {
             last: self.last.clone(),
         })
     }
+}
+
+renderer_methods! {
+    text_signature = "($self, *, view=(0.0, 0.0, 1.0), up=(0.0, 1.0, 0.0), size=(512, 512), tf=None, tf_range=None, compositing='ea', shading=False, shading_params=None, step=1.0, mode='data', level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0, elevation=0.0, crop=None, perspective=None, background=None, kernel='auto', dtype=None)";
+    options = {
+        view: [f64; 3] = [0.0, 0.0, 1.0],
+        up: [f64; 3] = [0.0, 1.0, 0.0],
+        size: [u32; 2] = [512, 512],
+        tf: Option<Bound<'py, PyAny>> = None,
+        tf_range: Option<[f64; 2]> = None,
+        compositing: String = "ea".to_string(),
+        shading: bool = false,
+        shading_params: Option<[f64; 4]> = None,
+        step: f64 = 1.0,
+        mode: String = "data".to_string(),
+        level: u32 = 0,
+        lod: Option<Bound<'py, PyAny>> = None,
+        zoom: f64 = 1.0,
+        focus: Option<[f64; 3]> = None,
+        azimuth: f64 = 0.0,
+        elevation: f64 = 0.0,
+        crop: Option<[f64; 6]> = None,
+        perspective: Option<f64> = None,
+        background: Option<[f64; 3]> = None,
+        kernel: String = "auto".to_string(),
+        dtype: Option<Bound<'py, PyAny>> = None,
+    }
 
     /// The measurements of the last frame rendered (``render``, or an exhausted
     /// ``render_progressive``) as a dict with the keys of ``brickcast render --stats-json``
@@ -519,38 +502,19 @@ impl PyRenderer {
         json.map(|j| dict_of_json(py, &j)).transpose()
     }
 
-    /// What the volume is: ``dims`` (x, y, z voxels), ``shape`` (z, y, x, as numpy indexes
-    /// it), ``dtype`` (numpy's name), ``spacing`` and ``origin`` (x, y, z), ``value_range``
-    /// (min, max of the finite voxels), ``brick``, ``halo``, ``path`` and ``levels`` (one dict
-    /// per level: ``level``, ``dims``, ``shape``, ``spacing``, ``bricks``, ``bytes``).
+    /// What the volume is: the request layer's store summary, with the keys that
+    /// ``brickcast info --json`` prints. Among them: ``path``, ``dims`` (x, y, z voxels),
+    /// ``shape`` (z, y, x, as numpy indexes it), ``dtype`` (numpy's name) and ``voxel_type``,
+    /// ``spacing`` and ``origin`` (x, y, z), ``value_range`` (min, max of the finite voxels;
+    /// also ``value_min``, ``value_max``), ``brick_size``, ``halo``, ``brick_count``,
+    /// ``file_size``, ``codecs``, ``level_count`` and ``levels`` (one dict per level:
+    /// ``level``, ``dims``, ``shape``, ``spacing``, ``offset``, ``bricks``, ``bytes``).
+    /// Sequences of numbers are tuples.
     #[getter]
-    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let store = self.inner.store();
-        let h = store.header();
-        let d = PyDict::new(py);
-        d.set_item("path", store.path().to_string_lossy())?;
-        d.set_item("dims", (h.dims[0], h.dims[1], h.dims[2]))?;
-        d.set_item("shape", (h.dims[2], h.dims[1], h.dims[0]))?;
-        d.set_item("dtype", numpy_dtype(h.voxel_type))?;
-        d.set_item("spacing", (h.spacing[0], h.spacing[1], h.spacing[2]))?;
-        d.set_item("origin", (h.origin[0], h.origin[1], h.origin[2]))?;
-        d.set_item("value_range", (h.value_min, h.value_max))?;
-        d.set_item("brick", h.brick)?;
-        d.set_item("halo", h.halo)?;
-        let levels = PyList::empty(py);
-        for l in store.levels() {
-            let e = PyDict::new(py);
-            e.set_item("level", l.level)?;
-            e.set_item("dims", (l.dims[0], l.dims[1], l.dims[2]))?;
-            e.set_item("shape", (l.dims[2], l.dims[1], l.dims[0]))?;
-            e.set_item("spacing", (l.spacing[0], l.spacing[1], l.spacing[2]))?;
-            e.set_item("offset", (l.offset[0], l.offset[1], l.offset[2]))?;
-            e.set_item("bricks", l.brick_count)?;
-            e.set_item("bytes", l.bytes)?;
-            levels.append(e)?;
-        }
-        d.set_item("levels", levels)?;
-        Ok(d)
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let summary = brickcast_request::StoreSummary::of(self.inner.store())
+            .map_err(crate::errors::store_error)?;
+        py_of_json(py, &summary.to_json())
     }
 
     /// How many levels the store has (1 without coarser levels).
@@ -622,14 +586,43 @@ impl PyRenderer {
     }
 }
 
-/// numpy's name of a voxel type.
-pub fn numpy_dtype(t: brickcast_store::VoxelType) -> &'static str {
-    match t {
-        brickcast_store::VoxelType::U8 => "uint8",
-        brickcast_store::VoxelType::U16 => "uint16",
-        brickcast_store::VoxelType::I16 => "int16",
-        brickcast_store::VoxelType::F32 => "float32",
-    }
+/// A JSON value as Python objects: objects as dicts, arrays of numbers as tuples (as numpy
+/// shapes and spacings are), other arrays as lists.
+fn py_of_json<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    use pyo3::types::PyTuple;
+    use pyo3::IntoPyObjectExt;
+    use serde_json::Value;
+    Ok(match v {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => b.into_bound_py_any(py)?,
+        Value::Number(n) => match (n.as_u64(), n.as_i64()) {
+            (Some(u), _) => u.into_bound_py_any(py)?,
+            (None, Some(i)) => i.into_bound_py_any(py)?,
+            _ => n.as_f64().unwrap_or(f64::NAN).into_bound_py_any(py)?,
+        },
+        Value::String(s) => s.into_bound_py_any(py)?,
+        Value::Array(a) if a.iter().all(Value::is_number) => {
+            let items = a
+                .iter()
+                .map(|x| py_of_json(py, x))
+                .collect::<PyResult<Vec<_>>>()?;
+            PyTuple::new(py, items)?.into_any()
+        }
+        Value::Array(a) => {
+            let list = PyList::empty(py);
+            for x in a {
+                list.append(py_of_json(py, x)?)?;
+            }
+            list.into_any()
+        }
+        Value::Object(m) => {
+            let d = PyDict::new(py);
+            for (k, x) in m {
+                d.set_item(k, py_of_json(py, x)?)?;
+            }
+            d.into_any()
+        }
+    })
 }
 
 #[cfg(test)]

@@ -1,13 +1,15 @@
 //! Making stores: `convert` (a volume file into a store file), `from_array` (a numpy volume
 //! bricked in memory behind a renderer) and `write_store` (a numpy volume into a store file),
-//! and the PNG encoder `show()` uses.
+//! and the PNG encoder `show()` uses. Their Python halves (`brickcast/__init__.py`) hold the
+//! signatures, whose defaults are the store crate's (`DEFAULT_BRICK`, `DEFAULT_HALO`, exported
+//! by `lib.rs`).
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
-use brickcast_exec::{InputOptions, Renderer};
-use brickcast_formats::ByteOrder;
+use brickcast_exec::Renderer;
+use brickcast_formats::{ByteOrder, InputOptions};
 use brickcast_store::{
     check_output, store_in_memory, write_store_file, Levels, Storage, VolumeMeta, VolumeSource,
     VoxelType, WriteOptions,
@@ -107,22 +109,12 @@ pub fn input_options(kw: Option<&Bound<'_, PyDict>>) -> PyResult<InputOptions> {
     Ok(o)
 }
 
-/// Converts the volume file ``src`` (raw, NRRD, NIfTI, MetaImage, and the other inputs
-/// ``brickcast convert`` reads) into the store ``dst``, streaming it slab by slab in bounded
-/// memory, with ``brick``³ bricks, a halo of ``halo`` voxels (2 for shading) and ``levels``
-/// coarser levels (``"auto"``: until one fits a brick; a number: exactly that many).
-///
-/// ``progress(done, total)`` is called as z-slices are consumed; an exception it raises stops
-/// the conversion and is raised here. Raw files need ``dims=(nx, ny, nz)`` and ``dtype``
-/// (``"u8"``, ``"u16"``, ``"i16"``, ``"f32"`` or a numpy dtype); ``spacing``, ``byte_order``,
-/// ``zarr_level``, ``channel``, ``time`` and ``series`` are the CLI's input options.
-///
-/// The store appears only when complete (Ctrl-C leaves nothing behind). Returns a dict:
-/// ``bricks`` (of every level), ``bytes`` (file size), ``levels``.
+/// Native half of `brickcast.convert` (whose defaults and documentation are in
+/// `brickcast/__init__.py`, beside `from_array`'s and `write_store`'s).
 #[pyfunction]
-#[pyo3(signature = (src, dst, brick=32, halo=1, levels=None, progress=None, **raw_options))]
+#[pyo3(signature = (src, dst, brick, halo, levels, progress, **raw_options))]
 #[allow(clippy::too_many_arguments)]
-pub fn convert<'py>(
+pub fn convert_native<'py>(
     py: Python<'py>,
     src: PathBuf,
     dst: PathBuf,

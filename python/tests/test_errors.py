@@ -67,9 +67,9 @@ def test_corrupt_stores_are_store_errors(tmp_path, store):
         (dict(tf="rainbow"), "neither a named map"),
         (dict(tf=np.zeros((3, 3))), r"shape \(3, 3\)"),
         (dict(tf=np.full((2, 4), 2.0)), "must be in \\[0, 1\\]"),
-        (dict(tf_range=(5, 5)), "LO < HI"),
-        (dict(size=(0, 10)), "image size 0x10"),
-        (dict(step=0), "step 0 must be positive"),
+        (dict(tf_range=(5, 5)), "tf_range 5,5: LO must be below HI"),
+        (dict(size=(0, 10)), "size 0x10: width and height must be at least 1"),
+        (dict(step=0), "step 0: must be a positive number"),
         (dict(zoom=-1), "zoom"),
         (dict(view=(0, 0, 0)), "view direction"),
         (dict(level=9), "level 9 does not exist"),
@@ -96,8 +96,11 @@ def test_shading_needs_a_halo_of_two(tmp_path):
     brickcast.write_store(phantom((16, 16, 16)), p, halo=1)
     with pytest.raises(ValueError, match="halo of at least 2"):
         brickcast.open(p).render(shading=True)
-    # from_array bricks with a halo of 2 by default: shading works.
-    assert brickcast.from_array(phantom((16, 16, 16))).render(shading=True, size=(8, 8)).shape == (8, 8, 4)
+    # from_array bricks as convert does (a halo of 1) unless asked for the halo shading needs.
+    with pytest.raises(ValueError, match="halo of at least 2"):
+        brickcast.from_array(phantom((16, 16, 16))).render(shading=True, size=(8, 8))
+    lit = brickcast.from_array(phantom((16, 16, 16)), halo=brickcast.MIN_SHADING_HALO)
+    assert lit.render(shading=True, size=(8, 8)).shape == (8, 8, 4)
 
 
 def test_bad_open_and_convert_options(store, tmp_path):

@@ -6,9 +6,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use brickcast_exec::InputOptions;
-use brickcast_exec::{open_with, render, IoOptions, Mode, RenderOptions, RenderStats};
-use brickcast_store::{WriteOptions, DEFAULT_BRICK};
+use brickcast_exec::{open_store, render, IoOptions, Mode, RenderOptions, RenderStats};
+use brickcast_store::DEFAULT_BRICK;
 
 use crate::datasets::{self, DataDir};
 use crate::format::{bytes_name, secs, throttle_name, view};
@@ -199,7 +198,6 @@ pub fn bench_e2e(
     let (mut r_do_b, mut r_do_c, mut r_po_d) = (Vec::new(), Vec::new(), Vec::new());
     let (mut loads, mut renders, mut firsts) = (Vec::new(), Vec::new(), Vec::new());
     let mut bytes = 0;
-    let raw = InputOptions::default();
     for round in 0..runs {
         // Rotate the mode order per round so drift does not favour one mode.
         const MODES: [Mode; 3] = [Mode::Conventional, Mode::Program, Mode::Data];
@@ -209,7 +207,7 @@ pub fn bench_e2e(
             opts.frame.mode = MODES[i];
             opts.frame.camera.view = view;
             let started = Instant::now();
-            let (store, _) = open_with(path, &raw, WriteOptions::default(), &io)?;
+            let (store, _) = open_store(path, &io)?;
             let (_, s) = render(&store, &opts, started)?;
             bytes = s.bytes_read;
             stats[i] = s;

@@ -6,6 +6,8 @@
 
 mod args;
 mod commands;
+#[cfg(test)]
+mod request_tests;
 
 use clap::error::{ContextKind, ContextValue, ErrorKind};
 use clap::Parser;

@@ -69,6 +69,22 @@ fn clip(s: &str) -> String {
     }
 }
 
+/// `12.0MiB`-style sizes for messages.
+pub fn human_bytes(b: u64) -> String {
+    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut v = b as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < UNITS.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    if u == 0 {
+        format!("{b}B")
+    } else {
+        format!("{:.1}{}", (v * 10.0).ceil() / 10.0, UNITS[u])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

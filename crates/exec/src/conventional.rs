@@ -9,7 +9,7 @@ use brickcast_store::{Brick, ReadStages, Storage, Store, StoreError, CODEC_NONE}
 
 use crate::error::ExecError;
 use crate::frame_context::{FrameContext, FrameOutcome};
-use crate::options::Mode;
+use crate::mode::Mode;
 use crate::stats::RenderStats;
 
 /// Bytes per sequential read when loading a whole store: 1 MiB requests already reach the

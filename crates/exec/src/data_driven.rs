@@ -18,8 +18,8 @@ use rayon::prelude::*;
 use crate::error::ExecError;
 use crate::fetcher::{FetchHandle, Msg};
 use crate::frame_context::{DataScratch, FrameContext, FrameOutcome};
+use crate::mode::Mode;
 use crate::occlusion::Occlusion;
-use crate::options::Mode;
 use crate::overlapped::{take_arrivals, Plan, SchedulerTimes};
 use crate::residency::Residency;
 

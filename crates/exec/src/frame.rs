@@ -7,14 +7,18 @@ use brickcast_render::{
 };
 use brickcast_store::Header;
 
-use crate::error::ExecError;
-use crate::options::{Mode, MIN_SHADING_HALO};
+use crate::error::{ExecError, ImageMemory};
+use crate::mode::Mode;
 use crate::order::PrefetchOrder;
 
 /// What one frame renders: the camera, the classification, the level and how bricks get to
 /// the kernel. Everything that can change from one frame to the next of a long-lived
 /// [`crate::Renderer`]; what stays for its lifetime is in [`crate::SessionOptions`]. A plain
 /// value: build it, change it, send it between threads.
+/// The smallest halo a store needs for gradient shading: a sample's trilinear gradient reads
+/// central differences at its eight corners, i.e. voxels −1..=2 around its base voxel.
+pub const MIN_SHADING_HALO: u32 = 2;
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct FrameRequest {
     pub camera: Camera,
@@ -83,45 +87,6 @@ pub const OUTPUT_BYTES_PER_SAMPLE: u64 = 4;
 
 /// Bytes per pixel of the ray-group pixel lists of the data- and program-driven modes.
 const GROUP_LIST_BYTES: u64 = 4;
-
-/// A render whose image would need more than [`MAX_IMAGE_MEMORY`].
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct ImageMemory {
-    pub width: u32,
-    pub height: u32,
-    pub mode: Mode,
-    /// `--group`: the image is split into `group × group` ray groups.
-    pub group: u32,
-    /// The estimate, in bytes.
-    pub needed: u64,
-    pub limit: u64,
-}
-
-impl std::fmt::Display for ImageMemory {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let human = crate::overlapped::human_bytes;
-        write!(
-            f,
-            "image {}x{} would need about {} ({} mode",
-            self.width,
-            self.height,
-            human(self.needed),
-            self.mode.name()
-        )?;
-        if self.mode != Mode::Conventional {
-            write!(f, ", {0}x{0} ray groups", self.group)?;
-        }
-        write!(
-            f,
-            "), above the limit of {} (docs/rendering.md § Limits); render a smaller image",
-            human(self.limit)
-        )?;
-        if self.mode != Mode::Conventional {
-            f.write_str(" or split its rays into more groups (--group)")?;
-        }
-        Ok(())
-    }
-}
 
 impl Default for FrameRequest {
     fn default() -> Self {

@@ -1,13 +1,12 @@
-//! Opening what the user names (a store, or a volume to brick in memory) and running a render.
+//! Opening a store (a file or a URL) and running a one-frame render.
 
 use std::path::Path;
 use std::time::Instant;
 
-use brickcast_formats::InputOptions;
 use brickcast_render::Image;
 use brickcast_store::{
-    pagecache, store_in_memory, CacheResidency, DirectFileStorage, FileStorage, HttpStorage,
-    MmapChoice, Storage, Store, StoreError, ThrottledStorage, WriteOptions,
+    pagecache, CacheResidency, DirectFileStorage, FileStorage, HttpStorage, MmapChoice, Storage,
+    Store, StoreError, ThrottledStorage,
 };
 
 use crate::cancel::CancelToken;
@@ -53,20 +52,12 @@ pub fn default_readers(input: &Path) -> usize {
     }
 }
 
-/// Opens a store file, or reads a volume file and bricks it in memory with `write`.
-pub fn open_any(
+/// Opens a store: a file, or a URL (`http://`, `https://`) read with range requests, with
+/// the I/O options `io`; returns the page-cache residency when `io.cold` evicted the file.
+/// Volume files (NIfTI, TIFF, …) are the request layer's (`brickcast_request::open_input`
+/// bricks them in memory): the engine knows only stores.
+pub fn open_store(
     path: &Path,
-    raw: &InputOptions,
-    write: WriteOptions,
-) -> Result<AnyStore, ExecError> {
-    open_with(path, raw, write, &IoOptions::default()).map(|(s, _)| s)
-}
-
-/// [`open_any`] with I/O options; returns the page-cache residency when `io.cold` evicted it.
-pub fn open_with(
-    path: &Path,
-    raw: &InputOptions,
-    write: WriteOptions,
     io: &IoOptions,
 ) -> Result<(AnyStore, Option<CacheResidency>), ExecError> {
     let io_err = |e: std::io::Error| StoreError::Io {
@@ -81,19 +72,6 @@ pub fn open_with(
             )));
         }
         (Box::new(HttpStorage::open(url).map_err(io_err)?), None)
-    } else if brickcast_formats::is_volume_input(path, raw) {
-        if io.cold || io.direct {
-            return Err(ExecError::Invalid(format!(
-                "{}: --cold and --direct apply to store files; convert the volume first",
-                path.display()
-            )));
-        }
-        let mut src = brickcast_formats::open(path, raw)?;
-        let store = store_in_memory(path, &mut src, write)?;
-        let storage = store
-            .into_storage()
-            .expect("a store just opened has no other views");
-        (Box::new(storage), None)
     } else {
         let residency = if io.cold {
             Some(pagecache::evict(path).map_err(io_err)?)
@@ -142,30 +120,4 @@ pub fn render_cancellable<S: Storage>(
 ) -> Result<(Image, RenderStats), ExecError> {
     let renderer = Renderer::new(store.clone(), opts.session.clone())?;
     renderer.render_from(&opts.frame, cancel, started)
-}
-
-/// A rayon pool of `threads` render threads (named `brickcast-render-N`), as every render job
-/// builds one: the library holds no global pool, so a caller that drives the kernel itself
-/// (e.g. `render_resident` on resident bricks) installs its work in one of these.
-pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, ExecError> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .thread_name(|i| format!("brickcast-render-{i}"))
-        .build()
-        .map_err(|e| ExecError::Threads {
-            threads,
-            what: e.to_string(),
-        })
-}
-
-/// A pool of `readers` reader threads (the prefetcher's readers run as its tasks).
-pub fn reader_pool(readers: usize) -> Result<rayon::ThreadPool, ExecError> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(readers.max(1))
-        .thread_name(|i| format!("brickcast-reader-{i}"))
-        .build()
-        .map_err(|e| ExecError::Threads {
-            threads: readers,
-            what: e.to_string(),
-        })
 }

@@ -5,7 +5,8 @@
 //! * **the renderer** — [`Renderer`] stays open on one store with the [`SessionOptions`]
 //!   (memory budget, threads) and renders [`FrameRequest`]s one after another from a brick
 //!   cache shared by all frames; [`CancelToken`] stops a frame;
-//! * **jobs** — [`open_any`] opens a store, or bricks an input volume in memory; [`render`]
+//! * **jobs** — [`open_store`] opens a store (a file or a URL; volume files are the request
+//!   layer's, `brickcast-request`, so the engine builds without any format crate); [`render`]
 //!   renders one frame of a [`RenderOptions`] job (a session and its frame) through a
 //!   renderer opened for it, and returns the image and [`RenderStats`];
 //! * **orbits** — [`Orbit`] turns one request about an axis through the focus into N frames
@@ -46,6 +47,7 @@ mod fetcher;
 mod frame;
 mod frame_context;
 mod job;
+mod mode;
 mod occlusion;
 mod options;
 mod orbit;
@@ -58,26 +60,26 @@ mod residency;
 mod session;
 mod stats;
 
-pub use brickcast_formats::{is_volume_input, InputOptions};
-pub use byte_size::parse_byte_size;
+pub use byte_size::{human_bytes, parse_byte_size};
 pub use cancel::CancelToken;
 pub use conventional::{load_all, LOAD_CHUNK};
-pub use error::ExecError;
+pub use error::{ExecError, ImageMemory};
 pub use frame::{
-    outside_sample_box, FrameRequest, ImageMemory, LevelChoice, MAX_IMAGE_MEMORY,
+    outside_sample_box, FrameRequest, LevelChoice, MAX_IMAGE_MEMORY, MIN_SHADING_HALO,
     OUTPUT_BYTES_PER_SAMPLE, RAY_STATE_BYTES,
 };
 pub use job::{
-    default_readers, open_any, open_with, render, render_cancellable, thread_pool, AnyStore,
-    IoOptions, HTTP_READERS,
+    default_readers, open_store, render, render_cancellable, AnyStore, IoOptions, HTTP_READERS,
 };
-pub use options::{Mode, RenderOptions, DEFAULT_READERS, MIN_SHADING_HALO};
+pub use mode::Mode;
+pub use options::RenderOptions;
 pub use orbit::{
     camera_frame, orbit_requests, render_orbit, rotate, Orbit, OrbitAxis, OrbitError, OrbitFrame,
 };
 pub use order::{prefetch_order, PrefetchOrder};
-pub use overlapped::{human_bytes, minimum_budget, ray_groups};
+pub use overlapped::{minimum_budget, ray_groups};
 pub use physical_bound::{sequential_bandwidth, PhysicalBound, BOUND_RUNS, SEQUENTIAL_CHUNK};
+pub use renderer::pools::thread_pool;
 pub use renderer::Renderer;
-pub use session::SessionOptions;
+pub use session::{SessionOptions, DEFAULT_READERS};
 pub use stats::{PassStats, RenderStats};

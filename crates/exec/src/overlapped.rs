@@ -11,10 +11,11 @@ use brickcast_render::{
 };
 use brickcast_store::{Brick, Storage, Store};
 
+use crate::byte_size::human_bytes;
 use crate::error::ExecError;
 use crate::fetcher::{with_readers, FetchConfig, FetchHandle, Msg};
 use crate::frame_context::{FrameContext, FrameOutcome};
-use crate::options::Mode;
+use crate::mode::Mode;
 use crate::order::{prefetch_order, PrefetchOrder};
 use crate::residency::Residency;
 use crate::stats::RenderStats;
@@ -316,22 +317,6 @@ pub(crate) fn finish_pixel(image: &mut Image, pixel: u32, st: &RayState, c: &Cla
     let ch = image.channels;
     let o = pixel as usize * ch;
     store_pixel(&mut image.data[o..o + ch], st, c);
-}
-
-/// `12.0MiB`-style sizes for messages.
-pub fn human_bytes(b: u64) -> String {
-    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
-    let mut v = b as f64;
-    let mut u = 0;
-    while v >= 1024.0 && u + 1 < UNITS.len() {
-        v /= 1024.0;
-        u += 1;
-    }
-    if u == 0 {
-        format!("{b}B")
-    } else {
-        format!("{:.1}{}", (v * 10.0).ceil() / 10.0, UNITS[u])
-    }
 }
 
 /// The error for a reader pool that went away: interrupted if cancelled, else a bug.

@@ -25,7 +25,7 @@ use serde::Serialize;
 use crate::cancel::CancelToken;
 use crate::error::ExecError;
 use crate::frame::FrameRequest;
-use crate::options::Mode;
+use crate::mode::Mode;
 use crate::renderer::Renderer;
 
 /// Memory-resident renders whose median is the render part of the bound.

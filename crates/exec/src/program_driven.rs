@@ -17,8 +17,8 @@ use crate::data_driven::seeded_indices;
 use crate::error::ExecError;
 use crate::fetcher::{FetchHandle, Msg};
 use crate::frame_context::{FrameContext, FrameOutcome};
+use crate::mode::Mode;
 use crate::occlusion::Occlusion;
-use crate::options::Mode;
 use crate::overlapped::{finish_pixel, take_arrivals, Plan, SchedulerTimes};
 use crate::residency::Residency;
 

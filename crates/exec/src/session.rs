@@ -1,9 +1,10 @@
 //! What a long-lived renderer keeps for its lifetime: memory for bricks and threads.
 
-use crate::options::DEFAULT_READERS;
-
 /// Options fixed when a [`crate::Renderer`] opens: how much memory its bricks may take and
 /// how many threads render and read. A plain value.
+/// Reader threads used when none are given: enough to keep a few reads in flight.
+pub const DEFAULT_READERS: usize = 4;
+
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct SessionOptions {
     /// Bytes that bricks may occupy, across frames (the brick cache included); `None`:

@@ -1,4 +1,4 @@
-//! Stores over HTTP through the library: `open_with` dispatches on `http://`, and the data-,
+//! Stores over HTTP through the library: `open_store` dispatches on `http://`, and the data-,
 //! program-driven and conventional renders of a store (compressed or not) read over HTTP are
 //! bit-identical to the renders of the same store file, with a server that adds latency and
 //! fails requests now and then.
@@ -7,7 +7,7 @@ use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 use brickcast_exec::{
-    open_with, render, FrameRequest, InputOptions, IoOptions, Mode, RenderOptions, SessionOptions,
+    open_store, render, FrameRequest, IoOptions, Mode, RenderOptions, SessionOptions,
 };
 use brickcast_render::{Camera, Projection};
 use brickcast_store::{Compression, Levels, VoxelType, WriteOptions};
@@ -60,13 +60,12 @@ fn renders_over_http_equal_renders_of_the_file_in_every_mode() {
     }
     let srv = RangeServer::start(files);
     srv.faults.latency_us.store(2_000, Ordering::SeqCst);
-    let raw = InputOptions::default();
     let io = IoOptions::default();
     let file = dir.path().join("plain.bcs");
-    let (local, _) = open_with(&file, &raw, WriteOptions::default(), &io).unwrap();
+    let (local, _) = open_store(&file, &io).unwrap();
     for name in ["plain.bcs", "zstd.bcs"] {
         let url = srv.url(&format!("/{name}"));
-        let (remote, _) = open_with(url.as_ref(), &raw, WriteOptions::default(), &io).unwrap();
+        let (remote, _) = open_store(url.as_ref(), &io).unwrap();
         for mode in [Mode::Data, Mode::Program, Mode::Conventional] {
             for memory in [None, Some(64 << 10)] {
                 let o = options(mode, memory);
@@ -85,19 +84,12 @@ fn renders_over_http_equal_renders_of_the_file_in_every_mode() {
 fn http_errors_name_the_url() {
     let srv = RangeServer::start(vec![]);
     let url = srv.url("/nothing.bcs");
-    let err = open_with(
-        url.as_ref(),
-        &InputOptions::default(),
-        WriteOptions::default(),
-        &IoOptions::default(),
-    )
-    .err()
-    .expect("a missing store opened");
+    let err = open_store(url.as_ref(), &IoOptions::default())
+        .err()
+        .expect("a missing store opened");
     assert_eq!(err.to_string(), format!("{url}: HTTP 404 Not Found"));
-    let err = open_with(
+    let err = open_store(
         url.as_ref(),
-        &InputOptions::default(),
-        WriteOptions::default(),
         &IoOptions {
             cold: true,
             ..IoOptions::default()

@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use brickcast_exec::{
-    minimum_budget, open_with, render, FrameRequest, InputOptions, IoOptions, Mode, RenderOptions,
+    minimum_budget, open_store, render, FrameRequest, IoOptions, Mode, RenderOptions,
     SessionOptions,
 };
 use brickcast_render::{Camera, Projection};
@@ -43,8 +43,6 @@ fn options(mode: Mode, memory: Option<u64>) -> RenderOptions {
 #[test]
 fn a_mapped_store_renders_like_a_read_one() {
     let d = tempfile::tempdir().unwrap();
-    let raw = InputOptions::default();
-    let write = WriteOptions::default();
     for (ty, content, c, seed) in [
         (VoxelType::U8, Content::Shapes, Compression::None, 1),
         (VoxelType::U16, Content::HalfSpace, Compression::None, 2),
@@ -61,12 +59,12 @@ fn a_mapped_store_renders_like_a_read_one() {
         };
         let bytes = brickcast_testkit::store_bytes(&path, &mut vol.source(), o);
         std::fs::write(&path, bytes).unwrap();
-        let (read, _) = open_with(&path, &raw, write, &IoOptions::default()).unwrap();
+        let (read, _) = open_store(&path, &IoOptions::default()).unwrap();
         let mapped_io = IoOptions {
             mmap: auto(),
             ..IoOptions::default()
         };
-        let (mapped, _) = open_with(&path, &raw, write, &mapped_io).unwrap();
+        let (mapped, _) = open_store(&path, &mapped_io).unwrap();
         assert!(!read.is_mapped());
         assert!(mapped.is_mapped(), "{ty} {c}");
         if c == Compression::None {
@@ -108,8 +106,6 @@ fn emulated_and_direct_devices_are_never_mapped() {
     let path = d.path().join("s.bcs");
     let bytes = brickcast_testkit::store_bytes(&path, &mut vol.source(), WriteOptions::default());
     std::fs::write(&path, bytes).unwrap();
-    let raw = InputOptions::default();
-    let write = WriteOptions::default();
     for io in [
         IoOptions {
             throttle: Some(1 << 40),
@@ -121,7 +117,7 @@ fn emulated_and_direct_devices_are_never_mapped() {
         },
     ] {
         let io = IoOptions { mmap: auto(), ..io };
-        let (s, _) = open_with(&path, &raw, write, &io).unwrap();
+        let (s, _) = open_store(&path, &io).unwrap();
         assert!(!s.is_mapped(), "{io:?}");
     }
     // Direct I/O may be unsupported by the temporary directory's file system: only where it
@@ -131,7 +127,7 @@ fn emulated_and_direct_devices_are_never_mapped() {
         mmap: auto(),
         ..IoOptions::default()
     };
-    if let Ok((s, _)) = open_with(&path, &raw, write, &io) {
+    if let Ok((s, _)) = open_store(&path, &io) {
         assert!(!s.is_mapped());
     }
 }

@@ -92,6 +92,7 @@ pub use image::{to_u8, Image};
 pub use kernel_options::KernelOptions;
 pub use lut::{corrected_opacity, Lut, LUT_SIZE};
 pub use packet::march_group;
+pub use ray::Tracked;
 pub use ray::{Ray, RayState, POS_BITS, POS_ONE, TERMINATION_ALPHA};
 pub use resident::{
     covered_tiles, render_resident, render_resident_cancellable, store_pixel, RenderCounters, TILE,
@@ -102,6 +103,6 @@ pub use simd::Simd;
 pub use transfer::{
     Compositing, ControlPoint, TransferFunction, ValueRange, MAX_TF_FILE_BYTES, NAMED_MAPS,
 };
-pub use traversal::{advance, advance_all, Scratch, Tracked};
+pub use traversal::{advance, advance_all, Scratch};
 #[cfg(feature = "variants")]
 pub use variant::{advance_variant, march_variant, render_resident_variant, KernelVariant};

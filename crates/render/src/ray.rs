@@ -305,6 +305,33 @@ impl RayState {
     }
 }
 
+/// A ray being advanced by [`crate::advance_all`] (or a packet kernel): the ray, its state,
+/// and the brick it waits on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tracked {
+    pub ray: Ray,
+    pub st: RayState,
+    /// After [`crate::advance_all`]: the non-resident brick the ray needs next, or `None` when it has
+    /// finished.
+    pub next: Option<u64>,
+}
+
+impl Tracked {
+    /// A ray about to take its first sample.
+    pub fn new(ray: Ray) -> Tracked {
+        Tracked::resume(ray, RayState::new(&ray))
+    }
+
+    /// A ray that continues from `st`.
+    pub fn resume(ray: Ray, st: RayState) -> Tracked {
+        Tracked {
+            ray,
+            st,
+            next: None,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

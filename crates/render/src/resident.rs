@@ -12,7 +12,8 @@ use crate::classifier::{Classification, Classifier};
 use crate::image::Image;
 use crate::kernel_options::KernelOptions;
 use crate::ray::RayState;
-use crate::traversal::{advance_all, Scratch, Tracked};
+use crate::ray::Tracked;
+use crate::traversal::{advance_all, Scratch};
 
 /// Side of a square tile of rays handed to one thread at a time.
 pub const TILE: u32 = 16;

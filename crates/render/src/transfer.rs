@@ -52,6 +52,25 @@ fn ramp(colours: &[[f64; 3]]) -> Vec<ControlPoint> {
 }
 
 impl TransferFunction {
+    /// The control points of the function (the linear map as its two end points).
+    pub fn control_points(&self) -> Vec<ControlPoint> {
+        match self {
+            TransferFunction::Linear => vec![
+                ControlPoint {
+                    s: 0.0,
+                    opacity: 0.0,
+                    rgb: [0.0; 3],
+                },
+                ControlPoint {
+                    s: 1.0,
+                    opacity: 1.0,
+                    rgb: [1.0; 3],
+                },
+            ],
+            TransferFunction::Points { points, .. } => points.clone(),
+        }
+    }
+
     /// A named map: `linear` (the default), `grey` (same as linear, via the table path), and
     /// the colour maps `hot`, `bone`, `viridis`, `coolwarm`, all with opacity α(s) = s.
     pub fn named(name: &str) -> Option<TransferFunction> {
@@ -115,6 +134,17 @@ impl TransferFunction {
     /// device is refused before it is opened, so reading never blocks or runs on without end)
     /// of at most [`MAX_TF_FILE_BYTES`].
     pub fn from_file(path: &Path) -> Result<(TransferFunction, Option<[f64; 2]>), RenderError> {
+        let text = Self::read_file(path)?;
+        Self::parse(&text).map_err(|what| RenderError::TransferFile {
+            path: path.to_path_buf(),
+            what,
+        })
+    }
+
+    /// The text of a transfer-function file, read as [`TransferFunction::from_file`] reads it
+    /// (a regular file of at most [`MAX_TF_FILE_BYTES`], UTF-8), not yet parsed: what a caller
+    /// keeps to build the same function again without the file ([`TransferFunction::parse`]).
+    pub fn read_file(path: &Path) -> Result<String, RenderError> {
         let fail = |what: String| RenderError::TransferFile {
             path: path.to_path_buf(),
             what,
@@ -143,8 +173,7 @@ impl TransferFunction {
                 MAX_TF_FILE_BYTES / 1024
             )));
         }
-        let text = String::from_utf8(bytes).map_err(|_| fail("not UTF-8 text".into()))?;
-        Self::parse(&text).map_err(fail)
+        String::from_utf8(bytes).map_err(|_| fail("not UTF-8 text".into()))
     }
 
     /// Parses the text of a transfer-function file.

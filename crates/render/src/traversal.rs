@@ -8,7 +8,7 @@ use crate::brick_set::{next_owner, owner_index, skip_box, skip_brick, BrickSet};
 use crate::classifier::Classifier;
 use crate::kernel_options::KernelOptions;
 use crate::packet::march_group;
-use crate::ray::{Ray, RayState, POS_BITS};
+use crate::ray::{Ray, RayState, Tracked, POS_BITS};
 use crate::scalar::{march, Exit};
 use crate::simd::Simd;
 
@@ -32,32 +32,6 @@ impl Cells {
             Cells::Leap
         } else {
             Cells::Mark
-        }
-    }
-}
-
-/// A ray being advanced by [`advance_all`].
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Tracked {
-    pub ray: Ray,
-    pub st: RayState,
-    /// After [`advance_all`]: the non-resident brick the ray needs next, or `None` when it has
-    /// finished.
-    pub next: Option<u64>,
-}
-
-impl Tracked {
-    /// A ray about to take its first sample.
-    pub fn new(ray: Ray) -> Tracked {
-        Tracked::resume(ray, RayState::new(&ray))
-    }
-
-    /// A ray that continues from `st`.
-    pub fn resume(ray: Ray, st: RayState) -> Tracked {
-        Tracked {
-            ray,
-            st,
-            next: None,
         }
     }
 }

@@ -45,7 +45,11 @@ const state = {
   compositing: "ea", shading: false, level: 0, crop: null,
 };
 const viewer = { ready: false, metrics: [], errors: [], lastExact: null, state, sent: 0 };
-window.__viewer = viewer;
+// The browser test's view of the page: only with `&test-hooks` in the URL (never otherwise).
+if (new URLSearchParams(location.search).has("test-hooks")) {
+  window.__viewer = viewer;
+  viewer.socket = () => ws;
+}
 
 function boxCentre() { return scale(store.extent, 0.5); }
 function radius() { return 0.5 * norm(store.extent) || 0.5; }
@@ -73,14 +77,37 @@ let exactTimer = null;
 let shownId = 0;
 const sentMeta = new Map();
 
+// The connection, re-opened with backoff (0.5 s, doubling to 10 s) when it closes, unless the
+// server closed it for this client's own fault (1008: too many bad messages) or the token.
+let retryMs = 500;
+// No request before this time: the server's `retry_ms` after it dropped one at its rate limit.
+let holdUntil = 0;
+let holdTimer = null;
+
 function connect() {
-  ws = new WebSocket(`ws://${location.host}/ws?token=${encodeURIComponent(token)}`);
+  const scheme = location.protocol === "https:" ? "wss" : "ws";
+  ws = new WebSocket(`${scheme}://${location.host}/ws?token=${encodeURIComponent(token)}`);
   ws.binaryType = "arraybuffer";
+  ws.onopen = () => { retryMs = 500; };
   ws.onmessage = (e) => (typeof e.data === "string" ? onText(JSON.parse(e.data)) : onFrame(e.data));
-  ws.onclose = (e) => showStats(`disconnected (${e.code}${e.reason ? ": " + e.reason : ""})`, true);
+  ws.onclose = (e) => {
+    // Nothing more comes for the requests in flight: every slot is free again.
+    inflight = 0;
+    sentMeta.clear();
+    const why = `disconnected (${e.code}${e.reason ? ": " + e.reason : ""})`;
+    if (e.code === 1008) return showStats(why, true);
+    showStats(`${why}; reconnecting in ${(retryMs / 1000).toFixed(1)} s`, true);
+    setTimeout(connect, retryMs);
+    retryMs = Math.min(10000, 2 * retryMs);
+  };
 }
 
 function pump() {
+  const wait = holdUntil - performance.now();
+  if (wait > 0) {
+    if (holdTimer === null) holdTimer = setTimeout(() => { holdTimer = null; pump(); }, wait);
+    return;
+  }
   while (ws && ws.readyState === WebSocket.OPEN && inflight < 2 && (wantExact || wantCoarse)) {
     const interactive = !wantExact;
     wantExact = false;
@@ -124,7 +151,18 @@ function onText(msg) {
   if (msg.type === "cancelled") return void replied(msg.id);
   if (msg.type === "error") {
     viewer.errors.push(msg);
-    replied(msg.id);
+    if (msg.retry_ms !== undefined) holdUntil = performance.now() + msg.retry_ms;
+    // Every reply names its request; one that cannot (the server found no id in what it got)
+    // settles the oldest request in flight, so that a slot is never lost.
+    let m = replied(msg.id);
+    if (m === null && msg.id == null && sentMeta.size > 0) m = replied(sentMeta.keys().next().value);
+    if (msg.retry_ms !== undefined) {
+      // Dropped at the rate limit: asked again once the server takes requests.
+      if (m && !m.interactive) wantExact = true;
+      else if (m) wantCoarse = true;
+      pump();
+      return;
+    }
     showStats(`error: ${msg.message}`, true);
   }
 }
@@ -134,7 +172,8 @@ async function onFrame(buf) {
   const head = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, n)));
   const bytes = new Uint8Array(buf, 4 + n);
   const meta = replied(head.id);
-  if (head.id < shownId) return;
+  // Not a request of this page (or one sent before a reconnect): not shown.
+  if (meta === null || head.id < shownId) return;
   const blob = new Blob([bytes], { type: head.format === "png" ? "image/png" : "image/jpeg" });
   const bitmap = await createImageBitmap(blob);
   if (head.id < shownId) return;
@@ -174,7 +213,13 @@ function option(sel, value, text) {
 }
 
 function onHello(msg) {
+  // After a reconnect to the same stores and presets, the view stays as it was.
+  const same = hello !== null && JSON.stringify([hello.stores, hello.presets]) === JSON.stringify([msg.stores, msg.presets]);
   hello = msg;
+  if (same) {
+    viewer.ready = true;
+    return changed(true);
+  }
   const ss = $("store");
   ss.replaceChildren();
   msg.stores.forEach((s) => option(ss, s.index, `${s.name} (${s.dims.join("×")})`));

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The viewer's real-browser test: installs Debian's chromium when it is missing (apt-get; no
-# browser is downloaded), installs puppeteer-core and pngjs with npm, makes a small store with
-# the binary and runs test.mjs against it. Usage: run.sh BRICKCAST_BINARY [STORE [TF]]
+# browser is downloaded), installs puppeteer-core and pngjs with npm (exactly the versions of
+# package-lock.json), makes a small store with the binary and runs test.mjs against it.
+# Usage: run.sh BRICKCAST_BINARY [STORE [TF]]
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 bin="$(realpath "${1:?usage: run.sh BRICKCAST_BINARY [STORE [TF]]}")"
@@ -18,7 +19,8 @@ if [ ${#need[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${need[@]}" >/dev/null
 fi
 cd "$here"
-npm install --no-audit --no-fund --silent >/dev/null
+# The versions of package-lock.json exactly (committed; `npm ci` refuses a stale one).
+npm ci --no-audit --no-fund --silent >/dev/null
 store="${2:-}"
 tf="${3:-$here/../../../docs/examples/phantom-u16.tf}"
 tmp=""

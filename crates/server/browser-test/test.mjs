@@ -61,7 +61,7 @@ try {
   page.on("pageerror", (e) => console.log(`page error: ${e.message}`));
   await page.setViewport({ width: side + 360, height: Math.max(side + 80, 700) });
   const t0 = Date.now();
-  await page.goto(`${url}&size=${side}`);
+  await page.goto(`${url}&size=${side}&test-hooks`);
   let first = null;
   try {
     await page.waitForFunction(() => window.__viewer && window.__viewer.metrics.length > 0, { timeout: 3000, polling: 10 });
@@ -120,20 +120,55 @@ try {
     await page.screenshot({ path: env.SCREENSHOT });
     console.log(`screenshot: ${env.SCREENSHOT}`);
   }
-  // The final frame against the PNG its command line renders.
-  const last = await page.evaluate(() => ({
-    command: window.__viewer.lastExact.command,
-    png: btoa(Array.from(window.__viewer.lastExact.png, (b) => String.fromCharCode(b)).join("")),
-  }));
-  const dir = mkdtempSync(join(tmpdir(), "brickcast-view-"));
-  execFileSync("bash", ["-c", last.command], {
-    cwd: dir, stdio: ["ignore", "inherit", "inherit"],
-    env: { ...env, PATH: `${dirname(bin)}:${env.PATH}` },
+  // An exact frame against the PNG its command line renders.
+  const matchesItsCommand = async (what) => {
+    const last = await page.evaluate(() => ({
+      command: window.__viewer.lastExact.command,
+      png: btoa(Array.from(window.__viewer.lastExact.png, (b) => String.fromCharCode(b)).join("")),
+    }));
+    const dir = mkdtempSync(join(tmpdir(), "brickcast-view-"));
+    execFileSync("bash", ["-c", last.command], {
+      cwd: dir, stdio: ["ignore", "inherit", "inherit"],
+      env: { ...env, PATH: `${dirname(bin)}:${env.PATH}` },
+    });
+    const shown = pngjs.PNG.sync.read(Buffer.from(last.png, "base64"));
+    const cli = pngjs.PNG.sync.read(readFileSync(join(dir, "brickcast-view.png")));
+    const same = shown.width === cli.width && shown.height === cli.height && Buffer.compare(shown.data, cli.data) === 0;
+    check(same, `${what} equals, pixel for pixel, the PNG of its command (${cli.width}x${cli.height})`);
+  };
+  await matchesItsCommand("the final frame");
+
+  // Past the rate limit: through the page's own socket, a client that sends far faster than
+  // the page would (and messages without an id); the page zooms meanwhile. It must still get
+  // an exact frame, and stay connected.
+  const flooded = await page.evaluate(() => {
+    const v = window.__viewer, ws = v.socket();
+    const request = (i) => JSON.stringify({
+      type: "render", id: 1e9 + i, store: v.state.store, interactive: true,
+      camera: { view: [0, 0, 1], up: [0, 1, 0], width: 8, height: 8, zoom: 1, step: 1 },
+      tf: { preset: v.state.preset, range: v.state.range, opacity: 1 },
+      compositing: "ea", shading: false, level: 0,
+    });
+    const errors = v.errors.length;
+    for (let i = 0; i < 800; i++) ws.send(request(i));
+    ws.send("not JSON");
+    ws.send("{}");
+    return { errors, at: performance.now() };
   });
-  const shown = pngjs.PNG.sync.read(Buffer.from(last.png, "base64"));
-  const cli = pngjs.PNG.sync.read(readFileSync(join(dir, "brickcast-view.png")));
-  const same = shown.width === cli.width && shown.height === cli.height && Buffer.compare(shown.data, cli.data) === 0;
-  check(same, `the final frame equals, pixel for pixel, the PNG of its command (${cli.width}x${cli.height})`);
+  for (let i = 0; i < 5; i++) {
+    await page.mouse.move(cx, cy);
+    await page.mouse.wheel({ deltaY: -120 });
+  }
+  await page.waitForFunction((t) => window.__viewer.lastExact && window.__viewer.lastExact.shownAt > t,
+    { timeout: 120000, polling: 20 }, flooded.at);
+  const after = await page.evaluate((n) => {
+    const e = window.__viewer.errors.slice(n);
+    return { limited: e.filter((x) => x.retry_ms !== undefined).length, idless: e.filter((x) => x.id === null).length,
+      open: window.__viewer.socket().readyState === 1 };
+  }, flooded.errors);
+  check(after.limited > 0, `the flood reached the rate limit (${after.limited} requests dropped, ${after.idless} errors without an id)`);
+  check(after.open, "the page is still connected after the flood");
+  await matchesItsCommand("the exact frame after the flood");
   if (env.RESULTS) writeFileSync(env.RESULTS, JSON.stringify(results, null, 2) + "\n");
 } finally {
   await browser.close();

@@ -15,6 +15,7 @@
 //!
 //! [`Renderer`]: brickcast_exec::Renderer
 
+mod app;
 mod encode;
 mod error;
 mod histogram;
@@ -24,13 +25,14 @@ mod server;
 mod session;
 mod token;
 
+pub use app::Limits;
 pub use encode::{jpeg, png};
 pub use error::ServerError;
 pub use histogram::{histogram, BINS};
-pub use presets::{presets, scaled, scaled_text, shell_quote, Preset, MAX_OPACITY_SCALE};
+pub use presets::{presets, shell_quote, Preset, MAX_OPACITY_SCALE};
 pub use protocol::{
-    check, command_line, CameraMessage, Checked, FrameHeader, FrameStats, RenderMessage,
-    StoreFacts, TfMessage, MAX_SIDE, PNG_FILE, TF_FILE,
+    check, command_line, frame_spec, CameraMessage, Checked, FrameHeader, FrameStats,
+    RenderMessage, StoreFacts, TfMessage, MAX_SIDE, PNG_FILE, TF_FILE,
 };
-pub use server::{run, Limits, ServeOptions, Server};
+pub use server::{run, ServeOptions, Server};
 pub use token::Token;

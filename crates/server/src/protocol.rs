@@ -2,10 +2,11 @@
 //! becomes, and the `brickcast render` command line that renders that frame alone.
 
 use brickcast_exec::{FrameRequest, LevelChoice, MIN_SHADING_HALO};
-use brickcast_render::{BlinnPhong, Camera, Compositing, Projection, ValueRange};
+use brickcast_render::{Compositing, Projection};
+use brickcast_request::{scaled_text, CompositingSpec, FrameSpec};
 use serde::{Deserialize, Serialize};
 
-use crate::presets::{scaled, shell_quote, Preset, MAX_OPACITY_SCALE};
+use crate::presets::{shell_quote, Preset, MAX_OPACITY_SCALE};
 
 /// The largest image side a client may ask for.
 pub const MAX_SIDE: u32 = 4096;
@@ -214,35 +215,12 @@ pub fn check(
             return Err("a background needs emission-absorption compositing".into());
         }
     }
-    let (transfer, file) = scaled(preset, k)?;
-    let frame = FrameRequest {
-        camera: Camera {
-            projection: match c.perspective {
-                None => Projection::Orthographic,
-                Some(fov_degrees) => Projection::Perspective { fov_degrees },
-            },
-            view: c.view,
-            up: c.up,
-            width: c.width,
-            height: c.height,
-            step: c.step,
-            zoom: c.zoom,
-            focus: c.focus,
-            azimuth: 0.0,
-            elevation: 0.0,
-            crop: c.crop,
-        },
-        transfer,
-        range: Some(ValueRange { lo, hi }),
-        compositing: match m.compositing {
-            CompositingMessage::Ea => Compositing::EmissionAbsorption,
-            CompositingMessage::Mip => Compositing::Mip,
-        },
-        shading: m.shading.then(BlinnPhong::default),
-        background: m.background,
-        level: LevelChoice::Fixed(m.level),
-        ..FrameRequest::default()
-    };
+    let frame = frame_spec(m, preset)
+        .build()
+        .map_err(|e| e.spelled(|p| p.name().into()))?;
+    // The command line writes the scaled function into a file first (the text gives the same
+    // function as the frame's, bit for bit: `brickcast_request::scaled_text`).
+    let file = (k != 1.0).then(|| scaled_text(&preset.transfer, k));
     let command = command_line(&store.path, &frame, &preset.arg, file.as_deref());
     Ok(Checked {
         id: m.id,
@@ -251,6 +229,34 @@ pub fn check(
         frame,
         command,
     })
+}
+
+/// The frame a (checked) message asks for, in the request layer's terms: the page's camera,
+/// preset, range, opacity factor, compositing, shading, background and level; everything
+/// else is `brickcast render`'s default.
+pub fn frame_spec(m: &RenderMessage, preset: &Preset) -> FrameSpec {
+    let c = &m.camera;
+    FrameSpec {
+        view: c.view,
+        up: c.up,
+        size: [c.width, c.height],
+        step: c.step,
+        zoom: c.zoom,
+        focus: c.focus,
+        crop: c.crop,
+        perspective: c.perspective,
+        tf: preset.spec(),
+        tf_range: Some(m.tf.range),
+        opacity: m.tf.opacity,
+        compositing: match m.compositing {
+            CompositingMessage::Ea => CompositingSpec::Ea,
+            CompositingMessage::Mip => CompositingSpec::Mip,
+        },
+        shading: m.shading,
+        background: m.background,
+        level: Some(m.level),
+        ..FrameSpec::default()
+    }
 }
 
 /// The file the command line writes a scaled transfer function into.

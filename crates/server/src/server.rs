@@ -15,46 +15,19 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
 use brickcast_exec::{Renderer, SessionOptions};
-use brickcast_store::{FileStorage, MmapChoice, Store};
+use brickcast_store::{MmapChoice, Store};
 use tokio::sync::{watch, Semaphore};
 
+use crate::app::{App, Limits, Served};
 use crate::error::ServerError;
 use crate::histogram::histogram;
-use crate::presets::{absolute, presets, Preset};
+use crate::presets::{absolute, presets};
 use crate::protocol::{StoreFacts, MAX_SIDE};
 use crate::token::Token;
 
 const INDEX_HTML: &str = include_str!("../assets/index.html");
 const APP_JS: &str = include_str!("../assets/app.js");
 const STYLE_CSS: &str = include_str!("../assets/style.css");
-
-/// Limits on what clients may ask of the server.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Limits {
-    /// Largest WebSocket message (and frame) a client may send, in bytes.
-    pub max_message: usize,
-    /// WebSocket clients connected at once; more are refused with 503.
-    pub max_clients: usize,
-    /// Requests per second a client may send on average …
-    pub rate: f64,
-    /// … and in one burst.
-    pub burst: f64,
-    /// Malformed, hostile or rate-limited messages after which a client is disconnected
-    /// (close code 1008).
-    pub max_strikes: u32,
-}
-
-impl Default for Limits {
-    fn default() -> Self {
-        Limits {
-            max_message: 16 << 10,
-            max_clients: 8,
-            rate: 120.0,
-            burst: 240.0,
-            max_strikes: 50,
-        }
-    }
-}
 
 /// What `brickcast serve` was asked for.
 #[derive(Clone, Debug)]
@@ -91,27 +64,6 @@ impl Default for ServeOptions {
             mmap: MmapChoice::never(),
         }
     }
-}
-
-/// One served store.
-pub(crate) struct Served {
-    pub renderer: Renderer<FileStorage>,
-    pub facts: StoreFacts,
-    /// Its entry in the hello message.
-    pub info: serde_json::Value,
-}
-
-/// What every request handler shares.
-pub(crate) struct App {
-    pub token: Token,
-    pub stores: Vec<Served>,
-    pub presets: Vec<Preset>,
-    pub facts: Vec<StoreFacts>,
-    pub limits: Limits,
-    pub clients: Arc<Semaphore>,
-    pub shutdown: watch::Receiver<bool>,
-    /// The hello message, sent to every client on connecting.
-    pub hello: String,
 }
 
 /// A running server.
@@ -387,7 +339,8 @@ async fn not_found() -> Response {
     status(StatusCode::NOT_FOUND)
 }
 
-/// Whether a browser's `Origin` (when sent) names the host the request was sent to: a page
+/// Whether a browser's `Origin` (when sent) names the host the request was sent to, over
+/// `http` or — behind a TLS-terminating reverse proxy that passes `Host` on — `https`: a page
 /// of another site cannot open the viewer's socket even if it learnt the token.
 fn same_origin(headers: &HeaderMap) -> bool {
     let Some(origin) = headers.get(header::ORIGIN) else {
@@ -395,7 +348,9 @@ fn same_origin(headers: &HeaderMap) -> bool {
     };
     let host = headers.get(header::HOST).and_then(|h| h.to_str().ok());
     match (origin.to_str().ok(), host) {
-        (Some(o), Some(h)) => o == format!("http://{h}"),
+        (Some(o), Some(h)) => ["http://", "https://"]
+            .iter()
+            .any(|scheme| o.strip_prefix(scheme) == Some(h)),
         _ => false,
     }
 }
@@ -443,10 +398,21 @@ mod tests {
             HeaderValue::from_static("http://127.0.0.1:8080"),
         );
         assert!(same_origin(&h));
+        // Behind an HTTPS reverse proxy that keeps the Host header.
         h.insert(
             header::ORIGIN,
-            HeaderValue::from_static("http://evil.example"),
+            HeaderValue::from_static("https://127.0.0.1:8080"),
         );
-        assert!(!same_origin(&h));
+        assert!(same_origin(&h));
+        for evil in [
+            "http://evil.example",
+            "https://evil.example",
+            "http://127.0.0.1:8080.evil.example",
+            "ftp://127.0.0.1:8080",
+            "null",
+        ] {
+            h.insert(header::ORIGIN, HeaderValue::from_static(evil));
+            assert!(!same_origin(&h), "{evil}");
+        }
     }
 }

@@ -6,6 +6,11 @@
 //! (a coarse frame takes tens of milliseconds: cancelling it for the next would leave a drag
 //! without frames). With the page's limit of two requests in flight, at most one frame renders
 //! and one waits per client.
+//!
+//! Every reply names its request: the id is read from the text (cheaply, without building a
+//! tree) before the rate limit or any other check, so that a dropped or refused request is
+//! answered with its own id (`null` only when the text holds none), and a client can always
+//! tell which of its requests is settled.
 
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -15,9 +20,12 @@ use brickcast_exec::{CancelToken, ExecError, FrameRequest, LevelChoice};
 use futures_util::{SinkExt, StreamExt};
 use tokio::sync::{mpsc, Notify, OwnedSemaphorePermit};
 
+use serde::de::{Deserializer, IgnoredAny, MapAccess, Visitor};
+use serde::Deserialize;
+
+use crate::app::App;
 use crate::encode::{jpeg, png};
 use crate::protocol::{check, Checked, FrameHeader, FrameStats, RenderMessage};
-use crate::server::App;
 
 /// JPEG quality of coarse frames.
 const JPEG_QUALITY: u8 = 80;
@@ -53,6 +61,96 @@ fn reply(kind: &str, id: Option<u64>, message: Option<&str>) -> Message {
     Message::Text(v.to_string().into())
 }
 
+/// Why a client's message is refused (its `error` reply, and one strike).
+#[derive(Debug, thiserror::Error)]
+enum Refused {
+    #[error("binary messages are not part of the protocol")]
+    Binary,
+    /// Over the client's rate; a token is due in `retry_ms`.
+    #[error("rate limit: request dropped")]
+    RateLimited { retry_ms: u64 },
+    #[error("not JSON")]
+    NotJson,
+    #[error("not a request of this protocol: {0}")]
+    NotARequest(serde_json::Error),
+    /// Out of range or inconsistent with the store (the check's own words).
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl Refused {
+    fn reply(&self, id: Option<u64>) -> Message {
+        let mut v = serde_json::json!({ "type": "error", "id": id, "message": self.to_string() });
+        if let Refused::RateLimited { retry_ms } = self {
+            v["retry_ms"] = (*retry_ms).into();
+        }
+        Message::Text(v.to_string().into())
+    }
+}
+
+/// The `id` of a text message, read without building the message: the top level must be a
+/// JSON object whose `id` is an unsigned integer; anything else (malformed JSON included) has
+/// none. Other values are skipped unparsed, so this costs one scan of the (size-limited) text.
+fn request_id(text: &str) -> Option<u64> {
+    serde_json::from_str::<RequestId>(text).ok()?.0
+}
+
+struct RequestId(Option<u64>);
+
+impl<'de> Deserialize<'de> for RequestId {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_map(IdVisitor)
+    }
+}
+
+struct IdVisitor;
+
+impl<'de> Visitor<'de> for IdVisitor {
+    type Value = RequestId;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a JSON object")
+    }
+
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<RequestId, A::Error> {
+        let mut id = None;
+        while let Some(key) = map.next_key::<Key>()? {
+            match key {
+                // The first `id` counts (a repeated one makes the request malformed anyway).
+                Key::Id if id.is_none() => {
+                    id = Some(map.next_value::<serde_json::Value>()?.as_u64());
+                }
+                _ => {
+                    map.next_value::<IgnoredAny>()?;
+                }
+            }
+        }
+        Ok(RequestId(id.flatten()))
+    }
+}
+
+/// A key of the top-level object: `id` or another.
+enum Key {
+    Id,
+    Other,
+}
+
+impl<'de> Deserialize<'de> for Key {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct K;
+        impl Visitor<'_> for K {
+            type Value = Key;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a key")
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<Key, E> {
+                Ok(if s == "id" { Key::Id } else { Key::Other })
+            }
+        }
+        d.deserialize_identifier(K)
+    }
+}
+
 fn close(code: u16, reason: &'static str) -> Message {
     Message::Close(Some(CloseFrame {
         code,
@@ -69,16 +167,19 @@ struct Bucket {
 }
 
 impl Bucket {
-    fn take(&mut self) -> bool {
+    /// Takes a token, or says in how many milliseconds one is due.
+    fn take(&mut self) -> Result<(), u64> {
         let now = Instant::now();
         self.level =
             (self.level + now.duration_since(self.at).as_secs_f64() * self.rate).min(self.burst);
         self.at = now;
         if self.level >= 1.0 {
             self.level -= 1.0;
-            true
+            Ok(())
         } else {
-            false
+            let due = (1.0 - self.level) / self.rate * 1e3;
+            // At least 1 ms; a (hypothetical) zero rate reports an hour rather than infinity.
+            Err(due.ceil().clamp(1.0, 3.6e6) as u64)
         }
     }
 }
@@ -124,31 +225,35 @@ pub(crate) async fn session(socket: WebSocket, app: Arc<App>, permit: OwnedSemap
             // Gone, or broke the WebSocket protocol (an oversized message included).
             None | Some(Err(_)) | Some(Ok(Message::Close(_))) => break,
             Some(Ok(Message::Ping(_) | Message::Pong(_))) => continue,
-            Some(Ok(Message::Binary(_))) => Some((
-                None,
-                "binary messages are not part of the protocol".to_string(),
-            )),
+            Some(Ok(Message::Binary(_))) => Some((None, Refused::Binary)),
             Some(Ok(Message::Text(text))) => {
-                if !bucket.take() {
-                    Some((None, "rate limit: request dropped".to_string()))
-                } else {
-                    match parse(&text, &app) {
+                // The id first, so that whatever happens next the reply carries it.
+                let id = request_id(&text);
+                match bucket.take() {
+                    Err(retry_ms) => Some((id, Refused::RateLimited { retry_ms })),
+                    Ok(()) => match parse(&text, &app) {
                         Ok(c) => {
                             submit(&shared, c, &out).await;
                             None
                         }
-                        Err(e) => Some(e),
-                    }
+                        Err(why) => Some((id, why)),
+                    },
                 }
             }
         };
         if let Some((id, why)) = problem {
-            strikes += 1;
+            // A request dropped at the rate limit is well-formed: it is answered (with its id
+            // and when to retry) but is no strike, so a page that sends too fast for a moment
+            // is slowed down, not disconnected. Each costs the server one scan of at most
+            // `max_message` bytes.
+            if !matches!(why, Refused::RateLimited { .. }) {
+                strikes += 1;
+            }
             if strikes > limits.max_strikes {
                 let _ = out.send(close(1008, "too many bad messages")).await;
                 break;
             }
-            let _ = out.send(reply("error", id, Some(&why))).await;
+            let _ = out.send(why.reply(id)).await;
         }
     }
     {
@@ -165,14 +270,11 @@ pub(crate) async fn session(socket: WebSocket, app: Arc<App>, permit: OwnedSemap
     drop(permit);
 }
 
-/// A text message as a checked request, or its id (when it has one) and what is wrong.
-fn parse(text: &str, app: &App) -> Result<Checked, (Option<u64>, String)> {
-    let value: serde_json::Value =
-        serde_json::from_str(text).map_err(|_| (None, "not JSON".to_string()))?;
-    let id = value.get("id").and_then(|v| v.as_u64());
-    let m: RenderMessage = serde_json::from_value(value)
-        .map_err(|e| (id, format!("not a request of this protocol: {e}")))?;
-    check(&m, &app.facts, &app.presets).map_err(|e| (id, e))
+/// A text message as a checked request, or what is wrong with it.
+fn parse(text: &str, app: &App) -> Result<Checked, Refused> {
+    let value: serde_json::Value = serde_json::from_str(text).map_err(|_| Refused::NotJson)?;
+    let m: RenderMessage = serde_json::from_value(value).map_err(Refused::NotARequest)?;
+    check(&m, &app.facts, &app.presets).map_err(Refused::Invalid)
 }
 
 /// Makes `c` the newest request: it replaces the waiting one and cancels the running one
@@ -324,4 +426,73 @@ fn render(app: &App, req: &Checked, cancel: &CancelToken, mut coarse: Coarse) ->
     msg.extend_from_slice(&head);
     msg.extend_from_slice(&bytes);
     Outcome::Frame(msg, coarse)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_id_is_read_from_any_object_and_from_nothing_else() {
+        assert_eq!(
+            request_id(r#"{"type":"render","id":17,"x":[1,{"id":3}]}"#),
+            Some(17)
+        );
+        assert_eq!(request_id(r#"{"camera":{"id":4},"id":5}"#), Some(5));
+        // An id is found even when the rest is not a request (or has unparsed numbers).
+        assert_eq!(request_id(r#"{"id":9,"zoom":1e999,"bogus":true}"#), Some(9));
+        assert_eq!(request_id(r#"{"\u0069d":6}"#), Some(6));
+        // The first of repeated ids.
+        assert_eq!(request_id(r#"{"id":1,"id":2}"#), Some(1));
+        for none in [
+            "",
+            "garbage",
+            "{}",
+            "[1,2,3]",
+            "[17]",
+            "17",
+            "null",
+            r#"{"id":-1}"#,
+            r#"{"id":1.5}"#,
+            r#"{"id":"7"}"#,
+            r#"{"id":null}"#,
+            r#"{"id":7"#,
+            r#"{"id":7} trailing"#,
+            r#"{"x":1}"#,
+        ] {
+            assert_eq!(request_id(none), None, "{none}");
+        }
+        // Deep nesting is an error, not a stack overflow.
+        assert_eq!(request_id(&"{\"id\":".repeat(2000)), None);
+        assert_eq!(
+            request_id(&("{\"a\":".repeat(5000) + "1" + &"}".repeat(5000))),
+            None
+        );
+        let deep = format!(
+            r#"{{"id":3,"a":{}1{}}}"#,
+            "[".repeat(5000),
+            "]".repeat(5000)
+        );
+        assert_eq!(request_id(&deep), Some(3));
+    }
+
+    #[test]
+    fn a_rate_limited_reply_says_when_to_retry() {
+        let mut b = Bucket {
+            level: 1.0,
+            rate: 4.0,
+            burst: 1.0,
+            at: Instant::now(),
+        };
+        assert_eq!(b.take(), Ok(()));
+        let due = b.take().unwrap_err();
+        assert!((1..=250).contains(&due), "{due}");
+        let Message::Text(t) = (Refused::RateLimited { retry_ms: due }).reply(Some(8)) else {
+            panic!()
+        };
+        let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+        assert_eq!(v["id"], 8);
+        assert_eq!(v["retry_ms"], due);
+        assert!(v["message"].as_str().unwrap().starts_with("rate limit"));
+    }
 }

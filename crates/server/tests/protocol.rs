@@ -233,7 +233,7 @@ async fn malformed_and_hostile_messages_get_errors_and_the_server_keeps_serving(
         (good.replace("\"store\":0", "\"store\":-1"), Some(9)),
         (good.replace("\"bone\"", "\"/etc/passwd\""), Some(9)),
         (good.replace("\"width\":64", "\"width\":1000000"), Some(9)),
-        (good.replace("\"zoom\":1.0", "\"zoom\":1e999"), None),
+        (good.replace("\"zoom\":1.0", "\"zoom\":1e999"), Some(9)),
         (good.replace("\"level\":0", "\"level\":99"), Some(9)),
         (
             good.replace("\"shading\":false", "\"shading\":true"),
@@ -480,4 +480,121 @@ async fn shutdown_closes_every_client_with_1001_and_stops_listening() {
         assert_eq!(code, 1001);
     }
     assert!(tokio::net::TcpStream::connect(addr).await.is_err());
+}
+
+/// A request for an exact frame of `level`.
+fn level_request(id: u64, level: u32) -> String {
+    request(id, false, 1.0).replace("\"level\":0", &format!("\"level\":{level}"))
+}
+
+/// A store file changed in place (same inode) while the server has it open — truncated, or
+/// rewritten with other bytes — never takes the server down (it reads with `pread` unless
+/// `--mmap`): the next frame that needs its bricks is either exact or a one-line error with
+/// the request's id, and the server goes on serving.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_store_changed_in_place_gives_exact_frames_or_errors_and_the_server_stays_up() {
+    let dir = tempfile::tempdir().unwrap();
+    let other = make_store(dir.path(), "other.bcs", [56, 40, 24], 1);
+    let other_bytes = std::fs::read(&other).unwrap();
+    let pristine = make_store(dir.path(), "pristine.bcs", [48, 48, 40], 1);
+    let pristine_bytes = std::fs::read(&pristine).unwrap();
+    // The exact frame of level 0, from a renderer of its own on an untouched copy.
+    let want = {
+        let store = Store::open(&pristine).unwrap();
+        let facts = [StoreFacts {
+            path: pristine.display().to_string(),
+            levels: store.level_count(),
+            halo: 1,
+        }];
+        let m: RenderMessage = serde_json::from_str(&level_request(1, 0)).unwrap();
+        let c = check(&m, &facts, &presets(&[]).unwrap()).unwrap();
+        let r = Renderer::new(store, SessionOptions::default()).unwrap();
+        brickcast_server::png(&r.render(&c.frame, &CancelToken::new()).unwrap().0).unwrap()
+    };
+    let coarsest = Store::open(&pristine).unwrap().level_count() - 1;
+    assert!(coarsest >= 1);
+    let mut flipped = pristine_bytes.clone();
+    let mid = flipped.len() / 2;
+    for b in &mut flipped[mid..mid + 4096] {
+        *b ^= 0x5a;
+    }
+    let cases: Vec<(&str, Vec<u8>)> = vec![
+        (
+            "truncated to half",
+            pristine_bytes[..pristine_bytes.len() / 2].to_vec(),
+        ),
+        ("truncated to nothing", Vec::new()),
+        ("rewritten with another store", other_bytes),
+        ("bricks overwritten", flipped),
+        ("rewritten with the same bytes", pristine_bytes.clone()),
+    ];
+    let (mut exact, mut refused) = (0, 0);
+    for (case, bytes) in cases {
+        let path = dir.path().join("served.bcs");
+        std::fs::write(&path, &pristine_bytes).unwrap();
+        let server = start(vec![path.clone()], Limits::default()).await;
+        let mut ws = connect(&server).await;
+        // Only the coarsest level's bricks are read (and cached) before the change.
+        ws.send(Message::text(level_request(1, coarsest)))
+            .await
+            .unwrap();
+        let Reply::Frame(..) = reply(&mut ws).await else {
+            panic!("{case}: no first frame")
+        };
+        {
+            use std::io::{Seek, SeekFrom, Write};
+            // The same file, changed in place: not a new file renamed over it.
+            let mut f = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+            f.set_len(0).unwrap();
+            f.seek(SeekFrom::Start(0)).unwrap();
+            f.write_all(&bytes).unwrap();
+            f.sync_all().unwrap();
+        }
+        // Level 0 needs bricks the server has never read: exact, or one line with the id.
+        for id in [2, 3] {
+            ws.send(Message::text(level_request(id, 0))).await.unwrap();
+            match reply(&mut ws).await {
+                Reply::Frame(head, png) => {
+                    assert_eq!(head["id"].as_u64(), Some(id), "{case}");
+                    assert!(png == want, "{case}: a frame that is not the exact image");
+                    exact += 1;
+                }
+                Reply::Text(v) => {
+                    assert_eq!(
+                        (v["type"].as_str(), v["id"].as_u64()),
+                        (Some("error"), Some(id))
+                    );
+                    let msg = v["message"].as_str().unwrap();
+                    assert!(
+                        !msg.contains('\n') && msg.contains("served.bcs"),
+                        "{case}: {msg}"
+                    );
+                    refused += 1;
+                }
+            }
+        }
+        // The server is up: the cached level still renders, and a new client connects.
+        ws.send(Message::text(level_request(4, coarsest)))
+            .await
+            .unwrap();
+        assert!(
+            matches!(reply(&mut ws).await, Reply::Frame(..)),
+            "{case}: the cached level no longer renders"
+        );
+        let mut again = connect(&server).await;
+        again
+            .send(Message::text(level_request(5, coarsest)))
+            .await
+            .unwrap();
+        assert!(
+            matches!(reply(&mut again).await, Reply::Frame(..)),
+            "{case}"
+        );
+        server.shutdown(Duration::from_secs(5)).await.unwrap();
+    }
+    // Both outcomes occur: the same bytes give the exact frame, changed ones an error.
+    assert!(
+        exact >= 2 && refused >= 2,
+        "exact {exact}, refused {refused}"
+    );
 }

@@ -51,6 +51,16 @@ impl VoxelType {
         }
     }
 
+    /// The NumPy dtype of this type (`uint16`).
+    pub const fn numpy_name(self) -> &'static str {
+        match self {
+            VoxelType::U8 => "uint8",
+            VoxelType::U16 => "uint16",
+            VoxelType::I16 => "int16",
+            VoxelType::F32 => "float32",
+        }
+    }
+
     /// The smallest and largest value of an integer type (`None` for `f32`).
     pub const fn integer_range(self) -> Option<(f64, f64)> {
         match self {

@@ -5,9 +5,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use brickcast_exec::RenderStats;
-use brickcast_exec::{open_with, prefetch_order, render, IoOptions, PrefetchOrder, RenderOptions};
+use brickcast_exec::{open_store, prefetch_order, render, IoOptions, PrefetchOrder, RenderOptions};
 use brickcast_render::Camera;
-use brickcast_store::{pagecache, Store, WriteOptions};
+use brickcast_store::{pagecache, Store};
 
 use crate::BenchError;
 
@@ -46,12 +46,7 @@ pub fn load_pass(
         ..io.clone()
     };
     let t = Instant::now();
-    let (store, _) = open_with(
-        path,
-        &brickcast_exec::InputOptions::default(),
-        WriteOptions::default(),
-        &io,
-    )?;
+    let (store, _) = open_store(path, &io)?;
     let mut buf = Vec::new();
     let mut first_s = None;
     let mut bytes = 0;
@@ -84,12 +79,7 @@ pub fn cold_render(
         ..io.clone()
     };
     let started = Instant::now();
-    let (store, _) = open_with(
-        path,
-        &brickcast_exec::InputOptions::default(),
-        WriteOptions::default(),
-        &io,
-    )?;
+    let (store, _) = open_store(path, &io)?;
     let (_, stats) = render(&store, opts, started)?;
     Ok(stats)
 }

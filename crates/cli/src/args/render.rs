@@ -15,14 +15,19 @@ pub struct RenderArgs {
     /// A store, or a volume file (bricked in memory first; raw needs --dims and --dtype).
     pub input: PathBuf,
     /// Output PNG.
-    #[arg(short, long)]
-    pub output: PathBuf,
+    #[arg(short, long, required_unless_present = "print_request")]
+    pub output: Option<PathBuf>,
     #[command(flatten)]
     pub view: ViewArgs,
     #[command(flatten)]
     pub exec: ExecArgs,
     #[command(flatten)]
     pub io: IoArgs,
+    /// Check the frame's options and print them as the request layer's JSON (a FrameSpec:
+    /// what Python's `Renderer.render` keywords and the viewer's messages become too), then
+    /// exit without opening the input or rendering.
+    #[arg(long, conflicts_with_all = ["output", "progressive", "stats", "stats_json", "out_npy", "physical_bound"])]
+    pub print_request: bool,
     /// Print a table of timings and counts.
     #[arg(long)]
     pub stats: bool,

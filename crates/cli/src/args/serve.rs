@@ -36,8 +36,14 @@ pub struct ServeArgs {
     /// page's initial choice).
     #[arg(long, value_name = "FILE")]
     pub tf: Vec<PathBuf>,
-    /// Read the stores with pread instead of memory-mapping them (never mapped when a store
-    /// file is larger than --memory).
-    #[arg(long)]
+    /// Memory-map the stores (bricks read in place from the page cache) instead of reading
+    /// them with pread. Off by default: a mapped store file that another program truncates or
+    /// rewrites in place while the viewer runs can crash the server (SIGBUS), and bricks it has
+    /// already cached are not read again. brickcast's own writers replace a store by renaming a
+    /// new file over it, which is safe. Never mapped when a store file is larger than --memory.
+    #[arg(long, overrides_with = "no_mmap")]
+    pub mmap: bool,
+    /// Read the stores with pread (the default; undoes an earlier --mmap).
+    #[arg(long, overrides_with = "mmap")]
     pub no_mmap: bool,
 }

@@ -159,6 +159,7 @@ fn orbit_takes_the_render_options() {
         "passes_dir",
         "stats_json",
         "physical_bound",
+        "print_request",
     ];
     let describe = |a: &clap::Arg| {
         format!(

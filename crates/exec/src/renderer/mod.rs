@@ -26,6 +26,7 @@
 //!   Its reads stay in the cache, and the next frame is exact.
 
 mod cache;
+pub(crate) mod pools;
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -39,7 +40,7 @@ use crate::cancel::CancelToken;
 use crate::error::ExecError;
 use crate::frame::{FrameRequest, LevelChoice};
 use crate::frame_context::{DataScratch, FrameContext, FrameOutcome};
-use crate::options::Mode;
+use crate::mode::Mode;
 use crate::session::SessionOptions;
 use crate::stats::{PassStats, RenderStats};
 use crate::{conventional, data_driven, program_driven};
@@ -82,8 +83,8 @@ impl<S: Storage> Renderer<S> {
     /// the largest brick or the threads cannot be started.
     pub fn new(store: Store<S>, session: SessionOptions) -> Result<Renderer<S>, ExecError> {
         crate::overlapped::check_budget(&store, session.budget())?;
-        let pool = crate::job::thread_pool(session.thread_count())?;
-        let readers = crate::job::reader_pool(session.readers.max(1))?;
+        let pool = pools::thread_pool(session.thread_count())?;
+        let readers = pools::reader_pool(session.readers.max(1))?;
         // A few reads' worth per reader: enough to absorb one round of evictions.
         let buffers = Arc::new(BufferPool::new(8 * session.readers.max(1)));
         Ok(Renderer {

@@ -44,10 +44,10 @@ use crate::classifier::Classifier;
 #[cfg(target_arch = "x86_64")]
 use crate::geometry::Geo;
 use crate::kernel_options::KernelOptions;
+use crate::ray::Tracked;
 use crate::scalar::{march, Exit};
 #[cfg(target_arch = "x86_64")]
 use crate::simd::Simd;
-use crate::traversal::Tracked;
 
 #[cfg(target_arch = "x86_64")]
 #[macro_use]

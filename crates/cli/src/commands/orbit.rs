@@ -1,0 +1,93 @@
+//! `orbit`: a turntable through one renderer.
+
+use super::*;
+
+/// `brickcast orbit`: the frames of an [`Orbit`] rendered through one renderer into an
+/// animation (docs/rendering.md § Orbits). The animation (and the stats file) appear only
+/// when every frame is written; on Ctrl-C nothing is left.
+pub(super) fn orbit_cmd(a: OrbitArgs) -> Result<()> {
+    let cancel = &ctrl_c().1;
+    let format = AnimationFormat::for_path(&a.output)?;
+    if let Some(p) = &a.stats_json {
+        check_stats_output(p)?;
+    }
+    let frame = frame_request(&a.view, &a.exec)?;
+    let axis = match a.axis {
+        Axis::Up => OrbitAxis::Up,
+        Axis::World(k) => OrbitAxis::World(k),
+    };
+    let orbit = Orbit::new(&frame, a.frames, axis)?;
+    let angles = frame.camera.azimuth != 0.0 || frame.camera.elevation != 0.0;
+    let shape = FrameShape {
+        width: frame.camera.width,
+        height: frame.camera.height,
+        channels: frame.channels(),
+    };
+    // Before the store is opened: a bad output (or a missing ffmpeg) costs nothing.
+    let mut writer = AnimationWriter::create(&a.output, format, shape, a.frames, a.fps)?;
+    let started = Instant::now();
+    let renderer = open_renderer(&a.input, &a.raw, &a.exec, &a.io, &frame)?;
+    let pb = ProgressBar::new(a.frames as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames ({eta} left)")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb.set_message("rendering");
+    let mut lines = Vec::new();
+    let mut stats = Vec::new();
+    let result = render_orbit(&renderer, &orbit, cancel, |f| -> Result<()> {
+        writer.push(&f.image)?;
+        let camera = &f.request.camera;
+        lines.push(format!(
+            "frame {}: {}",
+            f.index,
+            view_options(camera, angles)
+        ));
+        if a.stats_json.is_some() {
+            stats.push(frame_stats(f.index, camera, &f.stats)?);
+        }
+        pb.inc(1);
+        Ok(())
+    });
+    pb.finish_and_clear();
+    if cancel.is_cancelled() {
+        return Err(Interrupted.into());
+    }
+    if let Err(e) = result {
+        if matches!(e.downcast_ref::<ExecError>(), Some(ExecError::Interrupted)) {
+            return Err(Interrupted.into());
+        }
+        return Err(e);
+    }
+    // The stats first, so that a failure there leaves no animation; a failure of the
+    // animation removes a regular stats file written here.
+    let mut stats_file = None;
+    if let Some(p) = &a.stats_json {
+        let regular = std::fs::metadata(p).map_or(true, |m| m.is_file());
+        let json = serde_json::to_string_pretty(&stats)? + "\n";
+        std::fs::write(p, json.as_bytes())
+            .map_err(|e| anyhow!("{}: cannot write stats: {e}", p.display()))?;
+        stats_file = regular.then_some(p);
+    }
+    if let Err(e) = writer.finish() {
+        if let Some(p) = stats_file {
+            let _ = std::fs::remove_file(p);
+        }
+        return Err(e.into());
+    }
+    for line in &lines {
+        outln!("{line}");
+    }
+    outln!(
+        "wrote {} ({}, {} frames of {}x{} at {} fps) in {:.2} s",
+        a.output.display(),
+        format.name(),
+        a.frames,
+        shape.width,
+        shape.height,
+        num(a.fps),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

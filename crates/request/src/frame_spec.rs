@@ -1,0 +1,396 @@
+//! [`FrameSpec`]: one frame in names and numbers, as any front end can give it, and the one
+//! place that checks it and builds the engine's [`FrameRequest`].
+
+use std::path::{Path, PathBuf};
+
+use brickcast_exec::{FrameRequest, LevelChoice, Mode, PrefetchOrder};
+use brickcast_render::{
+    Camera, Compositing, ControlPoint, Projection, Simd, TransferFunction, ValueRange, NAMED_MAPS,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::checks::*;
+use crate::error::{Param, RequestError};
+
+/// A transfer function as a front end names it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TransferSpec {
+    /// A named map (`bone`) or, if no map has that name, a transfer-function file's path
+    /// (what `--tf` and `tf=` take).
+    Name(String),
+    /// A transfer-function file's path.
+    File(PathBuf),
+    /// The text of a transfer-function file (docs/rendering.md § Transfer functions): portable
+    /// to processes that cannot read the user's file.
+    Text(String),
+    /// Control points `[s, r, g, b, a]`, `s` in `[0, 1]` (Python's arrays and colormaps).
+    Points(Vec<[f64; 5]>),
+}
+
+impl Default for TransferSpec {
+    fn default() -> Self {
+        TransferSpec::Name("linear".into())
+    }
+}
+
+impl TransferSpec {
+    /// The function, and the value range a file gives (if any).
+    pub fn resolve(&self) -> Result<(TransferFunction, Option<[f64; 2]>), RequestError> {
+        let bad = |what: String| RequestError::invalid(Param::Tf, self.shown(), what);
+        match self {
+            TransferSpec::Name(name) => {
+                if let Some(tf) = TransferFunction::named(name) {
+                    Ok((tf, None))
+                } else if Path::new(name).exists() {
+                    from_file(Path::new(name))
+                } else {
+                    Err(bad(format!(
+                        "neither a named map ({}) nor an existing file",
+                        NAMED_MAPS.join(", ")
+                    )))
+                }
+            }
+            TransferSpec::File(p) => from_file(p),
+            TransferSpec::Text(t) => TransferFunction::parse(t).map_err(bad),
+            TransferSpec::Points(rows) => {
+                let points = rows
+                    .iter()
+                    .map(|&[s, r, g, b, a]| ControlPoint {
+                        s,
+                        opacity: a,
+                        rgb: [r, g, b],
+                    })
+                    .collect();
+                let tf = TransferFunction::from_points(points).map_err(bad)?;
+                Ok((tf, None))
+            }
+        }
+    }
+
+    /// How the spec appears in an error message.
+    fn shown(&self) -> String {
+        match self {
+            TransferSpec::Name(n) => format!("`{n}`"),
+            TransferSpec::File(p) => format!("`{}`", p.display()),
+            TransferSpec::Text(_) => "(text)".into(),
+            TransferSpec::Points(p) => format!("({} points)", p.len()),
+        }
+    }
+}
+
+fn from_file(p: &Path) -> Result<(TransferFunction, Option<[f64; 2]>), RequestError> {
+    TransferFunction::from_file(p)
+        .map_err(|e| RequestError::Exec(brickcast_exec::ExecError::Render(e)))
+}
+
+/// How samples along a ray combine.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CompositingSpec {
+    /// Front-to-back emission–absorption.
+    #[default]
+    Ea,
+    /// Maximum intensity projection.
+    Mip,
+}
+
+impl std::str::FromStr for CompositingSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim() {
+            "ea" => Ok(CompositingSpec::Ea),
+            "mip" => Ok(CompositingSpec::Mip),
+            _ => Err("expected ea (emission–absorption) or mip".into()),
+        }
+    }
+}
+
+/// One frame, in names and numbers. The defaults are `brickcast render`'s: every field left
+/// out means what leaving out the option means. Coordinates are the engine's
+/// (docs/rendering.md § Camera): world units, `x, y, z` with `x` fastest in the volume.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FrameSpec {
+    /// View direction, from the camera into the volume.
+    pub view: [f64; 3],
+    /// Up hint.
+    pub up: [f64; 3],
+    /// Image width and height in pixels.
+    pub size: [u32; 2],
+    /// Sample distance as a multiple of the smallest voxel spacing.
+    pub step: f64,
+    /// Magnification: 1 fits the whole volume to the image.
+    pub zoom: f64,
+    /// The point looked at (default: the volume centre).
+    pub focus: Option<[f64; 3]>,
+    /// Degrees about the camera's up vector, after `view`/`up`.
+    pub azimuth: f64,
+    /// Then degrees about its right vector.
+    pub elevation: f64,
+    /// `[x0, x1, y0, y1, z0, z1]` in level-0 voxels (closed), or none.
+    pub crop: Option<[f64; 6]>,
+    /// Field of view in degrees (perspective), or none (orthographic).
+    pub perspective: Option<f64>,
+    pub tf: TransferSpec,
+    /// Value range mapped to `[0, 1]`; none: a file's `range` line, else the header's
+    /// `[min(0, vmin), vmax]`.
+    pub tf_range: Option<[f64; 2]>,
+    /// Opacity factor: the function's opacities times this, clamped to 1 (the viewer's
+    /// slider); 1 leaves the function as it is.
+    pub opacity: f64,
+    pub compositing: CompositingSpec,
+    /// Gradient shading (emission–absorption; the store needs a halo of 2).
+    pub shading: bool,
+    /// `[ka, kd, ks, shininess]` with `shading` (default 0.3, 0.7, 0.3, 32).
+    pub shading_params: Option<[f64; 4]>,
+    /// RGB in [0, 1] to composite over, or none (transparent black).
+    pub background: Option<[f64; 3]>,
+    /// A fixed level (default 0); excludes `lod`.
+    pub level: Option<u32>,
+    /// Pick the level per frame with this bias (`--lod auto:BIAS`; 1 for `auto`).
+    pub lod: Option<f64>,
+    /// `data`, `program` or `conventional`.
+    #[serde(with = "crate::named")]
+    pub mode: Mode,
+    /// `front-to-back` or `rays`.
+    #[serde(with = "crate::named")]
+    pub prefetch: PrefetchOrder,
+    /// Ray groups per side (1: the image is one group).
+    pub group: u32,
+    /// `auto`, `scalar`, `avx2` or `avx512` (one this CPU can run).
+    #[serde(with = "crate::named")]
+    pub kernel: Simd,
+    /// Skip transparent bricks and empty cells (exact).
+    pub skip_empty: bool,
+    /// Skip bricks no live ray can reach (exact).
+    pub skip_occluded: bool,
+}
+
+impl Default for FrameSpec {
+    fn default() -> Self {
+        FrameSpec {
+            view: [0.0, 0.0, 1.0],
+            up: [0.0, 1.0, 0.0],
+            size: [512, 512],
+            step: 1.0,
+            zoom: 1.0,
+            focus: None,
+            azimuth: 0.0,
+            elevation: 0.0,
+            crop: None,
+            perspective: None,
+            tf: TransferSpec::default(),
+            tf_range: None,
+            opacity: 1.0,
+            compositing: CompositingSpec::Ea,
+            shading: false,
+            shading_params: None,
+            background: None,
+            level: None,
+            lod: None,
+            mode: Mode::Data,
+            prefetch: PrefetchOrder::FrontToBack,
+            group: 1,
+            kernel: Simd::Auto,
+            skip_empty: true,
+            skip_occluded: true,
+        }
+    }
+}
+
+/// `[a, b, c]` as `a,b,c` for a message.
+fn list(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+impl FrameSpec {
+    /// Checks every parameter and builds the frame. Checks that need the store (its levels,
+    /// its halo for shading, the image's memory) are the engine's, at render time.
+    pub fn build(&self) -> Result<FrameRequest, RequestError> {
+        for (p, v) in [(Param::View, self.view), (Param::Up, self.up)] {
+            if !v.iter().all(|x| x.is_finite()) {
+                return Err(RequestError::invalid(
+                    p,
+                    list(&v),
+                    "expected finite numbers",
+                ));
+            }
+        }
+        let [width, height] = self.size;
+        if width == 0 || height == 0 {
+            return Err(RequestError::invalid(
+                Param::Size,
+                format!("{width}x{height}"),
+                "width and height must be at least 1",
+            ));
+        }
+        let step =
+            check_step(self.step).map_err(|e| RequestError::invalid(Param::Step, self.step, e))?;
+        let zoom =
+            check_zoom(self.zoom).map_err(|e| RequestError::invalid(Param::Zoom, self.zoom, e))?;
+        if let Some(f) = self.focus {
+            if !f.iter().all(|x| x.is_finite()) {
+                return Err(RequestError::invalid(
+                    Param::Focus,
+                    list(&f),
+                    "expected a finite point",
+                ));
+            }
+        }
+        let azimuth = check_angle(self.azimuth)
+            .map_err(|e| RequestError::invalid(Param::Azimuth, self.azimuth, e))?;
+        let elevation = check_angle(self.elevation)
+            .map_err(|e| RequestError::invalid(Param::Elevation, self.elevation, e))?;
+        if let Some(b) = self.crop {
+            if !b.iter().all(|x| x.is_finite()) {
+                return Err(RequestError::invalid(
+                    Param::Crop,
+                    list(&b),
+                    "expected finite numbers",
+                ));
+            }
+        }
+        let projection = match self.perspective {
+            None => Projection::Orthographic,
+            Some(f) => Projection::Perspective {
+                fov_degrees: check_field_of_view(f)
+                    .map_err(|e| RequestError::invalid(Param::Perspective, f, e))?,
+            },
+        };
+        let (mut transfer, file_range) = self.tf.resolve()?;
+        let opacity = check_opacity(self.opacity)
+            .map_err(|e| RequestError::invalid(Param::Opacity, self.opacity, e))?;
+        if opacity != 1.0 {
+            transfer = scale_opacity(&transfer, opacity);
+        }
+        let range = match self.tf_range {
+            Some([lo, hi]) => {
+                check_range(lo, hi)
+                    .map_err(|e| RequestError::invalid(Param::TfRange, list(&[lo, hi]), e))?;
+                Some(ValueRange { lo, hi })
+            }
+            None => file_range.map(|[lo, hi]| ValueRange { lo, hi }),
+        };
+        if !self.shading && self.shading_params.is_some() {
+            return Err(RequestError::Conflict(
+                "`shading_params` applies only with `shading`".into(),
+            ));
+        }
+        let shading = match (self.shading, self.shading_params) {
+            (false, _) => None,
+            (true, None) => Some(brickcast_render::BlinnPhong::default()),
+            (true, Some(p)) => Some(
+                check_shading_params(p)
+                    .map_err(|e| RequestError::invalid(Param::ShadingParams, list(&p), e))?,
+            ),
+        };
+        let background = match self.background {
+            None => None,
+            Some(b) => Some(
+                check_background(b)
+                    .map_err(|e| RequestError::invalid(Param::Background, list(&b), e))?,
+            ),
+        };
+        let level = match (self.level, self.lod) {
+            (Some(_), Some(_)) => {
+                return Err(RequestError::Conflict(
+                    "`level` and `lod` exclude each other".into(),
+                ))
+            }
+            (_, Some(b)) => LevelChoice::Auto {
+                bias: check_lod_bias(b).map_err(|e| RequestError::invalid(Param::Lod, b, e))?,
+            },
+            (l, None) => LevelChoice::Fixed(l.unwrap_or(0)),
+        };
+        if self.group == 0 {
+            return Err(RequestError::invalid(
+                Param::Group,
+                0,
+                "must be at least 1 (1 renders the image as one group)",
+            ));
+        }
+        let simd = check_kernel(self.kernel.name())
+            .map_err(|e| RequestError::invalid(Param::Kernel, self.kernel.name(), e))?;
+        Ok(FrameRequest {
+            camera: Camera {
+                projection,
+                view: self.view,
+                up: self.up,
+                width,
+                height,
+                step,
+                zoom,
+                focus: self.focus,
+                azimuth,
+                elevation,
+                crop: self.crop,
+            },
+            transfer,
+            range,
+            compositing: match self.compositing {
+                CompositingSpec::Ea => Compositing::EmissionAbsorption,
+                CompositingSpec::Mip => Compositing::Mip,
+            },
+            mode: self.mode,
+            prefetch: self.prefetch,
+            group: self.group,
+            skip_empty: self.skip_empty,
+            simd,
+            shading,
+            skip_occluded: self.skip_empty && self.skip_occluded,
+            background,
+            level,
+        })
+    }
+}
+
+/// `tf` with every opacity multiplied by `k` and clamped to 1, as a piecewise-linear function
+/// whose control points are written with the shortest digits that parse back (so the text of
+/// [`scaled_text`] gives the same function, bit for bit). Where the scaled opacity crosses 1
+/// between two points, a point is added at the crossing.
+pub(crate) fn scale_opacity(tf: &TransferFunction, k: f64) -> TransferFunction {
+    let text = scaled_text(tf, k);
+    TransferFunction::parse(&text)
+        .expect("scaled control points are a valid transfer function")
+        .0
+}
+
+/// The text of a transfer-function file for `tf` with opacities scaled by `k` (see
+/// [`scale_opacity`]).
+pub fn scaled_text(tf: &TransferFunction, k: f64) -> String {
+    let pts = tf.control_points();
+    let mut out: Vec<ControlPoint> = Vec::new();
+    let clamp = |v: f64| v.clamp(0.0, 1.0);
+    for (i, p) in pts.iter().enumerate() {
+        let a = p.opacity * k;
+        out.push(ControlPoint {
+            opacity: clamp(a),
+            ..*p
+        });
+        if let Some(q) = pts.get(i + 1) {
+            let b = q.opacity * k;
+            if (a < 1.0 && b > 1.0) || (a > 1.0 && b < 1.0) {
+                let t = (1.0 - a) / (b - a);
+                let s = (p.s + t * (q.s - p.s)).clamp(p.s, q.s);
+                let rgb = std::array::from_fn(|c| clamp(p.rgb[c] + t * (q.rgb[c] - p.rgb[c])));
+                out.push(ControlPoint {
+                    s,
+                    opacity: 1.0,
+                    rgb,
+                });
+            }
+        }
+    }
+    let mut text = String::new();
+    for p in out {
+        text += &format!(
+            "{:?} {:?} {:?} {:?} {:?}\n",
+            p.s, p.opacity, p.rgb[0], p.rgb[1], p.rgb[2]
+        );
+    }
+    text
+}

@@ -1,0 +1,58 @@
+//! Opening what the user names: a store file, a store over HTTP, or a volume file (NIfTI,
+//! NRRD, MetaImage, TIFF, DICOM, Zarr, raw) bricked in memory.
+
+use std::path::Path;
+
+use brickcast_exec::{open_store, AnyStore, ExecError, IoOptions};
+use brickcast_formats::InputOptions;
+use brickcast_store::{store_in_memory, CacheResidency, WriteOptions};
+
+pub use brickcast_exec::HTTP_READERS;
+
+/// The reader threads to use for `input` when none are given: [`HTTP_READERS`] for a store
+/// over HTTP, [`brickcast_exec::DEFAULT_READERS`] otherwise.
+pub fn default_readers(input: &Path) -> usize {
+    brickcast_exec::default_readers(input)
+}
+
+/// Opens `path`: a store (file or URL) with `io`, or a volume file read with `raw` and
+/// bricked in memory with `write`. Returns the page-cache residency when `io.cold` evicted
+/// the file.
+pub fn open_input(
+    path: &Path,
+    raw: &InputOptions,
+    write: WriteOptions,
+    io: &IoOptions,
+) -> Result<(AnyStore, Option<CacheResidency>), ExecError> {
+    let url = path.to_str().is_some_and(brickcast_store::is_url);
+    if !url && brickcast_formats::is_volume_input(path, raw) {
+        if io.cold || io.direct {
+            return Err(ExecError::Invalid(format!(
+                "{}: --cold and --direct apply to store files; convert the volume first",
+                path.display()
+            )));
+        }
+        let mut src = brickcast_formats::open(path, raw)?;
+        let store = store_in_memory(path, &mut src, write)?;
+        let storage = store
+            .into_storage()
+            .expect("a store just opened has no other views");
+        let storage: Box<dyn brickcast_store::Storage> =
+            if io.throttle.is_some() || io.latency.is_some() {
+                Box::new(
+                    brickcast_store::ThrottledStorage::new(storage)
+                        .with_params(io.throttle, io.latency),
+                )
+            } else {
+                Box::new(storage)
+            };
+        return Ok((brickcast_store::Store::from_storage(storage)?, None));
+    }
+    open_store(path, io)
+}
+
+/// Opens a store file or URL (never a volume file) with default I/O: what `info` and
+/// `export` read.
+pub fn open_store_only(path: &Path) -> Result<AnyStore, ExecError> {
+    open_store(path, &IoOptions::default()).map(|(s, _)| s)
+}
