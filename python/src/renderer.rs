@@ -16,7 +16,6 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use rayon::prelude::*;
 
 use crate::errors::{exec_error, region_error};
 use crate::frame::{FrameArgs, Output};
@@ -172,7 +171,7 @@ impl Pixels {
             Output::Rgba8 => Pixels::Rgba8 {
                 width: image.width as usize,
                 height: image.height as usize,
-                data: rgba8(&image),
+                data: image.to_rgba8(),
             },
         }
     }
@@ -198,61 +197,6 @@ impl Pixels {
             }
         }
     }
-}
-
-/// `brickcast_render::to_u8` (`round(255·x)` for x clamped to [0, 1]), computed without
-/// `f32::round` (a library call on baseline x86-64, most of the cost of converting a large
-/// image): for the non-negative `y = 255·x` below 2²³, `y − trunc(y)` is exact, so rounding
-/// half away from zero is `trunc(y) + (frac ≥ 0.5)` exactly; NaN gives 0 as `round` does.
-#[inline]
-fn to_u8(x: f32) -> u8 {
-    let y = x.clamp(0.0, 1.0) * 255.0;
-    let t = y as u32;
-    (t + (y - t as f32 >= 0.5) as u32) as u8
-}
-
-/// Pixels converted per task of [`rgba8`].
-const RGBA8_CHUNK: usize = 16 << 10;
-
-/// The image's 8-bit pixels as RGBA: for RGBA images exactly [`Image::to_8bit`] (the PNG's
-/// pixels: colour un-premultiplied, `round(255·C/A)`), grey g as (g, g, g, 255), RGB with
-/// alpha 255. In parallel chunks: on a large image this conversion is most of what a frame
-/// costs beyond the library's own time.
-fn rgba8(image: &Image) -> Vec<u8> {
-    let ch = image.channels;
-    let pixels = image.data.len() / ch.max(1);
-    let mut out = vec![0u8; pixels * 4];
-    let convert = |out: &mut [u8], data: &[f32]| {
-        for (o, p) in out.chunks_exact_mut(4).zip(data.chunks_exact(ch)) {
-            match ch {
-                4 => {
-                    let a = p[3];
-                    for k in 0..3 {
-                        o[k] = if a > 0.0 { to_u8(p[k] / a) } else { 0 };
-                    }
-                    o[3] = to_u8(a);
-                }
-                3 => {
-                    o[0] = to_u8(p[0]);
-                    o[1] = to_u8(p[1]);
-                    o[2] = to_u8(p[2]);
-                    o[3] = 255;
-                }
-                _ => {
-                    let g = to_u8(p[0]);
-                    o.copy_from_slice(&[g, g, g, 255]);
-                }
-            }
-        }
-    };
-    if pixels <= RGBA8_CHUNK {
-        convert(&mut out, &image.data);
-    } else {
-        out.par_chunks_mut(4 * RGBA8_CHUNK)
-            .zip(image.data.par_chunks(ch * RGBA8_CHUNK))
-            .for_each(|(o, d)| convert(o, d));
-    }
-    out
 }
 
 /// One message of a progressive render's worker.
@@ -623,24 +567,4 @@ fn py_of_json<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py
             d.into_any()
         }
     })
-}
-
-#[cfg(test)]
-mod tests {
-    /// Every f32 in [-0.5, 1.5] (and the specials) converts as the library's `to_u8` does.
-    #[test]
-    fn fast_to_u8_equals_the_library_for_every_float() {
-        let specials = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -0.0, 0.0];
-        for x in specials {
-            assert_eq!(super::to_u8(x), brickcast_render::to_u8(x), "{x}");
-        }
-        for b in 0..=1.5f32.to_bits() {
-            let x = f32::from_bits(b);
-            assert_eq!(super::to_u8(x), brickcast_render::to_u8(x), "{x:e}");
-        }
-        for b in (1u32 << 31)..=(-0.5f32).to_bits() {
-            let x = f32::from_bits(b);
-            assert_eq!(super::to_u8(x), brickcast_render::to_u8(x), "{x:e}");
-        }
-    }
 }

@@ -322,14 +322,7 @@ pub fn encode_png<'py>(
     };
     let pixels = image.as_array().iter().copied().collect::<Vec<u8>>();
     let mut out = Vec::new();
-    {
-        let mut enc = png::Encoder::new(&mut out, w32, h32);
-        enc.set_color(png::ColorType::Rgba);
-        enc.set_depth(png::BitDepth::Eight);
-        let err = |e: png::EncodingError| value_error(format!("PNG encoding failed: {e}"));
-        let mut wr = enc.write_header().map_err(err)?;
-        wr.write_image_data(&pixels).map_err(err)?;
-        wr.finish().map_err(err)?;
-    }
+    brickcast_render::encode_png(&mut out, w32, h32, 4, &pixels)
+        .map_err(|e| value_error(format!("PNG encoding failed: {e}")))?;
     Ok(PyBytes::new(py, &out))
 }

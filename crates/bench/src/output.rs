@@ -1,6 +1,5 @@
 //! Writing result files: checked before a benchmark starts, and written whole or not at all.
 
-use std::io::Write;
 use std::path::Path;
 
 use crate::BenchError;
@@ -30,36 +29,7 @@ pub(crate) fn check_output(path: &Path, what: &'static str) -> Result<(), BenchE
 /// place with mode 0644, as the store and image writers do, so a failed write leaves the old
 /// file (or none) behind.
 pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), BenchError> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let err = BenchError::io(path);
-    let mut tmp = match tempfile::Builder::new()
-        .prefix(&format!(".{name}."))
-        .suffix(".partial")
-        .tempfile_in(dir)
-    {
-        Ok(t) => t,
-        Err(e) => return Err(err(e)),
-    };
-    if let Err(e) = tmp.write_all(bytes) {
-        return Err(err(e));
-    }
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let mode = std::fs::Permissions::from_mode(0o644);
-        if let Err(e) = tmp.as_file().set_permissions(mode) {
-            return Err(err(e));
-        }
-    }
-    tmp.persist(path).map_err(|e| err(e.error))?;
-    Ok(())
+    brickcast_store::AtomicFile::write_all_and_commit(path, bytes).map_err(BenchError::io(path))
 }
 
 /// Writes `rows` as pretty JSON (one trailing newline).
@@ -96,7 +66,7 @@ mod tests {
         {
             use std::os::unix::fs::PermissionsExt;
             let mode = std::fs::metadata(&p).unwrap().permissions().mode();
-            assert_eq!(mode & 0o777, 0o644);
+            assert_eq!(mode & 0o777, brickcast_store::creation_mode(0o666));
         }
         // Only the file itself is left: no temporary files.
         assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 1);

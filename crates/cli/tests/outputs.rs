@@ -6,41 +6,43 @@ mod common;
 
 use common::*;
 
-/// Finished outputs are ordinary files others may read (the temporary files they are renamed
-/// from are created 0600).
+/// Finished outputs get the permissions the user's umask gives a new file (the temporary
+/// files they are renamed from are created 0600): 0644 under umask 022, 0640 under 027.
 #[cfg(unix)]
 #[test]
 fn outputs_honour_the_umask() {
     use std::os::unix::fs::PermissionsExt;
-    let c = Case::new();
-    let store = c.out("s.bcs");
-    let png = c.out("img.png");
-    let npy = c.out("img.npy");
-    let script = format!(
-        "umask 022 && '{b}' generate -o '{st}' --dims 16,16,16 --brick 8 && \
-         '{b}' render '{st}' -o '{png}' --size 8x8 --out-npy '{npy}'",
-        b = bin(),
-        st = s(&store),
-        png = s(&png),
-        npy = s(&npy)
-    );
-    let out = std::process::Command::new("sh")
-        .args(["-c", &script])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{script}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    for p in [&store, &png, &npy] {
-        let mode = std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
-        assert_eq!(
-            mode,
-            0o644,
-            "{}: mode {mode:o} under umask 022",
-            p.display()
+    for (umask, want) in [("022", 0o644), ("027", 0o640)] {
+        let c = Case::new();
+        let store = c.out("s.bcs");
+        let png = c.out("img.png");
+        let npy = c.out("img.npy");
+        let script = format!(
+            "umask {umask} && '{b}' generate -o '{st}' --dims 16,16,16 --brick 8 && \
+             '{b}' render '{st}' -o '{png}' --size 8x8 --out-npy '{npy}'",
+            b = bin(),
+            st = s(&store),
+            png = s(&png),
+            npy = s(&npy)
         );
+        let out = std::process::Command::new("sh")
+            .args(["-c", &script])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{script}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        for p in [&store, &png, &npy] {
+            let mode = std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+            assert_eq!(
+                mode,
+                want,
+                "{}: mode {mode:o} under umask {umask}",
+                p.display()
+            );
+        }
     }
 }
 

@@ -290,7 +290,8 @@ pub fn export_store<S: Storage + Sync>(
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
-        fs::set_permissions(tmp.path(), fs::Permissions::from_mode(0o755))
+        let mode = brickcast_store::creation_mode(0o777);
+        fs::set_permissions(tmp.path(), fs::Permissions::from_mode(mode))
             .map_err(|e| io_err(out, e))?;
     }
     // rename(2) would replace an empty directory made meanwhile: check again.

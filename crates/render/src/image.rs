@@ -17,9 +17,54 @@ pub struct Image {
     pub data: Vec<f32>,
 }
 
-/// `round(255·x)` for x clamped to `[0, 1]`.
+/// `round(255·x)` (half away from zero) for x clamped to `[0, 1]`; NaN gives 0. Computed
+/// without `f32::round` (a library call on baseline x86-64, most of the cost of converting a
+/// large image): for the non-negative `y = 255·x` below 2²³, `y − trunc(y)` is exact, so
+/// rounding half away from zero is `trunc(y) + (frac ≥ 0.5)` exactly (a unit test compares it
+/// with `round` around every rounding boundary).
+#[inline]
 pub fn to_u8(x: f32) -> u8 {
-    (x.clamp(0.0, 1.0) * 255.0).round() as u8
+    let y = x.clamp(0.0, 1.0) * 255.0;
+    let t = y as u32;
+    (t + (y - t as f32 >= 0.5) as u32) as u8
+}
+
+/// Pixels converted per task of [`Image::to_rgba8`].
+const RGBA8_CHUNK: usize = 16 << 10;
+
+/// The one PNG encoder: 8-bit `pixels`, `channels` per pixel (1 grey, 3 RGB, 4 RGBA), as a
+/// PNG into `out`, with the settings of every PNG brickcast writes (8 bits, the `png` crate's
+/// default compression and filter) — files, the viewer's frames, Python's `to_png`.
+pub fn encode_png<W: Write>(
+    out: W,
+    width: u32,
+    height: u32,
+    channels: usize,
+    pixels: &[u8],
+) -> io::Result<()> {
+    let mut wr = png_encoder(out, width, height, channels)
+        .write_header()
+        .map_err(io::Error::other)?;
+    wr.write_image_data(pixels).map_err(io::Error::other)?;
+    wr.finish().map_err(io::Error::other)
+}
+
+/// The encoder [`encode_png`] uses, for writers that add to it (the APNG writer's animation
+/// control).
+pub fn png_encoder<W: Write>(
+    out: W,
+    width: u32,
+    height: u32,
+    channels: usize,
+) -> png::Encoder<'static, W> {
+    let mut enc = png::Encoder::new(out, width, height);
+    enc.set_color(match channels {
+        1 => png::ColorType::Grayscale,
+        3 => png::ColorType::Rgb,
+        _ => png::ColorType::Rgba,
+    });
+    enc.set_depth(png::BitDepth::Eight);
+    enc
 }
 
 /// An empty buffer with room for `width · height · channels` elements of `T` (`elem` bytes
@@ -112,18 +157,62 @@ impl Image {
         check_output(path, "image")?;
         let pixels = self.try_to_8bit()?;
         let (w, h, ch) = (self.width, self.height, self.channels);
-        atomic_write(path, "image", |f| {
-            let mut enc = png::Encoder::new(f, w, h);
-            enc.set_color(match ch {
-                1 => png::ColorType::Grayscale,
-                3 => png::ColorType::Rgb,
-                _ => png::ColorType::Rgba,
-            });
-            enc.set_depth(png::BitDepth::Eight);
-            let mut wr = enc.write_header().map_err(io::Error::other)?;
-            wr.write_image_data(&pixels).map_err(io::Error::other)?;
-            wr.finish().map_err(io::Error::other)
-        })
+        atomic_write(path, "image", |f| encode_png(f, w, h, ch, &pixels))
+    }
+
+    /// The bytes of the PNG [`Image::write_png`] writes.
+    pub fn png_bytes(&self) -> Result<Vec<u8>, RenderError> {
+        let pixels = self.try_to_8bit()?;
+        let mut out = Vec::new();
+        encode_png(&mut out, self.width, self.height, self.channels, &pixels).map_err(|e| {
+            RenderError::Png {
+                path: "(PNG in memory)".into(),
+                what: e.to_string(),
+            }
+        })?;
+        Ok(out)
+    }
+
+    /// The 8-bit pixels as RGBA: for RGBA images exactly [`Image::to_8bit`] (the PNG's pixels:
+    /// colour un-premultiplied, `round(255·C/A)`), grey g as (g, g, g, 255), RGB with alpha 255.
+    /// In parallel chunks on the current rayon pool: on a large image this conversion costs as
+    /// much as a cached frame.
+    pub fn to_rgba8(&self) -> Vec<u8> {
+        use rayon::prelude::*;
+        let ch = self.channels;
+        let pixels = self.data.len() / ch.max(1);
+        let mut out = vec![0u8; pixels * 4];
+        let convert = |out: &mut [u8], data: &[f32]| {
+            for (o, p) in out.chunks_exact_mut(4).zip(data.chunks_exact(ch)) {
+                match ch {
+                    4 => {
+                        let a = p[3];
+                        for k in 0..3 {
+                            o[k] = if a > 0.0 { to_u8(p[k] / a) } else { 0 };
+                        }
+                        o[3] = to_u8(a);
+                    }
+                    3 => {
+                        o[0] = to_u8(p[0]);
+                        o[1] = to_u8(p[1]);
+                        o[2] = to_u8(p[2]);
+                        o[3] = 255;
+                    }
+                    _ => {
+                        let g = to_u8(p[0]);
+                        o.copy_from_slice(&[g, g, g, 255]);
+                    }
+                }
+            }
+        };
+        if pixels <= RGBA8_CHUNK {
+            convert(&mut out, &self.data);
+        } else {
+            out.par_chunks_mut(4 * RGBA8_CHUNK)
+                .zip(self.data.par_chunks(ch * RGBA8_CHUNK))
+                .for_each(|(o, d)| convert(o, d));
+        }
+        out
     }
 
     /// Writes the float image as NumPy `.npy` (`<f4`, shape `(H, W)` or `(H, W, 4)`),
@@ -173,39 +262,78 @@ fn atomic_write(
         path: path.to_path_buf(),
         source: e,
     };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = tempfile::Builder::new()
-        .prefix(&format!(".{name}."))
-        .suffix(".partial")
-        .tempfile_in(dir)
-        .map_err(err)?;
+    let tmp = brickcast_store::AtomicFile::create(path).map_err(err)?;
     {
-        let mut w = BufWriter::new(tmp.as_file());
+        let mut w = BufWriter::new(tmp.file());
         body(&mut w).map_err(err)?;
         w.flush().map_err(err)?;
     }
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        tmp.as_file()
-            .set_permissions(fs::Permissions::from_mode(0o644))
-            .map_err(err)?;
-    }
-    check_output(path, what)?;
-    tmp.persist(path).map_err(|e| err(e.error))?;
+    tmp.commit_with(|| check_output(path, what), err)?;
     Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The fast `to_u8` is `round(255·x)` exactly: at every float around each rounding
+    /// boundary (k + 0.5)/255, over a sweep of [-0.5, 1.5], and at the special values.
+    #[test]
+    fn to_u8_rounds_as_round_does() {
+        let slow = |x: f32| (x.clamp(0.0, 1.0) * 255.0).round() as u8;
+        for x in [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            -0.0,
+            0.0,
+            1.0,
+            2.0,
+            -1.0,
+        ] {
+            assert_eq!(to_u8(x), slow(x), "{x}");
+        }
+        for k in 0..=255u32 {
+            let mid = (k as f32 + 0.5) / 255.0;
+            for d in -2000i32..=2000 {
+                let x = f32::from_bits((mid.to_bits() as i32 + d) as u32);
+                assert_eq!(to_u8(x), slow(x), "{x:e}");
+            }
+        }
+        let (lo, hi) = ((-0.5f32).to_bits(), 1.5f32.to_bits());
+        for b in (0..hi).step_by(997).chain((1u32 << 31..lo).step_by(997)) {
+            let x = f32::from_bits(b);
+            assert_eq!(to_u8(x), slow(x), "{x:e}");
+        }
+    }
+
+    #[test]
+    fn rgba8_is_the_pngs_pixels_widened_to_rgba() {
+        for ch in [1usize, 3, 4] {
+            let n = RGBA8_CHUNK + 7;
+            let mut image = Image::new(n as u32, 1, ch);
+            for (i, v) in image.data.iter_mut().enumerate() {
+                *v = ((i * 37) % 101) as f32 / 100.0;
+            }
+            if ch == 4 {
+                for p in image.data.chunks_exact_mut(4) {
+                    for k in 0..3 {
+                        p[k] *= p[3];
+                    }
+                }
+            }
+            let png = image.to_8bit();
+            let rgba = image.to_rgba8();
+            for (o, p) in rgba.chunks_exact(4).zip(png.chunks_exact(ch)) {
+                let want = match ch {
+                    1 => [p[0], p[0], p[0], 255],
+                    3 => [p[0], p[1], p[2], 255],
+                    _ => [p[0], p[1], p[2], p[3]],
+                };
+                assert_eq!(o, want);
+            }
+        }
+    }
 
     #[test]
     fn try_new_refuses_an_image_too_large_to_allocate() {

@@ -88,7 +88,7 @@ pub use camera::{Camera, Projection, SampleGrid, View};
 pub use classifier::{Classification, Classifier};
 pub use error::RenderError;
 pub use fixed_point::value_shift;
-pub use image::{to_u8, Image};
+pub use image::{encode_png, png_encoder, to_u8, Image};
 pub use kernel_options::KernelOptions;
 pub use lut::{corrected_opacity, Lut, LUT_SIZE};
 pub use packet::march_group;

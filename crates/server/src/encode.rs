@@ -3,21 +3,10 @@
 
 use brickcast_render::{to_u8, Image};
 
-/// The PNG of `image`: the 8-bit pixels of [`Image::write_png`], encoded alike.
+/// The PNG of `image`: the bytes of the file [`Image::write_png`] writes (the library's one
+/// encoder).
 pub fn png(image: &Image) -> Result<Vec<u8>, String> {
-    let pixels = image.try_to_8bit().map_err(|e| e.to_string())?;
-    let mut out = Vec::new();
-    let mut enc = png::Encoder::new(&mut out, image.width, image.height);
-    enc.set_color(match image.channels {
-        1 => png::ColorType::Grayscale,
-        3 => png::ColorType::Rgb,
-        _ => png::ColorType::Rgba,
-    });
-    enc.set_depth(png::BitDepth::Eight);
-    let mut wr = enc.write_header().map_err(|e| e.to_string())?;
-    wr.write_image_data(&pixels).map_err(|e| e.to_string())?;
-    wr.finish().map_err(|e| e.to_string())?;
-    Ok(out)
+    image.png_bytes().map_err(|e| e.to_string())
 }
 
 /// A JPEG of `image` over black (the page's background): grey stays one channel, colour

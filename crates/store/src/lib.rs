@@ -34,6 +34,7 @@
 //! assert_eq!(coarse.read_brick(0).unwrap().voxel([0, 0, 0]), Some(13.0));
 //! ```
 
+mod atomic_file;
 mod brick;
 mod codec;
 mod direct;
@@ -59,6 +60,7 @@ mod voxel;
 mod voxels;
 mod writer;
 
+pub use atomic_file::{creation_mode, AtomicFile};
 pub use brick::{Brick, BrickData, BrickError, CELL, MAX_BRICK_VOXELS};
 pub use codec::{
     codec_known, codec_name, Compression, DecodeProblem, CODEC_LZ4, CODEC_PREFIX, CODEC_ZSTD,

@@ -4,9 +4,8 @@
 //! level (`docs/format.md` § Levels).
 
 use std::collections::VecDeque;
-use std::fs;
 use std::io::{self, BufWriter, Seek, SeekFrom, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::codec::{Compression, Encoder, CODEC_NONE};
@@ -516,43 +515,24 @@ pub fn write_store_file(
     };
     // The rename below would replace a device or FIFO named as the output.
     crate::check_output(path, "store").map_err(|e| io_err(e.into_io()))?;
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let file_name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "store".into());
-    let tmp = tempfile::Builder::new()
-        .prefix(&format!(".{file_name}."))
-        .suffix(".partial")
-        .tempfile_in(&dir)
-        .map_err(io_err)?;
+    let tmp = crate::AtomicFile::create(path).map_err(io_err)?;
     let summary = {
-        let mut w = BufWriter::with_capacity(1 << 20, tmp.as_file());
+        let mut w = BufWriter::with_capacity(1 << 20, tmp.file());
         let s = write_store(&mut w, path, source, opts, progress, cancel)?;
         w.flush().map_err(io_err)?;
         s
     };
-    tmp.as_file().sync_all().map_err(io_err)?;
-    // Last chance to stop: after the rename the store exists.
-    if cancel.load(Ordering::Relaxed) {
-        return Err(WriteError::Interrupted);
-    }
-    // Temporary files are created 0600; a finished store is an ordinary file.
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        tmp.as_file()
-            .set_permissions(fs::Permissions::from_mode(0o644))
-            .map_err(io_err)?;
-    }
-    crate::check_output(path, "store").map_err(|e| io_err(e.into_io()))?;
-    tmp.persist(path).map_err(|e| io_err(e.error))?;
-    if let Ok(d) = fs::File::open(&dir) {
-        let _ = d.sync_all();
-    }
+    // Last chance to stop, and a last look at the destination: after the rename the store
+    // exists.
+    tmp.commit_with(
+        || {
+            if cancel.load(Ordering::Relaxed) {
+                return Err(WriteError::Interrupted);
+            }
+            crate::check_output(path, "store").map_err(|e| io_err(e.into_io()))
+        },
+        io_err,
+    )?;
     Ok(summary)
 }
 

@@ -330,15 +330,20 @@ fn temp_beside(path: &Path) -> Result<tempfile::NamedTempFile, AnimationError> {
 /// Renames a complete temporary file over `path` (readable by all, as images are), after
 /// checking again that `path` has not become a special file meanwhile.
 fn persist(tmp: tempfile::NamedTempFile, path: &Path, what: &str) -> Result<(), AnimationError> {
+    let file = tmp.as_file();
+    file.sync_all().map_err(io_err(path))?;
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
-        tmp.as_file()
-            .set_permissions(fs::Permissions::from_mode(0o644))
+        let mode = brickcast_store::creation_mode(0o666);
+        file.set_permissions(fs::Permissions::from_mode(mode))
             .map_err(io_err(path))?;
     }
     check_file(path, what)?;
     tmp.persist(path).map_err(|e| io_err(path)(e.error))?;
+    if let Ok(d) = fs::File::open(parent_dir(path)) {
+        let _ = d.sync_all();
+    }
     Ok(())
 }
 
@@ -489,13 +494,12 @@ impl AnimationWriter {
         };
         let tmp = temp_beside(path)?;
         let file = tmp.as_file().try_clone().map_err(io_err(path))?;
-        let mut enc = png::Encoder::new(BufWriter::new(file), shape.width, shape.height);
-        enc.set_color(match shape.channels {
-            1 => png::ColorType::Grayscale,
-            3 => png::ColorType::Rgb,
-            _ => png::ColorType::Rgba,
-        });
-        enc.set_depth(png::BitDepth::Eight);
+        let mut enc = crate::png_encoder(
+            BufWriter::new(file),
+            shape.width,
+            shape.height,
+            shape.channels,
+        );
         enc.set_animated(frames, 0).map_err(encode)?;
         let (num, den) = apng_delay(fps);
         enc.set_frame_delay(num, den).map_err(encode)?;
@@ -746,7 +750,8 @@ fn finish_frames(f: PngFrames, path: &Path, frames: u32) -> Result<(), Animation
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
-        fs::set_permissions(f.staging.path(), fs::Permissions::from_mode(0o755))
+        let mode = brickcast_store::creation_mode(0o777);
+        fs::set_permissions(f.staging.path(), fs::Permissions::from_mode(mode))
             .map_err(io_err(path))?;
     }
     if path.exists() {
