@@ -24,8 +24,9 @@ untested="${CARGO_TARGET_DIR:-target}/not-tested.txt"
 mkdir -p "$(dirname "$untested")"
 : > "$untested"
 
-echo "== Rust: cargo test --workspace"
-cargo test --workspace
+# --all-features: the `bench` subcommands too (the shipped binary leaves them out).
+echo "== Rust: cargo test --workspace --all-features"
+cargo test --workspace --all-features
 
 echo "== Python: pip install ./python into a fresh venv, then pytest (compares with the CLI binary"
 echo "   that cargo test just built)"
@@ -33,7 +34,7 @@ bash python/run_tests.sh
 
 echo "== Browser: the viewer in Debian's chromium (installed with apt-get when missing), driven by"
 echo "   puppeteer-core against brickcast serve on a small generated store (docs/viewer.md)"
-[ -x target/debug/brickcast ] || cargo build -p brickcast
+[ -x target/debug/brickcast ] || cargo build -p brickcast --all-features
 bash crates/server/browser-test/run.sh target/debug/brickcast
 
 echo "== Not tested on this machine"

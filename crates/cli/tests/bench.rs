@@ -1,5 +1,8 @@
 //! `brickcast bench …`: the subcommands reach the bench crate with their options, print their
 //! tables, write their outputs, and fail with one error line.
+//!
+//! Built only with the `bench` feature (`scripts/test-all.sh` tests with `--all-features`).
+#![cfg(feature = "bench")]
 
 mod common;
 

@@ -14,6 +14,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{anyhow, bail, Context, Result};
+#[cfg(feature = "bench")]
 use brickcast_bench::{e2e::E2eOptions, kernel::KernelOptions, paper::PaperOptions, BenchError};
 use brickcast_exec::{
     render_orbit, CancelToken, ExecError, FrameRequest, IoOptions, Orbit, OrbitAxis, Renderer,
@@ -112,15 +113,27 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Orbit(a) => orbit_cmd(*a),
         Command::Generate(a) => generate(a),
         Command::Export(a) => export_cmd(a),
+        #[cfg(feature = "bench")]
         Command::Bench(BenchCommand::Kernel(a)) => bench_kernel_cmd(a),
+        #[cfg(feature = "bench")]
         Command::Bench(BenchCommand::E2e(a)) => bench_e2e_cmd(a),
+        #[cfg(feature = "bench")]
         Command::Bench(BenchCommand::Paper(a)) => bench_paper_cmd(a),
+        #[cfg(feature = "bench")]
         Command::Bench(BenchCommand::Session(a)) => bench_session_cmd(a),
+        #[cfg(feature = "bench")]
         Command::Bench(BenchCommand::Io(a)) => bench_io_cmd(a),
+        #[cfg(not(feature = "bench"))]
+        Command::Bench(_) => bail!(
+            "this brickcast was built without the benchmarks: build it with `cargo build \
+             --release --features bench` (the shipped binary leaves out the benchmarks and the \
+             paper's ablation kernels)"
+        ),
         Command::Serve(a) => serve_cmd(a),
     }
 }
 
+#[cfg(feature = "bench")]
 mod bench;
 mod demo;
 pub(crate) mod options;
@@ -130,6 +143,7 @@ mod render;
 mod serve;
 mod store;
 
+#[cfg(feature = "bench")]
 use self::bench::*;
 use self::demo::*;
 use self::options::*;
