@@ -235,8 +235,13 @@ fn bad_values() -> Vec<BadValue> {
         ),
         bad(
             Render,
-            &["--io-latency", "1000000000000000000000000000000"],
+            &["--io-latency", "1000000000000000000000000000000s"],
             &["--io-latency", "too long"],
+        ),
+        bad(
+            Render,
+            &["--io-latency", "1"],
+            &["--io-latency `1`", "needs a unit"],
         ),
         bad(
             Render,
@@ -362,7 +367,7 @@ fn alternative_spellings_of_option_values_render_the_same_image() {
             "--io-throttle",
             "1000000000",
             "--io-latency",
-            "0.0001",
+            "0.0001s",
             "--tf-range",
             "0,200",
             "--step",

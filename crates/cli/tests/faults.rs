@@ -369,6 +369,52 @@ fn interrupt(a: &[String], delay: Duration) -> Interrupted {
     }
 }
 
+/// Starts `brickcast ARGS`, stops it (SIGSTOP) as soon as it catches SIGINT, sends SIGINT
+/// while it is stopped and continues it (SIGCONT): the signal is delivered at a point this
+/// test chooses, however fast the command would otherwise finish.
+fn interrupt_while_stopped(a: &[String]) -> Output {
+    let mut child = Command::new(bin())
+        .args(a)
+        .env_remove("RUST_BACKTRACE")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn brickcast");
+    let pid = child.id();
+    let t = Instant::now();
+    while !catches_sigint(pid) {
+        if let Some(st) = child.try_wait().unwrap() {
+            panic!(
+                "exited before it caught SIGINT\n{}",
+                show(a, &collect(child, st))
+            );
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(20),
+            "no SIGINT handler after 20 s"
+        );
+        std::thread::yield_now();
+    }
+    for sig in ["-STOP", "-INT", "-CONT"] {
+        let st = Command::new("kill")
+            .args([sig, &pid.to_string()])
+            .status()
+            .expect("run kill");
+        assert!(st.success(), "kill {sig} {pid} failed");
+    }
+    match wait_timeout(&mut child, Duration::from_secs(20)) {
+        Some(st) => collect(child, st),
+        None => {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!(
+                "did not exit within 20 s of SIGINT (hang?): brickcast {}",
+                a.join(" ")
+            );
+        }
+    }
+}
+
 /// The exit contract after SIGINT.
 fn check_interrupted(a: &[String], out: &Output, after: Duration, dir: &Path, output: &Path) {
     let ctx = show(a, out);
@@ -396,9 +442,10 @@ fn check_interrupted(a: &[String], out: &Output, after: Duration, dir: &Path, ou
         .filter(|p| p.to_string_lossy().contains(".partial"))
         .collect();
     assert!(left.is_empty(), "temporary files left: {left:?}\n{ctx}");
+    // A hang check, not a latency claim (`bench session` measures how fast a cancel lands).
     assert!(
-        after <= Duration::from_secs(1),
-        "exited {after:?} after SIGINT (limit 1 s)\n{ctx}"
+        after <= Duration::from_secs(10),
+        "exited {after:?} after SIGINT (hang?)\n{ctx}"
     );
 }
 
@@ -475,18 +522,9 @@ fn ctrl_c_stops_a_conversion_with_130_and_leaves_nothing() {
         "--brick",
         "8",
     ]);
-    // The conversion takes well under a second: interrupt it as soon as it can be.
-    match interrupt(&a, Duration::ZERO) {
-        Interrupted::TooFast(out) => {
-            assert!(out.status.success(), "{}", show(&a, &out));
-            eprintln!("skipped: the conversion finished before SIGINT could be sent");
-        }
-        Interrupted::After(out, after) => {
-            if out.status.success() {
-                eprintln!("skipped: the conversion finished before it saw SIGINT");
-                return;
-            }
-            check_interrupted(&a, &out, after, dir.path(), &out_store);
-        }
-    }
+    // The conversion takes well under a second, so the point of interruption is the test's:
+    // the process is stopped (SIGSTOP) once it catches SIGINT, before it converts anything
+    // of note; SIGINT is made pending; SIGCONT delivers it before the conversion can go on.
+    let out = interrupt_while_stopped(&a);
+    check_interrupted(&a, &out, Duration::ZERO, dir.path(), &out_store);
 }

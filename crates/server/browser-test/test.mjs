@@ -161,13 +161,13 @@ try {
   }
   await page.waitForFunction((t) => window.__viewer.lastExact && window.__viewer.lastExact.shownAt > t,
     { timeout: 120000, polling: 20 }, flooded.at);
-  const after = await page.evaluate((n) => {
+  const flood = await page.evaluate((n) => {
     const e = window.__viewer.errors.slice(n);
     return { limited: e.filter((x) => x.retry_ms !== undefined).length, idless: e.filter((x) => x.id === null).length,
       open: window.__viewer.socket().readyState === 1 };
   }, flooded.errors);
-  check(after.limited > 0, `the flood reached the rate limit (${after.limited} requests dropped, ${after.idless} errors without an id)`);
-  check(after.open, "the page is still connected after the flood");
+  check(flood.limited > 0, `the flood reached the rate limit (${flood.limited} requests dropped, ${flood.idless} errors without an id)`);
+  check(flood.open, "the page is still connected after the flood");
   await matchesItsCommand("the exact frame after the flood");
   if (env.RESULTS) writeFileSync(env.RESULTS, JSON.stringify(results, null, 2) + "\n");
 } finally {

@@ -109,7 +109,8 @@ pub struct ExecArgs {
     /// Split the image into N×N ray groups rendered one after another.
     #[arg(long, default_value_t = 1, value_name = "N", value_parser = groups, allow_hyphen_values = true)]
     pub group: u32,
-    /// Memory budget for bricks, e.g. 64MiB or 1GiB (default: unbounded).
+    /// Memory budget for bricks, e.g. 64MiB or 1GiB (default: unbounded). KiB, MiB, GiB, TiB
+    /// are powers of 1024; K/KB, M/MB, G/GB, T/TB powers of 1000 (512M is 512,000,000 bytes).
     #[arg(long, value_name = "SIZE", allow_hyphen_values = true)]
     pub memory: Option<Bytes>,
     /// Prefetcher reader threads (default 4; 32 for a store over HTTP, where each read waits

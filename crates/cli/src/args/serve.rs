@@ -18,7 +18,8 @@ pub struct ServeArgs {
     /// Port to listen on (0: any free port; the URL printed names it).
     #[arg(long, default_value_t = 0, value_name = "P")]
     pub port: u16,
-    /// Memory budget for the bricks of each store's renderer, e.g. 512MiB or 2GiB.
+    /// Memory budget for the bricks of each store's renderer, e.g. 512MiB or 2GiB (KiB, MiB,
+    /// GiB are powers of 1024; K/KB, M/MB, G/GB powers of 1000).
     #[arg(
         long,
         default_value = "1GiB",

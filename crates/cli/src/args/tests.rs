@@ -65,9 +65,14 @@ fn latencies_refuse_negative_nan_and_overlong_values() {
         Ok(Latency(Duration::from_millis(2)))
     );
     assert_eq!(
-        "1.5".parse::<Latency>(),
+        "1.5s".parse::<Latency>(),
         Ok(Latency(Duration::from_millis(1500)))
     );
+    // A bare number names no unit: refused, not taken as seconds.
+    assert!("1"
+        .parse::<Latency>()
+        .unwrap_err()
+        .contains("needs a unit: 1s, 1ms"));
     for (t, why) in [
         ("18446744073709551615s", "too long"),
         ("1e300", "unknown unit `e300`"),

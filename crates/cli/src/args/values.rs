@@ -361,8 +361,9 @@ impl FromStr for Bytes {
     }
 }
 
-/// A duration: `2ms`, `500us` (or `µs`), `100ns`, `0.01s`, `1.5` (seconds); non-negative and
-/// representable as a `Duration`.
+/// A duration with its unit, as humantime and most tools spell it: `2ms`, `500us` (or `µs`),
+/// `100ns`, `0.01s`; non-negative and representable as a `Duration`. A bare number is refused
+/// (is `1` a second or a millisecond?).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Latency(pub Duration);
 
@@ -381,7 +382,8 @@ impl FromStr for Latency {
             .parse()
             .map_err(|_| "expected a duration such as 2ms, 500us or 0.01s".to_string())?;
         let secs = match unit.trim() {
-            "" | "s" => v,
+            "" => return Err(format!("needs a unit: {num}s, {num}ms, {num}us or {num}ns")),
+            "s" => v,
             "ms" => v * 1e-3,
             "us" | "µs" => v * 1e-6,
             "ns" => v * 1e-9,
