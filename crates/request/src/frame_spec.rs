@@ -359,8 +359,10 @@ pub(crate) fn scale_opacity(tf: &TransferFunction, k: f64) -> TransferFunction {
         .0
 }
 
-/// The text of a transfer-function file for `tf` with opacities scaled by `k` (see
-/// [`scale_opacity`]).
+/// The text of a transfer-function file for `tf` with every opacity multiplied by `k` and
+/// clamped to 1 (a point is added where the scaled opacity crosses 1, so the function stays
+/// piecewise linear), numbers written with the shortest digits that parse back exactly: the
+/// function [`FrameSpec::opacity`] gives is this text parsed, bit for bit.
 pub fn scaled_text(tf: &TransferFunction, k: f64) -> String {
     let pts = tf.control_points();
     let mut out: Vec<ControlPoint> = Vec::new();
