@@ -30,12 +30,15 @@ cargo test --workspace --all-features
 
 echo "== Python: pip install ./python into a fresh venv, then pytest (compares with the CLI binary"
 echo "   that cargo test just built)"
+target="${CARGO_TARGET_DIR:-target}"
+BRICKCAST_CLI="$(realpath "$target/debug/brickcast" 2>/dev/null || true)"
+[ -n "$BRICKCAST_CLI" ] && export BRICKCAST_CLI
 bash python/run_tests.sh
 
 echo "== Browser: the viewer in Debian's chromium (installed with apt-get when missing), driven by"
 echo "   puppeteer-core against brickcast serve on a small generated store (docs/viewer.md)"
-[ -x target/debug/brickcast ] || cargo build -p brickcast --all-features
-bash crates/server/browser-test/run.sh target/debug/brickcast
+[ -x "$target/debug/brickcast" ] || cargo build -p brickcast --all-features
+bash crates/server/browser-test/run.sh "$target/debug/brickcast"
 
 echo "== Not tested on this machine"
 if [ -s "$untested" ]; then sort -u "$untested"; else echo "(nothing: every capability was tested)"; fi
