@@ -748,8 +748,9 @@ fn ctrl_c_stops_an_orbit_with_130_and_leaves_nothing() {
         let stderr = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(130), "{name}: {stderr}");
         assert!(
-            after <= Duration::from_secs(1),
-            "{name}: exited {after:?} after SIGINT"
+            // A hang check, not a latency claim (`bench session` measures cancel latency).
+            after <= Duration::from_secs(10),
+            "{name}: exited {after:?} after SIGINT (hang?)"
         );
         let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
         assert_eq!(lines.len(), 1, "{name}: {stderr:?}");

@@ -30,9 +30,6 @@ pub(crate) struct FrameContext<'a, S: Storage> {
     pub budget: u64,
     /// The session's budget as asked for (`None`: unbounded), for the stats.
     pub memory: Option<u64>,
-    /// Keep bricks the frame no longer needs (they go back to the cache) instead of dropping
-    /// them.
-    pub keep: bool,
     pub started: Instant,
     pub cancel: &'a AtomicBool,
     /// Buffers the data-driven mode reuses from frame to frame (fresh memory is slow to

@@ -73,11 +73,9 @@ pub use job::{
 };
 pub use mode::Mode;
 pub use options::RenderOptions;
-pub use orbit::{
-    camera_frame, orbit_requests, render_orbit, rotate, Orbit, OrbitAxis, OrbitError, OrbitFrame,
-};
+pub use orbit::{orbit_requests, render_orbit, rotate, Orbit, OrbitAxis, OrbitError, OrbitFrame};
 pub use order::{prefetch_order, PrefetchOrder};
-pub use overlapped::{minimum_budget, ray_groups};
+pub use overlapped::minimum_budget;
 pub use physical_bound::{sequential_bandwidth, PhysicalBound, BOUND_RUNS, SEQUENTIAL_CHUNK};
 pub use renderer::pools::thread_pool;
 pub use renderer::Renderer;

@@ -135,7 +135,6 @@ impl<'a, S: Storage> Plan<'a, S> {
             &self.order,
             self.fifo,
             self.transparent.clone(),
-            self.ctx.keep,
             self.ctx.pool.clone(),
         );
         res.seed(seed.into_iter().flatten());

@@ -30,8 +30,6 @@ pub(crate) struct Residency {
     order_pos: Vec<u32>,
     transparent: Vec<bool>,
     resident_count: usize,
-    /// Keep released bricks for later frames (retire them) instead of dropping them.
-    keep: bool,
     /// Retired bricks (resident; no ray of this frame needs them).
     retired: Vec<bool>,
     /// Where evicted bricks' voxel buffers go, for the readers to reuse.
@@ -57,13 +55,12 @@ impl BrickSet for Residency {
 
 impl Residency {
     /// `order`: the prefetch order; `fifo`: whether it is a visibility order for which FIFO
-    /// release applies; `keep`: retire released bricks instead of dropping them.
+    /// release applies. Released bricks are retired (kept for later frames), not dropped.
     pub fn new(
         brick_count: usize,
         order: &[u64],
         fifo: bool,
         transparent: Vec<bool>,
-        keep: bool,
         pool: Arc<BufferPool>,
     ) -> Residency {
         let mut order_pos = vec![0u32; brick_count];
@@ -82,7 +79,6 @@ impl Residency {
                 prefix: 0,
             }),
             resident_count: 0,
-            keep,
             retired: vec![false; brick_count],
             pool,
         }
@@ -127,11 +123,10 @@ impl Residency {
         }
     }
 
-    /// Brick `b` is no longer needed by this frame: retired (kept) or dropped.
+    /// Brick `b` is no longer needed by this frame: retired (kept for later frames; evicted
+    /// only under pressure).
     fn let_go(&mut self, h: &FetchHandle<'_>, st: &mut FetchState, b: u64) {
-        if !self.keep {
-            self.drop_brick(h, st, b);
-        } else if self.bricks[b as usize].is_some() && !self.retired[b as usize] {
+        if self.bricks[b as usize].is_some() && !self.retired[b as usize] {
             self.retired[b as usize] = true;
             h.retire(st, b);
         }

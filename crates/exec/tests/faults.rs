@@ -22,6 +22,11 @@ use modes_common::*;
 const WATCHDOG: Duration = Duration::from_secs(20);
 const NAME: &str = "faulty-store.bcs";
 
+/// How long a cancelled render may take to return before the test calls it a hang. Not a
+/// latency claim (the machines are shared): `brickcast bench session` measures how fast a
+/// cancel lands (docs/performance.md), and `renderer.rs::cancel_latency` prints it.
+const HANG: Duration = Duration::from_secs(10);
+
 /// A 40×36×28 u8 volume in 8³ bricks (5×5×4 = 100 bricks), as store bytes.
 fn volume_bytes() -> Vec<u8> {
     let vol = RawVolume::random([40, 36, 28], VoxelType::U8, Content::HalfSpace, 21);
@@ -350,7 +355,7 @@ fn cancel_after(
 }
 
 #[test]
-fn cancelling_an_overlapped_render_returns_interrupted_within_500ms() {
+fn cancelling_an_overlapped_render_returns_interrupted() {
     let store = throttled_store();
     let min = minimum_budget(&*store);
     let mut failures = Vec::new();
@@ -375,8 +380,8 @@ fn cancelling_an_overlapped_render_returns_interrupted_within_500ms() {
             let (r, latency) = cancel_after(&store, &o, Duration::from_millis(after));
             match r {
                 Err(e) => failures.push(format!("{e}\n  ({})", describe(&store, &o))),
-                Ok(()) if latency > Duration::from_millis(500) => failures.push(format!(
-                    "returned Interrupted {latency:?} after the flag was set (limit 500 ms)\n  ({})",
+                Ok(()) if latency > HANG => failures.push(format!(
+                    "returned Interrupted {latency:?} after the flag was set (hang?)\n  ({})",
                     describe(&store, &o)
                 )),
                 Ok(()) => {}
@@ -411,12 +416,12 @@ fn a_cancel_flag_set_before_the_render_stops_it_at_once() {
             "{mode:?}: expected Interrupted, got {:?}",
             r.map(|_| ())
         );
-        assert!(took < Duration::from_millis(500), "{mode:?}: took {took:?}");
+        assert!(took < HANG, "{mode:?}: took {took:?} (hang?)");
     }
 }
 
 #[test]
-fn cancelling_a_conventional_render_returns_interrupted_within_500ms() {
+fn cancelling_a_conventional_render_returns_interrupted() {
     let store = throttled_store();
     let o = RenderOptions {
         frame: FrameRequest {
@@ -428,7 +433,7 @@ fn cancelling_a_conventional_render_returns_interrupted_within_500ms() {
     let (r, latency) = cancel_after(&store, &o, Duration::from_millis(30));
     r.unwrap_or_else(|e| panic!("{e}"));
     assert!(
-        latency <= Duration::from_millis(500),
-        "conventional: returned Interrupted {latency:?} after the flag was set (limit 500 ms)"
+        latency <= HANG,
+        "conventional: returned Interrupted {latency:?} after the flag was set (hang?)"
     );
 }

@@ -276,7 +276,6 @@ impl<S: Storage> Renderer<S> {
             reader_pool: &self.readers,
             budget: frame_budget,
             memory: self.session.memory,
-            keep: true,
             started,
             cancel: stop,
             scratch: &self.scratch,
