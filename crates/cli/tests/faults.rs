@@ -328,9 +328,9 @@ enum Interrupted {
     After(Output, Duration),
 }
 
-/// Starts `brickcast ARGS`, waits until it catches SIGINT and `delay` more, sends SIGINT and
-/// waits (at most 20 s) for it to exit.
-fn interrupt(a: &[String], delay: Duration) -> Interrupted {
+/// Starts `brickcast ARGS` and waits until it catches SIGINT; `Err` with its output if it
+/// exits first.
+fn start_catching(a: &[String]) -> Result<std::process::Child, Output> {
     let mut child = Command::new(bin())
         .args(a)
         .env_remove("RUST_BACKTRACE")
@@ -338,56 +338,10 @@ fn interrupt(a: &[String], delay: Duration) -> Interrupted {
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn brickcast");
-    let pid = child.id();
     let t = Instant::now();
-    while !catches_sigint(pid) {
+    while !catches_sigint(child.id()) {
         if let Some(st) = child.try_wait().unwrap() {
-            return Interrupted::TooFast(collect(child, st));
-        }
-        assert!(
-            t.elapsed() < Duration::from_secs(20),
-            "no SIGINT handler after 20 s"
-        );
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    std::thread::sleep(delay);
-    if let Some(st) = child.try_wait().unwrap() {
-        return Interrupted::TooFast(collect(child, st));
-    }
-    sigint(pid);
-    let sent = Instant::now();
-    match wait_timeout(&mut child, Duration::from_secs(20)) {
-        Some(st) => Interrupted::After(collect(child, st), sent.elapsed()),
-        None => {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!(
-                "did not exit within 20 s of SIGINT (hang?): brickcast {}",
-                a.join(" ")
-            );
-        }
-    }
-}
-
-/// Starts `brickcast ARGS`, stops it (SIGSTOP) as soon as it catches SIGINT, sends SIGINT
-/// while it is stopped and continues it (SIGCONT): the signal is delivered at a point this
-/// test chooses, however fast the command would otherwise finish.
-fn interrupt_while_stopped(a: &[String]) -> Output {
-    let mut child = Command::new(bin())
-        .args(a)
-        .env_remove("RUST_BACKTRACE")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn brickcast");
-    let pid = child.id();
-    let t = Instant::now();
-    while !catches_sigint(pid) {
-        if let Some(st) = child.try_wait().unwrap() {
-            panic!(
-                "exited before it caught SIGINT\n{}",
-                show(a, &collect(child, st))
-            );
+            return Err(collect(child, st));
         }
         assert!(
             t.elapsed() < Duration::from_secs(20),
@@ -395,13 +349,11 @@ fn interrupt_while_stopped(a: &[String]) -> Output {
         );
         std::thread::yield_now();
     }
-    for sig in ["-STOP", "-INT", "-CONT"] {
-        let st = Command::new("kill")
-            .args([sig, &pid.to_string()])
-            .status()
-            .expect("run kill");
-        assert!(st.success(), "kill {sig} {pid} failed");
-    }
+    Ok(child)
+}
+
+/// Waits (at most 20 s) for `child`, which was sent SIGINT, to exit.
+fn exit_after_sigint(mut child: std::process::Child, a: &[String]) -> Output {
     match wait_timeout(&mut child, Duration::from_secs(20)) {
         Some(st) => collect(child, st),
         None => {
@@ -413,6 +365,40 @@ fn interrupt_while_stopped(a: &[String]) -> Output {
             );
         }
     }
+}
+
+/// Starts `brickcast ARGS`, waits until it catches SIGINT and `delay` more, sends SIGINT and
+/// waits (at most 20 s) for it to exit.
+fn interrupt(a: &[String], delay: Duration) -> Interrupted {
+    let mut child = match start_catching(a) {
+        Ok(c) => c,
+        Err(out) => return Interrupted::TooFast(out),
+    };
+    std::thread::sleep(delay);
+    if let Some(st) = child.try_wait().unwrap() {
+        return Interrupted::TooFast(collect(child, st));
+    }
+    sigint(child.id());
+    let sent = Instant::now();
+    let out = exit_after_sigint(child, a);
+    Interrupted::After(out, sent.elapsed())
+}
+
+/// Starts `brickcast ARGS`, stops it (SIGSTOP) as soon as it catches SIGINT, sends SIGINT
+/// while it is stopped and continues it (SIGCONT): the signal is delivered at a point this
+/// test chooses, however fast the command would otherwise finish.
+fn interrupt_while_stopped(a: &[String]) -> Output {
+    let child = start_catching(a)
+        .unwrap_or_else(|out| panic!("exited before it caught SIGINT\n{}", show(a, &out)));
+    let pid = child.id();
+    for sig in ["-STOP", "-INT", "-CONT"] {
+        let st = Command::new("kill")
+            .args([sig, &pid.to_string()])
+            .status()
+            .expect("run kill");
+        assert!(st.success(), "kill {sig} {pid} failed");
+    }
+    exit_after_sigint(child, a)
 }
 
 /// The exit contract after SIGINT.

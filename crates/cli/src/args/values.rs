@@ -276,19 +276,13 @@ impl FromStr for Axis {
 /// `--zoom`: finite and positive.
 pub fn zoom(t: &str) -> Result<f64, String> {
     let [z] = numbers::<1>(t)?;
-    if z <= 0.0 {
-        return Err("must be positive".into());
-    }
-    Ok(z)
+    brickcast_request::check_zoom(z)
 }
 
 /// An angle in degrees: finite, at most ±1e6.
 pub fn angle(t: &str) -> Result<f64, String> {
     let [a] = numbers::<1>(t)?;
-    if a.abs() > 1e6 {
-        return Err("must be within ±1e6 degrees".into());
-    }
-    Ok(a)
+    brickcast_request::check_angle(a)
 }
 
 /// `R,G,B`: each in [0, 1].
@@ -298,11 +292,7 @@ pub struct Rgb(pub [f64; 3]);
 impl FromStr for Rgb {
     type Err = String;
     fn from_str(s: &str) -> Result<Rgb, String> {
-        let v = numbers::<3>(s)?;
-        if v.iter().any(|c| !(0.0..=1.0).contains(c)) {
-            return Err("each component must be in [0, 1]".into());
-        }
-        Ok(Rgb(v))
+        brickcast_request::check_background(numbers::<3>(s)?).map(Rgb)
     }
 }
 
@@ -330,22 +320,7 @@ pub struct ShadingParams(pub BlinnPhong);
 impl FromStr for ShadingParams {
     type Err = String;
     fn from_str(s: &str) -> Result<ShadingParams, String> {
-        let [ka, kd, ks, shininess] = numbers::<4>(s)?;
-        if [ka, kd, ks].iter().any(|k| *k < 0.0) {
-            return Err("the coefficients KA, KD and KS must be non-negative".into());
-        }
-        if shininess <= 0.0 {
-            return Err("the shininess must be positive".into());
-        }
-        let p = BlinnPhong {
-            ka,
-            kd,
-            ks,
-            shininess,
-        };
-        // Whatever else the library requires of the coefficients.
-        p.validate().map_err(|e| e.to_string())?;
-        Ok(ShadingParams(p))
+        brickcast_request::check_shading_params(numbers::<4>(s)?).map(ShadingParams)
     }
 }
 
@@ -401,34 +376,17 @@ pub fn step(t: &str) -> Result<f64, String> {
     let v = t
         .trim()
         .parse::<f64>()
-        .ok()
-        .filter(|v| v.is_finite() && *v > 0.0)
-        .ok_or("must be a positive number")?;
-    if v < 1.0 / (1u64 << 25) as f64 {
-        return Err(
-            "below 3e-8 (2^-25): a ray would take more than 2^24 samples, the most supported"
-                .into(),
-        );
-    }
-    Ok(v)
+        .map_err(|_| "must be a positive number")?;
+    brickcast_request::check_step(v)
 }
 
 /// `--perspective`: a field of view in (0, 180) degrees.
 pub fn field_of_view(t: &str) -> Result<f64, String> {
-    t.trim()
-        .parse::<f64>()
-        .ok()
-        .filter(|v| *v > 0.0 && *v < 180.0)
-        .ok_or_else(|| "the field of view must be between 0 and 180 degrees (exclusive)".into())
+    let v = t.trim().parse::<f64>().unwrap_or(f64::NAN);
+    brickcast_request::check_field_of_view(v)
 }
 
 /// `--kernel`: a kernel this CPU can run.
 pub fn kernel(t: &str) -> Result<Simd, String> {
-    let k = t
-        .parse::<Simd>()
-        .map_err(|_| "unknown kernel (expected auto, scalar, avx2 or avx512)".to_string())?;
-    if !k.available() {
-        return Err("this CPU does not support it (try auto or scalar)".into());
-    }
-    Ok(k)
+    brickcast_request::check_kernel(t)
 }

@@ -103,30 +103,11 @@ pub(super) fn info(a: InfoArgs) -> Result<()> {
     let store = open_store(&a.store)?;
     let h = store.header();
     let g = store.grid();
-    let constant = store.constant_bricks();
-    let frac = constant as f64 / g.brick_count() as f64;
-    // Codecs over every level: bricks per codec, and decoded bytes over stored bytes.
-    let mut codecs = [0u64; 3];
-    let mut decoded = 0u64;
-    for l in 0..store.level_count() {
-        let v = store.level(l)?;
-        for (n, c) in codecs.iter_mut().zip(v.codec_counts()) {
-            *n += c;
-        }
-        decoded += v.decoded_sizes().iter().sum::<u64>();
-    }
-    let stored = store.file_header().data_bytes;
-    let ratio = decoded as f64 / stored.max(1) as f64;
-    let codec_list: Vec<(&str, u64)> = codecs
-        .iter()
-        .enumerate()
-        .filter(|(_, &n)| n > 0)
-        .map(|(c, &n)| (brickcast_store::codec_name(c as u8), n))
-        .collect();
+    // The request layer's summary: `--json` prints it (the keys of Python's `Renderer.info`),
+    // the text below is its counts in words.
+    let summary = brickcast_request::StoreSummary::of(&store)?;
     if a.json {
-        // The request layer's summary: the keys of Python's `Renderer.info` too.
-        let v = brickcast_request::StoreSummary::of(&store)?.to_json();
-        outln!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&summary.to_json())?);
         return Ok(());
     }
     let voxel_bytes = g.voxel_count() * h.voxel_type.size() as u64;
@@ -160,17 +141,22 @@ pub(super) fn info(a: InfoArgs) -> Result<()> {
         g.counts[2]
     );
     outln!("bricks         {}", g.brick_count());
-    outln!("constant       {} ({:.1} %)", constant, 100.0 * frac);
+    outln!(
+        "constant       {} ({:.1} %)",
+        summary.constant_bricks,
+        100.0 * summary.constant_fraction
+    );
     outln!(
         "codec          {} (brick data {} bytes, {} decoded: {:.2}x)",
-        codec_list
+        summary
+            .codecs
             .iter()
             .map(|(c, n)| format!("{c} {n}"))
             .collect::<Vec<_>>()
             .join(", "),
-        stored,
-        decoded,
-        ratio
+        store.file_header().data_bytes,
+        summary.decoded_bytes,
+        summary.compression_ratio
     );
     outln!(
         "levels         {} ({} bricks in all)",
