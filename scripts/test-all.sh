@@ -35,6 +35,14 @@ BRICKCAST_CLI="$(realpath "$target/debug/brickcast" 2>/dev/null || true)"
 [ -n "$BRICKCAST_CLI" ] && export BRICKCAST_CLI
 bash python/run_tests.sh
 
+# >>> conformance suite (conformance/README.md; issue 19) >>>
+echo "== Conformance: the peers' shipped test files (nibabel, pydicom, pydicom-data, dipy,"
+echo "   scikit-image, ITK examples, MRIcron templates) and files the peers' writers make,"
+echo "   converted by the CLI and compared with the peers' readings (docs/conformance.md)"
+[ -x "$target/debug/brickcast" ] || cargo build -p brickcast --all-features
+BRICKCAST_CLI="$(realpath "$target/debug/brickcast")" bash conformance/run.sh
+# <<< conformance suite <<<
+
 echo "== Browser: the viewer in Debian's chromium (installed with apt-get when missing), driven by"
 echo "   puppeteer-core against brickcast serve on a small generated store (docs/viewer.md)"
 [ -x "$target/debug/brickcast" ] || cargo build -p brickcast --all-features
