@@ -2,7 +2,9 @@
 //!
 //! Exit status: 0 on success (and when standard output is a pipe nobody reads any more: the
 //! command stops quietly, see [`commands::BrokenPipe`]); 1 for an error; 2 for a bad command
-//! line; 130 when interrupted. Every error is one line on standard error.
+//! line; 128 + N when signal N interrupted it (130 for Ctrl-C's SIGINT, 143 for SIGTERM, 129
+//! for SIGHUP: temporary outputs removed, nothing written). Every error is one line on
+//! standard error.
 
 mod args;
 mod commands;
@@ -83,11 +85,9 @@ fn main() {
             std::process::exit(0);
         }
         commands::print_err(format_args!("brickcast: error: {e}\n"));
-        let code = if e.downcast_ref::<commands::Interrupted>().is_some() {
-            130
-        } else {
-            1
-        };
+        let code = e
+            .downcast_ref::<commands::Interrupted>()
+            .map_or(1, commands::Interrupted::exit_code);
         std::process::exit(code);
     }
 }

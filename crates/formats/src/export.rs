@@ -24,7 +24,9 @@
 //! chunk assembled from the bricks that overlap it, the chunks of a row in parallel: memory
 //! is a chunk and a few bricks per thread, never a level. Everything goes to a hidden
 //! temporary directory beside the output that is renamed into place when complete, so a
-//! failure or Ctrl-C leaves nothing behind.
+//! failure, Ctrl-C or SIGTERM leaves nothing behind; the temporary is locked by this process,
+//! and the leftover of an export that was killed (SIGKILL, a crash) is removed by the next
+//! export of the same output ([`AtomicFile::create_dir`] gives the rule).
 
 use std::fmt;
 use std::fs;
@@ -35,8 +37,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 
 use brickcast_store::{
-    check_output, level_offset, level_spacing, BrickData, OutputError, Storage, Store, StoreError,
-    VoxelType,
+    check_output, level_offset, level_spacing, AtomicFile, BrickData, OutputError, Storage, Store,
+    StoreError, VoxelType,
 };
 use rayon::prelude::*;
 use serde_json::{json, Value};
@@ -160,10 +162,6 @@ pub fn export_store<S: Storage + Sync>(
     if !(1..=MAX_CHUNK).contains(&chunk) {
         return Err(ExportError::Chunk(chunk));
     }
-    let dir = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
     let name = out
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -172,18 +170,15 @@ pub fn export_store<S: Storage + Sync>(
         path: path.to_path_buf(),
         source: e,
     };
-    // Removed on drop: a failed or interrupted export leaves nothing.
-    let tmp = tempfile::Builder::new()
-        .prefix(&format!(".{name}."))
-        .suffix(".partial")
-        .tempdir_in(&dir)
-        .map_err(|e| io_err(out, e))?;
+    // Removed on drop: a failed or interrupted export leaves nothing; locked while this
+    // process lives, and leftovers of killed exports of `out` removed first (`AtomicFile`).
+    let tmp = AtomicFile::create_dir(out).map_err(|e| io_err(out, e))?;
     let zerr = |what: String| ExportError::Zarr {
         path: out.to_path_buf(),
         what: what.split_whitespace().collect::<Vec<_>>().join(" "),
     };
     let fs_store = Arc::new(
-        FilesystemStore::new(tmp.path()).map_err(|e| zerr(format!("cannot create: {e}")))?,
+        FilesystemStore::new(tmp.temp_path()).map_err(|e| zerr(format!("cannot create: {e}")))?,
     );
 
     let levels = store.level_count();
@@ -283,27 +278,18 @@ pub fn export_store<S: Storage + Sync>(
             progress(done.load(Ordering::Relaxed), total);
         }
     }
-    if cancel.load(Ordering::Relaxed) {
-        return Err(ExportError::Interrupted);
-    }
-    // Temporary directories are created 0700; a finished export is an ordinary directory.
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let mode = brickcast_store::creation_mode(0o777);
-        fs::set_permissions(tmp.path(), fs::Permissions::from_mode(mode))
-            .map_err(|e| io_err(out, e))?;
-    }
-    // rename(2) would replace an empty directory made meanwhile: check again.
-    check_new_output(out)?;
-    let path = tmp.keep();
-    if let Err(e) = fs::rename(&path, out) {
-        let _ = fs::remove_dir_all(&path);
-        return Err(io_err(out, e));
-    }
-    if let Ok(d) = fs::File::open(&dir) {
-        let _ = d.sync_all();
-    }
+    // Temporary directories are created 0700; a finished export is an ordinary directory (the
+    // umask's permissions). Last chances before the rename: an interrupt, and an empty
+    // directory made meanwhile (rename(2) would replace it).
+    tmp.commit_with(
+        || {
+            if cancel.load(Ordering::Relaxed) {
+                return Err(ExportError::Interrupted);
+            }
+            check_new_output(out)
+        },
+        |e| io_err(out, e),
+    )?;
     Ok(ExportSummary {
         levels,
         chunk,

@@ -32,12 +32,24 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::args::*;
 
-/// Marker error: the user interrupted the command (exit code 130).
+/// Marker error: a signal interrupted the command — SIGINT (Ctrl-C), SIGTERM or SIGHUP — and
+/// its temporary outputs were removed. The message names the signal; the exit code is 128 +
+/// its number ([`Interrupted::exit_code`]).
 #[derive(Debug)]
 pub struct Interrupted;
+impl Interrupted {
+    /// 130 for SIGINT, 143 for SIGTERM, 129 for SIGHUP (the shell's convention for a command
+    /// ended by that signal); 130 if no signal was caught.
+    pub fn exit_code(&self) -> i32 {
+        128 + caught_signal().map_or(2, |(n, _)| n)
+    }
+}
 impl std::fmt::Display for Interrupted {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("interrupted; nothing was written")
+        match caught_signal() {
+            Some((_, name)) => write!(f, "interrupted by {name}; nothing was written"),
+            None => f.write_str("interrupted; nothing was written"),
+        }
     }
 }
 impl std::error::Error for Interrupted {}

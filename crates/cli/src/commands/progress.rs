@@ -1,4 +1,4 @@
-//! Progress bars, Ctrl-C, and store writing with both.
+//! Progress bars, Ctrl-C (and SIGTERM, SIGHUP), and store writing with both.
 
 use super::*;
 
@@ -14,24 +14,64 @@ pub(super) fn progress_bar(total: u64, what: &str) -> ProgressBar {
     pb
 }
 
-/// What Ctrl-C sets: a flag (for conversions and benchmarks) and a cancel token (for
-/// renders), installed once per process; later calls share them.
+/// The signals that interrupt a command as Ctrl-C does: SIGINT (Ctrl-C), SIGTERM (what `kill`,
+/// `timeout`, systemd and `docker stop` send) and SIGHUP (the terminal went away). Each stops
+/// the command at its next check, its temporary outputs are removed, and `main` exits with
+/// 128 + the signal's number.
+const INTERRUPTS: [i32; 3] = [
+    signal_hook::consts::SIGINT,
+    signal_hook::consts::SIGTERM,
+    signal_hook::consts::SIGHUP,
+];
+
+/// The number of the last interrupting signal caught; 0 before any. Stored by the signal
+/// handler itself, before it sets the flag.
+static CAUGHT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// What an interrupting signal sets: a flag (for conversions, exports and benchmarks) and a
+/// cancel token (for renders), installed once per process; later calls share them. The flag
+/// (and [`CAUGHT`]) are set in the signal handler, so that a command that checks the flag
+/// after the handler ran sees it; the token, which takes a lock, is cancelled by a thread of
+/// its own.
 pub(super) fn ctrl_c() -> &'static (Arc<AtomicBool>, CancelToken) {
-    static ON_CTRL_C: std::sync::OnceLock<(Arc<AtomicBool>, CancelToken)> =
+    static ON_SIGNAL: std::sync::OnceLock<(Arc<AtomicBool>, CancelToken)> =
         std::sync::OnceLock::new();
-    ON_CTRL_C.get_or_init(|| {
+    ON_SIGNAL.get_or_init(|| {
         let flag = Arc::new(AtomicBool::new(false));
         let token = CancelToken::new();
-        let (f, t) = (flag.clone(), token.clone());
-        let _ = ctrlc::set_handler(move || {
-            f.store(true, Ordering::SeqCst);
-            t.cancel();
-        });
+        // Registration fails only for forbidden signals or without resources: the command
+        // then runs without (as it would without a terminal).
+        for sig in INTERRUPTS {
+            let _ = signal_hook::flag::register_usize(sig, &CAUGHT, sig as usize);
+            let _ = signal_hook::flag::register(sig, flag.clone());
+        }
+        if let Ok(mut signals) = signal_hook::iterator::Signals::new(INTERRUPTS) {
+            let t = token.clone();
+            let _ = std::thread::Builder::new()
+                .name("signals".into())
+                .spawn(move || {
+                    for _ in signals.forever() {
+                        t.cancel();
+                    }
+                });
+        }
         (flag, token)
     })
 }
 
-/// Set on Ctrl-C.
+/// The interrupting signal caught last, by number and name (`None` before any).
+pub(super) fn caught_signal() -> Option<(i32, &'static str)> {
+    let n = CAUGHT.load(Ordering::SeqCst) as i32;
+    let name = match n {
+        signal_hook::consts::SIGINT => "SIGINT",
+        signal_hook::consts::SIGTERM => "SIGTERM",
+        signal_hook::consts::SIGHUP => "SIGHUP",
+        _ => return None,
+    };
+    Some((n, name))
+}
+
+/// Set by an interrupting signal.
 pub(super) fn cancel_flag() -> Arc<AtomicBool> {
     ctrl_c().0.clone()
 }
