@@ -147,7 +147,7 @@ fn write_dcm(path: &Path, d: &Dcm) {
         );
     }
     if !d.omit.contains(&tags::PIXEL_DATA) {
-        if d.ts == uids::RLE_LOSSLESS || d.ts == uids::JPEG2000_LOSSLESS {
+        if d.ts == uids::RLE_LOSSLESS {
             let seq = PixelFragmentSequence::new(Vec::<u32>::new(), vec![rle(d)]);
             o.put(DataElement::new(tags::PIXEL_DATA, VR::OB, seq));
         } else if d.bits == 8 {
@@ -514,14 +514,10 @@ fn several_series_are_listed_unless_one_is_picked() {
     // A broken file of a third series: refused unless another series is picked, whose files
     // alone are checked.
     let mut bad = ct_series(&hu_volume([8, 8, 1], 9), "1.2.840.3").remove(0);
-    bad.omit.push(tags::IMAGE_POSITION_PATIENT);
+    bad.omit.push(tags::COLUMNS);
     let bad_path = dir.path().join("bad.dcm");
     write_dcm(&bad_path, &bad);
-    one_line_error(
-        open_default(dir.path()),
-        &bad_path,
-        "missing ImagePositionPatient",
-    );
+    one_line_error(open_default(dir.path()), &bad_path, "missing Columns");
     let o = InputOptions {
         series: Some("1.2.840.2".into()),
         ..InputOptions::default()
@@ -610,11 +606,6 @@ fn malformed_files_are_refused_naming_the_file() {
             "missing Columns (0028,0011)",
         ),
         (
-            "no series",
-            Box::new(|d| d.omit.push(tags::SERIES_INSTANCE_UID)),
-            "missing SeriesInstanceUID",
-        ),
-        (
             "other size",
             Box::new(|d| {
                 d.cols = 5;
@@ -628,9 +619,15 @@ fn malformed_files_are_refused_naming_the_file() {
             "not parallel",
         ),
         (
-            "jpeg 2000",
-            Box::new(|d| d.ts = uids::JPEG2000_LOSSLESS),
-            "JPEG 2000",
+            "jpeg-ls",
+            Box::new(|d| d.ts = uids::JPEGLS_LOSSLESS),
+            "JPEG-LS Lossless Image Compression (1.2.840.10008.1.2.4.80): brickcast has no \
+             JPEG-LS decoder",
+        ),
+        (
+            "12-bit jpeg",
+            Box::new(|d| d.ts = uids::JPEG_EXTENDED12_BIT),
+            "12-bit JPEG",
         ),
         ("32 bits", Box::new(|d| d.bits = 32), "BitsAllocated 32"),
         (
