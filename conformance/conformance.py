@@ -207,15 +207,24 @@ def convert(cli, case, work):
     """Runs `brickcast convert`; returns (store path or None); fills outcome on failure/refusal."""
     out_dir = Path(tempfile.mkdtemp(prefix="case-", dir=work))
     out = out_dir / "out.bcs"
+    cwd, rel = case.root, case.rel
+    if case.fmt == "DICOM" and not case.series:
+        # brickcast reads the series a DICOM file belongs to from the files beside it: each file
+        # is converted alone (a link to it in a directory of its own), so that its outcome is its
+        # own; directories of a series are cases of their own.
+        cwd = Path(tempfile.mkdtemp(prefix="alone-", dir=work))
+        rel = Path(case.rel).name
+        os.symlink(case.root / case.rel, cwd / rel)
     p = subprocess.Popen(
-        ["prlimit", f"--as={AS_LIMIT}", "--", cli, "convert", case.rel, "-o", str(out)],
-        cwd=case.root,
+        ["prlimit", f"--as={AS_LIMIT}", "--", cli, "convert", rel, "-o", str(out)],
+        cwd=cwd,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         stdin=subprocess.DEVNULL,
         text=True,
         errors="replace",
         start_new_session=True,
+        env=dict(os.environ, RUST_BACKTRACE="0"),
     )
     try:
         _stdout, stderr = p.communicate(timeout=TIMEOUT_S)
@@ -225,14 +234,26 @@ def convert(cli, case, work):
         case.outcome, case.detail = "FAILURE", f"hang: no exit within {TIMEOUT_S} s"
         return None, out_dir
     left = sorted(x.name for x in out_dir.iterdir())
+    if cwd != case.root:
+        beside = sorted(x.name for x in cwd.iterdir() if x.name != rel)
+        shutil.rmtree(cwd, ignore_errors=True)
+        if beside:
+            case.outcome, case.detail = "FAILURE", "a file appeared beside the input: " + ", ".join(beside)
+            return None, out_dir
     errors = [line for line in stderr.splitlines() if line.startswith("brickcast: error:")]
     if p.returncode < 0:
         case.outcome = "FAILURE"
         case.detail = f"crash: killed by signal {-p.returncode}: " + one_line(stderr.strip().splitlines()[-1] if stderr.strip() else "", case, out_dir)
     elif p.returncode not in (0, 1) or "panicked" in stderr:
         case.outcome = "FAILURE"
-        last = stderr.strip().splitlines()[-1] if stderr.strip() else ""
-        case.detail = f"crash: exit {p.returncode}: " + one_line(last, case, out_dir)
+        lines = stderr.strip().splitlines()
+        panic = [i for i, line in enumerate(lines) if "panicked at" in line]
+        if panic:
+            i = panic[0]
+            last = lines[i][lines[i].index("panicked at"):] + " " + (lines[i + 1] if i + 1 < len(lines) else "")
+        else:
+            last = lines[-1] if lines else ""
+        case.detail = f"crash: exit {p.returncode}: " + one_line(last.strip(), case, out_dir)
     elif p.returncode == 1:
         if left:
             case.outcome, case.detail = "FAILURE", "refused but left behind: " + ", ".join(left)
@@ -244,8 +265,8 @@ def convert(cli, case, work):
             if ALLOCATION.search(case.detail):
                 case.outcome = "FAILURE"
                 case.detail = (
-                    f"allocation sized from the file ({case.size} bytes): refused only because "
-                    f"the {AS_LIMIT >> 20} MiB address-space limit stopped it: " + case.detail
+                    "an allocation sized from the file's contents, refused only because the "
+                    f"{AS_LIMIT >> 20} MiB address-space limit stopped it: " + case.detail
                 )
     elif left != ["out.bcs"]:
         case.outcome, case.detail = "FAILURE", "converted but the output directory holds: " + ", ".join(left)
@@ -445,7 +466,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--check", action="store_true", help="fail when docs/conformance.md is not what this run generates (date aside); do not write it")
     ap.add_argument("--write-expected", action="store_true", help="add every file that converts now to conformance/expected.toml")
-    ap.add_argument("--only", help="only the files whose name contains this (docs/conformance.md is not written)")
+    ap.add_argument("--only", help="only the files whose name contains this, or of this format (NIfTI, DICOM, ...); docs/conformance.md is not written")
     ap.add_argument("--jobs", type=int, default=max(1, min(4, os.cpu_count() or 1)))
     args = ap.parse_args()
 
@@ -458,7 +479,7 @@ def main():
         gen = work / "generated"
         cases = enumerate_cases(gen)
         if args.only:
-            cases = [c for c in cases if args.only in c.name]
+            cases = [c for c in cases if args.only in c.name or args.only == c.fmt]
         snapshot = {p: sorted(os.listdir(p)) for c in cases for p in {str(Path(c.root / c.rel).parent)}}
         with ThreadPoolExecutor(args.jobs) as ex:
             cases = list(ex.map(lambda c: run_case(cli, c, work), cases))
@@ -486,10 +507,20 @@ def main():
         elif c.outcome not in ("exact", "rounded", "uncompared"):
             regressions.append(f"{name}: must convert, but {LABEL[c.outcome]}: {c.detail}")
 
+    known = set(expected.get("known_failures", []))
     counts = Counter(c.outcome for c in cases)
-    failures = [c for c in cases if c.outcome == "FAILURE"]
+    failures = [c for c in cases if c.outcome == "FAILURE" and c.name not in known]
+    known_now = [c for c in cases if c.outcome == "FAILURE" and c.name in known]
+    fixed = sorted(n for n in known if n in by_name and by_name[n].outcome != "FAILURE")
+    if args.only:
+        for c in cases:
+            print(f"{LABEL[c.outcome].strip('*')}: {c.name} ({c.feature}): {c.detail}")
     for c in failures:
         print(f"FAILURE {c.name} ({c.feature}): {c.detail}")
+    for c in known_now:
+        print(f"known FAILURE (expected.toml known_failures) {c.name} ({c.feature}): {c.detail}")
+    for n in fixed:
+        print(f"FIXED {n}: now {LABEL[by_name[n].outcome]}; remove it from known_failures in conformance/expected.toml")
     for r in regressions:
         print(f"REGRESSION {r}")
 
@@ -516,17 +547,19 @@ def main():
         # Rotated files stay out: whether a rotated volume is converted in the index frame or
         # refused is still open (issue 19), and either answer is allowed.
         now = sorted(c.name for c in cases if c.outcome in ("exact", "rounded") and "rotated" not in c.feature)
-        write_expected(sorted(must | set(now)))
+        write_expected(sorted(must | set(now)), sorted(expected.get("known_failures", [])))
         print(f"conformance: conformance/expected.toml lists {len(must | set(now))} files")
 
     summary = ", ".join(f"{counts.get(o, 0)} {LABEL[o].strip('*')}" for o in ORDER)
     print(f"conformance: {len(cases)} files: {summary}")
     n_fail = len(failures) + len(regressions)
-    print(f"conformance: {len(cases) - len(failures)} passed, {n_fail} failed")
+    if known_now:
+        print(f"conformance: {len(known_now)} known failures (listed in conformance/expected.toml) do not fail the run")
+    print(f"conformance: {len(cases) - len(failures) - len(known_now)} passed, {n_fail} failed")
     return 1 if n_fail else status
 
 
-def write_expected(names):
+def write_expected(names, known=()):
     lines = [
         "# Files that must convert (exactly, or rounded to f32 where the store is f32): a refusal",
         "# or a failure of any of them fails the conformance suite. Names as in docs/conformance.md",
@@ -535,6 +568,15 @@ def write_expected(names):
         "must_convert = [",
     ]
     lines += [f'  "{n}",' for n in names]
+    lines.append("]")
+    lines += [
+        "",
+        "# FAILUREs found by this suite and reported (issue 19), not fixed yet: each run prints",
+        "# them and the table shows them, but while listed here they do not fail the run; a new",
+        "# FAILURE does. A listed file that no longer fails is printed as FIXED: remove its line.",
+        "known_failures = [",
+    ]
+    lines += [f'  "{n}",' for n in known]
     lines.append("]")
     EXPECTED.write_text("\n".join(lines) + "\n")
 

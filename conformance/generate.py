@@ -37,6 +37,10 @@ def variants(v):
         "uint32": (i * 100000).astype(np.uint32),
         "int64": (i * 3 - 7).astype(np.int64),
         "float32": (i * 0.375).astype(np.float32),
+        # Past 2^24 and odd: not exact in f32.
+        "int32-wide": (i * 100003 + 16777217).astype(np.int32),
+        # NaN and infinities among finite values (no data, docs/format.md § Non-finite voxels).
+        "float32-nonfinite": np.where(i % 17 == 0, np.nan, np.where(i % 23 == 0, np.inf, i * 0.375)).astype(np.float32),
         # f64: values that survive f32 (halves), and values that do not (tenths).
         "float64": (i * 0.5).astype(np.float64),
         "float64-tenths": (i * 0.1).astype(np.float64),
@@ -60,7 +64,7 @@ def nifti(out, v, ts):
         img.to_filename(str(out / name))
         made.append(name)
 
-    for name in ("uint8", "int8", "int16", "uint16", "int32", "uint32", "int64", "float32", "float64", "float64-tenths"):
+    for name in ("uint8", "int8", "int16", "uint16", "int32", "uint32", "int32-wide", "int64", "float32", "float32-nonfinite", "float64", "float64-tenths"):
         img = nib.Nifti1Image(ts[name], aff, dtype=ts[name].dtype)
         save(img, f"nifti1-{name}.nii")
     save(nib.Nifti1Image(ts["int16"], aff, dtype=np.int16), "nifti1-int16.nii.gz")
@@ -88,7 +92,7 @@ def nrrd(out, v, ts):
 
     made = []
     hdr = {"spacings": [0.8, 0.9, 1.5]}
-    for name in ("uint8", "int8", "int16", "uint16", "int32", "uint32", "float32", "float64"):
+    for name in ("uint8", "int8", "int16", "uint16", "int32", "uint32", "int32-wide", "float32", "float32-nonfinite", "float64", "float64-tenths"):
         pynrrd.write(str(out / f"{name}.nrrd"), ts[name], dict(hdr, encoding="raw"))
         made.append(f"{name}.nrrd")
     for enc in ("gzip", "bzip2", "ascii"):
@@ -108,7 +112,7 @@ def metaimage(out, v, ts):
     import SimpleITK as sitk
 
     made = []
-    for name in ("uint8", "int8", "int16", "uint16", "int32", "uint32", "float32", "float64"):
+    for name in ("uint8", "int8", "int16", "uint16", "int32", "uint32", "int32-wide", "float32", "float32-nonfinite", "float64", "float64-tenths"):
         img = sitk.GetImageFromArray(np.ascontiguousarray(np.transpose(ts[name], (2, 1, 0))))
         img.SetSpacing((0.8, 0.9, 1.5))
         sitk.WriteImage(img, str(out / f"{name}.mha"))
@@ -131,7 +135,7 @@ def tiff(out, v, ts):
         tifffile.imwrite(str(out / name), a, photometric="minisblack", **kw)
         made.append(name)
 
-    for name in ("uint8", "int8", "int16", "uint16", "uint32", "int32", "float32", "float64"):
+    for name in ("uint8", "int8", "int16", "uint16", "uint32", "int32", "int32-wide", "float32", "float32-nonfinite", "float64", "float64-tenths"):
         w(f"{name}.tif", zyx[name])
     for comp in ("lzw", "zlib", "packbits", "zstd", "lzma"):
         w(f"uint16-{comp}.tif", zyx["uint16"], compression=comp)
@@ -176,7 +180,7 @@ def zarr_files(out, v, ts):
         z[...] = a
         made.append(name)
 
-    for name in ("uint8", "int8", "int16", "uint16", "int32", "uint32", "float32", "float64"):
+    for name in ("uint8", "int8", "int16", "uint16", "int32", "uint32", "int32-wide", "float32", "float32-nonfinite", "float64", "float64-tenths"):
         arr(f"v3-{name}.zarr", zyx[name], 3)
     arr("v3-uint16-uncompressed.zarr", zyx["uint16"], 3, compressors=None)
     arr("v3-uint16-gzip.zarr", zyx["uint16"], 3, compressors=GzipCodec())

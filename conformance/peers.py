@@ -9,7 +9,6 @@ is what the store must hold. A reader fills the `Reading` it is given, the featu
 file the peer then fails to read); one that raises means the peer cannot read the file.
 """
 
-import functools
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -375,42 +374,12 @@ def _stack(slices, positions, orientation):
     return np.stack([slices[i] for i in order]), dz
 
 
-@functools.lru_cache(maxsize=None)
-def _series_in(directory):
-    """{SeriesInstanceUID (None: without one): [image files]} of the DICOM files in a directory."""
-    import pydicom
-
-    out = {}
-    for p in sorted(Path(directory).iterdir()):
-        if not p.is_file():
-            continue
-        try:
-            with open(p, "rb") as f:
-                if f.read(132)[128:132] != b"DICM":
-                    continue
-            ds = pydicom.dcmread(str(p), stop_before_pixels=True)
-        except Exception:
-            continue
-        if "Rows" in ds:
-            out.setdefault(ds.get("SeriesInstanceUID"), []).append(p)
-    return out
-
-
 def dicom(path, r):
-    """A DICOM file: brickcast reads the series it belongs to, from the files beside it."""
+    """One DICOM file, alone (the suite converts it alone in a directory)."""
     import pydicom
 
     ds = pydicom.dcmread(str(path))
     r.feature = ", ".join(_dicom_feature(ds))
-    frames = int(ds.get("NumberOfFrames", 1) or 1)
-    if frames == 1 and "Rows" in ds:
-        siblings = _series_in(str(Path(path).parent)).get(ds.get("SeriesInstanceUID"), [])
-        if len(siblings) > 1:
-            r.feature += f", 1 of a series of {len(siblings)}"
-            feature = r.feature
-            dicom_series(siblings, r)
-            r.feature = feature
-            return r
     arr = ds.pixel_array
     frames = int(ds.get("NumberOfFrames", 1) or 1)
     spp = int(ds.get("SamplesPerPixel", 1))
@@ -428,13 +397,28 @@ def dicom(path, r):
                 slices.append(np.asarray(f, dtype=np.float64))
             else:
                 slices.append(_modality(f, ds))
-        a, dz = _stack(slices, [x[0] for x in info], info[0][1])
+        positions = [x[0] for x in info]
+        orientation = info[0][1] or ds.get("ImageOrientationPatient")
+        offsets = ds.get("GridFrameOffsetVector")
+        if all(p is None for p in positions) and offsets is not None and orientation is not None and "ImagePositionPatient" in ds:
+            # RT dose: frames at GridFrameOffsetVector along the normal from ImagePositionPatient.
+            o = np.asarray(orientation, dtype=float)
+            normal = np.cross(o[:3], o[3:])
+            ipp = np.asarray(ds.ImagePositionPatient, dtype=float)
+            positions = [ipp + float(v) * normal for v in offsets]
+        a, dz = _stack(slices, positions, orientation)
         if info[0][4] is not None:
             ps = info[0][4]
     else:
         if spp > 1:
             arr = arr[..., 0]
-        a, dz = _modality(arr, ds)[np.newaxis], None
+        a = _modality(arr, ds)[np.newaxis]
+        # brickcast's documented rule for one image: SpacingBetweenSlices, else SliceThickness,
+        # else 1; pixel spacing 1 without PixelSpacing.
+        dz = next((float(ds.get(t)) for t in ("SpacingBetweenSlices", "SliceThickness") if ds.get(t) not in (None, "")), 1.0)
+        if ps is None:
+            ps = (1.0, 1.0)
+            r.notes.append("no PixelSpacing: 1 expected")
     r.data = np.transpose(a, (2, 1, 0))
     if ps is None:
         r.notes.append("no PixelSpacing: spacing not compared")
