@@ -1,13 +1,22 @@
 //! Faults and interruptions through the `brickcast` binary: a corrupt or truncated store ends
 //! every mode's render with a non-zero exit (not a panic), one line on stderr that names the
-//! file, the brick and its offset, and no image; Ctrl-C (SIGINT) during a slow render or
-//! conversion exits with code 130 within about a second and leaves no output or temporary file.
+//! file, the brick and its offset, and no image; Ctrl-C (SIGINT), SIGTERM or SIGHUP during a
+//! slow render or a conversion exits with code 128 + N (130, 143, 129), one line naming the
+//! signal, and leaves no output or temporary file. Each signal is sent at a point the test
+//! observes (the store open in the process, or the process stopped), never after a guessed
+//! delay.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use brickcast_testkit::Rng;
+
+mod signals_common;
+use signals_common::{
+    check_exit, exit_output, has_open, partials, send, signal_while_stopped, start_catching,
+    wait_for, Sig, INTERRUPTS,
+};
 
 fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_brickcast")
@@ -294,144 +303,58 @@ fn a_store_truncated_inside_the_data_fails_every_mode_with_one_line() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Ctrl-C
+// Ctrl-C (SIGINT), SIGTERM, SIGHUP
 // ---------------------------------------------------------------------------------------------
 
-/// Whether process `pid` has installed a SIGINT handler (Linux: `SigCgt` in /proc).
-fn catches_sigint(pid: u32) -> bool {
-    let Ok(st) = std::fs::read_to_string(format!("/proc/{pid}/status")) else {
-        return false;
-    };
-    st.lines()
-        .find_map(|l| l.strip_prefix("SigCgt:"))
-        .and_then(|m| u64::from_str_radix(m.trim(), 16).ok())
-        .is_some_and(|m| m & (1 << (libc_sigint() - 1)) != 0)
-}
-
-fn libc_sigint() -> u32 {
-    2
-}
-
-fn sigint(pid: u32) {
-    let st = Command::new("kill")
-        .args(["-INT", &pid.to_string()])
-        .status()
-        .expect("run kill");
-    assert!(st.success(), "kill -INT {pid} failed");
-}
-
-/// What happened after SIGINT.
-enum Interrupted {
-    /// Exited on its own before the signal could be sent.
-    TooFast(Output),
-    /// Exited after the signal, this long after it.
-    After(Output, Duration),
-}
-
-/// Starts `brickcast ARGS` and waits until it catches SIGINT; `Err` with its output if it
-/// exits first.
-fn start_catching(a: &[String]) -> Result<std::process::Child, Output> {
-    let mut child = Command::new(bin())
-        .args(a)
-        .env_remove("RUST_BACKTRACE")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn brickcast");
-    let t = Instant::now();
-    while !catches_sigint(child.id()) {
-        if let Some(st) = child.try_wait().unwrap() {
-            return Err(collect(child, st));
-        }
-        assert!(
-            t.elapsed() < Duration::from_secs(20),
-            "no SIGINT handler after 20 s"
-        );
-        std::thread::yield_now();
-    }
-    Ok(child)
-}
-
-/// Waits (at most 20 s) for `child`, which was sent SIGINT, to exit.
-fn exit_after_sigint(mut child: std::process::Child, a: &[String]) -> Output {
-    match wait_timeout(&mut child, Duration::from_secs(20)) {
-        Some(st) => collect(child, st),
-        None => {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!(
-                "did not exit within 20 s of SIGINT (hang?): brickcast {}",
-                a.join(" ")
-            );
-        }
-    }
-}
-
-/// Starts `brickcast ARGS`, waits until it catches SIGINT and `delay` more, sends SIGINT and
-/// waits (at most 20 s) for it to exit.
-fn interrupt(a: &[String], delay: Duration) -> Interrupted {
-    let mut child = match start_catching(a) {
-        Ok(c) => c,
-        Err(out) => return Interrupted::TooFast(out),
-    };
-    std::thread::sleep(delay);
-    if let Some(st) = child.try_wait().unwrap() {
-        return Interrupted::TooFast(collect(child, st));
-    }
-    sigint(child.id());
-    let sent = Instant::now();
-    let out = exit_after_sigint(child, a);
-    Interrupted::After(out, sent.elapsed())
-}
-
-/// Starts `brickcast ARGS`, stops it (SIGSTOP) as soon as it catches SIGINT, sends SIGINT
-/// while it is stopped and continues it (SIGCONT): the signal is delivered at a point this
-/// test chooses, however fast the command would otherwise finish.
-fn interrupt_while_stopped(a: &[String]) -> Output {
-    let child = start_catching(a)
-        .unwrap_or_else(|out| panic!("exited before it caught SIGINT\n{}", show(a, &out)));
+/// Starts `brickcast ARGS`, waits until it catches the interrupts and has `file` open (the
+/// store it renders: it is past its checks and reading), sends `sig` and waits (at most 20 s)
+/// for it to exit; returns its output and how long that took.
+fn interrupt_once_open(a: &[String], file: &Path, sig: Sig) -> (Output, Duration) {
+    let mut child = start_catching(bin(), a);
     let pid = child.id();
-    for sig in ["-STOP", "-INT", "-CONT"] {
-        let st = Command::new("kill")
-            .args([sig, &pid.to_string()])
-            .status()
-            .expect("run kill");
-        assert!(st.success(), "kill {sig} {pid} failed");
+    if wait_for(&mut child, "the store opened", || has_open(pid, file)).is_err() {
+        let out = child.wait_with_output().unwrap();
+        panic!("finished before {}\n{}", sig.name(), show(a, &out));
     }
-    exit_after_sigint(child, a)
+    send(pid, sig);
+    let sent = Instant::now();
+    let out = exit_output(child, a);
+    (out, sent.elapsed())
 }
 
-/// The exit contract after SIGINT.
-fn check_interrupted(a: &[String], out: &Output, after: Duration, dir: &Path, output: &Path) {
+/// Starts `brickcast ARGS`, stops it (SIGSTOP) as soon as it catches the interrupts, makes
+/// `sig` pending while it is stopped and continues it (SIGCONT): the signal is handled at a
+/// point this test chooses, however fast the command would otherwise finish.
+fn interrupt_while_stopped(a: &[String], sig: Sig) -> Output {
+    let child = start_catching(bin(), a);
+    signal_while_stopped(&child, sig);
+    exit_output(child, a)
+}
+
+/// The exit contract after `sig`: exit 128 + N, one line naming the signal, no output and no
+/// temporary file, and an exit soon after the signal.
+fn check_interrupted(
+    a: &[String],
+    out: &Output,
+    sig: Sig,
+    after: Duration,
+    dir: &Path,
+    output: &Path,
+) {
     let ctx = show(a, out);
-    assert_eq!(
-        out.status.code(),
-        Some(130),
-        "exit code after SIGINT\n{ctx}"
-    );
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    // `convert` announces what it converts before it starts; nothing else may precede the error.
-    let lines: Vec<&str> = stderr
-        .lines()
-        .filter(|l| !(l.trim().is_empty() || a[0] == "convert" && l.starts_with("converting ")))
-        .collect();
-    assert_eq!(lines.len(), 1, "expected one line on stderr\n{ctx}");
-    assert!(lines[0].contains("interrupted"), "message\n{ctx}");
+    check_exit(out, sig, &ctx);
     assert!(
         !output.exists(),
         "output {} exists\n{ctx}",
         output.display()
     );
-    let left: Vec<PathBuf> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.to_string_lossy().contains(".partial"))
-        .collect();
+    let left = partials(dir);
     assert!(left.is_empty(), "temporary files left: {left:?}\n{ctx}");
     // A hang check, not a latency claim (`bench session` measures how fast a cancel lands).
     assert!(
         after <= Duration::from_secs(10),
-        "exited {after:?} after SIGINT (hang?)\n{ctx}"
+        "exited {after:?} after {} (hang?)\n{ctx}",
+        sig.name()
     );
 }
 
@@ -450,7 +373,8 @@ fn slow_store(dir: &Path) -> PathBuf {
     store
 }
 
-fn ctrl_c_render(mode: &str) {
+/// A throttled render in `mode`, sent `sig` once it has its store open.
+fn interrupt_render(mode: &str, sig: Sig) {
     let dir = tempfile::tempdir().unwrap();
     let store = slow_store(dir.path());
     let png = dir.path().join("image.png");
@@ -466,29 +390,27 @@ fn ctrl_c_render(mode: &str) {
         "--mode",
         mode,
     ]);
-    match interrupt(&a, Duration::from_millis(300)) {
-        Interrupted::TooFast(out) => panic!("finished before SIGINT\n{}", show(&a, &out)),
-        Interrupted::After(out, after) => check_interrupted(&a, &out, after, dir.path(), &png),
-    }
+    let (out, after) = interrupt_once_open(&a, &store, sig);
+    check_interrupted(&a, &out, sig, after, dir.path(), &png);
 }
 
 #[test]
 fn ctrl_c_stops_a_slow_data_driven_render_with_130() {
-    ctrl_c_render("data");
+    interrupt_render("data", Sig::Int);
 }
 
 #[test]
-fn ctrl_c_stops_a_slow_program_driven_render_with_130() {
-    ctrl_c_render("program");
+fn sigterm_stops_a_slow_program_driven_render_with_143() {
+    interrupt_render("program", Sig::Term);
 }
 
 #[test]
-fn ctrl_c_stops_a_slow_conventional_render_with_130() {
-    ctrl_c_render("conventional");
+fn sighup_stops_a_slow_conventional_render_with_129() {
+    interrupt_render("conventional", Sig::Hup);
 }
 
 #[test]
-fn ctrl_c_stops_a_conversion_with_130_and_leaves_nothing() {
+fn ctrl_c_sigterm_and_sighup_stop_a_conversion_with_128_plus_n_and_leave_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let raw = dir.path().join("volume.raw");
     let n = 256usize;
@@ -509,8 +431,11 @@ fn ctrl_c_stops_a_conversion_with_130_and_leaves_nothing() {
         "8",
     ]);
     // The conversion takes well under a second, so the point of interruption is the test's:
-    // the process is stopped (SIGSTOP) once it catches SIGINT, before it converts anything
-    // of note; SIGINT is made pending; SIGCONT delivers it before the conversion can go on.
-    let out = interrupt_while_stopped(&a);
-    check_interrupted(&a, &out, Duration::ZERO, dir.path(), &out_store);
+    // the process is stopped (SIGSTOP) once it catches the signals, before it converts
+    // anything of note; the signal is made pending; SIGCONT delivers it, and its handler sets
+    // the flag the conversion checks before the conversion can go on.
+    for sig in INTERRUPTS {
+        let out = interrupt_while_stopped(&a, sig);
+        check_interrupted(&a, &out, sig, Duration::ZERO, dir.path(), &out_store);
+    }
 }
