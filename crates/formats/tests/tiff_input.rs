@@ -502,22 +502,7 @@ fn unsupported_pixels_are_refused_naming_what() {
         &p,
         "RGB(8) pixels: brickcast reads one grey channel",
     );
-    let p = dir.path().join("u32.tif");
-    TiffEncoder::new(File::create(&p).unwrap())
-        .unwrap()
-        .write_image::<colortype::Gray32>(2, 2, &[0u32; 4])
-        .unwrap();
-    one_line_error(
-        open_tiff(&p, &InputOptions::default()),
-        &p,
-        "u32 samples (brickcast reads u8, i8, u16, i16 and f32)",
-    );
-    let p = dir.path().join("f64.tif");
-    TiffEncoder::new(File::create(&p).unwrap())
-        .unwrap()
-        .write_image::<colortype::Gray64Float>(2, 2, &[0f64; 4])
-        .unwrap();
-    one_line_error(open_tiff(&p, &InputOptions::default()), &p, "f64 samples");
+    // u32, f64 and the other wide types are read (tests/tiff_types.rs).
 }
 
 #[test]

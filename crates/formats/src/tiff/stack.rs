@@ -1,13 +1,24 @@
 //! A stack of single-slice TIFF files: a directory of `.tif`/`.tiff` files or a glob pattern,
 //! one z-slice per file in natural sort order (`slice_2` before `slice_10`).
+//!
+//! No slice goes missing silently: in a directory, every entry with a `.tif`/`.tiff` name,
+//! and for a pattern every match, must be a readable regular file (after following symbolic
+//! links). A dangling link, a FIFO, a socket, a device or a directory among them is an error
+//! naming it, as is a file that cannot be opened; entries of other names in a directory are
+//! not slices and are ignored.
 
 use std::cmp::Ordering;
 use std::path::{Path, PathBuf};
 
-use brickcast_store::{GeometryError, InputError, VolumeMeta, VolumeSource, MAX_DIM};
+use brickcast_store::sample::{SampleType, Scaling};
+use brickcast_store::{
+    Converted, GeometryError, InputError, SampleMeta, SampleSource, VolumeMeta, VolumeSource,
+    MAX_DIM,
+};
 
 use super::{
-    check_bytes, format_err, image_metadata, open_decoder, page_layout, read_page, spacing, Layout,
+    check_bytes, check_regular, format_err, image_metadata, open_decoder, page_layout, read_page,
+    rounding, spacing, Layout,
 };
 use crate::InputOptions;
 
@@ -64,7 +75,8 @@ fn stack_files(path: &Path) -> Result<Vec<PathBuf>, InputError> {
     if path.is_dir() {
         for e in std::fs::read_dir(path).map_err(io)? {
             let p = e.map_err(io)?.path();
-            if p.is_file() && is_tiff_name(&p) {
+            if is_tiff_name(&p) {
+                check_regular(&p)?;
                 files.push(p);
             }
         }
@@ -83,9 +95,8 @@ fn stack_files(path: &Path) -> Result<Vec<PathBuf>, InputError> {
                     source: e.into(),
                 }
             })?;
-            if p.is_file() {
-                files.push(p);
-            }
+            check_regular(&p)?;
+            files.push(p);
         }
         if files.is_empty() {
             return Err(format_err(path, "the pattern matches no files"));
@@ -101,13 +112,20 @@ fn stack_files(path: &Path) -> Result<Vec<PathBuf>, InputError> {
     Ok(files)
 }
 
-/// A stack of single-slice TIFF files, one decoded per slice.
-pub struct TiffStackSource {
+/// The slices of a stack as raw samples, before conversion: one file decoded per slice.
+pub struct StackPages {
     files: Vec<PathBuf>,
-    meta: VolumeMeta,
+    meta: SampleMeta,
     layout: Layout,
     next: usize,
     scratch: Vec<u8>,
+}
+
+/// A stack of single-slice TIFF files converted to stored voxels by the rule of
+/// [`brickcast_store::sample`].
+pub struct TiffStackSource {
+    files: Vec<PathBuf>,
+    inner: Converted<StackPages>,
 }
 
 impl TiffStackSource {
@@ -115,12 +133,32 @@ impl TiffStackSource {
     pub fn files(&self) -> &[PathBuf] {
         &self.files
     }
+
+    /// The type of the files' samples (before conversion).
+    pub fn sample_type(&self) -> SampleType {
+        self.inner.conversion().from
+    }
 }
 
 /// Opens a directory of single-slice TIFF files, or the files a glob pattern matches: every
 /// file must hold one page, all of the same size and type (the first that does not is named).
 pub fn open_tiff_stack(path: &Path, opts: &InputOptions) -> Result<TiffStackSource, InputError> {
+    let rounding = rounding(opts);
     let files = stack_files(path)?;
+    let inner = Converted::open(
+        path,
+        || open_pages(path, files.clone(), opts),
+        Scaling::IDENTITY,
+        rounding,
+    )?;
+    Ok(TiffStackSource { files, inner })
+}
+
+fn open_pages(
+    path: &Path,
+    files: Vec<PathBuf>,
+    opts: &InputOptions,
+) -> Result<StackPages, InputError> {
     let mut first: Option<Layout> = None;
     let mut phys = None;
     for f in &files {
@@ -146,24 +184,24 @@ pub fn open_tiff_stack(path: &Path, opts: &InputOptions) -> Result<TiffStackSour
                          type",
                         files[0].display()
                     ),
-                ))
+                ));
             }
             Some(_) => {}
         }
     }
     let layout = first.ok_or_else(|| format_err(path, "no TIFF files"))?;
-    let meta = VolumeMeta {
+    let meta = SampleMeta {
         dims: [
             layout.width as u64,
             layout.height as u64,
             files.len() as u64,
         ],
-        voxel_type: layout.sample.voxel_type(),
+        sample: layout.sample.sample(),
         spacing: spacing(path, phys, opts)?,
         origin: [0.0; 3],
     };
     check_bytes(path, &meta)?;
-    Ok(TiffStackSource {
+    Ok(StackPages {
         files,
         meta,
         layout,
@@ -172,12 +210,12 @@ pub fn open_tiff_stack(path: &Path, opts: &InputOptions) -> Result<TiffStackSour
     })
 }
 
-impl VolumeSource for TiffStackSource {
-    fn meta(&self) -> &VolumeMeta {
+impl SampleSource for StackPages {
+    fn sample_meta(&self) -> &SampleMeta {
         &self.meta
     }
 
-    fn read_slice(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
+    fn read_samples(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
         let Some(f) = self.files.get(self.next) else {
             return Err(format_err(
                 self.files
@@ -201,6 +239,16 @@ impl VolumeSource for TiffStackSource {
         read_page(&mut dec, self.layout, buf, &mut self.scratch, f, None)?;
         self.next += 1;
         Ok(())
+    }
+}
+
+impl VolumeSource for TiffStackSource {
+    fn meta(&self) -> &VolumeMeta {
+        self.inner.meta()
+    }
+
+    fn read_slice(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
+        self.inner.read_slice(buf)
     }
 }
 
