@@ -166,9 +166,12 @@ pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn VolumeSource + S
             what: "directory holds no Zarr array, TIFF slices or DICOM files".into(),
         }),
         Some(InputKind::Raw) => Ok(Box::new(input::open_raw(path, &opts.raw)?)),
-        Some(InputKind::Nrrd) => Ok(Box::new(input::open_nrrd(path)?)),
-        Some(InputKind::Nifti) => Ok(Box::new(input::open_nifti(path)?)),
-        Some(InputKind::MetaImage) => Ok(Box::new(input::open_metaimage(path)?)),
+        Some(InputKind::Nrrd) => Ok(Box::new(input::open_nrrd(path, &header_options(opts))?)),
+        Some(InputKind::Nifti) => Ok(Box::new(input::open_nifti(path, &header_options(opts))?)),
+        Some(InputKind::MetaImage) => Ok(Box::new(input::open_metaimage(
+            path,
+            &header_options(opts),
+        )?)),
         Some(InputKind::Tiff) => Ok(Box::new(tiff::open_tiff(path, opts)?)),
         Some(InputKind::TiffStack) => Ok(Box::new(tiff::open_tiff_stack(path, opts)?)),
         Some(InputKind::Dicom) => Ok(Box::new(dicom::open_dicom(path, opts)?)),
@@ -176,16 +179,21 @@ pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn VolumeSource + S
     }
 }
 
+/// What a file with a header takes from the options: the time point, and `--dtype f32` as
+/// accepting rounding to f32 ([`brickcast_store::sample`]).
+pub fn header_options(opts: &InputOptions) -> brickcast_store::input::HeaderOptions {
+    let mut h = brickcast_store::input::HeaderOptions::from_raw(&opts.raw);
+    h.time = opts.time;
+    h
+}
+
 /// [`open`], with the notes the reader made for the user (files of a DICOM directory it
-/// ignored), for the caller to print: the library prints nothing.
+/// ignored, a rotation it did not apply), for the caller to print: the library prints nothing.
 pub fn open_noted(
     path: &Path,
     opts: &InputOptions,
 ) -> Result<(Box<dyn VolumeSource + Send>, Vec<String>), InputError> {
-    if detect(path) == Some(InputKind::Dicom) {
-        let d = dicom::open_dicom(path, opts)?;
-        let notes = d.notes().to_vec();
-        return Ok((Box::new(d), notes));
-    }
-    Ok((open(path, opts)?, Vec::new()))
+    let source = open(path, opts)?;
+    let notes = source.notes().to_vec();
+    Ok((source, notes))
 }

@@ -37,6 +37,7 @@
 mod atomic_file;
 mod brick;
 mod codec;
+mod converted;
 mod direct;
 mod error;
 mod faulty;
@@ -53,6 +54,7 @@ mod phantom;
 mod read_stages;
 mod reader;
 mod region;
+pub mod sample;
 mod source;
 mod storage;
 mod throttle;
@@ -66,6 +68,7 @@ pub use codec::{
     codec_known, codec_name, Compression, DecodeProblem, CODEC_LZ4, CODEC_PREFIX, CODEC_ZSTD,
     DEFAULT_ZSTD_LEVEL,
 };
+pub use converted::{Converted, SampleMeta, SampleSource};
 pub use direct::{AlignedBuf, DirectFileStorage, DIRECT_ALIGN, MAX_DIRECT_REQUEST};
 pub use error::{GeometryError, InputError, StoreError, WriteError};
 pub use faulty::FaultyStorage;

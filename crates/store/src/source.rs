@@ -25,6 +25,11 @@ pub trait VolumeSource {
     fn meta(&self) -> &VolumeMeta;
     /// Fills `buf` (exactly `meta().slice_bytes()` long) with the next slice.
     fn read_slice(&mut self, buf: &mut [u8]) -> Result<(), InputError>;
+    /// What the reader noted for the user (a rotation it did not apply, files it ignored),
+    /// one line each; the caller prints them, the library prints nothing.
+    fn notes(&self) -> &[String] {
+        &[]
+    }
 }
 
 impl<T: VolumeSource + ?Sized> VolumeSource for Box<T> {
@@ -33,6 +38,9 @@ impl<T: VolumeSource + ?Sized> VolumeSource for Box<T> {
     }
     fn read_slice(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
         (**self).read_slice(buf)
+    }
+    fn notes(&self) -> &[String] {
+        (**self).notes()
     }
 }
 

@@ -303,7 +303,9 @@ fn nifti_fields_are_checked() {
         (9i16, "dim[0] = 9"),
         (-1, "dim[0] = -1"),
         (300, "dim[0] = 300"),
-        (2, "dim[0] = 2"),
+        // dim[0] 2 is a 2-D image (dim[3] is then ignored, as nibabel reads it): the file
+        // holds two slices' bytes for one.
+        (2, "bytes too many"),
     ] {
         let (p, r) = nii_with(d, "dim0.nii", &i16_at(40, v));
         expect_err(&format!("dim[0] {v}"), r, &p, &[want]);
@@ -326,9 +328,11 @@ fn nifti_fields_are_checked() {
             &[&format!("bitpix {bits}"), "16 bits"],
         );
     }
-    // A non-finite scale factor is refused, not taken as "no scaling".
+    // An infinite scale factor, or a valid slope with a non-finite intercept, is refused; a
+    // NaN slope is "no scaling", as nibabel writes and reads it.
+    let (_, r) = nii_with(d, "sclnan.nii", &f32_at(112, f32::NAN));
+    assert_eq!(r.unwrap(), voxels());
     for (what, o, v) in [
-        ("scl_slope NaN", 112, f32::NAN),
         ("scl_slope inf", 112, f32::INFINITY),
         ("scl_slope -inf", 112, f32::NEG_INFINITY),
         ("scl_inter NaN with slope 1", 116, f32::NAN),
@@ -343,39 +347,31 @@ fn nifti_fields_are_checked() {
         h[116..120].copy_from_slice(&f32::NAN.to_le_bytes());
     });
     assert_eq!(r.unwrap(), voxels());
-    // Large factors print compactly.
+    // A slope whose values no stored type holds is refused, naming the way out.
     let (p, r) = nii_with(d, "big.nii", &f32_at(112, 3e38));
     expect_err(
         "scl_slope 3e38",
         r,
         &p,
-        &["unsupported", "scl_slope = 3e38"],
+        &["unsupported", "fit neither i16 nor u16", "--dtype f32"],
     );
 }
 
 #[test]
-fn nrrd_rotated_frames_are_refused() {
+fn nrrd_rotated_frames_are_read_in_the_index_frame_with_a_note() {
     let dir = tempfile::tempdir().unwrap();
     let vox = voxels();
     let head =
         "NRRD0004\ntype: ushort\ndimension: 3\nsizes: 4 3 2\nendian: little\nencoding: raw\n";
-    for (dirs, parts) in [
+    // Rotated and sheared frames (and two axes along one) convert as they are, in the index
+    // frame, with spacing the vectors' norms and a note naming the directions.
+    for (dirs, spacing) in [
         (
             "(0.7071,0.7071,0) (-0.7071,0.7071,0) (0,0,1)",
-            &["axis 0", "axis-aligned"][..],
+            [1.0, 1.0, 1.0],
         ),
-        (
-            "(1,0,0) (0,1,0.01) (0,0,1)",
-            &["axis 1", "axis-aligned"][..],
-        ),
-        (
-            "(1,0,0) (2,0,0) (0,0,1)",
-            &["axes 0 and 1", "axis-aligned"][..],
-        ),
-        (
-            "(1e300,1e300,0) (0,1,0) (0,0,1)",
-            &["1e300", "axis-aligned"][..],
-        ),
+        ("(1,0,0) (0,1,0.01) (0,0,1)", [1.0, 1.00005, 1.0]),
+        ("(1,0,0) (2,0,0) (0,0,1)", [1.0, 2.0, 1.0]),
     ] {
         let p = dir.path().join("rot.nrrd");
         fs::write(
@@ -387,8 +383,26 @@ fn nrrd_rotated_frames_are_refused() {
             .concat(),
         )
         .unwrap();
-        expect_err(dirs, read(&p), &p, parts);
+        let src = input::open(&p, &RawOptions::default()).unwrap();
+        let notes = src.notes().join(" ");
+        assert!(notes.contains("rotated or sheared"), "{dirs}: {notes}");
+        for (a, want) in src.meta().spacing.iter().zip(spacing) {
+            assert!((a - want).abs() < 1e-4, "{dirs}: {:?}", src.meta().spacing);
+        }
+        assert_eq!(read(&p).unwrap(), vox);
     }
+    // A norm that overflows is not a spacing.
+    let p = dir.path().join("rot.nrrd");
+    fs::write(
+        &p,
+        [
+            format!("{head}space directions: (1e300,1e300,0) (0,1,0) (0,0,1)\n\n").as_bytes(),
+            &vox,
+        ]
+        .concat(),
+    )
+    .unwrap();
+    expect_err("overflowing norm", read(&p), &p, &["spacing"]);
     // Axis-aligned frames, flipped and permuted, and rounding noise, are fine.
     for dirs in [
         "(-1,0,0) (0,-2,0) (0,0,3)",
@@ -406,6 +420,8 @@ fn nrrd_rotated_frames_are_refused() {
         )
         .unwrap();
         assert_eq!(read(&p).unwrap_or_else(|e| panic!("{dirs}: {e}")), vox);
+        let src = input::open(&p, &RawOptions::default()).unwrap();
+        assert!(src.notes().is_empty(), "{dirs}: {:?}", src.notes());
     }
 }
 

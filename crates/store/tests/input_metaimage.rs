@@ -193,19 +193,20 @@ fn metaimage_malformed() {
             good.replace("NDims = 3", "NDims = 4")
                 .replace("4 3 2", "4 3 2 2"),
             le.clone(),
-            &["unsupported", "4-D"],
+            // Time is the fourth axis: the file holds one of the two volumes.
+            &["truncated", "expected 48"],
         ),
         (
             "MET_DOUBLE",
             good.replace("MET_UCHAR", "MET_DOUBLE"),
             le.clone(),
-            &["unsupported", "MET_DOUBLE"],
+            &["truncated", "expected 192"],
         ),
         (
-            "MET_CHAR",
-            good.replace("MET_UCHAR", "MET_CHAR"),
+            "vector voxels",
+            good.replace("MET_UCHAR", "MET_FLOAT_ARRAY"),
             le.clone(),
-            &["unsupported", "MET_CHAR"],
+            &["unsupported", "channels"],
         ),
         (
             "unknown type",

@@ -226,17 +226,18 @@ fn nifti_malformed() {
         (
             "int32",
             Box::new(|h: &mut Nii| (h.datatype, h.bitpix) = (8, 32)),
-            &["unsupported", "Int32"],
+            // int32 is read now: this file holds i16 bytes, half of what int32 needs.
+            &["truncated"],
         ),
         (
             "float64",
             Box::new(|h: &mut Nii| (h.datatype, h.bitpix) = (64, 64)),
-            &["unsupported", "Float64"],
+            &["truncated"],
         ),
         (
             "rgb24",
             Box::new(|h: &mut Nii| (h.datatype, h.bitpix) = (128, 24)),
-            &["unsupported", "Rgb24"],
+            &["unsupported", "colour", "RGB24"],
         ),
         (
             "unknown datatype",
@@ -245,8 +246,9 @@ fn nifti_malformed() {
         ),
         (
             "dim[0] 2",
+            // A 2-D image (dim[3] ignored): the file holds two slices' bytes for one.
             Box::new(|h: &mut Nii| h.dim[0] = 2),
-            &["dim[0] = 2"],
+            &["4x3x1"],
         ),
         (
             "dim[0] 0",
@@ -255,8 +257,14 @@ fn nifti_malformed() {
         ),
         (
             "dim[4] 2",
+            // Two time points: the file holds one.
             Box::new(|h: &mut Nii| (h.dim[0], h.dim[4]) = (4, 2)),
-            &["unsupported", "dim[4] = 2"],
+            &["truncated"],
+        ),
+        (
+            "dim[5] 3",
+            Box::new(|h: &mut Nii| (h.dim[0], h.dim[5]) = (5, 3)),
+            &["unsupported", "dim[5] = 3", "channels"],
         ),
         (
             "dim[2] 0",
@@ -267,16 +275,6 @@ fn nifti_malformed() {
             "dim[3] negative",
             Box::new(|h: &mut Nii| h.dim[3] = -4),
             &["dim[3] = -4"],
-        ),
-        (
-            "scaled",
-            Box::new(|h: &mut Nii| h.scl_slope = 2.0),
-            &["unsupported", "scl_slope = 2"],
-        ),
-        (
-            "offset",
-            Box::new(|h: &mut Nii| h.scl_inter = -1024.0),
-            &["unsupported", "scl_inter = -1024"],
         ),
         (
             "pixdim 0",
@@ -306,7 +304,7 @@ fn nifti_malformed() {
         (
             "header/image pair",
             Box::new(|h: &mut Nii| h.magic = *b"ni1\0"),
-            &["unsupported", ".img"],
+            &["ni1", ".hdr"],
         ),
         (
             "sizeof_hdr",
@@ -316,7 +314,7 @@ fn nifti_malformed() {
         (
             "NIfTI-2",
             Box::new(|h: &mut Nii| h.sizeof_hdr = 540),
-            &["unsupported", "NIfTI-2"],
+            &["NIfTI-2"],
         ),
     ];
     for (i, (name, edit, parts)) in edits.into_iter().enumerate() {

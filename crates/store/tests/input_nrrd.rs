@@ -221,7 +221,8 @@ fn nrrd_malformed() {
             "type double",
             good.replace("ushort", "double"),
             le.clone(),
-            &["unsupported", "double"],
+            // double is read now: these are ushort bytes, a quarter of what it needs.
+            &["truncated"],
         ),
         (
             "unknown type",
@@ -245,7 +246,7 @@ fn nrrd_malformed() {
             "ascii",
             good.replace("encoding: raw", "encoding: ascii"),
             le.clone(),
-            &["unsupported", "ascii"],
+            &["ascii value 0", "not a number"],
         ),
         (
             "hex",
@@ -257,7 +258,7 @@ fn nrrd_malformed() {
             "bzip2",
             good.replace("encoding: raw", "encoding: bzip2"),
             le.clone(),
-            &["unsupported", "bzip2"],
+            &["corrupt"],
         ),
         (
             "no encoding",

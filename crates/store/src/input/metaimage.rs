@@ -1,23 +1,26 @@
 //! MetaImage input: `.mhd` (detached, `ElementDataFile` relative to the header's directory) and
 //! `.mha` (`ElementDataFile = LOCAL`, the data follows that line).
 //!
-//! Supported: `NDims = 3` (or 4 with a last `DimSize` of 1), `DimSize`, `ElementType`
-//! MET_UCHAR / MET_USHORT / MET_SHORT / MET_FLOAT, `ElementSpacing` (else `ElementSize`),
+//! Supported: `NDims = 3`, or 4 with time as the last axis (`--time T` picks one volume),
+//! `DimSize`, `ElementType` MET_CHAR / MET_UCHAR / MET_SHORT / MET_USHORT / MET_INT / MET_UINT /
+//! MET_LONG / MET_ULONG (32-bit) / MET_LONG_LONG / MET_ULONG_LONG / MET_FLOAT / MET_DOUBLE,
+//! converted by the rule of [`crate::sample`], `ElementSpacing` (else `ElementSize`),
 //! `Offset` / `Origin` / `Position`, `BinaryDataByteOrderMSB` / `ElementByteOrderMSB`,
 //! `CompressedData` (zlib, or gzip recognised by its magic), `HeaderSize` (-1: the data are the
 //! last bytes of the file). Keys are matched case-insensitively. `ElementDataFile = LIST` and
-//! file-pattern forms are not supported.
+//! file-pattern forms are not supported. A rotated `TransformMatrix` (also `Rotation`,
+//! `Orientation`) is not applied: the volume is converted in its index frame, with a note.
 
 use std::collections::HashMap;
 use std::path::Path;
 
 use super::{
-    format_err, open_data, parse_numbers, resolve_data_file, unsupported, ByteOrder, Compression,
-    HeaderLines, Skip, StreamSource,
+    format_err, parse_numbers, resolve_data_file, rotation_note, unsupported, ByteOrder,
+    Compression, DataLayout, HeaderLines, HeaderOptions, HeaderSource, Skip,
 };
+use crate::converted::SampleMeta;
 use crate::error::{excerpt, InputError};
-use crate::source::VolumeMeta;
-use crate::voxel::VoxelType;
+use crate::sample::{SampleType, Scaling};
 
 fn boolean(path: &Path, key: &str, v: &str) -> Result<bool, InputError> {
     match v.to_ascii_lowercase().as_str() {
@@ -31,7 +34,7 @@ fn boolean(path: &Path, key: &str, v: &str) -> Result<bool, InputError> {
 }
 
 /// Opens a MetaImage volume (`.mhd` or `.mha`) as a slice stream.
-pub fn open_metaimage(path: &Path) -> Result<StreamSource, InputError> {
+pub fn open_metaimage(path: &Path, opts: &HeaderOptions) -> Result<HeaderSource, InputError> {
     let bad = |what: String| format_err(path, what);
     let mut lines = HeaderLines::open(path)?;
     // Keys in lower case → (key as written, value).
@@ -89,33 +92,41 @@ pub fn open_metaimage(path: &Path) -> Result<StreamSource, InputError> {
         )));
     }
     let sizes: Vec<u64> = parse_numbers(path, "DimSize", require("DimSize")?, ndims)?;
-    if ndims == 4 && sizes[3] != 1 {
-        return Err(unsupported(
-            path,
-            format!("4-D MetaImage with DimSize {sizes:?} (only a last size of 1)"),
-        ));
-    }
     let dims = [sizes[0], sizes[1], sizes[2]];
+    let volumes = if ndims == 4 { sizes[3] } else { 1 };
 
     let et = require("ElementType")?;
     let ty = match et.to_ascii_uppercase().as_str() {
-        "MET_UCHAR" => VoxelType::U8,
-        "MET_USHORT" => VoxelType::U16,
-        "MET_SHORT" => VoxelType::I16,
-        "MET_FLOAT" => VoxelType::F32,
-        "MET_CHAR" | "MET_INT" | "MET_UINT" | "MET_LONG" | "MET_ULONG" | "MET_LONG_LONG"
-        | "MET_ULONG_LONG" | "MET_DOUBLE" | "MET_UCHAR_ARRAY" | "MET_USHORT_ARRAY"
-        | "MET_SHORT_ARRAY" | "MET_FLOAT_ARRAY" | "MET_CHAR_ARRAY" | "MET_INT_ARRAY"
-        | "MET_UINT_ARRAY" | "MET_DOUBLE_ARRAY" => {
+        "MET_CHAR" => SampleType::I8,
+        "MET_UCHAR" => SampleType::U8,
+        "MET_SHORT" => SampleType::I16,
+        "MET_USHORT" => SampleType::U16,
+        "MET_INT" | "MET_LONG" => SampleType::I32,
+        "MET_UINT" | "MET_ULONG" => SampleType::U32,
+        "MET_LONG_LONG" => SampleType::I64,
+        "MET_ULONG_LONG" => SampleType::U64,
+        "MET_FLOAT" => SampleType::F32,
+        "MET_DOUBLE" => SampleType::F64,
+        "MET_UCHAR_ARRAY" | "MET_USHORT_ARRAY" | "MET_SHORT_ARRAY" | "MET_FLOAT_ARRAY"
+        | "MET_CHAR_ARRAY" | "MET_INT_ARRAY" | "MET_UINT_ARRAY" | "MET_DOUBLE_ARRAY" => {
             return Err(unsupported(
                 path,
                 format!(
-                    "ElementType {et} (supported: MET_UCHAR, MET_USHORT, MET_SHORT, MET_FLOAT)"
+                    "ElementType {et}: vector voxels become channels once stores hold channels"
                 ),
             ))
         }
         _ => return Err(bad(format!("unknown ElementType `{}`", excerpt(et)))),
     };
+    let mut notes = Vec::new();
+    for key in ["TransformMatrix", "Rotation", "Orientation"] {
+        if let Some(v) = get(key) {
+            let m: Vec<f64> = parse_numbers(path, key, v, ndims * ndims)?;
+            let dirs = std::array::from_fn(|c| std::array::from_fn(|r| m[r * ndims + c]));
+            notes.extend(rotation_note(&format!("`{key}`"), &dirs));
+            break;
+        }
+    }
 
     let three = |key: &str| -> Result<Option<[f64; 3]>, InputError> {
         match get(key) {
@@ -190,11 +201,21 @@ pub fn open_metaimage(path: &Path) -> Result<StreamSource, InputError> {
     } else {
         (resolve_data_file(path, &data_name)?, 0)
     };
-    let meta = VolumeMeta {
+    let meta = SampleMeta {
         dims,
-        voxel_type: ty,
+        sample: ty,
         spacing,
         origin,
     };
-    open_data(path, &data, start + before, skip, compression, meta, order)
+    let layout = DataLayout {
+        header: path,
+        data: &data,
+        offset: start + before,
+        skip,
+        compression,
+        meta,
+        order,
+        volumes,
+    };
+    Ok(layout.open(Scaling::IDENTITY, opts)?.with_notes(notes))
 }

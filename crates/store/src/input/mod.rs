@@ -7,8 +7,10 @@ use std::fs::File;
 use std::io::{self, BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
+use crate::converted::{Converted, SampleMeta, SampleSource};
 use crate::error::{excerpt, InputError};
-use crate::source::{VolumeMeta, VolumeSource};
+use crate::sample::{Rounding, Scaling};
+use crate::source::VolumeSource;
 use crate::voxel::VoxelType;
 
 mod metaimage;
@@ -49,6 +51,34 @@ pub struct RawOptions {
     pub byte_order: ByteOrder,
 }
 
+/// What inputs with a header may need beyond their header.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct HeaderOptions {
+    /// The time point of a 4-D volume (default 0; refused beyond the last).
+    pub time: Option<u64>,
+    /// Whether values may be rounded to f32 where the conversion rule would refuse
+    /// (`--dtype f32`; [`crate::sample`]).
+    pub rounding: Rounding,
+}
+
+impl HeaderOptions {
+    /// The options a raw-style `--dtype` implies for a file with a header: `f32` accepts
+    /// rounding to f32; other types are ignored (the header gives the type).
+    pub fn from_raw(raw: &RawOptions) -> HeaderOptions {
+        HeaderOptions {
+            time: None,
+            rounding: if raw.voxel_type == Some(VoxelType::F32) {
+                Rounding::Accept
+            } else {
+                Rounding::Refuse
+            },
+        }
+    }
+}
+
+/// A header format's voxels: the file's samples converted by [`crate::sample`]'s rule.
+pub type HeaderSource = Converted<Box<dyn SampleSource + Send>>;
+
 /// The input formats [`open`] recognises.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum InputFormat {
@@ -60,7 +90,8 @@ pub enum InputFormat {
 
 impl InputFormat {
     /// Guesses the format from the file name: `.nrrd`/`.nhdr`, `.nii`/`.nii.gz`,
-    /// `.mhd`/`.mha`; anything else is raw.
+    /// `.mhd`/`.mha`; a `.hdr` or `.img` (either gzipped) is NIfTI when it (or, for `.img`, the
+    /// `.hdr` beside it) starts with a NIfTI or Analyze header; anything else is raw.
     pub fn from_path(path: &Path) -> InputFormat {
         let name = path
             .file_name()
@@ -72,25 +103,45 @@ impl InputFormat {
             InputFormat::Nifti
         } else if name.ends_with(".mhd") || name.ends_with(".mha") {
             InputFormat::MetaImage
+        } else if ((name.ends_with(".hdr") || name.ends_with(".hdr.gz"))
+            && nifti::has_nifti_header(path))
+            || ((name.ends_with(".img") || name.ends_with(".img.gz"))
+                && nifti::pair_header(path).is_some_and(|h| nifti::has_nifti_header(&h)))
+        {
+            InputFormat::Nifti
         } else {
             InputFormat::Raw
         }
     }
 }
 
-/// Opens an input volume of any supported format as a slice stream.
+/// Opens an input volume of any supported format as a slice stream (`--dtype f32` in `raw`
+/// accepts rounding for formats with a header, as [`HeaderOptions::from_raw`] says).
 pub fn open(path: &Path, raw: &RawOptions) -> Result<Box<dyn VolumeSource + Send>, InputError> {
-    match InputFormat::from_path(path) {
-        InputFormat::Raw => Ok(Box::new(open_raw(path, raw)?)),
-        InputFormat::Nrrd => Ok(Box::new(open_nrrd(path)?)),
-        InputFormat::Nifti => Ok(Box::new(open_nifti(path)?)),
-        InputFormat::MetaImage => Ok(Box::new(open_metaimage(path)?)),
+    let format = InputFormat::from_path(path);
+    if format == InputFormat::Raw {
+        return Ok(Box::new(open_raw(path, raw)?));
+    }
+    open_with(path, format, &HeaderOptions::from_raw(raw))
+}
+
+/// Opens a file with a header as `format`.
+pub fn open_with(
+    path: &Path,
+    format: InputFormat,
+    opts: &HeaderOptions,
+) -> Result<Box<dyn VolumeSource + Send>, InputError> {
+    match format {
+        InputFormat::Raw => Err(format_err(path, "headerless raw input needs RawOptions")),
+        InputFormat::Nrrd => Ok(Box::new(open_nrrd(path, opts)?)),
+        InputFormat::Nifti => Ok(Box::new(open_nifti(path, opts)?)),
+        InputFormat::MetaImage => Ok(Box::new(open_metaimage(path, opts)?)),
     }
 }
 
 /// Opens a headerless raw file; `--dims` and `--dtype` are required and the file size must
 /// match them exactly.
-pub fn open_raw(path: &Path, raw: &RawOptions) -> Result<StreamSource, InputError> {
+pub fn open_raw(path: &Path, raw: &RawOptions) -> Result<HeaderSource, InputError> {
     let need = |what: &str| InputError::Format {
         path: path.to_path_buf(),
         what: format!("headerless raw input needs {what}"),
@@ -101,13 +152,23 @@ pub fn open_raw(path: &Path, raw: &RawOptions) -> Result<StreamSource, InputErro
     let ty = raw
         .voxel_type
         .ok_or_else(|| need("--dtype u8|u16|i16|f32"))?;
-    let meta = VolumeMeta {
+    let meta = SampleMeta {
         dims,
-        voxel_type: ty,
+        sample: ty.into(),
         spacing: raw.spacing.unwrap_or([1.0; 3]),
         origin: [0.0; 3],
     };
-    StreamSource::open(path, 0, Encoding::Plain, 0, meta, raw.byte_order)
+    let open = || -> Result<Box<dyn SampleSource + Send>, InputError> {
+        Ok(Box::new(StreamSource::open(
+            path,
+            0,
+            Encoding::Plain,
+            0,
+            meta.clone(),
+            raw.byte_order,
+        )?))
+    };
+    Converted::open(path, open, Scaling::IDENTITY, Rounding::Refuse)
 }
 
 // ---- shared by the header formats ----
@@ -118,6 +179,7 @@ pub(crate) enum Compression {
     None,
     Gzip,
     Zlib,
+    Bzip2,
 }
 
 /// Bytes to skip before the voxels, after `offset` (and after decompression when compressed).
@@ -179,30 +241,83 @@ pub(crate) fn resolve_data_file(header: &Path, name: &str) -> Result<PathBuf, In
     }
 }
 
-/// Opens the voxel stream of a header format: `data` holds the voxels of `meta` after `offset`
-/// bytes plus `skip`. Geometry errors name `header`, data errors name `data`.
-pub(crate) fn open_data(
-    header: &Path,
-    data: &Path,
-    offset: u64,
-    skip: Skip,
-    compression: Compression,
-    meta: VolumeMeta,
-    order: ByteOrder,
-) -> Result<StreamSource, InputError> {
-    let expected = stream::check_dims(header, meta.dims, meta.voxel_type)?;
+/// Where a header format's voxels are, and what they are.
+#[derive(Clone, Debug)]
+pub(crate) struct DataLayout<'a> {
+    /// The header (geometry errors name it).
+    pub header: &'a Path,
+    /// The file with the voxels (data errors name it).
+    pub data: &'a Path,
+    pub offset: u64,
+    pub skip: Skip,
+    pub compression: Compression,
+    pub meta: SampleMeta,
+    pub order: ByteOrder,
+    /// Volumes in the file (a 4-D time series; 1 for 3-D).
+    pub volumes: u64,
+}
+
+impl DataLayout<'_> {
+    /// Opens volume `opts.time` of the layout, converted by the rule of [`crate::sample`]
+    /// with `scaling`.
+    pub(crate) fn open(
+        &self,
+        scaling: Scaling,
+        opts: &HeaderOptions,
+    ) -> Result<HeaderSource, InputError> {
+        let t = opts.time.unwrap_or(0);
+        if t >= self.volumes {
+            return Err(format_err(
+                self.header,
+                format!(
+                    "--time {t}: the file holds {} time point{} (0..{})",
+                    self.volumes,
+                    if self.volumes == 1 { "" } else { "s" },
+                    self.volumes - 1
+                ),
+            ));
+        }
+        let open = || -> Result<Box<dyn SampleSource + Send>, InputError> {
+            Ok(Box::new(self.open_volume(t)?))
+        };
+        Converted::open(self.header, open, scaling, opts.rounding)
+    }
+
+    fn open_volume(&self, t: u64) -> Result<StreamSource, InputError> {
+        let one = stream::check_dims(self.header, self.meta.dims, self.meta.sample)?;
+        let total = one
+            .checked_mul(self.volumes)
+            .ok_or_else(|| format_err(self.header, "data size overflows"))?;
+        let (before, after) = (one * t, total - one * (t + 1));
+        open_data(self, before, after)
+    }
+}
+
+/// The voxel stream of volume `before / volume bytes` of a layout.
+fn open_data(l: &DataLayout<'_>, before: u64, after: u64) -> Result<StreamSource, InputError> {
+    let (header, data, offset, skip, compression, meta, order) = (
+        l.header,
+        l.data,
+        l.offset,
+        l.skip,
+        l.compression,
+        l.meta.clone(),
+        l.order,
+    );
+    let expected = stream::check_dims(header, meta.dims, meta.sample)? + before + after;
     stream::check_spacing(header, meta.spacing)?;
     let encoding = match compression {
         Compression::None => Encoding::Plain,
         Compression::Gzip => Encoding::Gzip,
         Compression::Zlib => Encoding::Zlib,
+        Compression::Bzip2 => Encoding::Bzip2,
     };
     match (encoding, skip) {
         (Encoding::Plain, Skip::Bytes(n)) => {
             let start = offset
                 .checked_add(n)
                 .ok_or_else(|| format_err(data, "data offset overflows"))?;
-            StreamSource::open(data, start, encoding, 0, meta, order)
+            StreamSource::open_part(data, start, encoding, before, after, meta, order)
         }
         (Encoding::Plain, Skip::AtEnd) => {
             let (_, len) = stream::open_file(data)?;
@@ -214,14 +329,66 @@ pub(crate) fn open_data(
                     found: have,
                 });
             }
-            StreamSource::open(data, len - expected, encoding, 0, meta, order)
+            StreamSource::open_part(data, len - expected, encoding, before, after, meta, order)
         }
         (_, Skip::AtEnd) => Err(format_err(
             data,
             "a skip of -1 (data at the end of the file) is only valid for uncompressed data",
         )),
-        (_, Skip::Bytes(n)) => StreamSource::open(data, offset, encoding, n, meta, order),
+        (_, Skip::Bytes(n)) => {
+            let skip = n
+                .checked_add(before)
+                .ok_or_else(|| format_err(data, "data offset overflows"))?;
+            StreamSource::open_part(data, offset, encoding, skip, after, meta, order)
+        }
     }
+}
+
+/// A direction is along a coordinate axis when its other components are at most this fraction
+/// of its largest one (writers leave rounding noise such as 1e-17).
+pub(crate) const AXIS_TOLERANCE: f64 = 1e-6;
+
+/// The note for a header whose axis directions (`dirs[a]`: the world direction of data axis
+/// `a`) are not each along a different coordinate axis — a rotation or shear, which brickcast
+/// does not apply (every input is converted in its voxel index frame, with per-axis spacing);
+/// `None` for flips and permutations, which need no note. `what` names the header field.
+pub(crate) fn rotation_note(what: &str, dirs: &[[f64; 3]; 3]) -> Option<String> {
+    let mut seen = [false; 3];
+    let mut aligned = true;
+    for d in dirs {
+        let largest = d.iter().fold(0.0f64, |m, c| m.max(c.abs()));
+        if !(largest.is_finite() && largest > 0.0) {
+            continue;
+        }
+        let along: Vec<usize> = (0..3)
+            .filter(|&i| d[i].abs() > AXIS_TOLERANCE * largest)
+            .collect();
+        if along.len() != 1 || seen[along[0]] {
+            aligned = false;
+            break;
+        }
+        seen[along[0]] = true;
+    }
+    if aligned {
+        return None;
+    }
+    let v: Vec<String> = dirs
+        .iter()
+        .map(|d| {
+            let n = d
+                .iter()
+                .map(|c| c * c)
+                .sum::<f64>()
+                .sqrt()
+                .max(f64::MIN_POSITIVE);
+            format!("({:.4},{:.4},{:.4})", d[0] / n, d[1] / n, d[2] / n)
+        })
+        .collect();
+    Some(format!(
+        "{what} is rotated or sheared (axis directions {}); converted in the voxel index frame \
+         without that rotation, as every brickcast input is",
+        v.join(" ")
+    ))
 }
 
 /// Largest text header read before giving up (a binary file with a header extension).

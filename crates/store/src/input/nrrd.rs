@@ -1,10 +1,12 @@
 //! NRRD input: `.nrrd` (attached header, data after the blank line that ends it) and `.nhdr`
 //! (detached header, `data file:` relative to the header's directory).
 //!
-//! Supported: `dimension` 3 (or 4 with a size-1 first or last axis), `type` uchar / ushort /
-//! short / float and their aliases, `endian`, `encoding` raw and gzip, `spacings` or
-//! `space directions` (vector norms; each vector along a different coordinate axis, else the
-//! file is refused: brickcast renders the index frame and cannot rotate or shear),
+//! Supported: `dimension` 3, or 4 with a size-1 first or last axis or time as the last axis
+//! (`--time T` picks one volume; a first axis of more than one value, vector components, is
+//! refused until stores hold channels), every integer `type` of 8 to 64 bits, `float` and
+//! `double` (converted by the rule of [`crate::sample`]), `endian`, `encoding` raw, gzip,
+//! bzip2 and ascii, `spacings` or `space directions` (vector norms; a rotated or sheared
+//! frame is not applied — the volume is converted in its index frame, with a note),
 //! `space origin`, `byte skip` and `line skip`. Field names are matched case-insensitively;
 //! `key:=value` pairs and comments are ignored.
 
@@ -14,16 +16,12 @@ use std::io::{BufRead, BufReader, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 use super::{
-    format_err, io_err, open_data, resolve_data_file, unsupported, ByteOrder, Compression,
-    HeaderLines, Skip,
+    format_err, io_err, resolve_data_file, rotation_note, unsupported, ByteOrder, Compression,
+    DataLayout, HeaderLines, HeaderOptions, HeaderSource, Skip,
 };
-use crate::error::{excerpt, InputError, Num};
-use crate::source::VolumeMeta;
-use crate::voxel::VoxelType;
-
-/// A `space directions` vector is along a coordinate axis when its other components are at
-/// most this fraction of its largest one (writers leave rounding noise such as 1e-17).
-const AXIS_TOLERANCE: f64 = 1e-6;
+use crate::converted::SampleMeta;
+use crate::error::{excerpt, InputError};
+use crate::sample::{SampleType, Scaling};
 
 /// The parsed header: field name (lower case, single spaces) → value.
 struct Fields {
@@ -42,52 +40,39 @@ impl Fields {
     }
 }
 
-fn voxel_type(path: &Path, name: &str) -> Result<VoxelType, InputError> {
+fn sample_type(path: &Path, name: &str) -> Result<SampleType, InputError> {
     let n = name
         .split_whitespace()
         .collect::<Vec<_>>()
         .join(" ")
         .to_ascii_lowercase();
     Ok(match n.as_str() {
-        "uchar" | "unsigned char" | "uint8" | "uint8_t" => VoxelType::U8,
+        "signed char" | "int8" | "int8_t" => SampleType::I8,
+        "uchar" | "unsigned char" | "uint8" | "uint8_t" => SampleType::U8,
         "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => {
-            VoxelType::U16
+            SampleType::U16
         }
         "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => {
-            VoxelType::I16
+            SampleType::I16
         }
-        "float" => VoxelType::F32,
-        "signed char"
-        | "int8"
-        | "int8_t"
-        | "int"
-        | "signed int"
-        | "int32"
-        | "int32_t"
-        | "uint"
-        | "unsigned int"
-        | "uint32"
-        | "uint32_t"
-        | "longlong"
+        "int" | "signed int" | "int32" | "int32_t" => SampleType::I32,
+        "uint" | "unsigned int" | "uint32" | "uint32_t" => SampleType::U32,
+        "longlong"
         | "long long"
         | "long long int"
         | "signed long long"
         | "signed long long int"
         | "int64"
-        | "int64_t"
-        | "ulonglong"
-        | "unsigned long long"
-        | "unsigned long long int"
-        | "uint64"
-        | "uint64_t"
-        | "double"
-        | "block" => {
+        | "int64_t" => SampleType::I64,
+        "ulonglong" | "unsigned long long" | "unsigned long long int" | "uint64" | "uint64_t" => {
+            SampleType::U64
+        }
+        "float" => SampleType::F32,
+        "double" => SampleType::F64,
+        "block" => {
             return Err(unsupported(
                 path,
-                format!(
-                    "NRRD type `{}` (supported: uchar, ushort, short, float)",
-                    excerpt(name)
-                ),
+                "NRRD type `block` (opaque bytes, not numbers)",
             ))
         }
         _ => {
@@ -226,7 +211,7 @@ fn skip_lines(path: &Path, start: u64, n: u64) -> Result<u64, InputError> {
 }
 
 /// Opens a NRRD volume (`.nrrd` or `.nhdr`) as a slice stream.
-pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
+pub fn open_nrrd(path: &Path, opts: &HeaderOptions) -> Result<HeaderSource, InputError> {
     let (f, data_start) = read_header(path)?;
     let bad = |what: String| format_err(path, what);
 
@@ -242,10 +227,11 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
         )));
     }
     let sizes: Vec<u64> = super::parse_numbers(path, "sizes", f.require("sizes")?, dim)?;
-    let ty = voxel_type(path, f.require("type")?)?;
+    let ty = sample_type(path, f.require("type")?)?;
 
     // Per-axis spacing (None: unknown, defaults to 1).
     let mut spacing: Vec<Option<f64>> = vec![None; dim];
+    let mut notes = Vec::new();
     if let Some(v) = f.get("space directions") {
         let dirs = vectors(path, "space directions", v)?;
         if dirs.len() != dim {
@@ -254,46 +240,20 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
                 dirs.len()
             )));
         }
-        // Each direction must lie along one coordinate axis, a different one for each data
-        // axis: brickcast keeps per-axis spacing and cannot represent a rotation or shear.
-        let mut world_axis: Vec<Option<usize>> = Vec::new();
-        for (a, (s, d)) in spacing.iter_mut().zip(&dirs).enumerate() {
-            let Some(d) = d else {
-                world_axis.push(None);
-                continue;
-            };
+        // brickcast keeps per-axis spacing (the vector norms); a rotation or shear is noted.
+        let mut space = Vec::new();
+        for (s, d) in spacing.iter_mut().zip(&dirs) {
+            let Some(d) = d else { continue };
             let norm = d.iter().map(|c| c * c).sum::<f64>().sqrt();
-            let largest = d.iter().fold(0.0f64, |m, c| m.max(c.abs()));
-            let along: Vec<usize> = (0..d.len())
-                .filter(|&i| d[i].abs() > AXIS_TOLERANCE * largest)
-                .collect();
-            let text = || {
-                let c: Vec<String> = d.iter().map(|&c| Num(c).to_string()).collect();
-                format!("({})", c.join(","))
-            };
-            if largest.is_finite() && largest > 0.0 && along.len() != 1 {
-                return Err(unsupported(
-                    path,
-                    format!(
-                        "`space directions`: axis {a} points along {}, not along a coordinate \
-                         axis; brickcast needs axis-aligned data (resample the volume first)",
-                        excerpt(&text())
-                    ),
-                ));
+            let mut v = [0.0; 3];
+            for (o, c) in v.iter_mut().zip(d) {
+                *o = *c;
             }
-            let w = along.first().copied();
-            if let Some(b) = w.and_then(|w| world_axis.iter().position(|x| *x == Some(w))) {
-                return Err(unsupported(
-                    path,
-                    format!(
-                        "`space directions`: axes {b} and {a} both point along space axis {}; \
-                         brickcast needs axis-aligned data",
-                        w.unwrap_or_default()
-                    ),
-                ));
-            }
-            world_axis.push(w);
+            space.push(v);
             *s = Some(norm);
+        }
+        if let Ok(d) = <[[f64; 3]; 3]>::try_from(space) {
+            notes.extend(rotation_note("`space directions`", &d));
         }
     } else if let Some(v) = f.get("spacings") {
         let parts: Vec<&str> = v.split_whitespace().collect();
@@ -312,18 +272,21 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
         }
     }
 
-    // Drop a size-1 leading or trailing axis of a 4-D header (same memory layout).
-    let axes: Vec<usize> = if dim == 3 {
-        vec![0, 1, 2]
+    // Drop a size-1 leading axis of a 4-D header (same memory layout); a trailing one is
+    // time (one volume when its size is 1).
+    let (axes, volumes): (Vec<usize>, u64) = if dim == 3 {
+        (vec![0, 1, 2], 1)
     } else if sizes[0] == 1 {
-        vec![1, 2, 3]
-    } else if sizes[3] == 1 {
-        vec![0, 1, 2]
+        (vec![1, 2, 3], 1)
+    } else if sizes[3] == 1 || !is_component_kind(f.get("kinds"), 0) {
+        (vec![0, 1, 2], sizes[3])
     } else {
         return Err(unsupported(
             path,
             format!(
-                "4-D NRRD with sizes {sizes:?} (only a size-1 first or last axis can be dropped)"
+                "4-D NRRD with sizes {sizes:?}: a first axis of {} components becomes channels \
+                 once stores hold channels",
+                sizes[0]
             ),
         ));
     };
@@ -343,7 +306,11 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
         }
     }
 
-    let order = if ty.size() > 1 {
+    let ascii = matches!(
+        f.require("encoding")?.to_ascii_lowercase().as_str(),
+        "ascii" | "text" | "txt"
+    );
+    let order = if ty.size() > 1 && !ascii {
         match f.get("endian").map(|e| e.to_ascii_lowercase()) {
             Some(e) if e == "little" => ByteOrder::Little,
             Some(e) if e == "big" => ByteOrder::Big,
@@ -367,11 +334,13 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
     let compression = match encoding.to_ascii_lowercase().as_str() {
         "raw" => Compression::None,
         "gzip" | "gz" => Compression::Gzip,
-        "ascii" | "text" | "txt" | "hex" | "bzip2" | "bz2" | "zrl" => {
+        "bzip2" | "bz2" => Compression::Bzip2,
+        "ascii" | "text" | "txt" => Compression::None,
+        "hex" | "zrl" => {
             return Err(unsupported(
                 path,
                 format!(
-                    "NRRD encoding `{}` (supported: raw, gzip)",
+                    "NRRD encoding `{}` (supported: raw, gzip, bzip2, ascii)",
                     excerpt(encoding)
                 ),
             ))
@@ -442,11 +411,194 @@ pub fn open_nrrd(path: &Path) -> Result<super::StreamSource, InputError> {
     } else {
         start
     };
-    let meta = VolumeMeta {
+    let meta = SampleMeta {
         dims,
-        voxel_type: ty,
+        sample: ty,
         spacing,
         origin,
     };
-    open_data(path, &data, start, skip, compression, meta, order)
+    if ascii {
+        let skip = match skip {
+            Skip::Bytes(n) => n,
+            Skip::AtEnd => {
+                return Err(bad(
+                    "`byte skip: -1` is not valid with ascii encoding".into()
+                ))
+            }
+        };
+        let open = || -> Result<Box<dyn crate::converted::SampleSource + Send>, InputError> {
+            Ok(Box::new(AsciiSource::open(
+                &data,
+                start + skip,
+                meta.clone(),
+                volumes,
+                opts.time,
+            )?))
+        };
+        return Ok(crate::converted::Converted::open(
+            path,
+            open,
+            Scaling::IDENTITY,
+            opts.rounding,
+        )?
+        .with_notes(notes));
+    }
+    let layout = DataLayout {
+        header: path,
+        data: &data,
+        offset: start,
+        skip,
+        compression,
+        meta,
+        order,
+        volumes,
+    };
+    Ok(layout.open(Scaling::IDENTITY, opts)?.with_notes(notes))
+}
+
+/// Whether `kinds` names axis `a` as a component axis (vector, colour, tensor…) rather than
+/// space or time.
+fn is_component_kind(kinds: Option<&str>, a: usize) -> bool {
+    let Some(k) = kinds.and_then(|k| k.split_whitespace().nth(a)) else {
+        return true;
+    };
+    !matches!(
+        k.to_ascii_lowercase().as_str(),
+        "domain" | "space" | "time" | "none" | "???"
+    )
+}
+
+/// `encoding: ascii`: whitespace-separated numbers, one per sample, read a slice at a time.
+struct AsciiSource {
+    path: PathBuf,
+    meta: SampleMeta,
+    reader: BufReader<File>,
+    word: Vec<u8>,
+    read: u64,
+}
+
+impl AsciiSource {
+    fn open(
+        path: &Path,
+        start: u64,
+        meta: SampleMeta,
+        volumes: u64,
+        time: Option<u64>,
+    ) -> Result<AsciiSource, InputError> {
+        let t = time.unwrap_or(0);
+        if t >= volumes {
+            return Err(format_err(
+                path,
+                format!(
+                    "--time {t}: the file holds {volumes} time points (0..{})",
+                    volumes - 1
+                ),
+            ));
+        }
+        super::stream::check_dims(path, meta.dims, meta.sample)?;
+        let (mut file, _) = super::stream::open_file(path)?;
+        file.seek(SeekFrom::Start(start)).map_err(io_err(path))?;
+        let mut s = AsciiSource {
+            path: path.to_path_buf(),
+            meta,
+            reader: BufReader::new(file),
+            word: Vec::new(),
+            read: 0,
+        };
+        let [x, y, z] = s.meta.dims;
+        for _ in 0..t * x * y * z {
+            s.next_value()?;
+        }
+        Ok(s)
+    }
+
+    /// The next number as text, or an error at the end of the file.
+    fn next_value(&mut self) -> Result<f64, InputError> {
+        self.word.clear();
+        loop {
+            let buf = self.reader.fill_buf().map_err(io_err(&self.path))?;
+            if buf.is_empty() {
+                break;
+            }
+            let mut used = 0;
+            let mut done = false;
+            for &b in buf {
+                used += 1;
+                if b.is_ascii_whitespace() || b == b',' {
+                    if !self.word.is_empty() {
+                        done = true;
+                        break;
+                    }
+                } else {
+                    if self.word.len() >= 64 {
+                        return Err(format_err(
+                            &self.path,
+                            format!("ascii value {} is longer than 64 characters", self.read),
+                        ));
+                    }
+                    self.word.push(b);
+                }
+            }
+            self.reader.consume(used);
+            if done {
+                break;
+            }
+        }
+        if self.word.is_empty() {
+            return Err(format_err(
+                &self.path,
+                format!("the ascii data ends after {} values", self.read),
+            ));
+        }
+        let text = String::from_utf8_lossy(&self.word);
+        let v: f64 = text.parse().map_err(|_| {
+            format_err(
+                &self.path,
+                format!(
+                    "ascii value {} (`{}`) is not a number",
+                    self.read,
+                    excerpt(&text)
+                ),
+            )
+        })?;
+        self.read += 1;
+        Ok(v)
+    }
+}
+
+impl crate::converted::SampleSource for AsciiSource {
+    fn sample_meta(&self) -> &SampleMeta {
+        &self.meta
+    }
+
+    fn read_samples(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
+        let t = self.meta.sample;
+        for out in buf.chunks_exact_mut(t.size()) {
+            let at = self.read;
+            let v = self.next_value()?;
+            let ok = match t.integer_range() {
+                Some((lo, hi)) => v.fract() == 0.0 && v >= lo && v <= hi,
+                None => true,
+            };
+            if !ok {
+                return Err(format_err(
+                    &self.path,
+                    format!("ascii value {at} ({v}) is not a {t}"),
+                ));
+            }
+            match t {
+                SampleType::U8 => out[0] = v as u8,
+                SampleType::I8 => out[0] = v as i8 as u8,
+                SampleType::U16 => out.copy_from_slice(&(v as u16).to_le_bytes()),
+                SampleType::I16 => out.copy_from_slice(&(v as i16).to_le_bytes()),
+                SampleType::U32 => out.copy_from_slice(&(v as u32).to_le_bytes()),
+                SampleType::I32 => out.copy_from_slice(&(v as i32).to_le_bytes()),
+                SampleType::U64 => out.copy_from_slice(&(v as u64).to_le_bytes()),
+                SampleType::I64 => out.copy_from_slice(&(v as i64).to_le_bytes()),
+                SampleType::F32 => out.copy_from_slice(&(v as f32).to_le_bytes()),
+                SampleType::F64 => out.copy_from_slice(&v.to_le_bytes()),
+            }
+        }
+        Ok(())
+    }
 }

@@ -12,13 +12,14 @@ use std::fs::File;
 use std::io::{self, BufRead, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
+use bzip2::bufread::MultiBzDecoder;
 use flate2::bufread::{GzDecoder, ZlibDecoder};
 
 use super::ByteOrder;
+use crate::converted::{SampleMeta, SampleSource};
 use crate::error::{GeometryError, InputError};
 use crate::grid::MAX_DIM;
-use crate::source::{VolumeMeta, VolumeSource};
-use crate::voxel::VoxelType;
+use crate::sample::SampleType;
 
 /// How the voxel bytes after the offset are encoded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -28,20 +29,25 @@ pub(crate) enum Encoding {
     Gzip,
     /// One zlib stream (RFC 1950), checked against its Adler-32.
     Zlib,
+    /// One or more bzip2 streams (`bzip2`, NRRD `encoding: bzip2`), each checked against its
+    /// CRC.
+    Bzip2,
 }
 
 /// Streams a volume's voxels, slice by slice, from a file.
 pub struct StreamSource {
     path: PathBuf,
-    meta: VolumeMeta,
+    meta: SampleMeta,
     body: Body,
     order: ByteOrder,
     expected: u64,
+    /// Bytes of the stream after the voxels (the later volumes of a 4-D file).
+    after: u64,
     consumed: u64,
 }
 
 /// Checks dims before any allocation is sized from them.
-pub(crate) fn check_dims(path: &Path, dims: [u64; 3], ty: VoxelType) -> Result<u64, InputError> {
+pub(crate) fn check_dims(path: &Path, dims: [u64; 3], ty: SampleType) -> Result<u64, InputError> {
     let geo = |source| InputError::Geometry {
         path: path.to_path_buf(),
         source,
@@ -89,6 +95,7 @@ enum Body {
     Plain(BufReader<File>),
     Gzip(GzMembers),
     Zlib(ZlibDecoder<BufReader<File>>),
+    Bzip2(MultiBzDecoder<BufReader<File>>),
 }
 
 /// Gzip members one after another (as `gzip` and `pigz` write them), each checked against its
@@ -150,6 +157,7 @@ impl Body {
             Body::Plain(r) => r.read(buf),
             Body::Gzip(r) => r.read(buf),
             Body::Zlib(r) => r.read(buf),
+            Body::Bzip2(r) => r.read(buf),
         }
     }
 
@@ -179,17 +187,44 @@ impl StreamSource {
         offset: u64,
         encoding: Encoding,
         skip: u64,
-        meta: VolumeMeta,
+        meta: SampleMeta,
         order: ByteOrder,
     ) -> Result<StreamSource, InputError> {
-        let expected = check_dims(path, meta.dims, meta.voxel_type)?;
+        Self::open_part(path, offset, encoding, skip, 0, meta, order)
+    }
+
+    /// [`StreamSource::open`] for one volume of several: `skip` bytes of the (decoded) stream
+    /// before the voxels and exactly `after` bytes after them. With `Plain` encoding the
+    /// voxels start at `offset + skip`.
+    pub(crate) fn open_part(
+        path: &Path,
+        offset: u64,
+        encoding: Encoding,
+        skip: u64,
+        after: u64,
+        meta: SampleMeta,
+        order: ByteOrder,
+    ) -> Result<StreamSource, InputError> {
+        let voxels = check_dims(path, meta.dims, meta.sample)?;
         check_spacing(path, meta.spacing)?;
         let io = super::io_err(path);
         let (mut file, len) = open_file(path)?;
+        let (offset, skip) = match encoding {
+            Encoding::Plain => (
+                offset
+                    .checked_add(skip)
+                    .ok_or_else(|| super::format_err(path, "data offset overflows"))?,
+                0,
+            ),
+            _ => (offset, skip),
+        };
+        let expected = voxels
+            .checked_add(after)
+            .ok_or_else(|| super::format_err(path, "data size overflows"))?;
         let have = len.saturating_sub(offset);
         if encoding == Encoding::Plain && have != expected {
             let [x, y, z] = meta.dims;
-            let ty = meta.voxel_type;
+            let ty = meta.sample;
             return Err(if have < expected {
                 InputError::Truncated {
                     path: path.to_path_buf(),
@@ -231,13 +266,15 @@ impl StreamSource {
                 file_len: len,
             }),
             Encoding::Zlib => Body::Zlib(ZlibDecoder::new(buffered)),
+            Encoding::Bzip2 => Body::Bzip2(MultiBzDecoder::new(buffered)),
         };
         let mut s = StreamSource {
             path: path.to_path_buf(),
             meta,
             body,
             order,
-            expected,
+            expected: voxels,
+            after,
             consumed: 0,
         };
         if skip > 0 {
@@ -280,6 +317,19 @@ impl StreamSource {
     /// After the last voxel: the stream must end here, and reading its end checks the
     /// compressed stream's checksum.
     fn finish(&mut self) -> Result<(), InputError> {
+        if self.after > 0 {
+            let skipped = self
+                .body
+                .skip(self.after)
+                .map_err(|e| self.stream_err(self.expected, e))?;
+            if skipped < self.after {
+                return Err(InputError::Truncated {
+                    path: self.path.clone(),
+                    expected: self.expected + self.after,
+                    found: self.expected + skipped,
+                });
+            }
+        }
         let mut probe = [0u8; 1];
         let n = loop {
             match self.body.read(&mut probe) {
@@ -289,7 +339,7 @@ impl StreamSource {
             }
         };
         let [x, y, z] = self.meta.dims;
-        let ty = self.meta.voxel_type;
+        let ty = self.meta.sample;
         if n > 0 {
             return Err(super::format_err(
                 &self.path,
@@ -328,12 +378,12 @@ impl StreamSource {
     }
 }
 
-impl VolumeSource for StreamSource {
-    fn meta(&self) -> &VolumeMeta {
+impl SampleSource for StreamSource {
+    fn sample_meta(&self) -> &SampleMeta {
         &self.meta
     }
 
-    fn read_slice(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
+    fn read_samples(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
         let mut filled = 0;
         while filled < buf.len() {
             match self.body.read(&mut buf[filled..]) {
@@ -353,7 +403,7 @@ impl VolumeSource for StreamSource {
         if self.consumed == self.expected {
             self.finish()?;
         }
-        let s = self.meta.voxel_type.size();
+        let s = self.meta.sample.size();
         if self.order == ByteOrder::Big && s > 1 {
             for c in buf.chunks_exact_mut(s) {
                 c.reverse();
