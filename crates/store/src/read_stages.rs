@@ -59,13 +59,20 @@ mod tests {
         let t0 = thread_cpu_time();
         std::thread::sleep(Duration::from_millis(50));
         let slept = thread_cpu_time() - t0;
+        // Work until the clock has counted 20 ms of it, however small this thread's share of
+        // the CPU: only a clock that never advances hangs (10 s, then fails).
         let mut x = 0u64;
         let w = std::time::Instant::now();
-        while w.elapsed() < Duration::from_millis(60) {
-            x = std::hint::black_box(x.wrapping_mul(31).wrapping_add(7));
+        let t1 = thread_cpu_time();
+        while thread_cpu_time() - t1 < Duration::from_millis(20) {
+            assert!(
+                w.elapsed() < Duration::from_secs(10),
+                "thread CPU time never advanced"
+            );
+            for _ in 0..10_000 {
+                x = std::hint::black_box(x.wrapping_mul(31).wrapping_add(7));
+            }
         }
-        let worked = thread_cpu_time() - t0 - slept;
         assert!(slept < Duration::from_millis(20), "{slept:?}");
-        assert!(worked > Duration::from_millis(20), "{worked:?}");
     }
 }
