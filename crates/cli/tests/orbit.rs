@@ -1,15 +1,18 @@
 //! `brickcast orbit` end to end: every frame is `brickcast render` of the view and up it
 //! prints, bit for bit (frame 0 of the plain options); GIF and APNG decode to the frames;
 //! MP4 through ffmpeg (when installed) and its absence; bad frame counts, axes and
-//! extensions; `--stats-json`; Ctrl-C leaves nothing behind.
+//! extensions; `--stats-json`; Ctrl-C, SIGTERM and SIGHUP leave nothing behind.
 
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use common::*;
+
+mod signals_common;
+use signals_common::{check_exit, exit_output, has_open, send, start_catching, wait_for, Sig};
 
 /// A small store: 40³ u8 phantom in 16³ bricks.
 fn store(dir: &Path) -> PathBuf {
@@ -654,80 +657,38 @@ fn stats_json_is_a_list_of_flat_frame_objects() {
     }
 }
 
-// ---- Ctrl-C ----
+// ---- Ctrl-C, SIGTERM, SIGHUP ----
 
-fn catches_sigint(pid: u32) -> bool {
-    let Ok(st) = std::fs::read_to_string(format!("/proc/{pid}/status")) else {
-        return false;
-    };
-    st.lines()
-        .find_map(|l| l.strip_prefix("SigCgt:"))
-        .and_then(|m| u64::from_str_radix(m.trim(), 16).ok())
-        .is_some_and(|m| m & (1 << 1) != 0)
-}
-
-fn wait_timeout(child: &mut Child, limit: Duration) -> Option<std::process::ExitStatus> {
-    let t = Instant::now();
-    while t.elapsed() < limit {
-        if let Some(st) = child.try_wait().unwrap() {
-            return Some(st);
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    None
-}
-
-/// Starts `brickcast ARGS`, sends SIGINT 300 ms after it catches it, and returns its output
-/// and how long it took to exit after the signal (panics if it finished first or does not
-/// exit within 20 s).
-fn interrupted(args: &[String]) -> (Output, Duration) {
-    let mut child = Command::new(bin())
-        .args(args)
-        .env_remove("RUST_BACKTRACE")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+/// Starts `brickcast ARGS`, sends `sig` once it has `store` open (its animation's temporary
+/// exists by then: it is created first), and returns its output and how long it took to exit
+/// after the signal (panics if it finished first or does not exit within 20 s).
+fn interrupted(args: &[String], store: &Path, sig: Sig) -> (Output, Duration) {
+    let mut child = start_catching(bin(), args);
     let pid = child.id();
-    let t = Instant::now();
-    while !catches_sigint(pid) {
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "finished before SIGINT"
-        );
-        assert!(t.elapsed() < Duration::from_secs(20), "no SIGINT handler");
-        std::thread::sleep(Duration::from_millis(2));
+    if wait_for(&mut child, "the store opened", || has_open(pid, store)).is_err() {
+        panic!("finished before {}", sig.name());
     }
-    std::thread::sleep(Duration::from_millis(300));
-    assert!(
-        child.try_wait().unwrap().is_none(),
-        "finished before SIGINT"
-    );
-    let st = Command::new("kill")
-        .args(["-INT", &pid.to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
+    send(pid, sig);
     let sent = Instant::now();
-    let Some(_) = wait_timeout(&mut child, Duration::from_secs(20)) else {
-        let _ = child.kill();
-        panic!("no exit within 20 s of SIGINT");
-    };
-    let after = sent.elapsed();
-    (child.wait_with_output().unwrap(), after)
+    let out = exit_output(child, args);
+    (out, sent.elapsed())
 }
 
 #[test]
-fn ctrl_c_stops_an_orbit_with_130_and_leaves_nothing() {
+fn ctrl_c_sigterm_and_sighup_stop_an_orbit_with_128_plus_n_and_leave_nothing() {
     let dir = tempfile::tempdir().unwrap();
     // About 3 MB of bricks read at 1 MB/s: the first frame takes seconds.
     let st = dir.path().join("big.bcs");
     generate(&st, [128, 128, 128], 16);
-    let mut outputs = vec!["frames", "turn.gif", "turn.apng"];
+    let mut outputs = vec![
+        ("frames", Sig::Int),
+        ("turn.gif", Sig::Term),
+        ("turn.apng", Sig::Hup),
+    ];
     if ffmpeg_installed() {
-        outputs.push("turn.mp4");
+        outputs.push(("turn.mp4", Sig::Term));
     }
-    for name in outputs {
+    for (name, sig) in outputs {
         let out = dir.path().join(name);
         let json = dir.path().join("stats.json");
         let args = strings(&[
@@ -744,17 +705,15 @@ fn ctrl_c_stops_an_orbit_with_130_and_leaves_nothing() {
             "--stats-json",
             &s(&json),
         ]);
-        let (o, after) = interrupted(&args);
-        let stderr = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(130), "{name}: {stderr}");
+        let (o, after) = interrupted(&args, &st, sig);
+        let ctx = format!("{name}: {}", String::from_utf8_lossy(&o.stderr));
+        check_exit(&o, sig, &ctx);
         assert!(
             // A hang check, not a latency claim (`bench session` measures cancel latency).
             after <= Duration::from_secs(10),
-            "{name}: exited {after:?} after SIGINT (hang?)"
+            "{name}: exited {after:?} after {} (hang?)",
+            sig.name()
         );
-        let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
-        assert_eq!(lines.len(), 1, "{name}: {stderr:?}");
-        assert!(lines[0].contains("interrupted"), "{name}: {stderr}");
         assert!(
             o.stdout.is_empty(),
             "{name}: printed {:?}",

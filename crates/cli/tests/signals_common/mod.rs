@@ -81,6 +81,18 @@ pub fn catches_interrupts(pid: u32) -> bool {
         .is_some_and(|m| INTERRUPTS.iter().all(|s| m & (1 << (s.number() - 1)) != 0))
 }
 
+/// Whether `sig`, sent to process `pid`, is still pending (not yet taken by a thread to run
+/// its handler): `ShdPnd` in /proc.
+pub fn pending(pid: u32, sig: Sig) -> bool {
+    let Ok(st) = std::fs::read_to_string(format!("/proc/{pid}/status")) else {
+        return false;
+    };
+    st.lines()
+        .find_map(|l| l.strip_prefix("ShdPnd:"))
+        .and_then(|m| u64::from_str_radix(m.trim(), 16).ok())
+        .is_some_and(|m| m & (1 << (sig.number() - 1)) != 0)
+}
+
 /// Whether process `pid` has `path` open.
 pub fn has_open(pid: u32, path: &Path) -> bool {
     let Ok(want) = path.canonicalize() else {
