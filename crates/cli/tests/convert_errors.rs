@@ -242,19 +242,20 @@ fn convert_cases() -> Vec<ConvertCase> {
             Direct::Skip,
         ),
         case(
-            "NRRD with ascii encoding",
+            // ascii and bzip2 are read now: binary bytes are neither.
+            "NRRD with ascii encoding of binary bytes",
             vec![("a.nrrd", cat(nrrd_head("ascii"), &raw1000))],
             "a.nrrd",
             vec![],
-            vec!["unsupported", "ascii"],
+            vec!["ascii value 0", "not a number"],
             Names::Input,
         ),
         case(
-            "NRRD with bzip2 encoding",
+            "NRRD with bzip2 encoding of raw bytes",
             vec![("a.nrrd", cat(nrrd_head("bzip2"), &raw1000))],
             "a.nrrd",
             vec![],
-            vec!["unsupported", "bzip2"],
+            vec!["corrupt", "bzip2"],
             Names::Input,
         ),
         case(
