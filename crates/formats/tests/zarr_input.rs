@@ -694,9 +694,22 @@ fn malformed_inputs_are_refused_with_one_line_naming_the_file() {
     assert!(e.contains("0/zarr.json"), "{e}");
 
     let r = case("dtype.zarr");
+    edit_json(&r.join("0/zarr.json"), |v| {
+        v["data_type"] = json!("bool");
+        v["fill_value"] = json!(false);
+    });
+    let e = error_of(&r, &def);
+    assert!(e.contains("unsupported: data type bool"), "{e}");
+
+    // int32 is read now: u16 chunks relabelled as int32 decode to the wrong size, refused
+    // naming the chunk's file.
+    let r = case("dtype-int32.zarr");
     edit_json(&r.join("0/zarr.json"), |v| v["data_type"] = json!("int32"));
     let e = error_of(&r, &def);
-    assert!(e.contains("unsupported: data type int32"), "{e}");
+    assert!(
+        e.contains("dtype-int32.zarr/0/c/") && e.contains("chunk"),
+        "{e}"
+    );
 
     let r = case("plain-group.zarr");
     std::fs::remove_dir_all(&r).unwrap();

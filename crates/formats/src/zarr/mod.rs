@@ -15,6 +15,22 @@
 //!   taken as z, y, x (numpy's order), or, for a v3 array, named by its `dimension_names`
 //!   (`t`, `c`, `z`, `y`, `x`); spacing from `--spacing` (default 1).
 //!
+//! Codecs: whatever `zarrs` decodes with the features enabled here — v3 `bytes` (either
+//! endianness), `transpose`, `gzip`, `zstd`, `blosc`, `crc32c`, `sharding_indexed`; v2
+//! (numcodecs) `zlib`, `gzip`, `zstd`, `blosc`, no compressor. Any other codec is refused by
+//! name when the array is opened.
+//!
+//! Data types: `uint8`, `int8`, `uint16`, `int16`, `uint32`, `int32`, `uint64`, `int64`,
+//! `float16`, `float32`, `float64` (v2: `|u1`, `|i1`, `<u2`, `>i4`, `<f8`, …). The samples
+//! become stored voxels by the one rule of [`brickcast_store::sample`] (through
+//! [`Converted`]): uint8, uint16, int16 and float32 as they are; int8 as int16; the 32- and
+//! 64-bit integers as the first of int16, uint16 that holds every value (a first pass over
+//! the array finds the range), else float32 when every value is an integer within ±2^24,
+//! else refused unless `--dtype f32` accepts the rounding; float16 widened to float32
+//! (exact); float64 as float32 when every value survives the rounding (a first pass checks),
+//! else refused unless `--dtype f32` accepts it. Every other type (bool, complex, strings,
+//! raw bits) is refused by name; a `--dtype` other than f32 is ignored.
+//!
 //! Voxels stream chunk row by chunk row: all chunks (for a sharded array, subchunks) that
 //! intersect one chunk depth of z are decoded together (by zarrs, in parallel) into a slab
 //! that is kept until the slices in it have been delivered; the slab is the only voxel memory
@@ -22,17 +38,34 @@
 //! per piece) so that memory stays bounded for any chunking. Missing chunks read as the
 //! array's fill value, as the Zarr specification says.
 //!
-//! Data types: `uint8`, `uint16`, `int16`, `float32` (the store's voxel types); every other
-//! type is refused by name.
+//! Nothing is allocated from an untrusted size (`bounded.rs`): a decoded chunk (subchunk) may
+//! hold at most [`MAX_CHUNK_BYTES`]; before zarrs reads a chunk or shard file, its length is
+//! checked against [`stored_bound`] of its decoded size (twice it plus 1 MiB), every byte
+//! range a shard index names must lie inside the file, and metadata files may hold at most
+//! [`MAX_METADATA_BYTES`]. A chunk file that is not a regular file (a FIFO, a directory, a
+//! dangling link) is an error; an error reading a chunk names the chunk's file. A panic inside
+//! zarrs is caught and becomes an error naming the array.
 
+mod bounded;
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
-use brickcast_store::{InputError, VolumeMeta, VolumeSource, VoxelType};
+use brickcast_store::input::HeaderOptions;
+use brickcast_store::sample::{SampleType, Scaling};
+use brickcast_store::{Converted, InputError, SampleMeta, SampleSource, VolumeMeta, VolumeSource};
 use serde_json::Value;
-use zarrs::array::data_type::{Float32DataType, Int16DataType, UInt16DataType, UInt8DataType};
+use zarrs::array::data_type::{
+    Float16DataType, Float32DataType, Float64DataType, Int16DataType, Int32DataType, Int64DataType,
+    Int8DataType, UInt16DataType, UInt32DataType, UInt64DataType, UInt8DataType,
+};
 use zarrs::array::{Array, ArrayShardedExt, ArraySubset};
 use zarrs::filesystem::FilesystemStore;
+
+use bounded::BoundedStore;
+pub use bounded::{stored_bound, MAX_METADATA_BYTES};
 
 use crate::InputOptions;
 
@@ -106,6 +139,23 @@ struct Image {
 }
 
 fn read_json(path: &Path) -> Result<Value, InputError> {
+    let m = std::fs::metadata(path).map_err(|e| InputError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
+    if !m.is_file() {
+        return Err(format_err(path, "is not a regular file"));
+    }
+    if m.len() > MAX_METADATA_BYTES {
+        return Err(format_err(
+            path,
+            format!(
+                "holds {} bytes, more than the {} MiB a metadata file may",
+                m.len(),
+                MAX_METADATA_BYTES >> 20
+            ),
+        ));
+    }
     let text = std::fs::read_to_string(path).map_err(|e| InputError::Io {
         path: path.to_path_buf(),
         source: e,
@@ -116,7 +166,7 @@ fn read_json(path: &Path) -> Result<Value, InputError> {
 /// Reads the group or array metadata at `dir` and finds the array of `level`.
 fn find_image(dir: &Path, level: u32) -> Result<Image, InputError> {
     let v3 = dir.join("zarr.json");
-    if v3.is_file() {
+    if v3.exists() {
         let meta = read_json(&v3)?;
         let node = meta.get("node_type").and_then(Value::as_str).unwrap_or("");
         match node {
@@ -126,7 +176,7 @@ fn find_image(dir: &Path, level: u32) -> Result<Image, InputError> {
                 return Err(format_err(
                     &v3,
                     "no `node_type` of `array` or `group` (not Zarr v3 metadata)",
-                ))
+                ));
             }
         }
         let attrs = meta.get("attributes").cloned().unwrap_or(Value::Null);
@@ -135,18 +185,18 @@ fn find_image(dir: &Path, level: u32) -> Result<Image, InputError> {
         return image_from_attrs(dir, &v3, &ome, level, |d| d.join("zarr.json").is_file());
     }
     let zarray = dir.join(".zarray");
-    if zarray.is_file() {
+    if zarray.exists() {
         return Ok(plain_array(dir));
     }
     let zattrs = dir.join(".zattrs");
-    if zattrs.is_file() {
+    if zattrs.exists() {
         let attrs = read_json(&zattrs)?;
         return image_from_attrs(dir, &zattrs, &attrs, level, |d| {
             d.join(".zattrs").is_file() || d.join(".zgroup").is_file()
         });
     }
     let zgroup = dir.join(".zgroup");
-    if zgroup.is_file() {
+    if zgroup.exists() {
         return Err(format_err(
             &zgroup,
             "a Zarr v2 group without .zattrs: no OME multiscales metadata (give the array's \
@@ -366,13 +416,13 @@ fn transforms(
                 return Err(format_err(
                     file,
                     format!("{whose}: more than one {ty} transformation"),
-                ))
+                ));
             }
             other => {
                 return Err(unsupported(
                     file,
                     format!("{whose}: coordinate transformation of type `{other}`"),
-                ))
+                ));
             }
         }
     }
@@ -483,49 +533,144 @@ fn layout(
     Ok(Layout { xyz, fixed })
 }
 
-/// An open OME-Zarr image or Zarr array, streamed slice by slice.
-pub struct ZarrSource {
+/// How the array's elements are decoded: as one of the input sample types, or as IEEE half
+/// floats, widened to f32 here (exactly).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Element {
+    Plain(SampleType),
+    F16,
+}
+
+impl Element {
+    fn bytes(self) -> usize {
+        match self {
+            Element::Plain(t) => t.size(),
+            Element::F16 => 2,
+        }
+    }
+    fn sample(self) -> SampleType {
+        match self {
+            Element::Plain(t) => t,
+            Element::F16 => SampleType::F32,
+        }
+    }
+}
+
+/// An open OME-Zarr image or Zarr array as raw samples, before conversion.
+pub struct ZarrArray {
     /// The array's directory (named in errors).
     dir: PathBuf,
-    array: Array<FilesystemStore>,
-    meta: VolumeMeta,
+    store: Arc<BoundedStore>,
+    array: Array<BoundedStore>,
+    meta: SampleMeta,
+    element: Element,
     layout: Layout,
-    /// z-slices per slab (a chunk's depth, or fewer to stay within [`SLAB_BUDGET`]).
-    /// Decoded voxels of slices `slab_z .. slab_z + slab_n`, native byte order, in the
+    /// Decoded elements of slices `slab_z .. slab_z + slab_n`, native byte order, in the
     /// array's C order over the slab's subset.
     slab: Vec<u8>,
     slab_z: u64,
     slab_n: u64,
-    /// Most bytes of one slab ([`SLAB_BUDGET`] unless set).
-    slab_budget: u64,
+    /// Most bytes of one slab ([`SLAB_BUDGET`] unless set), shared with the [`ZarrSource`].
+    slab_budget: Arc<AtomicU64>,
     /// Element strides of the slab's subset per array axis.
     strides: Vec<usize>,
     next: u64,
+}
+
+/// An open OME-Zarr image or Zarr array, streamed slice by slice and converted to stored
+/// voxels by the rule of [`brickcast_store::sample`].
+pub struct ZarrSource {
+    dir: PathBuf,
+    inner: Converted<ZarrArray>,
+    slab_budget: Arc<AtomicU64>,
 }
 
 impl std::fmt::Debug for ZarrSource {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ZarrSource")
             .field("dir", &self.dir)
-            .field("meta", &self.meta)
+            .field("meta", self.inner.meta())
             .finish_non_exhaustive()
     }
 }
 
+/// Runs `f`, which calls into zarrs, turning a panic inside it (or inside one of its rayon
+/// tasks, which rayon hands back to the caller) into an error naming `path`.
+fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T, InputError>) -> Result<T, InputError> {
+    catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|p| {
+        let msg = p
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_default();
+        let msg: String = one_line(&msg).chars().take(120).collect();
+        Err(format_err(
+            path,
+            format!("the Zarr decoder failed on this array (it panicked: {msg})"),
+        ))
+    })
+}
+
 /// Opens the OME-Zarr image or Zarr array at `path`.
 pub fn open_zarr(path: &Path, opts: &InputOptions) -> Result<ZarrSource, InputError> {
+    let rounding = HeaderOptions::from_raw(&opts.raw).rounding;
+    let budget = Arc::new(AtomicU64::new(SLAB_BUDGET));
+    let b = budget.clone();
+    let inner = Converted::open(
+        path,
+        || guarded(path, || open_array(path, opts, b.clone())),
+        Scaling::IDENTITY,
+        rounding,
+    )?;
+    Ok(ZarrSource {
+        dir: path.to_path_buf(),
+        inner,
+        slab_budget: budget,
+    })
+}
+
+impl ZarrSource {
+    /// Sets the most bytes one slab may hold (at least one slice is always read): a smaller
+    /// budget reads a chunk row in thinner slabs, decoding its chunks once per slab.
+    pub fn set_slab_budget(&mut self, bytes: u64) {
+        self.slab_budget.store(bytes, Ordering::Relaxed);
+    }
+
+    /// The type of the array's samples (before conversion).
+    pub fn sample_type(&self) -> SampleType {
+        self.inner.conversion().from
+    }
+}
+
+impl VolumeSource for ZarrSource {
+    fn meta(&self) -> &VolumeMeta {
+        self.inner.meta()
+    }
+
+    fn read_slice(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
+        let dir = self.dir.clone();
+        guarded(&dir, || self.inner.read_slice(buf))
+    }
+}
+
+fn open_array(
+    path: &Path,
+    opts: &InputOptions,
+    slab_budget: Arc<AtomicU64>,
+) -> Result<ZarrArray, InputError> {
     let image = find_image(path, opts.zarr_level)?;
     let dir = image.root.join(image.array_path.trim_start_matches('/'));
-    let store = FilesystemStore::new(&image.root)
+    let fs = FilesystemStore::new(&image.root)
         .map_err(|e| format_err(&image.root, format!("cannot open as a Zarr store: {e}")))?;
-    let meta_path = if dir.join("zarr.json").is_file() {
+    let store = Arc::new(BoundedStore::new(image.root.clone(), fs));
+    let meta_path = if dir.join("zarr.json").exists() {
         dir.join("zarr.json")
-    } else if dir.join(".zarray").is_file() {
+    } else if dir.join(".zarray").exists() {
         dir.join(".zarray")
     } else {
         return Err(format_err(&dir, "no array here (no zarr.json or .zarray)"));
     };
-    let array = Array::open(Arc::new(store), &image.array_path)
+    let array = Array::open(store.clone(), &image.array_path)
         .map_err(|e| unsupported_or_format(&meta_path, &e.to_string()))?;
     let shape = array.shape().to_vec();
     let axes = match &image.axes {
@@ -534,18 +679,35 @@ pub fn open_zarr(path: &Path, opts: &InputOptions) -> Result<ZarrSource, InputEr
     };
     let layout = layout(&meta_path, &shape, &axes, opts)?;
     let dt = array.data_type();
-    let voxel_type = if dt.is::<UInt8DataType>() {
-        VoxelType::U8
+    let element = if dt.is::<UInt8DataType>() {
+        Element::Plain(SampleType::U8)
+    } else if dt.is::<Int8DataType>() {
+        Element::Plain(SampleType::I8)
     } else if dt.is::<UInt16DataType>() {
-        VoxelType::U16
+        Element::Plain(SampleType::U16)
     } else if dt.is::<Int16DataType>() {
-        VoxelType::I16
+        Element::Plain(SampleType::I16)
+    } else if dt.is::<UInt32DataType>() {
+        Element::Plain(SampleType::U32)
+    } else if dt.is::<Int32DataType>() {
+        Element::Plain(SampleType::I32)
+    } else if dt.is::<UInt64DataType>() {
+        Element::Plain(SampleType::U64)
+    } else if dt.is::<Int64DataType>() {
+        Element::Plain(SampleType::I64)
+    } else if dt.is::<Float16DataType>() {
+        Element::F16
     } else if dt.is::<Float32DataType>() {
-        VoxelType::F32
+        Element::Plain(SampleType::F32)
+    } else if dt.is::<Float64DataType>() {
+        Element::Plain(SampleType::F64)
     } else {
         return Err(unsupported(
             &meta_path,
-            format!("data type {dt} (brickcast stores uint8, uint16, int16 and float32)"),
+            format!(
+                "data type {dt} (brickcast reads uint8, int8, uint16, int16, uint32, int32, \
+                 uint64, int64, float16, float32 and float64)"
+            ),
         ));
     };
     let dims = layout.xyz.map(|a| shape[a]);
@@ -554,6 +716,12 @@ pub fn open_zarr(path: &Path, opts: &InputOptions) -> Result<ZarrSource, InputEr
             &meta_path,
             format!("array shape {shape:?} has an empty spatial axis"),
         ));
+    }
+    if let Some(&d) = dims.iter().find(|&&d| d > brickcast_store::MAX_DIM) {
+        return Err(InputError::Geometry {
+            path: meta_path.clone(),
+            source: brickcast_store::GeometryError::TooLarge(d),
+        });
     }
     let mut spacing = match &image.scale {
         Some(s) => layout.xyz.map(|a| s[a]),
@@ -582,7 +750,7 @@ pub fn open_zarr(path: &Path, opts: &InputOptions) -> Result<ZarrSource, InputEr
     if let Ok(Some(cs)) = grid.chunk_shape_u64(&zero) {
         let bytes = cs
             .iter()
-            .try_fold(voxel_type.size() as u64, |b, &n| b.checked_mul(n))
+            .try_fold(element.bytes() as u64, |b, &n| b.checked_mul(n))
             .unwrap_or(u64::MAX);
         if bytes > MAX_CHUNK_BYTES {
             return Err(unsupported(
@@ -595,20 +763,22 @@ pub fn open_zarr(path: &Path, opts: &InputOptions) -> Result<ZarrSource, InputEr
             ));
         }
     }
-    Ok(ZarrSource {
+    Ok(ZarrArray {
         dir,
+        store,
         array,
-        meta: VolumeMeta {
+        meta: SampleMeta {
             dims,
-            voxel_type,
+            sample: element.sample(),
             spacing,
             origin,
         },
+        element,
         layout,
         slab: Vec::new(),
         slab_z: 0,
         slab_n: 0,
-        slab_budget: SLAB_BUDGET,
+        slab_budget,
         strides: Vec::new(),
         next: 0,
     })
@@ -629,7 +799,7 @@ fn unsupported_or_format(path: &Path, msg: &str) -> InputError {
 /// three dimensions, z, y, x.
 fn default_axes(
     meta_path: &Path,
-    array: &Array<FilesystemStore>,
+    array: &Array<BoundedStore>,
     shape: &[u64],
 ) -> Result<Vec<Axis>, InputError> {
     if let Some(names) = array.dimension_names() {
@@ -655,11 +825,65 @@ fn default_axes(
     }
 }
 
-impl ZarrSource {
-    /// Sets the most bytes one slab may hold (at least one slice is always read): a smaller
-    /// budget reads a chunk row in thinner slabs, decoding its chunks once per slab.
-    pub fn set_slab_budget(&mut self, bytes: u64) {
-        self.slab_budget = bytes;
+impl ZarrArray {
+    /// Elements in one z-slice.
+    fn slice_elements(&self) -> u64 {
+        self.meta.dims[0] * self.meta.dims[1]
+    }
+
+    /// Tells the store the bound of every chunk (shard) file the read of `subset` may touch:
+    /// [`stored_bound`] of its decoded size. A chunk whose decoded size exceeds
+    /// [`MAX_CHUNK_BYTES`] (irregular grids can hold some) is refused here.
+    fn set_bounds(&self, subset: &ArraySubset) -> Result<(), InputError> {
+        let grid = self.array.chunk_grid();
+        let sub = self.array.subchunk_shape();
+        let es = self.element.bytes() as u64;
+        let mut bounds = Vec::new();
+        let chunks = match grid.chunks_in_array_subset(subset) {
+            Ok(Some(c)) => c,
+            _ => return Ok(()),
+        };
+        for c in chunks.indices().iter() {
+            let c: Vec<u64> = c.to_vec();
+            let Ok(Some(shape)) = grid.chunk_shape_u64(&c) else {
+                continue;
+            };
+            let decoded = shape
+                .iter()
+                .try_fold(es, |b, &n| b.checked_mul(n))
+                .unwrap_or(u64::MAX);
+            let parts = match &sub {
+                Some(s) => shape
+                    .iter()
+                    .zip(s.iter())
+                    .map(|(&n, d)| n.div_ceil(d.get()))
+                    .try_fold(1u64, |a, n| a.checked_mul(n))
+                    .unwrap_or(u64::MAX),
+                None => {
+                    if decoded > MAX_CHUNK_BYTES {
+                        let key = self.array.chunk_key(&c);
+                        let file = chunk_file(&self.dir, &self.array, key.as_str());
+                        return Err(unsupported(
+                            &file,
+                            format!(
+                                "chunk {c:?} of {shape:?} ({decoded} bytes decoded) is larger \
+                                 than the {} MiB this reader decodes at once",
+                                MAX_CHUNK_BYTES >> 20
+                            ),
+                        ));
+                    }
+                    1
+                }
+            };
+            let key = self.array.chunk_key(&c);
+            bounds.push((
+                key.as_str().to_string(),
+                decoded,
+                stored_bound(decoded, parts),
+            ));
+        }
+        self.store.set_bounds(bounds);
+        Ok(())
     }
 
     /// The z range of the chunk row that holds slice `z`, cut to the slab budget.
@@ -677,8 +901,8 @@ impl ZarrSource {
                 end = end.max(s.start()[za] + s.shape()[za]);
             }
         }
-        let slice = self.meta.slice_bytes() as u64;
-        let most = (self.slab_budget / slice.max(1)).max(1);
+        let slice = self.slice_elements() * self.element.bytes() as u64;
+        let most = (self.slab_budget.load(Ordering::Relaxed) / slice.max(1)).max(1);
         (z, end.min(nz).min(z + most))
     }
 
@@ -698,6 +922,7 @@ impl ZarrSource {
             .collect();
         let subset = ArraySubset::new_with_ranges(&ranges);
         self.slab = Vec::new();
+        self.set_bounds(&subset)?;
         let bytes: zarrs::array::ArrayBytes<'static> =
             match self.array.retrieve_array_subset(&subset) {
                 Ok(b) => b,
@@ -706,7 +931,7 @@ impl ZarrSource {
         let raw = bytes
             .into_fixed()
             .map_err(|e| format_err(&self.dir, e.to_string()))?;
-        let want = (z1 - z0) * self.meta.slice_bytes() as u64;
+        let want = (z1 - z0) * self.slice_elements() * self.element.bytes() as u64;
         if raw.len() as u64 != want {
             return Err(format_err(
                 &self.dir,
@@ -753,7 +978,7 @@ impl ZarrSource {
 }
 
 /// The file of chunk key `key` (relative to the store root) of the array at `dir`.
-fn chunk_file(dir: &Path, array: &Array<FilesystemStore>, key: &str) -> PathBuf {
+fn chunk_file(dir: &Path, array: &Array<BoundedStore>, key: &str) -> PathBuf {
     // The key is relative to the store root; the array path is its prefix.
     let prefix = array.path().as_str().trim_start_matches('/');
     let rel = key
@@ -763,12 +988,12 @@ fn chunk_file(dir: &Path, array: &Array<FilesystemStore>, key: &str) -> PathBuf 
     dir.join(rel)
 }
 
-impl VolumeSource for ZarrSource {
-    fn meta(&self) -> &VolumeMeta {
+impl SampleSource for ZarrArray {
+    fn sample_meta(&self) -> &SampleMeta {
         &self.meta
     }
 
-    fn read_slice(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
+    fn read_samples(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
         let z = self.next;
         if z >= self.meta.dims[2] {
             return Err(format_err(
@@ -779,26 +1004,38 @@ impl VolumeSource for ZarrSource {
         if !(self.slab_z..self.slab_z + self.slab_n).contains(&z) || self.slab.is_empty() {
             self.load_slab(z)?;
         }
-        let vs = self.meta.voxel_type.size();
+        let es = self.element.bytes();
+        let os = self.meta.sample.size();
         let [nx, ny, _] = self.meta.dims.map(|d| d as usize);
         let [ax, ay, az] = self.layout.xyz;
         let (sx, sy, sz) = (self.strides[ax], self.strides[ay], self.strides[az]);
         let base = (z - self.slab_z) as usize * sz;
         for y in 0..ny {
             let row = base + y * sy;
-            let out = &mut buf[y * nx * vs..(y + 1) * nx * vs];
-            if sx == 1 {
-                out.copy_from_slice(&self.slab[row * vs..(row + nx) * vs]);
-            } else {
-                for x in 0..nx {
-                    let i = (row + x * sx) * vs;
-                    out[x * vs..(x + 1) * vs].copy_from_slice(&self.slab[i..i + vs]);
+            let out = &mut buf[y * nx * os..(y + 1) * nx * os];
+            match self.element {
+                Element::Plain(_) if sx == 1 => {
+                    out.copy_from_slice(&self.slab[row * es..(row + nx) * es]);
+                }
+                Element::Plain(_) => {
+                    for x in 0..nx {
+                        let i = (row + x * sx) * es;
+                        out[x * es..(x + 1) * es].copy_from_slice(&self.slab[i..i + es]);
+                    }
+                }
+                Element::F16 => {
+                    for x in 0..nx {
+                        let i = (row + x * sx) * es;
+                        let h = u16::from_ne_bytes([self.slab[i], self.slab[i + 1]]);
+                        let f = crate::tiff::f16_to_f32(h);
+                        out[x * 4..x * 4 + 4].copy_from_slice(&f.to_ne_bytes());
+                    }
                 }
             }
         }
         // zarrs decodes to native byte order; the source delivers little-endian.
-        if cfg!(target_endian = "big") && vs > 1 {
-            for v in buf.chunks_exact_mut(vs) {
+        if cfg!(target_endian = "big") && os > 1 {
+            for v in buf.chunks_exact_mut(os) {
                 v.reverse();
             }
         }

@@ -1,0 +1,134 @@
+//! The filesystem store seen through size checks: no value is read into memory before its
+//! file is known to be a regular file of a plausible size.
+//!
+//! `zarrs`' filesystem store allocates a value's whole length (a whole chunk file, or a byte
+//! range a shard index names) before reading it, so a chunk file of 8 GiB where 1 KiB is
+//! expected, or a shard index naming a range of terabytes, would abort the process. Here,
+//! before any read:
+//!
+//! * the key's file must be a regular file (after following links): a FIFO would block, a
+//!   directory is no chunk; a dangling link is an error, not a missing chunk;
+//! * its length must be at most the key's bound: for the chunks of the slab being read,
+//!   [`stored_bound`] of the chunk's decoded size (twice it, plus 64 bytes per subchunk of a
+//!   shard, plus 1 MiB: more than any codec's worst-case expansion); for metadata and any
+//!   other key, [`MAX_METADATA_BYTES`];
+//! * every byte range asked for must lie inside the file.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::RwLock;
+
+use zarrs::filesystem::FilesystemStore;
+use zarrs::storage::byte_range::{ByteRange, ByteRangeIterator};
+use zarrs::storage::{MaybeBytesIterator, ReadableStorageTraits, StorageError, StoreKey};
+
+/// Most bytes of a metadata file (`zarr.json`, `.zarray`, `.zattrs`, `.zgroup`), and of any
+/// key that is not a chunk of the slab being read (64 MiB).
+pub const MAX_METADATA_BYTES: u64 = 64 << 20;
+
+/// The most bytes a stored chunk (or shard) of `decoded` bytes in `parts` subchunks may
+/// take: twice its decoded size, plus 64 bytes per subchunk, plus 1 MiB.
+pub fn stored_bound(decoded: u64, parts: u64) -> u64 {
+    decoded
+        .saturating_mul(2)
+        .saturating_add(parts.saturating_mul(64))
+        .saturating_add(1 << 20)
+}
+
+/// A [`FilesystemStore`] whose reads are checked first (see the module).
+pub struct BoundedStore {
+    root: PathBuf,
+    inner: FilesystemStore,
+    /// Bounds of the chunk keys being read, with the decoded size each comes from.
+    bounds: RwLock<HashMap<String, (u64, u64)>>,
+}
+
+impl BoundedStore {
+    pub fn new(root: PathBuf, inner: FilesystemStore) -> BoundedStore {
+        BoundedStore {
+            root,
+            inner,
+            bounds: RwLock::new(HashMap::new()),
+        }
+    }
+
+    /// Sets the bounds of the chunk keys about to be read: `(key, decoded bytes, bound)`.
+    pub fn set_bounds(&self, bounds: impl IntoIterator<Item = (String, u64, u64)>) {
+        let mut m = self.bounds.write().unwrap_or_else(|p| p.into_inner());
+        m.clear();
+        m.extend(bounds.into_iter().map(|(k, d, b)| (k, (d, b))));
+    }
+
+    /// The file's length, `None` when it does not exist, or why it may not be read.
+    fn checked_len(&self, key: &StoreKey) -> Result<Option<u64>, StorageError> {
+        let path = self.root.join(key.as_str());
+        let m = match std::fs::metadata(&path) {
+            Ok(m) => m,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                if std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_symlink()) {
+                    return Err(StorageError::Other(format!(
+                        "{} is a dangling symbolic link",
+                        key.as_str()
+                    )));
+                }
+                return Ok(None);
+            }
+            Err(e) => return Err(StorageError::Other(format!("{}: {e}", key.as_str()))),
+        };
+        if !m.is_file() {
+            return Err(StorageError::Other(format!(
+                "{} is not a regular file",
+                key.as_str()
+            )));
+        }
+        let len = m.len();
+        let bounds = self.bounds.read().unwrap_or_else(|p| p.into_inner());
+        match bounds.get(key.as_str()) {
+            Some(&(decoded, bound)) if len > bound => Err(StorageError::Other(format!(
+                "the file holds {len} bytes, more than the {bound} a chunk of {decoded} decoded \
+                 bytes can take (twice its decoded size plus 1 MiB); not read"
+            ))),
+            None if len > MAX_METADATA_BYTES => Err(StorageError::Other(format!(
+                "{} holds {len} bytes, more than the {} MiB a metadata file may; not read",
+                key.as_str(),
+                MAX_METADATA_BYTES >> 20
+            ))),
+            _ => Ok(Some(len)),
+        }
+    }
+}
+
+impl ReadableStorageTraits for BoundedStore {
+    fn get_partial_many<'a>(
+        &'a self,
+        key: &StoreKey,
+        byte_ranges: ByteRangeIterator<'a>,
+    ) -> Result<MaybeBytesIterator<'a>, StorageError> {
+        let Some(len) = self.checked_len(key)? else {
+            return Ok(None);
+        };
+        let ranges: Vec<ByteRange> = byte_ranges.collect();
+        for r in &ranges {
+            let inside = match *r {
+                ByteRange::FromStart(o, None) => o <= len,
+                ByteRange::FromStart(o, Some(l)) => o.checked_add(l).is_some_and(|e| e <= len),
+                ByteRange::Suffix(l) => l <= len,
+            };
+            if !inside {
+                return Err(StorageError::Other(format!(
+                    "bytes {r} asked for lie beyond the end of the file ({len} bytes)"
+                )));
+            }
+        }
+        self.inner
+            .get_partial_many(key, Box::new(ranges.into_iter()))
+    }
+
+    fn size_key(&self, key: &StoreKey) -> Result<Option<u64>, StorageError> {
+        self.checked_len(key)
+    }
+
+    fn supports_get_partial(&self) -> bool {
+        self.inner.supports_get_partial()
+    }
+}
