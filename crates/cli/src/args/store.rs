@@ -14,7 +14,9 @@ pub struct RawArgs {
     /// Dimensions of a headerless raw input.
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     pub dims: Option<Dims>,
-    /// Voxel type of a headerless raw input.
+    /// Voxel type of a headerless raw input. With a header format, `f32` accepts rounding to
+    /// f32 where the conversion rule would refuse (f64 values, integers beyond 2^24; see
+    /// docs/inputs.md); other types are ignored there (the header gives the type).
     #[arg(long, value_name = "u8|u16|i16|f32")]
     pub dtype: Option<VoxelType>,
     /// Voxel spacing of a headerless raw input, a plain Zarr array or a TIFF without spacing
@@ -30,7 +32,8 @@ pub struct RawArgs {
     /// Channel of an input with a channel axis (OME-Zarr, OME-TIFF, ImageJ TIFF; default 0).
     #[arg(long, value_name = "C")]
     pub channel: Option<u64>,
-    /// Time point of an input with a time axis (OME-Zarr, OME-TIFF, ImageJ TIFF; default 0).
+    /// Time point of an input with a time axis (4-D NIfTI, NRRD and MetaImage, OME-Zarr,
+    /// OME-TIFF, ImageJ TIFF; default 0).
     #[arg(long, value_name = "T")]
     pub time: Option<u64>,
     /// DICOM series to read when the directory holds several (its SeriesInstanceUID).
@@ -40,7 +43,8 @@ pub struct RawArgs {
 
 #[derive(Args, Debug)]
 pub struct ConvertArgs {
-    /// Input volume: .raw (with --dims and --dtype), .nrrd/.nhdr, .nii/.nii.gz, .mhd/.mha,
+    /// Input volume: .raw (with --dims and --dtype), .nrrd/.nhdr, .nii/.nii.gz (NIfTI-1 and
+    /// -2), .hdr/.img (NIfTI pair, Analyze 7.5), .mhd/.mha,
     /// .tif/.tiff (multi-page, BigTIFF, OME-TIFF), a directory or glob of TIFF slices, an
     /// OME-Zarr or Zarr directory, or a directory holding a DICOM series.
     pub input: PathBuf,
