@@ -32,7 +32,8 @@ static CAUGHT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::
 /// cancel token (for renders), installed once per process; later calls share them. The flag
 /// (and [`CAUGHT`]) are set in the signal handler, so that a command that checks the flag
 /// after the handler ran sees it; the token, which takes a lock, is cancelled by a thread of
-/// its own.
+/// its own, named `signals` and started last: once it exists every handler is in place (what
+/// the interrupt tests wait for).
 pub(super) fn ctrl_c() -> &'static (Arc<AtomicBool>, CancelToken) {
     static ON_SIGNAL: std::sync::OnceLock<(Arc<AtomicBool>, CancelToken)> =
         std::sync::OnceLock::new();

@@ -69,16 +69,26 @@ pub fn send(pid: u32, sig: Sig) {
     );
 }
 
-/// Whether process `pid` has installed handlers for SIGINT, SIGTERM and SIGHUP (Linux:
-/// `SigCgt` in /proc).
+/// Whether process `pid` has installed its handlers for SIGINT, SIGTERM and SIGHUP, every one
+/// of them: `SigCgt` in /proc has the three bits, and its thread named `signals` (which
+/// cancels renders) exists — started only once every handler is in place (the bits alone
+/// appear with the first handler of each signal).
 pub fn catches_interrupts(pid: u32) -> bool {
     let Ok(st) = std::fs::read_to_string(format!("/proc/{pid}/status")) else {
         return false;
     };
-    st.lines()
+    let caught = st
+        .lines()
         .find_map(|l| l.strip_prefix("SigCgt:"))
         .and_then(|m| u64::from_str_radix(m.trim(), 16).ok())
-        .is_some_and(|m| INTERRUPTS.iter().all(|s| m & (1 << (s.number() - 1)) != 0))
+        .is_some_and(|m| INTERRUPTS.iter().all(|s| m & (1 << (s.number() - 1)) != 0));
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return false;
+    };
+    caught
+        && tasks.flatten().any(|t| {
+            std::fs::read_to_string(t.path().join("comm")).is_ok_and(|c| c.trim() == "signals")
+        })
 }
 
 /// Whether `sig`, sent to process `pid`, is still pending (not yet taken by a thread to run
