@@ -44,6 +44,20 @@ impl<T: SampleSource + ?Sized> SampleSource for Box<T> {
     }
 }
 
+/// A zeroed buffer for one slice of samples, or an error if it cannot be allocated (the
+/// dimensions come from the file).
+fn slice_buffer(path: &Path, m: &SampleMeta) -> Result<Vec<u8>, InputError> {
+    let [x, y, z] = m.dims;
+    crate::writer::alloc_slice(m.slice_bytes()).ok_or_else(|| InputError::Format {
+        path: path.to_path_buf(),
+        what: format!(
+            "cannot allocate {} bytes for one z-slice of the {x}x{y}x{z} {} input",
+            m.slice_bytes(),
+            m.sample
+        ),
+    })
+}
+
 /// A [`SampleSource`] converted to stored voxels by the rule of [`crate::sample`].
 pub struct Converted<S> {
     path: PathBuf,
@@ -72,7 +86,7 @@ impl<S: SampleSource> Converted<S> {
         let m = inner.sample_meta().clone();
         let survey = if Conversion::needs_survey(m.sample, scaling, rounding) {
             let mut s = Survey::default();
-            let mut buf = vec![0u8; m.slice_bytes()];
+            let mut buf = slice_buffer(path, &m)?;
             for _ in 0..m.dims[2] {
                 inner.read_samples(&mut buf)?;
                 s.add(m.sample, scaling, &buf);
@@ -134,8 +148,9 @@ impl<S: SampleSource> VolumeSource for Converted<S> {
         if self.conversion.is_identity() {
             return self.inner.read_samples(buf);
         }
-        let n = self.inner.sample_meta().slice_bytes();
-        self.samples.resize(n, 0);
+        if self.samples.is_empty() {
+            self.samples = slice_buffer(&self.path, self.inner.sample_meta())?;
+        }
         self.inner.read_samples(&mut self.samples)?;
         self.conversion
             .apply(&self.samples, buf)

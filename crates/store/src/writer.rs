@@ -475,7 +475,7 @@ pub fn write_store<W: Write + Seek>(
 /// dimensions over compressed data, whose size says nothing about them). Zeroed allocation
 /// maps fresh pages without touching them, so a claim the data cannot back fails on its
 /// first short read instead of filling memory with zeros first.
-fn alloc_slice(bytes: usize) -> Option<Vec<u8>> {
+pub(crate) fn alloc_slice(bytes: usize) -> Option<Vec<u8>> {
     if bytes == 0 {
         return Some(Vec::new());
     }

@@ -504,3 +504,20 @@ fn a_rotated_nifti_sform_is_noted() {
         s.notes()
     );
 }
+
+#[test]
+fn a_slice_too_large_to_allocate_is_an_error_not_an_abort() {
+    // A few bytes of gzip claiming a 10^6 × 10^6 slice of doubles (8 TB): the survey's slice
+    // buffer cannot be allocated, and that is one line, not "memory allocation failed".
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bomb.nrrd");
+    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    e.write_all(b"abc").unwrap();
+    let head = "NRRD0004\ntype: double\ndimension: 3\nsizes: 1000000 1000000 1\nendian: little\nencoding: gzip\n\n";
+    fs::write(&p, [head.as_bytes(), &e.finish().unwrap()].concat()).unwrap();
+    let e = open(&p).err().unwrap();
+    assert!(
+        e.contains("bomb.nrrd") && e.contains("cannot allocate"),
+        "{e}"
+    );
+}
