@@ -180,7 +180,11 @@ def convert(
     ``progress(done, total)`` is called as z-slices are consumed; an exception it raises stops
     the conversion and is raised here. Raw files need ``dims=(nx, ny, nz)`` and ``dtype``
     (``"u8"``, ``"u16"``, ``"i16"``, ``"f32"`` or a numpy dtype); ``spacing``, ``byte_order``,
-    ``zarr_level``, ``channel``, ``time`` and ``series`` are the CLI's input options.
+    ``zarr_level``, ``channel``, ``time`` and ``series`` are the CLI's input options
+    (``time`` picks a time point of a 4-D NIfTI, NRRD or MetaImage file too); ``dtype="f32"``
+    with a file that has a header accepts rounding to f32 where the conversion rule would
+    refuse it (docs/inputs.md). What the reader notes — a rotated frame it converts in the
+    index frame, DICOM files it skips — is issued as a :class:`UserWarning`.
 
     The store appears only when complete (Ctrl-C leaves nothing behind). Returns a dict:
     ``path``, ``bricks`` (of every level), ``bytes`` (file size), ``levels``.

@@ -141,6 +141,18 @@ pub fn convert_native<'py>(
         }
     })?;
     let mut source = brickcast_formats::open(&src, &raw).map_err(input_error)?;
+    // What the reader noted (a rotation it did not apply, DICOM files it skipped) is a
+    // UserWarning, as `brickcast convert` prints it as a note.
+    for note in source.notes() {
+        let msg = std::ffi::CString::new(format!("{}: {note}", src.display()))
+            .unwrap_or_else(|_| c"a note with a NUL byte".into());
+        PyErr::warn(
+            py,
+            &py.get_type::<pyo3::exceptions::PyUserWarning>(),
+            &msg,
+            1,
+        )?;
+    }
     write_file(py, &dst, &mut *source, opts, progress)
 }
 
