@@ -467,6 +467,7 @@ def main():
     ap.add_argument("--check", action="store_true", help="fail when docs/conformance.md is not what this run generates (date aside); do not write it")
     ap.add_argument("--write-expected", action="store_true", help="add every file that converts now to conformance/expected.toml")
     ap.add_argument("--only", help="only the files whose name contains this, or of this format (NIfTI, DICOM, ...); docs/conformance.md is not written")
+    ap.add_argument("--list", help="also write each file's outcome to this file (a TSV: outcome, name, feature, detail)")
     ap.add_argument("--jobs", type=int, default=max(1, min(4, os.cpu_count() or 1)))
     args = ap.parse_args()
 
@@ -507,6 +508,8 @@ def main():
         elif c.outcome not in ("exact", "rounded", "uncompared"):
             regressions.append(f"{name}: must convert, but {LABEL[c.outcome]}: {c.detail}")
 
+    if args.list:
+        Path(args.list).write_text("".join(f"{c.outcome}\t{c.name}\t{c.feature}\t{c.detail}\n" for c in cases))
     known = set(expected.get("known_failures", []))
     counts = Counter(c.outcome for c in cases)
     failures = [c for c in cases if c.outcome == "FAILURE" and c.name not in known]

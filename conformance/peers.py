@@ -419,6 +419,9 @@ def dicom(path, r):
         if ps is None:
             ps = (1.0, 1.0)
             r.notes.append("no PixelSpacing: 1 expected")
+    if ps is not None and not all(float(v) > 0 for v in ps):
+        r.notes.append(f"PixelSpacing {list(ps)} is not a spacing: x, y not compared")
+        ps = None
     r.data = np.transpose(a, (2, 1, 0))
     if ps is None:
         r.notes.append("no PixelSpacing: spacing not compared")
