@@ -31,9 +31,11 @@ FOREIGN = {
     "ThreadPool", "Scope", "Value", "Deserialize", "Serialize", "ProgressBar", "Command",
     # HTTP headers and DICOM attributes.
     "Host", "Origin", "Offset", "ImagePositionPatient",
+    # Header fields of the input formats (MetaImage).
+    "TransformMatrix", "ElementType", "ElementDataFile",
 }
 # Files named in the docs that live outside the repository (the shared data).
-EXTERNAL = {"volumes.json"}
+EXTERNAL = {"volumes.json", "zarr.json", ".zarray", ".zgroup"}
 
 
 def tracked_files() -> list[str]:
