@@ -6,7 +6,8 @@
 //!
 //! Every signal is sent at a point the test controls: the process stopped once it catches the
 //! signals, or an export blocked reading a store from this test's HTTP server, which answers
-//! brick data only when the test opens its gate.
+//! brick data only when the test opens its gate (so exports are interrupted mid-write, with
+//! their temporary directory there, however fast they would otherwise be).
 
 mod common;
 mod signals_common;
@@ -162,38 +163,29 @@ fn sigterm_and_sighup_stop_an_export_mid_write_and_leave_nothing() {
     }
 }
 
+/// `generate` (as `convert` in faults.rs): stopped once it catches the signals, the signal
+/// made pending, handled when it continues, before it can go on. (The volume is large enough,
+/// over half a second of work, that it is still running when the test sees its handlers.)
 #[test]
-fn sigterm_and_sighup_stop_generate_convert_and_export_and_leave_nothing() {
+fn ctrl_c_sigterm_and_sighup_stop_generate_and_leave_nothing() {
     let c = Case::new();
-    let store = small_store(&c.input);
-    let raw = write(&c.input, "v.raw", noise(64 * 64 * 64, 7));
     let out_store = c.out("out.bcs");
-    let zarr = c.out("out.zarr");
-    let commands = [
-        strings(&["generate", "-o", &s(&out_store), "--dims", "128,128,128"]),
-        strings(&[
-            "convert",
-            &s(&raw),
-            "-o",
-            &s(&out_store),
-            "--dims",
-            "64,64,64",
-            "--dtype",
-            "u8",
-        ]),
-        strings(&["export", &s(&store), "-o", &s(&zarr)]),
-    ];
-    for a in &commands {
-        for sig in INTERRUPTS {
-            // Stopped once it catches the signals; the signal, made pending, is handled when
-            // it continues, before it can go on.
-            let child = start_catching(bin(), a);
-            signal_while_stopped(&child, sig);
-            let out = exit_output(child, a);
-            let ctx = show(a, &out);
-            check_exit(&out, sig, &ctx);
-            assert!(entries(&c.output).is_empty(), "left behind\n{ctx}");
-        }
+    let a = strings(&[
+        "generate",
+        "-o",
+        &s(&out_store),
+        "--dims",
+        "256,256,256",
+        "--brick",
+        "8",
+    ]);
+    for sig in INTERRUPTS {
+        let child = start_catching(bin(), &a);
+        signal_while_stopped(&child, sig);
+        let out = exit_output(child, &a);
+        let ctx = show(&a, &out);
+        check_exit(&out, sig, &ctx);
+        assert!(entries(&c.output).is_empty(), "left behind\n{ctx}");
     }
 }
 
