@@ -4,7 +4,7 @@ use super::*;
 
 /// `brickcast orbit`: the frames of an [`Orbit`] rendered through one renderer into an
 /// animation (docs/rendering.md § Orbits). The animation (and the stats file) appear only
-/// when every frame is written; on Ctrl-C nothing is left.
+/// when every frame is written; on Ctrl-C, SIGTERM or SIGHUP nothing is left.
 pub(super) fn orbit_cmd(a: OrbitArgs) -> Result<()> {
     let cancel = &ctrl_c().1;
     let format = AnimationFormat::for_path(&a.output)?;
