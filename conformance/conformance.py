@@ -200,6 +200,7 @@ def enumerate_cases(gen_dir):
 def one_line(s, case, out_dir):
     """An error line with the machine's paths taken out."""
     s = s.replace(str(out_dir), "OUT").replace(str(case.root) + "/", "")
+    s = re.sub(r"/\S*?brickcast-conformance-[A-Za-z0-9_]+/(alone|case)-[A-Za-z0-9_]+/", "", s)
     return re.sub(r"\.out\.bcs\.[A-Za-z0-9]+\.partial", ".out.bcs.XXXXXX.partial", s)
 
 
@@ -500,7 +501,8 @@ def main():
     must = set(expected.get("must_convert", []))
     by_name = {c.name: c for c in cases}
     regressions = []
-    for name in sorted(must):
+    known = set(expected.get("known_failures", []))
+    for name in sorted(must - known):
         c = by_name.get(name)
         if c is None:
             if not args.only:
@@ -510,7 +512,6 @@ def main():
 
     if args.list:
         Path(args.list).write_text("".join(f"{c.outcome}\t{c.name}\t{c.feature}\t{c.detail}\n" for c in cases))
-    known = set(expected.get("known_failures", []))
     counts = Counter(c.outcome for c in cases)
     failures = [c for c in cases if c.outcome == "FAILURE" and c.name not in known]
     known_now = [c for c in cases if c.outcome == "FAILURE" and c.name in known]

@@ -53,7 +53,8 @@ def nifti(path, r):
     import nibabel as nib
 
     img = nib.load(str(path))
-    hdr = img.header
+    # A CIFTI-2 file's NIfTI-2 header is its nifti_header (its header is the CIFTI XML).
+    hdr = getattr(img, "nifti_header", img.header)
     shape = tuple(int(n) for n in img.shape)
     kind = {
         "Nifti1Image": "NIfTI-1",
@@ -71,7 +72,7 @@ def nifti(path, r):
         feats.append(f"scaled ({slope:g}, {inter:g})")
     if len(shape) > 3 and any(n > 1 for n in shape[3:]):
         feats.append("4-D" if len(shape) == 4 else f"{len(shape)}-D")
-    aff = img.affine[:3, :3]
+    aff = (img.affine if getattr(img, "affine", None) is not None else hdr.get_best_affine())[:3, :3]
     if np.count_nonzero(aff - np.diag(np.diag(aff))) > 0:
         feats.append("rotated")
     r.feature = ", ".join(feats)
