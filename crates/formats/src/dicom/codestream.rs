@@ -42,9 +42,51 @@ fn be32(b: &[u8], at: usize) -> u64 {
 }
 
 /// RLE Lossless (PS3.5 Annex G): a 64-byte header of a segment count (one segment per byte of
-/// a sample: 1 or 2 here) and 15 offsets, increasing, inside the fragment; each segment must
-/// decode to at least rows × cols bytes (the decoders index the decoded segment up to there).
+/// a sample: 1, 2 or 4 here) and 15 offsets, increasing, inside the fragment; each segment
+/// must decode to at least rows × cols bytes.
 pub(super) fn check_rle(frag: &[u8], shape: Shape) -> Result<(), String> {
+    rle_segments(frag, shape).map(|_| ())
+}
+
+/// Decodes a checked RLE frame into little-endian samples: segment `i` holds byte `i` of
+/// every sample, most significant first. Nothing is allocated beyond the frame's size.
+pub(super) fn decode_rle(frag: &[u8], shape: Shape, out: &mut Vec<u8>) -> Result<(), String> {
+    let segs = rle_segments(frag, shape)?;
+    let (px, bps) = (shape.pixels(), shape.bytes_per_sample);
+    out.clear();
+    out.resize(px * bps, 0);
+    for (i, seg) in segs.iter().enumerate() {
+        // Segment i (most significant first) is byte bps − 1 − i of each little-endian sample.
+        let byte = bps - 1 - i;
+        let mut dst = out.iter_mut().skip(byte).step_by(bps).take(px);
+        let mut put = |v: u8| {
+            if let Some(d) = dst.next() {
+                *d = v;
+            }
+        };
+        let mut at = 0;
+        let mut n = 0;
+        while at < seg.len() && n < px {
+            let h = seg[at] as i8;
+            at += 1;
+            if h >= 0 {
+                let len = (h as usize + 1).min(seg.len() - at);
+                seg[at..at + len].iter().for_each(|&v| put(v));
+                n += len;
+                at += len;
+            } else if h != -128 && at < seg.len() {
+                let len = (1 - h as isize) as usize;
+                (0..len).for_each(|_| put(seg[at]));
+                n += len;
+                at += 1;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The segments of an RLE frame, checked.
+fn rle_segments(frag: &[u8], shape: Shape) -> Result<Vec<&[u8]>, String> {
     if frag.len() < 64 {
         return Err(format!(
             "RLE fragment of {} bytes is shorter than its 64-byte header",
@@ -92,7 +134,7 @@ pub(super) fn check_rle(frag: &[u8], shape: Shape) -> Result<(), String> {
             ));
         }
     }
-    Ok(())
+    Ok(offsets.windows(2).map(|w| &frag[w[0]..w[1]]).collect())
 }
 
 /// How many bytes a PackBits segment decodes to, counting no further than `cap`.
@@ -109,7 +151,7 @@ fn packbits_len(seg: &[u8], cap: usize) -> usize {
             if i >= seg.len() {
                 break;
             }
-            n += 1 - h as isize as usize;
+            n += (1 - h as isize) as usize;
             i += 1;
         }
     }

@@ -2,6 +2,7 @@
 //! sequence), each failure a message naming the tag.
 
 use dicom_core::header::HasLength;
+use dicom_core::VR;
 use dicom_object::{InMemDicomObject, Tag};
 
 use super::message::tag_name;
@@ -16,10 +17,34 @@ pub(super) fn text(obj: &InMemDicomObject, tag: Tag) -> Option<String> {
         .filter(|s| !s.is_empty())
 }
 
+/// The values of an element its writer left as UN (unknown VR) and dicom-rs as bytes, read as
+/// the text of a decimal or integer string: `None` unless the element is UN.
+fn un_numbers(e: &dicom_object::mem::InMemElement) -> Option<Result<Vec<f64>, String>> {
+    if e.vr() != VR::UN {
+        return None;
+    }
+    let bytes = e.to_bytes().ok()?;
+    let text = String::from_utf8_lossy(&bytes);
+    Some(
+        text.trim_end_matches(['\0', ' '])
+            .split('\\')
+            .map(|v| {
+                v.trim()
+                    .parse::<f64>()
+                    .map_err(|_| format!("{v:?} is not a number"))
+            })
+            .collect(),
+    )
+}
+
 /// A numeric attribute with any number of values; `None` when absent or empty.
 pub(super) fn floats(obj: &InMemDicomObject, tag: Tag) -> Result<Option<Vec<f64>>, String> {
     match obj.element_opt(tag) {
         Ok(Some(e)) if e.is_empty() => Ok(None),
+        Ok(Some(e)) if e.vr() == VR::UN => un_numbers(e)
+            .unwrap_or_else(|| Err("unreadable".into()))
+            .map(Some)
+            .map_err(|err| format!("{} is not a number: {err}", tag_name(tag))),
         Ok(Some(e)) => e
             .to_multi_float64()
             .map(Some)

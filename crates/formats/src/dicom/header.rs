@@ -14,7 +14,7 @@ use dicom_object::{DefaultDicomObject, FileMetaTable, OpenFileOptions};
 use super::element::{finite_n, one, text, u16_of};
 use super::frames::{frame_planes, Plane};
 use super::message::{chain, format_err, tag_name, unsupported};
-use super::syntax::{check_syntax, family, Family};
+use super::syntax::{check_syntax, family, syntax_name, Family};
 use super::values::value_map;
 
 /// The pixel layout of an image: every slice of a series must have the same.
@@ -195,10 +195,20 @@ pub(super) fn scan(path: &Path, wanted: Option<&str>) -> Result<Scanned, InputEr
             source: GeometryError::ZeroDim(cols as u64, rows as u64, 1),
         });
     }
-    if bits_allocated != 8 && bits_allocated != 16 {
+    let family = family(&ts);
+    if !matches!(bits_allocated, 8 | 16 | 32) {
         return Err(unsupported(
             path,
-            format!("BitsAllocated {bits_allocated} (brickcast reads 8 and 16)"),
+            format!("BitsAllocated {bits_allocated} (brickcast reads 8, 16 and 32)"),
+        ));
+    }
+    if bits_allocated == 32 && !matches!(family, Family::Native | Family::Rle) {
+        return Err(unsupported(
+            path,
+            format!(
+                "BitsAllocated 32 under {} (brickcast reads 32-bit pixels uncompressed or RLE only)",
+                syntax_name(&ts)
+            ),
         ));
     }
     if bits_stored == 0
@@ -220,11 +230,10 @@ pub(super) fn scan(path: &Path, wanted: Option<&str>) -> Result<Scanned, InputEr
         high_bit,
         signed,
     };
-    let family = family(&ts);
     let frames = number_of_frames(path, &obj, layout, family)?;
     let map = value_map(path, &obj, Some(&obj), signed)?;
     let mut notes = Vec::new();
-    if let Some(g) = one(&obj, tags::DOSE_GRID_SCALING).map_err(e)? {
+    if let Some(g) = one(&obj, tags::DOSE_GRID_SCALING).ok().flatten() {
         if g != 1.0 {
             notes.push(format!(
                 "{}: DoseGridScaling {g} is not applied: voxels are the stored dose values \
@@ -276,21 +285,14 @@ fn is_enhanced(obj: &DefaultDicomObject) -> bool {
             .is_some()
 }
 
-/// PixelSpacing of a data set (the file or a PixelMeasuresSequence item), checked positive.
+/// PixelSpacing of a data set (the file or a PixelMeasuresSequence item); positive is checked
+/// with the series (a single image without a usable one gets a default).
 pub(super) fn pixel_spacing(
     path: &Path,
     obj: &dicom_object::InMemDicomObject,
 ) -> Result<Option<[f64; 2]>, InputError> {
-    let Some(ps) = finite_n(obj, tags::PIXEL_SPACING, 2).map_err(|w| format_err(path, w))? else {
-        return Ok(None);
-    };
-    if ps.iter().any(|&s| s <= 0.0) {
-        return Err(format_err(
-            path,
-            format!("PixelSpacing {}\\{} is not positive", ps[0], ps[1]),
-        ));
-    }
-    Ok(Some([ps[0], ps[1]]))
+    let ps = finite_n(obj, tags::PIXEL_SPACING, 2).map_err(|w| format_err(path, w))?;
+    Ok(ps.map(|ps| [ps[0], ps[1]]))
 }
 
 /// NumberOfFrames (1 when absent), bounded by what the file can hold: a native frame takes

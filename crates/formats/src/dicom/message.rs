@@ -71,6 +71,7 @@ pub(super) fn tag_name(tag: Tag) -> String {
         tags::LUT_DESCRIPTOR => "LUTDescriptor",
         tags::LUT_DATA => "LUTData",
         tags::PIXEL_DATA => "PixelData",
+        tags::DOSE_GRID_SCALING => "DoseGridScaling",
         _ => "",
     };
     format!("{name} ({:04X},{:04X})", tag.group(), tag.element())

@@ -104,7 +104,7 @@ pub struct DicomSource {
     next: usize,
     notes: Vec<String>,
     reader: FrameReader,
-    stored: Vec<i32>,
+    stored: Vec<i64>,
 }
 
 impl DicomSource {
@@ -282,6 +282,10 @@ pub fn open_dicom(path: &Path, opts: &InputOptions) -> Result<DicomSource, Input
 impl VolumeSource for DicomSource {
     fn meta(&self) -> &VolumeMeta {
         &self.meta
+    }
+
+    fn notes(&self) -> &[String] {
+        &self.notes
     }
 
     fn read_slice(&mut self, buf: &mut [u8]) -> Result<(), InputError> {

@@ -12,7 +12,7 @@ use dicom_encoding::transfer_syntax::Codec;
 use dicom_object::DefaultDicomObject;
 use dicom_transfer_syntax_registry::{TransferSyntaxIndex, TransferSyntaxRegistry};
 
-use super::codestream::{check_frame, Shape};
+use super::codestream::{check_frame, decode_rle, Shape};
 use super::header::{ImageFile, Layout};
 use super::message::{chain, format_err, one_line, tag_name};
 use super::series::Slice;
@@ -82,7 +82,7 @@ impl FrameReader {
     pub(super) fn stored_values(
         &mut self,
         s: &Slice,
-        out: &mut Vec<i32>,
+        out: &mut Vec<i64>,
     ) -> Result<(), InputError> {
         let file = &*s.file;
         let layout = file.layout;
@@ -101,7 +101,6 @@ impl FrameReader {
 fn frame_bytes(obj: &DefaultDicomObject, s: &Slice, buf: &mut Vec<u8>) -> Result<(), InputError> {
     let file = &*s.file;
     let (path, layout, k) = (&file.path, file.layout, s.plane.frame as usize);
-    let n = layout.frame_bytes();
     let elem = obj
         .element_opt(tags::PIXEL_DATA)
         .ok()
@@ -115,18 +114,23 @@ fn frame_bytes(obj: &DefaultDicomObject, s: &Slice, buf: &mut Vec<u8>) -> Result
         }
         Value::PixelSequence(seq) => {
             let frags = seq.fragments();
-            let first = frame_fragment(s, frags, seq.offset_table())?;
-            let shape = Shape {
-                rows: layout.rows,
-                cols: layout.cols,
-                bytes_per_sample: layout.bytes_per_sample(),
-            };
             if file.family == Family::Rle && frags.len() != file.frames as usize {
                 return Err(s.err(format!(
                     "RLE pixel data holds {} fragments for {} frames (one per frame)",
                     frags.len(),
                     file.frames
                 )));
+            }
+            let first = frame_fragment(s, frags, seq.offset_table())?;
+            let shape = Shape {
+                rows: layout.rows,
+                cols: layout.cols,
+                bytes_per_sample: layout.bytes_per_sample(),
+            };
+            if file.family == Family::Rle {
+                // Decoded here (every bit depth, nothing allocated beyond the frame).
+                decode_rle(first, shape, buf).map_err(|w| s.err(w))?;
+                return finish(s, buf);
             }
             check_frame(file.family, first, shape).map_err(|w| s.err(w))?;
             let ts = TransferSyntaxRegistry
@@ -153,6 +157,13 @@ fn frame_bytes(obj: &DefaultDicomObject, s: &Slice, buf: &mut Vec<u8>) -> Result
             ))
         }
     }
+    finish(s, buf)
+}
+
+/// Checks that a decoded frame holds the frame's bytes, and drops any padding after them.
+fn finish(s: &Slice, buf: &mut Vec<u8>) -> Result<(), InputError> {
+    let layout = s.file.layout;
+    let n = layout.frame_bytes();
     if buf.len() < n {
         return Err(s.err(format!(
             "pixel data decodes to {} bytes, not the {n} of {}",
@@ -186,8 +197,9 @@ fn native_frame(
                 .get(k * n..(k + 1) * n)
                 .ok_or_else(|| truncated(b.len()))?;
             buf.extend_from_slice(frame);
-            if big_endian && layout.bytes_per_sample() == 2 {
-                buf.chunks_exact_mut(2).for_each(|c| c.swap(0, 1));
+            if big_endian {
+                let bps = layout.bytes_per_sample();
+                buf.chunks_exact_mut(bps).for_each(|c| c.reverse());
             }
         }
         PrimitiveValue::U16(w) if n.is_multiple_of(2) => {
@@ -195,6 +207,13 @@ fn native_frame(
                 .get(k * n / 2..(k + 1) * n / 2)
                 .ok_or_else(|| truncated(2 * w.len()))?;
             buf.extend(frame.iter().flat_map(|v| v.to_le_bytes()));
+            if big_endian && layout.bytes_per_sample() == 4 {
+                // Big-endian 32-bit samples read as 16-bit words: high word first.
+                buf.chunks_exact_mut(4).for_each(|c| {
+                    c.swap(0, 2);
+                    c.swap(1, 3);
+                });
+            }
         }
         PrimitiveValue::U16(w) => {
             // An odd frame size of 8-bit samples in OW words: the byte stream, then the frame.
@@ -246,31 +265,30 @@ fn frame_fragment<'a>(
 }
 
 /// Stored values from little-endian samples: HighBit, BitsStored and the sign applied.
-fn unpack(layout: &Layout, data: &[u8], out: &mut Vec<i32>) {
+fn unpack(layout: &Layout, data: &[u8], out: &mut Vec<i64>) {
     let shift = layout.high_bit + 1 - layout.bits_stored;
     let bits = layout.bits_stored as u32;
-    let mask: u32 = if bits >= 32 {
-        u32::MAX
-    } else {
-        (1u32 << bits) - 1
-    };
-    let sign = 1u32 << (bits - 1);
+    let mask: u64 = (1u64 << bits) - 1;
+    let sign = 1u64 << (bits - 1);
     let signed = layout.signed;
-    let value = |raw: u32| -> i32 {
+    let value = |raw: u64| -> i64 {
         let v = (raw >> shift) & mask;
         if signed && v & sign != 0 {
-            v as i32 - (1i64 << bits) as i32
+            v as i64 - (1i64 << bits)
         } else {
-            v as i32
+            v as i64
         }
     };
     out.clear();
-    if layout.bytes_per_sample() == 1 {
-        out.extend(data.iter().map(|&b| value(b as u32)));
-    } else {
-        out.extend(
+    match layout.bytes_per_sample() {
+        1 => out.extend(data.iter().map(|&b| value(b as u64))),
+        2 => out.extend(
             data.chunks_exact(2)
-                .map(|c| value(u16::from_le_bytes([c[0], c[1]]) as u32)),
-        );
+                .map(|c| value(u16::from_le_bytes([c[0], c[1]]) as u64)),
+        ),
+        _ => out.extend(
+            data.chunks_exact(4)
+                .map(|c| value(u32::from_le_bytes([c[0], c[1], c[2], c[3]]) as u64)),
+        ),
     }
 }

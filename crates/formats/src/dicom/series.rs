@@ -95,30 +95,63 @@ fn unit(s: &Slice, v: [f64; 3], what: &str) -> Result<[f64; 3], InputError> {
 /// Axial orientation: rows along +x, columns along +y.
 const AXIAL: [f64; 6] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
 
-/// Geometry for a series of one image without it (secondary captures, scanned films): the
-/// origin at 0, axial, 1 mm pixels (or the raw options' spacing); each default noted.
-fn default_geometry(s: &mut Slice, opts: &InputOptions, notes: &mut Vec<String>) {
-    let name = s.name();
-    let p = &mut s.plane;
-    if p.position.is_none() {
-        p.position = Some([0.0; 3]);
+/// Geometry for what the standard lets go without it, each default noted: a single image
+/// (secondary captures, scanned films) gets the origin at 0, axial orientation and 1 mm
+/// pixels (or the raw options' spacing); the frames of one multi-frame file without
+/// positions are stacked in file order at its slice spacing (SpacingBetweenSlices, else
+/// SliceThickness), from the origin.
+fn default_geometry(slices: &mut [Slice], opts: &InputOptions, notes: &mut Vec<String>) {
+    let one_file = slices.iter().all(|s| Arc::ptr_eq(&s.file, &slices[0].file));
+    let stack = slices.len() > 1 && one_file && slices.iter().all(|s| s.plane.position.is_none());
+    if slices.len() != 1 && !stack {
+        return;
+    }
+    let name = slices[0].path().display().to_string();
+    let sp = opts.raw.spacing.unwrap_or([1.0; 3]);
+    let usable = |p: &Option<[f64; 2]>| p.is_some_and(|v| v.iter().all(|&x| x > 0.0));
+    let first = &slices[0].plane;
+    if !usable(&first.pixel_spacing) {
+        let had = match first.pixel_spacing {
+            Some(v) => format!(
+                "{} {}\\{} is not positive",
+                tag_name(tags::PIXEL_SPACING),
+                mm(v[0]),
+                mm(v[1])
+            ),
+            None => format!("no {}", tag_name(tags::PIXEL_SPACING)),
+        };
+        notes.push(format!(
+            "{name}: {had}: spacing {}x{}",
+            mm(sp[0]),
+            mm(sp[1])
+        ));
+    }
+    if first.position.is_none() && !stack {
         notes.push(format!(
             "{name}: no {}: origin 0,0,0",
             tag_name(tags::IMAGE_POSITION_PATIENT)
         ));
     }
-    if p.orientation.is_none() {
-        p.orientation = Some(AXIAL);
-    }
-    if p.pixel_spacing.is_none() {
-        let sp = opts.raw.spacing.unwrap_or([1.0; 3]);
-        p.pixel_spacing = Some([sp[1], sp[0]]);
+    let dz = first_spacing(&slices[0], opts);
+    if stack {
         notes.push(format!(
-            "{name}: no {}: spacing {}x{}",
-            tag_name(tags::PIXEL_SPACING),
-            mm(sp[0]),
-            mm(sp[1])
+            "{name}: no {} for its {} frames: stacked in file order, {} mm apart",
+            tag_name(tags::IMAGE_POSITION_PATIENT),
+            slices.len(),
+            mm(dz)
         ));
+    }
+    for s in slices.iter_mut() {
+        let p = &mut s.plane;
+        if !usable(&p.pixel_spacing) {
+            p.pixel_spacing = Some([sp[1], sp[0]]);
+        }
+        let o = *p.orientation.get_or_insert(AXIAL);
+        if p.position.is_none() {
+            let n = cross([o[0], o[1], o[2]], [o[3], o[4], o[5]]);
+            let k = if stack { p.frame as f64 * dz } else { 0.0 };
+            p.position = Some([k * n[0], k * n[1], k * n[2]]);
+        }
     }
 }
 
@@ -158,11 +191,16 @@ pub(super) fn build(
             source: GeometryError::TooLarge(n as u64),
         });
     }
-    if n == 1 {
-        default_geometry(&mut slices[0], opts, notes);
-    }
+    default_geometry(&mut slices, opts, notes);
     let f = slices[0].clone();
     let (_, fo, fs) = require_geometry(&f, n)?;
+    if fs.iter().any(|&v| v <= 0.0) {
+        return Err(f.err(format!(
+            "PixelSpacing {}\\{} is not positive",
+            mm(fs[0]),
+            mm(fs[1])
+        )));
+    }
     for s in &slices[1..] {
         let (_, so, ss) = require_geometry(s, n)?;
         if s.file.layout != f.file.layout {

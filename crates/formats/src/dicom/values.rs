@@ -35,10 +35,10 @@ impl ValueMap {
     };
 
     /// The output value of stored value `v`.
-    pub(super) fn apply(&self, v: i32) -> f64 {
+    pub(super) fn apply(&self, v: i64) -> f64 {
         match self {
             ValueMap::Linear { slope, intercept } => slope * v as f64 + intercept,
-            ValueMap::Lut(l) => l.data[l.index(v as i64)] as f64,
+            ValueMap::Lut(l) => l.data[l.index(v)] as f64,
         }
     }
 
