@@ -22,12 +22,16 @@
 //! [`AnimationWriter::finish`]; an `OUT` that exists must be a regular file (a directory for
 //! PNG frames): a device, a FIFO or a socket is refused, never replaced. Dropping a writer
 //! without finishing it (an error, Ctrl-C) removes everything it wrote and stops `ffmpeg`.
+//! Temporaries are `brickcast_store::AtomicFile`s, locked while written, so a later run of
+//! the same output removes what a killed one left behind.
 
 use std::fmt;
 use std::fs;
 use std::io::{self, BufWriter, Read, Seek, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
+
+use brickcast_store::AtomicFile;
 
 use crate::error::RenderError;
 use crate::image::{to_u8, Image};
@@ -252,21 +256,22 @@ enum Sink {
 }
 
 struct PngFrames {
-    /// Where the frames are written first.
-    staging: tempfile::TempDir,
+    /// Where the frames are written first: the locked temporary directory that becomes the
+    /// output, or (when it existed) one inside it that is removed at the end.
+    staging: AtomicFile,
     /// Whether the output directory existed (frames are moved into it) or not (the staging
     /// directory becomes it).
     existed: bool,
 }
 
 struct GifSink {
-    tmp: tempfile::NamedTempFile,
+    tmp: AtomicFile,
     encoder: gif::Encoder<BufWriter<fs::File>>,
     delay: u16,
 }
 
 struct ApngSink {
-    tmp: tempfile::NamedTempFile,
+    tmp: AtomicFile,
     writer: png::Writer<BufWriter<fs::File>>,
 }
 
@@ -277,7 +282,7 @@ struct Mp4Sink {
     log: fs::File,
     /// The output being written; removed (when `finish` has not taken it) only after `drop`
     /// has stopped ffmpeg, which writes into it and could otherwise recreate it.
-    tmp: Option<tempfile::NamedTempFile>,
+    tmp: Option<AtomicFile>,
 }
 
 impl Drop for Mp4Sink {
@@ -306,45 +311,16 @@ fn check_file(path: &Path, what: &str) -> Result<(), AnimationError> {
     })
 }
 
-/// The directory a file at `path` goes in.
-fn parent_dir(path: &Path) -> &Path {
-    match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    }
+/// A temporary file beside `path` (`brickcast_store::AtomicFile`: locked, so a later run
+/// removes it if this one is killed).
+fn temp_beside(path: &Path) -> Result<AtomicFile, AnimationError> {
+    AtomicFile::create(path).map_err(io_err(path))
 }
 
-/// A temporary file beside `path`: `.NAME.XXXXXX.partial`.
-fn temp_beside(path: &Path) -> Result<tempfile::NamedTempFile, AnimationError> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    tempfile::Builder::new()
-        .prefix(&format!(".{name}."))
-        .suffix(".partial")
-        .tempfile_in(parent_dir(path))
-        .map_err(io_err(path))
-}
-
-/// Renames a complete temporary file over `path` (readable by all, as images are), after
-/// checking again that `path` has not become a special file meanwhile.
-fn persist(tmp: tempfile::NamedTempFile, path: &Path, what: &str) -> Result<(), AnimationError> {
-    let file = tmp.as_file();
-    file.sync_all().map_err(io_err(path))?;
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let mode = brickcast_store::creation_mode(0o666);
-        file.set_permissions(fs::Permissions::from_mode(mode))
-            .map_err(io_err(path))?;
-    }
-    check_file(path, what)?;
-    tmp.persist(path).map_err(|e| io_err(path)(e.error))?;
-    if let Ok(d) = fs::File::open(parent_dir(path)) {
-        let _ = d.sync_all();
-    }
-    Ok(())
+/// Renames a complete temporary file over `path` (with the umask's permissions, as images
+/// are), after checking again that `path` has not become a special file meanwhile.
+fn persist(tmp: AtomicFile, path: &Path, what: &str) -> Result<(), AnimationError> {
+    tmp.commit_with(|| check_file(path, what), io_err(path))
 }
 
 /// The 8-bit pixels of `image` composited over black: grey (one byte) for one channel, else
@@ -433,20 +409,10 @@ impl AnimationWriter {
             for i in 0..frames {
                 check_file(&path.join(frame_file_name(i, frames)), "frame")?;
             }
-            tempfile::Builder::new()
-                .prefix(".frames.")
-                .suffix(".partial")
-                .tempdir_in(path)
+            AtomicFile::create_dir(&path.join("frames"))
         } else {
             check_file(path, "frames")?;
-            let name = path
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            tempfile::Builder::new()
-                .prefix(&format!(".{name}."))
-                .suffix(".partial")
-                .tempdir_in(parent_dir(path))
+            AtomicFile::create_dir(path)
         }
         .map_err(io_err(path))?;
         Ok(PngFrames { staging, existed })
@@ -465,7 +431,7 @@ impl AnimationWriter {
             )));
         };
         let tmp = temp_beside(path)?;
-        let file = tmp.as_file().try_clone().map_err(io_err(path))?;
+        let file = tmp.file().try_clone().map_err(io_err(path))?;
         let grey: Vec<u8> = (0..=255u8).flat_map(|g| [g, g, g]).collect();
         let palette: &[u8] = if shape.channels == 1 { &grey } else { &[] };
         let mut encoder = gif::Encoder::new(BufWriter::new(file), w, h, palette)
@@ -493,7 +459,7 @@ impl AnimationWriter {
             what: e.to_string(),
         };
         let tmp = temp_beside(path)?;
-        let file = tmp.as_file().try_clone().map_err(io_err(path))?;
+        let file = tmp.file().try_clone().map_err(io_err(path))?;
         let mut enc = crate::png_encoder(
             BufWriter::new(file),
             shape.width,
@@ -536,7 +502,7 @@ impl AnimationWriter {
             "mp4",
             "-y",
         ])
-        .arg(tmp.path())
+        .arg(tmp.temp_path())
         .stdin(Stdio::piped())
         .stdout(Stdio::null())
         .stderr(Stdio::from(stderr));
@@ -602,7 +568,7 @@ impl AnimationWriter {
             Sink::Frames(f) => {
                 image.write_png(
                     &f.staging
-                        .path()
+                        .temp_path()
                         .join(frame_file_name(self.written, self.frames)),
                 )?;
             }
@@ -674,7 +640,7 @@ impl AnimationWriter {
                 }
                 let tmp = m.tmp.take().expect("present until finish");
                 // ffmpeg wrote through its own descriptor of the same file.
-                let written = tmp.as_file().metadata().map_err(io_err(&path))?.len();
+                let written = tmp.file().metadata().map_err(io_err(&path))?.len();
                 if written == 0 {
                     return Err(AnimationError::Ffmpeg {
                         path,
@@ -742,32 +708,24 @@ fn finish_frames(f: PngFrames, path: &Path, frames: u32) -> Result<(), Animation
             let name = frame_file_name(i, frames);
             let to = path.join(&name);
             check_file(&to, "frame")?;
-            fs::rename(f.staging.path().join(&name), &to).map_err(io_err(&to))?;
+            fs::rename(f.staging.temp_path().join(&name), &to).map_err(io_err(&to))?;
         }
         // The staging directory, now empty, is removed as `f` drops.
         return Ok(());
     }
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let mode = brickcast_store::creation_mode(0o777);
-        fs::set_permissions(f.staging.path(), fs::Permissions::from_mode(mode))
-            .map_err(io_err(path))?;
-    }
-    if path.exists() {
-        return Err(AnimationError::Output {
-            path: path.to_path_buf(),
-            source: io::Error::new(
-                io::ErrorKind::AlreadyExists,
-                "appeared while the frames were rendered; nothing was written",
-            ),
-        });
-    }
-    let staged = f.staging.keep();
-    if let Err(e) = fs::rename(&staged, path) {
-        let _ = fs::remove_dir_all(&staged);
-        return Err(io_err(path)(e));
-    }
+    let appeared = || {
+        if path.exists() {
+            return Err(AnimationError::Output {
+                path: path.to_path_buf(),
+                source: io::Error::new(
+                    io::ErrorKind::AlreadyExists,
+                    "appeared while the frames were rendered; nothing was written",
+                ),
+            });
+        }
+        Ok(())
+    };
+    f.staging.commit_with(appeared, io_err(path))?;
     Ok(())
 }
 
