@@ -219,11 +219,19 @@ fn nifti_scaling_is_applied() {
         voxels(open(&p).unwrap()),
         (VoxelType::F32, vec![0.5, 250.5, 500.5, 750.5])
     );
+    // The factors are applied as the file holds them (f32 values, exactly), as nibabel does,
+    // not as their shortest decimal text: nibabel's functional.nii differs in 56 voxels else.
+    let p = scaled("fine.nii", 0.075407, 3100.76);
+    let want: Vec<f64> = [0i16, 1000, 2000, 3000]
+        .iter()
+        .map(|&x| (x as f64 * 0.075407f32 as f64 + 3100.76f32 as f64) as f32 as f64)
+        .collect();
+    assert_eq!(voxels(open(&p).unwrap()), (VoxelType::F32, want));
     // A slope whose values overflow f32 is refused, not stored as infinity.
     let p = scaled("inf.nii", 1e38, 0.5);
     let e = read_err(&p);
     assert!(
-        e.contains("inf.nii") && e.contains("= 1e41 does not fit f32"),
+        e.contains("inf.nii") && e.contains("does not fit f32"),
         "{e}"
     );
 }

@@ -109,6 +109,11 @@ impl Fields<'_> {
     fn f32(&self, at: usize) -> f64 {
         widen(f32::from_le_bytes(self.bytes(at)))
     }
+    /// An f32 field's exact value: scale factors are applied as the file holds them (as
+    /// nibabel does), not as their shortest decimal form.
+    fn f32_exact(&self, at: usize) -> f64 {
+        f32::from_le_bytes(self.bytes(at)) as f64
+    }
     fn f64(&self, at: usize) -> f64 {
         f64::from_le_bytes(self.bytes(at))
     }
@@ -242,7 +247,7 @@ fn parse_header(path: &Path) -> Result<Header, InputError> {
     let dim = std::array::from_fn(|i| f.i16(40 + 2 * i) as i64);
     let scaling = match kind {
         Kind::Analyze => analyze_scaling(&f),
-        _ => nifti_scaling(path, f.f32(112), f.f32(116))?,
+        _ => nifti_scaling(path, f.f32_exact(112), f.f32_exact(116))?,
     };
     let (qform_code, sform_code) = match kind {
         Kind::Analyze => (0, 0),
@@ -285,13 +290,13 @@ fn nifti_scaling(path: &Path, slope: f64, inter: f64) -> Result<Option<(f64, f64
 
 /// SPM's Analyze scale factors, as nibabel's `Spm2AnalyzeHeader` reads them.
 fn analyze_scaling(f: &Fields<'_>) -> Option<(f64, f64)> {
-    let slope = f.f32(112);
+    let slope = f.f32_exact(112);
     if slope.is_finite() && slope != 0.0 {
-        let inter = f.f32(116);
+        let inter = f.f32_exact(116);
         return Some((slope, if inter.is_finite() { inter } else { 0.0 }));
     }
     let (glmax, glmin) = (f.i32(140) as f64, f.i32(144) as f64);
-    let (cal_max, cal_min) = (f.f32(124), f.f32(128));
+    let (cal_max, cal_min) = (f.f32_exact(124), f.f32_exact(128));
     let (unscaled, scaled) = (glmax - glmin, cal_max - cal_min);
     if unscaled != 0.0 && scaled != 0.0 && scaled.is_finite() {
         let slope = scaled / unscaled;
