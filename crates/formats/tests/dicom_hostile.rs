@@ -301,3 +301,44 @@ fn files_that_are_not_images_of_the_series_are_skipped_and_counted() {
     std::fs::write(&ct, &bytes[..bytes.len() / 3]).unwrap();
     one_line_error(open_default(dir.path()), &ct, "not a readable DICOM file");
 }
+
+#[test]
+fn element_lengths_past_the_file_are_refused_before_reading() {
+    // A text value declaring 4 GiB in a file of a few hundred bytes: dicom-rs would reserve
+    // and zero-fill it before the read fails.
+    let marker = "MARKER-0123456789";
+    for (ts, nested) in [
+        (uids::EXPLICIT_VR_LITTLE_ENDIAN, false),
+        (uids::IMPLICIT_VR_LITTLE_ENDIAN, false),
+        (uids::EXPLICIT_VR_LITTLE_ENDIAN, true),
+        ("1.2.840.10008.1.2.2", true),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("long.dcm");
+        let mut d = Ds::image("1.7.11", 2, 2, 16, 16, false).axial([0.0; 3], [1.0, 1.0]);
+        let text = Ds::new().str(tags::TEXT_VALUE, VR::UT, marker);
+        d = if nested {
+            d.seq(tags::CONTENT_SEQUENCE, vec![text])
+        } else {
+            d.str(tags::TEXT_VALUE, VR::UT, marker)
+        };
+        d.pixels16(&[1, 2, 3, 4]).write(&p, ts);
+        let mut bytes = std::fs::read(&p).unwrap();
+        let at = bytes
+            .windows(marker.len())
+            .position(|w| w == marker.as_bytes())
+            .unwrap();
+        let big = if ts == "1.2.840.10008.1.2.2" {
+            0xFFFF_FF00u32.to_be_bytes()
+        } else {
+            0xFFFF_FF00u32.to_le_bytes()
+        };
+        bytes[at - 4..at].copy_from_slice(&big);
+        std::fs::write(&p, &bytes).unwrap();
+        one_line_error(
+            open_default(&p),
+            &p,
+            "declares 4294967040 bytes, past the end",
+        );
+    }
+}

@@ -629,7 +629,7 @@ fn malformed_files_are_refused_naming_the_file() {
             Box::new(|d| d.ts = uids::JPEG_EXTENDED12_BIT),
             "12-bit JPEG",
         ),
-        ("32 bits", Box::new(|d| d.bits = 32), "BitsAllocated 32"),
+        ("12 bits", Box::new(|d| d.bits = 12), "BitsAllocated 12"),
         (
             "zero slope",
             Box::new(|d| d.slope = Some("0".into())),

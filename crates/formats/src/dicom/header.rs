@@ -13,6 +13,7 @@ use dicom_object::{DefaultDicomObject, FileMetaTable, OpenFileOptions};
 
 use super::element::{finite_n, one, text, u16_of};
 use super::frames::{frame_planes, Plane};
+use super::lengths::check_lengths;
 use super::message::{chain, format_err, tag_name, unsupported};
 use super::syntax::{check_syntax, family, syntax_name, Family};
 use super::values::value_map;
@@ -122,6 +123,7 @@ fn holds_no_image(sop_class: &str) -> bool {
 }
 
 pub(super) fn open_header(path: &Path) -> Result<DefaultDicomObject, InputError> {
+    check_lengths(path)?;
     OpenFileOptions::new()
         .read_until(tags::PIXEL_DATA)
         .open_file(path)

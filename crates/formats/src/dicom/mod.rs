@@ -52,26 +52,33 @@
 //! i16; a 16-bit LUT whose entries pass 32767 is u16. An output range past f32 (a RescaleSlope
 //! of 1e300) is refused rather than written as infinity.
 //!
-//! **Pixel data.** BitsAllocated 8 or 16, one sample per pixel, MONOCHROME1/2 (colour is
-//! refused). Transfer syntaxes: the uncompressed ones (implicit and explicit VR little endian,
-//! explicit VR big endian, deflated) and the compressed ones pure-Rust codecs decode: RLE
-//! Lossless, JPEG baseline, 8-bit JPEG extended and JPEG lossless (through `jpeg-decoder`),
-//! JPEG 2000 lossless and lossy (through `openjp2`, a Rust port of OpenJPEG; lossy frames are
-//! the decoder's values). Refused with the syntax's name and a reason: 12-bit JPEG extended
-//! (no maintained pure-Rust decoder reads 12-bit DCT JPEG), JPEG-LS (dicom-rs decodes it only
-//! through CharLS, C++ built with cmake), JPEG XL, JPIP and video.
+//! **Pixel data.** BitsAllocated 8, 16 or 32 (32 uncompressed or RLE only: RT dose), one
+//! sample per pixel, MONOCHROME1/2 (colour and 1-bit segmentations are refused). Transfer
+//! syntaxes: the uncompressed ones (implicit and explicit VR little endian, explicit VR big
+//! endian, deflated); RLE Lossless (decoded here); JPEG baseline, 8-bit JPEG extended and JPEG
+//! lossless (through `jpeg-decoder`); JPEG 2000 lossless and lossy (through `openjp2`, a Rust
+//! port of OpenJPEG; lossy frames are the decoder's values, OpenJPEG's own). Refused with the
+//! syntax's name and a reason: 12-bit JPEG extended (no maintained pure-Rust decoder reads
+//! 12-bit DCT JPEG), JPEG-LS (dicom-rs decodes it only through CharLS, C++ built with cmake),
+//! JPEG XL, JPIP and video. Several frames in one fragment sequence are found through the
+//! Basic Offset Table (or one fragment per frame); without either they are refused.
 //!
 //! **Hostile files.** No allocation is sized from the file beyond its length and the declared
 //! shape: NumberOfFrames is bounded by what the file can hold, and every compressed frame is
 //! checked before a decoder sees it — the RLE header (1 to 15 segments, one per byte of a
 //! sample, offsets increasing inside the fragment, each segment decoding to rows × cols
 //! bytes), the JPEG frame header (SOF: size, components, precision), the JPEG 2000 image
-//! header (SIZ). A panic inside dicom-rs is caught at the call and becomes a one-line error.
+//! header (SIZ: size, components, precision, tile size). A panic inside dicom-rs (reading a
+//! file, decoding a frame) is caught at the call and becomes a one-line error. Element lengths
+//! in the header itself are dicom-rs's to check: it reserves with `try_reserve`, so a length
+//! past memory is an error, but a length up to 4 GiB past the file's end is reserved before
+//! the read fails.
 
 mod codestream;
 mod element;
 mod frames;
 mod header;
+mod lengths;
 mod message;
 mod pixels;
 mod series;

@@ -14,6 +14,7 @@ use dicom_transfer_syntax_registry::{TransferSyntaxIndex, TransferSyntaxRegistry
 
 use super::codestream::{check_frame, decode_rle, Shape};
 use super::header::{ImageFile, Layout};
+use super::lengths::check_lengths;
 use super::message::{chain, format_err, one_line, tag_name};
 use super::series::Slice;
 use super::syntax::{syntax_name, Family};
@@ -54,6 +55,7 @@ impl FrameReader {
         let path = &file.path;
         if self.open.as_ref().is_none_or(|(p, _)| p != path) {
             self.open = None;
+            check_lengths(path)?;
             let obj = guarded(path, "reading the file", || dicom_object::open_file(path))?
                 .map_err(|e| {
                     format_err(path, format!("not a readable DICOM file: {}", chain(&e)))
