@@ -161,11 +161,19 @@ fn page_prefix(page: Option<usize>) -> String {
 /// Turns a `tiff` crate error into a one-line input error naming `path` (and the page).
 fn tiff_err(path: &Path, page: Option<usize>, e: TiffError) -> InputError {
     let pre = page_prefix(page);
+    // One line, and not a page of it: a corrupted tag can make the decoder list hundreds of
+    // values in its message.
     let line = |e: &dyn std::fmt::Display| {
-        e.to_string()
+        let l = e
+            .to_string()
             .split_whitespace()
             .collect::<Vec<_>>()
-            .join(" ")
+            .join(" ");
+        if l.chars().count() > 200 {
+            format!("{}…", l.chars().take(200).collect::<String>())
+        } else {
+            l
+        }
     };
     match e {
         TiffError::IoError(e) if e.kind() == io::ErrorKind::UnexpectedEof => {

@@ -90,9 +90,14 @@ fn unsupported(path: &Path, what: impl Into<String>) -> InputError {
     }
 }
 
-/// A message from a library squeezed onto one line.
+/// A message from a library squeezed onto one line (and cut at 400 characters).
 fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
+    let l = s.split_whitespace().collect::<Vec<_>>().join(" ");
+    if l.chars().count() > 400 {
+        format!("{}…", l.chars().take(400).collect::<String>())
+    } else {
+        l
+    }
 }
 
 /// What an array axis is.
