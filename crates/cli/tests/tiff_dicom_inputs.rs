@@ -231,3 +231,128 @@ fn dicom_directory_with_two_series_fails_cleanly_unless_one_is_picked() {
     let out = run_ok(&args);
     assert_eq!(info_json(&o)["dims"], serde_json::json!([8, 8, 4]), "{out}");
 }
+
+/// Writes one enhanced multi-frame image of `nz` 8×6 frames (stored value `f·100 + i`, at
+/// z = 2·(nz − 1 − f): the file's frame order is the reverse of z), or, with `bomb`, one
+/// frame whose RLE fragment is a header of random bytes.
+fn write_multiframe(path: &Path, nz: usize, bomb: bool) {
+    use dicom_core::value::{DataSetSequence, PixelFragmentSequence};
+    let el = |tag, vr, v: PrimitiveValue| DataElement::new(tag, vr, v);
+    let item = |elems: Vec<DataElement<InMemDicomObject>>| {
+        let mut o = InMemDicomObject::new_empty();
+        for e in elems {
+            o.put(e);
+        }
+        o
+    };
+    let seq = |tag, items: Vec<InMemDicomObject>| {
+        DataElement::new(tag, VR::SQ, DataSetSequence::from(items))
+    };
+    let per_frame: Vec<InMemDicomObject> = (0..nz)
+        .map(|f| {
+            let z = 2 * (nz - 1 - f);
+            item(vec![seq(
+                tags::PLANE_POSITION_SEQUENCE,
+                vec![item(vec![el(
+                    tags::IMAGE_POSITION_PATIENT,
+                    VR::DS,
+                    PrimitiveValue::from(format!("0\\0\\{z}")),
+                )])],
+            )])
+        })
+        .collect();
+    let shared = item(vec![
+        seq(
+            tags::PLANE_ORIENTATION_SEQUENCE,
+            vec![item(vec![el(
+                tags::IMAGE_ORIENTATION_PATIENT,
+                VR::DS,
+                PrimitiveValue::from("1\\0\\0\\0\\1\\0"),
+            )])],
+        ),
+        seq(
+            tags::PIXEL_MEASURES_SEQUENCE,
+            vec![item(vec![el(
+                tags::PIXEL_SPACING,
+                VR::DS,
+                PrimitiveValue::from("0.5\\0.5"),
+            )])],
+        ),
+    ]);
+    let mut o = item(vec![
+        el(
+            tags::SOP_CLASS_UID,
+            VR::UI,
+            PrimitiveValue::from(uids::ENHANCED_MR_IMAGE_STORAGE),
+        ),
+        el(
+            tags::SOP_INSTANCE_UID,
+            VR::UI,
+            PrimitiveValue::from("1.9.9.1"),
+        ),
+        el(
+            tags::SERIES_INSTANCE_UID,
+            VR::UI,
+            PrimitiveValue::from("1.9.9"),
+        ),
+        el(
+            tags::NUMBER_OF_FRAMES,
+            VR::IS,
+            PrimitiveValue::from(format!("{nz}")),
+        ),
+        el(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16)),
+        el(
+            tags::PHOTOMETRIC_INTERPRETATION,
+            VR::CS,
+            PrimitiveValue::from("MONOCHROME2"),
+        ),
+        el(tags::ROWS, VR::US, PrimitiveValue::from(6u16)),
+        el(tags::COLUMNS, VR::US, PrimitiveValue::from(8u16)),
+        el(tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(16u16)),
+        el(tags::BITS_STORED, VR::US, PrimitiveValue::from(12u16)),
+        el(tags::HIGH_BIT, VR::US, PrimitiveValue::from(11u16)),
+        el(
+            tags::PIXEL_REPRESENTATION,
+            VR::US,
+            PrimitiveValue::from(0u16),
+        ),
+        seq(tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE, vec![shared]),
+        seq(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE, per_frame),
+    ]);
+    let ts = if bomb {
+        let mut r = brickcast_testkit::Rng::new(13);
+        let frag: Vec<u8> = (0..128).map(|_| r.next_u64() as u8).collect();
+        let seq = PixelFragmentSequence::new(Vec::<u32>::new(), vec![frag]);
+        o.put(DataElement::new(tags::PIXEL_DATA, VR::OB, seq));
+        uids::RLE_LOSSLESS
+    } else {
+        let px: Vec<u16> = (0..nz * 48)
+            .map(|i| ((i / 48) * 100 + i % 48) as u16)
+            .collect();
+        o.put(el(tags::PIXEL_DATA, VR::OW, PrimitiveValue::U16(px.into())));
+        uids::EXPLICIT_VR_LITTLE_ENDIAN
+    };
+    o.with_meta(FileMetaTableBuilder::new().transfer_syntax(ts))
+        .unwrap()
+        .write_to_file(path)
+        .unwrap();
+}
+
+#[test]
+fn dicom_multiframe_converts_like_raw_and_an_rle_bomb_fails_cleanly() {
+    let c = Case::new();
+    let dir = c.input.join("mf");
+    std::fs::create_dir(&dir).unwrap();
+    write_multiframe(&dir.join("mr.dcm"), 5, false);
+    // Slice k is frame 4 − k (frames lie in decreasing z).
+    let vol = RawVolume::from_fn([8, 6, 5], |[x, y, z]| ((4 - z) * 100 + y * 8 + x) as i16)
+        .with_spacing([0.5, 0.5, 2.0]);
+    same_as_raw(&c, &dir, &[], &vol, "0.5,0.5,2");
+    // A fragment header of random bytes once made dicom-rs allocate 13 GB and abort.
+    let c = Case::new();
+    let bomb = c.input.join("bomb");
+    std::fs::create_dir(&bomb).unwrap();
+    write_multiframe(&bomb.join("bomb.dcm"), 1, true);
+    let args = strings(&["convert", &s(&bomb), "-o", &s(&c.out("bomb.bcs"))]);
+    expect_clean_failure(&c, &args, &["bomb.dcm", "RLE header gives"]).unwrap();
+}

@@ -85,7 +85,7 @@ pub(super) enum Scanned {
     NoImage,
     /// A DICOM file whose header does not read, of a storage class without images (a
     /// truncated RT plan): the reason.
-    Unreadable(String),
+    Unreadable(Box<InputError>),
     /// An image of a series other than the one asked for (its header not checked further).
     Other {
         series: String,
@@ -140,7 +140,7 @@ pub(super) fn scan(path: &Path, wanted: Option<&str>) -> Result<Scanned, InputEr
         Ok(o) => o,
         Err(err) => {
             return match meta_sop_class(path) {
-                Some(c) if holds_no_image(&c) => Ok(Scanned::Unreadable(err.to_string())),
+                Some(c) if holds_no_image(&c) => Ok(Scanned::Unreadable(Box::new(err))),
                 _ => Err(err),
             }
         }

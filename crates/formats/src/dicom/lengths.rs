@@ -128,8 +128,13 @@ impl<R: Read + Seek> Walk<R> {
             let sequence = vr.as_ref().is_some_and(|v| v == b"SQ");
             if len == UNDEFINED {
                 if vr.as_ref().is_some_and(|v| v == b"UN") {
-                    // An implicit-VR sequence inside an explicit data set: not walked further.
-                    return Err(Stop::Eof);
+                    // An implicit-VR sequence inside an explicit data set: dicom-rs reads it
+                    // as explicit and takes bytes of its items for lengths (gigabytes).
+                    return Err(Stop::Bad(format!(
+                        "element ({:04X},{:04X}) at byte {at} is a sequence of unknown VR (UN) \
+                         and undefined length, which dicom-rs misreads",
+                        tag.0, tag.1
+                    )));
                 }
                 // Pixel fragments (pixel data, or any OB/OW value), else a sequence's items.
                 let fragments = tag == (0x7FE0, 0x0010)

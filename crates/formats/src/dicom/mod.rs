@@ -183,7 +183,7 @@ pub fn open_dicom(path: &Path, opts: &InputOptions) -> Result<DicomSource, Input
                 return Err(format_err(path, "not a DICOM file (no DICM preamble)"))
             }
             Scanned::NoImage => return Err(format_err(path, "DICOM file without an image")),
-            Scanned::Unreadable(why) => return Err(format_err(path, why)),
+            Scanned::Unreadable(err) => return Err(*err),
             Scanned::Other { series, .. } => {
                 return Err(format_err(
                     path,
