@@ -653,8 +653,7 @@ impl VolumeSource for ZarrSource {
     }
 
     fn read_slice(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
-        let dir = self.dir.clone();
-        guarded(&dir, || self.inner.read_slice(buf))
+        self.inner.read_slice(buf)
     }
 }
 
@@ -999,6 +998,15 @@ impl SampleSource for ZarrArray {
     }
 
     fn read_samples(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
+        // Guarded here, not only in `ZarrSource::read_slice`: the conversion's first pass
+        // reads through this too.
+        let dir = self.dir.clone();
+        guarded(&dir, || self.read_samples_unguarded(buf))
+    }
+}
+
+impl ZarrArray {
+    fn read_samples_unguarded(&mut self, buf: &mut [u8]) -> Result<(), InputError> {
         let z = self.next;
         if z >= self.meta.dims[2] {
             return Err(format_err(
