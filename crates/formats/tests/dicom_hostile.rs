@@ -342,3 +342,28 @@ fn element_lengths_past_the_file_are_refused_before_reading() {
         );
     }
 }
+
+#[test]
+fn un_sequences_of_undefined_length_are_refused_before_dicom_rs_misreads_them() {
+    // As pydicom's UN_sequence.dcm, which dicom-rs reads as a value of 3.7 GB.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("un.dcm");
+    Ds::image("1.7.12", 2, 2, 16, 16, false)
+        .axial([0.0; 3], [1.0, 1.0])
+        .pixels16(&[1, 2, 3, 4])
+        .write(&p, uids::EXPLICIT_VR_LITTLE_ENDIAN);
+    let mut bytes = std::fs::read(&p).unwrap();
+    let pixel_tag = [0xE0, 0x7F, 0x10, 0x00, b'O', b'W'];
+    let at = bytes.windows(6).rposition(|w| w == pixel_tag).unwrap();
+    let mut un = vec![
+        0x29, 0x00, 0x10, 0x10, b'U', b'N', 0, 0, 0xFF, 0xFF, 0xFF, 0xFF,
+    ];
+    un.extend([0xFE, 0xFF, 0x00, 0xE0, 0xFF, 0xFF, 0xFF, 0xFF]);
+    un.extend([0xFE, 0xFF, 0x0D, 0xE0, 0, 0, 0, 0]);
+    un.extend([0xFE, 0xFF, 0xDD, 0xE0, 0, 0, 0, 0]);
+    bytes.splice(at..at, un);
+    std::fs::write(&p, &bytes).unwrap();
+    one_line_error(open_default(&p), &p, "element (0029,1010) at byte");
+    let m = open_default(&p).err().unwrap().to_string();
+    assert!(m.contains("unknown VR (UN) and undefined length"), "{m}");
+}
