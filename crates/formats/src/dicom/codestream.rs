@@ -213,6 +213,9 @@ pub(super) fn check_jpeg(data: &[u8], shape: Shape) -> Result<(), String> {
     }
 }
 
+/// Most tiles a JPEG 2000 frame may have (a 65536² image in 256² tiles).
+const MAX_J2K_TILES: u64 = 65536;
+
 /// JPEG 2000: the code stream (or a JP2 file's `jp2c` box) must start with SOC and SIZ, whose
 /// image size and component count are the image's.
 pub(super) fn check_j2k(data: &[u8], shape: Shape) -> Result<(), String> {
@@ -246,10 +249,21 @@ pub(super) fn check_j2k(data: &[u8], shape: Shape) -> Result<(), String> {
             8 * shape.bytes_per_sample
         ));
     }
-    // Tiles: a tile size of 0 or tiny tiles would make the decoder allocate per tile.
-    let (xt, yt) = (be32(s, 20), be32(s, 24));
+    // Tiles: a tile size of 0, or tiles so small that the decoder's per-tile structures
+    // outweigh the image, are refused.
+    let (xt, yt, xto, yto) = (be32(s, 20), be32(s, 24), be32(s, 28), be32(s, 32));
     if xt == 0 || yt == 0 {
         return Err("JPEG 2000 image header gives a tile size of 0".into());
+    }
+    let tiles = xsiz
+        .saturating_sub(xto)
+        .div_ceil(xt)
+        .saturating_mul(ysiz.saturating_sub(yto).div_ceil(yt));
+    if tiles > MAX_J2K_TILES {
+        return Err(format!(
+            "JPEG 2000 image header gives {tiles} tiles of {xt}x{yt} (brickcast reads up to \
+             {MAX_J2K_TILES})"
+        ));
     }
     Ok(())
 }
@@ -309,6 +323,19 @@ mod tests {
         f[8..12].copy_from_slice(&1000u32.to_le_bytes());
         assert!(check_rle(&f, SHAPE).unwrap_err().contains("offsets"));
         assert!(check_rle(&[0, 1], SHAPE).unwrap_err().contains("shorter"));
+    }
+
+    #[test]
+    fn j2k_tile_counts_are_bounded() {
+        // SOC, SIZ: 4×4 image at offset 2^32 − 5, tiles of 1×1 from the origin.
+        let mut v = vec![0xFF, 0x4F, 0xFF, 0x51, 0, 41, 0, 0];
+        let far = u32::MAX - 4;
+        for x in [far + 4, far + 4, far, far, 1, 1, 0, 0] {
+            v.extend(x.to_be_bytes());
+        }
+        v.extend([0, 1, 15, 1, 1]);
+        let e = check_j2k(&v, SHAPE).unwrap_err();
+        assert!(e.contains("tiles of 1x1"), "{e}");
     }
 
     #[test]
