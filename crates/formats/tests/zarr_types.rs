@@ -391,3 +391,51 @@ fn a_chunk_that_is_not_a_regular_file_is_named() {
         );
     }
 }
+
+#[test]
+fn a_shard_index_naming_bytes_beyond_its_file_is_refused_before_reading() {
+    let d = tempfile::tempdir().unwrap();
+    let r = d.path().join("index.zarr");
+    std::fs::create_dir_all(&r).unwrap();
+    // A shard of 2×3×4 in four gzip-compressed subchunks of 1×3×2 (compressed, so zarrs
+    // takes their sizes from the index), its index without a checksum, so that an edited
+    // index is taken at its word.
+    let meta = json!({
+        "zarr_format": 3, "node_type": "array", "shape": SHAPE, "data_type": "uint16",
+        "chunk_grid": {"name": "regular", "configuration": {"chunk_shape": [2, 3, 4]}},
+        "chunk_key_encoding": {"name": "default", "configuration": {"separator": "/"}},
+        "fill_value": 0,
+        "codecs": [{"name": "sharding_indexed", "configuration": {
+            "chunk_shape": [1, 3, 2],
+            "codecs": [{"name": "bytes", "configuration": {"endian": "little"}},
+                       {"name": "gzip", "configuration": {"level": 1}}],
+            "index_codecs": [{"name": "bytes", "configuration": {"endian": "little"}}],
+            "index_location": "end"}}],
+    });
+    std::fs::write(r.join("zarr.json"), meta.to_string()).unwrap();
+    let v: Vec<u16> = (0..N as u16).collect();
+    let store = Arc::new(FilesystemStore::new(&r).unwrap());
+    let a = Array::open(store, "/").unwrap();
+    a.store_array_subset(
+        &a.subset_all(),
+        ArrayBytes::new_flen(ne(&v, |x| x.to_ne_bytes().to_vec())),
+    )
+    .unwrap();
+    let mut s = open(&r, &InputOptions::default()).unwrap();
+    assert!(read_all(&mut *s) == ne(&v, |x| x.to_le_bytes().to_vec()));
+    // The first subchunk's entry: offset 0, 2^40 bytes (zarrs' filesystem store would reserve
+    // them before reading).
+    let shard = r.join("c/0/0/0");
+    let mut b = std::fs::read(&shard).unwrap();
+    let at = b.len() - 4 * 16;
+    b[at..at + 8].copy_from_slice(&0u64.to_le_bytes());
+    b[at + 8..at + 16].copy_from_slice(&(1u64 << 40).to_le_bytes());
+    std::fs::write(&shard, &b).unwrap();
+    let e = error_of(&r, &InputOptions::default());
+    // zarrs checks the index against the shard's size itself; the store's range check
+    // (`bounded.rs`) stands behind it.
+    assert!(
+        e.contains("c/0/0/0") && (e.contains("out-of-bounds") || e.contains("beyond the end")),
+        "{e}"
+    );
+}

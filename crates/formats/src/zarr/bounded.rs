@@ -115,8 +115,14 @@ impl ReadableStorageTraits for BoundedStore {
                 ByteRange::Suffix(l) => l <= len,
             };
             if !inside {
+                // Not `ByteRange`'s own Display, which overflows on such ranges.
+                let what = match *r {
+                    ByteRange::FromStart(o, None) => format!("from byte {o} on"),
+                    ByteRange::FromStart(o, Some(l)) => format!("{l} bytes from byte {o}"),
+                    ByteRange::Suffix(l) => format!("the last {l} bytes"),
+                };
                 return Err(StorageError::Other(format!(
-                    "bytes {r} asked for lie beyond the end of the file ({len} bytes)"
+                    "{what} asked for, beyond the end of the file ({len} bytes)"
                 )));
             }
         }
@@ -130,5 +136,48 @@ impl ReadableStorageTraits for BoundedStore {
 
     fn supports_get_partial(&self) -> bool {
         self.inner.supports_get_partial()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn store(dir: &std::path::Path) -> BoundedStore {
+        BoundedStore::new(dir.to_path_buf(), FilesystemStore::new(dir).unwrap())
+    }
+
+    #[test]
+    fn ranges_outside_the_file_and_files_over_their_bound_are_refused() {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("k"), [7u8; 100]).unwrap();
+        let s = store(d.path());
+        let key = StoreKey::new("k").unwrap();
+        let get = |r: ByteRange| s.get_partial(&key, r).map(|b| b.map(|b| b.len()));
+        assert_eq!(get(ByteRange::FromStart(10, Some(90))).unwrap(), Some(90));
+        assert_eq!(get(ByteRange::Suffix(100)).unwrap(), Some(100));
+        for r in [
+            ByteRange::FromStart(0, Some(1 << 40)),
+            ByteRange::FromStart(u64::MAX, Some(2)),
+            ByteRange::FromStart(101, None),
+            ByteRange::Suffix(101),
+        ] {
+            let e = get(r).unwrap_err().to_string();
+            assert!(e.contains("beyond the end of the file (100 bytes)"), "{e}");
+        }
+        // A registered chunk key over its bound is not read at all.
+        s.set_bounds([("k".to_string(), 10, 99)]);
+        let e = get(ByteRange::FromStart(0, Some(1)))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("holds 100 bytes, more than the 99"), "{e}");
+        assert!(s.size_key(&key).is_err());
+        // A missing key is a missing chunk; a dangling link is an error.
+        let gone = StoreKey::new("gone").unwrap();
+        assert!(s.get(&gone).unwrap().is_none());
+        std::os::unix::fs::symlink(d.path().join("nowhere"), d.path().join("link")).unwrap();
+        let link = StoreKey::new("link").unwrap();
+        assert!(s.get(&link).unwrap_err().to_string().contains("dangling"));
+        assert_eq!(stored_bound(48, 4), 96 + 256 + (1 << 20));
     }
 }
