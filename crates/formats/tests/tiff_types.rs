@@ -538,3 +538,60 @@ fn a_fifo_given_as_a_tiff_file_is_refused_without_opening_it() {
     }
     one_line_error(open_tiff(&p, &InputOptions::default()), &p, "FIFO");
 }
+
+/// One tiled page, hand-written: f32 samples with the floating-point predictor (3), whose
+/// decoder keeps one tile row in a buffer of `tile_w × 4` bytes.
+fn tiled_page(w: u32, h: u32, tile_w: u32, tile_h: u32, data: &[u8]) -> Vec<u8> {
+    let mut b = b"II*\0\0\0\0\0".to_vec();
+    let tile = b.len() as u32;
+    b.extend_from_slice(data);
+    let ifd = b.len() as u32;
+    b[4..8].copy_from_slice(&ifd.to_le_bytes());
+    let tags: [(u16, u16, u32); 12] = [
+        (256, 4, w),
+        (257, 4, h),
+        (258, 3, 32),
+        (259, 3, 1),
+        (262, 3, 1),
+        (277, 3, 1),
+        (317, 3, 3),
+        (322, 4, tile_w),
+        (323, 4, tile_h),
+        (324, 4, tile),
+        (325, 4, data.len() as u32),
+        (339, 3, 3),
+    ];
+    b.extend_from_slice(&(tags.len() as u16).to_le_bytes());
+    for (tag, ty, v) in tags {
+        b.extend_from_slice(&tag.to_le_bytes());
+        b.extend_from_slice(&ty.to_le_bytes());
+        b.extend_from_slice(&1u32.to_le_bytes());
+        if ty == 3 {
+            b.extend_from_slice(&(v as u16).to_le_bytes());
+            b.extend_from_slice(&[0, 0]);
+        } else {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    b.extend_from_slice(&[0; 4]);
+    b
+}
+
+#[test]
+fn tiles_far_wider_than_their_page_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    // A valid 16×16 tile of a 4×4 page, zeros (the predictor of zeros is zeros).
+    let p = dir.path().join("tiled.tif");
+    std::fs::write(&p, tiled_page(4, 4, 16, 16, &[0u8; 16 * 16 * 4])).unwrap();
+    let mut s = open_tiff(&p, &InputOptions::default()).unwrap();
+    assert_eq!(s.meta().dims, [4, 4, 1]);
+    assert_eq!(read_all(&mut s), vec![0u8; 64]);
+    // A tile 2^31 samples wide: its row buffer alone would be 8 GiB.
+    let p = dir.path().join("wide-tile.tif");
+    std::fs::write(&p, tiled_page(4, 4, 1 << 31, 16, &[0u8; 1024])).unwrap();
+    one_line_error(
+        open_tiff(&p, &InputOptions::default()),
+        &p,
+        "tiles 2147483648 samples wide for a page of 4x4",
+    );
+}
