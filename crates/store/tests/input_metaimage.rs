@@ -158,11 +158,11 @@ fn metaimage_malformed() {
             &["ElementType"],
         ),
         (
-            "NDims 2",
-            good.replace("NDims = 3", "NDims = 2")
-                .replace("4 3 2", "12 2"),
+            "NDims 5",
+            good.replace("NDims = 3", "NDims = 5")
+                .replace("4 3 2", "2 2 2 3 1"),
             le.clone(),
-            &["NDims = 2"],
+            &["NDims = 5"],
         ),
         (
             "NDims x",

@@ -198,11 +198,11 @@ fn nrrd_malformed() {
             &["at least 1"],
         ),
         (
-            "dimension 2",
-            good.replace("dimension: 3", "dimension: 2")
-                .replace("4 5 3", "20 3"),
+            "dimension 5",
+            good.replace("dimension: 3", "dimension: 5")
+                .replace("4 5 3", "2 2 5 3 1"),
             le.clone(),
-            &["dimension 2"],
+            &["dimension 5"],
         ),
         (
             "4-D",

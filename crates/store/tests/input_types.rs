@@ -529,3 +529,33 @@ fn a_slice_too_large_to_allocate_is_an_error_not_an_abort() {
         "{e}"
     );
 }
+
+#[test]
+fn two_d_images_are_one_slice() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let n = d.join("flat.nrrd");
+    let head =
+        "NRRD0004\ntype: uchar\ndimension: 2\nsizes: 3 2\nspacings: 0.5 0.25\nencoding: raw\n\n";
+    fs::write(&n, [head.as_bytes(), &[1, 2, 3, 4, 5, 6]].concat()).unwrap();
+    let s = open(&n).unwrap();
+    assert_eq!(
+        (s.meta().dims, s.meta().spacing),
+        ([3, 2, 1], [0.5, 0.25, 1.0])
+    );
+    assert_eq!(voxels(s).1, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    let m = d.join("flat.mha");
+    let head = "NDims = 2\nDimSize = 3 2\nElementSpacing = 0.5 0.25\nTransformMatrix = 0.8 0.6 -0.6 0.8\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n";
+    fs::write(&m, [head.as_bytes(), &[1, 2, 3, 4, 5, 6]].concat()).unwrap();
+    let s = open(&m).unwrap();
+    assert_eq!(
+        (s.meta().dims, s.meta().spacing),
+        ([3, 2, 1], [0.5, 0.25, 1.0])
+    );
+    assert!(
+        s.notes().iter().any(|n| n.contains("rotated")),
+        "{:?}",
+        s.notes()
+    );
+    assert_eq!(voxels(s).1, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+}

@@ -1,7 +1,8 @@
 //! MetaImage input: `.mhd` (detached, `ElementDataFile` relative to the header's directory) and
 //! `.mha` (`ElementDataFile = LOCAL`, the data follows that line).
 //!
-//! Supported: `NDims = 3`, or 4 with time as the last axis (`--time T` picks one volume),
+//! Supported: `NDims = 3`, 2 (one slice), or 4 with time as the last axis (`--time T` picks one
+//! volume),
 //! `DimSize`, `ElementType` MET_CHAR / MET_UCHAR / MET_SHORT / MET_USHORT / MET_INT / MET_UINT /
 //! MET_LONG / MET_ULONG (32-bit) / MET_LONG_LONG / MET_ULONG_LONG / MET_FLOAT / MET_DOUBLE,
 //! converted by the rule of [`crate::sample`], `ElementSpacing` (else `ElementSize`),
@@ -86,13 +87,14 @@ pub fn open_metaimage(path: &Path, opts: &HeaderOptions) -> Result<HeaderSource,
             excerpt(get("NDims").unwrap_or(""))
         ))
     })?;
-    if ndims != 3 && ndims != 4 {
+    if !(2..=4).contains(&ndims) {
         return Err(bad(format!(
-            "NDims = {ndims}: only 3-D volumes are supported"
+            "NDims = {ndims}: only 2-D images, 3-D volumes and 4-D time series are supported"
         )));
     }
     let sizes: Vec<u64> = parse_numbers(path, "DimSize", require("DimSize")?, ndims)?;
-    let dims = [sizes[0], sizes[1], sizes[2]];
+    // A 2-D image is one slice; its third axis has size 1 and spacing 1.
+    let dims = [sizes[0], sizes[1], if ndims == 2 { 1 } else { sizes[2] }];
     let volumes = if ndims == 4 { sizes[3] } else { 1 };
 
     let et = require("ElementType")?;
@@ -122,7 +124,13 @@ pub fn open_metaimage(path: &Path, opts: &HeaderOptions) -> Result<HeaderSource,
     for key in ["TransformMatrix", "Rotation", "Orientation"] {
         if let Some(v) = get(key) {
             let m: Vec<f64> = parse_numbers(path, key, v, ndims * ndims)?;
-            let dirs = std::array::from_fn(|c| std::array::from_fn(|r| m[r * ndims + c]));
+            // Column c of the matrix (row-major, ndims × ndims), the z axis of a 2-D image
+            // along z.
+            let at = |r: usize, c: usize| match (r < ndims, c < ndims) {
+                (true, true) => m[r * ndims + c],
+                _ => f64::from(u8::from(r == c)),
+            };
+            let dirs = std::array::from_fn(|c| std::array::from_fn(|r| at(r, c)));
             notes.extend(rotation_note(&format!("`{key}`"), &dirs));
             break;
         }
@@ -133,6 +141,17 @@ pub fn open_metaimage(path: &Path, opts: &HeaderOptions) -> Result<HeaderSource,
             None => Ok(None),
             Some(v) => {
                 let n: Vec<f64> = parse_numbers(path, key, v, ndims)?;
+                if ndims == 2 {
+                    return Ok(Some([
+                        n[0],
+                        n[1],
+                        if key == "ElementSpacing" || key == "ElementSize" {
+                            1.0
+                        } else {
+                            0.0
+                        },
+                    ]));
+                }
                 Ok(Some([n[0], n[1], n[2]]))
             }
         }

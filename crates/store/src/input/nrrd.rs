@@ -1,7 +1,7 @@
 //! NRRD input: `.nrrd` (attached header, data after the blank line that ends it) and `.nhdr`
 //! (detached header, `data file:` relative to the header's directory).
 //!
-//! Supported: `dimension` 3, or 4 with a size-1 first or last axis or time as the last axis
+//! Supported: `dimension` 3, 2 (one slice), or 4 with a size-1 first or last axis or time last
 //! (`--time T` picks one volume; a first axis of more than one value, vector components, is
 //! refused until stores hold channels), every integer `type` of 8 to 64 bits, `float` and
 //! `double` (converted by the rule of [`crate::sample`]), `endian`, `encoding` raw, gzip,
@@ -221,9 +221,9 @@ pub fn open_nrrd(path: &Path, opts: &HeaderOptions) -> Result<HeaderSource, Inpu
             excerpt(f.get("dimension").unwrap_or(""))
         ))
     })?;
-    if dim != 3 && dim != 4 {
+    if !(2..=4).contains(&dim) {
         return Err(bad(format!(
-            "dimension {dim}: only 3-D volumes are supported"
+            "dimension {dim}: only 2-D images, 3-D volumes and 4-D time series are supported"
         )));
     }
     let sizes: Vec<u64> = super::parse_numbers(path, "sizes", f.require("sizes")?, dim)?;
@@ -252,6 +252,9 @@ pub fn open_nrrd(path: &Path, opts: &HeaderOptions) -> Result<HeaderSource, Inpu
             space.push(v);
             *s = Some(norm);
         }
+        if space.len() == 2 {
+            space.push([0.0, 0.0, 1.0]);
+        }
         if let Ok(d) = <[[f64; 3]; 3]>::try_from(space) {
             notes.extend(rotation_note("`space directions`", &d));
         }
@@ -274,7 +277,9 @@ pub fn open_nrrd(path: &Path, opts: &HeaderOptions) -> Result<HeaderSource, Inpu
 
     // Drop a size-1 leading axis of a 4-D header (same memory layout); a trailing one is
     // time (one volume when its size is 1).
-    let (axes, volumes): (Vec<usize>, u64) = if dim == 3 {
+    let (axes, volumes): (Vec<usize>, u64) = if dim == 2 {
+        (vec![0, 1], 1)
+    } else if dim == 3 {
         (vec![0, 1, 2], 1)
     } else if sizes[0] == 1 {
         (vec![1, 2, 3], 1)
@@ -290,8 +295,9 @@ pub fn open_nrrd(path: &Path, opts: &HeaderOptions) -> Result<HeaderSource, Inpu
             ),
         ));
     };
-    let dims = [sizes[axes[0]], sizes[axes[1]], sizes[axes[2]]];
-    let spacing = [0, 1, 2].map(|a| spacing[axes[a]].unwrap_or(1.0));
+    // A 2-D image is one slice (third axis of size 1, spacing 1).
+    let dims = [0, 1, 2].map(|a| axes.get(a).map_or(1, |&i| sizes[i]));
+    let spacing = [0, 1, 2].map(|a| axes.get(a).and_then(|&i| spacing[i]).unwrap_or(1.0));
 
     let mut origin = [0.0; 3];
     if let Some(v) = f.get("space origin") {
