@@ -439,3 +439,41 @@ fn a_shard_index_naming_bytes_beyond_its_file_is_refused_before_reading() {
         "{e}"
     );
 }
+
+#[test]
+fn chunks_of_an_irregular_grid_are_bounded_one_by_one() {
+    let d = tempfile::tempdir().unwrap();
+    let r = d.path().join("rect.zarr");
+    std::fs::create_dir_all(&r).unwrap();
+    // z chunks of 1 and 2 slices: two chunk shapes, so every chunk key gets its own bound.
+    let meta = json!({
+        "zarr_format": 3, "node_type": "array", "shape": SHAPE, "data_type": "uint16",
+        "chunk_grid": {"name": "rectangular", "configuration": {"chunk_shape": [[1, 2], 5, 7]}},
+        "chunk_key_encoding": {"name": "default", "configuration": {"separator": "/"}},
+        "fill_value": 0,
+        "codecs": [{"name": "bytes", "configuration": {"endian": "little"}}],
+    });
+    std::fs::write(r.join("zarr.json"), meta.to_string()).unwrap();
+    let v: Vec<u16> = (0..N as u16).map(|i| i * 3).collect();
+    let store = Arc::new(FilesystemStore::new(&r).unwrap());
+    let a = Array::open(store, "/").unwrap();
+    a.store_array_subset(
+        &a.subset_all(),
+        ArrayBytes::new_flen(ne(&v, |x| x.to_ne_bytes().to_vec())),
+    )
+    .unwrap();
+    let mut s = open(&r, &InputOptions::default()).unwrap();
+    assert!(read_all(&mut *s) == ne(&v, |x| x.to_le_bytes().to_vec()));
+    // The second chunk (2×5×7 u16, 140 bytes) grown to 8 GiB: refused naming it.
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(r.join("c/1/0/0"))
+        .unwrap()
+        .set_len(8 << 30)
+        .unwrap();
+    let e = error_of(&r, &InputOptions::default());
+    assert!(
+        e.contains("c/1/0/0") && e.contains("of 140 decoded bytes"),
+        "{e}"
+    );
+}

@@ -10,8 +10,9 @@
 //!   directory is no chunk; a dangling link is an error, not a missing chunk;
 //! * its length must be at most the key's bound: for the chunks of the slab being read,
 //!   [`stored_bound`] of the chunk's decoded size (twice it, plus 64 bytes per subchunk of a
-//!   shard, plus 1 MiB: more than any codec's worst-case expansion); for metadata and any
-//!   other key, [`MAX_METADATA_BYTES`];
+//!   shard, plus 1 MiB: more than any codec's worst-case expansion) — one bound for every
+//!   chunk when the grid gives them all one shape, else one per chunk key; for metadata
+//!   files and any key without a bound, [`MAX_METADATA_BYTES`];
 //! * every byte range asked for must lie inside the file.
 
 use std::collections::HashMap;
@@ -39,8 +40,24 @@ pub fn stored_bound(decoded: u64, parts: u64) -> u64 {
 pub struct BoundedStore {
     root: PathBuf,
     inner: FilesystemStore,
-    /// Bounds of the chunk keys being read, with the decoded size each comes from.
-    bounds: RwLock<HashMap<String, (u64, u64)>>,
+    bounds: RwLock<Bounds>,
+}
+
+/// The bounds of the chunk keys being read: the decoded size each comes from and the bound.
+#[derive(Default)]
+struct Bounds {
+    /// The same for every key that is not metadata (a regular grid).
+    uniform: Option<(u64, u64)>,
+    by_key: HashMap<String, (u64, u64)>,
+}
+
+/// Whether `key` names a metadata file rather than a chunk.
+fn is_metadata(key: &str) -> bool {
+    let name = key.rsplit('/').next().unwrap_or(key);
+    matches!(
+        name,
+        "zarr.json" | ".zarray" | ".zattrs" | ".zgroup" | ".zmetadata"
+    )
 }
 
 impl BoundedStore {
@@ -48,15 +65,24 @@ impl BoundedStore {
         BoundedStore {
             root,
             inner,
-            bounds: RwLock::new(HashMap::new()),
+            bounds: RwLock::new(Bounds::default()),
         }
     }
 
     /// Sets the bounds of the chunk keys about to be read: `(key, decoded bytes, bound)`.
     pub fn set_bounds(&self, bounds: impl IntoIterator<Item = (String, u64, u64)>) {
         let mut m = self.bounds.write().unwrap_or_else(|p| p.into_inner());
-        m.clear();
-        m.extend(bounds.into_iter().map(|(k, d, b)| (k, (d, b))));
+        m.uniform = None;
+        m.by_key.clear();
+        m.by_key
+            .extend(bounds.into_iter().map(|(k, d, b)| (k, (d, b))));
+    }
+
+    /// Sets one bound, `(decoded bytes, bound)`, for every key that is not metadata.
+    pub fn set_uniform_bound(&self, bound: (u64, u64)) {
+        let mut m = self.bounds.write().unwrap_or_else(|p| p.into_inner());
+        m.uniform = Some(bound);
+        m.by_key.clear();
     }
 
     /// The file's length, `None` when it does not exist, or why it may not be read.
@@ -83,7 +109,12 @@ impl BoundedStore {
         }
         let len = m.len();
         let bounds = self.bounds.read().unwrap_or_else(|p| p.into_inner());
-        match bounds.get(key.as_str()) {
+        let bound = if is_metadata(key.as_str()) {
+            None
+        } else {
+            bounds.by_key.get(key.as_str()).copied().or(bounds.uniform)
+        };
+        match bound.as_ref() {
             Some(&(decoded, bound)) if len > bound => Err(StorageError::Other(format!(
                 "the file holds {len} bytes, more than the {bound} a chunk of {decoded} decoded \
                  bytes can take (twice its decoded size plus 1 MiB); not read"
@@ -172,6 +203,12 @@ mod tests {
             .to_string();
         assert!(e.contains("holds 100 bytes, more than the 99"), "{e}");
         assert!(s.size_key(&key).is_err());
+        // A uniform bound applies to every chunk key, not to metadata.
+        s.set_uniform_bound((10, 99));
+        assert!(get(ByteRange::FromStart(0, Some(1))).is_err());
+        std::fs::write(d.path().join("zarr.json"), [b' '; 200]).unwrap();
+        let meta = StoreKey::new("zarr.json").unwrap();
+        assert_eq!(s.size_key(&meta).unwrap(), Some(200));
         // A missing key is a missing chunk; a dangling link is an error.
         let gone = StoreKey::new("gone").unwrap();
         assert!(s.get(&gone).unwrap().is_none());

@@ -840,54 +840,72 @@ impl ZarrArray {
     /// [`MAX_CHUNK_BYTES`] (irregular grids can hold some) is refused here.
     fn set_bounds(&self, subset: &ArraySubset) -> Result<(), InputError> {
         let grid = self.array.chunk_grid();
-        let sub = self.array.subchunk_shape();
-        let es = self.element.bytes() as u64;
-        let mut bounds = Vec::new();
         let chunks = match grid.chunks_in_array_subset(subset) {
             Ok(Some(c)) => c,
             _ => return Ok(()),
         };
+        // A regular grid gives every chunk the same bound: one number, not a key per chunk
+        // (a slab of a finely chunked array touches millions).
+        let mut uniform: Option<Option<(u64, u64)>> = None;
         for c in chunks.indices().iter() {
-            let c: Vec<u64> = c.to_vec();
-            let Ok(Some(shape)) = grid.chunk_shape_u64(&c) else {
-                continue;
-            };
-            let decoded = shape
-                .iter()
-                .try_fold(es, |b, &n| b.checked_mul(n))
-                .unwrap_or(u64::MAX);
-            let parts = match &sub {
-                Some(s) => shape
-                    .iter()
-                    .zip(s.iter())
-                    .map(|(&n, d)| n.div_ceil(d.get()))
-                    .try_fold(1u64, |a, n| a.checked_mul(n))
-                    .unwrap_or(u64::MAX),
-                None => {
-                    if decoded > MAX_CHUNK_BYTES {
-                        let key = self.array.chunk_key(&c);
-                        let file = chunk_file(&self.dir, &self.array, key.as_str());
-                        return Err(unsupported(
-                            &file,
-                            format!(
-                                "chunk {c:?} of {shape:?} ({decoded} bytes decoded) is larger \
-                                 than the {} MiB this reader decodes at once",
-                                MAX_CHUNK_BYTES >> 20
-                            ),
-                        ));
-                    }
-                    1
+            let b = self.chunk_bound(&c)?;
+            match uniform {
+                None => uniform = Some(b),
+                Some(u) if u == b => {}
+                Some(_) => {
+                    uniform = None;
+                    break;
                 }
-            };
-            let key = self.array.chunk_key(&c);
-            bounds.push((
-                key.as_str().to_string(),
-                decoded,
-                stored_bound(decoded, parts),
-            ));
+            }
+        }
+        if let Some(Some(b)) = uniform {
+            self.store.set_uniform_bound(b);
+            return Ok(());
+        }
+        let mut bounds = Vec::new();
+        for c in chunks.indices().iter() {
+            if let Some((decoded, bound)) = self.chunk_bound(&c)? {
+                let key = self.array.chunk_key(&c);
+                bounds.push((key.as_str().to_string(), decoded, bound));
+            }
         }
         self.store.set_bounds(bounds);
         Ok(())
+    }
+
+    /// The decoded size of chunk (shard) `c` and the most bytes its file may hold; an error
+    /// when it is a chunk too large to decode at once.
+    fn chunk_bound(&self, c: &[u64]) -> Result<Option<(u64, u64)>, InputError> {
+        let grid = self.array.chunk_grid();
+        let Ok(Some(shape)) = grid.chunk_shape_u64(c) else {
+            return Ok(None);
+        };
+        let decoded = shape
+            .iter()
+            .try_fold(self.element.bytes() as u64, |b, &n| b.checked_mul(n))
+            .unwrap_or(u64::MAX);
+        let parts = match self.array.subchunk_shape() {
+            Some(s) => shape
+                .iter()
+                .zip(s.iter())
+                .map(|(&n, d)| n.div_ceil(d.get()))
+                .try_fold(1u64, |a, n| a.checked_mul(n))
+                .unwrap_or(u64::MAX),
+            None if decoded > MAX_CHUNK_BYTES => {
+                let key = self.array.chunk_key(c);
+                let file = chunk_file(&self.dir, &self.array, key.as_str());
+                return Err(unsupported(
+                    &file,
+                    format!(
+                        "chunk {c:?} of {shape:?} ({decoded} bytes decoded) is larger than the \
+                         {} MiB this reader decodes at once",
+                        MAX_CHUNK_BYTES >> 20
+                    ),
+                ));
+            }
+            None => 1,
+        };
+        Ok(Some((decoded, stored_bound(decoded, parts))))
     }
 
     /// The z range of the chunk row that holds slice `z`, cut to the slab budget.
