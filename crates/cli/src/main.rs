@@ -3,8 +3,12 @@
 //! Exit status: 0 on success (and when standard output is a pipe nobody reads any more: the
 //! command stops quietly, see [`commands::BrokenPipe`]); 1 for an error; 2 for a bad command
 //! line; 128 + N when signal N interrupted it (130 for Ctrl-C's SIGINT, 143 for SIGTERM, 129
-//! for SIGHUP: temporary outputs removed, nothing written). Every error is one line on
-//! standard error.
+//! for SIGHUP: temporary outputs removed, nothing written); 101 for a bug (a panic). Every
+//! error is one line on standard error — a panic too: the hook below keeps its message
+//! instead of printing Rust's report, so that a panic the library catches at a dependency's
+//! boundary (and reports as its own one-line error) prints nothing else, and one nobody
+//! catches is printed once by `main` as `brickcast: internal error: …`. `RUST_BACKTRACE` set
+//! restores Rust's own report.
 
 mod args;
 mod commands;
@@ -62,7 +66,48 @@ fn one_line(e: &clap::Error) -> String {
     }
 }
 
+/// The last panic's message and place, kept by the hook `main` installs.
+static LAST_PANIC: std::sync::Mutex<Option<String>> = std::sync::Mutex::new(None);
+
+fn keep_panics_quiet() {
+    if std::env::var_os("RUST_BACKTRACE").is_some() {
+        return;
+    }
+    std::panic::set_hook(Box::new(|info| {
+        let what = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into());
+        let at = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        let line: String = format!("{what}{at}").replace('\n', " ");
+        *LAST_PANIC.lock().unwrap_or_else(|p| p.into_inner()) = Some(line);
+    }));
+}
+
 fn main() {
+    keep_panics_quiet();
+    match std::panic::catch_unwind(real_main) {
+        Ok(()) => {}
+        Err(_) => {
+            let what = LAST_PANIC
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .take()
+                .unwrap_or_else(|| "a panic".into());
+            commands::print_err(format_args!(
+                "brickcast: internal error (a bug; please report it): {what}\n"
+            ));
+            std::process::exit(101);
+        }
+    }
+}
+
+fn real_main() {
     let cli = match args::Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) if !e.use_stderr() => {
