@@ -62,7 +62,7 @@ mod voxel;
 mod voxels;
 mod writer;
 
-pub use atomic_file::{creation_mode, AtomicFile};
+pub use atomic_file::{creation_mode, remove_stale_partials, AtomicFile};
 pub use brick::{Brick, BrickData, BrickError, CELL, MAX_BRICK_VOXELS};
 pub use codec::{
     codec_known, codec_name, Compression, DecodeProblem, CODEC_LZ4, CODEC_PREFIX, CODEC_ZSTD,

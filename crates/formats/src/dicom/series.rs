@@ -232,6 +232,11 @@ pub(super) fn build(
     let row = unit(&f, [fo[0], fo[1], fo[2]], "row direction")?;
     let col = unit(&f, [fo[3], fo[4], fo[5]], "column direction")?;
     let normal = unit(&f, cross(row, col), "normal (row × column)")?;
+    // Oblique slices are converted in their own index frame, as every input is: said once.
+    notes.extend(brickcast_store::input::rotation_note(
+        "ImageOrientationPatient",
+        &[row, col, normal],
+    ));
     let pos = |s: &Slice| s.plane.position.unwrap_or_default();
     slices.sort_by(|a, b| {
         dot(pos(a), normal)

@@ -346,13 +346,13 @@ fn open_data(l: &DataLayout<'_>, before: u64, after: u64) -> Result<StreamSource
 
 /// A direction is along a coordinate axis when its other components are at most this fraction
 /// of its largest one (writers leave rounding noise such as 1e-17).
-pub(crate) const AXIS_TOLERANCE: f64 = 1e-6;
+pub const AXIS_TOLERANCE: f64 = 1e-6;
 
 /// The note for a header whose axis directions (`dirs[a]`: the world direction of data axis
 /// `a`) are not each along a different coordinate axis — a rotation or shear, which brickcast
 /// does not apply (every input is converted in its voxel index frame, with per-axis spacing);
 /// `None` for flips and permutations, which need no note. `what` names the header field.
-pub(crate) fn rotation_note(what: &str, dirs: &[[f64; 3]; 3]) -> Option<String> {
+pub fn rotation_note(what: &str, dirs: &[[f64; 3]; 3]) -> Option<String> {
     let mut seen = [false; 3];
     let mut aligned = true;
     for d in dirs {
