@@ -2,12 +2,16 @@
 //! zero-fills a value's declared length before reading it, so a length of 4 GiB in a 1 KiB
 //! file would cost 4 GiB of memory before the read fails. This walk reads only element
 //! headers (tag, VR, length), descending into sequences and items, and refuses any value or
-//! item that would end past its container (the file, a sequence, an item). Deflated data sets
-//! are not walked (their lengths bound the inflated stream, not the file).
+//! item that would end past its container (the file, a sequence, an item). A deflated data
+//! set is inflated as a stream (nothing kept) and walked the same way, its container the
+//! inflated bytes, at most [`MAX_INFLATED`]: a deflate bomb is refused before dicom-rs
+//! inflates it into memory.
 
 use std::fs::File;
-use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::io::{self, BufReader, Read, Seek, SeekFrom};
 use std::path::Path;
+
+use flate2::read::DeflateDecoder;
 
 use brickcast_store::InputError;
 
@@ -19,6 +23,28 @@ const ITEM_END: (u16, u16) = (0xFFFE, 0xE00D);
 const SEQ_END: (u16, u16) = (0xFFFE, 0xE0DD);
 /// Nesting deeper than this is refused (a file of nested empty sequences).
 const MAX_DEPTH: u32 = 64;
+/// Largest inflated data set of a deflated file (1 GiB; a deflated CT slice is well under
+/// 1 MiB).
+pub const MAX_INFLATED: u64 = 1 << 30;
+
+/// What the walk reads: a file, skipped by seeking, or an inflated stream, skipped by reading.
+trait Skip: Read {
+    /// Skips `n` bytes; returns how many there were (fewer at the end of a stream).
+    fn skip_bytes(&mut self, n: u64) -> io::Result<u64>;
+}
+
+impl Skip for BufReader<File> {
+    fn skip_bytes(&mut self, n: u64) -> io::Result<u64> {
+        self.seek_relative(n as i64)?;
+        Ok(n)
+    }
+}
+
+impl<R: Read> Skip for DeflateDecoder<R> {
+    fn skip_bytes(&mut self, n: u64) -> io::Result<u64> {
+        io::copy(&mut self.by_ref().take(n), &mut io::sink())
+    }
+}
 
 #[derive(Clone, Copy, PartialEq)]
 enum Encoding {
@@ -42,7 +68,7 @@ enum Stop {
     Eof,
 }
 
-impl<R: Read + Seek> Walk<R> {
+impl<R: Skip> Walk<R> {
     fn bytes<const N: usize>(&mut self) -> Result<[u8; N], Stop> {
         let mut b = [0u8; N];
         self.r.read_exact(&mut b).map_err(|_| Stop::Eof)?;
@@ -67,10 +93,14 @@ impl<R: Read + Seek> Walk<R> {
     }
 
     fn skip(&mut self, n: u64) -> Result<(), Stop> {
-        self.r
-            .seek(SeekFrom::Current(n as i64))
-            .map_err(|e| Stop::Bad(e.to_string()))?;
-        self.pos += n;
+        let done = self.r.skip_bytes(n).map_err(|e| Stop::Bad(e.to_string()))?;
+        self.pos += done;
+        if done < n {
+            return Err(Stop::Bad(format!(
+                "the inflated data set ends at byte {} inside a value",
+                self.pos
+            )));
+        }
         Ok(())
     }
 
@@ -237,6 +267,34 @@ pub(super) fn check_lengths(path: &Path) -> Result<(), InputError> {
         enc: Encoding::ExplicitLe,
     };
     let bad = |what: String| format_err(path, format!("not a readable DICOM file: {what}"));
+    // The deflated data set after the meta group at `start`, walked as it inflates.
+    let check_inflated = |start: u64| -> Result<(), Stop> {
+        let mut f = File::open(path).map_err(|e| Stop::Bad(e.to_string()))?;
+        f.seek(SeekFrom::Start(start))
+            .map_err(|e| Stop::Bad(e.to_string()))?;
+        let mut d = Walk {
+            r: DeflateDecoder::new(BufReader::new(f)),
+            pos: 0,
+            enc: Encoding::ExplicitLe,
+        };
+        match d.elements(MAX_INFLATED, None, 0) {
+            Err(Stop::Bad(what)) if what.contains(&format!("at byte {MAX_INFLATED}")) => {
+                Err(Stop::Bad(format!(
+                    "the deflated data set inflates past {} MiB (a deflate bomb?): {what}",
+                    MAX_INFLATED >> 20
+                )))
+            }
+            r => r,
+        }?;
+        // Anything still inflating past the bound is refused too.
+        if d.pos >= MAX_INFLATED {
+            return Err(Stop::Bad(format!(
+                "the deflated data set inflates past {} MiB",
+                MAX_INFLATED >> 20
+            )));
+        }
+        Ok(())
+    };
     let run = |w: &mut Walk<BufReader<File>>| -> Result<(), Stop> {
         w.skip(132)?;
         // The meta group: explicit VR little endian, its transfer syntax read on the way.
@@ -272,11 +330,12 @@ pub(super) fn check_lengths(path: &Path) -> Result<(), InputError> {
         w.enc = match syntax.as_str() {
             "1.2.840.10008.1.2" => Encoding::ImplicitLe,
             "1.2.840.10008.1.2.2" => Encoding::ExplicitBe,
-            "1.2.840.10008.1.2.1.99" => return Ok(()),
+            "1.2.840.10008.1.2.1.99" => return check_inflated(w.pos),
             _ => Encoding::ExplicitLe,
         };
         w.elements(len, None, 0)
     };
+
     match run(&mut w) {
         Ok(()) | Err(Stop::Eof) => Ok(()),
         Err(Stop::Bad(what)) => Err(bad(what)),

@@ -69,10 +69,10 @@
 //! sample, offsets increasing inside the fragment, each segment decoding to rows × cols
 //! bytes), the JPEG frame header (SOF: size, components, precision), the JPEG 2000 image
 //! header (SIZ: size, components, precision, tile size). A panic inside dicom-rs (reading a
-//! file, decoding a frame) is caught at the call and becomes a one-line error. Element lengths
-//! in the header itself are dicom-rs's to check: it reserves with `try_reserve`, so a length
-//! past memory is an error, but a length up to 4 GiB past the file's end is reserved before
-//! the read fails.
+//! file, decoding a frame) is caught at the call and becomes a one-line error. Every element
+//! length, in sequences and items too, is walked against the file before dicom-rs reserves it
+//! (`lengths.rs`); a deflated data set is walked as it inflates, against at most 1 GiB
+//! inflated, so a deflate bomb is refused before it is inflated into memory.
 
 mod codestream;
 mod element;
