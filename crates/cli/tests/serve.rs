@@ -233,6 +233,16 @@ fn other_addresses_warn_and_bad_stores_fail_with_one_line() {
     std::fs::write(&not_a_store, b"not a store").unwrap();
     let out = run(&["serve", &s(&path), &s(&not_a_store)]);
     check_failure(&out, &["x.bcs"]).unwrap();
+    // The store error names the file once; a directory (an OME-Zarr image, a DICOM series)
+    // says how to get a store.
+    let msg = out.stderr.clone();
+    assert_eq!(msg.matches("x.bcs").count(), 1, "{msg}");
+    let zarr = dir.path().join("image.zarr");
+    std::fs::create_dir(&zarr).unwrap();
+    let out = run(&["serve", &s(&zarr)]);
+    check_failure(&out, &["image.zarr", "is a directory", "brickcast convert"]).unwrap();
+    let msg = out.stderr.clone();
+    assert_eq!(msg.matches("image.zarr: ").count(), 1, "{msg}");
     let bad_tf = dir.path().join("bad.tf");
     std::fs::write(&bad_tf, b"0.5 2 0\n").unwrap();
     let out = run(&["serve", &s(&path), "--tf", &s(&bad_tf)]);

@@ -9,12 +9,15 @@ pub enum ServerError {
     /// No store was named.
     #[error("serve needs at least one store")]
     NoStores,
-    /// A store could not be opened.
-    #[error("{}: {source}", path.display())]
+    /// A store could not be opened (the store error names the file).
+    #[error("{source}")]
     Store {
         path: PathBuf,
         source: brickcast_store::StoreError,
     },
+    /// A path that is a volume (a directory, a volume file) rather than a store.
+    #[error("{}: {what}", path.display())]
+    NotAStore { path: PathBuf, what: String },
     /// A renderer could not be started on a store (budget below a brick, threads).
     #[error("{}: {source}", path.display())]
     Renderer {

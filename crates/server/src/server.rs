@@ -89,6 +89,16 @@ fn open_store(
     index: usize,
     mmap: MmapChoice,
 ) -> Result<Served, ServerError> {
+    if path.is_dir() {
+        return Err(ServerError::NotAStore {
+            path: path.to_path_buf(),
+            what: format!(
+                "is a directory: serve renders store files; convert the volume or OME-Zarr \
+                 image first (brickcast convert {} -o NAME.bcs)",
+                path.display()
+            ),
+        });
+    }
     let store = Store::open_with(path, mmap).map_err(|source| ServerError::Store {
         path: path.to_path_buf(),
         source,
