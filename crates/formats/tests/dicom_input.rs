@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use brickcast_formats::dicom::open_dicom;
 use brickcast_formats::{detect, open_noted, InputError, InputKind, InputOptions, VolumeSource};
 use brickcast_store::{VoxelType, WriteOptions};
+use brickcast_testkit::one_line_error;
 use brickcast_testkit::{store_bytes, RawVolume, Rng};
 use dicom_core::value::PixelFragmentSequence;
 use dicom_core::{DataElement, PrimitiveValue, Tag, VR};
@@ -258,21 +259,6 @@ fn same_store_as_raw(src: &mut dyn VolumeSource, vol: &RawVolume) {
         a == b,
         "store from DICOM differs from the store from raw voxels"
     );
-}
-
-fn one_line_error<T>(r: Result<T, InputError>, file: &Path, want: &str) -> String {
-    let msg = match r {
-        Ok(_) => panic!("expected an error naming {} ({want})", file.display()),
-        Err(e) => e.to_string(),
-    };
-    assert!(!msg.contains('\n'), "not one line: {msg}");
-    assert!(
-        msg.contains(&file.display().to_string()),
-        "does not name {}: {msg}",
-        file.display()
-    );
-    assert!(msg.contains(want), "`{want}` missing from: {msg}");
-    msg
 }
 
 fn open_default(p: &Path) -> Result<brickcast_formats::dicom::DicomSource, InputError> {

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use brickcast_formats::tiff::{open_tiff, open_tiff_stack};
 use brickcast_formats::{detect, open, InputKind, InputOptions, RawOptions, VolumeSource};
 use brickcast_store::{VoxelType, WriteOptions};
+use brickcast_testkit::one_line_error;
 use brickcast_testkit::{store_bytes, Content, RawVolume};
 use tiff::encoder::colortype::{self, ColorType};
 use tiff::encoder::{Compression, DeflateLevel, TiffEncoder, TiffKind, TiffValue};
@@ -125,25 +126,6 @@ fn same_store_as_raw(src: &mut dyn VolumeSource, vol: &RawVolume) {
 
 fn volume(ty: VoxelType, seed: u64) -> RawVolume {
     RawVolume::random([21, 13, 9], ty, Content::Shapes, seed)
-}
-
-fn one_line_error<T>(
-    r: Result<T, brickcast_formats::InputError>,
-    file: &Path,
-    want: &str,
-) -> String {
-    let msg = match r {
-        Ok(_) => panic!("expected an error naming {} ({want})", file.display()),
-        Err(e) => e.to_string(),
-    };
-    assert!(!msg.contains('\n'), "not one line: {msg}");
-    assert!(
-        msg.contains(&file.display().to_string()),
-        "does not name {}: {msg}",
-        file.display()
-    );
-    assert!(msg.contains(want), "`{want}` missing from: {msg}");
-    msg
 }
 
 #[test]

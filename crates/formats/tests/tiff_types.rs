@@ -15,6 +15,7 @@ use brickcast_formats::tiff::{open_tiff, open_tiff_stack};
 use brickcast_formats::{open, InputOptions, RawOptions, VolumeSource};
 use brickcast_store::sample::SampleType;
 use brickcast_store::VoxelType;
+use brickcast_testkit::one_line_error;
 use tiff::encoder::colortype::{self, ColorType};
 use tiff::encoder::{TiffEncoder, TiffValue};
 
@@ -25,25 +26,6 @@ fn read_all(src: &mut dyn VolumeSource) -> Vec<u8> {
         src.read_slice(s).expect("slice reads");
     }
     out
-}
-
-fn one_line_error<T>(
-    r: Result<T, brickcast_formats::InputError>,
-    file: &Path,
-    want: &str,
-) -> String {
-    let msg = match r {
-        Ok(_) => panic!("expected an error naming {} ({want})", file.display()),
-        Err(e) => e.to_string(),
-    };
-    assert!(!msg.contains('\n'), "not one line: {msg}");
-    assert!(
-        msg.contains(&file.display().to_string()),
-        "does not name {}: {msg}",
-        file.display()
-    );
-    assert!(msg.contains(want), "`{want}` missing from: {msg}");
-    msg
 }
 
 fn not_tested(what: &str, why: &str) {

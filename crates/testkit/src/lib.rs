@@ -37,6 +37,7 @@
 //!
 //! [`VolumeMeta`]: brickcast_store::VolumeMeta
 
+pub mod errors;
 pub mod http;
 pub mod levels;
 pub mod rng;
@@ -45,6 +46,7 @@ pub mod store;
 pub mod untested;
 pub mod volume;
 
+pub use errors::one_line_error;
 pub use rng::Rng;
 pub use shared::{
     shared_data_dir, shared_data_or_skip, shared_datasets_or_skip, shared_files_or_skip, Dataset,

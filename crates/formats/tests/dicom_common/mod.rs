@@ -7,6 +7,8 @@ use std::path::Path;
 
 use brickcast_formats::dicom::{open_dicom, DicomSource};
 use brickcast_formats::{InputError, InputOptions, VolumeSource};
+#[allow(unused_imports)] // not every test binary that includes this module uses it
+pub use brickcast_testkit::one_line_error;
 use dicom_core::value::{DataSetSequence, PixelFragmentSequence};
 use dicom_core::{DataElement, PrimitiveValue, Tag, VR};
 use dicom_dictionary_std::{tags, uids};
@@ -186,20 +188,4 @@ pub fn f32s(b: &[u8]) -> Vec<f32> {
     b.chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect()
-}
-
-/// The error of `r`, checked to be one line naming `file` and containing `want`.
-pub fn one_line_error<T>(r: Result<T, InputError>, file: &Path, want: &str) -> String {
-    let msg = match r {
-        Ok(_) => panic!("expected an error naming {} ({want})", file.display()),
-        Err(e) => e.to_string(),
-    };
-    assert!(!msg.contains('\n'), "not one line: {msg}");
-    assert!(
-        msg.contains(&file.display().to_string()),
-        "does not name {}: {msg}",
-        file.display()
-    );
-    assert!(msg.contains(want), "`{want}` missing from: {msg}");
-    msg
 }
