@@ -55,6 +55,9 @@ pub fn load_wanted_staged<S: Storage>(
     want: impl Fn(u64) -> bool,
     stages: &mut ReadStages,
 ) -> Result<(Vec<Option<Brick>>, u64), ExecError> {
+    if store.source().is_some() {
+        return load_from_source(store, first, cancel, want, stages);
+    }
     let index = store.index();
     let mut bricks: Vec<Option<Brick>> = Vec::with_capacity(index.len());
     let mut buf = Vec::new();
@@ -131,6 +134,63 @@ pub fn load_wanted_staged<S: Storage>(
                 if let Some((t0, f)) = first.as_mut() {
                     f.get_or_insert_with(|| t0.elapsed().as_secs_f64());
                 }
+            }
+        }
+        i = j;
+    }
+    Ok((bricks, bytes))
+}
+
+/// [`load_wanted_staged`] for an image read in place: no file to read in order, so the wanted
+/// bricks are assembled by the source in brick order, a z-slab of bricks at a time in
+/// parallel on the frame's render pool (neighbouring bricks share chunks, which the source's
+/// cache then decodes once). The bytes are the bricks' decoded bytes.
+fn load_from_source<S: Storage>(
+    store: &Store<S>,
+    mut first: Option<(&Instant, &mut Option<f64>)>,
+    cancel: &AtomicBool,
+    want: impl Fn(u64) -> bool,
+    stages: &mut ReadStages,
+) -> Result<(Vec<Option<Brick>>, u64), ExecError> {
+    use rayon::prelude::*;
+    let n = store.index().len() as u64;
+    let counts = store.grid().counts;
+    let slab = (counts[0] * counts[1]).max(1);
+    let mut bricks: Vec<Option<Brick>> = Vec::with_capacity(n as usize);
+    let mut bytes = 0u64;
+    let mut i = 0u64;
+    while i < n {
+        if cancel.load(Ordering::Relaxed) {
+            return Err(ExecError::Interrupted);
+        }
+        let j = (i + slab).min(n);
+        let wanted: Vec<bool> = (i..j).map(&want).collect();
+        let run: Vec<(Option<Result<Brick, StoreError>>, ReadStages)> = (i..j)
+            .into_par_iter()
+            .map_init(Vec::new, |buf, b| {
+                let mut st = ReadStages::default();
+                if !wanted[(b - i) as usize] || cancel.load(Ordering::Relaxed) {
+                    return (None, st);
+                }
+                let r = store.read_brick_staged(b, buf, None, &mut st);
+                (Some(r), st)
+            })
+            .collect();
+        if cancel.load(Ordering::Relaxed) {
+            return Err(ExecError::Interrupted);
+        }
+        for (b, st) in run {
+            stages.add(&st);
+            match b {
+                Some(r) => {
+                    let b = r?;
+                    bytes += store.decoded_bytes(b.index());
+                    bricks.push(Some(b));
+                    if let Some((t0, f)) = first.as_mut() {
+                        f.get_or_insert_with(|| t0.elapsed().as_secs_f64());
+                    }
+                }
+                None => bricks.push(None),
             }
         }
         i = j;

@@ -166,13 +166,15 @@ impl FrameRequest {
         classifier: &Classifier,
     ) -> Vec<bool> {
         let ty = store.header().voxel_type;
-        store
-            .index()
-            .iter()
+        (0..store.index().len() as u64)
             // A brick without a finite voxel is transparent whatever the transfer function:
-            // every sample based in it reads only non-finite voxels (docs/rendering.md).
-            .map(|e| {
-                self.skip_empty && (!e.has_finite() || classifier.transparent(e.min, e.max, ty))
+            // every sample based in it reads only non-finite voxels (docs/rendering.md). A
+            // brick of an image read in place whose range is not yet known is not skipped.
+            .map(|b| {
+                self.skip_empty
+                    && store
+                        .brick_range(b)
+                        .is_some_and(|r| !r.finite || classifier.transparent(r.min, r.max, ty))
             })
             .collect()
     }

@@ -78,6 +78,6 @@ pub use order::{prefetch_order, PrefetchOrder};
 pub use overlapped::minimum_budget;
 pub use physical_bound::{sequential_bandwidth, PhysicalBound, BOUND_RUNS, SEQUENTIAL_CHUNK};
 pub use renderer::pools::thread_pool;
-pub use renderer::Renderer;
+pub use renderer::{chunk_share, sample_factor, Renderer, DEFAULT_CHUNK_CACHE};
 pub use session::{SessionOptions, DEFAULT_READERS};
 pub use stats::{PassStats, RenderStats};

@@ -23,7 +23,13 @@ pub struct RenderStats {
     pub samples_per_s: f64,
     pub bricks: u64,
     pub bricks_read: u64,
+    /// Bytes of the bricks read: as stored for a store file; as decoded for an image read in
+    /// place (its bricks are assembled, not stored).
     pub bytes_read: u64,
+    /// Bytes an image read in place fetched from its storage for this frame (chunk files,
+    /// shard ranges, HTTP bodies; 0 when its chunk cache held everything); for a store file
+    /// the same as `bytes_read`.
+    pub bytes_fetched: u64,
     /// Bytes held by bricks (resident or being read) at the peak.
     pub peak_brick_bytes: u64,
     /// Start of the job to the arrival of the first brick.

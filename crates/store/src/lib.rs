@@ -36,6 +36,7 @@
 
 mod atomic_file;
 mod brick;
+mod brick_source;
 mod codec;
 mod converted;
 mod direct;
@@ -56,6 +57,7 @@ mod reader;
 mod region;
 pub mod sample;
 mod source;
+mod source_store;
 mod storage;
 mod throttle;
 mod voxel;
@@ -64,6 +66,7 @@ mod writer;
 
 pub use atomic_file::{creation_mode, remove_stale_partials, AtomicFile};
 pub use brick::{Brick, BrickData, BrickError, CELL, MAX_BRICK_VOXELS};
+pub use brick_source::{BrickRange, BrickSource, SourceLayout, SourceLevel};
 pub use codec::{
     codec_known, codec_name, Compression, DecodeProblem, CODEC_LZ4, CODEC_PREFIX, CODEC_ZSTD,
     DEFAULT_ZSTD_LEVEL,

@@ -6,6 +6,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use crate::brick::{Brick, BrickData};
+use crate::brick_source::{BrickSource, Learned};
 use crate::codec::{codec_known, codec_name, decode_with, CODEC_PREFIX};
 use crate::error::{Num, StoreError};
 use crate::grid::BrickGrid;
@@ -18,15 +19,18 @@ use crate::mapping::MmapChoice;
 use crate::read_stages::ReadStages;
 use crate::storage::{FileStorage, Storage};
 
-/// What every view of one store file shares.
-struct File<S> {
-    storage: S,
+/// What every view of one store file (or source) shares.
+pub(crate) struct File<S> {
+    pub storage: S,
     /// The file's header (level 0's dims and spacing, every level's bricks).
-    header: Header,
-    levels: Vec<LevelInfo>,
+    pub header: Header,
+    pub levels: Vec<LevelInfo>,
     /// Every level's index entries, level 0's first.
-    index: Vec<IndexEntry>,
-    file_size: u64,
+    pub index: Vec<IndexEntry>,
+    pub file_size: u64,
+    /// Where bricks come from when this is not a store file ([`Store::from_source`]), with
+    /// the ranges learned from the bricks read (indexed as `index`).
+    pub source: Option<(Arc<dyn BrickSource>, Learned)>,
 }
 
 /// An open store, viewed at one of its levels (level 0, the volume, unless
@@ -38,13 +42,13 @@ struct File<S> {
 /// numbers are the level's own (0 .. its brick count). Views share the storage, so
 /// [`Store::level`] and `clone` are cheap.
 pub struct Store<S: Storage = FileStorage> {
-    file: Arc<File<S>>,
-    level: u32,
+    pub(crate) file: Arc<File<S>>,
+    pub(crate) level: u32,
     /// The file's header with this level's dims, spacing and brick count.
-    header: Header,
-    grid: BrickGrid,
+    pub(crate) header: Header,
+    pub(crate) grid: BrickGrid,
     /// This level's entries: `file.index[first..first + count]`.
-    first: usize,
+    pub(crate) first: usize,
     count: usize,
 }
 
@@ -354,11 +358,12 @@ impl<S: Storage> Store<S> {
             levels,
             index,
             file_size,
+            source: None,
         });
         Ok(Store::view(file, 0))
     }
 
-    fn view(file: Arc<File<S>>, level: u32) -> Store<S> {
+    pub(crate) fn view(file: Arc<File<S>>, level: u32) -> Store<S> {
         let info = &file.levels[level as usize];
         let header = Header {
             dims: info.dims,
@@ -564,7 +569,7 @@ impl<S: Storage> Store<S> {
     }
 
     /// Brick `i` from its voxels, checked against its geometry, with the index's minimum.
-    fn brick_of(&self, brick: u64, data: BrickData) -> Result<Brick, StoreError> {
+    pub(crate) fn brick_of(&self, brick: u64, data: BrickData) -> Result<Brick, StoreError> {
         let e = self.entry(brick);
         let b = Brick::new(brick, self.grid.brick_box(brick), self.header.halo, data).map_err(
             |err| StoreError::BadIndexEntry {
@@ -648,6 +653,9 @@ impl<S: Storage> Store<S> {
         mut spare: Option<BrickData>,
         stages: &mut ReadStages,
     ) -> Result<Brick, StoreError> {
+        if self.file.source.is_some() {
+            return self.source_brick(brick, buf, spare, stages);
+        }
         if let Some(r) = self.mapped_brick(brick, &mut spare, stages) {
             return r;
         }

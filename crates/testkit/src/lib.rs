@@ -37,6 +37,7 @@
 //!
 //! [`VolumeMeta`]: brickcast_store::VolumeMeta
 
+pub mod bricks;
 pub mod errors;
 pub mod http;
 pub mod levels;

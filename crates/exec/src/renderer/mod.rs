@@ -67,6 +67,21 @@ pub struct Renderer<S: Storage = Box<dyn Storage>> {
     scratch: Mutex<DataScratch>,
     /// Voxel buffers of evicted bricks, for the readers to decode into.
     buffers: Arc<BufferPool>,
+    /// The part of the session's budget given to the source's chunk cache (an image read in
+    /// place; 0 for a store file): the bricks get the rest.
+    chunk_share: u64,
+}
+
+/// The chunk cache of an image read in place when the session has no memory budget.
+pub const DEFAULT_CHUNK_CACHE: u64 = 512 << 20;
+
+/// The part of a budget of `memory` bytes that an image read in place keeps as decoded chunks
+/// (a quarter; [`DEFAULT_CHUNK_CACHE`] without a budget). Bricks get the rest.
+pub fn chunk_share(memory: Option<u64>) -> u64 {
+    match memory {
+        Some(m) => m / 4,
+        None => DEFAULT_CHUNK_CACHE,
+    }
 }
 
 impl<S: Storage> std::fmt::Debug for Renderer<S> {
@@ -82,7 +97,16 @@ impl<S: Storage> Renderer<S> {
     /// A renderer on `store` with `session`'s budget and threads. Fails if the budget is below
     /// the largest brick or the threads cannot be started.
     pub fn new(store: Store<S>, session: SessionOptions) -> Result<Renderer<S>, ExecError> {
-        crate::overlapped::check_budget(&store, session.budget())?;
+        let chunk_share = match store.source() {
+            Some(source) => {
+                let share = chunk_share(session.memory);
+                source.set_cache_budget(share);
+                // Without a budget the bricks' is unlimited: nothing to take the share from.
+                session.memory.map_or(0, |_| share)
+            }
+            None => 0,
+        };
+        crate::overlapped::check_budget(&store, session.budget() - chunk_share)?;
         let pool = pools::thread_pool(session.thread_count())?;
         let readers = pools::reader_pool(session.readers.max(1))?;
         // A few reads' worth per reader: enough to absorb one round of evictions.
@@ -97,6 +121,7 @@ impl<S: Storage> Renderer<S> {
             running: Mutex::new(None),
             scratch: Mutex::new(DataScratch::default()),
             buffers,
+            chunk_share,
         })
     }
 
@@ -172,7 +197,7 @@ impl<S: Storage> Renderer<S> {
                 // is what a pass of a one-brick level would spend its time on); the image is
                 // the same in every mode.
                 let small = self.store.levels()[level as usize].bytes
-                    <= (self.session.budget() / 4).min(COARSE_PASS_BYTES);
+                    <= (self.brick_budget() / 4).min(COARSE_PASS_BYTES);
                 let pass = FrameRequest {
                     level: LevelChoice::Fixed(level),
                     mode: if level > target && small {
@@ -256,12 +281,13 @@ impl<S: Storage> Renderer<S> {
             dims: info.dims,
             spacing: info.spacing,
             origin: info.offset,
-            factor: 1 << level,
+            factor: sample_factor(&self.store.levels()[0], info),
         };
         let view = frame.camera.view_of(h0.dims, h0.spacing, &grid)?;
         let classifier = frame.classifier_for(store.header(), grid.factor)?;
         let sizes: Vec<u64> = store.decoded_sizes();
-        let budget = self.session.budget();
+        let budget = self.brick_budget();
+        let fetched_before = store.source().map(|s| s.bytes_fetched());
         let taken = cache.take(level as usize, &sizes, budget);
         let frame_budget = budget.saturating_sub(taken.others);
         let ctx = FrameContext {
@@ -289,9 +315,19 @@ impl<S: Storage> Renderer<S> {
         cache.give_back(level as usize, bricks);
         cache.trim(budget, &self.buffers);
         let (image, mut stats) = result?;
+        stats.bytes_fetched = match (fetched_before, store.source()) {
+            (Some(before), Some(s)) => s.bytes_fetched() - before,
+            _ => stats.bytes_read,
+        };
         stats.cache_hits = taken.hits;
         stats.cache_bytes = cache.bytes();
         Ok((image, stats))
+    }
+
+    /// The bricks' part of the session's budget: all of it for a store file, all but the
+    /// chunk cache's share ([`chunk_share`]) for an image read in place.
+    fn brick_budget(&self) -> u64 {
+        self.session.budget() - self.chunk_share
     }
 
     /// The level `frame` asks for: the fixed one, which must exist, or for
@@ -352,5 +388,23 @@ pub(crate) fn pixel_footprint(view: &brickcast_render::View) -> f64 {
             let d: f64 = (0..3).map(|a| (view.centre[a] - e[a]).powi(2)).sum();
             view.pixel * d.sqrt()
         }
+    }
+}
+
+/// How many of the camera's steps apart a level's samples are: its voxel spacing over level
+/// 0's on the axis where the ratio is smallest, rounded, at least 1 — `2^l` for a store's
+/// level `l`; for an image's own levels whatever its scales say (factors that are not 2, or
+/// differ per axis; `docs/rendering.md` § Levels).
+pub fn sample_factor(
+    level0: &brickcast_store::LevelInfo,
+    level: &brickcast_store::LevelInfo,
+) -> u32 {
+    let ratio = (0..3)
+        .map(|a| level.spacing[a] / level0.spacing[a])
+        .fold(f64::INFINITY, f64::min);
+    if ratio.is_finite() && ratio >= 1.0 {
+        ratio.round().min(u32::MAX as f64) as u32
+    } else {
+        1
     }
 }

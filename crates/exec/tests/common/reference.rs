@@ -215,6 +215,10 @@ pub struct Scene {
     pub background: Option<[f64; 3]>,
     /// The level rendered (0: the volume itself).
     pub level: u32,
+    /// Where the level's voxel 0 sits and how many steps apart its samples are, when the
+    /// level is not one of the store's halvings (an image's own level read in place); `None`:
+    /// `level_offset(s0, level)` and `2^level`.
+    pub level_grid: Option<([f64; 3], u32)>,
 }
 
 impl Scene {
@@ -229,6 +233,7 @@ impl Scene {
             shading: None,
             background: None,
             level: 0,
+            level_grid: None,
         }
     }
 
@@ -294,8 +299,9 @@ fn rot(k: V3, angle_deg: f64, v: V3) -> V3 {
 
 impl Rays {
     /// The rays of `cam` for a volume of `dims` voxels with spacing `s0` (level 0, which places
-    /// the camera), sampling level `level` (whose voxel 0 sits at `level_offset(s0, level)`).
-    fn new(dims: [usize; 3], s0: V3, cam: &Camera, level: u32) -> Rays {
+    /// the camera), sampling a level whose voxel 0 sits at `origin` every `factor·Δ`
+    /// (`level_offset(s0, l)` and `2^l` for a store's level l).
+    fn new(dims: [usize; 3], s0: V3, cam: &Camera, origin: V3, factor: u32) -> Rays {
         let n = dims;
         let mut d = normalize(cam.view);
         let mut up = normalize(cam.up);
@@ -333,7 +339,7 @@ impl Rays {
         // Level l samples every 2^l·Δ along the same rays (the camera is level 0's), and
         // corrects opacity for that distance in level 0's unit, so that every level shows
         // level 0's optical depth.
-        let factor = (1u64 << level) as f64;
+        let factor = factor as f64;
         let delta = cam.step * min_s * factor;
         let (eye, pixel, length) = match cam.projection {
             Projection::Orthographic => (None, 2.0 * radius / side / zoom, 2.0 * reach),
@@ -358,7 +364,7 @@ impl Rays {
             exponent: delta / min_s,
             width: cam.width,
             height: cam.height,
-            origin: level_offset(s0, level),
+            origin,
             crop: cam.crop,
             s0,
         }
@@ -579,7 +585,10 @@ pub fn render_reference(vol: &Volume, scene: &Scene) -> RefImage {
 
 /// [`render_reference`] with level `scene.level`'s voxels already computed (`grid`).
 pub fn render_reference_grid(vol: &Volume, grid: &Volume, scene: &Scene) -> RefImage {
-    let rays = Rays::new(vol.dims, vol.spacing, &scene.camera, scene.level);
+    let (origin, factor) = scene
+        .level_grid
+        .unwrap_or((level_offset(vol.spacing, scene.level), 1 << scene.level));
+    let rays = Rays::new(vol.dims, vol.spacing, &scene.camera, origin, factor);
     let (w, h) = (scene.camera.width, scene.camera.height);
     let channels = reference_channels(scene);
     let mut data = vec![0.0; w as usize * h as usize * channels];
@@ -622,7 +631,7 @@ pub fn reference_auto_level(
     bias: f64,
     level_count: u32,
 ) -> u32 {
-    let rays = Rays::new(dims, s0, cam, 0);
+    let rays = Rays::new(dims, s0, cam, [0.0; 3], 1);
     let footprint = match rays.eye {
         None => rays.pixel,
         Some(e) => {
