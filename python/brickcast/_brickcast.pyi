@@ -153,7 +153,12 @@ def open(
     mmap: bool = False,
     **raw_options: Any,
 ) -> Renderer:
-    """Opens a renderer on a store or a volume file. Store files are read with ``pread``;
+    """Opens a renderer on a store, a volume file, or an OME-Zarr image (a directory or an
+    ``http(s)://…/x.ome.zarr`` URL), which is rendered in place: bricks are assembled from its
+    chunks as frames need them, its own datasets are the levels, and ``zarr_level``,
+    ``channel``, ``time`` select; its sidecar index (``brickcast index``) is used when it
+    matches, and a ``UserWarning`` says how the default value range was chosen without one.
+    Store files are read with ``pread``;
     ``mmap=True`` maps them (not under a ``memory`` budget smaller than the file): a mapped file
     must not be changed in place while open — truncating or rewriting it can crash the process
     (``SIGBUS``) or, for bricks already cached, go unnoticed. brickcast's own writers write a

@@ -106,6 +106,12 @@ pub fn session(
 /// Unmapped, a store changed under an open renderer gives the original image or raises
 /// ``brickcast.StoreError``.
 ///
+/// An OME-Zarr image (a directory, or an ``http(s)://…/x.ome.zarr`` URL) is rendered in place:
+/// bricks are assembled from its chunks as frames need them (no conversion), its own
+/// multiscale datasets are the levels, and ``zarr_level``, ``channel`` and ``time`` select the
+/// part rendered. Its sidecar index (``brickcast index``) is used when one matches; without
+/// one a ``UserWarning`` says how the default value range was chosen.
+///
 /// Raises ``FileNotFoundError`` when ``path`` does not exist, ``brickcast.StoreError`` (an
 /// ``OSError``) when it is not a readable store or volume, ``ValueError`` for bad options.
 #[pyfunction]
@@ -147,6 +153,20 @@ pub fn open(
         Renderer::new(store, session)
     })?
     .map_err(exec_error)?;
+    // What opening an OME-Zarr image in place noted (an index ignored, a value range guessed
+    // without one) is a UserWarning, as the CLI prints it as a note.
+    if let Some(src) = renderer.store().source() {
+        for note in src.notes() {
+            let msg = std::ffi::CString::new(note)
+                .unwrap_or_else(|_| c"a note with a NUL byte".into());
+            PyErr::warn(
+                py,
+                &py.get_type::<pyo3::exceptions::PyUserWarning>(),
+                &msg,
+                1,
+            )?;
+        }
+    }
     Ok(PyRenderer::new(renderer))
 }
 

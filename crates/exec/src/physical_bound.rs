@@ -63,6 +63,13 @@ impl<S: Storage> Renderer<S> {
         bytes_read: u64,
         cancel: &CancelToken,
     ) -> Result<PhysicalBound, ExecError> {
+        if self.store().source().is_some() {
+            return Err(ExecError::Invalid(format!(
+                "{}: --physical-bound measures a store file's sequential bandwidth; an image read \
+                 in place has none (convert it to compare)",
+                self.store().path().display()
+            )));
+        }
         let mut conventional = frame.clone();
         conventional.mode = Mode::Conventional;
         let mut renders = Vec::with_capacity(BOUND_RUNS);

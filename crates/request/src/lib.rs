@@ -38,6 +38,9 @@ pub use checks::{
 pub use error::{Param, RequestError};
 pub use frame_spec::{scaled_text, CompositingSpec, FrameSpec, TransferSpec};
 #[cfg(feature = "formats")]
-pub use open::{default_readers, open_input, open_store_only, HTTP_READERS};
+pub use open::{
+    default_readers, in_place_halo, is_in_place, open_input, open_store_only, open_zarr_in_place,
+    InputOptions, HTTP_READERS,
+};
 pub use session_spec::{mmap_wanted, IoSpec, SessionSpec};
 pub use summary::{LevelSummary, StoreSummary};

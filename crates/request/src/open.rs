@@ -1,13 +1,15 @@
-//! Opening what the user names: a store file, a store over HTTP, or a volume file (NIfTI,
-//! NRRD, MetaImage, TIFF, DICOM, Zarr, raw) bricked in memory.
+//! Opening what the user names: a store file, a store over HTTP, an OME-Zarr image (local or
+//! over HTTP) read in place, or a volume file (NIfTI, NRRD, MetaImage, TIFF, DICOM, raw)
+//! bricked in memory.
 
 use std::path::Path;
 
 use brickcast_exec::{open_store, AnyStore, ExecError, IoOptions};
-use brickcast_formats::InputOptions;
+
 use brickcast_store::{store_in_memory, CacheResidency, WriteOptions};
 
 pub use brickcast_exec::HTTP_READERS;
+pub use brickcast_formats::{is_in_place, InputOptions};
 
 /// The reader threads to use for `input` when none are given: [`HTTP_READERS`] for a store
 /// over HTTP, [`brickcast_exec::DEFAULT_READERS`] otherwise.
@@ -24,6 +26,9 @@ pub fn open_input(
     write: WriteOptions,
     io: &IoOptions,
 ) -> Result<(AnyStore, Option<CacheResidency>), ExecError> {
+    if brickcast_formats::is_in_place(path) {
+        return Ok((open_zarr_in_place(path, raw, write, io)?, None));
+    }
     let url = path.to_str().is_some_and(brickcast_store::is_url);
     if !url && brickcast_formats::is_volume_input(path, raw) {
         if io.cold || io.direct {
@@ -49,6 +54,43 @@ pub fn open_input(
         return Ok((brickcast_store::Store::from_storage(storage)?, None));
     }
     open_store(path, io)
+}
+
+/// The halo of an image read in place: at least [`brickcast_exec::MIN_SHADING_HALO`], so that
+/// one index serves shaded and unshaded frames alike (its bricks are assembled in memory, so
+/// the wider halo costs memory, not storage).
+pub fn in_place_halo(halo: u32) -> u32 {
+    halo.max(brickcast_exec::MIN_SHADING_HALO)
+}
+
+/// Opens an OME-Zarr image or Zarr array (`path` local or a URL) in place with `write`'s
+/// brick size and [`in_place_halo`], and `raw`'s level, channel, time and spacing.
+pub fn open_zarr_in_place(
+    path: &Path,
+    raw: &InputOptions,
+    write: WriteOptions,
+    io: &IoOptions,
+) -> Result<AnyStore, ExecError> {
+    if io.cold || io.direct || io.throttle.is_some() || io.latency.is_some() {
+        return Err(ExecError::Invalid(format!(
+            "{}: --cold, --direct, --io-throttle and --io-latency apply to store files, not to              an image read in place",
+            path.display()
+        )));
+    }
+    let opts = brickcast_formats::OpenOptions {
+        brick: write.brick,
+        halo: in_place_halo(write.halo),
+        first_level: raw.zarr_level,
+        channel: raw.channel,
+        time: raw.time,
+        spacing: raw.raw.spacing,
+        ..brickcast_formats::OpenOptions::default()
+    };
+    brickcast_formats::open_in_place(path, &opts).map_err(|e| match e {
+        brickcast_formats::InPlaceError::Input(e) => ExecError::Input(e),
+        brickcast_formats::InPlaceError::Store(e) => ExecError::Store(e),
+        brickcast_formats::InPlaceError::Interrupted => ExecError::Interrupted,
+    })
 }
 
 /// Opens a store file or URL (never a volume file) with default I/O: what `info` and

@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use brickcast_exec::Renderer;
-use brickcast_store::FileStorage;
+use brickcast_store::Storage;
 use tokio::sync::{watch, Semaphore};
 
 use crate::presets::Preset;
@@ -42,7 +42,7 @@ impl Default for Limits {
 
 /// One served store.
 pub(crate) struct Served {
-    pub renderer: Renderer<FileStorage>,
+    pub renderer: Renderer<Box<dyn Storage>>,
     pub facts: StoreFacts,
     /// Its entry in the hello message.
     pub info: serde_json::Value,

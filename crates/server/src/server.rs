@@ -15,7 +15,7 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
 use brickcast_exec::{Renderer, SessionOptions};
-use brickcast_store::{MmapChoice, Store};
+use brickcast_store::{FileStorage, MmapChoice, Storage, Store};
 use tokio::sync::{watch, Semaphore};
 
 use crate::app::{App, Limits, Served};
@@ -49,6 +49,8 @@ pub struct ServeOptions {
     /// Whether the stores may be memory-mapped ([`MmapChoice::never`] by default; see
     /// [`MmapChoice::auto`] for the promise that setting it makes).
     pub mmap: MmapChoice,
+    /// Which level, channel and time point of the OME-Zarr images served (read in place).
+    pub image: brickcast_request::InputOptions,
 }
 
 impl Default for ServeOptions {
@@ -62,6 +64,7 @@ impl Default for ServeOptions {
             limits: Limits::default(),
             token: None,
             mmap: MmapChoice::never(),
+            image: brickcast_request::InputOptions::default(),
         }
     }
 }
@@ -88,21 +91,42 @@ fn open_store(
     session: &SessionOptions,
     index: usize,
     mmap: MmapChoice,
+    image: &brickcast_request::InputOptions,
 ) -> Result<Served, ServerError> {
-    if path.is_dir() {
+    let url = path.to_str().is_some_and(brickcast_store::is_url);
+    let store: Store<Box<dyn Storage>> = if brickcast_request::is_in_place(path) || url {
+        // An OME-Zarr image (local or remote) read in place, or a store over HTTP.
+        let io = brickcast_exec::IoOptions::default();
+        let write = brickcast_store::WriteOptions::default();
+        brickcast_request::open_input(path, image, write, &io)
+            .map_err(|source| ServerError::Renderer {
+                path: path.to_path_buf(),
+                source,
+            })?
+            .0
+    } else if path.is_dir() {
         return Err(ServerError::NotAStore {
             path: path.to_path_buf(),
             what: format!(
-                "is a directory: serve renders store files; convert the volume or OME-Zarr \
-                 image first (brickcast convert {} -o NAME.bcs)",
+                "is a directory but not an OME-Zarr image: serve renders store files and \
+                 OME-Zarr images; convert the volume first (brickcast convert {} -o NAME.bcs)",
                 path.display()
             ),
         });
-    }
-    let store = Store::open_with(path, mmap).map_err(|source| ServerError::Store {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    } else {
+        let storage = FileStorage::open_with(path, mmap).map_err(|e| ServerError::Store {
+            path: path.to_path_buf(),
+            source: brickcast_store::StoreError::Io {
+                path: path.to_path_buf(),
+                source: e,
+            },
+        })?;
+        let storage: Box<dyn Storage> = Box::new(storage);
+        Store::from_storage(storage).map_err(|source| ServerError::Store {
+            path: path.to_path_buf(),
+            source,
+        })?
+    };
     let (hist, range) = histogram(&store).map_err(|source| ServerError::Store {
         path: path.to_path_buf(),
         source,
@@ -165,7 +189,7 @@ impl Server {
                 .stores
                 .iter()
                 .enumerate()
-                .map(|(i, p)| open_store(p, &o.session, i, o.mmap))
+                .map(|(i, p)| open_store(p, &o.session, i, o.mmap, &o.image))
                 .collect::<Result<Vec<_>, _>>()?;
             Ok::<_, ServerError>((stores, presets(&o.transfer_files)?))
         })

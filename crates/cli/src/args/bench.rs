@@ -18,9 +18,21 @@ pub enum BenchCommand {
     /// The long-lived renderer on a large store: a turntable against the memory-resident
     /// render, memory under a budget, the first progressive image cold, cancel latency.
     Session(BenchSessionArgs),
+    /// `bench io` and `bench in-place` (flattened: their names are subcommands of `bench`).
+    #[command(flatten)]
+    Io(BenchIoCommand),
+}
+
+/// Benchmarks of the I/O paths. One variant of [`BenchCommand`], flattened, so that the
+/// dispatch of `bench`'s subcommands stays one arm for both.
+#[derive(Subcommand, Debug)]
+pub enum BenchIoCommand {
     /// What getting a brick from the page cache costs the CPU: read, CRC and decode, in
     /// core-seconds per GB.
     Io(BenchIoArgs),
+    /// An OME-Zarr image rendered in place against the store converted from it: first
+    /// frames, a turntable, the first image over HTTP, `index` against `convert`.
+    InPlace(BenchInPlaceArgs),
 }
 
 /// A memory budget or `unbounded`.
@@ -186,6 +198,54 @@ pub struct BenchIoArgs {
     /// Repeats of each stage.
     #[arg(long, default_value_t = 5)]
     pub runs: usize,
+    /// Write the results as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchInPlaceArgs {
+    /// The OME-Zarr image (a local directory).
+    pub image: PathBuf,
+    /// The store converted from it, made as `convert` makes it when it cannot be opened
+    /// (default: NAME.bcs beside the image).
+    #[arg(long)]
+    pub store: Option<PathBuf>,
+    /// A second image of the same voxels in other chunks (e.g. one z-plane per chunk): its
+    /// first frames against the store's too.
+    #[arg(long)]
+    pub planes: Option<PathBuf>,
+    /// The image over HTTP (e.g. served by `cargo run -p brickcast-testkit --example
+    /// range_server`): the first progressive image and the bytes fetched.
+    #[arg(long)]
+    pub url: Option<String>,
+    /// Image size.
+    #[arg(long, default_value_t = 512)]
+    pub size: u32,
+    /// Frames of the turntable (0: none).
+    #[arg(long, default_value_t = 36)]
+    pub frames: u32,
+    /// Rounds of first frames (in place and store interleaved) and of the HTTP start.
+    #[arg(long, default_value_t = 5, value_parser = at_least_one())]
+    pub runs: usize,
+    /// Rounds of `index` against `convert` (0: none; the index is still made when missing).
+    #[arg(long, default_value_t = 3)]
+    pub index_runs: usize,
+    /// Session budget of every renderer (or unbounded).
+    #[arg(long, default_value = "unbounded")]
+    pub memory: Budget,
+    /// The first view of the turntable.
+    #[arg(long, default_value = "1,1,1", allow_hyphen_values = true)]
+    pub view: Vector,
+    /// Transfer function: a preset or a file.
+    #[arg(long, default_value = "viridis")]
+    pub tf: String,
+    /// Value range mapped to [0,1] (default: the file's, or the data's).
+    #[arg(long, allow_hyphen_values = true, value_name = "LO,HI")]
+    pub tf_range: Option<TfRange>,
+    /// Read the store with pread instead of mapping it (as `render --no-mmap`).
+    #[arg(long)]
+    pub no_mmap: bool,
     /// Write the results as JSON.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,

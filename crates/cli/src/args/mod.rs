@@ -44,8 +44,17 @@ pub enum Command {
     /// 4/3 × 66 × 2048 × 2048 × 2 B ≈ 700 MiB for a 2048² u16 volume with K = 64 (printed
     /// before converting). The output appears only when complete.
     Convert(ConvertArgs),
-    /// Print a store's header, brick count, levels, file size and constant-brick fraction.
+    /// Print a store's header, brick count, levels, file size and constant-brick fraction
+    /// (of an OME-Zarr image read in place: its levels and whether it has an index).
     Info(InfoArgs),
+    /// Compute the sidecar index of an OME-Zarr image (every brick's value range at every
+    /// level) so that renders in place skip transparent bricks and default to the data's
+    /// value range.
+    ///
+    /// One streaming pass over the image's chunks with a progress bar, in bounded memory;
+    /// the index (a small file, docs/format.md § Sidecar index) is written beside the image,
+    /// never inside it, and renders find and check it by themselves.
+    Index(IndexArgs),
     /// Render a store (or a volume file, bricked in memory first) to PNG.
     Render(Box<RenderArgs>),
     /// Render N views around the focus (a turntable) through one renderer: a directory of
@@ -67,7 +76,7 @@ pub enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
-    /// Serve a browser viewer of one or more stores: drag to turn, wheel to zoom, window the
+    /// Serve a browser viewer of one or more stores or OME-Zarr images (read in place): drag to turn, wheel to zoom, window the
     /// transfer function; frames stream from one long-lived renderer per store.
     ///
     /// Prints the URL to open, which carries a random token that every request must present

@@ -8,9 +8,12 @@ use super::values::*;
 
 #[derive(Args, Debug)]
 pub struct ServeArgs {
-    /// Stores to serve (the page picks among them by their order here).
+    /// Stores to serve (the page picks among them by their order here): store files or URLs,
+    /// and OME-Zarr images (directories or URLs), read in place.
     #[arg(required = true, value_name = "STORE")]
     pub stores: Vec<PathBuf>,
+    #[command(flatten)]
+    pub image: super::store::ImageArgs,
     /// Address to listen on. Anything but a loopback address lets other machines reach the
     /// viewer (with the token): a warning is printed.
     #[arg(long, default_value = "127.0.0.1", value_name = "ADDR")]

@@ -41,6 +41,45 @@ pub struct RawArgs {
     pub series: Option<String>,
 }
 
+/// Which part of an OME-Zarr image read in place (`info`, `serve`, `index`; `render` and
+/// `orbit` take the same flags from [`RawArgs`]).
+#[derive(Args, Debug, Clone, Default)]
+pub struct ImageArgs {
+    /// Multiscale dataset of an OME-Zarr image that is level 0 (the finest, 0, by default).
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = whole_u32)]
+    pub zarr_level: u32,
+    /// Channel of an OME-Zarr image with a channel axis (default 0).
+    #[arg(long, value_name = "C")]
+    pub channel: Option<u64>,
+    /// Time point of an OME-Zarr image with a time axis (default 0).
+    #[arg(long, value_name = "T")]
+    pub time: Option<u64>,
+}
+
+#[derive(Args, Debug)]
+pub struct IndexArgs {
+    /// The image: an OME-Zarr (or Zarr) directory or its URL.
+    pub image: PathBuf,
+    /// Where to write the index (default: beside the image as IMAGE.bcindex, or in
+    /// ~/.cache/brickcast/index for URLs and images whose directory cannot be written).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Brick size K the index is for (renders use the index only with the same).
+    #[arg(long, default_value_t = brickcast_store::DEFAULT_BRICK, value_parser = whole_u32, allow_hyphen_values = true)]
+    pub brick: u32,
+    /// Decoded chunks kept while indexing, e.g. 2GiB (a z-slab of chunks is enough for each
+    /// chunk to be decoded once).
+    #[arg(
+        long,
+        default_value = "2GiB",
+        value_name = "SIZE",
+        allow_hyphen_values = true
+    )]
+    pub memory: Bytes,
+    #[command(flatten)]
+    pub image_args: ImageArgs,
+}
+
 #[derive(Args, Debug)]
 pub struct ConvertArgs {
     /// Input volume: .raw (with --dims and --dtype), .nrrd/.nhdr, .nii/.nii.gz (NIfTI-1 and
@@ -87,10 +126,13 @@ pub struct ExportArgs {
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
+    /// A store file or URL, or an OME-Zarr image (directory or URL) read in place.
     pub store: PathBuf,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub image: ImageArgs,
 }
 
 #[derive(Args, Debug)]

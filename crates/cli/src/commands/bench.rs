@@ -57,7 +57,11 @@ pub(super) fn bench_paper_cmd(a: BenchPaperArgs) -> Result<()> {
     Ok(())
 }
 
-pub(super) fn bench_io_cmd(a: BenchIoArgs) -> Result<()> {
+pub(super) fn bench_io_cmd(c: BenchIoCommand) -> Result<()> {
+    let a = match c {
+        BenchIoCommand::Io(a) => a,
+        BenchIoCommand::InPlace(a) => return bench_in_place_cmd(a),
+    };
     let opts = brickcast_bench::io_cost::IoCostOptions {
         store: a.store,
         runs: a.runs,
@@ -86,5 +90,31 @@ pub(super) fn bench_session_cmd(a: BenchSessionArgs) -> Result<()> {
     };
     let out = &mut std::io::stdout();
     bench_result(brickcast_bench::session::run(&opts, out, &cancel_flag()))?;
+    Ok(())
+}
+
+fn bench_in_place_cmd(a: BenchInPlaceArgs) -> Result<()> {
+    let opts = brickcast_bench::in_place::InPlaceBenchOptions {
+        image: a.image,
+        store: a.store,
+        planes: a.planes,
+        url: a.url,
+        size: a.size,
+        frames: a.frames,
+        runs: a.runs,
+        index_runs: a.index_runs,
+        memory: a.memory.0,
+        view: a.view.0,
+        tf: a.tf,
+        tf_range: a.tf_range.map(|r| [r.0.lo, r.0.hi]),
+        mmap: if a.no_mmap {
+            MmapChoice::never()
+        } else {
+            mmap_auto()
+        },
+        json: a.json,
+    };
+    let out = &mut std::io::stdout();
+    bench_result(brickcast_bench::in_place::run(&opts, out, &cancel_flag()))?;
     Ok(())
 }

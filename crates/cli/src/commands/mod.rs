@@ -121,6 +121,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Demo(a) => demo(a),
         Command::Convert(a) => convert(a),
         Command::Info(a) => info(a),
+        Command::Index(a) => index_cmd(a),
         Command::Render(a) => render_cmd(*a),
         Command::Orbit(a) => orbit_cmd(*a),
         Command::Generate(a) => generate(a),

@@ -148,5 +148,43 @@ pub(super) fn open_renderer(
     if let Some(r) = residency {
         note!("cold: page cache for {}: {r}", input.display());
     }
+    print_source_notes(&store);
     Ok(Renderer::new(store, session)?)
+}
+
+/// Prints what opening an image in place noted (an index ignored, a guessed value range).
+pub(super) fn print_source_notes<S: brickcast_store::Storage>(store: &brickcast_store::Store<S>) {
+    if let Some(src) = store.source() {
+        for n in src.notes() {
+            note!("note: {n}");
+        }
+    }
+}
+
+/// The input options of the OME-Zarr selection flags.
+pub(super) fn image_options(a: &ImageArgs) -> InputOptions {
+    InputOptions {
+        zarr_level: a.zarr_level,
+        channel: a.channel,
+        time: a.time,
+        ..InputOptions::default()
+    }
+}
+
+/// Opens a store (file or URL) or an OME-Zarr image in place, for `info`.
+pub(super) fn open_store_or_image(
+    path: &Path,
+    image: &ImageArgs,
+) -> Result<brickcast_exec::AnyStore> {
+    if brickcast_request::is_in_place(path) {
+        let store = brickcast_request::open_zarr_in_place(
+            path,
+            &image_options(image),
+            WriteOptions::default(),
+            &IoOptions::default(),
+        )?;
+        print_source_notes(&store);
+        return Ok(store);
+    }
+    Ok(brickcast_request::open_store_only(path)?)
 }

@@ -15,6 +15,7 @@ pub(super) fn serve_cmd(a: ServeArgs) -> Result<()> {
         // A server outlives changes to its files: map only when asked (see `--mmap`).
         mmap: mmap_choice(a.mmap, Some(a.memory.0), &a.stores),
         stores: a.stores,
+        image: image_options(&a.image),
         transfer_files: a.tf,
         bind: a.bind,
         port: a.port,

@@ -100,7 +100,7 @@ pub(super) fn export_cmd(a: ExportArgs) -> Result<()> {
 }
 
 pub(super) fn info(a: InfoArgs) -> Result<()> {
-    let store = open_store(&a.store)?;
+    let store = open_store_or_image(&a.store, &a.image)?;
     let h = store.header();
     let g = store.grid();
     // The request layer's summary: `--json` prints it (the keys of Python's `Renderer.info`),
@@ -109,6 +109,9 @@ pub(super) fn info(a: InfoArgs) -> Result<()> {
     if a.json {
         outln!("{}", serde_json::to_string_pretty(&summary.to_json())?);
         return Ok(());
+    }
+    if store.source().is_some() {
+        return info_in_place(&a.store, &store);
     }
     let voxel_bytes = g.voxel_count() * h.voxel_type.size() as u64;
     outln!("store          {}", a.store.display());
@@ -181,6 +184,122 @@ pub(super) fn info(a: InfoArgs) -> Result<()> {
         store.file_size(),
         store.file_size() as f64 / voxel_bytes as f64,
         voxel_bytes
+    );
+    Ok(())
+}
+
+/// `info` of an OME-Zarr image read in place: what the renderer sees of it.
+fn info_in_place(path: &Path, store: &brickcast_exec::AnyStore) -> Result<()> {
+    let h = store.header();
+    let v3 = |v: [f64; 3]| format!("{}, {}, {}", num(v[0]), num(v[1]), num(v[2]));
+    let indexed = store.index().iter().all(|e| e.max.is_finite());
+    outln!("image          {}", path.display());
+    outln!("format         OME-Zarr, read in place");
+    outln!(
+        "dims           {} x {} x {}",
+        h.dims[0],
+        h.dims[1],
+        h.dims[2]
+    );
+    outln!("voxel type     {}", h.voxel_type);
+    outln!("spacing        {}", v3(h.spacing));
+    outln!("origin         {}", v3(h.origin));
+    outln!(
+        "value range    [{}, {}]{}",
+        num(h.value_min),
+        num(h.value_max),
+        if indexed {
+            ""
+        } else {
+            " (no index: see the note)"
+        }
+    );
+    outln!(
+        "brick size     {}³ core + halo {} (assembled from the chunks)",
+        h.brick,
+        h.halo
+    );
+    outln!(
+        "index          {}",
+        if indexed {
+            "present: every brick's value range is known"
+        } else {
+            "none: bricks are not skipped as transparent until read (brickcast index IMAGE)"
+        }
+    );
+    outln!(
+        "levels         {} (the image's own datasets)",
+        store.level_count()
+    );
+    for l in store.levels() {
+        outln!(
+            "  level {:<6} {} x {} x {}, spacing {}, voxel 0 at {}: {} brick{}",
+            l.level,
+            l.dims[0],
+            l.dims[1],
+            l.dims[2],
+            v3(l.spacing),
+            v3(l.offset),
+            l.brick_count,
+            if l.brick_count == 1 { "" } else { "s" },
+        );
+    }
+    Ok(())
+}
+
+/// `brickcast index`: the sidecar index of an OME-Zarr image, with a progress bar.
+pub(super) fn index_cmd(a: IndexArgs) -> Result<()> {
+    let image = image_options(&a.image_args);
+    let opts = brickcast_formats::OpenOptions {
+        brick: a.brick,
+        halo: brickcast_request::in_place_halo(brickcast_store::DEFAULT_HALO),
+        first_level: image.zarr_level,
+        channel: image.channel,
+        time: image.time,
+        no_index: true,
+        ..brickcast_formats::OpenOptions::default()
+    };
+    if !brickcast_request::is_in_place(&a.image) {
+        bail!(
+            "{}: not an OME-Zarr image or Zarr array (index applies to images read in place; a \
+             store file has its index inside)",
+            a.image.display()
+        );
+    }
+    if let Some(out) = &a.output {
+        check_output(out, "index")?;
+    }
+    let in_place = |e: brickcast_formats::InPlaceError| match e {
+        brickcast_formats::InPlaceError::Interrupted => anyhow!(Interrupted),
+        e => anyhow!(e),
+    };
+    let total = brickcast_formats::index_bricks(&a.image, &opts).map_err(in_place)?;
+    let bar = progress_bar(total, "indexing");
+    let cancel = ctrl_c().0.clone();
+    let t = Instant::now();
+    let report = brickcast_formats::build_index(
+        &a.image,
+        &opts,
+        a.output.as_deref(),
+        a.memory.0,
+        &cancel,
+        &mut |n| bar.inc(n),
+    )
+    .map_err(in_place);
+    bar.finish_and_clear();
+    let report = report?;
+    outln!(
+        "wrote {} ({} bricks in {} level{}, {} bytes; value range [{}, {}]) in {:.2} s, {} bytes \
+         fetched",
+        report.path.display(),
+        report.bricks,
+        report.levels,
+        if report.levels == 1 { "" } else { "s" },
+        report.bytes,
+        num(report.value_range[0]),
+        num(report.value_range[1]),
+        t.elapsed().as_secs_f64(),
+        report.fetched
     );
     Ok(())
 }
