@@ -267,7 +267,7 @@ fn default_range(
         if last > 0 {
             notes.push(format!(
                 "{}: no brickcast index: the default value range [{}, {}] is level {last}'s \
-                 (run `brickcast index {}` for level 0's, or give --range)",
+                 (run `brickcast index {}` for level 0's, or give --tf-range)",
                 path.display(),
                 r[0],
                 r[1],
@@ -280,7 +280,7 @@ fn default_range(
         Some((lo, hi)) => {
             notes.push(format!(
                 "{}: no brickcast index: the default value range is the {} type's, [{lo}, {hi}] \
-                 (run `brickcast index {}` for the data's, or give --range)",
+                 (run `brickcast index {}` for the data's, or give --tf-range)",
                 path.display(),
                 ty.name(),
                 path.display()
