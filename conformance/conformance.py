@@ -441,6 +441,13 @@ def render_doc(cases, versions, generated_at, command):
     return "\n".join(lines) + "\n"
 
 
+def in_place_section(old):
+    """The section conformance/in_place.py generates (run after this script by run.sh), kept
+    as the table has it: that script rewrites and checks it."""
+    m = re.search(r"<!-- in-place: .*?<!-- /in-place -->", old, re.S)
+    return "\n" + m.group(0) + "\n" if m else ""
+
+
 def strip_date(text):
     return re.sub(r"^- Date: .*$", "- Date: …", text, flags=re.M)
 
@@ -531,6 +538,7 @@ def main():
     status = 0
     if not args.only:
         doc = render_doc(cases, versions(), datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), "bash conformance/run.sh")
+        doc += in_place_section(DOC.read_text() if DOC.exists() else "")
         if args.check:
             old = DOC.read_text() if DOC.exists() else ""
             if strip_date(old) != strip_date(doc):

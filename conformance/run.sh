@@ -3,6 +3,7 @@
 # the brickcast CLI and compared with the peers' own readings; writes docs/conformance.md.
 #
 #   bash conformance/run.sh [--check] [--write-expected] [--only SUBSTRING]
+#   bash conformance/run.sh --in-place [--only SUBSTRING] [--keep DIR]   (conformance/in_place.py alone)
 #
 # Installs what it needs: Debian's insighttoolkit5-examples and mricron-data (apt-get, when
 # missing), and the peers of conformance/requirements.txt into a venv under the cargo target
@@ -46,4 +47,30 @@ if [ -z "${BRICKCAST_CLI:-}" ]; then
   fi
 fi
 export BRICKCAST_CLI
-exec "$venv/bin/python" conformance/conformance.py "$@"
+
+# >>> in-place suite (conformance/in_place.py; issue 20) >>>
+# OME-Zarr images written by zarr-python, rendered in place against their converted stores.
+# `run.sh --in-place [ARGS]` runs it alone (ARGS: in_place.py's); otherwise it runs after the
+# conversions (with --check when given), and either failing fails the run. With --only the
+# conversions' filter applies and it is not run (said so).
+if [ "${1:-}" = "--in-place" ]; then
+  shift
+  exec "$venv/bin/python" conformance/in_place.py "$@"
+fi
+status=0
+"$venv/bin/python" conformance/conformance.py "$@" || status=$?
+only=0
+check=()
+for a in "$@"; do
+  case "$a" in
+    --only|--only=*) only=1 ;;
+    --check) check=(--check) ;;
+  esac
+done
+if [ "$only" = 1 ]; then
+  echo "conformance: --only: the in-place suite is not run (bash conformance/run.sh --in-place runs it)"
+else
+  "$venv/bin/python" conformance/in_place.py ${check[@]+"${check[@]}"} || { [ "$status" != 0 ] || status=1; }
+fi
+exit "$status"
+# <<< in-place suite <<<
