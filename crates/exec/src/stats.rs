@@ -145,6 +145,19 @@ impl RenderStats {
                 format!("{} ({:.1} MiB)", self.bytes_read, mib(self.bytes_read)),
             ),
             (
+                "bytes fetched",
+                format!(
+                    "{} ({:.1} MiB{})",
+                    self.bytes_fetched,
+                    mib(self.bytes_fetched),
+                    if self.bytes_fetched == self.bytes_read {
+                        ""
+                    } else {
+                        "; chunks of an image read in place"
+                    }
+                ),
+            ),
+            (
                 "peak brick memory",
                 format!("{:.1} MiB", mib(self.peak_brick_bytes)),
             ),
