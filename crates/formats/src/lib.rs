@@ -13,13 +13,20 @@
 
 use std::path::Path;
 
+pub mod bcindex;
 pub mod dicom;
 pub mod export;
+mod in_place;
 pub mod tiff;
 pub mod zarr;
 
 pub use brickcast_store::input::{ByteOrder, RawOptions};
 pub use brickcast_store::{InputError, VolumeMeta, VolumeSource};
+pub use in_place::{
+    build_index, index_bricks, is_in_place, open_in_place, InPlaceError, IndexReport, OpenOptions,
+    INDEX_CHUNK_CACHE, RANGE_SCAN_BYTES,
+};
+pub use zarr::{InPlaceOptions, ZarrBricks};
 
 /// What an input path is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

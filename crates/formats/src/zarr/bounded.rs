@@ -11,8 +11,9 @@
 //! * its length must be at most the key's bound: for the chunks of the slab being read,
 //!   [`stored_bound`] of the chunk's decoded size (twice it, plus 64 bytes per subchunk of a
 //!   shard, plus 1 MiB: more than any codec's worst-case expansion) — one bound for every
-//!   chunk when the grid gives them all one shape, else one per chunk key; for metadata
-//!   files and any key without a bound, [`MAX_METADATA_BYTES`];
+//!   chunk when the grid gives them all one shape, else one per chunk key (the in-place
+//!   reader sets one per array, by key prefix, from its largest chunk or shard); for
+//!   metadata files and any key without a bound, [`MAX_METADATA_BYTES`];
 //! * every byte range asked for must lie inside the file.
 
 use std::collections::HashMap;
@@ -40,19 +41,28 @@ pub fn stored_bound(decoded: u64, parts: u64) -> u64 {
 pub struct BoundedStore {
     root: PathBuf,
     inner: FilesystemStore,
-    bounds: RwLock<Bounds>,
+    bounds: KeyBounds,
 }
 
-/// The bounds of the chunk keys being read: the decoded size each comes from and the bound.
+/// The bounds of chunk keys: the decoded size each comes from and the most bytes its stored
+/// value may hold. Shared by the filesystem store and the HTTP store.
+#[derive(Default)]
+pub struct KeyBounds {
+    inner: RwLock<Bounds>,
+}
+
 #[derive(Default)]
 struct Bounds {
     /// The same for every key that is not metadata (a regular grid).
     uniform: Option<(u64, u64)>,
     by_key: HashMap<String, (u64, u64)>,
+    /// Per key prefix (an array's path followed by `/`): the bound of its every chunk,
+    /// longest prefix first.
+    by_prefix: Vec<(String, (u64, u64))>,
 }
 
 /// Whether `key` names a metadata file rather than a chunk.
-fn is_metadata(key: &str) -> bool {
+pub(super) fn is_metadata(key: &str) -> bool {
     let name = key.rsplit('/').next().unwrap_or(key);
     matches!(
         name,
@@ -60,18 +70,10 @@ fn is_metadata(key: &str) -> bool {
     )
 }
 
-impl BoundedStore {
-    pub fn new(root: PathBuf, inner: FilesystemStore) -> BoundedStore {
-        BoundedStore {
-            root,
-            inner,
-            bounds: RwLock::new(Bounds::default()),
-        }
-    }
-
+impl KeyBounds {
     /// Sets the bounds of the chunk keys about to be read: `(key, decoded bytes, bound)`.
-    pub fn set_bounds(&self, bounds: impl IntoIterator<Item = (String, u64, u64)>) {
-        let mut m = self.bounds.write().unwrap_or_else(|p| p.into_inner());
+    pub fn set(&self, bounds: impl IntoIterator<Item = (String, u64, u64)>) {
+        let mut m = self.inner.write().unwrap_or_else(|p| p.into_inner());
         m.uniform = None;
         m.by_key.clear();
         m.by_key
@@ -79,10 +81,73 @@ impl BoundedStore {
     }
 
     /// Sets one bound, `(decoded bytes, bound)`, for every key that is not metadata.
-    pub fn set_uniform_bound(&self, bound: (u64, u64)) {
-        let mut m = self.bounds.write().unwrap_or_else(|p| p.into_inner());
+    pub fn set_uniform(&self, bound: (u64, u64)) {
+        let mut m = self.inner.write().unwrap_or_else(|p| p.into_inner());
         m.uniform = Some(bound);
         m.by_key.clear();
+    }
+
+    /// Sets the bound of every chunk key under `prefix` (the longest matching prefix counts;
+    /// a key's own bound, then the uniform one, come first).
+    pub fn set_prefix(&self, prefix: &str, bound: (u64, u64)) {
+        let mut m = self.inner.write().unwrap_or_else(|p| p.into_inner());
+        m.by_prefix.retain(|(p, _)| p != prefix);
+        m.by_prefix.push((prefix.to_string(), bound));
+        m.by_prefix.sort_by_key(|(p, _)| std::cmp::Reverse(p.len()));
+    }
+
+    /// The bound of chunk key `key`: `None` for metadata and keys without one.
+    pub fn of(&self, key: &str) -> Option<(u64, u64)> {
+        if is_metadata(key) {
+            return None;
+        }
+        let m = self.inner.read().unwrap_or_else(|p| p.into_inner());
+        m.by_key.get(key).copied().or(m.uniform).or_else(|| {
+            m.by_prefix
+                .iter()
+                .find(|(p, _)| key.starts_with(p.as_str()))
+                .map(|&(_, b)| b)
+        })
+    }
+
+    /// Why a value of `len` bytes under `key` may not be read (`None`: it may).
+    pub fn refusal(&self, key: &str, len: u64) -> Option<String> {
+        match self.of(key) {
+            Some((decoded, bound)) if len > bound => Some(format!(
+                "the file holds {len} bytes, more than the {bound} a chunk of {decoded} decoded \
+                 bytes can take (twice its decoded size plus 1 MiB); not read"
+            )),
+            None if len > MAX_METADATA_BYTES => Some(format!(
+                "{key} holds {len} bytes, more than the {} MiB a metadata file may; not read",
+                MAX_METADATA_BYTES >> 20
+            )),
+            _ => None,
+        }
+    }
+}
+
+impl BoundedStore {
+    pub fn new(root: PathBuf, inner: FilesystemStore) -> BoundedStore {
+        BoundedStore {
+            root,
+            inner,
+            bounds: KeyBounds::default(),
+        }
+    }
+
+    /// The bounds its reads are checked against.
+    pub fn bounds(&self) -> &KeyBounds {
+        &self.bounds
+    }
+
+    /// Sets the bounds of the chunk keys about to be read: `(key, decoded bytes, bound)`.
+    pub fn set_bounds(&self, bounds: impl IntoIterator<Item = (String, u64, u64)>) {
+        self.bounds.set(bounds);
+    }
+
+    /// Sets one bound, `(decoded bytes, bound)`, for every key that is not metadata.
+    pub fn set_uniform_bound(&self, bound: (u64, u64)) {
+        self.bounds.set_uniform(bound);
     }
 
     /// The file's length, `None` when it does not exist, or why it may not be read.
@@ -108,25 +173,35 @@ impl BoundedStore {
             )));
         }
         let len = m.len();
-        let bounds = self.bounds.read().unwrap_or_else(|p| p.into_inner());
-        let bound = if is_metadata(key.as_str()) {
-            None
-        } else {
-            bounds.by_key.get(key.as_str()).copied().or(bounds.uniform)
-        };
-        match bound.as_ref() {
-            Some(&(decoded, bound)) if len > bound => Err(StorageError::Other(format!(
-                "the file holds {len} bytes, more than the {bound} a chunk of {decoded} decoded \
-                 bytes can take (twice its decoded size plus 1 MiB); not read"
-            ))),
-            None if len > MAX_METADATA_BYTES => Err(StorageError::Other(format!(
-                "{} holds {len} bytes, more than the {} MiB a metadata file may; not read",
-                key.as_str(),
-                MAX_METADATA_BYTES >> 20
-            ))),
-            _ => Ok(Some(len)),
+        match self.bounds.refusal(key.as_str(), len) {
+            Some(why) => Err(StorageError::Other(why)),
+            None => Ok(Some(len)),
         }
     }
+}
+
+/// Checks that every range of `ranges` lies inside a value of `len` bytes; the error says
+/// which does not.
+pub(super) fn check_ranges(ranges: &[ByteRange], len: u64) -> Result<(), StorageError> {
+    for r in ranges {
+        let inside = match *r {
+            ByteRange::FromStart(o, None) => o <= len,
+            ByteRange::FromStart(o, Some(l)) => o.checked_add(l).is_some_and(|e| e <= len),
+            ByteRange::Suffix(l) => l <= len,
+        };
+        if !inside {
+            // Not `ByteRange`'s own Display, which overflows on such ranges.
+            let what = match *r {
+                ByteRange::FromStart(o, None) => format!("from byte {o} on"),
+                ByteRange::FromStart(o, Some(l)) => format!("{l} bytes from byte {o}"),
+                ByteRange::Suffix(l) => format!("the last {l} bytes"),
+            };
+            return Err(StorageError::Other(format!(
+                "{what} asked for, beyond the end of the file ({len} bytes)"
+            )));
+        }
+    }
+    Ok(())
 }
 
 impl ReadableStorageTraits for BoundedStore {
@@ -139,24 +214,7 @@ impl ReadableStorageTraits for BoundedStore {
             return Ok(None);
         };
         let ranges: Vec<ByteRange> = byte_ranges.collect();
-        for r in &ranges {
-            let inside = match *r {
-                ByteRange::FromStart(o, None) => o <= len,
-                ByteRange::FromStart(o, Some(l)) => o.checked_add(l).is_some_and(|e| e <= len),
-                ByteRange::Suffix(l) => l <= len,
-            };
-            if !inside {
-                // Not `ByteRange`'s own Display, which overflows on such ranges.
-                let what = match *r {
-                    ByteRange::FromStart(o, None) => format!("from byte {o} on"),
-                    ByteRange::FromStart(o, Some(l)) => format!("{l} bytes from byte {o}"),
-                    ByteRange::Suffix(l) => format!("the last {l} bytes"),
-                };
-                return Err(StorageError::Other(format!(
-                    "{what} asked for, beyond the end of the file ({len} bytes)"
-                )));
-            }
-        }
+        check_ranges(&ranges, len)?;
         self.inner
             .get_partial_many(key, Box::new(ranges.into_iter()))
     }

@@ -45,48 +45,106 @@ impl Axis {
 /// The image's metadata as this reader needs it: where the chosen array is, its axes, and
 /// per axis its scale and translation.
 pub(super) struct Image {
-    /// The directory the array paths are relative to (the zarrs store root).
+    /// The directory (or URL) the array paths are relative to (the zarrs store root).
     pub(super) root: PathBuf,
     /// The array's path inside the store (`/0`, or `/` for a plain array).
     pub(super) array_path: String,
+    /// How many datasets (levels) the multiscale image has (1 for a plain array).
+    pub(super) datasets: usize,
     pub(super) axes: Option<Vec<Axis>>,
     pub(super) scale: Option<Vec<f64>>,
     pub(super) translation: Option<Vec<f64>>,
 }
 
-pub(super) fn read_json(path: &Path) -> Result<Value, InputError> {
-    let m = std::fs::metadata(path).map_err(|e| InputError::Io {
-        path: path.to_path_buf(),
-        source: e,
-    })?;
-    if !m.is_file() {
-        return Err(format_err(path, "is not a regular file"));
+/// Where metadata files come from: a directory, or the URL of an image served over HTTP.
+/// Keys are `/`-separated paths relative to the image's root (`zarr.json`, `0/.zarray`).
+pub(super) trait MetaKeys {
+    /// The bytes of `key`, `None` when there is no such file; an error when it is not a
+    /// regular file or holds more than [`MAX_METADATA_BYTES`].
+    fn read(&self, key: &str) -> Result<Option<Vec<u8>>, InputError>;
+    /// Whether `key` exists (as anything).
+    fn exists(&self, key: &str) -> Result<bool, InputError> {
+        Ok(self.read(key)?.is_some())
     }
-    if m.len() > MAX_METADATA_BYTES {
-        return Err(format_err(
-            path,
-            format!(
-                "holds {} bytes, more than the {} MiB a metadata file may",
-                m.len(),
-                MAX_METADATA_BYTES >> 20
-            ),
-        ));
+    /// The file or URL of `key` (of the root itself for `""`), for messages.
+    fn path(&self, key: &str) -> PathBuf;
+}
+
+/// The metadata files of a directory.
+pub(super) struct DirKeys<'a>(pub(super) &'a Path);
+
+impl MetaKeys for DirKeys<'_> {
+    fn read(&self, key: &str) -> Result<Option<Vec<u8>>, InputError> {
+        let path = self.path(key);
+        let m = match std::fs::metadata(&path) {
+            Ok(m) => m,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(InputError::Io { path, source: e }),
+        };
+        if !m.is_file() {
+            return Err(format_err(&path, "is not a regular file"));
+        }
+        if m.len() > MAX_METADATA_BYTES {
+            return Err(too_large(&path, m.len()));
+        }
+        std::fs::read(&path)
+            .map(Some)
+            .map_err(|e| InputError::Io { path, source: e })
     }
-    let text = std::fs::read_to_string(path).map_err(|e| InputError::Io {
-        path: path.to_path_buf(),
-        source: e,
-    })?;
-    serde_json::from_str(&text).map_err(|e| format_err(path, format!("invalid JSON: {e}")))
+    fn exists(&self, key: &str) -> Result<bool, InputError> {
+        Ok(self.path(key).exists())
+    }
+    fn path(&self, key: &str) -> PathBuf {
+        let key = key.trim_end_matches('/');
+        if key.is_empty() {
+            self.0.to_path_buf()
+        } else {
+            self.0.join(key)
+        }
+    }
+}
+
+/// The error of a metadata file of `len` bytes, more than [`MAX_METADATA_BYTES`].
+pub(super) fn too_large(path: &Path, len: u64) -> InputError {
+    format_err(
+        path,
+        format!(
+            "holds {len} bytes, more than the {} MiB a metadata file may",
+            MAX_METADATA_BYTES >> 20
+        ),
+    )
+}
+
+/// The JSON of metadata file `key`, `None` when there is none.
+fn read_json(keys: &dyn MetaKeys, key: &str) -> Result<Option<Value>, InputError> {
+    let Some(bytes) = keys.read(key)? else {
+        return Ok(None);
+    };
+    let path = keys.path(key);
+    let text = String::from_utf8(bytes).map_err(|_| format_err(&path, "is not UTF-8 text"))?;
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| format_err(&path, format!("invalid JSON: {e}")))
 }
 
 /// Reads the group or array metadata at `dir` and finds the array of `level`.
 pub(super) fn find_image(dir: &Path, level: u32) -> Result<Image, InputError> {
-    let v3 = dir.join("zarr.json");
-    if v3.exists() {
-        let meta = read_json(&v3)?;
+    find_image_in(&DirKeys(dir), "", level)
+}
+
+/// Reads the group or array metadata under `prefix` (`""` or ending in `/`) of `keys` and
+/// finds the array of `level`.
+pub(super) fn find_image_in(
+    keys: &dyn MetaKeys,
+    prefix: &str,
+    level: u32,
+) -> Result<Image, InputError> {
+    let v3 = format!("{prefix}zarr.json");
+    if let Some(meta) = read_json(keys, &v3)? {
+        let v3 = keys.path(&v3);
         let node = meta.get("node_type").and_then(Value::as_str).unwrap_or("");
         match node {
-            "array" => return Ok(plain_array(dir)),
+            "array" => return Ok(plain_array(keys.path(prefix))),
             "group" => {}
             _ => {
                 return Err(format_err(
@@ -98,55 +156,59 @@ pub(super) fn find_image(dir: &Path, level: u32) -> Result<Image, InputError> {
         let attrs = meta.get("attributes").cloned().unwrap_or(Value::Null);
         // NGFF 0.5 keeps its metadata under `ome`; accept 0.4-style top-level keys too.
         let ome = attrs.get("ome").cloned().unwrap_or_else(|| attrs.clone());
-        return image_from_attrs(dir, &v3, &ome, level, |d| d.join("zarr.json").is_file());
-    }
-    let zarray = dir.join(".zarray");
-    if zarray.exists() {
-        return Ok(plain_array(dir));
-    }
-    let zattrs = dir.join(".zattrs");
-    if zattrs.exists() {
-        let attrs = read_json(&zattrs)?;
-        return image_from_attrs(dir, &zattrs, &attrs, level, |d| {
-            d.join(".zattrs").is_file() || d.join(".zgroup").is_file()
+        return image_from_attrs(keys, prefix, &v3, &ome, level, |d| {
+            keys.exists(&format!("{d}zarr.json"))
         });
     }
-    let zgroup = dir.join(".zgroup");
-    if zgroup.exists() {
+    if keys.exists(&format!("{prefix}.zarray"))? {
+        return Ok(plain_array(keys.path(prefix)));
+    }
+    let zattrs = format!("{prefix}.zattrs");
+    if let Some(attrs) = read_json(keys, &zattrs)? {
+        return image_from_attrs(keys, prefix, &keys.path(&zattrs), &attrs, level, |d| {
+            Ok(keys.exists(&format!("{d}.zattrs"))? || keys.exists(&format!("{d}.zgroup"))?)
+        });
+    }
+    let zgroup = format!("{prefix}.zgroup");
+    if keys.exists(&zgroup)? {
         return Err(format_err(
-            &zgroup,
+            &keys.path(&zgroup),
             "a Zarr v2 group without .zattrs: no OME multiscales metadata (give the array's \
              directory to read a plain array)",
         ));
     }
     Err(format_err(
-        dir,
+        &keys.path(prefix),
         "no zarr.json, .zarray, .zattrs or .zgroup: not a Zarr array or group",
     ))
 }
 
-pub(super) fn plain_array(dir: &Path) -> Image {
+pub(super) fn plain_array(root: PathBuf) -> Image {
     Image {
-        root: dir.to_path_buf(),
+        root,
         array_path: "/".into(),
+        datasets: 1,
         axes: None,
         scale: None,
         translation: None,
     }
 }
 
-/// The image of a group's (OME) attributes `attrs`, read from `file`.
+/// The image of a group's (OME) attributes `attrs`, read from `file`, the group being at
+/// `prefix` of `keys`.
 pub(super) fn image_from_attrs(
-    dir: &Path,
+    keys: &dyn MetaKeys,
+    prefix: &str,
     file: &Path,
     attrs: &Value,
     level: u32,
-    is_group: impl Fn(&Path) -> bool,
+    is_group: impl Fn(&str) -> Result<bool, InputError>,
 ) -> Result<Image, InputError> {
     let Some(multiscales) = attrs.get("multiscales") else {
         // bioformats2raw: the images are groups 0, 1, … of a group without multiscales.
-        if attrs.get("bioformats2raw.layout").is_some() && is_group(&dir.join("0")) {
-            return find_image(&dir.join("0"), level);
+        let sub = format!("{prefix}0/");
+        if attrs.get("bioformats2raw.layout").is_some() && is_group(&sub)? {
+            return find_image_in(keys, &sub, level);
         }
         return Err(format_err(
             file,
@@ -239,8 +301,9 @@ pub(super) fn image_from_attrs(
         translation = Some((0..n).map(|i| t0[i] * s1[i] + t1[i]).collect());
     }
     Ok(Image {
-        root: dir.to_path_buf(),
+        root: keys.path(prefix),
         array_path: format!("/{path}"),
+        datasets: n,
         axes,
         scale,
         translation,

@@ -45,8 +45,21 @@
 //! [`MAX_METADATA_BYTES`]. A chunk file that is not a regular file (a FIFO, a directory, a
 //! dangling link) is an error; an error reading a chunk names the chunk's file. A panic inside
 //! zarrs is caught and becomes an error naming the array.
+//!
+//! **In place** ([`ZarrBricks`], `bricks.rs`): the same image, found and laid out by the same
+//! code (metadata, axes, selection, spacing, origin), read without converting it — a
+//! [`brickcast_store::BrickSource`] whose bricks are assembled on demand from the chunks (for
+//! a sharded array the inner chunks) they overlap, every coarser dataset a level, decoded
+//! chunks kept in a chunk cache shared by the renderer's readers (`chunk_cache.rs`), each
+//! dataset's array and its units in `dataset.rs`. Only the types a store holds (uint8,
+//! uint16, int16, float32) and those widened exactly (int8, float16) render in place; the
+//! others must be converted. The metadata files are read through a small key reader
+//! (`metadata::MetaKeys`: a directory here).
 
 mod bounded;
+mod bricks;
+mod chunk_cache;
+mod dataset;
 mod metadata;
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -66,7 +79,8 @@ use zarrs::filesystem::FilesystemStore;
 
 use bounded::BoundedStore;
 pub use bounded::{stored_bound, MAX_METADATA_BYTES};
-use metadata::{find_image, layout, Axis, AxisKind, Layout};
+pub use bricks::{InPlaceOptions, ZarrBricks, DEFAULT_CHUNK_CACHE};
+use metadata::{find_image, layout, Axis, AxisKind, Image, Layout};
 
 use crate::InputOptions;
 
@@ -239,12 +253,61 @@ fn open_array(
     };
     let array = Array::open(store.clone(), &image.array_path)
         .map_err(|e| unsupported_or_format(&meta_path, &e.to_string()))?;
+    let Described {
+        element,
+        layout,
+        dims,
+        spacing,
+        origin,
+    } = describe(&meta_path, &array, &image, opts)?;
+    Ok(ZarrArray {
+        dir,
+        store,
+        array,
+        meta: SampleMeta {
+            dims,
+            sample: element.sample(),
+            spacing,
+            origin,
+        },
+        element,
+        layout,
+        slab: Vec::new(),
+        slab_z: 0,
+        slab_n: 0,
+        slab_budget,
+        strides: Vec::new(),
+        next: 0,
+    })
+}
+
+/// What the converter and the in-place reader both take from an array's metadata.
+struct Described {
+    element: Element,
+    layout: Layout,
+    /// Voxels along x, y, z.
+    dims: [u64; 3],
+    /// From the scale transformations (or `--spacing`), x, y, z.
+    spacing: [f64; 3],
+    /// From the translations, x, y, z.
+    origin: [f64; 3],
+}
+
+/// The element type, axes, dimensions, spacing and origin of `array` (whose metadata file is
+/// `meta_path`) as `image` and `opts` say; refused when a decoded chunk (subchunk) would
+/// exceed [`MAX_CHUNK_BYTES`].
+fn describe<S: ?Sized>(
+    meta_path: &Path,
+    array: &Array<S>,
+    image: &Image,
+    opts: &InputOptions,
+) -> Result<Described, InputError> {
     let shape = array.shape().to_vec();
     let axes = match &image.axes {
         Some(a) => a.clone(),
-        None => default_axes(&meta_path, &array, &shape)?,
+        None => default_axes(meta_path, array, &shape)?,
     };
-    let layout = layout(&meta_path, &shape, &axes, opts)?;
+    let layout = layout(meta_path, &shape, &axes, opts)?;
     let dt = array.data_type();
     let element = if dt.is::<UInt8DataType>() {
         Element::Plain(SampleType::U8)
@@ -270,7 +333,7 @@ fn open_array(
         Element::Plain(SampleType::F64)
     } else {
         return Err(unsupported(
-            &meta_path,
+            meta_path,
             format!(
                 "data type {dt} (brickcast reads uint8, int8, uint16, int16, uint32, int32, \
                  uint64, int64, float16, float32 and float64)"
@@ -280,13 +343,13 @@ fn open_array(
     let dims = layout.xyz.map(|a| shape[a]);
     if dims.contains(&0) {
         return Err(format_err(
-            &meta_path,
+            meta_path,
             format!("array shape {shape:?} has an empty spatial axis"),
         ));
     }
     if let Some(&d) = dims.iter().find(|&&d| d > brickcast_store::MAX_DIM) {
         return Err(InputError::Geometry {
-            path: meta_path.clone(),
+            path: meta_path.to_path_buf(),
             source: brickcast_store::GeometryError::TooLarge(d),
         });
     }
@@ -299,7 +362,7 @@ fn open_array(
     }
     if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
         return Err(format_err(
-            &meta_path,
+            meta_path,
             format!(
                 "spacing {},{},{} (from the scale transformation): every spacing must be \
                  finite and positive",
@@ -321,7 +384,7 @@ fn open_array(
             .unwrap_or(u64::MAX);
         if bytes > MAX_CHUNK_BYTES {
             return Err(unsupported(
-                &meta_path,
+                meta_path,
                 format!(
                     "chunks of {cs:?} ({bytes} bytes decoded) are larger than the {} MiB this \
                      reader decodes at once",
@@ -330,24 +393,12 @@ fn open_array(
             ));
         }
     }
-    Ok(ZarrArray {
-        dir,
-        store,
-        array,
-        meta: SampleMeta {
-            dims,
-            sample: element.sample(),
-            spacing,
-            origin,
-        },
+    Ok(Described {
         element,
         layout,
-        slab: Vec::new(),
-        slab_z: 0,
-        slab_n: 0,
-        slab_budget,
-        strides: Vec::new(),
-        next: 0,
+        dims,
+        spacing,
+        origin,
     })
 }
 
@@ -364,9 +415,9 @@ fn unsupported_or_format(path: &Path, msg: &str) -> InputError {
 
 /// The axes of a plain array: its v3 `dimension_names` when they name t, c, z, y, x; else, for
 /// three dimensions, z, y, x.
-fn default_axes(
+fn default_axes<S: ?Sized>(
     meta_path: &Path,
-    array: &Array<BoundedStore>,
+    array: &Array<S>,
     shape: &[u64],
 ) -> Result<Vec<Axis>, InputError> {
     if let Some(names) = array.dimension_names() {
