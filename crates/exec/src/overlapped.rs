@@ -70,15 +70,34 @@ pub fn minimum_budget<S: Storage>(store: &Store<S>) -> u64 {
 
 /// Refuses a budget below [`minimum_budget`] (a frame could not make progress).
 pub(crate) fn check_budget<S: Storage>(store: &Store<S>, budget: u64) -> Result<(), ExecError> {
+    check_session_budget(store, budget, budget, |b| b)
+}
+
+/// Refuses a session budget `session` whose bricks' part, `bricks`, is below
+/// [`minimum_budget`]; `total_for` gives the session budget whose bricks' part is a given
+/// number of bytes (for an image read in place the chunk cache takes a share), so that the
+/// message names what to pass as `--memory`.
+pub(crate) fn check_session_budget<S: Storage>(
+    store: &Store<S>,
+    session: u64,
+    bricks: u64,
+    total_for: impl Fn(u64) -> u64,
+) -> Result<(), ExecError> {
     let min = minimum_budget(store);
-    if budget < min {
+    if bricks < min {
+        let need = total_for(min);
+        let share = if need == min {
+            " (the largest brick)".to_string()
+        } else {
+            format!(" (the largest brick, {min} bytes, once the chunk cache has its quarter)")
+        };
         return Err(ExecError::Invalid(format!(
-            "{}: memory budget {} bytes is below the minimum of {} bytes (the largest brick); \
+            "{}: memory budget {} bytes is below the minimum of {} bytes{share}; \
              use --memory {} or more, or a smaller brick size",
             store.path().display(),
-            budget,
-            min,
-            human_bytes(min)
+            session,
+            need,
+            human_bytes(need)
         )));
     }
     Ok(())

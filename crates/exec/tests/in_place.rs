@@ -292,3 +292,33 @@ fn the_chunk_cache_takes_a_quarter_of_the_budget() {
     assert_eq!(chunk_share(Some(1 << 30)), 1 << 28);
     assert_eq!(chunk_share(None), brickcast_exec::DEFAULT_CHUNK_CACHE);
 }
+
+/// A budget too small for the bricks once the chunk cache has its quarter is refused naming
+/// the session budget that works, and that budget works.
+#[test]
+fn the_budget_minimum_counts_the_chunk_share() {
+    let raw = phantom([20, 20, 20], VoxelType::U8, 1);
+    let (store, _) = MemBricks::store(
+        vec![MemLevel {
+            volume: raw,
+            spacing: [1.0; 3],
+            offset: [0.0; 3],
+        }],
+        8,
+        1,
+        [0.0, 255.0],
+        None,
+    );
+    let largest = store.decoded_sizes().into_iter().max().unwrap();
+    let err = Renderer::new(store.clone(), session(Some(largest))).unwrap_err();
+    let msg = err.to_string();
+    let need: u64 = msg
+        .split("minimum of ")
+        .nth(1)
+        .and_then(|t| t.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{msg}"));
+    assert!(need > largest && msg.contains("chunk cache"), "{msg}");
+    Renderer::new(store.clone(), session(Some(need))).unwrap();
+    assert!(Renderer::new(store, session(Some(need - 1))).is_err());
+}

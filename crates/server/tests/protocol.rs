@@ -598,3 +598,46 @@ async fn a_store_changed_in_place_gives_exact_frames_or_errors_and_the_server_st
         "exact {exact}, refused {refused}"
     );
 }
+
+/// An OME-Zarr image is served in place: the hello lists it with its own levels, and its
+/// exact frames are the PNGs of the store it was exported from (the range is given, as an
+/// image without an index has the coarsest level's range by default).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_ome_zarr_image_is_served_in_place() {
+    use brickcast_formats::export::{export_store, ExportCodec, ExportOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let path = make_store(dir.path(), "a.bcs", [40, 36, 30], 2);
+    let zarr = dir.path().join("a.ome.zarr");
+    export_store(
+        &Store::open(&path).unwrap(),
+        &zarr,
+        ExportOptions {
+            codec: ExportCodec::Zstd(3),
+            chunk: Some(16),
+        },
+        &mut |_, _| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let both = start(vec![path.clone(), zarr.clone()], Limits::default()).await;
+    let url = format!("ws://{}/ws?token={TOKEN}", both.addr());
+    let (mut ws, _) = tokio_tungstenite::connect_async(url).await.unwrap();
+    let hello = next_text(&mut ws).await;
+    let stores = hello["stores"].as_array().expect("stores listed");
+    assert_eq!(stores.len(), 2, "{hello}");
+    assert_eq!(stores[0]["levels"], stores[1]["levels"], "{hello}");
+    let mut pngs = Vec::new();
+    for store in 0..2 {
+        let mut m: serde_json::Value =
+            serde_json::from_str(&request(1 + store, false, 1.0)).unwrap();
+        m["store"] = store.into();
+        ws.send(Message::text(m.to_string())).await.unwrap();
+        let Reply::Frame(head, png) = reply(&mut ws).await else {
+            panic!("no frame")
+        };
+        assert_eq!(head["exact"].as_bool(), Some(true), "{head}");
+        pngs.push(png);
+    }
+    assert_eq!(pngs[0], pngs[1], "the image in place renders as its store");
+    both.shutdown(Duration::from_secs(5)).await.unwrap();
+}

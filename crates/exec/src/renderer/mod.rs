@@ -106,7 +106,24 @@ impl<S: Storage> Renderer<S> {
             }
             None => 0,
         };
-        crate::overlapped::check_budget(&store, session.budget() - chunk_share)?;
+        // With a chunk share m/4 the bricks get m − m/4: the smallest m giving them b bytes.
+        let total_for = |b: u64| {
+            if chunk_share == 0 {
+                b
+            } else {
+                let mut m = (b.saturating_mul(4) / 3).saturating_sub(2);
+                while m - m / 4 < b {
+                    m += 1;
+                }
+                m
+            }
+        };
+        crate::overlapped::check_session_budget(
+            &store,
+            session.budget(),
+            session.budget() - chunk_share,
+            total_for,
+        )?;
         let pool = pools::thread_pool(session.thread_count())?;
         let readers = pools::reader_pool(session.readers.max(1))?;
         // A few reads' worth per reader: enough to absorb one round of evictions.
