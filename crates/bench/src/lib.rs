@@ -24,6 +24,7 @@ pub mod datasets;
 pub mod e2e;
 mod error;
 mod format;
+pub mod in_place;
 pub mod io_cost;
 pub mod kernel;
 pub mod machine;
