@@ -35,10 +35,13 @@ import numpy as np
 import zarr
 
 TF = """# The transfer function of `brickcast bench in-place` (bench/zarr/make_image.py's blobs):
-# the noise floor (about 100) transparent, the blobs' tails faint, their cores coloured.
+# the noise floor (about 100) and the blobs' outer tails (below about 1800) transparent — a
+# plateau of zero opacity, so that bricks whose values all fall on it are skipped —, the
+# blobs' tails faint, their cores coloured.
 range 1000 40000
 0.00 0.000  0.10 0.00 0.30
-0.05 0.002  0.20 0.10 0.60
+0.02 0.000  0.10 0.00 0.30
+0.06 0.002  0.20 0.10 0.60
 0.25 0.008  0.10 0.60 0.70
 0.55 0.030  0.90 0.80 0.20
 1.00 0.150  1.00 0.30 0.10
