@@ -176,13 +176,17 @@ fn ranges_are_learned_from_bricks_read() {
         "learned ranges skip as the index does"
     );
     assert!(bit_difference(&a, &b1).is_none() && bit_difference(&a, &b2).is_none());
+    // Every range learned is the store index's (bricks behind opaque matter may never have
+    // been read: their ranges stay unknown).
+    let file = raw.store(8, 1);
+    let mut learned = 0;
     for b in 0..src_store.index().len() as u64 {
-        assert_eq!(src_store.brick_range(b), file_range(&raw, b));
+        if let Some(r) = src_store.brick_range(b) {
+            assert_eq!(Some(r), file.brick_range(b), "brick {b}");
+            learned += 1;
+        }
     }
-}
-
-fn file_range(raw: &RawVolume, b: u64) -> Option<BrickRange> {
-    raw.store(8, 1).brick_range(b)
+    assert!(learned >= sa.bricks_skipped, "{learned} ranges learned");
 }
 
 /// Level `factor` of `raw`: every `factor[a]`-th voxel from `first[a]` on each axis.

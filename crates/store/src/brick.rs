@@ -20,30 +20,7 @@ pub enum BrickData {
 impl BrickData {
     /// Decodes little-endian bytes into typed voxels.
     pub fn from_le_bytes(ty: VoxelType, bytes: &[u8]) -> BrickData {
-        match ty {
-            VoxelType::U8 => BrickData::U8(bytes.to_vec().into()),
-            VoxelType::U16 => BrickData::U16(
-                bytes
-                    .chunks_exact(2)
-                    .map(|c| u16::from_le_bytes([c[0], c[1]]))
-                    .collect::<Vec<_>>()
-                    .into(),
-            ),
-            VoxelType::I16 => BrickData::I16(
-                bytes
-                    .chunks_exact(2)
-                    .map(|c| i16::from_le_bytes([c[0], c[1]]))
-                    .collect::<Vec<_>>()
-                    .into(),
-            ),
-            VoxelType::F32 => BrickData::F32(
-                bytes
-                    .chunks_exact(4)
-                    .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                    .collect::<Vec<_>>()
-                    .into(),
-            ),
-        }
+        BrickData::from_le_bytes_reusing(ty, bytes, None)
     }
 
     /// Decodes little-endian bytes into typed voxels, reusing `spare`'s allocation when it
@@ -54,37 +31,51 @@ impl BrickData {
         bytes: &[u8],
         spare: Option<BrickData>,
     ) -> BrickData {
+        /// The voxels of `bytes` in `v`'s allocation (a new one when `v` is `None`): one
+        /// `memcpy` on a little-endian machine, element by element elsewhere.
         fn fill<T: bytemuck::Pod, const N: usize>(
-            v: Voxels<T>,
+            v: Option<Voxels<T>>,
             bytes: &[u8],
             f: impl Fn([u8; N]) -> T,
         ) -> Voxels<T> {
-            let mut v = v.into_vec().unwrap_or_default();
+            let mut v = v.and_then(Voxels::into_vec).unwrap_or_default();
             v.clear();
-            v.extend(
-                bytes
-                    .chunks_exact(N)
-                    .map(|c| f(c.try_into().expect("chunks of N bytes"))),
-            );
+            if cfg!(target_endian = "little") {
+                let n = bytes.len() / N;
+                v.resize(n, T::zeroed());
+                bytemuck::cast_slice_mut::<T, u8>(&mut v).copy_from_slice(&bytes[..n * N]);
+            } else {
+                v.extend(
+                    bytes
+                        .chunks_exact(N)
+                        .map(|c| f(c.try_into().expect("chunks of N bytes"))),
+                );
+            }
             v.into()
         }
         match (ty, spare) {
-            (VoxelType::U8, Some(BrickData::U8(v))) => {
-                let mut v = v.into_vec().unwrap_or_default();
+            (VoxelType::U8, spare) => {
+                let spare = match spare {
+                    Some(BrickData::U8(v)) => v.into_vec(),
+                    _ => None,
+                };
+                let mut v = spare.unwrap_or_default();
                 v.clear();
                 v.extend_from_slice(bytes);
                 BrickData::U8(v.into())
             }
             (VoxelType::U16, Some(BrickData::U16(v))) => {
-                BrickData::U16(fill(v, bytes, u16::from_le_bytes))
+                BrickData::U16(fill(Some(v), bytes, u16::from_le_bytes))
             }
+            (VoxelType::U16, _) => BrickData::U16(fill(None, bytes, u16::from_le_bytes)),
             (VoxelType::I16, Some(BrickData::I16(v))) => {
-                BrickData::I16(fill(v, bytes, i16::from_le_bytes))
+                BrickData::I16(fill(Some(v), bytes, i16::from_le_bytes))
             }
+            (VoxelType::I16, _) => BrickData::I16(fill(None, bytes, i16::from_le_bytes)),
             (VoxelType::F32, Some(BrickData::F32(v))) => {
-                BrickData::F32(fill(v, bytes, f32::from_le_bytes))
+                BrickData::F32(fill(Some(v), bytes, f32::from_le_bytes))
             }
-            _ => BrickData::from_le_bytes(ty, bytes),
+            (VoxelType::F32, _) => BrickData::F32(fill(None, bytes, f32::from_le_bytes)),
         }
     }
 

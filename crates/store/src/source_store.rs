@@ -171,13 +171,30 @@ impl<S: Storage> Store<S> {
                 what: format!("the source gave {} bytes for {want}", buf.len()),
             });
         }
-        let st = ty.stats(buf);
-        let range = BrickRange {
-            min: st.min,
-            max: st.max,
-            finite: st.any_finite(),
+        // A brick whose range is known (an index) needs no pass over its voxels.
+        let e = self.entry(brick);
+        let range = if !e.has_finite() {
+            BrickRange {
+                min: 0.0,
+                max: 0.0,
+                finite: false,
+            }
+        } else if e.min.is_finite() && e.max.is_finite() {
+            BrickRange {
+                min: e.min,
+                max: e.max,
+                finite: true,
+            }
+        } else {
+            let st = ty.stats(buf);
+            let r = BrickRange {
+                min: st.min,
+                max: st.max,
+                finite: st.any_finite(),
+            };
+            learned.set(self.first + brick as usize, r);
+            r
         };
-        learned.set(self.first + brick as usize, range);
         let data = BrickData::from_le_bytes_reusing(ty, buf, spare);
         let b = Brick::new(brick, bbox, self.header.halo, data).map_err(|err| {
             StoreError::BadIndexEntry {

@@ -72,8 +72,11 @@ pub struct Renderer<S: Storage = Box<dyn Storage>> {
     chunk_share: u64,
 }
 
-/// The chunk cache of an image read in place when the session has no memory budget.
-pub const DEFAULT_CHUNK_CACHE: u64 = 512 << 20;
+/// The chunk cache of an image read in place when the session has no memory budget (whose
+/// bricks are then all kept too): 2 GiB, so that the decoded chunks of a 1–2 GiB level fit
+/// whatever their shape (plane chunks, which every brick of a slab needs, thrash a smaller
+/// cache under a view that crosses them).
+pub const DEFAULT_CHUNK_CACHE: u64 = 2 << 30;
 
 /// The part of a budget of `memory` bytes that an image read in place keeps as decoded chunks
 /// (a quarter; [`DEFAULT_CHUNK_CACHE`] without a budget). Bricks get the rest.
