@@ -1,7 +1,8 @@
 //! A tiny HTTP/1.1 server of range requests on 127.0.0.1, for the tests of stores over HTTP
 //! (and `examples/range_server.rs`, the server of the HTTP measurements). Plain `std`: one
-//! thread per connection, keep-alive, `GET` with `Range: bytes=A-B` answered `206` with a
-//! `Content-Range`. It can misbehave on purpose ([`Faults`]): add latency to every answer,
+//! thread per connection, keep-alive, `GET` with `Range: bytes=A-B` (or `bytes=A-`, or the
+//! last N bytes, `bytes=-N`) answered `206` with a `Content-Range`; a directory tree is served
+//! file by file (a Zarr image), anything not a regular file answering `404`. It can misbehave on purpose ([`Faults`]): add latency to every answer,
 //! answer `503` to the first requests, answer a fixed status (`404`) to all, ignore `Range`
 //! (`200` with the whole file), leave out `Content-Range`, or cut bodies short.
 
@@ -163,7 +164,11 @@ fn lookup(files: &Mutex<HashMap<String, Source>>, path: &str) -> Option<Body> {
             return None;
         }
         let f = std::fs::File::open(root.join(name)).ok()?;
-        let n = f.metadata().ok()?.len();
+        let m = f.metadata().ok()?;
+        if !m.is_file() {
+            return None;
+        }
+        let n = m.len();
         return Some(Body::File(Arc::new(f), n));
     }
     None
@@ -188,7 +193,7 @@ fn serve(
         let mut parts = line.split_whitespace();
         let method = parts.next().unwrap_or("").to_string();
         let path = parts.next().unwrap_or("").to_string();
-        let mut range: Option<(u64, u64)> = None;
+        let mut range: Option<Range> = None;
         loop {
             let mut h = String::new();
             if reader.read_line(&mut h)? == 0 {
@@ -200,11 +205,7 @@ fn serve(
             }
             if let Some((k, v)) = h.split_once(':') {
                 if k.trim().eq_ignore_ascii_case("range") {
-                    range = v
-                        .trim()
-                        .strip_prefix("bytes=")
-                        .and_then(|r| r.split_once('-'))
-                        .and_then(|(a, b)| Some((a.parse().ok()?, b.parse().ok()?)));
+                    range = Range::parse(v);
                 }
             }
         }
@@ -223,6 +224,39 @@ fn serve(
     }
 }
 
+/// A `Range: bytes=…` header's one range.
+#[derive(Clone, Copy, Debug)]
+enum Range {
+    /// `A-B`.
+    Span(u64, u64),
+    /// `A-`: from A to the end.
+    From(u64),
+    /// `-N`: the last N bytes.
+    Last(u64),
+}
+
+impl Range {
+    fn parse(v: &str) -> Option<Range> {
+        let (a, b) = v.trim().strip_prefix("bytes=")?.split_once('-')?;
+        match (a.trim(), b.trim()) {
+            ("", n) => Some(Range::Last(n.parse().ok()?)),
+            (a, "") => Some(Range::From(a.parse().ok()?)),
+            (a, b) => Some(Range::Span(a.parse().ok()?, b.parse().ok()?)),
+        }
+    }
+
+    /// The first and last byte of a file of `total` bytes it names, when it names any.
+    fn resolve(self, total: u64) -> Option<(u64, u64)> {
+        let (a, b) = match self {
+            Range::Span(a, b) => (a, b.min(total.checked_sub(1)?)),
+            Range::From(a) => (a, total.checked_sub(1)?),
+            Range::Last(0) => return None,
+            Range::Last(n) => (total.saturating_sub(n), total.checked_sub(1)?),
+        };
+        (a <= b && a < total).then_some((a, b))
+    }
+}
+
 fn take(c: &AtomicU32) -> bool {
     c.fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| n.checked_sub(1))
         .is_ok()
@@ -234,7 +268,7 @@ fn answer(
     out: &mut TcpStream,
     method: &str,
     path: &str,
-    range: Option<(u64, u64)>,
+    range: Option<Range>,
     files: &Mutex<HashMap<String, Source>>,
     faults: &Faults,
     counters: &Counters,
@@ -271,7 +305,10 @@ fn answer(
     let total = body.len();
     let (status, a, b) = match range {
         Some(_) if faults.ignore_range.load(Ordering::Relaxed) => ("200 OK", 0, total),
-        Some((a, b)) if a <= b && a < total => ("206 Partial Content", a, b.min(total - 1) + 1),
+        Some(r) if r.resolve(total).is_some() => {
+            let (a, b) = r.resolve(total).unwrap_or((0, 0));
+            ("206 Partial Content", a, b + 1)
+        }
         Some(_) => {
             write!(
                 out,

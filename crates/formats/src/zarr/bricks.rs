@@ -1,5 +1,7 @@
 //! OME-Zarr rendered in place: a [`BrickSource`] whose bricks are assembled from the image's
-//! own chunks, without converting it to a store.
+//! own chunks, without converting it to a store — from a directory ([`ZarrBricks::open`]) or
+//! over HTTP ([`ZarrBricks::open_url`]: metadata and chunks fetched by key, 404 a missing
+//! chunk, inner chunks of shards by range request; `http_store.rs`).
 //!
 //! What is read: the image the converter reads (module [`crate::zarr`]: the same discovery,
 //! axes, channel and time selection, spacing and origin), and with it every coarser dataset
@@ -50,6 +52,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use brickcast_store::http::HttpOptions;
 use brickcast_store::sample::SampleType;
 use brickcast_store::{
     BrickBox, BrickGrid, BrickSource, InputError, ReadStages, SourceLayout, SourceLevel,
@@ -66,6 +69,7 @@ use super::dataset::{
     check_spacing, coarser_level, index_cache, level_fingerprint, open_level, unit_key, walk,
     ChunkStore, Counting, Level, Unit, FETCHED,
 };
+use super::http_store::{HttpKeys, HttpStore};
 use super::metadata::{find_image_in, Image, MetaKeys};
 use super::{format_err, one_line, unsupported, Described, Element};
 use crate::InputOptions;
@@ -172,6 +176,27 @@ impl ZarrBricks {
                 let store: Arc<dyn ChunkStore> =
                     Arc::new(super::bounded::BoundedStore::new(root.to_path_buf(), fs));
                 Ok((store, true))
+            })
+        })
+    }
+
+    /// Opens the OME-Zarr image or Zarr array at `url` (`http://`) to be rendered in place:
+    /// its metadata and chunks fetched by key, the inner chunks of shards by byte range
+    /// (`http_store.rs`), with `http`'s timeouts and retries.
+    pub fn open_url(
+        url: &str,
+        opts: &InPlaceOptions,
+        http: HttpOptions,
+    ) -> Result<ZarrBricks, InputError> {
+        let name = PathBuf::from(url.trim_end_matches('/'));
+        let top = HttpStore::new(url, http.clone()).map_err(|e| unsupported(&name, e))?;
+        let keys = HttpKeys(&top);
+        super::guarded(&name, || {
+            ZarrBricks::open_in(name.clone(), &keys, opts, |root| {
+                let root = root.to_string_lossy();
+                let store = HttpStore::new(&root, http).map_err(|e| unsupported(&name, e))?;
+                let store: Arc<dyn ChunkStore> = Arc::new(store);
+                Ok((store, false))
             })
         })
     }
@@ -453,11 +478,31 @@ impl ZarrBricks {
                 bound,
             } => {
                 let cache = index_cache(a, indexes, &origin);
-                let range = a
-                    .subchunk_byte_range(cache, idx)
-                    .map_err(|x| format!("shard index: {x}"))?;
+                let range =
+                    match catch_unwind(AssertUnwindSafe(|| a.subchunk_byte_range(cache, idx))) {
+                        Ok(r) => r.map_err(|x| format!("shard index: {x}"))?,
+                        Err(_) => {
+                            // zarrs adds the empty marker's offset and size (both u64::MAX), which
+                            // panics where it is built with overflow checks (this workspace builds
+                            // it without): its partial decoder, which knows the marker, reads it.
+                            let b: ArrayBytes<'static> = a
+                                .retrieve_subchunk_opt(cache, idx, &self.options)
+                                .map_err(|x| e(&x))?;
+                            *read += t.elapsed() / 2;
+                            return lv.to_chunk(
+                                self.element,
+                                self.ty,
+                                fixed_bytes(b)?,
+                                &origin,
+                                &shape,
+                            );
+                        }
+                    };
                 let enc = match range {
                     None => None,
+                    // Zarr's marker of an empty inner chunk (offset and size u64::MAX), as
+                    // zarrs hands it over: wrapped (see the workspace's Cargo.toml). Fill value.
+                    Some(ByteRange::FromStart(u64::MAX, _)) => None,
                     Some(ByteRange::FromStart(_, Some(len))) if len > *bound => {
                         return Err(format!(
                             "the shard index gives it {len} bytes, more than the {bound} an \

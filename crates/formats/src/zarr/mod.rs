@@ -54,12 +54,15 @@
 //! dataset's array and its units in `dataset.rs`. Only the types a store holds (uint8,
 //! uint16, int16, float32) and those widened exactly (int8, float16) render in place; the
 //! others must be converted. The metadata files are read through a small key reader
-//! (`metadata::MetaKeys`: a directory here).
+//! (`metadata::MetaKeys`): a directory, or for an image at an `http://` URL
+//! ([`ZarrBricks::open_url`]) the HTTP store of `http_store.rs`, which also fetches its chunks
+//! by key and its shards' inner chunks by byte range.
 
 mod bounded;
 mod bricks;
 mod chunk_cache;
 mod dataset;
+mod http_store;
 mod metadata;
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
