@@ -157,8 +157,8 @@ pub fn open(
     // without one) is a UserWarning, as the CLI prints it as a note.
     if let Some(src) = renderer.store().source() {
         for note in src.notes() {
-            let msg = std::ffi::CString::new(note)
-                .unwrap_or_else(|_| c"a note with a NUL byte".into());
+            let msg =
+                std::ffi::CString::new(note).unwrap_or_else(|_| c"a note with a NUL byte".into());
             PyErr::warn(
                 py,
                 &py.get_type::<pyo3::exceptions::PyUserWarning>(),
