@@ -73,7 +73,8 @@ class Renderer:
         dtype: Any = None,
     ) -> np.ndarray:
         """One frame: (H, W, 4) uint8 RGBA (the CLI's PNG pixels), or the float image with
-        ``dtype="float32"``."""
+        ``dtype="float32"``. ``compositing``: ``"ea"`` (emission–absorption), ``"mip"``,
+        ``"minip"`` (docs/rendering.md § Compositing)."""
     def render_progressive(
         self,
         *,

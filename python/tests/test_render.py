@@ -17,6 +17,7 @@ CASES = [
         ["--view", "0,1,0.15", "--up", "0,0,-1", "--tf", "viridis", "--tf-range", "20,230", "--step", "0.5"],
     ),
     (dict(compositing="mip", view=(1, 0.3, 0)), ["--compositing", "mip", "--view", "1,0.3,0"]),
+    (dict(compositing="minip", view=(1, 0.3, 0)), ["--compositing", "minip", "--view", "1,0.3,0"]),
     (
         dict(zoom=2.5, focus=(20, 30, 25), azimuth=30, elevation=15, tf="hot"),
         ["--zoom", "2.5", "--focus", "20,30,25", "--azimuth", "30", "--elevation", "15", "--tf", "hot"],

@@ -183,7 +183,7 @@ impl FrameRequest {
     /// for emission–absorption with a coloured transfer function, else 1 (grey); with a
     /// background 3 (RGB) unless both colours and background are grey.
     pub fn channels(&self) -> usize {
-        let grey = self.compositing == Compositing::Mip || self.transfer.is_grey();
+        let grey = self.compositing.always_grey() || self.transfer.is_grey();
         match self.background {
             None if grey => 1,
             None => 4,

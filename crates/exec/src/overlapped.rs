@@ -139,9 +139,12 @@ impl<'a, S: Storage> Plan<'a, S> {
             },
             order,
             runs: TransparentRuns::new(store.grid(), transparent.clone()),
-            covered: covered_tiles(view, store.grid(), |i| transparent[i as usize]),
+            covered: covered_tiles(view, store.grid(), |i| {
+                ctx.classifier.untouched_if_transparent() && transparent[i as usize]
+            }),
             transparent,
-            occlusion: opts.skip_occluded && opts.compositing != Compositing::Mip,
+            // Only emission–absorption rays terminate early.
+            occlusion: opts.skip_occluded && opts.compositing == Compositing::EmissionAbsorption,
             started: ctx.started,
         })
     }

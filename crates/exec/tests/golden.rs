@@ -194,6 +194,42 @@ fn shared_mip() {
     finish(failures);
 }
 
+/// Minimum intensity projection: over a range reaching as far below the data as the data
+/// spans (every s in [½, 1], so background is not 0), and over the default range with a
+/// central crop (rays inside the object).
+#[test]
+fn shared_minip() {
+    let Some(sets) = datasets_named("shared_minip", &["neghip", "headsq", "cthead"]) else {
+        return;
+    };
+    let mut failures = Vec::new();
+    for (d, vol) in &sets {
+        let mut scene = Scene::new(vol, camera(VIEWS[0]));
+        scene.compositing = Compositing::MinIp;
+        let r = scene.range;
+        scene.range = ValueRange {
+            lo: r.lo - (r.hi - r.lo),
+            hi: r.hi,
+        };
+        let label = format!("{} minip wide range view {}", d.name, view_name(VIEWS[0]));
+        failures.extend(check(&label, vol, &scene).err());
+        let mut scene = Scene::new(vol, camera(VIEWS[2]));
+        scene.compositing = Compositing::MinIp;
+        let n = vol.dims.map(|v| v as f64);
+        scene.camera.crop = Some([
+            n[0] * 0.35,
+            n[0] * 0.65,
+            n[1] * 0.35,
+            n[1] * 0.65,
+            n[2] * 0.35,
+            n[2] * 0.65,
+        ]);
+        let label = format!("{} minip crop view {}", d.name, view_name(VIEWS[2]));
+        failures.extend(check(&label, vol, &scene).err());
+    }
+    finish(failures);
+}
+
 /// A user range (a CT bone window) on cthead (spacing 1,1,2) and headsq (3.2,3.2,1.5).
 #[test]
 fn shared_tf_range() {

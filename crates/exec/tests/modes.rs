@@ -94,6 +94,7 @@ fn case() -> impl Strategy<Value = Case> {
             4 => Just((TransferFunction::Linear, Compositing::EmissionAbsorption)),
             1 => Just((TransferFunction::named("viridis").unwrap(), Compositing::EmissionAbsorption)),
             1 => Just((TransferFunction::Linear, Compositing::Mip)),
+            1 => Just((TransferFunction::Linear, Compositing::MinIp)),
             // Opaque above a third of the range: rays stop at the first dense voxel, so most
             // bricks behind are occluded.
             1 => Just((opaque_tf(), Compositing::EmissionAbsorption)),

@@ -158,6 +158,7 @@ fn transfer() -> impl Strategy<Value = (TransferFunction, Compositing)> {
         1 => Just((TransferFunction::named("viridis").unwrap(), Compositing::EmissionAbsorption)),
         1 => Just((TransferFunction::named("grey").unwrap(), Compositing::EmissionAbsorption)),
         1 => Just((TransferFunction::Linear, Compositing::Mip)),
+        1 => Just((TransferFunction::Linear, Compositing::MinIp)),
     ]
 }
 
@@ -641,6 +642,7 @@ fn constant_zero_volume_is_black() {
                 Compositing::EmissionAbsorption,
             ),
             (TransferFunction::Linear, Compositing::Mip),
+            (TransferFunction::Linear, Compositing::MinIp),
         ] {
             for projection in [
                 Projection::Orthographic,
@@ -741,7 +743,11 @@ fn f32_non_finite_voxels() {
         }
     }
     for view in [[0.3, 0.5, 1.0], [1.0, 1.0, 1.0], [-1.0, 0.2, 0.1]] {
-        for comp in [Compositing::EmissionAbsorption, Compositing::Mip] {
+        for comp in [
+            Compositing::EmissionAbsorption,
+            Compositing::Mip,
+            Compositing::MinIp,
+        ] {
             let mut scene = Scene::new(&vol, cam(view, 40, 40));
             scene.compositing = comp;
             let (img, reference) = render_both(&vol, &scene, 5, 1);

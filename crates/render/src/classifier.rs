@@ -21,6 +21,8 @@ pub enum Classification {
     TableRgb(Lut),
     /// Maximum of s.
     Mip,
+    /// Minimum of s.
+    MinIp,
 }
 
 /// Everything the kernels do with a sample after interpolating it: normalise, classify,
@@ -65,6 +67,7 @@ impl Classifier {
         };
         let classification = match compositing {
             Compositing::Mip => Classification::Mip,
+            Compositing::MinIp => Classification::MinIp,
             Compositing::EmissionAbsorption => match tf {
                 TransferFunction::Linear if exponent == 1.0 => Classification::LinearGrey,
                 tf if tf.is_grey() => Classification::TableGrey(Lut::new(tf, exponent)),
@@ -92,10 +95,11 @@ impl Classifier {
         mut self,
         shading: Option<GradientShading>,
     ) -> Result<Classifier, RenderError> {
-        if shading.is_some() && self.classification == Classification::Mip {
-            return Err(RenderError::Shading(
-                "applies to emission-absorption compositing, not MIP".into(),
-            ));
+        if shading.is_some() && !self.emission_absorption() {
+            return Err(RenderError::Shading(format!(
+                "applies to emission-absorption compositing, not {}",
+                self.mode_name()
+            )));
         }
         self.shading = shading;
         Ok(self)
@@ -111,10 +115,11 @@ impl Classifier {
         background: Option<[f64; 3]>,
     ) -> Result<Classifier, RenderError> {
         if let Some(bg) = background {
-            if self.classification == Classification::Mip {
-                return Err(RenderError::Transfer(
-                    "a background applies to emission-absorption compositing, not MIP".into(),
-                ));
+            if !self.emission_absorption() {
+                return Err(RenderError::Transfer(format!(
+                    "a background applies to emission-absorption compositing, not {}",
+                    self.mode_name()
+                )));
             }
             if !bg.iter().all(|c| (0.0..=1.0).contains(c)) {
                 return Err(RenderError::Transfer(format!(
@@ -124,6 +129,32 @@ impl Classifier {
         }
         self.background = background.map(|b| b.map(|c| c as f32));
         Ok(self)
+    }
+
+    /// Whether the case composites by emission–absorption (the only one that can be shaded,
+    /// have a background, terminate early and so occlude bricks).
+    pub fn emission_absorption(&self) -> bool {
+        matches!(
+            self.classification,
+            Classification::LinearGrey | Classification::TableGrey(_) | Classification::TableRgb(_)
+        )
+    }
+
+    /// The compositing's name in messages.
+    fn mode_name(&self) -> &'static str {
+        match self.classification {
+            Classification::Mip => "MIP",
+            Classification::MinIp => "minimum intensity projection",
+            _ => "emission-absorption",
+        }
+    }
+
+    /// Whether a ray that meets only transparent bricks ([`Classifier::transparent`]) ends
+    /// as [`crate::RayState::UNTOUCHED`], so that tiles onto which no other brick projects
+    /// need not be traced ([`crate::covered_tiles`]). Not for minimum intensity projection:
+    /// there such a ray shows 1 if it has samples, 0 if not.
+    pub fn untouched_if_transparent(&self) -> bool {
+        self.classification != Classification::MinIp
     }
 
     /// The background the image is composited over, if any.
@@ -175,7 +206,9 @@ impl Classifier {
     /// unchanged): `s` is evaluated with the kernel's own f32 arithmetic at the extremes
     /// (interpolation never leaves the corners' range; for f32 voxels the range is widened by
     /// a few ulps to cover rounding), and the opacity — and for MIP, `s` itself — must be
-    /// exactly zero over that range. Never true for a non-finite bound.
+    /// exactly zero over that range. For minimum intensity projection `s` must be exactly 1
+    /// (a ray's minimum starts at 1, so such a sample changes nothing). Never true for a
+    /// non-finite bound.
     pub fn transparent(&self, vmin: f64, vmax: f64, ty: VoxelType) -> bool {
         if !(vmin.is_finite() && vmax.is_finite()) {
             return false;
@@ -196,6 +229,8 @@ impl Classifier {
         let (s0, s1) = (s(lo), s(hi));
         match &self.classification {
             Classification::LinearGrey | Classification::Mip => s1 == 0.0,
+            // s is monotone in v (f32 rounding is), so s(lo) = 1 makes every s = 1.
+            Classification::MinIp => s0 == 1.0,
             Classification::TableGrey(l) | Classification::TableRgb(l) => {
                 let i0 = ((s0 * LUT_SIZE as f32) as usize).min(LUT_SIZE);
                 let i1 = ((s1 * LUT_SIZE as f32) as usize + 1).min(LUT_SIZE);

@@ -18,6 +18,7 @@ pub(crate) struct LinearGreyOp;
 pub(crate) struct TableGreyOp<'a>(pub &'a Lut);
 pub(crate) struct TableRgbOp<'a>(pub &'a Lut);
 pub(crate) struct MipOp;
+pub(crate) struct MinIpOp;
 
 impl Composite for LinearGreyOp {
     #[inline(always)]
@@ -98,6 +99,19 @@ impl Composite for MipOp {
         false
     }
     /// MIP is never shaded ([`crate::Classifier::with_shading`] refuses it).
+    #[inline(always)]
+    fn add_lit(&self, st: &mut RayState, s: f32, _light: impl FnOnce() -> [f32; 2]) -> bool {
+        self.add(st, s)
+    }
+}
+
+impl Composite for MinIpOp {
+    #[inline(always)]
+    fn add(&self, st: &mut RayState, s: f32) -> bool {
+        st.min = st.min.min(s);
+        false
+    }
+    /// Never shaded ([`crate::Classifier::with_shading`] refuses it).
     #[inline(always)]
     fn add_lit(&self, st: &mut RayState, s: f32, _light: impl FnOnce() -> [f32; 2]) -> bool {
         self.add(st, s)

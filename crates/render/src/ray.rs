@@ -275,6 +275,9 @@ pub struct RayState {
     pub a: f32,
     /// Largest classified value seen (MIP).
     pub max: f32,
+    /// Smallest classified value seen (minimum intensity projection): 1 for a ray with
+    /// samples before its first, 0 for a ray without any (what its pixel shows).
+    pub min: f32,
     /// Samples taken.
     pub samples: u32,
 }
@@ -287,6 +290,7 @@ impl RayState {
         c: [0.0; 3],
         a: 0.0,
         max: 0.0,
+        min: 0.0,
         samples: 0,
     };
 
@@ -296,6 +300,7 @@ impl RayState {
             c: [0.0; 3],
             a: 0.0,
             max: 0.0,
+            min: if ray.k_begin < ray.k_end { 1.0 } else { 0.0 },
             samples: 0,
         }
     }
@@ -339,6 +344,15 @@ mod tests {
     /// `Ray::new`'s sample range is exactly the run of samples inside the box, found here by
     /// testing every k (with its f32 predicate); and `leave_box` matches stepping sample by
     /// sample. Random origins and directions, including axis-parallel and grazing rays.
+    /// The per-ray state the data- and program-driven modes keep stays within
+    /// `brickcast_exec::RAY_STATE_BYTES` (96 bytes with the queue entries): a `Tracked` of 80
+    /// bytes, so a slot with a pixel index and a flag is 88.
+    #[test]
+    fn ray_state_fits_its_budget() {
+        assert!(std::mem::size_of::<RayState>() <= 32);
+        assert!(std::mem::size_of::<Tracked>() <= 80);
+    }
+
     #[test]
     fn ray_range_and_box_exit_match_brute_force() {
         let mut rng = brickcast_testkit::Rng::new(0x1234_5678_9abc_def0);

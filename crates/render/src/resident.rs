@@ -41,6 +41,7 @@ pub fn store_pixel(out: &mut [f32], st: &RayState, c: &Classifier) {
     }
     match (&c.classification, out.len()) {
         (Classification::Mip, _) => out[0] = st.max,
+        (Classification::MinIp, _) => out[0] = st.min,
         (_, 1) => out[0] = st.c[0],
         _ => {
             out[0] = st.c[0];
@@ -140,7 +141,9 @@ pub fn render_resident_cancellable(
     // Every brick is resident or never will be: rays cross runs of transparent bricks in one
     // step (exact, see `Leaping`).
     let bricks = &Leaping::new(grid, bricks);
-    let covered = covered_tiles(view, grid, |i| bricks.transparent(i));
+    let covered = covered_tiles(view, grid, |i| {
+        c.untouched_if_transparent() && bricks.transparent(i)
+    });
     debug_assert!(covered.as_ref().is_none_or(|c| c.len() == units.len()));
     let results: Vec<(Vec<f32>, RenderCounters, Vec<u64>)> = units
         .par_iter()

@@ -20,7 +20,7 @@
 use brickcast_store::{Brick, BrickData};
 
 use crate::classifier::{Classification, Classifier};
-use crate::composite::{Composite, LinearGreyOp, MipOp, TableGreyOp, TableRgbOp};
+use crate::composite::{Composite, LinearGreyOp, MinIpOp, MipOp, TableGreyOp, TableRgbOp};
 use crate::fixed_point::{tri_fixed, tri_float};
 use crate::geometry::Geo;
 use crate::ray::{Ray, RayState, POS_BITS};
@@ -56,6 +56,9 @@ pub fn march(ray: &Ray, st: &mut RayState, b: &Brick, c: &Classifier) -> Exit {
                     run::<$interp, _, $lit>(ray, st, $data, &g, c, &TableRgbOp(l), $lc)
                 }
                 Classification::Mip => run::<$interp, _, $lit>(ray, st, $data, &g, c, &MipOp, $lc),
+                Classification::MinIp => {
+                    run::<$interp, _, $lit>(ray, st, $data, &g, c, &MinIpOp, $lc)
+                }
             }
         };
     }

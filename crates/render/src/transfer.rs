@@ -292,6 +292,15 @@ pub enum Compositing {
     EmissionAbsorption,
     /// Maximum intensity projection of s.
     Mip,
+    /// Minimum intensity projection of s (0 for a ray without samples).
+    MinIp,
+}
+
+impl Compositing {
+    /// Whether the image is grey whatever the transfer function (the projections of `s`).
+    pub fn always_grey(self) -> bool {
+        matches!(self, Compositing::Mip | Compositing::MinIp)
+    }
 }
 
 /// The value-to-s mapping: `s = clamp((v − lo)/(hi − lo), 0, 1)`.

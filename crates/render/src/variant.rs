@@ -123,6 +123,8 @@ pub fn march_variant(
                     run_v::<$interp, _, $fl, $ga>(ray, st, $data, &g, c, &TableRgbOp(l))
                 }
                 Classification::Mip => run_v::<$interp, _, $fl, $ga>(ray, st, $data, &g, c, &MipOp),
+                // The paper's ablations cover its two modes; the others run the default kernel.
+                _ => march(ray, st, b, c),
             }
         };
     }

@@ -108,7 +108,7 @@ fn packet_kernels_match_scalar_bit_for_bit() {
         let Ok(view) = camera.view(h.dims, h.spacing) else {
             continue;
         };
-        let (tf, comp) = match rng.below(5) {
+        let (tf, comp) = match rng.below(6) {
             0 | 1 => (TransferFunction::Linear, Compositing::EmissionAbsorption),
             2 => (
                 TransferFunction::named("grey").unwrap(),
@@ -118,7 +118,8 @@ fn packet_kernels_match_scalar_bit_for_bit() {
                 TransferFunction::named("viridis").unwrap(),
                 Compositing::EmissionAbsorption,
             ),
-            _ => (TransferFunction::Linear, Compositing::Mip),
+            4 => (TransferFunction::Linear, Compositing::Mip),
+            _ => (TransferFunction::Linear, Compositing::MinIp),
         };
         let full = ValueRange::default_for(h.value_min, h.value_max);
         let range = if rng.below(3) == 0 {

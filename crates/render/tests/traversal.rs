@@ -86,13 +86,14 @@ fn leaping_over_transparent_runs_matches_the_scalar_reference_bit_for_bit() {
         let Ok(view) = camera.view(h.dims, h.spacing) else {
             continue;
         };
-        let (tf, comp) = match rng.below(4) {
+        let (tf, comp) = match rng.below(5) {
             0 | 1 => (TransferFunction::Linear, Compositing::EmissionAbsorption),
             2 => (
                 TransferFunction::named("viridis").unwrap(),
                 Compositing::EmissionAbsorption,
             ),
-            _ => (TransferFunction::Linear, Compositing::Mip),
+            3 => (TransferFunction::Linear, Compositing::Mip),
+            _ => (TransferFunction::Linear, Compositing::MinIp),
         };
         let full = ValueRange::default_for(h.value_min, h.value_max);
         let range = if rng.below(2) == 0 {

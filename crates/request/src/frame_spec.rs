@@ -93,6 +93,8 @@ pub enum CompositingSpec {
     Ea,
     /// Maximum intensity projection.
     Mip,
+    /// Minimum intensity projection.
+    Minip,
 }
 
 impl std::str::FromStr for CompositingSpec {
@@ -101,7 +103,8 @@ impl std::str::FromStr for CompositingSpec {
         match s.trim() {
             "ea" => Ok(CompositingSpec::Ea),
             "mip" => Ok(CompositingSpec::Mip),
-            _ => Err("expected ea (emission–absorption) or mip".into()),
+            "minip" => Ok(CompositingSpec::Minip),
+            _ => Err("expected ea (emission–absorption), mip or minip".into()),
         }
     }
 }
@@ -334,6 +337,7 @@ impl FrameSpec {
             compositing: match self.compositing {
                 CompositingSpec::Ea => Compositing::EmissionAbsorption,
                 CompositingSpec::Mip => Compositing::Mip,
+                CompositingSpec::Minip => Compositing::MinIp,
             },
             mode: self.mode,
             prefetch: self.prefetch,

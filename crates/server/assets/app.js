@@ -395,8 +395,8 @@ $("opacity").addEventListener("input", (e) => {
 });
 $("compositing").addEventListener("change", (e) => {
   state.compositing = e.target.value;
-  $("shading").disabled = state.compositing === "mip" || store.halo < 2;
-  if (state.compositing === "mip") { state.shading = false; $("shading").checked = false; }
+  $("shading").disabled = state.compositing !== "ea" || store.halo < 2;
+  if (state.compositing !== "ea") { state.shading = false; $("shading").checked = false; }
   changed(true);
 });
 $("shading").addEventListener("change", (e) => { state.shading = e.target.checked; changed(true); });

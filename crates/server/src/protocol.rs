@@ -75,6 +75,7 @@ pub struct TfMessage {
 pub enum CompositingMessage {
     Ea,
     Mip,
+    Minip,
 }
 
 /// What the server knows of a store that a request is checked against.
@@ -192,7 +193,7 @@ pub fn check(
             "opacity factor must be in [0, {MAX_OPACITY_SCALE}]"
         ));
     }
-    if m.shading && m.compositing == CompositingMessage::Mip {
+    if m.shading && m.compositing != CompositingMessage::Ea {
         return Err("shading needs emission-absorption compositing".into());
     }
     if m.shading && store.halo < MIN_SHADING_HALO {
@@ -211,7 +212,7 @@ pub fn check(
         if !b.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x)) {
             return Err("background components must be in [0, 1]".into());
         }
-        if m.compositing == CompositingMessage::Mip {
+        if m.compositing != CompositingMessage::Ea {
             return Err("a background needs emission-absorption compositing".into());
         }
     }
@@ -251,6 +252,7 @@ pub fn frame_spec(m: &RenderMessage, preset: &Preset) -> FrameSpec {
         compositing: match m.compositing {
             CompositingMessage::Ea => CompositingSpec::Ea,
             CompositingMessage::Mip => CompositingSpec::Mip,
+            CompositingMessage::Minip => CompositingSpec::Minip,
         },
         shading: m.shading,
         background: m.background,
@@ -310,8 +312,10 @@ pub fn command_line(
     if let Some(b) = c.crop {
         line += &format!(" --crop {}", v(&b));
     }
-    if frame.compositing == Compositing::Mip {
-        line += " --compositing mip";
+    match frame.compositing {
+        Compositing::EmissionAbsorption => {}
+        Compositing::Mip => line += " --compositing mip",
+        Compositing::MinIp => line += " --compositing minip",
     }
     if frame.shading.is_some() {
         line += " --shading";

@@ -12,6 +12,8 @@ pub enum CompositingArg {
     Ea,
     /// Maximum intensity projection.
     Mip,
+    /// Minimum intensity projection.
+    Minip,
 }
 
 #[derive(Args, Debug, Clone)]

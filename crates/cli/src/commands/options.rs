@@ -88,6 +88,7 @@ pub(crate) fn frame_spec(v: &ViewArgs, e: Option<&ExecArgs>) -> FrameSpec {
         compositing: match v.compositing {
             CompositingArg::Ea => CompositingSpec::Ea,
             CompositingArg::Mip => CompositingSpec::Mip,
+            CompositingArg::Minip => CompositingSpec::Minip,
         },
         shading: v.shading,
         shading_params: v

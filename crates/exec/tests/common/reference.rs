@@ -493,6 +493,8 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
     let og = rays.origin;
     let crop32 = rays.crop_f32(s);
     let (mut c, mut a, mut max_s) = ([0.0f64; 3], 0.0f64, 0.0f64);
+    // Minimum intensity projection: 1 until a finite sample says less; 0 without samples.
+    let (mut min_s, mut any) = (1.0f64, false);
     for k in 0..=rays.k_max {
         let q = if scene.kernel_positions {
             let p = [0, 1, 2].map(|i| {
@@ -518,6 +520,7 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
             }
             q
         };
+        any = true;
         let v = trilinear(grid, q);
         // A sample that reads a non-finite voxel is transparent (docs/rendering.md).
         if !v.is_finite() {
@@ -526,6 +529,7 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
         let sv = scene.range.normalise(v);
         match scene.compositing {
             Compositing::Mip => max_s = max_s.max(sv),
+            Compositing::MinIp => min_s = min_s.min(sv),
             Compositing::EmissionAbsorption => {
                 let (alpha, colour) = scene.tf.eval(sv);
                 let alpha = 1.0 - (1.0 - alpha).powf(rays.exponent);
@@ -545,6 +549,7 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
     }
     match (scene.compositing, scene.background, out.len()) {
         (Compositing::Mip, _, _) => out[0] = max_s,
+        (Compositing::MinIp, _, _) => out[0] = if any { min_s } else { 0.0 },
         // Over the background: out = C + (1 − A)·bg per channel (grey: C for every channel).
         (_, Some(bg), ch) => {
             for (i, o) in out.iter_mut().enumerate().take(ch) {
@@ -559,9 +564,9 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
 /// Channels of the reference image (§ Classification, § Output): MIP and grey transfer
 /// functions 1, colour 4; over a background 1 if colours and background are grey, else 3.
 pub fn reference_channels(scene: &Scene) -> usize {
-    let grey = scene.compositing == Compositing::Mip || scene.tf.is_grey();
+    let grey = scene.compositing.always_grey() || scene.tf.is_grey();
     match scene.background {
-        _ if scene.compositing == Compositing::Mip => 1,
+        _ if scene.compositing.always_grey() => 1,
         None if grey => 1,
         None => 4,
         Some(b) if grey && b[0] == b[1] && b[1] == b[2] => 1,

@@ -34,6 +34,7 @@ macro_rules! packet_kernel {
             let mut c2 = [0f32; N];
             let mut al = [0f32; N];
             let mut mx = [0f32; N];
+            let mut mn = [0f32; N];
             let mut bx = [0i32; N];
             let mut by = [0i32; N];
             let mut bz = [0i32; N];
@@ -62,6 +63,7 @@ macro_rules! packet_kernel {
                         c2[j] = t.st.c[2];
                         al[j] = t.st.a;
                         mx[j] = t.st.max;
+                        mn[j] = t.st.min;
                         valid |= 1 << j;
                     } else {
                         kk[j] = 0;
@@ -123,7 +125,7 @@ macro_rules! packet_kernel {
                 let mut vk = iload(&kk);
                 let vke = iload(&ke);
                 let (mut v0, mut v1, mut v2) = (fload(&c0), fload(&c1), fload(&c2));
-                let (mut va, mut vmx) = (fload(&al), fload(&mx));
+                let (mut va, mut vmx, mut vmn) = (fload(&al), fload(&mx), fload(&mn));
                 // Lanes still inside the brick; lanes that became opaque, and the sample
                 // index after their last sample; where leaving lanes left. Opacity never
                 // feeds `act`: the next iteration's positions and loads then depend on the
@@ -224,8 +226,8 @@ macro_rules! packet_kernel {
                         // Only when some lane's sample can contribute (see the module doc).
                         if mbits(mand(live, igt(m, zmax))) != 0 {
                             // Lanes that take this sample: live and not yet opaque (MIP
-                            // lanes never become opaque).
-                            let comp = if SH == MIP {
+                            // and minimum-projection lanes never become opaque).
+                            let comp = if SH == MIP || SH == MINIP {
                                 live
                             } else {
                                 mandn(live, fgt(va, ta))
@@ -251,6 +253,8 @@ macro_rules! packet_kernel {
                             let s = fmin(fmax(fadd(fmul(cvt(q), scale), bias), zero), one);
                             if SH == MIP {
                                 vmx = fblend(comp, vmx, fmax(vmx, s));
+                            } else if SH == MINIP {
+                                vmn = fblend(comp, vmn, fmin(vmn, s));
                             } else if SH == LINEAR {
                                 let t = fmul(fsub(one, va), s);
                                 v0 = fblend(comp, v0, fadd(v0, fmul(t, s)));
@@ -284,7 +288,7 @@ macro_rules! packet_kernel {
                                 }
                                 va = fblend(comp, va, fadd(va, fmul(t, e0)));
                             }
-                            if SH != MIP {
+                            if SH != MIP && SH != MINIP {
                                 let newly = mand(comp, fgt(va, ta));
                                 vkt = iblend(newly, vkt, iadd(vk, one_i));
                                 term = mbits(newly);
@@ -348,6 +352,7 @@ macro_rules! packet_kernel {
                 fstore(&mut c2, v2);
                 fstore(&mut al, va);
                 fstore(&mut mx, vmx);
+                fstore(&mut mn, vmn);
                 // Lanes still marching keep their place: their state is reloaded as stored.
                 let mut ev = events;
                 while ev != 0 {
@@ -360,6 +365,7 @@ macro_rules! packet_kernel {
                     t.st.c = [c0[j], c1[j], c2[j]];
                     t.st.a = al[j];
                     t.st.max = mx[j];
+                    t.st.min = mn[j];
                     let e = if opaque {
                         t.st.k = t.ray.k_end;
                         Exit::Finished

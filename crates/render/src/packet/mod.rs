@@ -103,6 +103,8 @@ const TGREY: u8 = 1;
 const TRGB: u8 = 2;
 #[cfg(target_arch = "x86_64")]
 const MIP: u8 = 3;
+#[cfg(target_arch = "x86_64")]
+const MINIP: u8 = 4;
 
 #[cfg(target_arch = "x86_64")]
 /// Runs the packet kernel for `simd` (which the CPU supports); `None` when the brick's
@@ -131,6 +133,7 @@ fn march_packets(
         Classification::TableGrey(l) => (TGREY, l.entries().as_ptr().cast::<f32>()),
         Classification::TableRgb(l) => (TRGB, l.entries().as_ptr().cast::<f32>()),
         Classification::Mip => (MIP, std::ptr::null()),
+        Classification::MinIp => (MINIP, std::ptr::null()),
     };
     let mut k = Kernel {
         data: ptr,
@@ -166,15 +169,18 @@ fn march_packets(
                 (U8, LINEAR) => $m::run::<U8, LINEAR>(&k, items, ids, exits),
                 (U8, TGREY) => $m::run::<U8, TGREY>(&k, items, ids, exits),
                 (U8, TRGB) => $m::run::<U8, TRGB>(&k, items, ids, exits),
-                (U8, _) => $m::run::<U8, MIP>(&k, items, ids, exits),
+                (U8, MIP) => $m::run::<U8, MIP>(&k, items, ids, exits),
+                (U8, _) => $m::run::<U8, MINIP>(&k, items, ids, exits),
                 (U16, LINEAR) => $m::run::<U16, LINEAR>(&k, items, ids, exits),
                 (U16, TGREY) => $m::run::<U16, TGREY>(&k, items, ids, exits),
                 (U16, TRGB) => $m::run::<U16, TRGB>(&k, items, ids, exits),
-                (U16, _) => $m::run::<U16, MIP>(&k, items, ids, exits),
+                (U16, MIP) => $m::run::<U16, MIP>(&k, items, ids, exits),
+                (U16, _) => $m::run::<U16, MINIP>(&k, items, ids, exits),
                 (_, LINEAR) => $m::run::<I16, LINEAR>(&k, items, ids, exits),
                 (_, TGREY) => $m::run::<I16, TGREY>(&k, items, ids, exits),
                 (_, TRGB) => $m::run::<I16, TRGB>(&k, items, ids, exits),
-                (_, _) => $m::run::<I16, MIP>(&k, items, ids, exits),
+                (_, MIP) => $m::run::<I16, MIP>(&k, items, ids, exits),
+                (_, _) => $m::run::<I16, MINIP>(&k, items, ids, exits),
             }
         };
     }
