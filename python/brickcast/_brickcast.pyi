@@ -74,7 +74,7 @@ class Renderer:
     ) -> np.ndarray:
         """One frame: (H, W, 4) uint8 RGBA (the CLI's PNG pixels), or the float image with
         ``dtype="float32"``. ``compositing``: ``"ea"`` (emission–absorption), ``"mip"``,
-        ``"minip"`` (docs/rendering.md § Compositing)."""
+        ``"minip"``, ``"average"`` (docs/rendering.md § Compositing)."""
     def render_progressive(
         self,
         *,

@@ -331,8 +331,8 @@ macro_rules! renderer_methods {
             /// ``(N, 5)`` rows ``s, r, g, b, a``), or a colormap object (anything callable on
             /// values in [0, 1] returning RGBA rows, e.g. a matplotlib colormap: its alpha is the
             /// opacity). ``tf_range=(lo, hi)``: the values mapped to [0, 1] (default
-            /// ``[min(0, vmin), vmax]``). ``compositing``: ``"ea"`` (emission–absorption) or
-            /// ``"mip"``. ``shading=True``: Blinn–Phong with a headlight (``shading_params=(ka,
+            /// ``[min(0, vmin), vmax]``). ``compositing``: ``"ea"`` (emission–absorption),
+            /// ``"mip"``, ``"minip"`` or ``"average"``. ``shading=True``: Blinn–Phong with a headlight (``shading_params=(ka,
             /// kd, ks, shininess)``; the store needs a halo of 2). ``background=(r, g, b)``:
             /// composite over an opaque colour.
             ///

@@ -18,6 +18,7 @@ CASES = [
     ),
     (dict(compositing="mip", view=(1, 0.3, 0)), ["--compositing", "mip", "--view", "1,0.3,0"]),
     (dict(compositing="minip", view=(1, 0.3, 0)), ["--compositing", "minip", "--view", "1,0.3,0"]),
+    (dict(compositing="average"), ["--compositing", "average"]),
     (
         dict(zoom=2.5, focus=(20, 30, 25), azimuth=30, elevation=15, tf="hot"),
         ["--zoom", "2.5", "--focus", "20,30,25", "--azimuth", "30", "--elevation", "15", "--tf", "hot"],

@@ -230,6 +230,33 @@ fn shared_minip() {
     finish(failures);
 }
 
+/// The average of s along the ray, over the default range and over a window inside it.
+#[test]
+fn shared_average() {
+    let Some(sets) = datasets_named("shared_average", &["neghip", "headsq", "cthead"]) else {
+        return;
+    };
+    let mut failures = Vec::new();
+    for (d, vol) in &sets {
+        for view in [VIEWS[0], VIEWS[2]] {
+            let label = format!("{} average view {}", d.name, view_name(view));
+            let mut scene = Scene::new(vol, camera(view));
+            scene.compositing = Compositing::Average;
+            failures.extend(check(&label, vol, &scene).err());
+        }
+        let mut scene = Scene::new(vol, camera(VIEWS[1]));
+        scene.compositing = Compositing::Average;
+        let r = scene.range;
+        scene.range = ValueRange {
+            lo: r.lo + 0.2 * (r.hi - r.lo),
+            hi: r.lo + 0.6 * (r.hi - r.lo),
+        };
+        let label = format!("{} average window view {}", d.name, view_name(VIEWS[1]));
+        failures.extend(check(&label, vol, &scene).err());
+    }
+    finish(failures);
+}
+
 /// A user range (a CT bone window) on cthead (spacing 1,1,2) and headsq (3.2,3.2,1.5).
 #[test]
 fn shared_tf_range() {

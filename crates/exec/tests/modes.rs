@@ -95,6 +95,7 @@ fn case() -> impl Strategy<Value = Case> {
             1 => Just((TransferFunction::named("viridis").unwrap(), Compositing::EmissionAbsorption)),
             1 => Just((TransferFunction::Linear, Compositing::Mip)),
             1 => Just((TransferFunction::Linear, Compositing::MinIp)),
+            1 => Just((TransferFunction::Linear, Compositing::Average)),
             // Opaque above a third of the range: rays stop at the first dense voxel, so most
             // bricks behind are occluded.
             1 => Just((opaque_tf(), Compositing::EmissionAbsorption)),

@@ -159,6 +159,7 @@ fn transfer() -> impl Strategy<Value = (TransferFunction, Compositing)> {
         1 => Just((TransferFunction::named("grey").unwrap(), Compositing::EmissionAbsorption)),
         1 => Just((TransferFunction::Linear, Compositing::Mip)),
         1 => Just((TransferFunction::Linear, Compositing::MinIp)),
+        1 => Just((TransferFunction::Linear, Compositing::Average)),
     ]
 }
 
@@ -643,6 +644,7 @@ fn constant_zero_volume_is_black() {
             ),
             (TransferFunction::Linear, Compositing::Mip),
             (TransferFunction::Linear, Compositing::MinIp),
+            (TransferFunction::Linear, Compositing::Average),
         ] {
             for projection in [
                 Projection::Orthographic,
@@ -747,6 +749,7 @@ fn f32_non_finite_voxels() {
             Compositing::EmissionAbsorption,
             Compositing::Mip,
             Compositing::MinIp,
+            Compositing::Average,
         ] {
             let mut scene = Scene::new(&vol, cam(view, 40, 40));
             scene.compositing = comp;

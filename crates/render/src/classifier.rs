@@ -23,6 +23,8 @@ pub enum Classification {
     Mip,
     /// Minimum of s.
     MinIp,
+    /// Mean of s.
+    Average,
 }
 
 /// Everything the kernels do with a sample after interpolating it: normalise, classify,
@@ -68,6 +70,7 @@ impl Classifier {
         let classification = match compositing {
             Compositing::Mip => Classification::Mip,
             Compositing::MinIp => Classification::MinIp,
+            Compositing::Average => Classification::Average,
             Compositing::EmissionAbsorption => match tf {
                 TransferFunction::Linear if exponent == 1.0 => Classification::LinearGrey,
                 tf if tf.is_grey() => Classification::TableGrey(Lut::new(tf, exponent)),
@@ -145,6 +148,7 @@ impl Classifier {
         match self.classification {
             Classification::Mip => "MIP",
             Classification::MinIp => "minimum intensity projection",
+            Classification::Average => "average",
             _ => "emission-absorption",
         }
     }
@@ -207,8 +211,8 @@ impl Classifier {
     /// (interpolation never leaves the corners' range; for f32 voxels the range is widened by
     /// a few ulps to cover rounding), and the opacity — and for MIP, `s` itself — must be
     /// exactly zero over that range. For minimum intensity projection `s` must be exactly 1
-    /// (a ray's minimum starts at 1, so such a sample changes nothing). Never true for a
-    /// non-finite bound.
+    /// (a ray's minimum starts at 1, so such a sample changes nothing); for the average never
+    /// (every sample counts). Never true for a non-finite bound.
     pub fn transparent(&self, vmin: f64, vmax: f64, ty: VoxelType) -> bool {
         if !(vmin.is_finite() && vmax.is_finite()) {
             return false;
@@ -231,6 +235,9 @@ impl Classifier {
             Classification::LinearGrey | Classification::Mip => s1 == 0.0,
             // s is monotone in v (f32 rounding is), so s(lo) = 1 makes every s = 1.
             Classification::MinIp => s0 == 1.0,
+            // Every sample counts (it moves the mean), so no brick is transparent and no
+            // sample is passed over.
+            Classification::Average => false,
             Classification::TableGrey(l) | Classification::TableRgb(l) => {
                 let i0 = ((s0 * LUT_SIZE as f32) as usize).min(LUT_SIZE);
                 let i1 = ((s1 * LUT_SIZE as f32) as usize + 1).min(LUT_SIZE);

@@ -19,6 +19,7 @@ pub(crate) struct TableGreyOp<'a>(pub &'a Lut);
 pub(crate) struct TableRgbOp<'a>(pub &'a Lut);
 pub(crate) struct MipOp;
 pub(crate) struct MinIpOp;
+pub(crate) struct AverageOp;
 
 impl Composite for LinearGreyOp {
     #[inline(always)]
@@ -109,6 +110,21 @@ impl Composite for MinIpOp {
     #[inline(always)]
     fn add(&self, st: &mut RayState, s: f32) -> bool {
         st.min = st.min.min(s);
+        false
+    }
+    /// Never shaded ([`crate::Classifier::with_shading`] refuses it).
+    #[inline(always)]
+    fn add_lit(&self, st: &mut RayState, s: f32, _light: impl FnOnce() -> [f32; 2]) -> bool {
+        self.add(st, s)
+    }
+}
+
+impl Composite for AverageOp {
+    /// The sum in `c[0]`, the count in `a` (the pixel is their quotient).
+    #[inline(always)]
+    fn add(&self, st: &mut RayState, s: f32) -> bool {
+        st.c[0] += s;
+        st.a += 1.0;
         false
     }
     /// Never shaded ([`crate::Classifier::with_shading`] refuses it).

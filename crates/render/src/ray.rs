@@ -269,9 +269,9 @@ pub const TERMINATION_ALPHA: f32 = 1.0 - 1.0 / 512.0;
 pub struct RayState {
     /// Next sample to take; `k == ray.k_end` when finished.
     pub k: u32,
-    /// Accumulated (premultiplied) colour; grey uses `c[0]`.
+    /// Accumulated (premultiplied) colour; grey uses `c[0]`. Average: `c[0]` is the sum of s.
     pub c: [f32; 3],
-    /// Accumulated opacity.
+    /// Accumulated opacity. Average: the number of samples summed (in f32, adding 1).
     pub a: f32,
     /// Largest classified value seen (MIP).
     pub max: f32,

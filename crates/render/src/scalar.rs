@@ -20,7 +20,9 @@
 use brickcast_store::{Brick, BrickData};
 
 use crate::classifier::{Classification, Classifier};
-use crate::composite::{Composite, LinearGreyOp, MinIpOp, MipOp, TableGreyOp, TableRgbOp};
+use crate::composite::{
+    AverageOp, Composite, LinearGreyOp, MinIpOp, MipOp, TableGreyOp, TableRgbOp,
+};
 use crate::fixed_point::{tri_fixed, tri_float};
 use crate::geometry::Geo;
 use crate::ray::{Ray, RayState, POS_BITS};
@@ -58,6 +60,9 @@ pub fn march(ray: &Ray, st: &mut RayState, b: &Brick, c: &Classifier) -> Exit {
                 Classification::Mip => run::<$interp, _, $lit>(ray, st, $data, &g, c, &MipOp, $lc),
                 Classification::MinIp => {
                     run::<$interp, _, $lit>(ray, st, $data, &g, c, &MinIpOp, $lc)
+                }
+                Classification::Average => {
+                    run::<$interp, _, $lit>(ray, st, $data, &g, c, &AverageOp, $lc)
                 }
             }
         };

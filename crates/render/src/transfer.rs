@@ -294,12 +294,17 @@ pub enum Compositing {
     Mip,
     /// Minimum intensity projection of s (0 for a ray without samples).
     MinIp,
+    /// Mean of s over the ray's samples (0 for a ray without samples).
+    Average,
 }
 
 impl Compositing {
     /// Whether the image is grey whatever the transfer function (the projections of `s`).
     pub fn always_grey(self) -> bool {
-        matches!(self, Compositing::Mip | Compositing::MinIp)
+        matches!(
+            self,
+            Compositing::Mip | Compositing::MinIp | Compositing::Average
+        )
     }
 }
 

@@ -108,7 +108,7 @@ fn packet_kernels_match_scalar_bit_for_bit() {
         let Ok(view) = camera.view(h.dims, h.spacing) else {
             continue;
         };
-        let (tf, comp) = match rng.below(6) {
+        let (tf, comp) = match rng.below(7) {
             0 | 1 => (TransferFunction::Linear, Compositing::EmissionAbsorption),
             2 => (
                 TransferFunction::named("grey").unwrap(),
@@ -119,7 +119,8 @@ fn packet_kernels_match_scalar_bit_for_bit() {
                 Compositing::EmissionAbsorption,
             ),
             4 => (TransferFunction::Linear, Compositing::Mip),
-            _ => (TransferFunction::Linear, Compositing::MinIp),
+            5 => (TransferFunction::Linear, Compositing::MinIp),
+            _ => (TransferFunction::Linear, Compositing::Average),
         };
         let full = ValueRange::default_for(h.value_min, h.value_max);
         let range = if rng.below(3) == 0 {

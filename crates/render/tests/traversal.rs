@@ -86,14 +86,15 @@ fn leaping_over_transparent_runs_matches_the_scalar_reference_bit_for_bit() {
         let Ok(view) = camera.view(h.dims, h.spacing) else {
             continue;
         };
-        let (tf, comp) = match rng.below(5) {
+        let (tf, comp) = match rng.below(6) {
             0 | 1 => (TransferFunction::Linear, Compositing::EmissionAbsorption),
             2 => (
                 TransferFunction::named("viridis").unwrap(),
                 Compositing::EmissionAbsorption,
             ),
             3 => (TransferFunction::Linear, Compositing::Mip),
-            _ => (TransferFunction::Linear, Compositing::MinIp),
+            4 => (TransferFunction::Linear, Compositing::MinIp),
+            _ => (TransferFunction::Linear, Compositing::Average),
         };
         let full = ValueRange::default_for(h.value_min, h.value_max);
         let range = if rng.below(2) == 0 {

@@ -95,6 +95,8 @@ pub enum CompositingSpec {
     Mip,
     /// Minimum intensity projection.
     Minip,
+    /// The mean of s along the ray.
+    Average,
 }
 
 impl std::str::FromStr for CompositingSpec {
@@ -104,7 +106,8 @@ impl std::str::FromStr for CompositingSpec {
             "ea" => Ok(CompositingSpec::Ea),
             "mip" => Ok(CompositingSpec::Mip),
             "minip" => Ok(CompositingSpec::Minip),
-            _ => Err("expected ea (emission–absorption), mip or minip".into()),
+            "average" => Ok(CompositingSpec::Average),
+            _ => Err("expected ea (emission–absorption), mip, minip or average".into()),
         }
     }
 }
@@ -338,6 +341,7 @@ impl FrameSpec {
                 CompositingSpec::Ea => Compositing::EmissionAbsorption,
                 CompositingSpec::Mip => Compositing::Mip,
                 CompositingSpec::Minip => Compositing::MinIp,
+                CompositingSpec::Average => Compositing::Average,
             },
             mode: self.mode,
             prefetch: self.prefetch,

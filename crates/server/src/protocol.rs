@@ -76,6 +76,7 @@ pub enum CompositingMessage {
     Ea,
     Mip,
     Minip,
+    Average,
 }
 
 /// What the server knows of a store that a request is checked against.
@@ -253,6 +254,7 @@ pub fn frame_spec(m: &RenderMessage, preset: &Preset) -> FrameSpec {
             CompositingMessage::Ea => CompositingSpec::Ea,
             CompositingMessage::Mip => CompositingSpec::Mip,
             CompositingMessage::Minip => CompositingSpec::Minip,
+            CompositingMessage::Average => CompositingSpec::Average,
         },
         shading: m.shading,
         background: m.background,
@@ -316,6 +318,7 @@ pub fn command_line(
         Compositing::EmissionAbsorption => {}
         Compositing::Mip => line += " --compositing mip",
         Compositing::MinIp => line += " --compositing minip",
+        Compositing::Average => line += " --compositing average",
     }
     if frame.shading.is_some() {
         line += " --shading";

@@ -14,6 +14,8 @@ pub enum CompositingArg {
     Mip,
     /// Minimum intensity projection.
     Minip,
+    /// The mean of the normalised value along the ray.
+    Average,
 }
 
 #[derive(Args, Debug, Clone)]

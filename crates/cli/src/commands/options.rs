@@ -89,6 +89,7 @@ pub(crate) fn frame_spec(v: &ViewArgs, e: Option<&ExecArgs>) -> FrameSpec {
             CompositingArg::Ea => CompositingSpec::Ea,
             CompositingArg::Mip => CompositingSpec::Mip,
             CompositingArg::Minip => CompositingSpec::Minip,
+            CompositingArg::Average => CompositingSpec::Average,
         },
         shading: v.shading,
         shading_params: v

@@ -495,6 +495,8 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
     let (mut c, mut a, mut max_s) = ([0.0f64; 3], 0.0f64, 0.0f64);
     // Minimum intensity projection: 1 until a finite sample says less; 0 without samples.
     let (mut min_s, mut any) = (1.0f64, false);
+    // Average: the sum and number of the finite samples.
+    let (mut sum_s, mut count) = (0.0f64, 0u64);
     for k in 0..=rays.k_max {
         let q = if scene.kernel_positions {
             let p = [0, 1, 2].map(|i| {
@@ -530,6 +532,10 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
         match scene.compositing {
             Compositing::Mip => max_s = max_s.max(sv),
             Compositing::MinIp => min_s = min_s.min(sv),
+            Compositing::Average => {
+                sum_s += sv;
+                count += 1;
+            }
             Compositing::EmissionAbsorption => {
                 let (alpha, colour) = scene.tf.eval(sv);
                 let alpha = 1.0 - (1.0 - alpha).powf(rays.exponent);
@@ -550,6 +556,7 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
     match (scene.compositing, scene.background, out.len()) {
         (Compositing::Mip, _, _) => out[0] = max_s,
         (Compositing::MinIp, _, _) => out[0] = if any { min_s } else { 0.0 },
+        (Compositing::Average, _, _) => out[0] = if count > 0 { sum_s / count as f64 } else { 0.0 },
         // Over the background: out = C + (1 − A)·bg per channel (grey: C for every channel).
         (_, Some(bg), ch) => {
             for (i, o) in out.iter_mut().enumerate().take(ch) {

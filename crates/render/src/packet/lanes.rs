@@ -225,9 +225,9 @@ macro_rules! packet_kernel {
                         );
                         // Only when some lane's sample can contribute (see the module doc).
                         if mbits(mand(live, igt(m, zmax))) != 0 {
-                            // Lanes that take this sample: live and not yet opaque (MIP
-                            // and minimum-projection lanes never become opaque).
-                            let comp = if SH == MIP || SH == MINIP {
+                            // Lanes that take this sample: live and not yet opaque (only
+                            // emission–absorption lanes become opaque).
+                            let comp = if SH == MIP || SH == MINIP || SH == AVERAGE {
                                 live
                             } else {
                                 mandn(live, fgt(va, ta))
@@ -255,6 +255,10 @@ macro_rules! packet_kernel {
                                 vmx = fblend(comp, vmx, fmax(vmx, s));
                             } else if SH == MINIP {
                                 vmn = fblend(comp, vmn, fmin(vmn, s));
+                            } else if SH == AVERAGE {
+                                // The sum in c0, the count in the opacity lane.
+                                v0 = fblend(comp, v0, fadd(v0, s));
+                                va = fblend(comp, va, fadd(va, one));
                             } else if SH == LINEAR {
                                 let t = fmul(fsub(one, va), s);
                                 v0 = fblend(comp, v0, fadd(v0, fmul(t, s)));
@@ -288,7 +292,7 @@ macro_rules! packet_kernel {
                                 }
                                 va = fblend(comp, va, fadd(va, fmul(t, e0)));
                             }
-                            if SH != MIP && SH != MINIP {
+                            if SH != MIP && SH != MINIP && SH != AVERAGE {
                                 let newly = mand(comp, fgt(va, ta));
                                 vkt = iblend(newly, vkt, iadd(vk, one_i));
                                 term = mbits(newly);

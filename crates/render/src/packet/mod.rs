@@ -105,6 +105,8 @@ const TRGB: u8 = 2;
 const MIP: u8 = 3;
 #[cfg(target_arch = "x86_64")]
 const MINIP: u8 = 4;
+#[cfg(target_arch = "x86_64")]
+const AVERAGE: u8 = 5;
 
 #[cfg(target_arch = "x86_64")]
 /// Runs the packet kernel for `simd` (which the CPU supports); `None` when the brick's
@@ -134,6 +136,7 @@ fn march_packets(
         Classification::TableRgb(l) => (TRGB, l.entries().as_ptr().cast::<f32>()),
         Classification::Mip => (MIP, std::ptr::null()),
         Classification::MinIp => (MINIP, std::ptr::null()),
+        Classification::Average => (AVERAGE, std::ptr::null()),
     };
     let mut k = Kernel {
         data: ptr,
@@ -170,17 +173,20 @@ fn march_packets(
                 (U8, TGREY) => $m::run::<U8, TGREY>(&k, items, ids, exits),
                 (U8, TRGB) => $m::run::<U8, TRGB>(&k, items, ids, exits),
                 (U8, MIP) => $m::run::<U8, MIP>(&k, items, ids, exits),
-                (U8, _) => $m::run::<U8, MINIP>(&k, items, ids, exits),
+                (U8, MINIP) => $m::run::<U8, MINIP>(&k, items, ids, exits),
+                (U8, _) => $m::run::<U8, AVERAGE>(&k, items, ids, exits),
                 (U16, LINEAR) => $m::run::<U16, LINEAR>(&k, items, ids, exits),
                 (U16, TGREY) => $m::run::<U16, TGREY>(&k, items, ids, exits),
                 (U16, TRGB) => $m::run::<U16, TRGB>(&k, items, ids, exits),
                 (U16, MIP) => $m::run::<U16, MIP>(&k, items, ids, exits),
-                (U16, _) => $m::run::<U16, MINIP>(&k, items, ids, exits),
+                (U16, MINIP) => $m::run::<U16, MINIP>(&k, items, ids, exits),
+                (U16, _) => $m::run::<U16, AVERAGE>(&k, items, ids, exits),
                 (_, LINEAR) => $m::run::<I16, LINEAR>(&k, items, ids, exits),
                 (_, TGREY) => $m::run::<I16, TGREY>(&k, items, ids, exits),
                 (_, TRGB) => $m::run::<I16, TRGB>(&k, items, ids, exits),
                 (_, MIP) => $m::run::<I16, MIP>(&k, items, ids, exits),
-                (_, _) => $m::run::<I16, MINIP>(&k, items, ids, exits),
+                (_, MINIP) => $m::run::<I16, MINIP>(&k, items, ids, exits),
+                (_, _) => $m::run::<I16, AVERAGE>(&k, items, ids, exits),
             }
         };
     }
