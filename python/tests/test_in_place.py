@@ -33,7 +33,7 @@ def test_level_0_in_place_equals_the_store(image, cli):
     with pytest.warns(UserWarning, match="no brickcast index"):
         b = brickcast.open(zarr, brick=16)
     # The exported image's datasets are the store's levels: same dims, spacing and offsets.
-    where = lambda r: [(l["dims"], l["spacing"], l["offset"]) for l in r.info()["levels"]]  # noqa: E731
+    where = lambda r: [(l["dims"], l["spacing"], l["offset"]) for l in r.info["levels"]]  # noqa: E731
     assert where(b) == where(a)
     for mode in ("data", "conventional", "program"):
         for view in ((0.0, 0.0, 1.0), (1.0, 0.4, -0.3)):
