@@ -188,7 +188,8 @@ pub struct HttpRow {
     pub total_s: Summary,
     pub total_bytes_fetched: u64,
     pub indexed: bool,
-    /// The last pass equal to the store's frame, bit for bit.
+    /// The last pass equal to the store's frame, bit for bit (without an index, only when
+    /// the frame's value range is given: the default range is then the coarsest level's).
     pub identical: bool,
 }
 
@@ -1058,5 +1059,37 @@ mod tests {
             run(&again, &mut Vec::new(), &AtomicBool::new(true)),
             Err(BenchError::Interrupted)
         ));
+    }
+
+    #[test]
+    fn over_http_the_first_image_and_the_bytes_fetched() {
+        let d = tempfile::tempdir().unwrap();
+        let (image, _) = tiny_images(d.path());
+        let server =
+            brickcast_testkit::http::RangeServer::serve_dir(d.path().into(), "127.0.0.1:0");
+        let opts = InPlaceBenchOptions {
+            url: Some(server.url("/tiny.ome.zarr")),
+            frames: 0,
+            index_runs: 0,
+            // Over HTTP the image has no index (it would be in the user's cache directory),
+            // so its default value range is the coarsest level's: give the range.
+            tf_range: Some([0.0, 1000.0]),
+            ..options(image)
+        };
+        let mut out = Vec::new();
+        let r = run(&opts, &mut out, &AtomicBool::new(false)).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let h = r.http.as_ref().unwrap();
+        assert!(h.identical, "{text}");
+        assert_eq!(h.first_image_s.runs, 2);
+        assert!(h.first_image_s.median <= h.total_s.median, "{text}");
+        assert!(h.first_bytes_fetched > 0, "{text}");
+        assert!(h.total_bytes_fetched >= h.first_bytes_fetched, "{text}");
+        assert_eq!(h.first_level + 1, r.image_levels, "{text}");
+        assert!(
+            text.contains("T4 first progressive image over HTTP"),
+            "{text}"
+        );
+        assert!(r.turntable.is_none() && r.index.is_none());
     }
 }
