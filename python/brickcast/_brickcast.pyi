@@ -56,6 +56,7 @@ class Renderer:
         tf: Optional[TransferFunction] = None,
         tf_range: Optional[Sequence[float]] = None,
         compositing: str = "ea",
+        attenuation: float = 0.05,
         shading: bool = False,
         shading_params: Optional[Tuple[float, float, float, float]] = None,
         step: float = 1.0,
@@ -74,7 +75,8 @@ class Renderer:
     ) -> np.ndarray:
         """One frame: (H, W, 4) uint8 RGBA (the CLI's PNG pixels), or the float image with
         ``dtype="float32"``. ``compositing``: ``"ea"`` (emission–absorption), ``"mip"``,
-        ``"minip"``, ``"average"`` (docs/rendering.md § Compositing)."""
+        ``"minip"``, ``"average"``, ``"attenuated_mip"`` (with ``attenuation``;
+        docs/rendering.md § Compositing)."""
     def render_progressive(
         self,
         *,
@@ -84,6 +86,7 @@ class Renderer:
         tf: Optional[TransferFunction] = None,
         tf_range: Optional[Sequence[float]] = None,
         compositing: str = "ea",
+        attenuation: float = 0.05,
         shading: bool = False,
         shading_params: Optional[Tuple[float, float, float, float]] = None,
         step: float = 1.0,
@@ -110,6 +113,7 @@ class Renderer:
         tf: Optional[TransferFunction] = None,
         tf_range: Optional[Sequence[float]] = None,
         compositing: str = "ea",
+        attenuation: float = 0.05,
         shading: bool = False,
         shading_params: Optional[Tuple[float, float, float, float]] = None,
         step: float = 1.0,

@@ -332,7 +332,8 @@ macro_rules! renderer_methods {
             /// values in [0, 1] returning RGBA rows, e.g. a matplotlib colormap: its alpha is the
             /// opacity). ``tf_range=(lo, hi)``: the values mapped to [0, 1] (default
             /// ``[min(0, vmin), vmax]``). ``compositing``: ``"ea"`` (emission–absorption),
-            /// ``"mip"``, ``"minip"`` or ``"average"``. ``shading=True``: Blinn–Phong with a headlight (``shading_params=(ka,
+            /// ``"mip"``, ``"minip"``, ``"average"`` or ``"attenuated_mip"`` (with ``attenuation``,
+            /// default 0.05). ``shading=True``: Blinn–Phong with a headlight (``shading_params=(ka,
             /// kd, ks, shininess)``; the store needs a halo of 2). ``background=(r, g, b)``:
             /// composite over an opaque colour.
             ///
@@ -427,7 +428,7 @@ impl PyRenderer {
 }
 
 renderer_methods! {
-    text_signature = "($self, *, view=(0.0, 0.0, 1.0), up=(0.0, 1.0, 0.0), size=(512, 512), tf=None, tf_range=None, compositing='ea', shading=False, shading_params=None, step=1.0, mode='data', level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0, elevation=0.0, crop=None, perspective=None, background=None, kernel='auto', dtype=None)";
+    text_signature = "($self, *, view=(0.0, 0.0, 1.0), up=(0.0, 1.0, 0.0), size=(512, 512), tf=None, tf_range=None, compositing='ea', attenuation=0.05, shading=False, shading_params=None, step=1.0, mode='data', level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0, elevation=0.0, crop=None, perspective=None, background=None, kernel='auto', dtype=None)";
     options = {
         view: [f64; 3] = [0.0, 0.0, 1.0],
         up: [f64; 3] = [0.0, 1.0, 0.0],
@@ -435,6 +436,7 @@ renderer_methods! {
         tf: Option<Bound<'py, PyAny>> = None,
         tf_range: Option<[f64; 2]> = None,
         compositing: String = "ea".to_string(),
+        attenuation: f64 = 0.05,
         shading: bool = false,
         shading_params: Option<[f64; 4]> = None,
         step: f64 = 1.0,

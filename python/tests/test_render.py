@@ -20,6 +20,10 @@ CASES = [
     (dict(compositing="minip", view=(1, 0.3, 0)), ["--compositing", "minip", "--view", "1,0.3,0"]),
     (dict(compositing="average"), ["--compositing", "average"]),
     (
+        dict(compositing="attenuated_mip", attenuation=0.2),
+        ["--compositing", "attenuated-mip", "--attenuation", "0.2"],
+    ),
+    (
         dict(zoom=2.5, focus=(20, 30, 25), azimuth=30, elevation=15, tf="hot"),
         ["--zoom", "2.5", "--focus", "20,30,25", "--azimuth", "30", "--elevation", "15", "--tf", "hot"],
     ),

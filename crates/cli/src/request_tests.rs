@@ -75,6 +75,11 @@ fn a_viewer_message_and_its_command_line_build_the_same_frame() {
         &[("compositing", "\"mip\""), ("level", "2")],
         &[("compositing", "\"minip\"")],
         &[("compositing", "\"average\"")],
+        &[
+            ("compositing", "\"attenuated_mip\""),
+            ("attenuation", "0.125"),
+        ],
+        &[("compositing", "\"attenuated_mip\"")],
         &[("shading", "true"), ("background", "[0.1, 0.2, 0.9]")],
     ];
     for fields in cases {

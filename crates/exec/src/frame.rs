@@ -26,6 +26,9 @@ pub struct FrameRequest {
     /// Value range mapped to `s ∈ [0, 1]`; `None` gives `[min(0, vmin), vmax]` from the header.
     pub range: Option<ValueRange>,
     pub compositing: Compositing,
+    /// The attenuation of [`Compositing::AttenuatedMip`] (default
+    /// [`brickcast_render::DEFAULT_ATTENUATION`]; other compositings ignore it).
+    pub attenuation: f64,
     pub mode: Mode,
     /// Prefetch order of the data- and program-driven modes.
     pub prefetch: PrefetchOrder,
@@ -95,6 +98,7 @@ impl Default for FrameRequest {
             transfer: TransferFunction::Linear,
             range: None,
             compositing: Compositing::EmissionAbsorption,
+            attenuation: brickcast_render::DEFAULT_ATTENUATION,
             mode: Mode::Data,
             prefetch: PrefetchOrder::FrontToBack,
             group: 1,
@@ -131,7 +135,8 @@ impl FrameRequest {
             h.voxel_type,
         )?
         .with_shading(shading)?
-        .with_background(self.background)
+        .with_background(self.background)?
+        .with_attenuation(self.attenuation)
     }
 
     /// Which kernel marches rays, and whether it leaps empty cells.

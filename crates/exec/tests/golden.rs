@@ -257,6 +257,36 @@ fn shared_average() {
     finish(failures);
 }
 
+/// napari's attenuated MIP at its default attenuation and a strong one, at step 1 and 0.5
+/// (the sum is of s·step, so halving the step keeps the attenuation per voxel).
+#[test]
+fn shared_attenuated_mip() {
+    let Some(sets) = datasets_named("shared_attenuated_mip", &["neghip", "headsq", "cthead"])
+    else {
+        return;
+    };
+    let mut failures = Vec::new();
+    for (d, vol) in &sets {
+        for (view, attenuation, step) in [
+            (VIEWS[0], 0.05, 1.0),
+            (VIEWS[2], 0.05, 0.5),
+            (VIEWS[1], 0.5, 1.0),
+        ] {
+            let label = format!(
+                "{} attenuated mip {attenuation} step {step} view {}",
+                d.name,
+                view_name(view)
+            );
+            let mut scene = Scene::new(vol, camera(view));
+            scene.camera.step = step;
+            scene.compositing = Compositing::AttenuatedMip;
+            scene.attenuation = attenuation;
+            failures.extend(check(&label, vol, &scene).err());
+        }
+    }
+    finish(failures);
+}
+
 /// A user range (a CT bone window) on cthead (spacing 1,1,2) and headsq (3.2,3.2,1.5).
 #[test]
 fn shared_tf_range() {

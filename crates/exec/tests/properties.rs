@@ -160,6 +160,7 @@ fn transfer() -> impl Strategy<Value = (TransferFunction, Compositing)> {
         1 => Just((TransferFunction::Linear, Compositing::Mip)),
         1 => Just((TransferFunction::Linear, Compositing::MinIp)),
         1 => Just((TransferFunction::Linear, Compositing::Average)),
+        1 => Just((TransferFunction::Linear, Compositing::AttenuatedMip)),
     ]
 }
 
@@ -645,6 +646,7 @@ fn constant_zero_volume_is_black() {
             (TransferFunction::Linear, Compositing::Mip),
             (TransferFunction::Linear, Compositing::MinIp),
             (TransferFunction::Linear, Compositing::Average),
+            (TransferFunction::Linear, Compositing::AttenuatedMip),
         ] {
             for projection in [
                 Projection::Orthographic,
@@ -750,6 +752,7 @@ fn f32_non_finite_voxels() {
             Compositing::Mip,
             Compositing::MinIp,
             Compositing::Average,
+            Compositing::AttenuatedMip,
         ] {
             let mut scene = Scene::new(&vol, cam(view, 40, 40));
             scene.compositing = comp;

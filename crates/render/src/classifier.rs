@@ -8,7 +8,9 @@ use crate::error::RenderError;
 use crate::fixed_point::value_shift;
 use crate::lut::{Lut, LUT_SIZE};
 use crate::shading::GradientShading;
-use crate::transfer::{Compositing, TransferFunction, ValueRange};
+use crate::transfer::{
+    Compositing, TransferFunction, ValueRange, DEFAULT_ATTENUATION, MAX_ATTENUATION,
+};
 
 /// The closed set of classification-and-compositing cases the kernels specialise on.
 #[derive(Clone, Debug, PartialEq)]
@@ -25,6 +27,8 @@ pub enum Classification {
     MinIp,
     /// Mean of s.
     Average,
+    /// Attenuated maximum of s.
+    AttenuatedMip,
 }
 
 /// Everything the kernels do with a sample after interpolating it: normalise, classify,
@@ -42,6 +46,10 @@ pub struct Classifier {
     pub(crate) shading: Option<GradientShading>,
     /// Colour the image is composited over (see [`Classifier::with_background`]).
     pub(crate) background: Option<[f32; 3]>,
+    /// Attenuated MIP: the step in units of level 0's smallest voxel spacing (the camera's
+    /// step × the level's sample factor), and minus the attenuation, both in f32.
+    pub(crate) att_step: f32,
+    pub(crate) neg_attenuation: f32,
 }
 
 impl Classifier {
@@ -71,6 +79,7 @@ impl Classifier {
             Compositing::Mip => Classification::Mip,
             Compositing::MinIp => Classification::MinIp,
             Compositing::Average => Classification::Average,
+            Compositing::AttenuatedMip => Classification::AttenuatedMip,
             Compositing::EmissionAbsorption => match tf {
                 TransferFunction::Linear if exponent == 1.0 => Classification::LinearGrey,
                 tf if tf.is_grey() => Classification::TableGrey(Lut::new(tf, exponent)),
@@ -85,6 +94,8 @@ impl Classifier {
             zero_max: i32::MIN,
             shading: None,
             background: None,
+            att_step: exponent as f32,
+            neg_attenuation: -DEFAULT_ATTENUATION as f32,
         };
         c.zero_max = c.find_zero_max(ty);
         Ok(c)
@@ -134,6 +145,19 @@ impl Classifier {
         Ok(self)
     }
 
+    /// This classifier with the attenuation of attenuated MIP (finite, in
+    /// `[0, MAX_ATTENUATION]`; [`DEFAULT_ATTENUATION`] unless set). Other compositings
+    /// ignore it.
+    pub fn with_attenuation(mut self, attenuation: f64) -> Result<Classifier, RenderError> {
+        if !(attenuation.is_finite() && (0.0..=MAX_ATTENUATION).contains(&attenuation)) {
+            return Err(RenderError::Transfer(format!(
+                "attenuation {attenuation} must be in [0, {MAX_ATTENUATION}]"
+            )));
+        }
+        self.neg_attenuation = -attenuation as f32;
+        Ok(self)
+    }
+
     /// Whether the case composites by emission–absorption (the only one that can be shaded,
     /// have a background, terminate early and so occlude bricks).
     pub fn emission_absorption(&self) -> bool {
@@ -149,6 +173,7 @@ impl Classifier {
             Classification::Mip => "MIP",
             Classification::MinIp => "minimum intensity projection",
             Classification::Average => "average",
+            Classification::AttenuatedMip => "attenuated MIP",
             _ => "emission-absorption",
         }
     }
@@ -232,7 +257,10 @@ impl Classifier {
         };
         let (s0, s1) = (s(lo), s(hi));
         match &self.classification {
-            Classification::LinearGrey | Classification::Mip => s1 == 0.0,
+            // s = 0 adds 0 to the attenuated sum and can raise no maximum.
+            Classification::LinearGrey | Classification::Mip | Classification::AttenuatedMip => {
+                s1 == 0.0
+            }
             // s is monotone in v (f32 rounding is), so s(lo) = 1 makes every s = 1.
             Classification::MinIp => s0 == 1.0,
             // Every sample counts (it moves the mean), so no brick is transparent and no

@@ -20,6 +20,11 @@ pub(crate) struct TableRgbOp<'a>(pub &'a Lut);
 pub(crate) struct MipOp;
 pub(crate) struct MinIpOp;
 pub(crate) struct AverageOp;
+/// Attenuated MIP with the step and minus the attenuation (f32).
+pub(crate) struct AttenuatedMipOp {
+    pub step: f32,
+    pub neg_attenuation: f32,
+}
 
 impl Composite for LinearGreyOp {
     #[inline(always)]
@@ -125,6 +130,22 @@ impl Composite for AverageOp {
     fn add(&self, st: &mut RayState, s: f32) -> bool {
         st.c[0] += s;
         st.a += 1.0;
+        false
+    }
+    /// Never shaded ([`crate::Classifier::with_shading`] refuses it).
+    #[inline(always)]
+    fn add_lit(&self, st: &mut RayState, s: f32, _light: impl FnOnce() -> [f32; 2]) -> bool {
+        self.add(st, s)
+    }
+}
+
+impl Composite for AttenuatedMipOp {
+    /// The attenuated sum in `c[0]`, the largest attenuated value in `max`.
+    #[inline(always)]
+    fn add(&self, st: &mut RayState, s: f32) -> bool {
+        st.c[0] += s * self.step;
+        let scale = (self.neg_attenuation * (st.c[0] - 1.0)).exp();
+        st.max = st.max.max(s * scale);
         false
     }
     /// Never shaded ([`crate::Classifier::with_shading`] refuses it).

@@ -101,7 +101,8 @@ pub use scalar::{march, Exit};
 pub use shading::{BlinnPhong, GradientShading};
 pub use simd::Simd;
 pub use transfer::{
-    Compositing, ControlPoint, TransferFunction, ValueRange, MAX_TF_FILE_BYTES, NAMED_MAPS,
+    Compositing, ControlPoint, TransferFunction, ValueRange, DEFAULT_ATTENUATION, MAX_ATTENUATION,
+    MAX_TF_FILE_BYTES, NAMED_MAPS,
 };
 pub use traversal::{advance, advance_all, Scratch};
 #[cfg(feature = "variants")]

@@ -40,7 +40,7 @@ pub fn store_pixel(out: &mut [f32], st: &RayState, c: &Classifier) {
         return;
     }
     match (&c.classification, out.len()) {
-        (Classification::Mip, _) => out[0] = st.max,
+        (Classification::Mip | Classification::AttenuatedMip, _) => out[0] = st.max,
         (Classification::MinIp, _) => out[0] = st.min,
         (Classification::Average, _) => out[0] = if st.a > 0.0 { st.c[0] / st.a } else { 0.0 },
         (_, 1) => out[0] = st.c[0],

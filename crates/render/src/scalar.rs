@@ -21,7 +21,7 @@ use brickcast_store::{Brick, BrickData};
 
 use crate::classifier::{Classification, Classifier};
 use crate::composite::{
-    AverageOp, Composite, LinearGreyOp, MinIpOp, MipOp, TableGreyOp, TableRgbOp,
+    AttenuatedMipOp, AverageOp, Composite, LinearGreyOp, MinIpOp, MipOp, TableGreyOp, TableRgbOp,
 };
 use crate::fixed_point::{tri_fixed, tri_float};
 use crate::geometry::Geo;
@@ -63,6 +63,13 @@ pub fn march(ray: &Ray, st: &mut RayState, b: &Brick, c: &Classifier) -> Exit {
                 }
                 Classification::Average => {
                     run::<$interp, _, $lit>(ray, st, $data, &g, c, &AverageOp, $lc)
+                }
+                Classification::AttenuatedMip => {
+                    let op = AttenuatedMipOp {
+                        step: c.att_step,
+                        neg_attenuation: c.neg_attenuation,
+                    };
+                    run::<$interp, _, $lit>(ray, st, $data, &g, c, &op, $lc)
                 }
             }
         };

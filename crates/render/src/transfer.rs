@@ -296,14 +296,25 @@ pub enum Compositing {
     MinIp,
     /// Mean of s over the ray's samples (0 for a ray without samples).
     Average,
+    /// napari's attenuated MIP: the largest `s·exp(−attenuation·(Σ s·step − 1))`, the sum
+    /// over the samples so far (see [`crate::Classifier::with_attenuation`]).
+    AttenuatedMip,
 }
+
+/// The attenuation of [`Compositing::AttenuatedMip`] unless one is given (napari's default).
+pub const DEFAULT_ATTENUATION: f64 = 0.05;
+/// The largest attenuation accepted: `exp(attenuation)` stays finite in f32.
+pub const MAX_ATTENUATION: f64 = 64.0;
 
 impl Compositing {
     /// Whether the image is grey whatever the transfer function (the projections of `s`).
     pub fn always_grey(self) -> bool {
         matches!(
             self,
-            Compositing::Mip | Compositing::MinIp | Compositing::Average
+            Compositing::Mip
+                | Compositing::MinIp
+                | Compositing::Average
+                | Compositing::AttenuatedMip
         )
     }
 }

@@ -108,7 +108,7 @@ fn packet_kernels_match_scalar_bit_for_bit() {
         let Ok(view) = camera.view(h.dims, h.spacing) else {
             continue;
         };
-        let (tf, comp) = match rng.below(7) {
+        let (tf, comp) = match rng.below(8) {
             0 | 1 => (TransferFunction::Linear, Compositing::EmissionAbsorption),
             2 => (
                 TransferFunction::named("grey").unwrap(),
@@ -120,7 +120,8 @@ fn packet_kernels_match_scalar_bit_for_bit() {
             ),
             4 => (TransferFunction::Linear, Compositing::Mip),
             5 => (TransferFunction::Linear, Compositing::MinIp),
-            _ => (TransferFunction::Linear, Compositing::Average),
+            6 => (TransferFunction::Linear, Compositing::Average),
+            _ => (TransferFunction::Linear, Compositing::AttenuatedMip),
         };
         let full = ValueRange::default_for(h.value_min, h.value_max);
         let range = if rng.below(3) == 0 {
@@ -133,7 +134,10 @@ fn packet_kernels_match_scalar_bit_for_bit() {
         } else {
             full
         };
-        let classifier = Classifier::new(&tf, range, comp, camera.step, h.voxel_type).unwrap();
+        let classifier = Classifier::new(&tf, range, comp, camera.step, h.voxel_type)
+            .unwrap()
+            .with_attenuation([0.05, 0.0, 0.5, 3.0][case as usize % 4])
+            .unwrap();
         let mut opts = KernelOptions {
             simd: Simd::Scalar,
             skip_cells: true,

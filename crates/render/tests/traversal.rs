@@ -86,7 +86,7 @@ fn leaping_over_transparent_runs_matches_the_scalar_reference_bit_for_bit() {
         let Ok(view) = camera.view(h.dims, h.spacing) else {
             continue;
         };
-        let (tf, comp) = match rng.below(6) {
+        let (tf, comp) = match rng.below(7) {
             0 | 1 => (TransferFunction::Linear, Compositing::EmissionAbsorption),
             2 => (
                 TransferFunction::named("viridis").unwrap(),
@@ -94,7 +94,8 @@ fn leaping_over_transparent_runs_matches_the_scalar_reference_bit_for_bit() {
             ),
             3 => (TransferFunction::Linear, Compositing::Mip),
             4 => (TransferFunction::Linear, Compositing::MinIp),
-            _ => (TransferFunction::Linear, Compositing::Average),
+            5 => (TransferFunction::Linear, Compositing::Average),
+            _ => (TransferFunction::Linear, Compositing::AttenuatedMip),
         };
         let full = ValueRange::default_for(h.value_min, h.value_max);
         let range = if rng.below(2) == 0 {

@@ -75,6 +75,15 @@ pub fn check_opacity(v: f64) -> Result<f64, String> {
     Ok(v)
 }
 
+/// The attenuation of attenuated MIP: finite, in `[0, MAX_ATTENUATION]`.
+pub fn check_attenuation(v: f64) -> Result<f64, String> {
+    let max = brickcast_render::MAX_ATTENUATION;
+    if !(v.is_finite() && (0.0..=max).contains(&v)) {
+        return Err(format!("must be in [0, {max}]"));
+    }
+    Ok(v)
+}
+
 /// A level-of-detail bias (pixels per voxel): positive and finite.
 pub fn check_lod_bias(v: f64) -> Result<f64, String> {
     if !(v.is_finite() && v > 0.0) {

@@ -21,6 +21,7 @@ pub enum Param {
     TfRange,
     Opacity,
     Compositing,
+    Attenuation,
     Shading,
     ShadingParams,
     Background,
@@ -53,6 +54,7 @@ impl Param {
             Param::TfRange => "tf_range",
             Param::Opacity => "opacity",
             Param::Compositing => "compositing",
+            Param::Attenuation => "attenuation",
             Param::Shading => "shading",
             Param::ShadingParams => "shading_params",
             Param::Background => "background",
@@ -132,7 +134,7 @@ impl RequestError {
 }
 
 /// Every parameter, for [`RequestError::spelled`].
-const ALL: [Param; 26] = [
+const ALL: [Param; 27] = [
     Param::View,
     Param::Up,
     Param::Size,
@@ -147,6 +149,7 @@ const ALL: [Param; 26] = [
     Param::TfRange,
     Param::Opacity,
     Param::Compositing,
+    Param::Attenuation,
     Param::Shading,
     Param::ShadingParams,
     Param::Background,

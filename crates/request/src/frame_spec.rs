@@ -97,6 +97,8 @@ pub enum CompositingSpec {
     Minip,
     /// The mean of s along the ray.
     Average,
+    /// napari's attenuated MIP (with [`FrameSpec::attenuation`]).
+    AttenuatedMip,
 }
 
 impl std::str::FromStr for CompositingSpec {
@@ -107,7 +109,10 @@ impl std::str::FromStr for CompositingSpec {
             "mip" => Ok(CompositingSpec::Mip),
             "minip" => Ok(CompositingSpec::Minip),
             "average" => Ok(CompositingSpec::Average),
-            _ => Err("expected ea (emission–absorption), mip, minip or average".into()),
+            "attenuated-mip" | "attenuated_mip" => Ok(CompositingSpec::AttenuatedMip),
+            _ => Err(
+                "expected ea (emission–absorption), mip, minip, average or attenuated-mip".into(),
+            ),
         }
     }
 }
@@ -146,6 +151,8 @@ pub struct FrameSpec {
     /// slider); 1 leaves the function as it is.
     pub opacity: f64,
     pub compositing: CompositingSpec,
+    /// Attenuated MIP's attenuation, in [0, 64] (default 0.05; other compositings ignore it).
+    pub attenuation: f64,
     /// Gradient shading (emission–absorption; the store needs a halo of 2).
     pub shading: bool,
     /// `[ka, kd, ks, shininess]` with `shading` (default 0.3, 0.7, 0.3, 32).
@@ -190,6 +197,7 @@ impl Default for FrameSpec {
             tf_range: None,
             opacity: 1.0,
             compositing: CompositingSpec::Ea,
+            attenuation: brickcast_render::DEFAULT_ATTENUATION,
             shading: false,
             shading_params: None,
             background: None,
@@ -267,6 +275,8 @@ impl FrameSpec {
                     .map_err(|e| RequestError::invalid(Param::Perspective, f, e))?,
             },
         };
+        let attenuation = check_attenuation(self.attenuation)
+            .map_err(|e| RequestError::invalid(Param::Attenuation, self.attenuation, e))?;
         let (mut transfer, file_range) = self.tf.resolve()?;
         let opacity = check_opacity(self.opacity)
             .map_err(|e| RequestError::invalid(Param::Opacity, self.opacity, e))?;
@@ -342,7 +352,9 @@ impl FrameSpec {
                 CompositingSpec::Mip => Compositing::Mip,
                 CompositingSpec::Minip => Compositing::MinIp,
                 CompositingSpec::Average => Compositing::Average,
+                CompositingSpec::AttenuatedMip => Compositing::AttenuatedMip,
             },
+            attenuation,
             mode: self.mode,
             prefetch: self.prefetch,
             group: self.group,

@@ -31,9 +31,9 @@ mod session_spec;
 mod summary;
 
 pub use checks::{
-    check_angle, check_background, check_field_of_view, check_kernel, check_lod_bias,
-    check_opacity, check_range, check_shading_params, check_step, check_zoom, MAX_ANGLE,
-    MAX_OPACITY_SCALE,
+    check_angle, check_attenuation, check_background, check_field_of_view, check_kernel,
+    check_lod_bias, check_opacity, check_range, check_shading_params, check_step, check_zoom,
+    MAX_ANGLE, MAX_OPACITY_SCALE,
 };
 pub use error::{Param, RequestError};
 pub use frame_spec::{scaled_text, CompositingSpec, FrameSpec, TransferSpec};

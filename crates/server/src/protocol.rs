@@ -26,12 +26,19 @@ pub struct RenderMessage {
     pub camera: CameraMessage,
     pub tf: TfMessage,
     pub compositing: CompositingMessage,
+    /// Attenuated MIP's attenuation (default 0.05).
+    #[serde(default = "default_attenuation")]
+    pub attenuation: f64,
     pub shading: bool,
     /// The level of the exact frame (0: full resolution).
     pub level: u32,
     /// RGB in [0, 1] to composite over, or none.
     #[serde(default)]
     pub background: Option<[f64; 3]>,
+}
+
+fn default_attenuation() -> f64 {
+    brickcast_render::DEFAULT_ATTENUATION
 }
 
 /// The only message type.
@@ -77,6 +84,7 @@ pub enum CompositingMessage {
     Mip,
     Minip,
     Average,
+    AttenuatedMip,
 }
 
 /// What the server knows of a store that a request is checked against.
@@ -255,7 +263,9 @@ pub fn frame_spec(m: &RenderMessage, preset: &Preset) -> FrameSpec {
             CompositingMessage::Mip => CompositingSpec::Mip,
             CompositingMessage::Minip => CompositingSpec::Minip,
             CompositingMessage::Average => CompositingSpec::Average,
+            CompositingMessage::AttenuatedMip => CompositingSpec::AttenuatedMip,
         },
+        attenuation: m.attenuation,
         shading: m.shading,
         background: m.background,
         level: Some(m.level),
@@ -319,6 +329,12 @@ pub fn command_line(
         Compositing::Mip => line += " --compositing mip",
         Compositing::MinIp => line += " --compositing minip",
         Compositing::Average => line += " --compositing average",
+        Compositing::AttenuatedMip => line += " --compositing attenuated-mip",
+    }
+    if frame.compositing == Compositing::AttenuatedMip
+        && frame.attenuation != brickcast_render::DEFAULT_ATTENUATION
+    {
+        line += &format!(" --attenuation {:?}", frame.attenuation);
     }
     if frame.shading.is_some() {
         line += " --shading";

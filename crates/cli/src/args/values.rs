@@ -372,6 +372,11 @@ impl FromStr for Latency {
 
 /// `--step`: positive and finite, and at least 2^-25: below that every ray of every volume
 /// would take more than the 2^24 samples the renderer supports.
+pub fn attenuation(t: &str) -> Result<f64, String> {
+    let v = t.trim().parse::<f64>().map_err(|_| "must be a number")?;
+    brickcast_request::check_attenuation(v)
+}
+
 pub fn step(t: &str) -> Result<f64, String> {
     let v = t
         .trim()

@@ -16,6 +16,8 @@ pub enum CompositingArg {
     Minip,
     /// The mean of the normalised value along the ray.
     Average,
+    /// napari's attenuated MIP (see --attenuation).
+    AttenuatedMip,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -64,6 +66,16 @@ pub struct ViewArgs {
     /// Compositing.
     #[arg(long, value_enum, default_value_t = CompositingArg::Ea)]
     pub compositing: CompositingArg,
+    /// Attenuation of --compositing attenuated-mip: the pixel is the largest
+    /// s·exp(−A·(Σ s·step − 1)), the step in units of the smallest voxel spacing.
+    #[arg(
+        long,
+        default_value = "0.05",
+        value_name = "A",
+        allow_hyphen_values = true,
+        value_parser = attenuation
+    )]
+    pub attenuation: f64,
     /// Ray-marching kernel: auto (the widest SIMD this CPU has), scalar, avx2 (8 rays per
     /// packet) or avx512 (16). Images are bit-identical whichever runs.
     #[arg(

@@ -90,7 +90,9 @@ pub(crate) fn frame_spec(v: &ViewArgs, e: Option<&ExecArgs>) -> FrameSpec {
             CompositingArg::Mip => CompositingSpec::Mip,
             CompositingArg::Minip => CompositingSpec::Minip,
             CompositingArg::Average => CompositingSpec::Average,
+            CompositingArg::AttenuatedMip => CompositingSpec::AttenuatedMip,
         },
+        attenuation: v.attenuation,
         shading: v.shading,
         shading_params: v
             .shading_params

@@ -202,6 +202,8 @@ pub struct Scene {
     pub tf: TransferFunction,
     pub range: ValueRange,
     pub compositing: Compositing,
+    /// Attenuated MIP's attenuation.
+    pub attenuation: f64,
     /// Off (the model): exact f64 sample positions. On: sample positions as the kernel's
     /// documented approximation computes them (`docs/rendering.md`, "How the kernel computes
     /// this", steps 1–2): an f32 voxel-space ray `p'_k = o' + k·w'`, the inside-box test on
@@ -229,6 +231,7 @@ impl Scene {
             tf: TransferFunction::Linear,
             range: vol.default_range(),
             compositing: Compositing::EmissionAbsorption,
+            attenuation: brickcast_render::DEFAULT_ATTENUATION,
             kernel_positions: false,
             shading: None,
             background: None,
@@ -245,6 +248,7 @@ impl Scene {
                 transfer: self.tf.clone(),
                 range: Some(self.range),
                 compositing: self.compositing,
+                attenuation: self.attenuation,
                 shading: self.shading,
                 background: self.background,
                 level: LevelChoice::Fixed(self.level),
@@ -497,6 +501,9 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
     let (mut min_s, mut any) = (1.0f64, false);
     // Average: the sum and number of the finite samples.
     let (mut sum_s, mut count) = (0.0f64, 0u64);
+    // Attenuated MIP: the sum of s·step (the step in level 0's smallest spacing) and the
+    // largest attenuated value.
+    let (mut att_sum, mut att_max) = (0.0f64, 0.0f64);
     for k in 0..=rays.k_max {
         let q = if scene.kernel_positions {
             let p = [0, 1, 2].map(|i| {
@@ -536,6 +543,11 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
                 sum_s += sv;
                 count += 1;
             }
+            Compositing::AttenuatedMip => {
+                att_sum += sv * rays.exponent;
+                let scale = (-scene.attenuation * (att_sum - 1.0)).exp();
+                att_max = att_max.max(sv * scale);
+            }
             Compositing::EmissionAbsorption => {
                 let (alpha, colour) = scene.tf.eval(sv);
                 let alpha = 1.0 - (1.0 - alpha).powf(rays.exponent);
@@ -555,6 +567,7 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
     }
     match (scene.compositing, scene.background, out.len()) {
         (Compositing::Mip, _, _) => out[0] = max_s,
+        (Compositing::AttenuatedMip, _, _) => out[0] = att_max,
         (Compositing::MinIp, _, _) => out[0] = if any { min_s } else { 0.0 },
         (Compositing::Average, _, _) => out[0] = if count > 0 { sum_s / count as f64 } else { 0.0 },
         // Over the background: out = C + (1 − A)·bg per channel (grey: C for every channel).

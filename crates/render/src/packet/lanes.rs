@@ -102,6 +102,8 @@ macro_rules! packet_kernel {
             let ta = fsplat(TERMINATION_ALPHA);
             let one_i = isplat(1);
             let zmax = isplat(k.zero_max);
+            let att_step = fsplat(k.att_step);
+            let neg_att = fsplat(k.neg_attenuation);
             let lut_n = fsplat(LUT_SIZE as f32);
             let lut_last = isplat(LUT_SIZE as i32 - 1);
             let data = k.data;
@@ -227,7 +229,8 @@ macro_rules! packet_kernel {
                         if mbits(mand(live, igt(m, zmax))) != 0 {
                             // Lanes that take this sample: live and not yet opaque (only
                             // emission–absorption lanes become opaque).
-                            let comp = if SH == MIP || SH == MINIP || SH == AVERAGE {
+                            let comp = if SH == MIP || SH == MINIP || SH == AVERAGE || SH == AMIP
+                            {
                                 live
                             } else {
                                 mandn(live, fgt(va, ta))
@@ -255,6 +258,17 @@ macro_rules! packet_kernel {
                                 vmx = fblend(comp, vmx, fmax(vmx, s));
                             } else if SH == MINIP {
                                 vmn = fblend(comp, vmn, fmin(vmn, s));
+                            } else if SH == AMIP {
+                                // The attenuated sum in c0; the scalar kernel's operations in
+                                // its order, `exp` per lane through the same libm call.
+                                v0 = fblend(comp, v0, fadd(v0, fmul(s, att_step)));
+                                let x = fmul(neg_att, fsub(v0, one));
+                                let mut e = [0f32; N];
+                                fstore(&mut e, x);
+                                for v in e.iter_mut() {
+                                    *v = v.exp();
+                                }
+                                vmx = fblend(comp, vmx, fmax(vmx, fmul(s, fload(&e))));
                             } else if SH == AVERAGE {
                                 // The sum in c0, the count in the opacity lane.
                                 v0 = fblend(comp, v0, fadd(v0, s));
@@ -292,7 +306,7 @@ macro_rules! packet_kernel {
                                 }
                                 va = fblend(comp, va, fadd(va, fmul(t, e0)));
                             }
-                            if SH != MIP && SH != MINIP && SH != AVERAGE {
+                            if SH != MIP && SH != MINIP && SH != AVERAGE && SH != AMIP {
                                 let newly = mand(comp, fgt(va, ta));
                                 vkt = iblend(newly, vkt, iadd(vk, one_i));
                                 term = mbits(newly);

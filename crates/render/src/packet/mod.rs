@@ -107,6 +107,8 @@ const MIP: u8 = 3;
 const MINIP: u8 = 4;
 #[cfg(target_arch = "x86_64")]
 const AVERAGE: u8 = 5;
+#[cfg(target_arch = "x86_64")]
+const AMIP: u8 = 6;
 
 #[cfg(target_arch = "x86_64")]
 /// Runs the packet kernel for `simd` (which the CPU supports); `None` when the brick's
@@ -137,6 +139,7 @@ fn march_packets(
         Classification::Mip => (MIP, std::ptr::null()),
         Classification::MinIp => (MINIP, std::ptr::null()),
         Classification::Average => (AVERAGE, std::ptr::null()),
+        Classification::AttenuatedMip => (AMIP, std::ptr::null()),
     };
     let mut k = Kernel {
         data: ptr,
@@ -144,6 +147,8 @@ fn march_packets(
         scale: c.scale,
         bias: c.bias,
         zero_max: c.zero_max,
+        att_step: c.att_step,
+        neg_attenuation: c.neg_attenuation,
         lut,
         cells: [0; 16],
         cell_n: [0; 2],
@@ -174,19 +179,22 @@ fn march_packets(
                 (U8, TRGB) => $m::run::<U8, TRGB>(&k, items, ids, exits),
                 (U8, MIP) => $m::run::<U8, MIP>(&k, items, ids, exits),
                 (U8, MINIP) => $m::run::<U8, MINIP>(&k, items, ids, exits),
-                (U8, _) => $m::run::<U8, AVERAGE>(&k, items, ids, exits),
+                (U8, AVERAGE) => $m::run::<U8, AVERAGE>(&k, items, ids, exits),
+                (U8, _) => $m::run::<U8, AMIP>(&k, items, ids, exits),
                 (U16, LINEAR) => $m::run::<U16, LINEAR>(&k, items, ids, exits),
                 (U16, TGREY) => $m::run::<U16, TGREY>(&k, items, ids, exits),
                 (U16, TRGB) => $m::run::<U16, TRGB>(&k, items, ids, exits),
                 (U16, MIP) => $m::run::<U16, MIP>(&k, items, ids, exits),
                 (U16, MINIP) => $m::run::<U16, MINIP>(&k, items, ids, exits),
-                (U16, _) => $m::run::<U16, AVERAGE>(&k, items, ids, exits),
+                (U16, AVERAGE) => $m::run::<U16, AVERAGE>(&k, items, ids, exits),
+                (U16, _) => $m::run::<U16, AMIP>(&k, items, ids, exits),
                 (_, LINEAR) => $m::run::<I16, LINEAR>(&k, items, ids, exits),
                 (_, TGREY) => $m::run::<I16, TGREY>(&k, items, ids, exits),
                 (_, TRGB) => $m::run::<I16, TRGB>(&k, items, ids, exits),
                 (_, MIP) => $m::run::<I16, MIP>(&k, items, ids, exits),
                 (_, MINIP) => $m::run::<I16, MINIP>(&k, items, ids, exits),
-                (_, _) => $m::run::<I16, AVERAGE>(&k, items, ids, exits),
+                (_, AVERAGE) => $m::run::<I16, AVERAGE>(&k, items, ids, exits),
+                (_, _) => $m::run::<I16, AMIP>(&k, items, ids, exits),
             }
         };
     }
@@ -212,6 +220,9 @@ struct Kernel {
     pub scale: f32,
     pub bias: f32,
     pub zero_max: i32,
+    /// Attenuated MIP's step and minus its attenuation ([`Classifier`]).
+    pub att_step: f32,
+    pub neg_attenuation: f32,
     pub lut: *const f32,
     /// Bit c of word c / 32: cell c is empty (`use_cells` only).
     pub cells: [u32; 16],
