@@ -113,9 +113,11 @@ pub fn is_in_place(path: &Path) -> bool {
 
 fn open_bricks(path: &Path, opts: &OpenOptions) -> Result<ZarrBricks, InputError> {
     match path.to_str() {
-        Some(s) if brickcast_store::is_url(s) => {
-            ZarrBricks::open_url(s, &opts.zarr(), brickcast_store::http::HttpOptions::default())
-        }
+        Some(s) if brickcast_store::is_url(s) => ZarrBricks::open_url(
+            s,
+            &opts.zarr(),
+            brickcast_store::http::HttpOptions::default(),
+        ),
         _ => ZarrBricks::open(path, &opts.zarr()),
     }
 }
