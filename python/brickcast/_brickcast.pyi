@@ -75,8 +75,8 @@ class Renderer:
     ) -> np.ndarray:
         """One frame: (H, W, 4) uint8 RGBA (the CLI's PNG pixels), or the float image with
         ``dtype="float32"``. ``compositing``: ``"ea"`` (emission–absorption), ``"mip"``,
-        ``"minip"``, ``"average"``, ``"attenuated_mip"`` (with ``attenuation``;
-        docs/rendering.md § Compositing)."""
+        ``"minip"``, ``"average"``, ``"attenuated_mip"`` (with ``attenuation``),
+        ``"additive"`` (docs/rendering.md § Compositing)."""
     def render_progressive(
         self,
         *,

@@ -332,8 +332,8 @@ macro_rules! renderer_methods {
             /// values in [0, 1] returning RGBA rows, e.g. a matplotlib colormap: its alpha is the
             /// opacity). ``tf_range=(lo, hi)``: the values mapped to [0, 1] (default
             /// ``[min(0, vmin), vmax]``). ``compositing``: ``"ea"`` (emission–absorption),
-            /// ``"mip"``, ``"minip"``, ``"average"`` or ``"attenuated_mip"`` (with ``attenuation``,
-            /// default 0.05). ``shading=True``: Blinn–Phong with a headlight (``shading_params=(ka,
+            /// ``"mip"``, ``"minip"``, ``"average"``, ``"attenuated_mip"`` (with ``attenuation``,
+            /// default 0.05) or ``"additive"``. ``shading=True``: Blinn–Phong with a headlight (``shading_params=(ka,
             /// kd, ks, shininess)``; the store needs a halo of 2). ``background=(r, g, b)``:
             /// composite over an opaque colour.
             ///

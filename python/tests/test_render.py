@@ -23,6 +23,7 @@ CASES = [
         dict(compositing="attenuated_mip", attenuation=0.2),
         ["--compositing", "attenuated-mip", "--attenuation", "0.2"],
     ),
+    (dict(compositing="additive", tf="hot"), ["--compositing", "additive", "--tf", "hot"]),
     (
         dict(zoom=2.5, focus=(20, 30, 25), azimuth=30, elevation=15, tf="hot"),
         ["--zoom", "2.5", "--focus", "20,30,25", "--azimuth", "30", "--elevation", "15", "--tf", "hot"],

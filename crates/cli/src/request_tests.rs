@@ -80,6 +80,10 @@ fn a_viewer_message_and_its_command_line_build_the_same_frame() {
             ("attenuation", "0.125"),
         ],
         &[("compositing", "\"attenuated_mip\"")],
+        &[
+            ("compositing", "\"additive\""),
+            ("tf.preset", "\"viridis\""),
+        ],
         &[("shading", "true"), ("background", "[0.1, 0.2, 0.9]")],
     ];
     for fields in cases {

@@ -93,14 +93,18 @@ fn every_mode_kernel_and_skip_setting_agrees_on_shared_data() {
                 };
             }
             o.frame.camera.step = [1.0, 0.5, 1.7][(rng.next_u64() % 3) as usize];
-            match rng.next_u64() % 7 {
+            match rng.next_u64() % 8 {
                 0 => {}
                 1 => o.frame.transfer = TransferFunction::named("bone").unwrap(),
                 2 => o.frame.transfer = TransferFunction::named("viridis").unwrap(),
                 3 => o.frame.compositing = Compositing::Mip,
                 4 => o.frame.compositing = Compositing::MinIp,
                 5 => o.frame.compositing = Compositing::Average,
-                _ => o.frame.compositing = Compositing::AttenuatedMip,
+                6 => o.frame.compositing = Compositing::AttenuatedMip,
+                _ => {
+                    o.frame.transfer = TransferFunction::named("hot").unwrap();
+                    o.frame.compositing = Compositing::Additive;
+                }
             }
             if rng.next_u64().is_multiple_of(2) {
                 // A window inside the data: dim bricks become transparent and are skipped.

@@ -287,6 +287,35 @@ fn shared_attenuated_mip() {
     finish(failures);
 }
 
+/// Additive compositing, grey and in colour (the colour maps' α = s: dense rays saturate,
+/// which emission–absorption would stop at and additive does not), at step 1 and 0.5.
+#[test]
+fn shared_additive() {
+    let Some(sets) = datasets_named("shared_additive", &["neghip", "headsq", "cthead"]) else {
+        return;
+    };
+    let mut failures = Vec::new();
+    for (d, vol) in &sets {
+        for (view, tf, step) in [
+            (VIEWS[0], "linear", 1.0),
+            (VIEWS[2], "viridis", 0.5),
+            (VIEWS[1], "hot", 1.0),
+        ] {
+            let label = format!(
+                "{} additive {tf} step {step} view {}",
+                d.name,
+                view_name(view)
+            );
+            let mut scene = Scene::new(vol, camera(view));
+            scene.camera.step = step;
+            scene.tf = TransferFunction::named(tf).unwrap();
+            scene.compositing = Compositing::Additive;
+            failures.extend(check(&label, vol, &scene).err());
+        }
+    }
+    finish(failures);
+}
+
 /// A user range (a CT bone window) on cthead (spacing 1,1,2) and headsq (3.2,3.2,1.5).
 #[test]
 fn shared_tf_range() {

@@ -97,6 +97,8 @@ fn case() -> impl Strategy<Value = Case> {
             1 => Just((TransferFunction::Linear, Compositing::MinIp)),
             1 => Just((TransferFunction::Linear, Compositing::Average)),
             1 => Just((TransferFunction::Linear, Compositing::AttenuatedMip)),
+            1 => Just((TransferFunction::named("viridis").unwrap(), Compositing::Additive)),
+            1 => Just((opaque_tf(), Compositing::Additive)),
             // Opaque above a third of the range: rays stop at the first dense voxel, so most
             // bricks behind are occluded.
             1 => Just((opaque_tf(), Compositing::EmissionAbsorption)),

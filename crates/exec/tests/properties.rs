@@ -161,6 +161,7 @@ fn transfer() -> impl Strategy<Value = (TransferFunction, Compositing)> {
         1 => Just((TransferFunction::Linear, Compositing::MinIp)),
         1 => Just((TransferFunction::Linear, Compositing::Average)),
         1 => Just((TransferFunction::Linear, Compositing::AttenuatedMip)),
+        1 => Just((TransferFunction::named("hot").unwrap(), Compositing::Additive)),
     ]
 }
 
@@ -647,6 +648,7 @@ fn constant_zero_volume_is_black() {
             (TransferFunction::Linear, Compositing::MinIp),
             (TransferFunction::Linear, Compositing::Average),
             (TransferFunction::Linear, Compositing::AttenuatedMip),
+            (TransferFunction::Linear, Compositing::Additive),
         ] {
             for projection in [
                 Projection::Orthographic,
@@ -753,6 +755,7 @@ fn f32_non_finite_voxels() {
             Compositing::MinIp,
             Compositing::Average,
             Compositing::AttenuatedMip,
+            Compositing::Additive,
         ] {
             let mut scene = Scene::new(&vol, cam(view, 40, 40));
             scene.compositing = comp;

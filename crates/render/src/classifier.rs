@@ -29,6 +29,10 @@ pub enum Classification {
     Average,
     /// Attenuated maximum of s.
     AttenuatedMip,
+    /// Additive grey through a table.
+    AdditiveGrey(Lut),
+    /// Additive colour through a table.
+    AdditiveRgb(Lut),
 }
 
 /// Everything the kernels do with a sample after interpolating it: normalise, classify,
@@ -80,6 +84,10 @@ impl Classifier {
             Compositing::MinIp => Classification::MinIp,
             Compositing::Average => Classification::Average,
             Compositing::AttenuatedMip => Classification::AttenuatedMip,
+            Compositing::Additive if tf.is_grey() => {
+                Classification::AdditiveGrey(Lut::new(tf, exponent))
+            }
+            Compositing::Additive => Classification::AdditiveRgb(Lut::new(tf, exponent)),
             Compositing::EmissionAbsorption => match tf {
                 TransferFunction::Linear if exponent == 1.0 => Classification::LinearGrey,
                 tf if tf.is_grey() => Classification::TableGrey(Lut::new(tf, exponent)),
@@ -174,6 +182,7 @@ impl Classifier {
             Classification::MinIp => "minimum intensity projection",
             Classification::Average => "average",
             Classification::AttenuatedMip => "attenuated MIP",
+            Classification::AdditiveGrey(_) | Classification::AdditiveRgb(_) => "additive",
             _ => "emission-absorption",
         }
     }
@@ -214,9 +223,13 @@ impl Classifier {
         self.zero_max
     }
 
-    /// Whether the image is grey (one channel): every case but [`Classification::TableRgb`].
+    /// Whether the image is grey (one channel): every case but [`Classification::TableRgb`]
+    /// and [`Classification::AdditiveRgb`].
     pub fn grey(&self) -> bool {
-        !matches!(self.classification, Classification::TableRgb(_))
+        !matches!(
+            self.classification,
+            Classification::TableRgb(_) | Classification::AdditiveRgb(_)
+        )
     }
 
     /// Channels of the image: 1 (grey, MIP), 4 (RGBA, premultiplied), or with a background 1
@@ -266,7 +279,11 @@ impl Classifier {
             // Every sample counts (it moves the mean), so no brick is transparent and no
             // sample is passed over.
             Classification::Average => false,
-            Classification::TableGrey(l) | Classification::TableRgb(l) => {
+            // Additive: a sample with a zero entry adds (1 − C)·0 = 0 to every channel.
+            Classification::TableGrey(l)
+            | Classification::TableRgb(l)
+            | Classification::AdditiveGrey(l)
+            | Classification::AdditiveRgb(l) => {
                 let i0 = ((s0 * LUT_SIZE as f32) as usize).min(LUT_SIZE);
                 let i1 = ((s1 * LUT_SIZE as f32) as usize + 1).min(LUT_SIZE);
                 l.entries()[i0..=i1].iter().all(|e| *e == [0.0; 4])

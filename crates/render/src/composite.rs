@@ -20,6 +20,8 @@ pub(crate) struct TableRgbOp<'a>(pub &'a Lut);
 pub(crate) struct MipOp;
 pub(crate) struct MinIpOp;
 pub(crate) struct AverageOp;
+pub(crate) struct AdditiveGreyOp<'a>(pub &'a Lut);
+pub(crate) struct AdditiveRgbOp<'a>(pub &'a Lut);
 /// Attenuated MIP with the step and minus the attenuation (f32).
 pub(crate) struct AttenuatedMipOp {
     pub step: f32,
@@ -146,6 +148,40 @@ impl Composite for AttenuatedMipOp {
         st.c[0] += s * self.step;
         let scale = (self.neg_attenuation * (st.c[0] - 1.0)).exp();
         st.max = st.max.max(s * scale);
+        false
+    }
+    /// Never shaded ([`crate::Classifier::with_shading`] refuses it).
+    #[inline(always)]
+    fn add_lit(&self, st: &mut RayState, s: f32, _light: impl FnOnce() -> [f32; 2]) -> bool {
+        self.add(st, s)
+    }
+}
+
+impl Composite for AdditiveGreyOp<'_> {
+    /// `C += (1 − C)·α'g`, `A += (1 − A)·α'`: the screen of the premultiplied colours.
+    #[inline(always)]
+    fn add(&self, st: &mut RayState, s: f32) -> bool {
+        let e = self.0.lookup(s);
+        st.c[0] += (1.0 - st.c[0]) * e[1];
+        st.a += (1.0 - st.a) * e[0];
+        false
+    }
+    /// Never shaded ([`crate::Classifier::with_shading`] refuses it).
+    #[inline(always)]
+    fn add_lit(&self, st: &mut RayState, s: f32, _light: impl FnOnce() -> [f32; 2]) -> bool {
+        self.add(st, s)
+    }
+}
+
+impl Composite for AdditiveRgbOp<'_> {
+    /// Per channel `C += (1 − C)·α'·colour`, and `A += (1 − A)·α'`.
+    #[inline(always)]
+    fn add(&self, st: &mut RayState, s: f32) -> bool {
+        let e = self.0.lookup(s);
+        st.c[0] += (1.0 - st.c[0]) * e[1];
+        st.c[1] += (1.0 - st.c[1]) * e[2];
+        st.c[2] += (1.0 - st.c[2]) * e[3];
+        st.a += (1.0 - st.a) * e[0];
         false
     }
     /// Never shaded ([`crate::Classifier::with_shading`] refuses it).

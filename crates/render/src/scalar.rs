@@ -21,7 +21,8 @@ use brickcast_store::{Brick, BrickData};
 
 use crate::classifier::{Classification, Classifier};
 use crate::composite::{
-    AttenuatedMipOp, AverageOp, Composite, LinearGreyOp, MinIpOp, MipOp, TableGreyOp, TableRgbOp,
+    AdditiveGreyOp, AdditiveRgbOp, AttenuatedMipOp, AverageOp, Composite, LinearGreyOp, MinIpOp,
+    MipOp, TableGreyOp, TableRgbOp,
 };
 use crate::fixed_point::{tri_fixed, tri_float};
 use crate::geometry::Geo;
@@ -70,6 +71,12 @@ pub fn march(ray: &Ray, st: &mut RayState, b: &Brick, c: &Classifier) -> Exit {
                         neg_attenuation: c.neg_attenuation,
                     };
                     run::<$interp, _, $lit>(ray, st, $data, &g, c, &op, $lc)
+                }
+                Classification::AdditiveGrey(l) => {
+                    run::<$interp, _, $lit>(ray, st, $data, &g, c, &AdditiveGreyOp(l), $lc)
+                }
+                Classification::AdditiveRgb(l) => {
+                    run::<$interp, _, $lit>(ray, st, $data, &g, c, &AdditiveRgbOp(l), $lc)
                 }
             }
         };

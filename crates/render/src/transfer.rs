@@ -299,6 +299,8 @@ pub enum Compositing {
     /// napari's attenuated MIP: the largest `s·exp(−attenuation·(Σ s·step − 1))`, the sum
     /// over the samples so far (see [`crate::Classifier::with_attenuation`]).
     AttenuatedMip,
+    /// Additive: colours accumulate as `1 − (1 − C)(1 − c)`, no early termination.
+    Additive,
 }
 
 /// The attenuation of [`Compositing::AttenuatedMip`] unless one is given (napari's default).

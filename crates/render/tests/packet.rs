@@ -108,7 +108,7 @@ fn packet_kernels_match_scalar_bit_for_bit() {
         let Ok(view) = camera.view(h.dims, h.spacing) else {
             continue;
         };
-        let (tf, comp) = match rng.below(8) {
+        let (tf, comp) = match rng.below(10) {
             0 | 1 => (TransferFunction::Linear, Compositing::EmissionAbsorption),
             2 => (
                 TransferFunction::named("grey").unwrap(),
@@ -121,7 +121,12 @@ fn packet_kernels_match_scalar_bit_for_bit() {
             4 => (TransferFunction::Linear, Compositing::Mip),
             5 => (TransferFunction::Linear, Compositing::MinIp),
             6 => (TransferFunction::Linear, Compositing::Average),
-            _ => (TransferFunction::Linear, Compositing::AttenuatedMip),
+            7 => (TransferFunction::Linear, Compositing::AttenuatedMip),
+            8 => (TransferFunction::Linear, Compositing::Additive),
+            _ => (
+                TransferFunction::named("viridis").unwrap(),
+                Compositing::Additive,
+            ),
         };
         let full = ValueRange::default_for(h.value_min, h.value_max);
         let range = if rng.below(3) == 0 {

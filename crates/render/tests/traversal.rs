@@ -86,7 +86,7 @@ fn leaping_over_transparent_runs_matches_the_scalar_reference_bit_for_bit() {
         let Ok(view) = camera.view(h.dims, h.spacing) else {
             continue;
         };
-        let (tf, comp) = match rng.below(7) {
+        let (tf, comp) = match rng.below(8) {
             0 | 1 => (TransferFunction::Linear, Compositing::EmissionAbsorption),
             2 => (
                 TransferFunction::named("viridis").unwrap(),
@@ -95,7 +95,11 @@ fn leaping_over_transparent_runs_matches_the_scalar_reference_bit_for_bit() {
             3 => (TransferFunction::Linear, Compositing::Mip),
             4 => (TransferFunction::Linear, Compositing::MinIp),
             5 => (TransferFunction::Linear, Compositing::Average),
-            _ => (TransferFunction::Linear, Compositing::AttenuatedMip),
+            6 => (TransferFunction::Linear, Compositing::AttenuatedMip),
+            _ => (
+                TransferFunction::named("viridis").unwrap(),
+                Compositing::Additive,
+            ),
         };
         let full = ValueRange::default_for(h.value_min, h.value_max);
         let range = if rng.below(2) == 0 {

@@ -99,6 +99,8 @@ pub enum CompositingSpec {
     Average,
     /// napari's attenuated MIP (with [`FrameSpec::attenuation`]).
     AttenuatedMip,
+    /// Colours accumulate as `1 − (1 − C)(1 − c)`.
+    Additive,
 }
 
 impl std::str::FromStr for CompositingSpec {
@@ -110,8 +112,11 @@ impl std::str::FromStr for CompositingSpec {
             "minip" => Ok(CompositingSpec::Minip),
             "average" => Ok(CompositingSpec::Average),
             "attenuated-mip" | "attenuated_mip" => Ok(CompositingSpec::AttenuatedMip),
+            "additive" => Ok(CompositingSpec::Additive),
             _ => Err(
-                "expected ea (emission–absorption), mip, minip, average or attenuated-mip".into(),
+                "expected ea (emission–absorption), mip, minip, average, attenuated-mip or \
+                 additive"
+                    .into(),
             ),
         }
     }
@@ -353,6 +358,7 @@ impl FrameSpec {
                 CompositingSpec::Minip => Compositing::MinIp,
                 CompositingSpec::Average => Compositing::Average,
                 CompositingSpec::AttenuatedMip => Compositing::AttenuatedMip,
+                CompositingSpec::Additive => Compositing::Additive,
             },
             attenuation,
             mode: self.mode,

@@ -85,6 +85,7 @@ pub enum CompositingMessage {
     Minip,
     Average,
     AttenuatedMip,
+    Additive,
 }
 
 /// What the server knows of a store that a request is checked against.
@@ -264,6 +265,7 @@ pub fn frame_spec(m: &RenderMessage, preset: &Preset) -> FrameSpec {
             CompositingMessage::Minip => CompositingSpec::Minip,
             CompositingMessage::Average => CompositingSpec::Average,
             CompositingMessage::AttenuatedMip => CompositingSpec::AttenuatedMip,
+            CompositingMessage::Additive => CompositingSpec::Additive,
         },
         attenuation: m.attenuation,
         shading: m.shading,
@@ -330,6 +332,7 @@ pub fn command_line(
         Compositing::MinIp => line += " --compositing minip",
         Compositing::Average => line += " --compositing average",
         Compositing::AttenuatedMip => line += " --compositing attenuated-mip",
+        Compositing::Additive => line += " --compositing additive",
     }
     if frame.compositing == Compositing::AttenuatedMip
         && frame.attenuation != brickcast_render::DEFAULT_ATTENUATION

@@ -18,6 +18,8 @@ pub enum CompositingArg {
     Average,
     /// napari's attenuated MIP (see --attenuation).
     AttenuatedMip,
+    /// Colours accumulate as 1 − (1 − C)(1 − c), without early termination.
+    Additive,
 }
 
 #[derive(Args, Debug, Clone)]

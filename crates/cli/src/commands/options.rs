@@ -91,6 +91,7 @@ pub(crate) fn frame_spec(v: &ViewArgs, e: Option<&ExecArgs>) -> FrameSpec {
             CompositingArg::Minip => CompositingSpec::Minip,
             CompositingArg::Average => CompositingSpec::Average,
             CompositingArg::AttenuatedMip => CompositingSpec::AttenuatedMip,
+            CompositingArg::Additive => CompositingSpec::Additive,
         },
         attenuation: v.attenuation,
         shading: v.shading,

@@ -504,6 +504,7 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
     // Attenuated MIP: the sum of s·step (the step in level 0's smallest spacing) and the
     // largest attenuated value.
     let (mut att_sum, mut att_max) = (0.0f64, 0.0f64);
+    // Additive accumulates in `c` and `a`.
     for k in 0..=rays.k_max {
         let q = if scene.kernel_positions {
             let p = [0, 1, 2].map(|i| {
@@ -542,6 +543,14 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
             Compositing::Average => {
                 sum_s += sv;
                 count += 1;
+            }
+            Compositing::Additive => {
+                let (alpha, colour) = scene.tf.eval(sv);
+                let alpha = 1.0 - (1.0 - alpha).powf(rays.exponent);
+                for ch in 0..3 {
+                    c[ch] += (1.0 - c[ch]) * alpha * colour[ch];
+                }
+                a += (1.0 - a) * alpha;
             }
             Compositing::AttenuatedMip => {
                 att_sum += sv * rays.exponent;

@@ -229,8 +229,8 @@ macro_rules! packet_kernel {
                         if mbits(mand(live, igt(m, zmax))) != 0 {
                             // Lanes that take this sample: live and not yet opaque (only
                             // emission–absorption lanes become opaque).
-                            let comp = if SH == MIP || SH == MINIP || SH == AVERAGE || SH == AMIP
-                            {
+                            // The shades from MIP on never terminate.
+                            let comp = if SH >= MIP {
                                 live
                             } else {
                                 mandn(live, fgt(va, ta))
@@ -297,16 +297,30 @@ macro_rules! packet_kernel {
                                                         fadd(a, fmul(fsub(b, a), f))
                                                     }};
                                                 }
-                                let t = fsub(one, va);
-                                let e0 = entry!(0);
-                                v0 = fblend(comp, v0, fadd(v0, fmul(t, entry!(1))));
-                                if SH == TRGB {
-                                    v1 = fblend(comp, v1, fadd(v1, fmul(t, entry!(2))));
-                                    v2 = fblend(comp, v2, fadd(v2, fmul(t, entry!(3))));
+                                if SH == ADD_GREY || SH == ADD_RGB {
+                                    // Additive: each channel's own (1 − C), as the scalar
+                                    // kernel's `AdditiveGreyOp` / `AdditiveRgbOp`.
+                                    let e0 = entry!(0);
+                                    let e1 = entry!(1);
+                                    v0 = fblend(comp, v0, fadd(v0, fmul(fsub(one, v0), e1)));
+                                    if SH == ADD_RGB {
+                                        let (e2, e3) = (entry!(2), entry!(3));
+                                        v1 = fblend(comp, v1, fadd(v1, fmul(fsub(one, v1), e2)));
+                                        v2 = fblend(comp, v2, fadd(v2, fmul(fsub(one, v2), e3)));
+                                    }
+                                    va = fblend(comp, va, fadd(va, fmul(fsub(one, va), e0)));
+                                } else {
+                                    let t = fsub(one, va);
+                                    let e0 = entry!(0);
+                                    v0 = fblend(comp, v0, fadd(v0, fmul(t, entry!(1))));
+                                    if SH == TRGB {
+                                        v1 = fblend(comp, v1, fadd(v1, fmul(t, entry!(2))));
+                                        v2 = fblend(comp, v2, fadd(v2, fmul(t, entry!(3))));
+                                    }
+                                    va = fblend(comp, va, fadd(va, fmul(t, e0)));
                                 }
-                                va = fblend(comp, va, fadd(va, fmul(t, e0)));
                             }
-                            if SH != MIP && SH != MINIP && SH != AVERAGE && SH != AMIP {
+                            if SH < MIP {
                                 let newly = mand(comp, fgt(va, ta));
                                 vkt = iblend(newly, vkt, iadd(vk, one_i));
                                 term = mbits(newly);

@@ -109,6 +109,10 @@ const MINIP: u8 = 4;
 const AVERAGE: u8 = 5;
 #[cfg(target_arch = "x86_64")]
 const AMIP: u8 = 6;
+#[cfg(target_arch = "x86_64")]
+const ADD_GREY: u8 = 7;
+#[cfg(target_arch = "x86_64")]
+const ADD_RGB: u8 = 8;
 
 #[cfg(target_arch = "x86_64")]
 /// Runs the packet kernel for `simd` (which the CPU supports); `None` when the brick's
@@ -140,6 +144,8 @@ fn march_packets(
         Classification::MinIp => (MINIP, std::ptr::null()),
         Classification::Average => (AVERAGE, std::ptr::null()),
         Classification::AttenuatedMip => (AMIP, std::ptr::null()),
+        Classification::AdditiveGrey(l) => (ADD_GREY, l.entries().as_ptr().cast::<f32>()),
+        Classification::AdditiveRgb(l) => (ADD_RGB, l.entries().as_ptr().cast::<f32>()),
     };
     let mut k = Kernel {
         data: ptr,
@@ -171,30 +177,27 @@ fn march_packets(
             k.use_cells = k.cells.iter().any(|&w| w != 0);
         }
     }
+    macro_rules! by_shade {
+        ($m:ident, $ty:ident) => {
+            match sh {
+                LINEAR => $m::run::<$ty, LINEAR>(&k, items, ids, exits),
+                TGREY => $m::run::<$ty, TGREY>(&k, items, ids, exits),
+                TRGB => $m::run::<$ty, TRGB>(&k, items, ids, exits),
+                MIP => $m::run::<$ty, MIP>(&k, items, ids, exits),
+                MINIP => $m::run::<$ty, MINIP>(&k, items, ids, exits),
+                AVERAGE => $m::run::<$ty, AVERAGE>(&k, items, ids, exits),
+                AMIP => $m::run::<$ty, AMIP>(&k, items, ids, exits),
+                ADD_GREY => $m::run::<$ty, ADD_GREY>(&k, items, ids, exits),
+                _ => $m::run::<$ty, ADD_RGB>(&k, items, ids, exits),
+            }
+        };
+    }
     macro_rules! go {
         ($m:ident) => {
-            match (ty, sh) {
-                (U8, LINEAR) => $m::run::<U8, LINEAR>(&k, items, ids, exits),
-                (U8, TGREY) => $m::run::<U8, TGREY>(&k, items, ids, exits),
-                (U8, TRGB) => $m::run::<U8, TRGB>(&k, items, ids, exits),
-                (U8, MIP) => $m::run::<U8, MIP>(&k, items, ids, exits),
-                (U8, MINIP) => $m::run::<U8, MINIP>(&k, items, ids, exits),
-                (U8, AVERAGE) => $m::run::<U8, AVERAGE>(&k, items, ids, exits),
-                (U8, _) => $m::run::<U8, AMIP>(&k, items, ids, exits),
-                (U16, LINEAR) => $m::run::<U16, LINEAR>(&k, items, ids, exits),
-                (U16, TGREY) => $m::run::<U16, TGREY>(&k, items, ids, exits),
-                (U16, TRGB) => $m::run::<U16, TRGB>(&k, items, ids, exits),
-                (U16, MIP) => $m::run::<U16, MIP>(&k, items, ids, exits),
-                (U16, MINIP) => $m::run::<U16, MINIP>(&k, items, ids, exits),
-                (U16, AVERAGE) => $m::run::<U16, AVERAGE>(&k, items, ids, exits),
-                (U16, _) => $m::run::<U16, AMIP>(&k, items, ids, exits),
-                (_, LINEAR) => $m::run::<I16, LINEAR>(&k, items, ids, exits),
-                (_, TGREY) => $m::run::<I16, TGREY>(&k, items, ids, exits),
-                (_, TRGB) => $m::run::<I16, TRGB>(&k, items, ids, exits),
-                (_, MIP) => $m::run::<I16, MIP>(&k, items, ids, exits),
-                (_, MINIP) => $m::run::<I16, MINIP>(&k, items, ids, exits),
-                (_, AVERAGE) => $m::run::<I16, AVERAGE>(&k, items, ids, exits),
-                (_, _) => $m::run::<I16, AMIP>(&k, items, ids, exits),
+            match ty {
+                U8 => by_shade!($m, U8),
+                U16 => by_shade!($m, U16),
+                _ => by_shade!($m, I16),
             }
         };
     }
