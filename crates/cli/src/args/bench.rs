@@ -18,15 +18,6 @@ pub enum BenchCommand {
     /// The long-lived renderer on a large store: a turntable against the memory-resident
     /// render, memory under a budget, the first progressive image cold, cancel latency.
     Session(BenchSessionArgs),
-    /// `bench io` and `bench in-place` (flattened: their names are subcommands of `bench`).
-    #[command(flatten)]
-    Io(BenchIoCommand),
-}
-
-/// Benchmarks of the I/O paths. One variant of [`BenchCommand`], flattened, so that the
-/// dispatch of `bench`'s subcommands stays one arm for both.
-#[derive(Subcommand, Debug)]
-pub enum BenchIoCommand {
     /// What getting a brick from the page cache costs the CPU: read, CRC and decode, in
     /// core-seconds per GB.
     Io(BenchIoArgs),

@@ -57,11 +57,7 @@ pub(super) fn bench_paper_cmd(a: BenchPaperArgs) -> Result<()> {
     Ok(())
 }
 
-pub(super) fn bench_io_cmd(c: BenchIoCommand) -> Result<()> {
-    let a = match c {
-        BenchIoCommand::Io(a) => a,
-        BenchIoCommand::InPlace(a) => return bench_in_place_cmd(a),
-    };
+pub(super) fn bench_io_cmd(a: BenchIoArgs) -> Result<()> {
     let opts = brickcast_bench::io_cost::IoCostOptions {
         store: a.store,
         runs: a.runs,
@@ -93,7 +89,7 @@ pub(super) fn bench_session_cmd(a: BenchSessionArgs) -> Result<()> {
     Ok(())
 }
 
-fn bench_in_place_cmd(a: BenchInPlaceArgs) -> Result<()> {
+pub(super) fn bench_in_place_cmd(a: BenchInPlaceArgs) -> Result<()> {
     let opts = brickcast_bench::in_place::InPlaceBenchOptions {
         image: a.image,
         store: a.store,

@@ -136,6 +136,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench(BenchCommand::Session(a)) => bench_session_cmd(a),
         #[cfg(feature = "bench")]
         Command::Bench(BenchCommand::Io(a)) => bench_io_cmd(a),
+        #[cfg(feature = "bench")]
+        Command::Bench(BenchCommand::InPlace(a)) => bench_in_place_cmd(a),
         #[cfg(not(feature = "bench"))]
         Command::Bench(_) => bail!(
             "this brickcast was built without the benchmarks: build it with `cargo build \
