@@ -38,11 +38,14 @@ fn export_then_convert_gives_the_same_store_and_image() {
         std::fs::read(&back).unwrap() == std::fs::read(&store).unwrap(),
         "convert → export → convert changed the store"
     );
+    // The export rendered in place: with its index (level 0's value range, as the store's
+    // header), the store's image byte for byte.
+    run_ok(&["index", &s(&zarr)]);
     let a = render_to(&store, &c.out("a.png"), &[]);
     let b = render_to(&zarr, &c.out("b.png"), &[]);
     assert!(
         a == b,
-        "rendering the export differs from rendering the store"
+        "rendering the export in place differs from rendering the store"
     );
     // Uncompressed, other chunks: the same store again.
     let zarr2 = c.out("raw.zarr");
