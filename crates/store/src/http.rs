@@ -224,8 +224,9 @@ fn classify(e: ureq::Error) -> Failure {
     }
 }
 
-/// `bytes A-B/LENGTH` → `(A, B, LENGTH)` with `A ≤ B < LENGTH`.
-fn parse_content_range(s: &str) -> Option<(u64, u64, u64)> {
+/// `bytes A-B/LENGTH` → `(A, B, LENGTH)` with `A ≤ B < LENGTH` (a `Content-Range` header;
+/// also what the in-place OME-Zarr reader's HTTP store checks its answers with).
+pub fn parse_content_range(s: &str) -> Option<(u64, u64, u64)> {
     let rest = s.trim().strip_prefix("bytes")?.trim_start();
     let (range, total) = rest.split_once('/')?;
     let (a, b) = range.split_once('-')?;
