@@ -187,6 +187,8 @@ pub struct Brick {
     bbox: BrickBox,
     halo: u32,
     data: BrickData,
+    /// Planes in `data`, one per channel of the store, each the padded box's voxels.
+    channels: u32,
     /// Per-cell maxima, computed on first use ([`Brick::cell_max`]).
     cells: std::sync::OnceLock<Vec<i32>>,
     min: f64,
@@ -198,6 +200,18 @@ impl Brick {
         index: u64,
         bbox: BrickBox,
         halo: u32,
+        data: BrickData,
+    ) -> Result<Brick, BrickError> {
+        Brick::with_planes(index, bbox, halo, 1, data)
+    }
+
+    /// A brick of a store of `channels` channels: `data` holds its `channels` planes one after
+    /// another (channel 0 first), each the padded box's voxels; checked as [`Brick::new`].
+    pub fn with_planes(
+        index: u64,
+        bbox: BrickBox,
+        halo: u32,
+        channels: u32,
         data: BrickData,
     ) -> Result<Brick, BrickError> {
         let ok_box = (0..3).all(|a| {
@@ -221,11 +235,12 @@ impl Brick {
         if voxels > MAX_BRICK_VOXELS {
             return Err(BrickError::TooLarge { index, voxels });
         }
-        if data.len() as u64 != voxels {
+        let want = voxels.saturating_mul(channels.max(1) as u64);
+        if data.len() as u64 != want {
             return Err(BrickError::Length {
                 index,
                 len: data.len(),
-                want: voxels,
+                want,
             });
         }
         Ok(Brick {
@@ -233,6 +248,7 @@ impl Brick {
             bbox,
             halo,
             data,
+            channels: channels.max(1),
             cells: std::sync::OnceLock::new(),
             min: f64::NEG_INFINITY,
         })
@@ -261,7 +277,18 @@ impl Brick {
         self.halo
     }
 
-    /// The typed voxels of the padded box, x fastest.
+    /// Channels (planes) the brick holds: 1 but in a store of several channels.
+    pub fn channels(&self) -> u32 {
+        self.channels
+    }
+
+    /// Voxels of one plane (the padded box's): plane `c` is `data()[c·n .. (c + 1)·n]`.
+    pub fn plane_len(&self) -> usize {
+        self.data.len() / self.channels as usize
+    }
+
+    /// The typed voxels of the padded box, x fastest (every plane, channel 0 first, in a
+    /// brick of several channels).
     pub fn data(&self) -> &BrickData {
         &self.data
     }
@@ -297,6 +324,10 @@ impl Brick {
     }
 
     fn compute_cell_max(&self) -> Vec<i32> {
+        // Cells are a one-channel notion (the multi-channel kernel does not leap cells).
+        if self.channels > 1 {
+            return Vec::new();
+        }
         match &self.data {
             BrickData::U8(v) => self.cell_max_of(v),
             BrickData::U16(v) => self.cell_max_of(v),

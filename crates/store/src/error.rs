@@ -234,4 +234,7 @@ pub enum WriteError {
     /// reader refused what the writer wrote, a bug in one of them (never bad input).
     #[error("the store just written does not read back: {0}")]
     Reopen(StoreError),
+    /// The channels given cannot make one store (too many, or they disagree).
+    #[error("{0}")]
+    Channels(String),
 }

@@ -7,9 +7,14 @@ use crate::voxel::VoxelType;
 
 /// File magic, bytes 0..8.
 pub const MAGIC: [u8; 8] = *b"BRICKCST";
-/// The format version this build writes. It reads this one and version 1 (a store without
-/// coarser levels and without a level table).
-pub const FORMAT_VERSION: u32 = 2;
+/// The newest format version this build reads and writes. A one-channel store is written as
+/// version 2 ([`SINGLE_CHANNEL_VERSION`]), a store of several channels as version 3; this build
+/// reads versions 1 (a store without coarser levels and without a level table), 2 and 3.
+pub const FORMAT_VERSION: u32 = 3;
+/// The version of a one-channel store (what every store was before channels).
+pub const SINGLE_CHANNEL_VERSION: u32 = 2;
+/// The most channels a store may hold (`docs/format.md` § Channels).
+pub const MAX_CHANNELS: u32 = 16;
 /// The oldest format version this build reads.
 pub const MIN_FORMAT_VERSION: u32 = 1;
 /// Size of the header in bytes.
@@ -27,6 +32,9 @@ const RESERVED_V1: [(std::ops::Range<usize>, &str); 2] =
 /// Header bytes that must be zero in a version-2 store.
 const RESERVED_V2: [(std::ops::Range<usize>, &str); 2] =
     [(42..44, "after halo"), (160..252, "before header_crc")];
+/// Header bytes that must be zero in a version-3 store (bytes 160..164 hold the channel count).
+const RESERVED_V3: [(std::ops::Range<usize>, &str); 2] =
+    [(42..44, "after halo"), (164..252, "before header_crc")];
 
 /// Everything the header says about a store.
 ///
@@ -56,6 +64,9 @@ pub struct Header {
     pub level_count: u32,
     /// CRC-32 of the level table (bytes 156..160 of a version-2 header; 0 for version 1).
     pub level_crc: u32,
+    /// Channels C (bytes 160..164 of a version-3 header, `2..=MAX_CHANNELS`; 1 for versions 1
+    /// and 2). The index has C entries per brick, channel after channel.
+    pub channels: u32,
 }
 
 /// Why a header could not be decoded (the caller adds the path).
@@ -99,6 +110,11 @@ impl Header {
         HEADER_BYTES as u64 + level_count as u64 * LEVEL_ENTRY_BYTES as u64
     }
 
+    /// Entries in the index: one per brick and channel.
+    pub fn index_entries(&self) -> u64 {
+        self.brick_count.saturating_mul(self.channels.max(1) as u64)
+    }
+
     /// Offset of brick data for an index of `brick_count` entries at `index_offset`: its end
     /// rounded up to a multiple of [`DATA_ALIGN`] (saturating, so an absurd count gives an
     /// offset no file reaches instead of wrapping).
@@ -135,6 +151,9 @@ impl Header {
         if self.version >= 2 {
             b[152..156].copy_from_slice(&self.level_count.to_le_bytes());
             b[156..160].copy_from_slice(&self.level_crc.to_le_bytes());
+        }
+        if self.version >= 3 {
+            b[160..164].copy_from_slice(&self.channels.to_le_bytes());
         }
         let crc = crc32fast::hash(&b[..252]);
         b[252..256].copy_from_slice(&crc.to_le_bytes());
@@ -185,7 +204,15 @@ impl Header {
             order: u32_at(b, 148),
             level_count: if version >= 2 { u32_at(b, 152) } else { 1 },
             level_crc: if version >= 2 { u32_at(b, 156) } else { 0 },
+            channels: if version >= 3 { u32_at(b, 160) } else { 1 },
         };
+        if version >= 3 && !(2..=MAX_CHANNELS).contains(&h.channels) {
+            return field(format!(
+                "channel count {} (a version-3 store has 2..={MAX_CHANNELS} channels; one \
+                 channel is version 2)",
+                h.channels
+            ));
+        }
         let grid = match h.grid() {
             Ok(g) => g,
             Err(e) => return field(e.to_string()),
@@ -240,7 +267,7 @@ impl Header {
                 h.index_offset
             ));
         }
-        let data_offset = Header::data_offset_after(index_offset, h.brick_count);
+        let data_offset = Header::data_offset_after(index_offset, h.index_entries());
         if h.data_offset != data_offset {
             return field(format!(
                 "data offset {} (expected {data_offset})",
@@ -269,10 +296,10 @@ impl Header {
                 Num(hi)
             ));
         }
-        let reserved = if version == 1 {
-            RESERVED_V1
-        } else {
-            RESERVED_V2
+        let reserved = match version {
+            1 => RESERVED_V1,
+            2 => RESERVED_V2,
+            _ => RESERVED_V3,
         };
         for (range, name) in reserved {
             if let Some(at) = range.clone().find(|&i| b[i] != 0) {

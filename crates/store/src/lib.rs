@@ -78,7 +78,8 @@ pub use faulty::FaultyStorage;
 pub use grid::{BrickBox, BrickGrid, MAX_BRICK, MAX_DIM, MAX_HALO, MIN_BRICK};
 pub use header::{
     Header, IndexEntry, CODEC_MASK, CODEC_NONE, DATA_ALIGN, FLAG_CONSTANT, FLAG_NO_FINITE,
-    FORMAT_VERSION, HEADER_BYTES, INDEX_ENTRY_BYTES, KNOWN_FLAGS, MAGIC, MIN_FORMAT_VERSION,
+    FORMAT_VERSION, HEADER_BYTES, INDEX_ENTRY_BYTES, KNOWN_FLAGS, MAGIC, MAX_CHANNELS,
+    MIN_FORMAT_VERSION, SINGLE_CHANNEL_VERSION,
 };
 #[cfg(feature = "http")]
 pub use http::{is_url, HttpOptions, HttpStorage};
@@ -99,6 +100,7 @@ pub use throttle::{ThrottleStats, ThrottledStorage};
 pub use voxel::{ValueStats, VoxelType};
 pub use voxels::Voxels;
 pub use writer::{
-    memory_bound, store_in_memory, write_store, write_store_file, WriteOptions, WriteSummary,
+    memory_bound, memory_bound_channels, store_in_memory, store_in_memory_channels, write_store,
+    write_store_channels, write_store_file, write_store_file_channels, WriteOptions, WriteSummary,
     DEFAULT_BRICK, DEFAULT_HALO,
 };

@@ -11,8 +11,8 @@ use crate::codec::{codec_known, codec_name, decode_with, CODEC_PREFIX};
 use crate::error::{Num, StoreError};
 use crate::grid::BrickGrid;
 use crate::header::{
-    Header, HeaderProblem, IndexEntry, CODEC_MASK, CODEC_NONE, FORMAT_VERSION, HEADER_BYTES,
-    INDEX_ENTRY_BYTES, MAGIC,
+    Header, HeaderProblem, IndexEntry, CODEC_MASK, CODEC_NONE, FLAG_NO_FINITE, FORMAT_VERSION,
+    HEADER_BYTES, INDEX_ENTRY_BYTES, MAGIC,
 };
 use crate::level::{level_offset, level_table, LevelEntry, LevelInfo, LEVEL_ENTRY_BYTES};
 use crate::mapping::MmapChoice;
@@ -25,8 +25,16 @@ pub(crate) struct File<S> {
     /// The file's header (level 0's dims and spacing, every level's bricks).
     pub header: Header,
     pub levels: Vec<LevelInfo>,
-    /// Every level's index entries, level 0's first.
+    /// Every level's index entries, level 0's first: one per brick. In a store of several
+    /// channels, the brick's planes taken together (`docs/format.md` § Channels): the first
+    /// plane's offset, the planes' summed length, the union of their ranges.
     pub index: Vec<IndexEntry>,
+    /// In a store of several channels, the index as stored: C entries per brick, channel after
+    /// channel (empty for one channel: `index` is the stored index then).
+    pub planes: Vec<IndexEntry>,
+    /// Per channel, level 0's value range (the union of its bricks' finite ranges; `[0, 0]`
+    /// when none is finite).
+    pub channel_ranges: Vec<(f64, f64)>,
     pub file_size: u64,
     /// Where bricks come from when this is not a store file ([`Store::from_source`]), with
     /// the ranges learned from the bricks read (indexed as `index`).
@@ -198,7 +206,8 @@ impl<S: Storage> Store<S> {
             });
         }
         let v1 = header.version == 1;
-        let index_len = header.brick_count * INDEX_ENTRY_BYTES as u64;
+        let channels = header.channels.max(1) as usize;
+        let index_len = header.index_entries() * INDEX_ENTRY_BYTES as u64;
         let index_end = header.index_offset + index_len;
         let mut tib = vec![0u8; (index_end.min(file_size) - HEADER_BYTES as u64) as usize];
         storage
@@ -228,6 +237,8 @@ impl<S: Storage> Store<S> {
             });
         }
         let mut index = Vec::with_capacity(header.brick_count as usize);
+        let mut planes = Vec::new();
+        let mut channel_ranges: Vec<Option<(f64, f64)>> = vec![None; channels];
         let mut levels = Vec::with_capacity(table.len());
         let mut chunks = ib.chunks_exact(INDEX_ENTRY_BYTES);
         // Version 1: bricks lie in index order, each where the previous one ends.
@@ -236,68 +247,97 @@ impl<S: Storage> Store<S> {
             let level = l as u32;
             let mut bytes = 0u64;
             for brick in 0..entry.brick_count {
-                let e = IndexEntry::decode(chunks.next().expect("the index has every level"));
-                if e.offset
-                    .checked_add(e.length)
-                    .is_none_or(|end| end > file_size)
-                {
-                    return Err(StoreError::IndexOutOfBounds {
-                        path,
+                for ch in 0..channels {
+                    let e = IndexEntry::decode(chunks.next().expect("the index has every level"));
+                    if e.offset
+                        .checked_add(e.length)
+                        .is_none_or(|end| end > file_size)
+                    {
+                        return Err(StoreError::IndexOutOfBounds {
+                            path,
+                            brick,
+                            level,
+                            offset: e.offset,
+                            length: e.length,
+                            file_size,
+                        });
+                    }
+                    let bad = |what: String| StoreError::BadIndexEntry {
+                        path: path.clone(),
                         brick,
                         level,
-                        offset: e.offset,
-                        length: e.length,
-                        file_size,
-                    });
-                }
-                let bad = |what: String| StoreError::BadIndexEntry {
-                    path: path.clone(),
-                    brick,
-                    level,
-                    what,
-                };
-                // Version 2: the codec first (a brick of an unknown codec has a length this
-                // build cannot check), then the flags without it.
-                let mut plain = e;
-                if !v1 {
-                    if !codec_known(e.codec()) {
+                        what: if channels > 1 {
+                            format!("channel {ch}: {what}")
+                        } else {
+                            what
+                        },
+                    };
+                    // Version 2: the codec first (a brick of an unknown codec has a length this
+                    // build cannot check), then the flags without it.
+                    let mut plain = e;
+                    if !v1 {
+                        if !codec_known(e.codec()) {
+                            return Err(bad(format!(
+                                "codec {} is not supported by this build",
+                                e.codec()
+                            )));
+                        }
+                        plain.flags &= !CODEC_MASK;
+                    }
+                    let want_len = grid.brick_bytes(brick, header.voxel_type);
+                    if v1 || e.codec() == CODEC_NONE {
+                        if e.length != want_len {
+                            return Err(bad(format!(
+                                "length {} (geometry needs {want_len})",
+                                e.length
+                            )));
+                        }
+                    } else if e.length <= CODEC_PREFIX || e.length >= want_len {
+                        // A compressed brick is stored only where it is shorter than the voxels,
+                        // and holds at least its 4-byte checksum and one payload byte.
                         return Err(bad(format!(
-                            "codec {} is not supported by this build",
-                            e.codec()
+                            "length {} of a {} brick (compressed bricks hold {}..{want_len} bytes)",
+                            e.length,
+                            codec_name(e.codec()),
+                            CODEC_PREFIX + 1
                         )));
                     }
-                    plain.flags &= !CODEC_MASK;
-                }
-                let want_len = grid.brick_bytes(brick, header.voxel_type);
-                if v1 || e.codec() == CODEC_NONE {
-                    if e.length != want_len {
-                        return Err(bad(format!(
-                            "length {} (geometry needs {want_len})",
-                            e.length
-                        )));
+                    if v1 {
+                        if e.offset != expect {
+                            return Err(bad(format!(
+                                "offset {} (bricks are contiguous; expected {expect})",
+                                e.offset
+                            )));
+                        }
+                        expect += e.length;
                     }
-                } else if e.length <= CODEC_PREFIX || e.length >= want_len {
-                    // A compressed brick is stored only where it is shorter than the voxels,
-                    // and holds at least its 4-byte checksum and one payload byte.
-                    return Err(bad(format!(
-                        "length {} of a {} brick (compressed bricks hold {}..{want_len} bytes)",
-                        e.length,
-                        codec_name(e.codec()),
-                        CODEC_PREFIX + 1
-                    )));
-                }
-                if v1 {
-                    if e.offset != expect {
-                        return Err(bad(format!(
-                            "offset {} (bricks are contiguous; expected {expect})",
-                            e.offset
-                        )));
+                    plain.check_values(header.voxel_type).map_err(bad)?;
+                    bytes += e.length;
+                    if channels == 1 {
+                        index.push(e);
+                        continue;
                     }
-                    expect += e.length;
+                    if level == 0 && e.has_finite() {
+                        let r = &mut channel_ranges[ch];
+                        *r = Some(r.map_or((e.min, e.max), |(a, b)| (a.min(e.min), b.max(e.max))));
+                    }
+                    // A brick's planes lie one after another, channel 0 first: the brick is one
+                    // contiguous range of the file, read in one request.
+                    if let Some(prev) = planes.last().filter(|_| ch > 0) {
+                        let prev: &IndexEntry = prev;
+                        if e.offset != prev.offset + prev.length {
+                            return Err(bad(format!(
+                                "offset {} (a brick's planes are contiguous; expected {})",
+                                e.offset,
+                                prev.offset + prev.length
+                            )));
+                        }
+                    }
+                    planes.push(e);
                 }
-                plain.check_values(header.voxel_type).map_err(bad)?;
-                bytes += e.length;
-                index.push(e);
+                if channels > 1 {
+                    index.push(whole_entry(&planes[planes.len() - channels..]));
+                }
             }
             levels.push(LevelInfo {
                 level,
@@ -352,11 +392,17 @@ impl<S: Storage> Store<S> {
                 ),
             });
         }
+        let channel_ranges = channel_ranges
+            .into_iter()
+            .map(|r| r.unwrap_or((0.0, 0.0)))
+            .collect();
         let file = Arc::new(File {
             storage,
             header,
             levels,
             index,
+            planes,
+            channel_ranges,
             file_size,
             source: None,
         });
@@ -433,6 +479,27 @@ impl<S: Storage> Store<S> {
     pub fn entry(&self, brick: u64) -> &IndexEntry {
         &self.index()[brick as usize]
     }
+    /// Channels C of the store (1 but for a version-3 store; `docs/format.md` § Channels).
+    pub fn channels(&self) -> u32 {
+        self.file.header.channels.max(1)
+    }
+    /// The index entry of channel `c`'s plane of brick `brick` of this level (for one channel,
+    /// [`Store::entry`]): its own offset, length, CRC and value range.
+    pub fn channel_entry(&self, brick: u64, c: u32) -> &IndexEntry {
+        if self.file.planes.is_empty() {
+            return self.entry(brick);
+        }
+        let n = self.channels() as usize;
+        &self.file.planes[(self.first + brick as usize) * n + c as usize]
+    }
+    /// Channel `c`'s value range over level 0: the union of its planes' finite ranges
+    /// (`[0, 0]` when it has no finite voxel); for one channel, the header's range.
+    pub fn channel_range(&self, c: u32) -> (f64, f64) {
+        match self.file.channel_ranges.get(c as usize) {
+            Some(&r) if self.channels() > 1 => r,
+            _ => (self.file.header.value_min, self.file.header.value_max),
+        }
+    }
     pub fn storage(&self) -> &S {
         &self.file.storage
     }
@@ -450,7 +517,7 @@ impl<S: Storage> Store<S> {
     /// The bytes brick `brick` of this level takes once decoded (its geometry's: what it
     /// costs in memory, whatever its stored length).
     pub fn decoded_bytes(&self, brick: u64) -> u64 {
-        self.grid.brick_bytes(brick, self.header.voxel_type)
+        self.grid.brick_bytes(brick, self.header.voxel_type) * self.channels() as u64
     }
 
     /// [`Store::decoded_bytes`] of every brick of this level, in brick-index order.
@@ -492,6 +559,9 @@ impl<S: Storage> Store<S> {
 
     /// Checks `bytes` against brick `i`'s checksum.
     pub fn verify(&self, brick: u64, bytes: &[u8]) -> Result<(), StoreError> {
+        if self.channels() > 1 {
+            return self.verify_planes(brick, bytes);
+        }
         let e = self.entry(brick);
         let computed = crc32fast::hash(bytes);
         if computed != e.crc || bytes.len() as u64 != e.length {
@@ -505,6 +575,70 @@ impl<S: Storage> Store<S> {
             });
         }
         Ok(())
+    }
+
+    /// [`Store::verify`] for a brick of several channels: the bytes are its planes one after
+    /// another, each checked against its own entry's CRC.
+    fn verify_planes(&self, brick: u64, bytes: &[u8]) -> Result<(), StoreError> {
+        let whole = self.entry(brick);
+        let mut at = 0usize;
+        for c in 0..self.channels() {
+            let e = self.channel_entry(brick, c);
+            let part = bytes.get(at..at + e.length as usize).unwrap_or(&[]);
+            let computed = crc32fast::hash(part);
+            if computed != e.crc || bytes.len() as u64 != whole.length {
+                return Err(StoreError::BrickChecksum {
+                    path: self.path().to_path_buf(),
+                    brick,
+                    level: self.level,
+                    offset: e.offset,
+                    stored: e.crc,
+                    computed,
+                });
+            }
+            at += e.length as usize;
+        }
+        Ok(())
+    }
+
+    /// Decodes a verified brick of several channels: each plane by its own codec, into one
+    /// buffer of every plane (channel 0 first).
+    fn decode_planes(
+        &self,
+        brick: u64,
+        bytes: &[u8],
+        spare: Option<BrickData>,
+    ) -> Result<Brick, StoreError> {
+        let ty = self.header.voxel_type;
+        let whole = *self.entry(brick);
+        let data = if whole.codec() == CODEC_NONE {
+            BrickData::from_le_bytes_reusing(ty, bytes, spare)
+        } else {
+            let plane = self.grid.brick_bytes(brick, ty);
+            let mut all = Vec::with_capacity((plane * self.channels() as u64) as usize);
+            let mut at = 0usize;
+            for c in 0..self.channels() {
+                let e = *self.channel_entry(brick, c);
+                let part = &bytes[at..at + e.length as usize];
+                at += e.length as usize;
+                if e.codec() == CODEC_NONE {
+                    all.extend_from_slice(part);
+                    continue;
+                }
+                decode_with(e.codec(), part, plane, |v| all.extend_from_slice(v)).map_err(|p| {
+                    StoreError::BrickDecode {
+                        path: self.path().to_path_buf(),
+                        brick,
+                        level: self.level,
+                        offset: e.offset,
+                        codec: codec_name(e.codec()),
+                        what: format!("channel {c}: {p}"),
+                    }
+                })?;
+            }
+            BrickData::from_le_bytes_reusing(ty, &all, spare)
+        };
+        self.brick_of(brick, data)
     }
 
     /// Verifies and decodes brick `i` from its bytes.
@@ -547,6 +681,9 @@ impl<S: Storage> Store<S> {
         bytes: &[u8],
         spare: Option<BrickData>,
     ) -> Result<Brick, StoreError> {
+        if self.channels() > 1 {
+            return self.decode_planes(brick, bytes, spare);
+        }
         let e = *self.entry(brick);
         let ty = self.header.voxel_type;
         let data = if self.header.version == 1 || e.codec() == CODEC_NONE {
@@ -571,14 +708,15 @@ impl<S: Storage> Store<S> {
     /// Brick `i` from its voxels, checked against its geometry, with the index's minimum.
     pub(crate) fn brick_of(&self, brick: u64, data: BrickData) -> Result<Brick, StoreError> {
         let e = self.entry(brick);
-        let b = Brick::new(brick, self.grid.brick_box(brick), self.header.halo, data).map_err(
-            |err| StoreError::BadIndexEntry {
+        let (bbox, halo) = (self.grid.brick_box(brick), self.header.halo);
+        let b = Brick::with_planes(brick, bbox, halo, self.channels(), data).map_err(|err| {
+            StoreError::BadIndexEntry {
                 path: self.path().to_path_buf(),
                 brick,
                 level: self.level,
                 what: err.to_string(),
-            },
-        )?;
+            }
+        })?;
         // A brick without a finite voxel has no smallest value: "unknown".
         let min = if e.has_finite() {
             e.min
@@ -677,6 +815,32 @@ impl<S: Storage> Store<S> {
     /// Reads, verifies and decodes brick `i`.
     pub fn read_brick(&self, brick: u64) -> Result<Brick, StoreError> {
         self.read_brick_buffered(brick, &mut Vec::new())
+    }
+}
+
+/// The entry of a brick of several channels taken whole, from its planes' entries: the first
+/// plane's offset, the summed length, the union of the finite ranges (`NO_FINITE` when no
+/// plane has a finite voxel), no `CONSTANT` flag, the largest codec code (0 only when every
+/// plane is stored as is) and no CRC (each plane has its own).
+fn whole_entry(planes: &[IndexEntry]) -> IndexEntry {
+    let range = planes
+        .iter()
+        .filter(|e| e.has_finite())
+        .map(|e| (e.min, e.max))
+        .reduce(|(a, b), (c, d)| (a.min(c), b.max(d)));
+    let codec = planes
+        .iter()
+        .map(|e| e.flags & CODEC_MASK)
+        .max()
+        .unwrap_or(0);
+    let (min, max) = range.unwrap_or((0.0, 0.0));
+    IndexEntry {
+        offset: planes[0].offset,
+        length: planes.iter().map(|e| e.length).sum(),
+        min,
+        max,
+        crc: 0,
+        flags: codec | if range.is_none() { FLAG_NO_FINITE } else { 0 },
     }
 }
 

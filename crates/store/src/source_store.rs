@@ -8,7 +8,7 @@ use crate::brick::{Brick, BrickData};
 use crate::brick_source::{BrickRange, BrickSource, Learned, SourceLayout, SourceStorage};
 use crate::error::StoreError;
 use crate::grid::BrickGrid;
-use crate::header::{Header, IndexEntry, FLAG_CONSTANT, FLAG_NO_FINITE, FORMAT_VERSION};
+use crate::header::{Header, IndexEntry, FLAG_CONSTANT, FLAG_NO_FINITE, SINGLE_CHANNEL_VERSION};
 use crate::level::LevelInfo;
 use crate::read_stages::ReadStages;
 use crate::reader::{File, Store};
@@ -87,7 +87,7 @@ impl Store<Box<dyn Storage>> {
         }
         let l0 = &layout.levels[0];
         let header = Header {
-            version: FORMAT_VERSION,
+            version: SINGLE_CHANNEL_VERSION,
             dims: l0.dims,
             voxel_type: ty,
             halo: layout.halo,
@@ -104,6 +104,7 @@ impl Store<Box<dyn Storage>> {
             order: 0,
             level_count: levels.len() as u32,
             level_crc: 0,
+            channels: 1,
         };
         let learned = Learned::new(index.len());
         let storage: Box<dyn Storage> = Box::new(SourceStorage { name });
@@ -112,6 +113,8 @@ impl Store<Box<dyn Storage>> {
             header,
             levels,
             index,
+            planes: Vec::new(),
+            channel_ranges: Vec::new(),
             file_size: 0,
             source: Some((source, learned)),
         });

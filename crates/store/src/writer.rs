@@ -12,7 +12,8 @@ use crate::codec::{Compression, Encoder, CODEC_NONE};
 use crate::error::{GeometryError, WriteError};
 use crate::grid::BrickGrid;
 use crate::header::{
-    Header, IndexEntry, FLAG_CONSTANT, FLAG_NO_FINITE, FORMAT_VERSION, INDEX_ENTRY_BYTES, ORDER_ZYX,
+    Header, IndexEntry, FLAG_CONSTANT, FLAG_NO_FINITE, FORMAT_VERSION, INDEX_ENTRY_BYTES,
+    MAX_CHANNELS, ORDER_ZYX, SINGLE_CHANNEL_VERSION,
 };
 use crate::level::{level_table, rule, LevelEntry, Levels, LEVEL_ENTRY_BYTES};
 use crate::source::VolumeSource;
@@ -66,6 +67,18 @@ pub struct WriteSummary {
 /// for small buffers. Levels that `opts` refuses count as if the most the volume has had been
 /// asked for.
 pub fn memory_bound(dims: [u64; 3], voxel_bytes: usize, opts: WriteOptions) -> u64 {
+    memory_bound_channels(dims, voxel_bytes, 1, opts)
+}
+
+/// [`memory_bound`] for a store of `channels` channels: every slab, brick and index entry
+/// `channels` times.
+pub fn memory_bound_channels(
+    dims: [u64; 3],
+    voxel_bytes: usize,
+    channels: u32,
+    opts: WriteOptions,
+) -> u64 {
+    let voxel_bytes = voxel_bytes.saturating_mul(channels.max(1) as usize);
     let k = opts.brick as u64;
     let h = opts.halo as u64;
     let coarser = opts
@@ -108,7 +121,8 @@ pub fn memory_bound(dims: [u64; 3], voxel_bytes: usize, opts: WriteOptions) -> u
 /// Bytes of encoded index the writer writes at a time.
 const INDEX_CHUNK: usize = 64 << 10;
 
-/// One level being cut: its last z-slices and its finished index entries.
+/// One level being cut: its last z-slices (each the C channels' planes one after another) and
+/// its finished index entries (C per brick).
 struct Level {
     grid: BrickGrid,
     dims: [usize; 3],
@@ -131,6 +145,8 @@ struct Cutter<'a, W> {
     ty: VoxelType,
     k: usize,
     h: usize,
+    /// Channels C: each slice holds C planes, each brick C index entries.
+    channels: usize,
     offset: u64,
     vmin: f64,
     vmax: f64,
@@ -151,11 +167,12 @@ impl Level {
         out_name: &Path,
         ty: VoxelType,
         level: usize,
+        channels: usize,
     ) -> Result<Vec<u8>, WriteError> {
         if let Some(b) = self.spare.pop() {
             return Ok(b);
         }
-        let bytes = self.dims[0] * self.dims[1] * ty.size();
+        let bytes = self.dims[0] * self.dims[1] * ty.size() * channels;
         let [nx, ny, nz] = self.dims;
         alloc_slice(bytes).ok_or_else(|| WriteError::Alloc {
             path: out_name.to_path_buf(),
@@ -210,97 +227,110 @@ impl<W: Write + Seek> Cutter<'_, W> {
             if z % 2 == 0 && z + 1 < nz {
                 return Ok(());
             }
-            let mut coarse = next.buffer(self.out_name, self.ty, l + 1)?;
+            let mut coarse = next.buffer(self.out_name, self.ty, l + 1, self.channels)?;
             let b = &this.slab[z - this.slab_z0];
             let a = if z % 2 == 1 {
                 &this.slab[z - 1 - this.slab_z0]
             } else {
                 b
             };
-            rule::downsample(self.ty, nx, ny, a, b, &mut coarse, &mut self.sums);
+            // Channel by channel: each plane is downsampled on its own.
+            let (plane, coarse_plane) = (b.len() / self.channels, coarse.len() / self.channels);
+            for c in 0..self.channels {
+                let (pa, pb) = (
+                    &a[c * plane..(c + 1) * plane],
+                    &b[c * plane..(c + 1) * plane],
+                );
+                let out = &mut coarse[c * coarse_plane..(c + 1) * coarse_plane];
+                rule::downsample(self.ty, nx, ny, pa, pb, out, &mut self.sums);
+            }
             buf = coarse;
         }
         Ok(())
     }
 
-    /// Cuts and writes the bricks of layer `bz` of `lev`.
+    /// Cuts and writes the bricks of layer `bz` of `lev`: each brick's C planes one after
+    /// another, channel 0 first.
     fn cut_layer(&mut self, lev: &mut Level, bz: usize) -> Result<(), WriteError> {
         let (k, h, vs) = (self.k, self.h, self.ty.size());
         let [nx, ny, nz] = lev.dims;
+        let plane = nx * ny * vs;
         let grid = &lev.grid;
         for by in 0..grid.counts[1] as usize {
             for bx in 0..grid.counts[0] as usize {
-                let i = grid.index([bx as u64, by as u64, bz as u64]);
-                let bb = grid.brick_box(i);
-                let [px, py, pz] = bb.padded.map(|v| v as usize);
-                let brick_buf = &mut self.brick_buf;
-                brick_buf.resize(px * py * pz * vs, 0);
-                let ox = bx * k;
-                let mut dst = 0usize;
-                for lz in 0..pz {
-                    let z = clamp(bz * k + lz, h, nz);
-                    let slice = &lev.slab[z - lev.slab_z0];
-                    for ly in 0..py {
-                        let y = clamp(by * k + ly, h, ny);
-                        let row = &slice[y * nx * vs..(y + 1) * nx * vs];
-                        // Left edge replication, the contiguous run, right edge replication.
-                        let left = h.saturating_sub(ox).min(px);
-                        let x0 = (ox + left) - h;
-                        let run = (nx - x0).min(px - left);
-                        for _ in 0..left {
-                            brick_buf[dst..dst + vs].copy_from_slice(&row[..vs]);
-                            dst += vs;
-                        }
-                        brick_buf[dst..dst + run * vs]
-                            .copy_from_slice(&row[x0 * vs..(x0 + run) * vs]);
-                        dst += run * vs;
-                        for _ in left + run..px {
-                            brick_buf[dst..dst + vs].copy_from_slice(&row[(nx - 1) * vs..]);
-                            dst += vs;
+                for ch in 0..self.channels {
+                    let i = grid.index([bx as u64, by as u64, bz as u64]);
+                    let bb = grid.brick_box(i);
+                    let [px, py, pz] = bb.padded.map(|v| v as usize);
+                    let brick_buf = &mut self.brick_buf;
+                    brick_buf.resize(px * py * pz * vs, 0);
+                    let ox = bx * k;
+                    let mut dst = 0usize;
+                    for lz in 0..pz {
+                        let z = clamp(bz * k + lz, h, nz);
+                        let slice = &lev.slab[z - lev.slab_z0][ch * plane..(ch + 1) * plane];
+                        for ly in 0..py {
+                            let y = clamp(by * k + ly, h, ny);
+                            let row = &slice[y * nx * vs..(y + 1) * nx * vs];
+                            // Left edge replication, the contiguous run, right edge replication.
+                            let left = h.saturating_sub(ox).min(px);
+                            let x0 = (ox + left) - h;
+                            let run = (nx - x0).min(px - left);
+                            for _ in 0..left {
+                                brick_buf[dst..dst + vs].copy_from_slice(&row[..vs]);
+                                dst += vs;
+                            }
+                            brick_buf[dst..dst + run * vs]
+                                .copy_from_slice(&row[x0 * vs..(x0 + run) * vs]);
+                            dst += run * vs;
+                            for _ in left + run..px {
+                                brick_buf[dst..dst + vs].copy_from_slice(&row[(nx - 1) * vs..]);
+                                dst += vs;
+                            }
                         }
                     }
-                }
-                // Non-finite voxels (f32 NaN, ±inf) are not counted in any range; a brick with
-                // no finite voxel records [0, 0] and FLAG_NO_FINITE, and is left out of the
-                // header's range (docs/format.md § Non-finite voxels).
-                let st = self.ty.stats(brick_buf);
-                let (lo_v, hi_v, flags) = if !st.any_finite() {
-                    (0.0, 0.0, FLAG_NO_FINITE)
-                } else {
-                    self.vmin = self.vmin.min(st.min);
-                    self.vmax = self.vmax.max(st.max);
-                    let constant = st.min == st.max && st.all_finite;
-                    (st.min, st.max, if constant { FLAG_CONSTANT } else { 0 })
-                };
-                self.constant += (flags == FLAG_CONSTANT) as u64;
-                self.raw_bytes += brick_buf.len() as u64;
-                let (codec, stored) = match self.encoder.encode(brick_buf) {
-                    Ok(v) => v,
-                    Err(e) => {
+                    // Non-finite voxels (f32 NaN, ±inf) are not counted in any range; a brick with
+                    // no finite voxel records [0, 0] and FLAG_NO_FINITE, and is left out of the
+                    // header's range (docs/format.md § Non-finite voxels).
+                    let st = self.ty.stats(brick_buf);
+                    let (lo_v, hi_v, flags) = if !st.any_finite() {
+                        (0.0, 0.0, FLAG_NO_FINITE)
+                    } else {
+                        self.vmin = self.vmin.min(st.min);
+                        self.vmax = self.vmax.max(st.max);
+                        let constant = st.min == st.max && st.all_finite;
+                        (st.min, st.max, if constant { FLAG_CONSTANT } else { 0 })
+                    };
+                    self.constant += (flags == FLAG_CONSTANT) as u64;
+                    self.raw_bytes += brick_buf.len() as u64;
+                    let (codec, stored) = match self.encoder.encode(brick_buf) {
+                        Ok(v) => v,
+                        Err(e) => {
+                            return Err(WriteError::Io {
+                                path: self.out_name.to_path_buf(),
+                                source: e,
+                            })
+                        }
+                    };
+                    let crc = crc32fast::hash(stored);
+                    let len = stored.len() as u64;
+                    if let Err(e) = self.out.write_all(stored) {
                         return Err(WriteError::Io {
                             path: self.out_name.to_path_buf(),
                             source: e,
-                        })
+                        });
                     }
-                };
-                let crc = crc32fast::hash(stored);
-                let len = stored.len() as u64;
-                if let Err(e) = self.out.write_all(stored) {
-                    return Err(WriteError::Io {
-                        path: self.out_name.to_path_buf(),
-                        source: e,
+                    lev.index.push(IndexEntry {
+                        offset: self.offset,
+                        length: len,
+                        min: lo_v,
+                        max: hi_v,
+                        crc,
+                        flags: flags | (codec as u32) << 8,
                     });
+                    self.compressed += (codec != CODEC_NONE) as u64;
+                    self.offset += len;
                 }
-                lev.index.push(IndexEntry {
-                    offset: self.offset,
-                    length: len,
-                    min: lo_v,
-                    max: hi_v,
-                    crc,
-                    flags: flags | (codec as u32) << 8,
-                });
-                self.compressed += (codec != CODEC_NONE) as u64;
-                self.offset += len;
             }
         }
         Ok(())
@@ -312,12 +342,52 @@ impl<W: Write + Seek> Cutter<'_, W> {
 pub fn write_store<W: Write + Seek>(
     out: &mut W,
     out_name: &Path,
-    source: &mut dyn VolumeSource,
+    mut source: &mut dyn VolumeSource,
     opts: WriteOptions,
     progress: &mut dyn FnMut(u64, u64),
     cancel: &AtomicBool,
 ) -> Result<WriteSummary, WriteError> {
-    let meta = source.meta().clone();
+    write_store_channels(
+        out,
+        out_name,
+        std::slice::from_mut(&mut source),
+        opts,
+        progress,
+        cancel,
+    )
+}
+
+/// [`write_store`] of several channels, one source each (`docs/format.md` § Channels): the
+/// sources must agree on dims, voxel type and spacing (the first one's origin is recorded).
+/// One source writes a version-2 store, byte for byte what [`write_store`] writes; two to
+/// [`MAX_CHANNELS`] a version-3 store.
+pub fn write_store_channels<W: Write + Seek>(
+    out: &mut W,
+    out_name: &Path,
+    sources: &mut [&mut dyn VolumeSource],
+    opts: WriteOptions,
+    progress: &mut dyn FnMut(u64, u64),
+    cancel: &AtomicBool,
+) -> Result<WriteSummary, WriteError> {
+    let channels = sources.len();
+    if !(1..=MAX_CHANNELS as usize).contains(&channels) {
+        return Err(WriteError::Channels(format!(
+            "{channels} channels (a store holds 1..={MAX_CHANNELS})"
+        )));
+    }
+    let meta = sources[0].meta().clone();
+    for (c, src) in sources.iter().enumerate().skip(1) {
+        let m = src.meta();
+        if m.dims != meta.dims || m.voxel_type != meta.voxel_type || m.spacing != meta.spacing {
+            let [x, y, z] = m.dims;
+            let [x0, y0, z0] = meta.dims;
+            return Err(WriteError::Channels(format!(
+                "channel {c} is {x}x{y}x{z} {} with spacing {:?}, channel 0 {x0}x{y0}x{z0} {} \
+                 with spacing {:?} (channels must agree on dims, voxel type and spacing)",
+                m.voxel_type, m.spacing, meta.voxel_type, meta.spacing
+            )));
+        }
+    }
     let s = meta.spacing;
     if s.iter().any(|v| !v.is_finite() || *v <= 0.0) {
         return Err(GeometryError::Spacing(s[0], s[1], s[2]).into());
@@ -330,7 +400,8 @@ pub fn write_store<W: Write + Seek>(
     let count: u64 = table.iter().map(|(e, _)| e.brick_count).sum();
     let level_count = table.len() as u32;
     let index_offset = Header::index_offset_for(level_count);
-    let data_offset = Header::data_offset_after(index_offset, count);
+    let entries_count = count * channels as u64;
+    let data_offset = Header::data_offset_after(index_offset, entries_count);
     let alloc_err = |what: String| WriteError::Alloc {
         path: out_name.to_path_buf(),
         bytes: count.saturating_mul(std::mem::size_of::<IndexEntry>() as u64),
@@ -340,7 +411,7 @@ pub fn write_store<W: Write + Seek>(
     for (l, (e, grid)) in table.iter().enumerate() {
         let mut index: Vec<IndexEntry> = Vec::new();
         index
-            .try_reserve_exact(e.brick_count as usize)
+            .try_reserve_exact(e.brick_count as usize * channels)
             .map_err(|_| {
                 let [nx, ny, nz] = meta.dims;
                 alloc_err(format!(
@@ -371,6 +442,7 @@ pub fn write_store<W: Write + Seek>(
         ty,
         k: opts.brick as usize,
         h: opts.halo as usize,
+        channels,
         offset: data_offset,
         vmin: f64::INFINITY,
         vmax: f64::NEG_INFINITY,
@@ -388,8 +460,11 @@ pub fn write_store<W: Write + Seek>(
         if cancel.load(Ordering::Relaxed) {
             return Err(WriteError::Interrupted);
         }
-        let mut buf = levels[0].buffer(out_name, ty, 0)?;
-        source.read_slice(&mut buf)?;
+        let mut buf = levels[0].buffer(out_name, ty, 0, channels)?;
+        let plane = buf.len() / channels;
+        for (c, src) in sources.iter_mut().enumerate() {
+            src.read_slice(&mut buf[c * plane..(c + 1) * plane])?;
+        }
         cut.push(&mut levels, buf)?;
         progress(z as u64 + 1, nz as u64);
     }
@@ -424,7 +499,11 @@ pub fn write_store<W: Write + Seek>(
         index_crc.update(&chunk);
     }
     let header = Header {
-        version: FORMAT_VERSION,
+        version: if channels == 1 {
+            SINGLE_CHANNEL_VERSION
+        } else {
+            FORMAT_VERSION
+        },
         dims: meta.dims,
         voxel_type: ty,
         halo: opts.halo,
@@ -441,6 +520,7 @@ pub fn write_store<W: Write + Seek>(
         order: ORDER_ZYX,
         level_count,
         level_crc: crc32fast::hash(&table_bytes),
+        channels: channels as u32,
     };
     let io_err = |e: io::Error| WriteError::Io {
         path: out_name.to_path_buf(),
@@ -459,7 +539,7 @@ pub fn write_store<W: Write + Seek>(
         }
     }
     out.write_all(&buf).map_err(io_err)?;
-    let pad = (data_offset - index_offset - count * INDEX_ENTRY_BYTES as u64) as usize;
+    let pad = (data_offset - index_offset - entries_count * INDEX_ENTRY_BYTES as u64) as usize;
     out.write_all(&vec![0u8; pad]).map_err(io_err)?;
     out.flush().map_err(io_err)?;
     Ok(WriteSummary {
@@ -504,7 +584,24 @@ fn clamp(pos_plus_halo: usize, h: usize, n: usize) -> usize {
 /// looks like a store.
 pub fn write_store_file(
     path: &Path,
-    source: &mut dyn VolumeSource,
+    mut source: &mut dyn VolumeSource,
+    opts: WriteOptions,
+    progress: &mut dyn FnMut(u64, u64),
+    cancel: &AtomicBool,
+) -> Result<WriteSummary, WriteError> {
+    write_store_file_channels(
+        path,
+        std::slice::from_mut(&mut source),
+        opts,
+        progress,
+        cancel,
+    )
+}
+
+/// [`write_store_file`] of several channels ([`write_store_channels`]).
+pub fn write_store_file_channels(
+    path: &Path,
+    sources: &mut [&mut dyn VolumeSource],
     opts: WriteOptions,
     progress: &mut dyn FnMut(u64, u64),
     cancel: &AtomicBool,
@@ -518,7 +615,7 @@ pub fn write_store_file(
     let tmp = crate::AtomicFile::create(path).map_err(io_err)?;
     let summary = {
         let mut w = BufWriter::with_capacity(1 << 20, tmp.file());
-        let s = write_store(&mut w, path, source, opts, progress, cancel)?;
+        let s = write_store_channels(&mut w, path, sources, opts, progress, cancel)?;
         w.flush().map_err(io_err)?;
         s
     };
@@ -540,14 +637,23 @@ pub fn write_store_file(
 /// directly does (no store file is written). The store is named `name` (in its errors too).
 pub fn store_in_memory(
     name: &Path,
-    source: &mut dyn VolumeSource,
+    mut source: &mut dyn VolumeSource,
+    opts: WriteOptions,
+) -> Result<crate::Store<crate::MemStorage>, WriteError> {
+    store_in_memory_channels(name, std::slice::from_mut(&mut source), opts)
+}
+
+/// [`store_in_memory`] of several channels ([`write_store_channels`]).
+pub fn store_in_memory_channels(
+    name: &Path,
+    sources: &mut [&mut dyn VolumeSource],
     opts: WriteOptions,
 ) -> Result<crate::Store<crate::MemStorage>, WriteError> {
     let mut out = io::Cursor::new(Vec::new());
-    write_store(
+    write_store_channels(
         &mut out,
         name,
-        source,
+        sources,
         opts,
         &mut |_, _| {},
         &AtomicBool::new(false),

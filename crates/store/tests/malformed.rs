@@ -102,15 +102,25 @@ fn other_version() {
     // checksum) with another version must be reported as a version problem.
     let mut b = valid_store();
     let mut h = header_of(&b);
-    h.version = 3;
+    h.version = 4;
     put_header(&mut b, &h);
     match open_err(b) {
         StoreError::Version {
-            found: 3,
-            supported: 2,
+            found: 4,
+            supported: 3,
             ..
         } => {}
         e => panic!("expected Version, got {e:?}"),
+    }
+    // Version 3 is a store of several channels: one channel (or none) is refused.
+    for channels in [0, 1, 17] {
+        let mut b = valid_store();
+        let mut h = header_of(&b);
+        h.version = 3;
+        h.channels = channels;
+        put_header(&mut b, &h);
+        let e = open_err(b).to_string();
+        assert!(e.contains(&format!("channel count {channels}")), "{e}");
     }
     // Since the version is checked before the checksum, a raw edit of the version field is a
     // version error too (not a checksum error).
