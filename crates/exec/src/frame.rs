@@ -55,6 +55,11 @@ pub struct FrameRequest {
     pub background: Option<[f64; 3]>,
     /// Which level of a multiresolution store to render (`docs/rendering.md` § Levels).
     pub level: LevelChoice,
+    /// The channels of a store of several channels to show, each with its own transfer
+    /// function and range (`docs/rendering.md` § Channels); `None`: every channel in its
+    /// default colour over its own range. For a store of one channel, a list naming channel 0
+    /// gives its function and range.
+    pub channels: Option<Vec<crate::ChannelTransfer>>,
 }
 
 /// Which level of a store a frame renders.
@@ -108,6 +113,7 @@ impl Default for FrameRequest {
             skip_occluded: true,
             background: None,
             level: LevelChoice::Fixed(0),
+            channels: None,
         }
     }
 }
@@ -170,6 +176,9 @@ impl FrameRequest {
         store: &brickcast_store::Store<S>,
         classifier: &Classifier,
     ) -> Vec<bool> {
+        if let Some(set) = classifier.channel_set() {
+            return crate::channels::transparent_bricks(self.skip_empty, store, set);
+        }
         let ty = store.header().voxel_type;
         (0..store.index().len() as u64)
             // A brick without a finite voxel is transparent whatever the transfer function:

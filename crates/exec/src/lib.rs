@@ -40,6 +40,7 @@
 mod buffer_pool;
 mod byte_size;
 mod cancel;
+mod channels;
 mod conventional;
 mod data_driven;
 mod error;
@@ -62,6 +63,7 @@ mod stats;
 
 pub use byte_size::{human_bytes, parse_byte_size};
 pub use cancel::CancelToken;
+pub use channels::{shown_channels, ChannelTransfer};
 pub use conventional::{load_all, LOAD_CHUNK};
 pub use error::{ExecError, ImageMemory};
 pub use frame::{

@@ -40,6 +40,8 @@ pub enum Classification {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Classifier {
     pub(crate) classification: Classification,
+    /// The channels shown, for bricks of several channels ([`Classifier::for_channels`]).
+    pub(crate) channels: Option<std::sync::Arc<crate::multi_channel::ChannelSet>>,
     /// `s = clamp(q·scale + bias, 0, 1)` where q is the interpolated value in the kernel's
     /// fixed-point units (`v · 2^shift` for integer voxels, v for f32).
     pub(crate) scale: f32,
@@ -96,6 +98,7 @@ impl Classifier {
         };
         let mut c = Classifier {
             classification,
+            channels: None,
             scale: scale as f32,
             bias: bias as f32,
             range,

@@ -66,6 +66,7 @@ mod geometry;
 mod image;
 mod kernel_options;
 mod lut;
+mod multi_channel;
 mod packet;
 mod ray;
 mod resident;
@@ -91,6 +92,10 @@ pub use fixed_point::value_shift;
 pub use image::{encode_png, png_encoder, to_u8, Image};
 pub use kernel_options::KernelOptions;
 pub use lut::{corrected_opacity, Lut, LUT_SIZE};
+pub use multi_channel::{
+    channel_transfer, colour_ramp, default_channel_colour, march_any, march_channels, ChannelSet,
+    CHANNEL_COLOURS,
+};
 pub use packet::march_group;
 pub use ray::Tracked;
 pub use ray::{Ray, RayState, POS_BITS, POS_ONE, TERMINATION_ALPHA};

@@ -7,9 +7,10 @@ use brickcast_store::{Brick, BrickGrid, CELL};
 use crate::brick_set::{next_owner, owner_index, skip_box, skip_brick, BrickSet};
 use crate::classifier::Classifier;
 use crate::kernel_options::KernelOptions;
+use crate::multi_channel::{march_any, march_channels};
 use crate::packet::march_group;
 use crate::ray::{Ray, RayState, Tracked, POS_BITS};
-use crate::scalar::{march, Exit};
+use crate::scalar::Exit;
 use crate::simd::Simd;
 
 /// What [`route`] does with the empty cells of resident bricks, decided once per call of
@@ -182,7 +183,15 @@ pub fn advance_all(
             unreachable!("pending rays need a resident brick")
         };
         exits.clear();
-        march_group(items, group, brick, c, opts, exits);
+        if let Some(set) = c.channel_set() {
+            // Bricks of several channels: the multi-channel kernel, ray by ray.
+            for &i in group.iter() {
+                let t = &mut items[i as usize];
+                exits.push((i, march_channels(&t.ray, &mut t.st, brick, set)));
+            }
+        } else {
+            march_group(items, group, brick, c, opts, exits);
+        }
         for &(i, e) in exits.iter() {
             let t = &mut items[i as usize];
             t.next = match e {
@@ -221,7 +230,7 @@ pub fn advance(
         let Some(b) = bricks.brick(next) else {
             return Some(next);
         };
-        match march(ray, st, b, c) {
+        match march_any(ray, st, b, c) {
             Exit::Finished => return None,
             Exit::Leave(v) => next = owner_index(grid, v),
         }

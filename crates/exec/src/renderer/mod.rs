@@ -304,7 +304,7 @@ impl<S: Storage> Renderer<S> {
             factor: sample_factor(&self.store.levels()[0], info),
         };
         let view = frame.camera.view_of(h0.dims, h0.spacing, &grid)?;
-        let classifier = frame.classifier_for(store.header(), grid.factor)?;
+        let classifier = crate::channels::classifier(frame, store, grid.factor)?;
         let sizes: Vec<u64> = store.decoded_sizes();
         let budget = self.brick_budget();
         let fetched_before = store.source().map(|s| s.bytes_fetched());

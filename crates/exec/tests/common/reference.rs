@@ -264,7 +264,7 @@ impl Scene {
 
 /// The rays of an image (the Camera and Samples sections of the model), and the grid their
 /// samples are looked up in.
-struct Rays {
+pub struct Rays {
     /// Perspective eye, or `None` for orthographic.
     eye: Option<V3>,
     /// The focus f.
@@ -277,14 +277,14 @@ struct Rays {
     /// Pixel size h (orthographic) or tangent step t (perspective), zoom applied.
     pixel: f64,
     /// Sample distance (`2^level · Δ`) and the largest sample index floor(L/that).
-    delta: f64,
-    k_max: u64,
+    pub delta: f64,
+    pub k_max: u64,
     /// The opacity correction's exponent: the sample distance over level 0's smallest spacing.
-    exponent: f64,
+    pub exponent: f64,
     width: u32,
     height: u32,
     /// World position of the grid's voxel 0 (the level offset).
-    origin: V3,
+    pub origin: V3,
     /// The crop box in level-0 voxel coordinates (closed), or `None`.
     crop: Option<[f64; 6]>,
     /// Level 0's spacing (crop coordinates are level-0 voxel coordinates).
@@ -305,7 +305,7 @@ impl Rays {
     /// The rays of `cam` for a volume of `dims` voxels with spacing `s0` (level 0, which places
     /// the camera), sampling a level whose voxel 0 sits at `origin` every `factor·Δ`
     /// (`level_offset(s0, l)` and `2^l` for a store's level l).
-    fn new(dims: [usize; 3], s0: V3, cam: &Camera, origin: V3, factor: u32) -> Rays {
+    pub fn new(dims: [usize; 3], s0: V3, cam: &Camera, origin: V3, factor: u32) -> Rays {
         let n = dims;
         let mut d = normalize(cam.view);
         let mut up = normalize(cam.up);
@@ -375,7 +375,7 @@ impl Rays {
     }
 
     /// World origin and unit direction of pixel (px, py).
-    fn ray(&self, px: u32, py: u32) -> (V3, V3) {
+    pub fn ray(&self, px: u32, py: u32) -> (V3, V3) {
         let a = (px as f64 + 0.5) - self.width as f64 / 2.0;
         let b = self.height as f64 / 2.0 - (py as f64 + 0.5);
         let (h, r, u, d) = (self.pixel, self.r, self.u, self.d);
@@ -399,7 +399,7 @@ impl Rays {
     /// each face); this takes the level's own box (the grid the samples are looked up in) and
     /// the crop as given, as the renderer does and `docs/rendering.md` § Rendering a level now
     /// says.
-    fn in_crop(&self, p: V3) -> bool {
+    pub fn in_crop(&self, p: V3) -> bool {
         let Some(c) = self.crop else { return true };
         (0..3).all(|a| {
             let x = p[a] / self.s0[a];
@@ -419,7 +419,7 @@ impl Rays {
 }
 
 /// Trilinear interpolation at voxel-space position `q` (inside the closed box).
-fn trilinear(vol: &Volume, q: V3) -> f64 {
+pub fn trilinear(vol: &Volume, q: V3) -> f64 {
     let n = vol.dims;
     let b = q.map(|x| x.floor());
     let f = [q[0] - b[0], q[1] - b[1], q[2] - b[2]];

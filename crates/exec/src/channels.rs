@@ -1,0 +1,128 @@
+//! Frames of a store of several channels (`docs/rendering.md` § Channels): which channels a
+//! frame shows, each with its own transfer function and range, the frame's classifier and the
+//! bricks that are transparent in every shown channel.
+
+use brickcast_render::{
+    channel_transfer, default_channel_colour, ChannelSet, Classifier, Compositing, RenderError,
+    TransferFunction, ValueRange,
+};
+use brickcast_store::{Storage, Store};
+
+use crate::frame::FrameRequest;
+
+/// One channel of a frame: which channel of the store, its transfer function (a colour ramp
+/// or a named map), its value range (`None`: `[min(0, vmin), vmax]` of the channel's own
+/// range) and whether it is shown.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelTransfer {
+    pub channel: u32,
+    pub transfer: TransferFunction,
+    pub range: Option<ValueRange>,
+    pub on: bool,
+}
+
+impl ChannelTransfer {
+    /// Channel `c` with its default colour ([`default_channel_colour`]), its own range, shown.
+    pub fn default_for(c: u32) -> ChannelTransfer {
+        ChannelTransfer {
+            channel: c,
+            transfer: channel_transfer(default_channel_colour(c)).expect("a known colour"),
+            range: None,
+            on: true,
+        }
+    }
+}
+
+/// The channels a frame shows on a store of `planes` channels: `frame.channels` where given
+/// (those turned on), else every channel with its default colour and range.
+pub fn shown_channels(frame: &FrameRequest, planes: u32) -> Vec<ChannelTransfer> {
+    match &frame.channels {
+        Some(list) => list.iter().filter(|c| c.on).cloned().collect(),
+        None => (0..planes).map(ChannelTransfer::default_for).collect(),
+    }
+}
+
+/// The classifier of `frame` for `store` (a view of the level rendered) sampled `factor`
+/// times the camera's step apart: [`FrameRequest::classifier_for`] for a store of one channel
+/// (where a channel list may name channel 0 alone, giving its function and range), else the
+/// shown channels' classifiers combined ([`Classifier::for_channels`]).
+pub(crate) fn classifier<S: Storage>(
+    frame: &FrameRequest,
+    store: &Store<S>,
+    factor: u32,
+) -> Result<Classifier, RenderError> {
+    let planes = store.channels();
+    let h = store.header();
+    if planes == 1 {
+        let Some(list) = &frame.channels else {
+            return frame.classifier_for(h, factor);
+        };
+        let shown = shown_channels(frame, 1);
+        if let Some(c) = list.iter().find(|c| c.channel != 0) {
+            return Err(RenderError::Transfer(format!(
+                "channel {} does not exist (the store has one channel, 0)",
+                c.channel
+            )));
+        }
+        let [one] = shown.as_slice() else {
+            return Err(RenderError::Transfer(
+                "no channel is shown (turn channel 0 on)".into(),
+            ));
+        };
+        let f = FrameRequest {
+            transfer: one.transfer.clone(),
+            range: one.range.or(frame.range),
+            channels: None,
+            ..frame.clone()
+        };
+        return f.classifier_for(h, factor);
+    }
+    if frame.compositing != Compositing::EmissionAbsorption || frame.shading.is_some() {
+        return Err(RenderError::Transfer(
+            "a store of several channels renders with emission-absorption compositing only \
+             (not MIP or the other modes, not --shading); show one channel of it with \
+             --channel-tf for nothing else"
+                .into(),
+        ));
+    }
+    let mut list = Vec::new();
+    for c in shown_channels(frame, planes) {
+        if c.channel >= planes {
+            return Err(RenderError::Transfer(format!(
+                "channel {} does not exist (the store has {planes} channels, 0..={})",
+                c.channel,
+                planes - 1
+            )));
+        }
+        let (lo, hi) = store.channel_range(c.channel);
+        let range = c.range.unwrap_or_else(|| ValueRange::default_for(lo, hi));
+        let cl = Classifier::new(
+            &c.transfer,
+            range,
+            Compositing::EmissionAbsorption,
+            frame.camera.step * factor as f64,
+            h.voxel_type,
+        )?;
+        list.push((c.channel, cl));
+    }
+    Classifier::for_channels(list, planes)?.with_background(frame.background)
+}
+
+/// Per brick of a store of several channels: whether it is transparent in every shown channel
+/// (from each plane's own index range; a plane without a finite voxel is transparent).
+pub(crate) fn transparent_bricks<S: Storage>(
+    skip_empty: bool,
+    store: &Store<S>,
+    set: &ChannelSet,
+) -> Vec<bool> {
+    let ty = store.header().voxel_type;
+    (0..store.index().len() as u64)
+        .map(|b| {
+            skip_empty
+                && set.shown().iter().all(|(ch, cl)| {
+                    let e = store.channel_entry(b, *ch);
+                    !e.has_finite() || cl.transparent(e.min, e.max, ty)
+                })
+        })
+        .collect()
+}

@@ -1,0 +1,281 @@
+//! Several channels in one image (`docs/rendering.md` § Channels): the scalar kernel of a
+//! brick that carries C planes, one per channel of the store, each shown channel classified by
+//! its own transfer function and range.
+//!
+//! At each sample, every shown channel `c` is interpolated from its own plane exactly as the
+//! one-channel kernel interpolates ([`crate::scalar`]: fixed-point positions, the same
+//! trilinear arithmetic, the same exactly-transparent test), classified into a step-corrected
+//! opacity `α_c` and premultiplied colour `α_c·rgb_c` by its table, and the channels are
+//! combined into one sample of opacity `α = 1 − Π_c (1 − α_c)` and premultiplied colour
+//! `α · Σ_c α_c·rgb_c / Σ_c α_c` (nothing where every `α_c` is zero), composited front to back
+//! as one channel's samples are. With one shown channel the sample is that channel's, through
+//! the one-channel compositing operations, so the image equals the one-channel store's bit for
+//! bit. Packet kernels do not serve several channels: this kernel is the only one.
+
+use std::sync::Arc;
+
+use brickcast_store::{Brick, BrickData};
+
+use crate::classifier::{Classification, Classifier};
+use crate::composite::{Composite, LinearGreyOp, TableGreyOp, TableRgbOp};
+use crate::error::RenderError;
+use crate::geometry::Geo;
+use crate::lut::Lut;
+use crate::ray::{Ray, RayState, POS_BITS, TERMINATION_ALPHA};
+use crate::scalar::{Exit, Interp, InterpF32, InterpI16, InterpU16, InterpU8};
+use crate::transfer::{ControlPoint, TransferFunction};
+
+/// The channels a frame shows, each with its own classifier (emission–absorption, unshaded).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelSet {
+    /// (the store's channel, its classifier), in the order given.
+    shown: Vec<(u32, Classifier)>,
+    /// Planes of the store's bricks.
+    planes: u32,
+}
+
+/// Colour names a channel may be given (`--channel-tf 0:green:…`), and the default colours of
+/// channels 0, 1, 2, … in this order (repeating after the last).
+pub const CHANNEL_COLOURS: [(&str, [f64; 3]); 7] = [
+    ("green", [0.0, 1.0, 0.0]),
+    ("magenta", [1.0, 0.0, 1.0]),
+    ("cyan", [0.0, 1.0, 1.0]),
+    ("yellow", [1.0, 1.0, 0.0]),
+    ("red", [1.0, 0.0, 0.0]),
+    ("blue", [0.0, 0.0, 1.0]),
+    ("white", [1.0, 1.0, 1.0]),
+];
+
+/// The transfer function of a channel shown in colour `rgb`: opacity `α(s) = s` and the
+/// colour `rgb` at every `s` (black at `s = 0`, where the opacity is zero anyway).
+pub fn colour_ramp(rgb: [f64; 3]) -> TransferFunction {
+    TransferFunction::from_points(vec![
+        ControlPoint {
+            s: 0.0,
+            opacity: 0.0,
+            rgb,
+        },
+        ControlPoint {
+            s: 1.0,
+            opacity: 1.0,
+            rgb,
+        },
+    ])
+    .expect("a valid ramp")
+}
+
+/// A channel's transfer function by name: a colour of [`CHANNEL_COLOURS`] (a [`colour_ramp`])
+/// or a named map ([`TransferFunction::named`]).
+pub fn channel_transfer(name: &str) -> Option<TransferFunction> {
+    CHANNEL_COLOURS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, rgb)| colour_ramp(*rgb))
+        .or_else(|| TransferFunction::named(name))
+}
+
+/// The default colour name of channel `c`.
+pub fn default_channel_colour(c: u32) -> &'static str {
+    CHANNEL_COLOURS[c as usize % CHANNEL_COLOURS.len()].0
+}
+
+impl ChannelSet {
+    /// The channels shown: (store channel, classifier).
+    pub fn shown(&self) -> &[(u32, Classifier)] {
+        &self.shown
+    }
+}
+
+impl Classifier {
+    /// The classifier of a frame showing `shown` — (channel of the store, that channel's
+    /// classifier, emission–absorption and unshaded) — of a store of `planes` channels. With
+    /// one shown channel it classifies as that channel's classifier does; with several the
+    /// image is RGBA. Refuses an empty list, a channel out of range or shown twice, and
+    /// classifiers other than unshaded emission–absorption.
+    pub fn for_channels(
+        shown: Vec<(u32, Classifier)>,
+        planes: u32,
+    ) -> Result<Classifier, RenderError> {
+        let err = |s: String| Err(RenderError::Transfer(s));
+        if shown.is_empty() {
+            return err("no channel is shown (turn at least one on)".into());
+        }
+        for (i, (ch, c)) in shown.iter().enumerate() {
+            if *ch >= planes {
+                return err(format!(
+                    "channel {ch} does not exist (the store has {planes} channels, 0..={})",
+                    planes - 1
+                ));
+            }
+            if shown[..i].iter().any(|(o, _)| o == ch) {
+                return err(format!("channel {ch} is given twice"));
+            }
+            if !c.emission_absorption() || c.shading.is_some() || c.background.is_some() {
+                return err(format!(
+                    "channel {ch}: several channels composite by unshaded emission-absorption \
+                     only (not MIP or other modes, not --shading)"
+                ));
+            }
+        }
+        let mut outer = shown[0].1.clone();
+        if shown.len() > 1 {
+            outer.classification =
+                Classification::TableRgb(Lut::new(&TransferFunction::Linear, 1.0));
+        }
+        // Cells are leapt per channel inside the kernel, never by the traversal.
+        outer.zero_max = i32::MIN;
+        outer.channels = Some(Arc::new(ChannelSet { shown, planes }));
+        Ok(outer)
+    }
+
+    /// The channels this classifier shows, when it classifies bricks of several channels.
+    pub fn channel_set(&self) -> Option<&ChannelSet> {
+        self.channels.as_deref()
+    }
+}
+
+/// Marches with the multi-channel kernel where the classifier shows channels of a store of
+/// several ([`Classifier::for_channels`]), else with the scalar kernel.
+pub fn march_any(ray: &Ray, st: &mut RayState, b: &Brick, c: &Classifier) -> Exit {
+    match c.channel_set() {
+        Some(set) => march_channels(ray, st, b, set),
+        None => crate::scalar::march(ray, st, b, c),
+    }
+}
+
+/// Advances `st` along `ray` through brick `b` (of `set.planes` planes) for as long as its
+/// samples' base voxels lie in the brick's core, combining the shown channels per sample.
+///
+/// # Panics
+/// If the brick does not hold the set's planes (the renderer checks the store's channels).
+pub fn march_channels(ray: &Ray, st: &mut RayState, b: &Brick, set: &ChannelSet) -> Exit {
+    assert_eq!(
+        b.channels(),
+        set.planes,
+        "brick of {} planes for a frame of {}",
+        b.channels(),
+        set.planes
+    );
+    let g = Geo::of(b);
+    let plane = b.plane_len();
+    match b.data() {
+        BrickData::U8(d) => run::<InterpU8>(ray, st, d, plane, &g, set),
+        BrickData::U16(d) => run::<InterpU16>(ray, st, d, plane, &g, set),
+        BrickData::I16(d) => run::<InterpI16>(ray, st, d, plane, &g, set),
+        BrickData::F32(d) => run::<InterpF32>(ray, st, d, plane, &g, set),
+    }
+}
+
+/// A classified sample of one channel: `[α', α'·r, α'·g, α'·b]`.
+#[inline(always)]
+fn rgba(c: &Classifier, s: f32) -> [f32; 4] {
+    match &c.classification {
+        Classification::LinearGrey => [s, s * s, s * s, s * s],
+        Classification::TableGrey(l) => {
+            let e = l.lookup(s);
+            [e[0], e[1], e[1], e[1]]
+        }
+        Classification::TableRgb(l) => l.lookup(s),
+        // Refused by `for_channels`.
+        _ => [0.0; 4],
+    }
+}
+
+/// Adds one sample of a single shown channel with the one-channel compositing operation.
+#[inline(always)]
+fn add_one(c: &Classifier, st: &mut RayState, s: f32) -> bool {
+    match &c.classification {
+        Classification::LinearGrey => LinearGreyOp.add(st, s),
+        Classification::TableGrey(l) => TableGreyOp(l).add(st, s),
+        Classification::TableRgb(l) => TableRgbOp(l).add(st, s),
+        _ => false,
+    }
+}
+
+/// The kernel's inner loop over every plane of `data`.
+fn run<I: Interp>(
+    ray: &Ray,
+    st: &mut RayState,
+    data: &[I::T],
+    plane: usize,
+    g: &Geo,
+    set: &ChannelSet,
+) -> Exit {
+    // Brick guarantees this; the addressing below relies on it, so it is checked, not assumed.
+    assert!(
+        plane >= g.len && data.len() >= plane * set.planes as usize,
+        "brick data shorter than its planes"
+    );
+    const MASK: i32 = (1 << POS_BITS) - 1;
+    let planes: Vec<(&[I::T], &Classifier)> = set
+        .shown
+        .iter()
+        .map(|(ch, c)| (&data[*ch as usize * plane..(*ch as usize + 1) * plane], c))
+        .collect();
+    let mut local = *st;
+    let mut k = local.k;
+    let mut exit = Exit::Finished;
+    while k < ray.k_end {
+        let p = ray.fixed(k);
+        let b = [p[0] >> POS_BITS, p[1] >> POS_BITS, p[2] >> POS_BITS];
+        let r = [
+            b[0].wrapping_sub(g.lo[0]) as u32,
+            b[1].wrapping_sub(g.lo[1]) as u32,
+            b[2].wrapping_sub(g.lo[2]) as u32,
+        ];
+        if r[0] >= g.core[0] || r[1] >= g.core[1] || r[2] >= g.core[2] {
+            exit = Exit::Leave(b);
+            break;
+        }
+        let i = r[0] as usize + r[1] as usize * g.sy + r[2] as usize * g.sz + g.base;
+        let w = [p[0] & MASK, p[1] & MASK, p[2] & MASK];
+        local.samples += 1;
+        k += 1;
+        let done = if let [(d, c)] = planes.as_slice() {
+            // SAFETY: b lies in the core, so i + sz + sy + 1 < g.len ≤ d.len() (as in the
+            // scalar kernel; every plane has the padded box's voxels).
+            let Some(q) = (unsafe { I::at(d, i, g.sy, g.sz, w, c.zero_max) }) else {
+                continue;
+            };
+            #[allow(clippy::manual_clamp)]
+            let s = (q * c.scale + c.bias).max(0.0).min(1.0);
+            add_one(c, &mut local, s)
+        } else {
+            let mut keep = 1.0f32;
+            let mut sum_a = 0.0f32;
+            let mut sum_c = [0.0f32; 3];
+            for (d, c) in &planes {
+                // SAFETY: as above, for each plane.
+                let Some(q) = (unsafe { I::at(d, i, g.sy, g.sz, w, c.zero_max) }) else {
+                    continue;
+                };
+                #[allow(clippy::manual_clamp)]
+                let s = (q * c.scale + c.bias).max(0.0).min(1.0);
+                let e = rgba(c, s);
+                keep *= 1.0 - e[0];
+                sum_a += e[0];
+                sum_c[0] += e[1];
+                sum_c[1] += e[2];
+                sum_c[2] += e[3];
+            }
+            if sum_a == 0.0 {
+                continue;
+            }
+            let alpha = 1.0 - keep;
+            let f = alpha / sum_a;
+            let t = 1.0 - local.a;
+            local.c[0] += t * (sum_c[0] * f);
+            local.c[1] += t * (sum_c[1] * f);
+            local.c[2] += t * (sum_c[2] * f);
+            local.a += t * alpha;
+            local.a > TERMINATION_ALPHA
+        };
+        if done {
+            k = ray.k_end;
+            break;
+        }
+    }
+    local.k = k;
+    *st = local;
+    exit
+}
