@@ -84,6 +84,89 @@ fn from_file(p: &Path) -> Result<(TransferFunction, Option<[f64; 2]>), RequestEr
         .map_err(|e| RequestError::Exec(brickcast_exec::ExecError::Render(e)))
 }
 
+/// A transfer-function range as a front end asks for it: `auto` (the range of
+/// [`crate::auto_range`], from the store's histogram), `full` (the header's
+/// `[min(0, vmin), vmax]`, the default before automatic ranges), or numbers. In JSON: `"auto"`,
+/// `"full"` or `[lo, hi]`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RangeRepr", into = "RangeRepr")]
+pub enum RangeSpec {
+    Auto,
+    Full,
+    Values([f64; 2]),
+}
+
+#[derive(Clone, Serialize, Deserialize)]
+#[serde(untagged)]
+enum RangeRepr {
+    Values([f64; 2]),
+    Word(String),
+}
+
+impl TryFrom<RangeRepr> for RangeSpec {
+    type Error = String;
+    fn try_from(r: RangeRepr) -> Result<RangeSpec, String> {
+        match r {
+            RangeRepr::Values(v) => Ok(RangeSpec::Values(v)),
+            RangeRepr::Word(w) => w.parse(),
+        }
+    }
+}
+
+impl From<RangeSpec> for RangeRepr {
+    fn from(r: RangeSpec) -> RangeRepr {
+        match r {
+            RangeSpec::Auto => RangeRepr::Word("auto".into()),
+            RangeSpec::Full => RangeRepr::Word("full".into()),
+            RangeSpec::Values(v) => RangeRepr::Values(v),
+        }
+    }
+}
+
+impl std::str::FromStr for RangeSpec {
+    type Err = String;
+    /// `auto`, `full`, a CT window's name ([`crate::CT_WINDOWS`]: its numbers) or `LO,HI`.
+    fn from_str(s: &str) -> Result<RangeSpec, String> {
+        let s = s.trim();
+        match s {
+            "auto" => return Ok(RangeSpec::Auto),
+            "full" => return Ok(RangeSpec::Full),
+            _ => {}
+        }
+        if let Some(w) = crate::auto_range::ct_window(s) {
+            return Ok(RangeSpec::Values(w));
+        }
+        let parts: Vec<&str> = s.split(',').collect();
+        let bad = || {
+            format!(
+                "expected auto, full, {} or LO,HI",
+                crate::CT_WINDOWS.map(|(n, _)| n).join(", ")
+            )
+        };
+        if parts.len() != 2 {
+            return Err(bad());
+        }
+        let lo: f64 = parts[0].trim().parse().map_err(|_| bad())?;
+        let hi: f64 = parts[1].trim().parse().map_err(|_| bad())?;
+        check_range(lo, hi)?;
+        Ok(RangeSpec::Values([lo, hi]))
+    }
+}
+
+/// Where a built frame's range comes from ([`FrameSpec::build_parts`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RangeOrigin {
+    /// `tf_range` numbers.
+    Given,
+    /// The transfer-function file's `range` line.
+    File,
+    /// `full`: the engine's default, the header's `[min(0, vmin), vmax]`.
+    Full,
+    /// `auto`, or nothing given: the store's automatic range, filled in by
+    /// [`FrameSpec::build_for`].
+    Auto,
+}
+
 /// How samples along a ray combine.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -149,9 +232,9 @@ pub struct FrameSpec {
     /// Field of view in degrees (perspective), or none (orthographic).
     pub perspective: Option<f64>,
     pub tf: TransferSpec,
-    /// Value range mapped to `[0, 1]`; none: a file's `range` line, else the header's
-    /// `[min(0, vmin), vmax]`.
-    pub tf_range: Option<[f64; 2]>,
+    /// Value range mapped to `[0, 1]`; none: a file's `range` line, else the automatic range
+    /// (as `auto`). `full` is the header's `[min(0, vmin), vmax]`.
+    pub tf_range: Option<RangeSpec>,
     /// Opacity factor: the function's opacities times this, clamped to 1 (the viewer's
     /// slider); 1 leaves the function as it is.
     pub opacity: f64,
@@ -227,9 +310,36 @@ fn list(v: &[f64]) -> String {
 }
 
 impl FrameSpec {
-    /// Checks every parameter and builds the frame. Checks that need the store (its levels,
-    /// its halo for shading, the image's memory) are the engine's, at render time.
+    /// Checks every parameter and builds the frame for `store`'s defaults: a frame whose range
+    /// is automatic ([`RangeOrigin::Auto`]) gets `auto` (the store's
+    /// [`crate::StoreDefaults::tf_range`]). What every front end renders.
+    pub fn build_for(&self, auto: [f64; 2]) -> Result<FrameRequest, RequestError> {
+        let (mut frame, origin) = self.build_parts()?;
+        if origin == RangeOrigin::Auto {
+            frame.range = Some(ValueRange {
+                lo: auto[0],
+                hi: auto[1],
+            });
+        }
+        Ok(frame)
+    }
+
+    /// Checks every parameter and builds the frame without a store: an automatic range is
+    /// left to the engine's default (`range: None`, the header's `[min(0, vmin), vmax]`), so
+    /// front ends that render call [`FrameSpec::build_for`] (or [`FrameSpec::build_parts`]).
     pub fn build(&self) -> Result<FrameRequest, RequestError> {
+        self.build_parts().map(|(f, _)| f)
+    }
+
+    /// Where the range of this frame comes from, the transfer function resolved (files read).
+    pub fn range_origin(&self) -> Result<RangeOrigin, RequestError> {
+        self.build_parts().map(|(_, o)| o)
+    }
+
+    /// The frame as [`FrameSpec::build`] gives it, and where its range comes from. Checks
+    /// that need the store (its levels, its halo for shading, the image's memory) are the
+    /// engine's, at render time.
+    pub fn build_parts(&self) -> Result<(FrameRequest, RangeOrigin), RequestError> {
         for (p, v) in [(Param::View, self.view), (Param::Up, self.up)] {
             if !v.iter().all(|x| x.is_finite()) {
                 return Err(RequestError::invalid(
@@ -288,13 +398,15 @@ impl FrameSpec {
         if opacity != 1.0 {
             transfer = scale_opacity(&transfer, opacity);
         }
-        let range = match self.tf_range {
-            Some([lo, hi]) => {
+        let (range, origin) = match (self.tf_range, file_range) {
+            (Some(RangeSpec::Values([lo, hi])), _) => {
                 check_range(lo, hi)
                     .map_err(|e| RequestError::invalid(Param::TfRange, list(&[lo, hi]), e))?;
-                Some(ValueRange { lo, hi })
+                (Some(ValueRange { lo, hi }), RangeOrigin::Given)
             }
-            None => file_range.map(|[lo, hi]| ValueRange { lo, hi }),
+            (Some(RangeSpec::Full), _) => (None, RangeOrigin::Full),
+            (Some(RangeSpec::Auto), _) | (None, None) => (None, RangeOrigin::Auto),
+            (None, Some([lo, hi])) => (Some(ValueRange { lo, hi }), RangeOrigin::File),
         };
         if !self.shading && self.shading_params.is_some() {
             return Err(RequestError::Conflict(
@@ -336,7 +448,7 @@ impl FrameSpec {
         }
         let simd = check_kernel(self.kernel.name())
             .map_err(|e| RequestError::invalid(Param::Kernel, self.kernel.name(), e))?;
-        Ok(FrameRequest {
+        let frame = FrameRequest {
             camera: Camera {
                 projection,
                 view: self.view,
@@ -370,7 +482,8 @@ impl FrameSpec {
             skip_occluded: self.skip_empty && self.skip_occluded,
             background,
             level,
-        })
+        };
+        Ok((frame, origin))
     }
 }
 

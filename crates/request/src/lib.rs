@@ -12,6 +12,9 @@
 //! * [`SessionSpec`] — a renderer's budget, threads, readers and how its store is read.
 //! * `open_input` (feature `formats`, on by default) — a store file, a store over HTTP, or a
 //!   volume file bricked in memory.
+//! * [`StoreDefaults`] — a store's histogram (its coarsest level) and the automatic
+//!   transfer-function range chosen from it ([`auto_range`]): what a frame without a range
+//!   renders with ([`FrameSpec::build_for`]).
 //! * [`StoreSummary`] — what `brickcast info --json` prints and Python's `Renderer.info()`
 //!   returns, with the same keys.
 //!
@@ -21,26 +24,36 @@
 //! Imports run one way: this crate uses `brickcast-exec`, `-formats`, `-render` and `-store`;
 //! none of them uses it.
 
+mod auto_range;
 mod checks;
+mod defaults;
 mod error;
 mod frame_spec;
+mod histogram;
 mod named;
 #[cfg(feature = "formats")]
 mod open;
 mod session_spec;
 mod summary;
 
+pub use auto_range::{
+    auto_range, ct_window, smoothing_radius, AutoRange, RangeHints, CT_WINDOWS, PADDING_VALUES,
+};
 pub use checks::{
     check_angle, check_attenuation, check_background, check_field_of_view, check_kernel,
     check_lod_bias, check_opacity, check_range, check_shading_params, check_step, check_zoom,
     MAX_ANGLE, MAX_OPACITY_SCALE,
 };
+pub use defaults::{range_used, DefaultsSummary, StoreDefaults};
 pub use error::{Param, RequestError};
-pub use frame_spec::{scaled_text, CompositingSpec, FrameSpec, TransferSpec};
+pub use frame_spec::{
+    scaled_text, CompositingSpec, FrameSpec, RangeOrigin, RangeSpec, TransferSpec,
+};
+pub use histogram::{store_histogram, Histogram, BINS, FINE_BINS, MAX_BRICKS};
 #[cfg(feature = "formats")]
 pub use open::{
     default_readers, in_place_halo, is_in_place, open_input, open_store_only, open_zarr_in_place,
-    InputOptions, HTTP_READERS,
+    range_hints, InputOptions, HTTP_READERS,
 };
 pub use session_spec::{mmap_wanted, IoSpec, SessionSpec};
 pub use summary::{LevelSummary, StoreSummary};

@@ -98,3 +98,37 @@ pub fn open_zarr_in_place(
 pub fn open_store_only(path: &Path) -> Result<AnyStore, ExecError> {
     open_store(path, &IoOptions::default()).map(|(s, _)| s)
 }
+
+/// What `path`'s own metadata says about the range to show ([`crate::RangeHints`]): an
+/// OME-Zarr image's `omero.channels[c].window` (`c` the channel chosen, default 0; Zarr v3
+/// `zarr.json` `attributes.ome.omero`, v2 `.zattrs` `omero`), for a local image read in place.
+/// Stores record nothing of the kind; DICOM's `Modality` is not kept either (its CT values are
+/// Hounsfield units, which the automatic range recognises from the values).
+pub fn range_hints(path: &Path, raw: &InputOptions) -> crate::RangeHints {
+    let mut hints = crate::RangeHints::default();
+    if !is_in_place(path) || path.to_str().is_some_and(brickcast_store::is_url) {
+        return hints;
+    }
+    let read = |name: &str| -> Option<serde_json::Value> {
+        let meta = std::fs::metadata(path.join(name)).ok()?;
+        // Metadata, not data: a file far larger than any group's attributes is not read.
+        if !meta.is_file() || meta.len() > 16 << 20 {
+            return None;
+        }
+        serde_json::from_slice(&std::fs::read(path.join(name)).ok()?).ok()
+    };
+    let omero = read("zarr.json")
+        .and_then(|v| v.pointer("/attributes/ome/omero").cloned())
+        .or_else(|| read(".zattrs").and_then(|v| v.get("omero").cloned()));
+    let channel = raw.channel.unwrap_or(0) as usize;
+    if let Some(w) = omero
+        .as_ref()
+        .and_then(|o| o.pointer(&format!("/channels/{channel}/window")))
+    {
+        let num = |k: &str| w.get(k).and_then(serde_json::Value::as_f64);
+        if let (Some(a), Some(b)) = (num("start"), num("end")) {
+            hints.window = Some([a, b]);
+        }
+    }
+    hints
+}

@@ -5,7 +5,7 @@
 use brickcast_exec::{FrameRequest, LevelChoice};
 use brickcast_render::TransferFunction;
 use brickcast_request::{
-    scaled_text, CompositingSpec, FrameSpec, Param, RequestError, TransferSpec,
+    scaled_text, CompositingSpec, FrameSpec, Param, RangeSpec, RequestError, TransferSpec,
 };
 
 #[test]
@@ -32,7 +32,7 @@ fn a_spec_survives_json_bit_for_bit() {
         crop: Some([0.0, 9.5, 1.0, 2.0, 3.0, 4.0]),
         perspective: Some(33.3),
         tf: TransferSpec::Points(vec![[0.0, 0.1, 0.2, 0.3, 0.0], [1.0, 1.0, 0.5, 0.25, 0.9]]),
-        tf_range: Some([-1024.0, 3071.0]),
+        tf_range: Some(RangeSpec::Values([-1024.0, 3071.0])),
         opacity: 0.77,
         compositing: CompositingSpec::Ea,
         shading: true,
@@ -57,7 +57,7 @@ fn errors_name_the_parameter_as_each_front_end_spells_it() {
     let cases: Vec<(FrameSpec, Param, &str)> = vec![
         (
             FrameSpec {
-                tf_range: Some([5.0, 5.0]),
+                tf_range: Some(RangeSpec::Values([5.0, 5.0])),
                 ..FrameSpec::default()
             },
             Param::TfRange,
@@ -179,5 +179,89 @@ fn the_opacity_factor_is_exactly_the_function_of_its_file_text() {
         };
         assert_eq!(frame.transfer, want, "{k}");
         assert_eq!(frame.level, LevelChoice::Fixed(0));
+    }
+}
+
+#[test]
+fn ranges_are_auto_full_or_numbers_and_only_auto_takes_the_store_default() {
+    use brickcast_render::ValueRange;
+    use brickcast_request::RangeOrigin;
+    for (json, spec) in [
+        (r#"{"tf_range":"auto"}"#, Some(RangeSpec::Auto)),
+        (r#"{"tf_range":"full"}"#, Some(RangeSpec::Full)),
+        (
+            r#"{"tf_range":[1.5,9.0]}"#,
+            Some(RangeSpec::Values([1.5, 9.0])),
+        ),
+        (r#"{}"#, None),
+    ] {
+        let s: FrameSpec = serde_json::from_str(json).unwrap();
+        assert_eq!(s.tf_range, spec, "{json}");
+        let back: FrameSpec = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
+        assert_eq!(back, s);
+    }
+    assert!(serde_json::from_str::<FrameSpec>(r#"{"tf_range":"most"}"#).is_err());
+    assert_eq!("auto".parse::<RangeSpec>(), Ok(RangeSpec::Auto));
+    assert_eq!("full".parse::<RangeSpec>(), Ok(RangeSpec::Full));
+    assert_eq!(
+        "-1,2".parse::<RangeSpec>(),
+        Ok(RangeSpec::Values([-1.0, 2.0]))
+    );
+    assert_eq!(
+        "ct-bone".parse::<RangeSpec>(),
+        Ok(RangeSpec::Values(
+            brickcast_request::ct_window("ct-bone").unwrap()
+        ))
+    );
+    assert!("2,1".parse::<RangeSpec>().is_err());
+    let auto = [10.0, 20.0];
+    let with = |r: Option<RangeSpec>, tf: TransferSpec| FrameSpec {
+        tf_range: r,
+        tf,
+        ..FrameSpec::default()
+    };
+    let file = TransferSpec::Text("range 0 5\n0 0\n1 1\n".into());
+    let cases = [
+        (
+            with(None, TransferSpec::default()),
+            RangeOrigin::Auto,
+            Some([10.0, 20.0]),
+        ),
+        (
+            with(Some(RangeSpec::Auto), file.clone()),
+            RangeOrigin::Auto,
+            Some([10.0, 20.0]),
+        ),
+        (
+            with(Some(RangeSpec::Full), TransferSpec::default()),
+            RangeOrigin::Full,
+            None,
+        ),
+        (
+            with(None, file.clone()),
+            RangeOrigin::File,
+            Some([0.0, 5.0]),
+        ),
+        (
+            with(Some(RangeSpec::Values([1.0, 2.0])), file),
+            RangeOrigin::Given,
+            Some([1.0, 2.0]),
+        ),
+    ];
+    for (spec, origin, range) in cases {
+        assert_eq!(spec.range_origin().unwrap(), origin);
+        let f = spec.build_for(auto).unwrap();
+        assert_eq!(
+            f.range,
+            range.map(|[lo, hi]| ValueRange { lo, hi }),
+            "{origin:?}"
+        );
+        // Without the store, an automatic range is the engine's default.
+        let expect = if origin == RangeOrigin::Auto {
+            None
+        } else {
+            f.range
+        };
+        assert_eq!(spec.build().unwrap().range, expect);
     }
 }

@@ -251,7 +251,10 @@ function choosePreset(name) {
   state.preset = name;
   $("preset").value = name;
   const p = hello.presets.find((q) => q.name === name);
-  state.range = p && p.range ? [p.range[0], p.range[1]] : [store.histogram_range[0], store.histogram_range[1]];
+  // A preset's own range, else the store's automatic range (what `render` uses without
+  // --tf-range).
+  const auto = store.auto_range || store.histogram_range;
+  state.range = p && p.range ? [p.range[0], p.range[1]] : [auto[0], auto[1]];
   placeRangeSliders();
   drawHistogram();
 }
@@ -283,6 +286,14 @@ function drawHistogram() {
   const x0 = (toSlider(state.range[0]) / 1000) * h.width;
   const x1 = (toSlider(state.range[1]) / 1000) * h.width;
   g.fillRect(x0, 0, Math.max(1, x1 - x0), h.height);
+  // The automatic range: two ticks at the top.
+  if (store.auto_range) {
+    g.fillStyle = "#fc6";
+    for (const v of store.auto_range) {
+      g.fillRect((toSlider(v) / 1000) * h.width - 1, 0, 2, 8);
+    }
+    h.title = `automatic range ${fmt(store.auto_range[0])}–${fmt(store.auto_range[1])} (${store.auto_preset}): ${store.auto_reason}`;
+  }
 }
 
 function onRange(which) {

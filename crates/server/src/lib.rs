@@ -18,7 +18,6 @@
 mod app;
 mod encode;
 mod error;
-mod histogram;
 mod presets;
 mod protocol;
 mod server;
@@ -26,9 +25,9 @@ mod session;
 mod token;
 
 pub use app::Limits;
+pub use brickcast_request::BINS;
 pub use encode::{jpeg, png};
 pub use error::ServerError;
-pub use histogram::{histogram, BINS};
 pub use presets::{presets, shell_quote, Preset, MAX_OPACITY_SCALE};
 pub use protocol::{
     check, command_line, frame_spec, CameraMessage, Checked, FrameHeader, FrameStats,

@@ -3,7 +3,7 @@
 
 use brickcast_exec::{FrameRequest, LevelChoice, MIN_SHADING_HALO};
 use brickcast_render::{Compositing, Projection};
-use brickcast_request::{scaled_text, CompositingSpec, FrameSpec};
+use brickcast_request::{scaled_text, CompositingSpec, FrameSpec, RangeSpec};
 use serde::{Deserialize, Serialize};
 
 use crate::presets::{shell_quote, Preset, MAX_OPACITY_SCALE};
@@ -257,7 +257,7 @@ pub fn frame_spec(m: &RenderMessage, preset: &Preset) -> FrameSpec {
         crop: c.crop,
         perspective: c.perspective,
         tf: preset.spec(),
-        tf_range: Some(m.tf.range),
+        tf_range: Some(RangeSpec::Values(m.tf.range)),
         opacity: m.tf.opacity,
         compositing: match m.compositing {
             CompositingMessage::Ea => CompositingSpec::Ea,

@@ -20,7 +20,6 @@ use tokio::sync::{watch, Semaphore};
 
 use crate::app::{App, Limits, Served};
 use crate::error::ServerError;
-use crate::histogram::histogram;
 use crate::presets::{absolute, presets};
 use crate::protocol::{StoreFacts, MAX_SIDE};
 use crate::token::Token;
@@ -127,10 +126,16 @@ fn open_store(
             source,
         })?
     };
-    let (hist, range) = histogram(&store).map_err(|source| ServerError::Store {
-        path: path.to_path_buf(),
-        source,
+    // The histogram under the range sliders and the automatic range they start at: the
+    // request layer's, as `render` without `--tf-range` uses it.
+    let hints = brickcast_request::range_hints(path, image);
+    let defaults = brickcast_request::StoreDefaults::of(&store, &hints).map_err(|source| {
+        ServerError::Store {
+            path: path.to_path_buf(),
+            source,
+        }
     })?;
+    let d = defaults.summary();
     let h = store.header().clone();
     let levels: Vec<serde_json::Value> = store
         .levels()
@@ -149,8 +154,11 @@ fn open_store(
         "voxel_type": h.voxel_type.name(),
         "halo": h.halo,
         "value_range": [h.value_min, h.value_max],
-        "histogram_range": range,
-        "histogram": hist,
+        "histogram_range": d.histogram_range,
+        "histogram": d.histogram,
+        "auto_range": d.tf_range,
+        "auto_preset": d.tf_preset,
+        "auto_reason": d.tf_reason,
         "levels": levels,
     });
     let facts = StoreFacts {

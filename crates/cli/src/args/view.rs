@@ -62,9 +62,12 @@ pub struct ViewArgs {
     /// Transfer function: linear, grey, hot, bone, viridis, coolwarm, or a file.
     #[arg(long, default_value = "linear", value_name = "NAME|FILE")]
     pub tf: String,
-    /// Value range mapped to [0,1] (default: [min(0, vmin), vmax]).
-    #[arg(long, allow_hyphen_values = true, value_name = "LO,HI")]
-    pub tf_range: Option<TfRange>,
+    /// Value range mapped to [0,1]: LO,HI; auto (the default, also with a transfer file's
+    /// range line: chosen from the store's histogram, background and padding left out,
+    /// docs/rendering.md § The default range); full ([min(0, vmin), vmax], the default before
+    /// auto); or a CT window in HU: ct-bone, ct-soft-tissue, ct-lung, ct-vessels.
+    #[arg(long, allow_hyphen_values = true, value_name = "LO,HI|auto|full")]
+    pub tf_range: Option<brickcast_request::RangeSpec>,
     /// Compositing.
     #[arg(long, value_enum, default_value_t = CompositingArg::Ea)]
     pub compositing: CompositingArg,

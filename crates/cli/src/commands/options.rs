@@ -83,7 +83,7 @@ pub(crate) fn frame_spec(v: &ViewArgs, e: Option<&ExecArgs>) -> FrameSpec {
         crop: v.crop.map(|c| c.0),
         perspective: v.perspective,
         tf: TransferSpec::Name(v.tf.clone()),
-        tf_range: v.tf_range.map(|r| [r.0.lo, r.0.hi]),
+        tf_range: v.tf_range,
         opacity: 1.0,
         compositing: match v.compositing {
             CompositingArg::Ea => CompositingSpec::Ea,
@@ -155,6 +155,30 @@ pub(super) fn open_renderer(
     }
     print_source_notes(&store);
     Ok(Renderer::new(store, session)?)
+}
+
+/// Gives `frame` (built from `v`) the automatic range of `renderer`'s store when `v` leaves
+/// the range to the store (no `--tf-range` and no `range` line in the transfer file, or
+/// `--tf-range auto`): the request layer's [`brickcast_request::FrameSpec::build_for`].
+pub(super) fn resolve_range<S: brickcast_store::Storage>(
+    v: &ViewArgs,
+    e: &ExecArgs,
+    frame: &mut FrameRequest,
+    renderer: &Renderer<S>,
+    input: &Path,
+    raw: &RawArgs,
+) -> Result<()> {
+    let spec = frame_spec(v, Some(e));
+    let origin = spec
+        .range_origin()
+        .map_err(|err| anyhow::anyhow!(err.spelled(Param::flag)))?;
+    if origin == brickcast_request::RangeOrigin::Auto {
+        let hints = brickcast_request::range_hints(input, &raw_options(raw));
+        let defaults = brickcast_request::StoreDefaults::of(renderer.store(), &hints)?;
+        let [lo, hi] = defaults.tf_range();
+        frame.range = Some(brickcast_render::ValueRange { lo, hi });
+    }
+    Ok(())
 }
 
 /// Prints what opening an image in place noted (an index ignored, a guessed value range).

@@ -11,12 +11,13 @@ pub(super) fn orbit_cmd(a: OrbitArgs) -> Result<()> {
     if let Some(p) = &a.stats_json {
         check_stats_output(p)?;
     }
-    let frame = frame_request(&a.view, &a.exec)?;
+    let mut frame = frame_request(&a.view, &a.exec)?;
     let axis = match a.axis {
         Axis::Up => OrbitAxis::Up,
         Axis::World(k) => OrbitAxis::World(k),
     };
-    let orbit = Orbit::new(&frame, a.frames, axis)?;
+    // Checked before the store is opened; built again below with the range resolved.
+    Orbit::new(&frame, a.frames, axis)?;
     let angles = frame.camera.azimuth != 0.0 || frame.camera.elevation != 0.0;
     let shape = FrameShape {
         width: frame.camera.width,
@@ -27,6 +28,8 @@ pub(super) fn orbit_cmd(a: OrbitArgs) -> Result<()> {
     let mut writer = AnimationWriter::create(&a.output, format, shape, a.frames, a.fps)?;
     let started = Instant::now();
     let renderer = open_renderer(&a.input, &a.raw, &a.exec, &a.io, &frame)?;
+    resolve_range(&a.view, &a.exec, &mut frame, &renderer, &a.input, &a.raw)?;
+    let orbit = Orbit::new(&frame, a.frames, axis)?;
     let pb = ProgressBar::new(a.frames as u64);
     pb.set_style(
         ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames ({eta} left)")
@@ -45,7 +48,12 @@ pub(super) fn orbit_cmd(a: OrbitArgs) -> Result<()> {
             view_options(camera, angles)
         ));
         if a.stats_json.is_some() {
-            stats.push(frame_stats(f.index, camera, &f.stats)?);
+            let mut s = frame_stats(f.index, camera, &f.stats)?;
+            let used = brickcast_request::range_used(&frame, renderer.store().header());
+            s.as_object_mut()
+                .expect("stats serialise to an object")
+                .insert("tf_range".into(), used.to_vec().into());
+            stats.push(s);
         }
         pb.inc(1);
         Ok(())

@@ -67,10 +67,11 @@ pub(super) fn render_cmd(a: RenderArgs) -> Result<()> {
     if let Some(p) = &a.stats_json {
         check_stats_output(p)?;
     }
-    let frame = frame_request(&a.view, &a.exec)?;
+    let mut frame = frame_request(&a.view, &a.exec)?;
     let cancel = &ctrl_c().1;
     let started = Instant::now();
     let renderer = open_renderer(&a.input, &a.raw, &a.exec, &a.io, &frame)?;
+    resolve_range(&a.view, &a.exec, &mut frame, &renderer, &a.input, &a.raw)?;
     let result = if a.progressive {
         if let Some(d) = &a.passes_dir {
             std::fs::create_dir_all(d)
@@ -107,12 +108,29 @@ pub(super) fn render_cmd(a: RenderArgs) -> Result<()> {
     if cancel.is_cancelled() {
         return Err(Interrupted.into());
     }
-    let json = a.stats_json.as_ref().map(|p| (p, stats.to_json() + "\n"));
+    let json = match &a.stats_json {
+        Some(p) => Some((p, stats_with_range(&stats, &frame, &renderer)? + "\n")),
+        None => None,
+    };
     write_outputs(&image, &output, a.out_npy.as_ref(), json)?;
     if a.stats {
         out!("{}", stats.table());
     }
     Ok(())
+}
+
+/// `--stats-json`'s object: the stats, and `tf_range`, the range the frame rendered with.
+pub(super) fn stats_with_range<S: brickcast_store::Storage>(
+    stats: &brickcast_exec::RenderStats,
+    frame: &FrameRequest,
+    renderer: &Renderer<S>,
+) -> Result<String> {
+    let mut v = serde_json::to_value(stats)?;
+    let used = brickcast_request::range_used(frame, renderer.store().header());
+    v.as_object_mut()
+        .expect("stats serialise to an object")
+        .insert("tf_range".into(), used.to_vec().into());
+    Ok(serde_json::to_string_pretty(&v)?)
 }
 
 /// The command-line options that render `camera`'s view alone with `brickcast render`

@@ -110,8 +110,11 @@ pub(super) fn info(a: InfoArgs) -> Result<()> {
         outln!("{}", serde_json::to_string_pretty(&summary.to_json())?);
         return Ok(());
     }
+    let hints = brickcast_request::range_hints(&a.store, &image_options(&a.image));
+    let defaults = brickcast_request::StoreDefaults::of(&store, &hints)?;
     if store.source().is_some() {
-        return info_in_place(&a.store, &store);
+        info_in_place(&a.store, &store)?;
+        return print_defaults(&defaults);
     }
     let voxel_bytes = g.voxel_count() * h.voxel_type.size() as u64;
     outln!("store          {}", a.store.display());
@@ -184,6 +187,71 @@ pub(super) fn info(a: InfoArgs) -> Result<()> {
         store.file_size(),
         store.file_size() as f64 / voxel_bytes as f64,
         voxel_bytes
+    );
+    print_defaults(&defaults)
+}
+
+/// `info`'s histogram and automatic range: a bar chart (log scale, 32 rows of 4 display bins,
+/// `*` on the rows inside the automatic range) when standard output is a terminal, else one
+/// line of the 128 counts.
+fn print_defaults(d: &brickcast_request::StoreDefaults) -> Result<()> {
+    use std::io::IsTerminal;
+    let h = &d.histogram;
+    let [lo, hi] = h.range;
+    let sampled = if h.bricks_read < h.bricks {
+        format!(", {} of its {} bricks", h.bricks_read, h.bricks)
+    } else {
+        String::new()
+    };
+    outln!(
+        "histogram      level {}{sampled}: {} voxels in {} bins over [{}, {}]",
+        h.level,
+        h.total(),
+        h.display.len(),
+        num(lo),
+        num(hi)
+    );
+    if std::io::stdout().is_terminal() {
+        let rows: Vec<u64> = h.display.chunks(4).map(|c| c.iter().sum()).collect();
+        let top = rows.iter().copied().max().unwrap_or(0) as f64;
+        let width = (hi - lo) / rows.len() as f64;
+        let [alo, ahi] = d.auto.range;
+        for (i, &c) in rows.iter().enumerate() {
+            let (a, b) = (lo + i as f64 * width, lo + (i + 1) as f64 * width);
+            let bar = if top > 0.0 {
+                ((c as f64).ln_1p() / top.ln_1p() * 40.0).round() as usize
+            } else {
+                0
+            };
+            let inside = if b > alo && a < ahi { '*' } else { ' ' };
+            outln!(
+                "  {:>10} {inside} {:<40} {c}",
+                format!("{:.0}", a),
+                "#".repeat(bar)
+            );
+        }
+    } else {
+        outln!(
+            "histogram bins {}",
+            h.display
+                .iter()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+    }
+    outln!(
+        "tf range auto  [{}, {}] (preset {}; {:.1} ms)",
+        num(d.auto.range[0]),
+        num(d.auto.range[1]),
+        d.auto.preset,
+        d.elapsed.as_secs_f64() * 1e3
+    );
+    outln!("  because      {}", d.auto.reason);
+    outln!(
+        "tf range full  [{}, {}] (--tf-range full)",
+        num(lo),
+        num(hi)
     );
     Ok(())
 }
