@@ -54,7 +54,7 @@ class Renderer:
         up: Sequence[float] = (0.0, 1.0, 0.0),
         size: Sequence[int] = (512, 512),
         tf: Optional[TransferFunction] = None,
-        tf_range: Optional[Sequence[float]] = None,
+        tf_range: Union[str, Sequence[float], None] = None,
         compositing: str = "ea",
         attenuation: float = 0.05,
         shading: bool = False,
@@ -84,7 +84,7 @@ class Renderer:
         up: Sequence[float] = (0.0, 1.0, 0.0),
         size: Sequence[int] = (512, 512),
         tf: Optional[TransferFunction] = None,
-        tf_range: Optional[Sequence[float]] = None,
+        tf_range: Union[str, Sequence[float], None] = None,
         compositing: str = "ea",
         attenuation: float = 0.05,
         shading: bool = False,
@@ -111,7 +111,7 @@ class Renderer:
         up: Sequence[float] = (0.0, 1.0, 0.0),
         size: Sequence[int] = (512, 512),
         tf: Optional[TransferFunction] = None,
-        tf_range: Optional[Sequence[float]] = None,
+        tf_range: Union[str, Sequence[float], None] = None,
         compositing: str = "ea",
         attenuation: float = 0.05,
         shading: bool = False,
@@ -132,6 +132,9 @@ class Renderer:
     ) -> Dict[str, Any]:
         """The frame the keywords ask for as the request layer's dict (``FrameSpec``), checked
         but not rendered: what ``brickcast render --print-request`` prints."""
+    def default_tf_range(self) -> Tuple[float, float]:
+        """The range a frame without ``tf_range`` maps to [0, 1] (``brickcast info``'s
+        automatic range)."""
     @property
     def last_stats(self) -> Optional[Dict[str, Any]]:
         """The last frame's measurements (the keys of ``brickcast render --stats-json``)."""

@@ -3,7 +3,9 @@
 //! defaults, same checks, same words), so the images match the CLI's bit for bit.
 
 use brickcast_exec::{FrameRequest, Mode};
-use brickcast_request::{check_kernel, CompositingSpec, FrameSpec, RequestError, TransferSpec};
+use brickcast_request::{
+    check_kernel, CompositingSpec, FrameSpec, RangeOrigin, RangeSpec, RequestError, TransferSpec,
+};
 use numpy::PyReadonlyArray2;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -31,7 +33,8 @@ pub struct FrameArgs<'py> {
     /// Any sequence of two (a tuple, a list, a numpy array).
     pub size: [u32; 2],
     pub tf: Option<Bound<'py, PyAny>>,
-    pub tf_range: Option<[f64; 2]>,
+    /// `(lo, hi)`, or `"auto"`, `"full"` or a CT window's name (what `--tf-range` takes).
+    pub tf_range: Option<Bound<'py, PyAny>>,
     pub compositing: String,
     pub attenuation: f64,
     pub shading: bool,
@@ -82,7 +85,7 @@ impl FrameArgs<'_> {
                 None => TransferSpec::default(),
                 Some(tf) => transfer_spec(py, tf)?,
             },
-            tf_range: self.tf_range,
+            tf_range: range_spec(self.tf_range.as_ref())?,
             compositing,
             attenuation: self.attenuation,
             shading: self.shading,
@@ -97,9 +100,10 @@ impl FrameArgs<'_> {
         })
     }
 
-    /// The frame, and which image to hand back.
-    pub fn build(&self, py: Python<'_>) -> PyResult<(FrameRequest, Output)> {
-        let frame = self.spec(py)?.build().map_err(request_error)?;
+    /// The frame, which image to hand back, and where its range comes from (an automatic
+    /// range is the renderer's to fill in: `PyRenderer::resolve_range`).
+    pub fn build(&self, py: Python<'_>) -> PyResult<(FrameRequest, Output, RangeOrigin)> {
+        let (frame, origin) = self.spec(py)?.build_parts().map_err(request_error)?;
         let output = match &self.dtype {
             None => Output::Rgba8,
             Some(d) => {
@@ -120,8 +124,25 @@ impl FrameArgs<'_> {
                 }
             }
         };
-        Ok((frame, output))
+        Ok((frame, output, origin))
     }
+}
+
+/// `tf_range=`: `(lo, hi)` (any sequence of two numbers), or a word `--tf-range` takes
+/// (`"auto"`, `"full"`, `"ct-bone"`, …).
+fn range_spec(v: Option<&Bound<'_, PyAny>>) -> PyResult<Option<RangeSpec>> {
+    let Some(v) = v else { return Ok(None) };
+    if let Ok(s) = v.cast::<PyString>() {
+        let s = s.to_cow()?;
+        return s
+            .parse()
+            .map(Some)
+            .map_err(|e: String| value_error(format!("tf_range `{s}`: {e}")));
+    }
+    let [lo, hi]: [f64; 2] = v.extract().map_err(|_| {
+        value_error("tf_range: expected (lo, hi), \"auto\", \"full\" or a CT window's name")
+    })?;
+    Ok(Some(RangeSpec::Values([lo, hi])))
 }
 
 /// A request error as Python raises it: the engine's errors as they always are, the

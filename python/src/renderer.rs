@@ -2,7 +2,7 @@
 //! under the memory budget, render and reader threads) for Python.
 
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
 
 use brickcast_exec::{
@@ -52,6 +52,8 @@ macro_rules! array {
 pub struct PyRenderer {
     inner: Arc<LibRenderer>,
     last: Arc<Mutex<Option<RenderStats>>>,
+    /// The store's histogram and automatic range, computed by the first frame that needs it.
+    defaults: OnceLock<brickcast_request::StoreDefaults>,
 }
 
 impl PyRenderer {
@@ -59,7 +61,34 @@ impl PyRenderer {
         PyRenderer {
             inner: Arc::new(renderer),
             last: Arc::new(Mutex::new(None)),
+            defaults: OnceLock::new(),
         }
+    }
+
+    /// The store's defaults ([`brickcast_request::StoreDefaults`]), computed once.
+    fn defaults(&self) -> PyResult<&brickcast_request::StoreDefaults> {
+        if let Some(d) = self.defaults.get() {
+            return Ok(d);
+        }
+        let store = self.inner.store();
+        let hints = brickcast_request::range_hints(store.path(), &InputOptions::default());
+        let d = brickcast_request::StoreDefaults::of(store, &hints)
+            .map_err(crate::errors::store_error)?;
+        Ok(self.defaults.get_or_init(|| d))
+    }
+
+    /// Gives `frame` the store's automatic range when its range is left to the store: what
+    /// `brickcast render` does without `--tf-range`.
+    fn resolve_range(
+        &self,
+        frame: &mut brickcast_exec::FrameRequest,
+        origin: brickcast_request::RangeOrigin,
+    ) -> PyResult<()> {
+        if origin == brickcast_request::RangeOrigin::Auto {
+            let [lo, hi] = self.defaults()?.tf_range();
+            frame.range = Some(brickcast_render::ValueRange { lo, hi });
+        }
+        Ok(())
     }
 
     fn set_last(&self, stats: RenderStats) {
@@ -330,8 +359,10 @@ macro_rules! renderer_methods {
             /// ``(N, 4)`` array of RGBA control points spread evenly over ``tf_range`` (or
             /// ``(N, 5)`` rows ``s, r, g, b, a``), or a colormap object (anything callable on
             /// values in [0, 1] returning RGBA rows, e.g. a matplotlib colormap: its alpha is the
-            /// opacity). ``tf_range=(lo, hi)``: the values mapped to [0, 1] (default
-            /// ``[min(0, vmin), vmax]``). ``compositing``: ``"ea"`` (emission–absorption),
+            /// opacity). ``tf_range=(lo, hi)``: the values mapped to [0, 1]; ``"auto"`` (the
+            /// default, also over a file's range line: ``default_tf_range()``, from the store's
+            /// histogram), ``"full"`` (``[min(0, vmin), vmax]``, the default before) or a CT
+            /// window (``"ct-bone"``, ``"ct-soft-tissue"``, ``"ct-lung"``, ``"ct-vessels"``). ``compositing``: ``"ea"`` (emission–absorption),
             /// ``"mip"``, ``"minip"``, ``"average"``, ``"attenuated_mip"`` (with ``attenuation``,
             /// default 0.05) or ``"additive"``. ``shading=True``: Blinn–Phong with a headlight (``shading_params=(ka,
             /// kd, ks, shininess)``; the store needs a halo of 2). ``background=(r, g, b)``:
@@ -390,14 +421,16 @@ macro_rules! renderer_methods {
 
 impl PyRenderer {
     fn render_args(&self, py: Python<'_>, args: &FrameArgs<'_>) -> PyResult<Py<PyAny>> {
-        let (frame, output) = args.build(py)?;
+        let (mut frame, output, origin) = args.build(py)?;
+        self.resolve_range(&mut frame, origin)?;
         let (pixels, stats) = render_frame(py, &self.inner, &frame, output)?;
         self.set_last(stats);
         pixels.into_py(py)
     }
 
     fn progressive_args(&self, py: Python<'_>, args: &FrameArgs<'_>) -> PyResult<Progressive> {
-        let (frame, output) = args.build(py)?;
+        let (mut frame, output, origin) = args.build(py)?;
+        self.resolve_range(&mut frame, origin)?;
         // Passes queue up unbounded (one image per level: a few at most): the worker never waits
         // for the consumer while it holds the renderer, so a `render` on the same renderer
         // meanwhile only waits for the passes to finish. Dropping the iterator cancels them.
@@ -434,7 +467,7 @@ renderer_methods! {
         up: [f64; 3] = [0.0, 1.0, 0.0],
         size: [u32; 2] = [512, 512],
         tf: Option<Bound<'py, PyAny>> = None,
-        tf_range: Option<[f64; 2]> = None,
+        tf_range: Option<Bound<'py, PyAny>> = None,
         compositing: String = "ea".to_string(),
         attenuation: f64 = 0.05,
         shading: bool = false,
@@ -452,6 +485,15 @@ renderer_methods! {
         background: Option<[f64; 3]> = None,
         kernel: String = "auto".to_string(),
         dtype: Option<Bound<'py, PyAny>> = None,
+    }
+
+    /// The range a frame without ``tf_range`` maps to [0, 1], ``(lo, hi)``: chosen from the
+    /// store's histogram (its coarsest level) with the background and padding left out, or a
+    /// CT window for a CT in Hounsfield units, as ``brickcast render`` does without
+    /// ``--tf-range`` and ``brickcast info`` prints (docs/rendering.md § The default range).
+    fn default_tf_range(&self) -> PyResult<(f64, f64)> {
+        let [lo, hi] = self.defaults()?.tf_range();
+        Ok((lo, hi))
     }
 
     /// The measurements of the last frame rendered (``render``, or an exhausted
