@@ -57,6 +57,7 @@ class Renderer:
         tf_range: Union[str, Sequence[float], None] = None,
         compositing: str = "ea",
         attenuation: float = 0.05,
+        iso_threshold: Optional[float] = None,
         shading: bool = False,
         shading_params: Optional[Tuple[float, float, float, float]] = None,
         step: float = 1.0,
@@ -76,7 +77,8 @@ class Renderer:
         """One frame: (H, W, 4) uint8 RGBA (the CLI's PNG pixels), or the float image with
         ``dtype="float32"``. ``compositing``: ``"ea"`` (emission–absorption), ``"mip"``,
         ``"minip"``, ``"average"``, ``"attenuated_mip"`` (with ``attenuation``),
-        ``"additive"`` (docs/rendering.md § Compositing)."""
+        ``"additive"`` or ``"iso"`` (the first crossing of ``iso_threshold``, shaded;
+        docs/rendering.md § Compositing, § Isosurface)."""
     def render_progressive(
         self,
         *,
@@ -87,6 +89,7 @@ class Renderer:
         tf_range: Union[str, Sequence[float], None] = None,
         compositing: str = "ea",
         attenuation: float = 0.05,
+        iso_threshold: Optional[float] = None,
         shading: bool = False,
         shading_params: Optional[Tuple[float, float, float, float]] = None,
         step: float = 1.0,
@@ -114,6 +117,7 @@ class Renderer:
         tf_range: Union[str, Sequence[float], None] = None,
         compositing: str = "ea",
         attenuation: float = 0.05,
+        iso_threshold: Optional[float] = None,
         shading: bool = False,
         shading_params: Optional[Tuple[float, float, float, float]] = None,
         step: float = 1.0,

@@ -364,7 +364,9 @@ macro_rules! renderer_methods {
             /// histogram), ``"full"`` (``[min(0, vmin), vmax]``, the default before) or a CT
             /// window (``"ct-bone"``, ``"ct-soft-tissue"``, ``"ct-lung"``, ``"ct-vessels"``). ``compositing``: ``"ea"`` (emission–absorption),
             /// ``"mip"``, ``"minip"``, ``"average"``, ``"attenuated_mip"`` (with ``attenuation``,
-            /// default 0.05) or ``"additive"``. ``shading=True``: Blinn–Phong with a headlight (``shading_params=(ka,
+            /// default 0.05), ``"additive"`` or ``"iso"`` (the first crossing of
+            /// ``iso_threshold``, in data units, default the middle of ``tf_range``; always
+            /// shaded, the store needs a halo of 2). ``shading=True``: Blinn–Phong with a headlight (``shading_params=(ka,
             /// kd, ks, shininess)``; the store needs a halo of 2). ``background=(r, g, b)``:
             /// composite over an opaque colour.
             ///
@@ -461,7 +463,7 @@ impl PyRenderer {
 }
 
 renderer_methods! {
-    text_signature = "($self, *, view=(0.0, 0.0, 1.0), up=(0.0, 1.0, 0.0), size=(512, 512), tf=None, tf_range=None, compositing='ea', attenuation=0.05, shading=False, shading_params=None, step=1.0, mode='data', level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0, elevation=0.0, crop=None, perspective=None, background=None, kernel='auto', dtype=None)";
+    text_signature = "($self, *, view=(0.0, 0.0, 1.0), up=(0.0, 1.0, 0.0), size=(512, 512), tf=None, tf_range=None, compositing='ea', attenuation=0.05, iso_threshold=None, shading=False, shading_params=None, step=1.0, mode='data', level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0, elevation=0.0, crop=None, perspective=None, background=None, kernel='auto', dtype=None)";
     options = {
         view: [f64; 3] = [0.0, 0.0, 1.0],
         up: [f64; 3] = [0.0, 1.0, 0.0],
@@ -470,6 +472,7 @@ renderer_methods! {
         tf_range: Option<Bound<'py, PyAny>> = None,
         compositing: String = "ea".to_string(),
         attenuation: f64 = 0.05,
+        iso_threshold: Option<f64> = None,
         shading: bool = false,
         shading_params: Option<[f64; 4]> = None,
         step: f64 = 1.0,

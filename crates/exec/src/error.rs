@@ -16,8 +16,8 @@ pub enum ExecError {
     #[error("{0}")]
     Invalid(String),
     #[error(
-        "{}: shading needs a store with a halo of at least 2 voxels, this one has {halo}; \
-         re-convert it with `brickcast convert --halo 2`",
+        "{}: shading (and iso, which is always shaded) needs a store with a halo of at least \
+         2 voxels, this one has {halo}; re-convert it with `brickcast convert --halo 2`",
         path.display()
     )]
     ShadingHalo { path: std::path::PathBuf, halo: u32 },

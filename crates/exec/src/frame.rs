@@ -29,6 +29,9 @@ pub struct FrameRequest {
     /// The attenuation of [`Compositing::AttenuatedMip`] (default
     /// [`brickcast_render::DEFAULT_ATTENUATION`]; other compositings ignore it).
     pub attenuation: f64,
+    /// The threshold of [`Compositing::Iso`] in data units; `None`: the middle of the value
+    /// range (other compositings ignore it).
+    pub iso_threshold: Option<f64>,
     pub mode: Mode,
     /// Prefetch order of the data- and program-driven modes.
     pub prefetch: PrefetchOrder,
@@ -104,6 +107,7 @@ impl Default for FrameRequest {
             range: None,
             compositing: Compositing::EmissionAbsorption,
             attenuation: brickcast_render::DEFAULT_ATTENUATION,
+            iso_threshold: None,
             mode: Mode::Data,
             prefetch: PrefetchOrder::FrontToBack,
             group: 1,
@@ -130,19 +134,32 @@ impl FrameRequest {
     /// halo is checked by [`FrameRequest::check_store`].
     pub fn classifier_for(&self, h: &Header, factor: u32) -> Result<Classifier, RenderError> {
         let shading = self
-            .shading
+            .shading_model()
             .map(|s| GradientShading::new(&s, h.spacing))
             .transpose()?;
-        Classifier::new(
+        let c = Classifier::new(
             &self.transfer,
             self.range_for(h),
             self.compositing,
             self.camera.step * factor as f64,
             h.voxel_type,
-        )?
-        .with_shading(shading)?
-        .with_background(self.background)?
-        .with_attenuation(self.attenuation)
+        )?;
+        let c = match self.iso_threshold {
+            Some(v) => c.with_iso_threshold(v, h.voxel_type)?,
+            None => c,
+        };
+        c.with_shading(shading)?
+            .with_background(self.background)?
+            .with_attenuation(self.attenuation)
+    }
+
+    /// The shading the kernels apply: [`FrameRequest::shading`], and for an isosurface,
+    /// which is always shaded, the default Blinn–Phong when none is given.
+    pub fn shading_model(&self) -> Option<BlinnPhong> {
+        match (self.compositing, self.shading) {
+            (Compositing::Iso, None) => Some(BlinnPhong::default()),
+            (_, s) => s,
+        }
     }
 
     /// Which kernel marches rays, and whether it leaps empty cells.
@@ -160,7 +177,7 @@ impl FrameRequest {
         store: &brickcast_store::Store<S>,
     ) -> Result<(), ExecError> {
         let halo = store.header().halo;
-        if self.shading.is_some() && halo < MIN_SHADING_HALO {
+        if self.shading_model().is_some() && halo < MIN_SHADING_HALO {
             return Err(ExecError::ShadingHalo {
                 path: store.path().to_path_buf(),
                 halo,

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use brickcast_render::{
-    covered_tiles, store_pixel, Classifier, Compositing, Image, KernelOptions, Ray, RayState,
+    covered_tiles, store_pixel, Classifier, Image, KernelOptions, Ray, RayState,
     Tracked, TransparentRuns, View,
 };
 use brickcast_store::{Brick, Storage, Store};
@@ -144,7 +144,7 @@ impl<'a, S: Storage> Plan<'a, S> {
             }),
             transparent,
             // Only emission–absorption rays terminate early.
-            occlusion: opts.skip_occluded && opts.compositing == Compositing::EmissionAbsorption,
+            occlusion: opts.skip_occluded && opts.compositing.terminates_early(),
             started: ctx.started,
         })
     }

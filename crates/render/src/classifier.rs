@@ -33,6 +33,22 @@ pub enum Classification {
     AdditiveGrey(Lut),
     /// Additive colour through a table.
     AdditiveRgb(Lut),
+    /// Isosurface (always shaded; see [`Classifier::with_iso_threshold`]).
+    Iso(IsoSurface),
+}
+
+/// What the isosurface kernel needs: the threshold in the kernel's units and the surface's
+/// colour.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IsoSurface {
+    /// The threshold in data units.
+    pub threshold: f64,
+    /// The threshold in the kernel's units (`v·2^shift` for integer voxels, `v` for f32),
+    /// rounded to f32: a sample hits when its interpolated value is at least this.
+    pub(crate) threshold_q: f32,
+    /// Colour of the surface before shading: the transfer function's colour at the
+    /// threshold's `s` for a coloured function, white for a grey one.
+    pub colour: [f32; 3],
 }
 
 /// Everything the kernels do with a sample after interpolating it: normalise, classify,
@@ -56,6 +72,11 @@ pub struct Classifier {
     /// step × the level's sample factor), and minus the attenuation, both in f32.
     pub(crate) att_step: f32,
     pub(crate) neg_attenuation: f32,
+    /// `2^shift` of the voxel type (1 for f32): data units to the kernel's.
+    pub(crate) unit: f64,
+    /// A coloured transfer function's colour at each threshold (iso only): kept to colour
+    /// the surface when the threshold is set.
+    tf: Option<TransferFunction>,
 }
 
 impl Classifier {
@@ -90,6 +111,12 @@ impl Classifier {
                 Classification::AdditiveGrey(Lut::new(tf, exponent))
             }
             Compositing::Additive => Classification::AdditiveRgb(Lut::new(tf, exponent)),
+            // The threshold defaults to the middle of the range until one is set.
+            Compositing::Iso => Classification::Iso(IsoSurface {
+                threshold: 0.0,
+                threshold_q: 0.0,
+                colour: [1.0; 3],
+            }),
             Compositing::EmissionAbsorption => match tf {
                 TransferFunction::Linear if exponent == 1.0 => Classification::LinearGrey,
                 tf if tf.is_grey() => Classification::TableGrey(Lut::new(tf, exponent)),
@@ -107,9 +134,37 @@ impl Classifier {
             background: None,
             att_step: exponent as f32,
             neg_attenuation: -DEFAULT_ATTENUATION as f32,
+            unit,
+            tf: (compositing == Compositing::Iso && !tf.is_grey()).then(|| tf.clone()),
         };
+        if compositing == Compositing::Iso {
+            return c.with_iso_threshold(0.5 * (range.lo + range.hi), ty);
+        }
         c.zero_max = c.find_zero_max(ty);
         Ok(c)
+    }
+
+    /// This isosurface classifier with threshold `v` in data units (finite; other
+    /// compositings ignore it). A sample hits when its interpolated value, in the kernel's
+    /// units, is at least `v` in those units rounded to f32 (`docs/rendering.md`
+    /// § Isosurface); the surface is white for a grey transfer function, else the function's
+    /// colour at `s(v)`.
+    pub fn with_iso_threshold(mut self, v: f64, ty: VoxelType) -> Result<Classifier, RenderError> {
+        if !v.is_finite() {
+            return Err(RenderError::Transfer(format!(
+                "iso threshold {v} must be a finite number"
+            )));
+        }
+        if let Classification::Iso(iso) = &mut self.classification {
+            iso.threshold = v;
+            iso.threshold_q = (v * self.unit) as f32;
+            iso.colour = match &self.tf {
+                Some(tf) => tf.eval(self.range.normalise(v)).1.map(|c| c as f32),
+                None => [1.0; 3],
+            };
+            self.zero_max = self.find_zero_max(ty);
+        }
+        Ok(self)
     }
 
     /// This classifier with gradient shading (or without, for `None`). Shading applies to
@@ -120,7 +175,7 @@ impl Classifier {
         mut self,
         shading: Option<GradientShading>,
     ) -> Result<Classifier, RenderError> {
-        if shading.is_some() && !self.emission_absorption() {
+        if shading.is_some() && !(self.emission_absorption() || self.iso()) {
             return Err(RenderError::Shading(format!(
                 "applies to emission-absorption compositing, not {}",
                 self.mode_name()
@@ -140,9 +195,9 @@ impl Classifier {
         background: Option<[f64; 3]>,
     ) -> Result<Classifier, RenderError> {
         if let Some(bg) = background {
-            if !self.emission_absorption() {
+            if !(self.emission_absorption() || self.iso()) {
                 return Err(RenderError::Transfer(format!(
-                    "a background applies to emission-absorption compositing, not {}",
+                    "a background applies to emission-absorption and iso compositing, not {}",
                     self.mode_name()
                 )));
             }
@@ -178,6 +233,11 @@ impl Classifier {
         )
     }
 
+    /// Whether the case is an isosurface.
+    pub fn iso(&self) -> bool {
+        matches!(self.classification, Classification::Iso(_))
+    }
+
     /// The compositing's name in messages.
     fn mode_name(&self) -> &'static str {
         match self.classification {
@@ -186,6 +246,7 @@ impl Classifier {
             Classification::Average => "average",
             Classification::AttenuatedMip => "attenuated MIP",
             Classification::AdditiveGrey(_) | Classification::AdditiveRgb(_) => "additive",
+            Classification::Iso(_) => "iso",
             _ => "emission-absorption",
         }
     }
@@ -226,13 +287,13 @@ impl Classifier {
         self.zero_max
     }
 
-    /// Whether the image is grey (one channel): every case but [`Classification::TableRgb`]
-    /// and [`Classification::AdditiveRgb`].
+    /// Whether the image is grey (one channel): every case but [`Classification::TableRgb`],
+    /// [`Classification::AdditiveRgb`] and an isosurface of a coloured transfer function.
     pub fn grey(&self) -> bool {
         !matches!(
             self.classification,
             Classification::TableRgb(_) | Classification::AdditiveRgb(_)
-        )
+        ) && !(self.iso() && self.tf.is_some())
     }
 
     /// Channels of the image: 1 (grey, MIP), 4 (RGBA, premultiplied), or with a background 1
@@ -282,6 +343,9 @@ impl Classifier {
             // Every sample counts (it moves the mean), so no brick is transparent and no
             // sample is passed over.
             Classification::Average => false,
+            // No hit: the interpolated value (in [lo, hi], widened for f32) stays below the
+            // threshold, compared as the kernel compares.
+            Classification::Iso(iso) => ((hi * unit) as f32) < iso.threshold_q,
             // Additive: a sample with a zero entry adds (1 − C)·0 = 0 to every channel.
             Classification::TableGrey(l)
             | Classification::TableRgb(l)

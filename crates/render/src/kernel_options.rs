@@ -39,7 +39,7 @@ impl KernelOptions {
     /// The packet kernel for integer voxels, or `Scalar` when none runs (no SIMD on this CPU,
     /// or gradient shading).
     pub(crate) fn packet_kernel(&self, c: &Classifier) -> Simd {
-        if c.shading.is_some() {
+        if c.shading.is_some() || c.iso() {
             Simd::Scalar
         } else {
             self.simd.resolve()

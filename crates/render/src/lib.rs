@@ -64,6 +64,7 @@ mod error;
 mod fixed_point;
 mod geometry;
 mod image;
+mod iso;
 mod kernel_options;
 mod lut;
 mod multi_channel;
@@ -86,7 +87,7 @@ pub use brick_set::{
     owner_index, skip_box, skip_brick, BrickSet, Leaping, Skipping, TransparentRuns,
 };
 pub use camera::{Camera, Projection, SampleGrid, View};
-pub use classifier::{Classification, Classifier};
+pub use classifier::{Classification, Classifier, IsoSurface};
 pub use error::RenderError;
 pub use fixed_point::value_shift;
 pub use image::{encode_png, png_encoder, to_u8, Image};

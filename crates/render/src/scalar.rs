@@ -26,6 +26,7 @@ use crate::composite::{
 };
 use crate::fixed_point::{tri_fixed, tri_float};
 use crate::geometry::Geo;
+use crate::iso::march_iso;
 use crate::ray::{Ray, RayState, POS_BITS};
 use crate::shading::GradientShading;
 
@@ -78,6 +79,7 @@ pub fn march(ray: &Ray, st: &mut RayState, b: &Brick, c: &Classifier) -> Exit {
                 Classification::AdditiveRgb(l) => {
                     run::<$interp, _, $lit>(ray, st, $data, &g, c, &AdditiveRgbOp(l), $lc)
                 }
+                Classification::Iso(iso) => march_iso::<$interp, $lit>(ray, st, $data, &g, iso, c.zero_max, $lc),
             }
         };
     }
@@ -110,9 +112,9 @@ pub fn march(ray: &Ray, st: &mut RayState, b: &Brick, c: &Classifier) -> Exit {
 
 /// What the shaded kernel needs per ray: the shading and the ray's unit world direction.
 #[derive(Clone, Copy, Debug)]
-struct LightCtx {
-    shading: GradientShading,
-    dir: [f32; 3],
+pub(crate) struct LightCtx {
+    pub(crate) shading: GradientShading,
+    pub(crate) dir: [f32; 3],
 }
 
 impl LightCtx {
@@ -168,7 +170,7 @@ impl Voxel for f32 {
 /// that every address `i + ox + oy·sy + oz·sz` with each offset in `−1..=2` lies in `d`. A
 /// halo of at least 2 and a base voxel in the core guarantee this.
 #[inline(always)]
-unsafe fn gradient<T: Voxel>(d: &[T], i: usize, sy: usize, sz: usize, w: [i32; 3]) -> [f32; 3] {
+pub(crate) unsafe fn gradient<T: Voxel>(d: &[T], i: usize, sy: usize, sz: usize, w: [i32; 3]) -> [f32; 3] {
     // SAFETY: every address below is i + ox + oy·sy + oz·sz with each o in −1..=2, in bounds
     // by the caller's guarantee.
     let v = |a: usize| unsafe { d.get_unchecked(a) }.f();

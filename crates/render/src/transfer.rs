@@ -301,6 +301,10 @@ pub enum Compositing {
     AttenuatedMip,
     /// Additive: colours accumulate as `1 − (1 − C)(1 − c)`, no early termination.
     Additive,
+    /// Isosurface: the first crossing of a threshold along the ray (located between the two
+    /// samples that bracket it), opaque and shaded by Blinn–Phong from the gradient there;
+    /// rays that never cross are background (see [`crate::Classifier::with_iso_threshold`]).
+    Iso,
 }
 
 /// The attenuation of [`Compositing::AttenuatedMip`] unless one is given (napari's default).
@@ -309,6 +313,12 @@ pub const DEFAULT_ATTENUATION: f64 = 0.05;
 pub const MAX_ATTENUATION: f64 = 64.0;
 
 impl Compositing {
+    /// Whether rays stop before the end of their samples (emission–absorption once opaque,
+    /// an isosurface at its hit): only then can bricks behind them be occluded.
+    pub fn terminates_early(self) -> bool {
+        matches!(self, Compositing::EmissionAbsorption | Compositing::Iso)
+    }
+
     /// Whether the image is grey whatever the transfer function (the projections of `s`).
     pub fn always_grey(self) -> bool {
         matches!(

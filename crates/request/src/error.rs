@@ -22,6 +22,7 @@ pub enum Param {
     Opacity,
     Compositing,
     Attenuation,
+    IsoThreshold,
     Shading,
     ShadingParams,
     Background,
@@ -55,6 +56,7 @@ impl Param {
             Param::Opacity => "opacity",
             Param::Compositing => "compositing",
             Param::Attenuation => "attenuation",
+            Param::IsoThreshold => "iso_threshold",
             Param::Shading => "shading",
             Param::ShadingParams => "shading_params",
             Param::Background => "background",
@@ -134,7 +136,7 @@ impl RequestError {
 }
 
 /// Every parameter, for [`RequestError::spelled`].
-const ALL: [Param; 27] = [
+const ALL: [Param; 28] = [
     Param::View,
     Param::Up,
     Param::Size,
@@ -150,6 +152,7 @@ const ALL: [Param; 27] = [
     Param::Opacity,
     Param::Compositing,
     Param::Attenuation,
+    Param::IsoThreshold,
     Param::Shading,
     Param::ShadingParams,
     Param::Background,

@@ -184,6 +184,8 @@ pub enum CompositingSpec {
     AttenuatedMip,
     /// Colours accumulate as `1 − (1 − C)(1 − c)`.
     Additive,
+    /// The first crossing of [`FrameSpec::iso_threshold`], shaded.
+    Iso,
 }
 
 impl std::str::FromStr for CompositingSpec {
@@ -196,9 +198,10 @@ impl std::str::FromStr for CompositingSpec {
             "average" => Ok(CompositingSpec::Average),
             "attenuated-mip" | "attenuated_mip" => Ok(CompositingSpec::AttenuatedMip),
             "additive" => Ok(CompositingSpec::Additive),
+            "iso" => Ok(CompositingSpec::Iso),
             _ => Err(
-                "expected ea (emission–absorption), mip, minip, average, attenuated-mip or \
-                 additive"
+                "expected ea (emission–absorption), mip, minip, average, attenuated-mip, \
+                 additive or iso"
                     .into(),
             ),
         }
@@ -241,7 +244,11 @@ pub struct FrameSpec {
     pub compositing: CompositingSpec,
     /// Attenuated MIP's attenuation, in [0, 64] (default 0.05; other compositings ignore it).
     pub attenuation: f64,
-    /// Gradient shading (emission–absorption; the store needs a halo of 2).
+    /// The isosurface's threshold in data units (`iso` only; none: the middle of the value
+    /// range).
+    pub iso_threshold: Option<f64>,
+    /// Gradient shading (emission–absorption; the store needs a halo of 2; an isosurface is
+    /// always shaded).
     pub shading: bool,
     /// `[ka, kd, ks, shininess]` with `shading` (default 0.3, 0.7, 0.3, 32).
     pub shading_params: Option<[f64; 4]>,
@@ -286,6 +293,7 @@ impl Default for FrameSpec {
             opacity: 1.0,
             compositing: CompositingSpec::Ea,
             attenuation: brickcast_render::DEFAULT_ATTENUATION,
+            iso_threshold: None,
             shading: false,
             shading_params: None,
             background: None,
@@ -408,12 +416,23 @@ impl FrameSpec {
             (Some(RangeSpec::Auto), _) | (None, None) => (None, RangeOrigin::Auto),
             (None, Some([lo, hi])) => (Some(ValueRange { lo, hi }), RangeOrigin::File),
         };
-        if !self.shading && self.shading_params.is_some() {
+        let iso = self.compositing == CompositingSpec::Iso;
+        if !(self.shading || iso) && self.shading_params.is_some() {
             return Err(RequestError::Conflict(
-                "`shading_params` applies only with `shading`".into(),
+                "`shading_params` applies only with `shading` or iso compositing".into(),
             ));
         }
-        let shading = match (self.shading, self.shading_params) {
+        if let Some(v) = self.iso_threshold {
+            if !v.is_finite() {
+                return Err(RequestError::invalid(
+                    Param::IsoThreshold,
+                    v,
+                    "expected a finite value in data units",
+                ));
+            }
+        }
+        // An isosurface is always shaded: `shading` changes nothing for it.
+        let shading = match (self.shading || iso, self.shading_params) {
             (false, _) => None,
             (true, None) => Some(brickcast_render::BlinnPhong::default()),
             (true, Some(p)) => Some(
@@ -471,8 +490,10 @@ impl FrameSpec {
                 CompositingSpec::Average => Compositing::Average,
                 CompositingSpec::AttenuatedMip => Compositing::AttenuatedMip,
                 CompositingSpec::Additive => Compositing::Additive,
+                CompositingSpec::Iso => Compositing::Iso,
             },
             attenuation,
+            iso_threshold: self.iso_threshold,
             mode: self.mode,
             prefetch: self.prefetch,
             group: self.group,

@@ -29,6 +29,9 @@ pub struct RenderMessage {
     /// Attenuated MIP's attenuation (default 0.05).
     #[serde(default = "default_attenuation")]
     pub attenuation: f64,
+    /// The isosurface's threshold in data units (`iso`; none: the middle of the range).
+    #[serde(default)]
+    pub iso_threshold: Option<f64>,
     pub shading: bool,
     /// The level of the exact frame (0: full resolution).
     pub level: u32,
@@ -86,6 +89,7 @@ pub enum CompositingMessage {
     Average,
     AttenuatedMip,
     Additive,
+    Iso,
 }
 
 /// What the server knows of a store that a request is checked against.
@@ -212,6 +216,18 @@ pub fn check(
             store.halo
         ));
     }
+    if m.compositing == CompositingMessage::Iso && store.halo < MIN_SHADING_HALO {
+        return Err(format!(
+            "iso needs a store with a halo of at least {MIN_SHADING_HALO} (this one has {}): \
+             convert it with --halo 2",
+            store.halo
+        ));
+    }
+    if let Some(t) = m.iso_threshold {
+        if !t.is_finite() {
+            return Err("the iso threshold must be a finite number".into());
+        }
+    }
     if m.level >= store.levels {
         return Err(format!(
             "level {} does not exist (the store has {})",
@@ -222,8 +238,8 @@ pub fn check(
         if !b.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x)) {
             return Err("background components must be in [0, 1]".into());
         }
-        if m.compositing != CompositingMessage::Ea {
-            return Err("a background needs emission-absorption compositing".into());
+        if !matches!(m.compositing, CompositingMessage::Ea | CompositingMessage::Iso) {
+            return Err("a background needs emission-absorption or iso compositing".into());
         }
     }
     let frame = frame_spec(m, preset)
@@ -266,8 +282,10 @@ pub fn frame_spec(m: &RenderMessage, preset: &Preset) -> FrameSpec {
             CompositingMessage::Average => CompositingSpec::Average,
             CompositingMessage::AttenuatedMip => CompositingSpec::AttenuatedMip,
             CompositingMessage::Additive => CompositingSpec::Additive,
+            CompositingMessage::Iso => CompositingSpec::Iso,
         },
         attenuation: m.attenuation,
+        iso_threshold: m.iso_threshold,
         shading: m.shading,
         background: m.background,
         level: Some(m.level),
@@ -333,13 +351,18 @@ pub fn command_line(
         Compositing::Average => line += " --compositing average",
         Compositing::AttenuatedMip => line += " --compositing attenuated-mip",
         Compositing::Additive => line += " --compositing additive",
+        Compositing::Iso => line += " --compositing iso",
+    }
+    if let (Compositing::Iso, Some(t)) = (frame.compositing, frame.iso_threshold) {
+        line += &format!(" --iso-threshold {t:?}");
     }
     if frame.compositing == Compositing::AttenuatedMip
         && frame.attenuation != brickcast_render::DEFAULT_ATTENUATION
     {
         line += &format!(" --attenuation {:?}", frame.attenuation);
     }
-    if frame.shading.is_some() {
+    // An isosurface is always shaded: `--shading` would add nothing.
+    if frame.shading.is_some() && frame.compositing != Compositing::Iso {
         line += " --shading";
     }
     if let Some(b) = frame.background {

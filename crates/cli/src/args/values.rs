@@ -370,13 +370,26 @@ impl FromStr for Latency {
     }
 }
 
-/// `--step`: positive and finite, and at least 2^-25: below that every ray of every volume
-/// would take more than the 2^24 samples the renderer supports.
+/// `--iso-threshold`: a finite number in data units.
+pub fn iso_threshold(t: &str) -> Result<f64, String> {
+    let v: f64 = t
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{t}` is not a number"))?;
+    if !v.is_finite() {
+        return Err("expected a finite value".into());
+    }
+    Ok(v)
+}
+
+/// `--attenuation`: in [0, 64].
 pub fn attenuation(t: &str) -> Result<f64, String> {
     let v = t.trim().parse::<f64>().map_err(|_| "must be a number")?;
     brickcast_request::check_attenuation(v)
 }
 
+/// `--step`: positive and finite, and at least 2^-25: below that every ray of every volume
+/// would take more than the 2^24 samples the renderer supports.
 pub fn step(t: &str) -> Result<f64, String> {
     let v = t
         .trim()

@@ -20,6 +20,8 @@ pub enum CompositingArg {
     AttenuatedMip,
     /// Colours accumulate as 1 − (1 − C)(1 − c), without early termination.
     Additive,
+    /// The first crossing of --iso-threshold, opaque and shaded (a store needs a halo of 2).
+    Iso,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -81,6 +83,10 @@ pub struct ViewArgs {
         value_parser = attenuation
     )]
     pub attenuation: f64,
+    /// Threshold of --compositing iso in data units: rays stop at the first crossing and
+    /// show the surface there, Blinn–Phong shaded [default: the middle of the value range].
+    #[arg(long, value_name = "V", allow_hyphen_values = true, value_parser = iso_threshold)]
+    pub iso_threshold: Option<f64>,
     /// Ray-marching kernel: auto (the widest SIMD this CPU has), scalar, avx2 (8 rays per
     /// packet) or avx512 (16). Images are bit-identical whichever runs.
     #[arg(

@@ -92,8 +92,10 @@ pub(crate) fn frame_spec(v: &ViewArgs, e: Option<&ExecArgs>) -> FrameSpec {
             CompositingArg::Average => CompositingSpec::Average,
             CompositingArg::AttenuatedMip => CompositingSpec::AttenuatedMip,
             CompositingArg::Additive => CompositingSpec::Additive,
+            CompositingArg::Iso => CompositingSpec::Iso,
         },
         attenuation: v.attenuation,
+        iso_threshold: v.iso_threshold,
         shading: v.shading,
         shading_params: v
             .shading_params

@@ -204,6 +204,8 @@ pub struct Scene {
     pub compositing: Compositing,
     /// Attenuated MIP's attenuation.
     pub attenuation: f64,
+    /// The isosurface's threshold in data units (`None`: the middle of `range`).
+    pub iso_threshold: Option<f64>,
     /// Off (the model): exact f64 sample positions. On: sample positions as the kernel's
     /// documented approximation computes them (`docs/rendering.md`, "How the kernel computes
     /// this", steps 1–2): an f32 voxel-space ray `p'_k = o' + k·w'`, the inside-box test on
@@ -232,6 +234,7 @@ impl Scene {
             range: vol.default_range(),
             compositing: Compositing::EmissionAbsorption,
             attenuation: brickcast_render::DEFAULT_ATTENUATION,
+            iso_threshold: None,
             kernel_positions: false,
             shading: None,
             background: None,
@@ -249,6 +252,7 @@ impl Scene {
                 range: Some(self.range),
                 compositing: self.compositing,
                 attenuation: self.attenuation,
+                iso_threshold: self.iso_threshold,
                 shading: self.shading,
                 background: self.background,
                 level: LevelChoice::Fixed(self.level),
@@ -505,6 +509,12 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
     // largest attenuated value.
     let (mut att_sum, mut att_max) = (0.0f64, 0.0f64);
     // Additive accumulates in `c` and `a`.
+    // Isosurface: the threshold, and the previous sample (position, value) while it was
+    // inside the box and finite.
+    let iso_t = scene
+        .iso_threshold
+        .unwrap_or(0.5 * (scene.range.lo + scene.range.hi));
+    let mut prev: Option<(V3, f64)> = None;
     for k in 0..=rays.k_max {
         let q = if scene.kernel_positions {
             let p = [0, 1, 2].map(|i| {
@@ -513,10 +523,12 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
                 o32 + k as f32 * w32
             });
             if !(0..3).all(|i| p[i] >= 0.0 && p[i] <= (n[i] - 1) as f32) {
+                prev = None;
                 continue;
             }
             if let Some(cb) = crop32 {
                 if !(0..3).all(|i| p[i] >= cb[2 * i] && p[i] <= cb[2 * i + 1]) {
+                    prev = None;
                     continue;
                 }
             }
@@ -526,6 +538,7 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
             let p = [0, 1, 2].map(|i| o[i] + t * w[i]);
             let q = [0, 1, 2].map(|i| (p[i] - og[i]) / s[i]);
             if !(0..3).all(|i| q[i] >= 0.0 && q[i] <= (n[i] - 1) as f64) || !rays.in_crop(p) {
+                prev = None;
                 continue;
             }
             q
@@ -534,7 +547,34 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
         let v = trilinear(grid, q);
         // A sample that reads a non-finite voxel is transparent (docs/rendering.md).
         if !v.is_finite() {
+            prev = None;
             continue;
+        }
+        if scene.compositing == Compositing::Iso {
+            if v < iso_t {
+                prev = Some((q, v));
+                continue;
+            }
+            // The crossing between the bracketing samples (or this one, without one before).
+            let hit = match prev {
+                Some((qp, vp)) => {
+                    let f = (iso_t - vp) / (v - vp);
+                    [0, 1, 2].map(|i| qp[i] + f * (q[i] - qp[i]))
+                }
+                None => q,
+            };
+            let sh = scene.shading.unwrap_or_default();
+            let (m, highlight) = phong(&sh, gradient(grid, hit), w);
+            let colour = if scene.tf.is_grey() {
+                [1.0; 3]
+            } else {
+                scene.tf.eval(scene.range.normalise(iso_t)).1
+            };
+            for ch in 0..3 {
+                c[ch] = colour[ch] * m + highlight;
+            }
+            a = 1.0;
+            break;
         }
         let sv = scene.range.normalise(v);
         match scene.compositing {
@@ -557,6 +597,7 @@ fn pixel(grid: &Volume, scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut 
                 let scale = (-scene.attenuation * (att_sum - 1.0)).exp();
                 att_max = att_max.max(sv * scale);
             }
+            Compositing::Iso => unreachable!("handled above"),
             Compositing::EmissionAbsorption => {
                 let (alpha, colour) = scene.tf.eval(sv);
                 let alpha = 1.0 - (1.0 - alpha).powf(rays.exponent);

@@ -146,6 +146,8 @@ fn march_packets(
         Classification::AttenuatedMip => (AMIP, std::ptr::null()),
         Classification::AdditiveGrey(l) => (ADD_GREY, l.entries().as_ptr().cast::<f32>()),
         Classification::AdditiveRgb(l) => (ADD_RGB, l.entries().as_ptr().cast::<f32>()),
+        // Isosurfaces are shaded (or stop at one sample per ray): the scalar kernel.
+        Classification::Iso(_) => return None,
     };
     let mut k = Kernel {
         data: ptr,
