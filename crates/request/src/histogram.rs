@@ -1,10 +1,12 @@
-//! The histogram of a store, from its coarsest level: what the viewer draws under its range
+//! The histogram of a store, from a coarse level: what the viewer draws under its range
 //! sliders, what `brickcast info` prints, and what the automatic transfer-function range
 //! ([`crate::auto_range`]) is computed from.
 //!
-//! The coarsest level fits in about a brick, so it is read in milliseconds whatever the store's
-//! size. A store without coarser levels (`--levels 0`) is sampled: at most [`MAX_BRICKS`] of its
-//! bricks, evenly spaced in brick order, are read.
+//! The level counted is the finest with at most [`MAX_VOXELS`] voxels (2²¹: a 1024³ store's
+//! level 3; a small store's level 0), else the coarsest; so it is read in milliseconds
+//! whatever the store's size. A level with more voxels than that (a large store without
+//! coarser levels, `--levels 0`) is sampled: as many of its bricks as hold [`MAX_VOXELS`]
+//! core voxels, evenly spaced in brick order, are read.
 
 use brickcast_store::{Storage, Store, StoreError, VoxelType};
 
@@ -14,11 +16,9 @@ pub const BINS: usize = 128;
 /// Bins of the fine histogram at most.
 pub const FINE_BINS: usize = 4096;
 
-/// Voxels counted at most (more are sampled with a stride).
-const MAX_VOXELS: u64 = 1 << 24;
-
-/// Bricks read at most from the level the histogram is taken from.
-pub const MAX_BRICKS: u64 = 64;
+/// Voxels counted at most: the level is the finest with at most this many, and a larger
+/// level is sampled brick by brick.
+pub const MAX_VOXELS: u64 = 1 << 21;
 
 /// A store's histogram: counts of the coarsest level's finite core voxels.
 #[derive(Clone, Debug, PartialEq)]
@@ -129,29 +129,36 @@ impl Histogram {
     }
 }
 
-/// The histogram of `store`: its coarsest level's finite core voxels (every stride-th of them
-/// past 2²⁴; at most [`MAX_BRICKS`] bricks), in the display bins over the store's
-/// `[min(0, vmin), vmax]` and in the fine bins.
+/// The histogram of `store`: the finite core voxels of its finest level with at most
+/// [`MAX_VOXELS`] voxels (else of its coarsest, sampled brick by brick), in the display bins
+/// over the store's `[min(0, vmin), vmax]` and in the fine bins.
 pub fn store_histogram<S: Storage>(store: &Store<S>) -> Result<Histogram, StoreError> {
     let h0 = store.header();
     let mut hist = Histogram::empty(h0.voxel_type, h0.value_min, h0.value_max);
-    let coarsest = store.level_count().saturating_sub(1);
+    let voxels_of = |d: [u64; 3]| d[0] * d[1] * d[2];
+    let levels = store.levels();
+    let chosen_level = levels
+        .iter()
+        .position(|l| voxels_of(l.dims) <= MAX_VOXELS)
+        .unwrap_or(levels.len().saturating_sub(1)) as u32;
     let level;
-    let s = if coarsest == 0 {
+    let s = if chosen_level == 0 {
         store
     } else {
-        level = store.level(coarsest)?;
+        level = store.level(chosen_level)?;
         &level
     };
     let bricks = s.grid().brick_count();
-    let chosen: Vec<u64> = if bricks <= MAX_BRICKS {
+    let d = s.header().dims;
+    let per_brick = (voxels_of(d) / bricks.max(1)).max(1);
+    let wanted = (MAX_VOXELS / per_brick).max(1);
+    let chosen: Vec<u64> = if bricks <= wanted {
         (0..bricks).collect()
     } else {
-        (0..MAX_BRICKS).map(|k| k * bricks / MAX_BRICKS).collect()
+        (0..wanted).map(|k| k * bricks / wanted).collect()
     };
-    let d = s.header().dims;
-    let voxels = (d[0] * d[1] * d[2]) / bricks.max(1) * chosen.len() as u64;
-    let stride = voxels.div_ceil(MAX_VOXELS).max(1) as usize;
+    let voxels = per_brick * chosen.len() as u64;
+    let stride = voxels.div_ceil(2 * MAX_VOXELS).max(1) as usize;
     let halo = s.header().halo as u64;
     for &i in &chosen {
         let brick = s.read_brick(i)?;
@@ -174,7 +181,7 @@ pub fn store_histogram<S: Storage>(store: &Store<S>) -> Result<Histogram, StoreE
             }
         }
     }
-    hist.level = coarsest;
+    hist.level = chosen_level;
     hist.bricks_read = chosen.len() as u64;
     hist.bricks = bricks;
     Ok(hist)
@@ -186,7 +193,7 @@ mod tests {
     use brickcast_store::{store_in_memory, Phantom, WriteOptions};
 
     #[test]
-    fn counts_every_voxel_of_the_coarsest_level_once() {
+    fn counts_every_voxel_of_a_small_store_once() {
         let store = store_in_memory(
             "p".as_ref(),
             &mut Phantom::new([40, 36, 20], VoxelType::U8, 3),
@@ -197,8 +204,9 @@ mod tests {
         )
         .unwrap();
         let h = store_histogram(&store).unwrap();
-        let top = store.level(store.level_count() - 1).unwrap();
-        let d = top.header().dims;
+        // Small enough: level 0.
+        assert_eq!(h.level, 0);
+        let d = store.header().dims;
         assert_eq!(h.display.iter().sum::<u64>(), d[0] * d[1] * d[2]);
         assert_eq!(h.total(), d[0] * d[1] * d[2]);
         assert_eq!(h.range[0], 0.0);

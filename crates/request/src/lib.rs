@@ -49,7 +49,7 @@ pub use error::{Param, RequestError};
 pub use frame_spec::{
     scaled_text, CompositingSpec, FrameSpec, RangeOrigin, RangeSpec, TransferSpec,
 };
-pub use histogram::{store_histogram, Histogram, BINS, FINE_BINS, MAX_BRICKS};
+pub use histogram::{store_histogram, Histogram, BINS, FINE_BINS, MAX_VOXELS};
 #[cfg(feature = "formats")]
 pub use open::{
     default_readers, in_place_halo, is_in_place, open_input, open_store_only, open_zarr_in_place,
