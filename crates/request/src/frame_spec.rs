@@ -273,6 +273,9 @@ pub struct FrameSpec {
     pub skip_empty: bool,
     /// Skip bricks no live ray can reach (exact).
     pub skip_occluded: bool,
+    /// The channels of a store of several channels to show (`docs/rendering.md` § Channels);
+    /// none: every channel in its default colour over its own range.
+    pub channels: Option<Vec<crate::ChannelSpec>>,
 }
 
 impl Default for FrameSpec {
@@ -305,6 +308,7 @@ impl Default for FrameSpec {
             kernel: Simd::Auto,
             skip_empty: true,
             skip_occluded: true,
+            channels: None,
         }
     }
 }
@@ -503,6 +507,7 @@ impl FrameSpec {
             skip_occluded: self.skip_empty && self.skip_occluded,
             background,
             level,
+            channels: crate::channel_spec::resolve_channels(&self.channels)?,
         };
         Ok((frame, origin))
     }

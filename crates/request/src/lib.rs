@@ -25,6 +25,7 @@
 //! none of them uses it.
 
 mod auto_range;
+mod channel_spec;
 mod checks;
 mod defaults;
 mod error;
@@ -45,6 +46,7 @@ pub use checks::{
     MAX_ANGLE, MAX_OPACITY_SCALE,
 };
 pub use defaults::{range_used, DefaultsSummary, StoreDefaults};
+pub use channel_spec::{resolve_channels, ChannelSpec, MAX_CHANNEL_FILE_BYTES};
 pub use error::{Param, RequestError};
 pub use frame_spec::{
     scaled_text, CompositingSpec, FrameSpec, RangeOrigin, RangeSpec, TransferSpec,

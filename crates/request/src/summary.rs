@@ -62,6 +62,10 @@ pub struct StoreSummary {
     /// Bricks in all levels.
     pub total_brick_count: u64,
     pub levels: Vec<LevelSummary>,
+    /// Channels of the store (1 but for a store of several; `docs/format.md` § Channels).
+    pub channels: u32,
+    /// Each channel's value range over level 0 (one entry per channel).
+    pub channel_ranges: Vec<[f64; 2]>,
 }
 
 fn zyx(d: [u64; 3]) -> [u64; 3] {
@@ -126,6 +130,13 @@ impl StoreSummary {
                     offset: l.offset,
                     bricks: l.brick_count,
                     bytes: l.bytes,
+                })
+                .collect(),
+            channels: store.channels(),
+            channel_ranges: (0..store.channels())
+                .map(|c| {
+                    let (lo, hi) = store.channel_range(c);
+                    [lo, hi]
                 })
                 .collect(),
         })

@@ -4,6 +4,7 @@
 //! positive integer`).
 
 mod bench;
+mod channels;
 mod render;
 mod serve;
 mod store;
@@ -13,6 +14,7 @@ mod values;
 mod view;
 
 pub use bench::*;
+pub use channels::*;
 pub use render::*;
 pub use serve::*;
 pub use store::*;

@@ -87,6 +87,15 @@ pub struct ConvertArgs {
     /// .tif/.tiff (multi-page, BigTIFF, OME-TIFF), a directory or glob of TIFF slices, an
     /// OME-Zarr or Zarr directory, or a directory holding a DICOM series.
     pub input: PathBuf,
+    /// More inputs, one channel each: the inputs make one store of several channels (they
+    /// must agree on dims, voxel type and spacing; docs/format.md § Channels).
+    #[arg(value_name = "MORE_INPUTS")]
+    pub more_inputs: Vec<PathBuf>,
+    /// Several channels in one store: `all` channels of an input with a channel axis
+    /// (OME-Zarr, OME-TIFF, ImageJ hyperstack), or these, e.g. 0,2; with several inputs, which
+    /// of them (by position) are the channels.
+    #[arg(long, value_name = "all|C,C,...")]
+    pub channels: Option<super::channels::ChannelsArg>,
     /// Output store file.
     #[arg(short, long)]
     pub output: PathBuf,

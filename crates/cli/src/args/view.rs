@@ -4,6 +4,7 @@
 use brickcast_render::Simd;
 use clap::{Args, ValueEnum};
 
+use super::channels::ChannelTfArg;
 use super::values::*;
 
 #[derive(Copy, Clone, Debug, ValueEnum, PartialEq, Eq)]
@@ -70,6 +71,16 @@ pub struct ViewArgs {
     /// auto); or a CT window in HU: ct-bone, ct-soft-tissue, ct-lung, ct-vessels.
     #[arg(long, allow_hyphen_values = true, value_name = "LO,HI|auto|full")]
     pub tf_range: Option<brickcast_request::RangeSpec>,
+    /// One channel of a store of several channels: C:COLOUR:LO,HI (COLOUR green, magenta,
+    /// cyan, yellow, red, blue, white or a map; LO,HI its range; either may be left out),
+    /// C:off, or a JSON file of channels; repeatable. Default: every channel, in green,
+    /// magenta, cyan, yellow, … over its own range (docs/rendering.md § Channels).
+    #[arg(
+        long,
+        value_name = "C:COLOUR:LO,HI|FILE.json",
+        allow_hyphen_values = true
+    )]
+    pub channel_tf: Vec<ChannelTfArg>,
     /// Compositing.
     #[arg(long, value_enum, default_value_t = CompositingArg::Ea)]
     pub compositing: CompositingArg,

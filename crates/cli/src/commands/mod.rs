@@ -150,6 +150,7 @@ pub fn run(cli: Cli) -> Result<()> {
 
 #[cfg(feature = "bench")]
 mod bench;
+mod convert_channels;
 mod demo;
 pub(crate) mod options;
 mod orbit;

@@ -109,6 +109,7 @@ pub(crate) fn frame_spec(v: &ViewArgs, e: Option<&ExecArgs>) -> FrameSpec {
         kernel: v.kernel,
         skip_empty,
         skip_occluded,
+        channels: crate::args::channel_specs(&v.channel_tf),
     }
 }
 
