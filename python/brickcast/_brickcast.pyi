@@ -73,9 +73,13 @@ class Renderer:
         background: Optional[Sequence[float]] = None,
         kernel: str = "auto",
         dtype: Any = None,
+        channels: Optional[Sequence[Dict[str, Any]]] = None,
     ) -> np.ndarray:
         """One frame: (H, W, 4) uint8 RGBA (the CLI's PNG pixels), or the float image with
-        ``dtype="float32"``. ``compositing``: ``"ea"`` (emission–absorption), ``"mip"``,
+        ``dtype="float32"``. ``channels``, for a store of several channels: a list of
+        ``{"channel": C, "color": "green", "range": (lo, hi), "on": True}`` (color, range and
+        on optional; default every channel in green, magenta, cyan, yellow, … over its own
+        range; docs/rendering.md § Channels). ``compositing``: ``"ea"`` (emission–absorption), ``"mip"``,
         ``"minip"``, ``"average"``, ``"attenuated_mip"`` (with ``attenuation``),
         ``"additive"`` or ``"iso"`` (the first crossing of ``iso_threshold``, shaded;
         docs/rendering.md § Compositing, § Isosurface)."""
@@ -105,6 +109,7 @@ class Renderer:
         background: Optional[Sequence[float]] = None,
         kernel: str = "auto",
         dtype: Any = None,
+        channels: Optional[Sequence[Dict[str, Any]]] = None,
     ) -> Progressive:
         """Passes from the coarsest level down to the frame's; the last equals ``render``."""
     def request(
@@ -133,6 +138,7 @@ class Renderer:
         background: Optional[Sequence[float]] = None,
         kernel: str = "auto",
         dtype: Any = None,
+        channels: Optional[Sequence[Dict[str, Any]]] = None,
     ) -> Dict[str, Any]:
         """The frame the keywords ask for as the request layer's dict (``FrameSpec``), checked
         but not rendered: what ``brickcast render --print-request`` prints."""

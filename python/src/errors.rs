@@ -80,7 +80,7 @@ pub fn write_error(e: WriteError) -> PyErr {
     match e {
         WriteError::Input(e) => input_error(e),
         WriteError::Io { source, .. } => io_error(source.kind(), msg),
-        WriteError::Geometry(_) => PyValueError::new_err(msg),
+        WriteError::Geometry(_) | WriteError::Channels(_) => PyValueError::new_err(msg),
         WriteError::Alloc { .. } => PyMemoryError::new_err(msg),
         WriteError::Interrupted => PyKeyboardInterrupt::new_err("interrupted; nothing was written"),
         WriteError::Reopen(_) => PyRuntimeError::new_err(msg),

@@ -53,6 +53,9 @@ pub struct FrameArgs<'py> {
     pub background: Option<[f64; 3]>,
     pub kernel: String,
     pub dtype: Option<Bound<'py, PyAny>>,
+    /// A list of channel dicts (`{"channel": 0, "color": "green", "range": (100, 900),
+    /// "on": True}`) for a store of several channels (docs/rendering.md § Channels).
+    pub channels: Option<Bound<'py, PyAny>>,
 }
 
 fn value_error(msg: impl Into<String>) -> PyErr {
@@ -98,6 +101,11 @@ impl FrameArgs<'_> {
             lod,
             mode,
             kernel,
+            channels: self
+                .channels
+                .as_ref()
+                .map(|c| channel_specs(py, c))
+                .transpose()?,
             ..FrameSpec::default()
         })
     }
@@ -220,4 +228,26 @@ fn transfer_spec(py: Python<'_>, tf: &Bound<'_, PyAny>) -> PyResult<TransferSpec
         })
         .collect();
     Ok(TransferSpec::Points(points))
+}
+
+/// `channels=[{"channel": 0, "color": "green", "range": (100, 900)}, …]` as the request
+/// layer's channels: the list goes through Python's `json` (tuples become lists) into
+/// [`brickcast_request::ChannelSpec`]'s fields, so unknown keys and wrong types are refused
+/// with one line.
+fn channel_specs(
+    py: Python<'_>,
+    obj: &Bound<'_, PyAny>,
+) -> PyResult<Vec<brickcast_request::ChannelSpec>> {
+    let text: String = py
+        .import("json")?
+        .getattr("dumps")?
+        .call1((obj,))
+        .map_err(|e| value_error(format!("channels: not a list of dicts ({e})")))?
+        .extract()?;
+    serde_json::from_str(&text).map_err(|e| {
+        value_error(format!(
+            "channels: expected a list of {{\"channel\": C, \"color\": NAME, \"range\": (LO, HI), \"on\": BOOL}} ({})",
+            e.to_string().replace('\n', " ")
+        ))
+    })
 }

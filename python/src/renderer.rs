@@ -463,7 +463,7 @@ impl PyRenderer {
 }
 
 renderer_methods! {
-    text_signature = "($self, *, view=(0.0, 0.0, 1.0), up=(0.0, 1.0, 0.0), size=(512, 512), tf=None, tf_range=None, compositing='ea', attenuation=0.05, iso_threshold=None, shading=False, shading_params=None, step=1.0, mode='data', level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0, elevation=0.0, crop=None, perspective=None, background=None, kernel='auto', dtype=None)";
+    text_signature = "($self, *, view=(0.0, 0.0, 1.0), up=(0.0, 1.0, 0.0), size=(512, 512), tf=None, tf_range=None, compositing='ea', attenuation=0.05, iso_threshold=None, shading=False, shading_params=None, step=1.0, mode='data', level=0, lod=None, zoom=1.0, focus=None, azimuth=0.0, elevation=0.0, crop=None, perspective=None, background=None, kernel='auto', dtype=None, channels=None)";
     options = {
         view: [f64; 3] = [0.0, 0.0, 1.0],
         up: [f64; 3] = [0.0, 1.0, 0.0],
@@ -488,6 +488,7 @@ renderer_methods! {
         background: Option<[f64; 3]> = None,
         kernel: String = "auto".to_string(),
         dtype: Option<Bound<'py, PyAny>> = None,
+        channels: Option<Bound<'py, PyAny>> = None,
     }
 
     /// The range a frame without ``tf_range`` maps to [0, 1], ``(lo, hi)``: chosen from the

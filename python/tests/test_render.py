@@ -209,3 +209,35 @@ def test_render_while_a_progressive_iterator_is_unfinished(store):
     assert not t.is_alive(), "render blocked behind the unfinished progressive iterator"
     rest = list(it)
     assert np.array_equal(rest[-1][1], done["img"])
+
+
+def test_channels_equal_the_cli_channel_tf(cli, tmp_path):
+    # Two channels of one store (docs/rendering.md § Channels): Python's `channels=` list and
+    # the CLI's --channel-tf give the same image; a malformed list is one ValueError line.
+    shape = (20, 24, 28)
+    a, b = tmp_path / "a.raw", tmp_path / "b.raw"
+    phantom(shape, seed=1).tofile(a)
+    np.roll(phantom(shape, seed=2), 7, axis=2).tofile(b)
+    store = tmp_path / "two.bcs"
+    dims = f"{shape[2]},{shape[1]},{shape[0]}"
+    cli("convert", a, b, "--dims", dims, "--dtype", "u8", "-o", store)
+    png = tmp_path / "cli.png"
+    cli(
+        "render", store, "-o", png, "--size", "40x32",
+        "--channel-tf", "0:green:20,250", "--channel-tf", "1:magenta:30,240",
+    )
+    r = brickcast.open(store)
+    assert r.info()["channels"] == 2
+    img = r.render(
+        size=(40, 32),
+        channels=[
+            {"channel": 0, "color": "green", "range": (20, 250)},
+            {"channel": 1, "color": "magenta", "range": [30, 240]},
+        ],
+    )
+    assert np.array_equal(img, read_png(png))
+    with pytest.raises(ValueError, match="channels") as e:
+        r.render(size=(8, 8), channels=[{"channel": 0, "colour": "green"}])
+    assert "\n" not in str(e.value)
+    with pytest.raises(ValueError, match="channel 4 does not exist"):
+        r.render(size=(8, 8), channels=[{"channel": 4}])
