@@ -1,6 +1,7 @@
 //! Compositing one classified sample into a ray's state: one monomorphised operation per
 //! [`crate::Classification`] case, so the scalar kernel's inner loop has no dispatch.
 
+use crate::exp::exp_f32;
 use crate::lut::Lut;
 use crate::ray::{RayState, TERMINATION_ALPHA};
 
@@ -146,7 +147,7 @@ impl Composite for AttenuatedMipOp {
     #[inline(always)]
     fn add(&self, st: &mut RayState, s: f32) -> bool {
         st.c[0] += s * self.step;
-        let scale = (self.neg_attenuation * (st.c[0] - 1.0)).exp();
+        let scale = exp_f32(self.neg_attenuation * (st.c[0] - 1.0));
         st.max = st.max.max(s * scale);
         false
     }

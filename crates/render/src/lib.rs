@@ -61,6 +61,7 @@ mod camera;
 mod classifier;
 mod composite;
 mod error;
+mod exp;
 mod fixed_point;
 mod geometry;
 mod image;

@@ -27,6 +27,10 @@ prim! {
     fmin(a: F, b: F) -> F { _mm256_min_ps(a, b) }
     cvtt(a: F) -> I { _mm256_cvttps_epi32(a) }
     cvt(a: I) -> F { _mm256_cvtepi32_ps(a) }
+    // Rounds to nearest, ties to even (MXCSR's default, which Rust never changes).
+    cvtr(a: F) -> I { _mm256_cvtps_epi32(a) }
+    slli23(a: I) -> I { _mm256_slli_epi32::<23>(a) }
+    fbits(a: I) -> F { _mm256_castsi256_ps(a) }
     iadd(a: I, b: I) -> I { _mm256_add_epi32(a, b) }
     isub(a: I, b: I) -> I { _mm256_sub_epi32(a, b) }
     imul(a: I, b: I) -> I { _mm256_mullo_epi32(a, b) }

@@ -27,6 +27,10 @@ prim! {
     fmin(a: F, b: F) -> F { _mm512_min_ps(a, b) }
     cvtt(a: F) -> I { _mm512_cvttps_epi32(a) }
     cvt(a: I) -> F { _mm512_cvtepi32_ps(a) }
+    // Rounds to nearest, ties to even (MXCSR's default, which Rust never changes).
+    cvtr(a: F) -> I { _mm512_cvtps_epi32(a) }
+    slli23(a: I) -> I { _mm512_slli_epi32::<23>(a) }
+    fbits(a: I) -> F { _mm512_castsi512_ps(a) }
     iadd(a: I, b: I) -> I { _mm512_add_epi32(a, b) }
     isub(a: I, b: I) -> I { _mm512_sub_epi32(a, b) }
     imul(a: I, b: I) -> I { _mm512_mullo_epi32(a, b) }

@@ -260,15 +260,22 @@ macro_rules! packet_kernel {
                                 vmn = fblend(comp, vmn, fmin(vmn, s));
                             } else if SH == AMIP {
                                 // The attenuated sum in c0; the scalar kernel's operations in
-                                // its order, `exp` per lane through the same libm call.
+                                // its order, `exp` by `exp.rs`'s steps lane by lane.
                                 v0 = fblend(comp, v0, fadd(v0, fmul(s, att_step)));
                                 let x = fmul(neg_att, fsub(v0, one));
-                                let mut e = [0f32; N];
-                                fstore(&mut e, x);
-                                for v in e.iter_mut() {
-                                    *v = v.exp();
-                                }
-                                vmx = fblend(comp, vmx, fmax(vmx, fmul(s, fload(&e))));
+                                let x = fmin(fmax(x, fsplat(EXP_LO)), fsplat(EXP_HI));
+                                let ni = cvtr(fmul(x, fsplat(LOG2E)));
+                                let n = cvt(ni);
+                                let r = fsub(fsub(x, fmul(n, fsplat(LN2_HI))), fmul(n, fsplat(LN2_LO)));
+                                let mut p = fsplat(EXP_C[4]);
+                                p = fadd(fmul(p, r), fsplat(EXP_C[3]));
+                                p = fadd(fmul(p, r), fsplat(EXP_C[2]));
+                                p = fadd(fmul(p, r), fsplat(EXP_C[1]));
+                                p = fadd(fmul(p, r), fsplat(EXP_C[0]));
+                                p = fadd(fmul(p, r), one);
+                                p = fadd(fmul(p, r), one);
+                                let e = fmul(p, fbits(slli23(iadd(ni, isplat(127)))));
+                                vmx = fblend(comp, vmx, fmax(vmx, fmul(s, e)));
                             } else if SH == AVERAGE {
                                 // The sum in c0, the count in the opacity lane.
                                 v0 = fblend(comp, v0, fadd(v0, s));

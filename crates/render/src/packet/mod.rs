@@ -42,6 +42,8 @@ use brickcast_store::{BrickData, CELL};
 use crate::classifier::Classification;
 use crate::classifier::Classifier;
 #[cfg(target_arch = "x86_64")]
+use crate::exp::{EXP_C, EXP_HI, EXP_LO, LN2_HI, LN2_LO, LOG2E};
+#[cfg(target_arch = "x86_64")]
 use crate::geometry::Geo;
 use crate::kernel_options::KernelOptions;
 use crate::ray::Tracked;
