@@ -37,6 +37,7 @@
 mod atomic_file;
 mod brick;
 mod brick_source;
+mod channels;
 mod codec;
 mod converted;
 mod direct;

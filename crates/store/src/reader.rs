@@ -11,8 +11,8 @@ use crate::codec::{codec_known, codec_name, decode_with, CODEC_PREFIX};
 use crate::error::{Num, StoreError};
 use crate::grid::BrickGrid;
 use crate::header::{
-    Header, HeaderProblem, IndexEntry, CODEC_MASK, CODEC_NONE, FLAG_NO_FINITE, FORMAT_VERSION,
-    HEADER_BYTES, INDEX_ENTRY_BYTES, MAGIC,
+    Header, HeaderProblem, IndexEntry, CODEC_MASK, CODEC_NONE, FORMAT_VERSION, HEADER_BYTES,
+    INDEX_ENTRY_BYTES, MAGIC,
 };
 use crate::level::{level_offset, level_table, LevelEntry, LevelInfo, LEVEL_ENTRY_BYTES};
 use crate::mapping::MmapChoice;
@@ -336,7 +336,9 @@ impl<S: Storage> Store<S> {
                     planes.push(e);
                 }
                 if channels > 1 {
-                    index.push(whole_entry(&planes[planes.len() - channels..]));
+                    index.push(crate::channels::whole_entry(
+                        &planes[planes.len() - channels..],
+                    ));
                 }
             }
             levels.push(LevelInfo {
@@ -479,27 +481,6 @@ impl<S: Storage> Store<S> {
     pub fn entry(&self, brick: u64) -> &IndexEntry {
         &self.index()[brick as usize]
     }
-    /// Channels C of the store (1 but for a version-3 store; `docs/format.md` § Channels).
-    pub fn channels(&self) -> u32 {
-        self.file.header.channels.max(1)
-    }
-    /// The index entry of channel `c`'s plane of brick `brick` of this level (for one channel,
-    /// [`Store::entry`]): its own offset, length, CRC and value range.
-    pub fn channel_entry(&self, brick: u64, c: u32) -> &IndexEntry {
-        if self.file.planes.is_empty() {
-            return self.entry(brick);
-        }
-        let n = self.channels() as usize;
-        &self.file.planes[(self.first + brick as usize) * n + c as usize]
-    }
-    /// Channel `c`'s value range over level 0: the union of its planes' finite ranges
-    /// (`[0, 0]` when it has no finite voxel); for one channel, the header's range.
-    pub fn channel_range(&self, c: u32) -> (f64, f64) {
-        match self.file.channel_ranges.get(c as usize) {
-            Some(&r) if self.channels() > 1 => r,
-            _ => (self.file.header.value_min, self.file.header.value_max),
-        }
-    }
     pub fn storage(&self) -> &S {
         &self.file.storage
     }
@@ -575,70 +556,6 @@ impl<S: Storage> Store<S> {
             });
         }
         Ok(())
-    }
-
-    /// [`Store::verify`] for a brick of several channels: the bytes are its planes one after
-    /// another, each checked against its own entry's CRC.
-    fn verify_planes(&self, brick: u64, bytes: &[u8]) -> Result<(), StoreError> {
-        let whole = self.entry(brick);
-        let mut at = 0usize;
-        for c in 0..self.channels() {
-            let e = self.channel_entry(brick, c);
-            let part = bytes.get(at..at + e.length as usize).unwrap_or(&[]);
-            let computed = crc32fast::hash(part);
-            if computed != e.crc || bytes.len() as u64 != whole.length {
-                return Err(StoreError::BrickChecksum {
-                    path: self.path().to_path_buf(),
-                    brick,
-                    level: self.level,
-                    offset: e.offset,
-                    stored: e.crc,
-                    computed,
-                });
-            }
-            at += e.length as usize;
-        }
-        Ok(())
-    }
-
-    /// Decodes a verified brick of several channels: each plane by its own codec, into one
-    /// buffer of every plane (channel 0 first).
-    fn decode_planes(
-        &self,
-        brick: u64,
-        bytes: &[u8],
-        spare: Option<BrickData>,
-    ) -> Result<Brick, StoreError> {
-        let ty = self.header.voxel_type;
-        let whole = *self.entry(brick);
-        let data = if whole.codec() == CODEC_NONE {
-            BrickData::from_le_bytes_reusing(ty, bytes, spare)
-        } else {
-            let plane = self.grid.brick_bytes(brick, ty);
-            let mut all = Vec::with_capacity((plane * self.channels() as u64) as usize);
-            let mut at = 0usize;
-            for c in 0..self.channels() {
-                let e = *self.channel_entry(brick, c);
-                let part = &bytes[at..at + e.length as usize];
-                at += e.length as usize;
-                if e.codec() == CODEC_NONE {
-                    all.extend_from_slice(part);
-                    continue;
-                }
-                decode_with(e.codec(), part, plane, |v| all.extend_from_slice(v)).map_err(|p| {
-                    StoreError::BrickDecode {
-                        path: self.path().to_path_buf(),
-                        brick,
-                        level: self.level,
-                        offset: e.offset,
-                        codec: codec_name(e.codec()),
-                        what: format!("channel {c}: {p}"),
-                    }
-                })?;
-            }
-            BrickData::from_le_bytes_reusing(ty, &all, spare)
-        };
-        self.brick_of(brick, data)
     }
 
     /// Verifies and decodes brick `i` from its bytes.
@@ -815,32 +732,6 @@ impl<S: Storage> Store<S> {
     /// Reads, verifies and decodes brick `i`.
     pub fn read_brick(&self, brick: u64) -> Result<Brick, StoreError> {
         self.read_brick_buffered(brick, &mut Vec::new())
-    }
-}
-
-/// The entry of a brick of several channels taken whole, from its planes' entries: the first
-/// plane's offset, the summed length, the union of the finite ranges (`NO_FINITE` when no
-/// plane has a finite voxel), no `CONSTANT` flag, the largest codec code (0 only when every
-/// plane is stored as is) and no CRC (each plane has its own).
-fn whole_entry(planes: &[IndexEntry]) -> IndexEntry {
-    let range = planes
-        .iter()
-        .filter(|e| e.has_finite())
-        .map(|e| (e.min, e.max))
-        .reduce(|(a, b), (c, d)| (a.min(c), b.max(d)));
-    let codec = planes
-        .iter()
-        .map(|e| e.flags & CODEC_MASK)
-        .max()
-        .unwrap_or(0);
-    let (min, max) = range.unwrap_or((0.0, 0.0));
-    IndexEntry {
-        offset: planes[0].offset,
-        length: planes.iter().map(|e| e.length).sum(),
-        min,
-        max,
-        crc: 0,
-        flags: codec | if range.is_none() { FLAG_NO_FINITE } else { 0 },
     }
 }
 
