@@ -128,3 +128,74 @@ fn shaded_render_from_a_halo_two_store_and_from_a_volume_file() {
     );
     assert!(custom != shaded, "--shading-params changed nothing");
 }
+
+/// `--compositing iso`: refused with one line on a halo-1 store and for a threshold that is
+/// not a number; from a halo-2 store the same image in every mode and kernel, a surface that
+/// moves with the threshold, and `--shading-params` reaches it.
+#[test]
+fn iso_needs_halo_two_and_renders_the_same_in_every_mode() {
+    let c = Case::new();
+    let vol = Volume::blob([20, 17, 12], [1.5, 1.0, 2.0]);
+    let raw_path = write(&c.input, "v.raw", vol.bytes_le());
+    let raw = strings(&["--dims", &vol.dims_arg(), "--dtype", "u16"]);
+    let halo1 = c.out("h1.bcs");
+    convert_to(&raw_path, &halo1, &raw);
+    let store = c.out("v.bcs");
+    let mut conv = raw.clone();
+    conv.extend(strings(&["--halo", "2"]));
+    convert_to(&raw_path, &store, &conv);
+    let mut failures = Failures::default();
+    let cases: Vec<(&str, &std::path::Path, Vec<&str>, Vec<&str>)> = vec![
+        (
+            "halo 1",
+            &halo1,
+            vec!["--compositing", "iso"],
+            vec!["iso", "--halo 2"],
+        ),
+        (
+            "threshold not a number",
+            &store,
+            vec!["--compositing", "iso", "--iso-threshold", "bone"],
+            vec!["--iso-threshold", "not a number"],
+        ),
+        (
+            "threshold infinite",
+            &store,
+            vec!["--compositing", "iso", "--iso-threshold", "inf"],
+            vec!["--iso-threshold", "finite"],
+        ),
+    ];
+    for (name, st, opts, want) in &cases {
+        let cc = Case::new();
+        failures.check(
+            name,
+            expect_clean_failure(&cc, &render_all_outputs(&cc, st, opts), want),
+        );
+    }
+    failures.finish(cases.len());
+    let iso = ["--compositing", "iso", "--iso-threshold", "1500"];
+    let first = render_to(&store, &c.out("iso.png"), &iso);
+    for (i, extra) in MODES
+        .iter()
+        .map(|m| m.to_vec())
+        .chain([vec!["--kernel", "scalar"], vec!["--no-skip"]])
+        .enumerate()
+    {
+        let mut args = iso.to_vec();
+        args.extend(extra.iter().copied());
+        let other = render_to(&store, &c.out(&format!("iso{i}.png")), &args);
+        assert!(other == first, "{} changed the iso image", extra.join(" "));
+    }
+    let lower = render_to(
+        &store,
+        &c.out("lower.png"),
+        &["--compositing", "iso", "--iso-threshold", "2500"],
+    );
+    assert!(lower != first, "the threshold changed nothing");
+    let lit = render_to(
+        &store,
+        &c.out("lit.png"),
+        &[&iso[..], &["--shading-params", "0.9,0.1,0,1"]].concat(),
+    );
+    assert!(lit != first, "--shading-params changed nothing");
+}

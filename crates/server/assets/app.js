@@ -43,6 +43,9 @@ const state = {
   view: [0, 0, 1], up: [0, 1, 0], zoom: 1, focus: null, step: 1,
   preset: "linear", range: [0, 1], opacity: 1,
   compositing: "ea", shading: false, level: 0, crop: null,
+  // The isosurface's threshold (data units; null: the middle of the range) and attenuated
+  // MIP's attenuation.
+  iso: null, attenuation: 0.05,
 };
 const viewer = { ready: false, metrics: [], errors: [], lastExact: null, state, sent: 0 };
 // The browser test's view of the page: only with `&test-hooks` in the URL (never otherwise).
@@ -64,6 +67,7 @@ function request(interactive, id) {
     },
     tf: { preset: state.preset, range: state.range, opacity: state.opacity },
     compositing: state.compositing, shading: state.shading, level: state.level,
+    attenuation: state.attenuation, iso_threshold: state.iso,
   };
 }
 
@@ -242,6 +246,13 @@ function chooseStore(i, preset) {
   $("shading").disabled = store.halo < 2;
   state.shading = false;
   $("shading").checked = false;
+  // An isosurface is shaded: a store with a halo of 1 cannot show one.
+  $("compositing").querySelector('option[value="iso"]').disabled = store.halo < 2;
+  if (state.compositing === "iso" && store.halo < 2) {
+    state.compositing = "ea";
+    $("compositing").value = "ea";
+  }
+  state.iso = null;
   buildCrop();
   resetCamera();
   choosePreset(preset || state.preset);
@@ -256,6 +267,7 @@ function choosePreset(name) {
   const auto = store.auto_range || store.histogram_range;
   state.range = p && p.range ? [p.range[0], p.range[1]] : [auto[0], auto[1]];
   placeRangeSliders();
+  placeModeRows();
   drawHistogram();
 }
 
@@ -286,6 +298,11 @@ function drawHistogram() {
   const x0 = (toSlider(state.range[0]) / 1000) * h.width;
   const x1 = (toSlider(state.range[1]) / 1000) * h.width;
   g.fillRect(x0, 0, Math.max(1, x1 - x0), h.height);
+  // The isosurface's threshold: a line across.
+  if (state.compositing === "iso") {
+    g.fillStyle = "#e44";
+    g.fillRect((toSlider(isoValue()) / 1000) * h.width - 1, 0, 2, h.height);
+  }
   // The automatic range: two ticks at the top.
   if (store.auto_range) {
     g.fillStyle = "#fc6";
@@ -294,6 +311,19 @@ function drawHistogram() {
     }
     h.title = `automatic range ${fmt(store.auto_range[0])}–${fmt(store.auto_range[1])} (${store.auto_preset}): ${store.auto_reason}`;
   }
+}
+
+// The threshold shown and sent: the slider's, else the middle of the range (the default).
+function isoValue() {
+  return state.iso === null ? 0.5 * (state.range[0] + state.range[1]) : state.iso;
+}
+
+function placeModeRows() {
+  $("iso-row").hidden = state.compositing !== "iso";
+  $("attenuation-row").hidden = state.compositing !== "attenuated_mip";
+  $("iso").value = toSlider(isoValue());
+  $("iso-v").textContent = fmt(isoValue());
+  $("attenuation-v").textContent = state.attenuation.toPrecision(3);
 }
 
 function onRange(which) {
@@ -408,7 +438,20 @@ $("compositing").addEventListener("change", (e) => {
   state.compositing = e.target.value;
   $("shading").disabled = state.compositing !== "ea" || store.halo < 2;
   if (state.compositing !== "ea") { state.shading = false; $("shading").checked = false; }
+  placeModeRows();
+  drawHistogram();
   changed(true);
+});
+$("iso").addEventListener("input", (e) => {
+  state.iso = toValue(+e.target.value);
+  placeModeRows();
+  drawHistogram();
+  changed();
+});
+$("attenuation").addEventListener("input", (e) => {
+  state.attenuation = Math.pow(10, +e.target.value);
+  placeModeRows();
+  changed();
 });
 $("shading").addEventListener("change", (e) => { state.shading = e.target.checked; changed(true); });
 $("level").addEventListener("change", (e) => { state.level = +e.target.value; changed(true); });

@@ -238,7 +238,10 @@ pub fn check(
         if !b.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x)) {
             return Err("background components must be in [0, 1]".into());
         }
-        if !matches!(m.compositing, CompositingMessage::Ea | CompositingMessage::Iso) {
+        if !matches!(
+            m.compositing,
+            CompositingMessage::Ea | CompositingMessage::Iso
+        ) {
             return Err("a background needs emission-absorption or iso compositing".into());
         }
     }
@@ -424,6 +427,35 @@ mod tests {
     }
 
     #[test]
+    fn an_isosurface_request_names_its_threshold_and_needs_halo_two() {
+        let p = presets(&[]).unwrap();
+        let mut f = facts();
+        let iso = GOOD.replace(
+            "\"compositing\":\"ea\"",
+            "\"compositing\":\"iso\",\"iso_threshold\":1150.5",
+        );
+        let e = check(&message(&iso).unwrap(), &f, &p).unwrap_err();
+        assert!(e.contains("halo of at least 2"), "{e}");
+        f[0].halo = 2;
+        let c = check(&message(&iso).unwrap(), &f, &p).unwrap();
+        assert_eq!(c.frame.compositing, Compositing::Iso);
+        assert_eq!(c.frame.iso_threshold, Some(1150.5));
+        assert!(
+            c.command
+                .ends_with("--compositing iso --iso-threshold 1150.5 --level 1"),
+            "{}",
+            c.command
+        );
+        // Without a threshold: the middle of the range, and none on the command line.
+        let mid = GOOD.replace("\"compositing\":\"ea\"", "\"compositing\":\"iso\"");
+        let c = check(&message(&mid).unwrap(), &f, &p).unwrap();
+        assert_eq!(c.frame.iso_threshold, None);
+        assert!(!c.command.contains("--iso-threshold"), "{}", c.command);
+        let nan = iso.replace("1150.5", "1e999");
+        assert!(message(&nan).is_err());
+    }
+
+    #[test]
     fn hostile_values_are_refused_with_a_reason() {
         let p = presets(&[]).unwrap();
         let bad = [
@@ -440,6 +472,8 @@ mod tests {
             ("\"opacity\":1", "\"opacity\":1e9"),
             ("\"shading\":false", "\"shading\":true"),
             ("\"level\":1", "\"level\":3"),
+            // An isosurface is shaded: the halo-1 store cannot show one.
+            ("\"compositing\":\"ea\"", "\"compositing\":\"iso\""),
         ];
         for (from, to) in bad {
             let m = message(&GOOD.replace(from, to)).unwrap();
