@@ -14,7 +14,7 @@
 
 use std::sync::Arc;
 
-use brickcast_store::{Brick, BrickData};
+use brickcast_store::{Brick, BrickData, CELL};
 
 use crate::classifier::{Classification, Classifier};
 use crate::composite::{Composite, LinearGreyOp, TableGreyOp, TableRgbOp};
@@ -24,6 +24,9 @@ use crate::lut::Lut;
 use crate::ray::{Ray, RayState, POS_BITS, TERMINATION_ALPHA};
 use crate::scalar::{Exit, Interp, InterpF32, InterpI16, InterpU16, InterpU8};
 use crate::transfer::{ControlPoint, TransferFunction};
+
+/// The most channels a frame shows at once (a store's most channels).
+pub const MAX_SHOWN: usize = brickcast_store::MAX_CHANNELS as usize;
 
 /// The channels a frame shows, each with its own classifier (emission–absorption, unshaded).
 #[derive(Clone, Debug, PartialEq)]
@@ -158,11 +161,15 @@ pub fn march_channels(ray: &Ray, st: &mut RayState, b: &Brick, set: &ChannelSet)
     );
     let g = Geo::of(b);
     let plane = b.plane_len();
+    // Cells are leapt where some shown channel has exactly transparent values (integers).
+    let leap = set.shown.iter().any(|(_, c)| c.zero_max != i32::MIN);
+    let cells = (leap && b.data().voxel_type() != brickcast_store::VoxelType::F32)
+        .then(|| (b.cell_max(), b.cell_counts()));
     match b.data() {
-        BrickData::U8(d) => run::<InterpU8>(ray, st, d, plane, &g, set),
-        BrickData::U16(d) => run::<InterpU16>(ray, st, d, plane, &g, set),
-        BrickData::I16(d) => run::<InterpI16>(ray, st, d, plane, &g, set),
-        BrickData::F32(d) => run::<InterpF32>(ray, st, d, plane, &g, set),
+        BrickData::U8(d) => run::<InterpU8>(ray, st, d, plane, &g, set, cells),
+        BrickData::U16(d) => run::<InterpU16>(ray, st, d, plane, &g, set, cells),
+        BrickData::I16(d) => run::<InterpI16>(ray, st, d, plane, &g, set, cells),
+        BrickData::F32(d) => run::<InterpF32>(ray, st, d, plane, &g, set, cells),
     }
 }
 
@@ -192,7 +199,10 @@ fn add_one(c: &Classifier, st: &mut RayState, s: f32) -> bool {
     }
 }
 
-/// The kernel's inner loop over every plane of `data`.
+/// The kernel's inner loop over every plane of `data`: per sample, the shown channels
+/// combined; samples in cells that are empty in every shown channel (their cell maxima at most
+/// each channel's `zero_max`, [`Brick::cell_max`]) are leapt over, exactly as the one-channel
+/// traversal leaps them (they would add nothing).
 fn run<I: Interp>(
     ray: &Ray,
     st: &mut RayState,
@@ -200,6 +210,7 @@ fn run<I: Interp>(
     plane: usize,
     g: &Geo,
     set: &ChannelSet,
+    cells: Option<(&[i32], [u64; 3])>,
 ) -> Exit {
     // Brick guarantees this; the addressing below relies on it, so it is checked, not assumed.
     assert!(
@@ -207,11 +218,13 @@ fn run<I: Interp>(
         "brick data shorter than its planes"
     );
     const MASK: i32 = (1 << POS_BITS) - 1;
-    let planes: Vec<(&[I::T], &Classifier)> = set
-        .shown
-        .iter()
-        .map(|(ch, c)| (&data[*ch as usize * plane..(*ch as usize + 1) * plane], c))
-        .collect();
+    let shown = set.shown.as_slice();
+    let mut offset = [0usize; crate::multi_channel::MAX_SHOWN];
+    for (o, (ch, _)) in offset.iter_mut().zip(shown) {
+        *o = *ch as usize * plane;
+    }
+    let ncells = cells.map_or(0, |(_, n)| (n[0] * n[1] * n[2]) as usize);
+    let mut full_cell = usize::MAX;
     let mut local = *st;
     let mut k = local.k;
     let mut exit = Exit::Finished;
@@ -227,14 +240,38 @@ fn run<I: Interp>(
             exit = Exit::Leave(b);
             break;
         }
+        if let Some((cm, n)) = cells {
+            let c = r.map(|v| (v as u64 / CELL) as usize);
+            let ci = (c[2] * n[1] as usize + c[1]) * n[0] as usize + c[0];
+            if ci != full_cell {
+                let empty = shown.iter().all(|(ch, cl)| {
+                    cm.get(*ch as usize * ncells + ci)
+                        .is_some_and(|&m| m <= cl.zero_max)
+                });
+                if empty {
+                    let clo: [i32; 3] =
+                        std::array::from_fn(|a| g.lo[a] + (c[a] as u64 * CELL) as i32);
+                    let chi: [i32; 3] = std::array::from_fn(|a| {
+                        (clo[a] + CELL as i32).min(g.lo[a] + g.core[a] as i32)
+                    });
+                    let next = ray.leave_box(k, clo, chi);
+                    local.samples += next - k;
+                    k = next;
+                    continue;
+                }
+                full_cell = ci;
+            }
+        }
         let i = r[0] as usize + r[1] as usize * g.sy + r[2] as usize * g.sz + g.base;
         let w = [p[0] & MASK, p[1] & MASK, p[2] & MASK];
         local.samples += 1;
         k += 1;
-        let done = if let [(d, c)] = planes.as_slice() {
-            // SAFETY: b lies in the core, so i + sz + sy + 1 < g.len ≤ d.len() (as in the
-            // scalar kernel; every plane has the padded box's voxels).
-            let Some(q) = (unsafe { I::at(d, i, g.sy, g.sz, w, c.zero_max) }) else {
+        let done = if let [(_, c)] = shown {
+            // SAFETY: b lies in the core, so i + sz + sy + 1 < g.len ≤ plane, and the plane
+            // starts at offset[0] with offset[0] + plane ≤ data.len() (as in the scalar
+            // kernel; every plane has the padded box's voxels).
+            let Some(q) = (unsafe { I::at(&data[offset[0]..], i, g.sy, g.sz, w, c.zero_max) })
+            else {
                 continue;
             };
             #[allow(clippy::manual_clamp)]
@@ -244,8 +281,9 @@ fn run<I: Interp>(
             let mut keep = 1.0f32;
             let mut sum_a = 0.0f32;
             let mut sum_c = [0.0f32; 3];
-            for (d, c) in &planes {
-                // SAFETY: as above, for each plane.
+            for (j, (_, c)) in shown.iter().enumerate() {
+                // SAFETY: as above, for the plane at offset[j].
+                let d = unsafe { data.get_unchecked(offset[j]..) };
                 let Some(q) = (unsafe { I::at(d, i, g.sy, g.sz, w, c.zero_max) }) else {
                     continue;
                 };

@@ -315,7 +315,8 @@ impl Brick {
         self.bbox.core.map(|c| c.div_ceil(CELL))
     }
 
-    /// For integer voxels, per cell (x fastest): the largest voxel value any sample whose base
+    /// For integer voxels, per cell (x fastest; in a brick of several channels, plane 0's
+    /// cells, then plane 1's, …): the largest voxel value any sample whose base
     /// voxel lies in the cell can read — the cell's voxels plus one more layer on the high
     /// side of each axis (the trilinear neighbours), clipped to the stored box. Empty for
     /// `f32` voxels. Computed once, on first use, by whichever thread asks first.
@@ -324,14 +325,21 @@ impl Brick {
     }
 
     fn compute_cell_max(&self) -> Vec<i32> {
-        // Cells are a one-channel notion (the multi-channel kernel does not leap cells).
-        if self.channels > 1 {
-            return Vec::new();
-        }
+        // A brick of several channels: each plane's cells, plane after plane.
+        let n = self.plane_len();
         match &self.data {
-            BrickData::U8(v) => self.cell_max_of(v),
-            BrickData::U16(v) => self.cell_max_of(v),
-            BrickData::I16(v) => self.cell_max_of(v),
+            BrickData::U8(v) => v
+                .chunks_exact(n)
+                .flat_map(|p| self.cell_max_of(p))
+                .collect(),
+            BrickData::U16(v) => v
+                .chunks_exact(n)
+                .flat_map(|p| self.cell_max_of(p))
+                .collect(),
+            BrickData::I16(v) => v
+                .chunks_exact(n)
+                .flat_map(|p| self.cell_max_of(p))
+                .collect(),
             BrickData::F32(_) => Vec::new(),
         }
     }
