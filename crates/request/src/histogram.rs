@@ -8,7 +8,7 @@
 //! coarser levels, `--levels 0`) is sampled: as many of its bricks as hold [`MAX_VOXELS`]
 //! core voxels, evenly spaced in brick order, are read.
 
-use brickcast_store::{Storage, Store, StoreError, VoxelType};
+use brickcast_store::{BrickData, Storage, Store, StoreError, VoxelType};
 
 /// Bins of the display histogram ([`Histogram::display`]).
 pub const BINS: usize = 128;
@@ -86,7 +86,7 @@ impl Histogram {
         }
         let mut h = Histogram::empty(voxel_type, vmin, vmax);
         for v in values {
-            h.count(v);
+            h.count(v, 1);
         }
         h
     }
@@ -116,16 +116,16 @@ impl Histogram {
         }
     }
 
-    /// Counts one voxel (non-finite voxels are left out).
-    fn count(&mut self, v: f64) {
+    /// Counts `n` voxels of value `v` (non-finite voxels are left out).
+    fn count(&mut self, v: f64, n: u64) {
         if !v.is_finite() {
             return;
         }
         let [lo, hi] = self.range;
         let t = ((v - lo) / (hi - lo) * BINS as f64).floor();
-        self.display[(t.max(0.0) as usize).min(BINS - 1)] += 1;
+        self.display[(t.max(0.0) as usize).min(BINS - 1)] += n;
         let i = self.bin_of(v);
-        self.fine[i] += 1;
+        self.fine[i] += n;
     }
 }
 
@@ -157,28 +157,37 @@ pub fn store_histogram<S: Storage>(store: &Store<S>) -> Result<Histogram, StoreE
     } else {
         (0..wanted).map(|k| k * bricks / wanted).collect()
     };
-    let voxels = per_brick * chosen.len() as u64;
-    let stride = voxels.div_ceil(2 * MAX_VOXELS).max(1) as usize;
     let halo = s.header().halo as u64;
+    // Integer voxels are counted per value first (one increment each), then binned.
+    let offset = if h0.voxel_type == VoxelType::I16 {
+        32768
+    } else {
+        0
+    };
+    let mut per_value = vec![0u64; if hist.integer() { 1 << 16 } else { 0 }];
     for &i in &chosen {
         let brick = s.read_brick(i)?;
         let bb = *brick.bbox();
         let data = brick.data();
         let (px, py) = (bb.padded[0], bb.padded[1]);
-        let mut n = 0usize;
         for z in 0..bb.core[2] {
             for y in 0..bb.core[1] {
-                let row = ((z + halo) * py + (y + halo)) * px + halo;
-                for x in 0..bb.core[0] {
-                    // Every stride-th voxel.
-                    n += 1;
-                    if n < stride {
-                        continue;
-                    }
-                    n = 0;
-                    hist.count(data.get((row + x) as usize));
+                let row = (((z + halo) * py + (y + halo)) * px + halo) as usize;
+                let core = row..row + bb.core[0] as usize;
+                match data {
+                    BrickData::U8(v) => v[core].iter().for_each(|&x| per_value[x as usize] += 1),
+                    BrickData::U16(v) => v[core].iter().for_each(|&x| per_value[x as usize] += 1),
+                    BrickData::I16(v) => v[core]
+                        .iter()
+                        .for_each(|&x| per_value[(x as i32 + offset) as usize] += 1),
+                    BrickData::F32(v) => v[core].iter().for_each(|&x| hist.count(x as f64, 1)),
                 }
             }
+        }
+    }
+    for (k, &c) in per_value.iter().enumerate() {
+        if c > 0 {
+            hist.count((k as i64 - offset as i64) as f64, c);
         }
     }
     hist.level = chosen_level;
@@ -213,6 +222,52 @@ mod tests {
         assert!(h.display.iter().filter(|&&b| b > 0).count() > 1);
         // u8: one fine bin per value.
         assert_eq!((h.start, h.width), (0.0, 1.0));
+    }
+
+    #[test]
+    fn every_voxel_type_is_counted_where_its_value_lies() {
+        for ty in [
+            VoxelType::U8,
+            VoxelType::U16,
+            VoxelType::I16,
+            VoxelType::F32,
+        ] {
+            let store = store_in_memory(
+                "p".as_ref(),
+                &mut Phantom::new([24, 20, 16], ty, 5),
+                WriteOptions {
+                    brick: 8,
+                    ..WriteOptions::default()
+                },
+            )
+            .unwrap();
+            let h = store_histogram(&store).unwrap();
+            let mut values = Vec::new();
+            for i in 0..store.grid().brick_count() {
+                let b = store.read_brick(i).unwrap();
+                let bb = *b.bbox();
+                let halo = store.header().halo as u64;
+                for z in 0..bb.core[2] {
+                    for y in 0..bb.core[1] {
+                        for x in 0..bb.core[0] {
+                            let at =
+                                ((z + halo) * bb.padded[1] + y + halo) * bb.padded[0] + x + halo;
+                            values.push(b.data().get(at as usize));
+                        }
+                    }
+                }
+            }
+            // Voxel by voxel into the same bins: the per-value counting of integers changes
+            // nothing.
+            let hd = store.header();
+            let mut want = Histogram::empty(ty, hd.value_min, hd.value_max);
+            for v in values {
+                want.count(v, 1);
+            }
+            assert_eq!(h.fine, want.fine, "{ty:?}");
+            assert_eq!(h.display, want.display, "{ty:?}");
+            assert_eq!(h.total(), 24 * 20 * 16, "{ty:?}");
+        }
     }
 
     #[test]
