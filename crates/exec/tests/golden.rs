@@ -230,6 +230,64 @@ fn shared_minip() {
     finish(failures);
 }
 
+/// MIP and minip rays stop where their value can no longer change (a maximum of 1, a minimum
+/// of 0): over windows that saturate most rays the images match the reference, and the
+/// renderer takes fewer samples than over ranges where hardly any ray saturates.
+#[test]
+fn mip_and_minip_stop_where_they_saturate() {
+    let vol = common::shapes::sphere([64, 56, 48], VoxelType::U16, [1.0; 3]);
+    let store = vol.store(DEFAULT_BRICK, DEFAULT_HALO);
+    let (lo, hi) = vol.min_max();
+    let mut failures = Vec::new();
+    let w = hi - lo;
+    // The baselines: MIP over a range beyond every value (never 1), minip over one starting
+    // below every value (never 0).
+    for (comp, base, window) in [
+        (Compositing::Mip, [lo, hi + w], [lo, lo + 0.3 * w]),
+        (Compositing::MinIp, [lo - w, hi], [lo + 0.5 * w, hi]),
+    ] {
+        let mut scene = Scene::new(&vol, camera(VIEWS[1]));
+        scene.compositing = comp;
+        scene.range = ValueRange {
+            lo: base[0],
+            hi: base[1],
+        };
+        if comp == Compositing::MinIp {
+            // Inside the sphere (its background is 0, where every minimum ends): rays through
+            // the middle stay above the window, those near the crop's corners do not.
+            let n = vol.dims.map(|v| v as f64);
+            scene.camera.crop = Some([
+                n[0] * 0.3,
+                n[0] * 0.7,
+                n[1] * 0.3,
+                n[1] * 0.7,
+                n[2] * 0.3,
+                n[2] * 0.7,
+            ]);
+        }
+        let samples = |scene: &Scene| {
+            let opts = scene.options(1);
+            brickcast_exec::render(&store, &opts, std::time::Instant::now())
+                .expect("render")
+                .1
+                .samples
+        };
+        let full = samples(&scene);
+        scene.range = ValueRange {
+            lo: window[0],
+            hi: window[1],
+        };
+        let saturated = samples(&scene);
+        assert!(
+            saturated < full,
+            "{comp:?}: {saturated} samples over the window, {full} over the full range"
+        );
+        let label = format!("sphere u16 {comp:?} saturating window view 1,1,1");
+        failures.extend(check_store(&label, &store, &vol, &scene).err());
+    }
+    finish(failures);
+}
+
 /// The average of s along the ray, over the default range and over a window inside it.
 #[test]
 fn shared_average() {

@@ -102,10 +102,11 @@ impl Composite for TableRgbOp<'_> {
 }
 
 impl Composite for MipOp {
+    /// Done once the maximum is 1: `s ≤ 1`, so no later sample can change it.
     #[inline(always)]
     fn add(&self, st: &mut RayState, s: f32) -> bool {
         st.max = st.max.max(s);
-        false
+        st.max >= 1.0
     }
     /// MIP is never shaded ([`crate::Classifier::with_shading`] refuses it).
     #[inline(always)]
@@ -115,10 +116,11 @@ impl Composite for MipOp {
 }
 
 impl Composite for MinIpOp {
+    /// Done once the minimum is 0: `s ≥ 0`, so no later sample can change it.
     #[inline(always)]
     fn add(&self, st: &mut RayState, s: f32) -> bool {
         st.min = st.min.min(s);
-        false
+        st.min <= 0.0
     }
     /// Never shaded ([`crate::Classifier::with_shading`] refuses it).
     #[inline(always)]

@@ -100,6 +100,8 @@ macro_rules! packet_kernel {
             let zero = fsplat(0.0);
             let one = fsplat(1.0);
             let ta = fsplat(TERMINATION_ALPHA);
+            // The largest f32 below 1: `x > below_one` is `x ≥ 1`.
+            let below_one = fsplat(1.0 - f32::EPSILON / 2.0);
             let one_i = isplat(1);
             let zmax = isplat(k.zero_max);
             let att_step = fsplat(k.att_step);
@@ -229,7 +231,8 @@ macro_rules! packet_kernel {
                         if mbits(mand(live, igt(m, zmax))) != 0 {
                             // Lanes that take this sample: live and not yet opaque (only
                             // emission–absorption lanes become opaque).
-                            // The shades from MIP on never terminate.
+                            // From MIP on every live lane composites (done MIP and minip
+                            // lanes change nothing).
                             let comp = if SH >= MIP {
                                 live
                             } else {
@@ -329,6 +332,18 @@ macro_rules! packet_kernel {
                             }
                             if SH < MIP {
                                 let newly = mand(comp, fgt(va, ta));
+                                vkt = iblend(newly, vkt, iadd(vk, one_i));
+                                term = mbits(newly);
+                            } else if SH == MIP || SH == MINIP {
+                                // Done once the maximum reaches 1 (the minimum 0): no later
+                                // sample can change it. Lanes done earlier keep stepping and
+                                // change nothing; they are not counted again.
+                                let done = if SH == MIP {
+                                    fgt(vmx, below_one)
+                                } else {
+                                    mandn(live, fgt(vmn, zero))
+                                };
+                                let newly = mandn(mand(live, done), mfrom(term_bits));
                                 vkt = iblend(newly, vkt, iadd(vk, one_i));
                                 term = mbits(newly);
                             }

@@ -29,7 +29,8 @@
 //! the exact [`crate::Ray::leave_box`] instead (see `traversal.rs`).
 //!
 //! **Lane protocol.** `valid`: lanes holding a ray; `act`: lanes whose ray is still inside the
-//! brick and has samples left; `term_bits`: lanes that became opaque (they keep stepping but
+//! brick and has samples left; `term_bits`: lanes that became opaque (or whose MIP reached 1,
+//! minimum intensity projection 0) (they keep stepping but
 //! composite nothing, so opacity never feeds the positions and loads of the next iteration).
 //! The inner loop runs until every valid lane has stopped, or while rays wait, until
 //! `REFILL_AT` have; then stopped lanes are written back and refilled in one pass.
