@@ -108,8 +108,7 @@ pub fn auto_range(h: &Histogram, hints: &RangeHints) -> AutoRange {
     // 1. Padding spikes.
     let first = counts.iter().position(|&c| c > 0).unwrap_or(0);
     let mut padding = Vec::new();
-    for i in 0..n {
-        let c = h.fine[i];
+    for (i, &c) in h.fine.iter().enumerate() {
         if c == 0 || c * 1000 < total {
             continue;
         }

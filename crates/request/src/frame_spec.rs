@@ -146,8 +146,15 @@ impl std::str::FromStr for RangeSpec {
         if parts.len() != 2 {
             return Err(bad());
         }
-        let lo: f64 = parts[0].trim().parse().map_err(|_| bad())?;
-        let hi: f64 = parts[1].trim().parse().map_err(|_| bad())?;
+        let number = |p: &str| {
+            let p = p.trim();
+            match p.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                Ok(_) => Err(format!("`{p}` is not a finite number")),
+                Err(_) => Err(format!("`{p}` is not a number ({})", bad())),
+            }
+        };
+        let (lo, hi) = (number(parts[0])?, number(parts[1])?);
         check_range(lo, hi)?;
         Ok(RangeSpec::Values([lo, hi]))
     }
