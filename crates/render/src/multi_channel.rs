@@ -225,6 +225,8 @@ fn run<I: Interp>(
     }
     let ncells = cells.map_or(0, |(_, n)| (n[0] * n[1] * n[2]) as usize);
     let mut full_cell = usize::MAX;
+    // Bit j: shown channel j may have opacity in the current cell (all set without cells).
+    let mut active: u32 = (1u32 << shown.len()) - 1;
     let mut local = *st;
     let mut k = local.k;
     let mut exit = Exit::Finished;
@@ -244,11 +246,14 @@ fn run<I: Interp>(
             let c = r.map(|v| (v as u64 / CELL) as usize);
             let ci = (c[2] * n[1] as usize + c[1]) * n[0] as usize + c[0];
             if ci != full_cell {
-                let empty = shown.iter().all(|(ch, cl)| {
-                    cm.get(*ch as usize * ncells + ci)
-                        .is_some_and(|&m| m <= cl.zero_max)
-                });
-                if empty {
+                let mut mask = 0u32;
+                for (j, (ch, cl)) in shown.iter().enumerate() {
+                    let empty = cm
+                        .get(*ch as usize * ncells + ci)
+                        .is_some_and(|&m| m <= cl.zero_max);
+                    mask |= (!empty as u32) << j;
+                }
+                if mask == 0 {
                     let clo: [i32; 3] =
                         std::array::from_fn(|a| g.lo[a] + (c[a] as u64 * CELL) as i32);
                     let chi: [i32; 3] = std::array::from_fn(|a| {
@@ -260,6 +265,7 @@ fn run<I: Interp>(
                     continue;
                 }
                 full_cell = ci;
+                active = mask;
             }
         }
         let i = r[0] as usize + r[1] as usize * g.sy + r[2] as usize * g.sz + g.base;
@@ -282,6 +288,10 @@ fn run<I: Interp>(
             let mut sum_a = 0.0f32;
             let mut sum_c = [0.0f32; 3];
             for (j, (_, c)) in shown.iter().enumerate() {
+                // A channel empty in this cell adds exactly nothing.
+                if active & (1 << j) == 0 {
+                    continue;
+                }
                 // SAFETY: as above, for the plane at offset[j].
                 let d = unsafe { data.get_unchecked(offset[j]..) };
                 let Some(q) = (unsafe { I::at(d, i, g.sy, g.sz, w, c.zero_max) }) else {
