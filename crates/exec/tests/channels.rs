@@ -232,9 +232,8 @@ fn a_channel_turned_off_equals_the_store_without_it() {
 fn default_channels_use_each_channels_own_range_and_colour() {
     let vols: Vec<Volume> = (0..2).map(phantom).collect();
     let store = channel_store(&[&vols[0], &vols[1]], opts());
-    for c in 0..2 {
-        let (lo, hi) = vols[c].min_max();
-        assert_eq!(store.channel_range(c as u32), (lo, hi));
+    for (c, v) in vols.iter().enumerate() {
+        assert_eq!(store.channel_range(c as u32), v.min_max());
     }
     let cam = camera([1.0, 1.0, 1.0], 48);
     let got = render(&store, &frame_opts(&cam, None));
@@ -249,10 +248,10 @@ fn bad_channel_requests_are_one_line_errors() {
     let store = channel_store(&[&vols[0], &vols[1]], opts());
     let cam = camera([1.0, 0.0, 0.0], 16);
     let err = |o: &RenderOptions| {
-        let e = brickcast_exec::render(&store, o, std::time::Instant::now())
-            .err()
-            .expect("an error")
-            .to_string();
+        let e = match brickcast_exec::render(&store, o, std::time::Instant::now()) {
+            Ok(_) => panic!("expected an error"),
+            Err(e) => e.to_string(),
+        };
         assert!(!e.contains('\n'), "{e}");
         e
     };
@@ -269,13 +268,14 @@ fn bad_channel_requests_are_one_line_errors() {
     o.frame.compositing = Compositing::Mip;
     assert!(err(&o).contains("emission-absorption"));
     let one = vols[0].store(8, 1);
-    let e = brickcast_exec::render(
+    let r = brickcast_exec::render(
         &one,
         &frame_opts(&cam, Some(list(&[1]))),
         std::time::Instant::now(),
-    )
-    .err()
-    .unwrap()
-    .to_string();
+    );
+    let e = match r {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => e.to_string(),
+    };
     assert!(e.contains("channel 1 does not exist"), "{e}");
 }

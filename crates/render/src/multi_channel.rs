@@ -292,8 +292,10 @@ fn run<I: Interp>(
                 if active & (1 << j) == 0 {
                     continue;
                 }
-                // SAFETY: as above, for the plane at offset[j].
+                // SAFETY: offset[j] = channel·plane < data.len() (the channel is below the
+                // brick's planes, checked by `for_channels` and `march_channels`).
                 let d = unsafe { data.get_unchecked(offset[j]..) };
+                // SAFETY: as above, for the plane at offset[j]: i + sz + sy + 1 < plane ≤ d.len().
                 let Some(q) = (unsafe { I::at(d, i, g.sy, g.sz, w, c.zero_max) }) else {
                     continue;
                 };

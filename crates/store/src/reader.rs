@@ -247,6 +247,8 @@ impl<S: Storage> Store<S> {
             let level = l as u32;
             let mut bytes = 0u64;
             for brick in 0..entry.brick_count {
+                // `ch` names the plane in messages and indexes the channel's range.
+                #[allow(clippy::needless_range_loop)]
                 for ch in 0..channels {
                     let e = IndexEntry::decode(chunks.next().expect("the index has every level"));
                     if e.offset
