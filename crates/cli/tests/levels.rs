@@ -196,6 +196,9 @@ fn version_1_stores_render_exactly_as_before() {
                 view,
                 "--tf",
                 "bone",
+                // The default before the automatic range, which these images were made with.
+                "--tf-range",
+                "full",
             ]);
             crcs.push(crc_of_pixels(&png));
         }

@@ -181,10 +181,11 @@ fn generate_info_and_render_a_small_store() {
     assert!(
         st.as_object()
             .unwrap()
-            .values()
-            .all(|v| !v.is_object() && !v.is_array()),
-        "stats JSON is flat: {text}"
+            .iter()
+            .all(|(k, v)| !v.is_object() && (!v.is_array() || k == "tf_range")),
+        "stats JSON is flat (but for the range used, [lo, hi]): {text}"
     );
+    assert_eq!(st["tf_range"].as_array().map(Vec::len), Some(2), "{text}");
     let (total, load, render) = (
         json_f64(&st, "total_s"),
         json_f64(&st, "load_s"),

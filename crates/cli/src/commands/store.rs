@@ -4,9 +4,6 @@ use super::*;
 
 pub(super) fn convert(a: ConvertArgs) -> Result<()> {
     check_output(&a.output, "store")?;
-    if super::convert_channels::wants_channels(&a) {
-        return super::convert_channels::convert_channels(&a);
-    }
     let raw = raw_options(&a.raw);
     let (mut src, notes) = brickcast_formats::open_noted(&a.input, &raw)?;
     for n in notes {
@@ -114,7 +111,9 @@ pub(super) fn info(a: InfoArgs) -> Result<()> {
         return Ok(());
     }
     let hints = brickcast_request::range_hints(&a.store, &image_options(&a.image));
-    let defaults = brickcast_request::StoreDefaults::of(&store, &hints)?;
+    // The histogram reads bricks: a corrupt one is reported there, after what the header and
+    // index say (opening checks those only).
+    let defaults = brickcast_request::StoreDefaults::of(&store, &hints);
     if store.source().is_some() {
         info_in_place(&a.store, &store)?;
         return print_defaults(&defaults);
@@ -137,13 +136,6 @@ pub(super) fn info(a: InfoArgs) -> Result<()> {
         num(h.value_min),
         num(h.value_max)
     );
-    if store.channels() > 1 {
-        outln!("channels       {}", store.channels());
-        for c in 0..store.channels() {
-            let (lo, hi) = store.channel_range(c);
-            outln!("  channel {c:<4} [{}, {}]", num(lo), num(hi));
-        }
-    }
     outln!(
         "brick size     {}³ core + halo {} ({}³ stored)",
         h.brick,
@@ -204,8 +196,17 @@ pub(super) fn info(a: InfoArgs) -> Result<()> {
 /// `info`'s histogram and automatic range: a bar chart (log scale, 32 rows of 4 display bins,
 /// `*` on the rows inside the automatic range) when standard output is a terminal, else one
 /// line of the 128 counts.
-fn print_defaults(d: &brickcast_request::StoreDefaults) -> Result<()> {
+fn print_defaults(
+    d: &Result<brickcast_request::StoreDefaults, brickcast_store::StoreError>,
+) -> Result<()> {
     use std::io::IsTerminal;
+    let d = match d {
+        Ok(d) => d,
+        Err(e) => {
+            outln!("histogram      cannot be read: {e}");
+            return Ok(());
+        }
+    };
     let h = &d.histogram;
     let [lo, hi] = h.range;
     let sampled = if h.bricks_read < h.bricks {
