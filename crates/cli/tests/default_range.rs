@@ -183,3 +183,51 @@ fn shared_cthead_default_differs_from_full_and_equals_auto() {
         "{info}"
     );
 }
+
+#[test]
+fn shared_cthead_in_hounsfield_units_with_padding_gets_the_bone_window() {
+    let Some(data) = shared_files_or_skip(
+        "shared_cthead_in_hounsfield_units_with_padding_gets_the_bone_window",
+        &["raw/cthead_256x256x113_uint16.raw"],
+    ) else {
+        return;
+    };
+    // As docs/examples/cthead_hu.py makes it: v − 1024 inside a circle, −2000 outside.
+    let raw = std::fs::read(data.join("raw/cthead_256x256x113_uint16.raw")).unwrap();
+    let mut hu = Vec::with_capacity(raw.len());
+    for (i, v) in raw.chunks_exact(2).enumerate() {
+        let (x, y) = ((i % 256) as f64 - 127.5, ((i / 256) % 256) as f64 - 127.5);
+        let v = u16::from_le_bytes([v[0], v[1]]) as i32 - 1024;
+        let v = if x * x + y * y <= 120.0 * 120.0 {
+            v
+        } else {
+            -2000
+        };
+        hu.extend_from_slice(&(v as i16).to_le_bytes());
+    }
+    let c = Case::new();
+    let src = c.input.join("ct-hu.raw");
+    std::fs::write(&src, hu).unwrap();
+    let store = c.out("ct-hu.bcs");
+    convert_to(
+        &src,
+        &store,
+        &strings(&[
+            "--dims",
+            "256,256,113",
+            "--dtype",
+            "i16",
+            "--spacing",
+            "1,1,2",
+        ]),
+    );
+    let info = run_ok(&["info", &s(&store)]).stdout;
+    assert!(
+        info.contains("tf range auto  [152.19, 952] (preset ct-bone"),
+        "{info}"
+    );
+    assert!(info.contains("padding -2000"), "{info}");
+    let none = render(&store, &c.out("none.png"), &[]);
+    let bone = render(&store, &c.out("bone.png"), &["--tf-range", "ct-bone"]);
+    assert!(none == bone);
+}
