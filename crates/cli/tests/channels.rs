@@ -250,7 +250,11 @@ fn channel_mistakes_are_one_line_errors() {
                 "-o",
                 &s(&c.out("x.bcs")),
             ]),
-            vec!["channel"],
+            vec!["channel axis"],
+        ),
+        (
+            strings(&["export", &s(&two), "-o", &s(&c.out("x.zarr"))]),
+            vec!["2 channels", "one channel only"],
         ),
     ];
     for (args, want) in cases {

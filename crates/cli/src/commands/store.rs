@@ -4,6 +4,9 @@ use super::*;
 
 pub(super) fn convert(a: ConvertArgs) -> Result<()> {
     check_output(&a.output, "store")?;
+    if super::convert_channels::wants_channels(&a) {
+        return super::convert_channels::convert_channels(&a);
+    }
     let raw = raw_options(&a.raw);
     let (mut src, notes) = brickcast_formats::open_noted(&a.input, &raw)?;
     for n in notes {
@@ -58,6 +61,13 @@ pub(super) fn open_store(path: &Path) -> Result<Store<Box<dyn brickcast_store::S
 pub(super) fn export_cmd(a: ExportArgs) -> Result<()> {
     use brickcast_formats::export::{export_store, ExportError, ExportOptions};
     let store = open_store(&a.store)?;
+    if store.channels() > 1 {
+        bail!(
+            "{}: a store of {} channels; export writes stores of one channel only",
+            a.store.display(),
+            store.channels()
+        );
+    }
     let opts = ExportOptions {
         codec: a.compression,
         chunk: a.chunk,
@@ -136,6 +146,13 @@ pub(super) fn info(a: InfoArgs) -> Result<()> {
         num(h.value_min),
         num(h.value_max)
     );
+    if store.channels() > 1 {
+        outln!("channels       {}", store.channels());
+        for c in 0..store.channels() {
+            let (lo, hi) = store.channel_range(c);
+            outln!("  channel {c:<4} [{}, {}]", num(lo), num(hi));
+        }
+    }
     outln!(
         "brick size     {}³ core + halo {} ({}³ stored)",
         h.brick,
