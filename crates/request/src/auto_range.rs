@@ -200,10 +200,15 @@ pub fn auto_range(h: &Histogram, hints: &RangeHints) -> AutoRange {
     if h.integer() {
         (lo, hi) = (lo.floor(), hi.ceil());
     }
-    if hi <= lo {
-        // One value left (a mask): from the lowest value counted to it.
+    let object_first = (cut..=b).find(|&i| counts[i] > 0).unwrap_or(b);
+    if object_first == b || hi <= lo {
+        // One value left (a mask, markers on a blank volume): from the lowest value counted
+        // to it, so that it maps to 1, not to 0.
         lo = h.bin_lo(first);
-        hi = hi.max(h.bin_lo(b) + h.width.min(1.0));
+        hi = h.bin_value(b);
+        if hi <= lo {
+            hi = lo + h.width;
+        }
     }
     let percentiles = [lo, hi];
     let bg = match (mode_value, background_below) {
@@ -404,7 +409,15 @@ mod tests {
             &Histogram::of_values(VoxelType::U8, v),
             &RangeHints::default(),
         );
-        assert!(a.range[0] < a.range[1] && a.range[1] >= 255.0, "{a:?}");
+        assert_eq!(a.range, [0.0, 255.0], "{a:?}");
+        // Markers: a few voxels of 255 on a blank volume stay visible (255 maps to 1).
+        let mut v = vec![0.0; 35_000];
+        v.extend([255.0; 2]);
+        let a = auto_range(
+            &Histogram::of_values(VoxelType::U8, v),
+            &RangeHints::default(),
+        );
+        assert_eq!(a.range, [0.0, 255.0], "{a:?}");
         let a = auto_range(
             &Histogram::of_values(VoxelType::F32, [f64::NAN; 4]),
             &RangeHints::default(),
