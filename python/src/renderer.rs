@@ -37,6 +37,9 @@ macro_rules! array {
     }};
 }
 
+/// The last frame's stats and the range it mapped (`--stats-json`'s `tf_range`).
+type LastStats = Arc<Mutex<Option<(RenderStats, [f64; 2])>>>;
+
 /// A renderer kept open on one volume: frames render from a brick cache shared by all of them
 /// (bricks read for one view are there for the next), under the memory budget given to
 /// ``brickcast.open``. Create one with ``brickcast.open(path)`` or
@@ -51,7 +54,7 @@ macro_rules! array {
 #[pyclass(name = "Renderer", module = "brickcast", frozen)]
 pub struct PyRenderer {
     inner: Arc<LibRenderer>,
-    last: Arc<Mutex<Option<RenderStats>>>,
+    last: LastStats,
     /// The store's histogram and automatic range, computed by the first frame that needs it.
     defaults: OnceLock<brickcast_request::StoreDefaults>,
 }
@@ -91,8 +94,8 @@ impl PyRenderer {
         Ok(())
     }
 
-    fn set_last(&self, stats: RenderStats) {
-        *self.last.lock().unwrap_or_else(|p| p.into_inner()) = Some(stats);
+    fn set_last(&self, stats: RenderStats, range: [f64; 2]) {
+        *self.last.lock().unwrap_or_else(|p| p.into_inner()) = Some((stats, range));
     }
 }
 
@@ -263,7 +266,9 @@ enum Pass {
 pub struct Progressive {
     rx: crossbeam_channel::Receiver<Pass>,
     cancel: CancelToken,
-    last: Arc<Mutex<Option<RenderStats>>>,
+    last: LastStats,
+    /// The range the passes map.
+    range: [f64; 2],
 }
 
 impl Drop for Progressive {
@@ -284,7 +289,8 @@ impl Progressive {
             Some(Pass::Image(level, pixels)) => Ok(Some((level, pixels.into_py(py)?))),
             Some(Pass::Done(result)) => match *result {
                 Ok(stats) => {
-                    *self.last.lock().unwrap_or_else(|p| p.into_inner()) = Some(stats);
+                    *self.last.lock().unwrap_or_else(|p| p.into_inner()) =
+                        Some((stats, self.range));
                     Ok(None)
                 }
                 Err(e) => Err(exec_error(e)),
@@ -426,13 +432,15 @@ impl PyRenderer {
         let (mut frame, output, origin) = args.build(py)?;
         self.resolve_range(&mut frame, origin)?;
         let (pixels, stats) = render_frame(py, &self.inner, &frame, output)?;
-        self.set_last(stats);
+        let range = brickcast_request::range_used(&frame, self.inner.store().header());
+        self.set_last(stats, range);
         pixels.into_py(py)
     }
 
     fn progressive_args(&self, py: Python<'_>, args: &FrameArgs<'_>) -> PyResult<Progressive> {
         let (mut frame, output, origin) = args.build(py)?;
         self.resolve_range(&mut frame, origin)?;
+        let range = brickcast_request::range_used(&frame, self.inner.store().header());
         // Passes queue up unbounded (one image per level: a few at most): the worker never waits
         // for the consumer while it holds the renderer, so a `render` on the same renderer
         // meanwhile only waits for the passes to finish. Dropping the iterator cancels them.
@@ -458,6 +466,7 @@ impl PyRenderer {
             rx,
             cancel,
             last: self.last.clone(),
+            range,
         })
     }
 }
@@ -510,7 +519,13 @@ renderer_methods! {
             .lock()
             .unwrap_or_else(|p| p.into_inner())
             .as_ref()
-            .map(|s| s.to_json());
+            .map(|(s, range)| {
+                let mut v = serde_json::to_value(s).expect("stats serialise");
+                v.as_object_mut()
+                    .expect("stats serialise to an object")
+                    .insert("tf_range".into(), range.to_vec().into());
+                v.to_string()
+            });
         json.map(|j| dict_of_json(py, &j)).transpose()
     }
 
