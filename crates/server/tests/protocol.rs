@@ -626,6 +626,14 @@ async fn an_ome_zarr_image_is_served_in_place() {
     let stores = hello["stores"].as_array().expect("stores listed");
     assert_eq!(stores.len(), 2, "{hello}");
     assert_eq!(stores[0]["levels"], stores[1]["levels"], "{hello}");
+    // Every store announces its automatic range (what the sliders start at), inside the
+    // histogram's range, with its preset.
+    for s in stores {
+        let (a, h) = (&s["auto_range"], &s["histogram_range"]);
+        let (lo, hi) = (a[0].as_f64().unwrap(), a[1].as_f64().unwrap());
+        assert!(lo < hi && lo >= h[0].as_f64().unwrap(), "{s}");
+        assert!(s["auto_preset"].is_string() && s["auto_reason"].is_string(), "{s}");
+    }
     let mut pngs = Vec::new();
     for store in 0..2 {
         let mut m: serde_json::Value =
