@@ -262,3 +262,64 @@ fn channel_mistakes_are_one_line_errors() {
         check_failure(&out, &want).unwrap_or_else(|e| panic!("{args:?}: {e}"));
     }
 }
+
+/// An ImageJ hyperstack of `vols` as channels: pages channel fastest, then slice.
+fn imagej_hyperstack(path: &Path, vols: &[&Volume]) {
+    use tiff::encoder::{colortype, TiffEncoder};
+    use tiff::tags::Tag;
+    let [w, h, nz] = vols[0].dims;
+    let n = w * h;
+    let desc = format!(
+        "ImageJ=1.53t\nimages={}\nchannels={}\nslices={nz}\nhyperstack=true\n",
+        nz * vols.len(),
+        vols.len()
+    );
+    let mut e = TiffEncoder::new(std::fs::File::create(path).unwrap()).unwrap();
+    for z in 0..nz {
+        for v in vols {
+            let page: Vec<u16> = (0..n).map(|i| v.voxels.value(z * n + i) as u16).collect();
+            let mut img = e
+                .new_image::<colortype::Gray16>(w as u32, h as u32)
+                .unwrap();
+            img.encoder()
+                .write_tag(Tag::ImageDescription, desc.as_str())
+                .unwrap();
+            img.write_data(&page).unwrap();
+        }
+    }
+}
+
+#[test]
+fn every_channel_of_an_imagej_hyperstack_converts() {
+    let c = Case::new();
+    let dims = [16, 12, 10];
+    let (a, va) = nrrd(&c, "a.nrrd", dims, 0);
+    let (b, vb) = nrrd(&c, "b.nrrd", dims, 4);
+    let tif = c.input.join("cells.tif");
+    imagej_hyperstack(&tif, &[&va, &vb]);
+    let from_tif = c.out("tif.bcs");
+    let from_files = c.out("files.bcs");
+    let spacing = ["--spacing", "1,1,1.5"];
+    let mut args = strings(&[
+        "convert",
+        &s(&tif),
+        "--channels",
+        "all",
+        "-o",
+        &s(&from_tif),
+    ]);
+    args.extend(strings(&spacing));
+    run_ok(&args);
+    run_ok(&["convert", &s(&a), &s(&b), "-o", &s(&from_files)]);
+    let t = std::fs::read(&from_tif).unwrap();
+    assert_eq!(u32_at(&t, 160), 2, "two channels");
+    let tf = [
+        "--channel-tf",
+        "0:green:100,3000",
+        "--channel-tf",
+        "1:magenta:100,3000",
+    ];
+    let x = render(&from_tif, &c.out("t.png"), &tf);
+    let y = render(&from_files, &c.out("f.png"), &tf);
+    assert_eq!(x.pixels, y.pixels);
+}

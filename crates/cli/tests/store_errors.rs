@@ -50,8 +50,18 @@ fn broken_stores() -> Vec<(&'static str, Edit, Vec<&'static str>)> {
         (
             "another format version",
             // Version is checked before the header CRC, so no resealing is needed.
-            edit(|b| put_u32(b, 8, 3)),
-            vec!["version 3", "not supported"],
+            edit(|b| put_u32(b, 8, 4)),
+            vec!["version 4", "not supported"],
+        ),
+        (
+            // Version 3 is a store of several channels: one channel is refused.
+            "version 3 with one channel",
+            edit(|b| {
+                put_u32(b, 8, 3);
+                put_u32(b, 160, 1);
+                reseal_header(b);
+            }),
+            vec!["channel count 1"],
         ),
         (
             "another format version, resealed",
