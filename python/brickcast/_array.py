@@ -19,11 +19,13 @@ class LevelArray:
     whole level.
     """
 
-    def __init__(self, renderer: Any, level: int) -> None:
+    def __init__(self, renderer: Any, level: int, channel: int = 0) -> None:
         info = renderer.info
         lv = info["levels"][level]
         self.renderer = renderer
         self.level = int(level)
+        #: The channel of a store of several channels (0 otherwise).
+        self.channel = int(channel)
         self.shape: Tuple[int, int, int] = tuple(int(n) for n in lv["shape"])  # type: ignore[assignment]
         self.dtype = np.dtype(info["dtype"])
         #: Voxel spacing (z, y, x), for napari's ``scale``.
@@ -47,7 +49,8 @@ class LevelArray:
         return self.shape[0]
 
     def __repr__(self) -> str:
-        return f"<brickcast.LevelArray level {self.level} shape {self.shape} {self.dtype}>"
+        ch = f" channel {self.channel}" if self.channel else ""
+        return f"<brickcast.LevelArray level {self.level}{ch} shape {self.shape} {self.dtype}>"
 
     def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
         """The whole level as a new numpy array (NumPy's array protocol: ``numpy.asarray``).
@@ -118,6 +121,6 @@ class LevelArray:
             return np.empty(out_shape, dtype=self.dtype)
         # The region is (x, y, z); the key is (z, y, x).
         block = self.renderer._read_region(
-            self.level, (lo[2], lo[1], lo[0]), (hi[2], hi[1], hi[0])
+            self.level, (lo[2], lo[1], lo[0]), (hi[2], hi[1], hi[0]), self.channel
         )
         return block[tuple(rel)]

@@ -155,10 +155,15 @@ class Renderer:
     @property
     def level_count(self) -> int:
         """How many levels the store has."""
-    def level(self, level: int) -> LevelArray:
-        """Level ``level`` as a lazy (z, y, x) array read brick by brick."""
+    def level(self, level: int, channel: int = 0) -> LevelArray:
+        """Level ``level`` (of channel ``channel`` in a store of several) as a lazy
+        (z, y, x) array read brick by brick."""
     def _read_region(
-        self, level: int, lo: Tuple[int, int, int], hi: Tuple[int, int, int]
+        self,
+        level: int,
+        lo: Tuple[int, int, int],
+        hi: Tuple[int, int, int],
+        channel: int = 0,
     ) -> np.ndarray: ...
 
 def open(

@@ -1,8 +1,9 @@
 """napari integration (the ``brickcast[napari]`` extra; manifest ``napari.yaml``).
 
-* **Reader** — a ``.bcs`` store opens as one multiscale image layer whose levels are
-  ``Renderer.level(L)``: lazy arrays that read only the bricks a slice overlaps, so napari's
-  2D slicing of a volume larger than memory works.
+* **Reader** — a ``.bcs`` store opens as one multiscale image layer per channel whose
+  levels are ``Renderer.level(L, channel)``: lazy arrays that read only the bricks a slice
+  overlaps, so napari's 2D slicing of a volume larger than memory works. The channels of a
+  store of several come in brickcast's default colours with additive blending.
 * **Dock widget** — ``render_view`` renders the viewer's current 3D camera at the canvas's
   full resolution with brickcast and adds the image as an RGB layer.
 
@@ -38,24 +39,44 @@ def napari_get_reader(path: Any) -> Optional[Callable[[Any], List[tuple]]]:
     return read_store if str(path).endswith(".bcs") else None
 
 
+#: napari's colormap for each channel of a store of several, in brickcast's default order
+#: (``docs/rendering.md`` § Channels: green, magenta, cyan, yellow, red, blue, white).
+CHANNEL_COLORMAPS = ("green", "magenta", "cyan", "yellow", "red", "blue", "gray")
+
+
 def read_store(path: Any, memory: Any = "512MiB") -> List[tuple]:
-    """The store at ``path`` as napari layer data: one multiscale image layer, level 0 first,
-    each level a lazy :class:`brickcast.LevelArray`, scaled by the voxel spacing (z, y, x)."""
+    """The store at ``path`` as napari layer data: one multiscale image layer per channel
+    (one for a store of one channel), level 0 first, each level a lazy
+    :class:`brickcast.LevelArray`, scaled by the voxel spacing (z, y, x). The channels of a
+    store of several get brickcast's default colours as colormaps, their own value ranges as
+    contrast limits and additive blending, as fluorescence viewers show them."""
     if isinstance(path, (list, tuple)):
         path = path[0]
     r = brickcast.open(path, memory=memory)
     info = r.info
-    levels = [r.level(l) for l in range(r.level_count)]
-    lo, hi = info["value_range"]
-    meta: Dict[str, Any] = {
-        "name": str(path).rsplit("/", 1)[-1],
-        "multiscale": len(levels) > 1,
-        "scale": tuple(float(s) for s in reversed(info["spacing"])),
-        "contrast_limits": (float(lo), float(hi) if hi > lo else float(lo) + 1.0),
-        "metadata": {"brickcast_renderer": r, "brickcast_path": str(path)},
-    }
-    data = levels if len(levels) > 1 else levels[0]
-    return [(data, meta, "image")]
+    name = str(path).rsplit("/", 1)[-1]
+    channels = int(info.get("channels", 1))
+    ranges = info.get("channel_ranges") or [info["value_range"]] * channels
+    layers = []
+    for c in range(channels):
+        levels = [r.level(l, c) for l in range(r.level_count)]
+        lo, hi = ranges[c]
+        meta: Dict[str, Any] = {
+            "name": name if channels == 1 else f"{name} [channel {c}]",
+            "multiscale": len(levels) > 1,
+            "scale": tuple(float(s) for s in reversed(info["spacing"])),
+            "contrast_limits": (float(lo), float(hi) if hi > lo else float(lo) + 1.0),
+            "metadata": {
+                "brickcast_renderer": r,
+                "brickcast_path": str(path),
+                "brickcast_channel": c,
+            },
+        }
+        if channels > 1:
+            meta["colormap"] = CHANNEL_COLORMAPS[c % len(CHANNEL_COLORMAPS)]
+            meta["blending"] = "additive"
+        layers.append((levels if len(levels) > 1 else levels[0], meta, "image"))
+    return layers
 
 
 def bounding_radius(dims: Sequence[int], spacing: Sequence[float]) -> float:

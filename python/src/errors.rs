@@ -91,6 +91,7 @@ pub fn region_error(e: RegionError) -> PyErr {
     let msg = e.to_string();
     match e {
         RegionError::Bounds { .. } => pyo3::exceptions::PyIndexError::new_err(msg),
+        RegionError::Channel { .. } => PyValueError::new_err(msg),
         RegionError::Alloc { .. } => PyMemoryError::new_err(msg),
         RegionError::Store(e) => store_error(e),
     }

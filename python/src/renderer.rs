@@ -37,9 +37,6 @@ macro_rules! array {
     }};
 }
 
-/// The last frame's stats and the range it mapped (`--stats-json`'s `tf_range`).
-type LastStats = Arc<Mutex<Option<(RenderStats, [f64; 2])>>>;
-
 /// A renderer kept open on one volume: frames render from a brick cache shared by all of them
 /// (bricks read for one view are there for the next), under the memory budget given to
 /// ``brickcast.open``. Create one with ``brickcast.open(path)`` or
@@ -58,6 +55,9 @@ pub struct PyRenderer {
     /// The store's histogram and automatic range, computed by the first frame that needs it.
     defaults: OnceLock<brickcast_request::StoreDefaults>,
 }
+
+/// The last frame's stats and the range it mapped (`--stats-json`'s `tf_range`).
+type LastStats = Arc<Mutex<Option<(RenderStats, [f64; 2])>>>;
 
 impl PyRenderer {
     pub fn new(renderer: LibRenderer) -> PyRenderer {
@@ -553,8 +553,10 @@ renderer_methods! {
     /// Level ``L`` of the volume as a lazy, read-only array (``shape`` (z, y, x), ``dtype``,
     /// ``ndim``): indexing it with ``[z0:z1, y0:y1, x0:x1]`` (ints, slices with steps, ``...``)
     /// reads only the bricks the selection overlaps and returns a numpy array.
-    /// ``numpy.asarray(level)`` reads all of it. What napari slices.
-    fn level<'py>(slf: &Bound<'py, Self>, level: u32) -> PyResult<Bound<'py, PyAny>> {
+    /// ``numpy.asarray(level)`` reads all of it. What napari slices. ``channel`` picks one
+    /// channel of a store of several (``info["channels"]``; 0 otherwise).
+    #[pyo3(signature = (level, channel = 0))]
+    fn level<'py>(slf: &Bound<'py, Self>, level: u32, channel: u32) -> PyResult<Bound<'py, PyAny>> {
         let count = slf.get().inner.store().level_count();
         if level >= count {
             return Err(PyValueError::new_err(format!(
@@ -564,26 +566,35 @@ renderer_methods! {
                 count - 1
             )));
         }
+        let channels = slf.get().inner.store().channels();
+        if channel >= channels {
+            return Err(PyValueError::new_err(format!(
+                "{}: no channel {channel} (the store has {channels})",
+                slf.get().inner.store().path().display(),
+            )));
+        }
         slf.py()
             .import("brickcast._array")?
             .getattr("LevelArray")?
-            .call1((slf, level))
+            .call1((slf, level, channel))
     }
 
     /// The voxels ``[z0:z1, y0:y1, x0:x1]`` of level ``level`` as a numpy array of shape
     /// ``(z1 - z0, y1 - y0, x1 - x0)``, from the bricks the box overlaps (``lo`` and ``hi``
-    /// are (x, y, z), half-open). Used by ``Renderer.level``.
+    /// are (x, y, z), half-open) of channel ``channel``. Used by ``Renderer.level``.
+    #[pyo3(signature = (level, lo, hi, channel = 0))]
     fn _read_region(
         &self,
         py: Python<'_>,
         level: u32,
         lo: [u64; 3],
         hi: [u64; 3],
+        channel: u32,
     ) -> PyResult<Py<PyAny>> {
         let store = self.inner.store();
         let view = store.level(level).map_err(crate::errors::store_error)?;
-        let data =
-            interrupt::run(py, &|| {}, || view.read_region(lo, hi))?.map_err(region_error)?;
+        let data = interrupt::run(py, &|| {}, || view.read_region_channel(lo, hi, channel))?
+            .map_err(region_error)?;
         let shape = [
             (hi[2] - lo[2]) as usize,
             (hi[1] - lo[1]) as usize,

@@ -39,6 +39,34 @@ def test_reader_gives_a_lazy_multiscale_layer(tmp_path):
     assert data[2][3].shape == (12, 14)
 
 
+def test_reader_gives_one_layer_per_channel_in_its_colour(cli, tmp_path):
+    shape = (20, 24, 28)
+    a, b = tmp_path / "a.raw", tmp_path / "b.raw"
+    va = phantom(shape, seed=1)
+    vb = (np.roll(phantom(shape, seed=2), 7, axis=2) // 2).astype(np.uint8)
+    va.tofile(a)
+    vb.tofile(b)
+    store = tmp_path / "two.bcs"
+    cli("convert", a, b, "--dims", f"{shape[2]},{shape[1]},{shape[0]}", "--dtype", "u8",
+        "--brick", "8", "-o", store)
+    layers = _napari.read_store(str(store))
+    assert len(layers) == 2
+    for c, ((data, meta, kind), vol) in enumerate(zip(layers, (va, vb))):
+        assert kind == "image"
+        assert meta["colormap"] == ("green", "magenta")[c]
+        assert meta["blending"] == "additive"
+        assert meta["metadata"]["brickcast_channel"] == c
+        assert meta["name"].endswith(f"[channel {c}]")
+        assert meta["contrast_limits"] == (float(vol.min()), float(vol.max()))
+        level0 = data[0] if meta["multiscale"] else data
+        # Each layer's planes are its own channel's voxels.
+        assert np.array_equal(level0[11], vol[11])
+        assert np.array_equal(level0[:, 5, :], vol[:, 5, :])
+    r = brickcast.open(store)
+    with pytest.raises(ValueError, match="no channel 2"):
+        r.level(0, 2)
+
+
 def marker_volume(points):
     vol = np.zeros((33, 33, 33), np.uint8)
     for x, y, z in points:

@@ -25,6 +25,14 @@ CASES = [
     ),
     (dict(compositing="additive", tf="hot"), ["--compositing", "additive", "--tf", "hot"]),
     (
+        dict(compositing="iso", iso_threshold=120, view=(1, 1, 1)),
+        ["--compositing", "iso", "--iso-threshold", "120", "--view", "1,1,1"],
+    ),
+    (
+        dict(compositing="iso", tf="viridis", tf_range=(0, 255), shading_params=(0.2, 0.8, 0.5, 16)),
+        ["--compositing", "iso", "--tf", "viridis", "--tf-range", "0,255", "--shading-params", "0.2,0.8,0.5,16"],
+    ),
+    (
         dict(zoom=2.5, focus=(20, 30, 25), azimuth=30, elevation=15, tf="hot"),
         ["--zoom", "2.5", "--focus", "20,30,25", "--azimuth", "30", "--elevation", "15", "--tf", "hot"],
     ),
@@ -227,7 +235,7 @@ def test_channels_equal_the_cli_channel_tf(cli, tmp_path):
         "--channel-tf", "0:green:20,250", "--channel-tf", "1:magenta:30,240",
     )
     r = brickcast.open(store)
-    assert r.info()["channels"] == 2
+    assert r.info["channels"] == 2
     img = r.render(
         size=(40, 32),
         channels=[
@@ -241,3 +249,12 @@ def test_channels_equal_the_cli_channel_tf(cli, tmp_path):
     assert "\n" not in str(e.value)
     with pytest.raises(ValueError, match="channel 4 does not exist"):
         r.render(size=(8, 8), channels=[{"channel": 4}])
+
+
+def test_iso_threshold_is_checked(store):
+    r = brickcast.open(store)
+    with pytest.raises(ValueError, match="iso_threshold"):
+        r.render(compositing="iso", iso_threshold=float("nan"), size=(16, 16))
+    a = r.render(compositing="iso", iso_threshold=60, size=(32, 32))
+    b = r.render(compositing="iso", iso_threshold=180, size=(32, 32))
+    assert not np.array_equal(a, b), "the threshold changed nothing"

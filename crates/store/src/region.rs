@@ -31,6 +31,13 @@ pub enum RegionError {
         voxels: u64,
         bytes: u64,
     },
+    /// The store has no such channel.
+    #[error("{}: no channel {channel} (the store has {channels})", path.display())]
+    Channel {
+        path: PathBuf,
+        channel: u32,
+        channels: u32,
+    },
     /// Reading or verifying a brick failed.
     #[error(transparent)]
     Store(#[from] StoreError),
@@ -62,7 +69,26 @@ impl<S: Storage> Store<S> {
     /// The voxels of the half-open box `[lo, hi)` (x, y, z) of this level, x fastest, then y,
     /// then z, typed as the store's voxels. Only the bricks whose cores overlap the box are
     /// read ([`Store::region_bricks`]), each once and checked like every brick read.
+    ///
+    /// In a store of several channels this is channel 0 ([`Store::read_region_channel`]).
     pub fn read_region(&self, lo: [u64; 3], hi: [u64; 3]) -> Result<BrickData, RegionError> {
+        self.read_region_channel(lo, hi, 0)
+    }
+
+    /// [`Store::read_region`] of channel `channel` (0 for a one-channel store).
+    pub fn read_region_channel(
+        &self,
+        lo: [u64; 3],
+        hi: [u64; 3],
+        channel: u32,
+    ) -> Result<BrickData, RegionError> {
+        if channel >= self.channels() {
+            return Err(RegionError::Channel {
+                path: self.path().to_path_buf(),
+                channel,
+                channels: self.channels(),
+            });
+        }
         let g = self.grid();
         let dims = g.dims;
         if (0..3).any(|a| lo[a] >= hi[a] || hi[a] > dims[a]) {
@@ -90,11 +116,14 @@ impl<S: Storage> Store<S> {
             let to: [u64; 3] = std::array::from_fn(|a| hi[a].min(bb.core_origin[a] + bb.core[a]));
             let run = (to[0] - from[0]) as usize;
             let p = bb.padded;
+            // The channel's plane of the brick's voxels.
+            let plane = channel as usize * brick.plane_len();
             for z in from[2]..to[2] {
                 for y in from[1]..to[1] {
                     let src = (((z - bb.core_origin[2] + h) * p[1] + (y - bb.core_origin[1] + h))
                         * p[0]
-                        + (from[0] - bb.core_origin[0] + h)) as usize;
+                        + (from[0] - bb.core_origin[0] + h)) as usize
+                        + plane;
                     let dst =
                         (((z - lo[2]) * n[1] + (y - lo[1])) * n[0] + (from[0] - lo[0])) as usize;
                     copy_run(&mut out, brick.data(), dst, src, run);
@@ -203,6 +232,47 @@ mod tests {
             }
             assert_eq!(&got[..], &want[..], "box {lo:?}..{hi:?}");
         }
+    }
+
+    #[test]
+    fn each_channel_of_a_store_of_several_is_its_own_volume() {
+        let meta = VolumeMeta {
+            dims: DIMS,
+            voxel_type: VoxelType::U16,
+            spacing: [1.0; 3],
+            origin: [0.0; 3],
+        };
+        // Channel 1 is channel 0's voxels plus 7.
+        let plus7: Vec<u8> = voxels()
+            .chunks(2)
+            .flat_map(|b| (u16::from_le_bytes([b[0], b[1]]) + 7).to_le_bytes())
+            .collect();
+        let opts = WriteOptions {
+            brick: 4,
+            halo: 1,
+            ..WriteOptions::default()
+        };
+        let mut a = MemSource::new(meta.clone(), voxels());
+        let mut b = MemSource::new(meta, plus7);
+        let s =
+            crate::store_in_memory_channels("two".as_ref(), &mut [&mut a, &mut b], opts).unwrap();
+        let (lo, hi) = ([3, 2, 1], [9, 8, 7]);
+        let (BrickData::U16(c0), BrickData::U16(c1)) = (
+            s.read_region_channel(lo, hi, 0).unwrap(),
+            s.read_region_channel(lo, hi, 1).unwrap(),
+        ) else {
+            panic!("u16 store")
+        };
+        assert!(c0.iter().zip(c1.iter()).all(|(x, y)| *y == *x + 7));
+        let BrickData::U16(plain) = s.read_region(lo, hi).unwrap() else {
+            panic!("u16 store")
+        };
+        assert_eq!(&plain[..], &c0[..], "read_region is channel 0");
+        let e = s.read_region_channel(lo, hi, 2).unwrap_err();
+        assert!(
+            e.to_string().contains("no channel 2 (the store has 2)"),
+            "{e}"
+        );
     }
 
     #[test]
