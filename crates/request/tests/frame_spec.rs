@@ -141,7 +141,7 @@ fn errors_name_the_parameter_as_each_front_end_spells_it() {
     };
     assert_eq!(
         lone.build().unwrap_err().spelled(Param::flag),
-        "--shading-params applies only with --shading"
+        "--shading-params applies only with --shading or iso compositing"
     );
 }
 
