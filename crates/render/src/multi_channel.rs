@@ -33,8 +33,21 @@ pub const MAX_SHOWN: usize = brickcast_store::MAX_CHANNELS as usize;
 pub struct ChannelSet {
     /// (the store's channel, its classifier), in the order given.
     shown: Vec<(u32, Classifier)>,
+    /// With two or more shown channels, what the kernel reads of each, in the same order:
+    /// every channel through its table (a grey table as it is, the linear map tabulated).
+    tables: Vec<ChannelTable>,
     /// Planes of the store's bricks.
     planes: u32,
+}
+
+/// One shown channel as the kernel reads it: its normalisation, exactly-transparent bound
+/// and table.
+#[derive(Clone, Debug, PartialEq)]
+struct ChannelTable {
+    scale: f32,
+    bias: f32,
+    zero_max: i32,
+    lut: Lut,
 }
 
 /// Colour names a channel may be given (`--channel-tf 0:green:…`), and the default colours of
@@ -120,6 +133,23 @@ impl Classifier {
                 ));
             }
         }
+        let tables = if shown.len() > 1 {
+            shown
+                .iter()
+                .map(|(_, c)| ChannelTable {
+                    scale: c.scale,
+                    bias: c.bias,
+                    zero_max: c.zero_max,
+                    lut: match &c.classification {
+                        Classification::TableGrey(l) | Classification::TableRgb(l) => l.clone(),
+                        // `LinearGrey` is the linear map at a unit step (no table).
+                        _ => Lut::new(&TransferFunction::Linear, 1.0),
+                    },
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         let mut outer = shown[0].1.clone();
         if shown.len() > 1 {
             outer.classification =
@@ -127,7 +157,11 @@ impl Classifier {
         }
         // Cells are leapt per channel inside the kernel, never by the traversal.
         outer.zero_max = i32::MIN;
-        outer.channels = Some(Arc::new(ChannelSet { shown, planes }));
+        outer.channels = Some(Arc::new(ChannelSet {
+            shown,
+            tables,
+            planes,
+        }));
         Ok(outer)
     }
 
@@ -170,21 +204,6 @@ pub fn march_channels(ray: &Ray, st: &mut RayState, b: &Brick, set: &ChannelSet)
         BrickData::U16(d) => run::<InterpU16>(ray, st, d, plane, &g, set, cells),
         BrickData::I16(d) => run::<InterpI16>(ray, st, d, plane, &g, set, cells),
         BrickData::F32(d) => run::<InterpF32>(ray, st, d, plane, &g, set, cells),
-    }
-}
-
-/// A classified sample of one channel: `[α', α'·r, α'·g, α'·b]`.
-#[inline(always)]
-fn rgba(c: &Classifier, s: f32) -> [f32; 4] {
-    match &c.classification {
-        Classification::LinearGrey => [s, s * s, s * s, s * s],
-        Classification::TableGrey(l) => {
-            let e = l.lookup(s);
-            [e[0], e[1], e[1], e[1]]
-        }
-        Classification::TableRgb(l) => l.lookup(s),
-        // Refused by `for_channels`.
-        _ => [0.0; 4],
     }
 }
 
@@ -287,7 +306,7 @@ fn run<I: Interp>(
             let mut keep = 1.0f32;
             let mut sum_a = 0.0f32;
             let mut sum_c = [0.0f32; 3];
-            for (j, (_, c)) in shown.iter().enumerate() {
+            for (j, c) in set.tables.iter().enumerate() {
                 // A channel empty in this cell adds exactly nothing.
                 if active & (1 << j) == 0 {
                     continue;
@@ -301,7 +320,7 @@ fn run<I: Interp>(
                 };
                 #[allow(clippy::manual_clamp)]
                 let s = (q * c.scale + c.bias).max(0.0).min(1.0);
-                let e = rgba(c, s);
+                let e = c.lut.lookup(s);
                 keep *= 1.0 - e[0];
                 sum_a += e[0];
                 sum_c[0] += e[1];
