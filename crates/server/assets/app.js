@@ -46,6 +46,9 @@ const state = {
   // The isosurface's threshold (data units; null: the middle of the range) and attenuated
   // MIP's attenuation.
   iso: null, attenuation: 0.05,
+  // A store of several channels: one row each, `{channel, color, range, on}` (null: the
+  // store has one channel and the transfer function above applies).
+  channels: null,
 };
 const viewer = { ready: false, metrics: [], errors: [], lastExact: null, state, sent: 0 };
 // The browser test's view of the page: only with `&test-hooks` in the URL (never otherwise).
@@ -68,6 +71,7 @@ function request(interactive, id) {
     tf: { preset: state.preset, range: state.range, opacity: state.opacity },
     compositing: state.compositing, shading: state.shading, level: state.level,
     attenuation: state.attenuation, iso_threshold: state.iso,
+    ...(state.channels ? { channels: state.channels } : {}),
   };
 }
 
@@ -246,13 +250,20 @@ function chooseStore(i, preset) {
   $("shading").disabled = store.halo < 2;
   state.shading = false;
   $("shading").checked = false;
-  // An isosurface is shaded: a store with a halo of 1 cannot show one.
-  $("compositing").querySelector('option[value="iso"]').disabled = store.halo < 2;
-  if (state.compositing === "iso" && store.halo < 2) {
+  // An isosurface is shaded: a store with a halo of 1 cannot show one. A store of several
+  // channels composites them by emission–absorption only (docs/rendering.md § Channels).
+  const several = (store.channels || 1) > 1;
+  for (const o of $("compositing").options) {
+    o.disabled = (o.value === "iso" && store.halo < 2) || (several && o.value !== "ea");
+  }
+  if ($("compositing").selectedOptions[0].disabled) {
     state.compositing = "ea";
     $("compositing").value = "ea";
+    placeModeRows();
   }
+  $("shading").disabled = store.halo < 2 || several;
   state.iso = null;
+  buildChannels();
   buildCrop();
   resetCamera();
   choosePreset(preset || state.preset);
@@ -334,6 +345,58 @@ function onRange(which) {
   placeRangeSliders();
   drawHistogram();
   changed();
+}
+
+// The colours a channel row offers (brickcast's channel colours, docs/rendering.md § Channels),
+// in the order the store's channels get them by default.
+const CHANNEL_COLOURS = ["green", "magenta", "cyan", "yellow", "red", "blue", "white"];
+
+// One row per channel of a store of several: shown, colour, and a value range over the
+// channel's own values (starting there, as `render` does without --channel-tf).
+function buildChannels() {
+  const fs = $("channels");
+  fs.querySelectorAll(".channel").forEach((r) => r.remove());
+  const n = store.channels || 1;
+  fs.hidden = n < 2;
+  $("tf").hidden = n >= 2;
+  if (n < 2) { state.channels = null; return; }
+  state.channels = [];
+  for (let c = 0; c < n; c++) {
+    const [vlo, vhi] = store.channel_ranges[c];
+    const lo = Math.min(0, vlo), hi = vhi > lo ? vhi : lo + 1;
+    const ch = { channel: c, color: CHANNEL_COLOURS[c % CHANNEL_COLOURS.length], range: [lo, hi], on: true };
+    state.channels.push(ch);
+    const row = document.createElement("div");
+    row.className = "channel";
+    row.id = `channel-${c}`;
+    const on = Object.assign(document.createElement("input"), { type: "checkbox", checked: true, id: `channel-${c}-on` });
+    on.addEventListener("change", () => { ch.on = on.checked; changed(true); });
+    const label = Object.assign(document.createElement("span"), { textContent: `channel ${c}` });
+    const colour = document.createElement("select");
+    colour.id = `channel-${c}-color`;
+    CHANNEL_COLOURS.forEach((name) => option(colour, name, name));
+    colour.value = ch.color;
+    colour.addEventListener("change", () => { ch.color = colour.value; changed(true); });
+    const range = document.createElement("div");
+    range.className = "range";
+    const sliders = ["lo", "hi"].map((which, i) => {
+      const input = Object.assign(document.createElement("input"), { type: "range", min: 0, max: 1000, value: i * 1000 });
+      const out = document.createElement("output");
+      out.textContent = fmt(ch.range[i]);
+      input.addEventListener("input", () => {
+        const v = lo + (hi - lo) * (+input.value / 1000);
+        const other = ch.range[1 - i];
+        if ((i === 0 && v >= other) || (i === 1 && v <= other)) return;
+        ch.range[i] = v;
+        out.textContent = fmt(v);
+        changed();
+      });
+      return [input, out];
+    });
+    range.append(sliders[0][0], sliders[0][1], sliders[1][0], sliders[1][1]);
+    row.append(on, label, colour, range);
+    fs.appendChild(row);
+  }
 }
 
 function buildCrop() {

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The viewer's real-browser test: installs Debian's chromium when it is missing (apt-get; no
 # browser is downloaded), installs puppeteer-core and pngjs with npm (exactly the versions of
-# package-lock.json), makes a small store with the binary and runs test.mjs against it.
+# package-lock.json), makes a small store and a store of two channels with the binary and runs
+# test.mjs against them.
 # Usage: run.sh BRICKCAST_BINARY [STORE [TF]]
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -30,4 +31,9 @@ if [ -z "$store" ]; then
   store="$tmp/phantom.bcs"
   "$bin" generate -o "$store" --dims 192,192,160 --dtype u16 >/dev/null
 fi
-BRICKCAST="$bin" STORE="$store" TF="$tf" CHROMIUM="$(command -v chromium)" node test.mjs
+# A second store of two channels (noise, 64³ u8 each): the page's channel rows.
+[ -n "$tmp" ] || { tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT; }
+head -c 262144 /dev/urandom > "$tmp/c0.raw"
+head -c 262144 /dev/urandom > "$tmp/c1.raw"
+"$bin" convert "$tmp/c0.raw" "$tmp/c1.raw" --dims 64,64,64 --dtype u8 -o "$tmp/two.bcs" >/dev/null
+BRICKCAST="$bin" STORE="$store" STORE2="$tmp/two.bcs" TF="$tf" CHROMIUM="$(command -v chromium)" node test.mjs

@@ -35,6 +35,8 @@ const median = (xs) => {
 };
 
 const args = ["serve", store, "--port", "0"];
+// Optional: a store of several channels, for the page's channel rows.
+if (env.STORE2) args.splice(2, 0, env.STORE2);
 if (env.TF) args.push("--tf", env.TF);
 if (env.MEMORY) args.push("--memory", env.MEMORY);
 const server = spawn(bin, args, { stdio: ["ignore", "pipe", "inherit"] });
@@ -172,6 +174,42 @@ try {
   check(flood.limited > 0, `the flood reached the rate limit (${flood.limited} requests dropped, ${flood.idless} errors without an id)`);
   check(flood.open, "the page is still connected after the flood");
   await matchesItsCommand("the exact frame after the flood");
+
+  // The compositing menu: MIP renders, and its exact frame is its command's image too.
+  const modeAt = await page.evaluate(() => performance.now());
+  await page.select("#compositing", "mip");
+  await page.waitForFunction((t) => window.__viewer.lastExact && window.__viewer.lastExact.shownAt > t,
+    { timeout: 120000, polling: 20 }, modeAt);
+  const mipCommand = await page.evaluate(() => window.__viewer.lastExact.command);
+  check(mipCommand.includes("--compositing mip"), "the compositing menu reaches the frame (MIP)");
+  await matchesItsCommand("the MIP frame");
+
+  if (env.STORE2) {
+    // A store of two channels: a row each; turning one off is the command's --channel-tf.
+    const storeAt = await page.evaluate(() => performance.now());
+    await page.select("#store", "1");
+    try {
+      await page.waitForFunction((t) => window.__viewer.lastExact && window.__viewer.lastExact.shownAt > t,
+        { timeout: 120000, polling: 20 }, storeAt);
+    } catch (e) {
+      console.log(`errors: ${JSON.stringify(await page.evaluate(() => window.__viewer.errors.slice(-3)))}`);
+      throw e;
+    }
+    const rows = await page.evaluate(() => ({
+      rows: document.querySelectorAll("#channels .channel").length,
+      shown: !document.getElementById("channels").hidden,
+      tfHidden: document.getElementById("tf").hidden,
+    }));
+    check(rows.rows === 2 && rows.shown && rows.tfHidden, `a store of two channels shows a row per channel (${rows.rows})`);
+    const offAt = await page.evaluate(() => performance.now());
+    await page.click("#channel-1-on");
+    await page.waitForFunction((t) => window.__viewer.lastExact && window.__viewer.lastExact.shownAt > t,
+      { timeout: 120000, polling: 20 }, offAt);
+    const cmd = await page.evaluate(() => window.__viewer.lastExact.command);
+    check(cmd.includes("--channel-tf 1:off") && cmd.includes("--channel-tf 0:green:"),
+      "the channel rows reach the frame (channel 1 off)");
+    await matchesItsCommand("a frame of two channels with one off");
+  }
   if (env.RESULTS) writeFileSync(env.RESULTS, JSON.stringify(results, null, 2) + "\n");
 } finally {
   await browser.close();

@@ -3,7 +3,7 @@
 
 use brickcast_exec::{FrameRequest, LevelChoice, MIN_SHADING_HALO};
 use brickcast_render::{Compositing, Projection};
-use brickcast_request::{scaled_text, CompositingSpec, FrameSpec, RangeSpec};
+use brickcast_request::{scaled_text, ChannelSpec, CompositingSpec, FrameSpec, RangeSpec};
 use serde::{Deserialize, Serialize};
 
 use crate::presets::{shell_quote, Preset, MAX_OPACITY_SCALE};
@@ -38,7 +38,26 @@ pub struct RenderMessage {
     /// RGB in [0, 1] to composite over, or none.
     #[serde(default)]
     pub background: Option<[f64; 3]>,
+    /// The channels of a store of several (one row each on the page), or none: every
+    /// channel in its default colour over its own range.
+    #[serde(default)]
+    pub channels: Option<Vec<ChannelMessage>>,
 }
+
+/// One channel row of the page: the channel, a colour (a name of
+/// [`brickcast_render::CHANNEL_COLOURS`] or a named map — never a file), its value range and
+/// whether it is shown.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChannelMessage {
+    pub channel: u32,
+    pub color: String,
+    pub range: [f64; 2],
+    pub on: bool,
+}
+
+/// The most channel rows a request may carry.
+pub const MAX_CHANNELS: usize = 64;
 
 fn default_attenuation() -> f64 {
     brickcast_render::DEFAULT_ATTENUATION
@@ -99,6 +118,8 @@ pub struct StoreFacts {
     pub path: String,
     pub levels: u32,
     pub halo: u32,
+    /// Channels of the store (1 but for a store of several).
+    pub channels: u32,
 }
 
 /// A checked request: the frame and how to print it.
@@ -228,6 +249,9 @@ pub fn check(
             return Err("the iso threshold must be a finite number".into());
         }
     }
+    if let Some(chs) = &m.channels {
+        check_channels(chs, store.channels)?;
+    }
     if m.level >= store.levels {
         return Err(format!(
             "level {} does not exist (the store has {})",
@@ -251,7 +275,13 @@ pub fn check(
     // The command line writes the scaled function into a file first (the text gives the same
     // function as the frame's, bit for bit: `brickcast_request::scaled_text`).
     let file = (k != 1.0).then(|| scaled_text(&preset.transfer, k));
-    let command = command_line(&store.path, &frame, &preset.arg, file.as_deref());
+    let command = command_line(
+        &store.path,
+        &frame,
+        &preset.arg,
+        file.as_deref(),
+        m.channels.as_deref(),
+    );
     Ok(Checked {
         id: m.id,
         store: m.store,
@@ -259,6 +289,42 @@ pub fn check(
         frame,
         command,
     })
+}
+
+/// Channel rows: only for a store of several channels, each channel at most once and in the
+/// store, a colour by name (a transfer-function file is the command line's, not a client's:
+/// the server never opens a path a page names), a finite range with lo < hi.
+fn check_channels(chs: &[ChannelMessage], channels: u32) -> Result<(), String> {
+    if channels < 2 {
+        return Err("channels apply to a store of several channels; this one has one".into());
+    }
+    if chs.len() > MAX_CHANNELS {
+        return Err(format!("at most {MAX_CHANNELS} channel rows"));
+    }
+    let mut seen = std::collections::HashSet::new();
+    for c in chs {
+        if c.channel >= channels {
+            return Err(format!(
+                "channel {} does not exist (the store has {channels})",
+                c.channel
+            ));
+        }
+        if !seen.insert(c.channel) {
+            return Err(format!("channel {} is listed twice", c.channel));
+        }
+        let named = brickcast_render::CHANNEL_COLOURS
+            .iter()
+            .any(|(n, _)| *n == c.color)
+            || brickcast_render::NAMED_MAPS.contains(&c.color.as_str());
+        if !named {
+            return Err("unknown channel colour".into());
+        }
+        let [lo, hi] = c.range;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err("a channel's range must be finite with lo < hi".into());
+        }
+    }
+    Ok(())
 }
 
 /// The frame a (checked) message asks for, in the request layer's terms: the page's camera,
@@ -292,6 +358,16 @@ pub fn frame_spec(m: &RenderMessage, preset: &Preset) -> FrameSpec {
         shading: m.shading,
         background: m.background,
         level: Some(m.level),
+        channels: m.channels.as_ref().map(|chs| {
+            chs.iter()
+                .map(|c| ChannelSpec {
+                    channel: c.channel,
+                    color: Some(c.color.clone()),
+                    range: Some(c.range),
+                    on: c.on,
+                })
+                .collect()
+        }),
         ..FrameSpec::default()
     }
 }
@@ -309,6 +385,7 @@ pub fn command_line(
     frame: &FrameRequest,
     tf_arg: &str,
     tf_file: Option<&str>,
+    channels: Option<&[ChannelMessage]>,
 ) -> String {
     let v = |x: &[f64]| {
         x.iter()
@@ -371,6 +448,16 @@ pub fn command_line(
     if let Some(b) = frame.background {
         line += &format!(" --background {}", v(&b));
     }
+    for c in channels.unwrap_or_default() {
+        line += &if c.on {
+            format!(
+                " --channel-tf {}:{}:{:?},{:?}",
+                c.channel, c.color, c.range[0], c.range[1]
+            )
+        } else {
+            format!(" --channel-tf {}:off", c.channel)
+        };
+    }
     if let LevelChoice::Fixed(l) = frame.level {
         if l > 0 {
             line += &format!(" --level {l}");
@@ -399,6 +486,7 @@ mod tests {
             path: "/data/a b.bcs".into(),
             levels: 3,
             halo: 1,
+            channels: 1,
         }]
     }
 
@@ -453,6 +541,37 @@ mod tests {
         assert!(!c.command.contains("--iso-threshold"), "{}", c.command);
         let nan = iso.replace("1150.5", "1e999");
         assert!(message(&nan).is_err());
+    }
+
+    #[test]
+    fn channel_rows_become_channel_tfs_and_hostile_ones_are_refused() {
+        let p = presets(&[]).unwrap();
+        let mut f = facts();
+        let two = GOOD.replace(
+            "\"level\":1}",
+            "\"level\":1,\"channels\":[{\"channel\":0,\"color\":\"green\",\
+             \"range\":[10,900],\"on\":true},{\"channel\":1,\"color\":\"magenta\",\
+             \"range\":[5,50.5],\"on\":false}]}",
+        );
+        let e = check(&message(&two).unwrap(), &f, &p).unwrap_err();
+        assert!(e.contains("several channels"), "{e}");
+        f[0].channels = 2;
+        let c = check(&message(&two).unwrap(), &f, &p).unwrap();
+        assert!(
+            c.command
+                .ends_with("--channel-tf 0:green:10.0,900.0 --channel-tf 1:off --level 1"),
+            "{}",
+            c.command
+        );
+        for (from, to) in [
+            ("\"channel\":1,", "\"channel\":2,"),
+            ("\"channel\":1,", "\"channel\":0,"),
+            ("\"magenta\"", "\"/etc/passwd\""),
+            ("[5,50.5]", "[50,5]"),
+        ] {
+            let m = message(&two.replace(from, to)).unwrap();
+            assert!(check(&m, &f, &p).is_err(), "{to}");
+        }
     }
 
     #[test]

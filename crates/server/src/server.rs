@@ -160,11 +160,19 @@ fn open_store(
         "auto_preset": d.tf_preset,
         "auto_reason": d.tf_reason,
         "levels": levels,
+        "channels": store.channels(),
+        "channel_ranges": (0..store.channels())
+            .map(|c| {
+                let (lo, hi) = store.channel_range(c);
+                [lo, hi]
+            })
+            .collect::<Vec<_>>(),
     });
     let facts = StoreFacts {
         path: absolute(path),
         levels: store.level_count(),
         halo: h.halo,
+        channels: store.channels(),
     };
     let session = SessionOptions {
         supersede: false,
