@@ -279,3 +279,31 @@ fn bad_channel_requests_are_one_line_errors() {
     };
     assert!(e.contains("channel 1 does not exist"), "{e}");
 }
+
+#[test]
+fn coarser_levels_have_every_channel() {
+    // Each channel's levels are its own (docs/format.md § Channels): level 1 of the 2-channel
+    // store with channel 1 off is level 1 of the store of channel 0, bit for bit.
+    let vols: Vec<Volume> = (0..2).map(phantom).collect();
+    let two = channel_store(&[&vols[0], &vols[1]], opts());
+    assert!(two.level_count() > 1);
+    let one = vols[0].store(8, 1);
+    let cam = camera([1.0, 0.5, 0.2], 48);
+    let mut off = list(&[0, 1]);
+    off[1].on = false;
+    let mut o = frame_opts(&cam, Some(off));
+    o.frame.level = brickcast_exec::LevelChoice::Fixed(1);
+    let got = render(&two, &o);
+    let mut today = frame_opts(&cam, None);
+    today.frame.transfer = channel_transfer("green").unwrap();
+    today.frame.range = Some(ValueRange {
+        lo: RANGES[0][0],
+        hi: RANGES[0][1],
+    });
+    today.frame.level = brickcast_exec::LevelChoice::Fixed(1);
+    assert!(render(&one, &today).data == got.data);
+    // Both channels at level 1 render (and differ from channel 0 alone).
+    let mut both = frame_opts(&cam, Some(list(&[0, 1])));
+    both.frame.level = brickcast_exec::LevelChoice::Fixed(1);
+    assert!(render(&two, &both).data != got.data);
+}
