@@ -56,6 +56,7 @@ fn a_viewer_message_and_its_command_line_build_the_same_frame() {
         path: "/data/v.bcs".into(),
         levels: 3,
         halo: 2,
+        channels: 1,
     }];
     let cases: &[&[(&str, &str)]] = &[
         &[],

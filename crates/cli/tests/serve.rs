@@ -43,6 +43,7 @@ fn every_exact_frames_command_renders_it_bit_for_bit() {
         path: std::fs::canonicalize(&path).unwrap().display().to_string(),
         levels: s.level_count(),
         halo: 2,
+        channels: 1,
     }];
     let renderer = Renderer::new(s, SessionOptions::default()).unwrap();
     let base = serde_json::json!({

@@ -6,8 +6,8 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use brickcast_render::{
-    covered_tiles, store_pixel, Classifier, Image, KernelOptions, Ray, RayState,
-    Tracked, TransparentRuns, View,
+    covered_tiles, store_pixel, Classifier, Image, KernelOptions, Ray, RayState, Tracked,
+    TransparentRuns, View,
 };
 use brickcast_store::{Brick, Storage, Store};
 

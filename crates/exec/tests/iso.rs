@@ -148,9 +148,13 @@ fn iso_matches_the_reference() {
     let mut scene = iso(&aniso, camera(VIEWS[2], 96), 1500.0);
     scene.tf = TransferFunction::named("viridis").unwrap();
     failures.extend(
-        check("sphere u16 spacing 0.8,1,2 viridis iso 1500", &aniso, &scene)
-            .map(|img| assert_eq!(img.channels, 4, "a coloured surface is RGBA"))
-            .err(),
+        check(
+            "sphere u16 spacing 0.8,1,2 viridis iso 1500",
+            &aniso,
+            &scene,
+        )
+        .map(|img| assert_eq!(img.channels, 4, "a coloured surface is RGBA"))
+        .err(),
     );
     let mut scene = iso(
         &aniso,
@@ -167,7 +171,14 @@ fn iso_matches_the_reference() {
         ks: 0.6,
         shininess: 8.0,
     });
-    failures.extend(check("sphere u16 perspective 40 step 0.5 iso 2500", &aniso, &scene).err());
+    failures.extend(
+        check(
+            "sphere u16 perspective 40 step 0.5 iso 2500",
+            &aniso,
+            &scene,
+        )
+        .err(),
+    );
     let ph = Volume::from_source(&mut Phantom::new([64, 56, 48], VoxelType::U8, 7));
     failures.extend(
         check(
@@ -197,9 +208,8 @@ fn iso_on_shared_datasets() {
             lo + (hi - lo) / 3.0
         };
         let label = format!("{} iso {t} view {}", d.name, view_name(VIEWS[1]));
-        failures.extend(
-            check_store(&label, &store, &vol, &iso(&vol, camera(VIEWS[1], 160), t)).err(),
-        );
+        failures
+            .extend(check_store(&label, &store, &vol, &iso(&vol, camera(VIEWS[1], 160), t)).err());
     }
     finish(failures);
 }
@@ -240,7 +250,11 @@ fn iso_images_are_identical_everywhere() {
                                     prefetch,
                                     skip_empty,
                                     skip_occluded,
-                                    simd: if threads == 2 { Simd::Scalar } else { Simd::Auto },
+                                    simd: if threads == 2 {
+                                        Simd::Scalar
+                                    } else {
+                                        Simd::Auto
+                                    },
                                     group: if threads == 3 { 2 } else { 1 },
                                     ..base.frame.clone()
                                 },
@@ -346,4 +360,3 @@ fn iso_needs_halo_two_and_a_finite_threshold() {
     bad.frame.iso_threshold = Some(f64::NAN);
     assert!(render(&vol.store(8, 2), &bad, Instant::now()).is_err());
 }
-

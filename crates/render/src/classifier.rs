@@ -290,10 +290,11 @@ impl Classifier {
     /// Whether the image is grey (one channel): every case but [`Classification::TableRgb`],
     /// [`Classification::AdditiveRgb`] and an isosurface of a coloured transfer function.
     pub fn grey(&self) -> bool {
-        !matches!(
+        let coloured = matches!(
             self.classification,
             Classification::TableRgb(_) | Classification::AdditiveRgb(_)
-        ) && !(self.iso() && self.tf.is_some())
+        ) || (self.iso() && self.tf.is_some());
+        !coloured
     }
 
     /// Channels of the image: 1 (grey, MIP), 4 (RGBA, premultiplied), or with a background 1

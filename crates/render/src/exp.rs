@@ -16,10 +16,11 @@
 pub(crate) const EXP_LO: f32 = -87.0;
 pub(crate) const EXP_HI: f32 = 88.0;
 pub(crate) const LOG2E: f32 = std::f32::consts::LOG2_E;
-/// ln 2 split in two: the high part has 16 significant bits, so `n·LN2_HI` is exact for
-/// `|n| < 2⁸`.
-pub(crate) const LN2_HI: f32 = 0.693_145_751_953_125;
-pub(crate) const LN2_LO: f32 = 1.428_606_765_330_187e-6;
+/// ln 2 split in two: the high part (0.693145751953125 = 45425/2¹⁶) has 16 significant bits,
+/// so `n·LN2_HI` is exact for `|n| < 2⁸`; the low part is `ln 2 − LN2_HI` rounded to f32
+/// (1.4286068e-6). Given by their bits, so that the constants are exactly these values.
+pub(crate) const LN2_HI: f32 = f32::from_bits(0x3f31_7200);
+pub(crate) const LN2_LO: f32 = f32::from_bits(0x35bf_be8e);
 /// `1/j!` for j = 2..=6.
 pub(crate) const EXP_C: [f32; 5] = [
     0.5,

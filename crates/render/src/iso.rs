@@ -99,8 +99,8 @@ pub(crate) fn march_iso<I: Interp, const LIT: bool>(
         let kh = k;
         k += 1;
         let Some(q) = q else { continue };
-        // Not `q < t`: a NaN never hits (f32 values that are not finite are `None` anyway).
-        if !(q >= t) {
+        // `q` is finite (`Interp::at` gives `None` for a non-finite f32 value).
+        if q < t {
             continue;
         }
         let hit = crossing::<I>(ray, kh, p, q, t, data, g);
@@ -160,7 +160,8 @@ fn crossing<I: Interp>(
     let Some(qp) = (unsafe { I::at(data, a, g.sy, g.sz, wp, i32::MIN) }) else {
         return p;
     };
-    if !(qp < t) {
+    // Finite, as above; at or above the threshold it would have been the hit itself.
+    if qp >= t {
         return p;
     }
     let f = (t - qp) / (q - qp);

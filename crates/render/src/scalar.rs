@@ -79,7 +79,9 @@ pub fn march(ray: &Ray, st: &mut RayState, b: &Brick, c: &Classifier) -> Exit {
                 Classification::AdditiveRgb(l) => {
                     run::<$interp, _, $lit>(ray, st, $data, &g, c, &AdditiveRgbOp(l), $lc)
                 }
-                Classification::Iso(iso) => march_iso::<$interp, $lit>(ray, st, $data, &g, iso, c.zero_max, $lc),
+                Classification::Iso(iso) => {
+                    march_iso::<$interp, $lit>(ray, st, $data, &g, iso, c.zero_max, $lc)
+                }
             }
         };
     }
@@ -170,7 +172,13 @@ impl Voxel for f32 {
 /// that every address `i + ox + oy·sy + oz·sz` with each offset in `−1..=2` lies in `d`. A
 /// halo of at least 2 and a base voxel in the core guarantee this.
 #[inline(always)]
-pub(crate) unsafe fn gradient<T: Voxel>(d: &[T], i: usize, sy: usize, sz: usize, w: [i32; 3]) -> [f32; 3] {
+pub(crate) unsafe fn gradient<T: Voxel>(
+    d: &[T],
+    i: usize,
+    sy: usize,
+    sz: usize,
+    w: [i32; 3],
+) -> [f32; 3] {
     // SAFETY: every address below is i + ox + oy·sy + oz·sz with each o in −1..=2, in bounds
     // by the caller's guarantee.
     let v = |a: usize| unsafe { d.get_unchecked(a) }.f();

@@ -40,13 +40,13 @@ mod summary;
 pub use auto_range::{
     auto_range, ct_window, smoothing_radius, AutoRange, RangeHints, CT_WINDOWS, PADDING_VALUES,
 };
+pub use channel_spec::{resolve_channels, ChannelSpec, MAX_CHANNEL_FILE_BYTES};
 pub use checks::{
     check_angle, check_attenuation, check_background, check_field_of_view, check_kernel,
     check_lod_bias, check_opacity, check_range, check_shading_params, check_step, check_zoom,
     MAX_ANGLE, MAX_OPACITY_SCALE,
 };
 pub use defaults::{range_used, DefaultsSummary, StoreDefaults};
-pub use channel_spec::{resolve_channels, ChannelSpec, MAX_CHANNEL_FILE_BYTES};
 pub use error::{Param, RequestError};
 pub use frame_spec::{
     scaled_text, CompositingSpec, FrameSpec, RangeOrigin, RangeSpec, TransferSpec,

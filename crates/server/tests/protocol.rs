@@ -193,6 +193,7 @@ async fn frames_are_the_renderers_exact_png_and_coarse_jpeg() {
         path: path.display().to_string(),
         levels: store.level_count(),
         halo: 1,
+        channels: 1,
     }];
     let c = check(&m, &facts, &presets(&[]).unwrap()).unwrap();
     let r = Renderer::new(store, SessionOptions::default()).unwrap();
@@ -505,6 +506,7 @@ async fn a_store_changed_in_place_gives_exact_frames_or_errors_and_the_server_st
             path: pristine.display().to_string(),
             levels: store.level_count(),
             halo: 1,
+            channels: 1,
         }];
         let m: RenderMessage = serde_json::from_str(&level_request(1, 0)).unwrap();
         let c = check(&m, &facts, &presets(&[]).unwrap()).unwrap();
@@ -632,7 +634,10 @@ async fn an_ome_zarr_image_is_served_in_place() {
         let (a, h) = (&s["auto_range"], &s["histogram_range"]);
         let (lo, hi) = (a[0].as_f64().unwrap(), a[1].as_f64().unwrap());
         assert!(lo < hi && lo >= h[0].as_f64().unwrap(), "{s}");
-        assert!(s["auto_preset"].is_string() && s["auto_reason"].is_string(), "{s}");
+        assert!(
+            s["auto_preset"].is_string() && s["auto_reason"].is_string(),
+            "{s}"
+        );
     }
     let mut pngs = Vec::new();
     for store in 0..2 {
