@@ -2,36 +2,10 @@
 //! frame shows, each with its own transfer function and range, the frame's classifier and the
 //! bricks that are transparent in every shown channel.
 
-use brickcast_render::{
-    channel_transfer, default_channel_colour, ChannelSet, Classifier, Compositing, RenderError,
-    TransferFunction, ValueRange,
-};
+use brickcast_render::{Classifier, Compositing, RenderError, ValueRange};
 use brickcast_store::{Storage, Store};
 
-use crate::frame::FrameRequest;
-
-/// One channel of a frame: which channel of the store, its transfer function (a colour ramp
-/// or a named map), its value range (`None`: `[min(0, vmin), vmax]` of the channel's own
-/// range) and whether it is shown.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ChannelTransfer {
-    pub channel: u32,
-    pub transfer: TransferFunction,
-    pub range: Option<ValueRange>,
-    pub on: bool,
-}
-
-impl ChannelTransfer {
-    /// Channel `c` with its default colour ([`default_channel_colour`]), its own range, shown.
-    pub fn default_for(c: u32) -> ChannelTransfer {
-        ChannelTransfer {
-            channel: c,
-            transfer: channel_transfer(default_channel_colour(c)).expect("a known colour"),
-            range: None,
-            on: true,
-        }
-    }
-}
+use crate::frame::{ChannelTransfer, FrameRequest};
 
 /// The channels a frame shows on a store of `planes` channels: `frame.channels` where given
 /// (those turned on), else every channel with its default colour and range.
@@ -106,23 +80,4 @@ pub(crate) fn classifier<S: Storage>(
         list.push((c.channel, cl));
     }
     Classifier::for_channels(list, planes)?.with_background(frame.background)
-}
-
-/// Per brick of a store of several channels: whether it is transparent in every shown channel
-/// (from each plane's own index range; a plane without a finite voxel is transparent).
-pub(crate) fn transparent_bricks<S: Storage>(
-    skip_empty: bool,
-    store: &Store<S>,
-    set: &ChannelSet,
-) -> Vec<bool> {
-    let ty = store.header().voxel_type;
-    (0..store.index().len() as u64)
-        .map(|b| {
-            skip_empty
-                && set.shown().iter().all(|(ch, cl)| {
-                    let e = store.channel_entry(b, *ch);
-                    !e.has_finite() || cl.transparent(e.min, e.max, ty)
-                })
-        })
-        .collect()
 }

@@ -2,8 +2,9 @@
 //! alike.
 
 use brickcast_render::{
-    BlinnPhong, Camera, Classifier, Compositing, GradientShading, KernelOptions, RenderError, Simd,
-    TransferFunction, ValueRange, View,
+    channel_transfer, default_channel_colour, BlinnPhong, Camera, ChannelSet, Classifier,
+    Compositing, GradientShading, KernelOptions, RenderError, Simd, TransferFunction, ValueRange,
+    View,
 };
 use brickcast_store::Header;
 
@@ -62,7 +63,30 @@ pub struct FrameRequest {
     /// function and range (`docs/rendering.md` § Channels); `None`: every channel in its
     /// default colour over its own range. For a store of one channel, a list naming channel 0
     /// gives its function and range.
-    pub channels: Option<Vec<crate::ChannelTransfer>>,
+    pub channels: Option<Vec<ChannelTransfer>>,
+}
+
+/// One channel of a frame: which channel of the store, its transfer function (a colour ramp
+/// or a named map), its value range (`None`: `[min(0, vmin), vmax]` of the channel's own
+/// range) and whether it is shown.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelTransfer {
+    pub channel: u32,
+    pub transfer: TransferFunction,
+    pub range: Option<ValueRange>,
+    pub on: bool,
+}
+
+impl ChannelTransfer {
+    /// Channel `c` with its default colour ([`default_channel_colour`]), its own range, shown.
+    pub fn default_for(c: u32) -> ChannelTransfer {
+        ChannelTransfer {
+            channel: c,
+            transfer: channel_transfer(default_channel_colour(c)).expect("a known colour"),
+            range: None,
+            on: true,
+        }
+    }
 }
 
 /// Which level of a store a frame renders.
@@ -194,7 +218,7 @@ impl FrameRequest {
         classifier: &Classifier,
     ) -> Vec<bool> {
         if let Some(set) = classifier.channel_set() {
-            return crate::channels::transparent_bricks(self.skip_empty, store, set);
+            return transparent_channel_bricks(self.skip_empty, store, set);
         }
         let ty = store.header().voxel_type;
         (0..store.index().len() as u64)
@@ -304,6 +328,25 @@ pub fn outside_sample_box(grid: &brickcast_store::BrickGrid, view: &View) -> Opt
             })
             .collect(),
     )
+}
+
+/// Per brick of a store of several channels: whether it is transparent in every shown channel
+/// (from each plane's own index range; a plane without a finite voxel is transparent).
+fn transparent_channel_bricks<S: brickcast_store::Storage>(
+    skip_empty: bool,
+    store: &brickcast_store::Store<S>,
+    set: &ChannelSet,
+) -> Vec<bool> {
+    let ty = store.header().voxel_type;
+    (0..store.index().len() as u64)
+        .map(|b| {
+            skip_empty
+                && set.shown().iter().all(|(ch, cl)| {
+                    let e = store.channel_entry(b, *ch);
+                    !e.has_finite() || cl.transparent(e.min, e.max, ty)
+                })
+        })
+        .collect()
 }
 
 #[cfg(test)]

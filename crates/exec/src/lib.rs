@@ -63,9 +63,10 @@ mod stats;
 
 pub use byte_size::{human_bytes, parse_byte_size};
 pub use cancel::CancelToken;
-pub use channels::{shown_channels, ChannelTransfer};
+pub use channels::shown_channels;
 pub use conventional::{load_all, LOAD_CHUNK};
 pub use error::{ExecError, ImageMemory};
+pub use frame::ChannelTransfer;
 pub use frame::{
     outside_sample_box, FrameRequest, LevelChoice, MAX_IMAGE_MEMORY, MIN_SHADING_HALO,
     OUTPUT_BYTES_PER_SAMPLE, RAY_STATE_BYTES,

@@ -2,6 +2,8 @@
 //! `s = clamp(q·scale + bias, 0, 1)`, and `s` an opacity and colour through one case of a
 //! closed set ([`Classification`]), optionally shaded by its gradient ([`GradientShading`]).
 
+use std::sync::Arc;
+
 use brickcast_store::VoxelType;
 
 use crate::error::RenderError;
@@ -57,7 +59,7 @@ pub struct IsoSurface {
 pub struct Classifier {
     pub(crate) classification: Classification,
     /// The channels shown, for bricks of several channels ([`Classifier::for_channels`]).
-    pub(crate) channels: Option<std::sync::Arc<crate::multi_channel::ChannelSet>>,
+    pub(crate) channels: Option<std::sync::Arc<ChannelSet>>,
     /// `s = clamp(q·scale + bias, 0, 1)` where q is the interpolated value in the kernel's
     /// fixed-point units (`v · 2^shift` for integer voxels, v for f32).
     pub(crate) scale: f32,
@@ -385,6 +387,112 @@ impl Classifier {
             }
         }
         good
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Several channels: the classifiers of the channels a frame shows (the kernel is
+// `multi_channel.rs`)
+// ---------------------------------------------------------------------------------------------
+
+/// The most channels a frame shows at once (a store's most channels).
+pub const MAX_SHOWN: usize = brickcast_store::MAX_CHANNELS as usize;
+
+/// The channels a frame shows, each with its own classifier (emission–absorption, unshaded).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelSet {
+    /// (the store's channel, its classifier), in the order given.
+    pub(crate) shown: Vec<(u32, Classifier)>,
+    /// With two or more shown channels, what the kernel reads of each, in the same order:
+    /// every channel through its table (a grey table as it is, the linear map tabulated).
+    pub(crate) tables: Vec<ChannelTable>,
+    /// Planes of the store's bricks.
+    pub(crate) planes: u32,
+}
+
+/// One shown channel as the kernel reads it: its normalisation, exactly-transparent bound
+/// and table.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct ChannelTable {
+    pub(crate) scale: f32,
+    pub(crate) bias: f32,
+    pub(crate) zero_max: i32,
+    pub(crate) lut: Lut,
+}
+
+impl ChannelSet {
+    /// The channels shown: (store channel, classifier).
+    pub fn shown(&self) -> &[(u32, Classifier)] {
+        &self.shown
+    }
+}
+
+impl Classifier {
+    /// The classifier of a frame showing `shown` — (channel of the store, that channel's
+    /// classifier, emission–absorption and unshaded) — of a store of `planes` channels. With
+    /// one shown channel it classifies as that channel's classifier does; with several the
+    /// image is RGBA. Refuses an empty list, a channel out of range or shown twice, and
+    /// classifiers other than unshaded emission–absorption.
+    pub fn for_channels(
+        shown: Vec<(u32, Classifier)>,
+        planes: u32,
+    ) -> Result<Classifier, RenderError> {
+        let err = |s: String| Err(RenderError::Transfer(s));
+        if shown.is_empty() {
+            return err("no channel is shown (turn at least one on)".into());
+        }
+        for (i, (ch, c)) in shown.iter().enumerate() {
+            if *ch >= planes {
+                return err(format!(
+                    "channel {ch} does not exist (the store has {planes} channels, 0..={})",
+                    planes - 1
+                ));
+            }
+            if shown[..i].iter().any(|(o, _)| o == ch) {
+                return err(format!("channel {ch} is given twice"));
+            }
+            if !c.emission_absorption() || c.shading.is_some() || c.background.is_some() {
+                return err(format!(
+                    "channel {ch}: several channels composite by unshaded emission-absorption \
+                     only (not MIP or other modes, not --shading)"
+                ));
+            }
+        }
+        let tables = if shown.len() > 1 {
+            shown
+                .iter()
+                .map(|(_, c)| ChannelTable {
+                    scale: c.scale,
+                    bias: c.bias,
+                    zero_max: c.zero_max,
+                    lut: match &c.classification {
+                        Classification::TableGrey(l) | Classification::TableRgb(l) => l.clone(),
+                        // `LinearGrey` is the linear map at a unit step (no table).
+                        _ => Lut::new(&TransferFunction::Linear, 1.0),
+                    },
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let mut outer = shown[0].1.clone();
+        if shown.len() > 1 {
+            outer.classification =
+                Classification::TableRgb(Lut::new(&TransferFunction::Linear, 1.0));
+        }
+        // Cells are leapt per channel inside the kernel, never by the traversal.
+        outer.zero_max = i32::MIN;
+        outer.channels = Some(Arc::new(ChannelSet {
+            shown,
+            tables,
+            planes,
+        }));
+        Ok(outer)
+    }
+
+    /// The channels this classifier shows, when it classifies bricks of several channels.
+    pub fn channel_set(&self) -> Option<&ChannelSet> {
+        self.channels.as_deref()
     }
 }
 

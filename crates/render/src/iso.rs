@@ -26,8 +26,8 @@
 
 use crate::classifier::IsoSurface;
 use crate::geometry::Geo;
-use crate::ray::{Ray, RayState, POS_BITS};
-use crate::scalar::{gradient, Exit, Interp, LightCtx};
+use crate::interp::{gradient, Interp, LightCtx};
+use crate::ray::{Exit, Ray, RayState, POS_BITS};
 
 const MASK: i32 = (1 << POS_BITS) - 1;
 

@@ -65,6 +65,7 @@ mod exp;
 mod fixed_point;
 mod geometry;
 mod image;
+mod interp;
 mod iso;
 mod kernel_options;
 mod lut;
@@ -88,14 +89,14 @@ pub use brick_set::{
     owner_index, skip_box, skip_brick, BrickSet, Leaping, Skipping, TransparentRuns,
 };
 pub use camera::{Camera, Projection, SampleGrid, View};
-pub use classifier::{Classification, Classifier, IsoSurface};
+pub use classifier::{ChannelSet, Classification, Classifier, IsoSurface};
 pub use error::RenderError;
 pub use fixed_point::value_shift;
 pub use image::{encode_png, png_encoder, to_u8, Image};
 pub use kernel_options::KernelOptions;
 pub use lut::{corrected_opacity, Lut, LUT_SIZE};
 pub use multi_channel::{
-    channel_transfer, colour_ramp, default_channel_colour, march_any, march_channels, ChannelSet,
+    channel_transfer, colour_ramp, default_channel_colour, march_any, march_channels,
     CHANNEL_COLOURS,
 };
 pub use packet::march_group;

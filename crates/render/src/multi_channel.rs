@@ -12,43 +12,15 @@
 //! the one-channel compositing operations, so the image equals the one-channel store's bit for
 //! bit. Packet kernels do not serve several channels: this kernel is the only one.
 
-use std::sync::Arc;
-
 use brickcast_store::{Brick, BrickData, CELL};
 
-use crate::classifier::{Classification, Classifier};
+use crate::classifier::{ChannelSet, Classification, Classifier, MAX_SHOWN};
 use crate::composite::{Composite, LinearGreyOp, TableGreyOp, TableRgbOp};
-use crate::error::RenderError;
 use crate::geometry::Geo;
-use crate::lut::Lut;
+use crate::interp::{Interp, InterpF32, InterpI16, InterpU16, InterpU8};
+use crate::ray::Exit;
 use crate::ray::{Ray, RayState, POS_BITS, TERMINATION_ALPHA};
-use crate::scalar::{Exit, Interp, InterpF32, InterpI16, InterpU16, InterpU8};
 use crate::transfer::{ControlPoint, TransferFunction};
-
-/// The most channels a frame shows at once (a store's most channels).
-pub const MAX_SHOWN: usize = brickcast_store::MAX_CHANNELS as usize;
-
-/// The channels a frame shows, each with its own classifier (emission–absorption, unshaded).
-#[derive(Clone, Debug, PartialEq)]
-pub struct ChannelSet {
-    /// (the store's channel, its classifier), in the order given.
-    shown: Vec<(u32, Classifier)>,
-    /// With two or more shown channels, what the kernel reads of each, in the same order:
-    /// every channel through its table (a grey table as it is, the linear map tabulated).
-    tables: Vec<ChannelTable>,
-    /// Planes of the store's bricks.
-    planes: u32,
-}
-
-/// One shown channel as the kernel reads it: its normalisation, exactly-transparent bound
-/// and table.
-#[derive(Clone, Debug, PartialEq)]
-struct ChannelTable {
-    scale: f32,
-    bias: f32,
-    zero_max: i32,
-    lut: Lut,
-}
 
 /// Colour names a channel may be given (`--channel-tf 0:green:…`), and the default colours of
 /// channels 0, 1, 2, … in this order (repeating after the last).
@@ -93,82 +65,6 @@ pub fn channel_transfer(name: &str) -> Option<TransferFunction> {
 /// The default colour name of channel `c`.
 pub fn default_channel_colour(c: u32) -> &'static str {
     CHANNEL_COLOURS[c as usize % CHANNEL_COLOURS.len()].0
-}
-
-impl ChannelSet {
-    /// The channels shown: (store channel, classifier).
-    pub fn shown(&self) -> &[(u32, Classifier)] {
-        &self.shown
-    }
-}
-
-impl Classifier {
-    /// The classifier of a frame showing `shown` — (channel of the store, that channel's
-    /// classifier, emission–absorption and unshaded) — of a store of `planes` channels. With
-    /// one shown channel it classifies as that channel's classifier does; with several the
-    /// image is RGBA. Refuses an empty list, a channel out of range or shown twice, and
-    /// classifiers other than unshaded emission–absorption.
-    pub fn for_channels(
-        shown: Vec<(u32, Classifier)>,
-        planes: u32,
-    ) -> Result<Classifier, RenderError> {
-        let err = |s: String| Err(RenderError::Transfer(s));
-        if shown.is_empty() {
-            return err("no channel is shown (turn at least one on)".into());
-        }
-        for (i, (ch, c)) in shown.iter().enumerate() {
-            if *ch >= planes {
-                return err(format!(
-                    "channel {ch} does not exist (the store has {planes} channels, 0..={})",
-                    planes - 1
-                ));
-            }
-            if shown[..i].iter().any(|(o, _)| o == ch) {
-                return err(format!("channel {ch} is given twice"));
-            }
-            if !c.emission_absorption() || c.shading.is_some() || c.background.is_some() {
-                return err(format!(
-                    "channel {ch}: several channels composite by unshaded emission-absorption \
-                     only (not MIP or other modes, not --shading)"
-                ));
-            }
-        }
-        let tables = if shown.len() > 1 {
-            shown
-                .iter()
-                .map(|(_, c)| ChannelTable {
-                    scale: c.scale,
-                    bias: c.bias,
-                    zero_max: c.zero_max,
-                    lut: match &c.classification {
-                        Classification::TableGrey(l) | Classification::TableRgb(l) => l.clone(),
-                        // `LinearGrey` is the linear map at a unit step (no table).
-                        _ => Lut::new(&TransferFunction::Linear, 1.0),
-                    },
-                })
-                .collect()
-        } else {
-            Vec::new()
-        };
-        let mut outer = shown[0].1.clone();
-        if shown.len() > 1 {
-            outer.classification =
-                Classification::TableRgb(Lut::new(&TransferFunction::Linear, 1.0));
-        }
-        // Cells are leapt per channel inside the kernel, never by the traversal.
-        outer.zero_max = i32::MIN;
-        outer.channels = Some(Arc::new(ChannelSet {
-            shown,
-            tables,
-            planes,
-        }));
-        Ok(outer)
-    }
-
-    /// The channels this classifier shows, when it classifies bricks of several channels.
-    pub fn channel_set(&self) -> Option<&ChannelSet> {
-        self.channels.as_deref()
-    }
 }
 
 /// Marches with the multi-channel kernel where the classifier shows channels of a store of
@@ -238,7 +134,7 @@ fn run<I: Interp>(
     );
     const MASK: i32 = (1 << POS_BITS) - 1;
     let shown = set.shown.as_slice();
-    let mut offset = [0usize; crate::multi_channel::MAX_SHOWN];
+    let mut offset = [0usize; MAX_SHOWN];
     for (o, (ch, _)) in offset.iter_mut().zip(shown) {
         *o = *ch as usize * plane;
     }

@@ -261,6 +261,15 @@ fn ceil(x: f64) -> f64 {
     -floor(-x)
 }
 
+/// Why a kernel's march through a brick returned ([`crate::march`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Exit {
+    /// The ray has no samples left (it left the volume or became opaque).
+    Finished,
+    /// The next sample's base voxel lies outside this brick: the voxel it needs.
+    Leave([i32; 3]),
+}
+
 /// Opacity above which a ray stops: 1 − 1/512.
 pub const TERMINATION_ALPHA: f32 = 1.0 - 1.0 / 512.0;
 

@@ -9,8 +9,8 @@ use crate::classifier::Classifier;
 use crate::kernel_options::KernelOptions;
 use crate::multi_channel::{march_any, march_channels};
 use crate::packet::march_group;
+use crate::ray::Exit;
 use crate::ray::{Ray, RayState, Tracked, POS_BITS};
-use crate::scalar::Exit;
 use crate::simd::Simd;
 
 /// What [`route`] does with the empty cells of resident bricks, decided once per call of

@@ -12,9 +12,11 @@ use crate::composite::{Composite, LinearGreyOp, MipOp, TableGreyOp, TableRgbOp};
 use crate::fixed_point::{tri_fixed, tri_float};
 use crate::geometry::Geo;
 use crate::image::Image;
+use crate::interp::{neighbours, InterpF32, InterpI16, InterpU16, InterpU8};
+use crate::ray::Exit;
 use crate::ray::{Ray, RayState, POS_BITS};
 use crate::resident::{assemble, store_pixel, tiles, RenderCounters, TILE};
-use crate::scalar::{march, neighbours, Exit, InterpF32, InterpI16, InterpU16, InterpU8};
+use crate::scalar::march;
 
 /// Switches for the paper's Table 1 ablations. The default (all `false`) is the production
 /// kernel: fixed-point interpolation, fixed-offset neighbour addresses, 16×16 ray tiles.

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::checks::check_range;
 use crate::error::RequestError;
-use crate::frame_spec::TransferSpec;
+use crate::transfer_spec::TransferSpec;
 
 /// The largest channel file `--channel-tf FILE.json` reads (a list of a few channels).
 pub const MAX_CHANNEL_FILE_BYTES: u64 = 1 << 20;

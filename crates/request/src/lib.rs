@@ -36,6 +36,7 @@ mod named;
 mod open;
 mod session_spec;
 mod summary;
+mod transfer_spec;
 
 pub use auto_range::{
     auto_range, ct_window, smoothing_radius, AutoRange, RangeHints, CT_WINDOWS, PADDING_VALUES,

@@ -344,6 +344,32 @@ pub const CODEC_MASK: u32 = 0xff00;
 pub const CODEC_NONE: u8 = 0;
 
 impl IndexEntry {
+    /// The entry of a brick of several channels taken whole, from its planes' entries: the first
+    /// plane's offset, the summed length, the union of the finite ranges (`NO_FINITE` when no
+    /// plane has a finite voxel), no `CONSTANT` flag, the largest codec code (0 only when every
+    /// plane is stored as is) and no CRC (each plane has its own).
+    pub(crate) fn whole(planes: &[IndexEntry]) -> IndexEntry {
+        let range = planes
+            .iter()
+            .filter(|e| e.has_finite())
+            .map(|e| (e.min, e.max))
+            .reduce(|(a, b), (c, d)| (a.min(c), b.max(d)));
+        let codec = planes
+            .iter()
+            .map(|e| e.flags & CODEC_MASK)
+            .max()
+            .unwrap_or(0);
+        let (min, max) = range.unwrap_or((0.0, 0.0));
+        IndexEntry {
+            offset: planes[0].offset,
+            length: planes.iter().map(|e| e.length).sum(),
+            min,
+            max,
+            crc: 0,
+            flags: codec | if range.is_none() { FLAG_NO_FINITE } else { 0 },
+        }
+    }
+
     pub fn is_constant(&self) -> bool {
         self.flags & FLAG_CONSTANT != 0
     }

@@ -338,9 +338,7 @@ impl<S: Storage> Store<S> {
                     planes.push(e);
                 }
                 if channels > 1 {
-                    index.push(crate::channels::whole_entry(
-                        &planes[planes.len() - channels..],
-                    ));
+                    index.push(IndexEntry::whole(&planes[planes.len() - channels..]));
                 }
             }
             levels.push(LevelInfo {

@@ -47,8 +47,9 @@ use crate::exp::{EXP_C, EXP_HI, EXP_LO, LN2_HI, LN2_LO, LOG2E};
 #[cfg(target_arch = "x86_64")]
 use crate::geometry::Geo;
 use crate::kernel_options::KernelOptions;
+use crate::ray::Exit;
 use crate::ray::Tracked;
-use crate::scalar::{march, Exit};
+use crate::scalar::march;
 #[cfg(target_arch = "x86_64")]
 use crate::simd::Simd;
 
