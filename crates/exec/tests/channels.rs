@@ -10,6 +10,7 @@ use brickcast_render::{
     channel_transfer, Camera, Compositing, Image, Projection, TransferFunction, ValueRange,
 };
 use brickcast_store::{MemStorage, Store, VoxelType, WriteOptions};
+use common::cases::camera;
 use common::channels::{channel_store, render_reference_channels, RefChannel};
 use common::reference::{compare, render_store, Scene, Volume};
 
@@ -49,15 +50,6 @@ fn opts() -> WriteOptions {
         brick: 8,
         halo: 1,
         ..WriteOptions::default()
-    }
-}
-
-fn camera(view: [f64; 3], size: u32) -> Camera {
-    Camera {
-        view,
-        width: size,
-        height: size,
-        ..Camera::default()
     }
 }
 

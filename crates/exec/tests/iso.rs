@@ -26,26 +26,12 @@ use brickcast_render::{
 };
 use brickcast_store::{MemStorage, Phantom, Store, VoxelType, DEFAULT_BRICK};
 use brickcast_testkit::shared_datasets_or_skip;
+use common::cases::{bit_identical, camera, finish, view_name, VIEWS};
 use common::reference::{compare, render_reference, render_store, Scene, Volume};
 use common::shapes::sphere;
 
 const MODEL_WITHIN2: f64 = 0.995;
 const KERNEL_POSITIONS_WITHIN2: f64 = 0.999;
-
-const VIEWS: [[f64; 3]; 3] = [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 0.3, -0.8]];
-
-fn camera(view: [f64; 3], size: u32) -> Camera {
-    Camera {
-        view,
-        width: size,
-        height: size,
-        ..Camera::default()
-    }
-}
-
-fn view_name(v: [f64; 3]) -> String {
-    format!("{},{},{}", v[0], v[1], v[2])
-}
 
 /// The iso scene at `threshold` (data units).
 fn iso(vol: &Volume, cam: Camera, threshold: f64) -> Scene {
@@ -92,28 +78,6 @@ fn check(label: &str, vol: &Volume, scene: &Scene) -> Result<Image, String> {
         vol,
         scene,
     )
-}
-
-fn finish(failures: Vec<String>) {
-    assert!(
-        failures.is_empty(),
-        "{} case(s) failed:\n{}",
-        failures.len(),
-        failures.join("\n")
-    );
-}
-
-fn differing(a: &Image, b: &Image) -> Option<String> {
-    if (a.width, a.height, a.channels) != (b.width, b.height, b.channels) {
-        return Some("image shapes differ".into());
-    }
-    let n = a
-        .data
-        .iter()
-        .zip(&b.data)
-        .filter(|(x, y)| x.to_bits() != y.to_bits())
-        .count();
-    (n > 0).then(|| format!("{n} values differ"))
 }
 
 fn max_of(ty: VoxelType) -> f64 {
@@ -265,7 +229,7 @@ fn iso_images_are_identical_everywhere() {
                                 },
                             };
                             let img = render_store(&store, &opts);
-                            if let Some(e) = differing(&img, &reference) {
+                            if let Err(e) = bit_identical(&img, &reference) {
                                 panic!(
                                     "view {}: {mode:?}, {threads} threads, memory {memory:?}, \
                                      {prefetch:?}, skipping {skip_empty}: {e}",
@@ -283,7 +247,7 @@ fn iso_images_are_identical_everywhere() {
         let halo3 = render_store(&vol.store(8, 3), &base);
         for brick in [13, 16, 64] {
             let img = render_store(&vol.store(brick, 3), &base);
-            if let Some(e) = differing(&img, &halo3) {
+            if let Err(e) = bit_identical(&img, &halo3) {
                 panic!("{brick}³ bricks (halo 3) differ from 8³: {e}");
             }
         }
@@ -314,7 +278,7 @@ fn bricks_behind_the_surface_are_never_read() {
     off.frame.skip_occluded = false;
     let (a, sa) = render(&store, &on, Instant::now()).unwrap();
     let (b, sb) = render(&store, &off, Instant::now()).unwrap();
-    assert!(differing(&a, &b).is_none(), "occlusion changed the image");
+    assert!(bit_identical(&a, &b).is_ok(), "occlusion changed the image");
     assert!(
         sa.bricks_read < sb.bricks_read,
         "occlusion read {} bricks, without {}",

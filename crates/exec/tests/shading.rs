@@ -26,11 +26,12 @@ use brickcast_exec::{
     SessionOptions, MIN_SHADING_HALO,
 };
 use brickcast_render::{
-    BlinnPhong, Camera, Compositing, ControlPoint, Image, Projection, RenderError,
-    TransferFunction, ValueRange,
+    BlinnPhong, Camera, Compositing, ControlPoint, Projection, RenderError, TransferFunction,
+    ValueRange,
 };
 use brickcast_store::{MemStorage, Phantom, Store, VoxelType, DEFAULT_BRICK};
 use brickcast_testkit::shared_datasets_or_skip;
+use common::cases::{bit_identical, camera, finish, view_name, VIEWS};
 use common::reference::{compare, render_reference, render_store, Scene, Volume};
 use common::shapes::sphere;
 
@@ -38,21 +39,6 @@ use common::shapes::sphere;
 const MODEL_WITHIN2: f64 = 0.995;
 /// Largest difference in levels from the reference with the kernel's sample positions.
 const KERNEL_POSITIONS_MAX: i32 = 2;
-
-const VIEWS: [[f64; 3]; 3] = [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 0.3, -0.8]];
-
-fn camera(view: [f64; 3], size: u32) -> Camera {
-    Camera {
-        view,
-        width: size,
-        height: size,
-        ..Camera::default()
-    }
-}
-
-fn view_name(v: [f64; 3]) -> String {
-    format!("{},{},{}", v[0], v[1], v[2])
-}
 
 /// An opaque surface window: transparent below s = 0.35, nearly opaque above 0.5.
 fn surface_tf(colour: bool) -> TransferFunction {
@@ -126,40 +112,6 @@ fn check(label: &str, vol: &Volume, scene: &Scene) -> Result<(), String> {
         vol,
         scene,
     )
-}
-
-fn finish(failures: Vec<String>) {
-    assert!(
-        failures.is_empty(),
-        "{} case(s) failed:\n{}",
-        failures.len(),
-        failures.join("\n")
-    );
-}
-
-fn bit_identical(a: &Image, b: &Image) -> Result<(), String> {
-    if (a.width, a.height, a.channels) != (b.width, b.height, b.channels) {
-        return Err("image shapes differ".into());
-    }
-    let diffs = a
-        .data
-        .iter()
-        .zip(&b.data)
-        .filter(|(x, y)| x.to_bits() != y.to_bits())
-        .count();
-    match diffs {
-        0 => Ok(()),
-        n => {
-            let (i, (x, y)) = a
-                .data
-                .iter()
-                .zip(&b.data)
-                .enumerate()
-                .find(|(_, (x, y))| x.to_bits() != y.to_bits())
-                .expect("a difference");
-            Err(format!("{n} values differ; first at {i}: {x} vs {y}"))
-        }
-    }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -40,14 +40,7 @@ impl<S: Storage> Store<S> {
             let part = bytes.get(at..at + e.length as usize).unwrap_or(&[]);
             let computed = crc32fast::hash(part);
             if computed != e.crc || bytes.len() as u64 != whole.length {
-                return Err(StoreError::BrickChecksum {
-                    path: self.path().to_path_buf(),
-                    brick,
-                    level: self.level,
-                    offset: e.offset,
-                    stored: e.crc,
-                    computed,
-                });
+                return Err(self.checksum_error(brick, e, computed));
             }
             at += e.length as usize;
         }

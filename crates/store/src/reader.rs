@@ -546,16 +546,21 @@ impl<S: Storage> Store<S> {
         let e = self.entry(brick);
         let computed = crc32fast::hash(bytes);
         if computed != e.crc || bytes.len() as u64 != e.length {
-            return Err(StoreError::BrickChecksum {
-                path: self.path().to_path_buf(),
-                brick,
-                level: self.level,
-                offset: e.offset,
-                stored: e.crc,
-                computed,
-            });
+            return Err(self.checksum_error(brick, e, computed));
         }
         Ok(())
+    }
+
+    /// The error of brick `brick` (or one of its planes, `e`) whose bytes hash to `computed`.
+    pub(crate) fn checksum_error(&self, brick: u64, e: &IndexEntry, computed: u32) -> StoreError {
+        StoreError::BrickChecksum {
+            path: self.path().to_path_buf(),
+            brick,
+            level: self.level,
+            offset: e.offset,
+            stored: e.crc,
+            computed,
+        }
     }
 
     /// Verifies and decodes brick `i` from its bytes.

@@ -3,6 +3,7 @@
 
 #![allow(dead_code)]
 
+pub mod cases;
 pub mod channels;
 pub mod reference;
 pub mod shapes;
