@@ -2,8 +2,8 @@
 //! float64 reference renderer (`common/reference.rs`, which finds the crossing and its
 //! gradient in f64, written from the page), on synthetic volumes of every voxel type and on
 //! the shared data sets; bit-identical across execution modes, kernels, thread counts, budgets,
-//! prefetch orders, brick sizes and skipping; bricks behind the surface are never read; rays
-//! that never cross are background; and the errors.
+//! prefetch orders, brick sizes and skipping; rays that never cross are background; and the
+//! errors. (That bricks behind the surface are not read is `occlusion.rs`'s.)
 //!
 //! Tolerance (8-bit levels, every channel): against the reference with the kernel's sample
 //! positions, ±2 levels on at least 99.9 % of values (observed: at least 99.97 %); against the
@@ -255,36 +255,6 @@ fn iso_images_are_identical_everywhere() {
         cmp.check("phantom u16 iso (halo 2)", MODEL_WITHIN2, 255)
             .unwrap();
     }
-}
-
-/// A slab filling the front half of the volume hides everything behind it: with occlusion the
-/// data-driven mode reads fewer bricks than without, and the image is the same.
-#[test]
-fn bricks_behind_the_surface_are_never_read() {
-    let vol = Volume::from_fn([64, 64, 64], VoxelType::U8, [1.0; 3], |[i, j, k]| {
-        if k < 20 {
-            10.0
-        } else {
-            // Behind the slab's front face: bright, with structure so nothing is transparent.
-            200.0 + ((i * 7 + j * 3 + k) % 50) as f64
-        }
-    });
-    let store = vol.store(8, MIN_SHADING_HALO);
-    let scene = iso(&vol, camera([0.0, 0.0, 1.0], 64), 100.0);
-    let mut on = scene.options(2);
-    on.frame.mode = Mode::Data;
-    on.session.memory = Some(4 * minimum_budget(&store));
-    let mut off = on.clone();
-    off.frame.skip_occluded = false;
-    let (a, sa) = render(&store, &on, Instant::now()).unwrap();
-    let (b, sb) = render(&store, &off, Instant::now()).unwrap();
-    assert!(bit_identical(&a, &b).is_ok(), "occlusion changed the image");
-    assert!(
-        sa.bricks_read < sb.bricks_read,
-        "occlusion read {} bricks, without {}",
-        sa.bricks_read,
-        sb.bricks_read
-    );
 }
 
 /// Rays that never reach the threshold are background: transparent black, or the background

@@ -119,6 +119,75 @@ fn bricks_behind_an_opaque_slab_are_not_read() {
     }
 }
 
+/// An isosurface stops its rays at the hit, so occlusion skipping marks the bricks behind the
+/// slab unreachable and at most a few of them are read (the slab at 255 crosses a threshold of
+/// 128; the noise behind it, up to 200, would too, so those bricks are not transparent); the
+/// image is the same with and without occlusion skipping.
+#[test]
+fn bricks_behind_an_isosurface_are_not_read() {
+    let dims = [32, 32, 64];
+    let bytes = slab_volume(dims, 8, 16, 200, 3).store_bytes(8, 2);
+    let plain = mem_store("slab", &bytes);
+    let index = plain.index().to_vec();
+    let grid = plain.grid().clone();
+    let hidden = |b: u64| grid.coord(b)[0] < 2 && grid.coord(b)[2] > 0;
+    let hidden_count = (0..grid.brick_count()).filter(|&b| hidden(b)).count() as u64;
+    let brick_of = |offset: u64| index.iter().position(|e| e.offset == offset);
+    let mut results = Vec::new();
+    for occlusion in [true, false] {
+        let mut storage = FaultyStorage::new(MemStorage::new("slab", bytes.clone()));
+        for e in &index {
+            storage = storage.delay_range(e.offset..e.offset + e.length, Duration::from_millis(2));
+        }
+        let storage = Arc::new(storage.record_reads());
+        let store = open(Arc::clone(&storage));
+        let opts = RenderOptions {
+            frame: FrameRequest {
+                camera: Camera {
+                    view: [0.0, 0.0, 1.0],
+                    width: 48,
+                    height: 48,
+                    ..Camera::default()
+                },
+                compositing: brickcast_render::Compositing::Iso,
+                iso_threshold: Some(128.0),
+                skip_occluded: occlusion,
+                ..FrameRequest::default()
+            },
+            session: SessionOptions {
+                readers: 1,
+                ..SessionOptions::default()
+            },
+        };
+        let (image, stats) = run(&store, &opts);
+        let behind = storage
+            .recorded_reads()
+            .iter()
+            .filter_map(|&(o, _)| brick_of(o))
+            .filter(|&b| hidden(b as u64))
+            .count() as u64;
+        assert_eq!(stats.occlusion_misses, 0);
+        if occlusion {
+            assert!(
+                // Every ray ends at the slab or in the noise in front of the hidden bricks, so
+                // the render can end before the readers reach them: not all are reported.
+                behind <= 8 && stats.bricks_occluded > 0,
+                "{behind} of {hidden_count} bricks behind the surface were read, {} reported \
+                 occluded",
+                stats.bricks_occluded
+            );
+        } else {
+            // How many the readers reach before every ray has ended depends on their pace.
+            assert_eq!(stats.bricks_occluded, 0);
+        }
+        results.push(image);
+    }
+    assert!(results[0].data.iter().any(|&v| v > 0.1), "no surface");
+    if let Some(d) = bit_difference(&results[0], &results[1]) {
+        panic!("occlusion skipping changed the isosurface: {d}");
+    }
+}
+
 /// Occlusion skipping is exact and live everywhere: opaque and translucent scenes, every
 /// prefetch order, ray groups, readers and threads, budgets from unbounded down to the
 /// minimum, reads delayed at random; images bit-identical to the conventional mode and to
