@@ -149,6 +149,9 @@ class Renderer:
     def last_stats(self) -> Optional[Dict[str, Any]]:
         """The last frame's measurements (the keys of ``brickcast render --stats-json``)."""
     @property
+    def region_reads(self) -> Dict[str, int]:
+        """What the level arrays have read: ``{"regions", "bricks", "bytes"}`` (stored bytes)."""
+    @property
     def info(self) -> Dict[str, Any]:
         """The store summary: the keys of ``brickcast info --json`` (dims, shape, dtype,
         spacing, origin, value_range, brick_size, halo, path, levels, ...)."""

@@ -52,7 +52,7 @@ def main() -> None:
     for level, image in r.render_progressive(tf="bone", size=(512, 512), azimuth=40, **view):
         brickcast.show(image).save(out / f"pass-{level}.png")
     print("progressive passes:", [(p["level"], round(p["s"] * 1e3, 1)) for p in r.last_stats["passes"]])
-    plane = r.level(0)[56]
+    plane = r.level(0)[56].read()
     print(f"slice z=56: {plane.shape} {plane.dtype}, max {plane.max()}")
 
 

@@ -2,6 +2,7 @@
 //! under the memory budget, render and reader threads) for Python.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
 
@@ -54,6 +55,8 @@ pub struct PyRenderer {
     last: LastStats,
     /// The store's histogram and automatic range, computed by the first frame that needs it.
     defaults: OnceLock<brickcast_request::StoreDefaults>,
+    /// What `_read_region` (the level arrays) has read: regions, bricks, stored bytes.
+    regions: [AtomicU64; 3],
 }
 
 /// The last frame's stats and the range it mapped (`--stats-json`'s `tf_range`).
@@ -65,6 +68,7 @@ impl PyRenderer {
             inner: Arc::new(renderer),
             last: Arc::new(Mutex::new(None)),
             defaults: OnceLock::new(),
+            regions: Default::default(),
         }
     }
 
@@ -579,6 +583,19 @@ renderer_methods! {
             .call1((slf, level, channel))
     }
 
+    /// What the level arrays (``Renderer.level``) have read from the store since it was
+    /// opened: ``{"regions": reads, "bricks": bricks read, "bytes": their stored bytes}``
+    /// (bytes as stored, compressed or not; a constant brick costs none). Frames read through
+    /// the brick cache and are not counted here (``last_stats``).
+    #[getter]
+    fn region_reads<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (key, n) in ["regions", "bricks", "bytes"].iter().zip(&self.regions) {
+            d.set_item(key, n.load(Ordering::Relaxed))?;
+        }
+        Ok(d)
+    }
+
     /// The voxels ``[z0:z1, y0:y1, x0:x1]`` of level ``level`` as a numpy array of shape
     /// ``(z1 - z0, y1 - y0, x1 - x0)``, from the bricks the box overlaps (``lo`` and ``hi``
     /// are (x, y, z), half-open) of channel ``channel``. Used by ``Renderer.level``.
@@ -593,8 +610,13 @@ renderer_methods! {
     ) -> PyResult<Py<PyAny>> {
         let store = self.inner.store();
         let view = store.level(level).map_err(crate::errors::store_error)?;
+        let bricks = view.region_bricks(lo, hi);
+        let bytes: u64 = bricks.iter().map(|&b| view.entry(b).length).sum();
         let data = interrupt::run(py, &|| {}, || view.read_region_channel(lo, hi, channel))?
             .map_err(region_error)?;
+        self.regions[0].fetch_add(1, Ordering::Relaxed);
+        self.regions[1].fetch_add(bricks.len() as u64, Ordering::Relaxed);
+        self.regions[2].fetch_add(bytes, Ordering::Relaxed);
         let shape = [
             (hi[2] - lo[2]) as usize,
             (hi[1] - lo[1]) as usize,

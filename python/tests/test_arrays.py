@@ -84,7 +84,11 @@ def test_level_slicing_equals_numpy():
     ]
     for key in keys:
         got, want = lv[key], vol[key]
-        assert got.shape == want.shape and np.array_equal(got, want), key
+        assert isinstance(got, brickcast.LevelArray)  # a view: nothing read yet
+        assert got.shape == want.shape and got.ndim == want.ndim and got.size == want.size
+        back = np.asarray(got)
+        assert back.shape == want.shape and back.dtype == vol.dtype, key
+        assert np.array_equal(back, want), key
     rng = np.random.default_rng(7)
     for _ in range(40):
         sl = []
@@ -98,6 +102,87 @@ def test_level_slicing_equals_numpy():
         lv[0, 0, 0, 0]
     with pytest.raises(IndexError):
         lv[..., ...]
+    with pytest.raises(IndexError, match="too many indices for a 2-D"):
+        lv[3][1, 2, 3]
+    with pytest.raises(IndexError, match="out of bounds"):
+        lv[:, 2:5][:, 3]
+    with pytest.raises(IndexError, match="only integers"):
+        lv[[1, 2]]
+
+
+def test_views_compose_like_numpy():
+    vol = phantom((23, 30, 27), np.int16, seed=5)
+    lv = brickcast.from_array(vol, brick=8).level(0)
+    rng = np.random.default_rng(11)
+
+    def random_key(shape):
+        key = []
+        for n in shape:
+            kind = rng.integers(0, 3)
+            if kind == 0 and n:
+                key.append(int(rng.integers(-n, n)))
+            else:
+                a, b = (int(v) for v in rng.integers(-n - 2, n + 3, 2))
+                step = int(rng.choice([1, 2, 3, -1, -2]))
+                key.append(slice(a, b, step))
+        return tuple(key)
+
+    for _ in range(60):
+        got, want = lv, vol
+        for _ in range(int(rng.integers(1, 4))):
+            if want.ndim == 0:
+                break
+            key = random_key(want.shape)
+            got, want = got[key], want[key]
+            assert got.shape == want.shape, key
+        assert np.array_equal(np.asarray(got), want)
+    # numpy functions and operators take a view as the voxels it selects.
+    view = lv[2:9, ::2, 5]
+    assert np.array_equal(view + 1, vol[2:9, ::2, 5] + 1)
+    assert np.mean(view) == np.mean(vol[2:9, ::2, 5])
+    assert int(lv[4, 5, 6]) == int(vol[4, 5, 6]) and float(lv[-1, -1, -1]) == float(vol[-1, -1, -1])
+    assert [np.asarray(p).tolist() for p in lv[3:5, 7]] == vol[3:5, 7].tolist()
+    assert "level 0 [2:9, 0:29:2, 5] shape (7, 15)" in repr(view)
+    with pytest.raises(TypeError, match="read-only"):
+        np.add(view, 1, out=view)
+
+
+def test_a_chain_of_views_reads_only_its_final_selection(tmp_path):
+    """napari's order: the on-screen part of a level first, then the plane — one plane's
+    bricks read, counted by Renderer.region_reads."""
+    vol = phantom((64, 64, 64), np.uint16, seed=2)
+    path = tmp_path / "v.bcs"
+    brickcast.write_store(vol, path, brick=8, levels=0)
+    r = brickcast.open(path)
+    info = r.info
+    assert info["constant_bricks"] == 0 and info["codecs"] == {"none": 512}
+    per_brick = info["data_bytes"] // info["brick_count"]
+    assert r.region_reads == {"regions": 0, "bricks": 0, "bytes": 0}
+    screen = r.level(0)[:, 8:40, :]  # napari's corner_pixels slice of a level
+    assert r.region_reads["regions"] == 0
+    plane = np.asarray(screen[20])
+    assert np.array_equal(plane, vol[20, 8:40, :])
+    # z = 20 is in brick row 2, y 8..39 in bricks 1-4, x in all 8: 32 bricks.
+    assert r.region_reads == {"regions": 1, "bricks": 32, "bytes": 32 * per_brick}
+    np.asarray(screen)  # the whole on-screen box: 8 × 4 × 8 bricks more
+    assert r.region_reads == {"regions": 2, "bricks": 32 + 256, "bytes": (32 + 256) * per_brick}
+
+
+def test_level_views_copy_and_pickle(tmp_path):
+    import copy
+    import pickle
+
+    vol = phantom((20, 24, 28), np.uint8, seed=4)
+    path = tmp_path / "v.bcs"
+    brickcast.write_store(vol, path, brick=8)
+    r = brickcast.open(path)
+    view = r.level(1)[2:7, ::-1]
+    assert copy.deepcopy(view) is view and copy.copy(view) is view
+    back = pickle.loads(pickle.dumps(view))
+    assert back.renderer is not r and back.shape == view.shape
+    assert np.array_equal(back, np.asarray(view))
+    with pytest.raises(TypeError, match="in-memory volume cannot be pickled"):
+        pickle.dumps(brickcast.from_array(vol).level(0))
 
 
 def test_coarser_levels_are_lazy_arrays_of_their_shape():
@@ -136,5 +221,5 @@ def test_slicing_reads_only_the_bricks_it_needs(tmp_path):
     assert np.array_equal(lv[0:16, 0:32, 0:32], vol[0:16])  # bricks 0-3 only
     assert np.array_equal(lv[16:32, 0:16, 0:32], vol[16:32, 0:16])
     with pytest.raises(brickcast.StoreError, match="brick 7 .*checksum mismatch"):
-        lv[20, 20, 20]
+        np.asarray(lv[20, 20, 20])
     assert stats["bricks"] == 8
