@@ -5,14 +5,13 @@ contributions:
     - id: brickcast.get_reader
       python_name: brickcast._napari:napari_get_reader
       title: Open a brickcast store
-    - id: brickcast.render_view
-      python_name: brickcast._napari:render_view
-      title: Render the 3D view with brickcast
+    - id: brickcast.live_view
+      python_name: brickcast._napari:BrickcastView
+      title: brickcast's full-resolution 3-D view of napari's camera
   readers:
     - command: brickcast.get_reader
-      filename_patterns: ["*.bcs"]
+      filename_patterns: ["*.bcs", "*.BCS"]
       accepts_directories: false
   widgets:
-    - command: brickcast.render_view
-      display_name: brickcast render
-      autogenerate: true
+    - command: brickcast.live_view
+      display_name: brickcast 3-D view

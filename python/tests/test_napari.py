@@ -19,9 +19,35 @@ from conftest import IN_CI, phantom
 
 def test_reader_claims_only_stores(tmp_path):
     assert _napari.napari_get_reader(str(tmp_path / "v.bcs")) is _napari.read_store
+    assert _napari.napari_get_reader(str(tmp_path / "V.BCS")) is _napari.read_store
     assert _napari.napari_get_reader([str(tmp_path / "v.bcs")]) is _napari.read_store
     assert _napari.napari_get_reader(str(tmp_path / "v.tif")) is None
-    assert _napari.napari_get_reader([str(tmp_path / "a.bcs"), str(tmp_path / "b.bcs")]) is None
+    assert _napari.napari_get_reader([str(tmp_path / "a.bcs"), str(tmp_path / "b.tif")]) is None
+    # Several stores (napari's stack=True): a reader that refuses them in one line.
+    reader = _napari.napari_get_reader([str(tmp_path / "a.bcs"), str(tmp_path / "b.BCS")])
+    with pytest.raises(ValueError, match="cannot stack 2 stores into one layer; open them"):
+        reader([str(tmp_path / "a.bcs"), str(tmp_path / "b.BCS")])
+
+
+def test_the_layer_is_placed_at_the_origin_and_copies(tmp_path):
+    import copy
+    import pickle
+
+    vol = phantom((20, 24, 28), np.uint16, seed=6)
+    path = tmp_path / "Upper.BCS"
+    brickcast.write_store(vol, path, spacing=(0.5, 1, 2), origin=(10, -4, 7.5), brick=8)
+    reader = _napari.napari_get_reader(str(path))
+    [(data, meta, kind)] = reader(str(path))
+    assert meta["translate"] == (7.5, -4.0, 10.0) and meta["scale"] == (2.0, 1.0, 0.5)
+    r = data[0].renderer
+    assert meta["contrast_limits"] == r.default_tf_range()
+    assert meta["metadata"] == {"brickcast_path": str(path.resolve()), "brickcast_channel": 0}
+    # napari's "Duplicate layer" deep-copies the data; saving a session pickles it.
+    assert pickle.loads(pickle.dumps(meta)) == meta
+    again = pickle.loads(pickle.dumps(data))
+    assert [d.shape for d in again] == [d.shape for d in data]
+    assert np.array_equal(again[1][3], np.asarray(data[1][3]))
+    assert copy.deepcopy(data)[0] is data[0]
 
 
 def test_reader_gives_a_lazy_multiscale_layer(tmp_path):
@@ -32,7 +58,8 @@ def test_reader_gives_a_lazy_multiscale_layer(tmp_path):
     assert kind == "image" and meta["multiscale"] and meta["scale"] == (2.0, 1.0, 0.5)
     assert [d.shape for d in data] == [(40, 48, 56), (20, 24, 28), (10, 12, 14)]
     assert all(isinstance(d, brickcast.LevelArray) and d.dtype == np.uint16 for d in data)
-    assert meta["contrast_limits"] == (float(vol.min()), float(vol.max()))
+    assert meta["contrast_limits"] == brickcast.open(path).default_tf_range()
+    assert _napari.layer_renderer(type("L", (), {"data": data, "multiscale": True})) is data[0].renderer
     # What napari does in 2D: one plane of level 0, and a coarse plane.
     assert np.array_equal(data[0][17], vol[17])
     assert np.array_equal(data[0][:, 30, :], vol[:, 30, :])
@@ -120,8 +147,38 @@ def test_camera_mapping_of_an_oblique_view_with_spacing():
     # napari zoom that shows the bounding sphere across the larger side is brickcast's zoom 1.
     radius = _napari.bounding_radius((33, 33, 33), spacing)
     kw1 = _napari.camera_to_render(d[::-1], u[::-1], centre_w[::-1], 151 / (2 * radius),
-                                   (151, 101), (33, 33, 33), spacing, perspective=30)
-    assert kw1["zoom"] == pytest.approx(1.0) and kw1["perspective"] == 30.0
+                                   (151, 101), (33, 33, 33), spacing)
+    assert kw1["zoom"] == pytest.approx(1.0) and "perspective" not in kw1
+    # Perspective: napari's field of view spans the canvas height, brickcast's the larger
+    # side; the eye is napari's, height / (zoom · 2 tan(FOV/2)) before the centre.
+    kw2 = _napari.camera_to_render(d[::-1], u[::-1], centre_w[::-1], 2.0, (151, 101),
+                                   (33, 33, 33), spacing, perspective=30)
+    assert kw2["perspective"] == 30.0 and kw2["zoom"] == pytest.approx(101 / 151)
+    eye = np.array(kw2["focus"]) - radius / np.sin(np.radians(15)) * d
+    napari_eye = centre_w - 101 / (2.0 * 2 * np.tan(np.radians(15))) * d
+    assert np.allclose(eye, napari_eye)
+
+
+def test_perspective_mapping_keeps_napari_scale_at_the_centre():
+    # A marker 6 world units right of the centre, on the focal plane, lands 6 × zoom pixels
+    # right of the image centre in perspective as in napari (its scale there is `zoom`).
+    centre, zoom = (16, 16, 16), 3.0
+    right = (centre[0] + 6, centre[1], centre[2])
+    r = brickcast.from_array(marker_volume([centre, right]))
+    kw = _napari.camera_to_render((1, 0, 0), (0, -1, 0), centre[::-1], zoom, (121, 81),
+                                  (33, 33, 33), (1, 1, 1), perspective=40)
+    img = r.render(compositing="mip", **kw)[..., 0].astype(int)
+    row = img[40]
+    assert row[60] == img.max()
+    assert row[60 + 18] > 0.5 * img.max() and row[60 + 18] >= row[60 + 16:60 + 21].max()
+
+
+def test_the_handedness_of_napari_orientations():
+    class Cam:
+        def __init__(self, handedness):
+            self.handedness = handedness
+    assert _napari.mirrored(Cam("right")) and not _napari.mirrored(Cam("left"))
+    assert not _napari.mirrored(object())  # napari < 0.6
 
 
 def test_the_manifest_validates():

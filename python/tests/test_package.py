@@ -181,5 +181,7 @@ def test_the_napari_plugin_uses_public_napari_api_only():
         f"line {n.lineno}: .{n.attr}"
         for n in ast.walk(code)
         if isinstance(n, ast.Attribute) and n.attr.startswith("_") and not n.attr.startswith("__")
+        # The plugin's own objects' attributes (self._renders) are not napari's.
+        and not (isinstance(n.value, ast.Name) and n.value.id == "self")
     ]
     assert private == [], private

@@ -1,0 +1,76 @@
+"""The plugin in napari's viewer model: napari's own reading, slicing and layer actions, no
+Qt (napari is required under CI: run_tests.sh installs it)."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+import brickcast
+from conftest import IN_CI, phantom
+
+if IN_CI:
+    import napari  # noqa: F401 - required under CI
+else:
+    pytest.importorskip("napari")
+
+from napari.components import ViewerModel  # noqa: E402
+from napari.layers import Layer  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def plugins():
+    # A napari without Qt has not looked for plugins yet (napari.Viewer does): npe2's.
+    import npe2
+
+    npe2.PluginManager.instance().discover()
+
+
+@pytest.fixture
+def store(tmp_path):
+    vol = phantom((64, 48, 40), np.uint16, seed=9)
+    path = tmp_path / "v.bcs"
+    brickcast.write_store(vol, path, spacing=(1, 1, 2), origin=(3, 2, 1), brick=8)
+    return vol, path
+
+
+def test_napari_opens_a_store_with_the_plugin(store):
+    vol, path = store
+    viewer = ViewerModel()
+    [layer] = viewer.open(str(path), plugin="brickcast")
+    assert layer.multiscale and layer.data[0].shape == vol.shape
+    assert tuple(layer.translate) == (1.0, 2.0, 3.0) and tuple(layer.scale) == (2.0, 1.0, 1.0)
+    assert tuple(layer.contrast_limits) == layer.data[0].renderer.default_tf_range()
+    with pytest.raises(ValueError, match="cannot stack 2 stores"):
+        viewer.open([str(path), str(path)], stack=True, plugin="brickcast")
+
+
+def test_a_z_step_reads_one_plane_of_bricks(store):
+    vol, path = store
+    viewer = ViewerModel()
+    [layer] = viewer.open(str(path), plugin="brickcast")
+    r = layer.data[0].renderer
+    layer.locked_data_level = 0
+    per_brick = r.info["data_bytes"] // r.info["total_brick_count"]
+    for z in (5, 40, 63, 17):
+        before = dict(r.region_reads)
+        viewer.dims.set_current_step(0, z)
+        read = {k: r.region_reads[k] - before[k] for k in before}
+        # One brick row in z of level 0 (6 × 5 bricks), plus the thumbnail's plane of the
+        # coarsest level (one brick): never the level.
+        assert read["bricks"] == 6 * 5 + 1, (z, read)
+    assert read["bytes"] < 40 * per_brick * 2
+
+
+def test_duplicate_layer_as_napari_does_it(store):
+    vol, path = store
+    viewer = ViewerModel()
+    [layer] = viewer.open(str(path), plugin="brickcast")
+    data, state, kind = layer.as_layer_data_tuple()
+    twin = Layer.create(copy.deepcopy(data), state, kind)  # napari's "Duplicate layer"
+    viewer.add_layer(twin)
+    assert twin.data[0].renderer is layer.data[0].renderer
+    assert np.array_equal(np.asarray(twin.data[0][7]), vol[7])
+    copy.deepcopy(twin.metadata)
