@@ -32,12 +32,43 @@ if command -v cargo >/dev/null 2>&1; then
   cargo clippy --manifest-path python/Cargo.toml --all-targets -- -D warnings
 fi
 
+run=()
+extra=("")
+# >>> napari suite >>>
+# The plugin in a real napari (python/tests/test_napari_model.py, test_napari_qt.py): the
+# `[napari]` extra as a user installs it (napari with PyQt5; the versions pinned to those the
+# tests were written against), pytest-qt, and the X server napari's OpenGL canvas needs (Qt's
+# offscreen platform fails inside vispy): Xvfb and the xcb libraries, installed with apt-get
+# when missing; pytest then runs under xvfb-run. BRICKCAST_NAPARI=0 leaves it out (the napari
+# tests then skip; under CI they fail).
+if [ "${BRICKCAST_NAPARI:-1}" != 0 ]; then
+  start=$(date +%s)
+  extra=("[napari]" "napari==0.9.2" "pyqt5==5.15.11" "pytest-qt>=4")
+  xpkgs="xvfb xauth libxcb-icccm4 libxcb-keysyms1 libxcb-xinerama0 libxcb-image0
+    libxcb-render-util0 libxcb-randr0 libxcb-shape0 libxcb-xfixes0 libxcb-xkb1
+    libxkbcommon-x11-0 libgl1-mesa-dri"
+  missing=""
+  for p in $xpkgs; do dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"; done
+  if [ -n "$missing" ] && command -v apt-get >/dev/null 2>&1; then
+    sudo=""
+    [ "$(id -u)" = 0 ] || sudo="sudo"
+    echo "installing with apt-get:$missing"
+    $sudo apt-get update -qq
+    # shellcheck disable=SC2086
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq $missing >/dev/null
+  fi
+  echo "Xvfb: $(( $(date +%s) - start )) s"
+  command -v xvfb-run >/dev/null 2>&1 && run=(xvfb-run -a -s "-screen 0 1280x1024x24")
+fi
+# <<< napari suite <<<
+
 start=$(date +%s)
-"$venv/bin/pip" install --quiet --disable-pip-version-check ./python
-echo "pip install ./python: $(( $(date +%s) - start )) s"
-# npe2 (light, no Qt) validates the napari manifest; napari itself is not needed by the tests.
+"$venv/bin/pip" install --quiet --disable-pip-version-check "./python${extra[0]}" "${extra[@]:1}"
+echo "pip install ./python${extra[0]}: $(( $(date +%s) - start )) s"
+# npe2 (light, no Qt) validates the napari manifest.
 "$venv/bin/pip" install --quiet --disable-pip-version-check "pytest>=7" npe2
+
 
 # Run from the repository root with the venv's pytest (not `python -m pytest`, which would put
 # the working directory on sys.path): `import brickcast` is the installed wheel.
-"$venv/bin/pytest" -q python/tests "$@"
+"${run[@]}" "$venv/bin/pytest" -q python/tests "$@"

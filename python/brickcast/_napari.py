@@ -120,15 +120,18 @@ def read_store(path: Any, memory: Any = "512MiB") -> List[tuple]:
     return layers
 
 
+def _level0(layer: Any) -> Optional[brickcast.LevelArray]:
+    data = getattr(layer, "data", None)
+    if data is not None and getattr(layer, "multiscale", False):
+        data = data[0]
+    return data if isinstance(data, brickcast.LevelArray) else None
+
+
 def layer_renderer(layer: Any) -> Optional[Any]:
     """The :class:`brickcast.Renderer` behind a layer the reader made (found through the
     layer's data, level 0's view), or ``None`` for any other layer."""
-    data = getattr(layer, "data", None)
-    if data is None:
-        return None
-    if getattr(layer, "multiscale", False):
-        data = data[0]
-    return data.renderer if isinstance(data, brickcast.LevelArray) else None
+    level0 = _level0(layer)
+    return level0.renderer if level0 is not None else None
 
 
 def bounding_radius(dims: Sequence[int], spacing: Sequence[float]) -> float:
@@ -204,34 +207,46 @@ RENDERING = {
 }
 
 
-def layer_render_options(layer: Any) -> Dict[str, Any]:
-    """``Renderer.render`` keywords for an image layer's display settings: ``tf`` from its
-    colormap (napari's colours over ``tf_range``, the contrast limits), ``compositing`` from
-    ``rendering``, ``iso_threshold`` and ``attenuation``. (``opacity`` applies to the image:
-    :func:`apply_opacity`.)"""
+#: brickcast's projections: one grey value a pixel, which napari colours with the colormap.
+PROJECTIONS = ("mip", "minip", "average", "attenuated_mip")
+
+
+def layer_render_options(layer: Any) -> Tuple[Dict[str, Any], Optional[Callable[[np.ndarray], np.ndarray]]]:
+    """``(keywords, colour)``: ``Renderer.render`` keywords for an image layer's display
+    settings — ``compositing`` from ``rendering``, ``tf_range`` from the contrast limits,
+    ``iso_threshold``, ``attenuation`` — and, for the projections (grey in brickcast, coloured
+    by the colormap in napari), the layer's colormap to apply to the float image
+    (``dtype="float32"``); the other modes take the colormap as their ``tf`` (``colour`` is
+    then ``None``). ``opacity`` applies to the image (:func:`apply_opacity`)."""
     rendering = str(getattr(layer.rendering, "value", layer.rendering))
     if rendering not in RENDERING:
         raise ValueError(f"napari rendering {rendering!r} has no brickcast compositing")
     compositing = RENDERING[rendering]
     lo, hi = (float(v) for v in layer.contrast_limits)
     cmap = layer.colormap
+    out: Dict[str, Any] = {"tf_range": (lo, hi if hi > lo else lo + 1.0), "compositing": compositing}
+    if compositing == "iso":
+        out["iso_threshold"] = float(layer.iso_threshold)
+    if compositing == "attenuated_mip":
+        out["attenuation"] = float(layer.attenuation)
+    if compositing in PROJECTIONS:
+        out["dtype"] = "float32"
+        return out, lambda grey: _colour(cmap, grey)
     ramp = np.linspace(0.0, 1.0, 256)
     rgba = np.asarray(cmap.map(ramp), dtype=np.float64).reshape(-1, 4).copy()
     if compositing == "ea":
         # napari's colormaps are opaque; emission–absorption needs an opacity ramp, as
         # brickcast's presets have (transparent at the lower limit, opaque at the upper).
         rgba[:, 3] *= ramp
-    tf = np.column_stack([ramp, rgba])  # (N, 5): s, r, g, b, a over tf_range
-    out: Dict[str, Any] = {
-        "tf": tf,
-        "tf_range": (lo, hi if hi > lo else lo + 1.0),
-        "compositing": compositing,
-    }
-    if compositing == "iso":
-        out["iso_threshold"] = float(layer.iso_threshold)
-    if compositing == "attenuated_mip":
-        out["attenuation"] = float(layer.attenuation)
-    return out
+    out["tf"] = np.column_stack([ramp, rgba])  # (N, 5): s, r, g, b, a over tf_range
+    return out, None
+
+
+def _colour(cmap: Any, grey: np.ndarray) -> np.ndarray:
+    """A projection's grey image (values in [0, 1]) through napari's colormap, as 8-bit RGBA."""
+    s = np.clip(np.nan_to_num(np.asarray(grey, np.float32)), 0.0, 1.0)
+    rgba = np.asarray(cmap.map(s.reshape(-1)), dtype=np.float32).reshape(*s.shape, 4)
+    return (rgba * 255.0 + 0.5).astype(np.uint8)
 
 
 def apply_opacity(image: np.ndarray, opacity: float) -> np.ndarray:
@@ -276,9 +291,13 @@ def brickcast_layer(viewer: Any, prefer: Any = None) -> Optional[Any]:
     return None
 
 
-def view_request(viewer: Any, layer: Any, resolution: float = 1.0) -> Tuple[Any, Dict[str, Any], bool, float]:
-    """``(renderer, render keywords, mirrored, opacity)`` for ``layer`` seen by the viewer's
-    3-D camera, at ``resolution`` × the canvas's pixels. ``ValueError`` in 2-D mode."""
+def view_request(
+    viewer: Any, layer: Any, resolution: float = 1.0
+) -> Tuple[Any, Dict[str, Any], Callable[[np.ndarray], np.ndarray]]:
+    """``(renderer, render keywords, finish)`` for ``layer`` seen by the viewer's 3-D
+    camera, at ``resolution`` × the canvas's pixels; ``finish(image)`` turns a rendered
+    image into what napari would show (colormap of a projection, the handedness flip,
+    opacity): (H, W, 4) uint8. ``ValueError`` in 2-D mode."""
     if viewer.dims.ndisplay != 3:
         raise ValueError("napari shows 2-D slices: switch to the 3-D view (ndisplay=3)")
     r = layer_renderer(layer)
@@ -293,8 +312,27 @@ def view_request(viewer: Any, layer: Any, resolution: float = 1.0) -> Tuple[Any,
         cam.view_direction, cam.up_direction, cam.center, cam.zoom * size[1] / h, size,
         info["dims"], info["spacing"], float(cam.perspective), info["origin"],
     )
-    kw.update(layer_render_options(layer))
-    return r, kw, mirrored(cam), float(layer.opacity)
+    options, colour = layer_render_options(layer)
+    if int(info.get("channels", 1)) > 1:
+        # One channel of a store of several: that channel alone, in the colormap's colour.
+        options.pop("tf", None)
+        options.pop("dtype", None)
+        colour = None
+        name = str(getattr(layer.colormap, "name", "gray"))
+        options["channels"] = [{
+            "channel": _level0(layer).channel,
+            "color": name if name in CHANNEL_COLORMAPS[:-1] else "white",
+            "range": options.pop("tf_range"),
+        }]
+    kw.update(options)
+    flip, opacity = mirrored(cam), float(layer.opacity) if layer.visible else 0.0
+
+    def finish(image: np.ndarray) -> np.ndarray:
+        if colour is not None:
+            image = colour(image)
+        return apply_opacity(image[:, ::-1] if flip else image, opacity)
+
+    return r, kw, finish
 
 
 def render_view(viewer: Any, layer: Any = None, resolution: float = 1.0) -> np.ndarray:
@@ -303,9 +341,8 @@ def render_view(viewer: Any, layer: Any = None, resolution: float = 1.0) -> np.n
     layer = layer if layer is not None else brickcast_layer(viewer)
     if layer is None:
         raise ValueError("no layer opened from a brickcast store (.bcs) in the viewer")
-    r, kw, flip, opacity = view_request(viewer, layer, resolution)
-    image = r.render(**kw)
-    return apply_opacity(image[:, ::-1] if flip else image, opacity)
+    r, kw, finish = view_request(viewer, layer, resolution)
+    return finish(r.render(**kw))
 
 
 class _Renders:
@@ -316,7 +353,7 @@ class _Renders:
     def __init__(self, deliver: Callable[[int, int, np.ndarray, bool], None]) -> None:
         self._deliver = deliver
         self._cond = threading.Condition()
-        self._pending: Optional[Tuple[int, Any, Dict[str, Any], bool, float]] = None
+        self._pending: Optional[Tuple[int, Any, Dict[str, Any], Callable[[np.ndarray], np.ndarray]]] = None
         self._current: Any = None
         self._generation = 0
         self._closed = False
@@ -324,10 +361,12 @@ class _Renders:
         self._thread = threading.Thread(target=self._run, name="brickcast-live-view", daemon=True)
         self._thread.start()
 
-    def submit(self, renderer: Any, kwargs: Dict[str, Any], flip: bool, opacity: float) -> int:
+    def submit(
+        self, renderer: Any, kwargs: Dict[str, Any], finish: Callable[[np.ndarray], np.ndarray]
+    ) -> int:
         with self._cond:
             self._generation += 1
-            self._pending = (self._generation, renderer, kwargs, flip, opacity)
+            self._pending = (self._generation, renderer, kwargs, finish)
             if self._current is not None:
                 self._current.cancel()
             self._cond.notify()
@@ -349,7 +388,7 @@ class _Renders:
                     self._cond.wait()
                 if self._closed:
                     return
-                gen, r, kw, flip, opacity = self._pending  # type: ignore[misc]
+                gen, r, kw, finish = self._pending  # type: ignore[misc]
                 self._pending = None
                 try:
                     passes = r.render_progressive(**kw)
@@ -363,10 +402,12 @@ class _Renders:
                 for level, image in passes:
                     if gen != self._generation:
                         break
-                    image = apply_opacity(image[:, ::-1] if flip else image, opacity)
-                    self._deliver(gen, int(level), image, int(level) == last)
+                    self._deliver(gen, int(level), finish(image), int(level) == last)
+            except KeyboardInterrupt:
+                pass  # cancelled by a newer request (a cancelled render raises this)
             except Exception as e:  # noqa: BLE001 - shown in the widget
                 self.errors.append(e)
+                self._deliver(gen, -1, np.zeros((1, 1, 4), np.uint8), False)
             finally:
                 with self._cond:
                     self._current = None
@@ -455,13 +496,11 @@ def _make_view_class() -> type:
                 self.status.setText("napari shows 2-D slices: switch to the 3-D view")
                 return
             try:
-                r, kw, flip, opacity = view_request(self.viewer, layer, self.resolution)
+                r, kw, finish = view_request(self.viewer, layer, self.resolution)
             except ValueError as e:
                 self.status.setText(str(e))
                 return
-            if not layer.visible:
-                opacity = 0.0
-            self.generation = self._renders.submit(r, kw, flip, opacity)
+            self.generation = self._renders.submit(r, kw, finish)
             self.status.setText(f"{layer.name}: rendering…")
 
         def _on_frame(self, gen: int, level: int, image: np.ndarray, exact: bool) -> None:

@@ -74,3 +74,27 @@ def test_duplicate_layer_as_napari_does_it(store):
     assert twin.data[0].renderer is layer.data[0].renderer
     assert np.array_equal(np.asarray(twin.data[0][7]), vol[7])
     copy.deepcopy(twin.metadata)
+
+
+def test_a_channel_of_several_renders_alone_in_its_colour(cli, tmp_path):
+    from brickcast import _napari
+
+    shape = (20, 24, 28)
+    a, b = tmp_path / "a.raw", tmp_path / "b.raw"
+    va = phantom(shape, seed=1)
+    (np.roll(phantom(shape, seed=2), 7, axis=2) // 2).astype(np.uint8).tofile(b)
+    va.tofile(a)
+    store = tmp_path / "two.bcs"
+    cli("convert", a, b, "--dims", f"{shape[2]},{shape[1]},{shape[0]}", "--dtype", "u8",
+        "--brick", "8", "-o", store)
+    viewer = ViewerModel()
+    layers = viewer.open(str(store), plugin="brickcast")
+    viewer.dims.ndisplay = 3
+    _, kw, _ = _napari.view_request(viewer, layers[1])
+    assert kw["channels"] == [{"channel": 1, "color": "magenta",
+                               "range": tuple(layers[1].contrast_limits)}]
+    image = _napari.render_view(viewer, layers[1])
+    assert image[..., 0].max() > 0 and image[..., 1].max() == 0  # magenta: red and blue only
+    viewer.dims.ndisplay = 2
+    with pytest.raises(ValueError, match="switch to the 3-D view"):
+        _napari.view_request(viewer, layers[0])
