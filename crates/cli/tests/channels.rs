@@ -158,6 +158,37 @@ fn files_and_ome_zarr_channels_convert_and_render() {
         ],
     );
     assert_eq!(zarr_b.pixels, only_b.pixels);
+
+    // MIP of both channels: each channel's maximum in its colour, added (RGBA).
+    let mip = render(
+        &two,
+        &c.out("mip.png"),
+        &[
+            "--compositing",
+            "mip",
+            "--channel-tf",
+            "0:green:100,3000",
+            "--channel-tf",
+            "1:magenta:100,3000",
+        ],
+    );
+    assert_eq!(mip.color, png::ColorType::Rgba);
+    assert!(mip.pixels.chunks(4).any(|p| p[0] > 0 && p[1] > 0));
+    assert_ne!(mip.pixels, both.pixels);
+    // An orbit of several channels: RGBA frames, as its renders are.
+    let gif = c.out("turn.gif");
+    let out = run_ok(&[
+        "orbit",
+        &s(&two),
+        "-o",
+        &s(&gif),
+        "--frames",
+        "2",
+        "--size",
+        "24x20",
+    ]);
+    assert!(out.stdout.contains("2 frames"), "{out}");
+    assert!(std::fs::metadata(&gif).unwrap().len() > 100);
 }
 
 #[test]
@@ -210,9 +241,9 @@ fn channel_mistakes_are_one_line_errors() {
                 "-o",
                 &s(&c.out("x.png")),
                 "--compositing",
-                "mip",
+                "average",
             ]),
-            vec!["emission-absorption"],
+            vec!["emission-absorption, mip or minip"],
         ),
         (
             strings(&["convert", &s(&a), &s(&small), "-o", &s(&c.out("x.bcs"))]),

@@ -16,10 +16,32 @@ pub fn shown_channels(frame: &FrameRequest, planes: u32) -> Vec<ChannelTransfer>
     }
 }
 
+/// Channels of the image of `frame` on a store of `planes` channels, as its classifier decides
+/// ([`Classifier::channels`]): [`FrameRequest::channels`] for one channel (or one shown channel
+/// composited by emission–absorption, with that channel's transfer function); 4 (RGBA) for
+/// several shown channels and for every projection of a store of several, 3 (RGB) for several
+/// over a background.
+pub fn image_channels(frame: &FrameRequest, planes: u32) -> usize {
+    if planes <= 1 {
+        return frame.channels();
+    }
+    let shown = shown_channels(frame, planes);
+    match shown.as_slice() {
+        [one] if frame.compositing == Compositing::EmissionAbsorption => {
+            frame.channels_with(&one.transfer)
+        }
+        _ if frame.compositing == Compositing::EmissionAbsorption && frame.background.is_some() => {
+            3
+        }
+        _ => 4,
+    }
+}
+
 /// The classifier of `frame` for `store` (a view of the level rendered) sampled `factor`
 /// times the camera's step apart: [`FrameRequest::classifier_for`] for a store of one channel
 /// (where a channel list may name channel 0 alone, giving its function and range), else the
-/// shown channels' classifiers combined ([`Classifier::for_channels`]).
+/// shown channels' classifiers combined ([`Classifier::for_channels`]): emission–absorption,
+/// or a MIP or minimum intensity projection of every shown channel.
 pub(crate) fn classifier<S: Storage>(
     frame: &FrameRequest,
     store: &Store<S>,
@@ -51,11 +73,14 @@ pub(crate) fn classifier<S: Storage>(
         };
         return f.classifier_for(h, factor);
     }
-    if frame.compositing != Compositing::EmissionAbsorption || frame.shading.is_some() {
+    let projection = matches!(frame.compositing, Compositing::Mip | Compositing::MinIp);
+    if !(projection || frame.compositing == Compositing::EmissionAbsorption)
+        || frame.shading.is_some()
+    {
         return Err(RenderError::Transfer(
-            "a store of several channels renders with emission-absorption compositing only \
-             (not MIP or the other modes, not --shading); show one channel of it with \
-             --channel-tf for nothing else"
+            "a store of several channels renders with emission-absorption, mip or minip \
+             compositing only (not the other modes, not --shading); show one channel of it \
+             with --channel-tf for nothing else"
                 .into(),
         ));
     }
@@ -73,7 +98,7 @@ pub(crate) fn classifier<S: Storage>(
         let cl = Classifier::new(
             &c.transfer,
             range,
-            Compositing::EmissionAbsorption,
+            frame.compositing,
             frame.camera.step * factor as f64,
             h.voxel_type,
         )?;

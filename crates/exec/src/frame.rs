@@ -234,11 +234,17 @@ impl FrameRequest {
             .collect()
     }
 
-    /// Channels of the image, as the classifier decides ([`Classifier::channels`]): 4 (RGBA)
-    /// for emission–absorption with a coloured transfer function, else 1 (grey); with a
-    /// background 3 (RGB) unless both colours and background are grey.
+    /// Channels of the image of a store of one channel, as the classifier decides
+    /// ([`Classifier::channels`]): 4 (RGBA) for emission–absorption with a coloured transfer
+    /// function, else 1 (grey); with a background 3 (RGB) unless both colours and background
+    /// are grey. A store of several channels: [`crate::image_channels`].
     pub fn channels(&self) -> usize {
-        let grey = self.compositing.always_grey() || self.transfer.is_grey();
+        self.channels_with(&self.transfer)
+    }
+
+    /// [`FrameRequest::channels`] with transfer function `tf`.
+    pub(crate) fn channels_with(&self, tf: &TransferFunction) -> usize {
+        let grey = self.compositing.always_grey() || tf.is_grey();
         match self.background {
             None if grey => 1,
             None => 4,
@@ -253,8 +259,14 @@ impl FrameRequest {
     /// [`RAY_STATE_BYTES`] per ray of the largest ray group. Bricks are not included: they are
     /// bounded by [`crate::SessionOptions::memory`].
     pub fn image_memory(&self) -> u64 {
+        self.image_memory_for(self.channels())
+    }
+
+    /// [`FrameRequest::image_memory`] of an image of `channels` channels (a store of several
+    /// channels: [`crate::image_channels`]).
+    pub fn image_memory_for(&self, channels: usize) -> u64 {
         let (w, h) = (self.camera.width as u128, self.camera.height as u128);
-        let samples = w * h * self.channels() as u128;
+        let samples = w * h * channels as u128;
         let mut bytes = samples * (4 + OUTPUT_BYTES_PER_SAMPLE as u128);
         if self.mode != Mode::Conventional {
             let n = self.group.max(1) as u128;
@@ -267,7 +279,12 @@ impl FrameRequest {
 
     /// Refuses a request whose [`FrameRequest::image_memory`] exceeds [`MAX_IMAGE_MEMORY`].
     pub fn check_image_memory(&self) -> Result<(), ExecError> {
-        let needed = self.image_memory();
+        self.check_image_memory_for(self.channels())
+    }
+
+    /// [`FrameRequest::check_image_memory`] of an image of `channels` channels.
+    pub fn check_image_memory_for(&self, channels: usize) -> Result<(), ExecError> {
+        let needed = self.image_memory_for(channels);
         if needed > MAX_IMAGE_MEMORY {
             return Err(ExecError::ImageMemory(ImageMemory {
                 width: self.camera.width,
@@ -308,14 +325,15 @@ pub fn outside_sample_box(grid: &brickcast_store::BrickGrid, view: &View) -> Opt
     if whole {
         return None;
     }
-    // Base voxels of samples in the box: the kernel rounds positions to 1/256 voxel, so one
-    // voxel of margin on each side covers every sample a ray takes there.
-    let span: [(i64, i64); 3] = std::array::from_fn(|a| {
-        (
-            view.sample_lo[a].floor() as i64 - 1,
-            view.sample_hi[a].floor() as i64 + 1,
-        )
-    });
+    // Base voxels of samples in the box, with the kernel's own rounding (`Ray::fixed`:
+    // `trunc(p·256 + 0.5) >> 8` in f32, monotone in p): exactly the bricks a sample in the box
+    // can be based in, so that boxes split at a brick boundary (brickcast-mpi's regions) read
+    // disjoint bricks.
+    let base = |p: f32| {
+        ((p * brickcast_render::POS_ONE as f32 + 0.5) as i64) >> brickcast_render::POS_BITS
+    };
+    let span: [(i64, i64); 3] =
+        std::array::from_fn(|a| (base(view.sample_lo[a]), base(view.sample_hi[a])));
     Some(
         (0..grid.brick_count())
             .map(|i| {

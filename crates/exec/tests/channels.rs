@@ -1,7 +1,8 @@
 //! Several channels in one image (`docs/rendering.md` § Channels): 2- and 3-channel phantoms
 //! against the float64 reference of `common/channels.rs`; images bit-identical across
 //! execution modes, budgets and thread counts; a one-channel store through a channel list
-//! equal to today's image; a channel turned off equal to the store written without it.
+//! equal to today's image; a channel turned off equal to the store written without it; MIP and
+//! minimum intensity projections of several channels against their reference.
 
 mod common;
 
@@ -11,7 +12,10 @@ use brickcast_render::{
 };
 use brickcast_store::{MemStorage, Store, VoxelType, WriteOptions};
 use common::cases::camera;
-use common::channels::{channel_store, render_reference_channels, RefChannel};
+use common::channels::{
+    channel_store, render_reference_channel_projection, render_reference_channels, RefChannel,
+    RefProjection,
+};
 use common::reference::{compare, render_store, Scene, Volume};
 
 const DIMS: [usize; 3] = [44, 38, 34];
@@ -20,6 +24,17 @@ const SPACING: [f64; 3] = [1.0, 1.0, 1.25];
 /// Channel `c` of a microscopy-like phantom: a few blurred blobs per channel, at different
 /// places (overlapping between channels), over a dim background with a little texture.
 fn phantom(c: usize) -> Volume {
+    Volume::from_fn(DIMS, VoxelType::U16, SPACING, |p| phantom_value(c, p))
+}
+
+/// [`phantom`] upside down (bright background, dark blobs): what a minimum projection shows.
+fn dark_phantom(c: usize) -> Volume {
+    Volume::from_fn(DIMS, VoxelType::U16, SPACING, |p| {
+        1100.0 - phantom_value(c, p)
+    })
+}
+
+fn phantom_value(c: usize, [i, j, k]: [usize; 3]) -> f64 {
     let blobs: [&[([f64; 3], f64, f64)]; 3] = [
         &[
             ([14.0, 16.0, 15.0], 7.0, 900.0),
@@ -34,15 +49,13 @@ fn phantom(c: usize) -> Volume {
             ([18.0, 22.0, 26.0], 6.5, 500.0),
         ],
     ];
-    Volume::from_fn(DIMS, VoxelType::U16, SPACING, |[i, j, k]| {
-        let p = [i as f64, j as f64, k as f64];
-        let mut v = 40.0 + ((i * 7 + j * 3 + k * 5 + c * 11) % 13) as f64;
-        for &(centre, r, peak) in blobs[c] {
-            let d2: f64 = (0..3).map(|a| (p[a] - centre[a]).powi(2)).sum();
-            v += peak * (-d2 / (r * r)).exp();
-        }
-        v
-    })
+    let p = [i as f64, j as f64, k as f64];
+    let mut v = 40.0 + ((i * 7 + j * 3 + k * 5 + c * 11) % 13) as f64;
+    for &(centre, r, peak) in blobs[c % 3] {
+        let d2: f64 = (0..3).map(|a| (p[a] - centre[a]).powi(2)).sum();
+        v += peak * (-d2 / (r * r)).exp();
+    }
+    v
 }
 
 fn opts() -> WriteOptions {
@@ -131,35 +144,117 @@ fn two_and_three_channels_match_the_float64_reference() {
 
 #[test]
 fn images_are_bit_identical_across_modes_budgets_and_threads() {
-    let vols: Vec<Volume> = (0..3).map(phantom).collect();
-    let refs: Vec<&Volume> = vols.iter().collect();
-    let store = channel_store(&refs, opts());
     let cam = camera([1.0, 0.6, 0.3], 80);
-    let mut base = frame_opts(&cam, Some(list(&[0, 1, 2])));
-    base.frame.mode = Mode::Conventional;
-    base.session.threads = 1;
-    let want = render(&store, &base);
-    let min = minimum_budget(&store);
-    for mode in [Mode::Conventional, Mode::Data, Mode::Program] {
-        for memory in [None, Some(min * 6), Some(min * 40)] {
-            for threads in [1, 2, 3] {
-                let mut o = base.clone();
-                o.frame.mode = mode;
-                o.session.memory = memory;
-                o.session.threads = threads;
-                let got = render(&store, &o);
-                assert!(
-                    got.data == want.data,
-                    "{mode:?}, memory {memory:?}, {threads} threads differ"
-                );
+    for compositing in [
+        Compositing::EmissionAbsorption,
+        Compositing::Mip,
+        Compositing::MinIp,
+    ] {
+        let vols: Vec<Volume> = match compositing {
+            Compositing::MinIp => (0..3).map(dark_phantom).collect(),
+            _ => (0..3).map(phantom).collect(),
+        };
+        let store = channel_store(&vols.iter().collect::<Vec<_>>(), opts());
+        let mut chans = list(&[0, 1, 2]);
+        if compositing == Compositing::MinIp {
+            chans.iter_mut().for_each(|c| c.range = None);
+        }
+        let mut base = frame_opts(&cam, Some(chans));
+        base.frame.compositing = compositing;
+        base.frame.mode = Mode::Conventional;
+        base.session.threads = 1;
+        let want = render(&store, &base);
+        assert!(
+            want.data.iter().any(|&v| v > 0.05),
+            "{compositing:?}: black"
+        );
+        let min = minimum_budget(&store);
+        for mode in [Mode::Conventional, Mode::Data, Mode::Program] {
+            for memory in [None, Some(min * 6), Some(min * 40)] {
+                for threads in [1, 2, 3] {
+                    let mut o = base.clone();
+                    o.frame.mode = mode;
+                    o.session.memory = memory;
+                    o.session.threads = threads;
+                    let got = render(&store, &o);
+                    assert!(
+                        got.data == want.data,
+                        "{compositing:?}: {mode:?}, memory {memory:?}, {threads} threads differ"
+                    );
+                }
+            }
+        }
+        // Skipping is exact: without it the image is the same.
+        let mut o = base.clone();
+        o.frame.skip_empty = false;
+        o.frame.skip_occluded = false;
+        assert!(render(&store, &o).data == want.data, "{compositing:?}");
+    }
+}
+
+#[test]
+fn channel_projections_match_the_float64_reference() {
+    let mut failures = Vec::new();
+    for (projection, compositing) in [
+        (RefProjection::Max, Compositing::Mip),
+        (RefProjection::Min, Compositing::MinIp),
+    ] {
+        let vols: Vec<Volume> = (0..3)
+            .map(|c| match projection {
+                RefProjection::Max => phantom(c),
+                RefProjection::Min => dark_phantom(c),
+            })
+            .collect();
+        let store = channel_store(&[&vols[0], &vols[1], &vols[2]], opts());
+        let ranges: [[f64; 2]; 3] = match projection {
+            RefProjection::Max => RANGES,
+            // Over the dark blobs' values and the bright background's.
+            RefProjection::Min => [[150.0, 1080.0], [100.0, 1070.0], [250.0, 1090.0]],
+        };
+        for shown in [&[0usize, 1][..], &[0, 1, 2], &[2]] {
+            for (vi, view) in [[0.0, 0.0, 1.0], [1.0, 0.7, 0.4]].into_iter().enumerate() {
+                for projection_kind in [
+                    Projection::Orthographic,
+                    Projection::Perspective { fov_degrees: 40.0 },
+                ] {
+                    let cam = Camera {
+                        projection: projection_kind,
+                        step: 0.7,
+                        ..camera(view, 80)
+                    };
+                    let scene = Scene::new(&vols[0], cam.clone());
+                    let chans: Vec<RefChannel> = shown
+                        .iter()
+                        .map(|&c| RefChannel {
+                            volume: &vols[c],
+                            tf: channel_transfer(COLOURS[c]).unwrap(),
+                            range: ValueRange {
+                                lo: ranges[c][0],
+                                hi: ranges[c][1],
+                            },
+                        })
+                        .collect();
+                    let reference = render_reference_channel_projection(&chans, &scene, projection);
+                    assert!(reference.data.iter().any(|&v| v > 0.05), "black reference");
+                    let mut l = list(shown);
+                    for c in l.iter_mut() {
+                        let r = ranges[c.channel as usize];
+                        c.range = Some(ValueRange { lo: r[0], hi: r[1] });
+                    }
+                    let mut o = frame_opts(&cam, Some(l));
+                    o.frame.compositing = compositing;
+                    let image = render(&store, &o);
+                    assert_eq!(image.channels, 4);
+                    let cmp = compare(&image, &reference);
+                    let label =
+                        format!("{compositing:?} of {shown:?}, view {vi}, {projection_kind:?}");
+                    eprintln!("{}", cmp.line(&label));
+                    failures.extend(cmp.check_contract(&label, 80 * 80).err());
+                }
             }
         }
     }
-    // Skipping is exact: without it the image is the same.
-    let mut o = base.clone();
-    o.frame.skip_empty = false;
-    o.frame.skip_occluded = false;
-    assert!(render(&store, &o).data == want.data);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
 #[test]
@@ -257,8 +352,18 @@ fn bad_channel_requests_are_one_line_errors() {
     l.iter_mut().for_each(|c| c.on = false);
     assert!(err(&frame_opts(&cam, Some(l))).contains("no channel is shown"));
     let mut o = frame_opts(&cam, None);
+    o.frame.compositing = Compositing::Average;
+    assert!(err(&o).contains("emission-absorption, mip or minip"));
+    // A projection keeps at most five channels' extrema per ray.
+    let many: Vec<Volume> = (0..6).map(phantom).collect();
+    let six = channel_store(&many.iter().collect::<Vec<_>>(), opts());
+    let mut o = frame_opts(&cam, None);
     o.frame.compositing = Compositing::Mip;
-    assert!(err(&o).contains("emission-absorption"));
+    let e = match brickcast_exec::render(&six, &o, std::time::Instant::now()) {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => e.to_string(),
+    };
+    assert!(e.contains("at most 5"), "{e}");
     let one = vols[0].store(8, 1);
     let r = brickcast_exec::render(
         &one,

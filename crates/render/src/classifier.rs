@@ -76,8 +76,10 @@ pub struct Classifier {
     pub(crate) neg_attenuation: f32,
     /// `2^shift` of the voxel type (1 for f32): data units to the kernel's.
     pub(crate) unit: f64,
-    /// A coloured transfer function's colour at each threshold (iso only): kept to colour
-    /// the surface when the threshold is set.
+    /// The transfer function where the image's colour comes from it after the ray: a
+    /// coloured function of an isosurface (its colour at the threshold), and the function of
+    /// a MIP or minimum-intensity classifier (a channel's colour at its extremum when several
+    /// channels are shown, [`Classifier::for_channels`]; one channel's projection is grey).
     tf: Option<TransferFunction>,
 }
 
@@ -137,7 +139,11 @@ impl Classifier {
             att_step: exponent as f32,
             neg_attenuation: -DEFAULT_ATTENUATION as f32,
             unit,
-            tf: (compositing == Compositing::Iso && !tf.is_grey()).then(|| tf.clone()),
+            tf: match compositing {
+                Compositing::Iso if !tf.is_grey() => Some(tf.clone()),
+                Compositing::Mip | Compositing::MinIp => Some(tf.clone()),
+                _ => None,
+            },
         };
         if compositing == Compositing::Iso {
             return c.with_iso_threshold(0.5 * (range.lo + range.hi), ty);
@@ -290,12 +296,14 @@ impl Classifier {
     }
 
     /// Whether the image is grey (one channel): every case but [`Classification::TableRgb`],
-    /// [`Classification::AdditiveRgb`] and an isosurface of a coloured transfer function.
+    /// [`Classification::AdditiveRgb`], an isosurface of a coloured transfer function and a
+    /// projection of several channels ([`ChannelSet::projection`]).
     pub fn grey(&self) -> bool {
         let coloured = matches!(
             self.classification,
             Classification::TableRgb(_) | Classification::AdditiveRgb(_)
-        ) || (self.iso() && self.tf.is_some());
+        ) || (self.iso() && self.tf.is_some())
+            || self.channel_set().is_some_and(|s| s.projection.is_some());
         !coloured
     }
 
@@ -398,16 +406,34 @@ impl Classifier {
 /// The most channels a frame shows at once (a store's most channels).
 pub const MAX_SHOWN: usize = brickcast_store::MAX_CHANNELS as usize;
 
-/// The channels a frame shows, each with its own classifier (emission–absorption, unshaded).
+/// The most channels a MIP or minimum intensity projection of several channels shows at once:
+/// a ray keeps one extremum per channel in the slots of its [`crate::RayState`].
+pub const MAX_PROJECTED: usize = 5;
+
+/// The channels a frame shows, each with its own classifier (unshaded emission–absorption,
+/// or all MIP, or all minimum intensity projection).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ChannelSet {
     /// (the store's channel, its classifier), in the order given.
     pub(crate) shown: Vec<(u32, Classifier)>,
-    /// With two or more shown channels, what the kernel reads of each, in the same order:
-    /// every channel through its table (a grey table as it is, the linear map tabulated).
+    /// What the kernel reads of each channel, in the same order: emission–absorption of two
+    /// or more channels, every channel through its table (a grey table as it is, the linear
+    /// map tabulated); a projection, every channel's normalisation and bound (its table at a
+    /// unit step, the colour at the extremum).
     pub(crate) tables: Vec<ChannelTable>,
     /// Planes of the store's bricks.
     pub(crate) planes: u32,
+    /// MIP or minimum intensity projection of the channels (`None`: emission–absorption).
+    pub(crate) projection: Option<ChannelProjection>,
+}
+
+/// How a projection of several channels keeps each channel's extremum along the ray.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ChannelProjection {
+    /// The largest `s` of each channel.
+    Max,
+    /// The smallest `s` of each channel.
+    Min,
 }
 
 /// One shown channel as the kernel reads it: its normalisation, exactly-transparent bound
@@ -425,14 +451,40 @@ impl ChannelSet {
     pub fn shown(&self) -> &[(u32, Classifier)] {
         &self.shown
     }
+
+    /// MIP or minimum intensity projection of the channels, or `None` (emission–absorption).
+    pub fn projection(&self) -> Option<ChannelProjection> {
+        self.projection
+    }
+
+    /// The premultiplied RGBA pixel of a projection whose channels' extrema are `s[j]` (in
+    /// the order shown): each channel's opacity `α_j` and premultiplied colour `α_j·rgb_j`
+    /// at `s[j]` from its transfer function (unit step), added over the channels and clamped
+    /// at 1 — colour `min(1, Σ_j α_j·rgb_j)`, opacity `min(1, Σ_j α_j)`. A MIP channel whose
+    /// maximum is 0 adds nothing (as a ray that meets none of its samples).
+    pub fn projected_pixel(&self, s: &[f32]) -> [f32; 4] {
+        let mut out = [0.0f32; 4];
+        for (t, &v) in self.tables.iter().zip(s) {
+            if self.projection == Some(ChannelProjection::Max) && v == 0.0 {
+                continue;
+            }
+            let e = t.lut.lookup(v);
+            out[0] += e[1];
+            out[1] += e[2];
+            out[2] += e[3];
+            out[3] += e[0];
+        }
+        out.map(|v| v.min(1.0))
+    }
 }
 
 impl Classifier {
     /// The classifier of a frame showing `shown` — (channel of the store, that channel's
-    /// classifier, emission–absorption and unshaded) — of a store of `planes` channels. With
-    /// one shown channel it classifies as that channel's classifier does; with several the
-    /// image is RGBA. Refuses an empty list, a channel out of range or shown twice, and
-    /// classifiers other than unshaded emission–absorption.
+    /// classifier) — of a store of `planes` channels. The channels' classifiers are all
+    /// unshaded emission–absorption, or all MIP, or all minimum intensity projection (at most
+    /// [`MAX_PROJECTED`] channels). Emission–absorption of one shown channel classifies as
+    /// that channel's classifier does; of several, and every projection, the image is RGBA.
+    /// Refuses an empty list, a channel out of range or shown twice, and other classifiers.
     pub fn for_channels(
         shown: Vec<(u32, Classifier)>,
         planes: u32,
@@ -441,6 +493,11 @@ impl Classifier {
         if shown.is_empty() {
             return err("no channel is shown (turn at least one on)".into());
         }
+        let projection = match shown[0].1.classification {
+            Classification::Mip => Some(ChannelProjection::Max),
+            Classification::MinIp => Some(ChannelProjection::Min),
+            _ => None,
+        };
         for (i, (ch, c)) in shown.iter().enumerate() {
             if *ch >= planes {
                 return err(format!(
@@ -451,22 +508,41 @@ impl Classifier {
             if shown[..i].iter().any(|(o, _)| o == ch) {
                 return err(format!("channel {ch} is given twice"));
             }
-            if !c.emission_absorption() || c.shading.is_some() || c.background.is_some() {
+            let same = match projection {
+                Some(ChannelProjection::Max) => c.classification == Classification::Mip,
+                Some(ChannelProjection::Min) => c.classification == Classification::MinIp,
+                None => c.emission_absorption(),
+            };
+            if !same || c.shading.is_some() || c.background.is_some() {
                 return err(format!(
-                    "channel {ch}: several channels composite by unshaded emission-absorption \
-                     only (not MIP or other modes, not --shading)"
+                    "channel {ch}: several channels composite by unshaded emission-absorption, \
+                     MIP or minip, the same for every channel (not {}, not --shading)",
+                    c.mode_name()
                 ));
             }
         }
-        let tables = if shown.len() > 1 {
+        if projection.is_some() && shown.len() > MAX_PROJECTED {
+            return err(format!(
+                "{} channels shown: a projection of several channels shows at most \
+                 {MAX_PROJECTED} at once (turn some off)",
+                shown.len()
+            ));
+        }
+        let tables = if shown.len() > 1 || projection.is_some() {
             shown
                 .iter()
                 .map(|(_, c)| ChannelTable {
                     scale: c.scale,
                     bias: c.bias,
                     zero_max: c.zero_max,
-                    lut: match &c.classification {
-                        Classification::TableGrey(l) | Classification::TableRgb(l) => l.clone(),
+                    lut: match (&c.classification, &c.tf) {
+                        (Classification::TableGrey(l) | Classification::TableRgb(l), _) => {
+                            l.clone()
+                        }
+                        // A projection's colour at the extremum: its function at a unit step.
+                        (Classification::Mip | Classification::MinIp, Some(tf)) => {
+                            Lut::new(tf, 1.0)
+                        }
                         // `LinearGrey` is the linear map at a unit step (no table).
                         _ => Lut::new(&TransferFunction::Linear, 1.0),
                     },
@@ -476,7 +552,7 @@ impl Classifier {
             Vec::new()
         };
         let mut outer = shown[0].1.clone();
-        if shown.len() > 1 {
+        if shown.len() > 1 && projection.is_none() {
             outer.classification =
                 Classification::TableRgb(Lut::new(&TransferFunction::Linear, 1.0));
         }
@@ -486,6 +562,7 @@ impl Classifier {
             shown,
             tables,
             planes,
+            projection,
         }));
         Ok(outer)
     }

@@ -89,7 +89,9 @@ pub use brick_set::{
     owner_index, skip_box, skip_brick, BrickSet, Leaping, Skipping, TransparentRuns,
 };
 pub use camera::{Camera, Projection, SampleGrid, View};
-pub use classifier::{ChannelSet, Classification, Classifier, IsoSurface};
+pub use classifier::{
+    ChannelProjection, ChannelSet, Classification, Classifier, IsoSurface, MAX_PROJECTED,
+};
 pub use error::RenderError;
 pub use fixed_point::value_shift;
 pub use image::{encode_png, png_encoder, to_u8, Image};

@@ -10,11 +10,20 @@
 //! `α · Σ_c α_c·rgb_c / Σ_c α_c` (nothing where every `α_c` is zero), composited front to back
 //! as one channel's samples are. With one shown channel the sample is that channel's, through
 //! the one-channel compositing operations, so the image equals the one-channel store's bit for
-//! bit. Packet kernels do not serve several channels: this kernel is the only one.
+//! bit.
+//!
+//! A projection (MIP or minimum intensity) keeps each shown channel's extremum of `s` along
+//! the ray instead ([`ChannelSet::projected_pixel`] colours the pixel from them). The extrema
+//! live in five slots of the ray's state ([`projection_slots`]): MIP keeps `max s_c`, minimum
+//! intensity keeps `max (1 − s_c)` so that both start at 0 as a fresh state does; a ray stops
+//! once every slot is 1 (nothing later can change it). Packet kernels do not serve several
+//! channels: this kernel is the only one.
 
 use brickcast_store::{Brick, BrickData, CELL};
 
-use crate::classifier::{ChannelSet, Classification, Classifier, MAX_SHOWN};
+use crate::classifier::{
+    ChannelProjection, ChannelSet, Classification, Classifier, MAX_PROJECTED, MAX_SHOWN,
+};
 use crate::composite::{Composite, LinearGreyOp, TableGreyOp, TableRgbOp};
 use crate::geometry::Geo;
 use crate::interp::{Interp, InterpF32, InterpI16, InterpU16, InterpU8};
@@ -103,6 +112,32 @@ pub fn march_channels(ray: &Ray, st: &mut RayState, b: &Brick, set: &ChannelSet)
     }
 }
 
+/// The extrema a projection of several channels has kept in `st`, one per shown channel
+/// (`n ≤ MAX_PROJECTED`), as `s` values: the slots are `c[0]`, `c[1]`, `c[2]`, `a`, `max`
+/// (`min` keeps its meaning: whether the ray has samples at all).
+pub fn projection_slots(st: &RayState, projection: ChannelProjection, n: usize) -> Vec<f32> {
+    let slots = [st.c[0], st.c[1], st.c[2], st.a, st.max];
+    slots[..n.min(MAX_PROJECTED)]
+        .iter()
+        .map(|&t| match projection {
+            ChannelProjection::Max => t,
+            ChannelProjection::Min => 1.0 - t,
+        })
+        .collect()
+}
+
+/// The slot `j` of a projection (see [`projection_slots`]).
+#[inline(always)]
+fn slot(st: &mut RayState, j: usize) -> &mut f32 {
+    match j {
+        0 => &mut st.c[0],
+        1 => &mut st.c[1],
+        2 => &mut st.c[2],
+        3 => &mut st.a,
+        _ => &mut st.max,
+    }
+}
+
 /// Adds one sample of a single shown channel with the one-channel compositing operation.
 #[inline(always)]
 fn add_one(c: &Classifier, st: &mut RayState, s: f32) -> bool {
@@ -187,7 +222,31 @@ fn run<I: Interp>(
         let w = [p[0] & MASK, p[1] & MASK, p[2] & MASK];
         local.samples += 1;
         k += 1;
-        let done = if let [(_, c)] = shown {
+        let done = if let Some(proj) = set.projection {
+            let mut all = true;
+            for (j, c) in set.tables.iter().enumerate() {
+                // A channel empty in this cell (s = 0 throughout) cannot raise its maximum;
+                // minimum projections never leap cells (their `zero_max` is `i32::MIN`).
+                if active & (1 << j) != 0 {
+                    // SAFETY: as for emission–absorption below: offset[j] = channel·plane and
+                    // i + sz + sy + 1 < plane ≤ the plane's length.
+                    let d = unsafe { data.get_unchecked(offset[j]..) };
+                    // SAFETY: as above.
+                    if let Some(q) = unsafe { I::at(d, i, g.sy, g.sz, w, c.zero_max) } {
+                        #[allow(clippy::manual_clamp)]
+                        let s = (q * c.scale + c.bias).max(0.0).min(1.0);
+                        let t = match proj {
+                            ChannelProjection::Max => s,
+                            ChannelProjection::Min => 1.0 - s,
+                        };
+                        let v = slot(&mut local, j);
+                        *v = v.max(t);
+                    }
+                }
+                all &= *slot(&mut local, j) >= 1.0;
+            }
+            all
+        } else if let [(_, c)] = shown {
             // SAFETY: b lies in the core, so i + sz + sy + 1 < g.len ≤ plane, and the plane
             // starts at offset[0] with offset[0] + plane ≤ data.len() (as in the scalar
             // kernel; every plane has the padded box's voxels).

@@ -8,9 +8,10 @@ use rayon::prelude::*;
 
 use crate::brick_set::{BrickSet, Leaping};
 use crate::camera::View;
-use crate::classifier::{Classification, Classifier};
+use crate::classifier::{ChannelProjection, Classification, Classifier};
 use crate::image::Image;
 use crate::kernel_options::KernelOptions;
+use crate::multi_channel::projection_slots;
 use crate::ray::RayState;
 use crate::ray::Tracked;
 use crate::traversal::{advance_all, Scratch};
@@ -36,6 +37,19 @@ pub fn store_pixel(out: &mut [f32], st: &RayState, c: &Classifier) {
         for (ch, o) in out.iter_mut().enumerate() {
             let col = if grey { st.c[0] } else { st.c[ch] };
             *o = col + t * bg[ch];
+        }
+        return;
+    }
+    if let Some((set, proj)) = c
+        .channel_set()
+        .and_then(|set| set.projection().map(|p| (set, p)))
+    {
+        // A ray without samples shows nothing (`min` is 0 only for such a ray).
+        if st.min == 0.0 && proj == ChannelProjection::Min {
+            out.fill(0.0);
+        } else {
+            let s = projection_slots(st, proj, set.shown().len());
+            out.copy_from_slice(&set.projected_pixel(&s));
         }
         return;
     }

@@ -251,10 +251,12 @@ function chooseStore(i, preset) {
   state.shading = false;
   $("shading").checked = false;
   // An isosurface is shaded: a store with a halo of 1 cannot show one. A store of several
-  // channels composites them by emission–absorption only (docs/rendering.md § Channels).
+  // channels composites them by emission–absorption, MIP or MinIP (docs/rendering.md
+  // § Channels).
   const several = (store.channels || 1) > 1;
+  const forChannels = ["ea", "mip", "minip"];
   for (const o of $("compositing").options) {
-    o.disabled = (o.value === "iso" && store.halo < 2) || (several && o.value !== "ea");
+    o.disabled = (o.value === "iso" && store.halo < 2) || (several && !forChannels.includes(o.value));
   }
   if ($("compositing").selectedOptions[0].disabled) {
     state.compositing = "ea";

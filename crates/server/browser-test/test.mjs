@@ -208,7 +208,8 @@ try {
     const cmd = await page.evaluate(() => window.__viewer.lastExact.command);
     check(cmd.includes("--channel-tf 1:off") && cmd.includes("--channel-tf 0:green:"),
       "the channel rows reach the frame (channel 1 off)");
-    await matchesItsCommand("a frame of two channels with one off");
+    check(cmd.includes("--compositing mip"), "a store of two channels keeps the MIP chosen before");
+    await matchesItsCommand("a MIP frame of two channels with one off");
   }
   if (env.RESULTS) writeFileSync(env.RESULTS, JSON.stringify(results, null, 2) + "\n");
 } finally {

@@ -17,8 +17,8 @@ use anyhow::{anyhow, bail, Context, Result};
 #[cfg(feature = "bench")]
 use brickcast_bench::{e2e::E2eOptions, kernel::KernelOptions, paper::PaperOptions, BenchError};
 use brickcast_exec::{
-    render_orbit, CancelToken, ExecError, FrameRequest, IoOptions, Orbit, OrbitAxis, Renderer,
-    SessionOptions, MIN_SHADING_HALO,
+    image_channels, render_orbit, CancelToken, ExecError, FrameRequest, IoOptions, Orbit,
+    OrbitAxis, Renderer, SessionOptions, MIN_SHADING_HALO,
 };
 use brickcast_formats::InputOptions;
 use brickcast_render::{AnimationFormat, AnimationWriter, Camera, FrameShape, Image};

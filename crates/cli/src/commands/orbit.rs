@@ -19,17 +19,18 @@ pub(super) fn orbit_cmd(a: OrbitArgs) -> Result<()> {
     // Checked before the store is opened; built again below with the range resolved.
     Orbit::new(&frame, a.frames, axis)?;
     let angles = frame.camera.azimuth != 0.0 || frame.camera.elevation != 0.0;
-    let shape = FrameShape {
-        width: frame.camera.width,
-        height: frame.camera.height,
-        channels: frame.channels(),
-    };
-    // Before the store is opened: a bad output (or a missing ffmpeg) costs nothing.
-    let mut writer = AnimationWriter::create(&a.output, format, shape, a.frames, a.fps)?;
     let started = Instant::now();
     let renderer = open_renderer(&a.input, &a.raw, &a.exec, &a.io, &frame)?;
     resolve_range(&a.view, &a.exec, &mut frame, &renderer, &a.input, &a.raw)?;
     let orbit = Orbit::new(&frame, a.frames, axis)?;
+    // The frames' channels depend on the store's (several channels make RGBA); opening it
+    // reads only its header and index, so a bad output still costs little.
+    let shape = FrameShape {
+        width: frame.camera.width,
+        height: frame.camera.height,
+        channels: image_channels(&frame, renderer.store().channels()),
+    };
+    let mut writer = AnimationWriter::create(&a.output, format, shape, a.frames, a.fps)?;
     let pb = ProgressBar::new(a.frames as u64);
     pb.set_style(
         ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames ({eta} left)")

@@ -287,7 +287,7 @@ impl<S: Storage> Renderer<S> {
         // The camera's own checks (image size, step, …) come first: they name the option.
         let h0 = self.store.header();
         frame.camera.view(h0.dims, h0.spacing)?;
-        frame.check_image_memory()?;
+        frame.check_image_memory_for(crate::image_channels(frame, self.store.channels()))?;
         let level = self.resolve_level(frame)?;
         let level_store;
         let store = if level == 0 {

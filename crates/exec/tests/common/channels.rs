@@ -115,3 +115,87 @@ fn pixel(shown: &[RefChannel], scene: &Scene, rays: &Rays, px: u32, py: u32, out
         (None, _) => out.copy_from_slice(&[c[0], c[1], c[2], a]),
     }
 }
+
+/// How the reference projects several channels: the largest or the smallest `s` per channel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RefProjection {
+    Max,
+    Min,
+}
+
+/// The reference image of a MIP or minimum intensity projection of the shown channels
+/// (`docs/rendering.md` § Channels): per channel the extremum of `s` over the ray's samples
+/// whose corners are finite (a minimum starts at 1 for a ray with samples, a maximum at 0);
+/// at it, the channel's opacity and premultiplied colour from its transfer function at a unit
+/// step — nothing for a maximum of 0 — added over the channels and clamped at 1. RGBA; a ray
+/// without samples is 0.
+pub fn render_reference_channel_projection(
+    shown: &[RefChannel],
+    scene: &Scene,
+    projection: RefProjection,
+) -> RefImage {
+    let vol = shown[0].volume;
+    let rays = Rays::new(
+        vol.dims,
+        vol.spacing,
+        &scene.camera,
+        level_offset(vol.spacing, 0),
+        1,
+    );
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let mut data = vec![0.0; w as usize * h as usize * 4];
+    for (p, out) in data.chunks_mut(4).enumerate() {
+        let (px, py) = ((p % w as usize) as u32, (p / w as usize) as u32);
+        let (o, dir) = rays.ray(px, py);
+        let (s, n, og) = (vol.spacing, vol.dims, rays.origin);
+        let start = match projection {
+            RefProjection::Max => 0.0,
+            RefProjection::Min => 1.0,
+        };
+        let mut ext: Vec<f64> = vec![start; shown.len()];
+        let mut any = false;
+        for k in 0..=rays.k_max {
+            let t = k as f64 * rays.delta;
+            let pt = [0, 1, 2].map(|i| o[i] + t * dir[i]);
+            let q = [0, 1, 2].map(|i| (pt[i] - og[i]) / s[i]);
+            if !(0..3).all(|i| q[i] >= 0.0 && q[i] <= (n[i] - 1) as f64) || !rays.in_crop(pt) {
+                continue;
+            }
+            any = true;
+            for (e, ch) in ext.iter_mut().zip(shown) {
+                let v = trilinear(ch.volume, q);
+                if !v.is_finite() {
+                    continue;
+                }
+                let sv = ch.range.normalise(v);
+                *e = match projection {
+                    RefProjection::Max => e.max(sv),
+                    RefProjection::Min => e.min(sv),
+                };
+            }
+        }
+        if !any {
+            continue;
+        }
+        let mut sum = [0.0f64; 4];
+        for (&e, ch) in ext.iter().zip(shown) {
+            if projection == RefProjection::Max && e == 0.0 {
+                continue;
+            }
+            let (alpha, rgb) = ch.tf.eval(e);
+            for i in 0..3 {
+                sum[i] += alpha * rgb[i];
+            }
+            sum[3] += alpha;
+        }
+        for (o, v) in out.iter_mut().zip(sum) {
+            *o = v.min(1.0);
+        }
+    }
+    RefImage {
+        width: w,
+        height: h,
+        channels: 4,
+        data,
+    }
+}
