@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use brickcast_formats::dicom::open_dicom;
+use brickcast_formats::dicom::{dicom_modality, open_dicom};
 use brickcast_formats::{detect, open_noted, InputError, InputKind, InputOptions, VolumeSource};
 use brickcast_store::{VoxelType, WriteOptions};
 use brickcast_testkit::one_line_error;
@@ -288,6 +288,34 @@ fn shuffled_ct_series_becomes_i16_hounsfield_in_position_order() {
     let (mut src, notes) = open_noted(dir.path(), &InputOptions::default()).unwrap();
     assert!(notes.is_empty());
     same_store_as_raw(&mut *src, &want);
+}
+
+#[test]
+fn the_series_modality_is_read_for_the_automatic_range() {
+    // Modality (0008,0060) is a hint of the automatic range (docs/rendering.md § The default
+    // range): the series', from one file's header, for the directory and for a file of it.
+    let dir = tempfile::tempdir().unwrap();
+    let vol = hu_volume([9, 8, 4], 2);
+    let files = write_shuffled(dir.path(), &ct_series(&vol, "1.2.826.0.1.9"), 5);
+    std::fs::write(dir.path().join("README.txt"), "not DICOM").unwrap();
+    let src = open_default(dir.path()).unwrap();
+    assert_eq!(src.modality(), Some("CT"));
+    let opts = InputOptions::default();
+    assert_eq!(dicom_modality(dir.path(), &opts).as_deref(), Some("CT"));
+    assert_eq!(dicom_modality(&files[2], &opts).as_deref(), Some("CT"));
+    // Without the element: no modality, and the series still opens.
+    let bare = tempfile::tempdir().unwrap();
+    let series: Vec<Dcm> = ct_series(&vol, "1.2.826.0.1.10")
+        .into_iter()
+        .map(|d| Dcm {
+            omit: vec![tags::MODALITY],
+            ..d
+        })
+        .collect();
+    write_shuffled(bare.path(), &series, 6);
+    assert_eq!(open_default(bare.path()).unwrap().modality(), None);
+    assert_eq!(dicom_modality(bare.path(), &opts), None);
+    assert_eq!(dicom_modality(&dir.path().join("README.txt"), &opts), None);
 }
 
 #[test]

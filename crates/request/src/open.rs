@@ -101,12 +101,20 @@ pub fn open_store_only(path: &Path) -> Result<AnyStore, ExecError> {
 
 /// What `path`'s own metadata says about the range to show ([`crate::RangeHints`]): an
 /// OME-Zarr image's `omero.channels[c].window` (`c` the channel chosen, default 0; Zarr v3
-/// `zarr.json` `attributes.ome.omero`, v2 `.zattrs` `omero`), for a local image read in place.
-/// Stores record nothing of the kind; DICOM's `Modality` is not kept either (its CT values are
-/// Hounsfield units, which the automatic range recognises from the values).
+/// `zarr.json` `attributes.ome.omero`, v2 `.zattrs` `omero`), for a local image read in place;
+/// a DICOM series' `Modality` (0008,0060), for a series rendered from its files. Stores record
+/// nothing of the kind: a store converted from a CT series keeps its Hounsfield units, which the
+/// automatic range recognises from the values.
 pub fn range_hints(path: &Path, raw: &InputOptions) -> crate::RangeHints {
     let mut hints = crate::RangeHints::default();
-    if !is_in_place(path) || path.to_str().is_some_and(brickcast_store::is_url) {
+    if path.to_str().is_some_and(brickcast_store::is_url) {
+        return hints;
+    }
+    if brickcast_formats::detect(path) == Some(brickcast_formats::InputKind::Dicom) {
+        hints.modality = brickcast_formats::dicom::dicom_modality(path, raw);
+        return hints;
+    }
+    if !is_in_place(path) {
         return hints;
     }
     let read = |name: &str| -> Option<serde_json::Value> {

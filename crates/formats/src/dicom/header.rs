@@ -67,6 +67,8 @@ pub(super) struct ImageFile {
     /// SeriesInstanceUID; empty when the file has none.
     pub series: String,
     pub description: String,
+    /// Modality (0008,0060): `CT`, `MR`, `PT`, …; empty when the file has none.
+    pub modality: String,
     pub layout: Layout,
     pub syntax: String,
     pub family: Family,
@@ -265,6 +267,7 @@ pub(super) fn scan(path: &Path, wanted: Option<&str>) -> Result<Scanned, InputEr
         path: path.to_path_buf(),
         series,
         description,
+        modality: text(&obj, tags::MODALITY).unwrap_or_default(),
         layout,
         syntax: ts,
         family,

@@ -125,6 +125,39 @@ impl DicomSource {
     pub fn files(&self) -> Vec<&Path> {
         self.slices.iter().map(|s| s.path()).collect()
     }
+
+    /// The series' Modality (0008,0060) — `CT`, `MR`, … — as its first slice's file gives
+    /// it; `None` when that file has none.
+    pub fn modality(&self) -> Option<&str> {
+        self.slices
+            .first()
+            .map(|s| s.file.modality.as_str())
+            .filter(|m| !m.is_empty())
+    }
+}
+
+/// The Modality (0008,0060) of the DICOM series at `path` (a directory or one of its files),
+/// read from the header of one image file of the series `opts` chooses (for a directory, the
+/// first such file by name): cheap, for the automatic range's hints
+/// (`brickcast_request::RangeHints`). `None` when no file says or none is readable.
+pub fn dicom_modality(path: &Path, opts: &InputOptions) -> Option<String> {
+    let wanted = opts.series.as_deref();
+    let pick = |p: &Path| match scan(p, wanted) {
+        Ok(Scanned::Image(f, _)) => Some(f.modality.clone()),
+        _ => None,
+    };
+    let found = if path.is_dir() {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+            .ok()?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_file())
+            .collect();
+        files.sort();
+        files.iter().find_map(|p| pick(p))
+    } else {
+        pick(path)
+    };
+    found.filter(|m| !m.is_empty())
 }
 
 /// What the files of a directory hold, for the chosen series.
