@@ -79,7 +79,8 @@ class Renderer:
         ``dtype="float32"``. ``channels``, for a store of several channels: a list of
         ``{"channel": C, "color": "green", "range": (lo, hi), "on": True}`` (color, range and
         on optional; default every channel in green, magenta, cyan, yellow, … over its own
-        range; docs/rendering.md § Channels). ``compositing``: ``"ea"`` (emission–absorption), ``"mip"``,
+        range; docs/rendering.md § Channels; several channels composite by ``"ea"``, ``"mip"``
+        or ``"minip"``). ``compositing``: ``"ea"`` (emission–absorption), ``"mip"``,
         ``"minip"``, ``"average"``, ``"attenuated_mip"`` (with ``attenuation``),
         ``"additive"`` or ``"iso"`` (the first crossing of ``iso_threshold``, shaded;
         docs/rendering.md § Compositing, § Isosurface)."""

@@ -244,6 +244,23 @@ def test_channels_equal_the_cli_channel_tf(cli, tmp_path):
         ],
     )
     assert np.array_equal(img, read_png(png))
+    # MIP of both channels (each its own maximum, colours added): the CLI's image too.
+    mip_png = tmp_path / "mip.png"
+    cli(
+        "render", store, "-o", mip_png, "--size", "40x32", "--compositing", "mip",
+        "--channel-tf", "0:green:20,250", "--channel-tf", "1:magenta:30,240",
+    )
+    mip = r.render(
+        size=(40, 32),
+        compositing="mip",
+        channels=[
+            {"channel": 0, "color": "green", "range": (20, 250)},
+            {"channel": 1, "color": "magenta", "range": [30, 240]},
+        ],
+    )
+    assert mip.shape == (32, 40, 4) and mip.any()
+    assert np.array_equal(mip, read_png(mip_png))
+    assert not np.array_equal(mip, img)
     with pytest.raises(ValueError, match="channels") as e:
         r.render(size=(8, 8), channels=[{"channel": 0, "colour": "green"}])
     assert "\n" not in str(e.value)

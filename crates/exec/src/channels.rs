@@ -19,8 +19,8 @@ pub fn shown_channels(frame: &FrameRequest, planes: u32) -> Vec<ChannelTransfer>
 /// Channels of the image of `frame` on a store of `planes` channels, as its classifier decides
 /// ([`Classifier::channels`]): [`FrameRequest::channels`] for one channel (or one shown channel
 /// composited by emission–absorption, with that channel's transfer function); 4 (RGBA) for
-/// several shown channels and for every projection of a store of several, 3 (RGB) for several
-/// over a background.
+/// several shown channels and for every projection of a store of several, 3 (RGB) over a
+/// background.
 pub fn image_channels(frame: &FrameRequest, planes: u32) -> usize {
     if planes <= 1 {
         return frame.channels();
@@ -30,9 +30,7 @@ pub fn image_channels(frame: &FrameRequest, planes: u32) -> usize {
         [one] if frame.compositing == Compositing::EmissionAbsorption => {
             frame.channels_with(&one.transfer)
         }
-        _ if frame.compositing == Compositing::EmissionAbsorption && frame.background.is_some() => {
-            3
-        }
+        _ if frame.background.is_some() => 3,
         _ => 4,
     }
 }

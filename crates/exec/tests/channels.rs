@@ -258,6 +258,27 @@ fn channel_projections_match_the_float64_reference() {
 }
 
 #[test]
+fn a_channel_projection_over_a_background_is_its_rgba_composited() {
+    let vols: Vec<Volume> = (0..2).map(phantom).collect();
+    let store = channel_store(&[&vols[0], &vols[1]], opts());
+    let cam = camera([0.4, 1.0, 0.3], 48);
+    let mut o = frame_opts(&cam, Some(list(&[0, 1])));
+    o.frame.compositing = Compositing::Mip;
+    let rgba = render(&store, &o);
+    let bg = [0.1f32, 0.2, 0.05];
+    o.frame.background = Some(bg.map(f64::from));
+    let over = render(&store, &o);
+    assert_eq!((rgba.channels, over.channels), (4, 3));
+    let want: Vec<f32> = rgba
+        .data
+        .chunks(4)
+        .flat_map(|p| (0..3).map(move |c| p[c] + (1.0 - p[3]) * bg[c]))
+        .collect();
+    assert!(over.data == want);
+    assert!(rgba.data.chunks(4).any(|p| p[3] > 0.1));
+}
+
+#[test]
 fn one_channel_through_a_channel_list_is_todays_image() {
     let vol = phantom(0);
     let store = vol.store(8, 1);

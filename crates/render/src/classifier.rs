@@ -195,7 +195,8 @@ impl Classifier {
 
     /// This classifier compositing each pixel over `background` (RGB in [0, 1]) at the end of
     /// its ray: `out = C + (1 − A)·background` per channel, an opaque pixel. Emission–
-    /// absorption only (MIP is refused). The image then has one channel if both the colours
+    /// absorption, iso and projections of several channels ([`ChannelSet::projection`]; the
+    /// projections of one channel are refused). The image then has one channel if both the colours
     /// and the background are grey, else three (RGB, not premultiplied). `None`: no
     /// background, today's premultiplied images.
     pub fn with_background(
@@ -203,9 +204,11 @@ impl Classifier {
         background: Option<[f64; 3]>,
     ) -> Result<Classifier, RenderError> {
         if let Some(bg) = background {
-            if !(self.emission_absorption() || self.iso()) {
+            let projected = self.channel_set().is_some_and(|s| s.projection.is_some());
+            if !(self.emission_absorption() || self.iso() || projected) {
                 return Err(RenderError::Transfer(format!(
-                    "a background applies to emission-absorption and iso compositing, not {}",
+                    "a background applies to emission-absorption and iso compositing and to \
+                     projections of several channels, not {}",
                     self.mode_name()
                 )));
             }

@@ -30,6 +30,27 @@ pub struct RenderCounters {
 /// ([`Classifier::channels`]).
 #[inline]
 pub fn store_pixel(out: &mut [f32], st: &RayState, c: &Classifier) {
+    if let Some((set, proj)) = c
+        .channel_set()
+        .and_then(|set| set.projection().map(|p| (set, p)))
+    {
+        // A ray without samples shows nothing (`min` is 0 only for such a ray).
+        let px = if st.min == 0.0 && proj == ChannelProjection::Min {
+            [0.0; 4]
+        } else {
+            set.projected_pixel(&projection_slots(st, proj, set.shown().len()))
+        };
+        match c.background {
+            // Premultiplied over the background: C + (1 − A)·bg, opaque RGB.
+            Some(bg) => {
+                for (ch, o) in out.iter_mut().enumerate() {
+                    *o = px[ch] + (1.0 - px[3]) * bg[ch];
+                }
+            }
+            None => out.copy_from_slice(&px),
+        }
+        return;
+    }
     if let Some(bg) = c.background {
         // Over the background: C + (1 − A)·bg, opaque. Grey colours keep C in c[0].
         let t = 1.0 - st.a;
@@ -37,19 +58,6 @@ pub fn store_pixel(out: &mut [f32], st: &RayState, c: &Classifier) {
         for (ch, o) in out.iter_mut().enumerate() {
             let col = if grey { st.c[0] } else { st.c[ch] };
             *o = col + t * bg[ch];
-        }
-        return;
-    }
-    if let Some((set, proj)) = c
-        .channel_set()
-        .and_then(|set| set.projection().map(|p| (set, p)))
-    {
-        // A ray without samples shows nothing (`min` is 0 only for such a ray).
-        if st.min == 0.0 && proj == ChannelProjection::Min {
-            out.fill(0.0);
-        } else {
-            let s = projection_slots(st, proj, set.shown().len());
-            out.copy_from_slice(&set.projected_pixel(&s));
         }
         return;
     }

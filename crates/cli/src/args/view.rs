@@ -129,7 +129,8 @@ pub struct ViewArgs {
     #[arg(long, default_value = "0", value_name = "DEG", value_parser = angle, allow_hyphen_values = true)]
     pub elevation: f64,
     /// Composite the image over this background colour, each component in [0,1] (emission–
-    /// absorption only; the PNG is then opaque). Default: none (transparent black).
+    /// absorption, iso, and MIP/minip of several channels; the PNG is then opaque). Default:
+    /// none (transparent black).
     #[arg(long, value_name = "R,G,B", allow_hyphen_values = true)]
     pub background: Option<Rgb>,
     /// Take samples only inside this box of voxel coordinates (closed); bricks entirely
