@@ -121,6 +121,11 @@ fn real_main() {
             std::process::exit(e.exit_code());
         }
         Err(e) => {
+            // Under mpirun every rank parses the same command line: rank 0 alone says why.
+            #[cfg(feature = "mpi")]
+            if brickcast_mpi::launched_rank().is_some_and(|r| r != 0) {
+                std::process::exit(e.exit_code());
+            }
             commands::print_err(format_args!("brickcast: error: {}\n", one_line(&e)));
             std::process::exit(e.exit_code());
         }

@@ -122,6 +122,12 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Convert(a) => convert(a),
         Command::Info(a) => info(a),
         Command::Index(a) => index_cmd(a),
+        // >>> mpi: `render` under mpirun or srun (brickcast-mpi) >>>
+        #[cfg(feature = "mpi")]
+        Command::Render(a) if brickcast_mpi::launched() && !a.print_request => {
+            render_mpi::render_mpi_cmd(*a)
+        }
+        // <<< mpi <<<
         Command::Render(a) => render_cmd(*a),
         Command::Orbit(a) => orbit_cmd(*a),
         Command::Generate(a) => generate(a),
@@ -156,6 +162,8 @@ pub(crate) mod options;
 mod orbit;
 mod progress;
 mod render;
+#[cfg(feature = "mpi")]
+mod render_mpi;
 mod serve;
 mod store;
 
