@@ -40,10 +40,12 @@ Nothing at module level imports napari or Qt: the reader and the mapping work wi
 
 from __future__ import annotations
 
+import collections
 import math
 import os
 import threading
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+import time
+from typing import Any, Callable, Deque, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -231,7 +233,8 @@ def layer_render_options(layer: Any) -> Tuple[Dict[str, Any], Optional[Callable[
         out["attenuation"] = float(layer.attenuation)
     if compositing in PROJECTIONS:
         out["dtype"] = "float32"
-        return out, lambda grey: _colour(cmap, grey)
+        lut = _lut(cmap)
+        return out, lambda grey: _colour(lut, grey)
     ramp = np.linspace(0.0, 1.0, 256)
     rgba = np.asarray(cmap.map(ramp), dtype=np.float64).reshape(-1, 4).copy()
     if compositing == "ea":
@@ -242,11 +245,22 @@ def layer_render_options(layer: Any) -> Tuple[Dict[str, Any], Optional[Callable[
     return out, None
 
 
-def _colour(cmap: Any, grey: np.ndarray) -> np.ndarray:
-    """A projection's grey image (values in [0, 1]) through napari's colormap, as 8-bit RGBA."""
+#: Entries of the table a projection's grey values are coloured through (1/4095 apart: finer
+#: than an 8-bit output level).
+LUT_SIZE = 4096
+
+
+def _lut(cmap: Any) -> np.ndarray:
+    """napari's colormap sampled at ``LUT_SIZE`` values over [0, 1], as 8-bit RGBA."""
+    rgba = np.asarray(cmap.map(np.linspace(0.0, 1.0, LUT_SIZE)), dtype=np.float64)
+    return (np.clip(rgba.reshape(-1, 4), 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+
+
+def _colour(lut: np.ndarray, grey: np.ndarray) -> np.ndarray:
+    """A projection's grey image (values in [0, 1]) through the colormap's table, as 8-bit
+    RGBA (the nearest entry: a table lookup instead of napari's interpolation per pixel)."""
     s = np.clip(np.nan_to_num(np.asarray(grey, np.float32)), 0.0, 1.0)
-    rgba = np.asarray(cmap.map(s.reshape(-1)), dtype=np.float32).reshape(*s.shape, 4)
-    return (rgba * 255.0 + 0.5).astype(np.uint8)
+    return lut[(s * (LUT_SIZE - 1) + 0.5).astype(np.intp)]
 
 
 def apply_opacity(image: np.ndarray, opacity: float) -> np.ndarray:
@@ -353,20 +367,30 @@ class _Renders:
     def __init__(self, deliver: Callable[[int, int, np.ndarray, bool], None]) -> None:
         self._deliver = deliver
         self._cond = threading.Condition()
-        self._pending: Optional[Tuple[int, Any, Dict[str, Any], Callable[[np.ndarray], np.ndarray]]] = None
+        self._pending: Optional[
+            Tuple[int, Any, Dict[str, Any], Callable[[np.ndarray], np.ndarray], bool]
+        ] = None
         self._current: Any = None
         self._generation = 0
         self._closed = False
         self.errors: List[BaseException] = []
+        #: When each (generation, level) pass was finished on the worker (perf_counter).
+        self.done_at: Dict[Tuple[int, int], float] = {}
         self._thread = threading.Thread(target=self._run, name="brickcast-live-view", daemon=True)
         self._thread.start()
 
     def submit(
-        self, renderer: Any, kwargs: Dict[str, Any], finish: Callable[[np.ndarray], np.ndarray]
+        self,
+        renderer: Any,
+        kwargs: Dict[str, Any],
+        finish: Callable[[np.ndarray], np.ndarray],
+        exact: bool = True,
     ) -> int:
+        """Renders ``kwargs`` progressively, cancelling what runs; returns the request's
+        generation. ``exact=False``: a preview, whose last pass is not the exact frame."""
         with self._cond:
             self._generation += 1
-            self._pending = (self._generation, renderer, kwargs, finish)
+            self._pending = (self._generation, renderer, kwargs, finish, exact)
             if self._current is not None:
                 self._current.cancel()
             self._cond.notify()
@@ -388,7 +412,7 @@ class _Renders:
                     self._cond.wait()
                 if self._closed:
                     return
-                gen, r, kw, finish = self._pending  # type: ignore[misc]
+                gen, r, kw, finish, exact = self._pending  # type: ignore[misc]
                 self._pending = None
                 try:
                     passes = r.render_progressive(**kw)
@@ -402,7 +426,9 @@ class _Renders:
                 for level, image in passes:
                     if gen != self._generation:
                         break
-                    self._deliver(gen, int(level), finish(image), int(level) == last)
+                    image = finish(image)
+                    self.done_at[(gen, int(level))] = time.perf_counter()
+                    self._deliver(gen, int(level), image, exact and int(level) == last)
             except KeyboardInterrupt:
                 pass  # cancelled by a newer request (a cancelled render raises this)
             except Exception as e:  # noqa: BLE001 - shown in the widget
@@ -413,8 +439,15 @@ class _Renders:
                     self._current = None
 
 
+#: The live view's preview while the camera moves: this fraction of the pixels each way, at
+#: this level (or the coarsest); then, ``REST_MS`` after the last change, the exact frame.
+PREVIEW_SCALE = 0.25
+PREVIEW_LEVEL = 2
+REST_MS = 150
+
+
 def _make_view_class() -> type:
-    from qtpy.QtCore import QObject, Qt, Signal
+    from qtpy.QtCore import QObject, Qt, QTimer, Signal
     from qtpy.QtGui import QImage, QPainter
     from qtpy.QtWidgets import QHBoxLayout, QLabel, QPushButton, QVBoxLayout, QWidget
 
@@ -451,7 +484,18 @@ def _make_view_class() -> type:
             self.image: Optional[np.ndarray] = None
             self.generation = 0
             self.frames = 0
+            #: ``(generation, level, exact, shown, rendered)`` of the last frames shown: when
+            #: the frame was shown and when the worker had finished it (``perf_counter``);
+            #: ``requested`` the time of each generation's request (the figures of
+            #: docs/performance.md § napari).
+            self.history: Deque[Tuple[int, int, bool, float, float]] = collections.deque(maxlen=256)
+            self.requested: Dict[int, float] = {}
             self.layer: Any = None
+            #: The camera rests once no change came for ``REST_MS``: then the exact frame.
+            self._rest = QTimer(self)
+            self._rest.setSingleShot(True)
+            self._rest.setInterval(REST_MS)
+            self._rest.timeout.connect(self._exact)
             self._bridge = _Bridge()
             self._bridge.frame.connect(self._on_frame)
             self._renders = _Renders(lambda *a: self._bridge.frame.emit(*a))
@@ -476,7 +520,7 @@ def _make_view_class() -> type:
             self.refresh()
 
         def _follow(self, layer: Any) -> None:
-            if layer is self.layer:
+            if layer == self.layer:  # napari may hand out proxies: compare, not identity
                 return
             for name in self.LAYER_EVENTS:
                 if self.layer is not None and hasattr(self.layer.events, name):
@@ -496,12 +540,33 @@ def _make_view_class() -> type:
                 self.status.setText("napari shows 2-D slices: switch to the 3-D view")
                 return
             try:
+                r, kw, finish = view_request(self.viewer, layer, self.resolution * PREVIEW_SCALE)
+            except ValueError as e:
+                self.status.setText(str(e))
+                return
+            # At once: a preview (a quarter of the pixels each way, a level 4× coarser);
+            # the exact frame once the camera and the settings have rested (the timer).
+            kw["level"] = min(PREVIEW_LEVEL, r.level_count - 1)
+            self._submit(r, kw, finish, exact=False)
+            self._rest.start()
+            self.status.setText(f"{layer.name}: rendering…")
+
+        def _exact(self) -> None:
+            layer = self.layer
+            if layer is None or self.viewer.dims.ndisplay != 3:
+                return
+            try:
                 r, kw, finish = view_request(self.viewer, layer, self.resolution)
             except ValueError as e:
                 self.status.setText(str(e))
                 return
-            self.generation = self._renders.submit(r, kw, finish)
-            self.status.setText(f"{layer.name}: rendering…")
+            self._submit(r, kw, finish, exact=True)
+
+        def _submit(self, r: Any, kw: Dict[str, Any], finish: Any, exact: bool) -> None:
+            self.generation = self._renders.submit(r, kw, finish, exact)
+            self.requested[self.generation] = time.perf_counter()
+            if len(self.requested) > 256:
+                del self.requested[min(self.requested)]
 
         def _on_frame(self, gen: int, level: int, image: np.ndarray, exact: bool) -> None:
             if gen != self.generation:
@@ -512,6 +577,8 @@ def _make_view_class() -> type:
                 return
             self.image = image
             self.shown = (gen, level, exact)
+            done = self._renders.done_at.pop((gen, level), float("nan"))
+            self.history.append((gen, level, exact, time.perf_counter(), done))
             self.frames += 1
             h, w = image.shape[:2]
             data = np.ascontiguousarray(image)
@@ -537,9 +604,18 @@ def _make_view_class() -> type:
 _VIEW_CLASS: Optional[type] = None
 
 
-def BrickcastView(napari_viewer: Any, resolution: float = 1.0) -> Any:  # noqa: N802 - a class to napari
-    """The live view dock widget (a Qt widget; needs napari with a Qt binding)."""
-    global _VIEW_CLASS
-    if _VIEW_CLASS is None:
-        _VIEW_CLASS = _make_view_class()
-    return _VIEW_CLASS(napari_viewer, resolution)
+class BrickcastView:
+    """The live view dock widget: ``BrickcastView(viewer)`` is a Qt widget (napari with a
+    Qt binding needed); the class is made on first use, so importing this module needs no
+    Qt."""
+
+    def __new__(cls, napari_viewer: Any, resolution: float = 1.0) -> Any:  # noqa: D102
+        global _VIEW_CLASS
+        if _VIEW_CLASS is None:
+            _VIEW_CLASS = _make_view_class()
+        return _VIEW_CLASS(napari_viewer, resolution)
+
+    def __init__(self, napari_viewer: Any, resolution: float = 1.0) -> None:
+        # Never runs (``__new__`` returns the Qt widget); napari reads this signature to
+        # pass the viewer as ``napari_viewer``.
+        pass  # pragma: no cover

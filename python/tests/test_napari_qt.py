@@ -125,6 +125,15 @@ def test_the_live_view_follows_the_camera_and_the_layer(viewer, qtbot):
     moved = _wait_exact(qtbot, widget, g)
     assert widget.generation > g and not np.array_equal(moved, first)
     assert np.array_equal(moved, _napari.render_view(viewer))
+    # Camera changes faster than frames: the newest wins, older renders are cancelled.
+    g = widget.generation
+    for angle in range(5, 50, 5):
+        viewer.scene.camera.angles = (angle, 2 * angle, 90)
+    last = _wait_exact(qtbot, widget, g)
+    assert np.array_equal(last, _napari.render_view(viewer))
+    # One exact frame for the nine changes: the camera rested once (the previews before it
+    # are of the newest change only).
+    assert len({f[0] for f in widget.history if f[0] > g and f[2]}) == 1
     layer = viewer.layers[0]
     g = widget.generation
     layer.colormap = "red"
@@ -146,6 +155,16 @@ def test_the_live_view_follows_the_camera_and_the_layer(viewer, qtbot):
     g = widget.generation
     viewer.dims.ndisplay = 2
     assert widget.generation == g and "3-D" in widget.status.text()
+
+
+def test_the_manifest_widget_opens_through_napari(viewer, qtbot):
+    dock, widget = viewer.window.add_plugin_dock_widget("brickcast", "brickcast 3-D view")
+    try:
+        _wait_exact(qtbot, widget)
+        assert widget.layer == viewer.layers[0]  # napari hands the widget proxies
+        assert np.array_equal(widget.image, _napari.render_view(viewer))
+    finally:
+        viewer.window.remove_dock_widget(dock)
 
 
 def test_rendering_modes_reach_the_render(viewer):
