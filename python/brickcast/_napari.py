@@ -511,13 +511,25 @@ def _make_view_class() -> type:
             box.addWidget(self._canvas, 1)
             box.addLayout(buttons)
             v = self.viewer
-            scene_camera(v).events.connect(self.refresh)
-            v.dims.events.ndisplay.connect(self.refresh)
-            v.canvas.events.size.connect(self.refresh)
-            v.layers.selection.events.active.connect(self.refresh)
-            v.layers.events.removed.connect(self.refresh)
-            self.destroyed.connect(self._renders.close)
+            self._closed = False
+            #: The viewer's emitters this view listens to (disconnected when it closes).
+            self._sources = [scene_camera(v).events, v.dims.events.ndisplay,
+                             v.canvas.events.size, v.layers.selection.events.active,
+                             v.layers.events.removed]
+            for emitter in self._sources:
+                emitter.connect(self.refresh)
+            self.destroyed.connect(self._detach)
             self.refresh()
+
+        def _detach(self, *_: Any) -> None:
+            """Stops listening to napari and ends the worker (closed or deleted)."""
+            if self._closed:
+                return
+            self._closed = True
+            for emitter in self._sources:
+                emitter.disconnect(self.refresh)
+            self._follow(None)
+            self._renders.close()
 
         def _follow(self, layer: Any) -> None:
             if layer == self.layer:  # napari may hand out proxies: compare, not identity
@@ -531,6 +543,8 @@ def _make_view_class() -> type:
 
         def refresh(self, event: Any = None) -> None:
             """Asks for a new render of the current view (the newest request wins)."""
+            if self._closed:
+                return
             layer = brickcast_layer(self.viewer, self.layer)
             self._follow(layer)
             if layer is None:
@@ -553,7 +567,7 @@ def _make_view_class() -> type:
 
         def _exact(self) -> None:
             layer = self.layer
-            if layer is None or self.viewer.dims.ndisplay != 3:
+            if self._closed or layer is None or self.viewer.dims.ndisplay != 3:
                 return
             try:
                 r, kw, finish = view_request(self.viewer, layer, self.resolution)
@@ -569,7 +583,8 @@ def _make_view_class() -> type:
                 del self.requested[min(self.requested)]
 
         def _on_frame(self, gen: int, level: int, image: np.ndarray, exact: bool) -> None:
-            if gen != self.generation:
+            done = self._renders.done_at.pop((gen, level), float("nan"))
+            if gen != self.generation or self._closed:
                 return  # an older request's pass: the newest wins
             if level < 0:
                 err = self._renders.errors[-1] if self._renders.errors else "render failed"
@@ -577,7 +592,6 @@ def _make_view_class() -> type:
                 return
             self.image = image
             self.shown = (gen, level, exact)
-            done = self._renders.done_at.pop((gen, level), float("nan"))
             self.history.append((gen, level, exact, time.perf_counter(), done))
             self.frames += 1
             h, w = image.shape[:2]
@@ -595,7 +609,7 @@ def _make_view_class() -> type:
             return self.viewer.add_image(self.image.copy(), rgb=True, name=name)
 
         def closeEvent(self, event: Any) -> None:  # noqa: N802 - Qt's name
-            self._renders.close()
+            self._detach()
             super().closeEvent(event)
 
     return BrickcastView

@@ -155,6 +155,14 @@ def test_the_live_view_follows_the_camera_and_the_layer(viewer, qtbot):
     g = widget.generation
     viewer.dims.ndisplay = 2
     assert widget.generation == g and "3-D" in widget.status.text()
+    # Closed, it stops listening to napari.
+    viewer.dims.ndisplay = 3
+    _wait_exact(qtbot, widget, g)
+    widget.close()
+    g = widget.generation
+    viewer.scene.camera.zoom *= 0.8
+    layer.colormap = "gray"
+    assert widget.generation == g
 
 
 def test_the_manifest_widget_opens_through_napari(viewer, qtbot):
