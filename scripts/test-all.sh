@@ -24,9 +24,17 @@ untested="${CARGO_TARGET_DIR:-target}/not-tested.txt"
 mkdir -p "$(dirname "$untested")"
 : > "$untested"
 
-# --all-features: the `bench` subcommands too (the shipped binary leaves them out).
+# --all-features: the `bench` subcommands too (the shipped binary leaves them out), and the
+# `mpi` feature, which needs an MPI library and libclang to build.
+bash scripts/install-mpi.sh
 echo "== Rust: cargo test --workspace --all-features"
 cargo test --workspace --all-features
+
+# >>> mpi suite >>>
+echo "== MPI: mpirun -n 1, 2, 3, 4 and 8 (oversubscribed) brickcast render against one process,"
+echo "   a failing rank, a refused command line (crates/cli/tests/mpi.rs; issue 22)"
+cargo test -p brickcast --all-features --test mpi -- --ignored
+# <<< mpi suite <<<
 
 echo "== Python: pip install ./python into a fresh venv, then pytest (compares with the CLI binary"
 echo "   that cargo test just built)"

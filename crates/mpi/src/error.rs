@@ -29,7 +29,8 @@ pub enum MpiError {
         size: usize,
         message: String,
     },
-    /// Another rank reported the failure; this one exits without a message of its own.
+    /// The job failed and rank 0 has printed why (every rank exits without a message of its
+    /// own).
     #[error("another rank failed")]
     Quiet,
     /// A bug: a check that holds by construction did not.

@@ -40,7 +40,9 @@
 //!
 //! [`render`] initialises MPI (funnelled: only the calling thread calls MPI; the renderer's
 //! pools do not) and finalises it before it returns, on success and on the failures of
-//! steps 1–3, which every rank learns together. An error in steps 5–6 (a message that cannot
+//! steps 1–3, which every rank learns together: rank 0 prints the job's one error line, then
+//! every rank meets in a barrier, so the line is out before any rank exits (a launcher
+//! reports exits with its own lines). An error in steps 5–6 (a message that cannot
 //! be decoded — a bug) cannot be learned by the other ranks, which may be blocked on the
 //! failing one: the rank prints its one line and calls `MPI_Abort`, which ends every rank
 //! with a non-zero status. A rank that dies (killed, out of memory) is ended by the launcher,
@@ -95,7 +97,9 @@ pub struct Finished {
 
 /// Runs one distributed frame on this rank (see the module documentation). `root` is called
 /// on rank 0 only: the job, or why there is none. `mmap` gives the mapping of the job's
-/// store (the caller's promise). Returns the image and stats on rank 0, `None` elsewhere.
+/// store (the caller's promise). Returns the image and stats on rank 0, `None` elsewhere; a
+/// failed job is [`MpiError::Quiet`] on every rank, rank 0 having printed its one line
+/// (`brickcast: error: rank R of N: …`) before any rank finalised MPI.
 pub fn render(
     root: impl FnOnce() -> Result<Job, String>,
     mmap: impl Fn(&Job) -> MmapChoice,
@@ -104,7 +108,18 @@ pub fn render(
     let (universe, _) = mpi::initialize_with_threading(Threading::Funneled)
         .ok_or_else(|| MpiError::Internal("MPI was initialised already".into()))?;
     let world = universe.world();
-    let result = run(&world, root, mmap, started);
+    let result = match run(&world, root, mmap, started) {
+        // Rank 0 says why the job failed, as one write, before any rank exits (the launcher
+        // reports the exits, and its lines would interleave with a later one).
+        Err(e) if world.rank() == 0 && !matches!(e, MpiError::Quiet) => {
+            let line = format!("brickcast: error: {e}\n");
+            let _ = std::io::Write::write_all(&mut std::io::stderr().lock(), line.as_bytes());
+            Err(MpiError::Quiet)
+        }
+        r => r,
+    };
+    // Every path that reaches here does so on every rank (§ Shutdown).
+    world.barrier();
     drop(universe);
     result
 }

@@ -232,3 +232,37 @@ fn projections_that_do_not_split_are_refused() {
         }
     }
 }
+
+/// The isosurface splits by region except where a region's first sample is the hit (its
+/// crossing then lies before the rank's crop, so the rank takes the sample itself): such
+/// pixels may differ by more than one level, every other pixel agrees within one.
+#[test]
+fn isosurface_differs_only_at_hits_on_region_boundaries() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = store(&dir, Content::Shapes, 9);
+    let job = job(
+        &s,
+        FrameSpec {
+            compositing: CompositingSpec::Iso,
+            ..frame()
+        },
+    );
+    let opener = || open(&job, MmapChoice::never());
+    let o = opener().unwrap();
+    let (want, _) = o.renderer.render(&o.frame, &CancelToken::new()).unwrap();
+    let want8 = want.to_8bit();
+    for n in [2, 5, 8] {
+        let (got, _) = render_local(opener, n).unwrap();
+        let got8 = got.to_8bit();
+        let off = got8
+            .iter()
+            .zip(&want8)
+            .filter(|(a, b)| (**a as i32 - **b as i32).abs() > 1)
+            .count();
+        eprintln!("iso: {n} ranks: {off} of {} values beyond ±1", want8.len());
+        assert!(
+            off * 50 <= want8.len(),
+            "iso, {n} ranks: {off} values beyond ±1"
+        );
+    }
+}

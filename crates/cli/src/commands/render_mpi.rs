@@ -20,7 +20,7 @@ pub(super) fn render_mpi_cmd(a: RenderArgs) -> Result<()> {
     let finished = match brickcast_mpi::render(root, mmap) {
         Ok(None) => return Ok(()),
         Ok(Some(f)) => f,
-        // Another rank failed and rank 0 says so: one line for the whole job.
+        // The job failed and rank 0 has printed its one line.
         Err(MpiError::Quiet) => std::process::exit(1),
         Err(e) => return Err(e.into()),
     };
