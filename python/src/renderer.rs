@@ -383,7 +383,7 @@ macro_rules! renderer_methods {
             /// Levels: ``level`` renders a coarser level of the store; ``lod="auto"`` (or
             /// ``"auto:BIAS"``, or a number) picks one per frame. ``mode``: ``"data"``,
             /// ``"program"`` or ``"conventional"``; ``kernel``: ``"auto"``, ``"scalar"``,
-            /// ``"avx2"``, ``"avx512"`` (the image is the same whichever).
+            /// ``"avx2"``, ``"avx2-loads"``, ``"avx512"`` (the image is the same whichever).
             ///
             /// The measurements of the frame are in ``last_stats`` afterwards. Raises
             /// ``ValueError`` for bad options, ``brickcast.StoreError`` when a brick cannot be

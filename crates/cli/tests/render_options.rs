@@ -161,7 +161,7 @@ fn kernels_write_identical_images_and_are_reported() {
     let store = c.out("k.bcs");
     generate(&store, [37, 30, 26], 8);
     let mut outputs = Vec::new();
-    for kernel in ["scalar", "avx2", "avx512", "auto"] {
+    for kernel in ["scalar", "avx2", "avx2-loads", "avx512", "auto"] {
         let (png, npy, json) = (c.out("k.png"), c.out("k.npy"), c.out("k.json"));
         let args = strings(&[
             "render",
@@ -195,7 +195,7 @@ fn kernels_write_identical_images_and_are_reported() {
             assert_eq!(ran, kernel, "--kernel {kernel}: stats say {st:#}");
         } else {
             assert!(
-                ["scalar", "avx2", "avx512"].contains(&ran.as_str()),
+                ["scalar", "avx2", "avx2-loads", "avx512"].contains(&ran.as_str()),
                 "{st:#}"
             );
         }

@@ -47,7 +47,7 @@ fn every_mode_kernel_and_skip_setting_agrees_on_shared_data() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(3);
-    let kernels: Vec<Simd> = [Simd::Scalar, Simd::Avx2, Simd::Avx512]
+    let kernels: Vec<Simd> = Simd::ALL
         .into_iter()
         .filter(|k| {
             let ok = k.available();

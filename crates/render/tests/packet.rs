@@ -48,7 +48,7 @@ fn volume(rng: &mut Rng, ty: VoxelType) -> RawVolume {
 
 #[test]
 fn packet_kernels_match_scalar_bit_for_bit() {
-    let kernels: Vec<Simd> = [Simd::Avx2, Simd::Avx512]
+    let kernels: Vec<Simd> = [Simd::Avx2, Simd::Avx2Loads, Simd::Avx512]
         .into_iter()
         .filter(|k| {
             let ok = k.available();

@@ -46,10 +46,7 @@ fn leaping_over_transparent_runs_matches_the_scalar_reference_bit_for_bit() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(60u64);
-    let kernels: Vec<Simd> = [Simd::Scalar, Simd::Avx2, Simd::Avx512]
-        .into_iter()
-        .filter(|k| k.available())
-        .collect();
+    let kernels: Vec<Simd> = Simd::ALL.into_iter().filter(|k| k.available()).collect();
     let (mut runs, mut compared) = (0usize, 0usize);
     for case in 0..cases {
         let mut rng = Rng::new(1000 + case);

@@ -94,10 +94,9 @@ pub fn check_lod_bias(v: f64) -> Result<f64, String> {
 
 /// A kernel by name that this CPU can run.
 pub fn check_kernel(name: &str) -> Result<Simd, String> {
-    let k = name
-        .trim()
-        .parse::<Simd>()
-        .map_err(|_| "unknown kernel (expected auto, scalar, avx2 or avx512)".to_string())?;
+    let k = name.trim().parse::<Simd>().map_err(|_| {
+        "unknown kernel (expected auto, scalar, avx2, avx2-loads or avx512)".to_string()
+    })?;
     if !k.available() {
         return Err("this CPU does not support it (try auto or scalar)".into());
     }

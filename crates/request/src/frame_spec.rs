@@ -200,7 +200,7 @@ pub struct FrameSpec {
     pub prefetch: PrefetchOrder,
     /// Ray groups per side (1: the image is one group).
     pub group: u32,
-    /// `auto`, `scalar`, `avx2` or `avx512` (one this CPU can run).
+    /// `auto`, `scalar`, `avx2`, `avx2-loads` or `avx512` (one this CPU can run).
     #[serde(with = "crate::named")]
     pub kernel: Simd,
     /// Skip transparent bricks and empty cells (exact).

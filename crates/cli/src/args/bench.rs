@@ -144,9 +144,9 @@ pub struct BenchKernelArgs {
     /// Voxel types of the generated phantoms, comma-separated (u8, u16, i16).
     #[arg(long, default_value = "u8", value_delimiter = ',')]
     pub types: Vec<brickcast_store::VoxelType>,
-    /// Kernels to compare, comma-separated: scalar, avx2, avx512, auto (those this CPU cannot
-    /// run are skipped with a note).
-    #[arg(long, default_value = "scalar,avx2,avx512", value_delimiter = ',')]
+    /// Kernels to compare, comma-separated: scalar, avx2, avx2-loads, avx512, auto (those this
+    /// CPU cannot run are skipped with a note).
+    #[arg(long, default_value = "scalar,avx2,avx2-loads,avx512", value_delimiter = ',')]
     pub kernels: Vec<brickcast_render::Simd>,
     /// Directory with volumes.json (default: ../shared/data if present).
     #[arg(long)]

@@ -99,11 +99,12 @@ pub struct ViewArgs {
     #[arg(long, value_name = "V", allow_hyphen_values = true, value_parser = iso_threshold)]
     pub iso_threshold: Option<f64>,
     /// Ray-marching kernel: auto (the widest SIMD this CPU has), scalar, avx2 (8 rays per
-    /// packet) or avx512 (16). Images are bit-identical whichever runs.
+    /// packet, voxels by gathers), avx2-loads (the same, voxels by scalar loads: auto's AVX2
+    /// on AMD) or avx512 (16). Images are bit-identical whichever runs.
     #[arg(
         long,
         default_value = "auto",
-        value_name = "auto|scalar|avx2|avx512",
+        value_name = "auto|scalar|avx2|avx2-loads|avx512",
         value_parser = kernel
     )]
     pub kernel: Simd,

@@ -1,12 +1,13 @@
-//! The packet kernel on AVX2: 8 lanes; masks are all-ones lanes.
+//! The packet kernel on AVX2: 8 lanes; masks are all-ones lanes. Its primitives are shared
+//! with `avx2_loads.rs`, the same kernel fetching voxels by scalar loads.
 
 use super::*;
 use std::arch::x86_64::*;
 
-const N: usize = 8;
-type F = __m256;
-type I = __m256i;
-type M = __m256i;
+pub(super) const N: usize = 8;
+pub(super) type F = __m256;
+pub(super) type I = __m256i;
+pub(super) type M = __m256i;
 
 // Register primitives: safe functions compiled for the target feature; the kernel, compiled
 // for the same feature, calls them without `unsafe`. Loads, stores and gathers follow.
@@ -14,7 +15,7 @@ macro_rules! prim {
     ($($name:ident($($a:ident: $t:ty),*) -> $r:ty $body:block)*) => {$(
         #[inline]
         #[target_feature(enable = "avx2")]
-        fn $name($($a: $t),*) -> $r $body
+        pub(super) fn $name($($a: $t),*) -> $r $body
     )*};
 }
 prim! {
@@ -79,14 +80,14 @@ prim! {
 /// Stores one vector into an array of exactly one vector's lanes.
 #[inline]
 #[target_feature(enable = "avx2")]
-fn fstore(p: &mut [f32; N], v: F) {
+pub(super) fn fstore(p: &mut [f32; N], v: F) {
     // SAFETY: the reference is to a whole array of one vector's width, written unaligned.
     unsafe { _mm256_storeu_ps(p.as_mut_ptr(), v) }
 }
 /// Stores one vector into an array of exactly one vector's lanes.
 #[inline]
 #[target_feature(enable = "avx2")]
-fn istore(p: &mut [i32; N], v: I) {
+pub(super) fn istore(p: &mut [i32; N], v: I) {
     // SAFETY: the reference is to a whole array of one vector's width, written unaligned.
     unsafe { _mm256_storeu_si256(p.as_mut_ptr().cast(), v) }
 }
@@ -94,21 +95,21 @@ fn istore(p: &mut [i32; N], v: I) {
 /// One vector from an array of exactly one vector's lanes.
 #[inline]
 #[target_feature(enable = "avx2")]
-fn fload(p: &[f32; N]) -> F {
+pub(super) fn fload(p: &[f32; N]) -> F {
     // SAFETY: the reference is to a whole array of one vector's width, read unaligned.
     unsafe { _mm256_loadu_ps(p.as_ptr()) }
 }
 /// One vector from an array of exactly one vector's lanes.
 #[inline]
 #[target_feature(enable = "avx2")]
-fn iload(p: &[i32; N]) -> I {
+pub(super) fn iload(p: &[i32; N]) -> I {
     // SAFETY: the reference is to a whole array of one vector's width, read unaligned.
     unsafe { _mm256_loadu_si256(p.as_ptr().cast()) }
 }
 /// One vector from an array of exactly one vector's lanes.
 #[inline]
 #[target_feature(enable = "avx2")]
-fn wload(w: &[u32; 16]) -> I {
+pub(super) fn wload(w: &[u32; 16]) -> I {
     // SAFETY: the array holds at least one vector's width (16 words), read unaligned.
     unsafe { _mm256_loadu_si256(w.as_ptr().cast()) }
 }
@@ -117,7 +118,7 @@ fn wload(w: &[u32; 16]) -> I {
 /// allocation `p` points into.
 #[inline]
 #[target_feature(enable = "avx2")]
-unsafe fn gather1(p: *const u8, i: I) -> I {
+pub(super) unsafe fn gather1(p: *const u8, i: I) -> I {
     // SAFETY: forwarded to the caller.
     unsafe { _mm256_i32gather_epi32::<1>(p.cast(), i) }
 }
@@ -126,7 +127,7 @@ unsafe fn gather1(p: *const u8, i: I) -> I {
 /// allocation `p` points into.
 #[inline]
 #[target_feature(enable = "avx2")]
-unsafe fn gather2(p: *const u8, i: I) -> I {
+pub(super) unsafe fn gather2(p: *const u8, i: I) -> I {
     // SAFETY: forwarded to the caller.
     unsafe { _mm256_i32gather_epi32::<2>(p.cast(), i) }
 }
@@ -135,7 +136,7 @@ unsafe fn gather2(p: *const u8, i: I) -> I {
 /// allocation `p` points into.
 #[inline]
 #[target_feature(enable = "avx2")]
-unsafe fn fgather(p: *const f32, i: I) -> F {
+pub(super) unsafe fn fgather(p: *const f32, i: I) -> F {
     // SAFETY: forwarded to the caller.
     unsafe { _mm256_i32gather_ps::<4>(p, i) }
 }

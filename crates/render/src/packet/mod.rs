@@ -18,7 +18,10 @@
 //! 16-bit voxels the four bytes at voxel `i` hold `v[i]` and `v[i+1]`; for 8-bit voxels the
 //! gather starts two bytes early (`i − 2`, so it never reads past the brick's last voxel) and
 //! `v[i]`, `v[i+1]` are its upper two bytes. Four gathers give the eight corners. Bricks without
-//! a halo (`i − 2` could precede the data) and `f32` volumes use the scalar kernel.
+//! a halo (`i − 2` could precede the data) and `f32` volumes use the scalar kernel. The AVX2
+//! kernel comes twice: with `vpgatherdd` (`avx2.rs`, [`Simd::Avx2`]) and with the same words
+//! fetched by scalar loads (`avx2_loads.rs`, [`Simd::Avx2Loads`]), faster where gathers are
+//! slow.
 //!
 //! **Empty cells.** Bricks whose index minimum is exactly transparent get per-8³-cell maxima
 //! ([`Brick::cell_max`]). A packet looks each lane's cell up in a bit table; when every live
@@ -58,6 +61,8 @@ use crate::simd::Simd;
 mod lanes;
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+#[cfg(target_arch = "x86_64")]
+mod avx2_loads;
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 
@@ -215,6 +220,7 @@ fn march_packets(
     unsafe {
         match simd {
             Simd::Avx512 => go!(avx512),
+            Simd::Avx2Loads => go!(avx2_loads),
             _ => go!(avx2),
         }
     }

@@ -83,6 +83,7 @@ pub(super) fn table1(w: &mut String, res: &Results) {
         match res.packet_kernel().as_str() {
             "avx512" => "AVX-512, 16 rays",
             "avx2" => "AVX2, 8 rays",
+            "avx2-loads" => "AVX2 with scalar loads, 8 rays",
             "scalar" => "not available on the measuring CPU: scalar",
             _ => "the widest of the measuring CPU, not recorded",
         },
