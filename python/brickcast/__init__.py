@@ -14,7 +14,8 @@ stores, streaming only the bricks a view needs, with images identical bit for bi
 Functions: :func:`open` (a store or a volume file), :func:`from_array` (a numpy volume),
 :func:`convert` (a volume file into a store), :func:`write_store` (a numpy volume into a
 store), :func:`show` (display an image inline in Jupyter). ``Renderer.level(L)[z0:z1, ...]``
-reads voxels back from the bricks.
+is a lazy view of voxels; ``numpy.asarray`` of it reads them back from only the bricks it
+overlaps.
 
 Errors: ``FileNotFoundError`` (a path that does not exist), ``ValueError`` (bad arguments),
 :class:`StoreError` (an ``OSError``: a corrupt or unreadable store or volume). The GIL is

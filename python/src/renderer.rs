@@ -556,9 +556,10 @@ renderer_methods! {
 
     /// Level ``L`` of the volume as a lazy, read-only array (``shape`` (z, y, x), ``dtype``,
     /// ``ndim``): indexing it with ``[z0:z1, y0:y1, x0:x1]`` (ints, slices with steps, ``...``)
-    /// reads only the bricks the selection overlaps and returns a numpy array.
-    /// ``numpy.asarray(level)`` reads all of it. What napari slices. ``channel`` picks one
-    /// channel of a store of several (``info["channels"]``; 0 otherwise).
+    /// returns a lazy view of the selection, and views compose; ``numpy.asarray(view)`` (or
+    /// ``view.read()``, or any numpy function) reads only the bricks the final selection
+    /// overlaps. ``numpy.asarray(level)`` reads all of it. What napari slices. ``channel``
+    /// picks one channel of a store of several (``info["channels"]``; 0 otherwise).
     #[pyo3(signature = (level, channel = 0))]
     fn level<'py>(slf: &Bound<'py, Self>, level: u32, channel: u32) -> PyResult<Bound<'py, PyAny>> {
         let count = slf.get().inner.store().level_count();
