@@ -58,3 +58,13 @@ bash crates/server/browser-test/run.sh "$target/debug/brickcast"
 
 echo "== Not tested on this machine"
 if [ -s "$untested" ]; then sort -u "$untested"; else echo "(nothing: every capability was tested)"; fi
+# The AVX-512 kernel cannot run on most development machines (AMD Zen 3, laptops): say so where
+# nobody can miss it, since its bit-identity to the scalar kernel is then unchecked.
+if grep -q avx512 "$untested" 2>/dev/null; then
+  echo "################################################################################"
+  echo "## WARNING: the AVX-512 packet kernel was NOT tested: this CPU lacks AVX-512F.  ##"
+  echo "## Its bit-identity tests (crates/render/tests/packet.rs, exec/tests/exactness) ##"
+  echo "## run only where AVX-512 exists: run them there before trusting a change to   ##"
+  echo "## crates/render/src/packet/.                                                  ##"
+  echo "################################################################################"
+fi
