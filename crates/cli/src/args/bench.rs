@@ -146,7 +146,11 @@ pub struct BenchKernelArgs {
     pub types: Vec<brickcast_store::VoxelType>,
     /// Kernels to compare, comma-separated: scalar, avx2, avx2-loads, avx512, auto (those this
     /// CPU cannot run are skipped with a note).
-    #[arg(long, default_value = "scalar,avx2,avx2-loads,avx512", value_delimiter = ',')]
+    #[arg(
+        long,
+        default_value = "scalar,avx2,avx2-loads,avx512",
+        value_delimiter = ','
+    )]
     pub kernels: Vec<brickcast_render::Simd>,
     /// Directory with volumes.json (default: ../shared/data if present).
     #[arg(long)]
