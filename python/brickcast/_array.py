@@ -150,7 +150,10 @@ class LevelArray(NDArrayOperatorsMixin):
         return getattr(ufunc, method)(*inputs, **kwargs)
 
     def __array_function__(self, func: Any, types: Any, args: Any, kwargs: Any) -> Any:
-        # numpy functions (``np.mean(view)``, ``np.array_equal(view, a)``) on the voxels read.
+        # numpy functions (``np.mean(view)``, ``np.array_equal(view, a)``) on the voxels read;
+        # the ones that only ask for the geometry read nothing.
+        if func in (np.shape, np.ndim, np.size) and len(args) == 1 and not kwargs:
+            return {np.shape: self.shape, np.ndim: self.ndim, np.size: self.size}[func]
         return func(*_read_all(args), **_read_all(kwargs))
 
     def astype(self, dtype: Any, **kwargs: Any) -> np.ndarray:

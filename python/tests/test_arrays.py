@@ -164,6 +164,8 @@ def test_a_chain_of_views_reads_only_its_final_selection(tmp_path):
     assert np.array_equal(plane, vol[20, 8:40, :])
     # z = 20 is in brick row 2, y 8..39 in bricks 1-4, x in all 8: 32 bricks.
     assert r.region_reads == {"regions": 1, "bricks": 32, "bytes": 32 * per_brick}
+    assert np.shape(screen) == (64, 32, 64) and np.ndim(screen) == 3 and np.size(screen) == 64 * 32 * 64
+    assert r.region_reads["regions"] == 1  # the geometry reads nothing
     np.asarray(screen)  # the whole on-screen box: 8 × 4 × 8 bricks more
     assert r.region_reads == {"regions": 2, "bricks": 32 + 256, "bytes": (32 + 256) * per_brick}
 
