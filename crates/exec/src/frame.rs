@@ -186,10 +186,12 @@ impl FrameRequest {
         }
     }
 
-    /// Which kernel marches rays, and whether it leaps empty cells.
+    /// Which kernel marches rays, and whether it leaps empty cells. The kernel is resolved
+    /// against this CPU here, once per frame: resolving `auto` reads CPUID, which a virtual
+    /// machine traps (microseconds), too slow to repeat for every group of rays.
     pub fn kernel_options(&self) -> KernelOptions {
         KernelOptions {
-            simd: self.simd,
+            simd: self.simd.resolve(),
             skip_cells: self.skip_empty,
         }
     }

@@ -39,7 +39,8 @@ impl Simd {
         Simd::ALL.into_iter().filter(|s| s.available()).collect()
     }
 
-    /// The kernel that actually runs: `Auto` becomes the widest available one — for AVX2
+    /// The kernel that actually runs (resolve once per frame, not per brick: for `Auto` this
+    /// reads CPUID, which virtual machines trap): `Auto` becomes the widest available one — for AVX2
     /// the way of fetching voxels this CPU does faster ([`Simd::avx2_for_this_cpu`]); an
     /// explicit choice this CPU cannot run falls back to `Scalar` (never to undefined
     /// behaviour).

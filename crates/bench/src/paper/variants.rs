@@ -92,7 +92,7 @@ pub fn bench_variants(
         skip_cells: false,
     };
     let packets = KernelOptions {
-        simd: Simd::Auto,
+        simd: Simd::Auto.resolve(),
         ..scalar
     };
     let cases = table1_cases();
