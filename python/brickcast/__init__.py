@@ -41,7 +41,7 @@ from ._brickcast import (
     __version__,
     open,
 )
-from ._array import LevelArray
+from ._array import LevelArray, LevelStack
 from ._show import PngImage, show, to_png
 
 __all__ = [
@@ -50,6 +50,7 @@ __all__ = [
     "MIN_SHADING_HALO",
     "TRANSFER_FUNCTIONS",
     "LevelArray",
+    "LevelStack",
     "PngImage",
     "Progressive",
     "Renderer",

@@ -237,7 +237,7 @@ def _axis_repr(a: _Axis) -> str:
 
 
 def _read_all(x: Any) -> Any:
-    if isinstance(x, LevelArray):
+    if isinstance(x, (LevelArray, LevelStack)):
         return x.read()
     if isinstance(x, (list, tuple)):
         return type(x)(_read_all(v) for v in x)
@@ -250,3 +250,101 @@ def _reopen(path: str, level: int, channel: int, axes: Tuple[_Axis, _Axis, _Axis
     import brickcast
 
     return brickcast.open(path).level(level, channel)._view(axes)
+
+
+class LevelStack(NDArrayOperatorsMixin):
+    """Several stores' levels of one shape stacked on a new first axis (napari's
+    ``stack=True``), as lazily as :class:`LevelArray`: indexing composes (each store's view
+    is indexed, nothing read) and numpy reads only the bricks of the final selection, of
+    only the stores it keeps. ``members`` are the stores' views, ``index`` the stores kept
+    (a range, or one store's index when the stack axis was indexed away)."""
+
+    def __init__(self, members: List[LevelArray], index: Optional[range] = None) -> None:
+        shapes = {m.shape for m in members}
+        dtypes = {m.dtype for m in members}
+        if len(shapes) != 1 or len(dtypes) != 1:
+            raise ValueError(
+                "cannot stack levels of different shapes or voxel types: "
+                + ", ".join(f"{m.shape} {m.dtype}" for m in members)
+            )
+        self.members = list(members)
+        self.index = range(len(members)) if index is None else index
+        self.dtype = members[0].dtype
+        self.shape: Tuple[int, ...] = (len(self.index),) + tuple(members[0].shape)
+
+    @property
+    def ndim(self) -> int:
+        return len(self.shape)
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape, dtype=np.int64))
+
+    @property
+    def nbytes(self) -> int:
+        return self.size * self.dtype.itemsize
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __repr__(self) -> str:
+        return f"<brickcast.LevelStack of {len(self.index)} stores shape {self.shape} {self.dtype}>"
+
+    def __getitem__(self, key: Any) -> Any:
+        """A view of the selection: a stack, or one store's :class:`LevelArray`."""
+        if not isinstance(key, tuple):
+            key = (key,)
+        if sum(k is Ellipsis for k in key) > 1:
+            raise IndexError("an index can only have a single ellipsis ('...')")
+        if any(k is Ellipsis for k in key):
+            i = next(j for j, k in enumerate(key) if k is Ellipsis)
+            key = key[:i] + (slice(None),) * max(0, self.ndim - (len(key) - 1)) + key[i + 1 :]
+        if len(key) > self.ndim:
+            raise IndexError(f"too many indices for a {self.ndim}-D array: {len(key)}")
+        first, rest = (key[0], key[1:]) if key else (slice(None), ())
+        if isinstance(first, slice):
+            index: Union[range, int] = self.index[first]
+        else:
+            try:
+                i = operator.index(first)
+            except TypeError:
+                raise IndexError(
+                    f"only integers, slices and '...' index a LevelStack, not {first!r}"
+                ) from None
+            if not -len(self.index) <= i < len(self.index):
+                raise IndexError(f"index {i} is out of bounds for an axis of {len(self.index)}")
+            index = self.index[i]
+        members = [m[rest] if rest else m for m in self.members]
+        if isinstance(index, range):
+            stack = object.__new__(LevelStack)
+            stack.members, stack.index, stack.dtype = members, index, self.dtype
+            stack.shape = (len(index),) + tuple(members[0].shape)
+            return stack
+        return members[index]
+
+    def read(self) -> np.ndarray:
+        """The selected voxels of every store kept, stacked (a new numpy array)."""
+        if len(self.index) == 0:
+            return np.empty(self.shape, dtype=self.dtype)
+        return np.stack([self.members[i].read() for i in self.index])
+
+    compute = read
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        if copy is False:
+            raise ValueError(f"{self!r}: numpy.asarray(..., copy=False) cannot be honoured")
+        a = self.read()
+        return a.astype(dtype) if dtype is not None and np.dtype(dtype) != a.dtype else a
+
+    def __array_ufunc__(self, ufunc: Any, method: str, *inputs: Any, **kwargs: Any) -> Any:
+        if any(isinstance(o, (LevelArray, LevelStack)) for o in kwargs.get("out", ())):
+            raise TypeError("a LevelStack is read-only: it cannot be a ufunc's out=")
+        return getattr(ufunc, method)(*_read_all(inputs), **kwargs)
+
+    def __array_function__(self, func: Any, types: Any, args: Any, kwargs: Any) -> Any:
+        if func in (np.shape, np.ndim, np.size) and len(args) == 1 and not kwargs:
+            return {np.shape: self.shape, np.ndim: self.ndim, np.size: self.size}[func]
+        return func(*_read_all(args), **_read_all(kwargs))
+
+    def __deepcopy__(self, memo: Any) -> "LevelStack":
+        return self  # read-only, as LevelArray

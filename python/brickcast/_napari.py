@@ -7,8 +7,9 @@
   origin (``translate``) with its voxel spacing (``scale``) and the store's automatic value
   range as contrast limits; the channels of a store of several come in brickcast's default
   colours with additive blending. Its data pickles and deep-copies (napari's "Duplicate
-  layer"); nothing unpicklable is in its metadata. Several stores opened with
-  ``stack=True`` are refused with a message (open them as separate layers).
+  layer"); nothing unpicklable is in its metadata. Several stores of one geometry opened
+  with ``stack=True`` become one layer with a first axis over the stores (lazy too); the
+  live view renders single stores only.
 * **Live view** — :class:`BrickcastView`, a dock widget showing brickcast's full-resolution
   render of the selected brickcast layer from napari's camera, re-rendered on a worker
   thread whenever the camera, the canvas or the layer's display settings change:
@@ -58,23 +59,54 @@ def _is_store(path: Any) -> bool:
 
 def napari_get_reader(path: Any) -> Optional[Callable[[Any], List[tuple]]]:
     """The reader for ``path`` if it names a brickcast store (``*.bcs``, any case), else
-    ``None``. A list of several stores (napari's ``stack=True``) gets a reader that refuses
-    them with a message."""
+    ``None``. A list of several stores (napari's ``stack=True``) gets :func:`read_stack`."""
     if isinstance(path, (list, tuple)):
         if not path or not all(_is_store(p) for p in path):
             return None
         if len(path) > 1:
-            return refuse_stack
+            return read_stack
         path = path[0]
     return read_store if _is_store(path) else None
 
 
-def refuse_stack(paths: Any) -> List[tuple]:
-    """napari's ``stack=True`` over several stores: not supported, said in one line."""
-    raise ValueError(
-        f"brickcast: cannot stack {len(paths)} stores into one layer; open them without "
-        "stack=True, one layer each"
-    )
+def read_stack(paths: Any, memory: Any = "512MiB") -> List[tuple]:
+    """Several stores of one geometry (napari's ``stack=True``) as one multiscale layer with
+    a first axis over the stores, each level a lazy :class:`brickcast.LevelStack` (a z-step
+    reads one plane's bricks of the one store shown). The stores must agree on their levels'
+    shapes, voxel type, spacing, origin and channels (one); otherwise ``ValueError`` says
+    which differs. Contrast limits span the stores' automatic ranges."""
+    paths = [os.fspath(p) for p in paths]
+    renderers = [brickcast.open(p, memory=memory) for p in paths]
+    infos = [r.info for r in renderers]
+    for key in ("dtype", "spacing", "origin", "channels"):
+        if len({str(i.get(key)) for i in infos}) > 1:
+            raise ValueError(
+                f"brickcast: cannot stack stores of different {key}: "
+                + ", ".join(f"{os.path.basename(p)} {i.get(key)}" for p, i in zip(paths, infos))
+            )
+    if len({tuple(tuple(lv["shape"]) for lv in i["levels"]) for i in infos}) > 1:
+        raise ValueError(
+            "brickcast: cannot stack stores of different shapes or levels: "
+            + ", ".join(f"{os.path.basename(p)} {i['shape']} ({i['level_count']} levels)"
+                        for p, i in zip(paths, infos))
+        )
+    if int(infos[0].get("channels", 1)) > 1:
+        raise ValueError("brickcast: cannot stack stores of several channels; open them one by one")
+    levels = [
+        brickcast.LevelStack([r.level(lvl) for r in renderers])
+        for lvl in range(renderers[0].level_count)
+    ]
+    ranges = [r.default_tf_range() for r in renderers]
+    lo, hi = min(a for a, _ in ranges), max(b for _, b in ranges)
+    meta: Dict[str, Any] = {
+        "name": f"{os.path.basename(paths[0])} … ({len(paths)} stores)",
+        "multiscale": len(levels) > 1,
+        "scale": (1.0,) + tuple(float(v) for v in reversed(infos[0]["spacing"])),
+        "translate": (0.0,) + tuple(float(o) for o in reversed(infos[0]["origin"])),
+        "contrast_limits": (float(lo), float(hi) if hi > lo else float(lo) + 1.0),
+        "metadata": {"brickcast_paths": [os.path.abspath(p) for p in paths]},
+    }
+    return [(levels if len(levels) > 1 else levels[0], meta, "image")]
 
 
 #: napari's colormap for each channel of a store of several, in brickcast's default order
@@ -91,7 +123,7 @@ def read_store(path: Any, memory: Any = "512MiB") -> List[tuple]:
     several, which get brickcast's default colours and additive blending."""
     if isinstance(path, (list, tuple)):
         if len(path) != 1:
-            refuse_stack(path)
+            return read_stack(path, memory)
         path = path[0]
     path = os.fspath(path)
     r = brickcast.open(path, memory=memory)

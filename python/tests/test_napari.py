@@ -23,10 +23,40 @@ def test_reader_claims_only_stores(tmp_path):
     assert _napari.napari_get_reader([str(tmp_path / "v.bcs")]) is _napari.read_store
     assert _napari.napari_get_reader(str(tmp_path / "v.tif")) is None
     assert _napari.napari_get_reader([str(tmp_path / "a.bcs"), str(tmp_path / "b.tif")]) is None
-    # Several stores (napari's stack=True): a reader that refuses them in one line.
-    reader = _napari.napari_get_reader([str(tmp_path / "a.bcs"), str(tmp_path / "b.BCS")])
-    with pytest.raises(ValueError, match="cannot stack 2 stores into one layer; open them"):
-        reader([str(tmp_path / "a.bcs"), str(tmp_path / "b.BCS")])
+    # Several stores (napari's stack=True): the stack reader.
+    assert _napari.napari_get_reader([str(tmp_path / "a.bcs"), str(tmp_path / "b.BCS")]) \
+        is _napari.read_stack
+
+
+def test_stores_stack_lazily_or_say_why_not(tmp_path):
+    vols = [phantom((20, 24, 28), np.uint16, seed=s) for s in (1, 2, 3)]
+    paths = []
+    for i, v in enumerate(vols):
+        paths.append(str(tmp_path / f"t{i}.bcs"))
+        brickcast.write_store(v, paths[-1], spacing=(1, 1, 2), brick=8)
+    [(data, meta, kind)] = _napari.read_stack(paths)
+    assert kind == "image" and meta["multiscale"] and meta["scale"] == (1.0, 2.0, 1.0, 1.0)
+    assert [d.shape for d in data][:2] == [(3, 20, 24, 28), (3, 10, 12, 14)]
+    stack = np.stack(vols)
+    reads = [d.renderer.region_reads["regions"] for d in data[0].members]
+    view = data[0][:, :, 3:20, :][1:, 7]  # napari's order: the on-screen box, then the plane
+    assert isinstance(view, brickcast.LevelStack) and view.shape == (2, 17, 28)
+    assert [d.renderer.region_reads["regions"] for d in data[0].members] == reads  # lazy
+    assert np.array_equal(view, stack[1:, 7, 3:20, :])
+    one = data[0][2, 5]  # one store's plane: that store's bricks only
+    assert isinstance(one, brickcast.LevelArray) and np.array_equal(one, vols[2][5])
+    after = [d.renderer.region_reads["regions"] for d in data[0].members]
+    assert after == [reads[0], reads[1] + 1, reads[2] + 2]
+    with pytest.raises(IndexError, match="out of bounds"):
+        data[0][3]
+    odd = str(tmp_path / "odd.bcs")
+    brickcast.write_store(phantom((20, 24, 29), np.uint16), odd, spacing=(1, 1, 2), brick=8)
+    with pytest.raises(ValueError, match="cannot stack stores of different shapes"):
+        _napari.read_stack(paths + [odd])
+    other = str(tmp_path / "other.bcs")
+    brickcast.write_store(vols[0], other, spacing=(1, 1, 3), brick=8)
+    with pytest.raises(ValueError, match="cannot stack stores of different spacing"):
+        _napari.read_stack([paths[0], other])
 
 
 def test_the_layer_is_placed_at_the_origin_and_copies(tmp_path):

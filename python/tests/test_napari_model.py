@@ -43,8 +43,9 @@ def test_napari_opens_a_store_with_the_plugin(store):
     assert layer.multiscale and layer.data[0].shape == vol.shape
     assert tuple(layer.translate) == (1.0, 2.0, 3.0) and tuple(layer.scale) == (2.0, 1.0, 1.0)
     assert tuple(layer.contrast_limits) == layer.data[0].renderer.default_tf_range()
-    with pytest.raises(ValueError, match="cannot stack 2 stores"):
-        viewer.open([str(path), str(path)], stack=True, plugin="brickcast")
+    [stacked] = viewer.open([str(path), str(path)], stack=True, plugin="brickcast")
+    assert stacked.ndim == 4 and stacked.data[0].shape == (2,) + vol.shape
+    assert tuple(stacked.translate) == (0.0, 1.0, 2.0, 3.0)
 
 
 def test_a_z_step_reads_one_plane_of_bricks(store):
@@ -62,6 +63,20 @@ def test_a_z_step_reads_one_plane_of_bricks(store):
         # coarsest level (one brick): never the level.
         assert read["bricks"] == 6 * 5 + 1, (z, read)
     assert read["bytes"] < 40 * per_brick * 2
+
+
+def test_a_z_step_in_a_stack_reads_one_plane_of_one_store(store):
+    vol, path = store
+    viewer = ViewerModel()
+    [layer] = viewer.open([str(path), str(path)], stack=True, plugin="brickcast")
+    layer.locked_data_level = 0
+    members = layer.data[0].members
+    viewer.dims.set_current_step(0, 1)
+    for z in (3, 50):
+        before = [m.renderer.region_reads["bricks"] for m in members]
+        viewer.dims.set_current_step(1, z)
+        read = [m.renderer.region_reads["bricks"] - b for m, b in zip(members, before)]
+        assert read[0] == 0 and read[1] == 6 * 5 + 1, (z, read)  # plane + thumbnail's
 
 
 def test_duplicate_layer_as_napari_does_it(store):
