@@ -348,3 +348,22 @@ class LevelStack(NDArrayOperatorsMixin):
 
     def __deepcopy__(self, memo: Any) -> "LevelStack":
         return self  # read-only, as LevelArray
+
+
+def _reading(name: str) -> Any:
+    def method(self: Any, *args: Any, **kwargs: Any) -> Any:
+        return getattr(self.read(), name)(*args, **kwargs)
+
+    method.__name__ = name
+    method.__doc__ = f"``numpy.ndarray.{name}`` of the selection read."
+    return method
+
+
+#: numpy.ndarray methods a view has too (on the voxels read), so code written for the arrays
+#: indexing used to return keeps working: ``level[56].max()``.
+READING_METHODS = ("all", "any", "argmax", "argmin", "copy", "flatten", "max", "mean", "min",
+                   "ravel", "reshape", "std", "sum", "tobytes", "tolist", "transpose")
+for _cls in (LevelArray, LevelStack):
+    for _name in READING_METHODS:
+        setattr(_cls, _name, _reading(_name))
+del _cls, _name

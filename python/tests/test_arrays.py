@@ -143,6 +143,11 @@ def test_views_compose_like_numpy():
     assert int(lv[4, 5, 6]) == int(vol[4, 5, 6]) and float(lv[-1, -1, -1]) == float(vol[-1, -1, -1])
     assert [np.asarray(p).tolist() for p in lv[3:5, 7]] == vol[3:5, 7].tolist()
     assert "level 0 [2:9, 0:29:2, 5] shape (7, 15)" in repr(view)
+    # ndarray's methods, on the voxels read (what code written for eager arrays calls).
+    want = vol[2:9, ::2, 5]
+    assert view.max() == want.max() and view.min() == want.min() and view.sum() == want.sum()
+    assert view.tolist() == want.tolist() and np.array_equal(view.transpose(), want.T)
+    assert np.array_equal(view.reshape(-1), want.reshape(-1)) and view.argmax() == want.argmax()
     with pytest.raises(TypeError, match="read-only"):
         np.add(view, 1, out=view)
 
