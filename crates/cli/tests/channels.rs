@@ -129,6 +129,40 @@ fn files_and_ome_zarr_channels_convert_and_render() {
         ],
     );
     assert_eq!(zb.pixels, both.pixels);
+    // The same image read in place with --channels all: the same image again, with no copy.
+    let tfs = [
+        "--channel-tf",
+        "0:green:100,3000",
+        "--channel-tf",
+        "1:magenta:100,3000",
+    ];
+    let mut args = vec!["--channels", "all"];
+    args.extend(tfs);
+    let in_place = render(&zarr, &c.out("in-place.png"), &args);
+    assert_eq!(in_place.color, png::ColorType::Rgba);
+    assert_eq!(in_place.pixels, both.pixels);
+    let mut args = vec!["--channels", "0,1", "--compositing", "mip"];
+    args.extend(tfs);
+    let mip_in_place = render(&zarr, &c.out("in-place-mip.png"), &args);
+    let mut args = vec!["--compositing", "mip"];
+    args.extend(tfs);
+    assert_eq!(
+        mip_in_place.pixels,
+        render(&z, &c.out("z-mip.png"), &args).pixels
+    );
+    // --channels on a store or a volume file is refused in one line.
+    let out = run(&strings(&[
+        "render",
+        &s(&two),
+        "-o",
+        &s(&c.out("x.png")),
+        "--channels",
+        "all",
+    ]));
+    assert!(
+        !out.status.success() && out.stderr.contains("read in place"),
+        "{out}"
+    );
     // --channels 1 alone: a one-channel store of channel 1.
     let z1 = c.out("z1.bcs");
     run_ok(&[

@@ -42,6 +42,15 @@ pub enum InPlaceError {
     Interrupted,
 }
 
+/// Which channels of an image with a channel axis make the store ([`OpenOptions::channels`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Channels {
+    /// Every channel, 0 first (at most [`brickcast_store::MAX_CHANNELS`]).
+    All,
+    /// These, in this order (each once).
+    These(Vec<u64>),
+}
+
 /// How to open an image in place.
 #[derive(Clone, Debug, PartialEq)]
 pub struct OpenOptions {
@@ -58,6 +67,10 @@ pub struct OpenOptions {
     pub index: Option<PathBuf>,
     /// Do not look for an index.
     pub no_index: bool,
+    /// Several channels in one store (`--channels all|C,C,…`; docs/format.md § Channels):
+    /// each channel's bricks a plane of the store's (`crate::in_place_channels`). `None`:
+    /// one channel, [`OpenOptions::channel`].
+    pub channels: Option<Channels>,
 }
 
 impl Default for OpenOptions {
@@ -72,6 +85,7 @@ impl Default for OpenOptions {
             spacing: None,
             index: None,
             no_index: false,
+            channels: None,
         }
     }
 }
@@ -111,7 +125,7 @@ pub fn is_in_place(path: &Path) -> bool {
     }
 }
 
-fn open_bricks(path: &Path, opts: &OpenOptions) -> Result<ZarrBricks, InputError> {
+pub(crate) fn open_bricks(path: &Path, opts: &OpenOptions) -> Result<ZarrBricks, InputError> {
     match path.to_str() {
         Some(s) if brickcast_store::is_url(s) => ZarrBricks::open_url(
             s,
@@ -157,7 +171,7 @@ impl BrickSource for Noted {
 
 /// The index that applies to `bricks`, if one is found and matches; a found index that does
 /// not match (or cannot be read) adds a note saying why it is ignored.
-fn find_index(
+pub(crate) fn find_index(
     path: &Path,
     bricks: &ZarrBricks,
     opts: &OpenOptions,
@@ -222,10 +236,11 @@ fn find_index(
     None
 }
 
-/// Opens `path` (a local OME-Zarr image or Zarr array, or a URL of one) as a store whose
-/// bricks are assembled from its chunks, with its index when one matches. Notes (an index
-/// ignored, a guessed value range) are the source's ([`BrickSource::notes`]).
-pub fn open_in_place(
+/// Opens `path` (a local OME-Zarr image or Zarr array, or a URL of one) as a store of one
+/// channel ([`OpenOptions::channel`]) whose bricks are assembled from its chunks, with its
+/// index when one matches. Notes (an index ignored, a guessed value range) are the source's
+/// ([`BrickSource::notes`]). [`crate::open_in_place`] opens several channels too.
+pub fn open_channel_in_place(
     path: &Path,
     opts: &OpenOptions,
 ) -> Result<Store<Box<dyn Storage>>, InPlaceError> {
@@ -250,7 +265,7 @@ pub fn open_in_place(
 }
 
 /// The value range of an image without an index (see the module documentation).
-fn default_range(
+pub(crate) fn default_range(
     path: &Path,
     bricks: &Arc<ZarrBricks>,
     notes: &mut Vec<String>,

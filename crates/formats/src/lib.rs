@@ -17,15 +17,17 @@ pub mod bcindex;
 pub mod dicom;
 pub mod export;
 mod in_place;
+pub mod in_place_channels;
 pub mod tiff;
 pub mod zarr;
 
 pub use brickcast_store::input::{ByteOrder, RawOptions};
 pub use brickcast_store::{InputError, VolumeMeta, VolumeSource};
 pub use in_place::{
-    build_index, index_bricks, is_in_place, open_in_place, InPlaceError, IndexReport, OpenOptions,
-    INDEX_CHUNK_CACHE, RANGE_SCAN_BYTES,
+    build_index, index_bricks, is_in_place, open_channel_in_place, Channels, InPlaceError,
+    IndexReport, OpenOptions, INDEX_CHUNK_CACHE, RANGE_SCAN_BYTES,
 };
+pub use in_place_channels::open_in_place;
 pub use zarr::{InPlaceOptions, ZarrBricks};
 
 /// What an input path is.
@@ -61,6 +63,9 @@ pub struct InputOptions {
     pub zarr_level: u32,
     /// The channel of an array with a channel axis (default 0).
     pub channel: Option<u64>,
+    /// Several channels of an OME-Zarr image read in place, as one image of several
+    /// channels (`crate::in_place_channels`); other inputs refuse it where they are opened.
+    pub channels: Option<Channels>,
     /// The time point of an array with a time axis (default 0).
     pub time: Option<u64>,
     /// The DICOM series to read when a directory holds several (its SeriesInstanceUID).

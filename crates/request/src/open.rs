@@ -29,6 +29,14 @@ pub fn open_input(
     if brickcast_formats::is_in_place(path) {
         return Ok((open_zarr_in_place(path, raw, write, io)?, None));
     }
+    if raw.channels.is_some() {
+        return Err(ExecError::Invalid(format!(
+            "{}: --channels renders several channels of an OME-Zarr image read in place; \
+             convert other inputs with `brickcast convert --channels` (a store's channels are \
+             its own)",
+            path.display()
+        )));
+    }
     let url = path.to_str().is_some_and(brickcast_store::is_url);
     if !url && brickcast_formats::is_volume_input(path, raw) {
         if io.cold || io.direct {
@@ -82,6 +90,7 @@ pub fn open_zarr_in_place(
         halo: in_place_halo(write.halo),
         first_level: raw.zarr_level,
         channel: raw.channel,
+        channels: raw.channels.clone(),
         time: raw.time,
         spacing: raw.raw.spacing,
         ..brickcast_formats::OpenOptions::default()

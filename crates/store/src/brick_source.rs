@@ -71,15 +71,21 @@ pub struct SourceLayout {
     /// Level 0 first; at least one.
     pub levels: Vec<SourceLevel>,
     /// Per level, per brick (in the level's brick order): known ranges. `None`: nothing is
-    /// known before reading.
+    /// known before reading. One channel only.
     pub ranges: Option<Vec<Vec<BrickRange>>>,
+    /// A source of several channels (2 ..= [`crate::MAX_CHANNELS`]): each channel's value
+    /// range over level 0, channel 0 first; its bricks hold one plane per channel, one after
+    /// another, channel 0 first (as a store of several channels, `docs/format.md`
+    /// § Channels). Empty: one channel.
+    pub channel_ranges: Vec<[f64; 2]>,
 }
 
 /// Bricks assembled on demand by [`Store::read_brick_staged`](crate::Store::read_brick_staged) and the renderer's readers.
 pub trait BrickSource: Send + Sync {
-    /// Fills `out` (resized to the padded box's voxels × the type's size) with brick `brick`
-    /// of level `level`: the little-endian voxels of `bbox`'s padded box, x fastest, positions
-    /// outside the level clamped to its nearest voxel. Returns the bytes fetched from storage
+    /// Fills `out` (resized to the padded box's voxels × the type's size, times the channels
+    /// of a source of several) with brick `brick` of level `level`: the little-endian voxels
+    /// of `bbox`'s padded box, x fastest, positions outside the level clamped to its nearest
+    /// voxel (one such plane per channel, channel 0 first). Returns the bytes fetched from storage
     /// to do so (0 when everything came from the source's cache). Time spent goes to
     /// `stages` (`read`: fetching; `decode`: decompressing and assembling).
     fn read_brick(

@@ -8,7 +8,9 @@ use crate::brick::{Brick, BrickData};
 use crate::brick_source::{BrickRange, BrickSource, Learned, SourceLayout, SourceStorage};
 use crate::error::StoreError;
 use crate::grid::BrickGrid;
-use crate::header::{Header, IndexEntry, FLAG_CONSTANT, FLAG_NO_FINITE, SINGLE_CHANNEL_VERSION};
+use crate::header::{
+    Header, IndexEntry, FLAG_CONSTANT, FLAG_NO_FINITE, FORMAT_VERSION, SINGLE_CHANNEL_VERSION,
+};
 use crate::level::LevelInfo;
 use crate::read_stages::ReadStages;
 use crate::reader::{File, Store};
@@ -31,8 +33,21 @@ impl Store<Box<dyn Storage>> {
             return Err(bad("the image has no levels".into()));
         }
         let ty = layout.voxel_type;
+        let channels = layout.channel_ranges.len().max(1);
+        if channels > 1 {
+            if channels > crate::MAX_CHANNELS as usize {
+                return Err(bad(format!(
+                    "{channels} channels (at most {})",
+                    crate::MAX_CHANNELS
+                )));
+            }
+            if layout.ranges.is_some() {
+                return Err(bad("known brick ranges describe one channel".into()));
+            }
+        }
         let mut levels = Vec::with_capacity(layout.levels.len());
         let mut index = Vec::new();
+        let mut planes = Vec::new();
         for (l, lv) in layout.levels.iter().enumerate() {
             let grid = BrickGrid::new(lv.dims, layout.brick, layout.halo)
                 .map_err(|e| bad(format!("level {l}: {e}")))?;
@@ -56,7 +71,7 @@ impl Store<Box<dyn Storage>> {
             let mut bytes = 0u64;
             for b in 0..count {
                 let length = grid.brick_bytes(b, ty);
-                bytes += length;
+                bytes += length * channels as u64;
                 let (min, max, flags) = match known.map(|r| r[b as usize]) {
                     Some(r) if !r.finite => (0.0, 0.0, FLAG_NO_FINITE),
                     Some(r) if r.min == r.max && ty != crate::VoxelType::F32 => {
@@ -65,14 +80,23 @@ impl Store<Box<dyn Storage>> {
                     Some(r) => (r.min, r.max, 0),
                     None => (f64::NEG_INFINITY, f64::INFINITY, 0),
                 };
-                index.push(IndexEntry {
+                let entry = IndexEntry {
                     offset: 0,
                     length,
                     min,
                     max,
                     crc: 0,
                     flags,
-                });
+                };
+                if channels > 1 {
+                    // One plane per channel, ranges unknown until read; the brick's entry
+                    // is the planes taken together.
+                    let at = planes.len();
+                    planes.extend(std::iter::repeat_n(entry, channels));
+                    index.push(IndexEntry::whole(&planes[at..]));
+                } else {
+                    index.push(entry);
+                }
             }
             levels.push(LevelInfo {
                 level: l as u32,
@@ -87,7 +111,11 @@ impl Store<Box<dyn Storage>> {
         }
         let l0 = &layout.levels[0];
         let header = Header {
-            version: SINGLE_CHANNEL_VERSION,
+            version: if channels > 1 {
+                FORMAT_VERSION
+            } else {
+                SINGLE_CHANNEL_VERSION
+            },
             dims: l0.dims,
             voxel_type: ty,
             halo: layout.halo,
@@ -104,7 +132,7 @@ impl Store<Box<dyn Storage>> {
             order: 0,
             level_count: levels.len() as u32,
             level_crc: 0,
-            channels: 1,
+            channels: channels as u32,
         };
         let learned = Learned::new(index.len());
         let storage: Box<dyn Storage> = Box::new(SourceStorage { name });
@@ -113,8 +141,8 @@ impl Store<Box<dyn Storage>> {
             header,
             levels,
             index,
-            planes: Vec::new(),
-            channel_ranges: Vec::new(),
+            planes,
+            channel_ranges: layout.channel_ranges.iter().map(|r| (r[0], r[1])).collect(),
             file_size: 0,
             source: Some((source, learned)),
         });
@@ -199,14 +227,14 @@ impl<S: Storage> Store<S> {
             r
         };
         let data = BrickData::from_le_bytes_reusing(ty, buf, spare);
-        let b = Brick::new(brick, bbox, self.header.halo, data).map_err(|err| {
-            StoreError::BadIndexEntry {
+        let b = Brick::with_planes(brick, bbox, self.header.halo, self.channels(), data).map_err(
+            |err| StoreError::BadIndexEntry {
                 path: self.path().to_path_buf(),
                 brick,
                 level: self.level,
                 what: err.to_string(),
-            }
-        })?;
+            },
+        )?;
         stages.decode += t.elapsed();
         let min = if range.finite {
             range.min

@@ -67,6 +67,7 @@ impl MemBricks {
                 })
                 .collect(),
             ranges,
+            channel_ranges: Vec::new(),
         }
     }
 

@@ -32,6 +32,13 @@ pub struct RawArgs {
     /// Channel of an input with a channel axis (OME-Zarr, OME-TIFF, ImageJ TIFF; default 0).
     #[arg(long, value_name = "C")]
     pub channel: Option<u64>,
+    /// Several channels at once: `all` channels of an input with a channel axis, or these,
+    /// e.g. 0,2. `convert`: into one store (OME-Zarr, OME-TIFF, ImageJ hyperstack; with
+    /// several inputs, which of them by position are the channels); `render`/`orbit`: an
+    /// OME-Zarr image read in place as one image of several channels (docs/format.md
+    /// § Channels).
+    #[arg(long, value_name = "all|C,C,...")]
+    pub channels: Option<super::channels::ChannelsArg>,
     /// Time point of an input with a time axis (4-D NIfTI, NRRD and MetaImage, OME-Zarr,
     /// OME-TIFF, ImageJ TIFF; default 0).
     #[arg(long, value_name = "T")]
@@ -91,11 +98,6 @@ pub struct ConvertArgs {
     /// must agree on dims, voxel type and spacing; docs/format.md § Channels).
     #[arg(value_name = "MORE_INPUTS")]
     pub more_inputs: Vec<PathBuf>,
-    /// Several channels in one store: `all` channels of an input with a channel axis
-    /// (OME-Zarr, OME-TIFF, ImageJ hyperstack), or these, e.g. 0,2; with several inputs, which
-    /// of them (by position) are the channels.
-    #[arg(long, value_name = "all|C,C,...")]
-    pub channels: Option<super::channels::ChannelsArg>,
     /// Output store file.
     #[arg(short, long)]
     pub output: PathBuf,

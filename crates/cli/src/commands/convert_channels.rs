@@ -11,7 +11,7 @@ use super::*;
 
 /// Whether `a` asks for several channels (more than one input, or `--channels`).
 pub(super) fn wants_channels(a: &ConvertArgs) -> bool {
-    !a.more_inputs.is_empty() || a.channels.is_some()
+    !a.more_inputs.is_empty() || a.raw.channels.is_some()
 }
 
 /// Opens every channel `a` asks for, each a source of one channel.
@@ -36,7 +36,7 @@ fn open_channels(a: &ConvertArgs) -> Result<Vec<Box<dyn VolumeSource + Send>>> {
             );
         }
         let files: Vec<&PathBuf> = std::iter::once(&a.input).chain(&a.more_inputs).collect();
-        let picked: Vec<usize> = match &a.channels {
+        let picked: Vec<usize> = match &a.raw.channels {
             None | Some(ChannelsArg::All) => (0..files.len()).collect(),
             Some(ChannelsArg::List(l)) => l
                 .iter()
@@ -73,7 +73,7 @@ fn open_channels(a: &ConvertArgs) -> Result<Vec<Box<dyn VolumeSource + Send>>> {
             a.input.display()
         );
     }
-    match a.channels.as_ref().expect("wants_channels") {
+    match a.raw.channels.as_ref().expect("wants_channels") {
         ChannelsArg::List(l) => l
             .iter()
             .map(|&c| open(&a.input, Some(c)).map_err(|e| anyhow!("{e}")))

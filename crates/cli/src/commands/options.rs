@@ -13,6 +13,10 @@ pub(super) fn raw_options(a: &RawArgs) -> InputOptions {
         },
         zarr_level: a.zarr_level,
         channel: a.channel,
+        channels: a.channels.as_ref().map(|c| match c {
+            ChannelsArg::All => brickcast_formats::Channels::All,
+            ChannelsArg::List(l) => brickcast_formats::Channels::These(l.clone()),
+        }),
         time: a.time,
         series: a.series.clone(),
     }

@@ -343,6 +343,7 @@ impl ZarrBricks {
             value_range: [f64::NAN, f64::NAN],
             levels: self.source_levels.clone(),
             ranges: None,
+            channel_ranges: Vec::new(),
         }
     }
 
