@@ -25,6 +25,58 @@ pub enum Op {
 }
 
 impl Op {
+    /// A row of pixels of `k` values: `front` over `back` into `back`, pixel by pixel as
+    /// [`Op::blend`].
+    #[inline]
+    pub fn blend_row_under(self, front: &[f32], back: &mut [f32], k: usize) {
+        match self {
+            Op::Over => {
+                for (f, b) in front.chunks_exact(k).zip(back.chunks_exact_mut(k)) {
+                    let t = 1.0 - f[k - 1];
+                    for i in 0..k {
+                        b[i] = f[i] + t * b[i];
+                    }
+                }
+            }
+            Op::Max => {
+                for (f, b) in front.iter().zip(back) {
+                    *b = f.max(*b);
+                }
+            }
+            Op::Screen => {
+                for (f, b) in front.iter().zip(back) {
+                    *b = f + (1.0 - f) * *b;
+                }
+            }
+        }
+    }
+
+    /// A row of pixels of `k` values: `front` (composited in place) over `back`, pixel by
+    /// pixel as [`Op::blend`].
+    #[inline]
+    pub fn blend_row(self, front: &mut [f32], back: &[f32], k: usize) {
+        match self {
+            Op::Over => {
+                for (f, b) in front.chunks_exact_mut(k).zip(back.chunks_exact(k)) {
+                    let t = 1.0 - f[k - 1];
+                    for i in 0..k {
+                        f[i] += t * b[i];
+                    }
+                }
+            }
+            Op::Max => {
+                for (f, b) in front.iter_mut().zip(back) {
+                    *f = f.max(*b);
+                }
+            }
+            Op::Screen => {
+                for (f, b) in front.iter_mut().zip(back) {
+                    *f += (1.0 - *f) * b;
+                }
+            }
+        }
+    }
+
     /// `front` composited with `back` (both `out.len()` values of one pixel) into `out`.
     #[inline]
     pub fn blend(self, front: &[f32], back: &[f32], out: &mut [f32]) {
@@ -96,23 +148,94 @@ impl Partial {
         debug_assert_eq!(front.k, back.k);
         let k = front.k;
         let rect = front.rect.union(&back.rect);
-        let mut out = Partial::zeros(rect, k);
-        let row = front.rect.width() as usize * k;
-        for y in front.rect.y0..front.rect.y1 {
-            let s = front.at(front.rect.x0, y);
-            let d = out.at(front.rect.x0, y);
-            out.data[d..d + row].copy_from_slice(&front.data[s..s + row]);
-        }
-        let mut px = vec![0.0f32; k];
-        for y in back.rect.y0..back.rect.y1 {
-            for x in back.rect.x0..back.rect.x1 {
-                let d = out.at(x, y);
-                let s = back.at(x, y);
-                px.copy_from_slice(&out.data[d..d + k]);
-                op.blend(&px, &back.data[s..s + k], &mut out.data[d..d + k]);
+        let mut out = if rect == front.rect {
+            front.clone()
+        } else {
+            let mut out = Partial::zeros(rect, k);
+            let row = front.rect.width() as usize * k;
+            for y in front.rect.y0..front.rect.y1 {
+                let s = front.at(front.rect.x0, y);
+                let d = out.at(front.rect.x0, y);
+                out.data[d..d + row].copy_from_slice(&front.data[s..s + row]);
             }
+            out
+        };
+        let row = back.rect.width() as usize * k;
+        for y in back.rect.y0..back.rect.y1 {
+            let d = out.at(back.rect.x0, y);
+            let s = back.at(back.rect.x0, y);
+            op.blend_row(&mut out.data[d..d + row], &back.data[s..s + row], k);
         }
         out
+    }
+
+    /// [`Partial::combine`] of partials it may reuse: composited in place in the buffer of
+    /// whichever rectangle holds the other (the common case in binary swap), else over the
+    /// union.
+    pub fn combine_owned(op: Op, front: Partial, back: Partial) -> Partial {
+        let k = front.k;
+        if back.rect.is_empty() {
+            return front;
+        }
+        if front.rect.union(&back.rect) == front.rect {
+            let mut out = front;
+            let row = back.rect.width() as usize * k;
+            for y in back.rect.y0..back.rect.y1 {
+                let d = out.at(back.rect.x0, y);
+                let s = back.at(back.rect.x0, y);
+                op.blend_row(&mut out.data[d..d + row], &back.data[s..s + row], k);
+            }
+            return out;
+        }
+        if front.rect.union(&back.rect) == back.rect {
+            let mut out = back;
+            let row = front.rect.width() as usize * k;
+            for y in front.rect.y0..front.rect.y1 {
+                let d = out.at(front.rect.x0, y);
+                let s = front.at(front.rect.x0, y);
+                op.blend_row_under(&front.data[s..s + row], &mut out.data[d..d + row], k);
+            }
+            return out;
+        }
+        Partial::combine(op, &front, &back)
+    }
+
+    /// This partial restricted to `r`: in place (no new buffer) when `r` cuts whole rows off
+    /// it, else [`Partial::clip`].
+    pub fn restrict(mut self, r: &Rect) -> Partial {
+        let c = self.rect.intersect(r);
+        if c == self.rect {
+            return self;
+        }
+        if c.is_empty() || c.x0 != self.rect.x0 || c.x1 != self.rect.x1 {
+            return self.clip(r);
+        }
+        let row = self.rect.width() as usize * self.k;
+        let skip = (c.y0 - self.rect.y0) as usize * row;
+        self.data.truncate(skip + c.height() as usize * row);
+        self.data.drain(..skip);
+        self.rect = c;
+        self
+    }
+
+    /// The values of the rows of `r` when `r` spans this partial's columns exactly: one
+    /// contiguous slice, sent without a copy.
+    pub fn rows(&self, r: &Rect) -> Option<&[f32]> {
+        if r.x0 != self.rect.x0
+            || r.x1 != self.rect.x1
+            || r.y0 < self.rect.y0
+            || r.y1 > self.rect.y1
+        {
+            return None;
+        }
+        if r.is_empty() {
+            return Some(&[]);
+        }
+        let (a, b) = (
+            self.at(r.x0, r.y0),
+            self.at(r.x0, r.y1 - 1) + r.width() as usize * self.k,
+        );
+        Some(&self.data[a..b])
     }
 
     /// Writes this partial into a full-image buffer of `width` pixels per row.
@@ -213,6 +336,72 @@ mod tests {
             assert_eq!(d, c);
             assert_eq!(Partial::combine(op, &a, &Partial::empty(2)), a);
         }
+    }
+
+    #[test]
+    fn owned_combine_equals_combine() {
+        let big = Partial {
+            rect: Rect {
+                x0: 0,
+                y0: 0,
+                x1: 3,
+                y1: 2,
+            },
+            k: 2,
+            data: vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.05, 0.9, 0.2, 0.3, 0.0, 0.7],
+        };
+        let small = Partial {
+            rect: Rect {
+                x0: 1,
+                y0: 1,
+                x1: 3,
+                y1: 2,
+            },
+            k: 2,
+            data: vec![0.4, 0.8, 0.25, 0.5],
+        };
+        let apart = Partial {
+            rect: Rect {
+                x0: 4,
+                y0: 0,
+                x1: 5,
+                y1: 1,
+            },
+            k: 2,
+            data: vec![0.3, 0.3],
+        };
+        for op in [Op::Over, Op::Max, Op::Screen] {
+            for (f, b) in [
+                (&big, &small),
+                (&small, &big),
+                (&big, &apart),
+                (&apart, &small),
+            ] {
+                let want = Partial::combine(op, f, b);
+                assert_eq!(
+                    Partial::combine_owned(op, f.clone(), b.clone()),
+                    want,
+                    "{op:?}"
+                );
+            }
+        }
+        let rows = big
+            .rows(&Rect {
+                x0: 0,
+                y0: 1,
+                x1: 3,
+                y1: 2,
+            })
+            .unwrap();
+        assert_eq!(rows, &big.data[6..]);
+        assert!(big
+            .rows(&Rect {
+                x0: 1,
+                y0: 1,
+                x1: 3,
+                y1: 2
+            })
+            .is_none());
     }
 
     #[test]

@@ -7,6 +7,7 @@ use std::sync::mpsc::{channel, Receiver, Sender};
 use crate::composite::Partial;
 use crate::error::MpiError;
 use crate::exchange::Exchange;
+use crate::rect::Rect;
 
 type Message = (usize, i32, Partial);
 
@@ -64,8 +65,14 @@ impl Exchange for Local {
         }
     }
 
-    fn exchange(&mut self, with: usize, tag: i32, p: &Partial) -> Result<Partial, MpiError> {
-        self.send(with, tag, p)?;
+    fn exchange(
+        &mut self,
+        with: usize,
+        tag: i32,
+        p: &Partial,
+        part: &Rect,
+    ) -> Result<Partial, MpiError> {
+        self.send(with, tag, &p.clip(part))?;
         self.recv(with, tag, p.k)
     }
 }

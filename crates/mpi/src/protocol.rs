@@ -20,9 +20,10 @@
 //! 4. **Footprints.** One `MPI_Allgather` of each rank's footprint rectangle.
 //! 5. **Compositing.** Binary swap with folding ([`crate::swap`]): folding is one blocking
 //!    send from the second of a pair to the first, which blocks in the matching receive;
-//!    each swap round is a pairwise exchange (non-blocking send, blocking receive, wait), and
+//!    each swap round is a pairwise exchange (non-blocking sends, blocking receives, wait), and
 //!    the gather is one blocking send from every virtual rank to rank 0, which receives them
-//!    in a fixed order. Each message is tagged with its phase and round.
+//!    in a fixed order. A partial travels as two messages with one tag, its rectangle then
+//!    its values (MPI keeps their order); each tag names the phase and round.
 //! 6. **Stats.** Every rank but 0 sends its stats (JSON bytes) to rank 0, which receives
 //!    them in rank order and returns the image and the [`Summary`].
 //!
@@ -63,7 +64,7 @@ use crate::composite::Partial;
 use crate::error::MpiError;
 use crate::exchange::Exchange;
 use crate::job::{Job, JobMessage};
-use crate::rank::{open, render_one, render_rank, Opened, RankStats, Split};
+use crate::rank::{open, render_one, render_rank_keeping, Opened, RankStats, Split};
 use crate::rect::Rect;
 use crate::summary::Summary;
 use crate::swap::composite;
@@ -129,6 +130,8 @@ struct Local {
     opened: Opened,
     split: Option<Split>,
     partial: Partial,
+    /// The region image's memory, reused for the composited image on rank 0.
+    buffer: Vec<f32>,
     stats: RankStats,
     /// One rank: the frame's own image.
     whole: Option<Image>,
@@ -157,6 +160,7 @@ fn run(
     root_process.broadcast_into(&mut len);
     bytes.resize(len as usize, 0);
     root_process.broadcast_into(&mut bytes[..]);
+    let frame_started = Instant::now();
     let job = match serde_json::from_slice::<JobMessage>(&bytes) {
         Ok(JobMessage::Refused(e)) if rank == 0 => return Err(MpiError::Refused(e)),
         Ok(JobMessage::Refused(_)) => return Err(MpiError::Quiet),
@@ -176,17 +180,19 @@ fn run(
                 opened,
                 split: None,
                 partial: Partial::empty(1),
+                buffer: Vec::new(),
                 stats,
                 whole: Some(image),
             });
         }
         let split = Split::new(&opened, size)?;
-        let (partial, mut stats) = render_rank(&opened, &split, rank, &cancel)?;
+        let (partial, mut stats, buffer) = render_rank_keeping(&opened, &split, rank, &cancel)?;
         stats.open_s = open_s;
         Ok(Local {
             opened,
             split: Some(split),
             partial,
+            buffer,
             stats,
             whole: None,
         })
@@ -251,7 +257,7 @@ fn run(
         summary.level = summary.per_rank[0]
             .region
             .map_or(0, |_| level_of(&local.opened));
-        finish_summary(&mut summary, &local.opened, started);
+        finish_summary(&mut summary, &local.opened, started, frame_started);
         return Ok(Some(Finished { image, summary }));
     }
     let split = local
@@ -286,6 +292,7 @@ fn run(
         split.layout.op(),
         partial,
         Rect::full(w, h),
+        std::mem::take(&mut local.buffer),
     )
     .unwrap_or_else(|e| abort(world, rank, size, &e));
     local.stats.composite_s = t.elapsed().as_secs_f64();
@@ -317,7 +324,7 @@ fn run(
     summary.width = w;
     summary.height = h;
     summary.level = split.level;
-    finish_summary(&mut summary, &local.opened, started);
+    finish_summary(&mut summary, &local.opened, started, frame_started);
     Ok(Some(Finished { image, summary }))
 }
 
@@ -325,8 +332,9 @@ fn level_of(o: &Opened) -> u32 {
     o.renderer.resolve_level(&o.frame).unwrap_or(0)
 }
 
-/// The fields rank 0 adds: mode, range, total time.
-fn finish_summary(s: &mut Summary, o: &Opened, started: Instant) {
+/// The fields rank 0 adds: mode, range, times.
+fn finish_summary(s: &mut Summary, o: &Opened, started: Instant, frame_started: Instant) {
+    s.frame_s = frame_started.elapsed().as_secs_f64();
     s.mode = format!("{:?}", o.frame.mode).to_lowercase();
     s.tf_range = brickcast_request::range_used(&o.frame, o.renderer.store().header());
     s.total_s = started.elapsed().as_secs_f64();
@@ -338,74 +346,76 @@ fn abort(world: &SimpleCommunicator, rank: usize, size: usize, e: &MpiError) -> 
     world.abort(1)
 }
 
-/// Partials as MPI messages: the rectangle as four f32 (exact: sides are at most 32768),
-/// then the values.
+/// Partials as MPI messages: two messages with the same tag (MPI keeps their order between
+/// one sender and one receiver), the rectangle (`[x0, y0, x1, y1]`, `u32`) and the values,
+/// sent from the partial's own buffer where the part is whole rows of it.
 struct MpiExchange<'a> {
     world: &'a SimpleCommunicator,
 }
 
-fn encode(p: &Partial) -> Vec<f32> {
-    let r = p.rect;
-    let mut v = Vec::with_capacity(4 + p.data.len());
-    v.extend([r.x0, r.y0, r.x1, r.y1].map(|c| c as f32));
-    v.extend_from_slice(&p.data);
-    v
+fn rect_message(r: &Rect) -> [u32; 4] {
+    [r.x0, r.y0, r.x1, r.y1]
 }
 
-fn decode(v: Vec<f32>, k: usize, from: usize) -> Result<Partial, MpiError> {
+/// The partial of a received rectangle and values, checked against each other.
+fn received(r: &[u32], data: Vec<f32>, k: usize, from: usize) -> Result<Partial, MpiError> {
     let bad = || MpiError::Internal(format!("a partial from rank {from} is malformed"));
-    if v.len() < 4 || !v[..4].iter().all(|c| c.is_finite() && *c >= 0.0) {
-        return Err(bad());
-    }
-    let c = |i: usize| v[i] as u32;
-    let rect = Rect {
-        x0: c(0),
-        y0: c(1),
-        x1: c(2),
-        y1: c(3),
-    };
+    let [x0, y0, x1, y1] = <[u32; 4]>::try_from(r).map_err(|_| bad())?;
+    let rect = Rect { x0, y0, x1, y1 };
     let rect = if rect.is_empty() {
         Rect::default()
     } else {
         rect
     };
-    if v.len() - 4 != rect.area() * k {
+    if data.len() != rect.area() * k {
         return Err(bad());
     }
-    Ok(Partial {
-        rect,
-        k,
-        data: v[4..].to_vec(),
-    })
+    Ok(Partial { rect, k, data })
 }
 
 impl Exchange for MpiExchange<'_> {
     fn send(&mut self, to: usize, tag: i32, p: &Partial) -> Result<(), MpiError> {
-        let msg = encode(p);
-        self.world
-            .process_at_rank(to as i32)
-            .send_with_tag(&msg[..], tag);
+        let peer = self.world.process_at_rank(to as i32);
+        peer.send_with_tag(&rect_message(&p.rect)[..], tag);
+        peer.send_with_tag(&p.data[..], tag);
         Ok(())
     }
 
     fn recv(&mut self, from: usize, tag: i32, k: usize) -> Result<Partial, MpiError> {
-        let (v, _) = self
-            .world
-            .process_at_rank(from as i32)
-            .receive_vec_with_tag::<f32>(tag);
-        decode(v, k, from)
+        let peer = self.world.process_at_rank(from as i32);
+        let (r, _) = peer.receive_vec_with_tag::<u32>(tag);
+        let (data, _) = peer.receive_vec_with_tag::<f32>(tag);
+        received(&r, data, k, from)
     }
 
-    fn exchange(&mut self, with: usize, tag: i32, p: &Partial) -> Result<Partial, MpiError> {
-        let msg = encode(p);
+    fn exchange(
+        &mut self,
+        with: usize,
+        tag: i32,
+        p: &Partial,
+        part: &Rect,
+    ) -> Result<Partial, MpiError> {
+        let part = p.rect.intersect(part);
+        let copy;
+        let values: &[f32] = match p.rows(&part) {
+            Some(rows) => rows,
+            None => {
+                copy = p.clip(&part);
+                &copy.data
+            }
+        };
+        let head = rect_message(&part);
         let peer = self.world.process_at_rank(with as i32);
-        let v = mpi::request::scope(|scope| {
-            let sent = peer.immediate_send_with_tag(scope, &msg[..], tag);
-            let (v, _) = peer.receive_vec_with_tag::<f32>(tag);
-            sent.wait();
-            v
+        let (r, data) = mpi::request::scope(|scope| {
+            let a = peer.immediate_send_with_tag(scope, &head[..], tag);
+            let b = peer.immediate_send_with_tag(scope, values, tag);
+            let (r, _) = peer.receive_vec_with_tag::<u32>(tag);
+            let (data, _) = peer.receive_vec_with_tag::<f32>(tag);
+            a.wait();
+            b.wait();
+            (r, data)
         });
-        decode(v, p.k, with)
+        received(&r, data, p.k, with)
     }
 }
 
@@ -414,23 +424,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn partials_survive_the_message_format() {
-        let p = Partial {
-            rect: Rect {
-                x0: 3,
-                y0: 1,
-                x1: 5,
-                y1: 2,
-            },
-            k: 2,
-            data: vec![0.1, 0.2, 0.3, 0.4],
+    fn received_partials_are_checked() {
+        let r = Rect {
+            x0: 3,
+            y0: 1,
+            x1: 5,
+            y1: 2,
         };
-        assert_eq!(decode(encode(&p), 2, 1).unwrap(), p);
+        let p = received(&rect_message(&r), vec![0.1, 0.2, 0.3, 0.4], 2, 1).unwrap();
+        assert_eq!((p.rect, p.data.len()), (r, 4));
         assert_eq!(
-            decode(encode(&Partial::empty(4)), 4, 1).unwrap(),
+            received(&[0, 0, 0, 0], vec![], 4, 1).unwrap(),
             Partial::empty(4)
         );
-        assert!(decode(vec![0.0, 0.0, 2.0, 2.0, 1.0], 1, 1).is_err());
-        assert!(decode(vec![0.0], 1, 1).is_err());
+        assert!(received(&rect_message(&r), vec![0.0; 3], 2, 1).is_err());
+        assert!(received(&[0], vec![], 1, 1).is_err());
     }
 }

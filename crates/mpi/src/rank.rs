@@ -243,13 +243,13 @@ pub struct RankStats {
 }
 
 /// Renders rank `rank`'s region of `split` and cuts its partial; the stats lack
-/// `composite_s` and `open_s`.
-pub fn render_rank(
+/// `composite_s` and `open_s`. Also returns the region image's buffer, for reuse.
+pub fn render_rank_keeping(
     o: &Opened,
     split: &Split,
     rank: usize,
     cancel: &CancelToken,
-) -> Result<(Partial, RankStats), MpiError> {
+) -> Result<(Partial, RankStats, Vec<f32>), MpiError> {
     let region = split.tree.regions()[rank];
     let fp = split.footprint(rank);
     let work_bytes = (0..split.grid.brick_count())
@@ -264,7 +264,7 @@ pub fn render_rank(
         ..RankStats::default()
     };
     let Some(frame) = split.region_frame(o, rank)? else {
-        return Ok((Partial::empty(split.layout.k()), stats));
+        return Ok((Partial::empty(split.layout.k()), stats, Vec::new()));
     };
     let started = Instant::now();
     let (image, rs): (_, RenderStats) = o.renderer.render_from(&frame, cancel, started)?;
@@ -274,7 +274,18 @@ pub fn render_rank(
     stats.bricks_occluded = rs.bricks_occluded;
     stats.samples = rs.samples;
     stats.render_s = rs.total_s;
-    Ok((split.layout.partial(&image, fp)?, stats))
+    let partial = split.layout.partial(&image, fp)?;
+    Ok((partial, stats, image.data))
+}
+
+/// [`render_rank_keeping`] without the buffer.
+pub fn render_rank(
+    o: &Opened,
+    split: &Split,
+    rank: usize,
+    cancel: &CancelToken,
+) -> Result<(Partial, RankStats), MpiError> {
+    render_rank_keeping(o, split, rank, cancel).map(|(p, s, _)| (p, s))
 }
 
 /// The frame of `o` rendered by one rank alone: exactly the one-process frame (no crop, no

@@ -15,8 +15,12 @@ pub struct Summary {
     pub height: u32,
     pub level: u32,
     pub mode: String,
-    /// Rank 0's wall clock from the start of the job to the composited image in memory.
+    /// Rank 0's wall clock from the start of the job (MPI's start-up included) to the
+    /// composited image in memory.
     pub total_s: f64,
+    /// Rank 0's wall clock from the job's broadcast (every rank starts the frame from there)
+    /// to the composited image: opening, rendering, compositing, waits for slower ranks.
+    pub frame_s: f64,
     /// The slowest rank's region frame, and the mean over the ranks.
     pub render_s_max: f64,
     pub render_s_mean: f64,
@@ -86,12 +90,13 @@ impl Summary {
         }
         let _ = writeln!(
             s,
-            "ranks {}  image {}x{}  level {}  total {:.4} s  render max {:.4} s (mean {:.4}, imbalance {:.2})  composite {:.4} s  bytes read {}  bricks read {}",
+            "ranks {}  image {}x{}  level {}  total {:.4} s  frame {:.4} s  render max {:.4} s (mean {:.4}, imbalance {:.2})  composite {:.4} s  bytes read {}  bricks read {}",
             self.ranks,
             self.width,
             self.height,
             self.level,
             self.total_s,
+            self.frame_s,
             self.render_s_max,
             self.render_s_mean,
             self.imbalance,

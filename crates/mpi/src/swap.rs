@@ -34,7 +34,9 @@ pub const TAG_GATHER: i32 = 64;
 
 /// Composites the partials of every rank; `order` lists the ranks front to back, `mine` is
 /// rank `me`'s partial, `footprints[r]` rank r's rectangle. Returns the whole image (a partial
-/// over `full`) on rank 0, `None` elsewhere.
+/// over `full`) on rank 0, `None` elsewhere; rank 0 composes it in `buffer` (any vector:
+/// its memory is reused).
+#[allow(clippy::too_many_arguments)]
 pub fn composite<E: Exchange>(
     ex: &mut E,
     me: usize,
@@ -43,6 +45,7 @@ pub fn composite<E: Exchange>(
     op: Op,
     mine: Partial,
     full: Rect,
+    buffer: Vec<f32>,
 ) -> Result<Option<Partial>, MpiError> {
     let k = mine.k;
     let p = order.len();
@@ -61,16 +64,16 @@ pub fn composite<E: Exchange>(
     let (v, mut held) = if pos < 2 * e {
         if pos % 2 == 1 {
             ex.send(order[pos - 1], TAG_FOLD, &mine)?;
-            return gather(ex, me, None, p2, &actual, k, full);
+            return gather(ex, me, None, p2, &actual, k, full, buffer);
         }
         let back = ex.recv(order[pos + 1], TAG_FOLD, k)?;
-        (pos / 2, Partial::combine(op, &mine, &back))
+        (pos / 2, Partial::combine_owned(op, mine, back))
     } else {
         (pos - e, mine)
     };
     // 2. Swap.
     let mut piece = footprints.iter().fold(Rect::default(), |u, r| u.union(r));
-    held = held.clip(&piece);
+    held = held.restrict(&piece);
     let mut r: i32 = 0;
     while (1usize << r) < p2 {
         let partner = v ^ (1 << r);
@@ -80,21 +83,22 @@ pub fn composite<E: Exchange>(
         } else {
             (second, first)
         };
-        let outgoing = held.clip(&give);
-        let kept = held.clip(&keep);
-        let incoming = ex.exchange(actual(partner), TAG_SWAP + r, &outgoing)?;
+        let incoming = ex.exchange(actual(partner), TAG_SWAP + r, &held, &give)?;
+        let kept = held.restrict(&keep);
         held = if v < partner {
-            Partial::combine(op, &kept, &incoming)
+            Partial::combine_owned(op, kept, incoming)
         } else {
-            Partial::combine(op, &incoming, &kept)
+            Partial::combine_owned(op, incoming, kept)
         };
         piece = keep;
         r += 1;
     }
-    gather(ex, me, Some(held), p2, &actual, k, full)
+    gather(ex, me, Some(held), p2, &actual, k, full, buffer)
 }
 
-/// Step 3: the pieces of the virtual ranks to rank 0.
+/// Step 3: the pieces of the virtual ranks to rank 0, pasted into `buffer` (reused memory:
+/// a fresh image's first touch costs more than the compositing).
+#[allow(clippy::too_many_arguments)]
 fn gather<E: Exchange>(
     ex: &mut E,
     me: usize,
@@ -103,6 +107,7 @@ fn gather<E: Exchange>(
     actual: &impl Fn(usize) -> usize,
     k: usize,
     full: Rect,
+    mut buffer: Vec<f32>,
 ) -> Result<Option<Partial>, MpiError> {
     if me != 0 {
         if let Some(h) = held {
@@ -110,7 +115,13 @@ fn gather<E: Exchange>(
         }
         return Ok(None);
     }
-    let mut image = Partial::zeros(full, k);
+    buffer.clear();
+    buffer.resize(full.area() * k, 0.0);
+    let mut image = Partial {
+        rect: full,
+        k,
+        data: buffer,
+    };
     for v in 0..p2 {
         let r = actual(v);
         let piece = match (&held, r) {
@@ -118,7 +129,11 @@ fn gather<E: Exchange>(
             (None, 0) => return Err(MpiError::Internal("rank 0 holds no piece".into())),
             _ => ex.recv(r, TAG_GATHER, k)?,
         };
-        piece.clip(&full).paste(full.width(), &mut image.data);
+        if piece.rect.intersect(&full) == piece.rect {
+            piece.paste(full.width(), &mut image.data);
+        } else {
+            piece.clip(&full).paste(full.width(), &mut image.data);
+        }
     }
     Ok(Some(image))
 }
@@ -141,7 +156,8 @@ mod tests {
                 let order = order.clone();
                 let fps = fps.clone();
                 std::thread::spawn(move || {
-                    let out = composite(&mut ex, me, &order, &fps, op, mine, full).unwrap();
+                    let out =
+                        composite(&mut ex, me, &order, &fps, op, mine, full, Vec::new()).unwrap();
                     (out, ex.sent)
                 })
             })

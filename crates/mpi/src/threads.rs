@@ -47,7 +47,8 @@ pub fn render_local(
                 let (order, footprints) = (&order, &footprints);
                 s.spawn(move || {
                     let t = std::time::Instant::now();
-                    let out = composite(&mut ex, me, order, footprints, op, mine, full)?;
+                    let out =
+                        composite(&mut ex, me, order, footprints, op, mine, full, Vec::new())?;
                     Ok((out, t.elapsed().as_secs_f64()))
                 })
             })
