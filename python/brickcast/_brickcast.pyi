@@ -183,7 +183,8 @@ def open(
     """Opens a renderer on a store, a volume file, or an OME-Zarr image (a directory or an
     ``http(s)://…/x.ome.zarr`` URL), which is rendered in place: bricks are assembled from its
     chunks as frames need them, its own datasets are the levels, and ``zarr_level``,
-    ``channel``, ``time`` select; its sidecar index (``brickcast index``) is used when it
+    ``channel``, ``time`` select (``channels="all"`` or a list of channels: those channels as
+    one image of several); its sidecar index (``brickcast index``) is used when it
     matches, and a ``UserWarning`` says how the default value range was chosen without one.
     Store files are read with ``pread``;
     ``mmap=True`` maps them (not under a ``memory`` budget smaller than the file): a mapped file

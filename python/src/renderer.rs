@@ -145,7 +145,8 @@ pub fn session(
 /// An OME-Zarr image (a directory, or an ``http(s)://…/x.ome.zarr`` URL) is rendered in place:
 /// bricks are assembled from its chunks as frames need them (no conversion), its own
 /// multiscale datasets are the levels, and ``zarr_level``, ``channel`` and ``time`` select the
-/// part rendered. Its sidecar index (``brickcast index``) is used when one matches; without
+/// part rendered; ``channels="all"`` (or a list such as ``[0, 2]``) reads those channels as one
+/// image of several channels (``render(channels=[…])`` then colours each). Its sidecar index (``brickcast index``) is used when one matches; without
 /// one a ``UserWarning`` says how the default value range was chosen.
 ///
 /// Raises ``FileNotFoundError`` when ``path`` does not exist, ``brickcast.StoreError`` (an

@@ -65,7 +65,8 @@ fn levels(v: Option<&Bound<'_, PyAny>>) -> PyResult<Levels> {
 }
 
 /// Input options from keyword arguments: `dims` (x, y, z), `dtype`, `spacing`, `byte_order`
-/// ("little"/"big"), `zarr_level`, `channel`, `time`, `series`.
+/// ("little"/"big"), `zarr_level`, `channel`, `channels` (`"all"` or a list of channels: an
+/// OME-Zarr image read in place as one image of several channels), `time`, `series`.
 pub fn input_options(kw: Option<&Bound<'_, PyDict>>) -> PyResult<InputOptions> {
     let mut o = InputOptions::default();
     let Some(kw) = kw else { return Ok(o) };
@@ -96,12 +97,25 @@ pub fn input_options(kw: Option<&Bound<'_, PyDict>>) -> PyResult<InputOptions> {
             }
             "zarr_level" => o.zarr_level = v.extract()?,
             "channel" => o.channel = Some(v.extract()?),
+            "channels" => {
+                o.channels = Some(match v.extract::<String>() {
+                    Ok(s) if s == "all" => brickcast_formats::Channels::All,
+                    Ok(s) => {
+                        return Err(value_error(format!(
+                            "channels {s:?}: expected \"all\" or a list of channels"
+                        )))
+                    }
+                    Err(_) => brickcast_formats::Channels::These(v.extract().map_err(|_| {
+                        PyTypeError::new_err("channels: expected \"all\" or a list of ints")
+                    })?),
+                })
+            }
             "time" => o.time = Some(v.extract()?),
             "series" => o.series = Some(v.extract()?),
             other => {
                 return Err(PyTypeError::new_err(format!(
                     "unexpected keyword argument `{other}` (input options: dims, dtype, spacing, \
-                     byte_order, zarr_level, channel, time, series)"
+                     byte_order, zarr_level, channel, channels, time, series)"
                 )))
             }
         }

@@ -72,3 +72,68 @@ def test_a_wide_type_is_refused_in_place_naming_the_image(tmp_path):
     with pytest.raises((brickcast.StoreError, ValueError)) as e:
         brickcast.open(tmp_path / "w.zarr")
     assert "w.zarr" in str(e.value) and "convert" in str(e.value)
+
+
+def _ome_zarr_channels(path, vols, spacing=(1.5, 1.0, 1.0)):
+    """An OME-Zarr 0.4 image (Zarr v2, one uncompressed chunk) of axes c, z, y, x, written by
+    hand from the specification (no zarr package in the test environment)."""
+    import json
+
+    data = np.stack(vols)
+    path.mkdir()
+    (path / ".zgroup").write_text(json.dumps({"zarr_format": 2}))
+    axes = [{"name": "c", "type": "channel"}] + [
+        {"name": n, "type": "space"} for n in ("z", "y", "x")
+    ]
+    ms = {
+        "version": "0.4",
+        "axes": axes,
+        "datasets": [
+            {
+                "path": "0",
+                "coordinateTransformations": [
+                    {"type": "scale", "scale": [1.0, *spacing]}
+                ],
+            }
+        ],
+    }
+    (path / ".zattrs").write_text(json.dumps({"multiscales": [ms]}))
+    (path / "0").mkdir()
+    meta = {
+        "zarr_format": 2,
+        "shape": list(data.shape),
+        "chunks": list(data.shape),
+        "dtype": "<u2",
+        "compressor": None,
+        "fill_value": 0,
+        "order": "C",
+        "filters": None,
+        "dimension_separator": ".",
+    }
+    (path / "0" / ".zarray").write_text(json.dumps(meta))
+    (path / "0" / "0.0.0.0").write_bytes(data.astype("<u2").tobytes())
+
+
+def test_several_channels_in_place_equal_the_converted_store(tmp_path, cli):
+    # channels="all": the image's channels as one image of several, no conversion; the same
+    # pixels as the store `convert --channels all` makes of it.
+    z, y, x = np.mgrid[0:20, 0:24, 0:28]
+    a = (3000 * np.exp(-((x - 10) ** 2 + (y - 12) ** 2 + (z - 9) ** 2) / 40.0)).astype(np.uint16)
+    b = (2500 * np.exp(-((x - 18) ** 2 + (y - 10) ** 2 + (z - 11) ** 2) / 30.0)).astype(np.uint16)
+    zarr = tmp_path / "two.ome.zarr"
+    _ome_zarr_channels(zarr, [a, b])
+    store = tmp_path / "two.bcs"
+    cli("convert", zarr, "--channels", "all", "-o", store)
+    chans = [
+        {"channel": 0, "color": "green", "range": (100, 3000)},
+        {"channel": 1, "color": "magenta", "range": (100, 2500)},
+    ]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        r = brickcast.open(zarr, channels="all")
+    assert r.info["channels"] == 2
+    got = r.render(size=(40, 32), view=(0.3, 0.5, 1.0), channels=chans)
+    want = brickcast.open(store).render(size=(40, 32), view=(0.3, 0.5, 1.0), channels=chans)
+    assert got.any() and np.array_equal(got, want)
+    with pytest.raises(ValueError, match="channels"):
+        brickcast.open(zarr, channels="some")
