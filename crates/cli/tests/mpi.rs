@@ -171,6 +171,21 @@ fn a_refused_command_line_is_one_line_from_rank_0() {
     generate(&store, [32, 32, 32], 16);
     let png = dir.path().join("out.png");
     let npy = dir.path().join("out.npy");
+    let orbit: Vec<String> = ["orbit", &s(&store), "-o", &s(&dir.path().join("o.gif"))]
+        .iter()
+        .chain(&["--frames", "2", "--size", "16x16"])
+        .map(|x| x.to_string())
+        .collect();
+    let out = mpirun(2, &orbit);
+    assert!(!out.status.success(), "{out}");
+    let ours: Vec<&str> = out
+        .stderr
+        .lines()
+        .filter(|l| l.starts_with("brickcast:"))
+        .collect();
+    assert_eq!(ours.len(), 1, "{out}");
+    assert!(ours[0].contains("not supported"), "{out}");
+    assert!(!dir.path().join("o.gif").exists(), "{out}");
     for (extra, want) in [
         (&["--compositing", "average"][..], "average"),
         (&["--step", "0"][..], "--step"),

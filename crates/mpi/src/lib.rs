@@ -30,7 +30,7 @@ pub mod threads;
 
 pub use error::MpiError;
 pub use job::{Job, JobMessage};
-pub use protocol::{launched, launched_rank, render, Finished};
+pub use protocol::{launched, launched_rank, launched_size, render, Finished};
 pub use rank::{open, Opened, RankStats, Split};
 pub use summary::Summary;
 pub use threads::render_local;

@@ -90,6 +90,14 @@ pub fn launched_rank() -> Option<usize> {
         .find_map(|v| std::env::var(v).ok().and_then(|s| s.trim().parse().ok()))
 }
 
+/// The job's rank count as the launcher's environment gives it (Open MPI, MPICH's Hydra,
+/// Slurm), before MPI starts.
+pub fn launched_size() -> Option<usize> {
+    ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "SLURM_NTASKS"]
+        .iter()
+        .find_map(|v| std::env::var(v).ok().and_then(|s| s.trim().parse().ok()))
+}
+
 /// What rank 0 has at the end of a frame.
 pub struct Finished {
     pub image: Image,

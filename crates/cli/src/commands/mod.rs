@@ -127,6 +127,12 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Render(a) if brickcast_mpi::launched() && !a.print_request => {
             render_mpi::render_mpi_cmd(*a)
         }
+        #[cfg(feature = "mpi")]
+        Command::Orbit(_) | Command::Serve(_)
+            if brickcast_mpi::launched_size().is_some_and(|n| n > 1) =>
+        {
+            render_mpi::refuse_over_mpi()
+        }
         // <<< mpi <<<
         Command::Render(a) => render_cmd(*a),
         Command::Orbit(a) => orbit_cmd(*a),

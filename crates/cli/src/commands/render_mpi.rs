@@ -80,3 +80,14 @@ fn job(a: &RenderArgs) -> Result<Job> {
         brick: a.exec.brick,
     })
 }
+
+/// `orbit` and `serve` under a launcher of several ranks: not distributed yet, and every rank
+/// running them alone would write the same outputs; rank 0 says so, the others exit.
+pub(super) fn refuse_over_mpi() -> Result<()> {
+    if brickcast_mpi::launched_rank().is_some_and(|r| r != 0) {
+        std::process::exit(1);
+    }
+    bail!(
+        "orbit and serve over MPI are not supported yet: run them as one process (without mpirun)"
+    )
+}
