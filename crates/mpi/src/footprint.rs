@@ -11,7 +11,7 @@ const MARGIN: f64 = 2.0;
 /// The pixels of `view` whose rays may take samples in the closed box `lo ≤ p ≤ hi` of the
 /// view's grid voxel coordinates (already within the view's sample box). The box, one voxel
 /// wider on each side, is projected onto the image plane through its eight corners (along the
-/// view direction, or through the eye), with [`MARGIN`] pixels more; a perspective box that
+/// view direction, or through the eye), with `MARGIN` (2) pixels more; a perspective box that
 /// reaches the eye's plane covers the whole image. An empty box has an empty footprint.
 pub fn footprint(view: &View, lo: [f32; 3], hi: [f32; 3]) -> Rect {
     if (0..3).any(|a| lo[a].partial_cmp(&hi[a]).is_none_or(|o| o.is_gt())) {

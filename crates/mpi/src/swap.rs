@@ -18,7 +18,7 @@
 //! 3. **Gather.** Every virtual rank but rank 0 sends its piece to rank 0, which receives them
 //!    in virtual-rank order and pastes them into the image.
 //!
-//! The algorithm is written against [`Exchange`](crate::exchange::Exchange), so the test suite runs it over threads and
+//! The algorithm is written against [`Exchange`], so the test suite runs it over threads and
 //! channels; [`crate::protocol`] runs it over MPI.
 
 use crate::composite::{Op, Partial};
