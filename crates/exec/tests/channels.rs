@@ -84,6 +84,25 @@ fn list(shown: &[usize]) -> Vec<ChannelTransfer> {
         .collect()
 }
 
+/// The reference's view of the channels `shown` of `vols`: each in its colour over its range.
+fn ref_channels<'a>(
+    vols: &'a [Volume],
+    shown: &[usize],
+    ranges: &[[f64; 2]],
+) -> Vec<RefChannel<'a>> {
+    shown
+        .iter()
+        .map(|&c| RefChannel {
+            volume: &vols[c],
+            tf: channel_transfer(COLOURS[c]).unwrap(),
+            range: ValueRange {
+                lo: ranges[c][0],
+                hi: ranges[c][1],
+            },
+        })
+        .collect()
+}
+
 fn frame_opts(camera: &Camera, channels: Option<Vec<ChannelTransfer>>) -> RenderOptions {
     let mut o = RenderOptions::default();
     o.frame.camera = camera.clone();
@@ -118,17 +137,7 @@ fn two_and_three_channels_match_the_float64_reference() {
                     ..camera(view, 96)
                 };
                 let scene = Scene::new(&vols[0], cam.clone());
-                let chans: Vec<RefChannel> = shown
-                    .iter()
-                    .map(|&c| RefChannel {
-                        volume: &vols[c],
-                        tf: channel_transfer(COLOURS[c]).unwrap(),
-                        range: ValueRange {
-                            lo: RANGES[c][0],
-                            hi: RANGES[c][1],
-                        },
-                    })
-                    .collect();
+                let chans = ref_channels(&vols, &shown, &RANGES);
                 let reference = render_reference_channels(&chans, &scene);
                 assert!(reference.data.iter().any(|&v| v > 0.05), "black reference");
                 let image = render(&store, &frame_opts(&cam, Some(list(&shown))));
@@ -223,17 +232,7 @@ fn channel_projections_match_the_float64_reference() {
                         ..camera(view, 80)
                     };
                     let scene = Scene::new(&vols[0], cam.clone());
-                    let chans: Vec<RefChannel> = shown
-                        .iter()
-                        .map(|&c| RefChannel {
-                            volume: &vols[c],
-                            tf: channel_transfer(COLOURS[c]).unwrap(),
-                            range: ValueRange {
-                                lo: ranges[c][0],
-                                hi: ranges[c][1],
-                            },
-                        })
-                        .collect();
+                    let chans = ref_channels(&vols, shown, &ranges);
                     let reference = render_reference_channel_projection(&chans, &scene, projection);
                     assert!(reference.data.iter().any(|&v| v > 0.05), "black reference");
                     let mut l = list(shown);

@@ -112,18 +112,15 @@ pub fn march_channels(ray: &Ray, st: &mut RayState, b: &Brick, set: &ChannelSet)
     }
 }
 
-/// The extrema a projection of several channels has kept in `st`, one per shown channel
-/// (`n ≤ MAX_PROJECTED`), as `s` values: the slots are `c[0]`, `c[1]`, `c[2]`, `a`, `max`
-/// (`min` keeps its meaning: whether the ray has samples at all).
-pub fn projection_slots(st: &RayState, projection: ChannelProjection, n: usize) -> Vec<f32> {
-    let slots = [st.c[0], st.c[1], st.c[2], st.a, st.max];
-    slots[..n.min(MAX_PROJECTED)]
-        .iter()
-        .map(|&t| match projection {
-            ChannelProjection::Max => t,
-            ChannelProjection::Min => 1.0 - t,
-        })
-        .collect()
+/// The extrema a projection of several channels has kept in `st`, as `s` values, one slot per
+/// shown channel in the order shown (the first `n ≤ MAX_PROJECTED` count): the slots are
+/// `c[0]`, `c[1]`, `c[2]`, `a`, `max` (`min` keeps its meaning: whether the ray has samples at
+/// all). An array, not a list: it is made once per pixel.
+pub fn projection_slots(st: &RayState, projection: ChannelProjection) -> [f32; MAX_PROJECTED] {
+    [st.c[0], st.c[1], st.c[2], st.a, st.max].map(|t| match projection {
+        ChannelProjection::Max => t,
+        ChannelProjection::Min => 1.0 - t,
+    })
 }
 
 /// The slot `j` of a projection (see [`projection_slots`]).

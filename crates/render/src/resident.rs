@@ -38,7 +38,7 @@ pub fn store_pixel(out: &mut [f32], st: &RayState, c: &Classifier) {
         let px = if st.min == 0.0 && proj == ChannelProjection::Min {
             [0.0; 4]
         } else {
-            set.projected_pixel(&projection_slots(st, proj, set.shown().len()))
+            set.projected_pixel(&projection_slots(st, proj))
         };
         match c.background {
             // Premultiplied over the background: C + (1 − A)·bg, opaque RGB.

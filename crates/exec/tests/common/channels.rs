@@ -31,17 +31,41 @@ pub fn channel_store(vols: &[&Volume], opts: WriteOptions) -> Store<MemStorage> 
     store_in_memory_channels(Path::new("channels"), &mut refs, opts).expect("channel store")
 }
 
-/// The reference image of the shown channels under `scene`'s camera (and background); RGBA, or
-/// RGB over a background; with one shown channel, the one-channel reference's channels.
-pub fn render_reference_channels(shown: &[RefChannel], scene: &Scene) -> RefImage {
+/// The reference's rays of `scene` through the shown channels' grid (channel 0's: they share
+/// one), at level 0.
+fn channel_rays(shown: &[RefChannel], scene: &Scene) -> Rays {
     let vol = shown[0].volume;
-    let rays = Rays::new(
+    Rays::new(
         vol.dims,
         vol.spacing,
         &scene.camera,
         level_offset(vol.spacing, 0),
         1,
-    );
+    )
+}
+
+/// Calls `f` with the voxel-space position of every sample of pixel `(px, py)`'s ray inside
+/// `vol`'s box and the crop, front to back, until `f` returns false.
+fn each_sample(rays: &Rays, vol: &Volume, px: u32, py: u32, mut f: impl FnMut([f64; 3]) -> bool) {
+    let (o, w) = rays.ray(px, py);
+    let (s, n, og) = (vol.spacing, vol.dims, rays.origin);
+    for k in 0..=rays.k_max {
+        let t = k as f64 * rays.delta;
+        let p = [0, 1, 2].map(|i| o[i] + t * w[i]);
+        let q = [0, 1, 2].map(|i| (p[i] - og[i]) / s[i]);
+        if !(0..3).all(|i| q[i] >= 0.0 && q[i] <= (n[i] - 1) as f64) || !rays.in_crop(p) {
+            continue;
+        }
+        if !f(q) {
+            break;
+        }
+    }
+}
+
+/// The reference image of the shown channels under `scene`'s camera (and background); RGBA, or
+/// RGB over a background; with one shown channel, the one-channel reference's channels.
+pub fn render_reference_channels(shown: &[RefChannel], scene: &Scene) -> RefImage {
+    let rays = channel_rays(shown, scene);
     let (w, h) = (scene.camera.width, scene.camera.height);
     let channels = if shown.len() == 1 {
         reference_channels(&Scene {
@@ -67,17 +91,8 @@ pub fn render_reference_channels(shown: &[RefChannel], scene: &Scene) -> RefImag
 }
 
 fn pixel(shown: &[RefChannel], scene: &Scene, rays: &Rays, px: u32, py: u32, out: &mut [f64]) {
-    let (o, w) = rays.ray(px, py);
-    let vol = shown[0].volume;
-    let (s, n, og) = (vol.spacing, vol.dims, rays.origin);
     let (mut c, mut a) = ([0.0f64; 3], 0.0f64);
-    for k in 0..=rays.k_max {
-        let t = k as f64 * rays.delta;
-        let p = [0, 1, 2].map(|i| o[i] + t * w[i]);
-        let q = [0, 1, 2].map(|i| (p[i] - og[i]) / s[i]);
-        if !(0..3).all(|i| q[i] >= 0.0 && q[i] <= (n[i] - 1) as f64) || !rays.in_crop(p) {
-            continue;
-        }
+    each_sample(rays, shown[0].volume, px, py, |q| {
         let (mut keep, mut sum_a, mut sum_c) = (1.0f64, 0.0f64, [0.0f64; 3]);
         for ch in shown {
             let v = trilinear(ch.volume, q);
@@ -94,17 +109,15 @@ fn pixel(shown: &[RefChannel], scene: &Scene, rays: &Rays, px: u32, py: u32, out
             }
         }
         if sum_a == 0.0 {
-            continue;
+            return true;
         }
         let alpha = 1.0 - keep;
         for i in 0..3 {
             c[i] += (1.0 - a) * alpha * sum_c[i] / sum_a;
         }
         a += (1.0 - a) * alpha;
-        if a > 1.0 - 1.0 / 512.0 {
-            break;
-        }
-    }
+        a <= 1.0 - 1.0 / 512.0
+    });
     match (scene.background, out.len()) {
         (Some(bg), ch) => {
             for (i, o) in out.iter_mut().enumerate().take(ch) {
@@ -134,33 +147,18 @@ pub fn render_reference_channel_projection(
     scene: &Scene,
     projection: RefProjection,
 ) -> RefImage {
-    let vol = shown[0].volume;
-    let rays = Rays::new(
-        vol.dims,
-        vol.spacing,
-        &scene.camera,
-        level_offset(vol.spacing, 0),
-        1,
-    );
+    let rays = channel_rays(shown, scene);
     let (w, h) = (scene.camera.width, scene.camera.height);
     let mut data = vec![0.0; w as usize * h as usize * 4];
     for (p, out) in data.chunks_mut(4).enumerate() {
         let (px, py) = ((p % w as usize) as u32, (p / w as usize) as u32);
-        let (o, dir) = rays.ray(px, py);
-        let (s, n, og) = (vol.spacing, vol.dims, rays.origin);
         let start = match projection {
             RefProjection::Max => 0.0,
             RefProjection::Min => 1.0,
         };
         let mut ext: Vec<f64> = vec![start; shown.len()];
         let mut any = false;
-        for k in 0..=rays.k_max {
-            let t = k as f64 * rays.delta;
-            let pt = [0, 1, 2].map(|i| o[i] + t * dir[i]);
-            let q = [0, 1, 2].map(|i| (pt[i] - og[i]) / s[i]);
-            if !(0..3).all(|i| q[i] >= 0.0 && q[i] <= (n[i] - 1) as f64) || !rays.in_crop(pt) {
-                continue;
-            }
+        each_sample(&rays, shown[0].volume, px, py, |q| {
             any = true;
             for (e, ch) in ext.iter_mut().zip(shown) {
                 let v = trilinear(ch.volume, q);
@@ -173,7 +171,8 @@ pub fn render_reference_channel_projection(
                     RefProjection::Min => e.min(sv),
                 };
             }
-        }
+            true
+        });
         if !any {
             continue;
         }
