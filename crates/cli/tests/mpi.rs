@@ -1,8 +1,12 @@
-//! `mpirun -n N brickcast render …` (feature `mpi`), end to end: the binary under Open MPI's
-//! or MPICH's launcher, oversubscribed on this machine. One rank gives the one-process PNG and
-//! `.npy` byte for byte; 2, 3, 4 and 8 ranks every 8-bit value within ±1 of it, orthographic
-//! and perspective, skipping on and off; a corrupt brick or a missing store ends the job with
-//! one line naming the rank, a non-zero exit and no image. The tests need `mpirun`, so they
+//! `mpirun -n N brickcast render|orbit|serve …` (feature `mpi`), end to end: the binary under
+//! Open MPI's or MPICH's launcher, oversubscribed on this machine. One rank gives the
+//! one-process PNG and `.npy` byte for byte; 2, 3, 4 and 8 ranks every 8-bit value within ±1
+//! of it, orthographic and perspective, skipping on and off; a corrupt brick or a missing
+//! store ends the job with one line naming the rank, a non-zero exit and no image. An orbit
+//! over 1 and 2 ranks gives the one-process frames (byte for byte, within ±1), each rank
+//! keeping its region's bricks cached; `serve` over 2 ranks answers a viewer's requests with
+//! the frames of their command lines (within ±1), a superseded request is cancelled or
+//! answered, and SIGTERM ends every rank. The tests need `mpirun`, so they
 //! are ignored by a plain `cargo test`: `scripts/test-all.sh` runs them (§ mpi suite) with
 //! `cargo test -p brickcast --features mpi --test mpi -- --ignored`.
 
@@ -173,7 +177,7 @@ fn a_refused_command_line_is_one_line_from_rank_0() {
     let npy = dir.path().join("out.npy");
     let orbit: Vec<String> = ["orbit", &s(&store), "-o", &s(&dir.path().join("o.gif"))]
         .iter()
-        .chain(&["--frames", "2", "--size", "16x16"])
+        .chain(&["--frames", "2", "--size", "16x16", "--dims", "32,32,32"])
         .map(|x| x.to_string())
         .collect();
     let out = mpirun(2, &orbit);
@@ -184,7 +188,7 @@ fn a_refused_command_line_is_one_line_from_rank_0() {
         .filter(|l| l.starts_with("brickcast:"))
         .collect();
     assert_eq!(ours.len(), 1, "{out}");
-    assert!(ours[0].contains("not supported"), "{out}");
+    assert!(ours[0].contains("convert a raw volume"), "{out}");
     assert!(!dir.path().join("o.gif").exists(), "{out}");
     for (extra, want) in [
         (&["--compositing", "average"][..], "average"),
@@ -201,4 +205,269 @@ fn a_refused_command_line_is_one_line_from_rank_0() {
         assert!(ours[0].contains(want), "{want}\n{out}");
         assert!(!png.exists(), "{out}");
     }
+}
+
+/// The largest difference between two PNGs' 8-bit values (same shape and colour type).
+fn png_worst(a: &Png, b: &Png) -> i32 {
+    assert_eq!((a.width, a.height, a.color), (b.width, b.height, b.color));
+    a.pixels
+        .iter()
+        .zip(&b.pixels)
+        .map(|(x, y)| (*x as i32 - *y as i32).abs())
+        .max()
+        .unwrap_or(0)
+}
+
+#[test]
+#[ignore = "needs mpirun: scripts/test-all.sh runs it"]
+fn an_orbit_over_ranks_is_the_one_process_orbit_with_bricks_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("p.bcs");
+    generate(&store, [70, 60, 52], 16);
+    let frames = 5;
+    let orbit = |out: &Path, extra: &[&str]| -> Vec<String> {
+        let mut a: Vec<String> = ["orbit", &s(&store), "-o", &s(out)]
+            .iter()
+            .map(|x| x.to_string())
+            .collect();
+        a.extend(
+            [
+                "--frames",
+                &frames.to_string(),
+                "--size",
+                "64x48",
+                "--tf",
+                "bone",
+                "--threads",
+                "1",
+                "--view",
+                "0.3,-0.2,1",
+                "--axis",
+                "0.2,1,0.1",
+            ]
+            .iter()
+            .chain(extra)
+            .map(|x| x.to_string()),
+        );
+        a
+    };
+    for extra in [&[][..], &["--perspective", "40", "--no-skip"][..]] {
+        let one = dir.path().join("one");
+        let _ = std::fs::remove_dir_all(&one);
+        let plain = run_ok(&orbit(&one, extra));
+        for n in [1usize, 2, 3] {
+            let got = dir.path().join(format!("n{n}"));
+            let _ = std::fs::remove_dir_all(&got);
+            let stats = dir.path().join(format!("n{n}.json"));
+            let mut args = orbit(&got, extra);
+            args.extend(["--stats-json".to_string(), s(&stats)]);
+            let out = mpirun(n, &args);
+            assert!(out.status.success(), "{extra:?}, {n} ranks\n{out}");
+            // The same views, printed as `orbit` prints them.
+            let views = |text: &str| -> Vec<String> {
+                text.lines()
+                    .filter(|l| l.starts_with("frame "))
+                    .map(str::to_string)
+                    .collect()
+            };
+            assert_eq!(views(&out.stdout), views(&plain.stdout), "{n} ranks");
+            assert_eq!(views(&out.stdout).len(), frames);
+            for i in 0..frames {
+                let name = format!("frame-{i:04}.png");
+                let (a, b) = (got.join(&name), one.join(&name));
+                if n == 1 {
+                    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+                }
+                let w = png_worst(&read_png(&a), &read_png(&b));
+                assert!(w <= 1, "{extra:?}, {n} ranks, frame {i}: differs by {w}");
+            }
+            let json: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+            let per_frame = json.as_array().expect("one object per frame");
+            assert_eq!(per_frame.len(), frames);
+            let read = |f: &serde_json::Value| f["bytes_read"].as_u64().unwrap();
+            assert!(read(&per_frame[0]) > 0);
+            for (i, f) in per_frame.iter().enumerate() {
+                assert_eq!(f["frame"].as_u64(), Some(i as u64));
+                assert_eq!(f["per_rank"].as_array().unwrap().len(), n);
+                // Each rank keeps its renderer and the default budget holds the whole store:
+                // no brick is read twice.
+                if i > 0 {
+                    assert_eq!(read(f), 0, "{n} ranks, frame {i} read bricks again");
+                }
+            }
+        }
+    }
+}
+
+/// `mpirun -n N brickcast serve ARGS` started, with the URL rank 0 printed.
+fn mpirun_serve(n: usize, args: &[String]) -> (std::process::Child, String) {
+    use std::io::BufRead;
+    let mut cmd = Command::new("mpirun");
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    if unsafe { libc::geteuid() } == 0 {
+        cmd.arg("--allow-run-as-root");
+    }
+    let mut child = cmd
+        .args(["--oversubscribe", "-n", &n.to_string(), bin(), "serve"])
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("mpirun");
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let url = line
+        .split_whitespace()
+        .find(|w| w.starts_with("http://"))
+        .unwrap_or_else(|| panic!("no URL in {line:?}"))
+        .to_string();
+    (child, url)
+}
+
+type Socket = tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<std::net::TcpStream>>;
+
+/// The next reply to a request: its id, and the frame's header and image bytes (binary) or the
+/// reply's type (text).
+fn next_reply(ws: &mut Socket) -> (u64, Result<(serde_json::Value, Vec<u8>), String>) {
+    loop {
+        match ws.read().expect("a reply") {
+            tungstenite::Message::Binary(b) => {
+                let n = u32::from_le_bytes(b[..4].try_into().unwrap()) as usize;
+                let head: serde_json::Value = serde_json::from_slice(&b[4..4 + n]).unwrap();
+                let id = head["id"].as_u64().unwrap();
+                return (id, Ok((head, b[4 + n..].to_vec())));
+            }
+            tungstenite::Message::Text(t) => {
+                let v: serde_json::Value = serde_json::from_str(&t).unwrap();
+                match v["type"].as_str() {
+                    Some("hello") => continue,
+                    Some(kind) => return (v["id"].as_u64().unwrap_or(0), Err(kind.to_string())),
+                    None => panic!("a reply without a type: {t}"),
+                }
+            }
+            _ => continue,
+        }
+    }
+}
+
+#[test]
+#[ignore = "needs mpirun: scripts/test-all.sh runs it"]
+fn serve_over_two_ranks_answers_with_the_frames_of_their_command_lines() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("p.bcs");
+    generate(&store, [70, 60, 52], 16);
+    let (mut child, url) = mpirun_serve(
+        2,
+        &[
+            s(&store),
+            "--port".into(),
+            "0".into(),
+            "--threads".into(),
+            "1".into(),
+        ],
+    );
+    let rest = url.strip_prefix("http://").unwrap();
+    let (addr, query) = rest.split_once("/?").unwrap();
+    let (mut ws, _) = tungstenite::connect(format!("ws://{addr}/ws?{query}")).expect("connect");
+    let request = |id: u64, view: [f64; 3], interactive: bool| {
+        serde_json::json!({
+            "type": "render", "id": id, "store": 0, "interactive": interactive,
+            "camera": {"view": view, "up": [0, 1, 0], "width": 72, "height": 56,
+                       "zoom": 1.1, "step": 1},
+            "tf": {"preset": "bone", "range": [0, 255], "opacity": 1},
+            "compositing": "ea", "shading": false, "level": 0,
+        })
+        .to_string()
+    };
+    let send = |ws: &mut Socket, text: String| {
+        ws.send(tungstenite::Message::Text(text.into())).unwrap();
+    };
+    // Exact frames: each the PNG its own command line writes in one process, within ±1.
+    for (id, view) in [(1, [0.3, -0.5, 1.0]), (2, [-1.0, 0.2, 0.4])] {
+        send(&mut ws, request(id, view, false));
+        let (got, reply) = next_reply(&mut ws);
+        assert_eq!(got, id);
+        let (head, png) = reply.unwrap_or_else(|kind| panic!("request {id}: {kind}"));
+        assert_eq!(head["format"], "png");
+        let served = dir.path().join(format!("served{id}.png"));
+        std::fs::write(&served, &png).unwrap();
+        let command = head["command"]
+            .as_str()
+            .expect("an exact frame's command line");
+        let bindir = Path::new(bin()).parent().unwrap();
+        let path = format!(
+            "{}:{}",
+            bindir.display(),
+            std::env::var("PATH").unwrap_or_default()
+        );
+        let st = Command::new("sh")
+            .args(["-c", command])
+            .current_dir(dir.path())
+            .env("PATH", path)
+            .status()
+            .unwrap();
+        assert!(st.success(), "{command}");
+        let alone = read_png(&dir.path().join(brickcast_server_png()));
+        let w = png_worst(&read_png(&served), &alone);
+        assert!(w <= 1, "request {id}: differs by {w} from `{command}`");
+    }
+    // A request superseded by the next is cancelled on every rank or answered; the newest is
+    // always answered with its frame, and both get exactly one reply.
+    send(&mut ws, request(3, [1.0, 1.0, 1.0], false));
+    send(&mut ws, request(4, [0.0, 0.0, -1.0], false));
+    let mut replies = std::collections::BTreeMap::new();
+    while replies.len() < 2 {
+        let (id, r) = next_reply(&mut ws);
+        assert!(
+            replies.insert(id, r.map(|_| ())).is_none(),
+            "two replies to {id}"
+        );
+    }
+    let third = replies[&3]
+        .as_ref()
+        .map_or_else(|k| k == "cancelled", |_| true);
+    assert!(third, "{replies:?}");
+    assert_eq!(replies[&4], Ok(()), "{replies:?}");
+    // An interactive frame: a coarse JPEG at half the size.
+    send(&mut ws, request(5, [0.2, 0.1, 1.0], true));
+    let (id, reply) = next_reply(&mut ws);
+    let (head, _) = reply.unwrap();
+    assert_eq!(
+        (id, head["format"].as_str(), head["width"].as_u64()),
+        (5, Some("jpeg"), Some(36))
+    );
+    // SIGTERM to the launcher ends every rank (Open MPI's mpirun forwards it, then kills what
+    // is left after a few seconds, and exits 1 either way: its own convention).
+    let _ = ws.close(None);
+    Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let t = std::time::Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st;
+        }
+        assert!(
+            t.elapsed().as_secs() < 20,
+            "mpirun still runs 20 s after SIGTERM"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert!(!err.contains("panicked"), "{status:?}\n{err}");
+    assert!(!err.contains("brickcast: error"), "{status:?}\n{err}");
+    assert!(
+        std::net::TcpStream::connect(addr).is_err(),
+        "still listening"
+    );
+}
+
+/// The image a frame's command line writes.
+fn brickcast_server_png() -> &'static str {
+    brickcast_server::PNG_FILE
 }

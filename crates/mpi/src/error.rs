@@ -29,6 +29,10 @@ pub enum MpiError {
         size: usize,
         message: String,
     },
+    /// A frame cancelled before its image was complete (a newer request superseded it, or
+    /// Ctrl-C): every rank stopped it.
+    #[error("cancelled")]
+    Cancelled,
     /// The job failed and rank 0 has printed why (every rank exits without a message of its
     /// own).
     #[error("another rank failed")]

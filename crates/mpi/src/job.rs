@@ -17,6 +17,42 @@ pub struct Job {
     pub session: SessionSpec,
     /// Brick size for a volume file bricked in memory.
     pub brick: u32,
+    /// Further inputs of a session (`serve`'s other stores: index 1, 2, … of
+    /// [`crate::Step::Frame`]); every rank opens them too.
+    #[serde(default)]
+    pub more_inputs: Vec<PathBuf>,
+    /// An OME-Zarr image's level, channel and time point (`--zarr-level`, `--channel`,
+    /// `--time`; the defaults: level 0, channel 0, time 0).
+    #[serde(default)]
+    pub image: ImageSpec,
+}
+
+/// Which level, channel and time point of an OME-Zarr (or TIFF) input every rank reads.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImageSpec {
+    pub zarr_level: u32,
+    pub channel: Option<u64>,
+    pub time: Option<u64>,
+}
+
+impl ImageSpec {
+    /// The input options every rank opens its inputs with.
+    pub fn options(&self) -> brickcast_request::InputOptions {
+        brickcast_request::InputOptions {
+            zarr_level: self.zarr_level,
+            channel: self.channel,
+            time: self.time,
+            ..brickcast_request::InputOptions::default()
+        }
+    }
+}
+
+impl Job {
+    /// The inputs every rank opens, by index: `input`, then `more_inputs`.
+    pub fn inputs(&self) -> impl Iterator<Item = &PathBuf> {
+        std::iter::once(&self.input).chain(&self.more_inputs)
+    }
 }
 
 /// What rank 0 broadcasts: the job, or why there is none (its command line was refused),

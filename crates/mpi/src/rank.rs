@@ -26,18 +26,29 @@ use crate::layout::Layout;
 use crate::rect::Rect;
 use crate::region::{threshold, Region};
 
-/// A rank's renderer and the frame of its job, built as one process builds it (the
-/// automatic range from the store).
+/// A rank's renderer of one input and the frame it renders now, built as one process builds
+/// it (the automatic range from the store).
 pub struct Opened {
     pub renderer: Renderer,
     pub frame: FrameRequest,
+    input: std::path::PathBuf,
+    raw: brickcast_request::InputOptions,
+    /// The store's automatic range, once a frame needed it.
+    auto: std::sync::OnceLock<[f64; 2]>,
 }
 
 /// Opens `job`'s input with its session (mapped by `mmap`, the caller's promise) and builds
 /// its frame.
 pub fn open(job: &Job, mmap: MmapChoice) -> Result<Opened, MpiError> {
-    let (frame, origin) = job.frame.build_parts()?;
-    let input: &Path = &job.input;
+    let mut o = open_input(job, &job.input, mmap)?;
+    o.frame = o.frame_for(&job.frame)?;
+    Ok(o)
+}
+
+/// Opens one of `job`'s inputs with its session; its frame is `job.frame` built without the
+/// store (set [`Opened::frame`] from [`Opened::frame_for`] before rendering).
+pub fn open_input(job: &Job, input: &Path, mmap: MmapChoice) -> Result<Opened, MpiError> {
+    let frame = job.frame.build()?;
     let write = WriteOptions {
         brick: job.brick,
         // As the CLI bricks a volume file: the halo shading needs.
@@ -48,18 +59,37 @@ pub fn open(job: &Job, mmap: MmapChoice) -> Result<Opened, MpiError> {
         },
         ..WriteOptions::default()
     };
-    let raw = brickcast_request::InputOptions::default();
+    let raw = job.image.options();
     let (store, _) =
         brickcast_request::open_input(input, &raw, write, &job.session.io_options(mmap))?;
     let renderer = Renderer::new(store, job.session.session(input))?;
-    let frame = if origin == brickcast_request::RangeOrigin::Auto {
-        let hints = brickcast_request::range_hints(input, &raw);
-        let defaults = brickcast_request::StoreDefaults::of(renderer.store(), &hints)?;
-        job.frame.build_for(defaults.tf_range())?
-    } else {
-        frame
-    };
-    Ok(Opened { renderer, frame })
+    Ok(Opened {
+        renderer,
+        frame,
+        input: input.to_path_buf(),
+        raw,
+        auto: std::sync::OnceLock::new(),
+    })
+}
+
+impl Opened {
+    /// `spec` built for this store: an automatic range becomes the store's (computed once per
+    /// input, as one process computes it at open).
+    pub fn frame_for(&self, spec: &brickcast_request::FrameSpec) -> Result<FrameRequest, MpiError> {
+        let (frame, origin) = spec.build_parts()?;
+        if origin != brickcast_request::RangeOrigin::Auto {
+            return Ok(frame);
+        }
+        let auto = match self.auto.get() {
+            Some(a) => *a,
+            None => {
+                let hints = brickcast_request::range_hints(&self.input, &self.raw);
+                let defaults = brickcast_request::StoreDefaults::of(self.renderer.store(), &hints)?;
+                *self.auto.get_or_init(|| defaults.tf_range())
+            }
+        };
+        Ok(spec.build_for(auto)?)
+    }
 }
 
 /// How a frame's level is split among the ranks, and what each rank renders.

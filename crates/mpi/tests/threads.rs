@@ -35,6 +35,8 @@ fn job(input: &Path, frame: FrameSpec) -> Job {
             ..SessionSpec::default()
         },
         brick: 8,
+        more_inputs: Vec::new(),
+        image: Default::default(),
     }
 }
 

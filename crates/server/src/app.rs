@@ -8,6 +8,7 @@ use brickcast_exec::Renderer;
 use brickcast_store::Storage;
 use tokio::sync::{watch, Semaphore};
 
+use crate::frames::Service;
 use crate::presets::Preset;
 use crate::protocol::StoreFacts;
 use crate::token::Token;
@@ -59,4 +60,6 @@ pub(crate) struct App {
     pub shutdown: watch::Receiver<bool>,
     /// The hello message, sent to every client on connecting.
     pub hello: String,
+    /// Renders the frames instead of the stores' renderers (see [`crate::ServeOptions`]).
+    pub service: Option<Service>,
 }

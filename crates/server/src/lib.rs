@@ -18,6 +18,7 @@
 mod app;
 mod encode;
 mod error;
+mod frames;
 mod presets;
 mod protocol;
 mod server;
@@ -28,6 +29,7 @@ pub use app::Limits;
 pub use brickcast_request::BINS;
 pub use encode::{jpeg, png};
 pub use error::ServerError;
+pub use frames::{FrameService, Service, ServiceError};
 pub use presets::{presets, shell_quote, Preset, MAX_OPACITY_SCALE};
 pub use protocol::{
     check, command_line, frame_spec, CameraMessage, Checked, FrameHeader, FrameStats,

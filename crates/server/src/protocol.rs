@@ -129,6 +129,8 @@ pub struct Checked {
     pub store: usize,
     pub interactive: bool,
     pub frame: FrameRequest,
+    /// What `frame` is built from (`frame == spec.build()`), for a [`crate::FrameService`].
+    pub spec: FrameSpec,
     /// The `brickcast render` command that renders `frame` alone.
     pub command: String,
 }
@@ -269,9 +271,8 @@ pub fn check(
             return Err("a background needs emission-absorption or iso compositing".into());
         }
     }
-    let frame = frame_spec(m, preset)
-        .build()
-        .map_err(|e| e.spelled(|p| p.name().into()))?;
+    let spec = frame_spec(m, preset);
+    let frame = spec.build().map_err(|e| e.spelled(|p| p.name().into()))?;
     // The command line writes the scaled function into a file first (the text gives the same
     // function as the frame's, bit for bit: `brickcast_request::scaled_text`).
     let file = (k != 1.0).then(|| scaled_text(&preset.transfer, k));
@@ -287,6 +288,7 @@ pub fn check(
         store: m.store,
         interactive: m.interactive,
         frame,
+        spec,
         command,
     })
 }

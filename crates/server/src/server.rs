@@ -20,6 +20,7 @@ use tokio::sync::{watch, Semaphore};
 
 use crate::app::{App, Limits, Served};
 use crate::error::ServerError;
+use crate::frames::Service;
 use crate::presets::{absolute, presets};
 use crate::protocol::{StoreFacts, MAX_SIDE};
 use crate::token::Token;
@@ -50,6 +51,10 @@ pub struct ServeOptions {
     pub mmap: MmapChoice,
     /// Which level, channel and time point of the OME-Zarr images served (read in place).
     pub image: brickcast_request::InputOptions,
+    /// Renders every frame in place of the stores' renderers (`mpirun -n N brickcast serve`:
+    /// the ranks of the job), or `None`: each store's renderer renders its frames. The stores
+    /// are still opened here (their headers, levels and ranges answer the clients).
+    pub service: Option<Service>,
 }
 
 impl Default for ServeOptions {
@@ -64,6 +69,7 @@ impl Default for ServeOptions {
             token: None,
             mmap: MmapChoice::never(),
             image: brickcast_request::InputOptions::default(),
+            service: None,
         }
     }
 }
@@ -237,6 +243,7 @@ impl Server {
             clients: Arc::new(Semaphore::new(opts.limits.max_clients)),
             shutdown: shutdown.clone(),
             hello,
+            service: opts.service.clone(),
         });
         let router = Router::new()
             .route("/", get(index))

@@ -25,6 +25,7 @@ use serde::Deserialize;
 
 use crate::app::App;
 use crate::encode::{jpeg, png};
+use crate::frames::{Service, ServiceError};
 use crate::protocol::{check, Checked, FrameHeader, FrameStats, RenderMessage};
 
 /// JPEG quality of coarse frames.
@@ -372,10 +373,25 @@ fn render(app: &App, req: &Checked, cancel: &CancelToken, mut coarse: Coarse) ->
         };
         frame.level = LevelChoice::Fixed((base + coarse.extra).max(asked).min(top));
     }
-    let (image, stats) = match renderer.render(&frame, cancel) {
+    let rendered = match &app.service {
+        None => renderer.render(&frame, cancel).map_err(|e| match e {
+            ExecError::Interrupted => ServiceError::Cancelled,
+            e => ServiceError::Failed(e.to_string()),
+        }),
+        // The same frame in the request layer's terms (`spec.build()` gives `frame`).
+        Some(Service(service)) => {
+            let mut spec = req.spec.clone();
+            spec.size = [frame.camera.width, frame.camera.height];
+            if let LevelChoice::Fixed(l) = frame.level {
+                (spec.level, spec.lod) = (Some(l), None);
+            }
+            service.render(req.store, &spec, cancel)
+        }
+    };
+    let (image, stats) = match rendered {
         Ok(r) => r,
-        Err(ExecError::Interrupted) => return Outcome::Cancelled,
-        Err(e) => return Outcome::Failed(e.to_string()),
+        Err(ServiceError::Cancelled) => return Outcome::Cancelled,
+        Err(ServiceError::Failed(e)) => return Outcome::Failed(e),
     };
     let total_ms = stats.total_s * 1e3;
     if req.interactive {

@@ -122,17 +122,15 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Convert(a) => convert(a),
         Command::Info(a) => info(a),
         Command::Index(a) => index_cmd(a),
-        // >>> mpi: `render` under mpirun or srun (brickcast-mpi) >>>
+        // >>> mpi: `render`, `orbit` and `serve` under mpirun or srun (brickcast-mpi) >>>
         #[cfg(feature = "mpi")]
         Command::Render(a) if brickcast_mpi::launched() && !a.print_request => {
             render_mpi::render_mpi_cmd(*a)
         }
         #[cfg(feature = "mpi")]
-        Command::Orbit(_) | Command::Serve(_)
-            if brickcast_mpi::launched_size().is_some_and(|n| n > 1) =>
-        {
-            render_mpi::refuse_over_mpi()
-        }
+        Command::Orbit(a) if brickcast_mpi::launched() => orbit_mpi::orbit_mpi_cmd(*a),
+        #[cfg(feature = "mpi")]
+        Command::Serve(a) if brickcast_mpi::launched() => serve_mpi::serve_mpi_cmd(a),
         // <<< mpi <<<
         Command::Render(a) => render_cmd(*a),
         Command::Orbit(a) => orbit_cmd(*a),
@@ -166,11 +164,15 @@ mod convert_channels;
 mod demo;
 pub(crate) mod options;
 mod orbit;
+#[cfg(feature = "mpi")]
+mod orbit_mpi;
 mod progress;
 mod render;
 #[cfg(feature = "mpi")]
 mod render_mpi;
 mod serve;
+#[cfg(feature = "mpi")]
+mod serve_mpi;
 mod store;
 
 #[cfg(feature = "bench")]
