@@ -75,7 +75,7 @@ fn ranks_agree_with_one_process() {
     let dir = tempfile::tempdir().unwrap();
     let store = dir.path().join("p.bcs");
     generate(&store, [70, 60, 52], 16);
-    let cases: [(&str, &[&str]); 4] = [
+    let cases: [(&str, &[&str]); 6] = [
         ("ortho", &["--view", "1,0.3,-0.8"]),
         (
             "perspective",
@@ -85,6 +85,21 @@ fn ranks_agree_with_one_process() {
         (
             "perspective no-skip",
             &["--view", "1,1,1", "--perspective", "30", "--no-skip"],
+        ),
+        (
+            "minip perspective",
+            &[
+                "--view",
+                "0.5,-1,0.2",
+                "--perspective",
+                "35",
+                "--compositing",
+                "minip",
+            ],
+        ),
+        (
+            "average",
+            &["--view", "-1,0.4,0.3", "--compositing", "average"],
         ),
     ];
     for (name, extra) in cases {
@@ -191,7 +206,7 @@ fn a_refused_command_line_is_one_line_from_rank_0() {
     assert!(ours[0].contains("convert a raw volume"), "{out}");
     assert!(!dir.path().join("o.gif").exists(), "{out}");
     for (extra, want) in [
-        (&["--compositing", "average"][..], "average"),
+        (&["--compositing", "attenuated-mip"][..], "attenuated-mip"),
         (&["--step", "0"][..], "--step"),
     ] {
         let out = mpirun(2, &render_args(&store, &png, &npy, extra));

@@ -9,6 +9,7 @@
 //! * [`Op::Max`] (MIP): `max(x_f, x_b)`, exact.
 //! * [`Op::Screen`] (additive): `x = x_f + (1 − x_f)·x_b` per value, the sample rule
 //!   `1 − (1 − C)(1 − c)` applied to two runs.
+//! * [`Op::Sum`] (average: a run's sum and count): `x_f + x_b` per value.
 //!
 //! Each is associative in exact arithmetic, so any grouping of adjacent partials in
 //! visibility order (binary swap's) gives the image of one process up to f32 rounding; an
@@ -22,6 +23,7 @@ pub enum Op {
     Over,
     Max,
     Screen,
+    Sum,
 }
 
 impl Op {
@@ -46,6 +48,11 @@ impl Op {
             Op::Screen => {
                 for (f, b) in front.iter().zip(back) {
                     *b = f + (1.0 - f) * *b;
+                }
+            }
+            Op::Sum => {
+                for (f, b) in front.iter().zip(back) {
+                    *b += f;
                 }
             }
         }
@@ -74,6 +81,11 @@ impl Op {
                     *f += (1.0 - *f) * b;
                 }
             }
+            Op::Sum => {
+                for (f, b) in front.iter_mut().zip(back) {
+                    *f += b;
+                }
+            }
         }
     }
 
@@ -95,6 +107,11 @@ impl Op {
             Op::Screen => {
                 for i in 0..out.len() {
                     out[i] = front[i] + (1.0 - front[i]) * back[i];
+                }
+            }
+            Op::Sum => {
+                for i in 0..out.len() {
+                    out[i] = front[i] + back[i];
                 }
             }
         }

@@ -7,6 +7,13 @@
 //! (exact to half an f32 ulp of `o₁`). Colour images are premultiplied `[C_r, C_g, C_b, A]`
 //! already. A frame's own background is applied once, by rank 0, after compositing, with the
 //! renderer's formula `C + (1 − A)·bg` in f32.
+//!
+//! MinIP and average need to know which rays take samples in a region, which their images do
+//! not tell (a ray without samples is 0, as a minimum or mean of 0 is): the rank counts each
+//! pixel's samples in its region from the ray itself ([`brickcast_render::Ray::sample_count`]
+//! of the region frame's view: the renderer's own sample placement). MinIP keeps
+//! `(1 − M, has samples)` under [`Op::Max`] (all zeros: no sample, the identity); average
+//! keeps `(S, n)` with `S = mean·n` under [`Op::Sum`].
 
 use brickcast_exec::FrameRequest;
 use brickcast_render::{Classifier, Compositing, Image};
@@ -29,12 +36,22 @@ pub enum Layout {
     Max,
     /// Additive: 1 (grey) or 4 (colour) values, [`Op::Screen`].
     Screen { k: usize },
+    /// MinIP: `(1 − M, 1)` for a ray with samples in the region, `(0, 0)` without,
+    /// [`Op::Max`].
+    Min,
+    /// Average: `(S, n)`, the sum of the region's samples and their count, [`Op::Sum`].
+    Mean,
 }
 
 impl Layout {
     /// The layout of `frame` rendered with `classifier` (its level's); distributed
     /// compositing that does not split by region is refused.
-    pub fn of(frame: &FrameRequest, classifier: &Classifier) -> Result<Layout, MpiError> {
+    /// `float`: the store's voxels are floating point (they may hold non-finite values).
+    pub fn of(
+        frame: &FrameRequest,
+        classifier: &Classifier,
+        float: bool,
+    ) -> Result<Layout, MpiError> {
         let background = frame.background.map(|b| b.map(|c| c as f32));
         let grey = classifier.grey();
         Ok(match frame.compositing {
@@ -46,14 +63,24 @@ impl Layout {
             Compositing::Additive => Layout::Screen {
                 k: if grey { 1 } else { 4 },
             },
+            Compositing::MinIp => Layout::Min,
+            Compositing::Average if !float => Layout::Mean,
+            Compositing::Average => {
+                return Err(MpiError::Unsupported(
+                    "--compositing average of a float store over more than one rank (a \
+                     non-finite sample is not counted, and a rank cannot count its region's \
+                     finite samples from its image; render it with one rank)"
+                        .into(),
+                ))
+            }
             other => {
                 return Err(MpiError::Unsupported(format!(
-                    "--compositing {} over more than one rank (its value along a ray does not \
-                     split into runs of samples; render it with one rank)",
+                    "--compositing {} over more than one rank (a sample's weight depends on \
+                     the sum of every sample in front of it, which a rank cannot know; render \
+                     it with one rank)",
                     match other {
-                        Compositing::MinIp => "minip",
-                        Compositing::Average => "average",
-                        _ => "attenuated-mip",
+                        Compositing::AttenuatedMip => "attenuated-mip",
+                        _ => "(this mode)",
                     }
                 )))
             }
@@ -63,8 +90,9 @@ impl Layout {
     pub fn op(&self) -> Op {
         match self {
             Layout::GreyOver { .. } | Layout::ColourOver { .. } => Op::Over,
-            Layout::Max => Op::Max,
+            Layout::Max | Layout::Min => Op::Max,
             Layout::Screen { .. } => Op::Screen,
+            Layout::Mean => Op::Sum,
         }
     }
 
@@ -75,7 +103,13 @@ impl Layout {
             Layout::ColourOver { .. } => 4,
             Layout::Max => 1,
             Layout::Screen { k } => *k,
+            Layout::Min | Layout::Mean => 2,
         }
+    }
+
+    /// Whether [`Layout::partial`] needs each pixel's sample count in the region.
+    pub fn counts_samples(&self) -> bool {
+        matches!(self, Layout::Min | Layout::Mean)
     }
 
     /// The frame a rank renders for its region: `frame` with the probe background (grey
@@ -90,10 +124,23 @@ impl Layout {
         f
     }
 
-    /// The partial of `rect` from a region frame's image.
-    pub fn partial(&self, image: &Image, rect: Rect) -> Result<Partial, MpiError> {
+    /// The partial of `rect` from a region frame's image; `samples(x, y)` is the number of
+    /// samples pixel `(x, y)`'s ray takes in the region (called only where
+    /// [`Layout::counts_samples`]).
+    pub fn partial(
+        &self,
+        image: &Image,
+        rect: Rect,
+        samples: impl Fn(u32, u32) -> u32,
+    ) -> Result<Partial, MpiError> {
         let want = match self {
-            Layout::GreyOver { .. } => 3,
+            Layout::GreyOver { .. } | Layout::Min | Layout::Mean => {
+                if matches!(self, Layout::GreyOver { .. }) {
+                    3
+                } else {
+                    1
+                }
+            }
             l => l.k(),
         };
         if image.channels != want {
@@ -109,6 +156,25 @@ impl Layout {
                 for (o, i) in p.data.chunks_mut(2).zip(raw.data.chunks(3)) {
                     o[0] = i[0];
                     o[1] = 1.0 - (i[1] - i[0]);
+                }
+                p
+            }
+            Layout::Min | Layout::Mean => {
+                let mut p = Partial::zeros(rect, 2);
+                let mut i = 0;
+                for y in rect.y0..rect.y1 {
+                    for x in rect.x0..rect.x1 {
+                        let n = samples(x, y);
+                        if n > 0 {
+                            let v = raw.data[i / 2];
+                            p.data[i..i + 2].copy_from_slice(&if *self == Layout::Min {
+                                [1.0 - v, 1.0]
+                            } else {
+                                [v * n as f32, n as f32]
+                            });
+                        }
+                        i += 2;
+                    }
                 }
                 p
             }
@@ -153,6 +219,25 @@ impl Layout {
                 channels: 1,
                 data: v.chunks(2).map(|p| p[0]).collect(),
             },
+            // As the renderer: 0 for a ray without samples.
+            Layout::Min => Image {
+                width: w,
+                height: h,
+                channels: 1,
+                data: v
+                    .chunks(2)
+                    .map(|p| if p[1] > 0.0 { 1.0 - p[0] } else { 0.0 })
+                    .collect(),
+            },
+            Layout::Mean => Image {
+                width: w,
+                height: h,
+                channels: 1,
+                data: v
+                    .chunks(2)
+                    .map(|p| if p[1] > 0.0 { p[0] / p[1] } else { 0.0 })
+                    .collect(),
+            },
             _ => Image {
                 width: w,
                 height: h,
@@ -178,7 +263,7 @@ mod tests {
             channels: 3,
             data: vec![c, c + (1.0 - a), c],
         };
-        let p = layout.partial(&image, Rect::full(1, 1)).unwrap();
+        let p = layout.partial(&image, Rect::full(1, 1), |_, _| 1).unwrap();
         assert_eq!(p.data[0], c);
         assert!((p.data[1] - a).abs() < 1e-7, "{}", p.data[1]);
         // A wrong channel count is an error, not a panic.
@@ -188,7 +273,7 @@ mod tests {
             channels: 1,
             data: vec![c],
         };
-        assert!(layout.partial(&grey, Rect::full(1, 1)).is_err());
+        assert!(layout.partial(&grey, Rect::full(1, 1), |_, _| 1).is_err());
     }
 
     #[test]

@@ -128,7 +128,8 @@ impl Split {
         let view = frame.camera.view_of(h0.dims, h0.spacing, &sample_grid)?;
         let classifier: Classifier =
             frame.classifier_for(level_store.header(), sample_grid.factor)?;
-        let layout = Layout::of(frame, &classifier)?;
+        let float = level_store.header().voxel_type == brickcast_store::VoxelType::F32;
+        let layout = Layout::of(frame, &classifier, float)?;
         let skipped = frame.skipped_bricks(&level_store, &classifier, &view);
         let work: Vec<u64> = level_store
             .index()
@@ -304,7 +305,15 @@ pub fn render_rank_keeping(
     stats.bricks_occluded = rs.bricks_occluded;
     stats.samples = rs.samples;
     stats.render_s = rs.total_s;
-    let partial = split.layout.partial(&image, fp)?;
+    // The region's own view (the renderer's, from the same frame), for sample counts.
+    let region_view = if split.layout.counts_samples() {
+        let h0 = o.renderer.store().header();
+        Some(frame.camera.view_of(h0.dims, h0.spacing, &split.sample_grid)?)
+    } else {
+        None
+    };
+    let samples = |x: u32, y: u32| region_view.as_ref().map_or(0, |v| v.ray(x, y).sample_count());
+    let partial = split.layout.partial(&image, fp, samples)?;
     Ok((partial, stats, image.data))
 }
 

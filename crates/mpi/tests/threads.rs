@@ -78,8 +78,21 @@ fn check(name: &str, input: &Path, frame: FrameSpec) {
             job.frame.compositing,
             CompositingSpec::Ea | CompositingSpec::Iso
         ) && job.frame.skip_occluded;
+        // MIP and minip rays stop where their value can no longer change, so whether the
+        // prefetcher read a brick before its rays stopped depends on timing, in one process
+        // as over ranks: bounded by the bricks the frame does not skip.
+        let stops = matches!(
+            job.frame.compositing,
+            CompositingSpec::Mip | CompositingSpec::Minip
+        );
+        let work: u64 = summary.per_rank.iter().map(|r| r.work_bytes).sum();
         assert!(
-            occludes || summary.bytes_read <= one.bytes_read,
+            !stops || summary.bytes_read <= work,
+            "{name}, {n} ranks: {} bytes read, {work} not skipped",
+            summary.bytes_read
+        );
+        assert!(
+            occludes || stops || summary.bytes_read <= one.bytes_read,
             "{name}, {n} ranks: {} bytes read, one process {}",
             summary.bytes_read,
             one.bytes_read
@@ -213,23 +226,65 @@ fn every_execution_mode() {
 }
 
 #[test]
-fn projections_that_do_not_split_are_refused() {
+fn minip_and_average_from_counted_samples() {
     let dir = tempfile::tempdir().unwrap();
-    let s = store(&dir, Content::Shapes, 1);
-    for c in [
-        CompositingSpec::Minip,
-        CompositingSpec::Average,
-        CompositingSpec::AttenuatedMip,
+    let s = store(&dir, Content::Shapes, 13);
+    for (name, c) in [
+        ("minip", CompositingSpec::Minip),
+        ("average", CompositingSpec::Average),
     ] {
-        let j = job(
+        check(
+            &format!("{name} ortho"),
             &s,
             FrameSpec {
                 compositing: c,
                 ..frame()
             },
         );
+        check(
+            &format!("{name} perspective inside, crop"),
+            &s,
+            FrameSpec {
+                compositing: c,
+                perspective: Some(60.0),
+                zoom: 3.0,
+                crop: Some([2.0, 33.5, 1.0, 27.0, 0.0, 41.0]),
+                ..frame()
+            },
+        );
+    }
+}
+
+#[test]
+fn projections_that_do_not_split_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = store(&dir, Content::Shapes, 1);
+    let mut f32_volume = RawVolume::random(
+        [20, 18, 16],
+        brickcast_store::VoxelType::F32,
+        Content::Shapes,
+        2,
+    );
+    f32_volume = f32_volume.with_spacing([1.0, 1.0, 1.0]);
+    let float = dir.path().join("f.bcs");
+    let opts = WriteOptions {
+        brick: 8,
+        ..WriteOptions::default()
+    };
+    std::fs::write(&float, store_bytes(&float, &mut f32_volume.source(), opts)).unwrap();
+    for (input, c, want) in [
+        (&s, CompositingSpec::AttenuatedMip, "attenuated-mip"),
+        (&float, CompositingSpec::Average, "float"),
+    ] {
+        let j = job(
+            input,
+            FrameSpec {
+                compositing: c,
+                ..frame()
+            },
+        );
         match render_local(|| open(&j, MmapChoice::never()), 2) {
-            Err(MpiError::Unsupported(m)) => assert!(m.contains("compositing"), "{m}"),
+            Err(MpiError::Unsupported(m)) => assert!(m.contains(want), "{m}"),
             other => panic!("{c:?}: {:?}", other.map(|_| ())),
         }
     }
