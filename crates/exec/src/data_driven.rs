@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use brickcast_render::{advance_all, store_pixel, Image, Leaping, Scratch, Tracked};
+use brickcast_render::{advance_all, store_pixel, Image, Leaping, RayState, Scratch, Tracked};
 use brickcast_store::{Brick, Storage};
 use crossbeam_channel::Receiver;
 use rayon::prelude::*;
@@ -67,9 +67,9 @@ fn schedule<S: Storage>(
     let n = plan.store.grid().brick_count() as usize;
     let DataScratch {
         slots,
-        items,
         queues,
         slot_of,
+        traced,
     } = scratch;
     queues.truncate(n);
     queues.iter_mut().for_each(Vec::clear);
@@ -81,15 +81,26 @@ fn schedule<S: Storage>(
 
     for group in &plan.groups {
         let mut t = Instant::now();
+        // Only the rays that may meet a brick that is not transparent get a slot: the others
+        // would finish at once as `RayState::UNTOUCHED` (`Plan::tracked`), so their pixels are
+        // written as such without one. On a one-shot frame most of the cost of a slot is the
+        // first touch of its fresh memory, and from the usual views a third to two thirds of
+        // the image lies outside the volume's projection.
+        traced.clear();
+        traced.extend(group.iter().copied().filter(|&p| plan.covers(p)));
         // Reused from frame to frame: no fresh memory to touch after the first.
         slots.clear();
-        slots.par_extend(group.par_iter().map(|&pixel| plan.tracked(pixel)));
+        slots.par_extend(
+            traced
+                .par_iter()
+                .map(|&pixel| Tracked::new(plan.ray(pixel))),
+        );
         if cancel.load(Ordering::Relaxed) {
             return Err(ExecError::Interrupted);
         }
         times.rays += group.len() as u64;
         // The first batch: every ray, in place, as far as resident bricks allow.
-        let mut remaining = group.len()
+        let mut remaining = traced.len()
             - advance_first(
                 plan,
                 h,
@@ -124,7 +135,6 @@ fn schedule<S: Storage>(
                 res,
                 slots,
                 &mut work,
-                items,
                 queues,
                 &mut newly_waited,
                 &mut occ,
@@ -137,7 +147,7 @@ fn schedule<S: Storage>(
         }
         let t = Instant::now();
         times.samples += slots.par_iter().map(|s| s.st.samples as u64).sum::<u64>();
-        write_pixels(image, group, slots, slot_of, plan.classifier);
+        write_pixels(image, group, traced, slots, slot_of, plan.classifier);
         times.render_busy += t.elapsed();
     }
     times.reach = occ.time;
@@ -207,16 +217,17 @@ fn queue(queues: &mut [Vec<u32>], newly_waited: &mut Vec<u64>, b: u64, i: u32) {
 /// A later batch: advances the rays in `work` (in parallel), then routes each to the queue of
 /// the brick it now waits on. Returns how many finished.
 ///
-/// The rays are copied into `items` (reused across batches and frames), advanced there chunk
-/// by chunk on all render threads, and their states copied back in the sequential pass that
-/// queues them: the parallel part only reads the slots, so no slot is ever shared mutably.
+/// Each chunk of `work` copies its rays from their slots into a small buffer of its thread
+/// (what the packet kernel wants: rays next to each other), advances them there and writes
+/// them back into their slots. No ray is copied into a buffer as long as the batch: on a
+/// one-shot frame that buffer was fresh memory (tens of MiB at 512²), and copying its rays back
+/// was part of the sequential pass.
 #[allow(clippy::too_many_arguments)]
 fn step<S: Storage>(
     plan: &Plan<'_, S>,
     res: &Residency,
     slots: &mut [Tracked],
     work: &mut Vec<u32>,
-    items: &mut Vec<Tracked>,
     queues: &mut [Vec<u32>],
     newly_waited: &mut Vec<u64>,
     occ: &mut Occlusion,
@@ -224,35 +235,32 @@ fn step<S: Storage>(
 ) -> usize {
     let (grid, classifier) = (plan.store.grid(), plan.classifier);
     let chunk = chunk_len(work.len());
-    if items.len() < work.len() {
-        items.resize(work.len(), slots[0]);
-    }
-    let batch = &mut items[..work.len()];
     {
-        let slots: &[Tracked] = slots;
-        batch
-            .par_chunks_mut(chunk)
-            .zip(work.par_chunks(chunk))
-            .for_each(|(chunk_items, ids)| {
-                for (t, &i) in chunk_items.iter_mut().zip(ids) {
-                    *t = slots[i as usize];
-                }
+        let shared = SharedSlots::new(slots);
+        work.par_chunks(chunk)
+            .for_each_init(Vec::new, |buf: &mut Vec<Tracked>, ids| {
                 if cancel.load(Ordering::Relaxed) {
                     return;
                 }
+                buf.clear();
+                // Distinct slots (`SharedSlots`): `work` holds each waiting ray once.
+                buf.extend(ids.iter().map(|&i| shared.get(i)));
                 advance_all(
-                    chunk_items,
+                    buf,
                     grid,
                     &Leaping::with_runs(res, &plan.runs),
                     classifier,
                     &plan.kernel,
                     &mut Scratch::default(),
                 );
+                for (&i, t) in ids.iter().zip(buf.iter()) {
+                    shared.set(i, *t);
+                }
             });
     }
     let mut finished = 0;
-    for (&i, t) in work.iter().zip(batch.iter()) {
-        slots[i as usize] = *t;
+    for &i in work.iter() {
+        let t = &slots[i as usize];
         match t.next {
             None => {
                 finished += 1;
@@ -265,11 +273,66 @@ fn step<S: Storage>(
     finished
 }
 
+/// The slots of a frame, read and written by the chunks of a batch in parallel, each at its
+/// own indices.
+///
+/// A batch's `work` lists each waiting ray's slot at most once: a ray is put on exactly one
+/// brick's queue each time it stops (`queue`), and a batch takes each arrived brick's queue
+/// whole (a brick arriving twice finds its queue empty the second time). So no two chunks
+/// touch the same slot, and nothing else touches the slots until the batch's parallel part
+/// has returned.
+struct SharedSlots<'a> {
+    ptr: *mut Tracked,
+    len: usize,
+    _slots: std::marker::PhantomData<&'a mut [Tracked]>,
+}
+
+// SAFETY: the pointer comes from a `&mut [Tracked]` borrowed for `'a`, so the slots outlive
+// the value and nothing else uses them meanwhile; `Tracked` is plain data (`Copy`); threads
+// share the value only to read and write distinct indices (the type's documentation).
+unsafe impl Sync for SharedSlots<'_> {}
+
+impl<'a> SharedSlots<'a> {
+    fn new(slots: &'a mut [Tracked]) -> SharedSlots<'a> {
+        SharedSlots {
+            ptr: slots.as_mut_ptr(),
+            len: slots.len(),
+            _slots: std::marker::PhantomData,
+        }
+    }
+
+    /// Slot `i`'s ray. Only the chunk that owns slot `i` in this batch calls it.
+    #[inline]
+    fn get(&self, i: u32) -> Tracked {
+        let i = i as usize;
+        assert!(i < self.len, "slot {i} of {}", self.len);
+        // SAFETY: `i` is in bounds (checked), and no other thread writes slot `i` during the
+        // batch (the type's documentation), so the read does not race.
+        unsafe { self.ptr.add(i).read() }
+    }
+
+    /// Writes slot `i`'s ray. Only the chunk that owns slot `i` in this batch calls it.
+    #[inline]
+    fn set(&self, i: u32, t: Tracked) {
+        let i = i as usize;
+        assert!(i < self.len, "slot {i} of {}", self.len);
+        // SAFETY: `i` is in bounds (checked), and no other thread reads or writes slot `i`
+        // during the batch (the type's documentation), so the write does not race.
+        unsafe { self.ptr.add(i).write(t) }
+    }
+}
+
+/// `slot_of`'s mark of a pixel of the group whose ray got no slot: it shows
+/// `RayState::UNTOUCHED`.
+const UNTRACED: u32 = u32::MAX - 1;
+
 /// Writes the pixels of a finished group, image row by image row in parallel: `slot_of`
-/// (reused) maps each pixel to its slot.
+/// (reused) maps each pixel to its slot (`traced[s]` is slot `s`'s pixel); the group's other
+/// pixels show a ray that took no sample.
 fn write_pixels(
     image: &mut Image,
     group: &[u32],
+    traced: &[u32],
     slots: &[Tracked],
     slot_of: &mut Vec<u32>,
     c: &brickcast_render::Classifier,
@@ -277,7 +340,10 @@ fn write_pixels(
     let (w, ch) = (image.width as usize, image.channels);
     slot_of.clear();
     slot_of.resize(image.data.len() / ch, u32::MAX);
-    for (s, &p) in group.iter().enumerate() {
+    for &p in group {
+        slot_of[p as usize] = UNTRACED;
+    }
+    for (s, &p) in traced.iter().enumerate() {
         slot_of[p as usize] = s as u32;
     }
     let slot_of: &[u32] = slot_of;
@@ -287,9 +353,10 @@ fn write_pixels(
         .enumerate()
         .for_each(|(y, row)| {
             for (x, px) in row.chunks_exact_mut(ch).enumerate() {
-                let s = slot_of[y * w + x];
-                if s != u32::MAX {
-                    store_pixel(px, &slots[s as usize].st, c);
+                match slot_of[y * w + x] {
+                    u32::MAX => {}
+                    UNTRACED => store_pixel(px, &RayState::UNTOUCHED, c),
+                    s => store_pixel(px, &slots[s as usize].st, c),
                 }
             }
         });

@@ -6,8 +6,8 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use brickcast_render::{
-    covered_tiles, store_pixel, Classifier, Image, KernelOptions, Ray, RayState, Tracked,
-    TransparentRuns, View,
+    projected_tiles, store_pixel, Classifier, Image, KernelOptions, Ray, RayState, TransparentRuns,
+    View,
 };
 use brickcast_store::{Brick, Storage, Store};
 
@@ -37,9 +37,9 @@ pub(crate) struct Plan<'a, S: Storage> {
     /// The runs of `transparent` bricks rays cross in one step (reach tables, built on first
     /// use per octant, shared by every batch of the frame).
     pub runs: TransparentRuns,
-    /// Per tile of the image ([`covered_tiles`]): whether some ray of it may meet a brick that
-    /// is not transparent (`None`: every tile may). The rays of the others take no sample and
-    /// are not set up.
+    /// Per tile of the image ([`projected_tiles`]): whether some ray of it may meet a brick that
+    /// is not transparent, or any brick when none is (`None`: every tile may). The rays of the
+    /// others take no sample and are not set up.
     pub covered: Option<Vec<bool>>,
     /// Whether bricks no live ray can reach are skipped (`occlusion.rs`): asked for, and rays
     /// can terminate early (not MIP).
@@ -139,7 +139,7 @@ impl<'a, S: Storage> Plan<'a, S> {
             },
             order,
             runs: TransparentRuns::new(store.grid(), transparent.clone()),
-            covered: covered_tiles(view, store.grid(), |i| {
+            covered: projected_tiles(view, store.grid(), |i| {
                 ctx.classifier.untouched_if_transparent() && transparent[i as usize]
             }),
             transparent,
@@ -175,18 +175,6 @@ impl<'a, S: Storage> Plan<'a, S> {
         self.covered.as_ref().is_none_or(|c| {
             let (x, y) = (p % self.view.width, p / self.view.width);
             c[((y / T) * self.view.width.div_ceil(T) + x / T) as usize]
-        })
-    }
-
-    /// Pixel `p`'s ray, set up only if it may meet a brick that is not transparent: otherwise
-    /// [`Ray::EMPTY`], which finishes at once with nothing accumulated and no sample — as the
-    /// full ray would, crossing transparent bricks only.
-    #[inline]
-    pub fn tracked(&self, p: u32) -> Tracked {
-        Tracked::new(if self.covers(p) {
-            self.ray(p)
-        } else {
-            Ray::EMPTY
         })
     }
 

@@ -105,7 +105,8 @@ pub use packet::march_group;
 pub use ray::Tracked;
 pub use ray::{Ray, RayState, POS_BITS, POS_ONE, TERMINATION_ALPHA};
 pub use resident::{
-    covered_tiles, render_resident, render_resident_cancellable, store_pixel, RenderCounters, TILE,
+    covered_tiles, projected_tiles, render_resident, render_resident_cancellable, store_pixel,
+    RenderCounters, TILE,
 };
 pub use scalar::{march, Exit};
 pub use shading::{BlinnPhong, GradientShading};

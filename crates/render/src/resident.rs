@@ -218,7 +218,24 @@ pub fn covered_tiles(
     grid: &BrickGrid,
     transparent: impl Fn(u64) -> bool,
 ) -> Option<Vec<bool>> {
-    if view.eye.is_some() || !(0..grid.brick_count()).any(&transparent) {
+    if !(0..grid.brick_count()).any(&transparent) {
+        return None;
+    }
+    projected_tiles(view, grid, transparent)
+}
+
+/// [`covered_tiles`], also when no brick is transparent: then the tiles onto which the volume
+/// box projects (a ray of any other tile has no sample in the box, so it finishes as
+/// `RayState::UNTOUCHED`, whatever the compositing). `None` only for perspective views or a
+/// projection that is not finite. For the data-driven mode, whose one-shot frames pay for every
+/// ray's slot; the memory-resident render keeps [`covered_tiles`] (its figures measure the
+/// kernel over every ray when nothing is skipped).
+pub fn projected_tiles(
+    view: &View,
+    grid: &BrickGrid,
+    transparent: impl Fn(u64) -> bool,
+) -> Option<Vec<bool>> {
+    if view.eye.is_some() {
         return None;
     }
     let (w, h) = (view.width as f64, view.height as f64);
