@@ -190,9 +190,11 @@ def store_to_raw(store, raw):
 # brickcast runs
 
 
-def brickcast_render(bc, store, view, threads, png, stats_json, mode, cold=False, tf_range=None):
+def brickcast_render(bc, store, view, threads, png, stats_json, mode, cold=False, tf_range=None,
+                     kernel="auto"):
     cmd = [bc, "render", store, "-o", png, "--view", view, "--size", "512x512",
-           "--threads", str(threads), "--mode", mode, "--stats-json", stats_json]
+           "--threads", str(threads), "--mode", mode, "--stats-json", stats_json,
+           "--kernel", kernel]
     if tf_range is not None:
         cmd += ["--tf-range", f"{tf_range[0]!r},{tf_range[1]!r}"]
     if cold:
@@ -317,8 +319,9 @@ class VtkRenderer:
         return c, R
 
     def render(self):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         self.rw.Render()
+        self.last_cpu = time.process_time() - c
         return time.perf_counter() - t
 
     def grab(self):
@@ -429,8 +432,16 @@ def main():
                     help="scratch stores and raw copies (default bench/peers/work)")
     ap.add_argument("--out", default=os.path.join(HERE, "out"))
     ap.add_argument("--threads", type=int, default=os.cpu_count())
-    ap.add_argument("--runs", type=int, default=5, help="timed memory-resident renders")
-    ap.add_argument("--cold-runs", type=int, default=5, help="cold end-to-end runs")
+    ap.add_argument("--runs", type=int, default=5,
+                    help="timed memory-resident renders, VTK and brickcast interleaved")
+    ap.add_argument("--cold-runs", type=int, default=5,
+                    help="cold end-to-end runs (0: memory-resident only)")
+    ap.add_argument("--kernel", default="auto",
+                    help="brickcast --kernel (default auto: what the CPU gets; the kernel "
+                         "used is in results.json)")
+    ap.add_argument("--full-range", default=None,
+                    help="volumes that also get the full-range case, comma-separated (default "
+                         "all; 'none': only the --window cases)")
     ap.add_argument("--phantom", type=int, default=512,
                     help="also a generated N^3 u8 phantom (0: none)")
     ap.add_argument("--volumes", type=lambda s: s.split(","), default=None,
@@ -475,7 +486,8 @@ def main():
     results = {"machine": mach, "vtk_version": vtk_version, "vtk_window": vr.backend,
                "gl_renderer": vr.gl_renderer, "gl_version": vr.gl_version,
                "brickcast_version": bc_version, "threads": T, "size": [512, 512],
-               "runs": args.runs, "cold_runs": args.cold_runs,
+               "runs": args.runs, "cold_runs": args.cold_runs, "kernel_asked": args.kernel,
+               "command": sys.argv,
                "cold_method": "fsync + posix_fadvise(DONTNEED), checked with mincore; VTK: "
                               "raw file; brickcast: store (--cold)",
                "env": {k: os.environ.get(k) for k in
@@ -489,9 +501,12 @@ def main():
         vname, rng = w.split("=", 1)
         wlo, whi = (float(x) for x in rng.split(","))
         windows.setdefault(vname, []).append((wlo, whi))
+    full = None if args.full_range is None else set(
+        v for v in args.full_range.split(",") if v and v != "none")
     runs_of = []
     for name, raw, store in vols:
-        runs_of.append((name, raw, store, None))
+        if full is None or name in full:
+            runs_of.append((name, raw, store, None))
         for wr in windows.get(name, []):
             runs_of.append((name, raw, store, wr))
 
@@ -515,30 +530,37 @@ def main():
                     "spacing": list(sp), "tf_range": [lo, hi], "window": window is not None,
                     "view": vdir}
 
-            # ---- memory-resident ------------------------------------------------------
+            # ---- memory-resident, interleaved: one VTK render, one brickcast render ----
+            # (on a shared machine the load changes within seconds; the ratio of each pair
+            # is measured under the same load, so its median and range are the figure)
             vr.replace_input(img)
             vr.set_camera(dims, sp, vdir)
             first = vr.render()
-            vtk_t = [vr.render() for _ in range(args.runs)]
-            vtk_img = vr.grab()
-            case["vtk_first_render_s"] = first
-            case["vtk_render"] = summary(vtk_t)
-
             png = os.path.join(tmp, tag + ".png")
             sj = os.path.join(tmp, tag + ".json")
             brickcast_render(bc, store, view, T, png, sj, "conventional",
-                             tf_range=window)  # warm-up
-            bc_t, bc_samples = [], None
+                             tf_range=(lo, hi), kernel=args.kernel)  # warm-up
+            vtk_t, bc_t, pair, bc_samples, bc_kernel = [], [], [], None, None
+            vtk_cpu = []
             for _ in range(args.runs):
+                vtk_t.append(vr.render())
+                vtk_cpu.append(vr.last_cpu)
                 st, _ = brickcast_render(bc, store, view, T, png, sj, "conventional",
-                                         tf_range=window)
+                                         tf_range=(lo, hi), kernel=args.kernel)
                 bc_t.append(st["render_s"])
-                bc_samples = st["samples"]
+                pair.append(vtk_t[-1] / bc_t[-1])
+                bc_samples, bc_kernel = st["samples"], st.get("kernel")
+            vtk_img = vr.grab()
+            case["vtk_first_render_s"] = first
+            case["vtk_render"] = summary(vtk_t)
+            case["vtk_render_cpu"] = summary(vtk_cpu)
             case["brickcast_render"] = summary(bc_t)
             case["brickcast_samples"] = bc_samples
+            case["brickcast_kernel"] = bc_kernel
             case["ratio_render"] = {
                 "median": case["vtk_render"]["median"] / case["brickcast_render"]["median"],
-                "min_over_min": min(vtk_t) / min(bc_t)}
+                "min_over_min": min(vtk_t) / min(bc_t),
+                "pairs": summary(pair)}
 
             bc_img = read_png_grey(png)
             cmp_, diff = compare(bc_img, vtk_img)
@@ -551,6 +573,16 @@ def main():
                 case["image"]["side_by_side"] = os.path.relpath(p, REPO)
 
             # ---- end to end from a cold file (interleaved) ----------------------------
+            if args.cold_runs <= 0:
+                results["cases"].append(case)
+                log(f"-- view {view}")
+                log(f"   memory-resident  VTK {fmt(case['vtk_render'])} (first render "
+                    f"{first:.4f} s; CPU {fmt(case['vtk_render_cpu'])}) | brickcast "
+                    f"{fmt(case['brickcast_render'])} ({bc_kernel}) "
+                    f"| VTK/brickcast {case['ratio_render']['median']:.2f}x, per pair "
+                    f"{fmt(case['ratio_render']['pairs'], 'x')}")
+                log(f"   image            mean |Δ| {cmp_['mean_abs']:.3f} grey levels")
+                continue
             vtk_e2e, vtk_read, vtk_rend, bc_e2e, bc_load = [], [], [], [], []
             vtk_res, bc_cold = [], None
             for _ in range(args.cold_runs):
@@ -568,7 +600,8 @@ def main():
                 vtk_read.append(t1 - t0)
                 vtk_rend.append(t2 - t1)
                 st, bc_cold = brickcast_render(bc, store, view, T, os.path.join(tmp, tag + "_cold.png"),
-                                               sj, "data", cold=True, tf_range=window)
+                                               sj, "data", cold=True, tf_range=(lo, hi),
+                                               kernel=args.kernel)
                 bc_e2e.append(st["total_s"])
                 bc_load.append(st["load_s"])
                 del img2, a2
@@ -589,8 +622,9 @@ def main():
             res_min = max(r[1] for r in vtk_res) / max(1, vtk_res[0][2])
             log(f"-- view {view}")
             log(f"   memory-resident  VTK {fmt(case['vtk_render'])} (first render {first:.4f} s)"
-                f" | brickcast {fmt(case['brickcast_render'])} | VTK/brickcast "
-                f"{case['ratio_render']['median']:.2f}x")
+                f" | brickcast {fmt(case['brickcast_render'])} ({bc_kernel}) | VTK/brickcast "
+                f"{case['ratio_render']['median']:.2f}x, per pair "
+                f"{fmt(case['ratio_render']['pairs'], 'x')}")
             log(f"   cold end-to-end  VTK {fmt(case['vtk_e2e'])} (read {fmt(case['vtk_e2e_read'])})"
                 f" | brickcast {fmt(case['brickcast_e2e'])} | VTK/brickcast "
                 f"{case['ratio_e2e']['median']:.2f}x")
@@ -613,16 +647,19 @@ def main():
         json.dump(results, f, indent=1)
     log(f"\nwrote {os.path.relpath(path, REPO)}")
 
-    log("\nsummary (median [min–max]; ratio = VTK time / brickcast time)")
-    log(f"{'case':<24}{'VTK mem':>10}{'bc mem':>10}{'ratio':>8}{'VTK e2e':>10}{'bc e2e':>10}"
-        f"{'ratio':>8}{'|Δ|':>8}")
+    log("\nsummary (medians; ratio = VTK time / brickcast time; pairs: median [min–max] of "
+        "the interleaved pairs' ratios)")
+    log(f"{'case':<26}{'VTK mem':>9}{'bc mem':>9}{'ratio':>7}{'pairs':>20}{'VTK e2e':>9}"
+        f"{'bc e2e':>9}{'ratio':>7}{'|Δ|':>7}")
     for c in results["cases"]:
         win = f" [{c['tf_range'][0]:g},{c['tf_range'][1]:g}]" if c.get("window") else ""
         lab = f"{c['volume']}{win} {','.join(f'{x:g}' for x in c['view'])}"
-        log(f"{lab:<24}{c['vtk_render']['median']:>10.4f}{c['brickcast_render']['median']:>10.4f}"
-            f"{c['ratio_render']['median']:>8.2f}{c['vtk_e2e']['median']:>10.4f}"
-            f"{c['brickcast_e2e']['median']:>10.4f}{c['ratio_e2e']['median']:>8.2f}"
-            f"{c['image']['mean_abs']:>8.3f}")
+        p = c["ratio_render"]["pairs"]
+        pairs = f"{p['median']:.2f} [{p['min']:.2f}–{p['max']:.2f}]"
+        e2e = (f"{c['vtk_e2e']['median']:>9.4f}{c['brickcast_e2e']['median']:>9.4f}"
+               f"{c['ratio_e2e']['median']:>7.2f}") if "vtk_e2e" in c else f"{'–':>9}{'–':>9}{'–':>7}"
+        log(f"{lab:<26}{c['vtk_render']['median']:>9.4f}{c['brickcast_render']['median']:>9.4f}"
+            f"{c['ratio_render']['median']:>7.2f}{pairs:>20}{e2e}{c['image']['mean_abs']:>7.3f}")
 
 
 if __name__ == "__main__":
