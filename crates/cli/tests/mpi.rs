@@ -75,7 +75,7 @@ fn ranks_agree_with_one_process() {
     let dir = tempfile::tempdir().unwrap();
     let store = dir.path().join("p.bcs");
     generate(&store, [70, 60, 52], 16);
-    let cases: [(&str, &[&str]); 6] = [
+    let cases: [(&str, &[&str]); 7] = [
         ("ortho", &["--view", "1,0.3,-0.8"]),
         (
             "perspective",
@@ -100,6 +100,10 @@ fn ranks_agree_with_one_process() {
         (
             "average",
             &["--view", "-1,0.4,0.3", "--compositing", "average"],
+        ),
+        (
+            "attenuated-mip",
+            &["--view", "0.3,0.2,-1", "--compositing", "attenuated-mip"],
         ),
     ];
     for (name, extra) in cases {
@@ -206,7 +210,7 @@ fn a_refused_command_line_is_one_line_from_rank_0() {
     assert!(ours[0].contains("convert a raw volume"), "{out}");
     assert!(!dir.path().join("o.gif").exists(), "{out}");
     for (extra, want) in [
-        (&["--compositing", "attenuated-mip"][..], "attenuated-mip"),
+        (&["--progressive"][..], "--progressive"),
         (&["--step", "0"][..], "--step"),
     ] {
         let out = mpirun(2, &render_args(&store, &png, &npy, extra));

@@ -10,6 +10,10 @@
 //! * [`Op::Screen`] (additive): `x = x_f + (1 − x_f)·x_b` per value, the sample rule
 //!   `1 − (1 − C)(1 − c)` applied to two runs.
 //! * [`Op::Sum`] (average: a run's sum and count): `x_f + x_b` per value.
+//! * [`Op::Attenuated`] (attenuated MIP: a run's attenuated maximum `M` and its sum
+//!   `T = Σ s·h`): `M = max(M_f, M_b·exp(−A·T_f))`, `T = T_f + T_b` — the back run's samples
+//!   have `T_f` more in front of them, which multiplies each weight `exp(−A·(T − 1))` by
+//!   `exp(−A·T_f)`.
 //!
 //! Each is associative in exact arithmetic, so any grouping of adjacent partials in
 //! visibility order (binary swap's) gives the image of one process up to f32 rounding; an
@@ -18,12 +22,23 @@
 use crate::rect::Rect;
 
 /// How two partials combine.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Op {
     Over,
     Max,
     Screen,
     Sum,
+    /// `neg_attenuation`: `−A`.
+    Attenuated {
+        neg_attenuation: f32,
+    },
+}
+
+/// Attenuated MIP's pair: `front` over `back` (`[M, T]` each).
+#[inline]
+fn attenuated(neg_a: f32, front: &[f32], back: &[f32]) -> [f32; 2] {
+    let w = (neg_a * front[1]).exp();
+    [front[0].max(back[0] * w), front[1] + back[1]]
 }
 
 impl Op {
@@ -53,6 +68,12 @@ impl Op {
             Op::Sum => {
                 for (f, b) in front.iter().zip(back) {
                     *b += f;
+                }
+            }
+            Op::Attenuated { neg_attenuation } => {
+                for (f, b) in front.chunks_exact(2).zip(back.chunks_exact_mut(2)) {
+                    let v = attenuated(neg_attenuation, f, b);
+                    b.copy_from_slice(&v);
                 }
             }
         }
@@ -86,6 +107,12 @@ impl Op {
                     *f += b;
                 }
             }
+            Op::Attenuated { neg_attenuation } => {
+                for (f, b) in front.chunks_exact_mut(2).zip(back.chunks_exact(2)) {
+                    let v = attenuated(neg_attenuation, f, b);
+                    f.copy_from_slice(&v);
+                }
+            }
         }
     }
 
@@ -113,6 +140,9 @@ impl Op {
                 for i in 0..out.len() {
                     out[i] = front[i] + back[i];
                 }
+            }
+            Op::Attenuated { neg_attenuation } => {
+                out.copy_from_slice(&attenuated(neg_attenuation, front, back));
             }
         }
     }

@@ -13,7 +13,9 @@
 //! pixel's samples in its region from the ray itself ([`brickcast_render::Ray::sample_count`]
 //! of the region frame's view: the renderer's own sample placement). MinIP keeps
 //! `(1 − M, has samples)` under [`Op::Max`] (all zeros: no sample, the identity); average
-//! keeps `(S, n)` with `S = mean·n` under [`Op::Sum`].
+//! keeps `(S, n)` with `S = mean·n` under [`Op::Sum`]. Attenuated MIP keeps `(M, T)` under
+//! [`Op::Attenuated`], `T = S·h` the region's sum of `s·h`, from a second pass of the region
+//! frame composited as average (its mean times its count).
 
 use brickcast_exec::FrameRequest;
 use brickcast_render::{Classifier, Compositing, Image};
@@ -41,6 +43,9 @@ pub enum Layout {
     Min,
     /// Average: `(S, n)`, the sum of the region's samples and their count, [`Op::Sum`].
     Mean,
+    /// Attenuated MIP: `(M, T)`, the region's attenuated maximum and its sum of `s·h`,
+    /// [`Op::Attenuated`] with `−A`; `step` is `h`.
+    Attenuated { neg_attenuation: f32, step: f32 },
 }
 
 impl Layout {
@@ -64,25 +69,21 @@ impl Layout {
                 k: if grey { 1 } else { 4 },
             },
             Compositing::MinIp => Layout::Min,
-            Compositing::Average if !float => Layout::Mean,
-            Compositing::Average => {
+            Compositing::Average | Compositing::AttenuatedMip if float => {
                 return Err(MpiError::Unsupported(
-                    "--compositing average of a float store over more than one rank (a \
-                     non-finite sample is not counted, and a rank cannot count its region's \
-                     finite samples from its image; render it with one rank)"
+                    "--compositing average or attenuated-mip of a float store over more than \
+                     one rank (a non-finite sample is not counted, and a rank cannot count its \
+                     region's finite samples from its image; render it with one rank)"
                         .into(),
                 ))
             }
-            other => {
-                return Err(MpiError::Unsupported(format!(
-                    "--compositing {} over more than one rank (a sample's weight depends on \
-                     the sum of every sample in front of it, which a rank cannot know; render \
-                     it with one rank)",
-                    match other {
-                        Compositing::AttenuatedMip => "attenuated-mip",
-                        _ => "(this mode)",
-                    }
-                )))
+            Compositing::Average => Layout::Mean,
+            Compositing::AttenuatedMip => {
+                let (step, neg_attenuation) = classifier.attenuation_terms();
+                Layout::Attenuated {
+                    neg_attenuation,
+                    step,
+                }
             }
         })
     }
@@ -93,6 +94,11 @@ impl Layout {
             Layout::Max | Layout::Min => Op::Max,
             Layout::Screen { .. } => Op::Screen,
             Layout::Mean => Op::Sum,
+            Layout::Attenuated {
+                neg_attenuation, ..
+            } => Op::Attenuated {
+                neg_attenuation: *neg_attenuation,
+            },
         }
     }
 
@@ -103,13 +109,13 @@ impl Layout {
             Layout::ColourOver { .. } => 4,
             Layout::Max => 1,
             Layout::Screen { k } => *k,
-            Layout::Min | Layout::Mean => 2,
+            Layout::Min | Layout::Mean | Layout::Attenuated { .. } => 2,
         }
     }
 
     /// Whether [`Layout::partial`] needs each pixel's sample count in the region.
     pub fn counts_samples(&self) -> bool {
-        matches!(self, Layout::Min | Layout::Mean)
+        matches!(self, Layout::Min | Layout::Mean | Layout::Attenuated { .. })
     }
 
     /// The frame a rank renders for its region: `frame` with the probe background (grey
@@ -125,22 +131,19 @@ impl Layout {
     }
 
     /// The partial of `rect` from a region frame's image; `samples(x, y)` is the number of
-    /// samples pixel `(x, y)`'s ray takes in the region (called only where
-    /// [`Layout::counts_samples`]).
+    /// samples pixel `(x, y)`'s ray takes in the region, and `mean(x, y)` the region's mean
+    /// there (its average pass), each called only where [`Layout::counts_samples`] and
+    /// attenuated MIP.
     pub fn partial(
         &self,
         image: &Image,
         rect: Rect,
         samples: impl Fn(u32, u32) -> u32,
+        mean: impl Fn(u32, u32) -> f32,
     ) -> Result<Partial, MpiError> {
         let want = match self {
-            Layout::GreyOver { .. } | Layout::Min | Layout::Mean => {
-                if matches!(self, Layout::GreyOver { .. }) {
-                    3
-                } else {
-                    1
-                }
-            }
+            Layout::GreyOver { .. } => 3,
+            Layout::Min | Layout::Mean | Layout::Attenuated { .. } => 1,
             l => l.k(),
         };
         if image.channels != want {
@@ -159,7 +162,11 @@ impl Layout {
                 }
                 p
             }
-            Layout::Min | Layout::Mean => {
+            Layout::Min | Layout::Mean | Layout::Attenuated { .. } => {
+                let h = match self {
+                    Layout::Attenuated { step, .. } => *step,
+                    _ => 0.0,
+                };
                 let mut p = Partial::zeros(rect, 2);
                 let mut i = 0;
                 for y in rect.y0..rect.y1 {
@@ -167,10 +174,10 @@ impl Layout {
                         let n = samples(x, y);
                         if n > 0 {
                             let v = raw.data[i / 2];
-                            p.data[i..i + 2].copy_from_slice(&if *self == Layout::Min {
-                                [1.0 - v, 1.0]
-                            } else {
-                                [v * n as f32, n as f32]
+                            p.data[i..i + 2].copy_from_slice(&match self {
+                                Layout::Min => [1.0 - v, 1.0],
+                                Layout::Mean => [v * n as f32, n as f32],
+                                _ => [v, mean(x, y) * n as f32 * h],
                             });
                         }
                         i += 2;
@@ -229,6 +236,12 @@ impl Layout {
                     .map(|p| if p[1] > 0.0 { 1.0 - p[0] } else { 0.0 })
                     .collect(),
             },
+            Layout::Attenuated { .. } => Image {
+                width: w,
+                height: h,
+                channels: 1,
+                data: v.chunks(2).map(|p| p[0]).collect(),
+            },
             Layout::Mean => Image {
                 width: w,
                 height: h,
@@ -263,7 +276,9 @@ mod tests {
             channels: 3,
             data: vec![c, c + (1.0 - a), c],
         };
-        let p = layout.partial(&image, Rect::full(1, 1), |_, _| 1).unwrap();
+        let p = layout
+            .partial(&image, Rect::full(1, 1), |_, _| 1, |_, _| 0.0)
+            .unwrap();
         assert_eq!(p.data[0], c);
         assert!((p.data[1] - a).abs() < 1e-7, "{}", p.data[1]);
         // A wrong channel count is an error, not a panic.
@@ -273,7 +288,9 @@ mod tests {
             channels: 1,
             data: vec![c],
         };
-        assert!(layout.partial(&grey, Rect::full(1, 1), |_, _| 1).is_err());
+        assert!(layout
+            .partial(&grey, Rect::full(1, 1), |_, _| 1, |_, _| 0.0)
+            .is_err());
     }
 
     #[test]

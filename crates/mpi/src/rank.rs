@@ -308,12 +308,39 @@ pub fn render_rank_keeping(
     // The region's own view (the renderer's, from the same frame), for sample counts.
     let region_view = if split.layout.counts_samples() {
         let h0 = o.renderer.store().header();
-        Some(frame.camera.view_of(h0.dims, h0.spacing, &split.sample_grid)?)
+        Some(
+            frame
+                .camera
+                .view_of(h0.dims, h0.spacing, &split.sample_grid)?,
+        )
     } else {
         None
     };
-    let samples = |x: u32, y: u32| region_view.as_ref().map_or(0, |v| v.ray(x, y).sample_count());
-    let partial = split.layout.partial(&image, fp, samples)?;
+    let samples = |x: u32, y: u32| {
+        region_view
+            .as_ref()
+            .map_or(0, |v| v.ray(x, y).sample_count())
+    };
+    // Attenuated MIP: the region's sum of values from a second pass, composited as average.
+    let means = match split.layout {
+        Layout::Attenuated { .. } => {
+            let mut f = frame.clone();
+            f.compositing = brickcast_render::Compositing::Average;
+            let (m, rs) = o.renderer.render_from(&f, cancel, Instant::now())?;
+            stats.bytes_read += rs.bytes_read;
+            stats.bricks_read += rs.bricks_read;
+            stats.samples += rs.samples;
+            stats.render_s += rs.total_s;
+            Some(m)
+        }
+        _ => None,
+    };
+    let mean = |x: u32, y: u32| {
+        means
+            .as_ref()
+            .map_or(0.0, |m| m.data[(y * m.width + x) as usize])
+    };
+    let partial = split.layout.partial(&image, fp, samples, mean)?;
     Ok((partial, stats, image.data))
 }
 

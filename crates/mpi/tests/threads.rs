@@ -91,8 +91,10 @@ fn check(name: &str, input: &Path, frame: FrameSpec) {
             "{name}, {n} ranks: {} bytes read, {work} not skipped",
             summary.bytes_read
         );
+        // Attenuated MIP's second pass (average) reads the region's transparent bricks too.
+        let twice = job.frame.compositing == CompositingSpec::AttenuatedMip;
         assert!(
-            occludes || stops || summary.bytes_read <= one.bytes_read,
+            occludes || stops || twice || summary.bytes_read <= one.bytes_read,
             "{name}, {n} ranks: {} bytes read, one process {}",
             summary.bytes_read,
             one.bytes_read
@@ -226,12 +228,13 @@ fn every_execution_mode() {
 }
 
 #[test]
-fn minip_and_average_from_counted_samples() {
+fn minip_average_and_attenuated_mip_from_counted_samples() {
     let dir = tempfile::tempdir().unwrap();
     let s = store(&dir, Content::Shapes, 13);
     for (name, c) in [
         ("minip", CompositingSpec::Minip),
         ("average", CompositingSpec::Average),
+        ("attenuated-mip", CompositingSpec::AttenuatedMip),
     ] {
         check(
             &format!("{name} ortho"),
@@ -258,7 +261,6 @@ fn minip_and_average_from_counted_samples() {
 #[test]
 fn projections_that_do_not_split_are_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let s = store(&dir, Content::Shapes, 1);
     let mut f32_volume = RawVolume::random(
         [20, 18, 16],
         brickcast_store::VoxelType::F32,
@@ -273,7 +275,7 @@ fn projections_that_do_not_split_are_refused() {
     };
     std::fs::write(&float, store_bytes(&float, &mut f32_volume.source(), opts)).unwrap();
     for (input, c, want) in [
-        (&s, CompositingSpec::AttenuatedMip, "attenuated-mip"),
+        (&float, CompositingSpec::AttenuatedMip, "float"),
         (&float, CompositingSpec::Average, "float"),
     ] {
         let j = job(

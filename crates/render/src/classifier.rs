@@ -235,6 +235,13 @@ impl Classifier {
         Ok(self)
     }
 
+    /// Attenuated MIP's terms as the kernels use them: `h` (the step in units of level 0's
+    /// smallest voxel spacing, times the level's sample factor) and `−A` (docs/rendering.md
+    /// § Compositing).
+    pub fn attenuation_terms(&self) -> (f32, f32) {
+        (self.att_step, self.neg_attenuation)
+    }
+
     /// Whether the case composites by emission–absorption (the only one that can be shaded,
     /// have a background, terminate early and so occlude bricks).
     pub fn emission_absorption(&self) -> bool {
