@@ -69,7 +69,6 @@ fn schedule<S: Storage>(
         slots,
         queues,
         slot_of,
-        traced,
     } = scratch;
     queues.truncate(n);
     queues.iter_mut().for_each(Vec::clear);
@@ -79,28 +78,27 @@ fn schedule<S: Storage>(
     let mut batch = 0u64;
     let mut occ = Occlusion::new(plan);
 
+    // Only the rays that may take a sample get a slot (the groups list no others): the others
+    // would finish at once as `RayState::UNTOUCHED`, so the image starts as such. On a one-shot
+    // frame most of the cost of a slot is the first touch of its fresh memory, and from the
+    // usual views a third to two thirds of the image lies outside the volume's projection.
+    let t = Instant::now();
+    if plan.covered.is_some() {
+        fill_untouched(image, plan.classifier);
+    }
+    times.render_busy += t.elapsed();
+    // Every pixel is in one group.
+    times.rays += u64::from(plan.view.width) * u64::from(plan.view.height);
     for group in &plan.groups {
         let mut t = Instant::now();
-        // Only the rays that may meet a brick that is not transparent get a slot: the others
-        // would finish at once as `RayState::UNTOUCHED` (`Plan::tracked`), so their pixels are
-        // written as such without one. On a one-shot frame most of the cost of a slot is the
-        // first touch of its fresh memory, and from the usual views a third to two thirds of
-        // the image lies outside the volume's projection.
-        traced.clear();
-        traced.extend(group.iter().copied().filter(|&p| plan.covers(p)));
         // Reused from frame to frame: no fresh memory to touch after the first.
         slots.clear();
-        slots.par_extend(
-            traced
-                .par_iter()
-                .map(|&pixel| Tracked::new(plan.ray(pixel))),
-        );
+        slots.par_extend(group.par_iter().map(|&pixel| Tracked::new(plan.ray(pixel))));
         if cancel.load(Ordering::Relaxed) {
             return Err(ExecError::Interrupted);
         }
-        times.rays += group.len() as u64;
         // The first batch: every ray, in place, as far as resident bricks allow.
-        let mut remaining = traced.len()
+        let mut remaining = group.len()
             - advance_first(
                 plan,
                 h,
@@ -147,7 +145,7 @@ fn schedule<S: Storage>(
         }
         let t = Instant::now();
         times.samples += slots.par_iter().map(|s| s.st.samples as u64).sum::<u64>();
-        write_pixels(image, group, traced, slots, slot_of, plan.classifier);
+        write_pixels(image, group, slots, slot_of, plan.classifier);
         times.render_busy += t.elapsed();
     }
     times.reach = occ.time;
@@ -322,17 +320,22 @@ impl<'a> SharedSlots<'a> {
     }
 }
 
-/// `slot_of`'s mark of a pixel of the group whose ray got no slot: it shows
-/// `RayState::UNTOUCHED`.
-const UNTRACED: u32 = u32::MAX - 1;
+/// Writes every pixel as a ray that took no sample shows it, image row by image row in
+/// parallel.
+fn fill_untouched(image: &mut Image, c: &brickcast_render::Classifier) {
+    let (w, ch) = (image.width as usize, image.channels);
+    image.data.par_chunks_mut(w * ch).for_each(|row| {
+        for px in row.chunks_exact_mut(ch) {
+            store_pixel(px, &RayState::UNTOUCHED, c);
+        }
+    });
+}
 
 /// Writes the pixels of a finished group, image row by image row in parallel: `slot_of`
-/// (reused) maps each pixel to its slot (`traced[s]` is slot `s`'s pixel); the group's other
-/// pixels show a ray that took no sample.
+/// (reused) maps each pixel to its slot (`group[s]` is slot `s`'s pixel).
 fn write_pixels(
     image: &mut Image,
     group: &[u32],
-    traced: &[u32],
     slots: &[Tracked],
     slot_of: &mut Vec<u32>,
     c: &brickcast_render::Classifier,
@@ -340,10 +343,7 @@ fn write_pixels(
     let (w, ch) = (image.width as usize, image.channels);
     slot_of.clear();
     slot_of.resize(image.data.len() / ch, u32::MAX);
-    for &p in group {
-        slot_of[p as usize] = UNTRACED;
-    }
-    for (s, &p) in traced.iter().enumerate() {
+    for (s, &p) in group.iter().enumerate() {
         slot_of[p as usize] = s as u32;
     }
     let slot_of: &[u32] = slot_of;
@@ -353,10 +353,9 @@ fn write_pixels(
         .enumerate()
         .for_each(|(y, row)| {
             for (x, px) in row.chunks_exact_mut(ch).enumerate() {
-                match slot_of[y * w + x] {
-                    u32::MAX => {}
-                    UNTRACED => store_pixel(px, &RayState::UNTOUCHED, c),
-                    s => store_pixel(px, &slots[s as usize].st, c),
+                let s = slot_of[y * w + x];
+                if s != u32::MAX {
+                    store_pixel(px, &slots[s as usize].st, c);
                 }
             }
         });

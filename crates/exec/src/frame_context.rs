@@ -42,15 +42,13 @@ pub(crate) struct FrameContext<'a, S: Storage> {
 /// The data-driven mode's per-ray buffers, kept between frames.
 #[derive(Debug, Default)]
 pub(crate) struct DataScratch {
-    /// One ray of the current group per slot, in the group's pixel order.
+    /// One ray of the current group per slot, in the group's pixel order (the group lists only
+    /// the pixels whose rays may take a sample).
     pub slots: Vec<Tracked>,
     /// The slots of the rays waiting on each brick.
     pub queues: Vec<Vec<u32>>,
     /// For each pixel, its slot in the current group (`u32::MAX`: not in the group).
     pub slot_of: Vec<u32>,
-    /// The pixels of the current group whose rays get a slot (those that may meet a brick
-    /// that is not transparent), in the group's order: slot `s` is `traced[s]`'s ray.
-    pub traced: Vec<u32>,
 }
 
 /// What a mode returns: the image and stats (or why not), and every brick resident at the end

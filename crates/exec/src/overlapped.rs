@@ -28,7 +28,9 @@ pub(crate) struct Plan<'a, S: Storage> {
     pub view: &'a View,
     pub classifier: &'a Classifier,
     pub kernel: KernelOptions,
-    /// Ray groups, each a list of pixel indices (`py·W + px`).
+    /// Ray groups, each a list of pixel indices (`py·W + px`). In the data-driven mode only the
+    /// pixels whose rays may take a sample ([`Plan::covers`]) are listed: the others show
+    /// `RayState::UNTOUCHED` and get no ray state.
     pub groups: Vec<Vec<u32>>,
     pub fifo: bool,
     pub order: Vec<u64>,
@@ -121,7 +123,21 @@ impl<'a, S: Storage> Plan<'a, S> {
             .into_iter()
             .filter(|&b| !transparent[b as usize])
             .collect();
-        let groups = ray_groups(view.width, view.height, opts.group);
+        let covered = projected_tiles(view, store.grid(), |i| {
+            ctx.classifier.untouched_if_transparent() && transparent[i as usize]
+        });
+        let groups = if opts.mode == Mode::Data {
+            // The data-driven mode gives a slot only to the rays that may take a sample.
+            let tiles_x = view.width.div_ceil(brickcast_render::TILE);
+            ray_groups_where(view.width, view.height, opts.group, |x, y| {
+                covered.as_ref().is_none_or(|c| {
+                    const T: u32 = brickcast_render::TILE;
+                    c[((y / T) * tiles_x + x / T) as usize]
+                })
+            })
+        } else {
+            ray_groups(view.width, view.height, opts.group)
+        };
         let fifo = opts.prefetch == PrefetchOrder::FrontToBack && groups.len() == 1;
         Ok(Plan {
             ctx,
@@ -139,9 +155,7 @@ impl<'a, S: Storage> Plan<'a, S> {
             },
             order,
             runs: TransparentRuns::new(store.grid(), transparent.clone()),
-            covered: projected_tiles(view, store.grid(), |i| {
-                ctx.classifier.untouched_if_transparent() && transparent[i as usize]
-            }),
+            covered,
             transparent,
             // Only emission–absorption rays terminate early.
             occlusion: opts.skip_occluded && opts.compositing.terminates_early(),
@@ -297,6 +311,11 @@ impl<'a, S: Storage> Plan<'a, S> {
 /// row-major), so that rays next to each other in a queue are close on the image and share
 /// bricks and cache lines.
 pub fn ray_groups(w: u32, h: u32, n: u32) -> Vec<Vec<u32>> {
+    ray_groups_where(w, h, n, |_, _| true)
+}
+
+/// [`ray_groups`] with only the pixels `(x, y)` for which `keep` holds, in the same order.
+pub fn ray_groups_where(w: u32, h: u32, n: u32, keep: impl Fn(u32, u32) -> bool) -> Vec<Vec<u32>> {
     const T: u32 = brickcast_render::TILE;
     let n = n.max(1);
     let (gx, gy) = (n.min(w), n.min(h));
@@ -310,7 +329,9 @@ pub fn ray_groups(w: u32, h: u32, n: u32) -> Vec<Vec<u32>> {
                 for tx in (x0..x1).step_by(T as usize) {
                     for y in ty..(ty + T).min(y1) {
                         for x in tx..(tx + T).min(x1) {
-                            g.push(y * w + x);
+                            if keep(x, y) {
+                                g.push(y * w + x);
+                            }
                         }
                     }
                 }
