@@ -5,7 +5,7 @@
 //! and R = half its diagonal. The view direction d points from the camera into the volume.
 
 use crate::error::RenderError;
-use crate::ray::Ray;
+use crate::ray::{reciprocals, voxel_step, Ray};
 
 /// Orthographic or perspective projection.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -146,6 +146,10 @@ pub struct View {
     pub eye: Option<V3>,
     /// Largest sample index: samples k = 0..=k_max.
     pub k_max: u32,
+    /// Orthographic views: every ray's step `d` (f32, as [`Ray::new_in`] rounds it) and its
+    /// reciprocals, computed once instead of per ray (the same values: every ray of an
+    /// orthographic view has direction `d` and distance `delta`).
+    ortho_step: Option<([f32; 3], [f64; 3])>,
 }
 
 impl Camera {
@@ -306,6 +310,10 @@ impl Camera {
             radius: reach,
             delta,
             pixel,
+            ortho_step: eye.is_none().then(|| {
+                let step = voxel_step(d, delta, grid.spacing);
+                (step, reciprocals(step))
+            }),
             eye,
             k_max: k_max as u32,
         })
@@ -356,7 +364,18 @@ impl View {
     /// The voxel-space ray of pixel (px, py), with its range of samples inside the sample box.
     pub fn ray(&self, px: u32, py: u32) -> Ray {
         let (o, dir) = self.world_ray(px, py);
-        self.voxel_ray(o, dir, self.delta, self.k_max)
+        let Some((d, inv_d)) = self.ortho_step else {
+            return self.voxel_ray(o, dir, self.delta, self.k_max);
+        };
+        // `voxel_ray` with the view's step: the same origin and step, bit for bit.
+        let o = sub(o, self.origin);
+        let ray = Ray {
+            o: std::array::from_fn(|a| (o[a] / self.spacing[a]) as f32),
+            d,
+            k_begin: 0,
+            k_end: 0,
+        };
+        ray.in_box(self.sample_lo, self.sample_hi, self.k_max, inv_d)
     }
 
     /// The ray from world origin `o` along unit `dir` with samples `delta` apart, k = 0..=k_max,

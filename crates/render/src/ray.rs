@@ -58,13 +58,25 @@ impl Ray {
         k_max: u32,
     ) -> Ray {
         let ov: [f64; 3] = std::array::from_fn(|a| o[a] / spacing[a]);
-        let dv: [f64; 3] = std::array::from_fn(|a| delta * dir[a] / spacing[a]);
-        let mut ray = Ray {
+        let d = voxel_step(dir, delta, spacing);
+        let ray = Ray {
             o: ov.map(|v| v as f32),
-            d: dv.map(|v| v as f32),
+            d,
             k_begin: 0,
             k_end: 0,
         };
+        ray.in_box(lo, hi, k_max, reciprocals(d))
+    }
+
+    /// This ray (`k_begin`, `k_end` ignored) with its run of samples `k ≤ k_max` inside the
+    /// box `lo ≤ p ≤ hi`, as [`Ray::new_in`] finds it; `inv_d` holds `1 / d` per axis (f64,
+    /// [`reciprocals`]): the slab estimate multiplies by it instead of dividing by `d` (an
+    /// estimate only — the exact f32 predicate decides the run, so the run is the same
+    /// whatever the estimate's last bits).
+    #[inline]
+    pub(crate) fn in_box(mut self, lo: [f32; 3], hi: [f32; 3], k_max: u32, inv_d: [f64; 3]) -> Ray {
+        (self.k_begin, self.k_end) = (0, 0);
+        let mut ray = self;
         // An empty box (or a NaN bound) has no samples.
         if (0..3).any(|a| lo[a].partial_cmp(&hi[a]).is_none_or(|o| o.is_gt())) {
             return ray;
@@ -82,8 +94,8 @@ impl Ray {
                     return ray;
                 }
             } else {
-                let ta = (l - o32) / d32;
-                let tb = (h - o32) / d32;
+                let ta = (l - o32) * inv_d[a];
+                let tb = (h - o32) * inv_d[a];
                 t0 = t0.max(ta.min(tb));
                 t1 = t1.min(ta.max(tb));
             }
@@ -236,6 +248,19 @@ impl Ray {
     pub fn sample_count(&self) -> u32 {
         self.k_end - self.k_begin
     }
+}
+
+/// The per-sample step of a ray along unit `dir` with samples `delta` apart, in voxels of
+/// `spacing` (f32, rounded from f64 exactly as every ray's): `delta·dir / spacing` per axis.
+#[inline]
+pub(crate) fn voxel_step(dir: [f64; 3], delta: f64, spacing: [f64; 3]) -> [f32; 3] {
+    std::array::from_fn(|a| (delta * dir[a] / spacing[a]) as f32)
+}
+
+/// `1 / d` per axis in f64 (0 where `d` is 0: that axis has no slab), for [`Ray::in_box`].
+#[inline]
+pub(crate) fn reciprocals(d: [f32; 3]) -> [f64; 3] {
+    d.map(|v| if v == 0.0 { 0.0 } else { 1.0 / v as f64 })
 }
 
 #[cfg(not(target_arch = "x86_64"))]
@@ -420,6 +445,72 @@ mod tests {
                 let mut ray2 = ray;
                 ray2.k_end = e;
                 assert_eq!(ray2.leave_box(b, lo, hi), k, "case {case}: leave_box");
+            }
+        }
+    }
+
+    /// A view's rays (orthographic: the step and reciprocals computed once per view) are the
+    /// general path's (`voxel_ray` of the pixel's world ray) bit for bit, and each one's range
+    /// is exactly the run of samples inside the view's sample box (every k tested).
+    #[test]
+    fn view_rays_are_the_general_rays_and_their_runs_are_exact() {
+        use crate::camera::{Camera, Projection};
+        let mut rng = brickcast_testkit::Rng::new(0x0dd_ba11);
+        let mut rnd = move || rng.unit();
+        for case in 0..300 {
+            let dims = [
+                2 + (rnd() * 30.0) as u64,
+                2 + (rnd() * 30.0) as u64,
+                2 + (rnd() * 30.0) as u64,
+            ];
+            let spacing = [0.4 + rnd(), 0.4 + rnd(), 0.4 + rnd()];
+            let mut view = [rnd() - 0.5, rnd() - 0.5, rnd() - 0.5];
+            if case % 5 == 0 {
+                view = [0.0, 0.0, 0.0];
+                view[case % 3] = 1.0;
+            }
+            let crop = (case % 3 == 1).then(|| {
+                let mut c = [0.0; 6];
+                for a in 0..3 {
+                    let n = dims[a] as f64;
+                    c[2 * a] = rnd() * n * 0.4 - 1.0;
+                    c[2 * a + 1] = n * (0.5 + rnd() * 0.6);
+                }
+                c
+            });
+            let camera = Camera {
+                projection: if case % 4 == 3 {
+                    Projection::Perspective { fov_degrees: 40.0 }
+                } else {
+                    Projection::Orthographic
+                },
+                view,
+                up: [rnd() - 0.5, 1.0, rnd() - 0.5],
+                width: 9,
+                height: 7,
+                step: [1.0, 0.5, 0.3 + rnd()][case % 3],
+                zoom: 0.8 + rnd(),
+                crop,
+                ..Camera::default()
+            };
+            let Ok(v) = camera.view(dims, spacing) else {
+                continue;
+            };
+            for py in 0..v.height {
+                for px in 0..v.width {
+                    let ray = v.ray(px, py);
+                    let (o, dir) = v.world_ray(px, py);
+                    assert_eq!(ray, v.voxel_ray(o, dir, v.delta, v.k_max), "case {case}");
+                    let inside: Vec<u32> = (0..=v.k_max)
+                        .filter(|&k| ray.inside_box(k, v.sample_lo, v.sample_hi))
+                        .collect();
+                    let (b, e) = match (inside.first(), inside.last()) {
+                        (Some(&f), Some(&l)) => (f, l + 1),
+                        _ => (0, 0),
+                    };
+                    assert_eq!((ray.k_begin, ray.k_end), (b, e), "case {case}: {ray:?}");
+                    assert_eq!(inside.len() as u32, e - b, "case {case}: not contiguous");
+                }
             }
         }
     }
