@@ -39,8 +39,10 @@ pub fn image_channels(frame: &FrameRequest, planes: u32) -> usize {
 /// times the camera's step apart: [`FrameRequest::classifier_for`] for a store of one channel
 /// (where a channel list may name channel 0 alone, giving its function and range), else the
 /// shown channels' classifiers combined ([`Classifier::for_channels`]): emission–absorption,
-/// or a MIP or minimum intensity projection of every shown channel.
-pub(crate) fn classifier<S: Storage>(
+/// or a MIP or minimum intensity projection of every shown channel. What the renderer
+/// classifies the frame's bricks with (so that a front end that plans a frame, such as the
+/// distributed renderer's split, sees the same transparency and image channels).
+pub fn classifier<S: Storage>(
     frame: &FrameRequest,
     store: &Store<S>,
     factor: u32,

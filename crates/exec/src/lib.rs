@@ -63,7 +63,7 @@ mod stats;
 
 pub use byte_size::{human_bytes, parse_byte_size};
 pub use cancel::CancelToken;
-pub use channels::{image_channels, shown_channels};
+pub use channels::{classifier, image_channels, shown_channels};
 pub use conventional::{load_all, LOAD_CHUNK};
 pub use error::{ExecError, ImageMemory};
 pub use frame::ChannelTransfer;

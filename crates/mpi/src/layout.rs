@@ -59,6 +59,20 @@ impl Layout {
     ) -> Result<Layout, MpiError> {
         let background = frame.background.map(|b| b.map(|c| c as f32));
         let grey = classifier.grey();
+        if let Some(set) = classifier.channel_set() {
+            // Several channels: emission–absorption gives premultiplied RGBA; a projection's
+            // pixel adds every channel's colour at its own extremum, which partial images of
+            // the sum do not split.
+            return if set.projection().is_none() {
+                Ok(Layout::ColourOver { background })
+            } else {
+                Err(MpiError::Unsupported(
+                    "a projection of several channels over more than one rank (each channel's \
+                     extremum is kept apart along the ray; render it with one rank)"
+                        .into(),
+                ))
+            };
+        }
         Ok(match frame.compositing {
             Compositing::EmissionAbsorption | Compositing::Iso if grey => {
                 Layout::GreyOver { background }

@@ -109,11 +109,6 @@ impl Split {
     /// Splits `o`'s frame among `ranks` ranks.
     pub fn new(o: &Opened, ranks: usize) -> Result<Split, MpiError> {
         let store = o.renderer.store();
-        if store.channels() > 1 {
-            return Err(MpiError::Unsupported(
-                "stores of several channels over more than one rank".into(),
-            ));
-        }
         let frame = &o.frame;
         let level = o.renderer.resolve_level(frame)?;
         let level_store = store.level(level)?;
@@ -126,8 +121,10 @@ impl Split {
         };
         let h0 = store.header();
         let view = frame.camera.view_of(h0.dims, h0.spacing, &sample_grid)?;
+        // The renderer's own classifier (channels included), so that the split's transparent
+        // bricks and the partials' layout are those of the region frames' images.
         let classifier: Classifier =
-            frame.classifier_for(level_store.header(), sample_grid.factor)?;
+            brickcast_exec::classifier(frame, &level_store, sample_grid.factor)?;
         let float = level_store.header().voxel_type == brickcast_store::VoxelType::F32;
         let layout = Layout::of(frame, &classifier, float)?;
         let skipped = frame.skipped_bricks(&level_store, &classifier, &view);

@@ -325,3 +325,64 @@ fn isosurface_differs_only_at_hits_on_region_boundaries() {
         );
     }
 }
+
+/// A store of two channels (the same shape, different contents), bricks of 8.
+fn two_channel_store(dir: &tempfile::TempDir) -> PathBuf {
+    let a = RawVolume::random(
+        [33, 27, 30],
+        brickcast_store::VoxelType::U8,
+        Content::Shapes,
+        21,
+    )
+    .with_spacing([1.0, 1.1, 0.9]);
+    let b = RawVolume::random(
+        [33, 27, 30],
+        brickcast_store::VoxelType::U8,
+        Content::Blocks,
+        22,
+    )
+    .with_spacing([1.0, 1.1, 0.9]);
+    let (mut sa, mut sb) = (a.source(), b.source());
+    let mut sources: [&mut dyn brickcast_store::VolumeSource; 2] = [&mut sa, &mut sb];
+    let path = dir.path().join("two.bcs");
+    let opts = WriteOptions {
+        brick: 8,
+        ..WriteOptions::default()
+    };
+    brickcast_store::write_store_file_channels(
+        &path,
+        &mut sources,
+        opts,
+        &mut |_, _| {},
+        &std::sync::atomic::AtomicBool::new(false),
+    )
+    .unwrap();
+    path
+}
+
+#[test]
+fn several_channels_composite_as_colour() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = two_channel_store(&dir);
+    check("two channels", &s, frame());
+    check(
+        "two channels perspective over a background",
+        &s,
+        FrameSpec {
+            perspective: Some(45.0),
+            background: Some([0.1, 0.1, 0.2]),
+            ..frame()
+        },
+    );
+    let j = job(
+        &s,
+        FrameSpec {
+            compositing: CompositingSpec::Mip,
+            ..frame()
+        },
+    );
+    match render_local(|| open(&j, MmapChoice::never()), 2) {
+        Err(MpiError::Unsupported(m)) => assert!(m.contains("several channels"), "{m}"),
+        other => panic!("{:?}", other.map(|_| ())),
+    }
+}

@@ -68,7 +68,8 @@ pub(super) fn input_of(input: &Path, r: &RawArgs) -> Result<ImageSpec> {
     }
     if r.channels.is_some() {
         bail!(
-            "{}: --channels is not supported over MPI (render one channel, or run one process)",
+            "{}: --channels is not supported over MPI (convert the image to a store of \
+             several channels with `brickcast convert --channels`, or run one process)",
             input.display()
         );
     }
