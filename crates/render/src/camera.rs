@@ -397,3 +397,73 @@ impl View {
         self.width as usize * self.height as usize
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A view's rays (orthographic: the step and reciprocals computed once per view) are the
+    /// general path's (`voxel_ray` of the pixel's world ray) bit for bit, and each one's range
+    /// is exactly the run of samples inside the view's sample box (every k tested).
+    #[test]
+    fn view_rays_are_the_general_rays_and_their_runs_are_exact() {
+        let mut rng = brickcast_testkit::Rng::new(0x0dd_ba11);
+        let mut rnd = move || rng.unit();
+        for case in 0..300 {
+            let dims = [
+                2 + (rnd() * 30.0) as u64,
+                2 + (rnd() * 30.0) as u64,
+                2 + (rnd() * 30.0) as u64,
+            ];
+            let spacing = [0.4 + rnd(), 0.4 + rnd(), 0.4 + rnd()];
+            let mut view = [rnd() - 0.5, rnd() - 0.5, rnd() - 0.5];
+            if case % 5 == 0 {
+                view = [0.0, 0.0, 0.0];
+                view[case % 3] = 1.0;
+            }
+            let crop = (case % 3 == 1).then(|| {
+                let mut c = [0.0; 6];
+                for a in 0..3 {
+                    let n = dims[a] as f64;
+                    c[2 * a] = rnd() * n * 0.4 - 1.0;
+                    c[2 * a + 1] = n * (0.5 + rnd() * 0.6);
+                }
+                c
+            });
+            let camera = Camera {
+                projection: if case % 4 == 3 {
+                    Projection::Perspective { fov_degrees: 40.0 }
+                } else {
+                    Projection::Orthographic
+                },
+                view,
+                up: [rnd() - 0.5, 1.0, rnd() - 0.5],
+                width: 9,
+                height: 7,
+                step: [1.0, 0.5, 0.3 + rnd()][case % 3],
+                zoom: 0.8 + rnd(),
+                crop,
+                ..Camera::default()
+            };
+            let Ok(v) = camera.view(dims, spacing) else {
+                continue;
+            };
+            for py in 0..v.height {
+                for px in 0..v.width {
+                    let ray = v.ray(px, py);
+                    let (o, dir) = v.world_ray(px, py);
+                    assert_eq!(ray, v.voxel_ray(o, dir, v.delta, v.k_max), "case {case}");
+                    let inside: Vec<u32> = (0..=v.k_max)
+                        .filter(|&k| ray.inside_box(k, v.sample_lo, v.sample_hi))
+                        .collect();
+                    let (b, e) = match (inside.first(), inside.last()) {
+                        (Some(&f), Some(&l)) => (f, l + 1),
+                        _ => (0, 0),
+                    };
+                    assert_eq!((ray.k_begin, ray.k_end), (b, e), "case {case}: {ray:?}");
+                    assert_eq!(inside.len() as u32, e - b, "case {case}: not contiguous");
+                }
+            }
+        }
+    }
+}
