@@ -1,5 +1,5 @@
 //! The rank protocol over MPI: a session of frames rendered by every rank (`mpirun -n N
-//! brickcast render|orbit|serve …`). This module and [`crate::mpi_exchange`] are the only
+//! brickcast render|orbit|serve …`). This module and `mpi_exchange.rs` are the only
 //! callers of MPI.
 //!
 //! # Who sends what
