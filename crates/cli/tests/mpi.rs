@@ -270,7 +270,13 @@ fn an_orbit_over_ranks_is_the_one_process_orbit_with_bricks_kept() {
         );
         a
     };
-    for extra in [&[][..], &["--perspective", "40", "--no-skip"][..]] {
+    // Which bricks occlusion skips depends on when rays terminate, and a brick hidden in one
+    // frame may show in the next: without occlusion skipping the bricks a frame reads are
+    // fixed (transparent ones are never read), and every later frame reads none.
+    for extra in [
+        &["--no-occlusion"][..],
+        &["--perspective", "40", "--no-skip"][..],
+    ] {
         let one = dir.path().join("one");
         let _ = std::fs::remove_dir_all(&one);
         let plain = run_ok(&orbit(&one, extra));
