@@ -103,6 +103,9 @@ pub struct Split {
     pub tree: KdTree,
     /// Per brick of the level: bytes the frame reads (0 for bricks it skips).
     pub work: Vec<u64>,
+    /// The isosurface: how far (grid voxels per axis) each region's sample box reaches past
+    /// its inner faces, so that a hit's sample before it is in the rank's box too.
+    iso_margin: Option<[f32; 3]>,
 }
 
 impl Split {
@@ -136,6 +139,10 @@ impl Split {
             .collect();
         let grid = level_store.grid().clone();
         let tree = KdTree::build(grid.counts, &work, ranks);
+        // A sample lies at most `Δ / spacing` voxels from the one before it on each axis.
+        let iso_margin = (frame.compositing == brickcast_render::Compositing::Iso).then(|| {
+            std::array::from_fn(|a| (view.delta / view.spacing[a]).ceil() as f32 + 1.0)
+        });
         Ok(Split {
             ranks,
             level,
@@ -145,6 +152,7 @@ impl Split {
             layout,
             tree,
             work,
+            iso_margin,
         })
     }
 
@@ -167,8 +175,39 @@ impl Split {
 
     /// The closed box of sample positions rank `rank` takes (its region's, within the view's
     /// own sample box: the volume or the frame's crop), or `None` when it takes none.
+    ///
+    /// For the isosurface the box reaches a margin of voxels past the region's inner faces
+    /// that rays enter it through: a rank then also takes the samples just in front of its
+    /// region, so that the sample before a hit lies in its box and the crossing is one
+    /// process's. Those samples are taken twice; that is exact for an isosurface, whose first
+    /// hit is opaque: a hit in the margin is the front neighbour's hit too, at the same sample
+    /// with the same crossing, and the neighbour's partial comes first in visibility order and
+    /// covers this one (docs/rendering.md § Distributed rendering).
     pub fn sample_box(&self, rank: usize) -> Option<([f32; 3], [f32; 3])> {
-        let (lo, hi) = self.tree.regions()[rank].sample_box(&self.grid)?;
+        let region = self.tree.regions()[rank];
+        let (mut lo, mut hi) = region.sample_box(&self.grid)?;
+        if let Some(m) = self.iso_margin {
+            // Rays enter the region through an inner face from its front side only: the side
+            // the rays come from (orthographic), or the eye's side of the face's plane
+            // (perspective; the planes the samples are split at, as in `order`).
+            let ray = self.view.ray(0, 0);
+            let eye = self.view.eye.is_some();
+            let k = self.grid.brick as u64;
+            for a in 0..3 {
+                if region.lo[a] > 0 {
+                    let plane = threshold(region.lo[a] * k);
+                    if (eye && ray.o[a] < plane) || (!eye && ray.d[a] > 0.0) {
+                        lo[a] -= m[a];
+                    }
+                }
+                if region.hi[a] < self.grid.counts[a] {
+                    let plane = threshold(region.hi[a] * k);
+                    if (eye && ray.o[a] >= plane) || (!eye && ray.d[a] < 0.0) {
+                        hi[a] += m[a];
+                    }
+                }
+            }
+        }
         let lo: [f32; 3] = std::array::from_fn(|a| lo[a].max(self.view.sample_lo[a]));
         let hi: [f32; 3] = std::array::from_fn(|a| hi[a].min(self.view.sample_hi[a]));
         (0..3).all(|a| lo[a] <= hi[a]).then_some((lo, hi))

@@ -292,38 +292,38 @@ fn projections_that_do_not_split_are_refused() {
     }
 }
 
-/// The isosurface splits by region except where a region's first sample is the hit (its
-/// crossing then lies before the rank's crop, so the rank takes the sample itself): such
-/// pixels may differ by more than one level, every other pixel agrees within one.
+/// The isosurface over ranks: every rank also takes the samples next to its region (its box
+/// reaches past its inner faces), so a hit's crossing uses the sample before it as in one
+/// process; every value within ±1, orthographic and perspective, with a crop.
 #[test]
-fn isosurface_differs_only_at_hits_on_region_boundaries() {
+fn isosurface_within_one_level() {
     let dir = tempfile::tempdir().unwrap();
     let s = store(&dir, Content::Shapes, 9);
-    let job = job(
+    let iso = FrameSpec {
+        compositing: CompositingSpec::Iso,
+        ..frame()
+    };
+    check("iso ortho", &s, iso.clone());
+    check(
+        "iso perspective, crop, half steps",
         &s,
         FrameSpec {
-            compositing: CompositingSpec::Iso,
-            ..frame()
+            perspective: Some(50.0),
+            step: 0.5,
+            crop: Some([2.0, 33.5, 1.0, 27.0, 0.0, 41.0]),
+            ..iso.clone()
         },
     );
-    let opener = || open(&job, MmapChoice::never());
-    let o = opener().unwrap();
-    let (want, _) = o.renderer.render(&o.frame, &CancelToken::new()).unwrap();
-    let want8 = want.to_8bit();
-    for n in [2, 5, 8] {
-        let (got, _) = render_local(opener, n).unwrap();
-        let got8 = got.to_8bit();
-        let off = got8
-            .iter()
-            .zip(&want8)
-            .filter(|(a, b)| (**a as i32 - **b as i32).abs() > 1)
-            .count();
-        eprintln!("iso: {n} ranks: {off} of {} values beyond ±1", want8.len());
-        assert!(
-            off * 50 <= want8.len(),
-            "iso, {n} ranks: {off} values beyond ±1"
-        );
-    }
+    check(
+        "iso coloured, steps of 1.7",
+        &s,
+        FrameSpec {
+            tf: TransferSpec::Name("viridis".into()),
+            step: 1.7,
+            view: [-0.2, 1.0, 0.45],
+            ..iso
+        },
+    );
 }
 
 /// A store of two channels (the same shape, different contents), bricks of 8.
