@@ -140,9 +140,8 @@ impl Split {
         let grid = level_store.grid().clone();
         let tree = KdTree::build(grid.counts, &work, ranks);
         // A sample lies at most `Δ / spacing` voxels from the one before it on each axis.
-        let iso_margin = (frame.compositing == brickcast_render::Compositing::Iso).then(|| {
-            std::array::from_fn(|a| (view.delta / view.spacing[a]).ceil() as f32 + 1.0)
-        });
+        let iso_margin = (frame.compositing == brickcast_render::Compositing::Iso)
+            .then(|| std::array::from_fn(|a| (view.delta / view.spacing[a]).ceil() as f32 + 1.0));
         Ok(Split {
             ranks,
             level,
