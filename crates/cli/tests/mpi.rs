@@ -496,3 +496,57 @@ fn serve_over_two_ranks_answers_with_the_frames_of_their_command_lines() {
 fn brickcast_server_png() -> &'static str {
     brickcast_server::PNG_FILE
 }
+
+/// An OME-Zarr 0.4 image (Zarr v2, uncompressed, one chunk) of axes c, z, y, x: two channels,
+/// the second the first's blob moved along x.
+fn two_channel_ome_zarr(dir: &Path) -> std::path::PathBuf {
+    let root = dir.join("cells.ome.zarr");
+    let a = Volume::blob([40, 34, 30], [1.0, 1.0, 1.5]);
+    let mut b = Volume::blob([40, 34, 30], [1.0, 1.0, 1.5]);
+    let n = b.voxels.bytes.len();
+    b.voxels.bytes.rotate_left(7 * 2 % n);
+    let [nx, ny, nz] = a.dims;
+    std::fs::create_dir_all(root.join("0")).unwrap();
+    std::fs::write(root.join(".zgroup"), r#"{"zarr_format": 2}"#).unwrap();
+    let attrs = serde_json::json!({"multiscales": [{"version": "0.4",
+        "axes": [{"name": "c", "type": "channel"}, {"name": "z", "type": "space"},
+                 {"name": "y", "type": "space"}, {"name": "x", "type": "space"}],
+        "datasets": [{"path": "0", "coordinateTransformations":
+            [{"type": "scale", "scale": [1.0, 1.5, 1.0, 1.0]}]}]}]});
+    std::fs::write(root.join(".zattrs"), attrs.to_string()).unwrap();
+    let zarray = serde_json::json!({"zarr_format": 2, "shape": [2, nz, ny, nx],
+        "chunks": [2, nz, ny, nx], "dtype": "<u2", "compressor": null, "fill_value": 0,
+        "order": "C", "filters": null});
+    std::fs::write(root.join("0/.zarray"), zarray.to_string()).unwrap();
+    let bytes: Vec<u8> = [&a, &b].iter().flat_map(|v| v.bytes_le()).collect();
+    std::fs::write(root.join("0/0.0.0.0"), bytes).unwrap();
+    root
+}
+
+#[test]
+#[ignore = "needs mpirun: scripts/test-all.sh runs it"]
+fn an_ome_zarr_image_of_two_channels_in_place_over_ranks() {
+    let dir = tempfile::tempdir().unwrap();
+    let image = two_channel_ome_zarr(dir.path());
+    let args = |png: &Path| -> Vec<String> {
+        ["render", &s(&image), "-o", &s(png), "--channels", "all"]
+            .iter()
+            .chain(&["--size", "64x56", "--threads", "1", "--view", "0.4,-0.3,1"])
+            .map(|x| x.to_string())
+            .collect()
+    };
+    let one = dir.path().join("one.png");
+    run_ok(&args(&one));
+    let want = read_png(&one);
+    assert_eq!(want.color, png::ColorType::Rgba, "two channels make RGBA");
+    for n in [1usize, 2, 3] {
+        let got = dir.path().join(format!("n{n}.png"));
+        let out = mpirun(n, &args(&got));
+        assert!(out.status.success(), "{n} ranks\n{out}");
+        if n == 1 {
+            assert_eq!(std::fs::read(&got).unwrap(), std::fs::read(&one).unwrap());
+        }
+        let w = png_worst(&read_png(&got), &want);
+        assert!(w <= 1, "{n} ranks: differs by {w}");
+    }
+}

@@ -34,6 +34,10 @@ pub struct ImageSpec {
     pub zarr_level: u32,
     pub channel: Option<u64>,
     pub time: Option<u64>,
+    /// Several channels of an OME-Zarr image read in place as one image (`--channels`):
+    /// `Some(vec![])` every channel, else these, in this order; `None`: one channel.
+    #[serde(default)]
+    pub channels: Option<Vec<u64>>,
 }
 
 impl ImageSpec {
@@ -43,6 +47,10 @@ impl ImageSpec {
             zarr_level: self.zarr_level,
             channel: self.channel,
             time: self.time,
+            channels: self.channels.as_ref().map(|c| match c.is_empty() {
+                true => brickcast_request::Channels::All,
+                false => brickcast_request::Channels::These(c.clone()),
+            }),
             ..brickcast_request::InputOptions::default()
         }
     }

@@ -56,7 +56,7 @@ pub use histogram::{store_histogram, Histogram, BINS, FINE_BINS, MAX_VOXELS};
 #[cfg(feature = "formats")]
 pub use open::{
     default_readers, in_place_halo, is_in_place, open_input, open_store_only, open_zarr_in_place,
-    range_hints, InputOptions, HTTP_READERS,
+    range_hints, Channels, InputOptions, HTTP_READERS,
 };
 pub use session_spec::{mmap_wanted, IoSpec, SessionSpec};
 pub use summary::{LevelSummary, StoreSummary};

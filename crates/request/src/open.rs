@@ -9,7 +9,7 @@ use brickcast_exec::{open_store, AnyStore, ExecError, IoOptions};
 use brickcast_store::{store_in_memory, CacheResidency, WriteOptions};
 
 pub use brickcast_exec::HTTP_READERS;
-pub use brickcast_formats::{is_in_place, InputOptions};
+pub use brickcast_formats::{is_in_place, Channels, InputOptions};
 
 /// The reader threads to use for `input` when none are given: [`HTTP_READERS`] for a store
 /// over HTTP, [`brickcast_exec::DEFAULT_READERS`] otherwise.

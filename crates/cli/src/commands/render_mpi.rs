@@ -66,17 +66,14 @@ pub(super) fn input_of(input: &Path, r: &RawArgs) -> Result<ImageSpec> {
             input.display()
         );
     }
-    if r.channels.is_some() {
-        bail!(
-            "{}: --channels is not supported over MPI (convert the image to a store of \
-             several channels with `brickcast convert --channels`, or run one process)",
-            input.display()
-        );
-    }
     Ok(ImageSpec {
         zarr_level: r.zarr_level,
         channel: r.channel,
         time: r.time,
+        channels: r.channels.as_ref().map(|c| match c {
+            ChannelsArg::All => Vec::new(),
+            ChannelsArg::List(l) => l.clone(),
+        }),
     })
 }
 

@@ -84,6 +84,7 @@ fn serve_job(a: &ServeArgs) -> Job {
             zarr_level: a.image.zarr_level,
             channel: a.image.channel,
             time: a.image.time,
+            channels: None,
         },
     }
 }
