@@ -32,7 +32,8 @@ cargo test --workspace --all-features
 
 # >>> mpi suite >>>
 echo "== MPI: mpirun -n 1, 2, 3, 4 and 8 (oversubscribed) brickcast render against one process,"
-echo "   a failing rank, a refused command line, orbit over 1-3 ranks, serve over 2 ranks"
+echo "   a failing rank, a killed rank, a refused command line, orbit over 1-3 ranks, serve over"
+echo "   2 ranks, an OME-Zarr image of two channels in place"
 echo "   (crates/cli/tests/mpi.rs; issue 22)"
 cargo test -p brickcast --all-features --test mpi -- --ignored
 # <<< mpi suite <<<

@@ -550,3 +550,94 @@ fn an_ome_zarr_image_of_two_channels_in_place_over_ranks() {
         assert!(w <= 1, "{n} ranks: differs by {w}");
     }
 }
+
+/// Whether process `pid` runs a renderer's pool (its threads are named `brickcast-render…`):
+/// then it is past `MPI_Init` and has opened its store.
+fn renders(pid: u32) -> bool {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return false;
+    };
+    tasks.flatten().any(|t| {
+        std::fs::read_to_string(t.path().join("comm"))
+            .is_ok_and(|c| c.starts_with("brickcast-rend"))
+    })
+}
+
+/// The pid of the `brickcast` process of rank `rank` whose command line holds `marker`.
+fn rank_pid(marker: &str, rank: usize) -> Option<u32> {
+    for entry in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let cmdline = std::fs::read(entry.path().join("cmdline")).unwrap_or_default();
+        let cmdline = String::from_utf8_lossy(&cmdline);
+        if !cmdline.contains(marker) || !cmdline.starts_with(bin()) {
+            continue;
+        }
+        let env = std::fs::read(entry.path().join("environ")).unwrap_or_default();
+        let want = format!("OMPI_COMM_WORLD_RANK={rank}");
+        if env.split(|&b| b == 0).any(|v| v == want.as_bytes()) {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+#[test]
+#[ignore = "needs mpirun: scripts/test-all.sh runs it"]
+fn a_killed_rank_ends_the_job_and_leaves_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("p.bcs");
+    generate(&store, [40, 36, 32], 16);
+    let out = dir.path().join("never.gif");
+    // An orbit far too long to end by itself while the test runs.
+    let args: Vec<String> = ["orbit", &s(&store), "-o", &s(&out)]
+        .iter()
+        .chain(&["--frames", "1000000", "--size", "24x24", "--threads", "1"])
+        .map(|x| x.to_string())
+        .collect();
+    let mut cmd = Command::new("mpirun");
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    if unsafe { libc::geteuid() } == 0 {
+        cmd.arg("--allow-run-as-root");
+    }
+    let mut child = cmd
+        .args(["--oversubscribe", "-n", "3", bin()])
+        .args(&args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("mpirun");
+    let marker = s(&out);
+    let t = std::time::Instant::now();
+    // Rank 1 once it renders (past MPI's start-up, its store open).
+    let victim = loop {
+        if let Some(pid) = rank_pid(&marker, 1).filter(|&p| renders(p)) {
+            break pid;
+        }
+        assert!(t.elapsed().as_secs() < 60, "rank 1 never started");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    // SAFETY: kill has no memory-safety preconditions; the pid is rank 1's brickcast.
+    assert_eq!(unsafe { libc::kill(victim as i32, libc::SIGKILL) }, 0);
+    let t = std::time::Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st;
+        }
+        assert!(
+            t.elapsed().as_secs() < 30,
+            "the job still runs 30 s after a rank died"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert!(!status.success(), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!out.exists(), "no animation is written\n{err}");
+    assert!(
+        rank_pid(&marker, 0).is_none() && rank_pid(&marker, 2).is_none(),
+        "ranks left"
+    );
+}

@@ -73,7 +73,11 @@
 //! cannot be decoded — a bug) cannot be learned by the other ranks, which may be blocked on
 //! the failing one: the rank prints its one line and calls `MPI_Abort`, which ends every rank
 //! with a non-zero status. A rank that dies (killed, out of memory) is ended by the launcher,
-//! which ends the others (`mpirun`, `srun`). Rank 0 writes the outputs only after an image
+//! which ends the others (`mpirun`, `srun`; `crates/cli/tests/mpi.rs` kills a rank of a running
+//! orbit: the job ends within about a second, non-zero, with no output). Open MPI 4.1's
+//! `mpirun` itself can hang after every rank has ended when a rank dies during `MPI_Init`
+//! (a PMIx "UNREACHABLE" error on its side; seen here in 2 of 17 tries of a kill within
+//! milliseconds of the start). Rank 0 writes the outputs only after an image
 //! is complete.
 
 use std::fmt::Display;
