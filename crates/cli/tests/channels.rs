@@ -24,28 +24,6 @@ fn render(input: &Path, out: &Path, extra: &[&str]) -> Png {
     read_png(out)
 }
 
-/// An OME-Zarr 0.4 image (Zarr v2, uncompressed, one chunk) of axes c, z, y, x holding `vols`.
-fn ome_zarr(dir: &Path, vols: &[&Volume]) -> PathBuf {
-    let root = dir.join("cells.ome.zarr");
-    let [nx, ny, nz] = vols[0].dims;
-    std::fs::create_dir_all(root.join("0")).unwrap();
-    std::fs::write(root.join(".zgroup"), r#"{"zarr_format": 2}"#).unwrap();
-    let attrs = serde_json::json!({"multiscales": [{"version": "0.4",
-        "axes": [{"name": "c", "type": "channel"}, {"name": "z", "type": "space"},
-                 {"name": "y", "type": "space"}, {"name": "x", "type": "space"}],
-        "datasets": [{"path": "0", "coordinateTransformations":
-            [{"type": "scale", "scale": [1.0, 1.5, 1.0, 1.0]}]}]}]});
-    std::fs::write(root.join(".zattrs"), attrs.to_string()).unwrap();
-    let c = vols.len();
-    let zarray = serde_json::json!({"zarr_format": 2, "shape": [c, nz, ny, nx],
-        "chunks": [c, nz, ny, nx], "dtype": "<u2", "compressor": null, "fill_value": 0,
-        "order": "C", "filters": null});
-    std::fs::write(root.join("0/.zarray"), zarray.to_string()).unwrap();
-    let bytes: Vec<u8> = vols.iter().flat_map(|v| v.bytes_le()).collect();
-    std::fs::write(root.join("0/0.0.0.0"), bytes).unwrap();
-    root
-}
-
 #[test]
 fn files_and_ome_zarr_channels_convert_and_render() {
     let c = Case::new();
@@ -106,7 +84,7 @@ fn files_and_ome_zarr_channels_convert_and_render() {
     assert_eq!(from_file.pixels, both.pixels);
 
     // Every channel of an OME-Zarr image: the same store as the two files.
-    let zarr = ome_zarr(&c.input, &[&va, &vb]);
+    let zarr = ome_zarr_channels(&c.input, &[&va, &vb]);
     let z = c.out("zarr.bcs");
     run_ok(&[
         "convert",

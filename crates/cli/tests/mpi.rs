@@ -19,9 +19,9 @@ use std::process::Command;
 
 use common::*;
 
-/// `mpirun` with the flags a test machine needs: `--oversubscribe` (more ranks than cores)
-/// and, as root (containers, CI), `--allow-run-as-root`.
-fn mpirun(n: usize, args: &[String]) -> Out {
+/// `mpirun -n N brickcast ARGS` with the flags a test machine needs: `--oversubscribe` (more
+/// ranks than cores) and, as root (containers, CI), `--allow-run-as-root`.
+fn mpirun_command(n: usize, args: &[String]) -> Command {
     let mut cmd = Command::new("mpirun");
     // SAFETY: geteuid has no preconditions and cannot fail.
     if unsafe { libc::geteuid() } == 0 {
@@ -29,7 +29,12 @@ fn mpirun(n: usize, args: &[String]) -> Out {
     }
     cmd.args(["--oversubscribe", "-n", &n.to_string(), bin()])
         .args(args);
-    let out = cmd
+    cmd
+}
+
+/// [`mpirun_command`] run to its end.
+fn mpirun(n: usize, args: &[String]) -> Out {
+    let out = mpirun_command(n, args)
         .env_remove("RUST_BACKTRACE")
         .output()
         .unwrap_or_else(|e| panic!("cannot run mpirun (scripts/install-mpi.sh installs it): {e}"));
@@ -328,14 +333,9 @@ fn an_orbit_over_ranks_is_the_one_process_orbit_with_bricks_kept() {
 /// `mpirun -n N brickcast serve ARGS` started, with the URL rank 0 printed.
 fn mpirun_serve(n: usize, args: &[String]) -> (std::process::Child, String) {
     use std::io::BufRead;
-    let mut cmd = Command::new("mpirun");
-    // SAFETY: geteuid has no preconditions and cannot fail.
-    if unsafe { libc::geteuid() } == 0 {
-        cmd.arg("--allow-run-as-root");
-    }
-    let mut child = cmd
-        .args(["--oversubscribe", "-n", &n.to_string(), bin(), "serve"])
-        .args(args)
+    let mut all = vec!["serve".to_string()];
+    all.extend_from_slice(args);
+    let mut child = mpirun_command(n, &all)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -497,30 +497,13 @@ fn brickcast_server_png() -> &'static str {
     brickcast_server::PNG_FILE
 }
 
-/// An OME-Zarr 0.4 image (Zarr v2, uncompressed, one chunk) of axes c, z, y, x: two channels,
-/// the second the first's blob moved along x.
+/// An OME-Zarr image of two channels, the second the first's blob moved along x.
 fn two_channel_ome_zarr(dir: &Path) -> std::path::PathBuf {
-    let root = dir.join("cells.ome.zarr");
     let a = Volume::blob([40, 34, 30], [1.0, 1.0, 1.5]);
     let mut b = Volume::blob([40, 34, 30], [1.0, 1.0, 1.5]);
     let n = b.voxels.bytes.len();
     b.voxels.bytes.rotate_left(7 * 2 % n);
-    let [nx, ny, nz] = a.dims;
-    std::fs::create_dir_all(root.join("0")).unwrap();
-    std::fs::write(root.join(".zgroup"), r#"{"zarr_format": 2}"#).unwrap();
-    let attrs = serde_json::json!({"multiscales": [{"version": "0.4",
-        "axes": [{"name": "c", "type": "channel"}, {"name": "z", "type": "space"},
-                 {"name": "y", "type": "space"}, {"name": "x", "type": "space"}],
-        "datasets": [{"path": "0", "coordinateTransformations":
-            [{"type": "scale", "scale": [1.0, 1.5, 1.0, 1.0]}]}]}]});
-    std::fs::write(root.join(".zattrs"), attrs.to_string()).unwrap();
-    let zarray = serde_json::json!({"zarr_format": 2, "shape": [2, nz, ny, nx],
-        "chunks": [2, nz, ny, nx], "dtype": "<u2", "compressor": null, "fill_value": 0,
-        "order": "C", "filters": null});
-    std::fs::write(root.join("0/.zarray"), zarray.to_string()).unwrap();
-    let bytes: Vec<u8> = [&a, &b].iter().flat_map(|v| v.bytes_le()).collect();
-    std::fs::write(root.join("0/0.0.0.0"), bytes).unwrap();
-    root
+    ome_zarr_channels(dir, &[&a, &b])
 }
 
 #[test]
@@ -596,14 +579,7 @@ fn a_killed_rank_ends_the_job_and_leaves_no_output() {
         .chain(&["--frames", "1000000", "--size", "24x24", "--threads", "1"])
         .map(|x| x.to_string())
         .collect();
-    let mut cmd = Command::new("mpirun");
-    // SAFETY: geteuid has no preconditions and cannot fail.
-    if unsafe { libc::geteuid() } == 0 {
-        cmd.arg("--allow-run-as-root");
-    }
-    let mut child = cmd
-        .args(["--oversubscribe", "-n", "3", bin()])
-        .args(&args)
+    let mut child = mpirun_command(3, &args)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()

@@ -69,22 +69,7 @@ pub(super) fn orbit_cmd(a: OrbitArgs) -> Result<()> {
         }
         return Err(e);
     }
-    // The stats first, so that a failure there leaves no animation; a failure of the
-    // animation removes a regular stats file written here.
-    let mut stats_file = None;
-    if let Some(p) = &a.stats_json {
-        let regular = std::fs::metadata(p).map_or(true, |m| m.is_file());
-        let json = serde_json::to_string_pretty(&stats)? + "\n";
-        std::fs::write(p, json.as_bytes())
-            .map_err(|e| anyhow!("{}: cannot write stats: {e}", p.display()))?;
-        stats_file = regular.then_some(p);
-    }
-    if let Err(e) = writer.finish() {
-        if let Some(p) = stats_file {
-            let _ = std::fs::remove_file(p);
-        }
-        return Err(e.into());
-    }
+    finish_orbit(a.stats_json.as_ref(), &stats, writer)?;
     for line in &lines {
         outln!("{line}");
     }
@@ -98,5 +83,30 @@ pub(super) fn orbit_cmd(a: OrbitArgs) -> Result<()> {
         num(a.fps),
         started.elapsed().as_secs_f64()
     );
+    Ok(())
+}
+
+/// Writes an orbit's stats (when asked), then finishes its animation: the stats first, so that
+/// a failure there leaves no animation; a failure of the animation removes a regular stats
+/// file written here.
+pub(super) fn finish_orbit(
+    stats_json: Option<&PathBuf>,
+    stats: &[serde_json::Value],
+    writer: AnimationWriter,
+) -> Result<()> {
+    let mut stats_file = None;
+    if let Some(p) = stats_json {
+        let regular = std::fs::metadata(p).map_or(true, |m| m.is_file());
+        let json = serde_json::to_string_pretty(stats)? + "\n";
+        std::fs::write(p, json.as_bytes())
+            .map_err(|e| anyhow!("{}: cannot write stats: {e}", p.display()))?;
+        stats_file = regular.then_some(p);
+    }
+    if let Err(e) = writer.finish() {
+        if let Some(p) = stats_file {
+            let _ = std::fs::remove_file(p);
+        }
+        return Err(e.into());
+    }
     Ok(())
 }

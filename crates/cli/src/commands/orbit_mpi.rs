@@ -97,21 +97,7 @@ fn orbit_frames(a: &OrbitArgs, d: &mut Driver<'_>) -> Result<()> {
         pb.inc(1);
     }
     pb.finish_and_clear();
-    // As `orbit`: the stats first, so that a failure there leaves no animation.
-    let mut stats_file = None;
-    if let Some(p) = &a.stats_json {
-        let regular = std::fs::metadata(p).map_or(true, |m| m.is_file());
-        let json = serde_json::to_string_pretty(&stats)? + "\n";
-        std::fs::write(p, json.as_bytes())
-            .map_err(|e| anyhow!("{}: cannot write stats: {e}", p.display()))?;
-        stats_file = regular.then_some(p);
-    }
-    if let Err(e) = writer.finish() {
-        if let Some(p) = stats_file {
-            let _ = std::fs::remove_file(p);
-        }
-        return Err(e.into());
-    }
+    finish_orbit(a.stats_json.as_ref(), &stats, writer)?;
     for line in &lines {
         outln!("{line}");
     }

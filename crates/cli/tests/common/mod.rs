@@ -653,3 +653,25 @@ pub fn render_to(input: &Path, output: &Path, extra: &[&str]) -> Vec<u8> {
     run_ok(&args);
     std::fs::read(output).unwrap()
 }
+
+/// An OME-Zarr 0.4 image (Zarr v2, uncompressed, one chunk) of axes c, z, y, x holding `vols`.
+pub fn ome_zarr_channels(dir: &Path, vols: &[&Volume]) -> PathBuf {
+    let root = dir.join("cells.ome.zarr");
+    let [nx, ny, nz] = vols[0].dims;
+    std::fs::create_dir_all(root.join("0")).unwrap();
+    std::fs::write(root.join(".zgroup"), r#"{"zarr_format": 2}"#).unwrap();
+    let attrs = serde_json::json!({"multiscales": [{"version": "0.4",
+        "axes": [{"name": "c", "type": "channel"}, {"name": "z", "type": "space"},
+                 {"name": "y", "type": "space"}, {"name": "x", "type": "space"}],
+        "datasets": [{"path": "0", "coordinateTransformations":
+            [{"type": "scale", "scale": [1.0, 1.5, 1.0, 1.0]}]}]}]});
+    std::fs::write(root.join(".zattrs"), attrs.to_string()).unwrap();
+    let c = vols.len();
+    let zarray = serde_json::json!({"zarr_format": 2, "shape": [c, nz, ny, nx],
+        "chunks": [c, nz, ny, nx], "dtype": "<u2", "compressor": null, "fill_value": 0,
+        "order": "C", "filters": null});
+    std::fs::write(root.join("0/.zarray"), zarray.to_string()).unwrap();
+    let bytes: Vec<u8> = vols.iter().flat_map(|v| v.bytes_le()).collect();
+    std::fs::write(root.join("0/0.0.0.0"), bytes).unwrap();
+    root
+}
