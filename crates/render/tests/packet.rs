@@ -1,7 +1,8 @@
 //! The SIMD packet kernels give images bit-identical to the scalar kernel: random volumes of
 //! every packet voxel type, brick sizes, halos, views, projections, steps, transfer functions,
 //! value ranges and compositing modes; every value's f32 bits and the sample counts compared.
-//! Leaping over empty cells is compared with marching through them the same way.
+//! Leaping over empty cells is compared with marching through them the same way, and views
+//! along z and y, where the AVX2 kernels reuse a step's corner rows, are among the views.
 //! Kernels this CPU cannot run are reported and skipped (the scalar path is then all there is).
 
 use brickcast_render::*;
@@ -99,7 +100,8 @@ fn packet_kernels_match_scalar_bit_for_bit() {
             } else {
                 Projection::Orthographic
             },
-            view: view_dir(&mut rng, &[]),
+            // Views along y as well as z: the kernels reuse corners along either axis.
+            view: view_dir(&mut rng, &[[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]),
             width: 8 + rng.below(40) as u32,
             height: 8 + rng.below(40) as u32,
             step: [1.0, 0.5, 0.3 + 2.0 * rng.unit()][rng.below(3) as usize],

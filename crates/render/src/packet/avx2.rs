@@ -141,4 +141,4 @@ pub(super) unsafe fn fgather(p: *const f32, i: I) -> F {
     unsafe { _mm256_i32gather_ps::<4>(p, i) }
 }
 
-packet_kernel!("avx2");
+packet_kernel!("avx2", reuse: true);

@@ -45,4 +45,4 @@ unsafe fn gather2(p: *const u8, i: I) -> I {
     unsafe { loads::<2>(p, i) }
 }
 
-packet_kernel!("avx2");
+packet_kernel!("avx2", reuse: true);

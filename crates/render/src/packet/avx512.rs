@@ -128,4 +128,4 @@ unsafe fn fgather(p: *const f32, i: I) -> F {
     unsafe { _mm512_i32gather_ps::<4>(i, p) }
 }
 
-packet_kernel!("avx512f");
+packet_kernel!("avx512f", reuse: false);

@@ -4,13 +4,43 @@
 /// The packet kernel, written once over a small set of lane primitives (`F` f32 lanes, `I`
 /// i32 lanes, `M` lane masks) that each instruction-set module defines.
 macro_rules! packet_kernel {
-    ($feat:literal) => {
+    ($feat:literal, reuse: $reuse:literal) => {
         /// # Safety
         /// The CPU supports the module's target features; `k.data` holds the brick's padded
         /// box (at least `k.g.len` voxels) and the brick has a halo ≥ 1; `k.lut` points at
         /// `LUT_SIZE + 1` entries of four f32 for the table shades.
         #[target_feature(enable = $feat)]
         pub(super) unsafe fn run<const TY: u8, const SH: u8>(
+            k: &Kernel,
+            items: &mut [Tracked],
+            ids: &[u32],
+            exits: &mut Vec<(u32, Exit)>,
+        ) {
+            // Corner reuse only where every ray runs along one axis (orthographic views along
+            // z or y): a separate copy of the kernel, so that the others' code is unchanged.
+            let along_axis = |a: usize, b: usize| {
+                ids.iter().all(|&i| {
+                    let d = items[i as usize].ray.d;
+                    d[a] == 0.0 && d[b] == 0.0
+                })
+            };
+            let reuse = $reuse && ids.len() > N && (along_axis(0, 1) || along_axis(0, 2));
+            // SAFETY: forwarded to the caller.
+            unsafe {
+                if reuse {
+                    run_in::<TY, SH, true>(k, items, ids, exits)
+                } else {
+                    run_in::<TY, SH, false>(k, items, ids, exits)
+                }
+            }
+        }
+
+        /// [`run`], with corner reuse where `RE`.
+        ///
+        /// # Safety
+        /// As for [`run`].
+        #[target_feature(enable = $feat)]
+        unsafe fn run_in<const TY: u8, const SH: u8, const RE: bool>(
             k: &Kernel,
             items: &mut [Tracked],
             ids: &[u32],
@@ -123,6 +153,16 @@ macro_rules! packet_kernel {
                 iadd(lo[2], core[2]),
             ];
             const REFILL_AT: usize = N / 2;
+            // Corner reuse (see the module doc): the four row words `u` of every lane were
+            // read at element `pi` of the data (`NOWHERE`: not known); `along` is the axis
+            // every valid lane's ray runs along (`ALONG_Z`, `ALONG_Y`) or `ALONG_NONE`.
+            const ALONG_NONE: u8 = 0;
+            const ALONG_Z: u8 = 1;
+            const ALONG_Y: u8 = 2;
+            let nowhere = isplat(i32::MIN);
+            let mut pi = nowhere;
+            let (mut u0, mut u1, mut u2, mut u3) = (zero_i, zero_i, zero_i, zero_i);
+            let mut along_was = ALONG_NONE;
             while valid != 0 {
                 let (vox, voy, voz) = (fload(&ox), fload(&oy), fload(&oz));
                 let (vdx, vdy, vdz) = (fload(&dx), fload(&dy), fload(&dz));
@@ -155,6 +195,34 @@ macro_rules! packet_kernel {
                     [zero; 3]
                 };
                 let dpos = [fgt(vdx, zero), fgt(vdy, zero), fgt(vdz, zero)];
+                // Rays along an axis move from cell to cell along it only, so a step's corner
+                // rows are the last step's (same cell) or half of them (the next cell).
+                let along = if RE {
+                    let moves = |v: F| mbits(fgt(fabs(v), zero)) & valid;
+                    let (mx_, my_, mz_) = (moves(vdx), moves(vdy), moves(vdz));
+                    if mx_ | my_ == 0 && mz_ != 0 {
+                        ALONG_Z
+                    } else if mx_ | mz_ == 0 && my_ != 0 {
+                        ALONG_Y
+                    } else {
+                        ALONG_NONE
+                    }
+                } else {
+                    ALONG_NONE
+                };
+                if along != along_was {
+                    // `u`'s rows are ordered per axis (below): what was read is not known.
+                    pi = nowhere;
+                    along_was = along;
+                }
+                // Rows in `u`'s order, the near pair first along the axis: for z (00, 10, 01,
+                // 11), for y (00, 01, 10, 11); `sa` the step between the two pairs.
+                let (uoff, sa) = if along == ALONG_Y {
+                    ([off[0], off[2], off[1], off[3]], sy)
+                } else {
+                    (off, sz)
+                };
+                let neg_sa = isub(zero_i, sa);
                 let mut jumped = 0u32;
                 let (mut vk_prev, mut vci_prev) = (vk, zero_i);
                 loop {
@@ -204,20 +272,73 @@ macro_rules! packet_kernel {
                         // Lanes without a sample read the brick's first core voxel.
                         let i = iblend(live, base, i);
                         let (wx, wy, wz) = (iand(qx, wmask), iand(qy, wmask), iand(qz, wmask));
-                        // SAFETY: every lane's `i` is the address of a base voxel in the core
-                        // (live lanes) or of the first core voxel (the others), so with the
+                        // The loads' bounds: every lane's `i` is the address of a base voxel in
+                        // the core (live lanes) or of the first core voxel (the others), so with the
                         // row offsets every gathered word lies in the padded box, which the
                         // data fills (the caller's guarantee): for 16-bit voxels the word at
                         // `i + sy + sz` ends at voxel `i + sy + sz + 1 < len`; for 8-bit voxels
                         // the word starts two bytes early, at `i − 2 ≥ 0` (halo ≥ 1 makes
                         // `i ≥ 1 + sy + sz`), and ends at byte `i + sy + sz + 1`.
-                        let (g0, g1, g2, g3) = unsafe {
-                            (
-                                gather::<TY>(data, iadd(i, off[0])),
-                                gather::<TY>(data, iadd(i, off[1])),
-                                gather::<TY>(data, iadd(i, off[2])),
-                                gather::<TY>(data, iadd(i, off[3])),
-                            )
+                        let (g0, g1, g2, g3) = if along == ALONG_NONE {
+                            // SAFETY: the rows of `i`, in bounds (above).
+                            unsafe {
+                                (
+                                    gather::<TY>(data, iadd(i, off[0])),
+                                    gather::<TY>(data, iadd(i, off[1])),
+                                    gather::<TY>(data, iadd(i, off[2])),
+                                    gather::<TY>(data, iadd(i, off[3])),
+                                )
+                            }
+                        } else {
+                            // Live lanes that stay in their cell (`d = 0`), move to the next
+                            // pair of rows (`d = sa`) or the previous (`d = −sa`); a pair is
+                            // loaded unless every live lane has it from the last step.
+                            let d = isub(i, pi);
+                            let same = mbits(ieq(d, zero_i)) & lb;
+                            if same != lb {
+                                let fwd = ieq(d, sa);
+                                let back = ieq(d, neg_sa);
+                                // The pairs loaded: `uoff` holds the same four row offsets as
+                                // `off` (reordered), so the words are those above.
+                                if same | (mbits(fwd) & lb) == lb {
+                                    u0 = iblend(fwd, u0, u2);
+                                    u1 = iblend(fwd, u1, u3);
+                                    // SAFETY: rows of `i`, in bounds (above).
+                                    (u2, u3) = unsafe {
+                                        (
+                                            gather::<TY>(data, iadd(i, uoff[2])),
+                                            gather::<TY>(data, iadd(i, uoff[3])),
+                                        )
+                                    };
+                                } else if same | (mbits(back) & lb) == lb {
+                                    u2 = iblend(back, u2, u0);
+                                    u3 = iblend(back, u3, u1);
+                                    // SAFETY: rows of `i`, in bounds (above).
+                                    (u0, u1) = unsafe {
+                                        (
+                                            gather::<TY>(data, iadd(i, uoff[0])),
+                                            gather::<TY>(data, iadd(i, uoff[1])),
+                                        )
+                                    };
+                                } else {
+                                    // SAFETY: rows of `i`, in bounds (above).
+                                    (u0, u1, u2, u3) = unsafe {
+                                        (
+                                            gather::<TY>(data, iadd(i, uoff[0])),
+                                            gather::<TY>(data, iadd(i, uoff[1])),
+                                            gather::<TY>(data, iadd(i, uoff[2])),
+                                            gather::<TY>(data, iadd(i, uoff[3])),
+                                        )
+                                    };
+                                }
+                            }
+                            // Lanes without a sample may now hold other rows than `i`'s.
+                            pi = iblend(live, nowhere, i);
+                            if along == ALONG_Y {
+                                (u0, u2, u1, u3)
+                            } else {
+                                (u0, u1, u2, u3)
+                            }
                         };
                         let (n0, n1) = split::<TY>(g0);
                         let (n2, n3) = split::<TY>(g1);

@@ -23,6 +23,16 @@
 //! fetched by scalar loads (`avx2_loads.rs`, [`Simd::Avx2Loads`]), faster where gathers are
 //! slow.
 //!
+//! **Corner reuse.** When every ray of a call runs along the z or the y axis (orthographic views
+//! along an axis: the other two step components are exactly 0), a ray's base voxel moves along
+//! that axis only, so a step's four row words are the last step's (same cell) or half of them
+//! (the next or previous cell along the axis). The AVX2 kernels then keep each lane's four words
+//! and the element `pi` they were read at; a pair of rows is loaded only when some live lane
+//! needs it, the others are blended from the last step's words. The same words, so the same
+//! images; a lane whose words are not known (`pi` = `NOWHERE`: no sample last step, refilled,
+//! leapt) makes the packet load. Other calls run a copy of the kernel without it, so their code
+//! is unchanged; the AVX-512 kernel has no reuse (this project's machines cannot test it).
+//!
 //! **Empty cells.** Bricks whose index minimum is exactly transparent get per-8³-cell maxima
 //! ([`Brick::cell_max`]). A packet looks each lane's cell up in a bit table; when every live
 //! lane is in an empty cell it loads nothing, and a lane in an empty cell leaps ahead by an f32
