@@ -165,6 +165,7 @@ pub fn store_histogram<S: Storage>(store: &Store<S>) -> Result<Histogram, StoreE
         0
     };
     let mut per_value = vec![0u64; if hist.integer() { 1 << 16 } else { 0 }];
+    let mut per_u8 = [[0u64; 256]; 4];
     for &i in &chosen {
         let brick = s.read_brick(i)?;
         let bb = *brick.bbox();
@@ -175,7 +176,19 @@ pub fn store_histogram<S: Storage>(store: &Store<S>) -> Result<Histogram, StoreE
                 let row = (((z + halo) * py + (y + halo)) * px + halo) as usize;
                 let core = row..row + bb.core[0] as usize;
                 match data {
-                    BrickData::U8(v) => v[core].iter().for_each(|&x| per_value[x as usize] += 1),
+                    BrickData::U8(v) => {
+                        // Four tables counted in turn: in runs of one value (air, zeros) each
+                        // increment would otherwise wait on the last one's store.
+                        let mut row = v[core].chunks_exact(4);
+                        for q in &mut row {
+                            for (t, &x) in q.iter().enumerate() {
+                                per_u8[t][x as usize] += 1;
+                            }
+                        }
+                        row.remainder()
+                            .iter()
+                            .for_each(|&x| per_u8[0][x as usize] += 1);
+                    }
                     BrickData::U16(v) => v[core].iter().for_each(|&x| per_value[x as usize] += 1),
                     BrickData::I16(v) => v[core]
                         .iter()
@@ -184,6 +197,9 @@ pub fn store_histogram<S: Storage>(store: &Store<S>) -> Result<Histogram, StoreE
                 }
             }
         }
+    }
+    for (k, c) in per_value.iter_mut().take(256).enumerate() {
+        *c += per_u8.iter().map(|t| t[k]).sum::<u64>();
     }
     for (k, &c) in per_value.iter().enumerate() {
         if c > 0 {
@@ -234,7 +250,8 @@ mod tests {
         ] {
             let store = store_in_memory(
                 "p".as_ref(),
-                &mut Phantom::new([24, 20, 16], ty, 5),
+                // 23: rows of 8 and 7 voxels (the u8 count takes four at a time).
+                &mut Phantom::new([23, 20, 16], ty, 5),
                 WriteOptions {
                     brick: 8,
                     ..WriteOptions::default()
@@ -266,7 +283,7 @@ mod tests {
             }
             assert_eq!(h.fine, want.fine, "{ty:?}");
             assert_eq!(h.display, want.display, "{ty:?}");
-            assert_eq!(h.total(), 24 * 20 * 16, "{ty:?}");
+            assert_eq!(h.total(), 23 * 20 * 16, "{ty:?}");
         }
     }
 
