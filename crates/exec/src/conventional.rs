@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use brickcast_render::{render_resident_cancellable, Image, Skipping};
-use brickcast_store::{constituents, Brick, ReadStages, Storage, Store, StoreError, CODEC_NONE};
+use brickcast_store::{Brick, ReadStages, Storage, Store, StoreError, CODEC_NONE};
 
 use crate::error::ExecError;
 use crate::frame_context::{FrameContext, FrameOutcome};
@@ -246,31 +246,12 @@ fn render_into<S: Storage>(
     let first_brick_s = first.unwrap_or(load_s);
     let t = Instant::now();
     let transparent = ctx.frame.skipped_bricks(store, classifier, view);
-    let fused = ctx
-        .long
-        .lock()
-        .unwrap_or_else(|p| p.into_inner())
-        .for_frame(ctx.level, store.grid(), bricks, view, ctx.budget);
-    let (image, counters, missing) = match &fused {
-        Some(f) => {
-            // A fused brick is transparent when every brick in it is.
-            let fused_transparent: Vec<bool> = (0..f.grid.brick_count())
-                .map(|j| constituents(store.grid(), &f.grid, j).all(|i| transparent[i as usize]))
-                .collect();
-            let set = Skipping {
-                bricks: &*f.bricks,
-                transparent: &fused_transparent,
-            };
-            render_resident_cancellable(view, &f.grid, &set, classifier, kernel, cancel)
-        }
-        None => {
-            let set = Skipping {
-                bricks: &*bricks,
-                transparent: &transparent,
-            };
-            render_resident_cancellable(view, store.grid(), &set, classifier, kernel, cancel)
-        }
+    let set = Skipping {
+        bricks: &*bricks,
+        transparent: &transparent,
     };
+    let (image, counters, missing) =
+        render_resident_cancellable(view, store.grid(), &set, classifier, kernel, cancel);
     if cancel.load(Ordering::Relaxed) {
         return Err(ExecError::Interrupted);
     }
@@ -322,7 +303,6 @@ fn render_into<S: Storage>(
             group: 1,
             memory_budget: ctx.memory.unwrap_or(0),
             level: ctx.level,
-            fused_brick: fused.as_ref().map_or(0, |f| f.grid.brick),
             ..RenderStats::default()
         },
     ))

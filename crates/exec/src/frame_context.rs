@@ -10,7 +10,6 @@ use brickcast_store::{Brick, Storage, Store};
 
 use crate::buffer_pool::BufferPool;
 use crate::frame::FrameRequest;
-use crate::long_segments::LongSegments;
 
 /// A frame being rendered (built by [`crate::Renderer`]; the modes take it).
 pub(crate) struct FrameContext<'a, S: Storage> {
@@ -38,8 +37,6 @@ pub(crate) struct FrameContext<'a, S: Storage> {
     pub scratch: &'a Mutex<DataScratch>,
     /// Voxel buffers of evicted bricks, for the readers to decode into.
     pub pool: Arc<BufferPool>,
-    /// The renderer's fused copy of a level, for conventional frames (long segments).
-    pub long: &'a Mutex<LongSegments>,
 }
 
 /// The data-driven mode's per-ray buffers, kept between frames.

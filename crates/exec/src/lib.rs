@@ -48,7 +48,6 @@ mod fetcher;
 mod frame;
 mod frame_context;
 mod job;
-mod long_segments;
 mod mode;
 mod occlusion;
 mod options;
@@ -75,7 +74,6 @@ pub use frame::{
 pub use job::{
     default_readers, open_store, render, render_cancellable, AnyStore, IoOptions, HTTP_READERS,
 };
-pub use long_segments::{oblique, AXIAL_COSINE, FUSED_BRICK};
 pub use mode::Mode;
 pub use options::RenderOptions;
 pub use orbit::{orbit_requests, render_orbit, rotate, Orbit, OrbitAxis, OrbitError, OrbitFrame};

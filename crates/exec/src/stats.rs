@@ -83,9 +83,6 @@ pub struct RenderStats {
     pub memory_budget: u64,
     /// The level rendered (0: full resolution).
     pub level: u32,
-    /// Core voxels per axis of the bricks marched when they were fused from the level's
-    /// (long segments, `crate::long_segments`); 0 when the level's own bricks were.
-    pub fused_brick: u32,
     /// Bricks this frame found resident from earlier frames (the renderer's cache).
     pub cache_hits: u64,
     /// Bytes of bricks the renderer keeps after this frame (its cache).

@@ -43,7 +43,6 @@ mod converted;
 mod direct;
 mod error;
 mod faulty;
-mod fused;
 mod grid;
 mod header;
 #[cfg(feature = "http")]
@@ -77,7 +76,6 @@ pub use converted::{Converted, SampleMeta, SampleSource};
 pub use direct::{AlignedBuf, DirectFileStorage, DIRECT_ALIGN, MAX_DIRECT_REQUEST};
 pub use error::{GeometryError, InputError, StoreError, WriteError};
 pub use faulty::FaultyStorage;
-pub use fused::{constituents, fuse_bricks, fused_grid, FusedBricks};
 pub use grid::{BrickBox, BrickGrid, MAX_BRICK, MAX_DIM, MAX_HALO, MIN_BRICK};
 pub use header::{
     Header, IndexEntry, CODEC_MASK, CODEC_NONE, DATA_ALIGN, FLAG_CONSTANT, FLAG_NO_FINITE,

@@ -40,7 +40,6 @@ use crate::cancel::CancelToken;
 use crate::error::ExecError;
 use crate::frame::{FrameRequest, LevelChoice};
 use crate::frame_context::{DataScratch, FrameContext, FrameOutcome};
-use crate::long_segments::LongSegments;
 use crate::mode::Mode;
 use crate::session::SessionOptions;
 use crate::stats::{PassStats, RenderStats};
@@ -66,8 +65,6 @@ pub struct Renderer<S: Storage = Box<dyn Storage>> {
     running: Mutex<Option<Arc<AtomicBool>>>,
     /// Per-ray buffers reused from frame to frame (only the frame holding `frames` uses them).
     scratch: Mutex<DataScratch>,
-    /// A fused copy of a level for conventional frames (`long_segments.rs`).
-    long: Mutex<LongSegments>,
     /// Voxel buffers of evicted bricks, for the readers to decode into.
     buffers: Arc<BufferPool>,
     /// The part of the session's budget given to the source's chunk cache (an image read in
@@ -143,7 +140,6 @@ impl<S: Storage> Renderer<S> {
             latest: AtomicU64::new(0),
             running: Mutex::new(None),
             scratch: Mutex::new(DataScratch::default()),
-            long: Mutex::new(LongSegments::default()),
             buffers,
             chunk_share,
         })
@@ -329,7 +325,6 @@ impl<S: Storage> Renderer<S> {
             started,
             cancel: stop,
             scratch: &self.scratch,
-            long: &self.long,
             pool: self.buffers.clone(),
         };
         let FrameOutcome { result, bricks } = match frame.mode {
@@ -338,8 +333,7 @@ impl<S: Storage> Renderer<S> {
             Mode::Program => program_driven::render(&ctx, taken.bricks),
         };
         cache.give_back(level as usize, bricks);
-        let fused = self.long.lock().unwrap_or_else(|p| p.into_inner()).bytes();
-        cache.trim(budget.saturating_sub(fused), &self.buffers);
+        cache.trim(budget, &self.buffers);
         let (image, mut stats) = result?;
         stats.bytes_fetched = match (fetched_before, store.source()) {
             (Some(before), Some(s)) => s.bytes_fetched() - before,
