@@ -154,6 +154,10 @@ fn schedule<S: Storage>(
 
 /// Rays per chunk of parallel work: a few chunks per thread, each a run of rays that share
 /// bricks (what the packet kernel wants), and small enough that a cancel is seen quickly.
+///
+/// Each chunk is a task of its own (`with_max_len(1)`): rayon's adaptive splitting otherwise
+/// stops at a few leaves per thread, and rays' work is uneven (a window transfer function puts
+/// it in a few regions), so one thread could be left with a leaf while the other idles.
 fn chunk_len(rays: usize) -> usize {
     (rays / (rayon::current_num_threads() * 4)).clamp(64, 256)
 }
@@ -174,6 +178,7 @@ fn advance_first<S: Storage>(
     let (grid, classifier) = (plan.store.grid(), plan.classifier);
     slots
         .par_chunks_mut(chunk_len(slots.len()))
+        .with_max_len(1)
         .for_each(|chunk| {
             if cancel.load(Ordering::Relaxed) {
                 return;
@@ -235,8 +240,9 @@ fn step<S: Storage>(
     let chunk = chunk_len(work.len());
     {
         let shared = SharedSlots::new(slots);
-        work.par_chunks(chunk)
-            .for_each_init(Vec::new, |buf: &mut Vec<Tracked>, ids| {
+        work.par_chunks(chunk).with_max_len(1).for_each_init(
+            Vec::new,
+            |buf: &mut Vec<Tracked>, ids| {
                 if cancel.load(Ordering::Relaxed) {
                     return;
                 }
@@ -254,7 +260,8 @@ fn step<S: Storage>(
                 for (&i, t) in ids.iter().zip(buf.iter()) {
                     shared.set(i, *t);
                 }
-            });
+            },
+        );
     }
     let mut finished = 0;
     for &i in work.iter() {

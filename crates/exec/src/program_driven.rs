@@ -93,7 +93,8 @@ fn schedule<S: Storage>(
             let t = Instant::now();
             times.batches += 1;
             let res_now: &Residency = res;
-            slots.par_chunks_mut(256).for_each(|chunk| {
+            // One task per chunk: see `data_driven.rs`'s `chunk_len`.
+            slots.par_chunks_mut(256).with_max_len(1).for_each(|chunk| {
                 // A cancelled frame stops within a chunk: the rays left stay unfinished.
                 if cancel.load(Ordering::Relaxed) {
                     return;

@@ -170,6 +170,11 @@ pub fn render_resident_cancellable(
     debug_assert!(covered.as_ref().is_none_or(|c| c.len() == units.len()));
     let results: Vec<(Vec<f32>, RenderCounters, Vec<u64>)> = units
         .par_iter()
+        // Tasks of at most four tiles: rayon's adaptive splitting otherwise stops at a few
+        // leaves of hundreds of tiles per thread, and with a window transfer function the
+        // tiles' work is uneven enough to leave one thread idle for milliseconds at the end
+        // (docs/performance.md § 1 → 2 threads).
+        .with_max_len(4)
         .enumerate()
         .map(|(u, &(x0, y0, tw, th))| {
             let mut buf = vec![0.0f32; (tw * th) as usize * ch];
