@@ -120,8 +120,8 @@ fn route(
         if cells == Cells::Off || brick.min() > zero_max as f64 {
             return Some(b);
         }
-        brick.cell_max();
-        // Packets step through empty cells cheaply (loads skipped); leaping pays only for the
+        // Packets step through empty cells cheaply (loads skipped) and compute the maxima
+        // once per group (`packet/mod.rs`), not once per ray here; leaping pays only for the
         // scalar kernel.
         if cells == Cells::Mark {
             return Some(b);

@@ -181,12 +181,11 @@ fn march_packets(
         cell_n: [0; 2],
         use_cells: false,
     };
-    // Empty cells of bricks whose maxima exist (see `traversal.rs`), if they fit the packet's
-    // table: 32 cells per lane.
-    if let (true, Some(cm)) = (
-        opts.skip_cells && c.zero_max != i32::MIN,
-        b.computed_cell_max(),
-    ) {
+    // Empty cells of bricks holding some exactly transparent value (the others have none:
+    // see `traversal.rs`), if they fit the packet's table: 32 cells per lane. The maxima are
+    // computed on the first visit of a brick (once, whichever thread asks first).
+    if opts.skip_cells && c.zero_max != i32::MIN && b.min() <= c.zero_max as f64 {
+        let cm = b.cell_max();
         if cm.len() <= 32 * simd.lanes() {
             for (i, &m) in cm.iter().enumerate() {
                 if m <= c.zero_max {
