@@ -330,6 +330,30 @@ fn an_orbit_over_ranks_is_the_one_process_orbit_with_bricks_kept() {
     }
 }
 
+/// Waits for `child` (an `mpirun`) to end, failing the test if it still runs `secs` seconds
+/// later (a hang, not a timing bound: the job ends within about a second); returns its status
+/// and its standard error.
+fn ended_within(
+    child: &mut std::process::Child,
+    secs: u64,
+    after: &str,
+) -> (std::process::ExitStatus, String) {
+    let t = std::time::Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st;
+        }
+        assert!(
+            t.elapsed().as_secs() < secs,
+            "the job still runs {secs} s {after}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    (status, err)
+}
+
 /// `mpirun -n N brickcast serve ARGS` started, with the URL rank 0 printed.
 fn mpirun_serve(n: usize, args: &[String]) -> (std::process::Child, String) {
     use std::io::BufRead;
@@ -471,19 +495,7 @@ fn serve_over_two_ranks_answers_with_the_frames_of_their_command_lines() {
         .args(["-TERM", &child.id().to_string()])
         .status()
         .unwrap();
-    let t = std::time::Instant::now();
-    let status = loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            break st;
-        }
-        assert!(
-            t.elapsed().as_secs() < 20,
-            "mpirun still runs 20 s after SIGTERM"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    };
-    let mut err = String::new();
-    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    let (status, err) = ended_within(&mut child, 20, "after SIGTERM");
     assert!(!err.contains("panicked"), "{status:?}\n{err}");
     assert!(!err.contains("brickcast: error"), "{status:?}\n{err}");
     assert!(
@@ -596,19 +608,7 @@ fn a_killed_rank_ends_the_job_and_leaves_no_output() {
     };
     // SAFETY: kill has no memory-safety preconditions; the pid is rank 1's brickcast.
     assert_eq!(unsafe { libc::kill(victim as i32, libc::SIGKILL) }, 0);
-    let t = std::time::Instant::now();
-    let status = loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            break st;
-        }
-        assert!(
-            t.elapsed().as_secs() < 30,
-            "the job still runs 30 s after a rank died"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    };
-    let mut err = String::new();
-    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    let (status, err) = ended_within(&mut child, 30, "after a rank died");
     assert!(!status.success(), "{err}");
     assert!(!err.contains("panicked"), "{err}");
     assert!(!out.exists(), "no animation is written\n{err}");
